@@ -1,0 +1,204 @@
+//! Command-line arguments and their parsers. Parsers reject bad values with a message that
+//! names the value; clap adds the flag.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use firsthit_core::{MAX_FOV_DEGREES, MAX_IMAGE_SIDE, glam::DVec3};
+use firsthit_pipeline::{IntersectionKind, RendererKind};
+use std::{path::PathBuf, process::ExitCode};
+
+/// Iso-surfaces of CT and MR volumes on the CPU, by first-hit ray casting.
+///
+/// firsthit finds, for every pixel, the first point along its ray where the trilinearly
+/// interpolated volume crosses one of the given thresholds, and shades it from the volume's
+/// gradient. World coordinates are patient LPS millimetres (+x left, +y posterior,
+/// +z superior).
+#[derive(Debug, Parser)]
+#[command(name = "firsthit", version, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+    /// Worker threads (default: one per core).
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    pub threads: Option<u16>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render iso-surfaces of a volume to a PNG (and optionally depth and statistics).
+    #[command(long_about = RENDER_ABOUT)]
+    Render(RenderArgs),
+}
+
+const RENDER_ABOUT: &str = "\
+Render iso-surfaces of a volume to a PNG.
+
+A ray from the eye through each pixel stops where the interpolated value first leaves the
+class it started in (the thresholds split the value range into classes). From outside the
+volume a ray starts below every threshold, like air; with the eye inside, it starts in the
+class of the value there (blood inside a vessel, between a wall and a stent threshold).
+Each threshold has its own colour.
+
+Without a camera the whole volume is framed from the front (anterior, head up).
+
+Examples:
+  firsthit render --demo chest -o chest.png
+  firsthit render --demo chest --iso 450 --stats s.json -o bone.png
+  firsthit render --demo angioscopy --depth depth.npy -o inside.png";
+
+/// Built-in volumes and views.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Demo {
+    /// Synthetic chest CT (512x512x266, i16 HU) with a stented aorta, seen from the front.
+    Chest,
+    /// The same CT, eye inside the stented aorta: vessel wall and stent struts.
+    Angioscopy,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Volume file to render. NOT SUPPORTED YET: DICOM, NIfTI, NRRD and raw loaders arrive
+    /// with the io crate; until then use --demo.
+    pub input: Option<PathBuf>,
+    /// Render a built-in volume and view instead of a file.
+    #[arg(long, value_enum)]
+    pub demo: Option<Demo>,
+    /// Iso threshold in the volume's units (HU for CT); repeat for several surfaces.
+    /// Demo defaults: chest 200 (bone and contrast-filled aorta), angioscopy 150 and 1100
+    /// (vessel wall and stent).
+    #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_negative_numbers = true)]
+    pub iso: Vec<f32>,
+    /// Eye position in world mm, X,Y,Z. Needs --look-at.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
+    pub eye: Option<DVec3>,
+    /// Point the eye looks at, in world mm. Needs --eye.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
+    pub look_at: Option<DVec3>,
+    /// Upward direction of the image [default: 0,0,1, superior].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
+    pub up: Option<DVec3>,
+    /// Vertical field of view in degrees, up to 170 [default: 30; angioscopy 90].
+    #[arg(long, value_name = "DEG", value_parser = parse_fov)]
+    pub fov: Option<f64>,
+    /// Image size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Output PNG.
+    #[arg(short, long, value_name = "OUT.png")]
+    pub output: PathBuf,
+    /// Also write the distance from the eye in mm per pixel as an f32 H x W NumPy array
+    /// (+inf where nothing is hit).
+    #[arg(long, value_name = "OUT.npy")]
+    pub depth: Option<PathBuf>,
+    /// Also write render statistics as JSON (frame_seconds, pixels_hit, rays, ray_steps, ...).
+    #[arg(long, value_name = "OUT.json")]
+    pub stats: Option<PathBuf>,
+    /// Renderer: reference (the conventional ray caster, one ray per pixel through the volume).
+    #[arg(long, default_value = "reference", value_parser = parse_renderer)]
+    pub renderer: RendererKind,
+    /// Ray/iso-surface intersection: fast[:K], K linear interpolations (1..=64, default 2).
+    #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
+    pub intersection: IntersectionKind,
+    /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.
+    #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_color)]
+    pub colors: Vec<[f32; 3]>,
+}
+
+pub fn parse_iso(s: &str) -> Result<f32, String> {
+    let v: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("threshold {v} is not a finite number"))
+    }
+}
+
+pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 3 {
+        return Err(format!("{s:?} is not X,Y,Z"));
+    }
+    let mut v = [0.0; 3];
+    for (slot, p) in v.iter_mut().zip(&parts) {
+        let x: f64 = p
+            .trim()
+            .parse()
+            .map_err(|_| format!("{p:?} in {s:?} is not a number"))?;
+        if !x.is_finite() {
+            return Err(format!("{p:?} in {s:?} is not finite"));
+        }
+        *slot = x;
+    }
+    Ok(DVec3::from(v))
+}
+
+pub fn parse_fov(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v <= MAX_FOV_DEGREES {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not in (0, {MAX_FOV_DEGREES}] degrees"))
+    }
+}
+
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("{s:?} is not WxH"))?;
+    let side = |v: &str| match v.trim().parse::<u32>() {
+        Ok(n @ 1..=MAX_IMAGE_SIDE) => Ok(n),
+        _ => Err(format!(
+            "{s:?}: each side must be 1..={MAX_IMAGE_SIDE} pixels"
+        )),
+    };
+    Ok((side(w)?, side(h)?))
+}
+
+pub fn parse_color(s: &str) -> Result<[f32; 3], String> {
+    let hex = s.trim().trim_start_matches('#');
+    let n = u32::from_str_radix(hex, 16).ok().filter(|_| hex.len() == 6);
+    let n = n.ok_or_else(|| format!("{s:?} is not RRGGBB"))?;
+    let c = |shift: u32| ((n >> shift) & 0xFF) as f32 / 255.0;
+    // Given as sRGB; shading works in linear light.
+    Ok([c(16), c(8), c(0)].map(|v| v.powf(2.2)))
+}
+
+fn parse_renderer(s: &str) -> Result<RendererKind, String> {
+    s.parse()
+}
+
+fn parse_intersection(s: &str) -> Result<IntersectionKind, String> {
+    s.parse()
+}
+
+/// Prints help and version as clap does; any other parse error as one line, exit code 2.
+pub fn report_clap_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion)
+        || e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    {
+        let _ = e.print();
+        return if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+            ExitCode::from(2)
+        } else {
+            ExitCode::SUCCESS
+        };
+    }
+    let text = e.render().to_string();
+    let line: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| {
+            !l.is_empty() && !l.starts_with("For more information") && !l.starts_with("Usage:")
+        })
+        .collect();
+    let line = line.join(" ");
+    let line = line.strip_prefix("error: ").unwrap_or(&line);
+    eprintln!("error: {line}");
+    ExitCode::from(2)
+}

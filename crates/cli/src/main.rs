@@ -1,0 +1,38 @@
+//! `firsthit`: render iso-surfaces of CT and MR volumes from the command line.
+//!
+//! The binary parses arguments, builds or loads a volume, picks the renderer once per frame
+//! through `firsthit_pipeline::render`, and writes pictures and numbers. Every failure ends
+//! as one `error: ...` line on stderr and a non-zero exit code; nothing here panics on user
+//! input.
+
+mod args;
+mod npy;
+mod render;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = match args::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return args::report_clap_error(e),
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: args::Cli) -> anyhow::Result<()> {
+    let threads = usize::from(cli.threads.unwrap_or(0));
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .map_err(|e| anyhow::anyhow!("--threads {threads}: {e}"))?;
+    match cli.command {
+        args::Command::Render(r) => render::run(&r),
+    }
+}

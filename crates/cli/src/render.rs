@@ -1,0 +1,184 @@
+//! `firsthit render`.
+
+use crate::args::{Demo, RenderArgs};
+use anyhow::{Context, Result, bail};
+use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
+use firsthit_pipeline::{Choice, Palette, Progress, depth, render, shade};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::{fs, io::BufWriter, path::Path, time::Instant};
+
+/// Default vertical field of view from outside.
+const FOV_OUTSIDE: f64 = 30.0;
+/// Default vertical field of view for the angioscopy demo.
+const FOV_ANGIOSCOPY: f64 = 90.0;
+
+struct Bar(ProgressBar);
+
+impl Progress for Bar {
+    fn rows_done(&self, rows: u32) {
+        self.0.inc(u64::from(rows));
+    }
+}
+
+pub fn run(args: &RenderArgs) -> Result<()> {
+    if let Some(input) = &args.input {
+        bail!(
+            "{}: reading volume files is not supported yet (the io crate will add DICOM, NIfTI, NRRD and raw); use --demo chest or --demo angioscopy",
+            input.display()
+        );
+    }
+    let Some(demo) = args.demo else {
+        bail!("nothing to render: give a volume file or --demo chest|angioscopy");
+    };
+
+    let load_start = Instant::now();
+    let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
+    spinner.enable_steady_tick(std::time::Duration::from_millis(100));
+    let volume: AnyVolume = firsthit_phantom::chest().into();
+    spinner.finish_and_clear();
+    let load_seconds = load_start.elapsed().as_secs_f64();
+
+    let layout = firsthit_phantom::chest_layout();
+    let iso_values = match (args.iso.is_empty(), demo) {
+        (false, _) => args.iso.clone(),
+        (true, Demo::Chest) => vec![200.0],
+        (true, Demo::Angioscopy) => layout.angioscopy_iso.to_vec(),
+    };
+    let iso = IsoSet::new(&iso_values).context("--iso")?;
+    let (w, h) = args.size;
+
+    let camera = match (args.eye, args.look_at) {
+        (Some(eye), Some(look_at)) => {
+            let up = args.up.unwrap_or(DVec3::Z);
+            Camera::new(eye, look_at, up, args.fov.unwrap_or(FOV_OUTSIDE), w, h)?
+        }
+        (None, None) if demo == Demo::Angioscopy => Camera::new(
+            layout.angioscopy_eye,
+            layout.angioscopy_look_at,
+            args.up.unwrap_or(layout.angioscopy_up),
+            args.fov.unwrap_or(FOV_ANGIOSCOPY),
+            w,
+            h,
+        )?,
+        (None, None) => front_view(&volume, args.fov.unwrap_or(FOV_OUTSIDE), args.up, w, h)?,
+        (Some(_), None) => bail!("--eye needs --look-at"),
+        (None, Some(_)) => bail!("--look-at needs --eye"),
+    };
+
+    let mut palette = Palette::default();
+    if demo == Demo::Angioscopy && args.iso.is_empty() {
+        palette.surfaces = vec![[0.78, 0.30, 0.24], [0.80, 0.86, 0.95]];
+    }
+    if !args.colors.is_empty() {
+        palette.surfaces = args.colors.clone();
+    }
+
+    let choice = Choice {
+        renderer: args.renderer,
+        intersection: args.intersection,
+    };
+    let bar = ProgressBar::new(u64::from(h)).with_style(
+        ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let frame = render(choice, &volume, &iso, &camera, &Bar(bar.clone()))?;
+    bar.finish_and_clear();
+
+    let image = shade(&frame.hits, &camera, &palette);
+    let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
+    image::save_buffer(&args.output, &bytes, w, h, image::ExtendedColorType::Rgb8)
+        .with_context(|| format!("writing {}", args.output.display()))?;
+
+    if let Some(path) = &args.depth {
+        let d = depth(&frame.hits);
+        write_file(path, |f| {
+            crate::npy::write_f32_2d(f, h as usize, w as usize, d.pixels())
+        })?;
+    }
+    let s = frame.stats;
+    let pixels = frame.pixels() as f64;
+    if let Some(path) = &args.stats {
+        let json = serde_json::json!({
+            "frame_seconds": s.seconds,
+            "load_seconds": load_seconds,
+            "pixels": frame.pixels(),
+            "pixels_hit": s.pixels_hit,
+            "rays": s.rays,
+            "ray_steps": s.ray_steps,
+            "rays_per_pixel": s.rays as f64 / pixels,
+            "ray_steps_per_pixel": s.ray_steps as f64 / pixels,
+            "width": w,
+            "height": h,
+            "threads": rayon::current_num_threads(),
+            "renderer": choice.renderer.to_string(),
+            "intersection": choice.intersection.to_string(),
+            "iso": iso.values(),
+            "volume": {
+                "source": format!("demo:{}", demo_name(demo)),
+                "dims": volume.dims(),
+                "sample_type": volume.sample_type().name(),
+            },
+            "camera": {
+                "eye": camera.eye().to_array(),
+                "forward": camera.forward().to_array(),
+                "up": camera.up().to_array(),
+                "fov_degrees": camera.fov_y_degrees(),
+            },
+            "build_profile": if cfg!(debug_assertions) { "debug" } else { "release" },
+        });
+        let text = serde_json::to_string_pretty(&json)?;
+        fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
+    }
+    eprintln!(
+        "{}x{} in {:.3} s ({} threads): {} pixels hit, {:.2} ray steps per pixel -> {}",
+        w,
+        h,
+        s.seconds,
+        rayon::current_num_threads(),
+        s.pixels_hit,
+        s.ray_steps as f64 / pixels,
+        args.output.display()
+    );
+    Ok(())
+}
+
+fn demo_name(d: Demo) -> &'static str {
+    match d {
+        Demo::Chest => "chest",
+        Demo::Angioscopy => "angioscopy",
+    }
+}
+
+fn write_file(
+    path: &Path,
+    f: impl FnOnce(&mut BufWriter<fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
+    let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = BufWriter::new(file);
+    f(&mut w).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Frames the whole volume from the front: the eye on the anterior side (-y in LPS), looking
+/// posterior, head up, far enough that the volume's world bounding box fits the view.
+fn front_view(volume: &AnyVolume, fov: f64, up: Option<DVec3>, w: u32, h: u32) -> Result<Camera> {
+    let m = volume.voxel_to_world();
+    let d = volume.dims().map(|n| (n - 1) as f64);
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for c in 0..8 {
+        let p = DVec3::new(
+            if c & 1 == 0 { 0.0 } else { d[0] },
+            if c & 2 == 0 { 0.0 } else { d[1] },
+            if c & 4 == 0 { 0.0 } else { d[2] },
+        );
+        let q = m.transform_point3(p);
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    let centre = (lo + hi) * 0.5;
+    let half = (hi - lo) * 0.5;
+    let tan_y = (fov.to_radians() * 0.5).tan();
+    let tan_x = tan_y * f64::from(w) / f64::from(h);
+    let distance = (half.z / tan_y).max(half.x / tan_x) * 1.04 + half.y;
+    let eye = centre - DVec3::Y * distance;
+    Ok(Camera::new(eye, centre, up.unwrap_or(DVec3::Z), fov, w, h)?)
+}

@@ -1,0 +1,201 @@
+//! Ray/iso-surface intersection inside one cell.
+//!
+//! A renderer hands an [`Intersector`] the path a ray takes through one cell (its corner
+//! values and the entry and exit points in the cell's local frame) and the class the ray is
+//! in; the intersector says where, as a fraction of that path, the interpolated value first
+//! leaves the class, and which threshold it crosses. It knows nothing of volumes, walks or
+//! images. Methods differ in accuracy and cost (paper, section 2.4):
+//!
+//! * [`Fast`]: values at the entry and the exit, then `k` linear interpolations (the paper's
+//!   method; `k = 2` by default). It sees a crossing only when the exit lies in another class
+//!   than the entry, so a surface the ray enters and leaves inside one cell is missed.
+
+#![deny(missing_docs)]
+
+use firsthit_core::{Class, IsoSet, glam::Vec3, trilinear};
+
+/// The path of a ray through one cell, in the cell's local frame (`[0, 1]^3`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    /// Corner values in [`firsthit_core::trilinear`] order.
+    pub corners: [f32; 8],
+    /// Where the ray enters the cell.
+    pub entry: Vec3,
+    /// Where it leaves the cell (or stops inside it).
+    pub exit: Vec3,
+}
+
+impl Segment {
+    /// The point at fraction `s` of the way from entry to exit.
+    #[inline(always)]
+    pub fn point(&self, s: f32) -> Vec3 {
+        self.entry + (self.exit - self.entry) * s
+    }
+    /// The interpolated value at fraction `s`.
+    #[inline(always)]
+    pub fn value(&self, s: f32) -> f32 {
+        trilinear(&self.corners, self.point(s))
+    }
+}
+
+/// Where a ray first leaves its class inside a segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crossing {
+    /// Fraction of the segment, in `[0, 1]`.
+    pub s: f32,
+    /// Index of the threshold crossed, into [`IsoSet::values`].
+    pub iso: u8,
+}
+
+/// The intersection stage's seam.
+pub trait Intersector {
+    /// Where the interpolated value along `seg` first leaves class `class` of `iso`, if it
+    /// does. A segment whose entry already lies outside `class` is crossed at `s = 0`.
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing>;
+}
+
+/// The paper's fast intersection: linear interpolation between the values at the entry and
+/// the exit, repeated `k` times on the bracketing sub-interval (regula falsi).
+///
+/// For `k <= 2` this is exactly the paper's method. From the third interpolation on, an
+/// endpoint kept twice in a row has its residual halved (the Illinois rule), which leaves
+/// the method a linear-interpolation refinement but stops plain regula falsi's one-sided
+/// stall, so the error keeps shrinking as `k` grows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fast {
+    k: u8,
+}
+
+impl Fast {
+    /// The method with `k >= 1` interpolations.
+    pub fn new(k: u8) -> Self {
+        assert!(
+            k >= 1,
+            "the fast intersection needs at least one interpolation"
+        );
+        Fast { k }
+    }
+    /// How many interpolations it performs.
+    pub fn k(&self) -> u8 {
+        self.k
+    }
+}
+
+impl Default for Fast {
+    fn default() -> Self {
+        Fast::new(2)
+    }
+}
+
+impl Intersector for Fast {
+    #[inline]
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
+        let v0 = seg.value(0.0);
+        let c0 = iso.class(v0);
+        if c0 != class {
+            return Some(Crossing {
+                s: 0.0,
+                iso: iso.boundary(class, c0) as u8,
+            });
+        }
+        let v1 = seg.value(1.0);
+        let c1 = iso.class(v1);
+        if c1 == class {
+            return None;
+        }
+        let index = iso.boundary(class, c1);
+        let theta = iso.values()[index];
+        // g < 0 on the class' side, g >= 0 beyond: then every bracket [a, b] has g(a) < 0 <= g(b).
+        let sign = if c1 > class { 1.0 } else { -1.0 };
+        let g = |v: f32| {
+            let d = (v - theta) * sign;
+            // Going down, v == theta is beyond the class (it belongs to the class above).
+            if sign < 0.0 && d == 0.0 {
+                -f32::MIN_POSITIVE
+            } else {
+                d
+            }
+        };
+        let (mut a, mut ga) = (0.0f32, g(v0));
+        let (mut b, mut gb) = (1.0f32, g(v1));
+        debug_assert!(ga < 0.0 && gb >= 0.0, "bracket {ga} {gb}");
+        let mut s = a;
+        let mut kept = 0i8; // +1: `a` kept last time, -1: `b` kept
+        for n in 0..self.k {
+            s = (a + (b - a) * (ga / (ga - gb))).clamp(a, b);
+            if n + 1 == self.k {
+                break;
+            }
+            let gs = g(seg.value(s));
+            if gs < 0.0 {
+                a = s;
+                ga = gs;
+                if kept == -1 && n >= 1 {
+                    gb *= 0.5;
+                }
+                kept = -1;
+            } else {
+                b = s;
+                gb = gs;
+                if kept == 1 && n >= 1 {
+                    ga *= 0.5;
+                }
+                kept = 1;
+            }
+        }
+        Some(Crossing {
+            s,
+            iso: index as u8,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp_x() -> [f32; 8] {
+        // value = x
+        [0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]
+    }
+
+    #[test]
+    fn linear_field_is_found_exactly_with_one_step() {
+        let iso = IsoSet::new(&[0.25]).unwrap();
+        let seg = Segment {
+            corners: ramp_x(),
+            entry: Vec3::new(0.0, 0.5, 0.5),
+            exit: Vec3::new(1.0, 0.5, 0.5),
+        };
+        let hit = Fast::new(1).first_crossing(&seg, &iso, 0).unwrap();
+        assert_eq!(hit, Crossing { s: 0.25, iso: 0 });
+    }
+
+    #[test]
+    fn leaving_downwards_crosses_the_lower_threshold() {
+        let iso = IsoSet::new(&[0.25, 0.9]).unwrap();
+        let seg = Segment {
+            corners: ramp_x(),
+            entry: Vec3::new(0.5, 0.0, 0.0),
+            exit: Vec3::new(0.0, 1.0, 0.0),
+        };
+        let hit = Fast::default().first_crossing(&seg, &iso, 1).unwrap();
+        assert_eq!(hit.iso, 0);
+        assert!((seg.point(hit.s).x - 0.25).abs() < 1e-6);
+    }
+
+    #[test]
+    fn staying_in_the_class_is_no_hit_and_starting_outside_is_a_hit_at_entry() {
+        let iso = IsoSet::new(&[2.0]).unwrap();
+        let seg = Segment {
+            corners: ramp_x(),
+            entry: Vec3::ZERO,
+            exit: Vec3::ONE,
+        };
+        assert_eq!(Fast::default().first_crossing(&seg, &iso, 0), None);
+        assert_eq!(
+            Fast::default().first_crossing(&seg, &iso, 1),
+            Some(Crossing { s: 0.0, iso: 0 })
+        );
+    }
+}

@@ -1,0 +1,69 @@
+//! Renderers composed from the stages, and what turns their output into pictures.
+//!
+//! This is the only crate that sees every stage. A renderer is generic over its stages so
+//! the per-ray loop is monomorphised; [`Choice`] names a combination (from a CLI flag) and is
+//! matched once per frame ([`render`]), never per ray.
+//!
+//! * [`Renderer`]: the seam every renderer implements; it fills a [`Frame`] of [`Hit`]s.
+//! * [`Reference`]: the paper's "conventional" ray caster (section 3): one ray per pixel from
+//!   the eye through the whole volume, cell by cell, first hit only. It is the oracle every
+//!   faster renderer is checked against.
+//! * [`shade`] and [`depth`]: pictures from a frame.
+//!
+//! Per-frame state (hit buffers, statistics) lives in the frame, never in globals, so frames
+//! and image tiles can be rendered concurrently.
+
+#![deny(missing_docs)]
+
+mod choice;
+mod frame;
+mod reference;
+mod shade;
+mod view;
+
+pub use choice::{Choice, IntersectionKind, RendererKind, render};
+pub use frame::{Frame, FrameStats};
+pub use reference::Reference;
+pub use shade::{Palette, depth, shade};
+pub use view::{VoxelView, start_class};
+
+use firsthit_core::{Camera, IsoSet, Sample, Volume};
+pub use firsthit_core::{Hit, Image};
+
+/// Why a frame could not be rendered.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RenderError {
+    /// The volume is a single slice (or row) along some axis, so it has no cells.
+    #[error("volume dims {dims:?}: ray casting needs at least 2 voxels along every axis")]
+    NoCells {
+        /// The volume's dimensions.
+        dims: [usize; 3],
+    },
+}
+
+/// Called as rows of the image are finished, from any thread.
+pub trait Progress: Sync {
+    /// `rows` more rows are done.
+    fn rows_done(&self, rows: u32);
+}
+
+/// A [`Progress`] that ignores everything.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn rows_done(&self, _rows: u32) {}
+}
+
+/// The renderer stage's seam: a whole frame of first hits.
+pub trait Renderer {
+    /// Renders the first hits of `camera`'s pixel rays with the iso-surfaces `iso` of
+    /// `volume`, reporting finished rows to `progress`.
+    fn render<T: Sample>(
+        &self,
+        volume: &Volume<T>,
+        iso: &IsoSet,
+        camera: &Camera,
+        progress: &dyn Progress,
+    ) -> Result<Frame, RenderError>;
+}

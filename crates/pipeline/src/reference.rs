@@ -1,0 +1,142 @@
+use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
+use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Ray, Sample, Volume, glam::Vec3};
+use firsthit_intersect::{Intersector, Segment};
+use firsthit_traversal::{CellBox, Traversal};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// The conventional first-hit ray caster (paper, section 3): a ray per pixel from the eye
+/// through the whole volume, cell by cell, stopping at the first cell in which the
+/// intersector finds the value leaving the ray's start class.
+///
+/// A cell whose 8 corners all lie in the start class is skipped without evaluating the
+/// interpolant (the interpolant stays within its corners' range); that is the only shortcut.
+/// Where the eye is outside and the value just inside the volume's border is already in
+/// another class, the hit is at the border (a cap) and is lit with the border face's normal.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Reference<W, I> {
+    /// The voxel walk.
+    pub walk: W,
+    /// The intersection method.
+    pub intersector: I,
+}
+
+impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
+    /// A reference renderer with these stages.
+    pub fn new(walk: W, intersector: I) -> Self {
+        Reference { walk, intersector }
+    }
+
+    /// The first hit of one index-space ray, and the number of cells it visited.
+    #[inline]
+    pub fn trace<T: Sample>(
+        &self,
+        volume: &Volume<T>,
+        iso: &IsoSet,
+        view: &VoxelView,
+        class: Class,
+        ray: Ray,
+    ) -> (Option<Hit>, u64) {
+        let cells = CellBox::of_volume(volume.dims());
+        let Some((_, _, entry_axis)) = cells.aabb().clip_with_axis(&ray) else {
+            return (None, 0);
+        };
+        let mut steps = 0u64;
+        for span in self.walk.walk(ray, cells) {
+            steps += 1;
+            let corners = volume.cell_corners(span.cell);
+            let (lo, hi) = corners
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+                    (lo.min(v), hi.max(v))
+                });
+            if iso.range_in_class(lo, hi, class) {
+                continue;
+            }
+            let base = Vec3::new(
+                span.cell[0] as f32,
+                span.cell[1] as f32,
+                span.cell[2] as f32,
+            );
+            let local = |t: f32| (ray.at(t) - base).clamp(Vec3::ZERO, Vec3::ONE);
+            let seg = Segment {
+                corners,
+                entry: local(span.t_enter),
+                exit: local(span.t_exit),
+            };
+            let Some(x) = self.intersector.first_crossing(&seg, iso, class) else {
+                continue;
+            };
+            let t = span.t_enter + x.s * (span.t_exit - span.t_enter);
+            let gradient = match entry_axis {
+                // A cap: the ray came from outside and the border value is already beyond.
+                // The face's normal is the index axis, mapped like a gradient.
+                Some(a) if steps == 1 && x.s == 0.0 => {
+                    let mut n = Vec3::ZERO;
+                    n[a] = 1.0;
+                    n
+                }
+                _ => volume.gradient(base + seg.point(x.s)),
+            };
+            let normal = view.facing_normal(gradient, &ray);
+            return (
+                Some(Hit {
+                    t,
+                    iso: x.iso,
+                    normal,
+                }),
+                steps,
+            );
+        }
+        (None, steps)
+    }
+}
+
+impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
+    fn render<T: Sample>(
+        &self,
+        volume: &Volume<T>,
+        iso: &IsoSet,
+        camera: &Camera,
+        progress: &dyn Progress,
+    ) -> Result<Frame, RenderError> {
+        if !volume.has_cells() {
+            return Err(RenderError::NoCells {
+                dims: volume.dims(),
+            });
+        }
+        let start = Instant::now();
+        let view = VoxelView::new(volume, camera);
+        let class = start_class(volume, iso, view.eye);
+        let (w, h) = (camera.width(), camera.height());
+        let mut hits = Image::new(w, h, None);
+        let stats = hits
+            .pixels_mut()
+            .par_chunks_mut(w as usize)
+            .enumerate()
+            .map(|(y, row)| {
+                let mut s = FrameStats::default();
+                for (x, px) in row.iter_mut().enumerate() {
+                    let ray = view.pixel_ray(x as u32, y as u32);
+                    let (hit, steps) = self.trace(volume, iso, &view, class, ray);
+                    s.rays += 1;
+                    s.ray_steps += steps;
+                    s.pixels_hit += u64::from(hit.is_some());
+                    *px = hit;
+                }
+                progress.rows_done(1);
+                s
+            })
+            .reduce(FrameStats::default, |mut a, b| {
+                a.add_counts(&b);
+                a
+            });
+        Ok(Frame {
+            hits,
+            stats: FrameStats {
+                seconds: start.elapsed().as_secs_f64(),
+                ..stats
+            },
+        })
+    }
+}

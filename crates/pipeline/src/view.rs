@@ -1,0 +1,82 @@
+use firsthit_core::{
+    Camera, Class, IsoSet, Ray, Sample, Volume,
+    glam::{DMat3, Mat3, Vec3},
+};
+
+/// A camera expressed in a volume's voxel index space, set up once per frame.
+///
+/// Pixel rays have unit length in world space, so their parameter `t` is the distance from
+/// the eye in millimetres; in index space the direction carries the inverse affine.
+#[derive(Debug, Clone, Copy)]
+pub struct VoxelView {
+    camera: Camera,
+    /// The eye in index space.
+    pub eye: Vec3,
+    forward: Vec3,
+    right: Vec3,
+    up: Vec3,
+    /// Maps an index-space gradient to a world-space one (the inverse affine, transposed).
+    pub gradient_to_world: Mat3,
+    /// Maps an index-space direction to a world-space one (the affine's linear part).
+    pub dir_to_world: Mat3,
+}
+
+impl VoxelView {
+    /// The view of `camera` on `volume`.
+    pub fn new<T: Sample>(volume: &Volume<T>, camera: &Camera) -> Self {
+        let w2v = volume.world_to_voxel();
+        let m: DMat3 = w2v.matrix3;
+        VoxelView {
+            camera: *camera,
+            eye: w2v.transform_point3(camera.eye()).as_vec3(),
+            forward: (m * camera.forward()).as_vec3(),
+            right: (m * camera.right()).as_vec3(),
+            up: (m * camera.up()).as_vec3(),
+            gradient_to_world: m.transpose().as_mat3(),
+            dir_to_world: volume.voxel_to_world().matrix3.as_mat3(),
+        }
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The ray through the centre of pixel `(x, y)`, in index space, over `[0, inf)`.
+    #[inline]
+    pub fn pixel_ray(&self, x: u32, y: u32) -> Ray {
+        let (a, b) = self.camera.plane_offsets(f64::from(x), f64::from(y));
+        let inv_len = (1.0 / (1.0 + a * a + b * b).sqrt()) as f32;
+        let (a, b) = (a as f32, b as f32);
+        let dir = (self.forward + self.right * a + self.up * b) * inv_len;
+        Ray::from_origin(self.eye, dir)
+    }
+
+    /// A unit world-space normal from an index-space gradient, oriented to face the viewer
+    /// of `ray` (an index-space pixel ray). A vanishing gradient faces the viewer.
+    #[inline]
+    pub fn facing_normal(&self, gradient: Vec3, ray: &Ray) -> Vec3 {
+        // n_world . d_world = (M^T g) . (M^-1 d) = g . d: orient in index space.
+        let flip = if gradient.dot(ray.dir) > 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
+        let n = (self.gradient_to_world * gradient * flip).normalize_or_zero();
+        if n == Vec3::ZERO {
+            -(self.dir_to_world * ray.dir).normalize()
+        } else {
+            n
+        }
+    }
+}
+
+/// The class every pixel ray starts in: that of the value at the eye when the eye is inside
+/// the volume's cells, else the outside class (below every threshold).
+pub fn start_class<T: Sample>(volume: &Volume<T>, iso: &IsoSet, eye: Vec3) -> Class {
+    if volume.cell_box().contains(eye) {
+        iso.class(volume.sample(eye))
+    } else {
+        iso.outside_class()
+    }
+}

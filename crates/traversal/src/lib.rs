@@ -1,0 +1,269 @@
+//! The voxel walk: which cells a ray crosses inside a box of cells, in the order it crosses
+//! them, with the parameter interval it spends in each.
+//!
+//! This is the innermost loop of every renderer, so the trait is small and the iterator is a
+//! plain value the compiler can inline. The walk knows nothing of sample values or
+//! thresholds; deciding what a cell means is the intersection stage's job.
+//!
+//! **Invariant the renderers rely on.** Every plane crossing is computed afresh as
+//! `(plane - origin) * (1 / dir)`, never accumulated, so the interval reported for a cell is a
+//! function of the ray and the cell alone (apart from the first span's start and the last
+//! span's end, which are the box's clip). A walk started at a macro-cell's entry therefore
+//! yields bit-identical spans to a walk of the whole volume over the same cells, which is
+//! what lets the cell-based renderer reproduce the reference image exactly.
+
+#![deny(missing_docs)]
+
+use firsthit_core::{Aabb, Ray, glam::Vec3};
+
+/// A box of cells `lo..hi` (half-open per axis) in index space. Cell `c` spans the points
+/// `c..=c + 1`, so the box covers the points `lo..=hi`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellBox {
+    /// First cell per axis.
+    pub lo: [u32; 3],
+    /// One past the last cell per axis.
+    pub hi: [u32; 3],
+}
+
+impl CellBox {
+    /// Cells `lo..hi`; every axis must be non-empty.
+    pub fn new(lo: [u32; 3], hi: [u32; 3]) -> Self {
+        assert!(
+            (0..3).all(|a| lo[a] < hi[a]),
+            "empty cell box {lo:?}..{hi:?}"
+        );
+        assert!(
+            hi.iter().all(|&h| h <= 1 << 24),
+            "cell box {hi:?} beyond exact f32 range"
+        );
+        CellBox { lo, hi }
+    }
+
+    /// All cells of a volume with `dims` voxels per axis (each at least 2).
+    pub fn of_volume(dims: [usize; 3]) -> Self {
+        CellBox::new(
+            [0; 3],
+            [dims[0] as u32 - 1, dims[1] as u32 - 1, dims[2] as u32 - 1],
+        )
+    }
+
+    /// The box in index space.
+    pub fn aabb(&self) -> Aabb {
+        let f = |v: [u32; 3]| Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
+        Aabb::new(f(self.lo), f(self.hi))
+    }
+
+    /// Whether cell `c` is in the box.
+    pub fn contains(&self, c: [u32; 3]) -> bool {
+        (0..3).all(|a| self.lo[a] <= c[a] && c[a] < self.hi[a])
+    }
+}
+
+/// One cell of a walk and the ray parameters at which the ray enters and leaves it
+/// (`t_enter <= t_exit`; equal when the ray only touches an edge or a corner).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellSpan {
+    /// The cell (its lowest corner voxel).
+    pub cell: [u32; 3],
+    /// Parameter at entry.
+    pub t_enter: f32,
+    /// Parameter at exit.
+    pub t_exit: f32,
+}
+
+/// A voxel walk: the traversal stage's seam.
+pub trait Traversal {
+    /// The iterator a walk returns.
+    type Walk: Iterator<Item = CellSpan>;
+
+    /// The cells of `cells` that `ray` crosses within its interval, front to back, as
+    /// contiguous spans: the first starts where the ray enters the box (or at `ray.t_min`
+    /// inside it), each starts where the previous ends, the last ends where the ray leaves.
+    fn walk(&self, ray: Ray, cells: CellBox) -> Self::Walk;
+}
+
+/// The fast voxel traversal of Amanatides and Woo (1987).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AmanatidesWoo;
+
+impl Traversal for AmanatidesWoo {
+    type Walk = Walk;
+    #[inline]
+    fn walk(&self, ray: Ray, cells: CellBox) -> Walk {
+        Walk::new(ray, cells)
+    }
+}
+
+/// The iterator of [`AmanatidesWoo`].
+#[derive(Debug, Clone)]
+pub struct Walk {
+    origin: Vec3,
+    inv_dir: Vec3,
+    step: [i32; 3],
+    cell: [i32; 3],
+    lo: [i32; 3],
+    hi: [i32; 3],
+    t: f32,
+    t_end: f32,
+    t_next: [f32; 3],
+    done: bool,
+}
+
+impl Walk {
+    /// Starts a walk of `ray` through `cells`.
+    pub fn new(ray: Ray, cells: CellBox) -> Self {
+        let lo = cells.lo.map(|v| v as i32);
+        let hi = cells.hi.map(|v| v as i32);
+        let mut walk = Walk {
+            origin: ray.origin,
+            inv_dir: Vec3::ZERO,
+            step: [0; 3],
+            cell: lo,
+            lo,
+            hi,
+            t: 0.0,
+            t_end: 0.0,
+            t_next: [f32::INFINITY; 3],
+            done: true,
+        };
+        let Some((t0, t1)) = cells.aabb().clip(&ray) else {
+            return walk;
+        };
+        let p = ray.at(t0);
+        for a in 0..3 {
+            let d = ray.dir[a];
+            // `-0.0 > 0.0` and `-0.0 < 0.0` are both false: a negative zero is parallel too.
+            let step = if d > 0.0 {
+                1
+            } else if d < 0.0 {
+                -1
+            } else {
+                0
+            };
+            let mut c = p[a].floor();
+            // Exactly on a cell plane and moving down: the ray is in the cell below.
+            if step < 0 && p[a] == c {
+                c -= 1.0;
+            }
+            let c = (c as i32).clamp(lo[a], hi[a] - 1);
+            walk.step[a] = step;
+            walk.cell[a] = c;
+            if step != 0 {
+                walk.inv_dir[a] = 1.0 / d;
+            }
+        }
+        for a in 0..3 {
+            walk.t_next[a] = walk.crossing(a);
+        }
+        walk.t = t0;
+        walk.t_end = t1;
+        walk.done = false;
+        walk
+    }
+
+    /// The parameter at which the ray leaves the current cell through its face on axis `a`.
+    #[inline(always)]
+    fn crossing(&self, a: usize) -> f32 {
+        match self.step[a] {
+            0 => f32::INFINITY,
+            s => {
+                let plane = (self.cell[a] + i32::from(s > 0)) as f32;
+                (plane - self.origin[a]) * self.inv_dir[a]
+            }
+        }
+    }
+}
+
+impl Iterator for Walk {
+    type Item = CellSpan;
+
+    #[inline]
+    fn next(&mut self) -> Option<CellSpan> {
+        if self.done {
+            return None;
+        }
+        // The face crossed first; ties go to the lowest axis (an edge or corner crossing then
+        // yields zero-length spans for the cells merely touched).
+        let [tx, ty, tz] = self.t_next;
+        let a = if tx <= ty && tx <= tz {
+            0
+        } else if ty <= tz {
+            1
+        } else {
+            2
+        };
+        let cell = self.cell.map(|c| c as u32);
+        let t_enter = self.t;
+        let t_cross = self.t_next[a];
+        if t_cross >= self.t_end {
+            self.done = true;
+            return Some(CellSpan {
+                cell,
+                t_enter,
+                t_exit: self.t_end.max(t_enter),
+            });
+        }
+        let t_exit = t_cross.max(t_enter);
+        self.t = t_exit;
+        self.cell[a] += self.step[a];
+        if self.cell[a] < self.lo[a] || self.cell[a] >= self.hi[a] {
+            // Rounding put the box exit a hair after the last plane: the walk is over.
+            self.done = true;
+        } else {
+            self.t_next[a] = self.crossing(a);
+        }
+        Some(CellSpan {
+            cell,
+            t_enter,
+            t_exit,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cells(ray: Ray, b: CellBox) -> Vec<[u32; 3]> {
+        AmanatidesWoo.walk(ray, b).map(|s| s.cell).collect()
+    }
+
+    #[test]
+    fn axis_parallel_ray_visits_a_row() {
+        let b = CellBox::new([0; 3], [4, 2, 2]);
+        let r = Ray::from_origin(Vec3::new(-1.0, 0.5, 1.5), Vec3::new(1.0, -0.0, 0.0));
+        assert_eq!(
+            cells(r, b),
+            vec![[0, 0, 1], [1, 0, 1], [2, 0, 1], [3, 0, 1]]
+        );
+        let back = Ray::from_origin(Vec3::new(9.0, 0.5, 1.5), Vec3::new(-2.0, 0.0, -0.0));
+        assert_eq!(
+            cells(back, b),
+            vec![[3, 0, 1], [2, 0, 1], [1, 0, 1], [0, 0, 1]]
+        );
+    }
+
+    #[test]
+    fn starting_inside_on_a_plane_moving_down() {
+        let b = CellBox::new([0; 3], [4, 4, 4]);
+        let r = Ray::from_origin(Vec3::new(2.0, 0.5, 0.5), Vec3::new(-1.0, 0.0, 0.0));
+        let spans: Vec<_> = AmanatidesWoo.walk(r, b).collect();
+        assert_eq!(
+            spans[0],
+            CellSpan {
+                cell: [1, 0, 0],
+                t_enter: 0.0,
+                t_exit: 1.0
+            }
+        );
+        assert_eq!(spans.len(), 2);
+    }
+
+    #[test]
+    fn missing_the_box_yields_nothing() {
+        let b = CellBox::new([0; 3], [2, 2, 2]);
+        let r = Ray::from_origin(Vec3::new(-1.0, 5.0, 0.5), Vec3::X);
+        assert!(cells(r, b).is_empty());
+    }
+}

@@ -1,0 +1,1 @@
+//! The integration and property tests of firsthit.

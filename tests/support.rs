@@ -1,0 +1,3 @@
+//! Shared helpers of the integration tests: proptest configuration and oracles.
+
+#![allow(missing_docs)]
