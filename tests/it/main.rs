@@ -1,1 +1,9 @@
-//! The integration and property tests of firsthit.
+//! The integration and property tests of firsthit, as one test binary.
+//!
+//! Each module checks a stage through its trait against a brute-force oracle from
+//! `firsthit_tests` (the `support.rs` library), and shows that the check has teeth by running
+//! it against a deliberately broken implementation that it must reject.
+
+mod intersect;
+mod reference;
+mod walk;

@@ -31,13 +31,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         bail!("nothing to render: give a volume file or --demo chest|angioscopy");
     };
 
-    let load_start = Instant::now();
-    let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
-    spinner.enable_steady_tick(std::time::Duration::from_millis(100));
-    let volume: AnyVolume = firsthit_phantom::chest().into();
-    spinner.finish_and_clear();
-    let load_seconds = load_start.elapsed().as_secs_f64();
-
+    // Validate everything the user typed before spending time on the volume.
     let layout = firsthit_phantom::chest_layout();
     let iso_values = match (args.iso.is_empty(), demo) {
         (false, _) => args.iso.clone(),
@@ -46,13 +40,33 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
     let iso = IsoSet::new(&iso_values).context("--iso")?;
     let (w, h) = args.size;
-
-    let camera = match (args.eye, args.look_at) {
+    let explicit = match (args.eye, args.look_at) {
         (Some(eye), Some(look_at)) => {
             let up = args.up.unwrap_or(DVec3::Z);
-            Camera::new(eye, look_at, up, args.fov.unwrap_or(FOV_OUTSIDE), w, h)?
+            Some(Camera::new(
+                eye,
+                look_at,
+                up,
+                args.fov.unwrap_or(FOV_OUTSIDE),
+                w,
+                h,
+            )?)
         }
-        (None, None) if demo == Demo::Angioscopy => Camera::new(
+        (Some(_), None) => bail!("--eye needs --look-at"),
+        (None, Some(_)) => bail!("--look-at needs --eye"),
+        (None, None) => None,
+    };
+
+    let load_start = Instant::now();
+    let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
+    spinner.enable_steady_tick(std::time::Duration::from_millis(100));
+    let volume: AnyVolume = firsthit_phantom::chest().into();
+    spinner.finish_and_clear();
+    let load_seconds = load_start.elapsed().as_secs_f64();
+
+    let camera = match explicit {
+        Some(camera) => camera,
+        None if demo == Demo::Angioscopy => Camera::new(
             layout.angioscopy_eye,
             layout.angioscopy_look_at,
             args.up.unwrap_or(layout.angioscopy_up),
@@ -60,9 +74,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             w,
             h,
         )?,
-        (None, None) => front_view(&volume, args.fov.unwrap_or(FOV_OUTSIDE), args.up, w, h)?,
-        (Some(_), None) => bail!("--eye needs --look-at"),
-        (None, Some(_)) => bail!("--look-at needs --eye"),
+        None => front_view(&volume, args.fov.unwrap_or(FOV_OUTSIDE), args.up, w, h)?,
     };
 
     let mut palette = Palette::default();

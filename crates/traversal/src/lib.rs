@@ -80,6 +80,10 @@ pub trait Traversal {
     /// The cells of `cells` that `ray` crosses within its interval, front to back, as
     /// contiguous spans: the first starts where the ray enters the box (or at `ray.t_min`
     /// inside it), each starts where the previous ends, the last ends where the ray leaves.
+    ///
+    /// A ray lying in a cell face (zero direction component, integer coordinate) belongs to
+    /// the cell on the face's upper side, or to the last cell at the box's upper face. A ray
+    /// through an edge or a corner may report the cells it merely touches as zero-length spans.
     fn walk(&self, ray: Ray, cells: CellBox) -> Self::Walk;
 }
 
