@@ -1,1 +1,456 @@
+//! The reference renderer on analytic volumes whose iso-surfaces are known.
 
+use firsthit_core::{
+    Camera, Hit, IsoSet, Sample, Volume,
+    glam::{DAffine3, DMat3, DVec3, Vec3},
+};
+use firsthit_intersect::{Crossing, Fast, Intersector, Segment};
+use firsthit_phantom::analytic;
+use firsthit_pipeline::{Frame, NoProgress, Reference, Renderer};
+use firsthit_tests::{config, quantile, roots};
+use firsthit_traversal::AmanatidesWoo;
+use proptest::prelude::*;
+use proptest::test_runner::{TestCaseError, TestRunner};
+
+fn reference() -> Reference<AmanatidesWoo, Fast> {
+    Reference::new(AmanatidesWoo, Fast::default())
+}
+
+fn render<R: Renderer, T: Sample>(r: &R, v: &Volume<T>, iso: &[f32], cam: &Camera) -> Frame {
+    let iso = IsoSet::new(iso).unwrap_or_else(|e| panic!("{e}"));
+    r.render(v, &iso, cam, &NoProgress)
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The world-space sphere `centre`, `radius` sampled as the distance field
+/// `radius - |world(p) - centre|` on a grid placed by `affine`.
+fn world_sphere(dims: [usize; 3], affine: DAffine3, centre: DVec3, radius: f64) -> Volume<f32> {
+    let mut data = Vec::with_capacity(dims.iter().product());
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let w = affine.transform_point3(DVec3::new(i as f64, j as f64, k as f64));
+                data.push((radius - (w - centre).length()) as f32);
+            }
+        }
+    }
+    Volume::new(dims, data, affine).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The trilinear interpolant of `v` at index point `p` in f64 (independent of the crate's).
+fn sample64(v: &Volume<f32>, p: DVec3) -> f64 {
+    let d = v.dims();
+    let mut c = [0usize; 3];
+    let mut l = [0f64; 3];
+    for a in 0..3 {
+        let x = p[a].clamp(0.0, (d[a] - 1) as f64);
+        c[a] = (x.floor() as usize).min(d[a] - 2);
+        l[a] = x - c[a] as f64;
+    }
+    let corners = v.cell_corners([c[0] as u32, c[1] as u32, c[2] as u32]);
+    firsthit_tests::trilinear64(&corners, l)
+}
+
+/// What the analytic sphere says about one pixel's world ray.
+struct Truth {
+    /// Distance from the sphere's centre to the ray's line, in world mm.
+    miss_distance: f64,
+    /// The first (eye outside) or only (eye inside) crossing of the true sphere.
+    t_sphere: Option<f64>,
+}
+
+fn sphere_truth(eye: DVec3, dir: DVec3, centre: DVec3, radius: f64) -> Truth {
+    let oc = eye - centre;
+    let b = oc.dot(dir);
+    let c = oc.length_squared() - radius * radius;
+    let disc = b * b - c;
+    let miss_distance = (oc - dir * b).length();
+    let t_sphere = (disc >= 0.0).then(|| {
+        let s = disc.sqrt();
+        if c > 0.0 { -b - s } else { -b + s }
+    });
+    Truth {
+        miss_distance,
+        t_sphere: t_sphere.filter(|&t| t > 0.0),
+    }
+}
+
+/// Per-pixel comparison of a frame with the analytic sphere and with the true crossing of
+/// the trilinear field. Returns (depth errors in voxels, mask mismatches outside the grazing
+/// band, grazing pixels).
+fn compare_with_sphere(
+    v: &Volume<f32>,
+    frame: &Frame,
+    cam: &Camera,
+    centre: DVec3,
+    radius: f64,
+    band: f64,
+) -> (Vec<f64>, Vec<String>, usize) {
+    let w2v = v.world_to_voxel();
+    let voxel = v.spacing().min_element();
+    let mut errors = Vec::new();
+    let mut mismatches = Vec::new();
+    let mut grazing = 0;
+    for y in 0..cam.height() {
+        for x in 0..cam.width() {
+            let dir = cam.pixel_dir(x, y);
+            let truth = sphere_truth(cam.eye(), dir, centre, radius);
+            let hit: Option<&Hit> = frame.hits.get(x, y).as_ref();
+            if (truth.miss_distance - radius).abs() < band {
+                grazing += 1;
+                continue;
+            }
+            let Some(ts) = truth.t_sphere else {
+                if let Some(h) = hit {
+                    mismatches.push(format!(
+                        "pixel {x},{y}: hit at {} but the ray misses the sphere",
+                        h.t
+                    ));
+                }
+                continue;
+            };
+            // The true crossing of the trilinear field, near the sphere's.
+            let f = |t: f64| sample64(v, w2v.transform_point3(cam.eye() + dir * t));
+            let rs = roots(f, (ts - 2.0 * voxel).max(0.0), ts + 2.0 * voxel, 800);
+            let (Some(h), Some(&t_true)) = (hit, rs.first()) else {
+                mismatches.push(format!(
+                    "pixel {x},{y}: sphere at {ts}, render {:?}, trilinear roots {rs:?}",
+                    hit.map(|h| h.t)
+                ));
+                continue;
+            };
+            errors.push((f64::from(h.t) - t_true).abs() / voxel);
+        }
+    }
+    (errors, mismatches, grazing)
+}
+
+fn views(centre: DVec3) -> Vec<(&'static str, Camera)> {
+    let cam = |eye: DVec3, up: DVec3, fov| {
+        Camera::new(eye, centre, up, fov, 160, 160).unwrap_or_else(|e| panic!("{e}"))
+    };
+    vec![
+        (
+            "front",
+            cam(centre + DVec3::new(0.0, -90.0, 0.0), DVec3::Z, 40.0),
+        ),
+        (
+            "oblique",
+            cam(centre + DVec3::new(51.0, -47.0, 38.0), DVec3::Z, 45.0),
+        ),
+        (
+            "axis-parallel down z",
+            cam(centre + DVec3::new(0.0, 0.0, 95.0), DVec3::Y, 40.0),
+        ),
+        (
+            "wide 170 degrees, close",
+            cam(centre + DVec3::new(-14.0, -15.0, 5.0), DVec3::Z, 170.0),
+        ),
+    ]
+}
+
+#[test]
+fn reference_depth_on_the_sphere_is_within_a_fiftieth_of_a_voxel() {
+    let centre = Vec3::new(31.3, 32.1, 30.7);
+    let radius = 20.0;
+    let v = analytic::sphere([64, 64, 64], centre, radius);
+    let mut all = Vec::new();
+    for (name, cam) in views(centre.as_dvec3()) {
+        let frame = render(&reference(), &v, &[0.0], &cam);
+        let (mut e, mismatches, grazing) =
+            compare_with_sphere(&v, &frame, &cam, centre.as_dvec3(), f64::from(radius), 0.1);
+        assert!(
+            mismatches.is_empty(),
+            "{name}: {} mask mismatches, e.g. {:?}",
+            mismatches.len(),
+            &mismatches[..3.min(mismatches.len())]
+        );
+        eprintln!(
+            "sphere {name}: {} hit pixels, {grazing} grazing, depth error median {:.1e}, p99 {:.1e}, max {:.1e} voxel",
+            e.len(),
+            quantile(&mut e, 0.5),
+            quantile(&mut e, 0.99),
+            quantile(&mut e, 1.0)
+        );
+        all.extend(e);
+    }
+    let (median, p99) = (quantile(&mut all, 0.5), quantile(&mut all, 0.99));
+    eprintln!(
+        "sphere, all views: {} pixels, median {median:.1e}, p99 {p99:.1e} voxel",
+        all.len()
+    );
+    assert!(median < 0.02, "median depth error {median} voxel");
+    assert!(p99 < 0.1, "99th percentile depth error {p99} voxel");
+}
+
+#[test]
+fn eye_inside_the_sphere_sees_its_inside() {
+    let centre = Vec3::new(20.0, 21.0, 19.5);
+    let v = analytic::sphere([41, 41, 41], centre, 15.0);
+    let c = centre.as_dvec3();
+    let cam = Camera::new(
+        c + DVec3::new(3.0, -2.0, 1.0),
+        c + DVec3::new(3.0, 10.0, 1.0),
+        DVec3::Z,
+        120.0,
+        96,
+        96,
+    )
+    .unwrap();
+    let frame = render(&reference(), &v, &[0.0], &cam);
+    assert_eq!(
+        frame.stats.pixels_hit,
+        96 * 96,
+        "every ray from inside must leave the sphere"
+    );
+    let (mut e, mismatches, _) = compare_with_sphere(&v, &frame, &cam, c, 15.0, 0.1);
+    assert!(mismatches.is_empty(), "{mismatches:?}");
+    assert!(
+        quantile(&mut e, 0.5) < 0.02,
+        "median {}",
+        quantile(&mut e, 0.5)
+    );
+}
+
+#[test]
+fn an_oblique_anisotropic_grid_gives_world_millimetre_depths() {
+    // Spacing 0.6 x 0.9 x 1.4 mm, rotated 25 degrees about an oblique axis, shifted.
+    let m = DMat3::from_axis_angle(DVec3::new(0.3, -0.5, 0.8).normalize(), 25f64.to_radians())
+        * DMat3::from_diagonal(DVec3::new(0.6, 0.9, 1.4));
+    let affine = DAffine3::from_mat3_translation(m, DVec3::new(-20.0, 5.0, 3.0));
+    let centre = affine.transform_point3(DVec3::new(30.0, 28.0, 20.0));
+    let v = world_sphere([60, 56, 40], affine, centre, 14.0);
+    let cam = Camera::new(
+        centre + DVec3::new(10.0, -80.0, 15.0),
+        centre,
+        DVec3::Z,
+        30.0,
+        128,
+        128,
+    )
+    .unwrap();
+    let frame = render(&reference(), &v, &[0.0], &cam);
+    let (mut e, mismatches, _) = compare_with_sphere(&v, &frame, &cam, centre, 14.0, 0.15);
+    assert!(
+        mismatches.is_empty(),
+        "{} mismatches: {:?}",
+        mismatches.len(),
+        &mismatches[..3.min(mismatches.len())]
+    );
+    let median = quantile(&mut e, 0.5);
+    assert!(median < 0.02, "median {median} voxel");
+    assert!(e.len() > 2000, "the sphere covers only {} pixels", e.len());
+}
+
+#[test]
+fn two_thresholds_from_inside_hit_the_nearer_one_in_its_colour() {
+    // Eye at the centre (value 15, above both thresholds): moving out, the value falls, so
+    // the first class change is at 5 (radius 10), threshold index 1.
+    let centre = Vec3::splat(20.0);
+    let v = analytic::sphere([41, 41, 41], centre, 15.0);
+    let c = centre.as_dvec3();
+    let cam = Camera::new(c, c + DVec3::Y, DVec3::Z, 90.0, 32, 32).unwrap();
+    let frame = render(&reference(), &v, &[-5.0, 5.0], &cam);
+    for h in frame.hits.pixels() {
+        let h = h.unwrap_or_else(|| panic!("a ray from the centre escaped"));
+        assert_eq!(h.iso, 1);
+        assert!((h.t - 10.0).abs() < 0.05, "t = {}", h.t);
+        // The normal faces the eye: it points back along the ray, towards the centre.
+    }
+}
+
+#[test]
+fn the_volume_border_caps_a_body_it_cuts() {
+    // A constant field above the threshold: from outside, every ray that meets the box hits
+    // its face, lit by the face's normal.
+    let v =
+        Volume::with_spacing([8, 8, 8], vec![100i16; 512], DVec3::splat(2.0), DVec3::ZERO).unwrap();
+    let cam = Camera::new(
+        DVec3::new(7.0, -30.0, 7.0),
+        DVec3::new(7.0, 0.0, 7.0),
+        DVec3::Z,
+        20.0,
+        24,
+        24,
+    )
+    .unwrap();
+    let frame = render(&reference(), &v, &[50.0], &cam);
+    let centre = frame
+        .hits
+        .get(12, 12)
+        .unwrap_or_else(|| panic!("the centre ray missed the box"));
+    let expected = 30.0 / cam.pixel_dir(12, 12).y;
+    assert!(
+        (f64::from(centre.t) - expected).abs() < 1e-4,
+        "t = {}, expected {expected}",
+        centre.t
+    );
+    assert!(
+        (centre.normal - Vec3::new(0.0, -1.0, 0.0)).length() < 1e-5,
+        "normal {}",
+        centre.normal
+    );
+    assert!(
+        frame.stats.ray_steps <= frame.stats.pixels_hit,
+        "a cap is found in the first cell"
+    );
+}
+
+#[test]
+fn frames_are_identical_for_any_thread_count() {
+    let v = analytic::struts([40, 40, 40], 7, 12, 0.4);
+    let cam = Camera::new(
+        DVec3::new(20.0, -45.0, 25.0),
+        DVec3::splat(20.0),
+        DVec3::Z,
+        60.0,
+        64,
+        48,
+    )
+    .unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let three = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    let a = one.install(|| render(&reference(), &v, &[0.0], &cam));
+    let b = three.install(|| render(&reference(), &v, &[0.0], &cam));
+    assert_eq!(a.hits, b.hits);
+    assert_eq!(
+        (a.stats.rays, a.stats.ray_steps, a.stats.pixels_hit),
+        (b.stats.rays, b.stats.ray_steps, b.stats.pixels_hit)
+    );
+}
+
+/// Random cameras around, inside and along the axes of a random sphere.
+fn camera_case() -> impl Strategy<Value = (Vec3, f32, Camera)> {
+    let centre = prop::array::uniform3(18.0f32..22.0).prop_map(Vec3::from);
+    let radius = 6.0f32..15.0;
+    let placement = prop_oneof![
+        // Outside, any direction, any distance.
+        (prop::array::uniform3(-1.0f64..1.0), 30.0f64..120.0)
+            .prop_map(|(d, r)| (DVec3::from(d).normalize_or(DVec3::X) * r, false)),
+        // Outside along an axis (exact zero direction components through the centre).
+        (0usize..6, 30.0f64..90.0).prop_map(|(a, r)| {
+            let mut d = DVec3::ZERO;
+            d[a % 3] = if a < 3 { r } else { -r };
+            (d, true)
+        }),
+        // Inside the sphere.
+        prop::array::uniform3(-4.0f64..4.0).prop_map(|d| (DVec3::from(d), false)),
+    ];
+    (
+        centre,
+        radius,
+        placement,
+        10.0f64..=170.0,
+        prop::array::uniform3(-1.0f64..1.0),
+    )
+        .prop_filter_map("a valid camera", |(c, r, (offset, axis), fov, up)| {
+            let cd = c.as_dvec3();
+            let up = if axis {
+                if offset.z != 0.0 { DVec3::Y } else { DVec3::Z }
+            } else {
+                DVec3::from(up)
+            };
+            let look = if offset.length() < 5.0 {
+                cd + DVec3::new(0.3, 1.0, -0.2)
+            } else {
+                cd
+            };
+            Camera::new(cd + offset, look, up, fov, 20, 20)
+                .ok()
+                .map(|cam| (c, r, cam))
+        })
+}
+
+fn check_sphere_case<R: Renderer>(
+    r: &R,
+    c: Vec3,
+    radius: f32,
+    cam: &Camera,
+) -> Result<(), TestCaseError> {
+    let v = analytic::sphere([41, 41, 41], c, radius);
+    let frame = render(r, &v, &[0.0], cam);
+    let (e, mismatches, _) =
+        compare_with_sphere(&v, &frame, cam, c.as_dvec3(), f64::from(radius), 0.1);
+    prop_assert!(
+        mismatches.is_empty(),
+        "{} mask mismatches: {:?}",
+        mismatches.len(),
+        &mismatches[..2.min(mismatches.len())]
+    );
+    let worst = e.iter().copied().fold(0.0, f64::max);
+    prop_assert!(worst < 0.5, "depth error {worst} voxel");
+    Ok(())
+}
+
+fn run_sphere_property<R: Renderer>(r: &R, cases: u32) -> Result<(), String> {
+    let mut runner = TestRunner::new(config(cases));
+    runner
+        .run(&camera_case(), |(c, radius, cam)| {
+            check_sphere_case(r, c, radius, &cam)
+        })
+        .map_err(|e| e.to_string())
+}
+
+#[test]
+fn reference_hit_mask_matches_the_silhouette_for_random_cameras() {
+    if let Err(e) = run_sphere_property(&reference(), 1000) {
+        panic!("{e}");
+    }
+}
+
+/// Reports the cell's entry point instead of the crossing (a sloppy "trivial" method).
+struct AtCellEntry;
+impl Intersector for AtCellEntry {
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: u8) -> Option<Crossing> {
+        Fast::default()
+            .first_crossing(seg, iso, class)
+            .map(|c| Crossing { s: 0.0, ..c })
+    }
+}
+
+/// Starts every ray in the outside class, even with the eye inside the volume.
+struct IgnoresTheEye;
+impl Renderer for IgnoresTheEye {
+    fn render<T: Sample>(
+        &self,
+        volume: &Volume<T>,
+        iso: &IsoSet,
+        camera: &Camera,
+        progress: &dyn firsthit_pipeline::Progress,
+    ) -> Result<Frame, firsthit_pipeline::RenderError> {
+        // Move the eye out of the volume along its view direction's opposite: rays then start
+        // outside and report the outer surface.
+        let eye = camera.eye() - camera.forward() * 200.0;
+        let cam = Camera::new(
+            eye,
+            eye + camera.forward(),
+            camera.up(),
+            camera.fov_y_degrees(),
+            camera.width(),
+            camera.height(),
+        )
+        .map_err(|_| firsthit_pipeline::RenderError::NoCells {
+            dims: volume.dims(),
+        })?;
+        reference().render(volume, iso, &cam, progress)
+    }
+}
+
+#[test]
+fn the_sphere_properties_reject_planted_bugs() {
+    let coarse = Reference::new(AmanatidesWoo, AtCellEntry);
+    assert!(
+        run_sphere_property(&coarse, 300).is_err(),
+        "a renderer reporting cell entries passed"
+    );
+    assert!(
+        run_sphere_property(&IgnoresTheEye, 300).is_err(),
+        "a renderer ignoring the eye's class passed"
+    );
+}

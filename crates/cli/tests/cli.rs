@@ -1,0 +1,233 @@
+//! The `firsthit` binary as a user meets it: bad arguments end in one error line and a
+//! non-zero exit, never a panic; good ones write what they promise.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn firsthit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_firsthit"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("firsthit-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Runs `args`, expects failure with exactly one stderr line containing every `needle`.
+fn check_error(args: &[&str], needles: &[&str]) {
+    let out = firsthit(args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(
+        out.status.code().is_some_and(|c| c != 0 && c != 101),
+        "{args:?}: exit {:?} (101 is a panic)",
+        out.status
+    );
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(
+        lines.len(),
+        1,
+        "{args:?}: expected one error line, got {lines:?}"
+    );
+    assert!(lines[0].starts_with("error: "), "{args:?}: {}", lines[0]);
+    for n in needles {
+        assert!(lines[0].contains(n), "{args:?}: {:?} lacks {n:?}", lines[0]);
+    }
+}
+
+#[test]
+fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
+    let out = scratch("never.png");
+    let o = out.to_str().unwrap();
+    check_error(
+        &["render", "--demo", "lungs", "-o", o],
+        &["lungs", "chest", "angioscopy"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--iso", "NaN", "-o", o],
+        &["NaN", "not a finite number"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--iso", "inf", "-o", o],
+        &["inf"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--iso", "soft", "-o", o],
+        &["soft"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--size", "0x512", "-o", o],
+        &["0x512"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--size", "512", "-o", o],
+        &["512", "WxH"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "1,2,3",
+            "--look-at",
+            "1,2,3",
+            "-o",
+            o,
+        ],
+        &["look-at", "1,2,3", "eye"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--eye", "1,2,3", "-o", o],
+        &["--look-at"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "0,-500,0",
+            "--look-at",
+            "0,0,0",
+            "--up",
+            "0,1,0",
+            "-o",
+            o,
+        ],
+        &["up", "parallel"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--fov", "171", "-o", o],
+        &["171"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--fov", "nan", "-o", o],
+        &["nan"],
+    );
+    check_error(
+        &[
+            "render", "--demo", "chest", "--iso", "100", "--iso", "100", "-o", o,
+        ],
+        &["100", "twice"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--intersection",
+            "fast:0",
+            "-o",
+            o,
+        ],
+        &["fast:0"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--threads", "0", "-o", o],
+        &["0"],
+    );
+    check_error(
+        &["render", "scan.nii", "-o", o],
+        &["scan.nii", "not supported yet"],
+    );
+    check_error(&["render", "-o", o], &["--demo"]);
+    check_error(&["render", "--demo", "chest"], &["--output"]);
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--size",
+            "8x8",
+            "-o",
+            "/nonexistent-dir/x.png",
+        ],
+        &["/nonexistent-dir/x.png"],
+    );
+    assert!(!out.exists(), "a failed render wrote its output");
+}
+
+#[test]
+fn help_explains_the_render_command() {
+    let out = firsthit(&["render", "--help"]);
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    for needle in [
+        "--iso",
+        "--eye",
+        "--look-at",
+        "--fov",
+        "--size",
+        "--depth",
+        "--stats",
+        "NOT SUPPORTED YET",
+        "angioscopy",
+    ] {
+        assert!(help.contains(needle), "render --help lacks {needle}");
+    }
+}
+
+#[test]
+fn a_demo_render_writes_png_depth_and_stats() {
+    let (png, npy, json) = (
+        scratch("demo.png"),
+        scratch("demo.npy"),
+        scratch("demo.json"),
+    );
+    let out = firsthit(&[
+        "render",
+        "--demo",
+        "angioscopy",
+        "--size",
+        "48x32",
+        "-o",
+        png.to_str().unwrap(),
+        "--depth",
+        npy.to_str().unwrap(),
+        "--stats",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    for key in [
+        "frame_seconds",
+        "pixels_hit",
+        "rays",
+        "ray_steps",
+        "ray_steps_per_pixel",
+    ] {
+        assert!(stats.get(key).is_some(), "stats lack {key}: {stats}");
+    }
+    assert_eq!(stats["rays"], 48 * 32);
+    // From inside the stented aorta nearly every ray meets the wall or a strut; only those
+    // down the vessel's far opening leave the volume.
+    let hit = stats["pixels_hit"].as_u64().unwrap();
+    assert!(hit > 48 * 32 * 9 / 10 && hit < 48 * 32, "{hit} pixels hit");
+    let depth = std::fs::read(&npy).unwrap();
+    let header_len = u16::from_le_bytes([depth[8], depth[9]]) as usize;
+    assert!(
+        std::str::from_utf8(&depth[10..10 + header_len])
+            .unwrap()
+            .contains("'shape': (32, 48)")
+    );
+    assert_eq!(depth.len(), 10 + header_len + 48 * 32 * 4);
+    let first = f32::from_le_bytes(depth[10 + header_len..14 + header_len].try_into().unwrap());
+    assert!(
+        first.is_finite() && first > 0.0 && first < 60.0,
+        "corner depth {first} mm inside a 24 mm vessel"
+    );
+}
