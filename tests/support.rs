@@ -10,7 +10,7 @@ use firsthit_core::{Aabb, Ray, glam::Vec3};
 use proptest::test_runner::{Config, RngSeed};
 
 /// The seed every property runs with unless `FIRSTHIT_PROPTEST_SEED` says otherwise.
-pub const SEED: u64 = 0x00F1_257A_17;
+pub const SEED: u64 = 0xF125_7A17;
 
 /// A proptest configuration with a fixed, printed seed and `cases` cases (overridable by
 /// `FIRSTHIT_PROPTEST_CASES`). Failure files are off: a counterexample found is pinned as a

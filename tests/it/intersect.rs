@@ -41,7 +41,7 @@ fn bracketed_case() -> impl Strategy<Value = (Segment, f32)> {
             };
             let (v0, v1) = (seg.value(0.0), seg.value(1.0));
             ((v1 - v0).abs() > 1e-3 && (entry - exit).length() > 1e-3)
-                .then(|| (seg, v0 + (v1 - v0) * u))
+                .then_some((seg, v0 + (v1 - v0) * u))
         })
 }
 

@@ -4,6 +4,8 @@
 //! `firsthit_tests` (the `support.rs` library), and shows that the check has teeth by running
 //! it against a deliberately broken implementation that it must reject.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod intersect;
 mod reference;
 mod walk;

@@ -66,7 +66,7 @@ impl Camera {
         }
         let view = look_at - eye;
         let distance = view.length();
-        if !(distance > 1e-9 * (1.0 + eye.length())) {
+        if distance <= 1e-9 * (1.0 + eye.length()) {
             return Err(camera_error(
                 "look-at",
                 format!(
@@ -78,7 +78,7 @@ impl Camera {
         let forward = view / distance;
         let right = forward.cross(up_hint);
         let right_len = right.length();
-        if !(right_len > 1e-9 * up_hint.length()) || up_hint.length() == 0.0 {
+        if right_len <= 1e-9 * up_hint.length() || up_hint.length() == 0.0 {
             return Err(camera_error(
                 "up",
                 format!(

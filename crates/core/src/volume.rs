@@ -51,7 +51,7 @@ impl<T: Sample> Volume<T> {
         }
         let m = voxel_to_world.matrix3;
         let det = m.determinant();
-        if !voxel_to_world.translation.is_finite() || !m.is_finite() || !(det.abs() > 1e-12) {
+        if !voxel_to_world.translation.is_finite() || !m.is_finite() || det.abs() <= 1e-12 {
             return Err(err(
                 "affine",
                 format!("{voxel_to_world:?} is not finite and invertible"),
