@@ -454,3 +454,43 @@ fn the_sphere_properties_reject_planted_bugs() {
         "a renderer ignoring the eye's class passed"
     );
 }
+
+/// Found by `fuzz/render`: a minute voxel spacing puts a nearby eye 1e11 voxels out, where
+/// single-precision rays mean nothing. The frame is refused with an error, not rendered as
+/// garbage or a panic.
+#[test]
+fn regression_eye_far_out_in_index_space_is_refused() {
+    let v = Volume::with_spacing(
+        [4, 4, 4],
+        vec![0i16; 64],
+        DVec3::new(1e-6, 1.0, 1.0),
+        DVec3::ZERO,
+    )
+    .unwrap();
+    let cam = Camera::new(
+        DVec3::new(1e5, 2.0, 2.0),
+        DVec3::new(0.0, 2.0, 2.0),
+        DVec3::Z,
+        30.0,
+        4,
+        4,
+    )
+    .unwrap();
+    let iso = IsoSet::new(&[1.0]).unwrap();
+    let err = reference().render(&v, &iso, &cam, &NoProgress).unwrap_err();
+    assert!(
+        matches!(err, firsthit_pipeline::RenderError::EyeOutOfRange { .. }),
+        "{err}"
+    );
+    assert!(
+        Camera::new(
+            DVec3::new(0.0, -4.2e37, 0.0),
+            DVec3::ZERO,
+            DVec3::Z,
+            30.0,
+            4,
+            4
+        )
+        .is_err()
+    );
+}

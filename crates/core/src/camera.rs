@@ -5,6 +5,9 @@ use glam::DVec3;
 pub const MAX_FOV_DEGREES: f64 = 170.0;
 /// The longest image side accepted, in pixels.
 pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// How far from the world origin, in mm, the eye and look-at point may be (10 km): beyond
+/// that single-precision rays lose all meaning.
+pub const MAX_CAMERA_DISTANCE: f64 = 1e7;
 
 /// A validated perspective pinhole camera in world millimetres.
 ///
@@ -26,14 +29,23 @@ fn camera_error(field: &'static str, value: String) -> Error {
     Error::Camera { field, value }
 }
 
-fn finite(field: &'static str, v: DVec3) -> Result<DVec3, Error> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
+/// A position within `MAX_CAMERA_DISTANCE` of the origin.
+fn position(field: &'static str, v: DVec3) -> Result<DVec3, Error> {
+    if !v.is_finite() {
         Err(camera_error(
             field,
             format!("{},{},{} is not finite", v.x, v.y, v.z),
         ))
+    } else if v.abs().max_element() > MAX_CAMERA_DISTANCE {
+        Err(camera_error(
+            field,
+            format!(
+                "{},{},{} is farther than {MAX_CAMERA_DISTANCE} mm",
+                v.x, v.y, v.z
+            ),
+        ))
+    } else {
+        Ok(v)
     }
 }
 
@@ -49,9 +61,15 @@ impl Camera {
         width: u32,
         height: u32,
     ) -> Result<Self, Error> {
-        let eye = finite("eye", eye)?;
-        let look_at = finite("look-at", look_at)?;
-        let up_hint = finite("up", up)?;
+        let eye = position("eye", eye)?;
+        let look_at = position("look-at", look_at)?;
+        if !up.is_finite() {
+            return Err(camera_error(
+                "up",
+                format!("{},{},{} is not finite", up.x, up.y, up.z),
+            ));
+        }
+        let up_hint = up;
         if !(fov_y_degrees > 0.0 && fov_y_degrees <= MAX_FOV_DEGREES) {
             return Err(camera_error(
                 "fov",
@@ -180,5 +198,6 @@ mod tests {
         assert!(Camera::new(DVec3::ZERO, DVec3::Y, DVec3::Z, 60.0, 0, 8).is_err());
         assert!(Camera::new(DVec3::ZERO, DVec3::Y, DVec3::ZERO, 60.0, 8, 8).is_err());
         assert!(Camera::new(DVec3::NAN, DVec3::Y, DVec3::Z, 60.0, 8, 8).is_err());
+        assert!(Camera::new(DVec3::splat(1e300), DVec3::Y, DVec3::Z, 60.0, 8, 8).is_err());
     }
 }

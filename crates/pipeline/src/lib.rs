@@ -25,7 +25,7 @@ pub use choice::{Choice, IntersectionKind, RendererKind, render};
 pub use frame::{Frame, FrameStats};
 pub use reference::Reference;
 pub use shade::{Palette, depth, shade};
-pub use view::{VoxelView, start_class};
+pub use view::{MAX_INDEX_COORDINATE, VoxelView, start_class};
 
 use firsthit_core::{Camera, IsoSet, Sample, Volume};
 pub use firsthit_core::{Hit, Image};
@@ -38,6 +38,12 @@ pub enum RenderError {
     NoCells {
         /// The volume's dimensions.
         dims: [usize; 3],
+    },
+    /// The eye is too far from the volume, in voxels, for single-precision rays.
+    #[error("eye at voxel index {eye:?} is too far from the volume (limit {limit} voxels)", limit = view::MAX_INDEX_COORDINATE)]
+    EyeOutOfRange {
+        /// The eye in index space.
+        eye: [f64; 3],
     },
 }
 

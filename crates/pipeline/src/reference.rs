@@ -106,7 +106,7 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
             });
         }
         let start = Instant::now();
-        let view = VoxelView::new(volume, camera);
+        let view = VoxelView::new(volume, camera)?;
         let class = start_class(volume, iso, view.eye);
         let (w, h) = (camera.width(), camera.height());
         let mut hits = Image::new(w, h, None);

@@ -1,7 +1,12 @@
+use crate::RenderError;
 use firsthit_core::{
     Camera, Class, IsoSet, Ray, Sample, Volume,
     glam::{DMat3, Mat3, Vec3},
 };
+
+/// The largest index-space eye coordinate a frame accepts: f32 then still resolves about a
+/// hundredth of a voxel.
+pub const MAX_INDEX_COORDINATE: f64 = 1e5;
 
 /// A camera expressed in a volume's voxel index space, set up once per frame.
 ///
@@ -22,19 +27,26 @@ pub struct VoxelView {
 }
 
 impl VoxelView {
-    /// The view of `camera` on `volume`.
-    pub fn new<T: Sample>(volume: &Volume<T>, camera: &Camera) -> Self {
+    /// The view of `camera` on `volume`, or an error when the eye lies so far out in index
+    /// space (a far eye, a minute spacing) that single-precision rays would be meaningless.
+    pub fn new<T: Sample>(volume: &Volume<T>, camera: &Camera) -> Result<Self, RenderError> {
         let w2v = volume.world_to_voxel();
         let m: DMat3 = w2v.matrix3;
-        VoxelView {
+        let eye = w2v.transform_point3(camera.eye());
+        if !eye.is_finite() || eye.abs().max_element() > MAX_INDEX_COORDINATE {
+            return Err(RenderError::EyeOutOfRange {
+                eye: eye.to_array(),
+            });
+        }
+        Ok(VoxelView {
             camera: *camera,
-            eye: w2v.transform_point3(camera.eye()).as_vec3(),
+            eye: eye.as_vec3(),
             forward: (m * camera.forward()).as_vec3(),
             right: (m * camera.right()).as_vec3(),
             up: (m * camera.up()).as_vec3(),
             gradient_to_world: m.transpose().as_mat3(),
             dir_to_world: volume.voxel_to_world().matrix3.as_mat3(),
-        }
+        })
     }
 
     /// The camera.
