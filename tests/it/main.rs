@@ -6,6 +6,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod first_cell;
 mod intersect;
 mod reference;
 mod walk;
