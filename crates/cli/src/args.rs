@@ -38,7 +38,9 @@ volume a ray starts below every threshold, like air; with the eye inside, it sta
 class of the value there (blood inside a vessel, between a wall and a stent threshold).
 Each threshold has its own colour.
 
-Without a camera the whole volume is framed from the front (anterior, head up).
+Without a camera the whole volume is framed from the front (anterior, head up). The demo
+volume's centre is the world origin; it spans +-179 mm in x and y and +-132.5 mm in z, and
+its stented aorta runs along z through x = 30, y = 38 (stent from z = -40 to 40).
 
 Examples:
   firsthit render --demo chest -o chest.png

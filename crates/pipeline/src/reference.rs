@@ -38,9 +38,6 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
         ray: Ray,
     ) -> (Option<Hit>, u64) {
         let cells = CellBox::of_volume(volume.dims());
-        let Some((_, _, entry_axis)) = cells.aabb().clip_with_axis(&ray) else {
-            return (None, 0);
-        };
         let mut steps = 0u64;
         for span in self.walk.walk(ray, cells) {
             steps += 1;
@@ -68,15 +65,16 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
                 continue;
             };
             let t = span.t_enter + x.s * (span.t_exit - span.t_enter);
-            let gradient = match entry_axis {
-                // A cap: the ray came from outside and the border value is already beyond.
-                // The face's normal is the index axis, mapped like a gradient.
-                Some(a) if steps == 1 && x.s == 0.0 => {
-                    let mut n = Vec3::ZERO;
-                    n[a] = 1.0;
-                    n
-                }
-                _ => volume.gradient(base + seg.point(x.s)),
+            // A cap: the ray came from outside and the border value is already beyond. The
+            // face's normal is its index axis, mapped to the world like a gradient.
+            let cap_axis = if steps == 1 && x.s == 0.0 {
+                cells.aabb().clip_with_axis(&ray).and_then(|c| c.2)
+            } else {
+                None
+            };
+            let gradient = match cap_axis {
+                Some(a) => Vec3::AXES[a],
+                None => volume.gradient(base + seg.point(x.s)),
             };
             let normal = view.facing_normal(gradient, &ray);
             return (
