@@ -6,7 +6,7 @@
 
 #![allow(missing_docs, clippy::unwrap_used)]
 
-use firsthit_core::{Aabb, Ray, glam::Vec3};
+use firsthit_core::{Ray, glam::Vec3};
 use proptest::test_runner::{Config, RngSeed};
 
 /// The seed every property runs with unless `FIRSTHIT_PROPTEST_SEED` says otherwise.
@@ -33,7 +33,13 @@ pub fn config(cases: u32) -> Config {
     }
 }
 
-/// The parameter interval of `ray` inside the closed box, by a slab test written
+/// Whether a direction component counts as parallel: zero of either sign, or so small that
+/// its f32 inverse overflows (the renderer's convention).
+pub fn parallel(d: f32) -> bool {
+    !(1.0 / d).is_finite()
+}
+
+/// The parameter interval of `ray` inside the closed box (half-open along parallel axes), by a slab test written
 /// independently of `Aabb::clip` (in f64), clipped to the ray's own interval. May be empty or
 /// a point (`t0 >= t1`); `None` when the ray misses.
 pub fn slab(ray: &Ray, lo: Vec3, hi: Vec3) -> Option<(f64, f64)> {
@@ -42,8 +48,8 @@ pub fn slab(ray: &Ray, lo: Vec3, hi: Vec3) -> Option<(f64, f64)> {
         let o = f64::from(ray.origin[a]);
         let d = f64::from(ray.dir[a]);
         let (l, h) = (f64::from(lo[a]), f64::from(hi[a]));
-        if d == 0.0 {
-            if o < l || o > h {
+        if parallel(ray.dir[a]) {
+            if o < l || o >= h {
                 return None;
             }
         } else {
@@ -58,21 +64,15 @@ pub fn slab(ray: &Ray, lo: Vec3, hi: Vec3) -> Option<(f64, f64)> {
 /// Every cell of the box `lo..hi` (cell indices) that `ray` touches, with its interval,
 /// sorted by entry.
 ///
-/// A ray lying in a cell face (a zero direction component and an integer origin coordinate)
-/// touches both cells beside the face along its whole length; the walk's convention, checked
-/// here, is that it belongs to the cell on the face's upper side, or the last cell at the
-/// box's upper face. So along zero-direction axes cells are half-open `[c, c + 1)`.
+/// A ray lying in a cell face (a parallel direction component and an integer origin
+/// coordinate) touches both cells beside the face along its whole length; the convention,
+/// checked here, is that it belongs to the cell on the face's upper side only: along
+/// parallel axes `slab` is half-open.
 pub fn brute_force_cells(ray: &Ray, lo: [u32; 3], hi: [u32; 3]) -> Vec<([u32; 3], f64, f64)> {
     let mut out = Vec::new();
-    let owns = |a: usize, c: u32| {
-        let o = ray.origin[a];
-        ray.dir[a] != 0.0
-            || (c as f32 <= o && o < (c + 1) as f32)
-            || (c + 1 == hi[a] && o == hi[a] as f32)
-    };
-    for k in (lo[2]..hi[2]).filter(|&k| owns(2, k)) {
-        for j in (lo[1]..hi[1]).filter(|&j| owns(1, j)) {
-            for i in (lo[0]..hi[0]).filter(|&i| owns(0, i)) {
+    for k in lo[2]..hi[2] {
+        for j in lo[1]..hi[1] {
+            for i in lo[0]..hi[0] {
                 let c = Vec3::new(i as f32, j as f32, k as f32);
                 if let Some((t0, t1)) = slab(ray, c, c + Vec3::ONE) {
                     out.push(([i, j, k], t0, t1));
@@ -82,11 +82,6 @@ pub fn brute_force_cells(ray: &Ray, lo: [u32; 3], hi: [u32; 3]) -> Vec<([u32; 3]
     }
     out.sort_by(|a, b| a.1.total_cmp(&b.1));
     out
-}
-
-/// Whether `p` is in the closed box.
-pub fn inside(b: &Aabb, p: Vec3) -> bool {
-    b.contains(p)
 }
 
 /// The roots of `f` on `[a, b]`: sign changes of `f - 0` found by sampling `n` intervals, each

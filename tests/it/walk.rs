@@ -7,11 +7,15 @@ use proptest::prelude::*;
 use proptest::test_runner::{TestCaseError, TestRunner};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// A direction component: zero of either sign, or a log-uniform magnitude of either sign.
+/// A direction component: zero of either sign, subnormal, a small integer (rays through
+/// lattice points tie exactly at edges and corners), or a log-uniform magnitude of either
+/// sign.
 fn component() -> impl Strategy<Value = f32> {
     prop_oneof![
         1 => Just(0.0f32),
         1 => Just(-0.0f32),
+        1 => prop_oneof![Just(1e-40f32), Just(-1e-40f32)],
+        2 => (-3i32..=3).prop_map(|n| n as f32),
         6 => (any::<bool>(), -4.0f32..2.0).prop_map(|(neg, e)| if neg { -(10f32.powf(e)) } else { 10f32.powf(e) }),
     ]
 }
@@ -31,6 +35,8 @@ fn origin(b: CellBox) -> impl Strategy<Value = Vec3> {
     let inside = (0.0f32..1.0, 0.0f32..1.0, 0.0f32..1.0)
         .prop_map(move |(x, y, z)| lo + (hi - lo) * Vec3::new(x, y, z));
     let outside = prop::array::uniform3(-40.0f32..50.0).prop_map(Vec3::from);
+    let far = (prop::array::uniform3(-1.0f32..1.0), 500.0f32..3000.0)
+        .prop_map(|(d, r)| Vec3::from(d).normalize_or(Vec3::X) * r);
     let on_planes = (
         prop::array::uniform3(-2i32..12),
         prop::array::uniform3(prop::bool::ANY),
@@ -41,7 +47,7 @@ fn origin(b: CellBox) -> impl Strategy<Value = Vec3> {
                 ints[a] as f32 + if snap[a] { 0.0 } else { frac[a] }
             }))
         });
-    prop_oneof![inside, outside, on_planes]
+    prop_oneof![inside, outside, on_planes, far]
 }
 
 fn ray_and_box() -> impl Strategy<Value = (Ray, CellBox)> {
@@ -65,7 +71,8 @@ fn ray_and_box() -> impl Strategy<Value = (Ray, CellBox)> {
         )
             .prop_map(|(o, (x, y, z), target, (t0, t1), b)| {
                 let mut d = Vec3::new(x, y, z);
-                if let Some(p) = target {
+                let lattice = d == d.round();
+                if let (Some(p), false) = (target, lattice) {
                     let aim = p - o;
                     for a in 0..3 {
                         if d[a] != 0.0 && aim[a] != 0.0 {
@@ -293,5 +300,64 @@ fn axis_parallel_rays_with_negative_zero_from_a_cell_corner() {
     ] {
         let ray = Ray::from_origin(Vec3::new(1.0, 2.0, 1.0), dir);
         check(&AmanatidesWoo, ray, b).unwrap();
+    }
+}
+
+/// A walk started at a sub-box's entry (a macro-cell, for the cell-based renderer) reports
+/// bit for bit the spans of positive length that the walk of the whole box reports inside
+/// the sub-box, also for eyes thousands of voxels away.
+#[test]
+fn a_walk_of_a_sub_box_reproduces_the_whole_walk_bit_for_bit() {
+    let whole = CellBox::new([0; 3], [16, 16, 16]);
+    let case = (
+        ray_and_box(),
+        prop::array::uniform3(0u32..12),
+        prop::array::uniform3(1u32..5),
+    );
+    let mut runner = TestRunner::new(config(4000));
+    let result = runner.run(&case, |((ray, _), lo, n)| {
+        let sub = CellBox::new(lo, [lo[0] + n[0], lo[1] + n[1], lo[2] + n[2]]);
+        let positive = |s: &CellSpan| s.t_exit > s.t_enter;
+        let global: Vec<CellSpan> = AmanatidesWoo
+            .walk(ray, whole)
+            .filter(|s| positive(s) && sub.contains(s.cell))
+            .collect();
+        let local: Vec<CellSpan> = AmanatidesWoo.walk(ray, sub).filter(positive).collect();
+        prop_assert_eq!(local, global);
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+}
+
+#[test]
+fn regression_far_eye_starts_a_sub_box_walk_in_the_right_cell() {
+    // Found in review (100 000 rays against every 4^3 macro-cell of a 16^3 box): with the
+    // origin ~1000 voxels away, floor(ray.at(t0)) started the macro-cell's walk one cell late
+    // on a non-entry axis, dropping a sliver ([5, 14, 4] and [3, 4, 4]) the whole walk reports.
+    let cases = [
+        (
+            [-688.29034, -534.0622, -430.6496],
+            [0.70409435, 0.55673844, 0.44078723],
+            [4, 12, 4],
+        ),
+        (
+            [1246.4625, -36.62982, -1114.331],
+            [-0.7427421, 0.024361972, 0.66913426],
+            [0, 4, 4],
+        ),
+    ];
+    let whole = CellBox::new([0; 3], [16, 16, 16]);
+    for (o, d, lo) in cases {
+        let ray = Ray::from_origin(Vec3::from(o), Vec3::from(d));
+        let sub = CellBox::new(lo, [lo[0] + 4, lo[1] + 4, lo[2] + 4]);
+        let positive = |s: &CellSpan| s.t_exit > s.t_enter;
+        let global: Vec<_> = AmanatidesWoo
+            .walk(ray, whole)
+            .filter(|s| positive(s) && sub.contains(s.cell))
+            .collect();
+        let local: Vec<_> = AmanatidesWoo.walk(ray, sub).filter(positive).collect();
+        assert_eq!(local, global, "sub-box at {lo:?}");
     }
 }

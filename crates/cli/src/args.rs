@@ -2,7 +2,7 @@
 //! names the value; clap adds the flag.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use firsthit_core::{MAX_FOV_DEGREES, MAX_IMAGE_SIDE, glam::DVec3};
+use firsthit_core::{MAX_FOV_DEGREES, MAX_IMAGE_SIDE, MAX_PIXELS, glam::DVec3};
 use firsthit_pipeline::{IntersectionKind, RendererKind};
 use std::{path::PathBuf, process::ExitCode};
 
@@ -75,10 +75,12 @@ pub struct RenderArgs {
     /// Point the eye looks at, in world mm. Needs --eye.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
     pub look_at: Option<DVec3>,
-    /// Upward direction of the image [default: 0,0,1, superior].
+    /// Upward direction of the image [default: 0,0,1, superior; 0,-1,0, anterior, in the
+    /// built-in angioscopy view].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
     pub up: Option<DVec3>,
-    /// Vertical field of view in degrees, up to 170 [default: 30; angioscopy 90].
+    /// Vertical field of view in degrees, up to 170 [default: 30; 90 in the built-in
+    /// angioscopy view, i.e. --demo angioscopy without --eye].
     #[arg(long, value_name = "DEG", value_parser = parse_fov)]
     pub fov: Option<f64>,
     /// Image size in pixels.
@@ -103,6 +105,23 @@ pub struct RenderArgs {
     /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.
     #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_color)]
     pub colors: Vec<[f32; 3]>,
+}
+
+/// An error in what the user typed (as opposed to a failure while working): exit code 2.
+#[derive(Debug)]
+pub struct Usage(pub String);
+
+impl std::fmt::Display for Usage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Usage {}
+
+/// Wraps a message as a [`Usage`] error.
+pub fn usage(message: impl ToString) -> anyhow::Error {
+    Usage(message.to_string()).into()
 }
 
 pub fn parse_iso(s: &str) -> Result<f32, String> {
@@ -158,12 +177,17 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
             "{s:?}: each side must be 1..={MAX_IMAGE_SIDE} pixels"
         )),
     };
-    Ok((side(w)?, side(h)?))
+    let (w, h) = (side(w)?, side(h)?);
+    if u64::from(w) * u64::from(h) > MAX_PIXELS {
+        return Err(format!("{s:?}: at most {MAX_PIXELS} pixels in all"));
+    }
+    Ok((w, h))
 }
 
 pub fn parse_color(s: &str) -> Result<[f32; 3], String> {
     let hex = s.trim().trim_start_matches('#');
-    let n = u32::from_str_radix(hex, 16).ok().filter(|_| hex.len() == 6);
+    let digits = hex.len() == 6 && hex.bytes().all(|b| b.is_ascii_hexdigit());
+    let n = u32::from_str_radix(hex, 16).ok().filter(|_| digits);
     let n = n.ok_or_else(|| format!("{s:?} is not RRGGBB"))?;
     let c = |shift: u32| ((n >> shift) & 0xFF) as f32 / 255.0;
     // Given as sRGB; shading works in linear light.

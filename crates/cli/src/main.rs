@@ -21,7 +21,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            // 2 for a mistake in the arguments, as clap uses; 1 for a failure while working.
+            if e.downcast_ref::<args::Usage>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
@@ -31,7 +36,7 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
-        .map_err(|e| anyhow::anyhow!("--threads {threads}: {e}"))?;
+        .map_err(|e| args::usage(format!("--threads {threads}: {e}")))?;
     match cli.command {
         args::Command::Render(r) => render::run(&r),
     }

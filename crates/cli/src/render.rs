@@ -1,7 +1,8 @@
 //! `firsthit render`.
 
+use crate::args::usage;
 use crate::args::{Demo, RenderArgs};
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
 use firsthit_pipeline::{Choice, Palette, Progress, depth, render, shade};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -22,13 +23,15 @@ impl Progress for Bar {
 
 pub fn run(args: &RenderArgs) -> Result<()> {
     if let Some(input) = &args.input {
-        bail!(
+        return Err(usage(format!(
             "{}: reading volume files is not supported yet (the io crate will add DICOM, NIfTI, NRRD and raw); use --demo chest or --demo angioscopy",
             input.display()
-        );
+        )));
     }
     let Some(demo) = args.demo else {
-        bail!("nothing to render: give a volume file or --demo chest|angioscopy");
+        return Err(usage(
+            "nothing to render: give a volume file or --demo chest|angioscopy",
+        ));
     };
 
     // Validate everything the user typed before spending time on the volume.
@@ -38,22 +41,16 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (true, Demo::Chest) => vec![200.0],
         (true, Demo::Angioscopy) => layout.angioscopy_iso.to_vec(),
     };
-    let iso = IsoSet::new(&iso_values).context("--iso")?;
+    let iso = IsoSet::new(&iso_values).map_err(|e| usage(format!("--iso: {e}")))?;
     let (w, h) = args.size;
     let explicit = match (args.eye, args.look_at) {
         (Some(eye), Some(look_at)) => {
             let up = args.up.unwrap_or(DVec3::Z);
-            Some(Camera::new(
-                eye,
-                look_at,
-                up,
-                args.fov.unwrap_or(FOV_OUTSIDE),
-                w,
-                h,
-            )?)
+            let fov = args.fov.unwrap_or(FOV_OUTSIDE);
+            Some(Camera::new(eye, look_at, up, fov, w, h).map_err(usage)?)
         }
-        (Some(_), None) => bail!("--eye needs --look-at"),
-        (None, Some(_)) => bail!("--look-at needs --eye"),
+        (Some(_), None) => return Err(usage("--eye needs --look-at")),
+        (None, Some(_)) => return Err(usage("--look-at needs --eye")),
         (None, None) => None,
     };
 
@@ -73,7 +70,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.fov.unwrap_or(FOV_ANGIOSCOPY),
             w,
             h,
-        )?,
+        )
+        .map_err(usage)?,
         None => front_view(&volume, args.fov.unwrap_or(FOV_OUTSIDE), args.up, w, h)?,
     };
 
@@ -192,5 +190,5 @@ fn front_view(volume: &AnyVolume, fov: f64, up: Option<DVec3>, w: u32, h: u32) -
     let tan_x = tan_y * f64::from(w) / f64::from(h);
     let distance = (half.z / tan_y).max(half.x / tan_x) * 1.04 + half.y;
     let eye = centre - DVec3::Y * distance;
-    Ok(Camera::new(eye, centre, up.unwrap_or(DVec3::Z), fov, w, h)?)
+    Camera::new(eye, centre, up.unwrap_or(DVec3::Z), fov, w, h).map_err(usage)
 }

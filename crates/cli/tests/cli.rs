@@ -19,14 +19,15 @@ fn scratch(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-/// Runs `args`, expects failure with exactly one stderr line containing every `needle`.
-fn check_error(args: &[&str], needles: &[&str]) {
+/// Runs `args`, expects exit code `code` (2: bad arguments, 1: a failure while working) and
+/// exactly one stderr line containing every `needle`.
+fn check_exit(code: i32, args: &[&str], needles: &[&str]) {
     let out = firsthit(args);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{args:?} succeeded");
-    assert!(
-        out.status.code().is_some_and(|c| c != 0 && c != 101),
-        "{args:?}: exit {:?} (101 is a panic)",
+    assert_eq!(
+        out.status.code(),
+        Some(code),
+        "{args:?}: exit {:?} (101 is a panic): {stderr}",
         out.status
     );
     assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
@@ -40,6 +41,10 @@ fn check_error(args: &[&str], needles: &[&str]) {
     for n in needles {
         assert!(lines[0].contains(n), "{args:?}: {:?} lacks {n:?}", lines[0]);
     }
+}
+
+fn check_error(args: &[&str], needles: &[&str]) {
+    check_exit(2, args, needles);
 }
 
 #[test]
@@ -139,8 +144,39 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["scan.nii", "not supported yet"],
     );
     check_error(&["render", "-o", o], &["--demo"]);
-    check_error(&["render", "--demo", "chest"], &["--output"]);
     check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--size",
+            "16384x16384",
+            "-o",
+            o,
+        ],
+        &["16384x16384", "pixels in all"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--color", "+12345", "-o", o],
+        &["+12345"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "1e300,0,0",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            o,
+        ],
+        &["eye", "farther"],
+    );
+    check_error(&["render", "--demo", "chest"], &["--output"]);
+    check_exit(
+        1,
         &[
             "render",
             "--demo",

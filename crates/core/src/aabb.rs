@@ -28,8 +28,10 @@ impl Aabb {
     ///
     /// Plane crossings are computed as `(plane - origin) * (1 / dir)`, the same expression the
     /// voxel walk uses, so a box's entry parameter equals the walk's parameter for the same
-    /// plane to the bit. A zero direction component (either sign) makes that slab all or
-    /// nothing, decided by the origin alone.
+    /// plane to the bit. A direction component whose inverse is infinite (zero of either sign,
+    /// or subnormal) makes that slab all or nothing, decided by the origin alone and
+    /// half-open (`min <= o < max`): a ray lying in a face shared by two boxes (or cells)
+    /// belongs to the upper one only, and one lying in a box's upper face misses it.
     #[inline]
     pub fn clip(&self, ray: &Ray) -> Option<(f32, f32)> {
         self.clip_with_axis(ray).map(|(t0, t1, _)| (t0, t1))
@@ -45,13 +47,16 @@ impl Aabb {
         for a in 0..3 {
             let o = ray.origin[a];
             let d = ray.dir[a];
-            if d == 0.0 {
-                if o < self.min[a] || o > self.max[a] {
+            let inv = 1.0 / d;
+            // Zero (of either sign) or so small that its inverse overflows: parallel to the
+            // slab, in it or not by the origin alone (a subnormal drift is below f32 anyway).
+            // Half-open, so a ray lying in a face two boxes share is in exactly one of them.
+            if !inv.is_finite() {
+                if o < self.min[a] || o >= self.max[a] {
                     return None;
                 }
                 continue;
             }
-            let inv = 1.0 / d;
             let ta = (self.min[a] - o) * inv;
             let tb = (self.max[a] - o) * inv;
             let (near, far) = if ta <= tb { (ta, tb) } else { (tb, ta) };
@@ -87,6 +92,13 @@ mod tests {
         assert_eq!(unit().clip(&r), Some((1.0, 2.0)));
         let outside = Ray::from_origin(Vec3::new(1.5, -1.0, 0.5), Vec3::new(-0.0, 1.0, 0.0));
         assert_eq!(unit().clip(&outside), None);
+    }
+
+    #[test]
+    fn subnormal_component_is_parallel() {
+        // Regression (review): 1 / 1e-40 overflows, and 0 * inf made the slab NaN.
+        let r = Ray::from_origin(Vec3::new(0.0, -1.0, 0.5), Vec3::new(1e-40, 1.0, 0.0));
+        assert_eq!(unit().clip(&r), Some((1.0, 2.0)));
     }
 
     #[test]

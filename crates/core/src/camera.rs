@@ -5,6 +5,9 @@ use glam::DVec3;
 pub const MAX_FOV_DEGREES: f64 = 170.0;
 /// The longest image side accepted, in pixels.
 pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// The most pixels an image may have (64 Mi, e.g. 8192 x 8192): a frame's buffers then stay
+/// under about 2.5 GB.
+pub const MAX_PIXELS: u64 = 1 << 26;
 /// How far from the world origin, in mm, the eye and look-at point may be (10 km): beyond
 /// that single-precision rays lose all meaning.
 pub const MAX_CAMERA_DISTANCE: f64 = 1e7;
@@ -69,17 +72,26 @@ impl Camera {
                 format!("{},{},{} is not finite", up.x, up.y, up.z),
             ));
         }
-        let up_hint = up;
+        // Scaled by its largest component, so a huge but finite vector does not overflow.
+        let up_hint = up / up.abs().max_element().max(f64::MIN_POSITIVE);
         if !(fov_y_degrees > 0.0 && fov_y_degrees <= MAX_FOV_DEGREES) {
             return Err(camera_error(
                 "fov",
                 format!("{fov_y_degrees} is not in (0, {MAX_FOV_DEGREES}] degrees"),
             ));
         }
-        if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        let pixels = u64::from(width) * u64::from(height);
+        if width == 0
+            || height == 0
+            || width > MAX_IMAGE_SIDE
+            || height > MAX_IMAGE_SIDE
+            || pixels > MAX_PIXELS
+        {
             return Err(camera_error(
                 "size",
-                format!("{width}x{height} is not within 1..={MAX_IMAGE_SIDE} pixels per side"),
+                format!(
+                    "{width}x{height} is not within 1..={MAX_IMAGE_SIDE} pixels per side and {MAX_PIXELS} in all"
+                ),
             ));
         }
         let view = look_at - eye;
@@ -149,8 +161,9 @@ impl Camera {
         self.height
     }
 
-    /// The image-plane offsets `(a, b)` of pixel centre `(x, y)`: the unnormalised world
-    /// direction through it is `forward + a * right + b * up`.
+    /// The image-plane offsets `(a, b)` of the centre of pixel `(x, y)` (column and row
+    /// index; the centre is at `x + 0.5, y + 0.5`): the unnormalised world direction through
+    /// it is `forward + a * right + b * up`.
     #[inline]
     pub fn plane_offsets(&self, x: f64, y: f64) -> (f64, f64) {
         let tan_x = self.tan_half_fov_y * self.width as f64 / self.height as f64;
@@ -196,6 +209,18 @@ mod tests {
         assert!(Camera::new(DVec3::ZERO, DVec3::Y, DVec3::Z, f64::NAN, 8, 8).is_err());
         assert!(Camera::new(DVec3::ZERO, DVec3::Y, DVec3::Z, 171.0, 8, 8).is_err());
         assert!(Camera::new(DVec3::ZERO, DVec3::Y, DVec3::Z, 60.0, 0, 8).is_err());
+        assert!(Camera::new(DVec3::ZERO, DVec3::Y, DVec3::Z, 60.0, 16384, 16384).is_err());
+        assert!(
+            Camera::new(
+                DVec3::ZERO,
+                DVec3::Y,
+                DVec3::new(0.0, 1e200, 1e200),
+                60.0,
+                8,
+                8
+            )
+            .is_ok()
+        );
         assert!(Camera::new(DVec3::ZERO, DVec3::Y, DVec3::ZERO, 60.0, 8, 8).is_err());
         assert!(Camera::new(DVec3::NAN, DVec3::Y, DVec3::Z, 60.0, 8, 8).is_err());
         assert!(Camera::new(DVec3::splat(1e300), DVec3::Y, DVec3::Z, 60.0, 8, 8).is_err());

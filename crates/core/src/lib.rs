@@ -30,7 +30,7 @@ mod sample;
 mod volume;
 
 pub use aabb::Aabb;
-pub use camera::{Camera, MAX_CAMERA_DISTANCE, MAX_FOV_DEGREES, MAX_IMAGE_SIDE};
+pub use camera::{Camera, MAX_CAMERA_DISTANCE, MAX_FOV_DEGREES, MAX_IMAGE_SIDE, MAX_PIXELS};
 pub use error::Error;
 pub use glam;
 pub use hit::Hit;

@@ -105,11 +105,12 @@ impl Intersector for Fast {
         }
         let index = iso.boundary(class, c1);
         let theta = iso.values()[index];
-        // g < 0 on the class' side, g >= 0 beyond: then every bracket [a, b] has g(a) < 0 <= g(b).
+        // g < 0 inside the class, g >= 0 beyond it, so every bracket [a, b] keeps
+        // g(a) < 0 <= g(b). A value exactly on the threshold belongs to the class above: going
+        // up it is beyond (g = 0), going down it is still inside (g < 0).
         let sign = if c1 > class { 1.0 } else { -1.0 };
         let g = |v: f32| {
             let d = (v - theta) * sign;
-            // Going down, v == theta is beyond the class (it belongs to the class above).
             if sign < 0.0 && d == 0.0 {
                 -f32::MIN_POSITIVE
             } else {
@@ -122,22 +123,31 @@ impl Intersector for Fast {
         let mut s = a;
         let mut kept = 0i8; // +1: `a` kept last time, -1: `b` kept
         for n in 0..self.k {
-            s = (a + (b - a) * (ga / (ga - gb))).clamp(a, b);
+            let ratio = ga / (ga - gb);
+            // In [0, 1] while the bracket holds; a residual halved to zero makes it NaN, and
+            // then the bracket is as tight as f32 allows.
+            if !(0.0..=1.0).contains(&ratio) {
+                break;
+            }
+            s = (a + (b - a) * ratio).clamp(a, b);
             if n + 1 == self.k {
                 break;
             }
             let gs = g(seg.value(s));
+            if gs == 0.0 {
+                break; // exactly on the threshold: the crossing itself
+            }
             if gs < 0.0 {
                 a = s;
                 ga = gs;
-                if kept == -1 && n >= 1 {
+                if kept == -1 {
                     gb *= 0.5;
                 }
                 kept = -1;
             } else {
                 b = s;
                 gb = gs;
-                if kept == 1 && n >= 1 {
+                if kept == 1 {
                     ga *= 0.5;
                 }
                 kept = 1;
@@ -182,6 +192,31 @@ mod tests {
         let hit = Fast::default().first_crossing(&seg, &iso, 1).unwrap();
         assert_eq!(hit.iso, 0);
         assert!((seg.point(hit.s).x - 0.25).abs() < 1e-6);
+    }
+
+    #[test]
+    fn many_interpolations_never_break_the_bracket() {
+        // Regression (review): with an interpolation landing exactly on the root, Illinois
+        // halving drove a residual to -0.0, the ratio to NaN, and clamp panicked.
+        let iso = IsoSet::new(&[0.25]).unwrap();
+        let seg = Segment {
+            corners: ramp_x(),
+            entry: Vec3::new(0.0, 0.5, 0.5),
+            exit: Vec3::new(1.0, 0.5, 0.5),
+        };
+        for k in [3, 64, 160, 200, 255] {
+            let hit = Fast::new(k).first_crossing(&seg, &iso, 0).unwrap();
+            assert!((hit.s - 0.25).abs() < 1e-6, "k = {k}: s = {}", hit.s);
+        }
+        let zero = IsoSet::new(&[0.0]).unwrap();
+        let tiny = Segment {
+            corners: [-1e-30, 1.0, -1e-30, 1.0, -1e-30, 1.0, -1e-30, 1.0],
+            ..seg
+        };
+        for k in [64, 255] {
+            let hit = Fast::new(k).first_crossing(&tiny, &zero, 0).unwrap();
+            assert!((0.0..=1e-6).contains(&hit.s), "k = {k}: s = {}", hit.s);
+        }
     }
 
     #[test]

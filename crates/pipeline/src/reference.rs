@@ -39,8 +39,15 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
     ) -> (Option<Hit>, u64) {
         let cells = CellBox::of_volume(volume.dims());
         let mut steps = 0u64;
+        let mut first = true;
         for span in self.walk.walk(ray, cells) {
             steps += 1;
+            // A zero-length span only touches its cell at an edge or a corner, a point the
+            // spans before and after it evaluate anyway: it can hold no crossing of its own.
+            if span.t_exit <= span.t_enter {
+                continue;
+            }
+            let entry_span = std::mem::replace(&mut first, false);
             let corners = volume.cell_corners(span.cell);
             let (lo, hi) = corners
                 .iter()
@@ -67,7 +74,7 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
             let t = span.t_enter + x.s * (span.t_exit - span.t_enter);
             // A cap: the ray came from outside and the border value is already beyond. The
             // face's normal is its index axis, mapped to the world like a gradient.
-            let cap_axis = if steps == 1 && x.s == 0.0 {
+            let cap_axis = if entry_span && x.s == 0.0 {
                 cells.aabb().clip_with_axis(&ray).and_then(|c| c.2)
             } else {
                 None

@@ -82,7 +82,8 @@ pub trait Traversal {
     /// inside it), each starts where the previous ends, the last ends where the ray leaves.
     ///
     /// A ray lying in a cell face (zero direction component, integer coordinate) belongs to
-    /// the cell on the face's upper side, or to the last cell at the box's upper face. A ray
+    /// the cell on the face's upper side; lying in the box's upper face, it misses the box
+    /// (the slab test is half-open there), so boxes that tile space agree on every face. A ray
     /// through an edge or a corner may report the cells it merely touches as zero-length spans.
     fn walk(&self, ray: Ray, cells: CellBox) -> Self::Walk;
 }
@@ -137,33 +138,59 @@ impl Walk {
         let p = ray.at(t0);
         for a in 0..3 {
             let d = ray.dir[a];
-            // `-0.0 > 0.0` and `-0.0 < 0.0` are both false: a negative zero is parallel too.
-            let step = if d > 0.0 {
-                1
-            } else if d < 0.0 {
-                -1
-            } else {
+            let inv = 1.0 / d;
+            // Zero of either sign, or so small its inverse overflows: parallel, as in the
+            // slab test (`Aabb::clip`).
+            let step = if !inv.is_finite() {
                 0
+            } else if d > 0.0 {
+                1
+            } else {
+                -1
             };
-            let mut c = p[a].floor();
-            // Exactly on a cell plane and moving down: the ray is in the cell below.
-            if step < 0 && p[a] == c {
-                c -= 1.0;
-            }
-            let c = (c as i32).clamp(lo[a], hi[a] - 1);
             walk.step[a] = step;
-            walk.cell[a] = c;
+            walk.inv_dir[a] = if step == 0 { 0.0 } else { inv };
+            walk.cell[a] = (p[a].floor() as i32).clamp(lo[a], hi[a] - 1);
             if step != 0 {
-                walk.inv_dir[a] = 1.0 / d;
+                walk.settle(a, t0);
             }
-        }
-        for a in 0..3 {
             walk.t_next[a] = walk.crossing(a);
         }
         walk.t = t0;
         walk.t_end = t1;
         walk.done = false;
         walk
+    }
+
+    /// Moves the guessed start cell on axis `a` to the one the ray is in just after `t0`,
+    /// decided by the same plane crossings the walk steps by: the cell whose exit crossing
+    /// is the first one after `t0`. A guess from `floor(ray.at(t0))` alone can be a cell off
+    /// when the origin is far away, which would make a walk started here differ from the
+    /// walk of an enclosing box.
+    fn settle(&mut self, a: usize, t0: f32) {
+        let (lo, hi) = (self.lo[a], self.hi[a] - 1);
+        // Step back while the previous cell is still left only after t0 ...
+        loop {
+            let c = self.cell[a];
+            let prev = c - self.step[a];
+            if !(lo..=hi).contains(&prev) {
+                break;
+            }
+            self.cell[a] = prev;
+            if self.crossing(a) > t0 {
+                continue;
+            }
+            self.cell[a] = c;
+            break;
+        }
+        // ... and forward while the current cell is already left by t0.
+        while self.crossing(a) <= t0 {
+            let next = self.cell[a] + self.step[a];
+            if !(lo..=hi).contains(&next) {
+                break;
+            }
+            self.cell[a] = next;
+        }
     }
 
     /// The parameter at which the ray leaves the current cell through its face on axis `a`.
