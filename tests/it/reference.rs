@@ -75,34 +75,86 @@ fn sphere_truth(eye: DVec3, dir: DVec3, centre: DVec3, radius: f64) -> Truth {
     }
 }
 
-/// Per-pixel comparison of a frame with the analytic sphere and with the true crossing of
-/// the trilinear field. Returns (depth errors in voxels, mask mismatches outside the grazing
-/// band, grazing pixels).
+/// A pinhole camera written down independently of `firsthit_core::Camera`: the oracle's
+/// rays come from here, so a mistake in the renderer's camera (aspect, basis, pixel
+/// centres) shows up as a mismatch.
+#[derive(Debug, Clone, Copy)]
+struct Pinhole {
+    eye: DVec3,
+    look_at: DVec3,
+    up: DVec3,
+    fov: f64,
+    width: u32,
+    height: u32,
+}
+
+impl Pinhole {
+    fn camera(&self) -> Option<Camera> {
+        Camera::new(
+            self.eye,
+            self.look_at,
+            self.up,
+            self.fov,
+            self.width,
+            self.height,
+        )
+        .ok()
+    }
+
+    /// The unit world direction through the centre of pixel (x, y), row 0 at the top.
+    fn dir(&self, x: u32, y: u32) -> DVec3 {
+        let f = (self.look_at - self.eye).normalize();
+        let r = f.cross(self.up).normalize();
+        let u = r.cross(f);
+        let half_h = (self.fov.to_radians() / 2.0).tan();
+        let half_w = half_h * f64::from(self.width) / f64::from(self.height);
+        let sx = ((f64::from(x) + 0.5) / f64::from(self.width) * 2.0 - 1.0) * half_w;
+        let sy = (1.0 - (f64::from(y) + 0.5) / f64::from(self.height) * 2.0) * half_h;
+        (f + r * sx + u * sy).normalize()
+    }
+}
+
+/// How a frame compares with the analytic sphere and the true crossing of the trilinear
+/// field, pixel by pixel.
+#[derive(Debug, Default)]
+struct SphereReport {
+    /// Depth errors against the trilinear field's first crossing, in voxels (smallest spacing).
+    errors: Vec<f64>,
+    /// Angles in degrees between rendered normals and the sphere's, at the hit points.
+    normal_degrees: Vec<f64>,
+    /// Mask disagreements outside the grazing band.
+    mismatches: Vec<String>,
+    /// Pixels whose ray passes within the grazing band of the silhouette (not compared).
+    grazing: usize,
+}
+
 fn compare_with_sphere(
     v: &Volume<f32>,
     frame: &Frame,
-    cam: &Camera,
+    pin: &Pinhole,
     centre: DVec3,
     radius: f64,
     band: f64,
-) -> (Vec<f64>, Vec<String>, usize) {
+) -> SphereReport {
     let w2v = v.world_to_voxel();
     let voxel = v.spacing().min_element();
-    let mut errors = Vec::new();
-    let mut mismatches = Vec::new();
-    let mut grazing = 0;
-    for y in 0..cam.height() {
-        for x in 0..cam.width() {
-            let dir = cam.pixel_dir(x, y);
-            let truth = sphere_truth(cam.eye(), dir, centre, radius);
+    let mut out = SphereReport::default();
+    assert_eq!(
+        (frame.hits.width(), frame.hits.height()),
+        (pin.width, pin.height)
+    );
+    for y in 0..pin.height {
+        for x in 0..pin.width {
+            let dir = pin.dir(x, y);
+            let truth = sphere_truth(pin.eye, dir, centre, radius);
             let hit: Option<&Hit> = frame.hits.get(x, y).as_ref();
             if (truth.miss_distance - radius).abs() < band {
-                grazing += 1;
+                out.grazing += 1;
                 continue;
             }
             let Some(ts) = truth.t_sphere else {
                 if let Some(h) = hit {
-                    mismatches.push(format!(
+                    out.mismatches.push(format!(
                         "pixel {x},{y}: hit at {} but the ray misses the sphere",
                         h.t
                     ));
@@ -110,41 +162,55 @@ fn compare_with_sphere(
                 continue;
             };
             // The true crossing of the trilinear field, near the sphere's.
-            let f = |t: f64| sample64(v, w2v.transform_point3(cam.eye() + dir * t));
+            let f = |t: f64| sample64(v, w2v.transform_point3(pin.eye + dir * t));
             let rs = roots(f, (ts - 2.0 * voxel).max(0.0), ts + 2.0 * voxel, 800);
             let (Some(h), Some(&t_true)) = (hit, rs.first()) else {
-                mismatches.push(format!(
+                out.mismatches.push(format!(
                     "pixel {x},{y}: sphere at {ts}, render {:?}, trilinear roots {rs:?}",
                     hit.map(|h| h.t)
                 ));
                 continue;
             };
-            errors.push((f64::from(h.t) - t_true).abs() / voxel);
+            out.errors.push((f64::from(h.t) - t_true).abs() / voxel);
+            // The sphere's normal at the hit, facing the viewer.
+            let radial = (pin.eye + dir * f64::from(h.t) - centre).normalize();
+            let facing = if radial.dot(dir) > 0.0 {
+                -radial
+            } else {
+                radial
+            };
+            let cos = h.normal.as_dvec3().dot(facing).clamp(-1.0, 1.0);
+            out.normal_degrees.push(cos.acos().to_degrees());
         }
     }
-    (errors, mismatches, grazing)
+    out
 }
 
-fn views(centre: DVec3) -> Vec<(&'static str, Camera)> {
-    let cam = |eye: DVec3, up: DVec3, fov| {
-        Camera::new(eye, centre, up, fov, 160, 160).unwrap_or_else(|e| panic!("{e}"))
+fn views(centre: DVec3) -> Vec<(&'static str, Pinhole)> {
+    let pin = |offset: DVec3, up: DVec3, fov, width, height| Pinhole {
+        eye: centre + offset,
+        look_at: centre,
+        up,
+        fov,
+        width,
+        height,
     };
     vec![
         (
-            "front",
-            cam(centre + DVec3::new(0.0, -90.0, 0.0), DVec3::Z, 40.0),
+            "front, 160x96",
+            pin(DVec3::new(0.0, -90.0, 0.0), DVec3::Z, 40.0, 160, 96),
         ),
         (
-            "oblique",
-            cam(centre + DVec3::new(51.0, -47.0, 38.0), DVec3::Z, 45.0),
+            "oblique, 96x160",
+            pin(DVec3::new(51.0, -47.0, 38.0), DVec3::Z, 45.0, 96, 160),
         ),
         (
             "axis-parallel down z",
-            cam(centre + DVec3::new(0.0, 0.0, 95.0), DVec3::Y, 40.0),
+            pin(DVec3::new(0.0, 0.0, 95.0), DVec3::Y, 40.0, 128, 128),
         ),
         (
             "wide 170 degrees, close",
-            cam(centre + DVec3::new(-14.0, -15.0, 5.0), DVec3::Z, 170.0),
+            pin(DVec3::new(-14.0, -15.0, 5.0), DVec3::Z, 170.0, 200, 120),
         ),
     ]
 }
@@ -155,32 +221,41 @@ fn reference_depth_on_the_sphere_is_within_a_fiftieth_of_a_voxel() {
     let radius = 20.0;
     let v = analytic::sphere([64, 64, 64], centre, radius);
     let mut all = Vec::new();
-    for (name, cam) in views(centre.as_dvec3()) {
-        let frame = render(&reference(), &v, &[0.0], &cam);
-        let (mut e, mismatches, grazing) =
-            compare_with_sphere(&v, &frame, &cam, centre.as_dvec3(), f64::from(radius), 0.1);
+    let mut angles = Vec::new();
+    for (name, pin) in views(centre.as_dvec3()) {
+        let frame = render(&reference(), &v, &[0.0], &pin.camera().unwrap());
+        let mut r =
+            compare_with_sphere(&v, &frame, &pin, centre.as_dvec3(), f64::from(radius), 0.1);
+        let n = r.mismatches.len();
         assert!(
-            mismatches.is_empty(),
-            "{name}: {} mask mismatches, e.g. {:?}",
-            mismatches.len(),
-            &mismatches[..3.min(mismatches.len())]
+            n == 0,
+            "{name}: {n} mask mismatches, e.g. {:?}",
+            &r.mismatches[..3.min(n)]
         );
         eprintln!(
-            "sphere {name}: {} hit pixels, {grazing} grazing, depth error median {:.1e}, p99 {:.1e}, max {:.1e} voxel",
-            e.len(),
-            quantile(&mut e, 0.5),
-            quantile(&mut e, 0.99),
-            quantile(&mut e, 1.0)
+            "sphere {name}: {} hit pixels, {} grazing, depth error median {:.1e}, p99 {:.1e}, max {:.1e} voxel; normal error p99 {:.2} deg",
+            r.errors.len(),
+            r.grazing,
+            quantile(&mut r.errors, 0.5),
+            quantile(&mut r.errors, 0.99),
+            quantile(&mut r.errors, 1.0),
+            quantile(&mut r.normal_degrees, 0.99),
         );
-        all.extend(e);
+        all.extend(r.errors);
+        angles.extend(r.normal_degrees);
     }
     let (median, p99) = (quantile(&mut all, 0.5), quantile(&mut all, 0.99));
+    let worst_angle = quantile(&mut angles, 1.0);
     eprintln!(
-        "sphere, all views: {} pixels, median {median:.1e}, p99 {p99:.1e} voxel",
+        "sphere, all views: {} pixels, median {median:.1e}, p99 {p99:.1e} voxel, normals within {worst_angle:.2} deg",
         all.len()
     );
     assert!(median < 0.02, "median depth error {median} voxel");
     assert!(p99 < 0.1, "99th percentile depth error {p99} voxel");
+    assert!(
+        worst_angle < 0.5,
+        "a normal is {worst_angle} degrees off the sphere's"
+    );
 }
 
 #[test]
@@ -188,58 +263,72 @@ fn eye_inside_the_sphere_sees_its_inside() {
     let centre = Vec3::new(20.0, 21.0, 19.5);
     let v = analytic::sphere([41, 41, 41], centre, 15.0);
     let c = centre.as_dvec3();
-    let cam = Camera::new(
-        c + DVec3::new(3.0, -2.0, 1.0),
-        c + DVec3::new(3.0, 10.0, 1.0),
-        DVec3::Z,
-        120.0,
-        96,
-        96,
-    )
-    .unwrap();
-    let frame = render(&reference(), &v, &[0.0], &cam);
+    let pin = Pinhole {
+        eye: c + DVec3::new(3.0, -2.0, 1.0),
+        look_at: c + DVec3::new(3.0, 10.0, 1.0),
+        up: DVec3::Z,
+        fov: 120.0,
+        width: 96,
+        height: 64,
+    };
+    let frame = render(&reference(), &v, &[0.0], &pin.camera().unwrap());
     assert_eq!(
         frame.stats.pixels_hit,
-        96 * 96,
+        96 * 64,
         "every ray from inside must leave the sphere"
     );
-    let (mut e, mismatches, _) = compare_with_sphere(&v, &frame, &cam, c, 15.0, 0.1);
-    assert!(mismatches.is_empty(), "{mismatches:?}");
+    let mut r = compare_with_sphere(&v, &frame, &pin, c, 15.0, 0.1);
+    assert!(r.mismatches.is_empty(), "{:?}", r.mismatches);
     assert!(
-        quantile(&mut e, 0.5) < 0.02,
+        quantile(&mut r.errors, 0.5) < 0.02,
         "median {}",
-        quantile(&mut e, 0.5)
+        quantile(&mut r.errors, 0.5)
+    );
+    // From inside, the normal faces the eye: inwards.
+    assert!(
+        quantile(&mut r.normal_degrees, 1.0) < 2.0,
+        "normal off by {}",
+        quantile(&mut r.normal_degrees, 1.0)
     );
 }
 
 #[test]
-fn an_oblique_anisotropic_grid_gives_world_millimetre_depths() {
-    // Spacing 0.6 x 0.9 x 1.4 mm, rotated 25 degrees about an oblique axis, shifted.
+fn an_oblique_anisotropic_grid_gives_world_millimetre_depths_and_normals() {
+    // Spacing 0.6 x 0.9 x 1.4 mm, rotated 25 degrees about an oblique axis, shifted: depths
+    // must come out in world mm and normals must be mapped by the inverse-transposed affine.
     let m = DMat3::from_axis_angle(DVec3::new(0.3, -0.5, 0.8).normalize(), 25f64.to_radians())
         * DMat3::from_diagonal(DVec3::new(0.6, 0.9, 1.4));
     let affine = DAffine3::from_mat3_translation(m, DVec3::new(-20.0, 5.0, 3.0));
     let centre = affine.transform_point3(DVec3::new(30.0, 28.0, 20.0));
     let v = world_sphere([60, 56, 40], affine, centre, 14.0);
-    let cam = Camera::new(
-        centre + DVec3::new(10.0, -80.0, 15.0),
-        centre,
-        DVec3::Z,
-        30.0,
-        128,
-        128,
-    )
-    .unwrap();
-    let frame = render(&reference(), &v, &[0.0], &cam);
-    let (mut e, mismatches, _) = compare_with_sphere(&v, &frame, &cam, centre, 14.0, 0.15);
-    assert!(
-        mismatches.is_empty(),
-        "{} mismatches: {:?}",
-        mismatches.len(),
-        &mismatches[..3.min(mismatches.len())]
+    let pin = Pinhole {
+        eye: centre + DVec3::new(10.0, -80.0, 15.0),
+        look_at: centre,
+        up: DVec3::Z,
+        fov: 30.0,
+        width: 144,
+        height: 112,
+    };
+    let frame = render(&reference(), &v, &[0.0], &pin.camera().unwrap());
+    let mut r = compare_with_sphere(&v, &frame, &pin, centre, 14.0, 0.15);
+    let n = r.mismatches.len();
+    assert!(n == 0, "{n} mismatches: {:?}", &r.mismatches[..3.min(n)]);
+    let median = quantile(&mut r.errors, 0.5);
+    let worst_angle = quantile(&mut r.normal_degrees, 1.0);
+    eprintln!(
+        "oblique anisotropic sphere: {} pixels, depth median {median:.1e} voxel, normals within {worst_angle:.2} deg",
+        r.errors.len()
     );
-    let median = quantile(&mut e, 0.5);
     assert!(median < 0.02, "median {median} voxel");
-    assert!(e.len() > 2000, "the sphere covers only {} pixels", e.len());
+    assert!(
+        worst_angle < 1.0,
+        "a normal is {worst_angle} degrees off the sphere's"
+    );
+    assert!(
+        r.errors.len() > 2000,
+        "the sphere covers only {} pixels",
+        r.errors.len()
+    );
 }
 
 #[test]
@@ -255,7 +344,16 @@ fn two_thresholds_from_inside_hit_the_nearer_one_in_its_colour() {
         let h = h.unwrap_or_else(|| panic!("a ray from the centre escaped"));
         assert_eq!(h.iso, 1);
         assert!((h.t - 10.0).abs() < 0.05, "t = {}", h.t);
-        // The normal faces the eye: it points back along the ray, towards the centre.
+    }
+    // The normal faces the eye at the centre: it points back along the ray.
+    for (x, y) in [(0, 0), (16, 16), (31, 5)] {
+        let h = frame.hits.get(x, y).unwrap();
+        let back = -cam.pixel_dir(x, y).as_vec3();
+        assert!(
+            h.normal.dot(back) > 0.99,
+            "pixel {x},{y}: normal {} vs {back}",
+            h.normal
+        );
     }
 }
 
@@ -325,8 +423,9 @@ fn frames_are_identical_for_any_thread_count() {
     );
 }
 
-/// Random cameras around, inside and along the axes of a random sphere.
-fn camera_case() -> impl Strategy<Value = (Vec3, f32, Camera)> {
+/// Random cameras around, inside and along the axes of a random sphere, with random
+/// (also non-square) image sizes.
+fn camera_case() -> impl Strategy<Value = (Vec3, f32, Pinhole)> {
     let centre = prop::array::uniform3(18.0f32..22.0).prop_map(Vec3::from);
     let radius = 6.0f32..15.0;
     let placement = prop_oneof![
@@ -348,51 +447,65 @@ fn camera_case() -> impl Strategy<Value = (Vec3, f32, Camera)> {
         placement,
         10.0f64..=170.0,
         prop::array::uniform3(-1.0f64..1.0),
+        4u32..28,
+        4u32..28,
     )
-        .prop_filter_map("a valid camera", |(c, r, (offset, axis), fov, up)| {
-            let cd = c.as_dvec3();
-            let up = if axis {
-                if offset.z != 0.0 { DVec3::Y } else { DVec3::Z }
-            } else {
-                DVec3::from(up)
-            };
-            let look = if offset.length() < 5.0 {
-                cd + DVec3::new(0.3, 1.0, -0.2)
-            } else {
-                cd
-            };
-            Camera::new(cd + offset, look, up, fov, 20, 20)
-                .ok()
-                .map(|cam| (c, r, cam))
-        })
+        .prop_filter_map(
+            "a valid camera",
+            |(c, r, (offset, axis), fov, up, width, height)| {
+                let cd = c.as_dvec3();
+                let up = if axis {
+                    if offset.z != 0.0 { DVec3::Y } else { DVec3::Z }
+                } else {
+                    DVec3::from(up)
+                };
+                let look_at = if offset.length() < 5.0 {
+                    cd + DVec3::new(0.3, 1.0, -0.2)
+                } else {
+                    cd
+                };
+                let pin = Pinhole {
+                    eye: cd + offset,
+                    look_at,
+                    up,
+                    fov,
+                    width,
+                    height,
+                };
+                pin.camera().map(|_| (c, r, pin))
+            },
+        )
 }
 
 fn check_sphere_case<R: Renderer>(
     r: &R,
     c: Vec3,
     radius: f32,
-    cam: &Camera,
+    pin: &Pinhole,
 ) -> Result<(), TestCaseError> {
     let v = analytic::sphere([41, 41, 41], c, radius);
-    let frame = render(r, &v, &[0.0], cam);
-    let (e, mismatches, _) =
-        compare_with_sphere(&v, &frame, cam, c.as_dvec3(), f64::from(radius), 0.1);
+    let cam = pin.camera().ok_or_else(|| TestCaseError::fail("camera"))?;
+    let frame = render(r, &v, &[0.0], &cam);
+    let report = compare_with_sphere(&v, &frame, pin, c.as_dvec3(), f64::from(radius), 0.1);
+    let n = report.mismatches.len();
     prop_assert!(
-        mismatches.is_empty(),
-        "{} mask mismatches: {:?}",
-        mismatches.len(),
-        &mismatches[..2.min(mismatches.len())]
+        n == 0,
+        "{n} mask mismatches: {:?}",
+        &report.mismatches[..2.min(n)]
     );
-    let worst = e.iter().copied().fold(0.0, f64::max);
-    prop_assert!(worst < 0.5, "depth error {worst} voxel");
+    // Measured over 1000 cases: worst 1.3e-2 voxel, p99 2e-3.
+    let worst = report.errors.iter().copied().fold(0.0, f64::max);
+    prop_assert!(worst < 0.05, "depth error {worst} voxel");
+    let worst_angle = report.normal_degrees.iter().copied().fold(0.0, f64::max);
+    prop_assert!(worst_angle < 2.0, "normal {worst_angle} degrees off");
     Ok(())
 }
 
 fn run_sphere_property<R: Renderer>(r: &R, cases: u32) -> Result<(), String> {
     let mut runner = TestRunner::new(config(cases));
     runner
-        .run(&camera_case(), |(c, radius, cam)| {
-            check_sphere_case(r, c, radius, &cam)
+        .run(&camera_case(), |(c, radius, pin)| {
+            check_sphere_case(r, c, radius, &pin)
         })
         .map_err(|e| e.to_string())
 }
