@@ -6,7 +6,10 @@
 //! cell whose entry or exit value lies outside the start class. The renderer must hit in that
 //! cell, with the predicted threshold, and nowhere when the oracle predicts no hit.
 
-use firsthit_core::{Camera, IsoSet, Sample, Volume, glam::DVec3, glam::Vec3};
+use firsthit_core::{
+    Camera, IsoSet, Sample, Volume,
+    glam::{DAffine3, DMat3, DVec3, Vec3},
+};
 use firsthit_intersect::{Crossing, Fast, Intersector, Segment};
 use firsthit_phantom::analytic;
 use firsthit_pipeline::{NoProgress, Reference, Renderer, VoxelView};
@@ -50,13 +53,56 @@ fn scene() -> impl Strategy<Value = Scene> {
         iso: vec![iso],
     });
     let noise = (any::<u64>(), -0.6f32..0.0, 0.05f32..0.6, any::<bool>()).prop_map(
-        |(seed, lo, gap, two)| Scene {
+        move |(seed, lo, gap, two)| Scene {
             name: format!("noise seed {seed}"),
-            volume: analytic::noise([10, 10, 10], seed),
+            volume: analytic::noise([n, n, n], seed),
             iso: if two { vec![lo, lo + gap] } else { vec![lo] },
         },
     );
-    prop_oneof![shell, struts, saddle, noise]
+    let placed = prop_oneof![shell, struts, saddle, noise];
+    // Half the scenes sit on an anisotropic, rotated, sheared, shifted grid.
+    (placed, prop::option::of(affine())).prop_map(|(mut s, affine)| {
+        if let Some(a) = affine {
+            s.name = format!("{} on {a:?}", s.name);
+            let dims = s.volume.dims();
+            s.volume =
+                Volume::new(dims, s.volume.samples().to_vec(), a).unwrap_or_else(|e| panic!("{e}"));
+        }
+        s
+    })
+}
+
+fn affine() -> impl Strategy<Value = DAffine3> {
+    (
+        prop::array::uniform3(0.5f64..1.6),
+        prop::array::uniform3(-1.0f64..1.0),
+        0.0f64..3.0,
+        -0.2f64..0.2,
+        prop::array::uniform3(-50.0f64..50.0),
+    )
+        .prop_map(|(scale, axis, angle, shear, shift)| {
+            let rotation = DMat3::from_axis_angle(DVec3::from(axis).normalize_or(DVec3::Z), angle);
+            let mut m = rotation * DMat3::from_diagonal(DVec3::from(scale));
+            m.z_axis += m.x_axis * shear; // a gantry-tilt-like shear
+            DAffine3::from_mat3_translation(m, DVec3::from(shift))
+        })
+}
+
+/// A camera given in the scene's index space, placed in the world by its affine.
+fn in_world(cam: &Camera, volume: &Volume<f32>) -> Option<Camera> {
+    let a = volume.voxel_to_world();
+    let eye = a.transform_point3(cam.eye());
+    let look_at = a.transform_point3(cam.eye() + cam.forward());
+    let up = a.transform_vector3(cam.up());
+    Camera::new(
+        eye,
+        look_at,
+        up,
+        cam.fov_y_degrees(),
+        cam.width(),
+        cam.height(),
+    )
+    .ok()
 }
 
 fn camera(dims: usize) -> impl Strategy<Value = Camera> {
@@ -204,6 +250,7 @@ fn run<R: Renderer>(r: &R, cases: u32) -> Result<(), String> {
     let ambiguous = AtomicUsize::new(0);
     runner
         .run(&(scene(), camera(20)), |(s, cam)| {
+            let cam = in_world(&cam, &s.volume).ok_or_else(|| TestCaseError::reject("camera"))?;
             ambiguous.fetch_add(check(r, &s, &cam)?, Ordering::Relaxed);
             Ok(())
         })

@@ -24,35 +24,59 @@ fn cell_point() -> impl Strategy<Value = Vec3> {
     prop_oneof![inside, on_face]
 }
 
-/// A segment through a random trilinear cell and a threshold strictly between the values at
-/// its ends, so the fast method is asked to bracket a crossing.
-fn bracketed_case() -> impl Strategy<Value = (Segment, f32)> {
+/// A segment through a random trilinear cell, the thresholds, and the one the ray must
+/// cross: the segment's ends lie in different classes, so the fast method must bracket.
+#[derive(Debug, Clone)]
+struct Case {
+    seg: Segment,
+    iso: Vec<f32>,
+    /// The threshold the exit lies beyond.
+    theta: f32,
+}
+
+fn bracketed_case() -> impl Strategy<Value = Case> {
+    // How the thresholds sit: 0 strictly between the end values; 1 exactly on the entry
+    // value; 2 exactly on the exit value; 3 a second threshold on the entry's far side.
     (
         prop::array::uniform8(-1.0f32..1.0),
         cell_point(),
         cell_point(),
         0.02f32..0.98,
+        0u8..4,
+        0.1f32..3.0,
     )
-        .prop_filter_map("ends in different classes", |(corners, entry, exit, u)| {
-            let seg = Segment {
-                corners,
-                entry,
-                exit,
-            };
-            let (v0, v1) = (seg.value(0.0), seg.value(1.0));
-            ((v1 - v0).abs() > 1e-3 && (entry - exit).length() > 1e-3)
-                .then_some((seg, v0 + (v1 - v0) * u))
-        })
+        .prop_filter_map(
+            "ends in different classes",
+            |(corners, entry, exit, u, mode, w)| {
+                let seg = Segment {
+                    corners,
+                    entry,
+                    exit,
+                };
+                let (v0, v1) = (seg.value(0.0), seg.value(1.0));
+                if (v1 - v0).abs() <= 1e-3 || (entry - exit).length() <= 1e-3 {
+                    return None;
+                }
+                let between = v0 + (v1 - v0) * u;
+                let (theta, iso) = match mode {
+                    // On the entry value, the entry is in the class above: only a fall leaves it.
+                    1 if v1 < v0 => (v0, vec![v0]),
+                    // On the exit value, the exit is in the class above: only a rise reaches it.
+                    2 if v1 > v0 => (v1, vec![v1]),
+                    3 => (between, vec![between, v0 - (between - v0) * w]),
+                    _ => (between, vec![between]),
+                };
+                let set = IsoSet::new(&iso).ok()?;
+                (set.class(v0) != set.class(v1)).then_some(Case { seg, iso, theta })
+            },
+        )
 }
 
-/// Distance (in cells) from the fast method's answer to the nearest true crossing inside
-/// the segment, and the answer.
-fn error<I: Intersector>(
-    method: &I,
-    seg: &Segment,
-    theta: f32,
-) -> Result<(f64, Crossing), TestCaseError> {
-    let iso = IsoSet::new(&[theta]).map_err(|e| TestCaseError::fail(e.to_string()))?;
+/// How far (in cells) the method's answer is from the true crossings of the threshold it
+/// must cross: (to the nearest, to the first, how many there are).
+fn error<I: Intersector>(method: &I, case: &Case) -> Result<(f64, f64, usize), TestCaseError> {
+    let seg = &case.seg;
+    let iso = IsoSet::new(&case.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
     let class = iso.class(seg.value(0.0));
     let hit = method.first_crossing(seg, &iso, class).ok_or_else(|| {
         TestCaseError::fail("no crossing although the ends are in different classes")
@@ -62,40 +86,73 @@ fn error<I: Intersector>(
         "s = {} is off the segment",
         hit.s
     );
-    prop_assert_eq!(hit.iso, 0);
+    let index = iso
+        .values()
+        .iter()
+        .position(|&t| t == case.theta)
+        .ok_or_else(|| TestCaseError::fail("theta"))?;
+    prop_assert_eq!(usize::from(hit.iso), index, "crossed the wrong threshold");
     let (e, x) = (seg.entry.as_dvec3(), seg.exit.as_dvec3());
-    let f = |s: f64| trilinear64(&seg.corners, (e + (x - e) * s).to_array()) - f64::from(theta);
+    let theta = f64::from(case.theta);
+    // f >= 0 beyond the threshold (the class above holds the threshold itself).
+    let f = |s: f64| trilinear64(&seg.corners, (e + (x - e) * s).to_array()) - theta;
     let rs = roots(f, 0.0, 1.0, 4000);
+    // A threshold placed on an end value (in f32) crosses there: the f64 oracle may see it a
+    // rounding error to either side, so an end within 1e-6 of the threshold is a crossing.
+    let mut rs = rs;
+    if f(0.0).abs() < 1e-6 {
+        rs.insert(0, 0.0);
+    }
+    if f(1.0).abs() < 1e-6 {
+        rs.push(1.0);
+    }
     prop_assert!(!rs.is_empty(), "the oracle found no crossing");
     let len = (x - e).length();
+    let s = f64::from(hit.s);
     let nearest = rs
         .iter()
-        .map(|r| (r - f64::from(hit.s)).abs())
+        .map(|r| (r - s).abs())
         .fold(f64::INFINITY, f64::min);
-    Ok((nearest * len, hit))
+    Ok((nearest * len, (rs[0] - s).abs() * len, rs.len()))
 }
 
 /// The k-interpolation answer must be within this many cells of a true crossing.
 const LARGE_K: u8 = 32;
 const LARGE_K_TOLERANCE: f64 = 1e-3;
 
-fn run<I: Intersector>(
-    large: &I,
-    cases: u32,
-    errors: Option<&Mutex<[Vec<f64>; 3]>>,
-) -> Result<(), String> {
+#[derive(Default)]
+struct Tally {
+    /// Errors to the nearest crossing for k = 1, 2, 4.
+    by_k: [Vec<f64>; 3],
+    /// Segments with more than one crossing, and how many of those the large-k answer
+    /// converged to a later one than the first.
+    multiple: usize,
+    not_first: usize,
+}
+
+fn run<I: Intersector>(large: &I, cases: u32, tally: Option<&Mutex<Tally>>) -> Result<(), String> {
     let mut runner = TestRunner::new(config(cases));
     runner
-        .run(&bracketed_case(), |(seg, theta)| {
-            let (err, _) = error(large, &seg, theta)?;
+        .run(&bracketed_case(), |case| {
+            let (err, to_first, count) = error(large, &case)?;
             prop_assert!(
                 err < LARGE_K_TOLERANCE,
                 "error {err} cell with the large-k method"
             );
-            if let Some(errors) = errors {
-                let mut e = errors.lock().map_err(|_| TestCaseError::fail("poisoned"))?;
-                for (slot, k) in e.iter_mut().zip([1, 2, 4]) {
-                    slot.push(error(&Fast::new(k), &seg, theta)?.0);
+            // No number of interpolations breaks the bracket.
+            let (err255, _, _) = error(&Fast::new(255), &case)?;
+            prop_assert!(
+                err255 < LARGE_K_TOLERANCE,
+                "error {err255} cell with k = 255"
+            );
+            if let Some(tally) = tally {
+                let mut t = tally.lock().map_err(|_| TestCaseError::fail("poisoned"))?;
+                for (slot, k) in t.by_k.iter_mut().zip([1, 2, 4]) {
+                    slot.push(error(&Fast::new(k), &case)?.0);
+                }
+                if count > 1 {
+                    t.multiple += 1;
+                    t.not_first += usize::from(to_first > LARGE_K_TOLERANCE);
                 }
             }
             Ok(())
@@ -105,13 +162,14 @@ fn run<I: Intersector>(
 
 #[test]
 fn fast_intersection_error_shrinks_with_k_and_reaches_a_thousandth_of_a_cell() {
-    let errors = Mutex::new([Vec::new(), Vec::new(), Vec::new()]);
-    if let Err(e) = run(&Fast::new(LARGE_K), 4000, Some(&errors)) {
+    let cases = 4000;
+    let tally = Mutex::new(Tally::default());
+    if let Err(e) = run(&Fast::new(LARGE_K), cases, Some(&tally)) {
         panic!("{e}");
     }
-    let mut errors = errors.into_inner().unwrap_or_else(|e| e.into_inner());
+    let mut tally = tally.into_inner().unwrap_or_else(|e| e.into_inner());
     let mut rows = Vec::new();
-    for (k, e) in [1, 2, 4].iter().zip(errors.iter_mut()) {
+    for (k, e) in [1, 2, 4].iter().zip(tally.by_k.iter_mut()) {
         let (median, p99, max) = (quantile(e, 0.5), quantile(e, 0.99), quantile(e, 1.0));
         eprintln!(
             "fast k={k}: error median {median:.2e}, p99 {p99:.2e}, max {max:.2e} cell over {} segments",
@@ -119,6 +177,10 @@ fn fast_intersection_error_shrinks_with_k_and_reaches_a_thousandth_of_a_cell() {
         );
         rows.push((median, p99));
     }
+    eprintln!(
+        "fast k={LARGE_K}: every error < {LARGE_K_TOLERANCE} cell; {} of {cases} segments cross more than once, in {} of them the answer is a later crossing than the first",
+        tally.multiple, tally.not_first
+    );
     for w in rows.windows(2) {
         assert!(
             w[1].0 < w[0].0 && w[1].1 < w[0].1,
@@ -135,6 +197,21 @@ impl Intersector for NeverRefines {
     }
 }
 
+/// Answers whichever end of the segment lies closer in value to the threshold.
+struct NearestEnd;
+impl Intersector for NearestEnd {
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: u8) -> Option<Crossing> {
+        let c = Fast::default().first_crossing(seg, iso, class)?;
+        let theta = iso.values()[usize::from(c.iso)];
+        let s = if (seg.value(0.0) - theta).abs() < (seg.value(1.0) - theta).abs() {
+            0.0
+        } else {
+            1.0
+        };
+        Some(Crossing { s, ..c })
+    }
+}
+
 /// Measures the fraction from the wrong end of the segment.
 struct FromTheExit;
 impl Intersector for FromTheExit {
@@ -147,6 +224,10 @@ impl Intersector for FromTheExit {
 
 #[test]
 fn the_intersection_property_rejects_planted_bugs() {
+    assert!(
+        run(&NearestEnd, 1000, None).is_err(),
+        "a method answering the nearer end passed"
+    );
     assert!(
         run(&NeverRefines, 1000, None).is_err(),
         "an unrefined method passed"

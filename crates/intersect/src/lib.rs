@@ -8,7 +8,8 @@
 //!
 //! * [`Fast`]: values at the entry and the exit, then `k` linear interpolations (the paper's
 //!   method; `k = 2` by default). It sees a crossing only when the exit lies in another class
-//!   than the entry, so a surface the ray enters and leaves inside one cell is missed.
+//!   than the entry, so a surface the ray enters and leaves inside one cell is missed, and
+//!   where the interpolant crosses three times in a cell it may settle on a later crossing.
 
 #![deny(missing_docs)]
 

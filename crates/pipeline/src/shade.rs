@@ -24,6 +24,16 @@ impl Default for Palette {
     }
 }
 
+impl Palette {
+    /// The colour of threshold `iso`: the list cycled, light grey if it is empty.
+    pub fn surface(&self, iso: u8) -> [f32; 3] {
+        match self.surfaces.len() {
+            0 => [0.8; 3],
+            n => self.surfaces[usize::from(iso) % n],
+        }
+    }
+}
+
 /// Lights a frame with a head light: Lambert plus a small Blinn highlight, each threshold in
 /// its own colour. Normals already face the viewer.
 pub fn shade(hits: &Image<Option<Hit>>, camera: &Camera, palette: &Palette) -> Image<[u8; 3]> {
@@ -37,8 +47,7 @@ pub fn shade(hits: &Image<Option<Hit>>, camera: &Camera, palette: &Palette) -> I
                 let (x, y) = (i as u32 % w, i as u32 / w);
                 let to_eye = -camera.pixel_dir(x, y).as_vec3();
                 let lambert = hit.normal.dot(to_eye).max(0.0);
-                let base =
-                    Vec3::from(palette.surfaces[hit.iso as usize % palette.surfaces.len().max(1)]);
+                let base = Vec3::from(palette.surface(hit.iso));
                 let c = base * (0.10 + 0.90 * lambert) + Vec3::splat(0.25 * lambert.powi(40));
                 c.to_array()
             }

@@ -6,10 +6,10 @@
 //! thresholds; deciding what a cell means is the intersection stage's job.
 //!
 //! **Invariant the renderers rely on.** Every plane crossing is computed afresh as
-//! `(plane - origin) * (1 / dir)`, never accumulated, so the interval reported for a cell is a
-//! function of the ray and the cell alone (apart from the first span's start and the last
-//! span's end, which are the box's clip). A walk started at a macro-cell's entry therefore
-//! yields bit-identical spans to a walk of the whole volume over the same cells, which is
+//! `(plane - origin) * (1 / dir)`, never accumulated, and the start cell is chosen by the
+//! same crossings, so the interval reported for a cell is a function of the ray and the cell
+//! alone. A walk started at a macro-cell's entry therefore yields, bit for bit, the spans of
+//! positive length that a walk of the whole volume yields inside that macro-cell, which is
 //! what lets the cell-based renderer reproduce the reference image exactly.
 
 #![deny(missing_docs)]
