@@ -99,7 +99,7 @@ pub struct RenderArgs {
     /// Renderer: reference (the conventional ray caster, one ray per pixel through the volume).
     #[arg(long, default_value = "reference", value_parser = parse_renderer)]
     pub renderer: RendererKind,
-    /// Ray/iso-surface intersection: fast[:K], K linear interpolations (1..=64, default 2).
+    /// Ray/iso-surface intersection: fast, or fast:K for K linear interpolations (1..=64; 2).
     #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
     pub intersection: IntersectionKind,
     /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.
