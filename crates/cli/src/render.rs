@@ -140,11 +140,16 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
     eprintln!(
-        "{}x{} in {:.3} s ({} threads): {} pixels hit, {:.2} ray steps per pixel -> {}",
+        "{}x{} in {:.3} s ({} thread{}): {} pixels hit, {:.2} ray steps per pixel -> {}",
         w,
         h,
         s.seconds,
         rayon::current_num_threads(),
+        if rayon::current_num_threads() == 1 {
+            ""
+        } else {
+            "s"
+        },
         s.pixels_hit,
         s.ray_steps as f64 / pixels,
         args.output.display()
