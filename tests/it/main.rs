@@ -8,5 +8,6 @@
 
 mod first_cell;
 mod intersect;
+mod io;
 mod reference;
 mod walk;

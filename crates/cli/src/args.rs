@@ -3,6 +3,7 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use firsthit_core::{MAX_FOV_DEGREES, MAX_IMAGE_SIDE, MAX_PIXELS, glam::DVec3};
+use firsthit_io::{Endian, RawSpec, ScalarType};
 use firsthit_pipeline::{IntersectionKind, RendererKind};
 use std::{path::PathBuf, process::ExitCode};
 
@@ -22,11 +23,71 @@ pub struct Cli {
     pub threads: Option<u16>,
 }
 
+/// How to read a raw volume file (all or none of dims and type).
+#[derive(Debug, Args, Default)]
+pub struct RawArgs {
+    /// Read INPUT as raw voxels of X,Y,Z samples (x fastest).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_dims, requires = "raw_type")]
+    pub raw_dims: Option<[usize; 3]>,
+    /// Raw sample type: u8, i8, u16, i16, u32, i32, f32 or f64.
+    #[arg(long, value_name = "TYPE", value_parser = parse_scalar, requires = "raw_dims")]
+    pub raw_type: Option<ScalarType>,
+    /// Raw byte order: little or big [default: little].
+    #[arg(long, value_name = "ORDER", value_parser = parse_endian, requires = "raw_dims")]
+    pub raw_endian: Option<Endian>,
+    /// Raw voxel spacing in mm [default: 1,1,1].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, requires = "raw_dims")]
+    pub raw_spacing: Option<DVec3>,
+    /// Bytes to skip before the first raw sample [default: 0].
+    #[arg(long, value_name = "BYTES", requires = "raw_dims")]
+    pub raw_offset: Option<u64>,
+    /// World position (LPS mm) of the centre of raw voxel 0,0,0 [default: 0,0,0].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, requires = "raw_dims")]
+    pub raw_origin: Option<DVec3>,
+}
+
+impl RawArgs {
+    /// The raw layout, if --raw-dims was given.
+    pub fn spec(&self) -> Result<Option<RawSpec>, String> {
+        let (Some(dims), Some(scalar)) = (self.raw_dims, self.raw_type) else {
+            return Ok(None);
+        };
+        let spacing = self.raw_spacing.unwrap_or(DVec3::ONE);
+        if !spacing.is_finite() || spacing.min_element() <= 0.0 {
+            return Err(format!(
+                "--raw-spacing {},{},{}: spacing must be positive",
+                spacing.x, spacing.y, spacing.z
+            ));
+        }
+        Ok(Some(RawSpec {
+            dims,
+            scalar,
+            endian: self.raw_endian.unwrap_or_default(),
+            spacing: spacing.to_array(),
+            offset: self.raw_offset.unwrap_or(0),
+            origin: self.raw_origin.unwrap_or(DVec3::ZERO).to_array(),
+        }))
+    }
+}
+
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Render iso-surfaces of a volume to a PNG (and optionally depth and statistics).
     #[command(long_about = RENDER_ABOUT)]
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
+    /// Describe a volume file: format, dimensions, spacing, affine, sample type, values.
+    Info(InfoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// Volume file: NRRD (.nrrd, .nhdr) or raw voxels (with --raw-dims and --raw-type).
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub raw: RawArgs,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 const RENDER_ABOUT: &str = "\
@@ -44,6 +105,7 @@ its stented aorta runs along z through x = 30, y = 38 (stent from z = -40 to 40)
 
 Examples:
   firsthit render --demo chest -o chest.png
+  firsthit render lung1_image.nrrd --iso 250 -o lung1.png
   firsthit render --demo chest --iso 450 --stats s.json -o bone.png
   firsthit render --demo angioscopy --depth depth.npy -o inside.png";
 
@@ -58,9 +120,11 @@ pub enum Demo {
 
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// Volume file to render. NOT SUPPORTED YET: DICOM, NIfTI, NRRD and raw loaders arrive
-    /// with the io crate; until then use --demo.
+    /// Volume file to render: NRRD (.nrrd, .nhdr) or raw voxels (with --raw-dims and
+    /// --raw-type). DICOM and NIfTI are NOT SUPPORTED YET.
     pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub raw: RawArgs,
     /// Render a built-in volume and view instead of a file.
     #[arg(long, value_enum)]
     pub demo: Option<Demo>,
@@ -70,14 +134,14 @@ pub struct RenderArgs {
     #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_negative_numbers = true)]
     pub iso: Vec<f32>,
     /// Eye position in world mm, X,Y,Z. Needs --look-at.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub eye: Option<DVec3>,
     /// Point the eye looks at, in world mm. Needs --eye.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub look_at: Option<DVec3>,
     /// Upward direction of the image [default: 0,0,1, superior; 0,-1,0, anterior, in the
     /// built-in angioscopy view].
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<DVec3>,
     /// Vertical field of view in degrees, up to 170 [default: 30; 90 in the built-in
     /// angioscopy view, i.e. --demo angioscopy without --eye].
@@ -182,6 +246,31 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("{s:?}: at most {MAX_PIXELS} pixels in all"));
     }
     Ok((w, h))
+}
+
+pub fn parse_dims(s: &str) -> Result<[usize; 3], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let dims: Option<Vec<usize>> = parts
+        .iter()
+        .map(|p| p.trim().parse().ok().filter(|&n| n > 0))
+        .collect();
+    match dims {
+        Some(d) if d.len() == 3 => Ok([d[0], d[1], d[2]]),
+        _ => Err(format!("{s:?} is not three positive integers X,Y,Z")),
+    }
+}
+
+fn parse_scalar(s: &str) -> Result<ScalarType, String> {
+    ScalarType::from_name(s)
+        .ok_or_else(|| format!("{s:?} is not one of u8, i8, u16, i16, u32, i32, f32, f64"))
+}
+
+fn parse_endian(s: &str) -> Result<Endian, String> {
+    match s {
+        "little" | "le" => Ok(Endian::Little),
+        "big" | "be" => Ok(Endian::Big),
+        _ => Err(format!("{s:?} is not little or big")),
+    }
 }
 
 pub fn parse_color(s: &str) -> Result<[f32; 3], String> {

@@ -6,6 +6,7 @@
 //! input.
 
 mod args;
+mod info;
 mod npy;
 mod render;
 
@@ -39,5 +40,6 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         .map_err(|e| args::usage(format!("--threads {threads}: {e}")))?;
     match cli.command {
         args::Command::Render(r) => render::run(&r),
+        args::Command::Info(i) => info::run(&i),
     }
 }

@@ -21,25 +21,45 @@ impl Progress for Bar {
     }
 }
 
+/// Where the volume comes from.
+enum Source<'a> {
+    Demo(Demo),
+    File(&'a Path),
+}
+
 pub fn run(args: &RenderArgs) -> Result<()> {
-    if let Some(input) = &args.input {
-        return Err(usage(format!(
-            "{}: reading volume files is not supported yet (the io crate will add DICOM, NIfTI, NRRD and raw); use --demo chest or --demo angioscopy",
-            input.display()
-        )));
-    }
-    let Some(demo) = args.demo else {
+    let source = match (&args.input, args.demo) {
+        (Some(_), Some(_)) => return Err(usage("give a volume file or --demo, not both")),
+        (Some(path), None) => Source::File(path),
+        (None, Some(demo)) => Source::Demo(demo),
+        (None, None) => {
+            return Err(usage(
+                "nothing to render: give a volume file or --demo chest|angioscopy",
+            ));
+        }
+    };
+    let raw = args.raw.spec().map_err(usage)?;
+    if raw.is_some() && matches!(source, Source::Demo(_)) {
         return Err(usage(
-            "nothing to render: give a volume file or --demo chest|angioscopy",
+            "--raw-* options describe a volume file; --demo needs none",
         ));
+    }
+    let demo = match source {
+        Source::Demo(d) => Some(d),
+        Source::File(_) => None,
     };
 
     // Validate everything the user typed before spending time on the volume.
     let layout = firsthit_phantom::chest_layout();
     let iso_values = match (args.iso.is_empty(), demo) {
         (false, _) => args.iso.clone(),
-        (true, Demo::Chest) => vec![200.0],
-        (true, Demo::Angioscopy) => layout.angioscopy_iso.to_vec(),
+        (true, Some(Demo::Chest)) => vec![200.0],
+        (true, Some(Demo::Angioscopy)) => layout.angioscopy_iso.to_vec(),
+        (true, None) => {
+            return Err(usage(
+                "--iso is needed to render a volume file (e.g. --iso 300 for bone in CT)",
+            ));
+        }
     };
     let iso = IsoSet::new(&iso_values).map_err(|e| usage(format!("--iso: {e}")))?;
     let (w, h) = args.size;
@@ -55,15 +75,27 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let load_start = Instant::now();
-    let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
-    spinner.enable_steady_tick(std::time::Duration::from_millis(100));
-    let volume: AnyVolume = firsthit_phantom::chest().into();
-    spinner.finish_and_clear();
+    let (volume, source_name): (AnyVolume, String) = match source {
+        Source::Demo(d) => {
+            let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
+            spinner.enable_steady_tick(std::time::Duration::from_millis(100));
+            let volume = firsthit_phantom::chest().into();
+            spinner.finish_and_clear();
+            (volume, format!("demo:{}", demo_name(d)))
+        }
+        Source::File(path) => {
+            let loaded = firsthit_io::load(path, &firsthit_io::Options { raw })?;
+            for w in &loaded.info.warnings {
+                eprintln!("warning: {}: {w}", path.display());
+            }
+            (loaded.volume, path.display().to_string())
+        }
+    };
     let load_seconds = load_start.elapsed().as_secs_f64();
 
     let camera = match explicit {
         Some(camera) => camera,
-        None if demo == Demo::Angioscopy => Camera::new(
+        None if demo == Some(Demo::Angioscopy) => Camera::new(
             layout.angioscopy_eye,
             layout.angioscopy_look_at,
             args.up.unwrap_or(layout.angioscopy_up),
@@ -76,7 +108,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let mut palette = Palette::default();
-    if demo == Demo::Angioscopy && args.iso.is_empty() {
+    if demo == Some(Demo::Angioscopy) && args.iso.is_empty() {
         palette.surfaces = vec![[0.78, 0.30, 0.24], [0.80, 0.86, 0.95]];
     }
     if !args.colors.is_empty() {
@@ -124,7 +156,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "intersection": choice.intersection.to_string(),
             "iso": iso.values(),
             "volume": {
-                "source": format!("demo:{}", demo_name(demo)),
+                "source": source_name,
                 "dims": volume.dims(),
                 "sample_type": volume.sample_type().name(),
             },

@@ -139,9 +139,24 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["render", "--demo", "chest", "--threads", "0", "-o", o],
         &["0"],
     );
+    check_exit(
+        1,
+        &["render", "scan.nii", "--iso", "100", "-o", o],
+        &["scan.nii", "unsupported format"],
+    );
     check_error(
-        &["render", "scan.nii", "-o", o],
-        &["scan.nii", "not supported yet"],
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "-500,-1,2",
+            "--look-at",
+            "-500,-1,2",
+            "-o",
+            o,
+        ],
+        &["-500,-1,2", "eye"],
     );
     check_error(&["render", "-o", o], &["--demo"]);
     check_error(
@@ -265,5 +280,197 @@ fn a_demo_render_writes_png_depth_and_stats() {
     assert!(
         first.is_finite() && first > 0.0 && first < 60.0,
         "corner depth {first} mm inside a 24 mm vessel"
+    );
+}
+
+/// A small NRRD: a 12^3 sphere of 1000 in 0 at 0.5 x 0.5 x 1 mm.
+fn sphere_nrrd() -> PathBuf {
+    let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 12 12 12\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,1)\nspace origin: (-3,-3,-6)\n\n".to_vec();
+    for k in 0..12 {
+        for j in 0..12 {
+            for i in 0..12 {
+                let d = ((i as f32 - 5.5).powi(2)
+                    + (j as f32 - 5.5).powi(2)
+                    + (k as f32 - 5.5).powi(2))
+                .sqrt();
+                let v: i16 = if d < 4.0 { 1000 } else { 0 };
+                bytes.extend(v.to_le_bytes());
+            }
+        }
+    }
+    let p = scratch("sphere.nrrd");
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+#[test]
+fn info_describes_a_nrrd_file() {
+    let path = sphere_nrrd();
+    let out = firsthit(&["info", path.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for needle in [
+        "NRRD (raw)",
+        "12 x 12 x 12",
+        "0.5000 x 0.5000 x 1.0000 mm",
+        "i16",
+        "space directions",
+        "0 .. 1000",
+    ] {
+        assert!(text.contains(needle), "info lacks {needle:?}:\n{text}");
+    }
+    let out = firsthit(&["info", "--json", path.to_str().unwrap()]);
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["dims"], serde_json::json!([12, 12, 12]));
+    assert_eq!(
+        json["voxel_to_world_lps"][0],
+        serde_json::json!([0.5, 0.0, 0.0, -3.0])
+    );
+    assert_eq!(json["sample_type"], "i16");
+}
+
+#[test]
+fn render_reads_nrrd_and_raw_files() {
+    let path = sphere_nrrd();
+    let png = scratch("sphere.png");
+    let json = scratch("sphere.json");
+    let (p, o, j) = (
+        path.to_str().unwrap(),
+        png.to_str().unwrap(),
+        json.to_str().unwrap(),
+    );
+    let out = firsthit(&[
+        "render", p, "--iso", "500", "--size", "32x32", "-o", o, "--stats", j,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert!(stats["pixels_hit"].as_u64().unwrap() > 50, "{stats}");
+    assert_eq!(stats["volume"]["source"], p);
+    // The same voxels as raw: skip the header by offset.
+    let bytes = std::fs::read(&path).unwrap();
+    let offset = (bytes.len() - 12 * 12 * 12 * 2).to_string();
+    let out = firsthit(&[
+        "render",
+        p,
+        "--raw-dims",
+        "12,12,12",
+        "--raw-type",
+        "i16",
+        "--raw-spacing",
+        "0.5,0.5,1",
+        "--raw-offset",
+        &offset,
+        "--raw-origin",
+        "-3,-3,-6",
+        "--iso",
+        "500",
+        "--size",
+        "32x32",
+        "-o",
+        o,
+        "--stats",
+        j,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let raw: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(raw["pixels_hit"], stats["pixels_hit"]);
+    assert_eq!(raw["ray_steps"], stats["ray_steps"]);
+}
+
+#[test]
+fn bad_volume_files_give_one_error_line() {
+    let path = sphere_nrrd();
+    let p = path.to_str().unwrap();
+    let o = scratch("never.png");
+    let o = o.to_str().unwrap();
+    check_exit(2, &["render", p, "-o", o], &["--iso"]);
+    check_exit(
+        2,
+        &["render", p, "--demo", "chest", "--iso", "1", "-o", o],
+        &["not both"],
+    );
+    check_exit(
+        2,
+        &["render", p, "--raw-dims", "12,12,12", "--iso", "1", "-o", o],
+        &["--raw-type"],
+    );
+    check_exit(
+        2,
+        &[
+            "render",
+            p,
+            "--raw-dims",
+            "12,0,12",
+            "--raw-type",
+            "i16",
+            "--iso",
+            "1",
+            "-o",
+            o,
+        ],
+        &["12,0,12"],
+    );
+    check_exit(
+        2,
+        &[
+            "render",
+            p,
+            "--raw-dims",
+            "12,12,12",
+            "--raw-type",
+            "i128",
+            "--iso",
+            "1",
+            "-o",
+            o,
+        ],
+        &["i128"],
+    );
+    check_exit(
+        1,
+        &[
+            "render",
+            p,
+            "--raw-dims",
+            "100,100,100",
+            "--raw-type",
+            "i16",
+            "--iso",
+            "1",
+            "-o",
+            o,
+        ],
+        &["sphere.nrrd", "--raw-dims", "bytes"],
+    );
+    check_exit(
+        1,
+        &["info", "/nonexistent/scan.nrrd"],
+        &["/nonexistent/scan.nrrd"],
+    );
+    let txt = scratch("notes.txt");
+    std::fs::write(&txt, "hello").unwrap();
+    check_exit(
+        1,
+        &["info", txt.to_str().unwrap()],
+        &["notes.txt", "format"],
+    );
+    let broken = scratch("broken.nrrd");
+    std::fs::write(&broken, "NRRD0004\ntype: short\ndimension: 3\nsizes: 99999 99999 99999\nendian: little\nencoding: raw\n\n").unwrap();
+    check_exit(
+        1,
+        &["info", broken.to_str().unwrap()],
+        &["broken.nrrd", "sizes", "99999"],
     );
 }

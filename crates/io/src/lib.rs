@@ -1,0 +1,77 @@
+//! Volume loaders: files in, [`firsthit_core::AnyVolume`] with a voxel-to-world affine in
+//! patient LPS millimetres out.
+//!
+//! Every loader treats its input as hostile: sizes computed from a header are checked with
+//! checked arithmetic against the bytes actually present before anything is allocated, and
+//! every failure is an [`Error`] that names the file, the field and the value. Nothing here
+//! panics on a file's content.
+//!
+//! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings) and raw
+//! blocks of voxels ([`RawSpec`]). DICOM and NIfTI follow.
+
+#![deny(missing_docs)]
+
+mod error;
+mod nrrd;
+mod raw;
+mod samples;
+
+pub use error::Error;
+pub use nrrd::{load_nrrd, parse_nrrd_header};
+pub use raw::{Endian, RawSpec, load_raw};
+pub use samples::ScalarType;
+
+use firsthit_core::{AnyVolume, glam::DAffine3};
+use std::path::Path;
+
+/// A loaded volume and what was learnt about it on the way.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The volume, in its stored sample type (or the nearest one firsthit keeps).
+    pub volume: AnyVolume,
+    /// What the file said, for `firsthit info`.
+    pub info: Info,
+}
+
+/// Facts about a loaded file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Info {
+    /// The format, e.g. `NRRD (gzip)` or `raw`.
+    pub format: String,
+    /// The sample type in the file (it may have been widened on loading).
+    pub file_type: ScalarType,
+    /// Where the voxel-to-world affine came from, e.g. `space directions + space origin`.
+    pub affine_source: String,
+    /// The voxel-to-world affine (LPS mm), as loaded.
+    pub voxel_to_world: DAffine3,
+    /// Things worth telling a user (conversions, assumptions).
+    pub warnings: Vec<String>,
+}
+
+/// How to read a file whose format cannot be told from its name.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Options {
+    /// Read the file as raw voxels with this layout.
+    pub raw: Option<RawSpec>,
+}
+
+/// Loads the volume at `path`, choosing the loader by `options` or by the file name.
+pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
+    if let Some(spec) = &options.raw {
+        return load_raw(path, spec);
+    }
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
+        return load_nrrd(path);
+    }
+    Err(Error::unsupported(
+        path,
+        "format",
+        format!(
+            "{name:?} (readable so far: .nrrd and .nhdr, or raw voxels with --raw-dims and --raw-type)"
+        ),
+    ))
+}

@@ -1,0 +1,518 @@
+//! NRRD (`.nrrd` with the data attached, `.nhdr` with a detached data file): a small reader
+//! of the subset scanners and 3D Slicer write. No crate reads NRRD, hence this one.
+//!
+//! Supported: NRRD0001-0005 magic, 3-D scalar volumes of any integer or float type up to 32
+//! bits (and doubles), `raw`, `gzip` and `ascii` encodings, `endian`, `space` (LPS, RAS,
+//! LAS, RPS; others taken as LPS with a warning), `space directions`, `space origin`,
+//! `spacings`, `data file`, `line skip`, `byte skip` (including -1 for raw data at the end).
+
+use crate::raw::{check_spacing, data_bytes};
+use crate::{Endian, Error, Info, Loaded, ScalarType, samples};
+use firsthit_core::glam::{DAffine3, DMat3, DVec3};
+use std::borrow::Cow;
+use std::io::Read;
+use std::path::Path;
+
+/// The largest header read, in bytes.
+const MAX_HEADER: usize = 1 << 20;
+/// DEFLATE cannot expand by more than about 1032:1; a header that claims more data than its
+/// gzip stream could hold is refused before anything is allocated.
+const MAX_GZIP_RATIO: u64 = 1032;
+
+/// How the data is encoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Encoding {
+    /// Raw bytes.
+    Raw,
+    /// gzip-compressed raw bytes.
+    Gzip,
+    /// Whitespace-separated numbers.
+    Ascii,
+}
+
+/// What a NRRD header says, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NrrdHeader {
+    /// Sample type.
+    pub scalar: ScalarType,
+    /// Voxels per axis.
+    pub dims: [usize; 3],
+    /// Byte order (needed for multi-byte raw and gzip data).
+    pub endian: Option<Endian>,
+    /// Data encoding.
+    pub encoding: Encoding,
+    /// Voxel-to-world affine in LPS mm.
+    pub voxel_to_world: DAffine3,
+    /// Where the affine came from.
+    pub affine_source: String,
+    /// The detached data file, as written in the header.
+    pub data_file: Option<String>,
+    /// Lines to skip before the data.
+    pub line_skip: u64,
+    /// Bytes to skip before the data (-1: raw data ends the file).
+    pub byte_skip: i64,
+    /// Length of the header including its terminating blank line (attached data starts here).
+    pub header_len: usize,
+    /// Assumptions made while reading.
+    pub warnings: Vec<String>,
+}
+
+fn scalar_type(s: &str) -> Option<ScalarType> {
+    Some(match s {
+        "signed char" | "int8" | "int8_t" => ScalarType::I8,
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" => ScalarType::U8,
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
+            ScalarType::I16
+        }
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
+            ScalarType::U16
+        }
+        "int" | "signed int" | "int32" | "int32_t" => ScalarType::I32,
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => ScalarType::U32,
+        "float" => ScalarType::F32,
+        "double" => ScalarType::F64,
+        _ => return None,
+    })
+}
+
+/// Parses `(x,y,z)`.
+fn vector(s: &str) -> Option<DVec3> {
+    let inner = s.trim().strip_prefix('(')?.strip_suffix(')')?;
+    let parts: Vec<f64> = inner
+        .split(',')
+        .map(|p| p.trim().parse().ok())
+        .collect::<Option<_>>()?;
+    (parts.len() == 3).then(|| DVec3::new(parts[0], parts[1], parts[2]))
+}
+
+/// Splits `(a,b,c) (d,e,f) none` into its vectors or `none`s.
+fn vectors(s: &str) -> Option<Vec<Option<DVec3>>> {
+    let mut out = Vec::new();
+    let mut rest = s.trim();
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix("none") {
+            out.push(None);
+            rest = r.trim_start();
+        } else {
+            let end = rest.find(')')? + 1;
+            out.push(Some(vector(&rest[..end])?));
+            rest = rest[end..].trim_start();
+        }
+    }
+    Some(out)
+}
+
+/// The sign flips that take a named space to LPS, or `None` when the space is unknown.
+fn to_lps(space: &str) -> Option<DVec3> {
+    Some(match space {
+        "left-posterior-superior" | "LPS" => DVec3::new(1.0, 1.0, 1.0),
+        "right-anterior-superior" | "RAS" => DVec3::new(-1.0, -1.0, 1.0),
+        "left-anterior-superior" | "LAS" => DVec3::new(1.0, -1.0, 1.0),
+        "right-posterior-superior" | "RPS" => DVec3::new(-1.0, 1.0, 1.0),
+        _ => return None,
+    })
+}
+
+/// Parses and validates the header at the start of `bytes` (the whole file, or its first
+/// part). Never panics; every problem names `path` and the field.
+pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error> {
+    let head = &bytes[..bytes.len().min(MAX_HEADER)];
+    if !head.starts_with(b"NRRD000") || head.len() < 8 || !(b'1'..=b'5').contains(&head[7]) {
+        let shown = String::from_utf8_lossy(&head[..head.len().min(8)]).into_owned();
+        return Err(Error::invalid(
+            path,
+            "magic",
+            format!("{shown:?} is not NRRD0001..NRRD0005"),
+        ));
+    }
+    // The header ends at the first empty line; without one the data must be detached.
+    let mut fields: Vec<(String, String)> = Vec::new();
+    let mut pos = 0usize;
+    let mut header_len = None;
+    let mut first = true;
+    while pos < head.len() {
+        let end = head[pos..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(head.len(), |i| pos + i);
+        let line = &head[pos..end];
+        let line = line.strip_suffix(b"\r").unwrap_or(line);
+        pos = end + 1;
+        if first {
+            first = false;
+            continue;
+        }
+        if line.is_empty() {
+            header_len = Some(pos.min(bytes.len()));
+            break;
+        }
+        if line.starts_with(b"#") {
+            continue;
+        }
+        let text = std::str::from_utf8(line)
+            .map_err(|_| Error::invalid(path, "header", "holds a line that is not text"))?;
+        if let Some((key, value)) = text.split_once(": ") {
+            fields.push((key.trim().to_string(), value.trim().to_string()));
+        } else if !text.contains(":=") {
+            return Err(Error::invalid(
+                path,
+                "header",
+                format!("line {text:?} is neither 'field: value' nor 'key:=value'"),
+            ));
+        }
+    }
+    let get = |names: &[&str]| {
+        fields
+            .iter()
+            .find(|(k, _)| names.contains(&k.as_str()))
+            .map(|(_, v)| v.as_str())
+    };
+    let required =
+        |name: &str| get(&[name]).ok_or_else(|| Error::invalid(path, name, "is missing"));
+
+    let ty_text = required("type")?;
+    let scalar = scalar_type(ty_text).ok_or_else(|| Error::unsupported(path, "type", ty_text))?;
+    let dim_text = required("dimension")?;
+    let dimension: usize = dim_text
+        .parse()
+        .map_err(|_| Error::invalid(path, "dimension", format!("{dim_text:?} is not a number")))?;
+    if dimension != 3 {
+        return Err(Error::unsupported(
+            path,
+            "dimension",
+            format!("{dimension} (3-D scalar volumes only)"),
+        ));
+    }
+    let sizes_text = required("sizes")?;
+    let sizes: Vec<usize> = sizes_text
+        .split_whitespace()
+        .map(|s| s.parse().ok().filter(|&n| n > 0))
+        .collect::<Option<_>>()
+        .filter(|v: &Vec<usize>| v.len() == 3)
+        .ok_or_else(|| {
+            Error::invalid(
+                path,
+                "sizes",
+                format!("{sizes_text:?} is not 3 positive integers"),
+            )
+        })?;
+    let dims = [sizes[0], sizes[1], sizes[2]];
+    if dims.iter().any(|&d| d > 1 << 24) {
+        return Err(Error::invalid(
+            path,
+            "sizes",
+            format!("{dims:?} exceeds 2^24 along an axis"),
+        ));
+    }
+    let endian = match get(&["endian"]) {
+        None => None,
+        Some("little") => Some(Endian::Little),
+        Some("big") => Some(Endian::Big),
+        Some(other) => {
+            return Err(Error::invalid(
+                path,
+                "endian",
+                format!("{other:?} is not little or big"),
+            ));
+        }
+    };
+    let enc_text = required("encoding")?;
+    let encoding = match enc_text {
+        "raw" => Encoding::Raw,
+        "gzip" | "gz" => Encoding::Gzip,
+        "ascii" | "text" | "txt" => Encoding::Ascii,
+        other => return Err(Error::unsupported(path, "encoding", other)),
+    };
+    if encoding != Encoding::Ascii && scalar.size() > 1 && endian.is_none() {
+        return Err(Error::invalid(
+            path,
+            "endian",
+            format!("is missing for {} data", scalar.name()),
+        ));
+    }
+
+    let mut warnings = Vec::new();
+    let flip = match get(&["space"]) {
+        Some(space) => to_lps(space).unwrap_or_else(|| {
+            warnings.push(format!("space {space:?} taken as LPS"));
+            DVec3::ONE
+        }),
+        None => DVec3::ONE,
+    };
+    let origin = match get(&["space origin"]) {
+        Some(text) => vector(text).filter(|v| v.is_finite()).ok_or_else(|| {
+            Error::invalid(
+                path,
+                "space origin",
+                format!("{text:?} is not a finite (x,y,z)"),
+            )
+        })?,
+        None => DVec3::ZERO,
+    };
+    let (columns, affine_source) = if let Some(text) = get(&["space directions"]) {
+        let vs = vectors(text).ok_or_else(|| {
+            Error::invalid(
+                path,
+                "space directions",
+                format!("{text:?} is not (x,y,z) (x,y,z) (x,y,z)"),
+            )
+        })?;
+        let cols: Vec<DVec3> = vs.into_iter().flatten().collect();
+        if cols.len() != 3 || cols.iter().any(|c| !c.is_finite()) {
+            return Err(Error::invalid(
+                path,
+                "space directions",
+                format!("{text:?} is not three finite vectors"),
+            ));
+        }
+        let lengths = [cols[0].length(), cols[1].length(), cols[2].length()];
+        check_spacing(path, "space directions", lengths)?;
+        (
+            [cols[0], cols[1], cols[2]],
+            "space directions + space origin",
+        )
+    } else if let Some(text) = get(&["spacings"]) {
+        let s: Vec<f64> = text
+            .split_whitespace()
+            .map(|v| v.parse().ok())
+            .collect::<Option<_>>()
+            .filter(|v: &Vec<f64>| v.len() == 3)
+            .ok_or_else(|| {
+                Error::invalid(path, "spacings", format!("{text:?} is not 3 numbers"))
+            })?;
+        check_spacing(path, "spacings", [s[0], s[1], s[2]])?;
+        (
+            [DVec3::X * s[0], DVec3::Y * s[1], DVec3::Z * s[2]],
+            "spacings (axis-aligned)",
+        )
+    } else {
+        warnings.push("no space directions or spacings: 1 mm isotropic, axis-aligned".into());
+        ([DVec3::X, DVec3::Y, DVec3::Z], "none (1 mm identity)")
+    };
+    let m = DMat3::from_cols(columns[0] * flip, columns[1] * flip, columns[2] * flip);
+    if m.determinant().abs() <= 1e-12 {
+        return Err(Error::invalid(
+            path,
+            "space directions",
+            "are degenerate (not three independent vectors)",
+        ));
+    }
+    let voxel_to_world = DAffine3::from_mat3_translation(m, origin * flip);
+    if let Some(units) = get(&["space units"]) {
+        if units
+            .split_whitespace()
+            .any(|u| u.trim_matches('"') != "mm")
+        {
+            warnings.push(format!("space units {units} taken as mm"));
+        }
+    }
+
+    let data_file = get(&["data file", "datafile"]).map(str::to_string);
+    if let Some(f) = &data_file {
+        if f.starts_with("LIST") || f.contains(' ') {
+            return Err(Error::unsupported(path, "data file", f.clone()));
+        }
+    }
+    if data_file.is_none() && header_len.is_none() {
+        return Err(Error::invalid(
+            path,
+            "header",
+            "has no blank line ending it and no data file",
+        ));
+    }
+    let int_field = |names: &[&str], lo: i64| -> Result<i64, Error> {
+        match get(names) {
+            None => Ok(0),
+            Some(t) => t.parse::<i64>().ok().filter(|&v| v >= lo).ok_or_else(|| {
+                Error::invalid(path, names[0], format!("{t:?} is not an integer >= {lo}"))
+            }),
+        }
+    };
+    let line_skip = int_field(&["line skip", "lineskip"], 0)? as u64;
+    let byte_skip = int_field(&["byte skip", "byteskip"], -1)?;
+    if byte_skip == -1 && encoding != Encoding::Raw {
+        return Err(Error::invalid(path, "byte skip", "-1 needs raw encoding"));
+    }
+    Ok(NrrdHeader {
+        scalar,
+        dims,
+        endian,
+        encoding,
+        voxel_to_world,
+        affine_source: affine_source.into(),
+        data_file,
+        line_skip,
+        byte_skip,
+        header_len: header_len.unwrap_or(bytes.len()),
+        warnings,
+    })
+}
+
+/// Skips `lines` newline-terminated lines.
+fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
+    let mut at = 0usize;
+    for _ in 0..lines {
+        let nl = data[at..].iter().position(|&b| b == b'\n').ok_or_else(|| {
+            Error::invalid(
+                path,
+                "line skip",
+                format!("{lines} lines run past the end of the data"),
+            )
+        })?;
+        at += nl + 1;
+    }
+    Ok(at)
+}
+
+/// Loads a NRRD file.
+pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let h = parse_nrrd_header(path, &bytes)?;
+    let (data_path, file): (_, Cow<'_, [u8]>) = match &h.data_file {
+        Some(name) => {
+            let p = path.parent().unwrap_or(Path::new(".")).join(name);
+            let b = std::fs::read(&p)
+                .map_err(|e| Error::invalid(path, "data file", format!("{}: {e}", p.display())))?;
+            (p, Cow::Owned(b))
+        }
+        None => (path.to_path_buf(), Cow::Borrowed(&bytes[h.header_len..])),
+    };
+    let dp = data_path.as_path();
+    let need = data_bytes(h.dims, h.scalar.size())
+        .ok_or_else(|| Error::invalid(path, "sizes", format!("{:?} overflows", h.dims)))?;
+    let start = skip_lines(dp, &file, h.line_skip)?;
+    let data = &file[start..];
+    let too_big = |what: &str| {
+        Error::invalid(
+            path,
+            "sizes",
+            format!(
+                "{:?} of {} need {need} bytes; {what}",
+                h.dims,
+                h.scalar.name()
+            ),
+        )
+    };
+    let endian = h.endian.unwrap_or_default();
+    let volume = match h.encoding {
+        Encoding::Raw => {
+            let n =
+                usize::try_from(need).map_err(|_| too_big("more than this machine can address"))?;
+            let skip = if h.byte_skip == -1 {
+                data.len()
+                    .checked_sub(n)
+                    .ok_or_else(|| too_big(&format!("the data holds {}", data.len())))?
+            } else {
+                h.byte_skip as usize
+            };
+            let body = data.get(skip..).and_then(|d| d.get(..n)).ok_or_else(|| {
+                too_big(&format!(
+                    "the data after byte skip {skip} holds {}",
+                    data.len().saturating_sub(skip)
+                ))
+            })?;
+            samples::decode(dp, body, h.scalar, endian, h.dims, h.voxel_to_world)?
+        }
+        Encoding::Gzip => {
+            let skip = h.byte_skip as u64;
+            let total = need.checked_add(skip).ok_or_else(|| too_big("overflows"))?;
+            if total > (data.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
+                return Err(too_big(&format!(
+                    "a gzip stream of {} bytes cannot hold that",
+                    data.len()
+                )));
+            }
+            let n = usize::try_from(total)
+                .map_err(|_| too_big("more than this machine can address"))?;
+            let mut out = Vec::with_capacity(n);
+            flate2::read::MultiGzDecoder::new(data)
+                .take(total + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| Error::invalid(dp, "data", format!("gzip stream is damaged: {e}")))?;
+            if out.len() as u64 != total {
+                return Err(Error::invalid(
+                    dp,
+                    "data",
+                    format!(
+                        "gzip stream holds {} bytes{}, sizes need {total}",
+                        out.len(),
+                        if out.len() as u64 > total {
+                            " or more"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            }
+            samples::decode(
+                dp,
+                &out[skip as usize..],
+                h.scalar,
+                endian,
+                h.dims,
+                h.voxel_to_world,
+            )?
+        }
+        Encoding::Ascii => {
+            let skip = (h.byte_skip.max(0) as usize).min(data.len());
+            let text = std::str::from_utf8(&data[skip..])
+                .map_err(|_| Error::invalid(dp, "data", "ascii data is not text"))?;
+            let count = need / h.scalar.size() as u64;
+            // Every value takes at least two bytes (a digit and a separator), the last one.
+            if count > (text.len() as u64).div_ceil(2) {
+                return Err(too_big(&format!(
+                    "the text of {} bytes cannot hold {count} values",
+                    text.len()
+                )));
+            }
+            let mut values = Vec::with_capacity(count as usize);
+            for (i, word) in text.split_ascii_whitespace().enumerate() {
+                let v: f64 = word.parse().map_err(|_| {
+                    Error::invalid(dp, "data", format!("value {i} {word:?} is not a number"))
+                })?;
+                values.push(v);
+                if values.len() as u64 > count {
+                    break;
+                }
+            }
+            if values.len() as u64 != count {
+                return Err(Error::invalid(
+                    dp,
+                    "data",
+                    format!(
+                        "holds {} values{}, sizes need {count}",
+                        values.len(),
+                        if values.len() as u64 > count {
+                            " or more"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            }
+            samples::from_values(dp, &values, h.scalar, h.dims, h.voxel_to_world)?
+        }
+    };
+    let mut warnings = h.warnings.clone();
+    warnings.extend(samples::conversion_note(h.scalar));
+    let format = match h.encoding {
+        Encoding::Raw => "NRRD (raw)",
+        Encoding::Gzip => "NRRD (gzip)",
+        Encoding::Ascii => "NRRD (ascii)",
+    };
+    let format = if h.data_file.is_some() {
+        format!("{format}, detached data")
+    } else {
+        format.to_string()
+    };
+    Ok(Loaded {
+        volume,
+        info: Info {
+            format,
+            file_type: h.scalar,
+            affine_source: h.affine_source,
+            voxel_to_world: h.voxel_to_world,
+            warnings,
+        },
+    })
+}

@@ -1,0 +1,213 @@
+//! Scalar types as files store them, and their conversion to a volume's stored type.
+
+use crate::{Endian, Error};
+use firsthit_core::{AnyVolume, Volume, glam::DAffine3};
+use std::path::Path;
+
+/// A scalar sample type as a file stores it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScalarType {
+    /// Signed 8-bit.
+    I8,
+    /// Unsigned 8-bit.
+    U8,
+    /// Signed 16-bit.
+    I16,
+    /// Unsigned 16-bit.
+    U16,
+    /// Signed 32-bit.
+    I32,
+    /// Unsigned 32-bit.
+    U32,
+    /// 32-bit float.
+    F32,
+    /// 64-bit float.
+    F64,
+}
+
+impl ScalarType {
+    /// Bytes per sample.
+    pub fn size(self) -> usize {
+        match self {
+            ScalarType::I8 | ScalarType::U8 => 1,
+            ScalarType::I16 | ScalarType::U16 => 2,
+            ScalarType::I32 | ScalarType::U32 | ScalarType::F32 => 4,
+            ScalarType::F64 => 8,
+        }
+    }
+
+    /// The short name (`u8`, `i16`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            ScalarType::I8 => "i8",
+            ScalarType::U8 => "u8",
+            ScalarType::I16 => "i16",
+            ScalarType::U16 => "u16",
+            ScalarType::I32 => "i32",
+            ScalarType::U32 => "u32",
+            ScalarType::F32 => "f32",
+            ScalarType::F64 => "f64",
+        }
+    }
+
+    /// Parses a short name as `--raw-type` takes it.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Some(match s {
+            "i8" | "int8" => ScalarType::I8,
+            "u8" | "uint8" => ScalarType::U8,
+            "i16" | "int16" => ScalarType::I16,
+            "u16" | "uint16" => ScalarType::U16,
+            "i32" | "int32" => ScalarType::I32,
+            "u32" | "uint32" => ScalarType::U32,
+            "f32" | "float32" | "float" => ScalarType::F32,
+            "f64" | "float64" | "double" => ScalarType::F64,
+            _ => return None,
+        })
+    }
+}
+
+/// How a decoded volume differs from the file's type, for the warnings list.
+pub(crate) fn conversion_note(ty: ScalarType) -> Option<String> {
+    match ty {
+        ScalarType::I8 => Some("i8 samples widened to i16".into()),
+        ScalarType::I32 | ScalarType::U32 => Some(format!(
+            "{} samples stored as f32 (exact up to 2^24)",
+            ty.name()
+        )),
+        ScalarType::F64 => Some("f64 samples stored as f32".into()),
+        _ => None,
+    }
+}
+
+fn volume<T: firsthit_core::Sample>(
+    path: &Path,
+    dims: [usize; 3],
+    data: Vec<T>,
+    affine: DAffine3,
+) -> Result<AnyVolume, Error>
+where
+    AnyVolume: From<Volume<T>>,
+{
+    Volume::new(dims, data, affine)
+        .map(AnyVolume::from)
+        .map_err(|e| Error::invalid(path, "geometry", e.to_string()))
+}
+
+/// Decodes `bytes` (exactly `dims` samples of `ty` in `endian` order, x fastest) into a
+/// volume. The caller has checked the length.
+pub(crate) fn decode(
+    path: &Path,
+    bytes: &[u8],
+    ty: ScalarType,
+    endian: Endian,
+    dims: [usize; 3],
+    affine: DAffine3,
+) -> Result<AnyVolume, Error> {
+    macro_rules! words {
+        ($t:ty, $n:literal) => {
+            bytes.chunks_exact($n).map(|c| {
+                let mut a = [0u8; $n];
+                a.copy_from_slice(c);
+                match endian {
+                    Endian::Little => <$t>::from_le_bytes(a),
+                    Endian::Big => <$t>::from_be_bytes(a),
+                }
+            })
+        };
+    }
+    debug_assert_eq!(bytes.len(), dims.iter().product::<usize>() * ty.size());
+    match ty {
+        ScalarType::U8 => volume(path, dims, bytes.to_vec(), affine),
+        ScalarType::I8 => volume(
+            path,
+            dims,
+            bytes
+                .iter()
+                .map(|&b| i16::from(b as i8))
+                .collect::<Vec<i16>>(),
+            affine,
+        ),
+        ScalarType::I16 => volume(path, dims, words!(i16, 2).collect::<Vec<_>>(), affine),
+        ScalarType::U16 => volume(path, dims, words!(u16, 2).collect::<Vec<_>>(), affine),
+        ScalarType::I32 => volume(
+            path,
+            dims,
+            words!(i32, 4).map(|v| v as f32).collect::<Vec<_>>(),
+            affine,
+        ),
+        ScalarType::U32 => volume(
+            path,
+            dims,
+            words!(u32, 4).map(|v| v as f32).collect::<Vec<_>>(),
+            affine,
+        ),
+        ScalarType::F32 => volume(path, dims, words!(f32, 4).collect::<Vec<_>>(), affine),
+        ScalarType::F64 => volume(
+            path,
+            dims,
+            words!(f64, 8).map(|v| v as f32).collect::<Vec<_>>(),
+            affine,
+        ),
+    }
+}
+
+/// Builds a volume from text values already parsed as f64, checking each fits `ty`.
+pub(crate) fn from_values(
+    path: &Path,
+    values: &[f64],
+    ty: ScalarType,
+    dims: [usize; 3],
+    affine: DAffine3,
+) -> Result<AnyVolume, Error> {
+    let fits = |lo: f64, hi: f64| {
+        values
+            .iter()
+            .position(|&v| !(v >= lo && v <= hi && v.fract() == 0.0))
+    };
+    let bad = match ty {
+        ScalarType::I8 => fits(-128.0, 127.0),
+        ScalarType::U8 => fits(0.0, 255.0),
+        ScalarType::I16 => fits(-32768.0, 32767.0),
+        ScalarType::U16 => fits(0.0, 65535.0),
+        ScalarType::I32 => fits(-2147483648.0, 2147483647.0),
+        ScalarType::U32 => fits(0.0, 4294967295.0),
+        ScalarType::F32 | ScalarType::F64 => None,
+    };
+    if let Some(i) = bad {
+        return Err(Error::invalid(
+            path,
+            "data",
+            format!(
+                "value {} at sample {i} does not fit {}",
+                values[i],
+                ty.name()
+            ),
+        ));
+    }
+    match ty {
+        ScalarType::U8 => volume(
+            path,
+            dims,
+            values.iter().map(|&v| v as u8).collect::<Vec<_>>(),
+            affine,
+        ),
+        ScalarType::I8 | ScalarType::I16 => volume(
+            path,
+            dims,
+            values.iter().map(|&v| v as i16).collect::<Vec<_>>(),
+            affine,
+        ),
+        ScalarType::U16 => volume(
+            path,
+            dims,
+            values.iter().map(|&v| v as u16).collect::<Vec<_>>(),
+            affine,
+        ),
+        _ => volume(
+            path,
+            dims,
+            values.iter().map(|&v| v as f32).collect::<Vec<_>>(),
+            affine,
+        ),
+    }
+}
