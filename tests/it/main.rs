@@ -9,5 +9,6 @@
 mod first_cell;
 mod intersect;
 mod io;
+mod real_data;
 mod reference;
 mod walk;

@@ -17,7 +17,7 @@ mod raw;
 mod samples;
 
 pub use error::Error;
-pub use nrrd::{load_nrrd, parse_nrrd_header};
+pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
 pub use samples::ScalarType;
 

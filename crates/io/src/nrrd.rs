@@ -367,12 +367,35 @@ fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
 /// Loads a NRRD file.
 pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let h = parse_nrrd_header(path, &bytes)?;
+    decode_nrrd(path, &bytes, |name| {
+        let p = path.parent().unwrap_or(Path::new(".")).join(name);
+        let b = std::fs::read(&p)
+            .map_err(|e| Error::invalid(path, "data file", format!("{}: {e}", p.display())))?;
+        Ok((p, b))
+    })
+}
+
+/// Decodes a NRRD held in memory; `path` only names it in errors. A detached data file is
+/// refused (the fuzz target's entry point).
+pub fn load_nrrd_bytes(path: &Path, bytes: &[u8]) -> Result<Loaded, Error> {
+    decode_nrrd(path, bytes, |name| {
+        Err(Error::unsupported(
+            path,
+            "data file",
+            format!("{name} (in-memory NRRD)"),
+        ))
+    })
+}
+
+fn decode_nrrd(
+    path: &Path,
+    bytes: &[u8],
+    read_detached: impl FnOnce(&str) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
+) -> Result<Loaded, Error> {
+    let h = parse_nrrd_header(path, bytes)?;
     let (data_path, file): (_, Cow<'_, [u8]>) = match &h.data_file {
         Some(name) => {
-            let p = path.parent().unwrap_or(Path::new(".")).join(name);
-            let b = std::fs::read(&p)
-                .map_err(|e| Error::invalid(path, "data file", format!("{}: {e}", p.display())))?;
+            let (p, b) = read_detached(name)?;
             (p, Cow::Owned(b))
         }
         None => (path.to_path_buf(), Cow::Borrowed(&bytes[h.header_len..])),

@@ -1,0 +1,14 @@
+//! Any bytes as an attached NRRD file: a clean error or a volume whose size the input
+//! justifies. Never panics, never allocates without bound.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use std::path::Path;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(loaded) = firsthit_io::load_nrrd_bytes(Path::new("fuzz.nrrd"), data) {
+        let n: usize = loaded.volume.dims().iter().product();
+        // Raw and ascii data hold at least a byte per sample; gzip at most 1032 bytes per byte.
+        assert!(n as u64 <= (data.len() as u64).saturating_mul(1032), "{n} samples from {} bytes", data.len());
+    }
+});
