@@ -160,7 +160,14 @@ fn raw_volumes_load_with_offset_endianness_spacing_and_origin() {
         offset: 16,
         origin: [-10.0, 20.0, 30.0],
     };
-    let loaded = load(&path, &Options { raw: Some(spec) }).unwrap();
+    let loaded = load(
+        &path,
+        &Options {
+            raw: Some(spec),
+            frame: 0,
+        },
+    )
+    .unwrap();
     assert_eq!(
         values(&loaded.volume),
         ramp().iter().map(|&v| f32::from(v)).collect::<Vec<_>>()
@@ -377,6 +384,7 @@ fn malformed_raw_specs_give_one_clear_error_each() {
             &path,
             &Options {
                 raw: Some(s.clone()),
+                frame: 0,
             },
         )
         .err()
@@ -391,9 +399,200 @@ fn malformed_raw_specs_give_one_clear_error_each() {
         load(
             &dir().join("absent.raw"),
             &Options {
-                raw: Some(spec([1, 1, 1], [1.0; 3], 0))
+                raw: Some(spec([1, 1, 1], [1.0; 3], 0)),
+                frame: 0,
             }
         ),
         Err(Error::Io { .. })
     ));
+}
+
+/// A NIfTI-1 single file of 4 x 3 x 2 i16 (the ramp), with the given header overrides.
+fn nifti1(edit: impl FnOnce(&mut [u8])) -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    for (i, d) in [3i16, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
+        h[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&4i16.to_le_bytes()); // datatype int16
+    h[72..74].copy_from_slice(&16i16.to_le_bytes()); // bitpix
+    for (i, p) in [1.0f32, 0.5, 0.75, 2.5].iter().enumerate() {
+        h[76 + 4 * i..80 + 4 * i].copy_from_slice(&p.to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes()); // vox_offset
+    h[254..256].copy_from_slice(&1i16.to_le_bytes()); // sform_code
+    let rows = [
+        [-0.5f32, 0.0, 0.0, 10.0],
+        [0.0, -0.75, 0.0, -20.0],
+        [0.0, 0.0, 2.5, 30.0],
+    ];
+    for (r, row) in rows.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            let at = 280 + 16 * r + 4 * c;
+            h[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        }
+    }
+    h[344..348].copy_from_slice(b"n+1\0");
+    edit(&mut h);
+    h.extend(le(&ramp()));
+    h
+}
+
+fn set_i16(h: &mut [u8], at: usize, v: i16) {
+    h[at..at + 2].copy_from_slice(&v.to_le_bytes());
+}
+
+fn set_f32(h: &mut [u8], at: usize, v: f32) {
+    h[at..at + 4].copy_from_slice(&v.to_le_bytes());
+}
+
+#[test]
+fn a_hand_made_nifti_loads_in_lps() {
+    let loaded = load(&write("hand.nii", &nifti1(|_| {})), &Options::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        values(&loaded.volume),
+        ramp().iter().map(|&v| f32::from(v)).collect::<Vec<_>>()
+    );
+    // The sform is RAS with x and y negated: LPS is the ramp's expected affine.
+    assert!(
+        loaded
+            .volume
+            .voxel_to_world()
+            .abs_diff_eq(expected_affine(DVec3::ONE), 1e-6),
+        "{:?}",
+        loaded.volume.voxel_to_world()
+    );
+}
+
+#[test]
+fn malformed_nifti_gives_one_clear_error_each() {
+    let no_sform = |h: &mut [u8]| set_i16(h, 254, 0);
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("short-header.nii", nifti1(|_| {})[..200].to_vec(), "header"),
+        (
+            "truncated.nii",
+            {
+                let mut v = nifti1(|_| {});
+                v.truncate(v.len() - 7);
+                v
+            },
+            "data",
+        ),
+        (
+            "sizeof-hdr.nii",
+            nifti1(|h| h[0..4].copy_from_slice(&349i32.to_le_bytes())),
+            "sizeof_hdr",
+        ),
+        (
+            "magic.nii",
+            nifti1(|h| h[344..348].copy_from_slice(b"n+9\0")),
+            "magic",
+        ),
+        (
+            "pair-magic.nii",
+            nifti1(|h| h[344..348].copy_from_slice(b"ni1\0")),
+            "magic",
+        ),
+        ("ndim.nii", nifti1(|h| set_i16(h, 40, 9)), "dim[0]"),
+        ("zero-dim.nii", nifti1(|h| set_i16(h, 44, 0)), "dim[2]"),
+        ("negative-dim.nii", nifti1(|h| set_i16(h, 42, -4)), "dim[1]"),
+        (
+            "absurd-dims.nii",
+            nifti1(|h| {
+                for i in 1..4 {
+                    set_i16(h, 40 + 2 * i, 32000);
+                }
+            }),
+            "data",
+        ),
+        ("complex.nii", nifti1(|h| set_i16(h, 70, 32)), "datatype"),
+        ("datatype.nii", nifti1(|h| set_i16(h, 70, 99)), "datatype"),
+        (
+            "vox-offset-small.nii",
+            nifti1(|h| set_f32(h, 108, 100.0)),
+            "vox_offset",
+        ),
+        (
+            "vox-offset-nan.nii",
+            nifti1(|h| set_f32(h, 108, f32::NAN)),
+            "vox_offset",
+        ),
+        (
+            "vox-offset-fraction.nii",
+            nifti1(|h| set_f32(h, 108, 352.5)),
+            "vox_offset",
+        ),
+        (
+            "vox-offset-past-end.nii",
+            nifti1(|h| set_f32(h, 108, 4096.0)),
+            "data",
+        ),
+        ("frame.nii", nifti1(|_| {}), "--frame"),
+        (
+            "negative-pixdim.nii",
+            nifti1(|h| {
+                no_sform(h);
+                set_f32(h, 80, -0.5);
+            }),
+            "pixdim[1]",
+        ),
+        (
+            "nan-pixdim.nii",
+            nifti1(|h| {
+                no_sform(h);
+                set_f32(h, 84, f32::NAN);
+            }),
+            "pixdim[2]",
+        ),
+        (
+            "nan-srow.nii",
+            nifti1(|h| set_f32(h, 284, f32::NAN)),
+            "srow",
+        ),
+        (
+            "flat-srow.nii",
+            nifti1(|h| {
+                for c in 0..3 {
+                    set_f32(h, 296 + 4 * c, 0.0);
+                }
+            }),
+            "srow",
+        ),
+        (
+            "bad-gzip.nii.gz",
+            gzip(&nifti1(|_| {}))[..60].to_vec(),
+            "gzip",
+        ),
+        (
+            "gzip-bomb-claim.nii.gz",
+            gzip(
+                &nifti1(|h| {
+                    for i in 1..4 {
+                        set_i16(h, 40 + 2 * i, 30000);
+                    }
+                })[..352],
+            ),
+            "cannot hold",
+        ),
+    ];
+    for (name, bytes, field) in cases {
+        let path = write(name, &bytes);
+        let frame = if name == "frame.nii" { 1 } else { 0 };
+        match load(&path, &Options { raw: None, frame }) {
+            Ok(_) => panic!("{name} loaded"),
+            Err(e) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains(name),
+                    "{name}: message {msg:?} does not name the file"
+                );
+                assert!(
+                    msg.contains(field),
+                    "{name}: message {msg:?} does not name {field:?}"
+                );
+                assert!(!msg.contains('\n'), "{name}: message spans lines: {msg:?}");
+            }
+        }
+    }
 }

@@ -41,3 +41,175 @@ fn the_pyradiomics_chest_ct_loads_with_its_geometry_and_hounsfield_units() {
     assert_eq!((lo, hi), (-1024.0, 3071.0));
     assert_eq!(loaded.info.format, "NRRD (gzip)");
 }
+
+/// What nibabel (tests/oracle/nibabel_dump.py) reads from a file: dims, LPS affine, values.
+fn nibabel(path: &std::path::Path, frame: usize) -> ([usize; 3], [[f64; 4]; 3], Vec<f64>) {
+    let out = std::env::temp_dir().join(format!("firsthit-nibabel-{}-{frame}", std::process::id()));
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("oracle/nibabel_dump.py");
+    let status = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(path)
+        .arg(frame.to_string())
+        .arg(&out)
+        .status()
+        .unwrap_or_else(|e| panic!("python3: {e}"));
+    assert!(
+        status.success(),
+        "nibabel could not read {} (is nibabel installed? scripts/fetch-data.py installs it)",
+        path.display()
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
+    let dims: Vec<usize> = json["dims"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect();
+    let rows: Vec<Vec<f64>> = json["affine_lps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        })
+        .collect();
+    let affine = std::array::from_fn(|r| std::array::from_fn(|c| rows[r][c]));
+    let bytes = std::fs::read(out.with_extension("f64")).unwrap();
+    let values = bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    ([dims[0], dims[1], dims[2]], affine, values)
+}
+
+#[test]
+fn every_nifti_dataset_matches_nibabel_voxel_for_voxel() {
+    let files = [
+        ("nibabel/anatomical.nii", 0),
+        ("nibabel/functional.nii", 0),
+        ("nibabel/functional.nii", 19),
+        ("nibabel/example4d.nii.gz", 0),
+        ("nibabel/example4d.nii.gz", 1),
+        ("nibabel/example_nifti2.nii.gz", 0),
+        ("nibabel/example_nifti2.nii.gz", 1),
+        ("mni/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz", 0),
+        ("colin27/ch2.nii.gz", 0),
+        ("colin27/ch2better.nii.gz", 0),
+        ("colin27/inia19-t1-brain.nii.gz", 0),
+    ];
+    for (rel, frame) in files {
+        let path = data(rel);
+        let loaded = load(&path, &Options { raw: None, frame }).unwrap_or_else(|e| panic!("{e}"));
+        let (dims, affine, want) = nibabel(&path, frame);
+        assert_eq!(loaded.volume.dims(), dims, "{rel}");
+        let a = loaded.volume.voxel_to_world();
+        for (r, row) in affine.iter().enumerate() {
+            let got = [
+                a.matrix3.x_axis[r],
+                a.matrix3.y_axis[r],
+                a.matrix3.z_axis[r],
+                a.translation[r],
+            ];
+            for c in 0..4 {
+                assert!(
+                    (got[c] - row[c]).abs() < 1e-4,
+                    "{rel}: affine[{r}][{c}] {} vs nibabel {}",
+                    got[c],
+                    row[c]
+                );
+            }
+        }
+        let got: Vec<f64> = with_volume!(&loaded.volume, v => v.samples().iter().map(|s| f64::from(firsthit_core::Sample::to_f32(*s))).collect());
+        assert_eq!(got.len(), want.len(), "{rel}");
+        // Integer data must match exactly; scaled data within the f32 it is stored in.
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(g, w)| (g - w).abs() / w.abs().max(1.0))
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-6,
+            "{rel} frame {frame}: relative difference {worst} from nibabel"
+        );
+        eprintln!(
+            "{rel} frame {frame}: {dims:?}, {} from {}, matches nibabel",
+            loaded.info.format, loaded.info.affine_source
+        );
+    }
+}
+
+/// Loads `path` frame `frame` and compares it with nibabel; returns the loader's format.
+fn check_against_nibabel(path: &std::path::Path, frame: usize) -> String {
+    let name = path.display().to_string();
+    let loaded = load(path, &Options { raw: None, frame }).unwrap_or_else(|e| panic!("{e}"));
+    let (dims, affine, want) = nibabel(path, frame);
+    assert_eq!(loaded.volume.dims(), dims, "{name}");
+    let a = loaded.volume.voxel_to_world();
+    for (r, row) in affine.iter().enumerate() {
+        let got = [
+            a.matrix3.x_axis[r],
+            a.matrix3.y_axis[r],
+            a.matrix3.z_axis[r],
+            a.translation[r],
+        ];
+        for c in 0..4 {
+            assert!(
+                (got[c] - row[c]).abs() < 1e-4,
+                "{name}: affine[{r}][{c}] {} vs nibabel {}",
+                got[c],
+                row[c]
+            );
+        }
+    }
+    let got: Vec<f64> = with_volume!(&loaded.volume, v => v.samples().iter().map(|s| f64::from(firsthit_core::Sample::to_f32(*s))).collect());
+    assert_eq!(got.len(), want.len(), "{name}");
+    // Integer data must match exactly; scaled and wide data within the f32 it is stored in.
+    let worst = got
+        .iter()
+        .zip(&want)
+        .map(|(g, w)| (g - w).abs() / w.abs().max(1.0))
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-6,
+        "{name} frame {frame}: relative difference {worst} from nibabel"
+    );
+    format!("{} from {}", loaded.info.format, loaded.info.affine_source)
+}
+
+#[test]
+fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
+    // qform and pixdim affines, big-endian, pairs, every scalar type, scaling, NIfTI-2, 4-D.
+    let dir = std::env::temp_dir().join(format!("firsthit-nifti-cases-{}", std::process::id()));
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("oracle/nifti_cases.py");
+    let out = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&dir)
+        .output()
+        .unwrap_or_else(|e| panic!("python3: {e}"));
+    assert!(
+        out.status.success(),
+        "nifti_cases.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let names: Vec<String> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect();
+    assert!(names.len() >= 19, "{names:?}");
+    let mut sources = std::collections::BTreeSet::new();
+    for name in &names {
+        let frames = if name == "four-d.nii" { 3 } else { 1 };
+        for frame in 0..frames {
+            let what = check_against_nibabel(&dir.join(name), frame);
+            eprintln!("{name} frame {frame}: {what}, matches nibabel");
+            sources.insert(what.rsplit(" from ").next().unwrap_or_default().to_string());
+        }
+    }
+    // Every affine rule was exercised.
+    assert_eq!(sources.len(), 3, "{sources:?}");
+}

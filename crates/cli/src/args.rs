@@ -23,9 +23,13 @@ pub struct Cli {
     pub threads: Option<u16>,
 }
 
-/// How to read a raw volume file (all or none of dims and type).
+/// How to read a volume file: a 4-D file's frame, a raw file's layout (all or none of
+/// dims and type).
 #[derive(Debug, Args, Default)]
-pub struct RawArgs {
+pub struct InputArgs {
+    /// Frame of a 4-D file to read (0 first).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub frame: usize,
     /// Read INPUT as raw voxels of X,Y,Z samples (x fastest).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_dims, requires = "raw_type")]
     pub raw_dims: Option<[usize; 3]>,
@@ -46,7 +50,7 @@ pub struct RawArgs {
     pub raw_origin: Option<DVec3>,
 }
 
-impl RawArgs {
+impl InputArgs {
     /// The raw layout, if --raw-dims was given.
     pub fn spec(&self) -> Result<Option<RawSpec>, String> {
         let (Some(dims), Some(scalar)) = (self.raw_dims, self.raw_type) else {
@@ -81,10 +85,11 @@ pub enum Command {
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// Volume file: NRRD (.nrrd, .nhdr) or raw voxels (with --raw-dims and --raw-type).
+    /// Volume file: NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or raw voxels
+    /// (with --raw-dims and --raw-type).
     pub input: PathBuf,
     #[command(flatten)]
-    pub raw: RawArgs,
+    pub raw: InputArgs,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -120,11 +125,11 @@ pub enum Demo {
 
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// Volume file to render: NRRD (.nrrd, .nhdr) or raw voxels (with --raw-dims and
-    /// --raw-type). DICOM and NIfTI are NOT SUPPORTED YET.
+    /// Volume file to render: NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or
+    /// raw voxels (with --raw-dims and --raw-type). DICOM is NOT SUPPORTED YET.
     pub input: Option<PathBuf>,
     #[command(flatten)]
-    pub raw: RawArgs,
+    pub raw: InputArgs,
     /// Render a built-in volume and view instead of a file.
     #[arg(long, value_enum)]
     pub demo: Option<Demo>,

@@ -56,7 +56,13 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
 
 pub fn run(args: &InfoArgs) -> Result<()> {
     let raw = args.raw.spec().map_err(usage)?;
-    let loaded = firsthit_io::load(&args.input, &firsthit_io::Options { raw })?;
+    let loaded = firsthit_io::load(
+        &args.input,
+        &firsthit_io::Options {
+            raw,
+            frame: args.raw.frame,
+        },
+    )?;
     let v = &loaded.volume;
     let info = &loaded.info;
     let stats = with_volume!(v, vol => values(vol));

@@ -84,7 +84,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             (volume, format!("demo:{}", demo_name(d)))
         }
         Source::File(path) => {
-            let loaded = firsthit_io::load(path, &firsthit_io::Options { raw })?;
+            let loaded = firsthit_io::load(
+                path,
+                &firsthit_io::Options {
+                    raw,
+                    frame: args.raw.frame,
+                },
+            )?;
             for w in &loaded.info.warnings {
                 eprintln!("warning: {}: {w}", path.display());
             }

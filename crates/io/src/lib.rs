@@ -6,17 +6,20 @@
 //! every failure is an [`Error`] that names the file, the field and the value. Nothing here
 //! panics on a file's content.
 //!
-//! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings) and raw
-//! blocks of voxels ([`RawSpec`]). DICOM and NIfTI follow.
+//! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings), NIfTI-1
+//! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
+//! ([`RawSpec`]). DICOM follows.
 
 #![deny(missing_docs)]
 
 mod error;
+mod nifti;
 mod nrrd;
 mod raw;
 mod samples;
 
 pub use error::Error;
+pub use nifti::{NiftiHeader, load_nifti, parse_nifti_header};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
 pub use samples::ScalarType;
@@ -53,6 +56,8 @@ pub struct Info {
 pub struct Options {
     /// Read the file as raw voxels with this layout.
     pub raw: Option<RawSpec>,
+    /// Which frame of a 4-D file to read (0 first).
+    pub frame: usize,
 }
 
 /// Loads the volume at `path`, choosing the loader by `options` or by the file name.
@@ -67,11 +72,17 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         return load_nrrd(path);
     }
+    if [".nii", ".nii.gz", ".hdr", ".hdr.gz"]
+        .iter()
+        .any(|e| name.ends_with(e))
+    {
+        return load_nifti(path, options.frame);
+    }
     Err(Error::unsupported(
         path,
         "format",
         format!(
-            "{name:?} (readable so far: .nrrd and .nhdr, or raw voxels with --raw-dims and --raw-type)"
+            "{name:?} (readable so far: .nrrd, .nhdr, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
         ),
     ))
 }

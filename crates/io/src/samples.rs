@@ -211,3 +211,33 @@ pub(crate) fn from_values(
         ),
     }
 }
+
+/// Applies `v * slope + inter` to every sample: kept as `i16` when every result is a whole
+/// number in its range (CT stored with an intercept), else stored as `f32`.
+pub(crate) fn rescale(
+    path: &Path,
+    v: &AnyVolume,
+    slope: f64,
+    inter: f64,
+) -> Result<AnyVolume, Error> {
+    let values: Vec<f64> = firsthit_core::with_volume!(v, vol => vol.samples().iter().map(|s| f64::from(firsthit_core::Sample::to_f32(*s)) * slope + inter).collect());
+    let integral = values
+        .iter()
+        .all(|x| x.fract() == 0.0 && (-32768.0..=32767.0).contains(x));
+    let (dims, affine) = (v.dims(), v.voxel_to_world());
+    if integral {
+        volume(
+            path,
+            dims,
+            values.iter().map(|&x| x as i16).collect::<Vec<_>>(),
+            affine,
+        )
+    } else {
+        volume(
+            path,
+            dims,
+            values.iter().map(|&x| x as f32).collect::<Vec<_>>(),
+            affine,
+        )
+    }
+}

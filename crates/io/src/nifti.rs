@@ -1,0 +1,552 @@
+//! NIfTI-1 and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs, gzipped or not).
+//!
+//! One parser reads both header layouts (348 and 540 bytes; the same fields at other widths)
+//! in either byte order, and validates every field before anything is allocated. The nifti
+//! crate reads NIfTI-1 only and was seen to panic on malformed headers, and NIfTI-2 needs a
+//! parser of its own anyway; one validated parser serves both.
+//!
+//! The affine follows nibabel's rule: the sform when `sform_code > 0`, else the qform when
+//! `qform_code > 0`, else pixdim scaling with the grid centred and x flipped (nibabel's
+//! `shape_zoom_affine`). NIfTI's world is RAS; it is turned into LPS by negating x and y.
+
+use crate::raw::data_bytes;
+use crate::{Endian, Error, Info, Loaded, ScalarType, samples};
+use firsthit_core::glam::{DAffine3, DMat3, DVec3};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+const MAX_GZIP_RATIO: u64 = 1032;
+
+/// What a NIfTI header says, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NiftiHeader {
+    /// 1 or 2.
+    pub version: u8,
+    /// Byte order of header and data.
+    pub endian: Endian,
+    /// Sample type.
+    pub scalar: ScalarType,
+    /// Spatial voxels per axis.
+    pub dims: [usize; 3],
+    /// Frames (the product of dims 4 to 7), at least 1.
+    pub frames: usize,
+    /// Byte offset of the data (in the .nii, or in the .img of a pair).
+    pub vox_offset: u64,
+    /// Intensity scaling, when it changes values (slope not 0 or 1, or intercept not 0).
+    pub scaling: Option<(f64, f64)>,
+    /// Voxel-to-world in LPS mm.
+    pub voxel_to_world: DAffine3,
+    /// `sform`, `qform` or `pixdim`.
+    pub affine_source: String,
+    /// The header says the data is in a separate `.img` file.
+    pub pair: bool,
+}
+
+struct Fields<'a> {
+    b: &'a [u8],
+    endian: Endian,
+}
+
+impl Fields<'_> {
+    fn bytes<const N: usize>(&self, at: usize) -> [u8; N] {
+        let mut a = [0u8; N];
+        a.copy_from_slice(&self.b[at..at + N]);
+        a
+    }
+    fn i16(&self, at: usize) -> i16 {
+        let a = self.bytes::<2>(at);
+        if self.endian == Endian::Little {
+            i16::from_le_bytes(a)
+        } else {
+            i16::from_be_bytes(a)
+        }
+    }
+    fn i32(&self, at: usize) -> i32 {
+        let a = self.bytes::<4>(at);
+        if self.endian == Endian::Little {
+            i32::from_le_bytes(a)
+        } else {
+            i32::from_be_bytes(a)
+        }
+    }
+    fn i64(&self, at: usize) -> i64 {
+        let a = self.bytes::<8>(at);
+        if self.endian == Endian::Little {
+            i64::from_le_bytes(a)
+        } else {
+            i64::from_be_bytes(a)
+        }
+    }
+    fn f32(&self, at: usize) -> f64 {
+        let a = self.bytes::<4>(at);
+        f64::from(if self.endian == Endian::Little {
+            f32::from_le_bytes(a)
+        } else {
+            f32::from_be_bytes(a)
+        })
+    }
+    fn f64(&self, at: usize) -> f64 {
+        let a = self.bytes::<8>(at);
+        if self.endian == Endian::Little {
+            f64::from_le_bytes(a)
+        } else {
+            f64::from_be_bytes(a)
+        }
+    }
+}
+
+fn scalar(path: &Path, code: i16) -> Result<ScalarType, Error> {
+    Ok(match code {
+        2 => ScalarType::U8,
+        4 => ScalarType::I16,
+        8 => ScalarType::I32,
+        16 => ScalarType::F32,
+        64 => ScalarType::F64,
+        256 => ScalarType::I8,
+        512 => ScalarType::U16,
+        768 => ScalarType::U32,
+        1 | 32 | 128 | 1024 | 1280 | 1536 | 1792 | 2048 | 2304 => {
+            return Err(Error::unsupported(
+                path,
+                "datatype",
+                format!(
+                    "{code} (complex, RGB, 64-bit integer and long double data are not volumes firsthit renders)"
+                ),
+            ));
+        }
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "datatype",
+                format!("{code} is not a NIfTI datatype"),
+            ));
+        }
+    })
+}
+
+/// nibabel's quaternion to rotation, with `a` recovered from `b, c, d`.
+fn quaternion(b: f64, c: f64, d: f64) -> DMat3 {
+    let mut bcd = DVec3::new(b, c, d);
+    let aa = 1.0 - bcd.length_squared();
+    let a = if aa < 0.0 {
+        // Slightly over one from rounding: a is 0 and (b, c, d) normalised.
+        bcd = bcd.normalize_or_zero();
+        0.0
+    } else {
+        aa.sqrt()
+    };
+    let (b, c, d) = (bcd.x, bcd.y, bcd.z);
+    DMat3::from_cols(
+        DVec3::new(
+            a * a + b * b - c * c - d * d,
+            2.0 * (b * c + a * d),
+            2.0 * (b * d - a * c),
+        ),
+        DVec3::new(
+            2.0 * (b * c - a * d),
+            a * a + c * c - b * b - d * d,
+            2.0 * (c * d + a * b),
+        ),
+        DVec3::new(
+            2.0 * (b * d + a * c),
+            2.0 * (c * d - a * b),
+            a * a + d * d - c * c - b * b,
+        ),
+    )
+}
+
+/// Parses and validates a NIfTI-1 or -2 header from the first bytes of a file (decompressed).
+pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
+    if b.len() < 348 {
+        return Err(Error::invalid(
+            path,
+            "header",
+            format!("is {} bytes; NIfTI needs at least 348", b.len()),
+        ));
+    }
+    let first = [b[0], b[1], b[2], b[3]];
+    let (endian, size) = match (i32::from_le_bytes(first), i32::from_be_bytes(first)) {
+        (n @ (348 | 540), _) => (Endian::Little, n),
+        (_, n @ (348 | 540)) => (Endian::Big, n),
+        (n, _) => {
+            return Err(Error::invalid(
+                path,
+                "sizeof_hdr",
+                format!("{n} is not 348 (NIfTI-1) or 540 (NIfTI-2)"),
+            ));
+        }
+    };
+    let version = if size == 348 { 1 } else { 2 };
+    if version == 2 && b.len() < 540 {
+        return Err(Error::invalid(
+            path,
+            "header",
+            format!("is {} bytes; NIfTI-2 needs 540", b.len()),
+        ));
+    }
+    let f = Fields { b, endian };
+    let (magic, pair) = if version == 1 {
+        let m = &b[344..348];
+        match m {
+            b"n+1\0" => (m, false),
+            b"ni1\0" => (m, true),
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "magic",
+                    format!("{:?} is not n+1 or ni1", String::from_utf8_lossy(m)),
+                ));
+            }
+        }
+    } else {
+        let m = &b[4..12];
+        match m {
+            b"n+2\0\r\n\x1a\n" => (m, false),
+            b"ni2\0\r\n\x1a\n" => (m, true),
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    "magic",
+                    format!("{:?} is not n+2 or ni2", String::from_utf8_lossy(m)),
+                ));
+            }
+        }
+    };
+    let _ = magic;
+    // Field offsets of the two layouts.
+    let (datatype, dims_at, pixdim_at, vox_at, slope_at, qform_at, quat_at, srow_at) =
+        if version == 1 {
+            (70, 40, 76, 108, 112, 252, 256, 280)
+        } else {
+            (12, 16, 104, 168, 176, 344, 352, 400)
+        };
+    let int = |i: usize| {
+        if version == 1 {
+            i64::from(f.i16(dims_at + 2 * i))
+        } else {
+            f.i64(dims_at + 8 * i)
+        }
+    };
+    let real = |at: usize, i: usize| {
+        if version == 1 {
+            f.f32(at + 4 * i)
+        } else {
+            f.f64(at + 8 * i)
+        }
+    };
+
+    let scalar = scalar(path, f.i16(datatype))?;
+    let ndim = int(0);
+    if !(1..=7).contains(&ndim) {
+        return Err(Error::invalid(
+            path,
+            "dim[0]",
+            format!("{ndim} is not 1..7"),
+        ));
+    }
+    let mut extent = [1i64; 7];
+    for (i, slot) in extent.iter_mut().enumerate().take(ndim as usize) {
+        *slot = int(i + 1);
+        if *slot < 1 {
+            return Err(Error::invalid(
+                path,
+                format!("dim[{}]", i + 1),
+                format!("{} is not positive", *slot),
+            ));
+        }
+        if *slot > 1 << 24 {
+            return Err(Error::invalid(
+                path,
+                format!("dim[{}]", i + 1),
+                format!("{} exceeds 2^24", *slot),
+            ));
+        }
+    }
+    let dims = [extent[0] as usize, extent[1] as usize, extent[2] as usize];
+    let frames = extent[3..]
+        .iter()
+        .try_fold(1usize, |n, &e| n.checked_mul(e as usize))
+        .ok_or_else(|| Error::invalid(path, "dim", "frames overflow"))?;
+
+    let vox = if version == 1 {
+        f.f32(vox_at)
+    } else {
+        f.i64(vox_at) as f64
+    };
+    let min_offset = if pair {
+        0.0
+    } else if version == 1 {
+        352.0
+    } else {
+        544.0
+    };
+    if !vox.is_finite() || vox < min_offset || vox.fract() != 0.0 || vox > 1e15 {
+        return Err(Error::invalid(
+            path,
+            "vox_offset",
+            format!("{vox} is not a whole number of bytes >= {min_offset}"),
+        ));
+    }
+    let (slope, inter) = (real(slope_at, 0), real(slope_at, 1));
+    let scaling = if slope.is_finite()
+        && slope != 0.0
+        && inter.is_finite()
+        && !(slope == 1.0 && inter == 0.0)
+    {
+        Some((slope, inter))
+    } else {
+        None
+    };
+
+    let pixdim: Vec<f64> = (0..4).map(|i| real(pixdim_at, i)).collect();
+    let check_pixdim = || -> Result<(), Error> {
+        match (1..4).find(|&i| !(pixdim[i].is_finite() && pixdim[i] > 0.0)) {
+            Some(i) => Err(Error::invalid(
+                path,
+                format!("pixdim[{i}]"),
+                format!("{} is not a positive voxel size", pixdim[i]),
+            )),
+            None => Ok(()),
+        }
+    };
+    let (qcode, scode) = if version == 1 {
+        (i32::from(f.i16(qform_at)), i32::from(f.i16(qform_at + 2)))
+    } else {
+        (f.i32(qform_at), f.i32(qform_at + 4))
+    };
+    let ras = if scode > 0 {
+        let row = |r: usize| -> [f64; 4] {
+            std::array::from_fn(|c| real(srow_at + r * if version == 1 { 16 } else { 32 }, c))
+        };
+        let (x, y, z) = (row(0), row(1), row(2));
+        let m = DMat3::from_cols(
+            DVec3::new(x[0], y[0], z[0]),
+            DVec3::new(x[1], y[1], z[1]),
+            DVec3::new(x[2], y[2], z[2]),
+        );
+        (
+            DAffine3::from_mat3_translation(m, DVec3::new(x[3], y[3], z[3])),
+            "sform",
+        )
+    } else if qcode > 0 {
+        check_pixdim()?;
+        let q = |i: usize| real(quat_at, i);
+        let r = quaternion(q(0), q(1), q(2));
+        let qfac = if pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+        let zooms = DVec3::new(pixdim[1], pixdim[2], pixdim[3] * qfac);
+        (
+            DAffine3::from_mat3_translation(
+                r * DMat3::from_diagonal(zooms),
+                DVec3::new(q(3), q(4), q(5)),
+            ),
+            "qform",
+        )
+    } else {
+        // nibabel's shape_zoom_affine: x flipped, the grid's centre at the origin.
+        check_pixdim()?;
+        let zooms = DVec3::new(-pixdim[1], pixdim[2], pixdim[3]);
+        let centre = DVec3::new(
+            dims[0] as f64 - 1.0,
+            dims[1] as f64 - 1.0,
+            dims[2] as f64 - 1.0,
+        ) * 0.5;
+        (
+            DAffine3::from_mat3_translation(DMat3::from_diagonal(zooms), -centre * zooms),
+            "pixdim (no sform or qform)",
+        )
+    };
+    let (ras, source) = ras;
+    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
+    let lps = DAffine3::from_mat3_translation(flip * ras.matrix3, flip * ras.translation);
+    if !lps.matrix3.is_finite()
+        || !lps.translation.is_finite()
+        || lps.matrix3.determinant().abs() <= 1e-12
+    {
+        let field = match source {
+            "sform" => "srow",
+            "qform" => "quatern/qoffset/pixdim",
+            _ => "pixdim",
+        };
+        return Err(Error::invalid(
+            path,
+            field,
+            format!("give a degenerate or non-finite affine {:?}", ras),
+        ));
+    }
+    Ok(NiftiHeader {
+        version,
+        endian,
+        scalar,
+        dims,
+        frames,
+        vox_offset: vox as u64,
+        scaling,
+        voxel_to_world: lps,
+        affine_source: source.into(),
+        pair,
+    })
+}
+
+fn gzipped(b: &[u8]) -> bool {
+    b.starts_with(&[0x1f, 0x8b])
+}
+
+/// Decompresses at most `limit` bytes of a gzip stream.
+fn gunzip(path: &Path, b: &[u8], limit: u64) -> Result<Vec<u8>, Error> {
+    let mut out = Vec::new();
+    flate2::read::MultiGzDecoder::new(b)
+        .take(limit)
+        .read_to_end(&mut out)
+        .map_err(|e| Error::invalid(path, "data", format!("gzip stream is damaged: {e}")))?;
+    Ok(out)
+}
+
+/// The file's bytes, decompressed (up to what the header says is needed) when gzipped, and
+/// whether it was.
+fn read_maybe_gz(
+    path: &Path,
+    need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
+) -> Result<(Vec<u8>, bool), Error> {
+    let raw = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if !gzipped(&raw) {
+        return Ok((raw, false));
+    }
+    let head = gunzip(path, &raw, 540)?;
+    let need = need_from_header(&head)?;
+    if need > (raw.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
+        return Err(Error::invalid(
+            path,
+            "dim",
+            format!(
+                "the header needs {need} bytes; a gzip stream of {} bytes cannot hold that",
+                raw.len()
+            ),
+        ));
+    }
+    Ok((gunzip(path, &raw, need)?, true))
+}
+
+/// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
+pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    let is_hdr = name.ends_with(".hdr") || name.ends_with(".hdr.gz");
+    let sizes = |h: &NiftiHeader| -> Result<(u64, u64), Error> {
+        let frame_bytes = data_bytes(h.dims, h.scalar.size())
+            .ok_or_else(|| Error::invalid(path, "dim", format!("{:?} overflows", h.dims)))?;
+        let start = (frame as u64)
+            .checked_mul(frame_bytes)
+            .and_then(|s| s.checked_add(h.vox_offset))
+            .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
+        Ok((start, frame_bytes))
+    };
+    let (header_bytes, gz) = read_maybe_gz(path, |head| {
+        let h = parse_nifti_header(path, head)?;
+        if h.pair {
+            Ok(if h.version == 1 { 348 } else { 540 })
+        } else {
+            let (start, n) = sizes(&h)?;
+            start
+                .checked_add(n)
+                .ok_or_else(|| Error::invalid(path, "dim", "overflows"))
+        }
+    })?;
+    let h = parse_nifti_header(path, &header_bytes)?;
+    if frame >= h.frames {
+        return Err(Error::invalid(
+            path,
+            "--frame",
+            format!("{frame}: the file has {} frames", h.frames),
+        ));
+    }
+    if h.pair != is_hdr {
+        let what = if h.pair {
+            "ni1/ni2 (header and .img pair)"
+        } else {
+            "n+1/n+2 (single file)"
+        };
+        return Err(Error::invalid(
+            path,
+            "magic",
+            format!("says {what}, but the file is named {name:?}"),
+        ));
+    }
+    let (start, n) = sizes(&h)?;
+    let (data_path, data): (PathBuf, Vec<u8>) = if h.pair {
+        let stem = name
+            .trim_end_matches(".gz")
+            .trim_end_matches(".hdr")
+            .to_string();
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let candidates = [format!("{stem}.img"), format!("{stem}.img.gz")];
+        let img = candidates
+            .iter()
+            .map(|c| dir.join(c))
+            .find(|p| p.exists())
+            .ok_or_else(|| {
+                Error::invalid(
+                    path,
+                    "data file",
+                    format!("neither {} nor {} exists", candidates[0], candidates[1]),
+                )
+            })?;
+        let (bytes, _) = read_maybe_gz(&img, |_| Ok(start + n))?;
+        (img, bytes)
+    } else {
+        (path.to_path_buf(), header_bytes)
+    };
+    let end = start
+        .checked_add(n)
+        .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
+    if (data.len() as u64) < end {
+        return Err(Error::invalid(
+            &data_path,
+            "data",
+            format!(
+                "holds {} bytes; vox_offset {} + frame {frame} of {:?} {} needs {end}",
+                data.len(),
+                h.vox_offset,
+                h.dims,
+                h.scalar.name()
+            ),
+        ));
+    }
+    let body = &data[start as usize..end as usize];
+    let mut warnings: Vec<String> = Vec::new();
+    let volume = match h.scaling {
+        None => {
+            warnings.extend(samples::conversion_note(h.scalar));
+            samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?
+        }
+        Some((slope, inter)) => {
+            warnings.push(format!("scl_slope {slope} and scl_inter {inter} applied"));
+            let raw = samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?;
+            samples::rescale(path, &raw, slope, inter)?
+        }
+    };
+    if h.frames > 1 {
+        warnings.push(format!("frame {frame} of {}", h.frames));
+    }
+    let format = format!(
+        "NIfTI-{}{}{}",
+        h.version,
+        if h.pair {
+            " (header and image pair)"
+        } else {
+            ""
+        },
+        if gz { ", gzip" } else { "" }
+    );
+    Ok(Loaded {
+        volume,
+        info: Info {
+            format,
+            file_type: h.scalar,
+            affine_source: h.affine_source.clone(),
+            voxel_to_world: h.voxel_to_world,
+            warnings,
+        },
+    })
+}
