@@ -19,7 +19,7 @@ mod raw;
 mod samples;
 
 pub use error::Error;
-pub use nifti::{NiftiHeader, load_nifti, parse_nifti_header};
+pub use nifti::{NiftiHeader, load_nifti, load_nifti_bytes, parse_nifti_header};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
 pub use samples::ScalarType;

@@ -408,6 +408,14 @@ fn read_maybe_gz(
     need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
 ) -> Result<(Vec<u8>, bool), Error> {
     let raw = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    maybe_gunzip(path, raw, need_from_header)
+}
+
+fn maybe_gunzip(
+    path: &Path,
+    raw: Vec<u8>,
+    need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
+) -> Result<(Vec<u8>, bool), Error> {
     if !gzipped(&raw) {
         return Ok((raw, false));
     }
@@ -428,6 +436,14 @@ fn read_maybe_gz(
 
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
 pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
+    let raw = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    load_nifti_bytes(path, raw, frame)
+}
+
+/// Loads frame `frame` of a NIfTI file whose bytes (gzipped or not) are given; `path` names
+/// it in errors and, for a header and image pair, tells where the image file is. The fuzz
+/// target's entry point.
+pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loaded, Error> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
@@ -442,7 +458,7 @@ pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
             .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
         Ok((start, frame_bytes))
     };
-    let (header_bytes, gz) = read_maybe_gz(path, |head| {
+    let (header_bytes, gz) = maybe_gunzip(path, raw, |head| {
         let h = parse_nifti_header(path, head)?;
         if h.pair {
             Ok(if h.version == 1 { 348 } else { 540 })
