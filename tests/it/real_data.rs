@@ -213,3 +213,80 @@ fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
     // Every affine rule was exercised.
     assert_eq!(sources.len(), 3, "{sources:?}");
 }
+
+/// `convert`'s NIfTI-1, read back by nibabel, holds the same voxel values and affine as the
+/// volume firsthit loaded (itself checked against nibabel above, or against SOURCES.md).
+fn check_round_trip(source: &std::path::Path, frame: usize) {
+    let loaded = load(source, &Options { raw: None, frame }).unwrap_or_else(|e| panic!("{e}"));
+    let out = std::env::temp_dir().join(format!(
+        "firsthit-convert-{}-{}-{frame}.nii.gz",
+        std::process::id(),
+        source.file_name().unwrap().to_string_lossy()
+    ));
+    firsthit_io::write_nifti1(&loaded.volume, &out, true).unwrap_or_else(|e| panic!("{e}"));
+    let (dims, affine, want) = nibabel(&out, 0);
+    let name = source.display();
+    assert_eq!(loaded.volume.dims(), dims, "{name}");
+    let a = loaded.volume.voxel_to_world();
+    for (r, row) in affine.iter().enumerate() {
+        let got = [
+            a.matrix3.x_axis[r],
+            a.matrix3.y_axis[r],
+            a.matrix3.z_axis[r],
+            a.translation[r],
+        ];
+        for c in 0..4 {
+            assert!(
+                (got[c] - row[c]).abs() < 1e-4,
+                "{name}: converted affine[{r}][{c}] {} vs loaded {}",
+                row[c],
+                got[c]
+            );
+        }
+    }
+    let got: Vec<f64> = with_volume!(&loaded.volume, v => v.samples().iter().map(|s| f64::from(firsthit_core::Sample::to_f32(*s))).collect());
+    assert!(
+        got == want,
+        "{name}: converted values differ from the loaded ones"
+    );
+}
+
+#[test]
+fn converted_files_read_back_by_nibabel_equal_what_was_loaded() {
+    let sources = [
+        ("chest-ct/lung1_image.nrrd", 0),
+        ("nibabel/anatomical.nii", 0),
+        ("nibabel/functional.nii", 5),
+        ("nibabel/example4d.nii.gz", 1),
+        ("nibabel/example_nifti2.nii.gz", 0),
+        ("mni/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz", 0),
+        ("colin27/ch2.nii.gz", 0),
+        ("colin27/inia19-t1-brain.nii.gz", 0),
+    ];
+    for (rel, frame) in sources {
+        check_round_trip(&data(rel), frame);
+    }
+    // Rotated, left-handed, scaled and pixdim-only grids, written by nibabel.
+    let dir = std::env::temp_dir().join(format!("firsthit-convert-cases-{}", std::process::id()));
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("oracle/nifti_cases.py");
+    let out = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&dir)
+        .output()
+        .unwrap_or_else(|e| panic!("python3: {e}"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in [
+        "qform-only.nii",
+        "qform-qfac-negative.nii",
+        "pixdim-only.nii",
+        "scaled-i16.nii",
+        "type-float64.nii",
+        "big-endian.nii",
+    ] {
+        check_round_trip(&dir.join(name), 0);
+    }
+}

@@ -81,6 +81,33 @@ pub enum Command {
     Render(Box<RenderArgs>),
     /// Describe a volume file: format, dimensions, spacing, affine, sample type, values.
     Info(InfoArgs),
+    /// Convert a volume file to NIfTI-1 (sform and qform set, values as stored).
+    #[command(long_about = CONVERT_ABOUT)]
+    Convert(ConvertArgs),
+}
+
+const CONVERT_ABOUT: &str = "\
+Convert a volume file to NIfTI-1 (.nii, or .nii.gz compressed).
+
+The output has sform and qform (code 1, scanner) set from the volume's affine, turned from
+firsthit's LPS to NIfTI's RAS. Voxel values are written as firsthit holds them: integer
+types stay integer (u8, i16, u16); scl_slope/scl_inter of a NIfTI input are already applied
+(an intercept-only CT stays i16; other scalings become f32), so the output's slope is 1.
+The file is written to a temporary name beside OUT and renamed into place; an existing OUT
+is kept unless --force.";
+
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// Volume file: NRRD (.nrrd, .nhdr), NIfTI-1/2 or raw voxels (with --raw-dims and --raw-type).
+    pub input: PathBuf,
+    /// Output NIfTI-1 file: OUT.nii or OUT.nii.gz.
+    #[arg(short, long, value_name = "OUT.nii[.gz]")]
+    pub output: PathBuf,
+    /// Replace OUT if it exists.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub raw: InputArgs,
 }
 
 #[derive(Debug, Args)]

@@ -32,6 +32,44 @@ fn main() -> ExitCode {
     }
 }
 
+fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
+    let name = args
+        .output
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if !(name.ends_with(".nii") || name.ends_with(".nii.gz")) {
+        return Err(args::usage(format!(
+            "-o {}: the output must be .nii or .nii.gz",
+            args.output.display()
+        )));
+    }
+    let raw = args.raw.spec().map_err(args::usage)?;
+    let loaded = firsthit_io::load(
+        &args.input,
+        &firsthit_io::Options {
+            raw,
+            frame: args.raw.frame,
+        },
+    )?;
+    for w in &loaded.info.warnings {
+        eprintln!("warning: {}: {w}", args.input.display());
+    }
+    firsthit_io::write_nifti1(&loaded.volume, &args.output, args.force)?;
+    let d = loaded.volume.dims();
+    eprintln!(
+        "{} ({}, {}x{}x{} {}) -> {}",
+        args.input.display(),
+        loaded.info.format,
+        d[0],
+        d[1],
+        d[2],
+        loaded.volume.sample_type().name(),
+        args.output.display()
+    );
+    Ok(())
+}
+
 fn run(cli: args::Cli) -> anyhow::Result<()> {
     let threads = usize::from(cli.threads.unwrap_or(0));
     rayon::ThreadPoolBuilder::new()
@@ -41,5 +79,6 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
     match cli.command {
         args::Command::Render(r) => render::run(&r),
         args::Command::Info(i) => info::run(&i),
+        args::Command::Convert(c) => convert(&c),
     }
 }

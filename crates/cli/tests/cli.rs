@@ -141,8 +141,13 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
     );
     check_exit(
         1,
-        &["render", "scan.nii", "--iso", "100", "-o", o],
-        &["scan.nii", "unsupported format"],
+        &["render", "scan.vtk", "--iso", "100", "-o", o],
+        &["scan.vtk", "unsupported format"],
+    );
+    check_exit(
+        1,
+        &["render", "absent.nii", "--iso", "100", "-o", o],
+        &["absent.nii", "No such file"],
     );
     check_error(
         &[
@@ -473,4 +478,44 @@ fn bad_volume_files_give_one_error_line() {
         &["info", broken.to_str().unwrap()],
         &["broken.nrrd", "sizes", "99999"],
     );
+}
+
+#[test]
+fn convert_writes_nifti_once_and_refuses_to_overwrite() {
+    let path = sphere_nrrd();
+    let out = scratch("sphere.nii.gz");
+    let _ = std::fs::remove_file(&out);
+    let (p, o) = (path.to_str().unwrap(), out.to_str().unwrap());
+    let first = firsthit(&["convert", p, "-o", o]);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let info = firsthit(&["info", "--json", o]);
+    let json: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(json["dims"], serde_json::json!([12, 12, 12]));
+    assert_eq!(
+        json["voxel_to_world_lps"][0],
+        serde_json::json!([0.5, 0.0, 0.0, -3.0])
+    );
+    assert_eq!(json["sample_type"], "i16");
+    check_exit(
+        1,
+        &["convert", p, "-o", o],
+        &["sphere.nii.gz", "exists", "--force"],
+    );
+    let again = firsthit(&["convert", p, "-o", o, "--force"]);
+    assert!(again.status.success());
+    check_exit(
+        2,
+        &["convert", p, "-o", "sphere.vtk"],
+        &["sphere.vtk", ".nii"],
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(out.parent().unwrap())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }

@@ -17,12 +17,14 @@ mod nifti;
 mod nrrd;
 mod raw;
 mod samples;
+mod write;
 
 pub use error::Error;
 pub use nifti::{NiftiHeader, load_nifti, load_nifti_bytes, parse_nifti_header};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
 pub use samples::ScalarType;
+pub use write::{nifti1_header, write_nifti1};
 
 use firsthit_core::{AnyVolume, glam::DAffine3};
 use std::path::Path;

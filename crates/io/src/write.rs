@@ -1,0 +1,174 @@
+//! Writing NIfTI-1: what `firsthit convert` produces, readable by any NIfTI reader.
+
+use crate::Error;
+use firsthit_core::{
+    AnyVolume, Sample, SampleType, Volume,
+    glam::{DAffine3, DMat3, DQuat, DVec3},
+    with_volume,
+};
+use std::io::Write;
+use std::path::Path;
+
+/// The qform of an affine's linear part: a rotation (as NIfTI's quaternion b, c, d), zooms
+/// and qfac. A shear (gantry tilt) has no qform; the nearest rotation is used and the sform,
+/// which readers prefer, keeps the exact affine.
+fn qform(m: DMat3) -> ([f64; 3], DVec3, f64) {
+    let zooms = DVec3::new(m.x_axis.length(), m.y_axis.length(), m.z_axis.length());
+    let mut r = DMat3::from_cols(m.x_axis / zooms.x, m.y_axis / zooms.y, m.z_axis / zooms.z);
+    let qfac = if r.determinant() < 0.0 { -1.0 } else { 1.0 };
+    r.z_axis *= qfac;
+    // Gram-Schmidt: the nearest rotation when the columns are not quite orthogonal.
+    let x = r.x_axis.normalize();
+    let y = (r.y_axis - x * x.dot(r.y_axis)).normalize();
+    let z = x.cross(y);
+    let mut q = DQuat::from_mat3(&DMat3::from_cols(x, y, z)).normalize();
+    if q.w < 0.0 {
+        q = -q;
+    }
+    ([q.x, q.y, q.z], zooms, qfac)
+}
+
+fn datatype(t: SampleType) -> (i16, i16) {
+    match t {
+        SampleType::U8 => (2, 8),
+        SampleType::I16 => (4, 16),
+        SampleType::U16 => (512, 16),
+        SampleType::F32 => (16, 32),
+    }
+}
+
+/// The 352 bytes (header and an empty extension flag) of a little-endian NIfTI-1 file
+/// holding `dims` samples of `t` placed by the LPS affine `lps`.
+pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> {
+    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
+    let ras = DAffine3::from_mat3_translation(flip * lps.matrix3, flip * lps.translation);
+    let mut h = vec![0u8; 352];
+    let put =
+        |h: &mut [u8], at: usize, bytes: &[u8]| h[at..at + bytes.len()].copy_from_slice(bytes);
+    put(&mut h, 0, &348i32.to_le_bytes());
+    let dim: [i16; 8] = [
+        3,
+        dims[0] as i16,
+        dims[1] as i16,
+        dims[2] as i16,
+        1,
+        1,
+        1,
+        1,
+    ];
+    for (i, d) in dim.iter().enumerate() {
+        put(&mut h, 40 + 2 * i, &d.to_le_bytes());
+    }
+    let (code, bits) = datatype(t);
+    put(&mut h, 70, &code.to_le_bytes());
+    put(&mut h, 72, &bits.to_le_bytes());
+    let (quat, zooms, qfac) = qform(ras.matrix3);
+    for (i, p) in [qfac, zooms.x, zooms.y, zooms.z, 0.0, 0.0, 0.0, 0.0]
+        .iter()
+        .enumerate()
+    {
+        put(&mut h, 76 + 4 * i, &(*p as f32).to_le_bytes());
+    }
+    put(&mut h, 108, &352f32.to_le_bytes()); // vox_offset
+    put(&mut h, 112, &1f32.to_le_bytes()); // scl_slope: values are stored as they are
+    put(&mut h, 123, &[2u8]); // xyzt_units: mm
+    put(&mut h, 148, b"firsthit convert");
+    put(&mut h, 252, &1i16.to_le_bytes()); // qform_code: scanner
+    put(&mut h, 254, &1i16.to_le_bytes()); // sform_code: scanner
+    for (i, v) in quat
+        .iter()
+        .chain(ras.translation.to_array().iter())
+        .enumerate()
+    {
+        put(&mut h, 256 + 4 * i, &(*v as f32).to_le_bytes());
+    }
+    let m = ras.matrix3;
+    for r in 0..3 {
+        let row = [m.x_axis[r], m.y_axis[r], m.z_axis[r], ras.translation[r]];
+        for (c, v) in row.iter().enumerate() {
+            put(&mut h, 280 + 16 * r + 4 * c, &(*v as f32).to_le_bytes());
+        }
+    }
+    put(&mut h, 344, b"n+1\0");
+    h
+}
+
+fn body<T: Sample + ToLe>(v: &Volume<T>) -> Vec<u8> {
+    let mut out = Vec::with_capacity(v.samples().len() * size_of::<T>());
+    for s in v.samples() {
+        s.put_le(&mut out);
+    }
+    out
+}
+
+/// Little-endian bytes of a sample.
+trait ToLe {
+    fn put_le(&self, out: &mut Vec<u8>);
+}
+impl ToLe for u8 {
+    fn put_le(&self, out: &mut Vec<u8>) {
+        out.push(*self);
+    }
+}
+impl ToLe for i16 {
+    fn put_le(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+impl ToLe for u16 {
+    fn put_le(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+impl ToLe for f32 {
+    fn put_le(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+
+/// Writes `volume` as NIfTI-1 to `out` (gzipped when the name ends in `.gz`), atomically: a
+/// temporary file beside it is renamed into place. Refuses to replace an existing file
+/// unless `force`.
+pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), Error> {
+    if out.exists() && !force {
+        return Err(Error::invalid(
+            out,
+            "output",
+            "exists (give --force to replace it)",
+        ));
+    }
+    if volume.dims().iter().any(|&d| d > i16::MAX as usize) {
+        return Err(Error::unsupported(
+            out,
+            "dims",
+            format!("{:?} (NIfTI-1 holds at most 32767 per axis)", volume.dims()),
+        ));
+    }
+    let mut bytes = nifti1_header(volume.dims(), volume.sample_type(), volume.voxel_to_world());
+    bytes.extend(with_volume!(volume, v => body(v)));
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = out.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let file = std::fs::File::create(&tmp)?;
+        if name.to_lowercase().ends_with(".gz") {
+            let mut gz = flate2::write::GzEncoder::new(
+                std::io::BufWriter::new(file),
+                flate2::Compression::new(6),
+            );
+            gz.write_all(&bytes)?;
+            gz.finish()?.flush()?;
+        } else {
+            let mut w = std::io::BufWriter::new(file);
+            w.write_all(&bytes)?;
+            w.flush()?;
+        }
+        std::fs::rename(&tmp, out)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(out, e)
+    })
+}
