@@ -44,7 +44,10 @@ fn the_pyradiomics_chest_ct_loads_with_its_geometry_and_hounsfield_units() {
 
 /// What nibabel (tests/oracle/nibabel_dump.py) reads from a file: dims, LPS affine, values.
 fn nibabel(path: &std::path::Path, frame: usize) -> ([usize; 3], [[f64; 4]; 3], Vec<f64>) {
-    let out = std::env::temp_dir().join(format!("firsthit-nibabel-{}-{frame}", std::process::id()));
+    // Tests run in parallel: every call gets its own output files.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out = std::env::temp_dir().join(format!("firsthit-nibabel-{}-{call}", std::process::id()));
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("oracle/nibabel_dump.py");
     let status = std::process::Command::new("python3")
         .arg(&script)

@@ -94,7 +94,7 @@ pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> 
 }
 
 fn body<T: Sample + ToLe>(v: &Volume<T>) -> Vec<u8> {
-    let mut out = Vec::with_capacity(v.samples().len() * size_of::<T>());
+    let mut out = Vec::with_capacity(size_of_val(v.samples()));
     for s in v.samples() {
         s.put_le(&mut out);
     }
