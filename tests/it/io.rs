@@ -165,6 +165,7 @@ fn raw_volumes_load_with_offset_endianness_spacing_and_origin() {
         &Options {
             raw: Some(spec),
             frame: 0,
+            series: None,
         },
     )
     .unwrap();
@@ -385,6 +386,7 @@ fn malformed_raw_specs_give_one_clear_error_each() {
             &Options {
                 raw: Some(s.clone()),
                 frame: 0,
+                series: None,
             },
         )
         .err()
@@ -401,6 +403,7 @@ fn malformed_raw_specs_give_one_clear_error_each() {
             &Options {
                 raw: Some(spec([1, 1, 1], [1.0; 3], 0)),
                 frame: 0,
+                series: None,
             }
         ),
         Err(Error::Io { .. })
@@ -579,7 +582,14 @@ fn malformed_nifti_gives_one_clear_error_each() {
     for (name, bytes, field) in cases {
         let path = write(name, &bytes);
         let frame = if name == "frame.nii" { 1 } else { 0 };
-        match load(&path, &Options { raw: None, frame }) {
+        match load(
+            &path,
+            &Options {
+                raw: None,
+                frame,
+                series: None,
+            },
+        ) {
             Ok(_) => panic!("{name} loaded"),
             Err(e) => {
                 let msg = e.to_string();

@@ -30,6 +30,9 @@ pub struct InputArgs {
     /// Frame of a 4-D file to read (0 first).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub frame: usize,
+    /// DICOM series to read (SeriesInstanceUID) when a folder holds several [default: the largest].
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
     /// Read INPUT as raw voxels of X,Y,Z samples (x fastest).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_dims, requires = "raw_type")]
     pub raw_dims: Option<[usize; 3]>,
@@ -98,7 +101,8 @@ is kept unless --force.";
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
-    /// Volume file: NRRD (.nrrd, .nhdr), NIfTI-1/2 or raw voxels (with --raw-dims and --raw-type).
+    /// Volume: a DICOM file or folder, NRRD (.nrrd, .nhdr), NIfTI-1/2 or raw voxels (with
+    /// --raw-dims and --raw-type).
     pub input: PathBuf,
     /// Output NIfTI-1 file: OUT.nii or OUT.nii.gz.
     #[arg(short, long, value_name = "OUT.nii[.gz]")]
@@ -112,8 +116,8 @@ pub struct ConvertArgs {
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// Volume file: NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or raw voxels
-    /// (with --raw-dims and --raw-type).
+    /// Volume: a DICOM file or folder, NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz,
+    /// .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
     #[command(flatten)]
     pub raw: InputArgs,
@@ -152,8 +156,9 @@ pub enum Demo {
 
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// Volume file to render: NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or
-    /// raw voxels (with --raw-dims and --raw-type). DICOM is NOT SUPPORTED YET.
+    /// Volume to render: a DICOM file or folder (searched recursively; the largest series,
+    /// or --series), NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or raw voxels
+    /// (with --raw-dims and --raw-type).
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub raw: InputArgs,

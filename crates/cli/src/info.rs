@@ -61,6 +61,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         &firsthit_io::Options {
             raw,
             frame: args.raw.frame,
+            series: args.raw.series.clone(),
         },
     )?;
     let v = &loaded.volume;

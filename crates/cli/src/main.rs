@@ -50,6 +50,7 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
         &firsthit_io::Options {
             raw,
             frame: args.raw.frame,
+            series: args.raw.series.clone(),
         },
     )?;
     for w in &loaded.info.warnings {

@@ -89,6 +89,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 &firsthit_io::Options {
                     raw,
                     frame: args.raw.frame,
+                    series: args.raw.series.clone(),
                 },
             )?;
             for w in &loaded.info.warnings {

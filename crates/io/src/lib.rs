@@ -8,10 +8,11 @@
 //!
 //! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings), NIfTI-1
 //! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
-//! ([`RawSpec`]). DICOM follows.
+//! ([`RawSpec`]), and DICOM files and folders of series.
 
 #![deny(missing_docs)]
 
+mod dicom;
 mod error;
 mod nifti;
 mod nrrd;
@@ -19,6 +20,7 @@ mod raw;
 mod samples;
 mod write;
 
+pub use dicom::load_dicom;
 pub use error::Error;
 pub use nifti::{NiftiHeader, load_nifti, load_nifti_bytes, parse_nifti_header};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
@@ -60,6 +62,20 @@ pub struct Options {
     pub raw: Option<RawSpec>,
     /// Which frame of a 4-D file to read (0 first).
     pub frame: usize,
+    /// Which DICOM series to read (SeriesInstanceUID) when a folder holds several.
+    pub series: Option<String>,
+}
+
+/// Whether `path` looks like a DICOM file: a `.dcm` name or the `DICM` marker at byte 128.
+fn is_dicom(path: &Path, name: &str) -> bool {
+    if name.ends_with(".dcm") || name.ends_with(".dicom") {
+        return true;
+    }
+    let mut head = [0u8; 132];
+    std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+        .is_ok()
+        && &head[128..] == b"DICM"
 }
 
 /// Loads the volume at `path`, choosing the loader by `options` or by the file name.
@@ -71,6 +87,9 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
+    if path.is_dir() {
+        return load_dicom(path, options.series.as_deref());
+    }
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         return load_nrrd(path);
     }
@@ -79,6 +98,9 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
         .any(|e| name.ends_with(e))
     {
         return load_nifti(path, options.frame);
+    }
+    if is_dicom(path, &name) {
+        return load_dicom(path, options.series.as_deref());
     }
     Err(Error::unsupported(
         path,
