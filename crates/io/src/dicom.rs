@@ -14,7 +14,7 @@
 
 use crate::{Error, Info, Loaded, ScalarType};
 use dicom_dictionary_std::tags;
-use dicom_object::{DefaultDicomObject, OpenFileOptions};
+use dicom_object::{DefaultDicomObject, InMemDicomObject, OpenFileOptions, Tag};
 use dicom_pixeldata::PixelDecoder;
 use firsthit_core::{
     AnyVolume, Volume,
@@ -39,10 +39,11 @@ struct Slice {
     spacing: [f64; 2],
     slope: f64,
     intercept: f64,
-    frames: usize,
+    /// Which frame of the file this slice is.
+    frame: u32,
 }
 
-fn text(obj: &DefaultDicomObject, tag: dicom_object::Tag) -> Option<String> {
+fn text(obj: &InMemDicomObject, tag: Tag) -> Option<String> {
     obj.element_opt(tag)
         .ok()
         .flatten()
@@ -50,29 +51,54 @@ fn text(obj: &DefaultDicomObject, tag: dicom_object::Tag) -> Option<String> {
         .map(|s| s.trim().trim_end_matches('\0').to_string())
 }
 
-fn floats(obj: &DefaultDicomObject, tag: dicom_object::Tag) -> Option<Vec<f64>> {
+fn floats(obj: &InMemDicomObject, tag: Tag) -> Option<Vec<f64>> {
     obj.element_opt(tag)
         .ok()
         .flatten()
         .and_then(|e| e.to_multi_float64().ok())
 }
 
-fn int(obj: &DefaultDicomObject, tag: dicom_object::Tag) -> Option<i64> {
+fn int(obj: &InMemDicomObject, tag: Tag) -> Option<i64> {
     obj.element_opt(tag)
         .ok()
         .flatten()
         .and_then(|e| e.to_int::<i64>().ok())
 }
 
-/// Reads a file's header (up to the pixel data). `Ok(None)`: a DICOM object without an
-/// image (skipped); `Err`: not DICOM at all or a broken header.
-fn scan(path: &Path) -> Result<Option<Slice>, Error> {
+/// The first item of sequence `tag`.
+fn item(obj: &InMemDicomObject, tag: Tag) -> Option<&InMemDicomObject> {
+    obj.element_opt(tag)
+        .ok()
+        .flatten()
+        .and_then(|e| e.items())
+        .and_then(|i| i.first())
+}
+
+/// Attribute `tag`, looked up in functional-group sequence `group` of the frame's own
+/// item, then of the shared item, then at the top level (classic single-frame files).
+fn lookup(
+    top: &InMemDicomObject,
+    frame: Option<&InMemDicomObject>,
+    shared: Option<&InMemDicomObject>,
+    group: Tag,
+    tag: Tag,
+) -> Option<Vec<f64>> {
+    [frame, shared]
+        .into_iter()
+        .flatten()
+        .find_map(|g| item(g, group).and_then(|i| floats(i, tag)))
+        .or_else(|| floats(top, tag))
+}
+
+/// Reads a file's header (up to the pixel data): one slice per frame. Empty: a DICOM object
+/// without an image (skipped). `Err`: not DICOM at all, or a broken header.
+fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
     let obj = OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .open_file(path)
         .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
     let (Some(rows), Some(columns)) = (int(&obj, tags::ROWS), int(&obj, tags::COLUMNS)) else {
-        return Ok(None);
+        return Ok(Vec::new());
     };
     let bad = |field: &str, what: String| Error::invalid(path, field, what);
     if !(1..=65535).contains(&rows) || !(1..=65535).contains(&columns) {
@@ -81,70 +107,131 @@ fn scan(path: &Path) -> Result<Option<Slice>, Error> {
             format!("{rows} x {columns} is not an image size"),
         ));
     }
-    let iop = floats(&obj, tags::IMAGE_ORIENTATION_PATIENT)
-        .unwrap_or_else(|| vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
-    if iop.len() != 6 || iop.iter().any(|v| !v.is_finite()) {
-        return Err(bad(
-            "ImageOrientationPatient",
-            format!("{iop:?} is not 6 finite numbers"),
-        ));
-    }
-    let (row, col) = (
-        DVec3::new(iop[0], iop[1], iop[2]),
-        DVec3::new(iop[3], iop[4], iop[5]),
-    );
-    if (row.length() - 1.0).abs() > 1e-3
-        || (col.length() - 1.0).abs() > 1e-3
-        || row.dot(col).abs() > 1e-3
-    {
-        return Err(bad(
-            "ImageOrientationPatient",
-            format!("{iop:?} is not two orthonormal directions"),
-        ));
-    }
-    let position = floats(&obj, tags::IMAGE_POSITION_PATIENT).unwrap_or_else(|| vec![0.0; 3]);
-    if position.len() != 3 || position.iter().any(|v| !v.is_finite()) {
-        return Err(bad(
-            "ImagePositionPatient",
-            format!("{position:?} is not 3 finite numbers"),
-        ));
-    }
-    let spacing = floats(&obj, tags::PIXEL_SPACING).unwrap_or_else(|| vec![1.0, 1.0]);
-    if spacing.len() != 2 || spacing.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-        return Err(bad(
-            "PixelSpacing",
-            format!("{spacing:?} is not 2 positive numbers"),
-        ));
-    }
-    let slope = floats(&obj, tags::RESCALE_SLOPE)
-        .and_then(|v| v.first().copied())
-        .unwrap_or(1.0);
-    let intercept = floats(&obj, tags::RESCALE_INTERCEPT)
-        .and_then(|v| v.first().copied())
-        .unwrap_or(0.0);
-    if !slope.is_finite() || slope == 0.0 || !intercept.is_finite() {
-        return Err(bad(
-            "RescaleSlope/Intercept",
-            format!("{slope} / {intercept} is not a usable rescale"),
-        ));
-    }
     let frames = int(&obj, tags::NUMBER_OF_FRAMES).unwrap_or(1);
     if !(1..=1 << 16).contains(&frames) {
         return Err(bad("NumberOfFrames", format!("{frames} is not 1..65536")));
     }
-    Ok(Some(Slice {
-        path: path.to_path_buf(),
-        series: text(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
-        rows: rows as usize,
-        columns: columns as usize,
-        row,
-        col,
-        position: DVec3::from_slice(&position),
-        spacing: [spacing[0], spacing[1]],
-        slope,
-        intercept,
-        frames: frames as usize,
-    }))
+    let per_frame: Option<&[InMemDicomObject]> = obj
+        .element_opt(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE)
+        .ok()
+        .flatten()
+        .and_then(|e| e.items());
+    if let Some(items) = per_frame {
+        if items.len() != frames as usize {
+            return Err(bad(
+                "PerFrameFunctionalGroupsSequence",
+                format!("holds {} items for {frames} frames", items.len()),
+            ));
+        }
+    }
+    let shared = item(&obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE);
+    let series = text(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default();
+    let mut out = Vec::with_capacity(frames as usize);
+    for f in 0..frames as usize {
+        let own = per_frame.map(|items| &items[f]);
+        let iop = lookup(
+            &obj,
+            own,
+            shared,
+            tags::PLANE_ORIENTATION_SEQUENCE,
+            tags::IMAGE_ORIENTATION_PATIENT,
+        )
+        .unwrap_or_else(|| vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        if iop.len() != 6 || iop.iter().any(|v| !v.is_finite()) {
+            return Err(bad(
+                "ImageOrientationPatient",
+                format!("{iop:?} is not 6 finite numbers"),
+            ));
+        }
+        let (row, col) = (
+            DVec3::new(iop[0], iop[1], iop[2]),
+            DVec3::new(iop[3], iop[4], iop[5]),
+        );
+        if (row.length() - 1.0).abs() > 1e-3
+            || (col.length() - 1.0).abs() > 1e-3
+            || row.dot(col).abs() > 1e-3
+        {
+            return Err(bad(
+                "ImageOrientationPatient",
+                format!("{iop:?} is not two orthonormal directions"),
+            ));
+        }
+        let mut position = lookup(
+            &obj,
+            own,
+            shared,
+            tags::PLANE_POSITION_SEQUENCE,
+            tags::IMAGE_POSITION_PATIENT,
+        )
+        .unwrap_or_else(|| vec![0.0; 3]);
+        if position.len() != 3 || position.iter().any(|v| !v.is_finite()) {
+            return Err(bad(
+                "ImagePositionPatient",
+                format!("{position:?} is not 3 finite numbers"),
+            ));
+        }
+        if frames > 1 && own.is_none() {
+            // A classic multi-frame file: frames stacked along the normal from one position.
+            let step = floats(&obj, tags::SPACING_BETWEEN_SLICES)
+                .or_else(|| floats(&obj, tags::SLICE_THICKNESS))
+                .and_then(|v| v.first().copied())
+                .filter(|s| s.is_finite() && *s > 0.0)
+                .unwrap_or(1.0);
+            let p = DVec3::from_slice(&position) + row.cross(col) * step * f as f64;
+            position = p.to_array().to_vec();
+        }
+        let spacing = lookup(
+            &obj,
+            own,
+            shared,
+            tags::PIXEL_MEASURES_SEQUENCE,
+            tags::PIXEL_SPACING,
+        )
+        .unwrap_or_else(|| vec![1.0, 1.0]);
+        if spacing.len() != 2 || spacing.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(bad(
+                "PixelSpacing",
+                format!("{spacing:?} is not 2 positive numbers"),
+            ));
+        }
+        let first = |v: Option<Vec<f64>>| v.and_then(|v| v.first().copied());
+        let slope = first(lookup(
+            &obj,
+            own,
+            shared,
+            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+            tags::RESCALE_SLOPE,
+        ))
+        .unwrap_or(1.0);
+        let intercept = first(lookup(
+            &obj,
+            own,
+            shared,
+            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+            tags::RESCALE_INTERCEPT,
+        ))
+        .unwrap_or(0.0);
+        if !slope.is_finite() || slope == 0.0 || !intercept.is_finite() {
+            return Err(bad(
+                "RescaleSlope/Intercept",
+                format!("{slope} / {intercept} is not a usable rescale"),
+            ));
+        }
+        out.push(Slice {
+            path: path.to_path_buf(),
+            series: series.clone(),
+            rows: rows as usize,
+            columns: columns as usize,
+            row,
+            col,
+            position: DVec3::from_slice(&position),
+            spacing: [spacing[0], spacing[1]],
+            slope,
+            intercept,
+            frame: f as u32,
+        });
+    }
+    Ok(out)
 }
 
 fn files_below(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
@@ -215,7 +302,7 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
         .to_string();
     // The decoder was seen to panic on malformed data: contain it.
     let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        obj.decode_pixel_data_frame(0).map(|d| {
+        obj.decode_pixel_data_frame(s.frame).map(|d| {
             (
                 d.bits_allocated(),
                 d.bits_stored(),
@@ -304,15 +391,18 @@ pub fn load_dicom(path: &Path, series: Option<&str>) -> Result<Loaded, Error> {
     } else {
         files.push(path.to_path_buf());
     }
-    let scanned: Vec<(PathBuf, Result<Option<Slice>, Error>)> =
+    let scanned: Vec<(PathBuf, Result<Vec<Slice>, Error>)> =
         files.par_iter().map(|f| (f.clone(), scan(f))).collect();
     let mut warnings = Vec::new();
     let (mut skipped_objects, mut unreadable) = (0usize, Vec::new());
     let mut by_series: BTreeMap<String, Vec<Slice>> = BTreeMap::new();
     for (f, r) in scanned {
         match r {
-            Ok(Some(s)) => by_series.entry(s.series.clone()).or_default().push(s),
-            Ok(None) => skipped_objects += 1,
+            Ok(frames) if frames.is_empty() => skipped_objects += 1,
+            Ok(frames) => by_series
+                .entry(frames[0].series.clone())
+                .or_default()
+                .extend(frames),
             Err(e) => unreadable.push((f, e)),
         }
     }
@@ -363,23 +453,6 @@ pub fn load_dicom(path: &Path, series: Option<&str>) -> Result<Loaded, Error> {
         )
     })?;
     let first = slices[0].clone();
-    if slices.len() > 1 && slices.iter().any(|s| s.frames > 1) {
-        return Err(Error::unsupported(
-            path,
-            "NumberOfFrames",
-            "multi-frame images inside a series",
-        ));
-    }
-    if first.frames > 1 {
-        return Err(Error::unsupported(
-            &first.path,
-            "NumberOfFrames",
-            format!(
-                "{} (enhanced multi-frame DICOM is not read yet)",
-                first.frames
-            ),
-        ));
-    }
     for s in &slices {
         if s.rows != first.rows || s.columns != first.columns {
             return Err(Error::invalid(
@@ -467,24 +540,31 @@ pub fn load_dicom(path: &Path, series: Option<&str>) -> Result<Loaded, Error> {
     );
     let affine = DAffine3::from_mat3_translation(m, slices[0].position);
     let dims = [nx, ny, nz];
-    let integral = values
-        .iter()
-        .all(|v| v.fract() == 0.0 && (-32768.0..=32767.0).contains(v));
-    let volume: AnyVolume = if integral {
-        Volume::new(dims, values.iter().map(|&v| v as i16).collect(), affine).map(Into::into)
+    // The narrowest integer type that holds every value exactly, else f32.
+    let whole = values.iter().all(|v| v.fract() == 0.0);
+    let fits = |lo: f64, hi: f64| whole && values.iter().all(|v| (lo..=hi).contains(v));
+    let (volume, stored): (Result<AnyVolume, _>, ScalarType) = if fits(-32768.0, 32767.0) {
+        (
+            Volume::new(dims, values.iter().map(|&v| v as i16).collect(), affine).map(Into::into),
+            ScalarType::I16,
+        )
+    } else if fits(0.0, 65535.0) {
+        (
+            Volume::new(dims, values.iter().map(|&v| v as u16).collect(), affine).map(Into::into),
+            ScalarType::U16,
+        )
     } else {
-        Volume::new(dims, values.iter().map(|&v| v as f32).collect(), affine).map(Into::into)
-    }
-    .map_err(|e| Error::invalid(path, "geometry", e.to_string()))?;
+        (
+            Volume::new(dims, values.iter().map(|&v| v as f32).collect(), affine).map(Into::into),
+            ScalarType::F32,
+        )
+    };
+    let volume = volume.map_err(|e| Error::invalid(path, "geometry", e.to_string()))?;
     Ok(Loaded {
         volume,
         info: Info {
             format: format!("DICOM series {chosen} ({nz} images)"),
-            file_type: if integral {
-                ScalarType::I16
-            } else {
-                ScalarType::F32
-            },
+            file_type: stored,
             affine_source: "ImageOrientationPatient, ImagePositionPatient, PixelSpacing".into(),
             voxel_to_world: affine,
             warnings,
