@@ -224,7 +224,7 @@ fn help_explains_the_render_command() {
         "--size",
         "--depth",
         "--stats",
-        "NOT SUPPORTED YET",
+        "DICOM",
         "angioscopy",
     ] {
         assert!(help.contains(needle), "render --help lacks {needle}");
