@@ -606,3 +606,32 @@ fn malformed_nifti_gives_one_clear_error_each() {
         }
     }
 }
+
+/// Found by `fuzz/dicom`: a 30 KB input made dicom-object allocate about 2 GB before
+/// failing. The loader now walks the element headers first and refuses it at once.
+#[test]
+fn regression_dicom_fuzz_oom_input_is_refused_without_allocating() {
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/fuzz/dicom-oom-tiff-header.dcm");
+    let e = firsthit_io::load_dicom(&path, None)
+        .err()
+        .unwrap_or_else(|| panic!("loaded"));
+    assert!(e.to_string().contains("dicom-oom-tiff-header.dcm"), "{e}");
+    // And a DICM file whose element claims more bytes than follow.
+    let mut b = vec![0u8; 128];
+    b.extend(b"DICM");
+    b.extend([0x02, 0x00, 0x10, 0x00, b'U', b'I', 20, 0]);
+    b.extend(b"1.2.840.10008.1.2.1\0");
+    b.extend([
+        0x10, 0x00, 0x10, 0x00, b'O', b'B', 0, 0, 0xFF, 0xFF, 0xFF, 0x7F,
+    ]); // 2 GB claim
+    let path = write("claims-2gb.dcm", &b);
+    let msg = firsthit_io::load_dicom(&path, None)
+        .err()
+        .unwrap_or_else(|| panic!("loaded"))
+        .to_string();
+    assert!(
+        msg.contains("claims-2gb.dcm") && msg.contains("claims 2147483647 bytes"),
+        "{msg}"
+    );
+}

@@ -90,9 +90,194 @@ fn lookup(
         .or_else(|| floats(top, tag))
 }
 
+/// Walks the element headers of a DICOM file up to the end of its top-level pixel data and
+/// checks that every declared length fits in the bytes that follow. dicom-object allocates
+/// the declared length of an element before reading it, so a tiny hostile file could claim
+/// gigabytes; this walk refuses such a file first. Deflated data sets are inflated (bounded)
+/// and walked the same way.
+fn check_lengths(path: &Path) -> Result<(), Error> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if bytes.len() < 132 || &bytes[128..132] != b"DICM" {
+        return Err(Error::invalid(
+            path,
+            "DICOM",
+            "has no DICM marker after its 128-byte preamble",
+        ));
+    }
+    // The meta group is explicit VR little endian; it names the transfer syntax.
+    let (meta_end, ts) = walk(
+        path,
+        &bytes,
+        132,
+        Encoding {
+            explicit: true,
+            big: false,
+        },
+        true,
+    )?;
+    let ts = ts.unwrap_or_default();
+    let enc = match ts.as_str() {
+        "1.2.840.10008.1.2" => Encoding {
+            explicit: false,
+            big: false,
+        },
+        "1.2.840.10008.1.2.2" => Encoding {
+            explicit: true,
+            big: true,
+        },
+        _ => Encoding {
+            explicit: true,
+            big: false,
+        },
+    };
+    if ts == "1.2.840.10008.1.2.1.99" {
+        let limit = (bytes.len() as u64).saturating_mul(1032);
+        let mut inflated = Vec::new();
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(flate2::read::DeflateDecoder::new(&bytes[meta_end..]), limit),
+            &mut inflated,
+        )
+        .map_err(|e| Error::invalid(path, "data set", format!("deflate stream is damaged: {e}")))?;
+        walk(path, &inflated, 0, enc, false)?;
+    } else {
+        walk(path, &bytes, meta_end, enc, false)?;
+    }
+    Ok(())
+}
+
+#[derive(Clone, Copy)]
+struct Encoding {
+    explicit: bool,
+    big: bool,
+}
+
+/// Walks element headers from `at`; with `meta`, only group 0002 (and returns the transfer
+/// syntax). Returns where it stopped.
+fn walk(
+    path: &Path,
+    b: &[u8],
+    mut at: usize,
+    enc: Encoding,
+    meta: bool,
+) -> Result<(usize, Option<String>), Error> {
+    let u16_at = |p: usize| {
+        if enc.big && !meta {
+            u16::from_be_bytes([b[p], b[p + 1]])
+        } else {
+            u16::from_le_bytes([b[p], b[p + 1]])
+        }
+    };
+    let u32_at = |p: usize| {
+        let a = [b[p], b[p + 1], b[p + 2], b[p + 3]];
+        if enc.big && !meta {
+            u32::from_be_bytes(a)
+        } else {
+            u32::from_le_bytes(a)
+        }
+    };
+    let mut ts = None;
+    let mut fragments = false; // inside encapsulated pixel data: item contents are raw bytes
+    // Ends of the sequences and items the walk is inside (usize::MAX: undefined length).
+    let mut open: Vec<usize> = Vec::new();
+    while at + 8 <= b.len() {
+        while open.last().is_some_and(|&end| at >= end) {
+            open.pop();
+        }
+        let (group, element) = (u16_at(at), u16_at(at + 2));
+        if meta && group != 0x0002 {
+            break;
+        }
+        let tag = (group, element);
+        let explicit_vr = (enc.explicit || meta) && group != 0xFFFE;
+        let (len, header) = if !explicit_vr {
+            (u32_at(at + 4), 8)
+        } else {
+            let vr = &b[at + 4..at + 6];
+            if matches!(
+                vr,
+                b"OB"
+                    | b"OD"
+                    | b"OF"
+                    | b"OL"
+                    | b"OV"
+                    | b"OW"
+                    | b"SQ"
+                    | b"UC"
+                    | b"UN"
+                    | b"UR"
+                    | b"UT"
+                    | b"SV"
+                    | b"UV"
+            ) {
+                if at + 12 > b.len() {
+                    return Err(Error::invalid(
+                        path,
+                        "data set",
+                        format!("ends inside the header of element {group:04X},{element:04X}"),
+                    ));
+                }
+                (u32_at(at + 8), 12)
+            } else {
+                (u32::from(u16_at(at + 6)), 8)
+            }
+        };
+        let body = at + header;
+        let remaining = b.len() - body;
+        let is_sequence = explicit_vr && &b[at + 4..at + 6] == b"SQ";
+        match tag {
+            // Delimiters close the innermost undefined-length sequence or item.
+            (0xFFFE, 0xE00D) | (0xFFFE, 0xE0DD) => {
+                if fragments && tag == (0xFFFE, 0xE0DD) && open.is_empty() {
+                    return Ok((body, ts)); // the end of the top-level encapsulated pixel data
+                }
+                open.pop();
+                at = body;
+                continue;
+            }
+            _ => {}
+        }
+        if len == 0xFFFF_FFFF {
+            if tag == (0x7FE0, 0x0010) && open.is_empty() {
+                fragments = true; // fragments follow as items
+            } else {
+                open.push(usize::MAX);
+            }
+            at = body;
+            continue;
+        }
+        let len = len as usize;
+        if len > remaining {
+            return Err(Error::invalid(
+                path,
+                format!("element {group:04X},{element:04X}"),
+                format!("claims {len} bytes; {remaining} remain in the file"),
+            ));
+        }
+        if meta && tag == (0x0002, 0x0010) {
+            ts = Some(
+                String::from_utf8_lossy(&b[body..body + len])
+                    .trim_end_matches(['\0', ' '])
+                    .to_string(),
+            );
+        }
+        let container = is_sequence || (tag == (0xFFFE, 0xE000) && !fragments);
+        if container {
+            open.push(body + len); // walk into it
+            at = body;
+        } else {
+            at = body + len;
+            if tag == (0x7FE0, 0x0010) && open.is_empty() {
+                return Ok((at, ts)); // native pixel data ends the walk, as it ends the reading
+            }
+        }
+    }
+    Ok((at, ts))
+}
+
 /// Reads a file's header (up to the pixel data): one slice per frame. Empty: a DICOM object
 /// without an image (skipped). `Err`: not DICOM at all, or a broken header.
 fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
+    check_lengths(path)?;
     let obj = OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .open_file(path)
@@ -110,6 +295,22 @@ fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
     let frames = int(&obj, tags::NUMBER_OF_FRAMES).unwrap_or(1);
     if !(1..=1 << 16).contains(&frames) {
         return Err(bad("NumberOfFrames", format!("{frames} is not 1..65536")));
+    }
+    // Decoders allocate what the header declares: refuse sizes the file cannot justify (no
+    // codec compresses better than about 1000:1; native data needs every byte).
+    let bits = int(&obj, tags::BITS_ALLOCATED).unwrap_or(16).clamp(1, 64) as u64;
+    let samples = int(&obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1).clamp(1, 4) as u64;
+    let need = (rows as u64) * (columns as u64) * (frames as u64) * samples * bits.div_ceil(8);
+    let have = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
+    if need > have.saturating_mul(1032) {
+        return Err(bad(
+            "Rows/Columns/NumberOfFrames",
+            format!(
+                "{rows} x {columns} x {frames} of {bits} bits need {need} bytes; a file of {have} bytes cannot hold them"
+            ),
+        ));
     }
     let per_frame: Option<&[InMemDicomObject]> = obj
         .element_opt(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE)
