@@ -4,7 +4,13 @@
 
 use libfuzzer_sys::fuzz_target;
 
-fuzz_target!(|data: &[u8]| {
+fuzz_target!(init: {
+    // libfuzzer-sys aborts on every panic, even a contained one: the loader contains the
+    // decoders' panics, so only other panics should count. Those still abort: the harness
+    // itself treats a panic escaping the target as a crash.
+    let _ = std::panic::take_hook();
+    firsthit_io::quiet_decoder_panics();
+}, |data: &[u8]| {
     let path = std::env::temp_dir().join(format!("firsthit-fuzz-{}.dcm", std::process::id()));
     if std::fs::write(&path, data).is_err() {
         return;

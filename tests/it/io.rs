@@ -635,3 +635,21 @@ fn regression_dicom_fuzz_oom_input_is_refused_without_allocating() {
         "{msg}"
     );
 }
+
+/// Found by `fuzz/dicom`: malformed RLE data made dicom-pixeldata's RLE decoder index out
+/// of bounds (a panic). The loader contained it (`PixelData made the decoder fail`); the
+/// length walk added later refuses the file before decoding (a fragment claims more bytes
+/// than follow). Either way: one error naming the file.
+#[test]
+fn regression_dicom_fuzz_rle_decoder_panic_is_an_error() {
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/fuzz/dicom-rle-decoder-panic.dcm");
+    let msg = firsthit_io::load_dicom(&path, None)
+        .err()
+        .unwrap_or_else(|| panic!("loaded"))
+        .to_string();
+    assert!(
+        msg.contains("dicom-rle-decoder-panic.dcm") && msg.contains("PixelData"),
+        "{msg}"
+    );
+}

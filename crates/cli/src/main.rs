@@ -14,6 +14,8 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // A pixel decoder's panic is contained by the loader and reported as one error line.
+    firsthit_io::quiet_decoder_panics();
     let cli = match args::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return args::report_clap_error(e),

@@ -20,7 +20,7 @@ mod raw;
 mod samples;
 mod write;
 
-pub use dicom::load_dicom;
+pub use dicom::{load_dicom, quiet_decoder_panics};
 pub use error::Error;
 pub use nifti::{NiftiHeader, load_nifti, load_nifti_bytes, parse_nifti_header};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
