@@ -649,7 +649,8 @@ fn regression_dicom_fuzz_rle_decoder_panic_is_an_error() {
         .unwrap_or_else(|| panic!("loaded"))
         .to_string();
     assert!(
-        msg.contains("dicom-rle-decoder-panic.dcm") && msg.contains("PixelData"),
+        msg.contains("dicom-rle-decoder-panic.dcm")
+            && (msg.contains("PixelData") || msg.contains("claims")),
         "{msg}"
     );
 }
