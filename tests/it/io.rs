@@ -607,16 +607,24 @@ fn malformed_nifti_gives_one_clear_error_each() {
     }
 }
 
-/// Found by `fuzz/dicom`: a 30 KB input made dicom-object allocate about 2 GB before
-/// failing. The loader now walks the element headers first and refuses it at once.
+/// Found by `fuzz/dicom`: small inputs that made dicom-object allocate 1 to 4 GB before
+/// failing (see tests/fixtures/fuzz/SOURCE.md). The loader walks the element headers first
+/// and refuses them at once.
 #[test]
-fn regression_dicom_fuzz_oom_input_is_refused_without_allocating() {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/fuzz/dicom-oom-tiff-header.dcm");
-    let e = firsthit_io::load_dicom(&path, None)
-        .err()
-        .unwrap_or_else(|| panic!("loaded"));
-    assert!(e.to_string().contains("dicom-oom-tiff-header.dcm"), "{e}");
+fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
+    for name in [
+        "dicom-oom-tiff-header.dcm",
+        "dicom-oom-unknown-vr.dcm",
+        "dicom-oom-implicit-sequence.dcm",
+    ] {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures/fuzz")
+            .join(name);
+        let e = firsthit_io::load_dicom(&path, None)
+            .err()
+            .unwrap_or_else(|| panic!("{name} loaded"));
+        assert!(e.to_string().contains(name), "{e}");
+    }
     // And a DICM file whose element claims more bytes than follow.
     let mut b = vec![0u8; 128];
     b.extend(b"DICM");

@@ -157,6 +157,17 @@ struct Encoding {
     rle: bool,
 }
 
+/// Whether the standard dictionary gives element (group, element) the VR SQ.
+fn implicit_is_sequence(group: u16, element: u16) -> bool {
+    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry, VirtualVr};
+    matches!(
+        dicom_dictionary_std::StandardDataDictionary
+            .by_tag(Tag(group, element))
+            .map(|e| e.vr()),
+        Some(VirtualVr::Exact(dicom_core::VR::SQ))
+    )
+}
+
 /// Checks an RLE Lossless fragment's header: 1 to 15 segments whose offsets start at 64,
 /// increase, and lie inside the fragment (the decoder trusts them when it allocates).
 fn check_rle_fragment(path: &Path, f: &[u8]) -> Result<(), Error> {
@@ -267,7 +278,13 @@ fn walk(
         };
         let body = at + header;
         let remaining = b.len() - body;
-        let is_sequence = explicit_vr && &b[at + 4..at + 6] == b"SQ";
+        // Implicit VR carries no VR: the dictionary says which elements are sequences, as it
+        // tells the reader (a sequence's items must be walked, not skipped).
+        let is_sequence = if explicit_vr {
+            &b[at + 4..at + 6] == b"SQ"
+        } else {
+            group != 0xFFFE && implicit_is_sequence(group, element)
+        };
         match tag {
             // Delimiters close the innermost undefined-length sequence or item.
             (0xFFFE, 0xE00D) | (0xFFFE, 0xE0DD) => {
