@@ -662,3 +662,14 @@ fn regression_dicom_fuzz_rle_decoder_panic_is_an_error() {
         "{msg}"
     );
 }
+
+/// Found by `fuzz/dicom`: after a valid image's pixel data, an element claimed 2 GB, and
+/// dicom-object allocated it while looking past the pixel data. It is now handed only the
+/// bytes up to the end of the pixel data: the image loads, the claim is never read.
+#[test]
+fn regression_dicom_fuzz_claim_after_pixel_data_is_never_read() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/fuzz/dicom-oom-after-pixel-data.dcm");
+    let loaded = firsthit_io::load_dicom(&path, None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims(), [64, 64, 1]);
+}
