@@ -106,51 +106,8 @@ fn every_nifti_dataset_matches_nibabel_voxel_for_voxel() {
         ("colin27/inia19-t1-brain.nii.gz", 0),
     ];
     for (rel, frame) in files {
-        let path = data(rel);
-        let loaded = load(
-            &path,
-            &Options {
-                raw: None,
-                frame,
-                series: None,
-            },
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
-        let (dims, affine, want) = nibabel(&path, frame);
-        assert_eq!(loaded.volume.dims(), dims, "{rel}");
-        let a = loaded.volume.voxel_to_world();
-        for (r, row) in affine.iter().enumerate() {
-            let got = [
-                a.matrix3.x_axis[r],
-                a.matrix3.y_axis[r],
-                a.matrix3.z_axis[r],
-                a.translation[r],
-            ];
-            for c in 0..4 {
-                assert!(
-                    (got[c] - row[c]).abs() < 1e-4,
-                    "{rel}: affine[{r}][{c}] {} vs nibabel {}",
-                    got[c],
-                    row[c]
-                );
-            }
-        }
-        let got: Vec<f64> = with_volume!(&loaded.volume, v => v.samples().iter().map(|s| f64::from(firsthit_core::Sample::to_f32(*s))).collect());
-        assert_eq!(got.len(), want.len(), "{rel}");
-        // Integer data must match exactly; scaled data within the f32 it is stored in.
-        let worst = got
-            .iter()
-            .zip(&want)
-            .map(|(g, w)| (g - w).abs() / w.abs().max(1.0))
-            .fold(0.0, f64::max);
-        assert!(
-            worst < 1e-6,
-            "{rel} frame {frame}: relative difference {worst} from nibabel"
-        );
-        eprintln!(
-            "{rel} frame {frame}: {dims:?}, {} from {}, matches nibabel",
-            loaded.info.format, loaded.info.affine_source
-        );
+        let what = check_against_nibabel(&data(rel), frame);
+        eprintln!("{rel} frame {frame}: {what}, matches nibabel");
     }
 }
 

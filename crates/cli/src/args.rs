@@ -54,6 +54,15 @@ pub struct InputArgs {
 }
 
 impl InputArgs {
+    /// The loader's options; a bad raw layout is a usage error.
+    pub fn options(&self) -> anyhow::Result<firsthit_io::Options> {
+        Ok(firsthit_io::Options {
+            raw: self.spec().map_err(usage)?,
+            frame: self.frame,
+            series: self.series.clone(),
+        })
+    }
+
     /// The raw layout, if --raw-dims was given.
     pub fn spec(&self) -> Result<Option<RawSpec>, String> {
         let (Some(dims), Some(scalar)) = (self.raw_dims, self.raw_type) else {

@@ -1,6 +1,6 @@
 //! `firsthit info`.
 
-use crate::args::{InfoArgs, usage};
+use crate::args::InfoArgs;
 use anyhow::Result;
 use firsthit_core::{Sample, Volume, with_volume};
 
@@ -55,15 +55,7 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {
-    let raw = args.raw.spec().map_err(usage)?;
-    let loaded = firsthit_io::load(
-        &args.input,
-        &firsthit_io::Options {
-            raw,
-            frame: args.raw.frame,
-            series: args.raw.series.clone(),
-        },
-    )?;
+    let loaded = firsthit_io::load(&args.input, &args.raw.options()?)?;
     let v = &loaded.volume;
     let info = &loaded.info;
     let stats = with_volume!(v, vol => values(vol));

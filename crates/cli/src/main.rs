@@ -46,15 +46,7 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
             args.output.display()
         )));
     }
-    let raw = args.raw.spec().map_err(args::usage)?;
-    let loaded = firsthit_io::load(
-        &args.input,
-        &firsthit_io::Options {
-            raw,
-            frame: args.raw.frame,
-            series: args.raw.series.clone(),
-        },
-    )?;
+    let loaded = firsthit_io::load(&args.input, &args.raw.options()?)?;
     for w in &loaded.info.warnings {
         eprintln!("warning: {}: {w}", args.input.display());
     }

@@ -38,8 +38,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             ));
         }
     };
-    let raw = args.raw.spec().map_err(usage)?;
-    if raw.is_some() && matches!(source, Source::Demo(_)) {
+    let options = args.raw.options()?;
+    if options.raw.is_some() && matches!(source, Source::Demo(_)) {
         return Err(usage(
             "--raw-* options describe a volume file; --demo needs none",
         ));
@@ -84,14 +84,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             (volume, format!("demo:{}", demo_name(d)))
         }
         Source::File(path) => {
-            let loaded = firsthit_io::load(
-                path,
-                &firsthit_io::Options {
-                    raw,
-                    frame: args.raw.frame,
-                    series: args.raw.series.clone(),
-                },
-            )?;
+            let loaded = firsthit_io::load(path, &options)?;
             for w in &loaded.info.warnings {
                 eprintln!("warning: {}: {w}", path.display());
             }
