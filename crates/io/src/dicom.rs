@@ -350,11 +350,14 @@ fn walk(
 /// Reads a file's header (up to the pixel data): one slice per frame. Empty: a DICOM object
 /// without an image (skipped). `Err`: not DICOM at all, or a broken header.
 fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
-    let _ = check_lengths(path)?;
-    let obj = OpenFileOptions::new()
-        .read_until(tags::PIXEL_DATA)
-        .open_file(path)
-        .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
+    // Only the bytes the length walk checked reach dicom-object.
+    let (bytes, end) = check_lengths(path)?;
+    let read = OpenFileOptions::new().read_until(tags::PIXEL_DATA);
+    let obj = match end {
+        Some(end) => read.from_reader(&bytes[128..end]),
+        None => read.open_file(path),
+    }
+    .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
     let (Some(rows), Some(columns)) = (int(&obj, tags::ROWS), int(&obj, tags::COLUMNS)) else {
         return Ok(Vec::new());
     };
