@@ -162,6 +162,43 @@ struct Encoding {
     rle: bool,
 }
 
+/// A JPEG 2000 codestream's declared image size (SIZ marker) must be one a fragment of this
+/// size can hold: openjp2 allocates what SIZ declares before it decodes a byte.
+fn check_j2k_fragment(path: &Path, f: &[u8], file_len: usize) -> Result<(), Error> {
+    // SOC (FF4F), then SIZ (FF51): Lsiz, Rsiz, Xsiz, Ysiz, XOsiz, YOsiz, XTsiz, YTsiz,
+    // XTOsiz, YTOsiz, Csiz.
+    let start = f.windows(4).position(|w| w == [0xFF, 0x4F, 0xFF, 0x51]);
+    let Some(p) = start else { return Ok(()) };
+    let at = |o: usize, n: usize| f.get(p + o..p + o + n);
+    let be32 = |o: usize| at(o, 4).map(|b| u64::from(u32::from_be_bytes([b[0], b[1], b[2], b[3]])));
+    let (Some(x), Some(y), Some(xo), Some(yo), Some(c)) =
+        (be32(8), be32(12), be32(16), be32(20), at(40, 2))
+    else {
+        return Err(Error::invalid(
+            path,
+            "JPEG 2000 fragment",
+            "ends inside its SIZ marker",
+        ));
+    };
+    let components = u64::from(u16::from_be_bytes([c[0], c[1]]));
+    let samples = x
+        .saturating_sub(xo)
+        .saturating_mul(y.saturating_sub(yo))
+        .saturating_mul(components.max(1));
+    if samples > (file_len as u64).saturating_mul(1032) {
+        return Err(Error::invalid(
+            path,
+            "JPEG 2000 fragment",
+            format!(
+                "declares {}x{} with {components} components; a file of {file_len} bytes cannot hold that",
+                x.saturating_sub(xo),
+                y.saturating_sub(yo)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Whether the standard dictionary gives element (group, element) the VR SQ.
 fn implicit_is_sequence(group: u16, element: u16) -> bool {
     use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry, VirtualVr};
@@ -330,6 +367,9 @@ fn walk(
             // The first item is the basic offset table; the others hold compressed frames.
             if enc.rle && fragment_index > 0 {
                 check_rle_fragment(path, &b[body..body + len])?;
+            }
+            if fragment_index > 0 {
+                check_j2k_fragment(path, &b[body..body + len], b.len())?;
             }
             fragment_index += 1;
         }
