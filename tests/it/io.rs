@@ -342,23 +342,25 @@ fn malformed_inputs_give_one_clear_error_each() {
         ),
     ];
     for (name, bytes, field) in cases {
-        let path = write(name, &bytes);
-        match load(&path, &Options::default()) {
-            Ok(_) => panic!("{name} loaded"),
-            Err(e) => {
-                let msg = e.to_string();
-                assert!(
-                    msg.contains(name),
-                    "{name}: message {msg:?} does not name the file"
-                );
-                assert!(
-                    msg.contains(field),
-                    "{name}: message {msg:?} does not name {field:?}"
-                );
-                assert!(!msg.contains('\n'), "{name}: message spans lines: {msg:?}");
-            }
-        }
+        assert_refused(name, load(&write(name, &bytes), &Options::default()), field);
     }
+}
+
+/// `result` is an error of one line naming the file `name` and `field`.
+fn assert_refused<T>(name: &str, result: Result<T, Error>, field: &str) {
+    let Err(e) = result else {
+        panic!("{name} loaded")
+    };
+    let msg = e.to_string();
+    assert!(
+        msg.contains(name),
+        "{name}: message {msg:?} does not name the file"
+    );
+    assert!(
+        msg.contains(field),
+        "{name}: message {msg:?} does not name {field:?}"
+    );
+    assert!(!msg.contains('\n'), "{name}: message spans lines: {msg:?}");
 }
 
 #[test]
@@ -580,30 +582,12 @@ fn malformed_nifti_gives_one_clear_error_each() {
         ),
     ];
     for (name, bytes, field) in cases {
-        let path = write(name, &bytes);
         let frame = if name == "frame.nii" { 1 } else { 0 };
-        match load(
-            &path,
-            &Options {
-                raw: None,
-                frame,
-                series: None,
-            },
-        ) {
-            Ok(_) => panic!("{name} loaded"),
-            Err(e) => {
-                let msg = e.to_string();
-                assert!(
-                    msg.contains(name),
-                    "{name}: message {msg:?} does not name the file"
-                );
-                assert!(
-                    msg.contains(field),
-                    "{name}: message {msg:?} does not name {field:?}"
-                );
-                assert!(!msg.contains('\n'), "{name}: message spans lines: {msg:?}");
-            }
-        }
+        let options = Options {
+            frame,
+            ..Options::default()
+        };
+        assert_refused(name, load(&write(name, &bytes), &options), field);
     }
 }
 
