@@ -288,8 +288,9 @@ fn a_demo_render_writes_png_depth_and_stats() {
     );
 }
 
-/// A small NRRD: a 12^3 sphere of 1000 in 0 at 0.5 x 0.5 x 1 mm.
-fn sphere_nrrd() -> PathBuf {
+/// A small NRRD: a 12^3 sphere of 1000 in 0 at 0.5 x 0.5 x 1 mm, written under a name of the
+/// caller's own (tests run in parallel: a shared file would be rewritten while another reads it).
+fn sphere_nrrd(test: &str) -> PathBuf {
     let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 12 12 12\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,1)\nspace origin: (-3,-3,-6)\n\n".to_vec();
     for k in 0..12 {
         for j in 0..12 {
@@ -303,14 +304,14 @@ fn sphere_nrrd() -> PathBuf {
             }
         }
     }
-    let p = scratch("sphere.nrrd");
+    let p = scratch(&format!("sphere-{test}.nrrd"));
     std::fs::write(&p, bytes).unwrap();
     p
 }
 
 #[test]
 fn info_describes_a_nrrd_file() {
-    let path = sphere_nrrd();
+    let path = sphere_nrrd("info");
     let out = firsthit(&["info", path.to_str().unwrap()]);
     assert!(
         out.status.success(),
@@ -340,7 +341,7 @@ fn info_describes_a_nrrd_file() {
 
 #[test]
 fn render_reads_nrrd_and_raw_files() {
-    let path = sphere_nrrd();
+    let path = sphere_nrrd("render");
     let png = scratch("sphere.png");
     let json = scratch("sphere.json");
     let (p, o, j) = (
@@ -396,9 +397,9 @@ fn render_reads_nrrd_and_raw_files() {
 
 #[test]
 fn bad_volume_files_give_one_error_line() {
-    let path = sphere_nrrd();
+    let path = sphere_nrrd("refuse");
     let p = path.to_str().unwrap();
-    let o = scratch("never.png");
+    let o = scratch("never-refused.png");
     let o = o.to_str().unwrap();
     check_exit(2, &["render", p, "-o", o], &["--iso"]);
     check_exit(
@@ -457,7 +458,7 @@ fn bad_volume_files_give_one_error_line() {
             "-o",
             o,
         ],
-        &["sphere.nrrd", "--raw-dims", "bytes"],
+        &["sphere-refuse.nrrd", "--raw-dims", "bytes"],
     );
     check_exit(
         1,
@@ -482,7 +483,7 @@ fn bad_volume_files_give_one_error_line() {
 
 #[test]
 fn convert_writes_nifti_once_and_refuses_to_overwrite() {
-    let path = sphere_nrrd();
+    let path = sphere_nrrd("convert");
     let out = scratch("sphere.nii.gz");
     let _ = std::fs::remove_file(&out);
     let (p, o) = (path.to_str().unwrap(), out.to_str().unwrap());
