@@ -602,6 +602,7 @@ fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
         "dicom-oom-implicit-sequence.dcm",
         "dicom-oom-header-scan.dcm",
         "dicom-oom-j2k-size.dcm",
+        "dicom-oom-j2k-tile-origin.dcm",
     ] {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("fixtures/fuzz")

@@ -162,41 +162,130 @@ struct Encoding {
     rle: bool,
 }
 
-/// A JPEG 2000 codestream's declared image size (SIZ marker) must be one a fragment of this
-/// size can hold: openjp2 allocates what SIZ declares before it decodes a byte.
-fn check_j2k_fragment(path: &Path, f: &[u8], file_len: usize) -> Result<(), Error> {
-    // SOC (FF4F), then SIZ (FF51): Lsiz, Rsiz, Xsiz, Ysiz, XOsiz, YOsiz, XTsiz, YTsiz,
-    // XTOsiz, YTOsiz, Csiz.
-    let start = f.windows(4).position(|w| w == [0xFF, 0x4F, 0xFF, 0x51]);
-    let Some(p) = start else { return Ok(()) };
-    let at = |o: usize, n: usize| f.get(p + o..p + o + n);
-    let be32 = |o: usize| at(o, 4).map(|b| u64::from(u32::from_be_bytes([b[0], b[1], b[2], b[3]])));
-    let (Some(x), Some(y), Some(xo), Some(yo), Some(c)) =
-        (be32(8), be32(12), be32(16), be32(20), at(40, 2))
-    else {
-        return Err(Error::invalid(
-            path,
-            "JPEG 2000 fragment",
-            "ends inside its SIZ marker",
-        ));
-    };
-    let components = u64::from(u16::from_be_bytes([c[0], c[1]]));
-    let samples = x
-        .saturating_sub(xo)
-        .saturating_mul(y.saturating_sub(yo))
-        .saturating_mul(components.max(1));
-    if samples > (file_len as u64).saturating_mul(1032) {
-        return Err(Error::invalid(
-            path,
-            "JPEG 2000 fragment",
-            format!(
-                "declares {}x{} with {components} components; a file of {file_len} bytes cannot hold that",
-                x.saturating_sub(xo),
-                y.saturating_sub(yo)
-            ),
-        ));
+/// A compressed frame's declared geometry must be one a file of `file_len` bytes can hold and
+/// the codec's standard allows: openjp2 and jpeg-decoder allocate what the header declares
+/// before they decode a byte. JPEG 2000: the SIZ marker (ISO 15444-1 A.5.1); the JPEG family:
+/// the first SOF marker (ITU T.81 B.2.2).
+fn check_compressed_fragment(path: &Path, f: &[u8], file_len: usize) -> Result<(), Error> {
+    let budget = (file_len as u64).saturating_mul(1032);
+    if let Some(p) = f.windows(4).position(|w| w == [0xFF, 0x4F, 0xFF, 0x51]) {
+        return check_siz(path, &f[p + 4..], budget);
+    }
+    if f.starts_with(&[0xFF, 0xD8]) {
+        return check_sof(path, f, budget);
     }
     Ok(())
+}
+
+/// The SIZ marker segment (after FF51): Lsiz, Rsiz, Xsiz, Ysiz, XOsiz, YOsiz, XTsiz, YTsiz,
+/// XTOsiz, YTOsiz, Csiz, then Ssiz, XRsiz, YRsiz per component.
+fn check_siz(path: &Path, s: &[u8], budget: u64) -> Result<(), Error> {
+    let bad = |what: String| Error::invalid(path, "JPEG 2000 SIZ marker", what);
+    let be16 = |o: usize| {
+        s.get(o..o + 2)
+            .map(|b| u64::from(u16::from_be_bytes([b[0], b[1]])))
+    };
+    let be32 = |o: usize| {
+        s.get(o..o + 4)
+            .map(|b| u64::from(u32::from_be_bytes([b[0], b[1], b[2], b[3]])))
+    };
+    let fields: Option<Vec<u64>> = [4, 8, 12, 16, 20, 24, 28, 32]
+        .iter()
+        .map(|&o| be32(o))
+        .collect();
+    let (Some(lsiz), Some(v), Some(c)) = (be16(0), fields, be16(36)) else {
+        return Err(bad("ends inside the marker".into()));
+    };
+    let [x, y, xo, yo, xt, yt, xto, yto] = v[..] else {
+        unreachable!("eight fields were read")
+    };
+    if !(1..=16384).contains(&c) || lsiz != 38 + 3 * c || s.len() < lsiz as usize {
+        return Err(bad(format!(
+            "declares {c} components in {lsiz} bytes (1..16384 components, 38 + 3 per component)"
+        )));
+    }
+    // A.5.1: the image and tile grids start inside the image, tiles are not empty and the
+    // first tile overlaps the image.
+    if xo >= x
+        || yo >= y
+        || xt == 0
+        || yt == 0
+        || xto > xo
+        || yto > yo
+        || xto + xt <= xo
+        || yto + yt <= yo
+    {
+        return Err(bad(format!(
+            "image {x}x{y} from ({xo},{yo}), tiles {xt}x{yt} from ({xto},{yto}) break ISO 15444-1 A.5.1"
+        )));
+    }
+    for i in 0..c as usize {
+        let (xr, yr) = (s[38 + 3 * i + 1], s[38 + 3 * i + 2]);
+        if xr == 0 || yr == 0 {
+            return Err(bad(format!("component {i} has subsampling {xr}x{yr}")));
+        }
+    }
+    let (w, h) = (x - xo, y - yo);
+    let tiles = (x - xto)
+        .div_ceil(xt)
+        .saturating_mul((y - yto).div_ceil(yt));
+    let samples = w.saturating_mul(h).saturating_mul(c);
+    if samples > budget || tiles.saturating_mul(c) > budget {
+        return Err(bad(format!(
+            "declares {w}x{h} in {tiles} tiles with {c} components; a file of {} bytes cannot hold that",
+            budget / 1032
+        )));
+    }
+    Ok(())
+}
+
+/// The first start-of-frame marker of a JPEG stream (baseline, extended, progressive,
+/// lossless: FFC0..FFCF but DHT, JPG and DAC; JPEG-LS: FFF7): P, Y, X, Nf.
+fn check_sof(path: &Path, f: &[u8], budget: u64) -> Result<(), Error> {
+    let bad = |what: String| Error::invalid(path, "JPEG SOF marker", what);
+    let mut at = 2;
+    // Marker segments before the frame header: each FFxx with a 2-byte length.
+    while at + 4 <= f.len() {
+        if f[at] != 0xFF {
+            return Err(bad(format!(
+                "expected a marker at byte {at} of the fragment"
+            )));
+        }
+        let marker = f[at + 1];
+        if marker == 0xFF {
+            at += 1; // fill byte
+            continue;
+        }
+        let len = usize::from(u16::from_be_bytes([f[at + 2], f[at + 3]]));
+        if matches!(marker, 0xC0..=0xCF | 0xF7) && !matches!(marker, 0xC4 | 0xC8 | 0xCC) {
+            let Some(h) = f.get(at + 4..at + 10) else {
+                return Err(bad("ends inside the frame header".into()));
+            };
+            let (p, y, x, nf) = (
+                h[0],
+                u64::from(u16::from_be_bytes([h[1], h[2]])),
+                u64::from(u16::from_be_bytes([h[3], h[4]])),
+                u64::from(h[5]),
+            );
+            if !(2..=16).contains(&p) || x == 0 || y == 0 || nf == 0 || len as u64 != 8 + 3 * nf {
+                return Err(bad(format!(
+                    "declares {x}x{y}, {nf} components of {p} bits in a {len}-byte header"
+                )));
+            }
+            if x.saturating_mul(y).saturating_mul(nf) > budget {
+                return Err(bad(format!(
+                    "declares {x}x{y} with {nf} components; a file of {} bytes cannot hold that",
+                    budget / 1032
+                )));
+            }
+            return Ok(());
+        }
+        if marker == 0xDA || len < 2 {
+            break; // scan data before any frame header: the decoder refuses it
+        }
+        at += 2 + len;
+    }
+    Err(bad("the fragment holds no frame header".into()))
 }
 
 /// Whether the standard dictionary gives element (group, element) the VR SQ.
@@ -369,7 +458,7 @@ fn walk(
                 check_rle_fragment(path, &b[body..body + len])?;
             }
             if fragment_index > 0 {
-                check_j2k_fragment(path, &b[body..body + len], b.len())?;
+                check_compressed_fragment(path, &b[body..body + len], b.len())?;
             }
             fragment_index += 1;
         }
