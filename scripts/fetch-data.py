@@ -144,16 +144,25 @@ def unpack(client, package, wanted, out):
             break
 
 
-# The independent readers the tests compare firsthit with.
-ORACLES = ["numpy", "nibabel==5.4.2", "pydicom==3.0.2"]
+# The independent readers the tests compare firsthit with: (pip spec, module name). pydicom
+# decodes JPEG, JPEG-lossless and JPEG 2000 through the pylibjpeg plugins (libjpeg, OpenJPEG:
+# C libraries, independent of the Rust decoders firsthit uses).
+ORACLES = [
+    ("numpy", "numpy"),
+    ("nibabel==5.4.2", "nibabel"),
+    ("pydicom==3.0.2", "pydicom"),
+    ("pylibjpeg==2.1.0", "pylibjpeg"),
+    ("pylibjpeg-libjpeg==2.5.0", "libjpeg"),
+    ("pylibjpeg-openjpeg==2.6.0", "openjpeg"),
+]
 
 
 def install_oracles():
     missing = []
-    for spec in ORACLES:
-        name, _, version = spec.partition("==")
+    for spec, module_name in ORACLES:
+        _, _, version = spec.partition("==")
         try:
-            module = __import__(name)
+            module = __import__(module_name)
             if version and getattr(module, "__version__", "") != version:
                 missing.append(spec)
         except ImportError:

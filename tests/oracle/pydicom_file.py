@@ -3,7 +3,7 @@
 rescaled per frame, frames ordered by ImagePositionPatient along the slice normal.
 
 Usage: pydicom_file.py FILE OUT_PREFIX
-Writes OUT_PREFIX.json ({"dims": [columns, rows, frames]}) and OUT_PREFIX.f64 (values as
+Writes OUT_PREFIX.json ({"dims": [columns, rows, frames], "slope": largest rescale slope}) and OUT_PREFIX.f64 (values as
 little-endian float64, x fastest, frames in position order).
 """
 import json
@@ -45,6 +45,8 @@ for i in order:
     values.append(pixels[i] * slope + inter)
 volume = np.stack(values)
 with open(out + ".json", "w") as f:
-    json.dump({"dims": [int(ds.Columns), int(ds.Rows), frames]}, f)
+    # The largest rescale slope: one stored unit in output units.
+    slopes = [abs(float(lookup(i, "PixelValueTransformationSequence", "RescaleSlope", 1) or 1)) for i in order]
+    json.dump({"dims": [int(ds.Columns), int(ds.Rows), frames], "slope": max(slopes)}, f)
 with open(out + ".f64", "wb") as f:
     f.write(volume.astype("<f8").tobytes(order="C"))

@@ -44,25 +44,73 @@ struct Slice {
 }
 
 fn text(obj: &InMemDicomObject, tag: Tag) -> Option<String> {
-    obj.element_opt(tag)
-        .ok()
-        .flatten()
-        .and_then(|e| e.to_str().ok())
-        .map(|s| s.trim().trim_end_matches('\0').to_string())
+    let e = obj.element_opt(tag).ok().flatten()?;
+    let s = if e.vr() == dicom_core::VR::UN {
+        // UN holds the raw bytes of what is (for the attributes read as text here) a string.
+        String::from_utf8_lossy(&e.to_bytes().ok()?).into_owned()
+    } else {
+        e.to_str().ok()?.into_owned()
+    };
+    Some(s.trim().trim_end_matches('\0').to_string())
 }
 
 fn floats(obj: &InMemDicomObject, tag: Tag) -> Option<Vec<f64>> {
-    obj.element_opt(tag)
-        .ok()
-        .flatten()
-        .and_then(|e| e.to_multi_float64().ok())
+    obj.element_opt(tag).ok().flatten().and_then(numbers)
 }
 
 fn int(obj: &InMemDicomObject, tag: Tag) -> Option<i64> {
-    obj.element_opt(tag)
-        .ok()
-        .flatten()
-        .and_then(|e| e.to_int::<i64>().ok())
+    let e = obj.element_opt(tag).ok().flatten()?;
+    if e.vr() != dicom_core::VR::UN {
+        return e.to_int::<i64>().ok();
+    }
+    let v = *numbers(e)?.first()?;
+    (v.fract() == 0.0 && v.abs() < 9.0e15).then_some(v as i64)
+}
+
+/// An element's numbers. An element stored as UN (a writer that did not know the attribute,
+/// or a conversion from implicit VR) holds its value's raw bytes: they are read as the
+/// standard dictionary's VR for the tag says, as pydicom does. Little-endian bytes only (UN in
+/// a big-endian file is not converted).
+fn numbers(e: &dicom_object::mem::InMemElement) -> Option<Vec<f64>> {
+    use dicom_core::VR;
+    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry, VirtualVr};
+    if e.vr() != VR::UN {
+        return e.to_multi_float64().ok();
+    }
+    let bytes = e.to_bytes().ok()?;
+    let vr = match dicom_dictionary_std::StandardDataDictionary
+        .by_tag(e.header().tag)?
+        .vr()
+    {
+        VirtualVr::Exact(vr) => vr,
+        _ => return None,
+    };
+    let fixed = |n: usize, f: &dyn Fn(&[u8]) -> f64| -> Option<Vec<f64>> {
+        (bytes.len() % n == 0).then(|| bytes.chunks_exact(n).map(f).collect())
+    };
+    match vr {
+        VR::DS | VR::IS => std::str::from_utf8(&bytes)
+            .ok()?
+            .trim_end_matches(['\0', ' '])
+            .split('\\')
+            .map(|t| t.trim().parse::<f64>().ok())
+            .collect(),
+        VR::US => fixed(2, &|b| f64::from(u16::from_le_bytes([b[0], b[1]]))),
+        VR::SS => fixed(2, &|b| f64::from(i16::from_le_bytes([b[0], b[1]]))),
+        VR::UL => fixed(4, &|b| {
+            f64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        }),
+        VR::SL => fixed(4, &|b| {
+            f64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        }),
+        VR::FL => fixed(4, &|b| {
+            f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        }),
+        VR::FD => fixed(8, &|b| {
+            f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]])
+        }),
+        _ => None,
+    }
 }
 
 /// The first item of sequence `tag`.
@@ -723,7 +771,14 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
             ));
         }
         Some(Err(e)) => {
-            let msg = e.to_string();
+            // The codec's own reason (e.g. "unsupported JPEG feature: 12-bit precision") is
+            // deeper in the chain than dicom-pixeldata's "Could not decode pixel data".
+            let mut msg = e.to_string();
+            let mut cause = std::error::Error::source(&e);
+            while let Some(c) = cause {
+                msg = format!("{msg}: {c}");
+                cause = c.source();
+            }
             return Err(
                 if msg.to_lowercase().contains("unsupported") || msg.contains("not supported") {
                     Error::unsupported(path, "transfer syntax", format!("{ts} ({msg})"))
