@@ -55,7 +55,7 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {
-    let loaded = firsthit_io::load(&args.input, &args.raw.options()?)?;
+    let loaded = crate::load::load(&args.input, &args.raw.options()?)?;
     let v = &loaded.volume;
     let info = &loaded.info;
     let stats = with_volume!(v, vol => values(vol));

@@ -7,6 +7,7 @@
 
 mod args;
 mod info;
+mod load;
 mod npy;
 mod render;
 
@@ -46,7 +47,7 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
             args.output.display()
         )));
     }
-    let loaded = firsthit_io::load(&args.input, &args.raw.options()?)?;
+    let loaded = load::load(&args.input, &args.raw.options()?)?;
     for w in &loaded.info.warnings {
         eprintln!("warning: {}: {w}", args.input.display());
     }

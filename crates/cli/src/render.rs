@@ -84,7 +84,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             (volume, format!("demo:{}", demo_name(d)))
         }
         Source::File(path) => {
-            let loaded = firsthit_io::load(path, &options)?;
+            let loaded = crate::load::load(path, &options)?;
             for w in &loaded.info.warnings {
                 eprintln!("warning: {}: {w}", path.display());
             }

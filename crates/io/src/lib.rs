@@ -78,8 +78,31 @@ fn is_dicom(path: &Path, name: &str) -> bool {
         && &head[128..] == b"DICM"
 }
 
+/// Told how far a long load has got (the CLI draws it as a progress bar). Only DICOM loads
+/// report: reading every file's header, then decoding every slice, both in parallel.
+pub trait Progress: Sync {
+    /// A stage of `total` steps begins (`stage`: "reading DICOM headers", "decoding DICOM").
+    fn begin(&self, stage: &str, total: u64);
+    /// One more step of the current stage is done.
+    fn step(&self);
+}
+
+/// A [`Progress`] that ignores everything.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Silent;
+
+impl Progress for Silent {
+    fn begin(&self, _stage: &str, _total: u64) {}
+    fn step(&self) {}
+}
+
 /// Loads the volume at `path`, choosing the loader by `options` or by the file name.
 pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
+    load_with(path, options, &Silent)
+}
+
+/// [`load`], telling `progress` how far it has got.
+pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Result<Loaded, Error> {
     if let Some(spec) = &options.raw {
         return load_raw(path, spec);
     }
@@ -88,7 +111,7 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
     if path.is_dir() {
-        return load_dicom(path, options.series.as_deref());
+        return dicom::load_dicom_with(path, options.series.as_deref(), progress);
     }
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         return load_nrrd(path);
@@ -100,7 +123,7 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
         return load_nifti(path, options.frame);
     }
     if is_dicom(path, &name) {
-        return load_dicom(path, options.series.as_deref());
+        return dicom::load_dicom_with(path, options.series.as_deref(), progress);
     }
     Err(Error::unsupported(
         path,

@@ -93,12 +93,24 @@ pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> 
     h
 }
 
-fn body<T: Sample + ToLe>(v: &Volume<T>) -> Vec<u8> {
-    let mut out = Vec::with_capacity(size_of_val(v.samples()));
-    for s in v.samples() {
-        s.put_le(&mut out);
+/// Writes the samples little-endian. On a little-endian machine that is their memory: written
+/// as it is (bytemuck's checked cast, no copy); elsewhere converted a block at a time.
+fn write_body<T: Sample + ToLe + bytemuck::NoUninit>(
+    v: &Volume<T>,
+    w: &mut dyn Write,
+) -> std::io::Result<()> {
+    if cfg!(target_endian = "little") {
+        return w.write_all(bytemuck::cast_slice(v.samples()));
     }
-    out
+    let mut buf = Vec::with_capacity(1 << 20);
+    for block in v.samples().chunks((1 << 20) / size_of::<T>()) {
+        buf.clear();
+        for s in block {
+            s.put_le(&mut buf);
+        }
+        w.write_all(&buf)?;
+    }
+    Ok(())
 }
 
 /// Little-endian bytes of a sample.
@@ -144,8 +156,7 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), E
             format!("{:?} (NIfTI-1 holds at most 32767 per axis)", volume.dims()),
         ));
     }
-    let mut bytes = nifti1_header(volume.dims(), volume.sample_type(), volume.voxel_to_world());
-    bytes.extend(with_volume!(volume, v => body(v)));
+    let header = nifti1_header(volume.dims(), volume.sample_type(), volume.voxel_to_world());
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
@@ -158,11 +169,13 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), E
                 std::io::BufWriter::new(file),
                 flate2::Compression::new(6),
             );
-            gz.write_all(&bytes)?;
+            gz.write_all(&header)?;
+            with_volume!(volume, v => write_body(v, &mut gz))?;
             gz.finish()?.flush()?;
         } else {
             let mut w = std::io::BufWriter::new(file);
-            w.write_all(&bytes)?;
+            w.write_all(&header)?;
+            with_volume!(volume, v => write_body(v, &mut w))?;
             w.flush()?;
         }
         std::fs::rename(&tmp, out)
