@@ -181,6 +181,126 @@ fn raw_volumes_load_with_offset_endianness_spacing_and_origin() {
     );
 }
 
+/// Every `--raw-type` in both byte orders, at an odd offset with bytes after the volume, and
+/// a volume larger than one read block (the reader fills blocks in parallel).
+#[test]
+fn raw_every_type_and_byte_order_reads_the_same_values() {
+    // (type, bytes of value i in (little, big) order, the value the volume holds)
+    type Case = (ScalarType, fn(i64) -> (Vec<u8>, Vec<u8>), fn(i64) -> f32);
+    let cases: [Case; 8] = [
+        (
+            ScalarType::I8,
+            |i| {
+                let v = (i % 200 - 100) as i8;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| (i % 200 - 100) as f32,
+        ),
+        (
+            ScalarType::U8,
+            |i| {
+                let v = (i % 256) as u8;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| (i % 256) as f32,
+        ),
+        (
+            ScalarType::I16,
+            |i| {
+                let v = (i % 60000 - 30000) as i16;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| (i % 60000 - 30000) as f32,
+        ),
+        (
+            ScalarType::U16,
+            |i| {
+                let v = (i % 65536) as u16;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| (i % 65536) as f32,
+        ),
+        (
+            ScalarType::I32,
+            |i| {
+                let v = (i * 7 - 50000) as i32;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| (i * 7 - 50000) as f32,
+        ),
+        (
+            ScalarType::U32,
+            |i| {
+                let v = (i * 13) as u32;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| (i * 13) as f32,
+        ),
+        (
+            ScalarType::F32,
+            |i| {
+                let v = i as f32 * 0.25 - 7.5;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| i as f32 * 0.25 - 7.5,
+        ),
+        (
+            ScalarType::F64,
+            |i| {
+                let v = i as f64 * 0.5 - 3.0;
+                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+            },
+            |i| (i as f64 * 0.5 - 3.0) as f32,
+        ),
+    ];
+    for (scalar, bytes_of, value_of) in cases {
+        for (endian, big) in [(Endian::Little, false), (Endian::Big, true)] {
+            for dims in [[5, 4, 3], [1024, 1024, 5]] {
+                let n: usize = dims.iter().product();
+                // A small volume for the slow types; the large one for the kept types.
+                if n > 100 && scalar.size() != 2 {
+                    continue;
+                }
+                let mut file = vec![0xA5u8; 3];
+                for i in 0..n as i64 {
+                    let (le, be) = bytes_of(i);
+                    file.extend(if big { be } else { le });
+                }
+                file.extend([1, 2, 3, 4, 5]);
+                let name = format!("every-{}-{big}-{n}.raw", scalar.name());
+                let spec = RawSpec {
+                    dims,
+                    scalar,
+                    endian,
+                    spacing: [1.0; 3],
+                    offset: 3,
+                    origin: [0.0; 3],
+                };
+                let loaded = load(
+                    &write(&name, &file),
+                    &Options {
+                        raw: Some(spec),
+                        ..Options::default()
+                    },
+                )
+                .unwrap_or_else(|e| panic!("{e}"));
+                let got = values(&loaded.volume);
+                let bad = (0..n).find(|&i| got[i] != value_of(i as i64));
+                assert_eq!(bad, None, "{name}: first wrong sample");
+                assert!(
+                    loaded
+                        .info
+                        .warnings
+                        .iter()
+                        .any(|w| w.contains("5 bytes after")),
+                    "{name}: {:?}",
+                    loaded.info.warnings
+                );
+            }
+        }
+    }
+}
+
 /// Every malformed input gives an error naming the file and the field; none panics.
 #[test]
 fn malformed_inputs_give_one_clear_error_each() {

@@ -1,7 +1,10 @@
 //! Raw blocks of voxels: the layout comes from the user, not the file.
 
 use crate::{Error, Info, Loaded, ScalarType, samples};
-use firsthit_core::glam::{DAffine3, DVec3};
+use firsthit_core::{
+    AnyVolume, Volume,
+    glam::{DAffine3, DVec3},
+};
 use std::path::Path;
 
 /// Byte order of multi-byte samples.
@@ -50,6 +53,83 @@ pub(crate) fn check_spacing(path: &Path, field: &str, spacing: [f64; 3]) -> Resu
     }
 }
 
+/// Fills `buf` from `file` at byte `offset`, in blocks read in parallel (positional reads
+/// on Unix; elsewhere one seek and read).
+fn read_at(path: &Path, file: &std::fs::File, buf: &mut [u8], offset: u64) -> Result<(), Error> {
+    const BLOCK: usize = 8 << 20;
+    #[cfg(unix)]
+    {
+        use rayon::prelude::*;
+        use std::os::unix::fs::FileExt;
+        buf.par_chunks_mut(BLOCK)
+            .enumerate()
+            .try_for_each(|(i, block)| file.read_exact_at(block, offset + (i * BLOCK) as u64))
+            .map_err(|e| Error::io(path, e))
+    }
+    #[cfg(not(unix))]
+    {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut f = file;
+        f.seek(SeekFrom::Start(offset))
+            .and_then(|_| f.read_exact(buf))
+            .map_err(|e| Error::io(path, e))
+    }
+}
+
+/// A volume of a type kept as stored, read from the file straight into its samples (no copy
+/// of the file), byte-swapped in place when the file's order is not the machine's.
+fn direct<T>(
+    path: &Path,
+    file: &std::fs::File,
+    spec: &RawSpec,
+    affine: DAffine3,
+) -> Result<AnyVolume, Error>
+where
+    T: firsthit_core::Sample + bytemuck::Pod + Swap + Send,
+    AnyVolume: From<Volume<T>>,
+{
+    use rayon::prelude::*;
+    let n: usize = spec.dims.iter().product();
+    let mut data = vec![T::zeroed(); n];
+    read_at(path, file, bytemuck::cast_slice_mut(&mut data), spec.offset)?;
+    let native = if cfg!(target_endian = "little") {
+        Endian::Little
+    } else {
+        Endian::Big
+    };
+    if spec.endian != native {
+        data.par_iter_mut().for_each(|v| *v = v.swapped());
+    }
+    Volume::new(spec.dims, data, affine)
+        .map(AnyVolume::from)
+        .map_err(|e| Error::invalid(path, "geometry", e.to_string()))
+}
+
+/// Reversing a sample's byte order.
+trait Swap: Copy {
+    fn swapped(self) -> Self;
+}
+impl Swap for u8 {
+    fn swapped(self) -> Self {
+        self
+    }
+}
+impl Swap for i16 {
+    fn swapped(self) -> Self {
+        self.swap_bytes()
+    }
+}
+impl Swap for u16 {
+    fn swapped(self) -> Self {
+        self.swap_bytes()
+    }
+}
+impl Swap for f32 {
+    fn swapped(self) -> Self {
+        f32::from_bits(self.to_bits().swap_bytes())
+    }
+}
+
 /// Loads a raw volume. The file must hold at least `offset` + the volume's bytes; more is
 /// allowed (and reported) so a header-plus-data file can be read by skipping the header.
 pub fn load_raw(path: &Path, spec: &RawSpec) -> Result<Loaded, Error> {
@@ -92,19 +172,26 @@ pub fn load_raw(path: &Path, spec: &RawSpec) -> Result<Loaded, Error> {
             ),
         ));
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let start = usize::try_from(spec.offset)
-        .map_err(|_| Error::invalid(path, "--raw-offset", spec.offset.to_string()))?;
-    let end =
-        usize::try_from(need).map_err(|_| Error::invalid(path, "--raw-dims", need.to_string()))?;
-    let data = bytes
-        .get(start..end)
-        .ok_or_else(|| Error::invalid(path, "data", "changed while being read"))?;
     let affine = DAffine3 {
         translation: DVec3::from(spec.origin),
         ..DAffine3::from_scale(DVec3::from(spec.spacing))
     };
-    let volume = samples::decode(path, data, spec.scalar, spec.endian, spec.dims, affine)?;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let volume = match spec.scalar {
+        // Types a volume keeps as they are: read straight into its memory.
+        ScalarType::U8 => direct::<u8>(path, &file, spec, affine)?,
+        ScalarType::I16 => direct::<i16>(path, &file, spec, affine)?,
+        ScalarType::U16 => direct::<u16>(path, &file, spec, affine)?,
+        ScalarType::F32 => direct::<f32>(path, &file, spec, affine)?,
+        // The others are converted: read the bytes, then decode.
+        _ => {
+            let len = usize::try_from(need - spec.offset)
+                .map_err(|_| Error::invalid(path, "--raw-dims", need.to_string()))?;
+            let mut bytes = vec![0u8; len];
+            read_at(path, &file, &mut bytes, spec.offset)?;
+            samples::decode(path, &bytes, spec.scalar, spec.endian, spec.dims, affine)?
+        }
+    };
     let mut warnings: Vec<String> = samples::conversion_note(spec.scalar).into_iter().collect();
     if need < len {
         warnings.push(format!("{} bytes after the volume ignored", len - need));
