@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Independent oracle for single DICOM files (multi-frame included): pydicom's pixel array,
-rescaled per frame, frames ordered by ImagePositionPatient along the slice normal.
+"""Independent oracle for single DICOM files (multi-frame included): pydicom's pixel array
+(colour as its BT.601 luma), rescaled per frame, frames ordered by ImagePositionPatient along the slice normal.
 
 Usage: pydicom_file.py FILE OUT_PREFIX
 Writes OUT_PREFIX.json ({"dims": [columns, rows, frames], "slope": largest rescale slope}) and OUT_PREFIX.f64 (values as
@@ -16,6 +16,9 @@ path, out = sys.argv[1], sys.argv[2]
 ds = pydicom.dcmread(path)
 frames = int(getattr(ds, "NumberOfFrames", 1) or 1)
 pixels = ds.pixel_array.astype(np.float64)
+if int(getattr(ds, "SamplesPerPixel", 1)) == 3:
+    # Colour (pydicom gives RGB, YBR converted): its luma, ITU-R BT.601.
+    pixels = 0.299 * pixels[..., 0] + 0.587 * pixels[..., 1] + 0.114 * pixels[..., 2]
 if frames == 1:
     pixels = pixels[np.newaxis]
 per_frame = getattr(ds, "PerFrameFunctionalGroupsSequence", None)

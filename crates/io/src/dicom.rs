@@ -43,6 +43,8 @@ struct Slice {
     frame: u32,
     /// Where this frame's samples lie in the file, when they are stored uncompressed.
     native: Option<Native>,
+    /// Three samples per pixel: loaded as luma.
+    colour: bool,
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -833,6 +835,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             slope,
             intercept,
             frame: f as u32,
+            colour: samples == 3,
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -909,6 +912,27 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
         .transfer_syntax()
         .trim_end_matches('\0')
         .to_string();
+    if s.colour
+        && matches!(
+            ts.as_str(),
+            "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51"
+        )
+        && text(&obj, tags::PHOTOMETRIC_INTERPRETATION).as_deref() == Some("RGB")
+    {
+        let first = obj
+            .element(tags::PIXEL_DATA)
+            .ok()
+            .and_then(|e| e.fragments())
+            .and_then(|f| f.first());
+        if first.is_some_and(|f| jpeg_assumes_ycbcr(f)) {
+            return Err(Error::unsupported(
+                path,
+                "PhotometricInterpretation",
+                "RGB in a JPEG stream with no JFIF or Adobe marker and no R, G, B component \
+                 names: the JPEG decoder would convert it from YCbCr, giving wrong colours",
+            ));
+        }
+    }
     // The decoder was seen to panic on malformed data: contain it.
     let decoded = contained(|| {
         obj.decode_pixel_data_frame(s.frame).map(|d| {
@@ -918,10 +942,12 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
                 d.pixel_representation(),
                 d.samples_per_pixel(),
                 d.frame_data(0).map(<[u8]>::to_vec),
+                d.planar_configuration(),
+                d.photometric_interpretation().clone(),
             )
         })
     });
-    let (bits, stored, repr, samples, data) = match decoded {
+    let (bits, stored, repr, samples, data, planar, photometric) = match decoded {
         None => {
             return Err(Error::invalid(
                 path,
@@ -952,15 +978,15 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
         }
         Some(Ok(v)) => v,
     };
-    if samples != 1 {
+    if samples != 1 && samples != 3 {
         return Err(Error::unsupported(
             path,
             "SamplesPerPixel",
-            format!("{samples} (grayscale images only)"),
+            format!("{samples} (1 or 3)"),
         ));
     }
     let data = data.map_err(|e| Error::invalid(path, "PixelData", e.to_string()))?;
-    let n = s.rows * s.columns;
+    let n = s.rows * s.columns * usize::from(samples);
     let signed = repr == dicom_pixeldata::PixelRepresentation::Signed;
     let stored = u32::from(stored.clamp(1, bits.max(1)));
     let extend = |raw: u64, width: u32| -> f64 {
@@ -971,6 +997,13 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
             v as f64
         }
     };
+    // How the sample bytes lie: dicom-object turns OW (16-bit words) into native words, but
+    // leaves OB bytes as they are; only Explicit VR Big Endian makes the two differ.
+    let big_ob = ts == "1.2.840.10008.1.2.2"
+        && obj
+            .element(tags::PIXEL_DATA)
+            .is_ok_and(|e| e.vr() != dicom_core::VR::OW);
+    let big_ow = ts == "1.2.840.10008.1.2.2" && !big_ob;
     let raw: Vec<f64> = match bits {
         8 => data
             .iter()
@@ -980,12 +1013,33 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
         16 => data
             .chunks_exact(2)
             .take(n)
-            .map(|c| extend(u64::from(u16::from_ne_bytes([c[0], c[1]])), 16))
+            .map(|c| {
+                let w = if big_ob {
+                    u16::from_be_bytes([c[0], c[1]])
+                } else {
+                    u16::from_ne_bytes([c[0], c[1]])
+                };
+                extend(u64::from(w), 16)
+            })
             .collect(),
         32 => data
             .chunks_exact(4)
             .take(n)
-            .map(|c| extend(u64::from(u32::from_ne_bytes([c[0], c[1], c[2], c[3]])), 32))
+            .map(|c| {
+                let v = if big_ob {
+                    u32::from_be_bytes([c[0], c[1], c[2], c[3]])
+                } else if big_ow {
+                    // Two native words, the high one first.
+                    let (hi, lo) = (
+                        u16::from_ne_bytes([c[0], c[1]]),
+                        u16::from_ne_bytes([c[2], c[3]]),
+                    );
+                    (u32::from(hi) << 16) | u32::from(lo)
+                } else {
+                    u32::from_ne_bytes([c[0], c[1], c[2], c[3]])
+                };
+                extend(u64::from(v), 32)
+            })
             .collect(),
         other => return Err(Error::unsupported(path, "BitsAllocated", other.to_string())),
     };
@@ -996,7 +1050,81 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
             format!("holds {} samples, Rows x Columns need {n}", raw.len()),
         ));
     }
+    let raw = if samples == 3 {
+        colour_to_luma(path, raw, planar, &photometric, bits)?
+    } else {
+        raw
+    };
     Ok(raw.into_iter().map(|v| v * s.slope + s.intercept).collect())
+}
+
+/// Whether jpeg-decoder takes this 3-component JPEG stream for YCbCr by its own rules: no
+/// JFIF marker, no Adobe marker, components not named R, G, B (it reads markers, not DICOM).
+fn jpeg_assumes_ycbcr(f: &[u8]) -> bool {
+    let (mut jfif, mut adobe, mut rgb_names) = (false, false, false);
+    let mut at = 2;
+    while at + 4 <= f.len() && f[at] == 0xFF {
+        let marker = f[at + 1];
+        let len = usize::from(u16::from_be_bytes([f[at + 2], f[at + 3]]));
+        let seg = f.get(at + 4..at + 2 + len).unwrap_or(&[]);
+        match marker {
+            0xE0 => jfif |= seg.starts_with(b"JFIF"),
+            0xEE => adobe |= seg.starts_with(b"Adobe"),
+            0xC0..=0xC3 if seg.len() >= 15 => {
+                rgb_names = [seg[6], seg[9], seg[12]] == [b'R', b'G', b'B'];
+            }
+            0xDA => break,
+            _ => {}
+        }
+        if len < 2 {
+            break;
+        }
+        at += 2 + len;
+    }
+    !jfif && !adobe && !rgb_names
+}
+
+/// A colour frame's luma (ITU-R BT.601: 0.299 R + 0.587 G + 0.114 B), the one value per
+/// pixel an iso-surface needs. `raw` holds three samples per pixel, interleaved or planar;
+/// 8-bit YBR_FULL and YBR_FULL_422 (as uncompressed data keeps it; the JPEG decoders already
+/// give RGB) is turned to RGB first, in f32 and rounded, exactly as pydicom does.
+fn colour_to_luma(
+    path: &Path,
+    raw: Vec<f64>,
+    planar: dicom_pixeldata::PlanarConfiguration,
+    photometric: &dicom_pixeldata::PhotometricInterpretation,
+    bits: u16,
+) -> Result<Vec<f64>, Error> {
+    use dicom_pixeldata::{PhotometricInterpretation as P, PlanarConfiguration};
+    let n = raw.len() / 3;
+    let at = |i: usize, c: usize| match planar {
+        PlanarConfiguration::Standard => raw[3 * i + c],
+        PlanarConfiguration::PixelFirst => raw[c * n + i],
+    };
+    let ybr = match photometric {
+        P::Rgb => false,
+        P::YbrFull | P::YbrFull422 if bits == 8 => true,
+        other => {
+            return Err(Error::unsupported(
+                path,
+                "PhotometricInterpretation",
+                format!("{other} with {bits}-bit samples (RGB, or 8-bit YBR_FULL(_422))"),
+            ));
+        }
+    };
+    Ok((0..n)
+        .map(|i| {
+            let (mut r, mut g, mut b) = (at(i, 0), at(i, 1), at(i, 2));
+            if ybr {
+                let (y, cb, cr) = (r as f32, g as f32 - 128.0, b as f32 - 128.0);
+                let round = |v: f32| f64::from((v + 0.5).floor().clamp(0.0, 255.0));
+                r = round(y + 1.402 * cr);
+                g = round(y + (-0.114 * 1.772 / 0.587) * cb + (-0.299 * 1.402 / 0.587) * cr);
+                b = round(y + 1.772 * cb);
+            }
+            0.299 * r + 0.587 * g + 0.114 * b
+        })
+        .collect())
 }
 
 /// A volume's samples in the type they are kept in.
@@ -1223,6 +1351,9 @@ pub(crate) fn load_dicom_with(
         )
     })?;
     let first = slices[0].clone();
+    if first.colour {
+        warnings.push("colour image: loaded as its luma, 0.299 R + 0.587 G + 0.114 B".into());
+    }
     for s in &slices {
         if s.rows != first.rows || s.columns != first.columns {
             return Err(Error::invalid(
