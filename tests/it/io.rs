@@ -723,6 +723,7 @@ fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
         "dicom-oom-header-scan.dcm",
         "dicom-oom-j2k-size.dcm",
         "dicom-oom-j2k-tile-origin.dcm",
+        "dicom-oom-delimiter-in-item.dcm",
     ] {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("fixtures/fuzz")

@@ -505,9 +505,9 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
     let mut fragments = false; // inside encapsulated pixel data: item contents are raw bytes
     let mut fragment_index = 0usize;
     // Ends of the sequences and items the walk is inside (usize::MAX: undefined length).
-    let mut open: Vec<usize> = Vec::new();
+    let mut open: Vec<(usize, Open)> = Vec::new();
     while at + 8 <= b.len() {
-        while open.last().is_some_and(|&end| at >= end) {
+        while open.last().is_some_and(|&(end, _)| at >= end) {
             open.pop();
         }
         let (group, element) = (u16_at(at), u16_at(at + 2));
@@ -567,27 +567,65 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         } else {
             group != 0xFFFE && implicit_is_sequence(group, element)
         };
-        match tag {
-            // Delimiters close the innermost undefined-length sequence or item.
-            (0xFFFE, 0xE00D) | (0xFFFE, 0xE0DD) => {
-                if fragments && tag == (0xFFFE, 0xE0DD) && open.is_empty() {
+        // Read as dicom-parser reads: where a sequence (or nested encapsulated pixel data)
+        // is open, only item headers and delimiters; elsewhere elements, an item delimiter
+        // closing the innermost item. dicom-parser reads an item header or a sequence
+        // delimiter met among elements as a plain element with a length (and so would part
+        // from this walk): refused.
+        let top_fragments = fragments && open.is_empty();
+        let innermost = open.last().map(|&(_, kind)| kind);
+        let refuse = |what: &str| {
+            Err(Error::invalid(
+                path,
+                format!("element {group:04X},{element:04X}"),
+                what.to_string(),
+            ))
+        };
+        if top_fragments {
+            match tag {
+                (0xFFFE, 0xE0DD) => {
                     return Ok(Walked {
                         end: body,
                         ts,
                         native_pixels: None,
                     }); // the end of the top-level encapsulated pixel data
                 }
-                open.pop();
-                at = body;
-                continue;
+                (0xFFFE, 0xE000) => {}
+                _ => return refuse("stands among the pixel data fragments"),
             }
-            _ => {}
+        } else {
+            match (innermost, tag) {
+                (Some(Open::Sequence | Open::Fragments), (0xFFFE, 0xE000)) => {}
+                (Some(Open::Sequence | Open::Fragments), (0xFFFE, 0xE00D | 0xE0DD)) => {
+                    open.pop();
+                    at = body;
+                    continue;
+                }
+                (Some(Open::Sequence | Open::Fragments), _) => {
+                    return refuse("stands where a sequence item was expected");
+                }
+                (_, (0xFFFE, 0xE00D)) => {
+                    open.pop(); // closes the item (ignored outside any)
+                    at = body;
+                    continue;
+                }
+                (_, (0xFFFE, _)) => return refuse("is an item tag or delimiter among elements"),
+                _ => {}
+            }
         }
         if len == 0xFFFF_FFFF {
             if tag == (0x7FE0, 0x0010) && open.is_empty() {
                 fragments = true; // fragments follow as items
+            } else if tag == (0x7FE0, 0x0010) {
+                open.push((usize::MAX, Open::Fragments));
+            } else if tag == (0xFFFE, 0xE000) {
+                if innermost == Some(Open::Fragments) || top_fragments {
+                    return refuse("is a pixel data fragment of undefined length");
+                }
+                open.push((usize::MAX, Open::Item));
             } else {
-                open.push(usize::MAX);
+                // dicom-parser reads any other undefined-length element as a sequence.
+                open.push((usize::MAX, Open::Sequence));
             }
             at = body;
             continue;
@@ -617,9 +655,14 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             }
             fragment_index += 1;
         }
-        let container = is_sequence || (tag == (0xFFFE, 0xE000) && !fragments);
-        if container {
-            open.push(body + len); // walk into it
+        let container = if tag == (0xFFFE, 0xE000) {
+            // Items of a sequence hold elements; fragments hold raw bytes.
+            (innermost == Some(Open::Sequence) && !top_fragments).then_some(Open::Item)
+        } else {
+            is_sequence.then_some(Open::Sequence)
+        };
+        if let Some(kind) = container {
+            open.push((body + len, kind)); // walk into it
             at = body;
         } else {
             at = body + len;
@@ -638,6 +681,17 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         ts,
         native_pixels: None,
     })
+}
+
+/// What a [`walk`] is inside.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Open {
+    /// A sequence: items follow.
+    Sequence,
+    /// An item of a sequence: elements follow.
+    Item,
+    /// Encapsulated pixel data below the top level (an icon, say): fragments follow.
+    Fragments,
 }
 
 /// Where a [`walk`] stopped.
