@@ -45,6 +45,8 @@ struct Slice {
     native: Option<Native>,
     /// Three samples per pixel: loaded as luma.
     colour: bool,
+    /// How the pixel spacing was found when the file's was unusable.
+    spacing_note: Option<&'static str>,
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -848,7 +850,18 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             tags::PIXEL_SPACING,
         )
         .unwrap_or_else(|| vec![1.0, 1.0]);
-        if spacing.len() != 2 || spacing.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        // 0\0 is how some writers say "unknown" (projection radiographs among them): the
+        // detector's ImagerPixelSpacing then, else 1 mm, and a warning either way.
+        let usable = |v: &Vec<f64>| v.len() == 2 && v.iter().all(|x| x.is_finite() && *x > 0.0);
+        let (spacing, spacing_note) = if spacing.len() == 2 && spacing.iter().all(|v| *v == 0.0) {
+            match floats(&obj, tags::IMAGER_PIXEL_SPACING).filter(usable) {
+                Some(v) => (v, Some("PixelSpacing is 0\\0: ImagerPixelSpacing used")),
+                None => (vec![1.0, 1.0], Some("PixelSpacing is 0\\0: 1 mm assumed")),
+            }
+        } else {
+            (spacing, None)
+        };
+        if !usable(&spacing) {
             return Err(bad(
                 "PixelSpacing",
                 format!("{spacing:?} is not 2 positive numbers"),
@@ -890,6 +903,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             intercept,
             frame: f as u32,
             colour: samples == 3,
+            spacing_note,
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -1059,6 +1073,12 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
             .is_ok_and(|e| e.vr() != dicom_core::VR::OW);
     let big_ow = ts == "1.2.840.10008.1.2.2" && !big_ob;
     let raw: Vec<f64> = match bits {
+        // Segmentations: one bit per sample. dicom-pixeldata unpacks them to a byte each;
+        // still packed (least significant bit first), they are unpacked here.
+        1 if data.len() >= n => data.iter().take(n).map(|&b| f64::from(b & 1)).collect(),
+        1 => (0..n.min(data.len() * 8))
+            .map(|i| f64::from((data[i / 8] >> (i % 8)) & 1))
+            .collect(),
         8 => data
             .iter()
             .take(n)
@@ -1405,6 +1425,9 @@ pub(crate) fn load_dicom_with(
         )
     })?;
     let first = slices[0].clone();
+    if let Some(note) = first.spacing_note {
+        warnings.push(note.to_string());
+    }
     if first.colour {
         warnings.push("colour image: loaded as its luma, 0.299 R + 0.587 G + 0.114 B".into());
     }
