@@ -9,6 +9,7 @@
 mod first_cell;
 mod intersect;
 mod io;
+mod octree;
 mod real_data;
 mod reference;
 mod walk;

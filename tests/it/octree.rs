@@ -1,0 +1,346 @@
+//! The min-max octree against brute force: every node's range is the range of the voxels it
+//! touches (the shared layer included), and the traversal hands out macro-cells in the order
+//! any ray from the eye meets them.
+
+use firsthit_core::{Ray, Volume, glam::DAffine3, glam::Vec3};
+use firsthit_octree::{CellRange, MacroCell, MacroCells, MinMaxOctree, Range};
+use firsthit_tests::{config, slab};
+use proptest::prelude::*;
+use proptest::test_runner::{TestCaseError, TestRunner};
+use std::ops::ControlFlow;
+
+/// A volume of random dims (2..=34 voxels per axis) with values from a few kinds of fields;
+/// f32 ones hold NaN now and then.
+fn volume() -> impl Strategy<Value = Volume<f32>> {
+    (
+        prop::array::uniform3(2usize..=34),
+        any::<u64>(),
+        0u8..3,
+        prop::bool::weighted(0.2),
+    )
+        .prop_map(|(dims, seed, kind, nan)| {
+            let mut s = seed | 1;
+            let mut next = move || {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                s
+            };
+            let n = dims[0] * dims[1] * dims[2];
+            let data = (0..n)
+                .map(|i| {
+                    let r = next();
+                    if nan && r % 97 == 0 {
+                        return f32::NAN;
+                    }
+                    match kind {
+                        0 => (r % 2001) as f32 - 1000.0,
+                        // Mostly flat with rare spikes: ranges differ between neighbours.
+                        1 => {
+                            if r % 61 == 0 {
+                                (r % 5000) as f32
+                            } else {
+                                0.0
+                            }
+                        }
+                        _ => (i % dims[0]) as f32 * 3.0 - (i / (dims[0] * dims[1])) as f32,
+                    }
+                })
+                .collect();
+            Volume::new(dims, data, DAffine3::IDENTITY).unwrap()
+        })
+}
+
+/// The range of the voxels `lo..=hi` per axis, NaN as -inf, by looking at each.
+fn brute_range(v: &Volume<f32>, cells: CellRange) -> Range {
+    let mut r = Range {
+        min: f32::INFINITY,
+        max: f32::NEG_INFINITY,
+    };
+    for k in cells.lo[2]..=cells.hi[2] {
+        for j in cells.lo[1]..=cells.hi[1] {
+            for i in cells.lo[0]..=cells.hi[0] {
+                let x = v.value(i as usize, j as usize, k as usize);
+                let x = if x.is_nan() { f32::NEG_INFINITY } else { x };
+                r.min = r.min.min(x);
+                r.max = r.max.max(x);
+            }
+        }
+    }
+    r
+}
+
+/// Every node of every level against brute force. `range(level, c)` is the tree under test.
+fn check_ranges(
+    v: &Volume<f32>,
+    tree: &MinMaxOctree,
+    range: &dyn Fn(usize, [u32; 3]) -> Range,
+) -> Result<(), TestCaseError> {
+    for level in 0..tree.depth() {
+        let g = tree.level_grid(level);
+        for z in 0..g[2] {
+            for y in 0..g[1] {
+                for x in 0..g[0] {
+                    let c = [x, y, z];
+                    let want = brute_range(v, tree.node_cells(level, c));
+                    let got = range(level, c);
+                    prop_assert_eq!(got, want, "level {} node {:?}", level, c);
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn run_ranges(cases: u32, broken: bool) -> Result<(), String> {
+    let mut runner = TestRunner::new(config(cases));
+    runner
+        .run(&(volume(), 4u32..=16), |(v, n)| {
+            let tree = MinMaxOctree::build(&v, n).unwrap();
+            prop_assert_eq!(tree.macro_cell_size(), n);
+            if broken {
+                // Planted bug: macro-cells that leave out the voxel layer they share with
+                // their upper neighbours.
+                let own = |level: usize, c: [u32; 3]| {
+                    let mut cells = tree.node_cells(level, c);
+                    for a in 0..3 {
+                        if cells.hi[a] < v.dims()[a] as u32 - 1 {
+                            cells.hi[a] -= 1;
+                        }
+                    }
+                    brute_range(&v, cells)
+                };
+                check_ranges(&v, &tree, &own)
+            } else {
+                check_ranges(&v, &tree, &|l, c| tree.node_range(l, c))
+            }
+        })
+        .map_err(|e| e.to_string())
+}
+
+#[test]
+fn octree_node_ranges_equal_a_brute_force_scan_shared_layer_included() {
+    run_ranges(2000, false).unwrap();
+}
+
+#[test]
+fn octree_range_property_rejects_ranges_without_the_shared_layer() {
+    let e = run_ranges(2000, true).expect_err("the planted bug went unnoticed");
+    assert!(e.contains("level"), "{e}");
+}
+
+/// The macro-cells `tree` hands out from `eye`, every one active.
+fn emitted(tree: &dyn MacroCells, eye: Vec3) -> Vec<MacroCell> {
+    let mut out = Vec::new();
+    let _ = tree.front_to_back(eye, &mut |_, _| true, &mut |m| {
+        out.push(m);
+        ControlFlow::Continue(())
+    });
+    out
+}
+
+/// Along each ray from the eye, the macro-cells it pierces (a stretch longer than `eps` in
+/// front of the eye) come in the order the ray meets them.
+fn check_order(
+    tree: &dyn MacroCells,
+    grid_cells: [u32; 3],
+    eye: Vec3,
+    dirs: &[Vec3],
+) -> Result<(), TestCaseError> {
+    let order = emitted(tree, eye);
+    let all: usize = {
+        let n = tree.macro_cell_size();
+        grid_cells.iter().map(|c| c.div_ceil(n) as usize).product()
+    };
+    prop_assert_eq!(order.len(), all, "every macro-cell once");
+    for &d in dirs {
+        let ray = Ray::new(eye, d, 0.0, f32::INFINITY);
+        let eps = 1e-3 / f64::from(d.length());
+        let mut met: Vec<(f64, usize)> = order
+            .iter()
+            .enumerate()
+            .filter_map(|(i, m)| {
+                let lo = Vec3::from(m.cells.lo.map(|c| c as f32));
+                let hi = Vec3::from(m.cells.hi.map(|c| c as f32));
+                slab(&ray, lo, hi)
+                    .filter(|(t0, t1)| t1 - t0 > eps)
+                    .map(|(t0, _)| (t0, i))
+            })
+            .collect();
+        met.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for w in met.windows(2) {
+            if w[1].0 - w[0].0 > eps {
+                prop_assert!(
+                    w[0].1 < w[1].1,
+                    "ray {:?}: met {:?} at t {} before {:?} at t {}, emitted after it",
+                    d,
+                    order[w[0].1].index,
+                    w[0].0,
+                    order[w[1].1].index,
+                    w[1].0
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// An eye outside the grid, inside it, or on macro-cell boundary planes.
+fn eye(cells: [u32; 3], n: u32) -> impl Strategy<Value = Vec3> {
+    let size = Vec3::from(cells.map(|c| c as f32));
+    let inside = prop::array::uniform3(0.0f32..1.0).prop_map(move |u| size * Vec3::from(u));
+    let outside = prop::array::uniform3(-1.0f32..2.0).prop_map(move |u| size * Vec3::from(u));
+    let planes = (
+        prop::array::uniform3(0u32..6),
+        prop::array::uniform3(prop::bool::ANY),
+        prop::array::uniform3(0.0f32..1.0),
+    )
+        .prop_map(move |(k, snap, f)| {
+            Vec3::from(std::array::from_fn::<f32, 3, _>(|a| {
+                let p = (k[a] * n) as f32;
+                if snap[a] { p } else { p + f[a] * n as f32 }
+            }))
+        });
+    prop_oneof![inside, outside, planes]
+}
+
+/// A grid that hands its macro-cells out in storage order, whatever the eye: the planted bug.
+struct StorageOrder(MinMaxOctree);
+
+impl MacroCells for StorageOrder {
+    fn macro_cell_size(&self) -> u32 {
+        self.0.macro_cell_size()
+    }
+    fn front_to_back(
+        &self,
+        _eye: Vec3,
+        active: &mut dyn FnMut(Range, CellRange) -> bool,
+        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        let g = self.0.grid();
+        for z in 0..g[2] {
+            for y in 0..g[1] {
+                for x in 0..g[0] {
+                    let c = [x, y, z];
+                    let (range, cells) = (self.0.node_range(0, c), self.0.node_cells(0, c));
+                    if active(range, cells) {
+                        visit(MacroCell {
+                            index: c,
+                            cells,
+                            range,
+                        })?;
+                    }
+                }
+            }
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+fn run_order(cases: u32, broken: bool) -> Result<(), String> {
+    let mut runner = TestRunner::new(config(cases));
+    let case = (prop::array::uniform3(1u32..=60), 4u32..=16).prop_flat_map(|(cells, n)| {
+        (
+            Just(cells),
+            Just(n),
+            eye(cells, n),
+            prop::collection::vec(prop::array::uniform3(-1.0f32..1.0), 8),
+        )
+    });
+    runner
+        .run(&case, |(cells, n, eye, dirs)| {
+            let dims = cells.map(|c| c as usize + 1);
+            let v =
+                Volume::new(dims, vec![0i16; dims.iter().product()], DAffine3::IDENTITY).unwrap();
+            let tree = MinMaxOctree::build(&v, n).unwrap();
+            // Half the rays aim at the grid's centre region, so that they pierce cells.
+            let centre = Vec3::from(cells.map(|c| c as f32)) * 0.5;
+            let dirs: Vec<Vec3> = dirs
+                .iter()
+                .enumerate()
+                .map(|(i, d)| {
+                    let d = Vec3::from(*d);
+                    if i % 2 == 0 {
+                        centre + d * centre - eye
+                    } else {
+                        d
+                    }
+                })
+                .filter(|d| d.length() > 1e-3)
+                .collect();
+            if broken {
+                check_order(&StorageOrder(tree), cells, eye, &dirs)
+            } else {
+                check_order(&tree, cells, eye, &dirs)
+            }
+        })
+        .map_err(|e| e.to_string())
+}
+
+#[test]
+fn macro_cells_come_in_the_order_every_ray_from_the_eye_meets_them() {
+    run_order(2000, false).unwrap();
+}
+
+#[test]
+fn view_order_property_rejects_storage_order() {
+    let e = run_order(2000, true).expect_err("the planted bug went unnoticed");
+    assert!(e.contains("emitted after it"), "{e}");
+}
+
+/// With a threshold query, exactly the macro-cells whose range straddles the threshold come
+/// out, and no node whose range does not is descended into.
+#[test]
+fn only_macro_cells_straddling_the_threshold_are_visited() {
+    let mut runner = TestRunner::new(config(2000));
+    runner
+        .run(&(volume(), 4u32..=16, -1000.0f32..5000.0), |(v, n, iso)| {
+            let tree = MinMaxOctree::build(&v, n).unwrap();
+            let straddles = |r: Range| r.min < iso && r.max >= iso;
+            let mut asked_inactive_child = false;
+            let mut seen = Vec::new();
+            let _ = tree.front_to_back(Vec3::splat(-1.0), &mut |r, _| straddles(r), &mut |m| {
+                asked_inactive_child |= !straddles(m.range);
+                seen.push(m.index);
+                ControlFlow::Continue(())
+            });
+            prop_assert!(!asked_inactive_child);
+            let g = tree.grid();
+            let mut want = Vec::new();
+            for z in 0..g[2] {
+                for y in 0..g[1] {
+                    for x in 0..g[0] {
+                        if straddles(brute_range(&v, tree.node_cells(0, [x, y, z]))) {
+                            want.push([x, y, z]);
+                        }
+                    }
+                }
+            }
+            seen.sort();
+            want.sort();
+            prop_assert_eq!(seen, want);
+            Ok(())
+        })
+        .unwrap();
+}
+
+/// The tree's ranges take at most 2 % of an i16 volume's bytes with the default macro-cell
+/// (the demo chest's size); the figure for every size is printed.
+#[test]
+fn octree_memory_overhead() {
+    let dims = [512usize, 512, 266];
+    let v = Volume::new(dims, vec![0i16; dims.iter().product()], DAffine3::IDENTITY).unwrap();
+    let bytes = (dims.iter().product::<usize>() * 2) as f64;
+    for n in [4, 6, 8, 12, 16] {
+        let tree = MinMaxOctree::build(&v, n).unwrap();
+        let share = tree.memory_bytes() as f64 / bytes;
+        eprintln!(
+            "macro-cell {n}: {} bytes, {:.3} % of the volume",
+            tree.memory_bytes(),
+            100.0 * share
+        );
+        if n == firsthit_octree::DEFAULT_MACRO_CELL {
+            assert!(share <= 0.02, "{share}");
+        }
+    }
+}
