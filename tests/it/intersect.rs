@@ -2,7 +2,7 @@
 //! dense sampling and bisection.
 
 use firsthit_core::{IsoSet, glam::Vec3};
-use firsthit_intersect::{Crossing, Fast, Intersector, Segment};
+use firsthit_intersect::{Crossing, Exact, Fast, Intersector, Segment, Trivial};
 use firsthit_tests::{config, quantile, roots, trilinear64};
 use proptest::prelude::*;
 use proptest::test_runner::{TestCaseError, TestRunner};
@@ -253,4 +253,196 @@ fn two_thresholds_cross_the_nearer_bound_of_the_start_class() {
         .unwrap_or_else(|| panic!("no hit"));
     assert_eq!(hit.iso, 0);
     assert!((seg.point(hit.s).x - 0.25).abs() < 1e-6);
+}
+
+/// A segment through a random trilinear cell and one or two thresholds drawn from the values
+/// the segment passes (so that many segments cross a threshold and come back, entering and
+/// leaving on the same side).
+fn any_case() -> impl Strategy<Value = (Segment, Vec<f32>)> {
+    (
+        prop::array::uniform8(-1.0f32..1.0),
+        cell_point(),
+        cell_point(),
+        prop::collection::vec(0.0f32..1.0, 1..=2),
+        0u8..3,
+    )
+        .prop_filter_map(
+            "a segment and thresholds",
+            |(corners, entry, exit, u, mode)| {
+                let seg = Segment {
+                    corners,
+                    entry,
+                    exit,
+                };
+                if (entry - exit).length() <= 1e-3 {
+                    return None;
+                }
+                let vs: Vec<f32> = (0..=32).map(|i| seg.value(i as f32 / 32.0)).collect();
+                let lo = vs.iter().copied().fold(f32::INFINITY, f32::min);
+                let hi = vs.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                // Mode 1 and 2: thresholds beyond both ends' values, towards the segment's
+                // largest or smallest value, so the ray crosses and comes back.
+                let (v0, v1) = (vs[0], vs[32]);
+                let (a, b) = match mode {
+                    1 if hi > v0.max(v1) + 1e-3 => (v0.max(v1), hi),
+                    2 if lo < v0.min(v1) - 1e-3 => (lo, v0.min(v1)),
+                    _ => (lo, hi),
+                };
+                let iso: Vec<f32> = u.iter().map(|t| a + (b - a) * t).collect();
+                IsoSet::new(&iso).ok()?;
+                Some((seg, iso))
+            },
+        )
+}
+
+/// The first point where the f64 interpolant leaves the entry's class, by dense sampling and
+/// bisection; `None` if it never does.
+fn first_exit(seg: &Segment, iso: &IsoSet) -> Option<f64> {
+    let class = iso.class(seg.value(0.0)) as usize;
+    let (e, x) = (seg.entry.as_dvec3(), seg.exit.as_dvec3());
+    let f = |s: f64| trilinear64(&seg.corners, (e + (x - e) * s).to_array());
+    let t = iso.values();
+    let up = t.get(class).and_then(|&u| {
+        roots(|s| f(s) - f64::from(u), 0.0, 1.0, 4000)
+            .first()
+            .copied()
+    });
+    let down = (class > 0)
+        .then(|| {
+            roots(|s| f64::from(t[class - 1]) - f(s), 0.0, 1.0, 4000)
+                .first()
+                .copied()
+        })
+        .flatten();
+    match (up, down) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// Checks a method that claims to be exact: its crossing within 1e-4 cell of the oracle's
+/// first one, or, where the oracle's sampling saw none, a point on a threshold (a grazing
+/// touch between two samples). Returns whether the segment left its class and came back.
+fn check_exact<I: Intersector>(
+    method: &I,
+    seg: &Segment,
+    iso: &[f32],
+) -> Result<bool, TestCaseError> {
+    let iso = IsoSet::new(iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let class = iso.class(seg.value(0.0));
+    let got = method.first_crossing(seg, &iso, class);
+    let want = first_exit(seg, &iso);
+    let len = f64::from((seg.exit - seg.entry).length());
+    let same_side = iso.class(seg.value(1.0)) == class && want.is_some();
+    match (got, want) {
+        (Some(c), Some(w)) => {
+            let err = (f64::from(c.s) - w).abs() * len;
+            prop_assert!(
+                err < 1e-4,
+                "crossing at s {} but the first is at {w}: {err} cell",
+                c.s
+            );
+        }
+        (None, Some(w)) => prop_assert!(
+            false,
+            "no crossing, but the value leaves the class at s {w}"
+        ),
+        (Some(c), None) => {
+            let v = f64::from(seg.value(c.s));
+            let near = iso
+                .values()
+                .iter()
+                .any(|&t| (v - f64::from(t)).abs() < 1e-4);
+            prop_assert!(
+                near,
+                "crossing at s {} (value {v}) where the value never leaves",
+                c.s
+            );
+        }
+        (None, None) => {}
+    }
+    Ok(same_side)
+}
+
+fn run_exact<I: Intersector>(method: &I, cases: u32) -> Result<usize, String> {
+    let mut runner = TestRunner::new(config(cases));
+    let same_side = std::sync::atomic::AtomicUsize::new(0);
+    runner
+        .run(&any_case(), |(seg, iso)| {
+            let s = check_exact(method, &seg, &iso)?;
+            same_side.fetch_add(usize::from(s), std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        })
+        .map_err(|e| e.to_string())?;
+    Ok(same_side.into_inner())
+}
+
+#[test]
+fn exact_intersection_finds_the_first_crossing_within_a_ten_thousandth_of_a_cell() {
+    let cases = 4000;
+    let same_side = run_exact(&Exact, cases).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "exact: {cases} segments, {same_side} of them leave the class and come back inside the cell"
+    );
+    assert!(
+        same_side > cases as usize / 10,
+        "only {same_side} same-side cases"
+    );
+}
+
+/// Finds the last crossing instead of the first: the exact method on the reversed segment.
+struct LastCrossing;
+impl Intersector for LastCrossing {
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: u8) -> Option<Crossing> {
+        let c0 = iso.class(seg.value(0.0));
+        if c0 != class {
+            return Exact.first_crossing(seg, iso, class);
+        }
+        let back = Segment {
+            entry: seg.exit,
+            exit: seg.entry,
+            ..*seg
+        };
+        let c1 = iso.class(seg.value(1.0));
+        Exact
+            .first_crossing(&back, iso, c1)
+            .filter(|_| c1 != class)
+            .map(|c| Crossing { s: 1.0 - c.s, ..c })
+            .or_else(|| Exact.first_crossing(seg, iso, class))
+    }
+}
+
+#[test]
+fn the_exact_property_rejects_planted_bugs() {
+    // The fast method sees only the ends' classes: it misses same-side crossings.
+    assert!(
+        run_exact(&Fast::new(64), 2000).is_err(),
+        "an end-only method passed"
+    );
+    assert!(
+        run_exact(&LastCrossing, 2000).is_err(),
+        "a last-crossing method passed"
+    );
+}
+
+#[test]
+fn trivial_intersection_takes_the_cell_centre_in_boundary_cells() {
+    let ramp = [0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]; // value = x
+    let iso = IsoSet::new(&[0.9]).unwrap_or_else(|e| panic!("{e}"));
+    let seg = Segment {
+        corners: ramp,
+        entry: Vec3::new(0.0, 0.5, 0.0),
+        exit: Vec3::new(0.0, 0.5, 1.0),
+    };
+    // The segment stays at x = 0 (value 0, below 0.9), but the cell is a boundary cell.
+    let hit = Trivial
+        .first_crossing(&seg, &iso, 0)
+        .unwrap_or_else(|| panic!("no hit"));
+    assert_eq!(hit, Crossing { s: 0.5, iso: 0 });
+    assert_eq!(Exact.first_crossing(&seg, &iso, 0), None);
+    let flat = Segment {
+        corners: [0.0; 8],
+        ..seg
+    };
+    assert_eq!(Trivial.first_crossing(&flat, &iso, 0), None);
 }

@@ -209,7 +209,11 @@ pub struct RenderArgs {
     /// Renderer: reference (the conventional ray caster, one ray per pixel through the volume).
     #[arg(long, default_value = "reference", value_parser = parse_renderer)]
     pub renderer: RendererKind,
-    /// Ray/iso-surface intersection: fast, or fast:K for K linear interpolations (1..=64; 2).
+    /// Ray/iso-surface intersection (paper, section 2.4): fast or fast:K (K linear
+    /// interpolations between the cell's entry and exit values, 1..=64, default 2), exact (the
+    /// first root of the cubic along the ray: finds surfaces that enter and leave one cell;
+    /// about three times the cost), or trivial (the centre of each boundary cell: visibly
+    /// wrong, for comparison).
     #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
     pub intersection: IntersectionKind,
     /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.

@@ -10,6 +10,12 @@
 //!   method; `k = 2` by default). It sees a crossing only when the exit lies in another class
 //!   than the entry, so a surface the ray enters and leaves inside one cell is missed, and
 //!   where the interpolant crosses three times in a cell it may settle on a later crossing.
+//! * [`Exact`]: the first root of the cubic the trilinear interpolant becomes along the ray
+//!   (Parker et al. 1998, Marmitt et al. 2004): the cubic is split at its extrema into
+//!   monotone pieces and the first piece that leaves the class is bisected in f64. It finds
+//!   surfaces the ray enters and leaves inside one cell.
+//! * [`Trivial`]: the cell's centre (its nearest point on the ray) in any boundary cell, one
+//!   whose corners do not all lie in the ray's class: the paper's example of visible error.
 
 #![deny(missing_docs)]
 
@@ -158,6 +164,181 @@ impl Intersector for Fast {
             s,
             iso: index as u8,
         })
+    }
+}
+
+/// The paper's "trivial" intersection: in a boundary cell (a corner outside the ray's
+/// class) the hit is the cell's centre, taken as the point of the segment nearest to it. A
+/// segment whose entry lies outside the class is crossed at `s = 0`, as by every method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Trivial;
+
+impl Intersector for Trivial {
+    #[inline]
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
+        let c0 = iso.class(seg.value(0.0));
+        if c0 != class {
+            return Some(Crossing {
+                s: 0.0,
+                iso: iso.boundary(class, c0) as u8,
+            });
+        }
+        let (above, below) = seg.corners.iter().fold((false, false), |(a, b), &v| {
+            let c = iso.class(v);
+            (a || c > class, b || c < class)
+        });
+        if !(above || below) {
+            return None;
+        }
+        let d = seg.exit - seg.entry;
+        let len2 = d.length_squared();
+        let s = if len2 > 0.0 {
+            ((Vec3::splat(0.5) - seg.entry).dot(d) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let index = if above {
+            class as usize
+        } else {
+            class as usize - 1
+        };
+        Some(Crossing {
+            s,
+            iso: index as u8,
+        })
+    }
+}
+
+/// The exact intersection: the first point of the segment where the trilinear interpolant,
+/// a cubic in the segment's parameter, leaves the ray's class. The cubic's coefficients are
+/// formed in f64; its extrema (the roots of the derivative) split `[0, 1]` into monotone
+/// pieces, and the first piece whose end lies beyond a threshold is bisected to f64
+/// precision. A value on a threshold belongs to the class above (as [`IsoSet::class`] says):
+/// going up, touching the threshold leaves the class; going down, only passing below it does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Exact;
+
+/// The cubic `c[0] + c[1] s + c[2] s^2 + c[3] s^3` the trilinear interpolant of `seg`'s
+/// corners is along the segment.
+fn cubic(seg: &Segment) -> [f64; 4] {
+    let e = seg.entry.as_dvec3();
+    let d = (seg.exit - seg.entry).as_dvec3();
+    let mut out = [0.0f64; 4];
+    for (i, &v) in seg.corners.iter().enumerate() {
+        // The corner's weight is the product over axes of (x or 1 - x), each linear in s.
+        let mut p = [f64::from(v), 0.0, 0.0, 0.0];
+        for a in 0..3 {
+            let (c0, c1) = if (i >> a) & 1 == 1 {
+                (e[a], d[a])
+            } else {
+                (1.0 - e[a], -d[a])
+            };
+            let mut q = [0.0f64; 4];
+            for k in 0..3 {
+                q[k] += p[k] * c0;
+                q[k + 1] += p[k] * c1;
+            }
+            q[3] += p[3] * c0;
+            p = q;
+        }
+        for k in 0..4 {
+            out[k] += p[k];
+        }
+    }
+    out
+}
+
+fn eval(c: &[f64; 4], s: f64) -> f64 {
+    ((c[3] * s + c[2]) * s + c[1]) * s + c[0]
+}
+
+/// The roots of the cubic's derivative inside `(0, 1)`, ascending.
+fn extrema(c: &[f64; 4]) -> ([f64; 2], usize) {
+    let (a, b, k) = (3.0 * c[3], 2.0 * c[2], c[1]);
+    let mut r = [0.0f64; 2];
+    let mut n = 0;
+    let mut push = |x: f64| {
+        if x > 0.0 && x < 1.0 && x.is_finite() {
+            r[n] = x;
+            n += 1;
+        }
+    };
+    let scale = a.abs().max(b.abs()).max(k.abs());
+    if scale == 0.0 || !scale.is_finite() {
+        return (r, 0);
+    }
+    if a.abs() <= 1e-12 * scale {
+        push(-k / b);
+    } else {
+        let disc = b * b - 4.0 * a * k;
+        if disc >= 0.0 {
+            // The stable pair of quadratic roots.
+            let q = -0.5 * (b + b.signum() * disc.sqrt());
+            if q != 0.0 {
+                push(q / a);
+                push(k / q);
+            } else {
+                push(0.0);
+            }
+        }
+    }
+    if n == 2 && r[0] > r[1] {
+        r.swap(0, 1);
+    }
+    (r, n)
+}
+
+impl Intersector for Exact {
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
+        let c0 = iso.class(seg.value(0.0));
+        if c0 != class {
+            return Some(Crossing {
+                s: 0.0,
+                iso: iso.boundary(class, c0) as u8,
+            });
+        }
+        let t = iso.values();
+        let upper = t.get(class as usize).map(|&v| f64::from(v));
+        let lower = (class > 0).then(|| f64::from(t[class as usize - 1]));
+        let c = cubic(seg);
+        let (ext, n) = extrema(&c);
+        let mut knots = [0.0f64; 4];
+        knots[1..=n].copy_from_slice(&ext[..n]);
+        knots[n + 1] = 1.0;
+        for w in knots[..n + 2].windows(2) {
+            let (p, q) = (w[0], w[1]);
+            let fq = eval(&c, q);
+            // Monotone on [p, q], starting inside the class: it leaves at most one way.
+            let (theta, up) = match (upper, lower) {
+                (Some(u), _) if fq >= u => (u, true),
+                (_, Some(l)) if fq < l => (l, false),
+                _ => continue,
+            };
+            // Bisect keeping "inside" at `a` and "beyond" at `b`.
+            let beyond = |v: f64| if up { v >= theta } else { v < theta };
+            let (mut a, mut b) = (p, q);
+            for _ in 0..64 {
+                let m = 0.5 * (a + b);
+                if m <= a || m >= b {
+                    break;
+                }
+                if beyond(eval(&c, m)) {
+                    b = m;
+                } else {
+                    a = m;
+                }
+            }
+            let index = if up {
+                class as usize
+            } else {
+                class as usize - 1
+            };
+            return Some(Crossing {
+                s: b as f32,
+                iso: index as u8,
+            });
+        }
+        None
     }
 }
 

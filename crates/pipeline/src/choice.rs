@@ -2,7 +2,7 @@
 
 use crate::{Frame, Progress, Reference, RenderError, Renderer};
 use firsthit_core::{AnyVolume, Camera, IsoSet, with_volume};
-use firsthit_intersect::Fast;
+use firsthit_intersect::{Exact, Fast, Trivial};
 use firsthit_traversal::AmanatidesWoo;
 use std::{fmt, str::FromStr};
 
@@ -17,8 +17,12 @@ pub enum RendererKind {
 /// Which ray/iso-surface intersection method is used.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IntersectionKind {
+    /// [`Trivial`]: the centre of any boundary cell.
+    Trivial,
     /// [`Fast`] with this many interpolations.
     Fast(u8),
+    /// [`Exact`]: the first root of the cubic along the ray.
+    Exact,
 }
 
 impl Default for IntersectionKind {
@@ -30,7 +34,9 @@ impl Default for IntersectionKind {
 impl fmt::Display for IntersectionKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            IntersectionKind::Trivial => f.write_str("trivial"),
             IntersectionKind::Fast(k) => write!(f, "fast:{k}"),
+            IntersectionKind::Exact => f.write_str("exact"),
         }
     }
 }
@@ -40,6 +46,8 @@ impl FromStr for IntersectionKind {
     fn from_str(s: &str) -> Result<Self, String> {
         let (name, arg) = s.split_once(':').map_or((s, None), |(n, a)| (n, Some(a)));
         match (name, arg) {
+            ("trivial", None) => Ok(IntersectionKind::Trivial),
+            ("exact", None) => Ok(IntersectionKind::Exact),
             ("fast", None) => Ok(IntersectionKind::Fast(2)),
             ("fast", Some(k)) => match k.parse::<u8>() {
                 Ok(k @ 1..=64) => Ok(IntersectionKind::Fast(k)),
@@ -48,7 +56,7 @@ impl FromStr for IntersectionKind {
                 )),
             },
             _ => Err(format!(
-                "{s}: unknown intersection method (known: fast, fast:K)"
+                "{s}: unknown intersection method (known: trivial, fast, fast:K, exact)"
             )),
         }
     }
@@ -91,8 +99,16 @@ pub fn render(
     progress: &dyn Progress,
 ) -> Result<Frame, RenderError> {
     match (choice.renderer, choice.intersection) {
+        (RendererKind::Reference, IntersectionKind::Trivial) => {
+            let r = Reference::new(AmanatidesWoo, Trivial);
+            with_volume!(volume, v => r.render(v, iso, camera, progress))
+        }
         (RendererKind::Reference, IntersectionKind::Fast(k)) => {
             let r = Reference::new(AmanatidesWoo, Fast::new(k));
+            with_volume!(volume, v => r.render(v, iso, camera, progress))
+        }
+        (RendererKind::Reference, IntersectionKind::Exact) => {
+            let r = Reference::new(AmanatidesWoo, Exact);
             with_volume!(volume, v => r.render(v, iso, camera, progress))
         }
     }
