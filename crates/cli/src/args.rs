@@ -96,6 +96,36 @@ pub enum Command {
     /// Convert a volume file to NIfTI-1 (sform and qform set, values as stored).
     #[command(long_about = CONVERT_ABOUT)]
     Convert(ConvertArgs),
+    /// Compare two depth maps (render --depth): an error map PNG and a summary.
+    #[command(long_about = DIFF_ABOUT)]
+    Diff(DiffArgs),
+}
+
+const DIFF_ABOUT: &str = "\
+Compare two depth maps written by `firsthit render --depth` (the same camera and size),
+as the paper's figure 4 compares intersection methods. The error map shows, per pixel, the
+depth difference in mm: black where the two agree, through red and yellow to white at
+--scale mm or more; magenta where only one of the two hit a surface; the background where
+neither did. A summary line gives the pixels compared, how many hit in only one, and the
+median, 99th percentile and largest difference.
+
+Example:
+  firsthit render --demo chest --iso 450 --intersection exact --depth exact.npy -o exact.png
+  firsthit render --demo chest --iso 450 --intersection trivial --depth trivial.npy -o t.png
+  firsthit diff exact.npy trivial.npy -o error.png";
+
+#[derive(Debug, Args)]
+pub struct DiffArgs {
+    /// The first depth map (.npy, f32, +inf where nothing was hit).
+    pub a: PathBuf,
+    /// The second depth map, of the same size.
+    pub b: PathBuf,
+    /// The error map to write.
+    #[arg(short, long, value_name = "OUT.png")]
+    pub output: PathBuf,
+    /// The difference (mm) shown white; default: the largest difference.
+    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
+    pub scale: Option<f32>,
 }
 
 const CONVERT_ABOUT: &str = "\

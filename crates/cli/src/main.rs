@@ -6,6 +6,7 @@
 //! input.
 
 mod args;
+mod diff;
 mod info;
 mod load;
 mod npy;
@@ -76,5 +77,6 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Render(r) => render::run(&r),
         args::Command::Info(i) => info::run(&i),
         args::Command::Convert(c) => convert(&c),
+        args::Command::Diff(d) => diff::run(&d),
     }
 }

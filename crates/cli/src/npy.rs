@@ -26,6 +26,59 @@ pub fn write_f32_2d(mut out: impl Write, rows: usize, cols: usize, data: &[f32])
     out.flush()
 }
 
+/// Reads a 2-D little-endian `f32` array in C order, as [`write_f32_2d`] writes it (and
+/// NumPy, for such an array): `(rows, cols, data)`. The error says what is wrong.
+pub fn read_f32_2d(bytes: &[u8]) -> Result<(usize, usize, Vec<f32>), String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("is not a .npy file (no \\x93NUMPY magic)".into());
+    }
+    let (major, header_at) = (bytes[6], 10usize);
+    let len = match major {
+        1 => usize::from(u16::from_le_bytes([bytes[8], bytes[9]])),
+        other => return Err(format!("is .npy version {other}.x; version 1.0 is read")),
+    };
+    let header = bytes
+        .get(header_at..header_at + len)
+        .and_then(|h| std::str::from_utf8(h).ok())
+        .ok_or("has a truncated or non-text header")?;
+    if !header.contains("'descr': '<f4'") {
+        return Err(format!(
+            "holds {header:?}; little-endian f32 ('<f4') is read"
+        ));
+    }
+    if header.contains("'fortran_order': True") {
+        return Err("is in Fortran order; C order is read".into());
+    }
+    let shape = header
+        .split("'shape': (")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .ok_or("has no shape")?;
+    let dims: Vec<usize> = shape
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            s.parse::<usize>()
+                .map_err(|_| format!("has shape ({shape})"))
+        })
+        .collect::<Result<_, _>>()?;
+    let [rows, cols] = dims[..] else {
+        return Err(format!("has shape ({shape}); a 2-D array is read"));
+    };
+    let body = &bytes[header_at + len..];
+    let n = rows
+        .checked_mul(cols)
+        .filter(|&n| n.checked_mul(4) == Some(body.len()))
+        .ok_or_else(|| format!("has shape ({shape}) but {} bytes of data", body.len()))?;
+    let data = body
+        .chunks_exact(4)
+        .take(n)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    Ok((rows, cols, data))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -42,5 +95,10 @@ mod tests {
         assert!(header.ends_with('\n'));
         assert_eq!(buf.len(), 10 + hlen + 24);
         assert_eq!(&buf[buf.len() - 4..], &f32::INFINITY.to_le_bytes());
+        let (r, c, d) = read_f32_2d(&buf).unwrap();
+        assert_eq!((r, c), (2, 3));
+        assert_eq!(d, [0.0, 1.0, 2.0, 3.0, 4.0, f32::INFINITY]);
+        assert!(read_f32_2d(&buf[..buf.len() - 1]).is_err());
+        assert!(read_f32_2d(b"not numpy").is_err());
     }
 }

@@ -576,3 +576,100 @@ fn series_picks_one_of_several_in_a_folder() {
         &["--series", "1.2.3.4 is not among the series found"],
     );
 }
+
+/// `diff` compares two depth maps: a PNG and one summary line; different sizes and files
+/// that are not depth maps are refused with one error line.
+#[test]
+fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
+    let render = |name: &str, size: &str, method: &str| {
+        let npy = scratch(&format!("{name}.npy"));
+        let out = firsthit(&[
+            "render",
+            "--demo",
+            "angioscopy",
+            "--size",
+            size,
+            "--intersection",
+            method,
+            "--depth",
+            npy.to_str().unwrap(),
+            "-o",
+            scratch(&format!("{name}.png")).to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        npy
+    };
+    let exact = render("diff-exact", "64x48", "exact");
+    let trivial = render("diff-trivial", "64x48", "trivial");
+    let small = render("diff-small", "32x24", "exact");
+    let map = scratch("diff-map.png");
+    let out = firsthit(&[
+        "diff",
+        exact.to_str().unwrap(),
+        trivial.to_str().unwrap(),
+        "-o",
+        map.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(summary.contains("pixels hit in both"), "{summary}");
+    assert!(std::fs::metadata(&map).unwrap().len() > 100);
+    // The same map against itself: no difference at all.
+    let out = firsthit(&[
+        "diff",
+        exact.to_str().unwrap(),
+        exact.to_str().unwrap(),
+        "-o",
+        map.to_str().unwrap(),
+    ]);
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains("0 in only one") && summary.contains("max 0.000e0"),
+        "{summary}"
+    );
+    check_exit(
+        1,
+        &[
+            "diff",
+            exact.to_str().unwrap(),
+            small.to_str().unwrap(),
+            "-o",
+            map.to_str().unwrap(),
+        ],
+        &["64x48", "32x24"],
+    );
+    let txt = scratch("not-depth.npy");
+    std::fs::write(&txt, b"hello").unwrap();
+    check_exit(
+        1,
+        &[
+            "diff",
+            txt.to_str().unwrap(),
+            exact.to_str().unwrap(),
+            "-o",
+            map.to_str().unwrap(),
+        ],
+        &["not-depth.npy", "not a .npy file"],
+    );
+    check_exit(
+        2,
+        &[
+            "diff",
+            exact.to_str().unwrap(),
+            exact.to_str().unwrap(),
+            "-o",
+            map.to_str().unwrap(),
+            "--scale",
+            "-1",
+        ],
+        &["--scale"],
+    );
+}

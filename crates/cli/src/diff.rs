@@ -1,0 +1,78 @@
+//! `firsthit diff`: the depth error map between two renderings (the paper's figure 4).
+
+use crate::args::DiffArgs;
+use crate::npy::read_f32_2d;
+use anyhow::{Context, Result, anyhow};
+use std::path::Path;
+
+fn read(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}", path.display()))?;
+    read_f32_2d(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))
+}
+
+/// Black through red and yellow to white as `t` goes from 0 to 1.
+fn heat(t: f32) -> [u8; 3] {
+    let t = t.clamp(0.0, 1.0) * 3.0;
+    let c = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
+    [c(t), c(t - 1.0), c(t - 2.0)]
+}
+
+pub fn run(args: &DiffArgs) -> Result<()> {
+    if let Some(s) = args.scale {
+        if !(s.is_finite() && s > 0.0) {
+            return Err(crate::args::usage(format!(
+                "--scale {s}: must be a positive number of mm"
+            )));
+        }
+    }
+    let (ra, ca, a) = read(&args.a)?;
+    let (rb, cb, b) = read(&args.b)?;
+    if (ra, ca) != (rb, cb) {
+        return Err(anyhow!(
+            "{} is {ca}x{ra} but {} is {cb}x{rb}: render both with the same --size",
+            args.a.display(),
+            args.b.display()
+        ));
+    }
+    let mut diffs = Vec::new();
+    let mut only_one = 0usize;
+    for (x, y) in a.iter().zip(&b) {
+        match (x.is_finite(), y.is_finite()) {
+            (true, true) => diffs.push((x - y).abs()),
+            (false, false) => {}
+            _ => only_one += 1,
+        }
+    }
+    let mut sorted = diffs.clone();
+    sorted.sort_by(f32::total_cmp);
+    let at = |q: f64| {
+        sorted
+            .get(((sorted.len().saturating_sub(1)) as f64 * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    let (median, p99, max) = (at(0.5), at(0.99), at(1.0));
+    let scale = args.scale.unwrap_or(if max > 0.0 { max } else { 1.0 });
+    let mut png = Vec::with_capacity(a.len() * 3);
+    for (x, y) in a.iter().zip(&b) {
+        png.extend(match (x.is_finite(), y.is_finite()) {
+            (true, true) => heat((x - y).abs() / scale),
+            (false, false) => [38, 40, 52],
+            _ => [255, 0, 255],
+        });
+    }
+    image::save_buffer(
+        &args.output,
+        &png,
+        ca as u32,
+        ra as u32,
+        image::ExtendedColorType::Rgb8,
+    )
+    .with_context(|| format!("{}", args.output.display()))?;
+    println!(
+        "{} pixels hit in both, {only_one} in only one; depth difference median {median:.3e}, p99 {p99:.3e}, max {max:.3e} mm (white: {scale:.3e} mm) -> {}",
+        diffs.len(),
+        args.output.display()
+    );
+    Ok(())
+}
