@@ -236,9 +236,21 @@ pub struct RenderArgs {
     /// Also write render statistics as JSON (frame_seconds, pixels_hit, rays, ray_steps, ...).
     #[arg(long, value_name = "OUT.json")]
     pub stats: Option<PathBuf>,
-    /// Renderer: reference (the conventional ray caster, one ray per pixel through the volume).
-    #[arg(long, default_value = "reference", value_parser = parse_renderer)]
+    /// Renderer: cell (the cell-based ray caster: the octree's active macro-cells projected
+    /// front to back, a short local ray per covered pixel) or reference (the conventional ray
+    /// caster, one ray per pixel through the whole volume). Both give the same image.
+    #[arg(long, default_value = "cell", value_parser = parse_renderer)]
     pub renderer: RendererKind,
+    /// Cell-based renderer: macro-cell edge in cells (4..=16).
+    #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u32).range(4..=16))]
+    pub macro_cell: u32,
+    /// Cell-based renderer: project whole macro-cells, not their trimmed boundary-cell boxes.
+    #[arg(long)]
+    pub no_trim: bool,
+    /// Also write a heat map of the local rays cast per pixel (cell-based renderer; the
+    /// paper's figure 8): black none, through blue, green and yellow to white at 8 or more.
+    #[arg(long, value_name = "OUT.png")]
+    pub heatmap: Option<PathBuf>,
     /// Ray/iso-surface intersection (paper, section 2.4): fast or fast:K (K linear
     /// interpolations between the cell's entry and exit values, 1..=64, default 2), exact (the
     /// first root of the cubic along the ray: finds surfaces that enter and leave one cell;

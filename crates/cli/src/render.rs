@@ -4,7 +4,9 @@ use crate::args::usage;
 use crate::args::{Demo, RenderArgs};
 use anyhow::{Context, Result};
 use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
-use firsthit_pipeline::{Choice, Palette, Progress, depth, render, shade};
+use firsthit_pipeline::{
+    Choice, Palette, Progress, RendererKind, depth, prepare, render_prepared, shade,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::{fs, io::BufWriter, path::Path, time::Instant};
 
@@ -118,12 +120,29 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let choice = Choice {
         renderer: args.renderer,
         intersection: args.intersection,
+        macro_cell: args.macro_cell,
+        trim: !args.no_trim,
     };
+    if args.heatmap.is_some() && choice.renderer != RendererKind::Cell {
+        return Err(usage(
+            "--heatmap counts local rays: it needs --renderer cell",
+        ));
+    }
+    let build_start = Instant::now();
+    let octree = prepare(choice, &volume)?;
+    let octree_build_seconds = build_start.elapsed().as_secs_f64();
     let bar = ProgressBar::new(u64::from(h)).with_style(
         ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let frame = render(choice, &volume, &iso, &camera, &Bar(bar.clone()))?;
+    let frame = render_prepared(
+        choice,
+        &volume,
+        octree.as_ref(),
+        &iso,
+        &camera,
+        &Bar(bar.clone()),
+    )?;
     bar.finish_and_clear();
 
     let image = shade(&frame.hits, &camera, &palette);
@@ -136,6 +155,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         write_file(path, |f| {
             crate::npy::write_f32_2d(f, h as usize, w as usize, d.pixels())
         })?;
+    }
+    if let (Some(path), Some(counts)) = (&args.heatmap, &frame.rays_per_pixel) {
+        let bytes: Vec<u8> = counts.pixels().iter().flat_map(|&n| heat(n)).collect();
+        image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     let s = frame.stats;
     let pixels = frame.pixels() as f64;
@@ -153,6 +177,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "height": h,
             "threads": rayon::current_num_threads(),
             "renderer": choice.renderer.to_string(),
+            "macro_cell": choice.macro_cell,
+            "trim": choice.trim,
+            "octree_build_seconds": octree.as_ref().map(|_| octree_build_seconds),
+            "octree_bytes": octree.as_ref().map(|t| t.memory_bytes()),
+            "octree_seconds": s.octree_seconds,
+            "raster_seconds": s.raster_seconds,
+            "rays_seconds": s.rays_seconds,
+            "macro_cells_visited": s.macro_cells_visited,
+            "macro_cells_projected": s.macro_cells_projected,
             "intersection": choice.intersection.to_string(),
             "iso": iso.values(),
             "volume": {
@@ -187,6 +220,23 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         args.output.display()
     );
     Ok(())
+}
+
+/// The heat map's colour for `n` local rays: black, blue, green, yellow, white at 8 and more.
+fn heat(n: u16) -> [u8; 3] {
+    const STOPS: [[f32; 3]; 5] = [
+        [0.0, 0.0, 0.0],
+        [0.1, 0.2, 0.9],
+        [0.1, 0.8, 0.3],
+        [0.95, 0.85, 0.1],
+        [1.0, 1.0, 1.0],
+    ];
+    let t = (f32::from(n.min(8)) / 8.0) * 4.0;
+    let i = (t.floor() as usize).min(3);
+    let f = t - i as f32;
+    std::array::from_fn(|c| {
+        ((STOPS[i][c] + (STOPS[i + 1][c] - STOPS[i][c]) * f) * 255.0).round() as u8
+    })
 }
 
 fn demo_name(d: Demo) -> &'static str {

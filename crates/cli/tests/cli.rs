@@ -268,10 +268,13 @@ fn a_demo_render_writes_png_depth_and_stats() {
     ] {
         assert!(stats.get(key).is_some(), "stats lack {key}: {stats}");
     }
-    assert_eq!(stats["rays"], 48 * 32);
+    // The default renderer is the cell-based one: local rays, at least one per pixel hit.
+    assert_eq!(stats["renderer"], "cell");
+    let hit = stats["pixels_hit"].as_u64().unwrap();
+    assert!(stats["rays"].as_u64().unwrap() >= hit, "{stats}");
+    assert!(stats["macro_cells_visited"].as_u64().unwrap() > 0, "{stats}");
     // From inside the stented aorta nearly every ray meets the wall or a strut; only those
     // down the vessel's far opening leave the volume.
-    let hit = stats["pixels_hit"].as_u64().unwrap();
     assert!(hit > 48 * 32 * 9 / 10 && hit < 48 * 32, "{hit} pixels hit");
     let depth = std::fs::read(&npy).unwrap();
     let header_len = u16::from_le_bytes([depth[8], depth[9]]) as usize;

@@ -60,6 +60,11 @@ impl<T> Image<T> {
     pub fn get(&self, x: u32, y: u32) -> &T {
         &self.data[y as usize * self.width as usize + x as usize]
     }
+    /// The pixel at column `x`, row `y`, mutable.
+    #[inline]
+    pub fn get_mut(&mut self, x: u32, y: u32) -> &mut T {
+        &mut self.data[y as usize * self.width as usize + x as usize]
+    }
     /// Maps every pixel.
     pub fn map<U>(&self, f: impl FnMut(&T) -> U) -> Image<U> {
         Image {

@@ -1,8 +1,11 @@
 //! Renderers and stages by name: the one place a CLI flag becomes a monomorphised renderer.
 
-use crate::{Frame, Progress, Reference, RenderError, Renderer};
+use crate::{CellBased, Frame, Progress, Reference, RenderError, Renderer};
 use firsthit_core::{AnyVolume, Camera, IsoSet, with_volume};
+use firsthit_intersect::Intersector;
 use firsthit_intersect::{Exact, Fast, Trivial};
+use firsthit_octree::{DEFAULT_MACRO_CELL, MinMaxOctree, OctreeError};
+use firsthit_raster::Hull;
 use firsthit_traversal::AmanatidesWoo;
 use std::{fmt, str::FromStr};
 
@@ -10,8 +13,10 @@ use std::{fmt, str::FromStr};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RendererKind {
     /// The conventional ray caster ([`Reference`]).
-    #[default]
     Reference,
+    /// The cell-based ray caster ([`CellBased`]).
+    #[default]
+    Cell,
 }
 
 /// Which ray/iso-surface intersection method is used.
@@ -66,6 +71,7 @@ impl fmt::Display for RendererKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             RendererKind::Reference => "reference",
+            RendererKind::Cell => "cell",
         })
     }
 }
@@ -75,22 +81,51 @@ impl FromStr for RendererKind {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "reference" => Ok(RendererKind::Reference),
-            _ => Err(format!("{s}: unknown renderer (known: reference)")),
+            "cell" => Ok(RendererKind::Cell),
+            _ => Err(format!("{s}: unknown renderer (known: cell, reference)")),
         }
     }
 }
 
 /// A named combination of stages.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Choice {
     /// The renderer.
     pub renderer: RendererKind,
     /// Its intersection method.
     pub intersection: IntersectionKind,
+    /// The cell-based renderer's macro-cell edge, in cells.
+    pub macro_cell: u32,
+    /// Whether the cell-based renderer trims macro-cells to their boundary cells.
+    pub trim: bool,
+}
+
+impl Default for Choice {
+    fn default() -> Self {
+        Choice {
+            renderer: RendererKind::default(),
+            intersection: IntersectionKind::default(),
+            macro_cell: DEFAULT_MACRO_CELL,
+            trim: true,
+        }
+    }
+}
+
+/// The per-volume part of a [`Choice`]: the octree the cell-based renderer needs (built once
+/// per volume and macro-cell size, whatever the thresholds), or nothing.
+pub fn prepare(choice: Choice, volume: &AnyVolume) -> Result<Option<MinMaxOctree>, RenderError> {
+    if choice.renderer != RendererKind::Cell {
+        return Ok(None);
+    }
+    let tree = with_volume!(volume, v => MinMaxOctree::build(v, choice.macro_cell));
+    tree.map(Some).map_err(|e| match e {
+        OctreeError::MacroCellSize(n) => RenderError::MacroCellSize { size: n },
+        OctreeError::NoCells(dims) => RenderError::NoCells { dims },
+    })
 }
 
 /// Renders `volume` with the stages `choice` names: the enum is matched here, once per frame,
-/// and each arm runs fully monomorphised code.
+/// and each arm runs fully monomorphised code. Builds the octree when the renderer needs one.
 pub fn render(
     choice: Choice,
     volume: &AnyVolume,
@@ -98,17 +133,61 @@ pub fn render(
     camera: &Camera,
     progress: &dyn Progress,
 ) -> Result<Frame, RenderError> {
-    match (choice.renderer, choice.intersection) {
-        (RendererKind::Reference, IntersectionKind::Trivial) => {
-            let r = Reference::new(AmanatidesWoo, Trivial);
+    let octree = prepare(choice, volume)?;
+    render_prepared(choice, volume, octree.as_ref(), iso, camera, progress)
+}
+
+/// [`render`] with the octree from [`prepare`] (for the cell-based renderer; built here if
+/// `None`).
+pub fn render_prepared(
+    choice: Choice,
+    volume: &AnyVolume,
+    octree: Option<&MinMaxOctree>,
+    iso: &IsoSet,
+    camera: &Camera,
+    progress: &dyn Progress,
+) -> Result<Frame, RenderError> {
+    match choice.intersection {
+        IntersectionKind::Trivial => run(choice, volume, octree, iso, camera, progress, Trivial),
+        IntersectionKind::Fast(k) => {
+            run(choice, volume, octree, iso, camera, progress, Fast::new(k))
+        }
+        IntersectionKind::Exact => run(choice, volume, octree, iso, camera, progress, Exact),
+    }
+}
+
+fn run<I: Intersector + Sync + Copy>(
+    choice: Choice,
+    volume: &AnyVolume,
+    octree: Option<&MinMaxOctree>,
+    iso: &IsoSet,
+    camera: &Camera,
+    progress: &dyn Progress,
+    intersector: I,
+) -> Result<Frame, RenderError> {
+    match choice.renderer {
+        RendererKind::Reference => {
+            let r = Reference::new(AmanatidesWoo, intersector);
             with_volume!(volume, v => r.render(v, iso, camera, progress))
         }
-        (RendererKind::Reference, IntersectionKind::Fast(k)) => {
-            let r = Reference::new(AmanatidesWoo, Fast::new(k));
-            with_volume!(volume, v => r.render(v, iso, camera, progress))
-        }
-        (RendererKind::Reference, IntersectionKind::Exact) => {
-            let r = Reference::new(AmanatidesWoo, Exact);
+        RendererKind::Cell => {
+            let built;
+            let tree = match octree {
+                Some(t) => t,
+                None => {
+                    built = prepare(choice, volume)?.ok_or(RenderError::NoCells {
+                        dims: volume.dims(),
+                    })?;
+                    &built
+                }
+            };
+            let r = CellBased {
+                macro_cells: tree,
+                raster: Hull,
+                walk: AmanatidesWoo,
+                intersector,
+                trim: choice.trim,
+            };
             with_volume!(volume, v => r.render(v, iso, camera, progress))
         }
     }

@@ -11,6 +11,17 @@ pub struct FrameStats {
     pub pixels_hit: u64,
     /// Wall-clock time of the render, in seconds.
     pub seconds: f64,
+    /// Cell-based rendering: macro-cells the octree traversal handed out (active ones).
+    pub macro_cells_visited: u64,
+    /// Cell-based rendering: macro-cells projected and rasterised (active ones left with a
+    /// boundary cell after trimming, while pixels were still open).
+    pub macro_cells_projected: u64,
+    /// Seconds spent traversing the octree (and trimming).
+    pub octree_seconds: f64,
+    /// Seconds spent projecting and rasterising.
+    pub raster_seconds: f64,
+    /// Seconds spent casting rays (local rays for the cell-based renderer).
+    pub rays_seconds: f64,
 }
 
 impl FrameStats {
@@ -19,6 +30,8 @@ impl FrameStats {
         self.rays += other.rays;
         self.ray_steps += other.ray_steps;
         self.pixels_hit += other.pixels_hit;
+        self.macro_cells_visited += other.macro_cells_visited;
+        self.macro_cells_projected += other.macro_cells_projected;
     }
 }
 
@@ -27,6 +40,9 @@ impl FrameStats {
 pub struct Frame {
     /// Per pixel, where its ray first left its start class.
     pub hits: Image<Option<Hit>>,
+    /// Per pixel, how many rays were cast for it (local rays, for the cell-based renderer),
+    /// saturating; `None` where the renderer does not count them.
+    pub rays_per_pixel: Option<Image<u16>>,
     /// What it cost.
     pub stats: FrameStats,
 }

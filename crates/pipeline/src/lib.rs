@@ -5,6 +5,8 @@
 //! matched once per frame ([`render`]), never per ray.
 //!
 //! * [`Renderer`]: the seam every renderer implements; it fills a [`Frame`] of [`Hit`]s.
+//! * [`CellBased`]: the paper's cell-based first-hit ray caster (section 2), generic over the
+//!   macro-cells (octree), the rasteriser, the walk and the intersection.
 //! * [`Reference`]: the paper's "conventional" ray caster (section 3): one ray per pixel from
 //!   the eye through the whole volume, cell by cell, first hit only. It is the oracle every
 //!   faster renderer is checked against.
@@ -15,13 +17,15 @@
 
 #![deny(missing_docs)]
 
+mod cell;
 mod choice;
 mod frame;
 mod reference;
 mod shade;
 mod view;
 
-pub use choice::{Choice, IntersectionKind, RendererKind, render};
+pub use cell::CellBased;
+pub use choice::{Choice, IntersectionKind, RendererKind, prepare, render, render_prepared};
 pub use frame::{Frame, FrameStats};
 pub use reference::Reference;
 pub use shade::{Palette, depth, shade};
@@ -38,6 +42,12 @@ pub enum RenderError {
     NoCells {
         /// The volume's dimensions.
         dims: [usize; 3],
+    },
+    /// The macro-cell edge is outside what the octree supports.
+    #[error("macro-cell size {size}: must be 4..=16 cells")]
+    MacroCellSize {
+        /// The size asked for.
+        size: u32,
     },
     /// The eye is too far from the volume, in voxels, for single-precision rays.
     #[error("eye at voxel index {eye:?} is too far from the volume (limit {limit} voxels)", limit = view::MAX_INDEX_COORDINATE)]

@@ -37,64 +37,100 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
         class: Class,
         ray: Ray,
     ) -> (Option<Hit>, u64) {
-        let cells = CellBox::of_volume(volume.dims());
-        let mut steps = 0u64;
-        let mut first = true;
-        for span in self.walk.walk(ray, cells) {
-            steps += 1;
-            // A zero-length span only touches its cell at an edge or a corner, a point the
-            // spans before and after it evaluate anyway: it can hold no crossing of its own.
-            if span.t_exit <= span.t_enter {
-                continue;
-            }
-            let entry_span = std::mem::replace(&mut first, false);
-            let corners = volume.cell_corners(span.cell);
-            let (lo, hi) = corners
-                .iter()
-                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
-                    (lo.min(v), hi.max(v))
-                });
-            if iso.range_in_class(lo, hi, class) {
-                continue;
-            }
-            let base = Vec3::new(
-                span.cell[0] as f32,
-                span.cell[1] as f32,
-                span.cell[2] as f32,
-            );
-            let local = |t: f32| (ray.at(t) - base).clamp(Vec3::ZERO, Vec3::ONE);
-            let seg = Segment {
-                corners,
-                entry: local(span.t_enter),
-                exit: local(span.t_exit),
-            };
-            let Some(x) = self.intersector.first_crossing(&seg, iso, class) else {
-                continue;
-            };
-            let t = span.t_enter + x.s * (span.t_exit - span.t_enter);
-            // A cap: the ray came from outside and the border value is already beyond. The
-            // face's normal is its index axis, mapped to the world like a gradient.
-            let cap_axis = if entry_span && x.s == 0.0 {
-                cells.aabb().clip_with_axis(&ray).and_then(|c| c.2)
-            } else {
-                None
-            };
-            let gradient = match cap_axis {
-                Some(a) => Vec3::AXES[a],
-                None => volume.gradient(base + seg.point(x.s)),
-            };
-            let normal = view.facing_normal(gradient, &ray);
-            return (
-                Some(Hit {
-                    t,
-                    iso: x.iso,
-                    normal,
-                }),
-                steps,
-            );
-        }
-        (None, steps)
+        let all = CellBox::of_volume(volume.dims());
+        trace_cells(
+            &self.walk,
+            &self.intersector,
+            volume,
+            iso,
+            view,
+            class,
+            ray,
+            all,
+            &mut |_, first_here| first_here,
+        )
     }
+}
+
+/// The first hit of `ray` among the cells of `cells` (all of the volume's, or a sub-box: the
+/// walk gives a sub-box's cells the very spans the whole walk gives them, so a renderer that
+/// walks macro-cells finds the hits this finds walking the volume). `volume_entry(t_enter,
+/// first_here)` says whether a span with positive length starting at `t_enter` (the first
+/// such span of this walk if `first_here`) is the first such span of the ray's walk through
+/// the whole volume: a crossing at its start is a cap. Returns the hit and the number of
+/// cells visited.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
+    walk: &W,
+    intersector: &I,
+    volume: &Volume<T>,
+    iso: &IsoSet,
+    view: &VoxelView,
+    class: Class,
+    ray: Ray,
+    cells: CellBox,
+    volume_entry: &mut dyn FnMut(f32, bool) -> bool,
+) -> (Option<Hit>, u64) {
+    let mut steps = 0u64;
+    let mut first = true;
+    for span in walk.walk(ray, cells) {
+        steps += 1;
+        // A zero-length span only touches its cell at an edge or a corner, a point the
+        // spans before and after it evaluate anyway: it can hold no crossing of its own.
+        if span.t_exit <= span.t_enter {
+            continue;
+        }
+        let first_here = std::mem::replace(&mut first, false);
+        let corners = volume.cell_corners(span.cell);
+        let (lo, hi) = corners
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        if iso.range_in_class(lo, hi, class) {
+            continue;
+        }
+        let base = Vec3::new(
+            span.cell[0] as f32,
+            span.cell[1] as f32,
+            span.cell[2] as f32,
+        );
+        let local = |t: f32| (ray.at(t) - base).clamp(Vec3::ZERO, Vec3::ONE);
+        let seg = Segment {
+            corners,
+            entry: local(span.t_enter),
+            exit: local(span.t_exit),
+        };
+        let Some(x) = intersector.first_crossing(&seg, iso, class) else {
+            continue;
+        };
+        let t = span.t_enter + x.s * (span.t_exit - span.t_enter);
+        // A cap: the ray came from outside and the border value is already beyond. The
+        // face's normal is its index axis, mapped to the world like a gradient.
+        let cap_axis = if x.s == 0.0 && volume_entry(span.t_enter, first_here) {
+            CellBox::of_volume(volume.dims())
+                .aabb()
+                .clip_with_axis(&ray)
+                .and_then(|c| c.2)
+        } else {
+            None
+        };
+        let gradient = match cap_axis {
+            Some(a) => Vec3::AXES[a],
+            None => volume.gradient(base + seg.point(x.s)),
+        };
+        let normal = view.facing_normal(gradient, &ray);
+        return (
+            Some(Hit {
+                t,
+                iso: x.iso,
+                normal,
+            }),
+            steps,
+        );
+    }
+    (None, steps)
 }
 
 impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
@@ -138,6 +174,7 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
             });
         Ok(Frame {
             hits,
+            rays_per_pixel: None,
             stats: FrameStats {
                 seconds: start.elapsed().as_secs_f64(),
                 ..stats

@@ -1,0 +1,236 @@
+//! Projection and rasterisation (the paper's section 2.3): which pixels a box in index space
+//! covers on the image, as scan lines.
+//!
+//! [`Projection`] maps index-space points to continuous pixel coordinates in which pixel
+//! `(x, y)`'s centre ray passes through `(x, y)` exactly (the inverse of
+//! [`Camera::plane_offsets`]). [`Raster::scan`] hands out, row by row, the pixels whose centre
+//! lies inside the box's projected outline or within a small margin of it, so every pixel
+//! whose centre ray meets the box is among them, with at most a margin (well under a pixel)
+//! more.
+//!
+//! [`Hull`] is the implementation: the part of the box in front of the eye (the box is cut by
+//! a plane just in front of the eye, so a box straddling the eye plane, or holding the eye,
+//! is handled like any other), its vertices projected, their convex hull, and for each row
+//! the hull's extent over the row's margin band. A box holding the eye covers the whole
+//! image.
+
+use firsthit_core::Camera;
+use firsthit_core::glam::{DMat3, DVec2, DVec3, Mat3, Vec3};
+
+/// How far outside the projected outline (in pixels) a pixel centre may lie and still be
+/// handed out: covers the rounding of f32 pixel rays against this f64 projection.
+pub const MARGIN: f64 = 0.1;
+
+/// Points this close to the eye plane (in mm along the view direction) are cut off; a box
+/// reaching closer to the eye than this counts as holding it.
+pub const NEAR: f64 = 1e-4;
+
+/// A camera seen from a volume's index space.
+#[derive(Debug, Clone, Copy)]
+pub struct Projection {
+    eye: DVec3,
+    /// Index-space direction to world direction (the affine's linear part).
+    to_world: DMat3,
+    forward: DVec3,
+    right: DVec3,
+    up: DVec3,
+    tan_x: f64,
+    tan_y: f64,
+    width: u32,
+    height: u32,
+}
+
+impl Projection {
+    /// The projection of `camera` for a volume whose index-space eye is `eye` and whose
+    /// voxel-to-world linear part is `to_world`.
+    pub fn new(camera: &Camera, eye: Vec3, to_world: Mat3) -> Self {
+        let (a, b) = camera.plane_offsets(f64::from(camera.width()) - 0.5, -0.5);
+        Projection {
+            eye: eye.as_dvec3(),
+            to_world: to_world.as_dmat3(),
+            forward: camera.forward(),
+            right: camera.right(),
+            up: camera.up(),
+            tan_x: a,
+            tan_y: b,
+            width: camera.width(),
+            height: camera.height(),
+        }
+    }
+
+    /// Image width and height in pixels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// The world-space distance of index-space point `p` in front of the eye plane.
+    pub fn depth(&self, p: DVec3) -> f64 {
+        (self.to_world * (p - self.eye)).dot(self.forward)
+    }
+
+    /// The continuous pixel coordinates of `p`, which must lie in front of the eye.
+    pub fn to_pixel(&self, p: DVec3) -> DVec2 {
+        let q = self.to_world * (p - self.eye);
+        let z = q.dot(self.forward);
+        let (a, b) = (q.dot(self.right) / z, q.dot(self.up) / z);
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        DVec2::new(
+            (a / self.tan_x + 1.0) * 0.5 * w - 0.5,
+            (1.0 - b / self.tan_y) * 0.5 * h - 0.5,
+        )
+    }
+}
+
+/// The rasterisation stage's seam.
+pub trait Raster {
+    /// Calls `row(y, x0, x1)` (inclusive) for each image row, top to bottom, with the pixels
+    /// of that row whose centre ray may meet the index-space box `[lo, hi]`: every pixel
+    /// whose centre ray does is among them.
+    fn scan(&self, projection: &Projection, lo: Vec3, hi: Vec3, row: &mut dyn FnMut(u32, u32, u32));
+}
+
+/// Convex-hull rasterisation of the box's part in front of the eye.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Hull;
+
+/// The box's corners, index `i` at `(i & 1, i >> 1 & 1, i >> 2 & 1)`.
+fn corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
+    std::array::from_fn(|i| {
+        DVec3::new(
+            if i & 1 == 1 { hi.x } else { lo.x },
+            if i & 2 == 2 { hi.y } else { lo.y },
+            if i & 4 == 4 { hi.z } else { lo.z },
+        )
+    })
+}
+
+/// The box's 12 edges as corner pairs.
+const EDGES: [(usize, usize); 12] = [
+    (0, 1),
+    (2, 3),
+    (4, 5),
+    (6, 7),
+    (0, 2),
+    (1, 3),
+    (4, 6),
+    (5, 7),
+    (0, 4),
+    (1, 5),
+    (2, 6),
+    (3, 7),
+];
+
+/// The convex hull of `points`, counter-clockwise (Andrew's monotone chain); collinear
+/// points dropped.
+fn hull(points: &mut Vec<DVec2>) -> Vec<DVec2> {
+    points.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    points.dedup();
+    if points.len() < 3 {
+        return points.clone();
+    }
+    let cross = |o: DVec2, a: DVec2, b: DVec2| (a - o).perp_dot(b - o);
+    let mut out: Vec<DVec2> = Vec::with_capacity(2 * points.len());
+    for pass in 0..2 {
+        let start = out.len();
+        let iter: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 {
+            Box::new(points.iter())
+        } else {
+            Box::new(points.iter().rev())
+        };
+        for &p in iter {
+            while out.len() >= start + 2 && cross(out[out.len() - 2], out[out.len() - 1], p) <= 0.0
+            {
+                out.pop();
+            }
+            out.push(p);
+        }
+        out.pop();
+    }
+    out
+}
+
+impl Raster for Hull {
+    fn scan(
+        &self,
+        projection: &Projection,
+        lo: Vec3,
+        hi: Vec3,
+        row: &mut dyn FnMut(u32, u32, u32),
+    ) {
+        let (w, h) = projection.size();
+        let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
+        let c = corners(lo, hi);
+        let depth = c.map(|p| projection.depth(p));
+        let whole_image = |row: &mut dyn FnMut(u32, u32, u32)| {
+            for y in 0..h {
+                row(y, 0, w - 1);
+            }
+        };
+        // A box reaching to within NEAR of the eye (holding it, or nearly): every pixel.
+        let e = projection.eye;
+        let slack = DVec3::splat(1e-3);
+        if e.cmpge(lo - slack).all() && e.cmple(hi + slack).all() {
+            return whole_image(row);
+        }
+        let mut pts: Vec<DVec2> = Vec::with_capacity(14);
+        for (p, &d) in c.iter().zip(&depth) {
+            if d >= NEAR {
+                pts.push(projection.to_pixel(*p));
+            }
+        }
+        if pts.len() < 8 {
+            if pts.is_empty() && depth.iter().all(|&d| d < NEAR) {
+                return; // wholly behind the eye plane
+            }
+            for &(a, b) in &EDGES {
+                let (da, db) = (depth[a], depth[b]);
+                if (da < NEAR) != (db < NEAR) {
+                    let t = (NEAR - da) / (db - da);
+                    pts.push(projection.to_pixel(c[a] + (c[b] - c[a]) * t));
+                }
+            }
+        }
+        if pts.iter().any(|p| !p.is_finite()) {
+            return whole_image(row);
+        }
+        let poly = hull(&mut pts);
+        let (ymin, ymax) = poly
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.y), b.max(p.y))
+            });
+        let y0 = (ymin - MARGIN).ceil().max(0.0);
+        let y1 = (ymax + MARGIN).floor().min(f64::from(h) - 1.0);
+        if y0 > y1 {
+            return;
+        }
+        for y in y0 as u32..=y1 as u32 {
+            // The hull's x-extent over the band [y - MARGIN, y + MARGIN].
+            let (b0, b1) = (f64::from(y) - MARGIN, f64::from(y) + MARGIN);
+            let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
+            let mut take = |x: f64| {
+                xmin = xmin.min(x);
+                xmax = xmax.max(x);
+            };
+            for (i, &p) in poly.iter().enumerate() {
+                if p.y >= b0 && p.y <= b1 {
+                    take(p.x);
+                }
+                let q = poly[(i + 1) % poly.len()];
+                for yb in [b0, b1] {
+                    if (p.y - yb) * (q.y - yb) < 0.0 {
+                        take(p.x + (q.x - p.x) * (yb - p.y) / (q.y - p.y));
+                    }
+                }
+            }
+            if xmin > xmax {
+                continue;
+            }
+            let x0 = (xmin - MARGIN).ceil().max(0.0);
+            let x1 = (xmax + MARGIN).floor().min(f64::from(w) - 1.0);
+            if x0 <= x1 {
+                row(y, x0 as u32, x1 as u32);
+            }
+        }
+    }
+}
