@@ -21,10 +21,10 @@ use std::fmt;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[derive(Clone)]
-struct Scene {
-    name: String,
-    volume: Volume<f32>,
-    iso: Vec<f32>,
+pub(crate) struct Scene {
+    pub(crate) name: String,
+    pub(crate) volume: Volume<f32>,
+    pub(crate) iso: Vec<f32>,
 }
 
 impl fmt::Debug for Scene {
@@ -33,7 +33,7 @@ impl fmt::Debug for Scene {
     }
 }
 
-fn scene() -> impl Strategy<Value = Scene> {
+pub(crate) fn scene() -> impl Strategy<Value = Scene> {
     let n = 20usize;
     let c = prop::array::uniform3(7.0f32..13.0).prop_map(Vec3::from);
     let shell = (c.clone(), 3.0f32..8.0, 0.15f32..2.0).prop_map(move |(c, r, t)| Scene {
@@ -89,7 +89,7 @@ fn affine() -> impl Strategy<Value = DAffine3> {
 }
 
 /// A camera given in the scene's index space, placed in the world by its affine.
-fn in_world(cam: &Camera, volume: &Volume<f32>) -> Option<Camera> {
+pub(crate) fn in_world(cam: &Camera, volume: &Volume<f32>) -> Option<Camera> {
     let a = volume.voxel_to_world();
     let eye = a.transform_point3(cam.eye());
     let look_at = a.transform_point3(cam.eye() + cam.forward());
@@ -105,7 +105,7 @@ fn in_world(cam: &Camera, volume: &Volume<f32>) -> Option<Camera> {
     .ok()
 }
 
-fn camera(dims: usize) -> impl Strategy<Value = Camera> {
+pub(crate) fn camera(dims: usize) -> impl Strategy<Value = Camera> {
     let mid = (dims as f64 - 1.0) / 2.0;
     let outside = (prop::array::uniform3(-1.0f64..1.0), 1.2f64..4.0)
         .prop_map(move |(d, r)| DVec3::from(d).normalize_or(DVec3::X) * r * mid);

@@ -6,10 +6,17 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod cell_based;
 mod first_cell;
+
+/// The proptest configuration of the whole-image properties.
+fn first_cell_config(cases: u32) -> proptest::test_runner::Config {
+    firsthit_tests::config(cases)
+}
 mod intersect;
 mod io;
 mod octree;
+mod raster;
 mod real_data;
 mod reference;
 mod walk;

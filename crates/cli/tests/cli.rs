@@ -272,7 +272,10 @@ fn a_demo_render_writes_png_depth_and_stats() {
     assert_eq!(stats["renderer"], "cell");
     let hit = stats["pixels_hit"].as_u64().unwrap();
     assert!(stats["rays"].as_u64().unwrap() >= hit, "{stats}");
-    assert!(stats["macro_cells_visited"].as_u64().unwrap() > 0, "{stats}");
+    assert!(
+        stats["macro_cells_visited"].as_u64().unwrap() > 0,
+        "{stats}"
+    );
     // From inside the stented aorta nearly every ray meets the wall or a strut; only those
     // down the vessel's far opening leave the volume.
     assert!(hit > 48 * 32 * 9 / 10 && hit < 48 * 32, "{hit} pixels hit");

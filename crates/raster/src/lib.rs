@@ -10,9 +10,9 @@
 //!
 //! [`Hull`] is the implementation: the part of the box in front of the eye (the box is cut by
 //! a plane just in front of the eye, so a box straddling the eye plane, or holding the eye,
-//! is handled like any other), its vertices projected, their convex hull, and for each row
-//! the hull's extent over the row's margin band. A box holding the eye covers the whole
-//! image.
+//! is handled like any other: one holding the eye projects to a region covering what it
+//! surrounds, the whole image if it surrounds the eye), its vertices projected, their convex
+//! hull, and for each row the hull's extent over the row's margin band.
 
 use firsthit_core::Camera;
 use firsthit_core::glam::{DMat3, DVec2, DVec3, Mat3, Vec3};
@@ -21,8 +21,8 @@ use firsthit_core::glam::{DMat3, DVec2, DVec3, Mat3, Vec3};
 /// handed out: covers the rounding of f32 pixel rays against this f64 projection.
 pub const MARGIN: f64 = 0.1;
 
-/// Points this close to the eye plane (in mm along the view direction) are cut off; a box
-/// reaching closer to the eye than this counts as holding it.
+/// Points this close to the eye plane (in mm along the view direction) are cut off, or closer
+/// if the box is nearer the eye than that (no point a pixel ray sees is lost).
 pub const NEAR: f64 = 1e-4;
 
 /// A camera seen from a volume's index space.
@@ -38,6 +38,13 @@ pub struct Projection {
     tan_y: f64,
     width: u32,
     height: u32,
+    /// Index-space direction from world direction (the inverse linear part).
+    to_index: DMat3,
+    /// A lower bound of `|to_world v| / |v|`.
+    min_stretch: f64,
+    /// The cosine of the widest angle between a pixel ray (margin included) and the view
+    /// direction.
+    cos_widest: f64,
 }
 
 impl Projection {
@@ -45,9 +52,20 @@ impl Projection {
     /// voxel-to-world linear part is `to_world`.
     pub fn new(camera: &Camera, eye: Vec3, to_world: Mat3) -> Self {
         let (a, b) = camera.plane_offsets(f64::from(camera.width()) - 0.5, -0.5);
+        let m = to_world.as_dmat3();
+        let to_index = m.inverse();
+        let frobenius = (to_index.x_axis.length_squared()
+            + to_index.y_axis.length_squared()
+            + to_index.z_axis.length_squared())
+        .sqrt();
+        // Two pixels' worth past the image corner, for the margin.
+        let (ca, cb) = camera.plane_offsets(-2.5, -2.5);
         Projection {
+            to_index,
+            min_stretch: 1.0 / frobenius,
+            cos_widest: 1.0 / (1.0 + ca * ca + cb * cb).sqrt(),
             eye: eye.as_dvec3(),
-            to_world: to_world.as_dmat3(),
+            to_world: m,
             forward: camera.forward(),
             right: camera.right(),
             up: camera.up(),
@@ -78,6 +96,60 @@ impl Projection {
             (a / self.tan_x + 1.0) * 0.5 * w - 0.5,
             (1.0 - b / self.tan_y) * 0.5 * h - 0.5,
         )
+    }
+}
+
+impl Projection {
+    /// The pixels whose ray enters the box `[lo, hi]` straight from the eye `e`, which lies
+    /// in the closed box: every pixel if `e` is inside; if on a face (edge, corner), those
+    /// whose index-space direction points into the box across each face `e` lies on. Each
+    /// such condition is a half-plane of the image; each is widened by the margin.
+    fn scan_tangent_cone(
+        &self,
+        e: DVec3,
+        lo: DVec3,
+        hi: DVec3,
+        row: &mut dyn FnMut(u32, u32, u32),
+    ) {
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        // d_index[k](x, y) = c0 + cx x + cy y for the ray through pixel position (x, y).
+        let (ax1, ax0) = (2.0 * self.tan_x / w, (1.0 / w - 1.0) * self.tan_x);
+        let (by1, by0) = (-2.0 * self.tan_y / h, (1.0 - 1.0 / h) * self.tan_y);
+        let mut planes: Vec<(f64, f64, f64)> = Vec::with_capacity(3);
+        for k in 0..3 {
+            let sign = if e[k] == lo[k] {
+                1.0
+            } else if e[k] == hi[k] {
+                -1.0
+            } else {
+                continue;
+            };
+            if lo[k] == hi[k] {
+                return; // a flat box: no ray enters it for a stretch
+            }
+            let g = self.to_index.row(k);
+            let (f, r, u) = (g.dot(self.forward), g.dot(self.right), g.dot(self.up));
+            let (c0, cx, cy) = (f + ax0 * r + by0 * u, ax1 * r, by1 * u);
+            planes.push((sign * c0, sign * cx, sign * cy));
+        }
+        for y in 0..self.height {
+            let (mut x0, mut x1) = (0.0f64, w - 1.0);
+            for &(c0, cx, cy) in &planes {
+                // c0 + cx x + cy y > -slack, the margin's worth of slack.
+                let slack = MARGIN * (cx.abs() + cy.abs());
+                let b = c0 + cy * f64::from(y) + slack;
+                if cx > 0.0 {
+                    x0 = x0.max(((-b) / cx).ceil());
+                } else if cx < 0.0 {
+                    x1 = x1.min(((-b) / cx).floor());
+                } else if b <= 0.0 {
+                    x1 = -1.0;
+                }
+            }
+            if x0 <= x1 {
+                row(y, x0 as u32, x1 as u32);
+            }
+        }
     }
 }
 
@@ -159,6 +231,16 @@ impl Raster for Hull {
     ) {
         let (w, h) = projection.size();
         let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
+        let e = projection.eye;
+        if e.cmpge(lo).all() && e.cmple(hi).all() {
+            return projection.scan_tangent_cone(e, lo, hi, row);
+        }
+        // The eye is outside, `gap` (index units) away: every point of the box a pixel ray can
+        // see lies at least `gap * sigma * cos(widest angle)` mm in front of the eye plane
+        // (sigma bounds how much the affine shrinks a length), so cutting at half of that
+        // loses nothing.
+        let gap = (lo - e).max(e - hi).max(DVec3::ZERO).length();
+        let near = NEAR.min(0.5 * gap * projection.min_stretch * projection.cos_widest);
         let c = corners(lo, hi);
         let depth = c.map(|p| projection.depth(p));
         let whole_image = |row: &mut dyn FnMut(u32, u32, u32)| {
@@ -166,26 +248,20 @@ impl Raster for Hull {
                 row(y, 0, w - 1);
             }
         };
-        // A box reaching to within NEAR of the eye (holding it, or nearly): every pixel.
-        let e = projection.eye;
-        let slack = DVec3::splat(1e-3);
-        if e.cmpge(lo - slack).all() && e.cmple(hi + slack).all() {
-            return whole_image(row);
-        }
         let mut pts: Vec<DVec2> = Vec::with_capacity(14);
         for (p, &d) in c.iter().zip(&depth) {
-            if d >= NEAR {
+            if d >= near {
                 pts.push(projection.to_pixel(*p));
             }
         }
         if pts.len() < 8 {
-            if pts.is_empty() && depth.iter().all(|&d| d < NEAR) {
+            if pts.is_empty() && depth.iter().all(|&d| d < near) {
                 return; // wholly behind the eye plane
             }
             for &(a, b) in &EDGES {
                 let (da, db) = (depth[a], depth[b]);
-                if (da < NEAR) != (db < NEAR) {
-                    let t = (NEAR - da) / (db - da);
+                if (da < near) != (db < near) {
+                    let t = (near - da) / (db - da);
                     pts.push(projection.to_pixel(c[a] + (c[b] - c[a]) * t));
                 }
             }

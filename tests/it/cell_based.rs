@@ -1,0 +1,213 @@
+//! The cell-based renderer against the reference renderer, whole images: the same hits (mask,
+//! depth, threshold, normal) over random analytic volumes (thin shells, sub-voxel struts,
+//! saddles, noise; half of them on rotated, sheared, anisotropic grids), one or two
+//! thresholds, cameras outside, inside and on the axes with fields of view up to 170 degrees,
+//! every intersection method, macro-cell sizes 4 to 16, trimming on and off.
+//!
+//! The two must agree to the bit: the cell-based renderer casts the same pixel rays, its
+//! local walks give each cell the spans the whole walk gives it, and both run the same
+//! per-cell code. The specification allows 1e-3 voxel of depth; any difference is reported.
+
+use crate::first_cell::{Scene, camera, in_world, scene};
+use firsthit_core::{Camera, Hit, Image, IsoSet, glam::Vec3};
+use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
+use firsthit_octree::{CellRange, MacroCell, MacroCells, MinMaxOctree, Range};
+use firsthit_pipeline::{CellBased, NoProgress, Reference, Renderer};
+use firsthit_raster::{Hull, Projection, Raster};
+use firsthit_traversal::AmanatidesWoo;
+use proptest::prelude::*;
+use proptest::test_runner::{TestCaseError, TestRunner};
+use std::ops::ControlFlow;
+
+#[derive(Debug, Clone, Copy)]
+enum Method {
+    Trivial,
+    Fast(u8),
+    Exact,
+}
+
+#[derive(Debug, Clone)]
+struct Case {
+    scene: Scene,
+    camera: Camera,
+    method: Method,
+    n: u32,
+    trim: bool,
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (
+        scene(),
+        camera(20),
+        (4u32..=24, 4u32..=24),
+        prop_oneof![
+            1 => Just(Method::Trivial),
+            3 => (1u8..=3).prop_map(Method::Fast),
+            2 => Just(Method::Exact)
+        ],
+        4u32..=16,
+        any::<bool>(),
+    )
+        .prop_filter_map(
+            "a camera in the world",
+            |(scene, cam, (w, h), method, n, trim)| {
+                let cam = Camera::new(
+                    cam.eye(),
+                    cam.eye() + cam.forward(),
+                    cam.up(),
+                    cam.fov_y_degrees(),
+                    w,
+                    h,
+                )
+                .ok()?;
+                let camera = in_world(&cam, &scene.volume)?;
+                Some(Case {
+                    scene,
+                    camera,
+                    method,
+                    n,
+                    trim,
+                })
+            },
+        )
+}
+
+/// Both renderers' hits for `case`, the cell-based one built from `macro_cells` and
+/// `raster`.
+fn both<O: MacroCells, R: Raster + Copy, I: Intersector + Sync + Copy>(
+    case: &Case,
+    macro_cells: &O,
+    raster: R,
+    intersector: I,
+) -> Result<(Image<Option<Hit>>, Image<Option<Hit>>), TestCaseError> {
+    let iso = IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let v = &case.scene.volume;
+    let reference = Reference::new(AmanatidesWoo, intersector)
+        .render(v, &iso, &case.camera, &NoProgress)
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let cell = CellBased {
+        macro_cells,
+        raster,
+        walk: AmanatidesWoo,
+        intersector,
+        trim: case.trim,
+    }
+    .render(v, &iso, &case.camera, &NoProgress)
+    .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    Ok((reference.hits, cell.hits))
+}
+
+/// The images must agree pixel for pixel.
+fn compare(reference: &Image<Option<Hit>>, cell: &Image<Option<Hit>>) -> Result<(), TestCaseError> {
+    for y in 0..reference.height() {
+        for x in 0..reference.width() {
+            let (r, c) = (reference.get(x, y), cell.get(x, y));
+            prop_assert_eq!(
+                r,
+                c,
+                "pixel ({}, {}): reference {:?}, cell-based {:?}",
+                x,
+                y,
+                r,
+                c
+            );
+        }
+    }
+    Ok(())
+}
+
+fn check<O: MacroCells, R: Raster + Copy>(
+    case: &Case,
+    macro_cells: &O,
+    raster: R,
+) -> Result<(), TestCaseError> {
+    let (r, c) = match case.method {
+        Method::Trivial => both(case, macro_cells, raster, Trivial)?,
+        Method::Fast(k) => both(case, macro_cells, raster, Fast::new(k))?,
+        Method::Exact => both(case, macro_cells, raster, Exact)?,
+    };
+    compare(&r, &c)
+}
+
+/// Runs the property with the octree (wrapped by `wrap`) and the raster given; returns the
+/// number of cases with at least one hit.
+fn run<O: MacroCells, R: Raster + Copy>(
+    cases: u32,
+    wrap: impl Fn(MinMaxOctree) -> O,
+    raster: R,
+) -> Result<usize, String> {
+    let mut runner = TestRunner::new(crate::first_cell_config(cases));
+    let hits = std::sync::atomic::AtomicUsize::new(0);
+    runner
+        .run(&case(), |case| {
+            let tree = MinMaxOctree::build(&case.scene.volume, case.n)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let o = wrap(tree);
+            let iso =
+                IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let any = Reference::new(AmanatidesWoo, Fast::new(2))
+                .render(&case.scene.volume, &iso, &case.camera, &NoProgress)
+                .map(|f| f.stats.pixels_hit > 0)
+                .unwrap_or(false);
+            hits.fetch_add(usize::from(any), std::sync::atomic::Ordering::Relaxed);
+            check(&case, &o, raster)
+        })
+        .map_err(|e| e.to_string())?;
+    Ok(hits.into_inner())
+}
+
+#[test]
+fn cell_based_and_reference_renderers_give_the_same_image() {
+    let cases = 2000;
+    let with_hits = run(cases, |t| t, Hull).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("{cases} scenes, {with_hits} with at least one pixel hit");
+    assert!(
+        with_hits > cases as usize / 2,
+        "{with_hits} scenes with hits"
+    );
+}
+
+/// Planted bug: a raster that drops the last pixel of every row.
+#[derive(Clone, Copy)]
+struct ShortRows;
+impl Raster for ShortRows {
+    fn scan(&self, p: &Projection, lo: Vec3, hi: Vec3, row: &mut dyn FnMut(u32, u32, u32)) {
+        Hull.scan(p, lo, hi, &mut |y, x0, x1| {
+            if x1 > x0 {
+                row(y, x0, x1 - 1);
+            }
+        });
+    }
+}
+
+/// Planted bug: macro-cells handed out back to front.
+struct BackToFront(MinMaxOctree);
+impl MacroCells for BackToFront {
+    fn macro_cell_size(&self) -> u32 {
+        self.0.macro_cell_size()
+    }
+    fn front_to_back(
+        &self,
+        eye: Vec3,
+        active: &mut dyn FnMut(Range, CellRange) -> bool,
+        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        let mut all = Vec::new();
+        let _ = self.0.front_to_back(eye, active, &mut |m| {
+            all.push(m);
+            ControlFlow::Continue(())
+        });
+        for m in all.into_iter().rev() {
+            visit(m)?;
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+#[test]
+fn the_whole_image_property_rejects_planted_bugs() {
+    let e = run(500, |t| t, ShortRows).expect_err("a raster losing pixels passed");
+    assert!(e.contains("pixel"), "{e}");
+    let e = run(500, BackToFront, Hull).expect_err("back-to-front order passed");
+    assert!(e.contains("pixel"), "{e}");
+}
