@@ -19,6 +19,9 @@ use proptest::prelude::*;
 use proptest::test_runner::{TestCaseError, TestRunner};
 use std::ops::ControlFlow;
 
+/// A frame's hits.
+type Hits = Image<Option<Hit>>;
+
 #[derive(Debug, Clone, Copy)]
 enum Method {
     Trivial,
@@ -79,7 +82,7 @@ fn both<O: MacroCells, R: Raster + Copy, I: Intersector + Sync + Copy>(
     macro_cells: &O,
     raster: R,
     intersector: I,
-) -> Result<(Image<Option<Hit>>, Image<Option<Hit>>), TestCaseError> {
+) -> Result<(Hits, Hits), TestCaseError> {
     let iso = IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
     let v = &case.scene.volume;
     let reference = Reference::new(AmanatidesWoo, intersector)

@@ -168,7 +168,7 @@ fn check<R: Raster>(raster: &R, case: &Case) -> Result<(), TestCaseError> {
                 // Within a pixel of the box's outline: the pixel's surrounding square meets
                 // it (when the box lies wholly in front), or some ray within a pixel does.
                 let near = outline(c, case.lo, case.hi)
-                    .map_or(false, |poly| square_meets(&poly, fx, fy, 1.0))
+                    .is_some_and(|poly| square_meets(&poly, fx, fy, 1.0))
                     || (-4..=4).any(|i| {
                         (-4..=4).any(|j| {
                             meets(
