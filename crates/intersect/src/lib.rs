@@ -12,7 +12,7 @@
 //!   where the interpolant crosses three times in a cell it may settle on a later crossing.
 //! * [`Exact`]: the first root of the cubic the trilinear interpolant becomes along the ray
 //!   (Parker et al. 1998, Marmitt et al. 2004): the cubic is split at its extrema into
-//!   monotone pieces and the first piece that leaves the class is bisected in f64. It finds
+//!   monotone pieces and the first piece that leaves the class is bisected. It finds
 //!   surfaces the ray enters and leaves inside one cell.
 //! * [`Trivial`]: the cell's centre (its nearest point on the ray) in any boundary cell, one
 //!   whose corners do not all lie in the ray's class: the paper's example of visible error.
@@ -212,8 +212,8 @@ impl Intersector for Trivial {
 /// The exact intersection: the first point of the segment where the trilinear interpolant,
 /// a cubic in the segment's parameter, leaves the ray's class. The cubic's coefficients are
 /// formed in f64; its extrema (the roots of the derivative) split `[0, 1]` into monotone
-/// pieces, and the first piece whose end lies beyond a threshold is bisected to f64
-/// precision. A value on a threshold belongs to the class above (as [`IsoSet::class`] says):
+/// pieces, and the first piece whose end lies beyond a threshold is bisected (in f64) to
+/// below f32's resolution of the segment. A value on a threshold belongs to the class above (as [`IsoSet::class`] says):
 /// going up, touching the threshold leaves the class; going down, only passing below it does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Exact;
@@ -314,19 +314,39 @@ impl Intersector for Exact {
                 (_, Some(l)) if fq < l => (l, false),
                 _ => continue,
             };
-            // Bisect keeping "inside" at `a` and "beyond" at `b`.
+            // Newton's method on the monotone piece, safeguarded by the bracket: `a` stays
+            // inside the class, `b` beyond it, and a step leaving the bracket bisects
+            // instead. Ends below f32's resolution of the segment parameter (the answer is an
+            // f32), at the first point known to lie beyond.
             let beyond = |v: f64| if up { v >= theta } else { v < theta };
             let (mut a, mut b) = (p, q);
+            let mut x = 0.5 * (a + b);
             for _ in 0..64 {
-                let m = 0.5 * (a + b);
-                if m <= a || m >= b {
+                let v = eval(&c, x);
+                if beyond(v) {
+                    b = x;
+                } else {
+                    a = x;
+                }
+                if b - a <= 3e-8 {
                     break;
                 }
-                if beyond(eval(&c, m)) {
-                    b = m;
-                } else {
-                    a = m;
+                let slope = (3.0 * c[3] * x + 2.0 * c[2]) * x + c[1];
+                let step = (v - theta) / slope;
+                let newton = x - step;
+                if step.abs() <= 1e-9 && newton > a && newton <= b {
+                    // Converged: the root lies within a hair of `newton`.
+                    let past = (newton + 3e-8).min(b);
+                    if beyond(eval(&c, past)) {
+                        b = past;
+                    }
+                    break;
                 }
+                x = if newton > a && newton < b {
+                    newton
+                } else {
+                    0.5 * (a + b)
+                };
             }
             let index = if up {
                 class as usize
