@@ -3,7 +3,7 @@
 phantom (512x512x266) at 512x512, in one run, so that both see the same machine load.
 
     python3 scripts/bench-render.py [--threads 1] [--runs 5] [--iso 450 --iso 1100]
-                                    [--intersections fast:2,exact,trivial]
+                                    [--intersections fast:2,exact,trivial] [--demo angioscopy]
 
 Needs a release build (cargo build --release -p firsthit). Each configuration is rendered
 `--runs` times, interleaved; the median frame time is reported (the phantom's build and the
@@ -23,8 +23,9 @@ BIN = ROOT / "target" / "release" / "firsthit"
 
 def render(args, tmp, renderer, iso, intersection, extra=()):
     stats = Path(tmp) / "stats.json"
-    cmd = [str(BIN), "--threads", str(args.threads), "render", "--demo", "chest",
-           "--iso", str(iso), "--renderer", renderer, "--intersection", intersection,
+    thresholds = [] if args.demo == "angioscopy" else ["--iso", str(iso)]
+    cmd = [str(BIN), "--threads", str(args.threads), "render", "--demo", args.demo, *thresholds,
+           "--renderer", renderer, "--intersection", intersection,
            "-o", str(Path(tmp) / "out.png"), "--stats", str(stats), *extra]
     subprocess.run(cmd, check=True, capture_output=True)
     return json.loads(stats.read_text())
@@ -33,11 +34,13 @@ def render(args, tmp, renderer, iso, intersection, extra=()):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--demo", choices=["chest", "angioscopy"], default="chest",
+                    help="angioscopy: the eye in the stented aorta, its own two thresholds")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--iso", type=float, action="append")
     ap.add_argument("--intersections", default="fast:2")
     args = ap.parse_args()
-    isos = args.iso or [450.0, 1100.0]
+    isos = [0.0] if args.demo == "angioscopy" else (args.iso or [450.0, 1100.0])
     methods = args.intersections.split(",")
     if not BIN.exists():
         sys.exit("bench-render: build first: cargo build --release -p firsthit")
@@ -50,7 +53,7 @@ def main():
                 s = render(args, tmp, *c)
                 times[c].append(s["frame_seconds"])
                 last[c] = s
-    print(f"release build, {args.threads} thread(s), {args.runs} runs each, median frame time")
+    print(f"demo {args.demo}, release build, {args.threads} thread(s), {args.runs} runs each, median frame time")
     print(f"{'iso':>6} {'method':>8} {'renderer':>9} {'seconds':>9} {'rays/px':>8} {'steps/px':>9} {'hit px':>7}")
     for iso in isos:
         for m in methods:
