@@ -724,6 +724,7 @@ fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
         "dicom-oom-j2k-size.dcm",
         "dicom-oom-j2k-tile-origin.dcm",
         "dicom-oom-delimiter-in-item.dcm",
+        "dicom-oom-short-binary-value.dcm",
     ] {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("fixtures/fuzz")
@@ -736,6 +737,7 @@ fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
     // And a DICM file whose element claims more bytes than follow.
     let mut b = vec![0u8; 128];
     b.extend(b"DICM");
+    b.extend([0x02, 0x00, 0x00, 0x00, b'U', b'L', 4, 0, 28, 0, 0, 0]); // meta group length
     b.extend([0x02, 0x00, 0x10, 0x00, b'U', b'I', 20, 0]);
     b.extend(b"1.2.840.10008.1.2.1\0");
     b.extend([

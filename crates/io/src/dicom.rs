@@ -447,6 +447,33 @@ fn check_sof(path: &Path, f: &[u8], budget: u64) -> Result<(), Error> {
     Err(bad("the fragment holds no frame header".into()))
 }
 
+/// The size of one value of a binary VR, whose values dicom-parser reads as whole numbers.
+fn binary_unit(vr: [u8; 2]) -> Option<usize> {
+    match &vr {
+        b"US" | b"SS" | b"OW" => Some(2),
+        b"UL" | b"SL" | b"FL" | b"AT" | b"OF" | b"OL" => Some(4),
+        b"FD" | b"OD" | b"OV" | b"SV" | b"UV" => Some(8),
+        _ => None,
+    }
+}
+
+/// The VR the standard dictionary gives element (group, element), as two letters (`UN` if
+/// it has none or several).
+fn dictionary_vr(group: u16, element: u16) -> [u8; 2] {
+    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry, VirtualVr};
+    match dicom_dictionary_std::StandardDataDictionary
+        .by_tag(Tag(group, element))
+        .map(|e| e.vr())
+    {
+        Some(VirtualVr::Exact(vr)) => {
+            let s = vr.to_string();
+            let b = s.as_bytes();
+            if b.len() == 2 { [b[0], b[1]] } else { *b"UN" }
+        }
+        _ => *b"UN",
+    }
+}
+
 /// Whether the standard dictionary gives element (group, element) the VR SQ.
 fn implicit_is_sequence(group: u16, element: u16) -> bool {
     use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry, VirtualVr};
@@ -508,13 +535,32 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
     let mut fragment_index = 0usize;
     // Ends of the sequences and items the walk is inside (usize::MAX: undefined length).
     let mut open: Vec<(usize, Open)> = Vec::new();
+    let mut meta_end: Option<usize> = None;
     while at + 8 <= b.len() {
         while open.last().is_some_and(|&(end, _)| at >= end) {
             open.pop();
         }
         let (group, element) = (u16_at(at), u16_at(at + 2));
-        if meta && group != 0x0002 {
-            break;
+        // The meta group is read as dicom-object reads it: (0002,0000) first, then elements
+        // (of any group) until its length is used up.
+        if meta {
+            match meta_end {
+                Some(end) if at >= end => break,
+                Some(_) => {}
+                None if (group, element) == (0x0002, 0x0000)
+                    && &b[at + 4..at + 8] == b"UL\x04\x00" =>
+                {
+                    let length = u32::from_le_bytes([b[at + 8], b[at + 9], b[at + 10], b[at + 11]]);
+                    meta_end = Some((at + 12).saturating_add(length as usize));
+                }
+                None => {
+                    return Err(Error::invalid(
+                        path,
+                        "meta group",
+                        "does not start with its 4-byte group length (0002,0000)",
+                    ));
+                }
+            }
         }
         let tag = (group, element);
         let explicit_vr = (enc.explicit || meta) && group != 0xFFFE;
@@ -639,6 +685,26 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                 format!("element {group:04X},{element:04X}"),
                 format!("claims {len} bytes; {remaining} remain in the file"),
             ));
+        }
+        // dicom-parser reads a binary value as whole numbers and skips nothing: a length that
+        // is not a multiple of the number's size leaves the rest unread, and the reading
+        // after it out of step with the walk.
+        let vr_bytes = if explicit_vr {
+            [b[at + 4], b[at + 5]]
+        } else {
+            dictionary_vr(group, element)
+        };
+        if let Some(size) = binary_unit(vr_bytes) {
+            if len % size != 0 && group != 0xFFFE {
+                return Err(Error::invalid(
+                    path,
+                    format!("element {group:04X},{element:04X}"),
+                    format!(
+                        "{} of {len} bytes, not a whole number of {size}-byte values",
+                        String::from_utf8_lossy(&vr_bytes)
+                    ),
+                ));
+            }
         }
         if meta && tag == (0x0002, 0x0010) {
             ts = Some(
