@@ -622,7 +622,7 @@ fn every_loaded_dicom_file_matches_pydicom() {
     }
     eprintln!("{compared} files compared with pydicom, {colour} of them colour");
     assert!(wrong.is_empty(), "{wrong:#?}");
-    assert!(compared >= 147, "only {compared} files loaded and compared");
+    assert!(compared >= 148, "only {compared} files loaded and compared");
 }
 
 /// Explicit VR Big and Little Endian files written by pydicom (tests/oracle/endian_cases.py):

@@ -56,6 +56,40 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["lungs", "chest", "angioscopy"],
     );
     check_error(
+        &["render", "--demo", "chest", "--macro-cell", "3", "-o", o],
+        &["--macro-cell", "3"],
+    );
+    check_error(
+        &["render", "--demo", "chest", "--renderer", "fast", "-o", o],
+        &["fast", "cell", "reference"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--intersection",
+            "newton",
+            "-o",
+            o,
+        ],
+        &["newton", "trivial", "exact"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--renderer",
+            "reference",
+            "--heatmap",
+            o,
+            "-o",
+            o,
+        ],
+        &["--heatmap", "--renderer cell"],
+    );
+    check_error(
         &["render", "--demo", "chest", "--iso", "NaN", "-o", o],
         &["NaN", "not a finite number"],
     );

@@ -1067,6 +1067,57 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
             ));
         }
     }
+    // Uncompressed YBR_FULL_422 keeps two luminances and one chroma pair per two pixels
+    // (Y1 Y2 Cb Cr), which dicom-pixeldata cannot decode: upsample the chroma (each pair
+    // serves both pixels, as pydicom does) and take the luma like any colour frame.
+    if s.colour
+        && matches!(
+            ts.as_str(),
+            "1.2.840.10008.1.2" | "1.2.840.10008.1.2.1" | "1.2.840.10008.1.2.2"
+        )
+        && text(&obj, tags::PHOTOMETRIC_INTERPRETATION).as_deref() == Some("YBR_FULL_422")
+        && int(&obj, tags::BITS_ALLOCATED) == Some(8)
+    {
+        let n = s.rows * s.columns;
+        let bytes = obj
+            .element(tags::PIXEL_DATA)
+            .ok()
+            .and_then(|e| e.to_bytes().ok())
+            .unwrap_or_default();
+        let frame_bytes = n * 2;
+        let start = s.frame as usize * frame_bytes;
+        let Some(frame) = bytes
+            .get(start..start + frame_bytes)
+            .filter(|_| s.columns % 2 == 0)
+        else {
+            return Err(Error::invalid(
+                path,
+                "PixelData",
+                format!(
+                    "holds {} bytes; {} x {} YBR_FULL_422 frames need {frame_bytes} each (and an even width)",
+                    bytes.len(),
+                    s.columns,
+                    s.rows
+                ),
+            ));
+        };
+        let mut full = Vec::with_capacity(3 * n);
+        for q in frame.chunks_exact(4) {
+            let (cb, cr) = (f64::from(q[2]), f64::from(q[3]));
+            full.extend([f64::from(q[0]), cb, cr, f64::from(q[1]), cb, cr]);
+        }
+        let luma = colour_to_luma(
+            path,
+            full,
+            dicom_pixeldata::PlanarConfiguration::Standard,
+            &dicom_pixeldata::PhotometricInterpretation::YbrFull,
+            8,
+        )?;
+        return Ok(luma
+            .into_iter()
+            .map(|v| v * s.slope + s.intercept)
+            .collect());
+    }
     // The decoder was seen to panic on malformed data: contain it.
     let decoded = contained(|| {
         obj.decode_pixel_data_frame(s.frame).map(|d| {
