@@ -13,7 +13,11 @@ fuzz_target!(|data: &[u8]| {
     let f = |i: usize| f32::from_le_bytes(data[i..i + 4].try_into().unwrap_or([0; 4])) as f64;
     let types = [ScalarType::U8, ScalarType::I8, ScalarType::U16, ScalarType::I16, ScalarType::U32, ScalarType::I32, ScalarType::F32, ScalarType::F64];
     let spec = RawSpec {
-        dims: [(u(0) % 70_000) as usize, (u(8) % 70_000) as usize, (u(16) % 70_000) as usize],
+        // Mostly small volumes the bytes can hold (so the readers run), sometimes absurd ones.
+        dims: [0, 8, 16].map(|i| {
+            let v = u(i);
+            if v & 0xF0 == 0 { (v % 70_000) as usize } else { (v % 24) as usize }
+        }),
         scalar: types[data[24] as usize % types.len()],
         endian: if data[25] & 1 == 0 { Endian::Little } else { Endian::Big },
         spacing: [f(26), f(30), 1.0],

@@ -1,10 +1,13 @@
 //! Any camera and thresholds over a small random volume: construction either refuses with an
-//! error or the reference renderer completes. Never panics.
+//! error or the reference renderer completes, and the cell-based renderer (any macro-cell
+//! size, trimming on or off) gives exactly its image. Never panics.
 #![no_main]
 
 use firsthit_core::{Camera, IsoSet, Volume, glam::DVec3};
 use firsthit_intersect::Fast;
-use firsthit_pipeline::{NoProgress, Reference, Renderer};
+use firsthit_octree::MinMaxOctree;
+use firsthit_pipeline::{CellBased, NoProgress, Reference, Renderer};
+use firsthit_raster::Hull;
 use firsthit_traversal::AmanatidesWoo;
 use libfuzzer_sys::fuzz_target;
 
@@ -55,4 +58,18 @@ fuzz_target!(|data: &[u8]| {
         assert!(hit.t >= 0.0 && !hit.t.is_nan(), "{hit:?}");
         assert!((hit.iso as usize) < iso.len());
     }
+    let tree = MinMaxOctree::build(&volume, 4 + u32::from(data[58] % 13)).expect("cells");
+    let cell = CellBased {
+        macro_cells: &tree,
+        raster: Hull,
+        walk: AmanatidesWoo,
+        intersector: Fast::default(),
+        trim: data[59] & 1 == 0,
+    }
+    .render(&volume, &iso, &camera, &NoProgress)
+    .expect("the reference rendered it");
+    assert!(
+        cell.hits == frame.hits,
+        "cell-based and reference images differ"
+    );
 });
