@@ -214,3 +214,82 @@ fn the_whole_image_property_rejects_planted_bugs() {
     let e = run(500, BackToFront, Hull).expect_err("back-to-front order passed");
     assert!(e.contains("pixel"), "{e}");
 }
+
+/// A fuzz input decoded as `fuzz/fuzz_targets/render.rs` decodes it: the scene, the camera,
+/// and the cell-based renderer's macro-cell size and trimming.
+fn fuzz_scene(data: &[u8]) -> Option<(firsthit_core::Volume<i16>, IsoSet, Camera, u32, bool)> {
+    use firsthit_core::{Volume, glam::DVec3};
+    let f = |i: usize| f32::from_le_bytes([data[i], data[i + 1], data[i + 2], data[i + 3]]) as f64;
+    let eye = DVec3::new(f(0), f(4), f(8));
+    let at = DVec3::new(f(12), f(16), f(20));
+    let up = DVec3::new(f(24), f(28), f(32));
+    let iso = [f(40) as f32, f(44) as f32];
+    let spacing = DVec3::new(f(48), 1.0, 1.0);
+    let dims = [
+        2 + data[52] as usize % 6,
+        2 + data[53] as usize % 6,
+        2 + data[54] as usize % 6,
+    ];
+    let (w, h) = (1 + data[55] as u32 % 8, 1 + data[56] as u32 % 8);
+    let camera = Camera::new(eye, at, up, f(36), w, h).ok()?;
+    let iso = IsoSet::new(&iso[..1 + data[57] as usize % 2]).ok()?;
+    let n = dims[0] * dims[1] * dims[2];
+    let samples: Vec<i16> = (0..n)
+        .map(|i| i16::from(data[(58 + i) % data.len()]) * 8 - 1000)
+        .collect();
+    let volume = Volume::with_spacing(dims, samples, spacing, DVec3::ZERO).ok()?;
+    Some((
+        volume,
+        iso,
+        camera,
+        4 + u32::from(data[58] % 13),
+        data[59] & 1 == 0,
+    ))
+}
+
+fn fuzz_case(name: &str) -> (Hits, Hits) {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/fuzz")
+        .join(name);
+    let data = std::fs::read(&path).unwrap();
+    let (volume, iso, camera, n, trim) = fuzz_scene(&data).expect("a scene");
+    let tree = MinMaxOctree::build(&volume, n).unwrap();
+    let reference = Reference::new(AmanatidesWoo, Fast::default())
+        .render(&volume, &iso, &camera, &NoProgress)
+        .unwrap();
+    let cell = CellBased {
+        macro_cells: &tree,
+        raster: Hull,
+        walk: AmanatidesWoo,
+        intersector: Fast::default(),
+        trim,
+    }
+    .render(&volume, &iso, &camera, &NoProgress)
+    .unwrap();
+    eprintln!(
+        "{name}: dims {:?} spacing {:?} iso {:?} eye {:?} fov {} {}x{} n {n} trim {trim}",
+        volume.dims(),
+        volume.spacing(),
+        iso.values(),
+        camera.eye(),
+        camera.fov_y_degrees(),
+        camera.width(),
+        camera.height()
+    );
+    (reference.hits, cell.hits)
+}
+
+/// Found by `fuzz/render` (a bug in the code): a field of view of 2e-38 degrees and a voxel
+/// spacing of 1e30 mm made pixels far narrower than f32 resolves a ray's direction (its tiny
+/// y and z components even fell below f32's range and counted as zero, so the ray hit the
+/// volume's face); the raster's fixed 0.1-pixel margin then left out the pixel whose f32 ray
+/// hit. The margin now covers the stray angle of f32 rays, however narrow the pixels.
+#[test]
+fn regression_fuzz_render_cell_differs_1() {
+    let (r, c) = fuzz_case("render-cell-differs-1.bin");
+    for y in 0..r.height() {
+        for x in 0..r.width() {
+            assert_eq!(r.get(x, y), c.get(x, y), "pixel ({x}, {y})");
+        }
+    }
+}

@@ -18,8 +18,14 @@ use firsthit_core::Camera;
 use firsthit_core::glam::{DMat3, DVec2, DVec3, Mat3, Vec3};
 
 /// How far outside the projected outline (in pixels) a pixel centre may lie and still be
-/// handed out: covers the rounding of f32 pixel rays against this f64 projection.
+/// handed out, at least: covers the rounding of f32 pixel rays against this f64 projection
+/// when a pixel spans far more angle than f32 resolves. [`Projection`] widens it for narrow
+/// pixels (a tiny field of view), so that the rounding never exceeds it.
 pub const MARGIN: f64 = 0.1;
+
+/// The angle (radians, relative) by which an f32 pixel ray may stray from the exact one: a
+/// few units in the last place of its components, times ten.
+const F32_RAY_ANGLE: f64 = 3e-6;
 
 /// Points this close to the eye plane (in mm along the view direction) are cut off, or closer
 /// if the box is nearer the eye than that (no point a pixel ray sees is lost).
@@ -45,6 +51,9 @@ pub struct Projection {
     /// The cosine of the widest angle between a pixel ray (margin included) and the view
     /// direction.
     cos_widest: f64,
+    /// The margin in pixels: [`MARGIN`], widened to cover f32 rays' stray angle where pixels
+    /// are narrow.
+    margin: f64,
 }
 
 impl Projection {
@@ -60,10 +69,21 @@ impl Projection {
         .sqrt();
         // Two pixels' worth past the image corner, for the margin.
         let (ca, cb) = camera.plane_offsets(-2.5, -2.5);
+        let cos_widest = 1.0 / (1.0 + ca * ca + cb * cb).sqrt();
+        // The narrowest pixel's angle (at the image corner), and how far f32 rays may stray:
+        // rounding, plus a component below f32's range taken as zero (the walk's parallel
+        // rule), relative to the smallest an index-space direction can be.
+        let pixel_angle = 2.0 * b / f64::from(camera.height()) * cos_widest * cos_widest;
+        let stretch_max =
+            (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared())
+                .sqrt();
+        let stray = F32_RAY_ANGLE + 3e-39 * stretch_max;
+        let margin = MARGIN + stray / pixel_angle;
         Projection {
             to_index,
             min_stretch: 1.0 / frobenius,
-            cos_widest: 1.0 / (1.0 + ca * ca + cb * cb).sqrt(),
+            cos_widest,
+            margin: if margin.is_finite() { margin } else { f64::MAX },
             eye: eye.as_dvec3(),
             to_world: m,
             forward: camera.forward(),
@@ -74,6 +94,12 @@ impl Projection {
             width: camera.width(),
             height: camera.height(),
         }
+    }
+
+    /// How far outside the projected outline (pixels) a pixel centre may lie and be handed
+    /// out: [`MARGIN`], or more where pixels are narrower than f32 rays resolve.
+    pub fn margin(&self) -> f64 {
+        self.margin
     }
 
     /// Image width and height in pixels.
@@ -136,7 +162,7 @@ impl Projection {
             let (mut x0, mut x1) = (0.0f64, w - 1.0);
             for &(c0, cx, cy) in &planes {
                 // c0 + cx x + cy y > -slack, the margin's worth of slack.
-                let slack = MARGIN * (cx.abs() + cy.abs());
+                let slack = self.margin * (cx.abs() + cy.abs());
                 let b = c0 + cy * f64::from(y) + slack;
                 if cx > 0.0 {
                     x0 = x0.max(((-b) / cx).ceil());
@@ -275,14 +301,15 @@ impl Raster for Hull {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
                 (a.min(p.y), b.max(p.y))
             });
-        let y0 = (ymin - MARGIN).ceil().max(0.0);
-        let y1 = (ymax + MARGIN).floor().min(f64::from(h) - 1.0);
+        let m = projection.margin;
+        let y0 = (ymin - m).ceil().max(0.0);
+        let y1 = (ymax + m).floor().min(f64::from(h) - 1.0);
         if y0 > y1 {
             return;
         }
         for y in y0 as u32..=y1 as u32 {
-            // The hull's x-extent over the band [y - MARGIN, y + MARGIN].
-            let (b0, b1) = (f64::from(y) - MARGIN, f64::from(y) + MARGIN);
+            // The hull's x-extent over the band [y - m, y + m].
+            let (b0, b1) = (f64::from(y) - m, f64::from(y) + m);
             let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
             let mut take = |x: f64| {
                 xmin = xmin.min(x);
@@ -302,8 +329,8 @@ impl Raster for Hull {
             if xmin > xmax {
                 continue;
             }
-            let x0 = (xmin - MARGIN).ceil().max(0.0);
-            let x1 = (xmax + MARGIN).floor().min(f64::from(w) - 1.0);
+            let x0 = (xmin - m).ceil().max(0.0);
+            let x1 = (xmax + m).floor().min(f64::from(w) - 1.0);
             if x0 <= x1 {
                 row(y, x0 as u32, x1 as u32);
             }
