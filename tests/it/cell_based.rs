@@ -293,3 +293,18 @@ fn regression_fuzz_render_cell_differs_1() {
         }
     }
 }
+
+/// Found by `fuzz/render` (a bug in the code): an eye 4e-16 voxel below the volume's face and
+/// a field of view of 7e-30 degrees: the near cut came so close to the eye that projected
+/// points reached 1e47 pixels, and the convex hull, computed among numbers that large, lost
+/// the part of the outline over the image. The box's faces are now clipped to the
+/// margin-widened view before projecting, so the hull works on numbers of the image's size.
+#[test]
+fn regression_fuzz_render_cell_differs_2() {
+    let (r, c) = fuzz_case("render-cell-differs-2.bin");
+    for y in 0..r.height() {
+        for x in 0..r.width() {
+            assert_eq!(r.get(x, y), c.get(x, y), "pixel ({x}, {y})");
+        }
+    }
+}

@@ -725,6 +725,7 @@ fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
         "dicom-oom-j2k-tile-origin.dcm",
         "dicom-oom-delimiter-in-item.dcm",
         "dicom-oom-short-binary-value.dcm",
+        "dicom-panic-meta-length-cut.dcm",
     ] {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("fixtures/fuzz")

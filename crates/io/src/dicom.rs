@@ -548,6 +548,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                 Some(end) if at >= end => break,
                 Some(_) => {}
                 None if (group, element) == (0x0002, 0x0000)
+                    && at + 12 <= b.len()
                     && &b[at + 4..at + 8] == b"UL\x04\x00" =>
                 {
                     let length = u32::from_le_bytes([b[at + 8], b[at + 9], b[at + 10], b[at + 11]]);

@@ -8,11 +8,12 @@
 //! whose centre ray meets the box is among them, with at most a margin (well under a pixel)
 //! more.
 //!
-//! [`Hull`] is the implementation: the part of the box in front of the eye (the box is cut by
-//! a plane just in front of the eye, so a box straddling the eye plane, or holding the eye,
-//! is handled like any other: one holding the eye projects to a region covering what it
-//! surrounds, the whole image if it surrounds the eye), its vertices projected, their convex
-//! hull, and for each row the hull's extent over the row's margin band.
+//! [`Hull`] is the implementation: the box's faces clipped to the part of space the
+//! margin-widened image sees, beyond a cut just in front of the eye (so a box straddling the
+//! eye plane is handled like any other, and the projected points stay of the image's size),
+//! projected, their convex hull, and for each row the hull's extent over the row's margin
+//! band. An eye on or inside the box gets the directions that enter it: half-planes of the
+//! image (the whole image from inside).
 
 use firsthit_core::Camera;
 use firsthit_core::glam::{DMat3, DVec2, DVec3, Mat3, Vec3};
@@ -112,6 +113,13 @@ impl Projection {
         (self.to_world * (p - self.eye)).dot(self.forward)
     }
 
+    /// Index-space point `p` in camera coordinates: (depth, right, up) in world mm from the
+    /// eye.
+    pub fn camera_coords(&self, p: DVec3) -> DVec3 {
+        let q = self.to_world * (p - self.eye);
+        DVec3::new(q.dot(self.forward), q.dot(self.right), q.dot(self.up))
+    }
+
     /// The continuous pixel coordinates of `p`, which must lie in front of the eye.
     pub fn to_pixel(&self, p: DVec3) -> DVec2 {
         let q = self.to_world * (p - self.eye);
@@ -202,20 +210,14 @@ fn corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
     })
 }
 
-/// The box's 12 edges as corner pairs.
-const EDGES: [(usize, usize); 12] = [
-    (0, 1),
-    (2, 3),
-    (4, 5),
-    (6, 7),
-    (0, 2),
-    (1, 3),
-    (4, 6),
-    (5, 7),
-    (0, 4),
-    (1, 5),
-    (2, 6),
-    (3, 7),
+/// The box's 6 faces as corner loops.
+const FACES: [[usize; 4]; 6] = [
+    [0, 2, 6, 4],
+    [1, 3, 7, 5],
+    [0, 1, 5, 4],
+    [2, 3, 7, 6],
+    [0, 1, 3, 2],
+    [4, 5, 7, 6],
 ];
 
 /// The convex hull of `points`, counter-clockwise (Andrew's monotone chain); collinear
@@ -267,33 +269,60 @@ impl Raster for Hull {
         // loses nothing.
         let gap = (lo - e).max(e - hi).max(DVec3::ZERO).length();
         let near = NEAR.min(0.5 * gap * projection.min_stretch * projection.cos_widest);
-        let c = corners(lo, hi);
-        let depth = c.map(|p| projection.depth(p));
-        let whole_image = |row: &mut dyn FnMut(u32, u32, u32)| {
+        // The box's faces clipped to the part of space the (margin-widened) image sees,
+        // beyond the near cut: the projected points stay within a margin of the image, so
+        // the hull below is computed on numbers of the image's size, however near the eye.
+        let c = corners(lo, hi).map(|p| projection.camera_coords(p));
+        let m = projection.margin;
+        let (w_f, h_f) = (f64::from(w), f64::from(h));
+        // Image-plane bounds of the widened window, as slopes a/z and b/z.
+        let a_of = |x: f64| (2.0 * (x + 0.5) / w_f - 1.0) * projection.tan_x;
+        let b_of = |y: f64| (1.0 - 2.0 * (y + 0.5) / h_f) * projection.tan_y;
+        let (a_lo, a_hi) = (a_of(-0.5 - 2.0 * m), a_of(w_f - 0.5 + 2.0 * m));
+        let (b_hi, b_lo) = (b_of(-0.5 - 2.0 * m), b_of(h_f - 0.5 + 2.0 * m));
+        // Each plane as a function that is >= 0 on the kept side, of (z, a, b).
+        let planes: [&dyn Fn(DVec3) -> f64; 5] = [
+            &|q| q.x - near,
+            &|q| q.y - a_lo * q.x,
+            &|q| a_hi * q.x - q.y,
+            &|q| q.z - b_lo * q.x,
+            &|q| b_hi * q.x - q.z,
+        ];
+        let mut pts: Vec<DVec2> = Vec::with_capacity(48);
+        for face in FACES {
+            let mut poly: Vec<DVec3> = face.iter().map(|&i| c[i]).collect();
+            for plane in &planes {
+                let mut out = Vec::with_capacity(poly.len() + 2);
+                for (i, &p) in poly.iter().enumerate() {
+                    let q = poly[(i + 1) % poly.len()];
+                    let (fp, fq) = (plane(p), plane(q));
+                    if fp >= 0.0 {
+                        out.push(p);
+                    }
+                    if (fp >= 0.0) != (fq >= 0.0) {
+                        out.push(p + (q - p) * (fp / (fp - fq)));
+                    }
+                }
+                poly = out;
+                if poly.is_empty() {
+                    break;
+                }
+            }
+            for q in poly {
+                pts.push(DVec2::new(
+                    (q.y / q.x / projection.tan_x + 1.0) * 0.5 * w_f - 0.5,
+                    (1.0 - q.z / q.x / projection.tan_y) * 0.5 * h_f - 0.5,
+                ));
+            }
+        }
+        if pts.is_empty() {
+            return; // nothing of the box where the image looks
+        }
+        if pts.iter().any(|p| !p.is_finite()) {
             for y in 0..h {
                 row(y, 0, w - 1);
             }
-        };
-        let mut pts: Vec<DVec2> = Vec::with_capacity(14);
-        for (p, &d) in c.iter().zip(&depth) {
-            if d >= near {
-                pts.push(projection.to_pixel(*p));
-            }
-        }
-        if pts.len() < 8 {
-            if pts.is_empty() && depth.iter().all(|&d| d < near) {
-                return; // wholly behind the eye plane
-            }
-            for &(a, b) in &EDGES {
-                let (da, db) = (depth[a], depth[b]);
-                if (da < near) != (db < near) {
-                    let t = (near - da) / (db - da);
-                    pts.push(projection.to_pixel(c[a] + (c[b] - c[a]) * t));
-                }
-            }
-        }
-        if pts.iter().any(|p| !p.is_finite()) {
-            return whole_image(row);
+            return;
         }
         let poly = hull(&mut pts);
         let (ymin, ymax) = poly
@@ -301,7 +330,6 @@ impl Raster for Hull {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
                 (a.min(p.y), b.max(p.y))
             });
-        let m = projection.margin;
         let y0 = (ymin - m).ceil().max(0.0);
         let y1 = (ymax + m).floor().min(f64::from(h) - 1.0);
         if y0 > y1 {
