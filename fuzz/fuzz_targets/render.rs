@@ -48,8 +48,12 @@ fuzz_target!(|data: &[u8]| {
         Reference::new(AmanatidesWoo, Fast::default()).render(&volume, &iso, &camera, &NoProgress);
     let frame = match frame {
         Ok(frame) => frame,
-        // A minute spacing can put a near eye absurdly far out in voxels: refused, fine.
-        Err(firsthit_pipeline::RenderError::EyeOutOfRange { .. }) => {
+        // A minute spacing can put a near eye absurdly far out in voxels, and an absurd one
+        // is refused outright: fine.
+        Err(
+            firsthit_pipeline::RenderError::EyeOutOfRange { .. }
+            | firsthit_pipeline::RenderError::Spacing { .. },
+        ) => {
             return;
         }
         Err(e) => panic!("a volume with cells failed to render: {e}"),

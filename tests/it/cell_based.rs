@@ -283,14 +283,36 @@ fn fuzz_case(name: &str) -> (Hits, Hits) {
 /// spacing of 1e30 mm made pixels far narrower than f32 resolves a ray's direction (its tiny
 /// y and z components even fell below f32's range and counted as zero, so the ray hit the
 /// volume's face); the raster's fixed 0.1-pixel margin then left out the pixel whose f32 ray
-/// hit. The margin now covers the stray angle of f32 rays, however narrow the pixels.
+/// hit. The margin now covers the stray angle of f32 rays, however narrow the pixels, and a
+/// spacing outside 1e-6..1e6 mm is refused (the third finding below).
 #[test]
 fn regression_fuzz_render_cell_differs_1() {
-    let (r, c) = fuzz_case("render-cell-differs-1.bin");
-    for y in 0..r.height() {
-        for x in 0..r.width() {
-            assert_eq!(r.get(x, y), c.get(x, y), "pixel ({x}, {y})");
-        }
+    assert_spacing_refused("render-cell-differs-1.bin");
+}
+
+/// Both renderers refuse a volume whose spacing lies outside `SPACING_RANGE`.
+fn assert_spacing_refused(name: &str) {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/fuzz")
+        .join(name);
+    let data = std::fs::read(&path).unwrap();
+    let (volume, iso, camera, n, trim) = fuzz_scene(&data).expect("a scene");
+    let tree = MinMaxOctree::build(&volume, n).unwrap();
+    let reference =
+        Reference::new(AmanatidesWoo, Fast::default()).render(&volume, &iso, &camera, &NoProgress);
+    let cell = CellBased {
+        macro_cells: &tree,
+        raster: Hull,
+        walk: AmanatidesWoo,
+        intersector: Fast::default(),
+        trim,
+    }
+    .render(&volume, &iso, &camera, &NoProgress);
+    for r in [reference.map(|_| ()), cell.map(|_| ())] {
+        assert!(
+            matches!(r, Err(firsthit_pipeline::RenderError::Spacing { .. })),
+            "{name}: {r:?}"
+        );
     }
 }
 
@@ -307,4 +329,13 @@ fn regression_fuzz_render_cell_differs_2() {
             assert_eq!(r.get(x, y), c.get(x, y), "pixel ({x}, {y})");
         }
     }
+}
+
+/// Found by `fuzz/render` (a limit, now refused): a voxel spacing of 1.2e30 mm along x and 1 mm
+/// along y and z. The index-space f32 rays and the world-space f64 projection then disagree
+/// (the box is 5e30 mm wide and 4 mm high); both renderers now refuse spacings outside
+/// 1e-6..1e6 mm with one error naming them.
+#[test]
+fn regression_fuzz_render_cell_differs_3() {
+    assert_spacing_refused("render-cell-differs-3.bin");
 }

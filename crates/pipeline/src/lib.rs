@@ -29,7 +29,7 @@ pub use choice::{Choice, IntersectionKind, RendererKind, prepare, render, render
 pub use frame::{Frame, FrameStats};
 pub use reference::Reference;
 pub use shade::{Palette, depth, shade};
-pub use view::{MAX_INDEX_COORDINATE, VoxelView, start_class};
+pub use view::{MAX_INDEX_COORDINATE, SPACING_RANGE, VoxelView, start_class};
 
 use firsthit_core::{Camera, IsoSet, Sample, Volume};
 pub use firsthit_core::{Hit, Image};
@@ -42,6 +42,12 @@ pub enum RenderError {
     NoCells {
         /// The volume's dimensions.
         dims: [usize; 3],
+    },
+    /// A voxel spacing is outside [`SPACING_RANGE`].
+    #[error("voxel spacing {spacing:?} mm: each must be 1e-6..1e6 mm to render")]
+    Spacing {
+        /// The spacing along each index axis.
+        spacing: [f64; 3],
     },
     /// The macro-cell edge is outside what the octree supports.
     #[error("macro-cell size {size}: must be 4..=16 cells")]

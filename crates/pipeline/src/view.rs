@@ -8,6 +8,11 @@ use firsthit_core::{
 /// hundredth of a voxel.
 pub const MAX_INDEX_COORDINATE: f64 = 1e5;
 
+/// The voxel spacings (mm) a frame accepts: beyond them a volume's index space and its world
+/// space differ by so many orders of magnitude that the f32 rays of the one and the f64
+/// projection of the other no longer agree.
+pub const SPACING_RANGE: std::ops::RangeInclusive<f64> = 1e-6..=1e6;
+
 /// A camera expressed in a volume's voxel index space, set up once per frame.
 ///
 /// Pixel rays have unit length in world space, so their parameter `t` is the distance from
@@ -30,6 +35,12 @@ impl VoxelView {
     /// The view of `camera` on `volume`, or an error when the eye lies so far out in index
     /// space (a far eye, a minute spacing) that single-precision rays would be meaningless.
     pub fn new<T: Sample>(volume: &Volume<T>, camera: &Camera) -> Result<Self, RenderError> {
+        let spacing = volume.spacing();
+        if !spacing.to_array().iter().all(|s| SPACING_RANGE.contains(s)) {
+            return Err(RenderError::Spacing {
+                spacing: spacing.to_array(),
+            });
+        }
         let w2v = volume.world_to_voxel();
         let m: DMat3 = w2v.matrix3;
         let eye = w2v.transform_point3(camera.eye());
