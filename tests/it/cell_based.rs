@@ -339,3 +339,18 @@ fn regression_fuzz_render_cell_differs_2() {
 fn regression_fuzz_render_cell_differs_3() {
     assert_spacing_refused("render-cell-differs-3.bin");
 }
+
+/// Found by `fuzz/render` (a bug in the code): an eye 5e-32 voxel outside the volume's face,
+/// with ordinary spacing (32 mm) and field of view (8 degrees): the cut in front of the eye
+/// came closer than the rounding of the box's other coordinates, and the clipped outline lost
+/// a pixel whose ray hits the face right away. An eye within a hair of a box now gets the
+/// directions moving towards it across the faces it lies on or beyond.
+#[test]
+fn regression_fuzz_render_cell_differs_4() {
+    let (r, c) = fuzz_case("render-cell-differs-4.bin");
+    for y in 0..r.height() {
+        for x in 0..r.width() {
+            assert_eq!(r.get(x, y), c.get(x, y), "pixel ({x}, {y})");
+        }
+    }
+}

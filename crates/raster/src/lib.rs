@@ -135,9 +135,9 @@ impl Projection {
 
 impl Projection {
     /// The pixels whose ray enters the box `[lo, hi]` straight from the eye `e`, which lies
-    /// in the closed box: every pixel if `e` is inside; if on a face (edge, corner), those
-    /// whose index-space direction points into the box across each face `e` lies on. Each
-    /// such condition is a half-plane of the image; each is widened by the margin.
+    /// in the closed box or a hair beyond it: every pixel if `e` is inside; otherwise those
+    /// whose index-space direction points into the box across each face `e` lies on or beyond.
+    /// Each such condition is a half-plane of the image; each is widened by the margin.
     fn scan_tangent_cone(
         &self,
         e: DVec3,
@@ -151,9 +151,9 @@ impl Projection {
         let (by1, by0) = (-2.0 * self.tan_y / h, (1.0 - 1.0 / h) * self.tan_y);
         let mut planes: Vec<(f64, f64, f64)> = Vec::with_capacity(3);
         for k in 0..3 {
-            let sign = if e[k] == lo[k] {
+            let sign = if e[k] <= lo[k] {
                 1.0
-            } else if e[k] == hi[k] {
+            } else if e[k] >= hi[k] {
                 -1.0
             } else {
                 continue;
@@ -260,15 +260,19 @@ impl Raster for Hull {
         let (w, h) = projection.size();
         let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
         let e = projection.eye;
-        if e.cmpge(lo).all() && e.cmple(hi).all() {
+        // An eye on the box, or so near it that a cut in front of it would be lost in the
+        // rounding of the box's own coordinates: the directions that move towards the box
+        // along every axis the eye lies beyond (a superset of those that meet it).
+        let touch = 1e-6 * (1.0 + e.abs().max_element());
+        let gap = (lo - e).max(e - hi).max(DVec3::ZERO);
+        if gap.max_element() <= touch {
             return projection.scan_tangent_cone(e, lo, hi, row);
         }
         // The eye is outside, `gap` (index units) away: every point of the box a pixel ray can
         // see lies at least `gap * sigma * cos(widest angle)` mm in front of the eye plane
         // (sigma bounds how much the affine shrinks a length), so cutting at half of that
         // loses nothing.
-        let gap = (lo - e).max(e - hi).max(DVec3::ZERO).length();
-        let near = NEAR.min(0.5 * gap * projection.min_stretch * projection.cos_widest);
+        let near = NEAR.min(0.5 * gap.length() * projection.min_stretch * projection.cos_widest);
         // The box's faces clipped to the part of space the (margin-widened) image sees,
         // beyond the near cut: the projected points stay within a margin of the image, so
         // the hull below is computed on numbers of the image's size, however near the eye.
