@@ -247,25 +247,16 @@ fn fuzz_scene(data: &[u8]) -> Option<(firsthit_core::Volume<i16>, IsoSet, Camera
     ))
 }
 
-fn fuzz_case(name: &str) -> (Hits, Hits) {
+/// Both renderers' frames (reference, cell-based) for the fuzz input `name`, as
+/// `fuzz/fuzz_targets/render.rs` renders it.
+fn fuzz_frames(
+    name: &str,
+) -> [Result<firsthit_pipeline::Frame, firsthit_pipeline::RenderError>; 2] {
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("fixtures/fuzz")
         .join(name);
     let data = std::fs::read(&path).unwrap();
     let (volume, iso, camera, n, trim) = fuzz_scene(&data).expect("a scene");
-    let tree = MinMaxOctree::build(&volume, n).unwrap();
-    let reference = Reference::new(AmanatidesWoo, Fast::default())
-        .render(&volume, &iso, &camera, &NoProgress)
-        .unwrap();
-    let cell = CellBased {
-        macro_cells: &tree,
-        raster: Hull,
-        walk: AmanatidesWoo,
-        intersector: Fast::default(),
-        trim,
-    }
-    .render(&volume, &iso, &camera, &NoProgress)
-    .unwrap();
     eprintln!(
         "{name}: dims {:?} spacing {:?} iso {:?} eye {:?} fov {} {}x{} n {n} trim {trim}",
         volume.dims(),
@@ -276,7 +267,35 @@ fn fuzz_case(name: &str) -> (Hits, Hits) {
         camera.width(),
         camera.height()
     );
-    (reference.hits, cell.hits)
+    let tree = MinMaxOctree::build(&volume, n).unwrap();
+    let reference =
+        Reference::new(AmanatidesWoo, Fast::default()).render(&volume, &iso, &camera, &NoProgress);
+    let cell = CellBased {
+        macro_cells: &tree,
+        raster: Hull,
+        walk: AmanatidesWoo,
+        intersector: Fast::default(),
+        trim,
+    }
+    .render(&volume, &iso, &camera, &NoProgress);
+    [reference, cell]
+}
+
+/// Both renderers give the same image for the fuzz input `name`.
+fn assert_same_image(name: &str) {
+    let [reference, cell] = fuzz_frames(name).map(|f| f.unwrap_or_else(|e| panic!("{e}")));
+    compare(&reference.hits, &cell.hits).unwrap_or_else(|e| panic!("{name}: {e}"));
+}
+
+/// Both renderers refuse the fuzz input `name`: its spacing lies outside `SPACING_RANGE`.
+fn assert_spacing_refused(name: &str) {
+    for r in fuzz_frames(name) {
+        assert!(
+            matches!(r, Err(firsthit_pipeline::RenderError::Spacing { .. })),
+            "{name}: {:?}",
+            r.map(|_| ())
+        );
+    }
 }
 
 /// Found by `fuzz/render` (a bug in the code): a field of view of 2e-38 degrees and a voxel
@@ -290,32 +309,6 @@ fn regression_fuzz_render_cell_differs_1() {
     assert_spacing_refused("render-cell-differs-1.bin");
 }
 
-/// Both renderers refuse a volume whose spacing lies outside `SPACING_RANGE`.
-fn assert_spacing_refused(name: &str) {
-    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/fuzz")
-        .join(name);
-    let data = std::fs::read(&path).unwrap();
-    let (volume, iso, camera, n, trim) = fuzz_scene(&data).expect("a scene");
-    let tree = MinMaxOctree::build(&volume, n).unwrap();
-    let reference =
-        Reference::new(AmanatidesWoo, Fast::default()).render(&volume, &iso, &camera, &NoProgress);
-    let cell = CellBased {
-        macro_cells: &tree,
-        raster: Hull,
-        walk: AmanatidesWoo,
-        intersector: Fast::default(),
-        trim,
-    }
-    .render(&volume, &iso, &camera, &NoProgress);
-    for r in [reference.map(|_| ()), cell.map(|_| ())] {
-        assert!(
-            matches!(r, Err(firsthit_pipeline::RenderError::Spacing { .. })),
-            "{name}: {r:?}"
-        );
-    }
-}
-
 /// Found by `fuzz/render` (a bug in the code): an eye 4e-16 voxel below the volume's face and
 /// a field of view of 7e-30 degrees: the near cut came so close to the eye that projected
 /// points reached 1e47 pixels, and the convex hull, computed among numbers that large, lost
@@ -323,12 +316,7 @@ fn assert_spacing_refused(name: &str) {
 /// margin-widened view before projecting, so the hull works on numbers of the image's size.
 #[test]
 fn regression_fuzz_render_cell_differs_2() {
-    let (r, c) = fuzz_case("render-cell-differs-2.bin");
-    for y in 0..r.height() {
-        for x in 0..r.width() {
-            assert_eq!(r.get(x, y), c.get(x, y), "pixel ({x}, {y})");
-        }
-    }
+    assert_same_image("render-cell-differs-2.bin");
 }
 
 /// Found by `fuzz/render` (a limit, now refused): a voxel spacing of 1.2e30 mm along x and 1 mm
@@ -347,10 +335,5 @@ fn regression_fuzz_render_cell_differs_3() {
 /// directions moving towards it across the faces it lies on or beyond.
 #[test]
 fn regression_fuzz_render_cell_differs_4() {
-    let (r, c) = fuzz_case("render-cell-differs-4.bin");
-    for y in 0..r.height() {
-        for x in 0..r.width() {
-            assert_eq!(r.get(x, y), c.get(x, y), "pixel ({x}, {y})");
-        }
-    }
+    assert_same_image("render-cell-differs-4.bin");
 }

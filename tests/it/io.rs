@@ -187,71 +187,27 @@ fn raw_volumes_load_with_offset_endianness_spacing_and_origin() {
 fn raw_every_type_and_byte_order_reads_the_same_values() {
     // (type, bytes of value i in (little, big) order, the value the volume holds)
     type Case = (ScalarType, fn(i64) -> (Vec<u8>, Vec<u8>), fn(i64) -> f32);
+    macro_rules! case {
+        ($scalar:ident, $t:ty, $value:expr) => {
+            (
+                ScalarType::$scalar,
+                |i| {
+                    let v = $value(i) as $t;
+                    (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
+                },
+                |i| ($value(i) as $t) as f32,
+            )
+        };
+    }
     let cases: [Case; 8] = [
-        (
-            ScalarType::I8,
-            |i| {
-                let v = (i % 200 - 100) as i8;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| (i % 200 - 100) as f32,
-        ),
-        (
-            ScalarType::U8,
-            |i| {
-                let v = (i % 256) as u8;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| (i % 256) as f32,
-        ),
-        (
-            ScalarType::I16,
-            |i| {
-                let v = (i % 60000 - 30000) as i16;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| (i % 60000 - 30000) as f32,
-        ),
-        (
-            ScalarType::U16,
-            |i| {
-                let v = (i % 65536) as u16;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| (i % 65536) as f32,
-        ),
-        (
-            ScalarType::I32,
-            |i| {
-                let v = (i * 7 - 50000) as i32;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| (i * 7 - 50000) as f32,
-        ),
-        (
-            ScalarType::U32,
-            |i| {
-                let v = (i * 13) as u32;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| (i * 13) as f32,
-        ),
-        (
-            ScalarType::F32,
-            |i| {
-                let v = i as f32 * 0.25 - 7.5;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| i as f32 * 0.25 - 7.5,
-        ),
-        (
-            ScalarType::F64,
-            |i| {
-                let v = i as f64 * 0.5 - 3.0;
-                (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec())
-            },
-            |i| (i as f64 * 0.5 - 3.0) as f32,
-        ),
+        case!(I8, i8, |i: i64| i % 200 - 100),
+        case!(U8, u8, |i: i64| i % 256),
+        case!(I16, i16, |i: i64| i % 60000 - 30000),
+        case!(U16, u16, |i: i64| i % 65536),
+        case!(I32, i32, |i: i64| i * 7 - 50000),
+        case!(U32, u32, |i: i64| i * 13),
+        case!(F32, f32, |i: i64| i as f64 * 0.25 - 7.5),
+        case!(F64, f64, |i: i64| i as f64 * 0.5 - 3.0),
     ];
     for (scalar, bytes_of, value_of) in cases {
         for (endian, big) in [(Endian::Little, false), (Endian::Big, true)] {

@@ -42,6 +42,30 @@ fn the_pyradiomics_chest_ct_loads_with_its_geometry_and_hounsfield_units() {
     assert_eq!(loaded.info.format, "NRRD (gzip)");
 }
 
+/// Runs the case writer `tests/oracle/SCRIPT` into a fresh folder named after `tag`; returns
+/// the folder and the file names the script printed, one per line.
+fn write_cases(script: &str, tag: &str) -> (PathBuf, Vec<String>) {
+    let dir = std::env::temp_dir().join(format!("firsthit-{tag}-{}", std::process::id()));
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("oracle")
+        .join(script);
+    let out = std::process::Command::new("python3")
+        .arg(&path)
+        .arg(&dir)
+        .output()
+        .unwrap_or_else(|e| panic!("python3: {e}"));
+    assert!(
+        out.status.success(),
+        "{script} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let names = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect();
+    (dir, names)
+}
+
 /// Runs `tests/oracle/SCRIPT ARGS.. OUT_PREFIX` and returns what it wrote: the JSON
 /// description and the values (little-endian f64). Tests run in parallel, so every call
 /// gets its own output files.
@@ -165,22 +189,7 @@ fn check_against_nibabel(path: &std::path::Path, frame: usize) -> String {
 #[test]
 fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
     // qform and pixdim affines, big-endian, pairs, every scalar type, scaling, NIfTI-2, 4-D.
-    let dir = std::env::temp_dir().join(format!("firsthit-nifti-cases-{}", std::process::id()));
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("oracle/nifti_cases.py");
-    let out = std::process::Command::new("python3")
-        .arg(&script)
-        .arg(&dir)
-        .output()
-        .unwrap_or_else(|e| panic!("python3: {e}"));
-    assert!(
-        out.status.success(),
-        "nifti_cases.py failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let names: Vec<String> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(str::to_string)
-        .collect();
+    let (dir, names) = write_cases("nifti_cases.py", "nifti-cases");
     assert!(names.len() >= 19, "{names:?}");
     let mut sources = std::collections::BTreeSet::new();
     for name in &names {
@@ -244,18 +253,7 @@ fn converted_files_read_back_by_nibabel_equal_what_was_loaded() {
         check_round_trip(&data(rel), frame);
     }
     // Rotated, left-handed, scaled and pixdim-only grids, written by nibabel.
-    let dir = std::env::temp_dir().join(format!("firsthit-convert-cases-{}", std::process::id()));
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("oracle/nifti_cases.py");
-    let out = std::process::Command::new("python3")
-        .arg(&script)
-        .arg(&dir)
-        .output()
-        .unwrap_or_else(|e| panic!("python3: {e}"));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (dir, _) = write_cases("nifti_cases.py", "convert-cases");
     for name in [
         "qform-only.nii",
         "qform-qfac-negative.nii",
@@ -430,10 +428,21 @@ fn walk(dir: &std::path::Path) -> Vec<PathBuf> {
     out
 }
 
-/// A single DICOM file as pydicom reads it (tests/oracle/pydicom_file.py).
-fn pydicom_file(path: &std::path::Path) -> ([usize; 3], Vec<f64>) {
-    let (json, values) = run_oracle("pydicom_file.py", &[path.as_os_str()]);
-    (json_dims(&json), values)
+/// `loaded` (from `path`) against pydicom's reading of the file (tests/oracle/pydicom_file.py):
+/// the dims must agree; returns each voxel's absolute difference and the largest rescale slope
+/// (one stored unit). Where the volume keeps f32 (a fractional rescale), pydicom's f64 value
+/// rounded to f32 is what an exact decode gives, so that is what is compared.
+fn pydicom_differences(path: &std::path::Path, loaded: &firsthit_io::Loaded) -> (Vec<f64>, f64) {
+    let (json, want) = run_oracle("pydicom_file.py", &[path.as_os_str()]);
+    assert_eq!(loaded.volume.dims(), json_dims(&json), "{}", path.display());
+    let f32_storage = loaded.volume.sample_type() == SampleType::F32;
+    let quantise = |w: f64| if f32_storage { f64::from(w as f32) } else { w };
+    let diffs = values_f64(&loaded.volume)
+        .iter()
+        .zip(&want)
+        .map(|(g, w)| (g - quantise(*w)).abs())
+        .collect();
+    (diffs, json["slope"].as_f64().unwrap())
 }
 
 #[test]
@@ -460,20 +469,12 @@ fn uncompressed_rle_and_deflated_dicom_files_match_pydicom_voxel_for_voxel() {
     for rel in files {
         let path = data(rel);
         let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
-        let (dims, want) = pydicom_file(&path);
-        assert_eq!(loaded.volume.dims(), dims, "{rel}");
-        let got = values_f64(&loaded.volume);
-        let worst = got
-            .iter()
-            .zip(&want)
-            .map(|(g, w)| (g - w).abs())
-            .fold(0.0, f64::max);
-        assert!(
-            worst == 0.0 || (loaded.volume.sample_type() == SampleType::F32 && worst < 1e-3),
-            "{rel}: differs from pydicom by {worst}"
-        );
+        let (diffs, _) = pydicom_differences(&path, &loaded);
+        let worst = diffs.iter().copied().fold(0.0, f64::max);
+        assert_eq!(worst, 0.0, "{rel}: differs from pydicom by {worst}");
         eprintln!(
-            "{rel}: {dims:?} {} matches pydicom",
+            "{rel}: {:?} {} matches pydicom",
+            loaded.volume.dims(),
             loaded.volume.sample_type().name()
         );
     }
@@ -514,19 +515,8 @@ fn jpeg_family_dicom_files_match_pydicom() {
     {
         let path = data(rel);
         let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
-        let (json, want) = run_oracle("pydicom_file.py", &[path.as_os_str()]);
-        let (dims, slope) = (json_dims(&json), json["slope"].as_f64().unwrap());
-        assert_eq!(loaded.volume.dims(), dims, "{rel}");
-        let got = values_f64(&loaded.volume);
-        // Values with a fractional rescale are stored as f32: pydicom's f64 value rounded
-        // to f32 is what an exact decode gives.
-        let f32_storage = loaded.volume.sample_type() == SampleType::F32;
-        let quantise = |w: f64| if f32_storage { f64::from(w as f32) } else { w };
-        let diffs: Vec<f64> = got
-            .iter()
-            .zip(&want)
-            .map(|(g, w)| (g - quantise(*w)).abs())
-            .collect();
+        let (diffs, slope) = pydicom_differences(&path, &loaded);
+        let dims = loaded.volume.dims();
         let worst = diffs.iter().copied().fold(0.0, f64::max);
         let differing = diffs.iter().filter(|&&d| d > 0.0).count();
         eprintln!(
@@ -587,17 +577,8 @@ fn every_loaded_dicom_file_matches_pydicom() {
                 format!("1.2.840.10008.1.2{tail}")
             })
             .unwrap_or_default();
-        let (json, want) = run_oracle("pydicom_file.py", &[path.as_os_str()]);
-        let (dims, slope) = (json_dims(&json), json["slope"].as_f64().unwrap());
-        assert_eq!(loaded.volume.dims(), dims, "{name}");
-        let f32_storage = loaded.volume.sample_type() == SampleType::F32;
-        let quantise = |w: f64| if f32_storage { f64::from(w as f32) } else { w };
-        let got = values_f64(&loaded.volume);
-        let diffs: Vec<f64> = got
-            .iter()
-            .zip(&want)
-            .map(|(g, w)| (g - quantise(*w)).abs())
-            .collect();
+        let (diffs, slope) = pydicom_differences(path, &loaded);
+        let dims = loaded.volume.dims();
         let worst = diffs.iter().copied().fold(0.0, f64::max);
         let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
         let lossy = LOSSY.iter().any(|t| ts == *t);
@@ -630,37 +611,13 @@ fn every_loaded_dicom_file_matches_pydicom() {
 /// different, so that any byte-order slip shows. Read back by pydicom as the oracle.
 #[test]
 fn byte_orders_and_pixel_data_vrs_match_pydicom() {
-    let dir = std::env::temp_dir().join(format!("firsthit-endian-cases-{}", std::process::id()));
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("oracle/endian_cases.py");
-    let out = std::process::Command::new("python3")
-        .arg(&script)
-        .arg(&dir)
-        .output()
-        .unwrap_or_else(|e| panic!("python3: {e}"));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let names: Vec<String> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(str::to_string)
-        .collect();
+    let (dir, names) = write_cases("endian_cases.py", "endian-cases");
     assert_eq!(names.len(), 22, "{names:?}");
     for name in &names {
         let path = dir.join(name);
         let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
-        let (dims, want) = pydicom_file(&path);
-        assert_eq!(loaded.volume.dims(), dims, "{name}");
-        let f32_storage = loaded.volume.sample_type() == SampleType::F32;
-        let got = values_f64(&loaded.volume);
-        let wrong = got.iter().zip(&want).position(|(g, w)| {
-            *g != if f32_storage {
-                f64::from(*w as f32)
-            } else {
-                *w
-            }
-        });
+        let (diffs, _) = pydicom_differences(&path, &loaded);
+        let wrong = diffs.iter().position(|&d| d != 0.0);
         assert_eq!(wrong, None, "{name}: first sample differing from pydicom");
     }
 }

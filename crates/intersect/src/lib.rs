@@ -54,6 +54,16 @@ pub struct Crossing {
     pub iso: u8,
 }
 
+/// The crossing at `s = 0` when the entry value's class `entry` is not the ray's `class` (the
+/// convention every method shares: the segment is crossed where it starts).
+#[inline]
+fn crossed_at_entry(entry: Class, iso: &IsoSet, class: Class) -> Option<Crossing> {
+    (entry != class).then(|| Crossing {
+        s: 0.0,
+        iso: iso.boundary(class, entry) as u8,
+    })
+}
+
 /// The intersection stage's seam.
 pub trait Intersector {
     /// Where the interpolated value along `seg` first leaves class `class` of `iso`, if it
@@ -98,12 +108,8 @@ impl Intersector for Fast {
     #[inline]
     fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
         let v0 = seg.value(0.0);
-        let c0 = iso.class(v0);
-        if c0 != class {
-            return Some(Crossing {
-                s: 0.0,
-                iso: iso.boundary(class, c0) as u8,
-            });
+        if let Some(at_entry) = crossed_at_entry(iso.class(v0), iso, class) {
+            return Some(at_entry);
         }
         let v1 = seg.value(1.0);
         let c1 = iso.class(v1);
@@ -176,12 +182,8 @@ pub struct Trivial;
 impl Intersector for Trivial {
     #[inline]
     fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
-        let c0 = iso.class(seg.value(0.0));
-        if c0 != class {
-            return Some(Crossing {
-                s: 0.0,
-                iso: iso.boundary(class, c0) as u8,
-            });
+        if let Some(at_entry) = crossed_at_entry(iso.class(seg.value(0.0)), iso, class) {
+            return Some(at_entry);
         }
         let (above, below) = seg.corners.iter().fold((false, false), |(a, b), &v| {
             let c = iso.class(v);
@@ -290,12 +292,8 @@ fn extrema(c: &[f64; 4]) -> ([f64; 2], usize) {
 
 impl Intersector for Exact {
     fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
-        let c0 = iso.class(seg.value(0.0));
-        if c0 != class {
-            return Some(Crossing {
-                s: 0.0,
-                iso: iso.boundary(class, c0) as u8,
-            });
+        if let Some(at_entry) = crossed_at_entry(iso.class(seg.value(0.0)), iso, class) {
+            return Some(at_entry);
         }
         let t = iso.values();
         let upper = t.get(class as usize).map(|&v| f64::from(v));

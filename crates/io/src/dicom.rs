@@ -465,24 +465,9 @@ fn dictionary_vr(group: u16, element: u16) -> [u8; 2] {
         .by_tag(Tag(group, element))
         .map(|e| e.vr())
     {
-        Some(VirtualVr::Exact(vr)) => {
-            let s = vr.to_string();
-            let b = s.as_bytes();
-            if b.len() == 2 { [b[0], b[1]] } else { *b"UN" }
-        }
+        Some(VirtualVr::Exact(vr)) => vr.to_bytes(),
         _ => *b"UN",
     }
-}
-
-/// Whether the standard dictionary gives element (group, element) the VR SQ.
-fn implicit_is_sequence(group: u16, element: u16) -> bool {
-    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry, VirtualVr};
-    matches!(
-        dicom_dictionary_std::StandardDataDictionary
-            .by_tag(Tag(group, element))
-            .map(|e| e.vr()),
-        Some(VirtualVr::Exact(dicom_core::VR::SQ))
-    )
 }
 
 /// Checks an RLE Lossless fragment's header: 1 to 15 segments whose offsets start at 64,
@@ -609,13 +594,16 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         };
         let body = at + header;
         let remaining = b.len() - body;
-        // Implicit VR carries no VR: the dictionary says which elements are sequences, as it
-        // tells the reader (a sequence's items must be walked, not skipped).
-        let is_sequence = if explicit_vr {
-            &b[at + 4..at + 6] == b"SQ"
+        // Implicit VR carries no VR: the dictionary gives it, as it tells the reader (which
+        // elements are sequences, whose items must be walked, not skipped; which are binary).
+        let vr_bytes = if explicit_vr {
+            [b[at + 4], b[at + 5]]
+        } else if group == 0xFFFE {
+            *b"UN" // items and delimiters have no VR
         } else {
-            group != 0xFFFE && implicit_is_sequence(group, element)
+            dictionary_vr(group, element)
         };
+        let is_sequence = &vr_bytes == b"SQ";
         // Read as dicom-parser reads: where a sequence (or nested encapsulated pixel data)
         // is open, only item headers and delimiters; elsewhere elements, an item delimiter
         // closing the innermost item. dicom-parser reads an item header or a sequence
@@ -690,11 +678,6 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         // dicom-parser reads a binary value as whole numbers and skips nothing: a length that
         // is not a multiple of the number's size leaves the rest unread, and the reading
         // after it out of step with the walk.
-        let vr_bytes = if explicit_vr {
-            [b[at + 4], b[at + 5]]
-        } else {
-            dictionary_vr(group, element)
-        };
         if let Some(size) = binary_unit(vr_bytes) {
             if len % size != 0 && group != 0xFFFE {
                 return Err(Error::invalid(
@@ -1732,18 +1715,20 @@ mod tests {
 
     /// (values, type) by the fast path, then by the general one.
     fn both(slices: &[Slice]) -> [(Vec<f64>, ScalarType); 2] {
-        let (nx, ny) = (slices[0].columns, slices[0].rows);
-        let dims = [nx, ny, slices.len()];
-        let as_f64 = |v: &AnyVolume| -> Vec<f64> {
-            firsthit_core::with_volume!(v, v => v.samples().iter().map(|&s| f64::from(s)).collect())
-        };
-        let fast = match assemble_native(slices, nx * ny, &crate::Silent)
+        let n = slices[0].columns * slices[0].rows;
+        let fast = match assemble_native(slices, n, &crate::Silent)
             .expect("the fast path takes these slices")
             .expect("reads")
         {
             Samples::I16(v) => (v.iter().map(|&s| f64::from(s)).collect(), ScalarType::I16),
             Samples::U16(v) => (v.iter().map(|&s| f64::from(s)).collect(), ScalarType::U16),
         };
+        [fast, general_of(slices)]
+    }
+
+    /// (values, type) by the general path.
+    fn general_of(slices: &[Slice]) -> (Vec<f64>, ScalarType) {
+        let dims = [slices[0].columns, slices[0].rows, slices.len()];
         let (volume, stored) = general(
             slices,
             &[],
@@ -1754,7 +1739,9 @@ mod tests {
             &crate::Silent,
         )
         .expect("decodes");
-        [fast, (as_f64(&volume.expect("a volume")), stored)]
+        let v = volume.expect("a volume");
+        let values = firsthit_core::with_volume!(&v, v => v.samples().iter().map(|&s| f64::from(s)).collect());
+        (values, stored)
     }
 
     /// Replaces the 2-byte value of explicit-VR-little-endian US element (0028,`element`).
@@ -1818,7 +1805,7 @@ mod tests {
                 let what = format!("stored {stored} signed {signed} rescale {slope} {intercept}");
                 match assemble_native(&slices, 128 * 128, &crate::Silent) {
                     // Neither i16 nor u16 holds the values: the general path decides (f32).
-                    None => assert_eq!(general_type(&slices), ScalarType::F32, "{what}"),
+                    None => assert_eq!(general_of(&slices).1, ScalarType::F32, "{what}"),
                     Some(_) => {
                         let [fast, general] = both(&slices);
                         assert_eq!(fast.1, general.1, "{what}: type");
@@ -1829,21 +1816,5 @@ mod tests {
             }
         }
         assert!(cases >= 15, "{cases} cases took the fast path");
-    }
-
-    /// The type the general path keeps `slices` in.
-    fn general_type(slices: &[Slice]) -> ScalarType {
-        let dims = [slices[0].columns, slices[0].rows, slices.len()];
-        let (_, t) = general(
-            slices,
-            &[],
-            false,
-            dims,
-            DAffine3::IDENTITY,
-            &mut Vec::new(),
-            &crate::Silent,
-        )
-        .expect("decodes");
-        t
     }
 }

@@ -83,11 +83,6 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         camera: &Camera,
         progress: &dyn Progress,
     ) -> Result<Frame, RenderError> {
-        if !volume.has_cells() {
-            return Err(RenderError::NoCells {
-                dims: volume.dims(),
-            });
-        }
         let start = Instant::now();
         let view = VoxelView::new(volume, camera)?;
         let class = start_class(volume, iso, view.eye);

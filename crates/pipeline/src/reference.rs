@@ -141,11 +141,6 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
         camera: &Camera,
         progress: &dyn Progress,
     ) -> Result<Frame, RenderError> {
-        if !volume.has_cells() {
-            return Err(RenderError::NoCells {
-                dims: volume.dims(),
-            });
-        }
         let start = Instant::now();
         let view = VoxelView::new(volume, camera)?;
         let class = start_class(volume, iso, view.eye);

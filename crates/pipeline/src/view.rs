@@ -32,9 +32,15 @@ pub struct VoxelView {
 }
 
 impl VoxelView {
-    /// The view of `camera` on `volume`, or an error when the eye lies so far out in index
-    /// space (a far eye, a minute spacing) that single-precision rays would be meaningless.
+    /// The view of `camera` on `volume`, or an error when the volume has no cell, when its
+    /// spacing is absurd, or when the eye lies so far out in index space (a far eye, a minute
+    /// spacing) that single-precision rays would be meaningless. Every renderer starts here.
     pub fn new<T: Sample>(volume: &Volume<T>, camera: &Camera) -> Result<Self, RenderError> {
+        if !volume.has_cells() {
+            return Err(RenderError::NoCells {
+                dims: volume.dims(),
+            });
+        }
         let spacing = volume.spacing();
         if !spacing.to_array().iter().all(|s| SPACING_RANGE.contains(s)) {
             return Err(RenderError::Spacing {

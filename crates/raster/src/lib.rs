@@ -108,11 +108,6 @@ impl Projection {
         (self.width, self.height)
     }
 
-    /// The world-space distance of index-space point `p` in front of the eye plane.
-    pub fn depth(&self, p: DVec3) -> f64 {
-        (self.to_world * (p - self.eye)).dot(self.forward)
-    }
-
     /// Index-space point `p` in camera coordinates: (depth, right, up) in world mm from the
     /// eye.
     pub fn camera_coords(&self, p: DVec3) -> DVec3 {
@@ -120,15 +115,13 @@ impl Projection {
         DVec3::new(q.dot(self.forward), q.dot(self.right), q.dot(self.up))
     }
 
-    /// The continuous pixel coordinates of `p`, which must lie in front of the eye.
-    pub fn to_pixel(&self, p: DVec3) -> DVec2 {
-        let q = self.to_world * (p - self.eye);
-        let z = q.dot(self.forward);
-        let (a, b) = (q.dot(self.right) / z, q.dot(self.up) / z);
+    /// The continuous pixel coordinates of a point given in camera coordinates
+    /// ([`Projection::camera_coords`]), which must lie in front of the eye.
+    pub fn to_pixel(&self, c: DVec3) -> DVec2 {
         let (w, h) = (f64::from(self.width), f64::from(self.height));
         DVec2::new(
-            (a / self.tan_x + 1.0) * 0.5 * w - 0.5,
-            (1.0 - b / self.tan_y) * 0.5 * h - 0.5,
+            (c.y / c.x / self.tan_x + 1.0) * 0.5 * w - 0.5,
+            (1.0 - c.z / c.x / self.tan_y) * 0.5 * h - 0.5,
         )
     }
 }
@@ -312,12 +305,7 @@ impl Raster for Hull {
                     break;
                 }
             }
-            for q in poly {
-                pts.push(DVec2::new(
-                    (q.y / q.x / projection.tan_x + 1.0) * 0.5 * w_f - 0.5,
-                    (1.0 - q.z / q.x / projection.tan_y) * 0.5 * h_f - 0.5,
-                ));
-            }
+            pts.extend(poly.into_iter().map(|q| projection.to_pixel(q)));
         }
         if pts.is_empty() {
             return; // nothing of the box where the image looks
