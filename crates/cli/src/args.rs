@@ -4,7 +4,7 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use firsthit_core::{MAX_FOV_DEGREES, MAX_IMAGE_SIDE, MAX_PIXELS, glam::DVec3};
 use firsthit_io::{Endian, RawSpec, ScalarType};
-use firsthit_pipeline::{IntersectionKind, RendererKind};
+use firsthit_pipeline::{Est, IntersectionKind, Optimisations, RendererKind};
 use std::{path::PathBuf, process::ExitCode};
 
 /// Iso-surfaces of CT and MR volumes on the CPU, by first-hit ray casting.
@@ -247,6 +247,26 @@ pub struct RenderArgs {
     /// Cell-based renderer: project whole macro-cells, not their trimmed boundary-cell boxes.
     #[arg(long)]
     pub no_trim: bool,
+    /// Cell-based renderer: early scan-line termination. sound (the default: a local ray that
+    /// misses clear of the surface, outside the box's critical region, drops the pixels after
+    /// it up to the next critical one; the image is unchanged) or paper (the paper's
+    /// heuristic: representative normals and dangerous faces; can leave wrong pixels).
+    #[arg(long, value_name = "MODE", default_value = "sound", value_parser = parse_est)]
+    pub est: Est,
+    /// Cell-based renderer: no early scan-line termination (same as --est off).
+    #[arg(long)]
+    pub no_est: bool,
+    /// Cell-based renderer: no hole recovery after the frame (blank runs left by early
+    /// termination, bounded by hit pixels, re-cast through the whole volume).
+    #[arg(long)]
+    pub no_holes: bool,
+    /// Cell-based renderer: no screen regions (8x8-pixel squares skipped once full).
+    #[arg(long)]
+    pub no_screen_regions: bool,
+    /// Cell-based renderer: no early end (keep traversing the octree after every pixel is
+    /// hit).
+    #[arg(long)]
+    pub no_early_end: bool,
     /// Also write a heat map of the local rays cast per pixel (cell-based renderer; the
     /// paper's figure 8): black none, through blue, green and yellow to white at 8 or more.
     #[arg(long, value_name = "OUT.png")]
@@ -373,6 +393,22 @@ pub fn parse_color(s: &str) -> Result<[f32; 3], String> {
     let c = |shift: u32| ((n >> shift) & 0xFF) as f32 / 255.0;
     // Given as sRGB; shading works in linear light.
     Ok([c(16), c(8), c(0)].map(|v| v.powf(2.2)))
+}
+
+impl RenderArgs {
+    /// The cell-based renderer's optimisations these flags ask for.
+    pub fn optimisations(&self) -> Optimisations {
+        Optimisations {
+            est: if self.no_est { Est::Off } else { self.est },
+            holes: !self.no_holes,
+            screen_regions: !self.no_screen_regions,
+            early_end: !self.no_early_end,
+        }
+    }
+}
+
+fn parse_est(s: &str) -> Result<Est, String> {
+    s.parse()
 }
 
 fn parse_renderer(s: &str) -> Result<RendererKind, String> {

@@ -122,6 +122,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         intersection: args.intersection,
         macro_cell: args.macro_cell,
         trim: !args.no_trim,
+        opt: args.optimisations(),
     };
     if args.heatmap.is_some() && choice.renderer != RendererKind::Cell {
         return Err(usage(
@@ -186,6 +187,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "rays_seconds": s.rays_seconds,
             "macro_cells_visited": s.macro_cells_visited,
             "macro_cells_projected": s.macro_cells_projected,
+            "est": choice.opt.est.to_string(),
+            "holes": choice.opt.holes,
+            "screen_regions": choice.opt.screen_regions,
+            "early_end": choice.opt.early_end,
+            "est_boxes": s.est_boxes,
+            "est_dropped": s.est_dropped,
+            "pixels_verified": s.pixels_verified,
+            "holes_found": s.holes_found,
+            "holes_recovered": s.holes_recovered,
+            "est_seconds": s.est_seconds,
+            "holes_seconds": s.holes_seconds,
             "intersection": choice.intersection.to_string(),
             "iso": iso.values(),
             "volume": {

@@ -69,6 +69,31 @@ pub trait Intersector {
     /// Where the interpolated value along `seg` first leaves class `class` of `iso`, if it
     /// does. A segment whose entry already lies outside `class` is crossed at `s = 0`.
     fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing>;
+
+    /// Whether every crossing this method reports lies at a point of the segment where the
+    /// interpolant really is outside the class (true of [`Fast`], which crosses only where an
+    /// end's value is beyond, and [`Exact`]; not of [`Trivial`], which crosses anywhere in a
+    /// boundary cell). Early scan-line termination relies on it.
+    fn crosses_only_beyond(&self) -> bool {
+        false
+    }
+}
+
+/// The least and greatest value of the trilinear interpolant along `seg` (the cubic's values
+/// at the ends and at its extrema inside), in f64.
+pub fn segment_range(seg: &Segment) -> (f64, f64) {
+    let c = cubic(seg);
+    let (ext, n) = extrema(&c);
+    let (mut lo, mut hi) = {
+        let (a, b) = (eval(&c, 0.0), eval(&c, 1.0));
+        (a.min(b), a.max(b))
+    };
+    for &s in &ext[..n] {
+        let v = eval(&c, s);
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    (lo, hi)
 }
 
 /// The paper's fast intersection: linear interpolation between the values at the entry and
@@ -105,6 +130,9 @@ impl Default for Fast {
 }
 
 impl Intersector for Fast {
+    fn crosses_only_beyond(&self) -> bool {
+        true
+    }
     #[inline]
     fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
         let v0 = seg.value(0.0);
@@ -291,6 +319,9 @@ fn extrema(c: &[f64; 4]) -> ([f64; 2], usize) {
 }
 
 impl Intersector for Exact {
+    fn crosses_only_beyond(&self) -> bool {
+        true
+    }
     fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: Class) -> Option<Crossing> {
         if let Some(at_entry) = crossed_at_entry(iso.class(seg.value(0.0)), iso, class) {
             return Some(at_entry);
@@ -367,6 +398,29 @@ mod tests {
     fn ramp_x() -> [f32; 8] {
         // value = x
         [0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]
+    }
+
+    #[test]
+    fn segment_range_bounds_dense_samples_and_is_attained() {
+        // A saddle-ish cell and a diagonal segment: the cubic has interior extrema.
+        let corners = [3.0, -2.0, -1.5, 4.0, -2.5, 1.0, 5.0, -3.0];
+        let seg = Segment {
+            corners,
+            entry: Vec3::new(0.05, 0.9, 0.1),
+            exit: Vec3::new(0.95, 0.1, 0.8),
+        };
+        let (lo, hi) = segment_range(&seg);
+        let (mut dlo, mut dhi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..=10_000 {
+            let v = f64::from(seg.value(i as f32 / 10_000.0));
+            dlo = dlo.min(v);
+            dhi = dhi.max(v);
+        }
+        assert!(lo <= dlo + 1e-5 && hi >= dhi - 1e-5, "{lo} {hi} vs {dlo} {dhi}");
+        assert!(dlo - lo < 1e-3 && hi - dhi < 1e-3, "{lo} {hi} vs {dlo} {dhi}");
+        // An interior extremum, not just the ends.
+        let ends = [seg.value(0.0), seg.value(1.0)].map(f64::from);
+        assert!(hi > ends[0].max(ends[1]) + 0.01 || lo < ends[0].min(ends[1]) - 0.01);
     }
 
     #[test]

@@ -1,4 +1,5 @@
-use crate::reference::trace_cells;
+use crate::est::{self, Dir, Est};
+use crate::reference::{Clearance, Traced, trace_cells};
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
 use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Sample, Volume, glam::Vec3};
 use firsthit_intersect::Intersector;
@@ -31,7 +32,57 @@ pub struct CellBased<'o, O, R, W, I> {
     pub intersector: I,
     /// Whether to shrink each macro-cell to its boundary cells before projecting it.
     pub trim: bool,
+    /// Early scan-line termination, hole recovery, screen regions, early end.
+    pub opt: Optimisations,
 }
+
+/// Which of the paper's optimisations after trimming the cell-based renderer uses (sections
+/// 2.5.2 to 2.7). With [`Est::Sound`] (or off) the image is the same whatever is switched
+/// on; only the work changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Optimisations {
+    /// Early scan-line termination.
+    pub est: Est,
+    /// Hole recovery after the frame (section 2.5.3): blank runs of pixels dropped by early
+    /// termination, bounded by hit pixels that were not, and pixels whose local ray began
+    /// beyond the surface (met in the wrong direction), get a ray through the whole volume.
+    pub holes: bool,
+    /// Screen regions of [`SCREEN_REGION`]^2 pixels (section 2.6): a full one is skipped.
+    pub screen_regions: bool,
+    /// Early end (section 2.7): the frame stops once every pixel is hit.
+    pub early_end: bool,
+}
+
+impl Default for Optimisations {
+    fn default() -> Self {
+        Optimisations {
+            est: Est::Sound,
+            holes: true,
+            screen_regions: true,
+            early_end: true,
+        }
+    }
+}
+
+impl Optimisations {
+    /// Everything off: trimming (a separate switch) is all that is left of section 2.5.
+    pub const NONE: Optimisations = Optimisations {
+        est: Est::Off,
+        holes: false,
+        screen_regions: false,
+        early_end: false,
+    };
+}
+
+/// The edge of a screen region, in pixels.
+pub const SCREEN_REGION: u32 = 8;
+
+/// Per-pixel sequence flags (section 2.5.3): dropped by row / by column termination, and
+/// closed as erroneous (its local ray began beyond the surface).
+const ROW_DROPPED: u8 = 1;
+const COL_DROPPED: u8 = 2;
+const ERRONEOUS: u8 = 4;
+const QUEUED: u8 = 8;
 
 impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R, W, I> {
     /// The part of macro-cell `m` that holds its boundary cells (those with a corner outside
@@ -91,18 +142,67 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let all = CellBox::of_volume(volume.dims());
         let top = all.hi;
         let eye_outside = !volume.cell_box().contains(view.eye);
+        let opt = self.opt;
+        let est_mode = match opt.est {
+            Est::Sound if !self.intersector.crosses_only_beyond() => Est::Off,
+            m => m,
+        };
         let mut hits = Image::new(w, h, None::<Hit>);
         let mut rays = Image::new(w, h, 0u16);
+        let mut state = vec![0u8; (w * h) as usize];
+        let mut marks = vec![0u32; if est_mode == Est::Off { 0 } else { (w * h) as usize }];
+        let mut stamp = 0u32;
+        let regions_w = w.div_ceil(SCREEN_REGION);
+        let regions_h = h.div_ceil(SCREEN_REGION);
+        let capacity: Vec<u32> = (0..regions_w * regions_h)
+            .map(|r| {
+                let (rx, ry) = (r % regions_w, r / regions_w);
+                (w - rx * SCREEN_REGION).min(SCREEN_REGION)
+                    * (h - ry * SCREEN_REGION).min(SCREEN_REGION)
+            })
+            .collect();
+        let mut filled = vec![0u32; capacity.len()];
+        let region = |x: u32, y: u32| (y / SCREEN_REGION * regions_w + x / SCREEN_REGION) as usize;
         let mut open = u64::from(w) * u64::from(h);
         let mut stats = FrameStats::default();
-        let (mut raster_s, mut rays_s) = (0.0f64, 0.0f64);
+        let (mut raster_s, mut rays_s, mut est_s) = (0.0f64, 0.0f64, 0.0f64);
         let mut spans: Vec<(u32, u32, u32)> = Vec::new();
+        let mut lines: Vec<(u32, u32, u32)> = Vec::new();
+        let mut columns: Vec<(u32, u32)> = Vec::new();
         // A node can hold a first hit if its values span two classes, or (eye outside) if it
         // lies in another class than the rays start in and touches the border: a cap.
         let mut active = |r: Range, b: CellRange| {
             let (c0, c1) = (iso.class(r.min), iso.class(r.max));
             c0 != c1
                 || (eye_outside && c0 != class && (0..3).any(|a| b.lo[a] == 0 || b.hi[a] == top[a]))
+        };
+        // One local ray through `cells` for pixel (x, y).
+        let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| -> Traced {
+            let ray = view.pixel_ray(x, y);
+            // A crossing at a span's start is a cap only if the span is the first with a
+            // length of the ray's whole walk.
+            let mut volume_first: Option<f32> = None;
+            let mut volume_entry = |t: f32, _: bool| {
+                let first = *volume_first.get_or_insert_with(|| {
+                    self.walk
+                        .walk(ray, all)
+                        .find(|s| s.t_exit > s.t_enter)
+                        .map_or(f32::NAN, |s| s.t_enter)
+                });
+                t == first
+            };
+            trace_cells(
+                &self.walk,
+                &self.intersector,
+                volume,
+                iso,
+                &view,
+                class,
+                ray,
+                cells,
+                &mut volume_entry,
+                clearance,
+            )
         };
         let _ = self
             .macro_cells
@@ -119,56 +219,278 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                 self.raster.scan(&projection, lo, hi, &mut |y, x0, x1| {
                     spans.push((y, x0, x1))
                 });
-                let t1 = Instant::now();
-                let cells = CellBox::new(b.lo, b.hi);
+                // Is any covered pixel still open? (Skipping full screen regions.)
+                let closed = |x: u32, y: u32| {
+                    let i = (y * w + x) as usize;
+                    hits.pixels()[i].is_some() || state[i] & ERRONEOUS != 0
+                };
+                let mut open_here = 0u64;
                 for &(y, x0, x1) in &spans {
-                    for x in x0..=x1 {
-                        if hits.get(x, y).is_some() {
+                    let mut x = x0;
+                    while x <= x1 {
+                        if opt.screen_regions && filled[region(x, y)] == capacity[region(x, y)] {
+                            x = (x / SCREEN_REGION + 1) * SCREEN_REGION;
                             continue;
                         }
-                        let ray = view.pixel_ray(x, y);
-                        stats.rays += 1;
-                        let count = rays.get_mut(x, y);
-                        *count = count.saturating_add(1);
-                        // A crossing at a span's start is a cap only if the span is the first
-                        // with a length of the ray's whole walk.
-                        let mut volume_first: Option<f32> = None;
-                        let mut volume_entry = |t: f32, _: bool| {
-                            let first = *volume_first.get_or_insert_with(|| {
-                                self.walk
-                                    .walk(ray, all)
-                                    .find(|s| s.t_exit > s.t_enter)
-                                    .map_or(f32::NAN, |s| s.t_enter)
-                            });
-                            t == first
-                        };
-                        let (hit, steps) = trace_cells(
-                            &self.walk,
-                            &self.intersector,
-                            volume,
-                            iso,
-                            &view,
-                            class,
-                            ray,
-                            cells,
-                            &mut volume_entry,
-                        );
-                        stats.ray_steps += steps;
-                        if hit.is_some() {
-                            *hits.get_mut(x, y) = hit;
-                            stats.pixels_hit += 1;
-                            open -= 1;
+                        open_here += u64::from(!closed(x, y));
+                        x += 1;
+                    }
+                }
+                let t1 = Instant::now();
+                raster_s += (t1 - t0).as_secs_f64();
+                if open_here == 0 {
+                    return ControlFlow::Continue(());
+                }
+                // Finding the critical region costs about a local ray per cell of the box
+                // (and what it can save is a fraction of the box's rays): not worth it on
+                // boxes with fewer open pixels than cells.
+                let box_cells: u64 = (0..3).map(|a| u64::from(b.hi[a] - b.lo[a])).product();
+                let est_mode = if open_here < box_cells { Est::Off } else { est_mode };
+                // Early termination: the box's critical region, in its best direction.
+                let mut dir = Dir::Right;
+                let mut clearance = None;
+                let mut est_on = false;
+                if let Some(a) = est::analyse(
+                    est_mode,
+                    volume,
+                    iso,
+                    class,
+                    b,
+                    m.range,
+                    view.right,
+                    view.up,
+                    &projection,
+                ) {
+                    dir = a.best();
+                    let bounds = spans.iter().fold([u32::MAX, u32::MAX, 0, 0], |r, &(y, x0, x1)| {
+                        [r[0].min(x0), r[1].min(y), r[2].max(x1), r[3].max(y)]
+                    });
+                    let area = u64::from(bounds[2] - bounds[0] + 1) * u64::from(bounds[3] - bounds[1] + 1);
+                    stamp += 1;
+                    est_on = est::mark(&a, dir, &projection, bounds, w, &mut marks, stamp, 64 * area + 65536);
+                    clearance = a.clearance;
+                    stats.est_boxes += u64::from(est_on);
+                }
+                if !est_on {
+                    dir = Dir::Right;
+                }
+                let t2 = Instant::now();
+                est_s += (t2 - t1).as_secs_f64();
+                // The scan lines: rows as the raster gives them, or the columns of the
+                // (convex) covered set.
+                lines.clear();
+                if dir.rows() {
+                    lines.extend_from_slice(&spans);
+                } else {
+                    let x_lo = spans.iter().map(|s| s.1).min().unwrap_or(0);
+                    let x_hi = spans.iter().map(|s| s.2).max().unwrap_or(0);
+                    columns.clear();
+                    columns.resize((x_hi - x_lo + 1) as usize, (u32::MAX, 0));
+                    for &(y, x0, x1) in &spans {
+                        for c in &mut columns[(x0 - x_lo) as usize..=(x1 - x_lo) as usize] {
+                            *c = (c.0.min(y), c.1.max(y));
+                        }
+                    }
+                    for (i, &(y0, y1)) in columns.iter().enumerate() {
+                        if y0 <= y1 {
+                            lines.push((x_lo + i as u32, y0, y1));
                         }
                     }
                 }
-                raster_s += (t1 - t0).as_secs_f64();
-                rays_s += t1.elapsed().as_secs_f64();
-                if open == 0 {
+                let cells = CellBox::new(b.lo, b.hi);
+                let flag = if dir.rows() { ROW_DROPPED } else { COL_DROPPED };
+                let step: i64 = if dir.ascending() { 1 } else { -1 };
+                for &(fixed, first, last) in &lines {
+                    let at = |pos: i64| {
+                        if dir.rows() {
+                            (pos as u32, fixed)
+                        } else {
+                            (fixed, pos as u32)
+                        }
+                    };
+                    let (begin, end) = if dir.ascending() {
+                        (i64::from(first), i64::from(last))
+                    } else {
+                        (i64::from(last), i64::from(first))
+                    };
+                    let within = |pos: i64| if step > 0 { pos <= end } else { pos >= end };
+                    let mut pos = begin;
+                    let mut armed = false;
+                    let mut seen_hit = false;
+                    let mut dropped_last = false;
+                    while within(pos) {
+                        let (x, y) = at(pos);
+                        let i = (y * w + x) as usize;
+                        if opt.screen_regions {
+                            let r = region(x, y);
+                            if filled[r] == capacity[r] {
+                                // Skipped pixels are not looked at: a critical one may be
+                                // among them, so the scan must cast again after the jump.
+                                armed = false;
+                                dropped_last = false;
+                                let p = pos as u32;
+                                let edge = if step > 0 {
+                                    (p / SCREEN_REGION + 1) * SCREEN_REGION - 1
+                                } else {
+                                    p / SCREEN_REGION * SCREEN_REGION
+                                };
+                                pos = i64::from(edge) + step;
+                                continue;
+                            }
+                        }
+                        let marked = est_on && marks[i] == stamp;
+                        if marked {
+                            armed = false;
+                        }
+                        if hits.pixels()[i].is_some() || state[i] & ERRONEOUS != 0 {
+                            dropped_last = false;
+                            pos += step;
+                            continue;
+                        }
+                        if armed {
+                            state[i] |= flag;
+                            stats.est_dropped += 1;
+                            dropped_last = true;
+                            pos += step;
+                            continue;
+                        }
+                        dropped_last = false;
+                        let check = est_on && est_mode == Est::Sound && !marked;
+                        let traced = cast(x, y, cells, if check { clearance.as_ref() } else { None });
+                        state[i] &= !(ROW_DROPPED | COL_DROPPED);
+                        stats.rays += 1;
+                        stats.ray_steps += traced.steps;
+                        let count = rays.get_mut(x, y);
+                        *count = count.saturating_add(1);
+                        if let Some(hit) = traced.hit {
+                            seen_hit = true;
+                            open -= 1;
+                            filled[region(x, y)] += 1;
+                            if est_mode == Est::Paper && traced.entered_beyond {
+                                // Met the surface the wrong way round: a pixel dropped
+                                // earlier. Left blank and marked for recovery.
+                                state[i] |= ERRONEOUS;
+                            } else {
+                                *hits.get_mut(x, y) = Some(hit);
+                                stats.pixels_hit += 1;
+                            }
+                        } else if check && traced.clear {
+                            armed = true;
+                            stats.pixels_verified += 1;
+                        } else if est_on && est_mode == Est::Paper && seen_hit && !marked {
+                            // The paper: the rest of the line is dropped.
+                            let mut p = pos + step;
+                            while within(p) {
+                                let (x, y) = at(p);
+                                let j = (y * w + x) as usize;
+                                if hits.pixels()[j].is_none() && state[j] & ERRONEOUS == 0 {
+                                    state[j] |= flag;
+                                    stats.est_dropped += 1;
+                                }
+                                p += step;
+                            }
+                            dropped_last = true;
+                            break;
+                        }
+                        pos += step;
+                    }
+                    // The pixel after a dropped sequence bounds it.
+                    if dropped_last {
+                        let past = end + step;
+                        let (limit, _) = if dir.rows() { (w, h) } else { (h, w) };
+                        if past >= 0 && past < i64::from(limit) {
+                            let (x, y) = at(past);
+                            state[(y * w + x) as usize] &= !flag;
+                        }
+                    }
+                }
+                rays_s += t2.elapsed().as_secs_f64();
+                if opt.early_end && open == 0 {
                     ControlFlow::Break(())
                 } else {
                     ControlFlow::Continue(())
                 }
             });
+        // Hole recovery: blank runs of dropped pixels bounded by hit pixels not dropped, and
+        // pixels closed as erroneous, get a ray through the whole volume.
+        let t_holes = Instant::now();
+        if opt.holes {
+            let mut found: Vec<(u32, u32)> = Vec::new();
+            for y in 0..h {
+                for x in 0..w {
+                    let i = (y * w + x) as usize;
+                    if state[i] & ERRONEOUS != 0 {
+                        state[i] |= QUEUED;
+                        found.push((x, y));
+                    }
+                }
+            }
+            for (flag, n_lines, len) in [(ROW_DROPPED, h, w), (COL_DROPPED, w, h)] {
+                let idx = |line: u32, p: u32| {
+                    if flag == ROW_DROPPED {
+                        (line * w + p) as usize
+                    } else {
+                        (p * w + line) as usize
+                    }
+                };
+                for line in 0..n_lines {
+                    let mut p = 0u32;
+                    while p < len {
+                        let i = idx(line, p);
+                        if !(hits.pixels()[i].is_none() && state[i] & flag != 0) {
+                            p += 1;
+                            continue;
+                        }
+                        let a = p;
+                        while p < len && {
+                            let j = idx(line, p);
+                            hits.pixels()[j].is_none() && state[j] & flag != 0
+                        } {
+                            p += 1;
+                        }
+                        let bound = |q: u32| {
+                            let j = idx(line, q);
+                            hits.pixels()[j].is_some() && state[j] & flag == 0
+                        };
+                        if a > 0 && p < len && bound(a - 1) && bound(p) {
+                            for q in a..p {
+                                let j = idx(line, q);
+                                if state[j] & QUEUED == 0 {
+                                    state[j] |= QUEUED;
+                                    found.push(if flag == ROW_DROPPED { (q, line) } else { (line, q) });
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            stats.holes_found = found.len() as u64;
+            for (x, y) in found {
+                let ray = view.pixel_ray(x, y);
+                let traced = trace_cells(
+                    &self.walk,
+                    &self.intersector,
+                    volume,
+                    iso,
+                    &view,
+                    class,
+                    ray,
+                    all,
+                    &mut |_, first_here| first_here,
+                    None,
+                );
+                stats.rays += 1;
+                stats.ray_steps += traced.steps;
+                let count = rays.get_mut(x, y);
+                *count = count.saturating_add(1);
+                if let Some(hit) = traced.hit {
+                    *hits.get_mut(x, y) = Some(hit);
+                    stats.pixels_hit += 1;
+                    stats.holes_recovered += 1;
+                }
+            }
+        }
+        let holes_s = t_holes.elapsed().as_secs_f64();
         progress.rows_done(h);
         let seconds = start.elapsed().as_secs_f64();
         Ok(Frame {
@@ -178,7 +500,9 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                 seconds,
                 raster_seconds: raster_s,
                 rays_seconds: rays_s,
-                octree_seconds: (seconds - raster_s - rays_s).max(0.0),
+                est_seconds: est_s,
+                holes_seconds: holes_s,
+                octree_seconds: (seconds - raster_s - rays_s - est_s - holes_s).max(0.0),
                 ..stats
             },
         })

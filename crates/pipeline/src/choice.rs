@@ -1,6 +1,6 @@
 //! Renderers and stages by name: the one place a CLI flag becomes a monomorphised renderer.
 
-use crate::{CellBased, Frame, Progress, Reference, RenderError, Renderer};
+use crate::{CellBased, Frame, Optimisations, Progress, Reference, RenderError, Renderer};
 use firsthit_core::{AnyVolume, Camera, IsoSet, with_volume};
 use firsthit_intersect::Intersector;
 use firsthit_intersect::{Exact, Fast, Trivial};
@@ -98,6 +98,8 @@ pub struct Choice {
     pub macro_cell: u32,
     /// Whether the cell-based renderer trims macro-cells to their boundary cells.
     pub trim: bool,
+    /// The cell-based renderer's further optimisations.
+    pub opt: Optimisations,
 }
 
 impl Default for Choice {
@@ -107,6 +109,7 @@ impl Default for Choice {
             intersection: IntersectionKind::default(),
             macro_cell: DEFAULT_MACRO_CELL,
             trim: true,
+            opt: Optimisations::default(),
         }
     }
 }
@@ -187,6 +190,7 @@ fn run<I: Intersector + Sync + Copy>(
                 walk: AmanatidesWoo,
                 intersector,
                 trim: choice.trim,
+                opt: choice.opt,
             };
             with_volume!(volume, v => r.render(v, iso, camera, progress))
         }

@@ -22,6 +22,22 @@ pub struct FrameStats {
     pub raster_seconds: f64,
     /// Seconds spent casting rays (local rays for the cell-based renderer).
     pub rays_seconds: f64,
+    /// Cell-based rendering: boxes scanned with early termination (their critical region
+    /// marked).
+    pub est_boxes: u64,
+    /// Cell-based rendering: open pixels early termination dropped without a local ray.
+    pub est_dropped: u64,
+    /// Cell-based rendering: local rays that missed and were verified clear of the surfaces
+    /// (the sound rule's trigger for dropping what follows).
+    pub pixels_verified: u64,
+    /// Cell-based rendering: pixels hole recovery cast a whole ray for.
+    pub holes_found: u64,
+    /// Cell-based rendering: of those, pixels that then hit a surface.
+    pub holes_recovered: u64,
+    /// Seconds spent finding critical regions.
+    pub est_seconds: f64,
+    /// Seconds spent on hole recovery.
+    pub holes_seconds: f64,
 }
 
 impl FrameStats {
@@ -32,6 +48,11 @@ impl FrameStats {
         self.pixels_hit += other.pixels_hit;
         self.macro_cells_visited += other.macro_cells_visited;
         self.macro_cells_projected += other.macro_cells_projected;
+        self.est_boxes += other.est_boxes;
+        self.est_dropped += other.est_dropped;
+        self.pixels_verified += other.pixels_verified;
+        self.holes_found += other.holes_found;
+        self.holes_recovered += other.holes_recovered;
     }
 }
 

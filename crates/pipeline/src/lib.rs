@@ -19,12 +19,14 @@
 
 mod cell;
 mod choice;
+mod est;
 mod frame;
 mod reference;
 mod shade;
 mod view;
 
-pub use cell::CellBased;
+pub use cell::{CellBased, Optimisations, SCREEN_REGION};
+pub use est::Est;
 pub use choice::{Choice, IntersectionKind, RendererKind, prepare, render, render_prepared};
 pub use frame::{Frame, FrameStats};
 pub use reference::Reference;

@@ -1,6 +1,6 @@
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
 use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Ray, Sample, Volume, glam::Vec3};
-use firsthit_intersect::{Intersector, Segment};
+use firsthit_intersect::{Intersector, Segment, segment_range};
 use firsthit_traversal::{CellBox, Traversal};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -38,7 +38,7 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
         ray: Ray,
     ) -> (Option<Hit>, u64) {
         let all = CellBox::of_volume(volume.dims());
-        trace_cells(
+        let traced = trace_cells(
             &self.walk,
             &self.intersector,
             volume,
@@ -48,8 +48,34 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
             ray,
             all,
             &mut |_, first_here| first_here,
-        )
+            None,
+        );
+        (traced.hit, traced.steps)
     }
+}
+
+/// What [`trace_cells`] found.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Traced {
+    /// The first hit, if any.
+    pub hit: Option<Hit>,
+    /// Cells visited.
+    pub steps: u64,
+    /// The hit lies where the ray entered `cells`, its value there already beyond the class,
+    /// and it is not a cap: the ray met the surface before this box (or rounding put the
+    /// shared face's value beyond).
+    pub entered_beyond: bool,
+    /// With a [`Clearance`] asked for and no hit: every value of the interpolant along the
+    /// ray's path through `cells` lies strictly inside the clearance bounds.
+    pub clear: bool,
+}
+
+/// Value bounds a ray's path must keep strictly inside to be *clear* of the surfaces: the
+/// class' bounds, drawn in by a margin.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Clearance {
+    pub below: f64,
+    pub above: f64,
 }
 
 /// The first hit of `ray` among the cells of `cells` (all of the volume's, or a sub-box: the
@@ -57,8 +83,8 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
 /// walks macro-cells finds the hits this finds walking the volume). `volume_entry(t_enter,
 /// first_here)` says whether a span with positive length starting at `t_enter` (the first
 /// such span of this walk if `first_here`) is the first such span of the ray's walk through
-/// the whole volume: a crossing at its start is a cap. Returns the hit and the number of
-/// cells visited.
+/// the whole volume: a crossing at its start is a cap. With `clearance`, a ray without a hit
+/// also reports whether its path stayed clear.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
@@ -71,9 +97,11 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     ray: Ray,
     cells: CellBox,
     volume_entry: &mut dyn FnMut(f32, bool) -> bool,
-) -> (Option<Hit>, u64) {
+    clearance: Option<&Clearance>,
+) -> Traced {
     let mut steps = 0u64;
     let mut first = true;
+    let mut clear = clearance.is_some();
     for span in walk.walk(ray, cells) {
         steps += 1;
         // A zero-length span only touches its cell at an edge or a corner, a point the
@@ -88,7 +116,14 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
                 (lo.min(v), hi.max(v))
             });
-        if iso.range_in_class(lo, hi, class) {
+        let inside = iso.range_in_class(lo, hi, class);
+        // Near the surfaces (or NaN): a clear path must be checked along the segment.
+        let near = clear
+            && clearance.is_some_and(|c| {
+                !(f64::from(lo) > c.below && f64::from(hi) < c.above)
+                    || corners.iter().any(|v| v.is_nan())
+            });
+        if inside && !near {
             continue;
         }
         let base = Vec3::new(
@@ -102,7 +137,16 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             entry: local(span.t_enter),
             exit: local(span.t_exit),
         };
-        let Some(x) = intersector.first_crossing(&seg, iso, class) else {
+        let found = if inside {
+            None
+        } else {
+            intersector.first_crossing(&seg, iso, class)
+        };
+        let Some(x) = found else {
+            if let (true, Some(c)) = (near, clearance) {
+                let (vlo, vhi) = segment_range(&seg);
+                clear = vlo > c.below && vhi < c.above;
+            }
             continue;
         };
         let t = span.t_enter + x.s * (span.t_exit - span.t_enter);
@@ -121,16 +165,23 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             None => volume.gradient(base + seg.point(x.s)),
         };
         let normal = view.facing_normal(gradient, &ray);
-        return (
-            Some(Hit {
+        return Traced {
+            hit: Some(Hit {
                 t,
                 iso: x.iso,
                 normal,
             }),
             steps,
-        );
+            entered_beyond: x.s == 0.0 && first_here && cap_axis.is_none(),
+            clear: false,
+        };
     }
-    (None, steps)
+    Traced {
+        hit: None,
+        steps,
+        entered_beyond: false,
+        clear,
+    }
 }
 
 impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {

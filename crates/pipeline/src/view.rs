@@ -23,8 +23,8 @@ pub struct VoxelView {
     /// The eye in index space.
     pub eye: Vec3,
     forward: Vec3,
-    right: Vec3,
-    up: Vec3,
+    pub(crate) right: Vec3,
+    pub(crate) up: Vec3,
     /// Maps an index-space gradient to a world-space one (the inverse affine, transposed).
     pub gradient_to_world: Mat3,
     /// Maps an index-space direction to a world-space one (the affine's linear part).

@@ -103,6 +103,11 @@ impl Projection {
         self.margin
     }
 
+    /// The eye in index space.
+    pub fn eye(&self) -> DVec3 {
+        self.eye
+    }
+
     /// Image width and height in pixels.
     pub fn size(&self) -> (u32, u32) {
         (self.width, self.height)
