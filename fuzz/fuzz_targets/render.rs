@@ -6,7 +6,7 @@
 use firsthit_core::{Camera, IsoSet, Volume, glam::DVec3};
 use firsthit_intersect::Fast;
 use firsthit_octree::MinMaxOctree;
-use firsthit_pipeline::{CellBased, NoProgress, Reference, Renderer};
+use firsthit_pipeline::{CellBased, Est, NoProgress, Optimisations, Reference, Renderer};
 use firsthit_raster::Hull;
 use firsthit_traversal::AmanatidesWoo;
 use libfuzzer_sys::fuzz_target;
@@ -69,6 +69,13 @@ fuzz_target!(|data: &[u8]| {
         walk: AmanatidesWoo,
         intersector: Fast::default(),
         trim: data[59] & 1 == 0,
+        opt: Optimisations {
+                est: if data[59] & 2 == 0 { Est::Sound } else { Est::Off },
+                holes: data[59] & 4 == 0,
+                screen_regions: data[59] & 8 == 0,
+                early_end: data[59] & 16 == 0,
+                est_every_box: true,
+            },
     }
     .render(&volume, &iso, &camera, &NoProgress)
     .expect("the reference rendered it");

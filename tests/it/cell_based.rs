@@ -12,7 +12,7 @@ use crate::first_cell::{Scene, camera, in_world, scene};
 use firsthit_core::{Camera, Hit, Image, IsoSet, glam::Vec3};
 use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
 use firsthit_octree::{CellRange, MacroCell, MacroCells, MinMaxOctree, Range};
-use firsthit_pipeline::{CellBased, NoProgress, Reference, Renderer};
+use firsthit_pipeline::{CellBased, Est, NoProgress, Optimisations, Reference, Renderer};
 use firsthit_raster::{Hull, Projection, Raster};
 use firsthit_traversal::AmanatidesWoo;
 use proptest::prelude::*;
@@ -94,6 +94,7 @@ fn both<O: MacroCells, R: Raster + Copy, I: Intersector + Sync + Copy>(
         walk: AmanatidesWoo,
         intersector,
         trim: case.trim,
+        opt: Optimisations::NONE,
     }
     .render(v, &iso, &case.camera, &NoProgress)
     .map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -217,7 +218,16 @@ fn the_whole_image_property_rejects_planted_bugs() {
 
 /// A fuzz input decoded as `fuzz/fuzz_targets/render.rs` decodes it: the scene, the camera,
 /// and the cell-based renderer's macro-cell size and trimming.
-fn fuzz_scene(data: &[u8]) -> Option<(firsthit_core::Volume<i16>, IsoSet, Camera, u32, bool)> {
+fn fuzz_scene(
+    data: &[u8],
+) -> Option<(
+    firsthit_core::Volume<i16>,
+    IsoSet,
+    Camera,
+    u32,
+    bool,
+    Optimisations,
+)> {
     use firsthit_core::{Volume, glam::DVec3};
     let f = |i: usize| f32::from_le_bytes([data[i], data[i + 1], data[i + 2], data[i + 3]]) as f64;
     let eye = DVec3::new(f(0), f(4), f(8));
@@ -244,6 +254,17 @@ fn fuzz_scene(data: &[u8]) -> Option<(firsthit_core::Volume<i16>, IsoSet, Camera
         camera,
         4 + u32::from(data[58] % 13),
         data[59] & 1 == 0,
+        Optimisations {
+            est: if data[59] & 2 == 0 {
+                Est::Sound
+            } else {
+                Est::Off
+            },
+            holes: data[59] & 4 == 0,
+            screen_regions: data[59] & 8 == 0,
+            early_end: data[59] & 16 == 0,
+            est_every_box: true,
+        },
     ))
 }
 
@@ -256,7 +277,7 @@ fn fuzz_frames(
         .join("fixtures/fuzz")
         .join(name);
     let data = std::fs::read(&path).unwrap();
-    let (volume, iso, camera, n, trim) = fuzz_scene(&data).expect("a scene");
+    let (volume, iso, camera, n, trim, opt) = fuzz_scene(&data).expect("a scene");
     eprintln!(
         "{name}: dims {:?} spacing {:?} iso {:?} eye {:?} fov {} {}x{} n {n} trim {trim}",
         volume.dims(),
@@ -276,6 +297,7 @@ fn fuzz_frames(
         walk: AmanatidesWoo,
         intersector: Fast::default(),
         trim,
+        opt,
     }
     .render(&volume, &iso, &camera, &NoProgress);
     [reference, cell]

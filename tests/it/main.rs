@@ -7,6 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod cell_based;
+mod est;
 mod first_cell;
 
 /// The proptest configuration of the whole-image properties.

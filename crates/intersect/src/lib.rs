@@ -416,8 +416,14 @@ mod tests {
             dlo = dlo.min(v);
             dhi = dhi.max(v);
         }
-        assert!(lo <= dlo + 1e-5 && hi >= dhi - 1e-5, "{lo} {hi} vs {dlo} {dhi}");
-        assert!(dlo - lo < 1e-3 && hi - dhi < 1e-3, "{lo} {hi} vs {dlo} {dhi}");
+        assert!(
+            lo <= dlo + 1e-5 && hi >= dhi - 1e-5,
+            "{lo} {hi} vs {dlo} {dhi}"
+        );
+        assert!(
+            dlo - lo < 1e-3 && hi - dhi < 1e-3,
+            "{lo} {hi} vs {dlo} {dhi}"
+        );
         // An interior extremum, not just the ends.
         let ends = [seg.value(0.0), seg.value(1.0)].map(f64::from);
         assert!(hi > ends[0].max(ends[1]) + 0.01 || lo < ends[0].min(ends[1]) - 0.01);

@@ -74,6 +74,54 @@ pub fn struts(dims: [usize; 3], seed: u64, count: usize, sigma: f32) -> Volume<f
     })
 }
 
+/// A stent-like wire mesh: `wires` helices each way (a diamond pattern) on a cylinder of
+/// `radius` around a random axis through the box's centre, Gaussian wires of width `sigma`
+/// (under a voxel: thinner than the grid), field `max exp(-d^2 / (2 sigma^2)) - 0.5`.
+pub fn wire_mesh(
+    dims: [usize; 3],
+    seed: u64,
+    radius: f32,
+    wires: usize,
+    sigma: f32,
+) -> Volume<f32> {
+    let mut rng = SplitMix64(seed);
+    let centre = (Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - 1.0) * 0.5;
+    let axis = Vec3::new(
+        rng.range(-1.0, 1.0) as f32,
+        rng.range(-1.0, 1.0) as f32,
+        rng.range(-1.0, 1.0) as f32,
+    )
+    .try_normalize()
+    .unwrap_or(Vec3::Z);
+    let u = axis.any_orthonormal_vector();
+    let v = axis.cross(u);
+    let pitch = rng.range(2.0, 6.0) as f32 * radius;
+    let phase = rng.unit() as f32 * std::f32::consts::TAU;
+    let turn = std::f32::consts::TAU / pitch;
+    // The perpendicular distance on the cylinder shrinks the angular one by the helix
+    // angle's cosine.
+    let cos_a = 1.0 / (1.0 + (radius * turn).powi(2)).sqrt();
+    let count = wires.max(1);
+    build(dims, DAffine3::IDENTITY, |p| {
+        let q = p - centre;
+        let z = q.dot(axis);
+        let (x, y) = (q.dot(u), q.dot(v));
+        let r = (x * x + y * y).sqrt();
+        let theta = y.atan2(x);
+        let mut best = 0.0f32;
+        for hand in [1.0f32, -1.0] {
+            for k in 0..count {
+                let at = phase + hand * turn * z + k as f32 * std::f32::consts::TAU / count as f32;
+                let d = (theta - at).rem_euclid(std::f32::consts::TAU);
+                let d = d.min(std::f32::consts::TAU - d) * radius * cos_a;
+                let d2 = (r - radius).powi(2) + d * d;
+                best = best.max((-d2 / (2.0 * sigma * sigma)).exp());
+            }
+        }
+        best - 0.5
+    })
+}
+
 /// The trilinear saddle `(x - cx)(y - cy) + slope (z - cz)`: trilinear interpolation
 /// reproduces it exactly, so its iso-surface is known in closed form inside every cell.
 pub fn saddle(dims: [usize; 3], centre: Vec3, slope: f32) -> Volume<f32> {

@@ -51,6 +51,9 @@ pub struct Optimisations {
     pub screen_regions: bool,
     /// Early end (section 2.7): the frame stops once every pixel is hit.
     pub early_end: bool,
+    /// Early termination on every box, also where it is not expected to pay (fewer open
+    /// pixels than cells): for tests, which render small images.
+    pub est_every_box: bool,
 }
 
 impl Default for Optimisations {
@@ -60,6 +63,7 @@ impl Default for Optimisations {
             holes: true,
             screen_regions: true,
             early_end: true,
+            est_every_box: false,
         }
     }
 }
@@ -71,6 +75,7 @@ impl Optimisations {
         holes: false,
         screen_regions: false,
         early_end: false,
+        est_every_box: false,
     };
 }
 
@@ -150,7 +155,14 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let mut hits = Image::new(w, h, None::<Hit>);
         let mut rays = Image::new(w, h, 0u16);
         let mut state = vec![0u8; (w * h) as usize];
-        let mut marks = vec![0u32; if est_mode == Est::Off { 0 } else { (w * h) as usize }];
+        let mut marks = vec![
+            0u32;
+            if est_mode == Est::Off {
+                0
+            } else {
+                (w * h) as usize
+            }
+        ];
         let mut stamp = 0u32;
         let regions_w = w.div_ceil(SCREEN_REGION);
         let regions_h = h.div_ceil(SCREEN_REGION);
@@ -245,7 +257,11 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                 // (and what it can save is a fraction of the box's rays): not worth it on
                 // boxes with fewer open pixels than cells.
                 let box_cells: u64 = (0..3).map(|a| u64::from(b.hi[a] - b.lo[a])).product();
-                let est_mode = if open_here < box_cells { Est::Off } else { est_mode };
+                let est_mode = if open_here < box_cells && !opt.est_every_box {
+                    Est::Off
+                } else {
+                    est_mode
+                };
                 // Early termination: the box's critical region, in its best direction.
                 let mut dir = Dir::Right;
                 let mut clearance = None;
@@ -262,12 +278,24 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     &projection,
                 ) {
                     dir = a.best();
-                    let bounds = spans.iter().fold([u32::MAX, u32::MAX, 0, 0], |r, &(y, x0, x1)| {
-                        [r[0].min(x0), r[1].min(y), r[2].max(x1), r[3].max(y)]
-                    });
-                    let area = u64::from(bounds[2] - bounds[0] + 1) * u64::from(bounds[3] - bounds[1] + 1);
+                    let bounds = spans
+                        .iter()
+                        .fold([u32::MAX, u32::MAX, 0, 0], |r, &(y, x0, x1)| {
+                            [r[0].min(x0), r[1].min(y), r[2].max(x1), r[3].max(y)]
+                        });
+                    let area =
+                        u64::from(bounds[2] - bounds[0] + 1) * u64::from(bounds[3] - bounds[1] + 1);
                     stamp += 1;
-                    est_on = est::mark(&a, dir, &projection, bounds, w, &mut marks, stamp, 64 * area + 65536);
+                    est_on = est::mark(
+                        &a,
+                        dir,
+                        &projection,
+                        bounds,
+                        w,
+                        &mut marks,
+                        stamp,
+                        64 * area + 65536,
+                    );
                     clearance = a.clearance;
                     stats.est_boxes += u64::from(est_on);
                 }
@@ -315,7 +343,14 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     };
                     let within = |pos: i64| if step > 0 { pos <= end } else { pos >= end };
                     let mut pos = begin;
-                    let mut armed = false;
+                    // The pixel before the line's first is not covered: the raster hands out
+                    // every pixel whose ray meets the box, so that ray misses the box, surfaces
+                    // and all, and serves as the first clear miss. (Not at the image's edge,
+                    // where the box may reach beyond.)
+                    let (limit, _) = if dir.rows() { (w, h) } else { (h, w) };
+                    let mut armed = est_on
+                        && est_mode == Est::Sound
+                        && (begin - step >= 0 && begin - step < i64::from(limit));
                     let mut seen_hit = false;
                     let mut dropped_last = false;
                     while within(pos) {
@@ -356,7 +391,8 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                         }
                         dropped_last = false;
                         let check = est_on && est_mode == Est::Sound && !marked;
-                        let traced = cast(x, y, cells, if check { clearance.as_ref() } else { None });
+                        let traced =
+                            cast(x, y, cells, if check { clearance.as_ref() } else { None });
                         state[i] &= !(ROW_DROPPED | COL_DROPPED);
                         stats.rays += 1;
                         stats.ray_steps += traced.steps;
@@ -397,7 +433,6 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     // The pixel after a dropped sequence bounds it.
                     if dropped_last {
                         let past = end + step;
-                        let (limit, _) = if dir.rows() { (w, h) } else { (h, w) };
                         if past >= 0 && past < i64::from(limit) {
                             let (x, y) = at(past);
                             state[(y * w + x) as usize] &= !flag;
@@ -457,7 +492,11 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                                 let j = idx(line, q);
                                 if state[j] & QUEUED == 0 {
                                     state[j] |= QUEUED;
-                                    found.push(if flag == ROW_DROPPED { (q, line) } else { (line, q) });
+                                    found.push(if flag == ROW_DROPPED {
+                                        (q, line)
+                                    } else {
+                                        (line, q)
+                                    });
                                 }
                             }
                         }

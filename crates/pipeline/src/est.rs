@@ -104,9 +104,11 @@ impl Dir {
 /// The critical cells of one box, per direction, and the clearance its trigger rays must keep.
 #[derive(Debug, Default)]
 pub(crate) struct Analysis {
-    /// Cells critical in some direction, with a bit per [`Dir`].
-    cells: Vec<([u32; 3], u8)>,
-    counts: [u32; 4],
+    /// Boxes (index-space low corner, edge) critical in some direction, with a bit per
+    /// [`Dir`]: whole cells, or the sub-cells of [`SUB`] per axis the interior rule finds.
+    boxes: Vec<([f32; 3], f32, u8)>,
+    /// Per direction, the critical volume (in cells).
+    counts: [f32; 4],
     pub(crate) clearance: Option<Clearance>,
 }
 
@@ -184,11 +186,20 @@ pub(crate) fn analyse<T: Sample>(
         above: u.unwrap_or(f64::INFINITY),
     };
     let vectors = Dir::ALL.map(|d| d.vector(view_right, view_up));
+    let right_up = [view_right, view_up];
     // Per direction and axis: whether the box's low / high face is one the scan can come in
     // through from beyond the box (moving against the scan leaves the box there).
     let faces: [[(bool, bool); 3]; 4] = vectors.map(|v| {
         let eps = 1e-6 * v.abs().max_element();
         std::array::from_fn(|a| (v[a] >= -eps, v[a] <= eps))
+    });
+    // Faces whose plane (nearly) holds the eye: seen edge-on.
+    let eye = projection.eye();
+    let edge_on: [(bool, bool); 3] = std::array::from_fn(|a| {
+        (
+            (eye[a] - f64::from(b.lo[a])).abs() <= 1e-3,
+            (eye[a] - f64::from(b.hi[a])).abs() <= 1e-3,
+        )
     });
     // The paper's dangerous faces: at the box's vertex projected first along the scan, the
     // faces whose far side is processed later (seen from inside: the eye beyond their plane).
@@ -213,23 +224,46 @@ pub(crate) fn analyse<T: Sample>(
         for j in b.lo[1]..b.hi[1] {
             for i in b.lo[0]..b.hi[0] {
                 let c = volume.cell_corners([i, j, k]);
-                let (lo, hi) = c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, z), &v| {
-                    (a.min(v), z.max(v))
-                });
+                let (lo, hi) = c
+                    .iter()
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, z), &v| {
+                        (a.min(v), z.max(v))
+                    });
                 let (lo, hi) = (f64::from(lo), f64::from(hi));
                 let on = |a: usize| {
                     let cell = [i, j, k][a];
                     (cell == b.lo[a], cell + 1 == b.hi[a])
                 };
                 let mask = match mode {
-                    Est::Sound => sound_mask(&c, lo, hi, u, l, upper, lower, &vectors, &faces, on),
+                    Est::Sound => face_mask(&c, u, l, &faces, &edge_on, on),
                     Est::Paper => paper_mask(&c, lo, hi, upper, lower, &vectors, &dangerous, on),
                     Est::Off => 0,
                 };
-                if mask != 0 {
-                    out.cells.push(([i, j, k], mask));
-                    for d in Dir::ALL {
-                        out.counts[d as usize] += u32::from(mask & d.bit() != 0);
+                let base = [i as f32, j as f32, k as f32];
+                let mut push = |origin: [f32; 3], edge: f32, mask: u8| {
+                    if mask != 0 {
+                        out.boxes.push((origin, edge, mask));
+                        for d in Dir::ALL {
+                            if mask & d.bit() != 0 {
+                                out.counts[d as usize] += edge * edge * edge;
+                            }
+                        }
+                    }
+                };
+                push(base, 1.0, mask);
+                if mode == Est::Sound {
+                    let edge = 1.0 / SUB as f32;
+                    let sub = interior_masks(&c, u, l, right_up, scale);
+                    for (n, &m) in sub.iter().enumerate() {
+                        // Directions the whole cell is critical for already are marked.
+                        let m = m & !mask;
+                        let (si, sj, sk) = (n % SUB, n / SUB % SUB, n / (SUB * SUB));
+                        let origin = [
+                            base[0] + si as f32 * edge,
+                            base[1] + sj as f32 * edge,
+                            base[2] + sk as f32 * edge,
+                        ];
+                        push(origin, edge, m);
                     }
                 }
             }
@@ -242,67 +276,179 @@ fn projection_eye(p: &Projection) -> DVec3 {
     p.eye()
 }
 
-/// The sound rule. A cell is critical for a direction if the shifted solid (values at or
-/// beyond `u` / `l`) could begin inside it as the scan moves on: it holds the shifted
-/// threshold and the gradient into the solid has a non-negative component along the scan
-/// somewhere in it (the component is multilinear in the cell, so its extremes are at the
-/// corners); or it lies on a face the scan enters the box through and reaches the solid there.
-#[allow(clippy::too_many_arguments)]
+/// Sub-cells per axis of the interior rule.
+pub(crate) const SUB: usize = 2;
+
+/// The sound rule inside a cell, per sub-cell (of [`SUB`]^3, x fastest): a bit per [`Dir`]
+/// for which the shifted solid (values at or beyond `u` / `l`) could begin in it as the scan
+/// moves on: the sub-cell holds the shifted threshold and the gradient into the solid has a
+/// non-negative component along the scan somewhere in it. The interpolant restricted to a
+/// sub-cell is trilinear (its range is its corners'), and a gradient component is multilinear
+/// (its extremes are at the sub-cell's corners), so both tests are exact bounds.
 #[inline]
-fn sound_mask(
+fn interior_masks(
     c: &[f32; 8],
-    lo: f64,
-    hi: f64,
     u: Option<f64>,
     l: Option<f64>,
-    upper: Option<f32>,
-    lower: Option<f32>,
-    vectors: &[Vec3; 4],
-    faces: &[[(bool, bool); 3]; 4],
-    on: impl Fn(usize) -> (bool, bool),
-) -> u8 {
-    let touch_u = u.is_some_and(|u| hi >= u && lo <= f64::from(upper.unwrap_or(f32::MAX)));
-    let touch_l = l.is_some_and(|l| lo <= l && hi >= f64::from(lower.unwrap_or(f32::MIN)));
-    let on_face = (0..3).map(&on).any(|(a, z)| a || z);
-    if !(touch_u || touch_l || on_face) {
-        return 0;
+    right_up: [Vec3; 2],
+    scale: f64,
+) -> [u8; SUB * SUB * SUB] {
+    let mut out = [0u8; SUB * SUB * SUB];
+    let (lo, hi) = c
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, z), &v| {
+            (a.min(v), z.max(v))
+        });
+    let eps = 1e-6 * scale;
+    let holds = |t: Option<f64>, lo: f32, hi: f32| {
+        t.is_some_and(|t| f64::from(lo) <= t + eps && f64::from(hi) >= t - eps)
+    };
+    if !(holds(u, lo, hi) || holds(l, lo, hi)) {
+        return out;
     }
-    let mut mask = 0u8;
-    if touch_u || touch_l {
-        let span = (hi - lo) as f32;
-        for (d, v) in Dir::ALL.iter().zip(vectors) {
-            let (mut gmin, mut gmax) = (f32::INFINITY, f32::NEG_INFINITY);
-            for corner in 0..8 {
-                let g = corner_gradient(c, corner & 1, corner >> 1 & 1, corner >> 2);
-                let s = g.dot(*v);
-                gmin = gmin.min(s);
-                gmax = gmax.max(s);
-            }
-            let tol = 1e-4 * span * (v.x.abs() + v.y.abs() + v.z.abs());
-            if (touch_u && gmax >= -tol) || (touch_l && gmin <= tol) {
-                mask |= d.bit();
+    const P: usize = SUB + 1;
+    let ex = [[c[1] - c[0], c[5] - c[4]], [c[3] - c[2], c[7] - c[6]]]; // [y][z]
+    let ey = [[c[2] - c[0], c[6] - c[4]], [c[3] - c[1], c[7] - c[5]]]; // [x][z]
+    let ez = [[c[4] - c[0], c[6] - c[2]], [c[5] - c[1], c[7] - c[3]]]; // [x][y]
+    let bilerp = |e: &[[f32; 2]; 2], a: f32, b: f32| {
+        (e[0][0] * (1.0 - b) + e[0][1] * b) * (1.0 - a) + (e[1][0] * (1.0 - b) + e[1][1] * b) * a
+    };
+    let mut value = [0f32; P * P * P];
+    let mut g = [[0f32; 2]; P * P * P];
+    for k in 0..P {
+        for j in 0..P {
+            for i in 0..P {
+                let (x, y, z) = (
+                    i as f32 / SUB as f32,
+                    j as f32 / SUB as f32,
+                    k as f32 / SUB as f32,
+                );
+                let n = i + P * (j + P * k);
+                value[n] = firsthit_core::trilinear(c, Vec3::new(x, y, z));
+                let grad = Vec3::new(bilerp(&ex, y, z), bilerp(&ey, x, z), bilerp(&ez, x, y));
+                g[n] = [grad.dot(right_up[0]), grad.dot(right_up[1])];
             }
         }
     }
+    let span = hi - lo;
+    let tol = right_up.map(|v| 1e-4 * span * (v.x.abs() + v.y.abs() + v.z.abs()));
+    for sk in 0..SUB {
+        for sj in 0..SUB {
+            for si in 0..SUB {
+                let (mut vlo, mut vhi) = (f32::INFINITY, f32::NEG_INFINITY);
+                let mut gmin = [f32::INFINITY; 2];
+                let mut gmax = [f32::NEG_INFINITY; 2];
+                for corner in 0..8 {
+                    let n = (si + (corner & 1))
+                        + P * ((sj + (corner >> 1 & 1)) + P * (sk + (corner >> 2)));
+                    vlo = vlo.min(value[n]);
+                    vhi = vhi.max(value[n]);
+                    for a in 0..2 {
+                        gmin[a] = gmin[a].min(g[n][a]);
+                        gmax[a] = gmax[a].max(g[n][a]);
+                    }
+                }
+                let (tu, tl) = (holds(u, vlo, vhi), holds(l, vlo, vhi));
+                if !(tu || tl) {
+                    continue;
+                }
+                // Along +v the component into the solid is g.v above and -g.v below.
+                let toward = |a: usize, sign: f32| {
+                    let (mx, mn) = if sign > 0.0 {
+                        (gmax[a], gmin[a])
+                    } else {
+                        (-gmin[a], -gmax[a])
+                    };
+                    (tu && mx >= -tol[a]) || (tl && mn <= tol[a])
+                };
+                let mut m = 0u8;
+                for (d, a, sign) in [
+                    (Dir::Right, 0, 1.0),
+                    (Dir::Left, 0, -1.0),
+                    (Dir::Down, 1, -1.0),
+                    (Dir::Up, 1, 1.0),
+                ] {
+                    if toward(a, sign) {
+                        m |= d.bit();
+                    }
+                }
+                out[si + SUB * (sj + SUB * sk)] = m;
+            }
+        }
+    }
+    out
+}
+
+/// The sound rule on the box's faces: a bit per [`Dir`] for which the solid could begin in
+/// this cell where the scan comes into the box (see `docs/early-termination.md`).
+#[inline]
+fn face_mask(
+    c: &[f32; 8],
+    u: Option<f64>,
+    l: Option<f64>,
+    faces: &[[(bool, bool); 3]; 4],
+    edge_on: &[(bool, bool); 3],
+    on: impl Fn(usize) -> (bool, bool),
+) -> u8 {
+    let on_face = (0..3).map(&on).any(|(a, z)| a || z);
+    let mut mask = 0u8;
     if on_face {
+        let range_of = |pick: &dyn Fn(usize) -> bool| {
+            (0..8).filter(|&corner| pick(corner)).fold(
+                (f64::INFINITY, f64::NEG_INFINITY),
+                |(x, y), corner| {
+                    let v = f64::from(c[corner]);
+                    (x.min(v), y.max(v))
+                },
+            )
+        };
+        let reaches =
+            |(flo, fhi): (f64, f64)| u.is_some_and(|u| fhi >= u) || l.is_some_and(|l| flo <= l);
+        let straddles = |(flo, fhi): (f64, f64)| {
+            u.is_some_and(|u| flo < u && fhi >= u) || l.is_some_and(|l| flo <= l && fhi > l)
+        };
+        // The cell's faces on the box's faces: (axis, side).
+        let sides: Vec<(usize, usize)> = (0..3)
+            .flat_map(|a| {
+                let (at_lo, at_hi) = on(a);
+                [(at_lo, 0), (at_hi, 1)]
+                    .into_iter()
+                    .filter(|&(at, _)| at)
+                    .map(move |(_, side)| (a, side))
+            })
+            .collect();
         for (d, f) in Dir::ALL.iter().zip(faces) {
             if mask & d.bit() != 0 {
                 continue;
             }
-            for (a, &(low_in, high_in)) in f.iter().enumerate() {
-                let (at_lo, at_hi) = on(a);
-                for (face_on, bitval) in [(at_lo && low_in, 0), (at_hi && high_in, 1)] {
-                    if !face_on {
-                        continue;
-                    }
-                    let (flo, fhi) = (0..8)
-                        .filter(|corner| corner >> a & 1 == bitval)
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(x, y), corner| {
-                            let v = f64::from(c[corner]);
-                            (x.min(v), y.max(v))
-                        });
-                    if u.is_some_and(|u| fhi >= u) || l.is_some_and(|l| flo <= l) {
-                        mask |= d.bit();
+            let left = |(a, side): (usize, usize)| if side == 0 { f[a].0 } else { f[a].1 };
+            for &(a, side) in &sides {
+                if !left((a, side)) {
+                    continue;
+                }
+                let face = range_of(&|corner| corner >> a & 1 == side);
+                // On a face the scan comes in through, the solid can begin further along
+                // only where the face's values straddle the threshold; on a face whose plane
+                // holds the eye (seen edge-on), anywhere it reaches.
+                let edge_on = if side == 0 {
+                    edge_on[a].0
+                } else {
+                    edge_on[a].1
+                };
+                if (edge_on && reaches(face)) || straddles(face) {
+                    mask |= d.bit();
+                }
+            }
+            // At the box's edges the scan can come in from beside the box altogether (a
+            // silhouette): anywhere the edge reaches the solid.
+            for (i, &(a1, s1)) in sides.iter().enumerate() {
+                for &(a2, s2) in &sides[i + 1..] {
+                    if a1 != a2 && (left((a1, s1)) || left((a2, s2))) {
+                        let edge =
+                            range_of(&|corner| corner >> a1 & 1 == s1 && corner >> a2 & 1 == s2);
+                        if reaches(edge) {
+                            mask |= d.bit();
+                        }
                     }
                 }
             }
@@ -337,7 +483,10 @@ fn paper_mask(
     }
     let g = g / 8.0;
     let mut mask = 0u8;
-    for sign in [up.then_some(1.0f32), down.then_some(-1.0)].into_iter().flatten() {
+    for sign in [up.then_some(1.0f32), down.then_some(-1.0)]
+        .into_iter()
+        .flatten()
+    {
         let inward = g * sign;
         for (d, (v, dang)) in Dir::ALL.iter().zip(vectors.iter().zip(dangerous)) {
             if inward.dot(*v) > 0.0 {
@@ -375,7 +524,7 @@ pub(crate) fn mark(
 ) -> bool {
     let mut rects: Vec<[u32; 4]> = Vec::new();
     let mut cost = 0u64;
-    for &(cell, mask) in &analysis.cells {
+    for &(origin, edge, mask) in &analysis.boxes {
         if mask & dir.bit() == 0 {
             continue;
         }
@@ -387,9 +536,9 @@ pub(crate) fn mark(
         );
         for v in 0..8u32 {
             let p = DVec3::new(
-                f64::from(cell[0] + (v & 1)),
-                f64::from(cell[1] + (v >> 1 & 1)),
-                f64::from(cell[2] + (v >> 2 & 1)),
+                f64::from(origin[0] + edge * (v & 1) as f32),
+                f64::from(origin[1] + edge * (v >> 1 & 1) as f32),
+                f64::from(origin[2] + edge * (v >> 2 & 1) as f32),
             );
             let px = projection.to_pixel(projection.camera_coords(p));
             x0 = x0.min(px.x);

@@ -26,8 +26,8 @@ mod shade;
 mod view;
 
 pub use cell::{CellBased, Optimisations, SCREEN_REGION};
-pub use est::Est;
 pub use choice::{Choice, IntersectionKind, RendererKind, prepare, render, render_prepared};
+pub use est::Est;
 pub use frame::{Frame, FrameStats};
 pub use reference::Reference;
 pub use shade::{Palette, depth, shade};
