@@ -99,6 +99,114 @@ pub enum Command {
     /// Compare two depth maps (render --depth): an error map PNG and a summary.
     #[command(long_about = DIFF_ABOUT)]
     Diff(DiffArgs),
+    /// Reproduce the paper's experiments (tables 1 and 2, figure 9) on the demo phantom or a
+    /// volume file, in one run: frame times, ratios, rays and steps per pixel.
+    #[command(long_about = BENCH_ABOUT)]
+    Bench(Box<BenchArgs>),
+}
+
+const BENCH_ABOUT: &str = "\
+Reproduce the paper's three experiments (section 3) in one process, so that every ratio
+compares frames rendered under the same machine load:
+
+  table 2   one frame from inside a vessel: local rays and ray steps per pixel of the
+            reference, the plain cell-based renderer, with macro-cell trimming (mt), and with
+            trimming and early scan-line termination (est, with everything else on);
+  figure 9  frame times of the reference and the cell-based renderer over a threshold sweep
+            (--sweep, default 0 to 1100 HU in steps of 100), view from outside (the front);
+  table 1   a fly-through (--frames, default 50): minimum, maximum and mean frame time of
+            both renderers.
+
+Without a volume file the demo chest phantom is used, with the eye in the stented aorta
+(thresholds 150 and 1100 HU) and a fly-through down the aorta. With a file, --eye and
+--look-at place the inside frame (table 2) and the fly-through, which runs from --eye to
+--path-to (default: --look-at) looking along --look-at minus --eye; without them only
+figure 9 runs. Results go to -o DIR: report.txt, table2.csv, figure9.csv, figure9.png,
+table1.csv. The machine, the thread count (--threads, before the subcommand) and the build
+profile are printed with them.
+
+Examples:
+  firsthit --threads 1 bench -o bench-demo
+  firsthit --threads 1 bench lung1_image.nrrd --eye 10,-150,-600 --look-at 10,-150,-700 \\
+      --inside-iso -500 -o bench-lung";
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Volume file [default: the demo chest phantom].
+    pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub raw: InputArgs,
+    /// Output folder (created if missing).
+    #[arg(short, long, value_name = "DIR", default_value = "bench")]
+    pub output: PathBuf,
+    /// Eye of the inside frame and start of the fly-through, world mm X,Y,Z.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub eye: Option<DVec3>,
+    /// Where the inside frame looks, world mm.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub look_at: Option<DVec3>,
+    /// Where the fly-through ends [default: --look-at].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub path_to: Option<DVec3>,
+    /// Image up of the inside frames [default: 0,0,1; the demo: anterior].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub up: Option<DVec3>,
+    /// Field of view of the inside frames, degrees.
+    #[arg(long, value_name = "DEG", default_value_t = 90.0, value_parser = parse_fov)]
+    pub fov: f64,
+    /// Thresholds of the inside frames; repeat for several [the demo: 150 and 1100].
+    #[arg(long = "inside-iso", value_name = "VALUE", value_parser = parse_iso, allow_negative_numbers = true)]
+    pub inside_iso: Vec<f32>,
+    /// Threshold sweep of figure 9, FROM:TO:STEP (450 and 1100, the thresholds the paper
+    /// quotes, are always added).
+    #[arg(long, value_name = "FROM:TO:STEP", default_value = "0:1100:100", value_parser = parse_sweep, allow_hyphen_values = true)]
+    pub sweep: Sweep,
+    /// Frames of the fly-through (table 1).
+    #[arg(long, value_name = "N", default_value_t = 50, value_parser = clap::value_parser!(u32).range(2..=10000))]
+    pub frames: u32,
+    /// Renders per frame and configuration; the median time is kept.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub runs: u32,
+    /// Image size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Cell-based renderer: macro-cell edge in cells (4..=16).
+    #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u32).range(4..=16))]
+    pub macro_cell: u32,
+    /// Intersection method of both renderers (trivial, fast, fast:K, exact).
+    #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
+    pub intersection: IntersectionKind,
+    /// Early scan-line termination of the cell-based renderer: sound or paper.
+    #[arg(long, value_name = "MODE", default_value = "sound", value_parser = parse_est)]
+    pub est: Est,
+}
+
+/// The thresholds of a sweep.
+#[derive(Debug, Clone)]
+pub struct Sweep(pub Vec<f32>);
+
+/// A threshold sweep FROM:TO:STEP, as its values.
+fn parse_sweep(s: &str) -> Result<Sweep, String> {
+    let parts: Vec<&str> = s.split(':').collect();
+    let [from, to, step] = parts[..] else {
+        return Err(format!("{s}: expected FROM:TO:STEP, e.g. 0:1100:100"));
+    };
+    let num = |v: &str| {
+        v.trim()
+            .parse::<f32>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("{s}: {v} is not a finite number"))
+    };
+    let (from, to, step) = (num(from)?, num(to)?, num(step)?);
+    if !(step > 0.0) || to < from {
+        return Err(format!("{s}: need FROM <= TO and STEP > 0"));
+    }
+    let n = ((to - from) / step).floor() as usize + 1;
+    if n > 1000 {
+        return Err(format!("{s}: {n} thresholds; at most 1000"));
+    }
+    Ok(Sweep((0..n).map(|i| from + step * i as f32).collect()))
 }
 
 const DIFF_ABOUT: &str = "\

@@ -6,10 +6,12 @@
 //! input.
 
 mod args;
+mod bench;
 mod diff;
 mod info;
 mod load;
 mod npy;
+mod plot;
 mod render;
 
 use clap::Parser;
@@ -78,5 +80,6 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Info(i) => info::run(&i),
         args::Command::Convert(c) => convert(&c),
         args::Command::Diff(d) => diff::run(&d),
+        args::Command::Bench(b) => bench::run(&b),
     }
 }

@@ -269,7 +269,13 @@ fn write_file(
 
 /// Frames the whole volume from the front: the eye on the anterior side (-y in LPS), looking
 /// posterior, head up, far enough that the volume's world bounding box fits the view.
-fn front_view(volume: &AnyVolume, fov: f64, up: Option<DVec3>, w: u32, h: u32) -> Result<Camera> {
+pub(crate) fn front_view(
+    volume: &AnyVolume,
+    fov: f64,
+    up: Option<DVec3>,
+    w: u32,
+    h: u32,
+) -> Result<Camera> {
     let m = volume.voxel_to_world();
     let d = volume.dims().map(|n| (n - 1) as f64);
     let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);

@@ -79,6 +79,34 @@ impl Optimisations {
     };
 }
 
+/// The open pixels among `spans` (rows `(y, x0, x1)`): neither hit nor closed as erroneous.
+/// With screen regions (fill counts, capacities, regions per row), full ones are skipped.
+fn open_pixels(
+    spans: &[(u32, u32, u32)],
+    hits: &Image<Option<Hit>>,
+    state: &[u8],
+    regions: Option<(&Vec<u32>, &Vec<u32>, u32)>,
+) -> u64 {
+    let w = hits.width();
+    let mut open = 0u64;
+    for &(y, x0, x1) in spans {
+        let mut x = x0;
+        while x <= x1 {
+            if let Some((filled, capacity, per_row)) = regions {
+                let r = (y / SCREEN_REGION * per_row + x / SCREEN_REGION) as usize;
+                if filled[r] == capacity[r] {
+                    x = (x / SCREEN_REGION + 1) * SCREEN_REGION;
+                    continue;
+                }
+            }
+            let i = (y * w + x) as usize;
+            open += u64::from(hits.pixels()[i].is_none() && state[i] & ERRONEOUS == 0);
+            x += 1;
+        }
+    }
+    open
+}
+
 /// The edge of a screen region, in pixels.
 pub const SCREEN_REGION: u32 = 8;
 
@@ -220,6 +248,34 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
             .macro_cells
             .front_to_back(view.eye, &mut active, &mut |m| {
                 stats.macro_cells_visited += 1;
+                let t0 = Instant::now();
+                let count_open = |spans: &[(u32, u32, u32)]| {
+                    open_pixels(
+                        spans,
+                        &hits,
+                        &state,
+                        opt.screen_regions
+                            .then_some((&filled, &capacity, regions_w)),
+                    )
+                };
+                // A macro-cell whose every pixel is closed holds nothing visible: cheaper to
+                // find out than to trim it. (A pixel whose ray meets the trimmed box meets
+                // the macro-cell, so is among these.)
+                if self.trim {
+                    spans.clear();
+                    let (lo, hi) = (m.cells.lo.map(|c| c as f32), m.cells.hi.map(|c| c as f32));
+                    self.raster.scan(
+                        &projection,
+                        Vec3::from(lo),
+                        Vec3::from(hi),
+                        &mut |y, x0, x1| spans.push((y, x0, x1)),
+                    );
+                    if count_open(&spans) == 0 {
+                        raster_s += t0.elapsed().as_secs_f64();
+                        return ControlFlow::Continue(());
+                    }
+                    raster_s += t0.elapsed().as_secs_f64();
+                }
                 let Some(b) = self.trimmed(volume, iso, class, &m) else {
                     return ControlFlow::Continue(());
                 };
@@ -232,22 +288,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     spans.push((y, x0, x1))
                 });
                 // Is any covered pixel still open? (Skipping full screen regions.)
-                let closed = |x: u32, y: u32| {
-                    let i = (y * w + x) as usize;
-                    hits.pixels()[i].is_some() || state[i] & ERRONEOUS != 0
-                };
-                let mut open_here = 0u64;
-                for &(y, x0, x1) in &spans {
-                    let mut x = x0;
-                    while x <= x1 {
-                        if opt.screen_regions && filled[region(x, y)] == capacity[region(x, y)] {
-                            x = (x / SCREEN_REGION + 1) * SCREEN_REGION;
-                            continue;
-                        }
-                        open_here += u64::from(!closed(x, y));
-                        x += 1;
-                    }
-                }
+                let open_here = count_open(&spans);
                 let t1 = Instant::now();
                 raster_s += (t1 - t0).as_secs_f64();
                 if open_here == 0 {

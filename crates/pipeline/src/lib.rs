@@ -20,6 +20,7 @@
 mod cell;
 mod choice;
 mod est;
+pub mod experiments;
 mod frame;
 mod reference;
 mod shade;

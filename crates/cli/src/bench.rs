@@ -1,0 +1,361 @@
+//! `firsthit bench`: the paper's experiments (tables 1 and 2, figure 9) in one run.
+
+use crate::args::{BenchArgs, usage};
+use crate::plot::{Curve, log_plot};
+use anyhow::{Context, Result};
+use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
+use firsthit_pipeline::experiments::{
+    Bench, Measured, Row, SweepRow, fly_through_text, sweep_text, table2_text,
+};
+use firsthit_pipeline::{Choice, Optimisations, RendererKind, prepare};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::fmt::Write as _;
+use std::{fs, path::Path, time::Instant};
+
+/// The outside view's field of view (as `render`'s default).
+const FOV_OUTSIDE: f64 = 30.0;
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let (w, h) = args.size;
+    let layout = firsthit_phantom::chest_layout();
+    let demo = args.input.is_none();
+    let options = args.raw.options()?;
+    if demo && options.raw.is_some() {
+        return Err(usage("--raw-* options describe a volume file"));
+    }
+    // The inside frame and the fly-through: given, or the demo's aorta.
+    let inside = match (args.eye, args.look_at, demo) {
+        (Some(eye), Some(at), _) => Some((
+            eye,
+            at,
+            args.path_to.unwrap_or(at),
+            args.up.unwrap_or(DVec3::Z),
+        )),
+        (Some(_), None, _) => return Err(usage("--eye needs --look-at")),
+        (None, Some(_), _) => return Err(usage("--look-at needs --eye")),
+        (None, None, true) => {
+            let e = layout.angioscopy_eye;
+            Some((
+                e,
+                layout.angioscopy_look_at,
+                // Down the aorta, 80 mm from the table-2 frame, through the stent.
+                DVec3::new(e.x, e.y, e.z - 80.0),
+                args.up.unwrap_or(layout.angioscopy_up),
+            ))
+        }
+        (None, None, false) => None,
+    };
+    let inside_values = if !args.inside_iso.is_empty() {
+        args.inside_iso.clone()
+    } else if demo {
+        layout.angioscopy_iso.to_vec()
+    } else if inside.is_some() {
+        return Err(usage(
+            "--eye needs --inside-iso: the thresholds of the inside frames",
+        ));
+    } else {
+        Vec::new()
+    };
+    let inside_iso = if inside.is_some() {
+        Some(IsoSet::new(&inside_values).map_err(|e| usage(format!("--inside-iso: {e}")))?)
+    } else {
+        None
+    };
+    // The sweep, with the two thresholds the paper quotes speed-ups for.
+    let mut thresholds = args.sweep.0.clone();
+    thresholds.extend([450.0, 1100.0]);
+    thresholds.sort_by(f32::total_cmp);
+    thresholds.dedup();
+    let sweep: Vec<IsoSet> = thresholds
+        .iter()
+        .map(|&t| IsoSet::new(&[t]).map_err(|e| usage(format!("--sweep: {e}"))))
+        .collect::<Result<_>>()?;
+    let inside_cameras = match inside {
+        Some((eye, at, to, up)) => {
+            let frame = Camera::new(eye, at, up, args.fov, w, h).map_err(usage)?;
+            let dir = at - eye;
+            let n = args.frames;
+            let path = (0..n)
+                .map(|i| {
+                    let p = eye + (to - eye) * (f64::from(i) / f64::from(n - 1));
+                    Camera::new(p, p + dir, up, args.fov, w, h).map_err(usage)
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Some((frame, path))
+        }
+        None => None,
+    };
+
+    fs::create_dir_all(&args.output)
+        .with_context(|| format!("creating {}", args.output.display()))?;
+    let load_start = Instant::now();
+    let (volume, source): (AnyVolume, String) = match &args.input {
+        None => {
+            let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
+            spinner.enable_steady_tick(std::time::Duration::from_millis(100));
+            let v = firsthit_phantom::chest().into();
+            spinner.finish_and_clear();
+            (v, "demo chest phantom".to_string())
+        }
+        Some(path) => {
+            let loaded = crate::load::load(path, &options)?;
+            for w in &loaded.info.warnings {
+                eprintln!("warning: {}: {w}", path.display());
+            }
+            (loaded.volume, path.display().to_string())
+        }
+    };
+    let load_seconds = load_start.elapsed().as_secs_f64();
+    let outside = crate::render::front_view(&volume, FOV_OUTSIDE, None, w, h)?;
+
+    let choice = Choice {
+        renderer: RendererKind::Cell,
+        intersection: args.intersection,
+        macro_cell: args.macro_cell,
+        trim: true,
+        opt: Optimisations {
+            est: args.est,
+            ..Optimisations::default()
+        },
+    };
+    let build = Instant::now();
+    let octree = prepare(choice, &volume)?.ok_or_else(|| usage("no octree"))?;
+    let octree_seconds = build.elapsed().as_secs_f64();
+    let bench = Bench {
+        volume: &volume,
+        octree: &octree,
+        choice,
+        runs: args.runs as usize,
+    };
+
+    let runs = u64::from(args.runs);
+    let frames_total = runs
+        * (2 * sweep.len() as u64
+            + inside_cameras
+                .as_ref()
+                .map_or(0, |(_, p)| 4 + 2 * p.len() as u64));
+    let bar = ProgressBar::new(frames_total).with_style(
+        ProgressStyle::with_template("benchmark {bar:40} {pos}/{len} frames {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+
+    let mut table2: Option<Vec<Row>> = None;
+    let mut table1: Option<Vec<[Measured; 2]>> = None;
+    if let (Some((frame, path)), Some(iso)) = (&inside_cameras, &inside_iso) {
+        table2 = Some(bench.table2(iso, frame)?);
+        bar.inc(4 * runs);
+        let mut frames = Vec::with_capacity(path.len());
+        for c in path {
+            frames.extend(bench.fly_through(iso, std::slice::from_ref(c))?);
+            bar.inc(2 * runs);
+        }
+        table1 = Some(frames);
+    }
+    let mut figure9: Vec<SweepRow> = Vec::with_capacity(sweep.len());
+    for iso in &sweep {
+        figure9.extend(bench.sweep(std::slice::from_ref(iso), &outside)?);
+        bar.inc(2 * runs);
+    }
+    bar.finish_and_clear();
+
+    // The report.
+    let mut r = String::new();
+    let d = volume.dims();
+    let _ = writeln!(
+        r,
+        "firsthit bench: the paper's experiments (section 3) in one run"
+    );
+    let _ = writeln!(r, "machine      {}", machine());
+    let _ = writeln!(
+        r,
+        "threads      {} (rayon; the cell-based renderer uses 1, the reference all)",
+        rayon::current_num_threads()
+    );
+    let _ = writeln!(
+        r,
+        "build        {}",
+        if cfg!(debug_assertions) {
+            "debug"
+        } else {
+            "release"
+        }
+    );
+    let _ = writeln!(
+        r,
+        "volume       {source}: {}x{}x{} {}, spacing {:?} mm (loaded in {load_seconds:.2} s; octree {octree_seconds:.3} s, {} bytes)",
+        d[0],
+        d[1],
+        d[2],
+        volume.sample_type().name(),
+        {
+            let m = volume.voxel_to_world().matrix3;
+            [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()]
+                .map(|v| (v * 1e4).round() / 1e4)
+        },
+        octree.memory_bytes()
+    );
+    let _ = writeln!(
+        r,
+        "renderers    reference vs cell-based (macro-cell {}, {}, trimming, est {}, hole recovery, screen regions, early end); image {w}x{h}; {} run(s) per frame, median",
+        args.macro_cell, args.intersection, args.est, args.runs
+    );
+    if let (Some(rows), Some((frame, path)), Some(iso)) = (&table2, &inside_cameras, &inside_iso) {
+        let _ = writeln!(
+            r,
+            "\ntable 2: one frame inside (eye {:?} mm, looking at {:?}, fov {} deg, thresholds {:?})",
+            frame.eye().to_array(),
+            (frame.eye() + frame.forward()).to_array(),
+            args.fov,
+            iso.values()
+        );
+        r.push_str(&table2_text(rows));
+        let _ = writeln!(
+            r,
+            "(paper: conventional 1 / 35.494, cell-based 4.376 / 15.626, + mt + est 1.364 / 3.541)"
+        );
+        let all = &rows[rows.len() - 1].measured;
+        let _ = writeln!(
+            r,
+            "holes found {}, recovered {}; early termination dropped {} pixels on {} boxes ({} trigger rays verified clear); est {:.4} s, holes {:.4} s of the frame",
+            all.stats.holes_found,
+            all.stats.holes_recovered,
+            all.stats.est_dropped,
+            all.stats.est_boxes,
+            all.stats.pixels_verified,
+            all.stats.est_seconds,
+            all.stats.holes_seconds
+        );
+        if let Some(frames) = &table1 {
+            let _ = writeln!(
+                r,
+                "\ntable 1: fly-through, {} frames from {:?} to {:?} mm",
+                path.len(),
+                path[0].eye().to_array(),
+                path[path.len() - 1].eye().to_array()
+            );
+            r.push_str(&fly_through_text(frames));
+            let _ = writeln!(
+                r,
+                "(paper: cell-based 1.032 / 1.289 / 1.228 s, conventional 1.783 / 2.271 / 2.119 s)"
+            );
+        }
+    }
+    let _ = writeln!(
+        r,
+        "\nfigure 9: view from outside (front, fov {FOV_OUTSIDE} deg), one threshold per frame"
+    );
+    r.push_str(&sweep_text(&figure9));
+    for t in [450.0f32, 1100.0] {
+        if let Some(row) = figure9.iter().find(|s| s.iso == t) {
+            let _ = writeln!(
+                r,
+                "speed-up at {t} HU: {:.2}x (reference {:.4} s / cell-based {:.4} s){}",
+                row.reference.seconds / row.cell.seconds,
+                row.reference.seconds,
+                row.cell.seconds,
+                if t == 450.0 {
+                    "; paper 4.38x"
+                } else {
+                    "; paper 20.98x"
+                }
+            );
+        }
+    }
+    print!("{r}");
+
+    let out = &args.output;
+    write(&out.join("report.txt"), &r)?;
+    let mut csv = String::from(
+        "iso,reference_seconds,cell_seconds,ratio,cell_rays_per_pixel,cell_steps_per_pixel,reference_steps_per_pixel\n",
+    );
+    for s in &figure9 {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{}",
+            s.iso,
+            s.reference.seconds,
+            s.cell.seconds,
+            s.reference.seconds / s.cell.seconds,
+            s.cell.rays_per_pixel,
+            s.cell.steps_per_pixel,
+            s.reference.steps_per_pixel
+        );
+    }
+    write(&out.join("figure9.csv"), &csv)?;
+    log_plot(
+        &out.join("figure9.png"),
+        "frame time (s, log scale) against threshold",
+        "threshold (HU)",
+        &[
+            Curve {
+                label: "reference",
+                color: [200, 50, 40],
+                points: figure9
+                    .iter()
+                    .map(|s| (f64::from(s.iso), s.reference.seconds))
+                    .collect(),
+            },
+            Curve {
+                label: "cell-based",
+                color: [40, 90, 200],
+                points: figure9
+                    .iter()
+                    .map(|s| (f64::from(s.iso), s.cell.seconds))
+                    .collect(),
+            },
+        ],
+    )?;
+    if let Some(rows) = &table2 {
+        let mut csv = String::from("algorithm,rays_per_pixel,steps_per_pixel,seconds,pixels_hit\n");
+        for row in rows {
+            let m = &row.measured;
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{}",
+                row.name, m.rays_per_pixel, m.steps_per_pixel, m.seconds, m.stats.pixels_hit
+            );
+        }
+        write(&out.join("table2.csv"), &csv)?;
+    }
+    if let (Some(frames), Some((_, path))) = (&table1, &inside_cameras) {
+        let mut csv = String::from(
+            "frame,eye_x,eye_y,eye_z,reference_seconds,cell_seconds,cell_rays_per_pixel,cell_steps_per_pixel\n",
+        );
+        for (i, (f, c)) in frames.iter().zip(path).enumerate() {
+            let e = c.eye();
+            let _ = writeln!(
+                csv,
+                "{i},{},{},{},{},{},{},{}",
+                e.x,
+                e.y,
+                e.z,
+                f[0].seconds,
+                f[1].seconds,
+                f[1].rays_per_pixel,
+                f[1].steps_per_pixel
+            );
+        }
+        write(&out.join("table1.csv"), &csv)?;
+    }
+    eprintln!("-> {}", out.display());
+    Ok(())
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The CPU model and core count, as far as the system tells.
+fn machine() -> String {
+    let model = fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".to_string());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{model}, {cores} logical cores, {}", std::env::consts::OS)
+}

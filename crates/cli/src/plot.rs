@@ -1,0 +1,318 @@
+//! A small line plot as a PNG (the paper's figure 9): frame time against threshold, two
+//! curves, a log time axis, labelled with a built-in 5x7 pixel font.
+
+use anyhow::{Context, Result};
+use std::path::Path;
+
+type Rgb = [u8; 3];
+
+/// A canvas of RGB pixels.
+struct Canvas {
+    w: u32,
+    h: u32,
+    px: Vec<u8>,
+}
+
+impl Canvas {
+    fn new(w: u32, h: u32) -> Self {
+        Canvas {
+            w,
+            h,
+            px: vec![255; (w * h * 3) as usize],
+        }
+    }
+
+    fn set(&mut self, x: i64, y: i64, c: Rgb) {
+        if x >= 0 && y >= 0 && (x as u32) < self.w && (y as u32) < self.h {
+            let i = ((y as u32 * self.w + x as u32) * 3) as usize;
+            self.px[i..i + 3].copy_from_slice(&c);
+        }
+    }
+
+    fn rect(&mut self, x0: i64, y0: i64, x1: i64, y1: i64, c: Rgb) {
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                self.set(x, y, c);
+            }
+        }
+    }
+
+    /// A line `thick` pixels wide.
+    fn line(&mut self, a: (f64, f64), b: (f64, f64), thick: i64, c: Rgb) {
+        let steps = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as i64).max(1);
+        for s in 0..=steps {
+            let t = s as f64 / steps as f64;
+            let (x, y) = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+            let (x, y) = (x.round() as i64, y.round() as i64);
+            let r = thick / 2;
+            self.rect(x - r, y - r, x - r + thick - 1, y - r + thick - 1, c);
+        }
+    }
+
+    /// Text at `(x, y)` (top left), `scale` pixels per font pixel.
+    fn text(&mut self, x: i64, y: i64, s: &str, scale: i64, c: Rgb) {
+        let mut cx = x;
+        for ch in s.chars() {
+            if let Some(rows) = glyph(ch) {
+                for (r, row) in rows.iter().enumerate() {
+                    for (k, b) in row.bytes().enumerate() {
+                        if b == b'#' {
+                            let (px, py) = (cx + k as i64 * scale, y + r as i64 * scale);
+                            self.rect(px, py, px + scale - 1, py + scale - 1, c);
+                        }
+                    }
+                }
+            }
+            cx += 6 * scale;
+        }
+    }
+
+    fn text_width(s: &str, scale: i64) -> i64 {
+        s.chars().count() as i64 * 6 * scale
+    }
+
+    fn save(&self, path: &Path) -> Result<()> {
+        image::save_buffer(
+            path,
+            &self.px,
+            self.w,
+            self.h,
+            image::ExtendedColorType::Rgb8,
+        )
+        .with_context(|| format!("writing {}", path.display()))
+    }
+}
+
+/// 5x7 glyphs of the characters the plot writes.
+fn glyph(c: char) -> Option<[&'static str; 7]> {
+    Some(match c {
+        '0' => [
+            ".###.", "#...#", "#..##", "#.#.#", "##..#", "#...#", ".###.",
+        ],
+        '1' => [
+            "..#..", ".##..", "..#..", "..#..", "..#..", "..#..", ".###.",
+        ],
+        '2' => [
+            ".###.", "#...#", "....#", "...#.", "..#..", ".#...", "#####",
+        ],
+        '3' => [
+            "####.", "....#", "....#", ".###.", "....#", "....#", "####.",
+        ],
+        '4' => [
+            "...#.", "..##.", ".#.#.", "#..#.", "#####", "...#.", "...#.",
+        ],
+        '5' => [
+            "#####", "#....", "####.", "....#", "....#", "#...#", ".###.",
+        ],
+        '6' => [
+            "..##.", ".#...", "#....", "####.", "#...#", "#...#", ".###.",
+        ],
+        '7' => [
+            "#####", "....#", "...#.", "..#..", ".#...", ".#...", ".#...",
+        ],
+        '8' => [
+            ".###.", "#...#", "#...#", ".###.", "#...#", "#...#", ".###.",
+        ],
+        '9' => [
+            ".###.", "#...#", "#...#", ".####", "....#", "...#.", ".##..",
+        ],
+        '.' => [
+            ".....", ".....", ".....", ".....", ".....", ".##..", ".##..",
+        ],
+        ',' => [
+            ".....", ".....", ".....", ".....", ".##..", "..#..", ".#...",
+        ],
+        '-' => [
+            ".....", ".....", ".....", "#####", ".....", ".....", ".....",
+        ],
+        ':' => [
+            ".....", ".##..", ".##..", ".....", ".##..", ".##..", ".....",
+        ],
+        '/' => [
+            "....#", "....#", "...#.", "..#..", ".#...", "#....", "#....",
+        ],
+        '(' => [
+            "...#.", "..#..", ".#...", ".#...", ".#...", "..#..", "...#.",
+        ],
+        ')' => [
+            ".#...", "..#..", "...#.", "...#.", "...#.", "..#..", ".#...",
+        ],
+        'x' => [
+            ".....", ".....", "#...#", ".#.#.", "..#..", ".#.#.", "#...#",
+        ],
+        'a' => [
+            ".....", ".....", ".###.", "....#", ".####", "#...#", ".####",
+        ],
+        'b' => [
+            "#....", "#....", "####.", "#...#", "#...#", "#...#", "####.",
+        ],
+        'c' => [
+            ".....", ".....", ".###.", "#....", "#....", "#...#", ".###.",
+        ],
+        'd' => [
+            "....#", "....#", ".####", "#...#", "#...#", "#...#", ".####",
+        ],
+        'e' => [
+            ".....", ".....", ".###.", "#...#", "#####", "#....", ".###.",
+        ],
+        'f' => [
+            "..##.", ".#..#", ".#...", "###..", ".#...", ".#...", ".#...",
+        ],
+        'g' => [
+            ".....", ".....", ".####", "#...#", ".####", "....#", ".###.",
+        ],
+        'h' => [
+            "#....", "#....", "#.##.", "##..#", "#...#", "#...#", "#...#",
+        ],
+        'i' => [
+            "..#..", ".....", ".##..", "..#..", "..#..", "..#..", ".###.",
+        ],
+        'l' => [
+            ".##..", "..#..", "..#..", "..#..", "..#..", "..#..", ".###.",
+        ],
+        'm' => [
+            ".....", ".....", "##.#.", "#.#.#", "#.#.#", "#...#", "#...#",
+        ],
+        'n' => [
+            ".....", ".....", "#.##.", "##..#", "#...#", "#...#", "#...#",
+        ],
+        'o' => [
+            ".....", ".....", ".###.", "#...#", "#...#", "#...#", ".###.",
+        ],
+        'p' => [
+            ".....", ".....", "####.", "#...#", "####.", "#....", "#....",
+        ],
+        'r' => [
+            ".....", ".....", "#.##.", "##..#", "#....", "#....", "#....",
+        ],
+        's' => [
+            ".....", ".....", ".####", "#....", ".###.", "....#", "####.",
+        ],
+        't' => [
+            ".#...", ".#...", "###..", ".#...", ".#...", ".#..#", "..##.",
+        ],
+        'u' => [
+            ".....", ".....", "#...#", "#...#", "#...#", "#..##", ".##.#",
+        ],
+        'v' => [
+            ".....", ".....", "#...#", "#...#", "#...#", ".#.#.", "..#..",
+        ],
+        'y' => [
+            ".....", ".....", "#...#", "#...#", ".####", "....#", ".###.",
+        ],
+        'H' => [
+            "#...#", "#...#", "#...#", "#####", "#...#", "#...#", "#...#",
+        ],
+        'U' => [
+            "#...#", "#...#", "#...#", "#...#", "#...#", "#...#", ".###.",
+        ],
+        ' ' => [
+            ".....", ".....", ".....", ".....", ".....", ".....", ".....",
+        ],
+        _ => return None,
+    })
+}
+
+/// A curve: label, colour, points (x, y > 0).
+pub struct Curve<'a> {
+    pub label: &'a str,
+    pub color: Rgb,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Writes a plot of `curves` (log y) to `path`.
+pub fn log_plot(path: &Path, title: &str, x_label: &str, curves: &[Curve]) -> Result<()> {
+    let (w, h) = (900u32, 560u32);
+    let mut c = Canvas::new(w, h);
+    let (left, right, top, bottom) = (90.0, 870.0, 60.0, 490.0);
+    let all = curves.iter().flat_map(|k| k.points.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, 0f64);
+    for &(x, y) in all {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        if y > 0.0 {
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    if !(x0 < x1) {
+        x1 = x0 + 1.0;
+    }
+    if !(y0 > 0.0 && y1 > 0.0) {
+        y0 = 1e-3;
+        y1 = 1.0;
+    }
+    let (d0, d1) = (
+        y0.log10().floor() as i32,
+        (y1.log10().ceil() as i32).max(y0.log10().floor() as i32 + 1),
+    );
+    let px = |x: f64| left + (x - x0) / (x1 - x0) * (right - left);
+    let py = |y: f64| bottom - (y.log10() - f64::from(d0)) / f64::from(d1 - d0) * (bottom - top);
+    let grid = [225, 225, 225];
+    let ink = [40, 40, 40];
+    // Decades and their labels.
+    for d in d0..=d1 {
+        let y = py(10f64.powi(d));
+        c.line((left, y), (right, y), 1, grid);
+        let label = if d >= 0 {
+            format!("{}", 10f64.powi(d))
+        } else {
+            format!("{:.*}", (-d) as usize, 10f64.powi(d))
+        };
+        c.text(
+            left as i64 - 8 - Canvas::text_width(&label, 2),
+            y as i64 - 7,
+            &label,
+            2,
+            ink,
+        );
+    }
+    // An x tick per point of the first curve.
+    if let Some(first) = curves.first() {
+        for &(x, _) in &first.points {
+            let xp = px(x);
+            c.line((xp, top), (xp, bottom), 1, grid);
+            let label = format!("{x:.0}");
+            c.text(
+                xp as i64 - Canvas::text_width(&label, 2) / 2,
+                bottom as i64 + 10,
+                &label,
+                2,
+                ink,
+            );
+        }
+    }
+    c.line((left, top), (left, bottom), 2, ink);
+    c.line((left, bottom), (right, bottom), 2, ink);
+    for k in curves {
+        for pair in k.points.windows(2) {
+            let (a, b) = (pair[0], pair[1]);
+            if a.1 > 0.0 && b.1 > 0.0 {
+                c.line((px(a.0), py(a.1)), (px(b.0), py(b.1)), 3, k.color);
+            }
+        }
+        for &(x, y) in &k.points {
+            if y > 0.0 {
+                let (xp, yp) = (px(x) as i64, py(y) as i64);
+                c.rect(xp - 4, yp - 4, xp + 4, yp + 4, k.color);
+            }
+        }
+    }
+    c.text(left as i64, 18, title, 2, ink);
+    c.text(
+        ((left + right) / 2.0) as i64 - Canvas::text_width(x_label, 2) / 2,
+        bottom as i64 + 38,
+        x_label,
+        2,
+        ink,
+    );
+    // Legend, top right.
+    let mut ly = top as i64 + 12;
+    for k in curves {
+        let lx = right as i64 - 230;
+        c.rect(lx, ly + 2, lx + 24, ly + 10, k.color);
+        c.text(lx + 34, ly, k.label, 2, ink);
+        ly += 24;
+    }
+    c.save(path)
+}

@@ -1,0 +1,291 @@
+//! The paper's three experiments (section 3), run in one process so that every ratio compares
+//! frames rendered under the same machine load: table 2 (one frame inside a vessel: local rays
+//! and ray steps per pixel), figure 9 (frame times over a threshold sweep, view from outside)
+//! and table 1 (frame times over a fly-through). `firsthit bench` and the `paper` cargo bench
+//! both run these.
+
+use crate::{
+    Choice, Est, FrameStats, NoProgress, Optimisations, RenderError, RendererKind, render_prepared,
+};
+use firsthit_core::{AnyVolume, Camera, IsoSet};
+use firsthit_octree::MinMaxOctree;
+use std::fmt::{self, Write as _};
+
+/// One configuration's frame: the median time over the runs and the last run's counts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured {
+    /// Median frame time in seconds.
+    pub seconds: f64,
+    /// Local rays (reference: rays) per pixel of the image.
+    pub rays_per_pixel: f64,
+    /// Ray steps (iterations of the voxel walk) per pixel of the image.
+    pub steps_per_pixel: f64,
+    /// The statistics of the last run.
+    pub stats: FrameStats,
+}
+
+/// What the experiments share: the volume, its octree, the stages, and how many times each
+/// frame is rendered (the median is kept).
+#[derive(Debug, Clone, Copy)]
+pub struct Bench<'a> {
+    /// The volume.
+    pub volume: &'a AnyVolume,
+    /// Its octree, for `choice.macro_cell`.
+    pub octree: &'a MinMaxOctree,
+    /// The cell-based configuration with everything on (its renderer field is ignored).
+    pub choice: Choice,
+    /// Renders per frame and configuration (at least 1).
+    pub runs: usize,
+}
+
+impl Bench<'_> {
+    /// Renders `camera`'s frame with `choice` `runs` times.
+    pub fn measure(
+        &self,
+        choice: Choice,
+        iso: &IsoSet,
+        camera: &Camera,
+    ) -> Result<Measured, RenderError> {
+        let mut times = Vec::with_capacity(self.runs.max(1));
+        let mut last = None;
+        for _ in 0..self.runs.max(1) {
+            let octree = (choice.renderer == RendererKind::Cell).then_some(self.octree);
+            let frame = render_prepared(choice, self.volume, octree, iso, camera, &NoProgress)?;
+            times.push(frame.stats.seconds);
+            last = Some(frame);
+        }
+        times.sort_by(f64::total_cmp);
+        let seconds = times[times.len() / 2];
+        let frame = last.ok_or(RenderError::NoCells {
+            dims: self.volume.dims(),
+        })?;
+        let pixels = frame.pixels() as f64;
+        Ok(Measured {
+            seconds,
+            rays_per_pixel: frame.stats.rays as f64 / pixels,
+            steps_per_pixel: frame.stats.ray_steps as f64 / pixels,
+            stats: frame.stats,
+        })
+    }
+
+    fn reference(&self) -> Choice {
+        Choice {
+            renderer: RendererKind::Reference,
+            ..self.choice
+        }
+    }
+
+    fn cell(&self) -> Choice {
+        Choice {
+            renderer: RendererKind::Cell,
+            ..self.choice
+        }
+    }
+
+    /// Table 2: one frame by the reference, the plain cell-based renderer (no trimming, none
+    /// of the later optimisations), with trimming, and with trimming and early termination
+    /// (and everything else `choice` has on).
+    pub fn table2(&self, iso: &IsoSet, camera: &Camera) -> Result<Vec<Row>, RenderError> {
+        let plain = Choice {
+            trim: false,
+            opt: Optimisations {
+                est: Est::Off,
+                holes: false,
+                ..self.choice.opt
+            },
+            ..self.cell()
+        };
+        let trimmed = Choice {
+            trim: true,
+            ..plain
+        };
+        let all = Choice {
+            trim: true,
+            ..self.cell()
+        };
+        let configs = [
+            ("reference", self.reference()),
+            ("cell-based", plain),
+            ("cell-based + mt", trimmed),
+            ("cell-based + mt + est", all),
+        ];
+        configs
+            .into_iter()
+            .map(|(name, c)| {
+                Ok(Row {
+                    name: name.to_string(),
+                    measured: self.measure(c, iso, camera)?,
+                })
+            })
+            .collect()
+    }
+
+    /// Figure 9: both renderers at each of `isos` (one threshold each), a frame each.
+    pub fn sweep(&self, isos: &[IsoSet], camera: &Camera) -> Result<Vec<SweepRow>, RenderError> {
+        isos.iter()
+            .map(|iso| {
+                Ok(SweepRow {
+                    iso: iso.values()[0],
+                    reference: self.measure(self.reference(), iso, camera)?,
+                    cell: self.measure(self.cell(), iso, camera)?,
+                })
+            })
+            .collect()
+    }
+
+    /// Table 1: both renderers on every frame of a fly-through.
+    pub fn fly_through(
+        &self,
+        iso: &IsoSet,
+        cameras: &[Camera],
+    ) -> Result<Vec<[Measured; 2]>, RenderError> {
+        cameras
+            .iter()
+            .map(|c| {
+                Ok([
+                    self.measure(self.reference(), iso, c)?,
+                    self.measure(self.cell(), iso, c)?,
+                ])
+            })
+            .collect()
+    }
+}
+
+/// A named configuration's frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// The configuration.
+    pub name: String,
+    /// Its frame.
+    pub measured: Measured,
+}
+
+/// One threshold of the sweep.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepRow {
+    /// The threshold.
+    pub iso: f32,
+    /// The reference renderer's frame.
+    pub reference: Measured,
+    /// The cell-based renderer's frame.
+    pub cell: Measured,
+}
+
+/// Minimum, maximum and mean of some frame times.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    /// Shortest.
+    pub min: f64,
+    /// Longest.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl Spread {
+    /// The spread of `values` (all zero if empty).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Spread {
+        let (mut min, mut max, mut sum, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize);
+        for v in values {
+            min = min.min(v);
+            max = max.max(v);
+            sum += v;
+            n += 1;
+        }
+        if n == 0 {
+            return Spread {
+                min: 0.0,
+                max: 0.0,
+                mean: 0.0,
+            };
+        }
+        Spread {
+            min,
+            max,
+            mean: sum / n as f64,
+        }
+    }
+}
+
+/// Table 2 as text.
+pub fn table2_text(rows: &[Row]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<24} {:>10} {:>11} {:>12} {:>9}",
+        "algorithm", "rays/px", "steps/px", "seconds", "hit px"
+    );
+    for r in rows {
+        let m = &r.measured;
+        let _ = writeln!(
+            s,
+            "{:<24} {:>10.3} {:>11.3} {:>12.4} {:>9}",
+            r.name, m.rays_per_pixel, m.steps_per_pixel, m.seconds, m.stats.pixels_hit
+        );
+    }
+    s
+}
+
+/// Figure 9 as text, with the ratio per threshold.
+pub fn sweep_text(rows: &[SweepRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:>7} {:>12} {:>12} {:>10} {:>9} {:>9}",
+        "iso", "reference s", "cell s", "ref/cell", "rays/px", "steps/px"
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{:>7.0} {:>12.4} {:>12.4} {:>9.2}x {:>9.3} {:>9.3}",
+            r.iso,
+            r.reference.seconds,
+            r.cell.seconds,
+            r.reference.seconds / r.cell.seconds,
+            r.cell.rays_per_pixel,
+            r.cell.steps_per_pixel
+        );
+    }
+    s
+}
+
+/// Table 1 as text.
+pub fn fly_through_text(frames: &[[Measured; 2]]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:>10} {:>10} {:>10} {:>14} {:>14}",
+        "algorithm", "min s", "max s", "mean s", "rays/px (mean)", "steps/px (mean)"
+    );
+    for (i, name) in ["reference", "cell-based"].into_iter().enumerate() {
+        let t = Spread::of(frames.iter().map(|f| f[i].seconds));
+        let r = Spread::of(frames.iter().map(|f| f[i].rays_per_pixel));
+        let st = Spread::of(frames.iter().map(|f| f[i].steps_per_pixel));
+        let _ = writeln!(
+            s,
+            "{:<12} {:>10.4} {:>10.4} {:>10.4} {:>14.3} {:>14.3}",
+            name, t.min, t.max, t.mean, r.mean, st.mean
+        );
+    }
+    let ratio = Spread::of(frames.iter().map(|f| f[0].seconds / f[1].seconds));
+    let _ = writeln!(
+        s,
+        "ratio reference/cell per frame: min {:.2}x, max {:.2}x, mean {:.2}x; of the mean frame times {:.2}x",
+        ratio.min,
+        ratio.max,
+        ratio.mean,
+        Spread::of(frames.iter().map(|f| f[0].seconds)).mean
+            / Spread::of(frames.iter().map(|f| f[1].seconds)).mean
+    );
+    s
+}
+
+impl fmt::Display for Measured {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{:.4} s, {:.3} rays/px, {:.3} steps/px",
+            self.seconds, self.rays_per_pixel, self.steps_per_pixel
+        )
+    }
+}
