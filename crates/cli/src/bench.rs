@@ -5,7 +5,7 @@ use crate::plot::{Curve, log_plot};
 use anyhow::{Context, Result};
 use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
 use firsthit_pipeline::experiments::{
-    Bench, Measured, Row, SweepRow, fly_through_text, sweep_text, table2_text,
+    Bench, Measured, Row, SweepRow, ablation_text, fly_through_text, sweep_text, table2_text,
 };
 use firsthit_pipeline::{Choice, Optimisations, RendererKind, prepare};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -131,19 +131,23 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let runs = u64::from(args.runs);
     let frames_total = runs
         * (2 * sweep.len() as u64
+            + 6
             + inside_cameras
                 .as_ref()
-                .map_or(0, |(_, p)| 4 + 2 * p.len() as u64));
+                .map_or(0, |(_, p)| 10 + 2 * p.len() as u64));
     let bar = ProgressBar::new(frames_total).with_style(
         ProgressStyle::with_template("benchmark {bar:40} {pos}/{len} frames {elapsed}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
 
     let mut table2: Option<Vec<Row>> = None;
+    let mut ablation: Option<Vec<Row>> = None;
     let mut table1: Option<Vec<[Measured; 2]>> = None;
     if let (Some((frame, path)), Some(iso)) = (&inside_cameras, &inside_iso) {
         table2 = Some(bench.table2(iso, frame)?);
         bar.inc(4 * runs);
+        ablation = Some(bench.ablation(iso, frame)?);
+        bar.inc(6 * runs);
         let mut frames = Vec::with_capacity(path.len());
         for c in path {
             frames.extend(bench.fly_through(iso, std::slice::from_ref(c))?);
@@ -156,6 +160,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         figure9.extend(bench.sweep(std::slice::from_ref(iso), &outside)?);
         bar.inc(2 * runs);
     }
+    let iso450 = IsoSet::new(&[450.0]).map_err(usage)?;
+    let outside_ablation = bench.ablation(&iso450, &outside)?;
+    bar.inc(6 * runs);
     bar.finish_and_clear();
 
     // The report.
@@ -225,6 +232,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             all.stats.est_seconds,
             all.stats.holes_seconds
         );
+        if let Some(rows) = &ablation {
+            let _ = writeln!(
+                r,
+                "\nthe same frame, each optimisation of the cell-based renderer off in turn"
+            );
+            r.push_str(&ablation_text(rows));
+        }
         if let Some(frames) = &table1 {
             let _ = writeln!(
                 r,
@@ -261,6 +275,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             );
         }
     }
+    let _ = writeln!(
+        r,
+        "\nthe outside view at 450 HU, each optimisation of the cell-based renderer off in turn"
+    );
+    r.push_str(&ablation_text(&outside_ablation));
     print!("{r}");
 
     let out = &args.output;

@@ -120,6 +120,60 @@ impl Bench<'_> {
             .collect()
     }
 
+    /// What each optimisation buys on one frame: the cell-based renderer with everything
+    /// `choice` has on, then with each switched off in turn.
+    pub fn ablation(&self, iso: &IsoSet, camera: &Camera) -> Result<Vec<Row>, RenderError> {
+        let all = self.cell();
+        let o = all.opt;
+        let configs = [
+            ("all on", all),
+            ("no trimming", Choice { trim: false, ..all }),
+            (
+                "no est",
+                Choice {
+                    opt: Optimisations { est: Est::Off, ..o },
+                    ..all
+                },
+            ),
+            (
+                "no hole recovery",
+                Choice {
+                    opt: Optimisations { holes: false, ..o },
+                    ..all
+                },
+            ),
+            (
+                "no screen regions",
+                Choice {
+                    opt: Optimisations {
+                        screen_regions: false,
+                        ..o
+                    },
+                    ..all
+                },
+            ),
+            (
+                "no early end",
+                Choice {
+                    opt: Optimisations {
+                        early_end: false,
+                        ..o
+                    },
+                    ..all
+                },
+            ),
+        ];
+        configs
+            .into_iter()
+            .map(|(name, c)| {
+                Ok(Row {
+                    name: name.to_string(),
+                    measured: self.measure(c, iso, camera)?,
+                })
+            })
+            .collect()
+    }
+
     /// Figure 9: both renderers at each of `isos` (one threshold each), a frame each.
     pub fn sweep(&self, isos: &[IsoSet], camera: &Camera) -> Result<Vec<SweepRow>, RenderError> {
         isos.iter()
@@ -222,6 +276,23 @@ pub fn table2_text(rows: &[Row]) -> String {
             "{:<24} {:>10.3} {:>11.3} {:>12.4} {:>9}",
             r.name, m.rays_per_pixel, m.steps_per_pixel, m.seconds, m.stats.pixels_hit
         );
+    }
+    s
+}
+
+/// An ablation (first row all on) as text: the table, then each row's frame time against the
+/// first.
+pub fn ablation_text(rows: &[Row]) -> String {
+    let mut s = table2_text(rows);
+    if let Some(first) = rows.first() {
+        for row in &rows[1..] {
+            let _ = writeln!(
+                s,
+                "  {}: frame time {:+.1} % of all on",
+                row.name,
+                (row.measured.seconds / first.measured.seconds - 1.0) * 100.0
+            );
+        }
     }
     s
 }
