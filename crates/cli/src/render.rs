@@ -276,24 +276,6 @@ pub(crate) fn front_view(
     w: u32,
     h: u32,
 ) -> Result<Camera> {
-    let m = volume.voxel_to_world();
-    let d = volume.dims().map(|n| (n - 1) as f64);
-    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-    for c in 0..8 {
-        let p = DVec3::new(
-            if c & 1 == 0 { 0.0 } else { d[0] },
-            if c & 2 == 0 { 0.0 } else { d[1] },
-            if c & 4 == 0 { 0.0 } else { d[2] },
-        );
-        let q = m.transform_point3(p);
-        lo = lo.min(q);
-        hi = hi.max(q);
-    }
-    let centre = (lo + hi) * 0.5;
-    let half = (hi - lo) * 0.5;
-    let tan_y = (fov.to_radians() * 0.5).tan();
-    let tan_x = tan_y * f64::from(w) / f64::from(h);
-    let distance = (half.z / tan_y).max(half.x / tan_x) * 1.04 + half.y;
-    let eye = centre - DVec3::Y * distance;
-    Camera::new(eye, centre, up.unwrap_or(DVec3::Z), fov, w, h).map_err(usage)
+    firsthit_pipeline::experiments::front_view(volume, fov, up.unwrap_or(DVec3::Z), w, h)
+        .map_err(usage)
 }

@@ -713,3 +713,126 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
         &["--scale"],
     );
 }
+
+#[test]
+fn bench_runs_the_papers_experiments_on_a_file() {
+    let path = sphere_nrrd("bench");
+    let dir = scratch("bench-out");
+    let out = firsthit(&[
+        "--threads",
+        "1",
+        "bench",
+        path.to_str().unwrap(),
+        "--eye=-0.25,-0.25,-0.5",
+        "--look-at=-0.25,-0.25,1.0",
+        "--up=0,-1,0",
+        "--inside-iso",
+        "500",
+        "--size",
+        "24x24",
+        "--frames",
+        "3",
+        "--sweep",
+        "0:1000:500",
+        "-o",
+        dir.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let report = std::fs::read_to_string(dir.join("report.txt")).unwrap();
+    for needle in [
+        "table 2",
+        "cell-based + mt + est",
+        "table 1: fly-through, 3 frames",
+        "figure 9",
+        "speed-up at 450 HU",
+        "speed-up at 1100 HU",
+        "threads      1",
+        "build        ",
+    ] {
+        assert!(
+            report.contains(needle),
+            "report lacks {needle:?}:\n{report}"
+        );
+    }
+    // The sweep with the paper's two thresholds added: 0, 450, 500, 1000, 1100.
+    let sweep = std::fs::read_to_string(dir.join("figure9.csv")).unwrap();
+    let isos: Vec<&str> = sweep
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(isos, ["0", "450", "500", "1000", "1100"]);
+    let fly = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
+    assert_eq!(fly.lines().count(), 1 + 3);
+    let table2 = std::fs::read_to_string(dir.join("table2.csv")).unwrap();
+    assert_eq!(table2.lines().count(), 1 + 4);
+    let png = std::fs::read(dir.join("figure9.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}
+
+#[test]
+fn bench_refuses_incomplete_inside_frames() {
+    let path = sphere_nrrd("bench-bad");
+    let p = path.to_str().unwrap();
+    check_exit(2, &["bench", p, "--eye=0,0,0"], &["--eye needs --look-at"]);
+    check_exit(
+        2,
+        &["bench", p, "--eye=0,0,0", "--look-at=0,0,1"],
+        &["--inside-iso"],
+    );
+    check_exit(2, &["bench", p, "--sweep", "5:1:1"], &["FROM <= TO"]);
+    check_exit(2, &["bench", p, "--sweep", "0:1e9:0.5"], &["at most 1000"]);
+}
+
+#[test]
+fn optimisations_switched_off_give_the_same_depth_map() {
+    let path = sphere_nrrd("opt");
+    let p = path.to_str().unwrap();
+    let mut maps = Vec::new();
+    for (name, flags) in [
+        ("all", &[][..]),
+        (
+            "none",
+            &[
+                "--no-est",
+                "--no-holes",
+                "--no-screen-regions",
+                "--no-early-end",
+            ][..],
+        ),
+        ("reference", &["--renderer", "reference"][..]),
+    ] {
+        let depth = scratch(&format!("opt-{name}.npy"));
+        let png = scratch(&format!("opt-{name}.png"));
+        let mut args = vec![
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--size",
+            "40x40",
+            "--eye=-0.25,-20,-0.5",
+            "--look-at=-0.25,0,-0.5",
+            "--depth",
+            depth.to_str().unwrap(),
+            "-o",
+            png.to_str().unwrap(),
+        ];
+        args.extend_from_slice(flags);
+        let out = firsthit(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        maps.push(std::fs::read(&depth).unwrap());
+    }
+    assert_eq!(maps[0], maps[1]);
+    assert_eq!(maps[0], maps[2]);
+    check_exit(
+        2,
+        &["render", p, "--iso", "500", "--est", "maybe", "-o", "x.png"],
+        &["maybe"],
+    );
+}

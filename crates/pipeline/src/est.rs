@@ -524,28 +524,39 @@ pub(crate) fn mark(
 ) -> bool {
     let mut rects: Vec<[u32; 4]> = Vec::new();
     let mut cost = 0u64;
+    // Camera coordinates are affine in index space: a box's are its centre's, give or take
+    // the absolute linear part times its half edge; its pixels, the ratios' intervals (the box
+    // lies in front of the eye). Wider than the corners' projection, never narrower.
+    let zero = projection.camera_coords(DVec3::ZERO);
+    let axes = [DVec3::X, DVec3::Y, DVec3::Z].map(|e| projection.camera_coords(e) - zero);
     for &(origin, edge, mask) in &analysis.boxes {
         if mask & dir.bit() == 0 {
             continue;
         }
-        let (mut x0, mut y0, mut x1, mut y1) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
+        let half = f64::from(edge) * 0.5;
+        let centre = DVec3::new(
+            f64::from(origin[0]) + half,
+            f64::from(origin[1]) + half,
+            f64::from(origin[2]) + half,
         );
-        for v in 0..8u32 {
-            let p = DVec3::new(
-                f64::from(origin[0] + edge * (v & 1) as f32),
-                f64::from(origin[1] + edge * (v >> 1 & 1) as f32),
-                f64::from(origin[2] + edge * (v >> 2 & 1) as f32),
-            );
-            let px = projection.to_pixel(projection.camera_coords(p));
-            x0 = x0.min(px.x);
-            y0 = y0.min(px.y);
-            x1 = x1.max(px.x);
-            y1 = y1.max(px.y);
+        let c = projection.camera_coords(centre);
+        let r = (axes[0].abs() + axes[1].abs() + axes[2].abs()) * half;
+        let (d0, d1) = (c.x - r.x, c.x + r.x);
+        if !(d0 > 0.0) {
+            return false;
         }
+        let ratio = |lo: f64, hi: f64| {
+            let v = [lo / d0, lo / d1, hi / d0, hi / d1];
+            (
+                v.iter().copied().fold(f64::INFINITY, f64::min),
+                v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            )
+        };
+        let (ry0, ry1) = ratio(c.y - r.y, c.y + r.y);
+        let (rz0, rz1) = ratio(c.z - r.z, c.z + r.z);
+        let a = projection.to_pixel(DVec3::new(1.0, ry0, rz1));
+        let b = projection.to_pixel(DVec3::new(1.0, ry1, rz0));
+        let (x0, y0, x1, y1) = (a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y));
         let clamp = |v: f64, lo: u32, hi: u32| -> Option<u32> {
             if v.is_nan() {
                 return None;

@@ -7,7 +7,7 @@
 use crate::{
     Choice, Est, FrameStats, NoProgress, Optimisations, RenderError, RendererKind, render_prepared,
 };
-use firsthit_core::{AnyVolume, Camera, IsoSet};
+use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
 use firsthit_octree::MinMaxOctree;
 use std::fmt::{self, Write as _};
 
@@ -359,4 +359,35 @@ impl fmt::Display for Measured {
             self.seconds, self.rays_per_pixel, self.steps_per_pixel
         )
     }
+}
+
+/// The view from the front (anterior, -y in LPS) that frames the whole volume with vertical
+/// field of view `fov` degrees, image `w` x `h`, `up` the image's up (superior, +z, usually).
+pub fn front_view(
+    volume: &AnyVolume,
+    fov: f64,
+    up: DVec3,
+    w: u32,
+    h: u32,
+) -> Result<Camera, firsthit_core::Error> {
+    let m = volume.voxel_to_world();
+    let d = volume.dims().map(|n| (n.max(1) - 1) as f64);
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for c in 0..8 {
+        let p = DVec3::new(
+            if c & 1 == 0 { 0.0 } else { d[0] },
+            if c & 2 == 0 { 0.0 } else { d[1] },
+            if c & 4 == 0 { 0.0 } else { d[2] },
+        );
+        let q = m.transform_point3(p);
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    let centre = (lo + hi) * 0.5;
+    let half = (hi - lo) * 0.5;
+    let tan_y = (fov.to_radians() * 0.5).tan();
+    let tan_x = tan_y * f64::from(w) / f64::from(h);
+    let distance = (half.z / tan_y).max(half.x / tan_x) * 1.04 + half.y;
+    let eye = centre - DVec3::Y * distance;
+    Camera::new(eye, centre, up, fov, w, h)
 }
