@@ -118,41 +118,85 @@ const ERRONEOUS: u8 = 4;
 const QUEUED: u8 = 8;
 
 impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R, W, I> {
-    /// The part of macro-cell `m` that holds its boundary cells (those with a corner outside
-    /// `class`): the box of its voxels outside the class, widened by a cell each way, within
-    /// the macro-cell. `None` if it has none.
+    /// The part of macro-cell `m` that can hold a first hit (paper, section 2.5.1: the
+    /// smallest box holding its part of the surfaces): the box of its *boundary cells*, those
+    /// whose corner values reach into `class` and out of it (a ray reaches a cell beyond the
+    /// class only through one of them), and, with the eye outside, of its cells on the
+    /// volume's border with a corner beyond (caps). `None` if it has none. `flags` is scratch.
     fn trimmed<T: Sample>(
         &self,
         volume: &Volume<T>,
         iso: &IsoSet,
         class: Class,
         m: &MacroCell,
+        eye_outside: bool,
+        flags: &mut Vec<u8>,
     ) -> Option<CellRange> {
         if !self.trim {
             return Some(m.cells);
         }
+        const IN: u8 = 1;
+        const BELOW: u8 = 2;
+        const ABOVE: u8 = 4;
         let (lo, hi) = (m.cells.lo, m.cells.hi);
-        let mut vmin = [u32::MAX; 3];
-        let mut vmax = [0u32; 3];
+        let n = [0, 1, 2].map(|a| (hi[a] - lo[a] + 1) as usize);
+        flags.clear();
+        flags.reserve(n[0] * n[1] * n[2]);
         for k in lo[2]..=hi[2] {
             for j in lo[1]..=hi[1] {
                 for i in lo[0]..=hi[0] {
                     let v = volume.value(i as usize, j as usize, k as usize);
-                    if iso.class(v) != class || v.is_nan() {
-                        for (a, c) in [i, j, k].into_iter().enumerate() {
-                            vmin[a] = vmin[a].min(c);
-                            vmax[a] = vmax[a].max(c);
+                    let c = iso.class(v);
+                    flags.push(if v.is_nan() {
+                        BELOW | ABOVE
+                    } else if c == class {
+                        IN
+                    } else if c < class {
+                        BELOW
+                    } else {
+                        ABOVE
+                    });
+                }
+            }
+        }
+        let top = volume.dims().map(|d| d as u32 - 1);
+        let (sy, sz) = (n[0], n[0] * n[1]);
+        let mut cmin = [u32::MAX; 3];
+        let mut cmax = [0u32; 3];
+        for k in 0..n[2] - 1 {
+            for j in 0..n[1] - 1 {
+                let row = j * sy + k * sz;
+                for i in 0..n[0] - 1 {
+                    let b = row + i;
+                    let f = flags[b]
+                        | flags[b + 1]
+                        | flags[b + sy]
+                        | flags[b + sy + 1]
+                        | flags[b + sz]
+                        | flags[b + sz + 1]
+                        | flags[b + sz + sy]
+                        | flags[b + sz + sy + 1];
+                    let beyond = f & (BELOW | ABOVE) != 0;
+                    let boundary = (f & IN != 0 && beyond) || (f & BELOW != 0 && f & ABOVE != 0);
+                    let cell = [lo[0] + i as u32, lo[1] + j as u32, lo[2] + k as u32];
+                    let cap = eye_outside
+                        && beyond
+                        && (0..3).any(|a| cell[a] == 0 || cell[a] + 1 == top[a]);
+                    if boundary || cap {
+                        for a in 0..3 {
+                            cmin[a] = cmin[a].min(cell[a]);
+                            cmax[a] = cmax[a].max(cell[a]);
                         }
                     }
                 }
             }
         }
-        if vmin[0] == u32::MAX {
+        if cmin[0] == u32::MAX {
             return None;
         }
         Some(CellRange {
-            lo: std::array::from_fn(|a| vmin[a].saturating_sub(1).max(lo[a])),
-            hi: std::array::from_fn(|a| (vmax[a] + 1).min(hi[a])),
+            lo: cmin,
+            hi: cmax.map(|c| c + 1),
         })
     }
 }
@@ -209,6 +253,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let mut spans: Vec<(u32, u32, u32)> = Vec::new();
         let mut lines: Vec<(u32, u32, u32)> = Vec::new();
         let mut columns: Vec<(u32, u32)> = Vec::new();
+        let mut flags: Vec<u8> = Vec::new();
         // A node can hold a first hit if its values span two classes, or (eye outside) if it
         // lies in another class than the rays start in and touches the border: a cap.
         let mut active = |r: Range, b: CellRange| {
@@ -276,7 +321,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     }
                     raster_s += t0.elapsed().as_secs_f64();
                 }
-                let Some(b) = self.trimmed(volume, iso, class, &m) else {
+                let Some(b) = self.trimmed(volume, iso, class, &m, eye_outside, &mut flags) else {
                     return ControlFlow::Continue(());
                 };
                 stats.macro_cells_projected += 1;

@@ -46,26 +46,66 @@ impl Bench<'_> {
         iso: &IsoSet,
         camera: &Camera,
     ) -> Result<Measured, RenderError> {
-        let mut times = Vec::with_capacity(self.runs.max(1));
-        let mut last = None;
-        for _ in 0..self.runs.max(1) {
-            let octree = (choice.renderer == RendererKind::Cell).then_some(self.octree);
-            let frame = render_prepared(choice, self.volume, octree, iso, camera, &NoProgress)?;
-            times.push(frame.stats.seconds);
-            last = Some(frame);
-        }
-        times.sort_by(f64::total_cmp);
-        let seconds = times[times.len() / 2];
-        let frame = last.ok_or(RenderError::NoCells {
+        let mut out = self.measure_all(&[choice], iso, camera)?;
+        out.pop().ok_or(RenderError::NoCells {
             dims: self.volume.dims(),
-        })?;
-        let pixels = frame.pixels() as f64;
-        Ok(Measured {
-            seconds,
-            rays_per_pixel: frame.stats.rays as f64 / pixels,
-            steps_per_pixel: frame.stats.ray_steps as f64 / pixels,
-            stats: frame.stats,
         })
+    }
+
+    /// Renders `camera`'s frame with each of `choices`, `runs` rounds, the configurations
+    /// interleaved within each round (so that a slow spell of the machine hits all alike).
+    pub fn measure_all(
+        &self,
+        choices: &[Choice],
+        iso: &IsoSet,
+        camera: &Camera,
+    ) -> Result<Vec<Measured>, RenderError> {
+        let mut times = vec![Vec::with_capacity(self.runs.max(1)); choices.len()];
+        let mut last = vec![None; choices.len()];
+        for _ in 0..self.runs.max(1) {
+            for (i, &choice) in choices.iter().enumerate() {
+                let octree = (choice.renderer == RendererKind::Cell).then_some(self.octree);
+                let frame = render_prepared(choice, self.volume, octree, iso, camera, &NoProgress)?;
+                times[i].push(frame.stats.seconds);
+                let pixels = frame.pixels() as f64;
+                last[i] = Some((frame.stats, pixels));
+            }
+        }
+        times
+            .into_iter()
+            .zip(last)
+            .map(|(mut t, last)| {
+                t.sort_by(f64::total_cmp);
+                let (stats, pixels) = last.ok_or(RenderError::NoCells {
+                    dims: self.volume.dims(),
+                })?;
+                Ok(Measured {
+                    seconds: t[t.len() / 2],
+                    rays_per_pixel: stats.rays as f64 / pixels,
+                    steps_per_pixel: stats.ray_steps as f64 / pixels,
+                    stats,
+                })
+            })
+            .collect()
+    }
+
+    /// Named configurations measured together.
+    fn rows(
+        &self,
+        configs: &[(&str, Choice)],
+        iso: &IsoSet,
+        camera: &Camera,
+    ) -> Result<Vec<Row>, RenderError> {
+        let choices: Vec<Choice> = configs.iter().map(|c| c.1).collect();
+        let measured = self.measure_all(&choices, iso, camera)?;
+        Ok(configs
+            .iter()
+            .zip(measured)
+            .map(|(c, measured)| Row {
+                name: c.0.to_string(),
+                measured,
+            })
+            .collect())
     }
 
     fn reference(&self) -> Choice {
@@ -109,15 +149,7 @@ impl Bench<'_> {
             ("cell-based + mt", trimmed),
             ("cell-based + mt + est", all),
         ];
-        configs
-            .into_iter()
-            .map(|(name, c)| {
-                Ok(Row {
-                    name: name.to_string(),
-                    measured: self.measure(c, iso, camera)?,
-                })
-            })
-            .collect()
+        self.rows(&configs, iso, camera)
     }
 
     /// What each optimisation buys on one frame: the cell-based renderer with everything
@@ -163,25 +195,18 @@ impl Bench<'_> {
                 },
             ),
         ];
-        configs
-            .into_iter()
-            .map(|(name, c)| {
-                Ok(Row {
-                    name: name.to_string(),
-                    measured: self.measure(c, iso, camera)?,
-                })
-            })
-            .collect()
+        self.rows(&configs, iso, camera)
     }
 
     /// Figure 9: both renderers at each of `isos` (one threshold each), a frame each.
     pub fn sweep(&self, isos: &[IsoSet], camera: &Camera) -> Result<Vec<SweepRow>, RenderError> {
         isos.iter()
             .map(|iso| {
+                let m = self.measure_all(&[self.reference(), self.cell()], iso, camera)?;
                 Ok(SweepRow {
                     iso: iso.values()[0],
-                    reference: self.measure(self.reference(), iso, camera)?,
-                    cell: self.measure(self.cell(), iso, camera)?,
+                    reference: m[0],
+                    cell: m[1],
                 })
             })
             .collect()
@@ -196,10 +221,8 @@ impl Bench<'_> {
         cameras
             .iter()
             .map(|c| {
-                Ok([
-                    self.measure(self.reference(), iso, c)?,
-                    self.measure(self.cell(), iso, c)?,
-                ])
+                let m = self.measure_all(&[self.reference(), self.cell()], iso, c)?;
+                Ok([m[0], m[1]])
             })
             .collect()
     }
