@@ -359,3 +359,14 @@ fn regression_fuzz_render_cell_differs_3() {
 fn regression_fuzz_render_cell_differs_4() {
     assert_same_image("render-cell-differs-4.bin");
 }
+
+/// Found by `fuzz/render` with early termination on every box (a bug in the code): a field of
+/// view of 2e-38 degrees, an eye on the volume's face. Its pixels are far narrower than f32
+/// rays resolve, so the rays' order along a scan line is not their pixels' and the sound
+/// rule's argument does not apply: a pixel after a clear miss was dropped although its ray
+/// hit. Early termination is now off where the raster's margin had to be widened past half a
+/// pixel for f32 rays' stray.
+#[test]
+fn regression_fuzz_render_est_differs_1() {
+    assert_same_image("render-est-differs-1.bin");
+}

@@ -220,7 +220,10 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let top = all.hi;
         let eye_outside = !volume.cell_box().contains(view.eye);
         let opt = self.opt;
+        // Early termination orders rays by their pixels: where f32 rays cannot resolve pixels
+        // (the raster's margin widened for their stray beyond half a pixel) it is off.
         let est_mode = match opt.est {
+            _ if projection.margin() > 0.5 => Est::Off,
             Est::Sound if !self.intersector.crosses_only_beyond() => Est::Off,
             m => m,
         };
