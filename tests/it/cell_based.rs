@@ -370,3 +370,14 @@ fn regression_fuzz_render_cell_differs_4() {
 fn regression_fuzz_render_est_differs_1() {
     assert_same_image("render-est-differs-1.bin");
 }
+
+/// Found by `fuzz/render` with early termination on every box (a bug in the code, though not
+/// in early termination): trimming to the box of boundary cells alone lost a hit that
+/// rounding moves into the cell after one: the ray leaves a boundary cell still in its class
+/// (the exit value, 2e-7 of a cell short of the face, weighs in a corner at -760) and the next
+/// cell, all of whose corners lie beyond, is crossed where the ray enters it. Trimming is back
+/// to the box of the voxels beyond the class widened by a cell, which holds every such cell.
+#[test]
+fn regression_fuzz_render_trim_differs_1() {
+    assert_same_image("render-trim-differs-1.bin");
+}

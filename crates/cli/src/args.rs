@@ -199,7 +199,7 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
             .ok_or_else(|| format!("{s}: {v} is not a finite number"))
     };
     let (from, to, step) = (num(from)?, num(to)?, num(step)?);
-    if !(step > 0.0) || to < from {
+    if step <= 0.0 || to < from {
         return Err(format!("{s}: need FROM <= TO and STEP > 0"));
     }
     let n = ((to - from) / step).floor() as usize + 1;

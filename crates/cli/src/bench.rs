@@ -223,6 +223,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let all = &rows[rows.len() - 1].measured;
         let _ = writeln!(
             r,
+            "ratio reference / cell-based + mt + est: {:.2}x ({:.4} s / {:.4} s)",
+            rows[0].measured.seconds / all.seconds,
+            rows[0].measured.seconds,
+            all.seconds
+        );
+        let _ = writeln!(
+            r,
             "holes found {}, recovered {}; early termination dropped {} pixels on {} boxes ({} trigger rays verified clear); est {:.4} s, holes {:.4} s of the frame",
             all.stats.holes_found,
             all.stats.holes_recovered,

@@ -235,7 +235,7 @@ pub fn log_plot(path: &Path, title: &str, x_label: &str, curves: &[Curve]) -> Re
             y1 = y1.max(y);
         }
     }
-    if !(x0 < x1) {
+    if x0.is_nan() || x1.is_nan() || x0 >= x1 {
         x1 = x0 + 1.0;
     }
     if !(y0 > 0.0 && y1 > 0.0) {

@@ -1,4 +1,4 @@
-use crate::est::{self, Dir, Est};
+use crate::est::{self, Dir, Est, Marks};
 use crate::reference::{Clearance, Traced, trace_cells};
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
 use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Sample, Volume, glam::Vec3};
@@ -118,85 +118,41 @@ const ERRONEOUS: u8 = 4;
 const QUEUED: u8 = 8;
 
 impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R, W, I> {
-    /// The part of macro-cell `m` that can hold a first hit (paper, section 2.5.1: the
-    /// smallest box holding its part of the surfaces): the box of its *boundary cells*, those
-    /// whose corner values reach into `class` and out of it (a ray reaches a cell beyond the
-    /// class only through one of them), and, with the eye outside, of its cells on the
-    /// volume's border with a corner beyond (caps). `None` if it has none. `flags` is scratch.
+    /// The part of macro-cell `m` that holds its boundary cells (those with a corner outside
+    /// `class`): the box of its voxels outside the class, widened by a cell each way, within
+    /// the macro-cell. `None` if it has none.
     fn trimmed<T: Sample>(
         &self,
         volume: &Volume<T>,
         iso: &IsoSet,
         class: Class,
         m: &MacroCell,
-        eye_outside: bool,
-        flags: &mut Vec<u8>,
     ) -> Option<CellRange> {
         if !self.trim {
             return Some(m.cells);
         }
-        const IN: u8 = 1;
-        const BELOW: u8 = 2;
-        const ABOVE: u8 = 4;
         let (lo, hi) = (m.cells.lo, m.cells.hi);
-        let n = [0, 1, 2].map(|a| (hi[a] - lo[a] + 1) as usize);
-        flags.clear();
-        flags.reserve(n[0] * n[1] * n[2]);
+        let mut vmin = [u32::MAX; 3];
+        let mut vmax = [0u32; 3];
         for k in lo[2]..=hi[2] {
             for j in lo[1]..=hi[1] {
                 for i in lo[0]..=hi[0] {
                     let v = volume.value(i as usize, j as usize, k as usize);
-                    let c = iso.class(v);
-                    flags.push(if v.is_nan() {
-                        BELOW | ABOVE
-                    } else if c == class {
-                        IN
-                    } else if c < class {
-                        BELOW
-                    } else {
-                        ABOVE
-                    });
-                }
-            }
-        }
-        let top = volume.dims().map(|d| d as u32 - 1);
-        let (sy, sz) = (n[0], n[0] * n[1]);
-        let mut cmin = [u32::MAX; 3];
-        let mut cmax = [0u32; 3];
-        for k in 0..n[2] - 1 {
-            for j in 0..n[1] - 1 {
-                let row = j * sy + k * sz;
-                for i in 0..n[0] - 1 {
-                    let b = row + i;
-                    let f = flags[b]
-                        | flags[b + 1]
-                        | flags[b + sy]
-                        | flags[b + sy + 1]
-                        | flags[b + sz]
-                        | flags[b + sz + 1]
-                        | flags[b + sz + sy]
-                        | flags[b + sz + sy + 1];
-                    let beyond = f & (BELOW | ABOVE) != 0;
-                    let boundary = (f & IN != 0 && beyond) || (f & BELOW != 0 && f & ABOVE != 0);
-                    let cell = [lo[0] + i as u32, lo[1] + j as u32, lo[2] + k as u32];
-                    let cap = eye_outside
-                        && beyond
-                        && (0..3).any(|a| cell[a] == 0 || cell[a] + 1 == top[a]);
-                    if boundary || cap {
-                        for a in 0..3 {
-                            cmin[a] = cmin[a].min(cell[a]);
-                            cmax[a] = cmax[a].max(cell[a]);
+                    if iso.class(v) != class || v.is_nan() {
+                        for (a, c) in [i, j, k].into_iter().enumerate() {
+                            vmin[a] = vmin[a].min(c);
+                            vmax[a] = vmax[a].max(c);
                         }
                     }
                 }
             }
         }
-        if cmin[0] == u32::MAX {
+        if vmin[0] == u32::MAX {
             return None;
         }
         Some(CellRange {
-            lo: cmin,
-            hi: cmax.map(|c| c + 1),
+            lo: std::array::from_fn(|a| vmin[a].saturating_sub(1).max(lo[a])),
+            hi: std::array::from_fn(|a| (vmax[a] + 1).min(hi[a])),
         })
     }
 }
@@ -230,15 +186,11 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let mut hits = Image::new(w, h, None::<Hit>);
         let mut rays = Image::new(w, h, 0u16);
         let mut state = vec![0u8; (w * h) as usize];
-        let mut marks = vec![
-            0u32;
-            if est_mode == Est::Off {
-                0
-            } else {
-                (w * h) as usize
-            }
-        ];
-        let mut stamp = 0u32;
+        let mut marks = if est_mode == Est::Off {
+            Marks::new(0, 0)
+        } else {
+            Marks::new(w, h)
+        };
         let regions_w = w.div_ceil(SCREEN_REGION);
         let regions_h = h.div_ceil(SCREEN_REGION);
         let capacity: Vec<u32> = (0..regions_w * regions_h)
@@ -256,7 +208,6 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let mut spans: Vec<(u32, u32, u32)> = Vec::new();
         let mut lines: Vec<(u32, u32, u32)> = Vec::new();
         let mut columns: Vec<(u32, u32)> = Vec::new();
-        let mut flags: Vec<u8> = Vec::new();
         // A node can hold a first hit if its values span two classes, or (eye outside) if it
         // lies in another class than the rays start in and touches the border: a cap.
         let mut active = |r: Range, b: CellRange| {
@@ -324,7 +275,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     }
                     raster_s += t0.elapsed().as_secs_f64();
                 }
-                let Some(b) = self.trimmed(volume, iso, class, &m, eye_outside, &mut flags) else {
+                let Some(b) = self.trimmed(volume, iso, class, &m) else {
                     return ControlFlow::Continue(());
                 };
                 stats.macro_cells_projected += 1;
@@ -374,17 +325,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                         });
                     let area =
                         u64::from(bounds[2] - bounds[0] + 1) * u64::from(bounds[3] - bounds[1] + 1);
-                    stamp += 1;
-                    est_on = est::mark(
-                        &a,
-                        dir,
-                        &projection,
-                        bounds,
-                        w,
-                        &mut marks,
-                        stamp,
-                        64 * area + 65536,
-                    );
+                    est_on = est::mark(&a, dir, &projection, bounds, &mut marks, 64 * area + 65536);
                     clearance = a.clearance;
                     stats.est_boxes += u64::from(est_on);
                 }
@@ -462,7 +403,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                                 continue;
                             }
                         }
-                        let marked = est_on && marks[i] == stamp;
+                        let marked = est_on && marks.marked(x, y);
                         if marked {
                             armed = false;
                         }

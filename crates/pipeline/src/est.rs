@@ -165,7 +165,8 @@ pub(crate) fn analyse<T: Sample>(
             f64::from(if v & 4 == 0 { b.lo[2] } else { b.hi[2] }),
         );
         let c = projection.camera_coords(p);
-        if !(c.x > 1e-6 * (1.0 + c.y.abs() + c.z.abs())) {
+        let near = 1e-6 * (1.0 + c.y.abs() + c.z.abs());
+        if c.x.is_nan() || c.x <= near {
             return None;
         }
         let px = projection.to_pixel(c);
@@ -507,7 +508,33 @@ fn paper_mask(
     mask
 }
 
-/// Marks, in `marks` (a row-major image of stamps), with `stamp` the pixels of the critical
+/// The critical region of the box being scanned: a row-major image of stamps, a pixel marked
+/// if its stamp is the current one (so nothing is cleared between boxes).
+#[derive(Debug)]
+pub(crate) struct Marks {
+    buf: Vec<u32>,
+    width: u32,
+    stamp: u32,
+}
+
+impl Marks {
+    /// No pixel marked, for an image `width` x `height` (empty if `width * height` is 0).
+    pub(crate) fn new(width: u32, height: u32) -> Self {
+        Marks {
+            buf: vec![0; (width * height) as usize],
+            width,
+            stamp: 0,
+        }
+    }
+
+    /// Whether pixel `(x, y)` is in the current critical region.
+    #[inline]
+    pub(crate) fn marked(&self, x: u32, y: u32) -> bool {
+        self.buf[(y * self.width + x) as usize] == self.stamp
+    }
+}
+
+/// Marks, in `marks`, under a new stamp, the pixels of the critical
 /// region of `analysis` for `dir` within the pixel rectangle `bounds` (x0, y0, x1, y1,
 /// inclusive): every pixel whose centre lies within a pixel of a critical cell's projected
 /// bounding rectangle, one pixel more for rounding. Returns false (nothing usable marked) if
@@ -517,11 +544,11 @@ pub(crate) fn mark(
     dir: Dir,
     projection: &Projection,
     bounds: [u32; 4],
-    width: u32,
-    marks: &mut [u32],
-    stamp: u32,
+    marks: &mut Marks,
     budget: u64,
 ) -> bool {
+    marks.stamp += 1;
+    let (width, stamp) = (marks.width, marks.stamp);
     let mut rects: Vec<[u32; 4]> = Vec::new();
     let mut cost = 0u64;
     // Camera coordinates are affine in index space: a box's are its centre's, give or take
@@ -542,7 +569,7 @@ pub(crate) fn mark(
         let c = projection.camera_coords(centre);
         let r = (axes[0].abs() + axes[1].abs() + axes[2].abs()) * half;
         let (d0, d1) = (c.x - r.x, c.x + r.x);
-        if !(d0 > 0.0) {
+        if d0.is_nan() || d0 <= 0.0 {
             return false;
         }
         let ratio = |lo: f64, hi: f64| {
@@ -588,7 +615,7 @@ pub(crate) fn mark(
     for [x0, y0, x1, y1] in rects {
         for y in y0..=y1 {
             let row = (y * width) as usize;
-            marks[row + x0 as usize..=row + x1 as usize].fill(stamp);
+            marks.buf[row + x0 as usize..=row + x1 as usize].fill(stamp);
         }
     }
     true
