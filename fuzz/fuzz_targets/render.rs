@@ -1,6 +1,8 @@
 //! Any camera and thresholds over a small random volume: construction either refuses with an
 //! error or the reference renderer completes, and the cell-based renderer (any macro-cell
-//! size, trimming on or off) gives exactly its image. Never panics.
+//! size, trimming on or off, sound early termination forced on every box or off, hole
+//! recovery, screen regions and early end each on or off) gives exactly its image. Never
+//! panics.
 #![no_main]
 
 use firsthit_core::{Camera, IsoSet, Volume, glam::DVec3};

@@ -381,3 +381,14 @@ fn regression_fuzz_render_est_differs_1() {
 fn regression_fuzz_render_trim_differs_1() {
     assert_same_image("render-trim-differs-1.bin");
 }
+
+/// Found by `fuzz/render` (a bug in the code, older than early termination): the eye on the
+/// volume's corner; a ray leaves a boundary cell still in its class (its exit value is
+/// evaluated 2e-7 of a cell short of the face, where a corner at -760 still weighs in) and
+/// enters a macro-cell wholly in another class, which the reference crosses where it enters
+/// and the cell-based renderer never visits. Such a crossing is now found at the exit of the
+/// cell before, by both.
+#[test]
+fn regression_fuzz_render_differs_3() {
+    assert_same_image("render-differs-3.bin");
+}

@@ -1,6 +1,6 @@
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
 use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Ray, Sample, Volume, glam::Vec3};
-use firsthit_intersect::{Intersector, Segment, segment_range};
+use firsthit_intersect::{Crossing, Intersector, Segment, segment_range};
 use firsthit_traversal::{CellBox, Traversal};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -142,6 +142,19 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
         } else {
             intersector.first_crossing(&seg, iso, class)
         };
+        // A boundary cell the ray leaves still in its class, next to a cell wholly beyond it:
+        // the crossing is at the exit (the exit value, a hair short of the face by rounding,
+        // said otherwise). Found here, not at the next cell's entry, so that a renderer which
+        // never visits that cell (its macro-cell lies wholly in another class) finds it too.
+        let found =
+            match found {
+                None if !inside => beyond_at_exit(volume, iso, class, span.cell, base + seg.exit)
+                    .map(|iso_index| Crossing {
+                        s: 1.0,
+                        iso: iso_index,
+                    }),
+                f => f,
+            };
         let Some(x) = found else {
             if let (true, Some(c)) = (near, clearance) {
                 let (vlo, vhi) = segment_range(&seg);
@@ -182,6 +195,53 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
         entered_beyond: false,
         clear,
     }
+}
+
+/// Whether a cell other than `cell` that holds the point `p` (a ray's exit from `cell`, in
+/// index space: on a face, an edge or a corner, give or take rounding) has all its corners in
+/// one class other than `class`; the threshold the ray crosses into it if so.
+fn beyond_at_exit<T: Sample>(
+    volume: &Volume<T>,
+    iso: &IsoSet,
+    class: Class,
+    cell: [u32; 3],
+    p: Vec3,
+) -> Option<u8> {
+    let dims = volume.dims();
+    // Per axis, the cells holding p's coordinate: its own, and the neighbour across a face
+    // it lies on.
+    let choices: [[Option<u32>; 2]; 3] = std::array::from_fn(|a| {
+        let c = cell[a];
+        let local = p[a] - c as f32;
+        let near = 1e-4 * (1.0 + p[a].abs());
+        let other = if local <= near && c > 0 {
+            Some(c - 1)
+        } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
+            Some(c + 1)
+        } else {
+            None
+        };
+        [Some(c), other]
+    });
+    for i in choices[0].into_iter().flatten() {
+        for j in choices[1].into_iter().flatten() {
+            for k in choices[2].into_iter().flatten() {
+                let n = [i, j, k];
+                if n == cell {
+                    continue;
+                }
+                let corners = volume.cell_corners(n);
+                let c0 = iso.class(corners[0]);
+                if c0 != class
+                    && !corners[0].is_nan()
+                    && corners.iter().all(|&v| !v.is_nan() && iso.class(v) == c0)
+                {
+                    return Some(iso.boundary(class, c0) as u8);
+                }
+            }
+        }
+    }
+    None
 }
 
 impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
