@@ -179,6 +179,9 @@ pub struct BenchArgs {
     /// Early scan-line termination of the cell-based renderer: sound or paper.
     #[arg(long, value_name = "MODE", default_value = "sound", value_parser = parse_est)]
     pub est: Est,
+    /// Only draw DIR/figure9.png again from DIR/figure9.csv of an earlier run.
+    #[arg(long, value_name = "DIR", conflicts_with = "input")]
+    pub replot: Option<PathBuf>,
 }
 
 /// The thresholds of a sweep.

@@ -16,6 +16,9 @@ use std::{fs, path::Path, time::Instant};
 const FOV_OUTSIDE: f64 = 30.0;
 
 pub fn run(args: &BenchArgs) -> Result<()> {
+    if let Some(dir) = &args.replot {
+        return replot(dir);
+    }
     let (w, h) = args.size;
     let layout = firsthit_phantom::chest_layout();
     let demo = args.input.is_none();
@@ -308,29 +311,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
     }
     write(&out.join("figure9.csv"), &csv)?;
-    log_plot(
-        &out.join("figure9.png"),
-        "frame time (s, log scale) against threshold",
-        "threshold (HU)",
-        &[
-            Curve {
-                label: "reference",
-                color: [200, 50, 40],
-                points: figure9
-                    .iter()
-                    .map(|s| (f64::from(s.iso), s.reference.seconds))
-                    .collect(),
-            },
-            Curve {
-                label: "cell-based",
-                color: [40, 90, 200],
-                points: figure9
-                    .iter()
-                    .map(|s| (f64::from(s.iso), s.cell.seconds))
-                    .collect(),
-            },
-        ],
-    )?;
+    let points: Vec<(f64, f64, f64)> = figure9
+        .iter()
+        .map(|s| (f64::from(s.iso), s.reference.seconds, s.cell.seconds))
+        .collect();
+    plot_figure9(&out.join("figure9.png"), &points)?;
     if let Some(rows) = &table2 {
         let mut csv = String::from("algorithm,rays_per_pixel,steps_per_pixel,seconds,pixels_hit\n");
         for row in rows {
@@ -364,6 +349,55 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         write(&out.join("table1.csv"), &csv)?;
     }
     eprintln!("-> {}", out.display());
+    Ok(())
+}
+
+/// Figure 9's plot from (threshold, reference seconds, cell-based seconds).
+fn plot_figure9(path: &Path, points: &[(f64, f64, f64)]) -> Result<()> {
+    log_plot(
+        path,
+        "frame time (s, log scale) against threshold",
+        "threshold (HU)",
+        &[
+            Curve {
+                label: "reference",
+                color: [200, 50, 40],
+                points: points.iter().map(|p| (p.0, p.1)).collect(),
+            },
+            Curve {
+                label: "cell-based",
+                color: [40, 90, 200],
+                points: points.iter().map(|p| (p.0, p.2)).collect(),
+            },
+        ],
+    )
+}
+
+/// Draws `DIR/figure9.png` again from `DIR/figure9.csv` of an earlier run.
+fn replot(dir: &Path) -> Result<()> {
+    let csv_path = dir.join("figure9.csv");
+    let text =
+        fs::read_to_string(&csv_path).with_context(|| format!("reading {}", csv_path.display()))?;
+    let mut points = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |i: usize| -> Result<f64> {
+            f.get(i)
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "{}: line {}: column {} is not a number",
+                        csv_path.display(),
+                        n + 1,
+                        i + 1
+                    )
+                })
+        };
+        points.push((num(0)?, num(1)?, num(2)?));
+    }
+    plot_figure9(&dir.join("figure9.png"), &points)?;
+    eprintln!("-> {}", dir.join("figure9.png").display());
     Ok(())
 }
 

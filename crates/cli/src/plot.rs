@@ -267,19 +267,18 @@ pub fn log_plot(path: &Path, title: &str, x_label: &str, curves: &[Curve]) -> Re
             ink,
         );
     }
-    // An x tick per point of the first curve.
+    // An x tick per point of the first curve; a label where it does not run into the last.
     if let Some(first) = curves.first() {
+        let mut free_from = i64::MIN;
         for &(x, _) in &first.points {
             let xp = px(x);
             c.line((xp, top), (xp, bottom), 1, grid);
             let label = format!("{x:.0}");
-            c.text(
-                xp as i64 - Canvas::text_width(&label, 2) / 2,
-                bottom as i64 + 10,
-                &label,
-                2,
-                ink,
-            );
+            let lx = xp as i64 - Canvas::text_width(&label, 2) / 2;
+            if lx >= free_from {
+                c.text(lx, bottom as i64 + 10, &label, 2, ink);
+                free_from = lx + Canvas::text_width(&label, 2) + 8;
+            }
         }
     }
     c.line((left, top), (left, bottom), 2, ink);
