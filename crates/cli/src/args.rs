@@ -514,7 +514,7 @@ impl RenderArgs {
             holes: !self.no_holes,
             screen_regions: !self.no_screen_regions,
             early_end: !self.no_early_end,
-            est_every_box: std::env::var_os("FH_EVERY").is_some(),
+            est_every_box: false,
         }
     }
 }
