@@ -127,8 +127,8 @@ profile are printed with them.
 
 Examples:
   firsthit --threads 1 bench -o bench-demo
-  firsthit --threads 1 bench lung1_image.nrrd --eye 10,-150,-600 --look-at 10,-150,-700 \\
-      --inside-iso -500 -o bench-lung";
+  firsthit --threads 1 bench lung1_image.nrrd --eye 0,-164.2,-560 --look-at 6.8,-147.1,-592.5 \\
+      --up 0,-1,0 --inside-iso -500 -o bench-lung   (down the trachea)";
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
