@@ -8,7 +8,7 @@
 //! local walks give each cell the spans the whole walk gives it, and both run the same
 //! per-cell code. The specification allows 1e-3 voxel of depth; any difference is reported.
 
-use crate::first_cell::{Scene, camera, in_world, scene};
+use crate::first_cell::{Scene, camera, scene, sized_in_world};
 use firsthit_core::{Camera, Hit, Image, IsoSet, glam::Vec3};
 use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
 use firsthit_octree::{CellRange, MacroCell, MacroCells, MinMaxOctree, Range};
@@ -54,16 +54,7 @@ fn case() -> impl Strategy<Value = Case> {
         .prop_filter_map(
             "a camera in the world",
             |(scene, cam, (w, h), method, n, trim)| {
-                let cam = Camera::new(
-                    cam.eye(),
-                    cam.eye() + cam.forward(),
-                    cam.up(),
-                    cam.fov_y_degrees(),
-                    w,
-                    h,
-                )
-                .ok()?;
-                let camera = in_world(&cam, &scene.volume)?;
+                let camera = sized_in_world(&cam, w, h, &scene.volume)?;
                 Some(Case {
                     scene,
                     camera,

@@ -10,7 +10,7 @@
 //! per boundary cell, dangerous faces) and its blank-run hole recovery must go wrong in some
 //! of them: otherwise the property could not tell a sound rule from the paper's.
 
-use crate::first_cell::{Scene, camera, in_world, scene};
+use crate::first_cell::{Scene, camera, scene, sized_in_world};
 use firsthit_core::{Camera, Hit, Image, IsoSet};
 use firsthit_intersect::{Exact, Fast, Intersector};
 use firsthit_octree::MinMaxOctree;
@@ -83,16 +83,7 @@ fn case() -> impl Strategy<Value = Case> {
         .prop_filter_map(
             "a camera in the world",
             |(scene, cam, (w, h), method, n, trim, some)| {
-                let cam = Camera::new(
-                    cam.eye(),
-                    cam.eye() + cam.forward(),
-                    cam.up(),
-                    cam.fov_y_degrees(),
-                    w,
-                    h,
-                )
-                .ok()?;
-                let camera = in_world(&cam, &scene.volume)?;
+                let camera = sized_in_world(&cam, w, h, &scene.volume)?;
                 Some(Case {
                     scene,
                     camera,

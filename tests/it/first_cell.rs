@@ -88,6 +88,21 @@ fn affine() -> impl Strategy<Value = DAffine3> {
         })
 }
 
+/// `cam` (given in the scene's index space) with a `w` x `h` image, placed in the world by the
+/// volume's affine.
+pub(crate) fn sized_in_world(cam: &Camera, w: u32, h: u32, volume: &Volume<f32>) -> Option<Camera> {
+    let cam = Camera::new(
+        cam.eye(),
+        cam.eye() + cam.forward(),
+        cam.up(),
+        cam.fov_y_degrees(),
+        w,
+        h,
+    )
+    .ok()?;
+    in_world(&cam, volume)
+}
+
 /// A camera given in the scene's index space, placed in the world by its affine.
 pub(crate) fn in_world(cam: &Camera, volume: &Volume<f32>) -> Option<Camera> {
     let a = volume.voxel_to_world();
