@@ -88,6 +88,9 @@ fn run_oracle(script: &str, args: &[&std::ffi::OsStr]) -> (serde_json::Value, Ve
     );
     let json = serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
     let bytes = std::fs::read(out.with_extension("f64")).unwrap();
+    // The value dumps reach hundreds of MB: gone once read.
+    let _ = std::fs::remove_file(out.with_extension("json"));
+    let _ = std::fs::remove_file(out.with_extension("f64"));
     (
         json,
         bytes
@@ -223,6 +226,7 @@ fn check_round_trip(source: &std::path::Path, frame: usize) {
     ));
     firsthit_io::write_nifti1(&loaded.volume, &out, true).unwrap_or_else(|e| panic!("{e}"));
     let (dims, affine, want) = nibabel(&out, 0);
+    let _ = std::fs::remove_file(&out);
     let name = source.display();
     assert_eq!(loaded.volume.dims(), dims, "{name}");
     assert_affine(
