@@ -1,5 +1,5 @@
 use crate::est::{self, Dir, Est, Marks};
-use crate::reference::{Clearance, Traced, trace_cells};
+use crate::reference::{Clearance, Traced, trace_cells, trace_volume};
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
 use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Sample, Volume, glam::Vec3};
 use firsthit_intersect::Intersector;
@@ -326,7 +326,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     let area =
                         u64::from(bounds[2] - bounds[0] + 1) * u64::from(bounds[3] - bounds[1] + 1);
                     est_on = est::mark(&a, dir, &projection, bounds, &mut marks, 64 * area + 65536);
-                    clearance = a.clearance;
+                    clearance = Some(a.clearance);
                     stats.est_boxes += u64::from(est_on);
                 }
                 if !est_on {
@@ -536,7 +536,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
             stats.holes_found = found.len() as u64;
             for (x, y) in found {
                 let ray = view.pixel_ray(x, y);
-                let traced = trace_cells(
+                let traced = trace_volume(
                     &self.walk,
                     &self.intersector,
                     volume,
@@ -544,9 +544,6 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                     &view,
                     class,
                     ray,
-                    all,
-                    &mut |_, first_here| first_here,
-                    None,
                 );
                 stats.rays += 1;
                 stats.ray_steps += traced.steps;

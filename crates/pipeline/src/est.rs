@@ -102,14 +102,14 @@ impl Dir {
 }
 
 /// The critical cells of one box, per direction, and the clearance its trigger rays must keep.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(crate) struct Analysis {
     /// Boxes (index-space low corner, edge) critical in some direction, with a bit per
     /// [`Dir`]: whole cells, or the sub-cells of [`SUB`] per axis the interior rule finds.
     boxes: Vec<([f32; 3], f32, u8)>,
     /// Per direction, the critical volume (in cells).
     counts: [f32; 4],
-    pub(crate) clearance: Option<Clearance>,
+    pub(crate) clearance: Clearance,
 }
 
 impl Analysis {
@@ -208,7 +208,6 @@ pub(crate) fn analyse<T: Sample>(
         let first = (0..8)
             .min_by(|&x, &y| d.along(vertices[x]).total_cmp(&d.along(vertices[y])))
             .unwrap_or(0);
-        let eye = projection_eye(projection);
         std::array::from_fn(|a| {
             if first >> a & 1 == 0 {
                 (eye[a] > f64::from(b.lo[a]), false)
@@ -218,8 +217,9 @@ pub(crate) fn analyse<T: Sample>(
         })
     });
     let mut out = Analysis {
-        clearance: Some(clearance),
-        ..Analysis::default()
+        boxes: Vec::new(),
+        counts: [0.0; 4],
+        clearance,
     };
     for k in b.lo[2]..b.hi[2] {
         for j in b.lo[1]..b.hi[1] {
@@ -271,10 +271,6 @@ pub(crate) fn analyse<T: Sample>(
         }
     }
     Some(out)
-}
-
-fn projection_eye(p: &Projection) -> DVec3 {
-    p.eye()
 }
 
 /// Sub-cells per axis of the interior rule.

@@ -37,21 +37,34 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
         class: Class,
         ray: Ray,
     ) -> (Option<Hit>, u64) {
-        let all = CellBox::of_volume(volume.dims());
-        let traced = trace_cells(
-            &self.walk,
-            &self.intersector,
-            volume,
-            iso,
-            view,
-            class,
-            ray,
-            all,
-            &mut |_, first_here| first_here,
-            None,
-        );
+        let traced = trace_volume(&self.walk, &self.intersector, volume, iso, view, class, ray);
         (traced.hit, traced.steps)
     }
+}
+
+/// [`trace_cells`] over every cell of the volume, from the ray's entry into it: a whole ray.
+#[inline]
+pub(crate) fn trace_volume<T: Sample, W: Traversal, I: Intersector>(
+    walk: &W,
+    intersector: &I,
+    volume: &Volume<T>,
+    iso: &IsoSet,
+    view: &VoxelView,
+    class: Class,
+    ray: Ray,
+) -> Traced {
+    trace_cells(
+        walk,
+        intersector,
+        volume,
+        iso,
+        view,
+        class,
+        ray,
+        CellBox::of_volume(volume.dims()),
+        &mut |_, first_here| first_here,
+        None,
+    )
 }
 
 /// What [`trace_cells`] found.
@@ -146,15 +159,17 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
         // the crossing is at the exit (the exit value, a hair short of the face by rounding,
         // said otherwise). Found here, not at the next cell's entry, so that a renderer which
         // never visits that cell (its macro-cell lies wholly in another class) finds it too.
-        let found =
-            match found {
-                None if !inside => beyond_at_exit(volume, iso, class, span.cell, base + seg.exit)
-                    .map(|iso_index| Crossing {
+        let found = match found {
+            None if !inside => {
+                beyond_at_exit(volume, iso, class, span.cell, &corners, base + seg.exit).map(
+                    |iso_index| Crossing {
                         s: 1.0,
                         iso: iso_index,
-                    }),
-                f => f,
-            };
+                    },
+                )
+            }
+            f => f,
+        };
         let Some(x) = found else {
             if let (true, Some(c)) = (near, clearance) {
                 let (vlo, vhi) = segment_range(&seg);
@@ -197,14 +212,17 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     }
 }
 
-/// Whether a cell other than `cell` that holds the point `p` (a ray's exit from `cell`, in
-/// index space: on a face, an edge or a corner, give or take rounding) has all its corners in
-/// one class other than `class`; the threshold the ray crosses into it if so.
+/// Whether a cell other than `cell` (whose corner values are `own`) that holds the point `p` (a
+/// ray's exit from `cell`, in index space: on a face, an edge or a corner, give or take
+/// rounding) has all its corners in one class other than `class`; the threshold the ray
+/// crosses into it if so. The corners the two cells share are looked at first, so a
+/// neighbour's values are read only where `cell`'s own already lie wholly beyond there.
 fn beyond_at_exit<T: Sample>(
     volume: &Volume<T>,
     iso: &IsoSet,
     class: Class,
     cell: [u32; 3],
+    own: &[f32; 8],
     p: Vec3,
 ) -> Option<u8> {
     let dims = volume.dims();
@@ -228,6 +246,18 @@ fn beyond_at_exit<T: Sample>(
             for k in choices[2].into_iter().flatten() {
                 let n = [i, j, k];
                 if n == cell {
+                    continue;
+                }
+                // The shared corners: on each axis where `n` differs, the side facing it.
+                let shared = (0..8usize).filter(|&c| {
+                    (0..3).all(|a| n[a] == cell[a] || (c >> a & 1 == 1) == (n[a] > cell[a]))
+                });
+                let beyond = iso.class(own[shared.clone().next().unwrap_or(0)]);
+                if beyond == class
+                    || shared
+                        .clone()
+                        .any(|c| own[c].is_nan() || iso.class(own[c]) != beyond)
+                {
                     continue;
                 }
                 let corners = volume.cell_corners(n);
