@@ -12,7 +12,7 @@ use crate::first_cell::{Scene, camera, scene, sized_in_world};
 use firsthit_core::{Camera, Hit, Image, IsoSet, glam::Vec3};
 use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
 use firsthit_octree::{CellRange, MacroCell, MacroCells, MinMaxOctree, Range};
-use firsthit_pipeline::{CellBased, Est, NoProgress, Optimisations, Reference, Renderer};
+use firsthit_pipeline::{CellBased, Est, Frame, NoProgress, Optimisations, Reference, Renderer};
 use firsthit_raster::{Hull, Projection, Raster};
 use firsthit_traversal::AmanatidesWoo;
 use proptest::prelude::*;
@@ -20,7 +20,6 @@ use proptest::test_runner::{TestCaseError, TestRunner};
 use std::ops::ControlFlow;
 
 /// A frame's hits.
-type Hits = Image<Option<Hit>>;
 
 #[derive(Debug, Clone, Copy)]
 enum Method {
@@ -66,14 +65,14 @@ fn case() -> impl Strategy<Value = Case> {
         )
 }
 
-/// Both renderers' hits for `case`, the cell-based one built from `macro_cells` and
+/// Both renderers' frames for `case`, the cell-based one built from `macro_cells` and
 /// `raster`.
 fn both<O: MacroCells, R: Raster + Copy, I: Intersector + Sync + Copy>(
     case: &Case,
     macro_cells: &O,
     raster: R,
     intersector: I,
-) -> Result<(Hits, Hits), TestCaseError> {
+) -> Result<(Frame, Frame), TestCaseError> {
     let iso = IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
     let v = &case.scene.volume;
     let reference = Reference::new(AmanatidesWoo, intersector)
@@ -89,7 +88,7 @@ fn both<O: MacroCells, R: Raster + Copy, I: Intersector + Sync + Copy>(
     }
     .render(v, &iso, &case.camera, &NoProgress)
     .map_err(|e| TestCaseError::fail(e.to_string()))?;
-    Ok((reference.hits, cell.hits))
+    Ok((reference, cell))
 }
 
 /// The images must agree pixel for pixel.
@@ -121,7 +120,19 @@ fn check<O: MacroCells, R: Raster + Copy>(
         Method::Fast(k) => both(case, macro_cells, raster, Fast::new(k))?,
         Method::Exact => both(case, macro_cells, raster, Exact)?,
     };
-    compare(&r, &c)
+    compare(&r.hits, &c.hits)?;
+    // Without early termination the local rays test the very boundary cells the whole rays
+    // test in front of their hits: no more (trimming and inactive macro-cells leave out only
+    // cells wholly in the start class), no fewer (which is what makes the reference's count
+    // a floor).
+    prop_assert_eq!(
+        r.stats.boundary_steps,
+        c.stats.boundary_steps,
+        "boundary steps: reference {}, cell-based {}",
+        r.stats.boundary_steps,
+        c.stats.boundary_steps
+    );
+    Ok(())
 }
 
 /// Runs the property with the octree (wrapped by `wrap`) and the raster given; returns the
@@ -261,9 +272,7 @@ fn fuzz_scene(
 
 /// Both renderers' frames (reference, cell-based) for the fuzz input `name`, as
 /// `fuzz/fuzz_targets/render.rs` renders it.
-fn fuzz_frames(
-    name: &str,
-) -> [Result<firsthit_pipeline::Frame, firsthit_pipeline::RenderError>; 2] {
+fn fuzz_frames(name: &str) -> [Result<Frame, firsthit_pipeline::RenderError>; 2] {
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("fixtures/fuzz")
         .join(name);

@@ -223,6 +223,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             r,
             "(paper: conventional 1 / 35.494, cell-based 4.376 / 15.626, + mt + est 1.364 / 3.541)"
         );
+        let _ = writeln!(
+            r,
+            "boundary/px: steps into cells with a corner beyond the start class, each of which a walk must test; the reference's {:.3} is the floor of any renderer's steps/px here but for boxes early termination proves empty",
+            rows[0].measured.boundary_per_pixel
+        );
         let all = &rows[rows.len() - 1].measured;
         let _ = writeln!(
             r,
@@ -317,13 +322,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .collect();
     plot_figure9(&out.join("figure9.png"), &points)?;
     if let Some(rows) = &table2 {
-        let mut csv = String::from("algorithm,rays_per_pixel,steps_per_pixel,seconds,pixels_hit\n");
+        let mut csv = String::from(
+            "algorithm,rays_per_pixel,steps_per_pixel,boundary_steps_per_pixel,seconds,pixels_hit\n",
+        );
         for row in rows {
             let m = &row.measured;
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{}",
-                row.name, m.rays_per_pixel, m.steps_per_pixel, m.seconds, m.stats.pixels_hit
+                "{},{},{},{},{},{}",
+                row.name,
+                m.rays_per_pixel,
+                m.steps_per_pixel,
+                m.boundary_per_pixel,
+                m.seconds,
+                m.stats.pixels_hit
             );
         }
         write(&out.join("table2.csv"), &csv)?;

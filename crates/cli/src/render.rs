@@ -174,6 +174,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "ray_steps": s.ray_steps,
             "rays_per_pixel": s.rays as f64 / pixels,
             "ray_steps_per_pixel": s.ray_steps as f64 / pixels,
+            "boundary_steps": s.boundary_steps,
             "width": w,
             "height": h,
             "threads": rayon::current_num_threads(),

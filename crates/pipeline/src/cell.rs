@@ -426,6 +426,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                         state[i] &= !(ROW_DROPPED | COL_DROPPED);
                         stats.rays += 1;
                         stats.ray_steps += traced.steps;
+                        stats.boundary_steps += traced.boundary;
                         let count = rays.get_mut(x, y);
                         *count = count.saturating_add(1);
                         if let Some(hit) = traced.hit {
@@ -547,6 +548,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                 );
                 stats.rays += 1;
                 stats.ray_steps += traced.steps;
+                stats.boundary_steps += traced.boundary;
                 let count = rays.get_mut(x, y);
                 *count = count.saturating_add(1);
                 if let Some(hit) = traced.hit {

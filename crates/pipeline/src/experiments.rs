@@ -20,6 +20,8 @@ pub struct Measured {
     pub rays_per_pixel: f64,
     /// Ray steps (iterations of the voxel walk) per pixel of the image.
     pub steps_per_pixel: f64,
+    /// Of those, steps into boundary cells ([`FrameStats::boundary_steps`]) per pixel.
+    pub boundary_per_pixel: f64,
     /// The statistics of the last run.
     pub stats: FrameStats,
 }
@@ -83,6 +85,7 @@ impl Bench<'_> {
                     seconds: t[t.len() / 2],
                     rays_per_pixel: stats.rays as f64 / pixels,
                     steps_per_pixel: stats.ray_steps as f64 / pixels,
+                    boundary_per_pixel: stats.boundary_steps as f64 / pixels,
                     stats,
                 })
             })
@@ -289,15 +292,20 @@ pub fn table2_text(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<24} {:>10} {:>11} {:>12} {:>9}",
-        "algorithm", "rays/px", "steps/px", "seconds", "hit px"
+        "{:<24} {:>10} {:>11} {:>13} {:>12} {:>9}",
+        "algorithm", "rays/px", "steps/px", "boundary/px", "seconds", "hit px"
     );
     for r in rows {
         let m = &r.measured;
         let _ = writeln!(
             s,
-            "{:<24} {:>10.3} {:>11.3} {:>12.4} {:>9}",
-            r.name, m.rays_per_pixel, m.steps_per_pixel, m.seconds, m.stats.pixels_hit
+            "{:<24} {:>10.3} {:>11.3} {:>13.3} {:>12.4} {:>9}",
+            r.name,
+            m.rays_per_pixel,
+            m.steps_per_pixel,
+            m.boundary_per_pixel,
+            m.seconds,
+            m.stats.pixels_hit
         );
     }
     s

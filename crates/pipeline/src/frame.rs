@@ -7,6 +7,12 @@ pub struct FrameStats {
     pub rays: u64,
     /// Cells visited by all rays together (one iteration of the voxel walk each).
     pub ray_steps: u64,
+    /// Of those, steps into *boundary cells*: cells with a corner outside the ray's start
+    /// class (or NaN), crossed with positive length. A walk that decides a cell by its
+    /// corners must test each boundary cell its ray crosses before the hit (and the hit's),
+    /// so the reference's count is a floor for any renderer's `ray_steps`, less only what a
+    /// proof that a whole box holds no hit (early termination) spares.
+    pub boundary_steps: u64,
     /// Pixels whose ray hit a surface.
     pub pixels_hit: u64,
     /// Wall-clock time of the render, in seconds.
@@ -45,6 +51,7 @@ impl FrameStats {
     pub fn add_counts(&mut self, other: &FrameStats) {
         self.rays += other.rays;
         self.ray_steps += other.ray_steps;
+        self.boundary_steps += other.boundary_steps;
         self.pixels_hit += other.pixels_hit;
         self.macro_cells_visited += other.macro_cells_visited;
         self.macro_cells_projected += other.macro_cells_projected;

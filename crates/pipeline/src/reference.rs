@@ -27,7 +27,8 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
         Reference { walk, intersector }
     }
 
-    /// The first hit of one index-space ray, and the number of cells it visited.
+    /// The first hit of one index-space ray, the number of cells it visited, and how many of
+    /// those were boundary cells (a corner outside the start class).
     #[inline]
     pub fn trace<T: Sample>(
         &self,
@@ -36,9 +37,9 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
         view: &VoxelView,
         class: Class,
         ray: Ray,
-    ) -> (Option<Hit>, u64) {
+    ) -> (Option<Hit>, u64, u64) {
         let traced = trace_volume(&self.walk, &self.intersector, volume, iso, view, class, ray);
-        (traced.hit, traced.steps)
+        (traced.hit, traced.steps, traced.boundary)
     }
 }
 
@@ -74,6 +75,9 @@ pub(crate) struct Traced {
     pub hit: Option<Hit>,
     /// Cells visited.
     pub steps: u64,
+    /// Of those, cells with a corner outside the start class (or NaN), passed with positive
+    /// length: the ones whose intersection test no walk can skip.
+    pub boundary: u64,
     /// The hit lies where the ray entered `cells`, its value there already beyond the class,
     /// and it is not a cap: the ray met the surface before this box (or rounding put the
     /// shared face's value beyond).
@@ -113,6 +117,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     clearance: Option<&Clearance>,
 ) -> Traced {
     let mut steps = 0u64;
+    let mut boundary = 0u64;
     let mut first = true;
     let mut clear = clearance.is_some();
     for span in walk.walk(ray, cells) {
@@ -130,6 +135,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
                 (lo.min(v), hi.max(v))
             });
         let inside = iso.range_in_class(lo, hi, class);
+        boundary += u64::from(!inside);
         // Near the surfaces (or NaN): a clear path must be checked along the segment.
         let near = clear
             && clearance.is_some_and(|c| {
@@ -200,6 +206,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
                 normal,
             }),
             steps,
+            boundary,
             entered_beyond: x.s == 0.0 && first_here && cap_axis.is_none(),
             clear: false,
         };
@@ -207,6 +214,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     Traced {
         hit: None,
         steps,
+        boundary,
         entered_beyond: false,
         clear,
     }
@@ -295,9 +303,10 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
                 let mut s = FrameStats::default();
                 for (x, px) in row.iter_mut().enumerate() {
                     let ray = view.pixel_ray(x as u32, y as u32);
-                    let (hit, steps) = self.trace(volume, iso, &view, class, ray);
+                    let (hit, steps, boundary) = self.trace(volume, iso, &view, class, ray);
                     s.rays += 1;
                     s.ray_steps += steps;
+                    s.boundary_steps += boundary;
                     s.pixels_hit += u64::from(hit.is_some());
                     *px = hit;
                 }
