@@ -1,7 +1,10 @@
 use crate::est::{self, Dir, Est, Marks};
 use crate::reference::{Clearance, Traced, trace_cells, trace_volume};
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
-use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Sample, Volume, glam::Vec3};
+use firsthit_core::{
+    Camera, Class, Hit, Image, IsoSet, Sample, Volume,
+    glam::{DVec3, Vec3},
+};
 use firsthit_intersect::Intersector;
 use firsthit_octree::{CellRange, MacroCell, MacroCells, Range};
 use firsthit_raster::{Projection, Raster};
@@ -210,10 +213,19 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let mut columns: Vec<(u32, u32)> = Vec::new();
         // A node can hold a first hit if its values span two classes, or (eye outside) if it
         // lies in another class than the rays start in and touches the border: a cap.
+        // Nodes no pixel ray meets (behind the eye, beside the view) are culled with their
+        // subtrees.
         let mut active = |r: Range, b: CellRange| {
             let (c0, c1) = (iso.class(r.min), iso.class(r.max));
-            c0 != c1
-                || (eye_outside && c0 != class && (0..3).any(|a| b.lo[a] == 0 || b.hi[a] == top[a]))
+            (c0 != c1
+                || (eye_outside
+                    && c0 != class
+                    && (0..3).any(|a| b.lo[a] == 0 || b.hi[a] == top[a])))
+                && projection.may_see(
+                    DVec3::from(b.lo.map(f64::from)),
+                    DVec3::from(b.hi.map(f64::from)),
+                    (0, h - 1),
+                )
         };
         // One local ray through `cells` for pixel (x, y).
         let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| -> Traced {

@@ -132,6 +132,36 @@ impl Projection {
 }
 
 impl Projection {
+    /// Whether a pixel ray of image rows `rows` (first and last, inclusive; margin included)
+    /// may meet the box `[lo, hi]`. False only where the box lies wholly behind the eye plane
+    /// or wholly beyond one side of those rows' margin-widened view, with the eye not on the
+    /// box: then [`Hull`] hands out none of the rows' pixels for it, and none of their rays
+    /// meets it. For culling whole octree nodes before rasterising their macro-cells.
+    pub fn may_see(&self, lo: DVec3, hi: DVec3, rows: (u32, u32)) -> bool {
+        let e = self.eye;
+        let touch = 1e-6 * (1.0 + e.abs().max_element());
+        let gap = (lo - e).max(e - hi).max(DVec3::ZERO);
+        if gap.max_element() <= touch {
+            return true;
+        }
+        let c = corners(lo, hi).map(|p| self.camera_coords(p));
+        let m = self.margin;
+        let (w_f, h_f) = (f64::from(self.width), f64::from(self.height));
+        let a_of = |x: f64| (2.0 * (x + 0.5) / w_f - 1.0) * self.tan_x;
+        let b_of = |y: f64| (1.0 - 2.0 * (y + 0.5) / h_f) * self.tan_y;
+        let (a_lo, a_hi) = (a_of(-0.5 - 2.0 * m), a_of(w_f - 0.5 + 2.0 * m));
+        let (b_hi, b_lo) = (
+            b_of(f64::from(rows.0) - 0.5 - 2.0 * m),
+            b_of(f64::from(rows.1) + 0.5 + 2.0 * m),
+        );
+        let outside = |f: &dyn Fn(DVec3) -> f64| c.iter().all(|&q| f(q) < 0.0);
+        !(outside(&|q| q.x)
+            || outside(&|q| q.y - a_lo * q.x)
+            || outside(&|q| a_hi * q.x - q.y)
+            || outside(&|q| q.z - b_lo * q.x)
+            || outside(&|q| b_hi * q.x - q.z))
+    }
+
     /// The pixels whose ray enters the box `[lo, hi]` straight from the eye `e`, which lies
     /// in the closed box or a hair beyond it: every pixel if `e` is inside; otherwise those
     /// whose index-space direction points into the box across each face `e` lies on or beyond.
