@@ -76,6 +76,7 @@ fuzz_target!(|data: &[u8]| {
                 holes: data[59] & 4 == 0,
                 screen_regions: data[59] & 8 == 0,
                 early_end: data[59] & 16 == 0,
+                bands: u32::from(data[59] >> 5),
                 est_every_box: true,
             },
     }

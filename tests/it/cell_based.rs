@@ -67,7 +67,7 @@ fn case() -> impl Strategy<Value = Case> {
 
 /// Both renderers' frames for `case`, the cell-based one built from `macro_cells` and
 /// `raster`.
-fn both<O: MacroCells, R: Raster + Copy, I: Intersector + Sync + Copy>(
+fn both<O: MacroCells + Sync, R: Raster + Sync + Copy, I: Intersector + Sync + Copy>(
     case: &Case,
     macro_cells: &O,
     raster: R,
@@ -84,7 +84,11 @@ fn both<O: MacroCells, R: Raster + Copy, I: Intersector + Sync + Copy>(
         walk: AmanatidesWoo,
         intersector,
         trim: case.trim,
-        opt: Optimisations::NONE,
+        // One to three bands of rows, by the case's macro-cell size.
+        opt: Optimisations {
+            bands: 1 + case.n % 3,
+            ..Optimisations::NONE
+        },
     }
     .render(v, &iso, &case.camera, &NoProgress)
     .map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -110,7 +114,7 @@ fn compare(reference: &Image<Option<Hit>>, cell: &Image<Option<Hit>>) -> Result<
     Ok(())
 }
 
-fn check<O: MacroCells, R: Raster + Copy>(
+fn check<O: MacroCells + Sync, R: Raster + Sync + Copy>(
     case: &Case,
     macro_cells: &O,
     raster: R,
@@ -137,7 +141,7 @@ fn check<O: MacroCells, R: Raster + Copy>(
 
 /// Runs the property with the octree (wrapped by `wrap`) and the raster given; returns the
 /// number of cases with at least one hit.
-fn run<O: MacroCells, R: Raster + Copy>(
+fn run<O: MacroCells + Sync, R: Raster + Sync + Copy>(
     cases: u32,
     wrap: impl Fn(MinMaxOctree) -> O,
     raster: R,
@@ -265,6 +269,7 @@ fn fuzz_scene(
             holes: data[59] & 4 == 0,
             screen_regions: data[59] & 8 == 0,
             early_end: data[59] & 16 == 0,
+            bands: u32::from(data[59] >> 5),
             est_every_box: true,
         },
     ))

@@ -59,15 +59,21 @@ fn scenes() -> impl Strategy<Value = Scene> {
 }
 
 fn optimisations() -> impl Strategy<Value = Optimisations> {
-    (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>()).prop_map(|(e, h, s, x)| {
-        Optimisations {
+    (
+        any::<bool>(),
+        any::<bool>(),
+        any::<bool>(),
+        any::<bool>(),
+        0u32..=5,
+    )
+        .prop_map(|(e, h, s, x, bands)| Optimisations {
             est: if e { Est::Sound } else { Est::Off },
             holes: h,
             screen_regions: s,
             early_end: x,
+            bands,
             est_every_box: true,
-        }
-    })
+        })
 }
 
 fn case() -> impl Strategy<Value = Case> {
@@ -103,6 +109,7 @@ const ALL: Optimisations = Optimisations {
     holes: true,
     screen_regions: true,
     early_end: true,
+    bands: 0,
     est_every_box: true,
 };
 
@@ -128,7 +135,7 @@ struct Tally {
     first_paper_failure: Option<String>,
 }
 
-fn cell<I: Intersector + Copy>(
+fn cell<I: Intersector + Sync + Copy>(
     case: &Case,
     tree: &MinMaxOctree,
     iso: &IsoSet,

@@ -5,8 +5,10 @@ use firsthit_core::{
     glam::{DAffine3, DMat3, DVec3, Vec3},
 };
 use firsthit_intersect::{Crossing, Fast, Intersector, Segment};
+use firsthit_octree::MinMaxOctree;
 use firsthit_phantom::analytic;
-use firsthit_pipeline::{Frame, NoProgress, Reference, Renderer};
+use firsthit_pipeline::{CellBased, Frame, NoProgress, Optimisations, Reference, Renderer};
+use firsthit_raster::Hull;
 use firsthit_tests::{config, quantile, roots};
 use firsthit_traversal::AmanatidesWoo;
 use proptest::prelude::*;
@@ -421,6 +423,32 @@ fn frames_are_identical_for_any_thread_count() {
         (a.stats.rays, a.stats.ray_steps, a.stats.pixels_hit),
         (b.stats.rays, b.stats.ray_steps, b.stats.pixels_hit)
     );
+    // The cell-based renderer splits the image into bands of rows by the thread count (two
+    // per thread): the same image, the work a little different; with the split fixed, the
+    // same work too.
+    let tree = MinMaxOctree::build(&v, 4).unwrap();
+    let cell = |bands: u32| CellBased {
+        macro_cells: &tree,
+        raster: Hull,
+        walk: AmanatidesWoo,
+        intersector: Fast::default(),
+        trim: true,
+        opt: Optimisations {
+            bands,
+            est_every_box: true,
+            ..Optimisations::default()
+        },
+    };
+    let c1 = one.install(|| render(&cell(0), &v, &[0.0], &cam));
+    let c3 = three.install(|| render(&cell(0), &v, &[0.0], &cam));
+    assert_eq!(c1.hits, a.hits);
+    assert_eq!(c3.hits, a.hits);
+    assert!(c1.stats.est_boxes > 0, "{:?}", c1.stats);
+    let work = |f: &Frame| (f.stats.rays, f.stats.ray_steps, f.stats.est_dropped);
+    let f1 = one.install(|| render(&cell(3), &v, &[0.0], &cam));
+    let f3 = three.install(|| render(&cell(3), &v, &[0.0], &cam));
+    assert_eq!(f1.hits, a.hits);
+    assert_eq!(work(&f1), work(&f3));
 }
 
 /// Random cameras around, inside and along the axes of a random sphere, with random

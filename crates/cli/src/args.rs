@@ -514,6 +514,7 @@ impl RenderArgs {
             holes: !self.no_holes,
             screen_regions: !self.no_screen_regions,
             early_end: !self.no_early_end,
+            bands: 0,
             est_every_box: false,
         }
     }

@@ -9,6 +9,7 @@ use firsthit_intersect::Intersector;
 use firsthit_octree::{CellRange, MacroCell, MacroCells, Range};
 use firsthit_raster::{Projection, Raster};
 use firsthit_traversal::{CellBox, Traversal};
+use rayon::prelude::*;
 use std::ops::ControlFlow;
 use std::time::Instant;
 
@@ -52,8 +53,14 @@ pub struct Optimisations {
     pub holes: bool,
     /// Screen regions of [`SCREEN_REGION`]^2 pixels (section 2.6): a full one is skipped.
     pub screen_regions: bool,
-    /// Early end (section 2.7): the frame stops once every pixel is hit.
+    /// Early end (section 2.7): a band stops once every pixel of it is hit.
     pub early_end: bool,
+    /// Bands of rows the image is split into, rendered in parallel, each with its own octree
+    /// traversal: 0 for two per thread of the rayon pool (one if it has one thread). The
+    /// image is the same for every split; the work differs a little (a band's first column
+    /// pixel cannot serve early termination as a clear miss, boxes covering several bands
+    /// are trimmed and analysed once per band).
+    pub bands: u32,
     /// Early termination on every box, also where it is not expected to pay (fewer open
     /// pixels than cells): for tests, which render small images.
     pub est_every_box: bool,
@@ -66,6 +73,7 @@ impl Default for Optimisations {
             holes: true,
             screen_regions: true,
             early_end: true,
+            bands: 0,
             est_every_box: false,
         }
     }
@@ -78,32 +86,35 @@ impl Optimisations {
         holes: false,
         screen_regions: false,
         early_end: false,
+        bands: 1,
         est_every_box: false,
     };
 }
 
-/// The open pixels among `spans` (rows `(y, x0, x1)`): neither hit nor closed as erroneous.
-/// With screen regions (fill counts, capacities, regions per row), full ones are skipped.
+/// The open pixels among `spans` (rows `(y, x0, x1)`, within a band of `w`-pixel rows from
+/// row `y0` whose hits and states are given): neither hit nor closed as erroneous. With screen
+/// regions (the band's fill counts, capacities, regions per row), full ones are skipped.
 fn open_pixels(
     spans: &[(u32, u32, u32)],
-    hits: &Image<Option<Hit>>,
+    hits: &[Option<Hit>],
     state: &[u8],
-    regions: Option<(&Vec<u32>, &Vec<u32>, u32)>,
+    w: u32,
+    y0: u32,
+    regions: Option<(&[u32], &[u32], u32)>,
 ) -> u64 {
-    let w = hits.width();
     let mut open = 0u64;
     for &(y, x0, x1) in spans {
         let mut x = x0;
         while x <= x1 {
             if let Some((filled, capacity, per_row)) = regions {
-                let r = (y / SCREEN_REGION * per_row + x / SCREEN_REGION) as usize;
+                let r = ((y - y0) / SCREEN_REGION * per_row + x / SCREEN_REGION) as usize;
                 if filled[r] == capacity[r] {
                     x = (x / SCREEN_REGION + 1) * SCREEN_REGION;
                     continue;
                 }
             }
-            let i = (y * w + x) as usize;
-            open += u64::from(hits.pixels()[i].is_none() && state[i] & ERRONEOUS == 0);
+            let i = ((y - y0) * w + x) as usize;
+            open += u64::from(hits[i].is_none() && state[i] & ERRONEOUS == 0);
             x += 1;
         }
     }
@@ -160,7 +171,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
     }
 }
 
-impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
+impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector + Sync> Renderer
     for CellBased<'_, O, R, W, I>
 {
     fn render<T: Sample>(
@@ -189,44 +200,6 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
         let mut hits = Image::new(w, h, None::<Hit>);
         let mut rays = Image::new(w, h, 0u16);
         let mut state = vec![0u8; (w * h) as usize];
-        let mut marks = if est_mode == Est::Off {
-            Marks::new(0, 0)
-        } else {
-            Marks::new(w, h)
-        };
-        let regions_w = w.div_ceil(SCREEN_REGION);
-        let regions_h = h.div_ceil(SCREEN_REGION);
-        let capacity: Vec<u32> = (0..regions_w * regions_h)
-            .map(|r| {
-                let (rx, ry) = (r % regions_w, r / regions_w);
-                (w - rx * SCREEN_REGION).min(SCREEN_REGION)
-                    * (h - ry * SCREEN_REGION).min(SCREEN_REGION)
-            })
-            .collect();
-        let mut filled = vec![0u32; capacity.len()];
-        let region = |x: u32, y: u32| (y / SCREEN_REGION * regions_w + x / SCREEN_REGION) as usize;
-        let mut open = u64::from(w) * u64::from(h);
-        let mut stats = FrameStats::default();
-        let (mut raster_s, mut rays_s, mut est_s) = (0.0f64, 0.0f64, 0.0f64);
-        let mut spans: Vec<(u32, u32, u32)> = Vec::new();
-        let mut lines: Vec<(u32, u32, u32)> = Vec::new();
-        let mut columns: Vec<(u32, u32)> = Vec::new();
-        // A node can hold a first hit if its values span two classes, or (eye outside) if it
-        // lies in another class than the rays start in and touches the border: a cap.
-        // Nodes no pixel ray meets (behind the eye, beside the view) are culled with their
-        // subtrees.
-        let mut active = |r: Range, b: CellRange| {
-            let (c0, c1) = (iso.class(r.min), iso.class(r.max));
-            (c0 != c1
-                || (eye_outside
-                    && c0 != class
-                    && (0..3).any(|a| b.lo[a] == 0 || b.hi[a] == top[a])))
-                && projection.may_see(
-                    DVec3::from(b.lo.map(f64::from)),
-                    DVec3::from(b.hi.map(f64::from)),
-                    (0, h - 1),
-                )
-        };
         // One local ray through `cells` for pixel (x, y).
         let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| -> Traced {
             let ray = view.pixel_ray(x, y);
@@ -254,241 +227,358 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                 &mut volume_entry,
                 clearance,
             )
+        }; // The image in bands of whole screen regions' rows, rendered in parallel: each band
+        // runs the octree traversal for its own rows (nodes none of its rays meets culled),
+        // so its pixels get the local rays a frame of their own would give them.
+        let bands = match opt.bands {
+            0 => match rayon::current_num_threads() as u32 {
+                0 | 1 => 1,
+                t => 2 * t,
+            },
+            b => b,
         };
-        let _ = self
-            .macro_cells
-            .front_to_back(view.eye, &mut active, &mut |m| {
-                stats.macro_cells_visited += 1;
-                let t0 = Instant::now();
-                let count_open = |spans: &[(u32, u32, u32)]| {
-                    open_pixels(
-                        spans,
-                        &hits,
-                        &state,
-                        opt.screen_regions
-                            .then_some((&filled, &capacity, regions_w)),
-                    )
-                };
-                // A macro-cell whose every pixel is closed holds nothing visible: cheaper to
-                // find out than to trim it. (A pixel whose ray meets the trimmed box meets
-                // the macro-cell, so is among these.)
-                if self.trim {
-                    spans.clear();
-                    let (lo, hi) = (m.cells.lo.map(|c| c as f32), m.cells.hi.map(|c| c as f32));
-                    self.raster.scan(
-                        &projection,
-                        Vec3::from(lo),
-                        Vec3::from(hi),
-                        &mut |y, x0, x1| spans.push((y, x0, x1)),
-                    );
-                    if count_open(&spans) == 0 {
-                        raster_s += t0.elapsed().as_secs_f64();
-                        return ControlFlow::Continue(());
-                    }
-                    raster_s += t0.elapsed().as_secs_f64();
-                }
-                let Some(b) = self.trimmed(volume, iso, class, &m) else {
-                    return ControlFlow::Continue(());
-                };
-                stats.macro_cells_projected += 1;
-                let t0 = Instant::now();
-                spans.clear();
-                let lo = Vec3::from(b.lo.map(|c| c as f32));
-                let hi = Vec3::from(b.hi.map(|c| c as f32));
-                self.raster.scan(&projection, lo, hi, &mut |y, x0, x1| {
-                    spans.push((y, x0, x1))
-                });
-                // Is any covered pixel still open? (Skipping full screen regions.)
-                let open_here = count_open(&spans);
-                let t1 = Instant::now();
-                raster_s += (t1 - t0).as_secs_f64();
-                if open_here == 0 {
-                    return ControlFlow::Continue(());
-                }
-                // Finding the critical region costs about a local ray per cell of the box
-                // (and what it can save is a fraction of the box's rays): not worth it on
-                // boxes with fewer open pixels than cells.
-                let box_cells: u64 = (0..3).map(|a| u64::from(b.hi[a] - b.lo[a])).product();
-                let est_mode = if open_here < box_cells && !opt.est_every_box {
-                    Est::Off
+        let band_h = h
+            .div_ceil(bands.clamp(1, h.div_ceil(SCREEN_REGION)))
+            .div_ceil(SCREEN_REGION)
+            * SCREEN_REGION;
+        let chunk = (band_h * w) as usize;
+        let done: Vec<(FrameStats, [f64; 4])> = hits
+            .pixels_mut()
+            .par_chunks_mut(chunk)
+            .zip(rays.pixels_mut().par_chunks_mut(chunk))
+            .zip(state.par_chunks_mut(chunk))
+            .enumerate()
+            .map(|(band, ((hits, rays), state))| {
+                let band_start = Instant::now();
+                let y0 = band as u32 * band_h;
+                let y1 = (y0 + band_h).min(h);
+                let band_rows = y1 - y0;
+                let ix = |x: u32, y: u32| ((y - y0) * w + x) as usize;
+                let mut marks = if est_mode == Est::Off {
+                    Marks::new(0, 0, y0)
                 } else {
-                    est_mode
+                    Marks::new(w, band_rows, y0)
                 };
-                // Early termination: the box's critical region, in its best direction.
-                let mut dir = Dir::Right;
-                let mut clearance = None;
-                let mut est_on = false;
-                if let Some(a) = est::analyse(
-                    est_mode,
-                    volume,
-                    iso,
-                    class,
-                    b,
-                    m.range,
-                    view.right,
-                    view.up,
-                    &projection,
-                ) {
-                    dir = a.best();
-                    let bounds = spans
-                        .iter()
-                        .fold([u32::MAX, u32::MAX, 0, 0], |r, &(y, x0, x1)| {
-                            [r[0].min(x0), r[1].min(y), r[2].max(x1), r[3].max(y)]
+                let regions_w = w.div_ceil(SCREEN_REGION);
+                let regions_h = band_rows.div_ceil(SCREEN_REGION);
+                let capacity: Vec<u32> = (0..regions_w * regions_h)
+                    .map(|r| {
+                        let (rx, ry) = (r % regions_w, r / regions_w);
+                        (w - rx * SCREEN_REGION).min(SCREEN_REGION)
+                            * (band_rows - ry * SCREEN_REGION).min(SCREEN_REGION)
+                    })
+                    .collect();
+                let mut filled = vec![0u32; capacity.len()];
+                let region = |x: u32, y: u32| {
+                    ((y - y0) / SCREEN_REGION * regions_w + x / SCREEN_REGION) as usize
+                };
+                let mut open = u64::from(w) * u64::from(band_rows);
+                let mut stats = FrameStats::default();
+                let (mut raster_s, mut rays_s, mut est_s) = (0.0f64, 0.0f64, 0.0f64);
+                let mut spans: Vec<(u32, u32, u32)> = Vec::new();
+                let mut lines: Vec<(u32, u32, u32)> = Vec::new();
+                let mut columns: Vec<(u32, u32)> = Vec::new();
+                // A node can hold a first hit if its values span two classes, or (eye outside) if it
+                // lies in another class than the rays start in and touches the border: a cap.
+                // Nodes no pixel ray meets (behind the eye, beside the view) are culled with their
+                // subtrees.
+                let mut active = |r: Range, b: CellRange| {
+                    let (c0, c1) = (iso.class(r.min), iso.class(r.max));
+                    (c0 != c1
+                        || (eye_outside
+                            && c0 != class
+                            && (0..3).any(|a| b.lo[a] == 0 || b.hi[a] == top[a])))
+                        && projection.may_see(
+                            DVec3::from(b.lo.map(f64::from)),
+                            DVec3::from(b.hi.map(f64::from)),
+                            (y0, y1 - 1),
+                        )
+                };
+                let _ = self
+                    .macro_cells
+                    .front_to_back(view.eye, &mut active, &mut |m| {
+                        stats.macro_cells_visited += 1;
+                        let t0 = Instant::now();
+                        let count_open = |spans: &[(u32, u32, u32)]| {
+                            open_pixels(
+                                spans,
+                                hits,
+                                state,
+                                w,
+                                y0,
+                                opt.screen_regions.then_some((
+                                    &filled[..],
+                                    &capacity[..],
+                                    regions_w,
+                                )),
+                            )
+                        };
+                        // A macro-cell whose every pixel is closed holds nothing visible: cheaper to
+                        // find out than to trim it. (A pixel whose ray meets the trimmed box meets
+                        // the macro-cell, so is among these.)
+                        if self.trim {
+                            spans.clear();
+                            let (lo, hi) =
+                                (m.cells.lo.map(|c| c as f32), m.cells.hi.map(|c| c as f32));
+                            self.raster.scan(
+                                &projection,
+                                Vec3::from(lo),
+                                Vec3::from(hi),
+                                &mut |y, x0, x1| {
+                                    if (y0..y1).contains(&y) {
+                                        spans.push((y, x0, x1))
+                                    }
+                                },
+                            );
+                            if count_open(&spans) == 0 {
+                                raster_s += t0.elapsed().as_secs_f64();
+                                return ControlFlow::Continue(());
+                            }
+                            raster_s += t0.elapsed().as_secs_f64();
+                        }
+                        let Some(b) = self.trimmed(volume, iso, class, &m) else {
+                            return ControlFlow::Continue(());
+                        };
+                        stats.macro_cells_projected += 1;
+                        let t0 = Instant::now();
+                        spans.clear();
+                        let lo = Vec3::from(b.lo.map(|c| c as f32));
+                        let hi = Vec3::from(b.hi.map(|c| c as f32));
+                        self.raster.scan(&projection, lo, hi, &mut |y, x0, x1| {
+                            if (y0..y1).contains(&y) {
+                                spans.push((y, x0, x1))
+                            }
                         });
-                    let area =
-                        u64::from(bounds[2] - bounds[0] + 1) * u64::from(bounds[3] - bounds[1] + 1);
-                    est_on = est::mark(&a, dir, &projection, bounds, &mut marks, 64 * area + 65536);
-                    clearance = Some(a.clearance);
-                    stats.est_boxes += u64::from(est_on);
-                }
-                if !est_on {
-                    dir = Dir::Right;
-                }
-                let t2 = Instant::now();
-                est_s += (t2 - t1).as_secs_f64();
-                // The scan lines: rows as the raster gives them, or the columns of the
-                // (convex) covered set.
-                lines.clear();
-                if dir.rows() {
-                    lines.extend_from_slice(&spans);
-                } else {
-                    let x_lo = spans.iter().map(|s| s.1).min().unwrap_or(0);
-                    let x_hi = spans.iter().map(|s| s.2).max().unwrap_or(0);
-                    columns.clear();
-                    columns.resize((x_hi - x_lo + 1) as usize, (u32::MAX, 0));
-                    for &(y, x0, x1) in &spans {
-                        for c in &mut columns[(x0 - x_lo) as usize..=(x1 - x_lo) as usize] {
-                            *c = (c.0.min(y), c.1.max(y));
+                        // Is any covered pixel still open? (Skipping full screen regions.)
+                        let open_here = count_open(&spans);
+                        let t1 = Instant::now();
+                        raster_s += (t1 - t0).as_secs_f64();
+                        if open_here == 0 {
+                            return ControlFlow::Continue(());
                         }
-                    }
-                    for (i, &(y0, y1)) in columns.iter().enumerate() {
-                        if y0 <= y1 {
-                            lines.push((x_lo + i as u32, y0, y1));
-                        }
-                    }
-                }
-                let cells = CellBox::new(b.lo, b.hi);
-                let flag = if dir.rows() { ROW_DROPPED } else { COL_DROPPED };
-                let step: i64 = if dir.ascending() { 1 } else { -1 };
-                for &(fixed, first, last) in &lines {
-                    let at = |pos: i64| {
-                        if dir.rows() {
-                            (pos as u32, fixed)
+                        // Finding the critical region costs about a local ray per cell of the box
+                        // (and what it can save is a fraction of the box's rays): not worth it on
+                        // boxes with fewer open pixels than cells.
+                        let box_cells: u64 = (0..3).map(|a| u64::from(b.hi[a] - b.lo[a])).product();
+                        let est_mode = if open_here < box_cells && !opt.est_every_box {
+                            Est::Off
                         } else {
-                            (fixed, pos as u32)
+                            est_mode
+                        };
+                        // Early termination: the box's critical region, in its best direction.
+                        let mut dir = Dir::Right;
+                        let mut clearance = None;
+                        let mut est_on = false;
+                        if let Some(a) = est::analyse(
+                            est_mode,
+                            volume,
+                            iso,
+                            class,
+                            b,
+                            m.range,
+                            view.right,
+                            view.up,
+                            &projection,
+                        ) {
+                            dir = a.best();
+                            let bounds =
+                                spans
+                                    .iter()
+                                    .fold([u32::MAX, u32::MAX, 0, 0], |r, &(y, x0, x1)| {
+                                        [r[0].min(x0), r[1].min(y), r[2].max(x1), r[3].max(y)]
+                                    });
+                            let area = u64::from(bounds[2] - bounds[0] + 1)
+                                * u64::from(bounds[3] - bounds[1] + 1);
+                            est_on = est::mark(
+                                &a,
+                                dir,
+                                &projection,
+                                bounds,
+                                &mut marks,
+                                64 * area + 65536,
+                            );
+                            clearance = Some(a.clearance);
+                            stats.est_boxes += u64::from(est_on);
                         }
-                    };
-                    let (begin, end) = if dir.ascending() {
-                        (i64::from(first), i64::from(last))
-                    } else {
-                        (i64::from(last), i64::from(first))
-                    };
-                    let within = |pos: i64| if step > 0 { pos <= end } else { pos >= end };
-                    let mut pos = begin;
-                    // The pixel before the line's first is not covered: the raster hands out
-                    // every pixel whose ray meets the box, so that ray misses the box, surfaces
-                    // and all, and serves as the first clear miss. (Not at the image's edge,
-                    // where the box may reach beyond.)
-                    let (limit, _) = if dir.rows() { (w, h) } else { (h, w) };
-                    let mut armed = est_on
-                        && est_mode == Est::Sound
-                        && (begin - step >= 0 && begin - step < i64::from(limit));
-                    let mut seen_hit = false;
-                    let mut dropped_last = false;
-                    while within(pos) {
-                        let (x, y) = at(pos);
-                        let i = (y * w + x) as usize;
-                        if opt.screen_regions {
-                            let r = region(x, y);
-                            if filled[r] == capacity[r] {
-                                // Skipped pixels are not looked at: a critical one may be
-                                // among them, so the scan must cast again after the jump.
-                                armed = false;
-                                dropped_last = false;
-                                let p = pos as u32;
-                                let edge = if step > 0 {
-                                    (p / SCREEN_REGION + 1) * SCREEN_REGION - 1
-                                } else {
-                                    p / SCREEN_REGION * SCREEN_REGION
-                                };
-                                pos = i64::from(edge) + step;
-                                continue;
-                            }
+                        if !est_on {
+                            dir = Dir::Right;
                         }
-                        let marked = est_on && marks.marked(x, y);
-                        if marked {
-                            armed = false;
-                        }
-                        if hits.pixels()[i].is_some() || state[i] & ERRONEOUS != 0 {
-                            dropped_last = false;
-                            pos += step;
-                            continue;
-                        }
-                        if armed {
-                            state[i] |= flag;
-                            stats.est_dropped += 1;
-                            dropped_last = true;
-                            pos += step;
-                            continue;
-                        }
-                        dropped_last = false;
-                        let check = est_on && est_mode == Est::Sound && !marked;
-                        let traced =
-                            cast(x, y, cells, if check { clearance.as_ref() } else { None });
-                        state[i] &= !(ROW_DROPPED | COL_DROPPED);
-                        stats.rays += 1;
-                        stats.ray_steps += traced.steps;
-                        stats.boundary_steps += traced.boundary;
-                        let count = rays.get_mut(x, y);
-                        *count = count.saturating_add(1);
-                        if let Some(hit) = traced.hit {
-                            seen_hit = true;
-                            open -= 1;
-                            filled[region(x, y)] += 1;
-                            if est_mode == Est::Paper && traced.entered_beyond {
-                                // Met the surface the wrong way round: a pixel dropped
-                                // earlier. Left blank and marked for recovery.
-                                state[i] |= ERRONEOUS;
-                            } else {
-                                *hits.get_mut(x, y) = Some(hit);
-                                stats.pixels_hit += 1;
-                            }
-                        } else if check && traced.clear {
-                            armed = true;
-                            stats.pixels_verified += 1;
-                        } else if est_on && est_mode == Est::Paper && seen_hit && !marked {
-                            // The paper: the rest of the line is dropped.
-                            let mut p = pos + step;
-                            while within(p) {
-                                let (x, y) = at(p);
-                                let j = (y * w + x) as usize;
-                                if hits.pixels()[j].is_none() && state[j] & ERRONEOUS == 0 {
-                                    state[j] |= flag;
-                                    stats.est_dropped += 1;
+                        let t2 = Instant::now();
+                        est_s += (t2 - t1).as_secs_f64();
+                        // The scan lines: rows as the raster gives them, or the columns of the
+                        // (convex) covered set.
+                        lines.clear();
+                        if dir.rows() {
+                            lines.extend_from_slice(&spans);
+                        } else {
+                            let x_lo = spans.iter().map(|s| s.1).min().unwrap_or(0);
+                            let x_hi = spans.iter().map(|s| s.2).max().unwrap_or(0);
+                            columns.clear();
+                            columns.resize((x_hi - x_lo + 1) as usize, (u32::MAX, 0));
+                            for &(y, x0, x1) in &spans {
+                                for c in &mut columns[(x0 - x_lo) as usize..=(x1 - x_lo) as usize] {
+                                    *c = (c.0.min(y), c.1.max(y));
                                 }
-                                p += step;
                             }
-                            dropped_last = true;
-                            break;
+                            for (i, &(y0, y1)) in columns.iter().enumerate() {
+                                if y0 <= y1 {
+                                    lines.push((x_lo + i as u32, y0, y1));
+                                }
+                            }
                         }
-                        pos += step;
-                    }
-                    // The pixel after a dropped sequence bounds it.
-                    if dropped_last {
-                        let past = end + step;
-                        if past >= 0 && past < i64::from(limit) {
-                            let (x, y) = at(past);
-                            state[(y * w + x) as usize] &= !flag;
+                        let cells = CellBox::new(b.lo, b.hi);
+                        let flag = if dir.rows() { ROW_DROPPED } else { COL_DROPPED };
+                        let step: i64 = if dir.ascending() { 1 } else { -1 };
+                        for &(fixed, first, last) in &lines {
+                            let at = |pos: i64| {
+                                if dir.rows() {
+                                    (pos as u32, fixed)
+                                } else {
+                                    (fixed, pos as u32)
+                                }
+                            };
+                            let (begin, end) = if dir.ascending() {
+                                (i64::from(first), i64::from(last))
+                            } else {
+                                (i64::from(last), i64::from(first))
+                            };
+                            let within = |pos: i64| if step > 0 { pos <= end } else { pos >= end };
+                            let mut pos = begin;
+                            // The pixel before the line's first is not covered: the raster hands out
+                            // every pixel whose ray meets the box, so that ray misses the box, surfaces
+                            // and all, and serves as the first clear miss. (Not at the image's edge,
+                            // where the box may reach beyond.)
+                            // Positions of the line's axis within the band.
+                            let (lim_lo, lim_hi) = if dir.rows() {
+                                (0, i64::from(w))
+                            } else {
+                                (i64::from(y0), i64::from(y1))
+                            };
+                            let mut armed = est_on
+                                && est_mode == Est::Sound
+                                && (lim_lo..lim_hi).contains(&(begin - step));
+                            let mut seen_hit = false;
+                            let mut dropped_last = false;
+                            while within(pos) {
+                                let (x, y) = at(pos);
+                                let i = ix(x, y);
+                                if opt.screen_regions {
+                                    let r = region(x, y);
+                                    if filled[r] == capacity[r] {
+                                        // Skipped pixels are not looked at: a critical one may be
+                                        // among them, so the scan must cast again after the jump.
+                                        armed = false;
+                                        dropped_last = false;
+                                        let p = pos as u32;
+                                        let edge = if step > 0 {
+                                            (p / SCREEN_REGION + 1) * SCREEN_REGION - 1
+                                        } else {
+                                            p / SCREEN_REGION * SCREEN_REGION
+                                        };
+                                        pos = i64::from(edge) + step;
+                                        continue;
+                                    }
+                                }
+                                let marked = est_on && marks.marked(x, y);
+                                if marked {
+                                    armed = false;
+                                }
+                                if hits[i].is_some() || state[i] & ERRONEOUS != 0 {
+                                    dropped_last = false;
+                                    pos += step;
+                                    continue;
+                                }
+                                if armed {
+                                    state[i] |= flag;
+                                    stats.est_dropped += 1;
+                                    dropped_last = true;
+                                    pos += step;
+                                    continue;
+                                }
+                                dropped_last = false;
+                                let check = est_on && est_mode == Est::Sound && !marked;
+                                let traced = cast(
+                                    x,
+                                    y,
+                                    cells,
+                                    if check { clearance.as_ref() } else { None },
+                                );
+                                state[i] &= !(ROW_DROPPED | COL_DROPPED);
+                                stats.rays += 1;
+                                stats.ray_steps += traced.steps;
+                                stats.boundary_steps += traced.boundary;
+                                let count = &mut rays[i];
+                                *count = count.saturating_add(1);
+                                if let Some(hit) = traced.hit {
+                                    seen_hit = true;
+                                    open -= 1;
+                                    filled[region(x, y)] += 1;
+                                    if est_mode == Est::Paper && traced.entered_beyond {
+                                        // Met the surface the wrong way round: a pixel dropped
+                                        // earlier. Left blank and marked for recovery.
+                                        state[i] |= ERRONEOUS;
+                                    } else {
+                                        hits[i] = Some(hit);
+                                        stats.pixels_hit += 1;
+                                    }
+                                } else if check && traced.clear {
+                                    armed = true;
+                                    stats.pixels_verified += 1;
+                                } else if est_on && est_mode == Est::Paper && seen_hit && !marked {
+                                    // The paper: the rest of the line is dropped.
+                                    let mut p = pos + step;
+                                    while within(p) {
+                                        let (x, y) = at(p);
+                                        let j = ix(x, y);
+                                        if hits[j].is_none() && state[j] & ERRONEOUS == 0 {
+                                            state[j] |= flag;
+                                            stats.est_dropped += 1;
+                                        }
+                                        p += step;
+                                    }
+                                    dropped_last = true;
+                                    break;
+                                }
+                                pos += step;
+                            }
+                            // The pixel after a dropped sequence bounds it.
+                            if dropped_last {
+                                let past = end + step;
+                                if (lim_lo..lim_hi).contains(&past) {
+                                    let (x, y) = at(past);
+                                    state[ix(x, y)] &= !flag;
+                                }
+                            }
                         }
-                    }
-                }
-                rays_s += t2.elapsed().as_secs_f64();
-                if opt.early_end && open == 0 {
-                    ControlFlow::Break(())
-                } else {
-                    ControlFlow::Continue(())
-                }
-            });
+                        rays_s += t2.elapsed().as_secs_f64();
+                        if opt.early_end && open == 0 {
+                            ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
+                        }
+                    });
+                progress.rows_done(band_rows);
+                let elapsed = band_start.elapsed().as_secs_f64();
+                (
+                    stats,
+                    [
+                        raster_s,
+                        rays_s,
+                        est_s,
+                        (elapsed - raster_s - rays_s - est_s).max(0.0),
+                    ],
+                )
+            })
+            .collect();
+        let mut stats = FrameStats::default();
+        let (mut raster_s, mut rays_s, mut est_s, mut octree_s) = (0.0, 0.0, 0.0, 0.0);
+        for (s, [r, l, e, o]) in &done {
+            stats.add_counts(s);
+            raster_s += r;
+            rays_s += l;
+            est_s += e;
+            octree_s += o;
+        }
         // Hole recovery: blank runs of dropped pixels bounded by hit pixels not dropped, and
         // pixels closed as erroneous, get a ray through the whole volume.
         let t_holes = Instant::now();
@@ -571,7 +661,6 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
             }
         }
         let holes_s = t_holes.elapsed().as_secs_f64();
-        progress.rows_done(h);
         let seconds = start.elapsed().as_secs_f64();
         Ok(Frame {
             hits,
@@ -582,7 +671,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> Renderer
                 rays_seconds: rays_s,
                 est_seconds: est_s,
                 holes_seconds: holes_s,
-                octree_seconds: (seconds - raster_s - rays_s - est_s - holes_s).max(0.0),
+                octree_seconds: octree_s,
                 ..stats
             },
         })

@@ -510,29 +510,32 @@ fn paper_mask(
 pub(crate) struct Marks {
     buf: Vec<u32>,
     width: u32,
+    top: u32,
     stamp: u32,
 }
 
 impl Marks {
-    /// No pixel marked, for an image `width` x `height` (empty if `width * height` is 0).
-    pub(crate) fn new(width: u32, height: u32) -> Self {
+    /// No pixel marked, for `height` rows of `width` pixels from row `top` (empty if
+    /// `width * height` is 0).
+    pub(crate) fn new(width: u32, height: u32, top: u32) -> Self {
         Marks {
             buf: vec![0; (width * height) as usize],
             width,
+            top,
             stamp: 0,
         }
     }
 
-    /// Whether pixel `(x, y)` is in the current critical region.
+    /// Whether pixel `(x, y)` (a row of these marks) is in the current critical region.
     #[inline]
     pub(crate) fn marked(&self, x: u32, y: u32) -> bool {
-        self.buf[(y * self.width + x) as usize] == self.stamp
+        self.buf[((y - self.top) * self.width + x) as usize] == self.stamp
     }
 }
 
 /// Marks, in `marks`, under a new stamp, the pixels of the critical
 /// region of `analysis` for `dir` within the pixel rectangle `bounds` (x0, y0, x1, y1,
-/// inclusive): every pixel whose centre lies within a pixel of a critical cell's projected
+/// inclusive, within the rows of `marks`): every pixel whose centre lies within a pixel of a critical cell's projected
 /// bounding rectangle, one pixel more for rounding. Returns false (nothing usable marked) if
 /// the region would cost more than `budget` marks.
 pub(crate) fn mark(
@@ -610,7 +613,7 @@ pub(crate) fn mark(
     }
     for [x0, y0, x1, y1] in rects {
         for y in y0..=y1 {
-            let row = (y * width) as usize;
+            let row = ((y - marks.top) * width) as usize;
             marks.buf[row + x0 as usize..=row + x1 as usize].fill(stamp);
         }
     }
