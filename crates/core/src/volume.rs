@@ -213,9 +213,23 @@ impl<T: Sample> Volume<T> {
     pub fn gradient(&self, p: Vec3) -> Vec3 {
         let (c, l) = self.locate(p);
         let (i, j, k) = (c[0] as usize, c[1] as usize, c[2] as usize);
+        let dims = self.dims;
         let mut g = [Vec3::ZERO; 8];
-        for (n, slot) in g.iter_mut().enumerate() {
-            *slot = self.voxel_gradient(i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1));
+        if i >= 1 && j >= 1 && k >= 1 && i + 2 < dims[0] && j + 2 < dims[1] && k + 2 < dims[2] {
+            // Every corner has both neighbours on every axis: the central differences of
+            // `voxel_gradient`, the same arithmetic, without its border cases.
+            let (sx, sy, sz) = (1, dims[0], dims[0] * dims[1]);
+            let d = &self.data;
+            let b = self.index(i, j, k);
+            for (n, slot) in g.iter_mut().enumerate() {
+                let o = b + (n & 1) * sx + ((n >> 1) & 1) * sy + ((n >> 2) & 1) * sz;
+                let diff = |s: usize| (d[o + s].to_f32() - d[o - s].to_f32()) / 2.0;
+                *slot = Vec3::new(diff(sx), diff(sy), diff(sz));
+            }
+        } else {
+            for (n, slot) in g.iter_mut().enumerate() {
+                *slot = self.voxel_gradient(i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1));
+            }
         }
         let lerp = |a: Vec3, b: Vec3, t: f32| a + (b - a) * t;
         let x00 = lerp(g[0], g[1], l.x);
@@ -337,6 +351,41 @@ mod tests {
             11.0
         );
         assert_eq!(v.value_range(), (0.0, 432.0));
+    }
+
+    #[test]
+    fn gradient_inside_repeats_the_voxel_gradients_bit_for_bit() {
+        // A non-linear field (so rounding matters), every cell probed at a few points, the
+        // interior fast path against the trilinear blend of `voxel_gradient`s.
+        let dims = [6, 5, 7];
+        let data: Vec<f32> = (0..dims.iter().product::<usize>())
+            .map(|n| ((n * 7919 % 1009) as f32 * 0.37).sin() * 1000.0)
+            .collect();
+        let v = Volume::new(dims, data, DAffine3::IDENTITY).unwrap();
+        let lerp = |a: Vec3, b: Vec3, t: f32| a + (b - a) * t;
+        let mut interior = 0;
+        for k in 0..dims[2] - 1 {
+            for j in 0..dims[1] - 1 {
+                for i in 0..dims[0] - 1 {
+                    for l in [Vec3::new(0.1, 0.7, 0.3), Vec3::new(0.9, 0.2, 0.55)] {
+                        let base = Vec3::new(i as f32, j as f32, k as f32);
+                        let p = base + l;
+                        let l = p - base;
+                        let g: [Vec3; 8] = std::array::from_fn(|n| {
+                            v.voxel_gradient(i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1))
+                        });
+                        let x00 = lerp(g[0], g[1], l.x);
+                        let x10 = lerp(g[2], g[3], l.x);
+                        let x01 = lerp(g[4], g[5], l.x);
+                        let x11 = lerp(g[6], g[7], l.x);
+                        let want = lerp(lerp(x00, x10, l.y), lerp(x01, x11, l.y), l.z);
+                        assert_eq!(v.gradient(p), want, "cell {i} {j} {k}, local {l}");
+                        interior += usize::from(i >= 1 && j >= 1 && k >= 1 && i + 2 < dims[0]);
+                    }
+                }
+            }
+        }
+        assert!(interior > 20, "{interior}");
     }
 
     #[test]
