@@ -277,6 +277,48 @@ fn hull(points: &mut Vec<DVec2>) -> Vec<DVec2> {
     out
 }
 
+/// The projected points whose hull is the outline of the box with corners `c` (camera
+/// coordinates) clipped to `planes` (each >= 0 on the kept side): each face clipped, its
+/// vertices projected. A box wholly on the kept side of every plane (and `shortcut`) keeps
+/// every face as it is, so its 8 corners, projected, are the same points (without the
+/// repeats a corner gets from its three faces).
+fn outline_points(
+    projection: &Projection,
+    c: &[DVec3; 8],
+    planes: &[&dyn Fn(DVec3) -> f64; 5],
+    shortcut: bool,
+) -> Vec<DVec2> {
+    if shortcut
+        && c.iter()
+            .all(|&q| planes.iter().all(|plane| plane(q) >= 0.0))
+    {
+        return c.iter().map(|&q| projection.to_pixel(q)).collect();
+    }
+    let mut pts: Vec<DVec2> = Vec::with_capacity(48);
+    for face in FACES {
+        let mut poly: Vec<DVec3> = face.iter().map(|&i| c[i]).collect();
+        for plane in planes {
+            let mut out = Vec::with_capacity(poly.len() + 2);
+            for (i, &p) in poly.iter().enumerate() {
+                let q = poly[(i + 1) % poly.len()];
+                let (fp, fq) = (plane(p), plane(q));
+                if fp >= 0.0 {
+                    out.push(p);
+                }
+                if (fp >= 0.0) != (fq >= 0.0) {
+                    out.push(p + (q - p) * (fp / (fp - fq)));
+                }
+            }
+            poly = out;
+            if poly.is_empty() {
+                break;
+            }
+        }
+        pts.extend(poly.into_iter().map(|q| projection.to_pixel(q)));
+    }
+    pts
+}
+
 impl Raster for Hull {
     fn scan(
         &self,
@@ -284,6 +326,20 @@ impl Raster for Hull {
         lo: Vec3,
         hi: Vec3,
         row: &mut dyn FnMut(u32, u32, u32),
+    ) {
+        self.scan_with(projection, lo, hi, row, true);
+    }
+}
+
+impl Hull {
+    /// [`Raster::scan`], with or without the shortcut for boxes that need no clipping.
+    fn scan_with(
+        &self,
+        projection: &Projection,
+        lo: Vec3,
+        hi: Vec3,
+        row: &mut dyn FnMut(u32, u32, u32),
+        shortcut: bool,
     ) {
         let (w, h) = projection.size();
         let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
@@ -320,28 +376,8 @@ impl Raster for Hull {
             &|q| q.z - b_lo * q.x,
             &|q| b_hi * q.x - q.z,
         ];
-        let mut pts: Vec<DVec2> = Vec::with_capacity(48);
-        for face in FACES {
-            let mut poly: Vec<DVec3> = face.iter().map(|&i| c[i]).collect();
-            for plane in &planes {
-                let mut out = Vec::with_capacity(poly.len() + 2);
-                for (i, &p) in poly.iter().enumerate() {
-                    let q = poly[(i + 1) % poly.len()];
-                    let (fp, fq) = (plane(p), plane(q));
-                    if fp >= 0.0 {
-                        out.push(p);
-                    }
-                    if (fp >= 0.0) != (fq >= 0.0) {
-                        out.push(p + (q - p) * (fp / (fp - fq)));
-                    }
-                }
-                poly = out;
-                if poly.is_empty() {
-                    break;
-                }
-            }
-            pts.extend(poly.into_iter().map(|q| projection.to_pixel(q)));
-        }
+        let pts = outline_points(projection, &c, &planes, shortcut);
+        let mut pts = pts;
         if pts.is_empty() {
             return; // nothing of the box where the image looks
         }
@@ -390,5 +426,78 @@ impl Raster for Hull {
                 row(y, x0 as u32, x1 as u32);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shortcut for boxes wholly in view gives the very rows clipping gives.
+    #[test]
+    fn unclipped_boxes_get_the_rows_clipping_gives() {
+        let camera = Camera::new(
+            DVec3::new(20.0, -60.0, 15.0),
+            DVec3::new(22.0, 20.0, 18.0),
+            DVec3::Z,
+            50.0,
+            64,
+            48,
+        )
+        .expect("a valid camera");
+        let to_world = Mat3::from_diagonal(Vec3::new(0.7, 0.7, 1.3));
+        let eye = (to_world.inverse() * camera.eye().as_vec3()).to_array();
+        let projection = Projection::new(&camera, Vec3::from(eye), to_world);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f32 / (1u64 << 53) as f32
+        };
+        let (mut whole, mut clipped) = (0, 0);
+        for _ in 0..4000 {
+            let lo = Vec3::new(
+                next() * 100.0 - 30.0,
+                next() * 90.0 - 40.0,
+                next() * 70.0 - 25.0,
+            )
+            .floor();
+            let size = Vec3::new(1.0 + next() * 8.0, 1.0 + next() * 8.0, 1.0 + next() * 8.0);
+            let hi = lo + size.floor();
+            let mut fast = Vec::new();
+            let mut slow = Vec::new();
+            Hull.scan_with(
+                &projection,
+                lo,
+                hi,
+                &mut |y, a, b| fast.push((y, a, b)),
+                true,
+            );
+            Hull.scan_with(
+                &projection,
+                lo,
+                hi,
+                &mut |y, a, b| slow.push((y, a, b)),
+                false,
+            );
+            assert_eq!(fast, slow, "box {lo} {hi}");
+            let (w, h) = (64.0, 48.0);
+            let seen = |p: Vec3| {
+                let c = projection.camera_coords(p.as_dvec3());
+                let q = projection.to_pixel(c);
+                c.x > 0.0 && q.x > 0.0 && q.y > 0.0 && q.x < w - 1.0 && q.y < h - 1.0
+            };
+            if seen(lo) && seen(hi) && !fast.is_empty() {
+                whole += 1;
+            } else {
+                clipped += 1;
+            }
+        }
+        // Both kinds were exercised.
+        assert!(
+            whole > 200 && clipped > 200,
+            "{whole} in view, {clipped} at the edges"
+        );
     }
 }
