@@ -148,16 +148,32 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         let (lo, hi) = (m.cells.lo, m.cells.hi);
         let mut vmin = [u32::MAX; 3];
         let mut vmax = [0u32; 3];
+        // In the class: `below <= v < above` (a NaN is in none).
+        let t = iso.values();
+        let below = if class > 0 {
+            t[class as usize - 1]
+        } else {
+            f32::NEG_INFINITY
+        };
+        let above = t.get(class as usize).copied().unwrap_or(f32::INFINITY);
+        let outside = |s: &T| {
+            let v = s.to_f32();
+            !(v >= below && v < above)
+        };
+        let data = volume.samples();
+        let n = (hi[0] - lo[0] + 1) as usize;
         for k in lo[2]..=hi[2] {
             for j in lo[1]..=hi[1] {
-                for i in lo[0]..=hi[0] {
-                    let v = volume.value(i as usize, j as usize, k as usize);
-                    if iso.class(v) != class || v.is_nan() {
-                        for (a, c) in [i, j, k].into_iter().enumerate() {
-                            vmin[a] = vmin[a].min(c);
-                            vmax[a] = vmax[a].max(c);
-                        }
-                    }
+                let b = volume.index(lo[0] as usize, j as usize, k as usize);
+                let row = &data[b..b + n];
+                if let Some(first) = row.iter().position(outside) {
+                    let last = row.iter().rposition(outside).unwrap_or(first);
+                    vmin[0] = vmin[0].min(lo[0] + first as u32);
+                    vmax[0] = vmax[0].max(lo[0] + last as u32);
+                    vmin[1] = vmin[1].min(j);
+                    vmax[1] = vmax[1].max(j);
+                    vmin[2] = vmin[2].min(k);
+                    vmax[2] = vmax[2].max(k);
                 }
             }
         }
