@@ -178,7 +178,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let _ = writeln!(r, "machine      {}", machine());
     let _ = writeln!(
         r,
-        "threads      {} (rayon; both renderers use all: the reference by rows, the cell-based by bands of rows)",
+        "threads      {} (the rayon pool; the reference splits the image by rows, the cell-based renderer by bands of rows)",
         rayon::current_num_threads()
     );
     let _ = writeln!(
