@@ -299,6 +299,7 @@ fn a_demo_render_writes_png_depth_and_stats() {
         "rays",
         "ray_steps",
         "ray_steps_per_pixel",
+        "boundary_steps",
     ] {
         assert!(stats.get(key).is_some(), "stats lack {key}: {stats}");
     }
@@ -767,6 +768,15 @@ fn bench_runs_the_papers_experiments_on_a_file() {
     assert_eq!(fly.lines().count(), 1 + 3);
     let table2 = std::fs::read_to_string(dir.join("table2.csv")).unwrap();
     assert_eq!(table2.lines().count(), 1 + 4);
+    // The boundary steps of the reference and of the plain cell-based renderer agree (the
+    // same cells tested), and bound the steps.
+    let rows: Vec<Vec<f64>> = table2
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows[0][2], rows[1][2], "{table2}");
+    assert!(rows.iter().all(|r| r[2] <= r[1]), "{table2}");
     let png = std::fs::read(dir.join("figure9.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }
