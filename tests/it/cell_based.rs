@@ -150,7 +150,7 @@ fn run<O: MacroCells + Sync, R: Raster + Sync + Copy>(
     let hits = std::sync::atomic::AtomicUsize::new(0);
     runner
         .run(&case(), |case| {
-            let tree = MinMaxOctree::build(&case.scene.volume, case.n)
+            let tree = MinMaxOctree::build_with_edges(&case.scene.volume, crate::edges(case.n))
                 .map_err(|e| TestCaseError::fail(e.to_string()))?;
             let o = wrap(tree);
             let iso =
@@ -193,8 +193,8 @@ impl Raster for ShortRows {
 /// Planted bug: macro-cells handed out back to front.
 struct BackToFront(MinMaxOctree);
 impl MacroCells for BackToFront {
-    fn macro_cell_size(&self) -> u32 {
-        self.0.macro_cell_size()
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        self.0.macro_cell_edges()
     }
     fn front_to_back(
         &self,

@@ -176,7 +176,7 @@ fn check<I: Intersector + Sync + Copy>(
     tally: &Mutex<Tally>,
 ) -> Result<(), TestCaseError> {
     let iso = IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
-    let tree = MinMaxOctree::build(&case.scene.volume, case.n)
+    let tree = MinMaxOctree::build_with_edges(&case.scene.volume, crate::edges(case.n))
         .map_err(|e| TestCaseError::fail(e.to_string()))?;
     let reference = Reference::new(AmanatidesWoo, intersector)
         .render(&case.scene.volume, &iso, &case.camera, &NoProgress)
@@ -223,9 +223,10 @@ fn check<I: Intersector + Sync + Copy>(
 
 #[test]
 fn early_termination_with_hole_recovery_gives_the_unoptimised_image() {
-    let cases = 5000;
+    let config = crate::first_cell_config(5000);
+    let cases = config.cases;
     let tally = Mutex::new(Tally::default());
-    let mut runner = TestRunner::new(crate::first_cell_config(cases));
+    let mut runner = TestRunner::new(config);
     runner
         .run(&case(), |case| match case.method {
             Method::Fast(k) => check(&case, Fast::new(k), &tally),

@@ -92,12 +92,23 @@ fn check_ranges(
     Ok(())
 }
 
+/// Per axis, how many times the macro-cell edge is halved: none for half the cases.
+fn edge_shifts() -> impl Strategy<Value = [u32; 3]> {
+    prop_oneof![Just([0u32; 3]), prop::array::uniform3(0u32..=4)]
+}
+
 fn run_ranges(cases: u32, broken: bool) -> Result<(), String> {
     let mut runner = TestRunner::new(config(cases));
     runner
-        .run(&(volume(), 4u32..=16), |(v, n)| {
-            let tree = MinMaxOctree::build(&v, n).unwrap();
-            prop_assert_eq!(tree.macro_cell_size(), n);
+        .run(&(volume(), 4u32..=16, edge_shifts()), |(v, n, shift)| {
+            // Half the cases cubic, half with fewer cells along some axes (thick slices).
+            let edges = [0, 1, 2].map(|a| (n >> shift[a]).max(1));
+            let tree = if shift == [0; 3] {
+                MinMaxOctree::build(&v, n).unwrap()
+            } else {
+                MinMaxOctree::build_with_edges(&v, edges).unwrap()
+            };
+            prop_assert_eq!(tree.macro_cell_edges(), edges);
             if broken {
                 // Planted bug: macro-cells that leave out the voxel layer they share with
                 // their upper neighbours.
@@ -149,8 +160,10 @@ fn check_order(
 ) -> Result<(), TestCaseError> {
     let order = emitted(tree, eye);
     let all: usize = {
-        let n = tree.macro_cell_size();
-        grid_cells.iter().map(|c| c.div_ceil(n) as usize).product()
+        let e = tree.macro_cell_edges();
+        (0..3)
+            .map(|a| grid_cells[a].div_ceil(e[a]) as usize)
+            .product()
     };
     prop_assert_eq!(order.len(), all, "every macro-cell once");
     for &d in dirs {
@@ -186,7 +199,7 @@ fn check_order(
 }
 
 /// An eye outside the grid, inside it, or on macro-cell boundary planes.
-fn eye(cells: [u32; 3], n: u32) -> impl Strategy<Value = Vec3> {
+fn eye(cells: [u32; 3], n: [u32; 3]) -> impl Strategy<Value = Vec3> {
     let size = Vec3::from(cells.map(|c| c as f32));
     let inside = prop::array::uniform3(0.0f32..1.0).prop_map(move |u| size * Vec3::from(u));
     let outside = prop::array::uniform3(-1.0f32..2.0).prop_map(move |u| size * Vec3::from(u));
@@ -197,8 +210,8 @@ fn eye(cells: [u32; 3], n: u32) -> impl Strategy<Value = Vec3> {
     )
         .prop_map(move |(k, snap, f)| {
             Vec3::from(std::array::from_fn::<f32, 3, _>(|a| {
-                let p = (k[a] * n) as f32;
-                if snap[a] { p } else { p + f[a] * n as f32 }
+                let p = (k[a] * n[a]) as f32;
+                if snap[a] { p } else { p + f[a] * n[a] as f32 }
             }))
         });
     prop_oneof![inside, outside, planes]
@@ -208,8 +221,8 @@ fn eye(cells: [u32; 3], n: u32) -> impl Strategy<Value = Vec3> {
 struct StorageOrder(MinMaxOctree);
 
 impl MacroCells for StorageOrder {
-    fn macro_cell_size(&self) -> u32 {
-        self.0.macro_cell_size()
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        self.0.macro_cell_edges()
     }
     fn front_to_back(
         &self,
@@ -239,20 +252,23 @@ impl MacroCells for StorageOrder {
 
 fn run_order(cases: u32, broken: bool) -> Result<(), String> {
     let mut runner = TestRunner::new(config(cases));
-    let case = (prop::array::uniform3(1u32..=60), 4u32..=16).prop_flat_map(|(cells, n)| {
-        (
-            Just(cells),
-            Just(n),
-            eye(cells, n),
-            prop::collection::vec(prop::array::uniform3(-1.0f32..1.0), 8),
-        )
-    });
+    let case = (prop::array::uniform3(1u32..=60), 4u32..=16, edge_shifts()).prop_flat_map(
+        |(cells, n, shift)| {
+            let edges = [0, 1, 2].map(|a| (n >> shift[a]).max(1));
+            (
+                Just(cells),
+                Just(edges),
+                eye(cells, edges),
+                prop::collection::vec(prop::array::uniform3(-1.0f32..1.0), 8),
+            )
+        },
+    );
     runner
-        .run(&case, |(cells, n, eye, dirs)| {
+        .run(&case, |(cells, edges, eye, dirs)| {
             let dims = cells.map(|c| c as usize + 1);
             let v =
                 Volume::new(dims, vec![0i16; dims.iter().product()], DAffine3::IDENTITY).unwrap();
-            let tree = MinMaxOctree::build(&v, n).unwrap();
+            let tree = MinMaxOctree::build_with_edges(&v, edges).unwrap();
             // Half the rays aim at the grid's centre region, so that they pierce cells.
             let centre = Vec3::from(cells.map(|c| c as f32)) * 0.5;
             let dirs: Vec<Vec3> = dirs

@@ -170,7 +170,9 @@ pub struct BenchArgs {
     /// Image size in pixels.
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
     pub size: (u32, u32),
-    /// Cell-based renderer: macro-cell edge in cells (4..=16).
+    /// Cell-based renderer: macro-cell edge in cells (4..=16) along the finest-spaced axis;
+    /// an axis with 2, 4, 8 times coarser voxels gets a half, a quarter, an eighth of it (at
+    /// least 1), e.g. 8x8x1 for 0.57 mm pixels and 5 mm slices.
     #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u32).range(4..=16))]
     pub macro_cell: u32,
     /// Intersection method of both renderers (trivial, fast, fast:K, exact).
@@ -352,7 +354,9 @@ pub struct RenderArgs {
     /// caster, one ray per pixel through the whole volume). Both give the same image.
     #[arg(long, default_value = "cell", value_parser = parse_renderer)]
     pub renderer: RendererKind,
-    /// Cell-based renderer: macro-cell edge in cells (4..=16).
+    /// Cell-based renderer: macro-cell edge in cells (4..=16) along the finest-spaced axis;
+    /// an axis with 2, 4, 8 times coarser voxels gets a half, a quarter, an eighth of it (at
+    /// least 1), e.g. 8x8x1 for 0.57 mm pixels and 5 mm slices.
     #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u32).range(4..=16))]
     pub macro_cell: u32,
     /// Cell-based renderer: project whole macro-cells, not their trimmed boundary-cell boxes.

@@ -206,8 +206,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
     let _ = writeln!(
         r,
-        "renderers    reference vs cell-based (macro-cell {}, {}, trimming, est {}, hole recovery, screen regions, early end); image {w}x{h}; {} run(s) per frame, median",
-        args.macro_cell, args.intersection, args.est, args.runs
+        "renderers    reference vs cell-based (macro-cells of {} cells, {}, trimming, est {}, hole recovery, screen regions, early end); image {w}x{h}; {} run(s) per frame, median",
+        octree.edges().map(|e| e.to_string()).join("x"),
+        args.intersection,
+        args.est,
+        args.runs
     );
     if let (Some(rows), Some((frame, path)), Some(iso)) = (&table2, &inside_cameras, &inside_iso) {
         let _ = writeln!(

@@ -214,6 +214,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             },
             "build_profile": if cfg!(debug_assertions) { "debug" } else { "release" },
         });
+        // (Added after the literal: one more key there exceeds the macro's recursion limit.)
+        let mut json = json;
+        json["macro_cell_edges"] = serde_json::json!(octree.as_ref().map(|t| t.edges()));
         let text = serde_json::to_string_pretty(&json)?;
         fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
     }

@@ -7,6 +7,11 @@
 //! `c` is the cube between voxel centres `c` and `c + 1`, so a volume of `d` voxels along an
 //! axis has `d - 1` cells there and `ceil((d - 1) / n)` macro-cells, the last one partial.
 //!
+//! Volumes with thick slices get macro-cells of fewer cells along their coarse axes
+//! ([`MinMaxOctree::build_with_edges`], [`edges_for_spacing`]): `n^3` cells of 0.57 mm pixels
+//! and 5 mm slices would be 40 mm deep, and a thin airway would leave no macro-cell along it
+//! wholly in the air.
+//!
 //! A macro-cell of `n` cells spans `n + 1` voxels per axis: its range includes the voxel layer
 //! it shares with the next macro-cell (NOTES.md), or a surface that crosses the shared face
 //! would be lost. NaN samples count as below every threshold (as the renderers classify them),
@@ -21,6 +26,30 @@ use std::ops::ControlFlow;
 pub const MACRO_CELL_SIZES: std::ops::RangeInclusive<u32> = 4..=16;
 /// The default macro-cell edge, in cells.
 pub const DEFAULT_MACRO_CELL: u32 = 8;
+/// The largest macro-cell edge along any axis, in cells (an edge along a coarse axis may be
+/// as small as 1).
+pub const MAX_EDGE: u32 = 16;
+
+/// Macro-cell edges (cells per axis) for a volume with voxel `spacing` (mm per index step),
+/// `n` along the finest axis: an axis `k` or more times coarser (`k` a power of two) gets
+/// `n / k` cells, at least 1, so that a macro-cell is about as deep as it is wide in
+/// millimetres. Isotropic and nearly isotropic volumes (no axis twice as coarse) get `n^3`.
+pub fn edges_for_spacing(n: u32, spacing: [f64; 3]) -> [u32; 3] {
+    let finest = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+    spacing.map(|s| {
+        let ratio = s / finest;
+        if !ratio.is_finite() || ratio < 2.0 {
+            return n;
+        }
+        // Halve while the axis is at least twice as coarse again, down to one cell.
+        let (mut e, mut r) = (n, ratio);
+        while r >= 2.0 && e > 1 {
+            e /= 2;
+            r /= 2.0;
+        }
+        e.max(1)
+    })
+}
 
 /// A closed range of values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,8 +106,8 @@ pub struct MacroCell {
 /// The renderers see only this trait, so another structure (a flat grid, a k-d tree) can take
 /// the octree's place; the property tests in `tests/it/octree.rs` say whether it still works.
 pub trait MacroCells: Send + Sync {
-    /// The macro-cell edge, in cells.
-    fn macro_cell_size(&self) -> u32;
+    /// The macro-cells' edges, in cells per axis.
+    fn macro_cell_edges(&self) -> [u32; 3];
 
     /// Calls `visit` with every macro-cell that `active` accepts, in an order in which no
     /// macro-cell comes after one it hides from `eye` (index space; inside the volume or not):
@@ -136,7 +165,8 @@ impl Level {
 /// (rounding up) until one node is left.
 #[derive(Debug, Clone)]
 pub struct MinMaxOctree {
-    n: u32,
+    /// Cells per macro-cell along each axis.
+    edge: [u32; 3],
     /// Cells per axis.
     cells: [u32; 3],
     /// Level 0 (macro-cells) first, the root last.
@@ -150,34 +180,47 @@ impl MinMaxOctree {
         if !MACRO_CELL_SIZES.contains(&n) {
             return Err(OctreeError::MacroCellSize(n));
         }
+        Self::build_with_edges(volume, [n; 3])
+    }
+
+    /// Builds the tree of `volume` with macro-cells of `edge[0] x edge[1] x edge[2]` cells
+    /// (each 1 to [`MAX_EDGE`]).
+    pub fn build_with_edges<T: Sample>(
+        volume: &Volume<T>,
+        edge: [u32; 3],
+    ) -> Result<Self, OctreeError> {
+        if let Some(&e) = edge.iter().find(|&&e| !(1..=MAX_EDGE).contains(&e)) {
+            return Err(OctreeError::MacroCellSize(e));
+        }
         if !volume.has_cells() {
             return Err(OctreeError::NoCells(volume.dims()));
         }
         let d = volume.dims();
         let cells = [d[0] as u32 - 1, d[1] as u32 - 1, d[2] as u32 - 1];
-        let dims0 = cells.map(|c| c.div_ceil(n));
+        let dims0 = [0, 1, 2].map(|a| cells[a].div_ceil(edge[a]));
+        let [nx, ny, nz] = edge;
         let samples = volume.samples();
         let (sx, sy) = (d[0], d[0] * d[1]);
-        // One z-slab of macro-cells per task: the voxels [n k, n k + n] along z, clamped.
+        // One z-slab of macro-cells per task: the voxels [nz k, nz k + nz] along z, clamped.
         let slabs: Vec<Vec<Range>> = (0..dims0[2])
             .into_par_iter()
             .map(|mz| {
                 let mut out = vec![Range::EMPTY; (dims0[0] * dims0[1]) as usize];
-                let z0 = (mz * n) as usize;
-                let z1 = ((mz + 1) * n).min(cells[2]) as usize;
+                let z0 = (mz * nz) as usize;
+                let z1 = ((mz + 1) * nz).min(cells[2]) as usize;
                 for z in z0..=z1 {
                     for y in 0..d[1] {
                         // A voxel row belongs to the macro-cells on both sides of a shared layer.
-                        let my_hi = (y as u32 / n).min(dims0[1] - 1);
-                        let my_lo = if y as u32 % n == 0 && y > 0 {
-                            y as u32 / n - 1
+                        let my_hi = (y as u32 / ny).min(dims0[1] - 1);
+                        let my_lo = if y as u32 % ny == 0 && y > 0 {
+                            y as u32 / ny - 1
                         } else {
                             my_hi
                         };
                         let row = &samples[z * sy + y * sx..z * sy + y * sx + d[0]];
                         for mx in 0..dims0[0] {
-                            let x0 = (mx * n) as usize;
-                            let x1 = ((mx + 1) * n).min(cells[0]) as usize;
+                            let x0 = (mx * nx) as usize;
+                            let x1 = ((mx + 1) * nx).min(cells[0]) as usize;
                             let r = row[x0..=x1]
                                 .iter()
                                 .fold(Range::EMPTY, |r, s| r.with(s.to_f32()));
@@ -209,7 +252,16 @@ impl MinMaxOctree {
             }
             levels.push(Level { dims, ranges });
         }
-        Ok(MinMaxOctree { n, cells, levels })
+        Ok(MinMaxOctree {
+            edge,
+            cells,
+            levels,
+        })
+    }
+
+    /// Cells per macro-cell along each axis.
+    pub fn edges(&self) -> [u32; 3] {
+        self.edge
     }
 
     /// Macro-cells per axis.
@@ -235,10 +287,10 @@ impl MinMaxOctree {
 
     /// The cells node `c` of level `level` covers.
     pub fn node_cells(&self, level: usize, c: [u32; 3]) -> CellRange {
-        let side = self.n << level;
+        let side = self.edge.map(|e| e << level);
         CellRange {
-            lo: [0, 1, 2].map(|a| (c[a] * side).min(self.cells[a])),
-            hi: [0, 1, 2].map(|a| ((c[a] + 1) * side).min(self.cells[a])),
+            lo: [0, 1, 2].map(|a| (c[a] * side[a]).min(self.cells[a])),
+            hi: [0, 1, 2].map(|a| ((c[a] + 1) * side[a]).min(self.cells[a])),
         }
     }
 
@@ -273,9 +325,9 @@ impl MinMaxOctree {
         // The sign rule: the child on the eye's side of each splitting plane first; child
         // k ^ near (k = 0..8) never hides one visited before it.
         let below = &self.levels[level - 1];
-        let side = (self.n << (level - 1)) as f32;
         let mut near = 0usize;
         for a in 0..3 {
+            let side = (self.edge[a] << (level - 1)) as f32;
             let split = (2 * c[a] + 1) as f32 * side;
             if eye[a] >= split {
                 near |= 1 << a;
@@ -297,8 +349,8 @@ impl MinMaxOctree {
 }
 
 impl MacroCells for MinMaxOctree {
-    fn macro_cell_size(&self) -> u32 {
-        self.n
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        self.edge
     }
 
     fn front_to_back(
@@ -308,5 +360,41 @@ impl MacroCells for MinMaxOctree {
         visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
     ) -> ControlFlow<()> {
         self.descend(self.levels.len() - 1, [0, 0, 0], eye, active, visit)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coarse_axes_get_fewer_cells() {
+        // The demo phantom (0.7, 0.7, 1 mm): cubic.
+        assert_eq!(edges_for_spacing(8, [0.7, 0.7, 1.0]), [8, 8, 8]);
+        // The pyradiomics chest CT (0.57 mm pixels, 5 mm slices): 4.6 x 4.6 x 5 mm.
+        assert_eq!(edges_for_spacing(8, [0.5703, 0.5703, 5.0]), [8, 8, 1]);
+        // Exactly twice, four times as coarse; any axis; the floor of one cell.
+        assert_eq!(edges_for_spacing(8, [2.0, 1.0, 4.0]), [4, 8, 2]);
+        assert_eq!(edges_for_spacing(16, [1.0, 1.99, 100.0]), [16, 16, 1]);
+        assert_eq!(edges_for_spacing(4, [1.0, 1.0, 1.0]), [4, 4, 4]);
+    }
+
+    #[test]
+    fn edges_outside_one_to_sixteen_are_refused() {
+        let v = Volume::new(
+            [3, 3, 3],
+            vec![0u8; 27],
+            firsthit_core::glam::DAffine3::IDENTITY,
+        )
+        .expect("a volume");
+        assert!(MinMaxOctree::build_with_edges(&v, [1, 1, 1]).is_ok());
+        assert_eq!(
+            MinMaxOctree::build_with_edges(&v, [8, 0, 8]).err(),
+            Some(OctreeError::MacroCellSize(0))
+        );
+        assert_eq!(
+            MinMaxOctree::build_with_edges(&v, [8, 8, 17]).err(),
+            Some(OctreeError::MacroCellSize(17))
+        );
     }
 }

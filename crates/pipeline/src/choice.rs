@@ -4,7 +4,9 @@ use crate::{CellBased, Frame, Optimisations, Progress, Reference, RenderError, R
 use firsthit_core::{AnyVolume, Camera, IsoSet, with_volume};
 use firsthit_intersect::Intersector;
 use firsthit_intersect::{Exact, Fast, Trivial};
-use firsthit_octree::{DEFAULT_MACRO_CELL, MinMaxOctree, OctreeError};
+use firsthit_octree::{
+    DEFAULT_MACRO_CELL, MACRO_CELL_SIZES, MinMaxOctree, OctreeError, edges_for_spacing,
+};
 use firsthit_raster::Hull;
 use firsthit_traversal::AmanatidesWoo;
 use std::{fmt, str::FromStr};
@@ -94,7 +96,8 @@ pub struct Choice {
     pub renderer: RendererKind,
     /// Its intersection method.
     pub intersection: IntersectionKind,
-    /// The cell-based renderer's macro-cell edge, in cells.
+    /// The cell-based renderer's macro-cell edge, in cells, along the finest-spaced axis (an
+    /// axis with k times coarser voxels, k a power of two, gets 1/k of it: `edges_for_spacing`).
     pub macro_cell: u32,
     /// Whether the cell-based renderer trims macro-cells to their boundary cells.
     pub trim: bool,
@@ -120,7 +123,15 @@ pub fn prepare(choice: Choice, volume: &AnyVolume) -> Result<Option<MinMaxOctree
     if choice.renderer != RendererKind::Cell {
         return Ok(None);
     }
-    let tree = with_volume!(volume, v => MinMaxOctree::build(v, choice.macro_cell));
+    if !MACRO_CELL_SIZES.contains(&choice.macro_cell) {
+        return Err(RenderError::MacroCellSize {
+            size: choice.macro_cell,
+        });
+    }
+    // Fewer cells along axes with thick slices, so that macro-cells are about cubic in mm.
+    let edges =
+        with_volume!(volume, v => edges_for_spacing(choice.macro_cell, v.spacing().to_array()));
+    let tree = with_volume!(volume, v => MinMaxOctree::build_with_edges(v, edges));
     tree.map(Some).map_err(|e| match e {
         OctreeError::MacroCellSize(n) => RenderError::MacroCellSize { size: n },
         OctreeError::NoCells(dims) => RenderError::NoCells { dims },
