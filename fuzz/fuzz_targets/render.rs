@@ -64,7 +64,10 @@ fuzz_target!(|data: &[u8]| {
         assert!(hit.t >= 0.0 && !hit.t.is_nan(), "{hit:?}");
         assert!((hit.iso as usize) < iso.len());
     }
-    let tree = MinMaxOctree::build(&volume, 4 + u32::from(data[58] % 13)).expect("cells");
+    // Macro-cells of n^3 cells, or fewer along z (thick slices).
+    let n = 4 + u32::from(data[58] % 13);
+    let edges = [n, n, (n >> (data[58] / 13 % 4)).max(1)];
+    let tree = MinMaxOctree::build_with_edges(&volume, edges).expect("cells");
     let cell = CellBased {
         macro_cells: &tree,
         raster: Hull,

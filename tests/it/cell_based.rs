@@ -293,7 +293,9 @@ fn fuzz_frames(name: &str) -> [Result<Frame, firsthit_pipeline::RenderError>; 2]
         camera.width(),
         camera.height()
     );
-    let tree = MinMaxOctree::build(&volume, n).unwrap();
+    // As the fuzz target: fewer cells along z for some inputs.
+    let edges = [n, n, (n >> (data[58] / 13 % 4)).max(1)];
+    let tree = MinMaxOctree::build_with_edges(&volume, edges).unwrap();
     let reference =
         Reference::new(AmanatidesWoo, Fast::default()).render(&volume, &iso, &camera, &NoProgress);
     let cell = CellBased {
