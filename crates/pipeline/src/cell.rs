@@ -131,6 +131,22 @@ const COL_DROPPED: u8 = 2;
 const ERRONEOUS: u8 = 4;
 const QUEUED: u8 = 8;
 
+/// What the bands of one frame share.
+struct FrameSetup<'a, T> {
+    volume: &'a Volume<T>,
+    iso: &'a IsoSet,
+    view: VoxelView,
+    projection: Projection,
+    /// The class the pixel rays start in.
+    class: Class,
+    /// Early termination as this frame can use it.
+    est_mode: Est,
+    width: u32,
+    /// The volume's cell count per axis (the upper border of its cells).
+    top: [u32; 3],
+    eye_outside: bool,
+}
+
 impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R, W, I> {
     /// The part of macro-cell `m` that holds its boundary cells (those with a corner outside
     /// `class`): the box of its voxels outside the class, widened by a cell each way, within
@@ -185,6 +201,363 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
             hi: std::array::from_fn(|a| (vmax[a] + 1).min(hi[a])),
         })
     }
+
+    /// One band of rows `y0..y1` of a frame: the octree traversal, with its nodes none of the
+    /// band's rays meets culled, and the local rays of the band's pixels, whose hit, ray count
+    /// and state slices (rows `y0..y1` of the frame's) are given. Returns the band's counts and
+    /// its seconds spent rasterising, casting, finding critical regions and in the rest (the
+    /// octree and trimming).
+    fn render_band<T: Sample>(
+        &self,
+        f: &FrameSetup<'_, T>,
+        (y0, y1): (u32, u32),
+        hits: &mut [Option<Hit>],
+        rays: &mut [u16],
+        state: &mut [u8],
+    ) -> (FrameStats, [f64; 4]) {
+        let FrameSetup {
+            volume,
+            iso,
+            view,
+            projection,
+            class,
+            est_mode,
+            ..
+        } = f;
+        let (volume, iso, class, est_mode) = (*volume, *iso, *class, *est_mode);
+        let (w, top, eye_outside, opt) = (f.width, f.top, f.eye_outside, self.opt);
+        let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| {
+            self.cast(f, x, y, cells, clearance)
+        };
+        let band_start = Instant::now();
+        let band_rows = y1 - y0;
+        let ix = |x: u32, y: u32| ((y - y0) * w + x) as usize;
+        let mut marks = if est_mode == Est::Off {
+            Marks::new(0, 0, y0)
+        } else {
+            Marks::new(w, band_rows, y0)
+        };
+        let regions_w = w.div_ceil(SCREEN_REGION);
+        let regions_h = band_rows.div_ceil(SCREEN_REGION);
+        let capacity: Vec<u32> = (0..regions_w * regions_h)
+            .map(|r| {
+                let (rx, ry) = (r % regions_w, r / regions_w);
+                (w - rx * SCREEN_REGION).min(SCREEN_REGION)
+                    * (band_rows - ry * SCREEN_REGION).min(SCREEN_REGION)
+            })
+            .collect();
+        let mut filled = vec![0u32; capacity.len()];
+        let region =
+            |x: u32, y: u32| ((y - y0) / SCREEN_REGION * regions_w + x / SCREEN_REGION) as usize;
+        let mut open = u64::from(w) * u64::from(band_rows);
+        let mut stats = FrameStats::default();
+        let (mut raster_s, mut rays_s, mut est_s) = (0.0f64, 0.0f64, 0.0f64);
+        let mut spans: Vec<(u32, u32, u32)> = Vec::new();
+        let mut lines: Vec<(u32, u32, u32)> = Vec::new();
+        let mut columns: Vec<(u32, u32)> = Vec::new();
+        // A node can hold a first hit if its values span two classes, or (eye outside)
+        // if it lies in another class than the rays start in and touches the border: a
+        // cap. Nodes no ray of the band meets (behind the eye, beside the band's view)
+        // are culled with their subtrees.
+        let mut active = |r: Range, b: CellRange| {
+            let (c0, c1) = (iso.class(r.min), iso.class(r.max));
+            (c0 != c1
+                || (eye_outside
+                    && c0 != class
+                    && (0..3).any(|a| b.lo[a] == 0 || b.hi[a] == top[a])))
+                && projection.may_see(
+                    DVec3::from(b.lo.map(f64::from)),
+                    DVec3::from(b.hi.map(f64::from)),
+                    (y0, y1 - 1),
+                )
+        };
+        let _ = self
+            .macro_cells
+            .front_to_back(view.eye, &mut active, &mut |m| {
+                stats.macro_cells_visited += 1;
+                let t0 = Instant::now();
+                let count_open = |spans: &[(u32, u32, u32)]| {
+                    open_pixels(
+                        spans,
+                        hits,
+                        state,
+                        w,
+                        y0,
+                        opt.screen_regions
+                            .then_some((&filled[..], &capacity[..], regions_w)),
+                    )
+                };
+                // A macro-cell whose every pixel is closed holds nothing visible: cheaper to
+                // find out than to trim it. (A pixel whose ray meets the trimmed box meets
+                // the macro-cell, so is among these.)
+                if self.trim {
+                    spans.clear();
+                    let (lo, hi) = (m.cells.lo.map(|c| c as f32), m.cells.hi.map(|c| c as f32));
+                    self.raster.scan(
+                        projection,
+                        Vec3::from(lo),
+                        Vec3::from(hi),
+                        &mut |y, x0, x1| {
+                            if (y0..y1).contains(&y) {
+                                spans.push((y, x0, x1))
+                            }
+                        },
+                    );
+                    if count_open(&spans) == 0 {
+                        raster_s += t0.elapsed().as_secs_f64();
+                        return ControlFlow::Continue(());
+                    }
+                    raster_s += t0.elapsed().as_secs_f64();
+                }
+                let Some(b) = self.trimmed(volume, iso, class, &m) else {
+                    return ControlFlow::Continue(());
+                };
+                stats.macro_cells_projected += 1;
+                let t0 = Instant::now();
+                spans.clear();
+                let lo = Vec3::from(b.lo.map(|c| c as f32));
+                let hi = Vec3::from(b.hi.map(|c| c as f32));
+                self.raster.scan(projection, lo, hi, &mut |y, x0, x1| {
+                    if (y0..y1).contains(&y) {
+                        spans.push((y, x0, x1))
+                    }
+                });
+                // Is any covered pixel still open? (Skipping full screen regions.)
+                let open_here = count_open(&spans);
+                let t1 = Instant::now();
+                raster_s += (t1 - t0).as_secs_f64();
+                if open_here == 0 {
+                    return ControlFlow::Continue(());
+                }
+                // Finding the critical region costs about a local ray per cell of the box
+                // (and what it can save is a fraction of the box's rays): not worth it on
+                // boxes with fewer open pixels than cells.
+                let box_cells: u64 = (0..3).map(|a| u64::from(b.hi[a] - b.lo[a])).product();
+                let est_mode = if open_here < box_cells && !opt.est_every_box {
+                    Est::Off
+                } else {
+                    est_mode
+                };
+                // Early termination: the box's critical region, in its best direction.
+                let mut dir = Dir::Right;
+                let mut clearance = None;
+                let mut est_on = false;
+                if let Some(a) = est::analyse(
+                    est_mode, volume, iso, class, b, m.range, view.right, view.up, projection,
+                ) {
+                    dir = a.best();
+                    let bounds = spans
+                        .iter()
+                        .fold([u32::MAX, u32::MAX, 0, 0], |r, &(y, x0, x1)| {
+                            [r[0].min(x0), r[1].min(y), r[2].max(x1), r[3].max(y)]
+                        });
+                    let area =
+                        u64::from(bounds[2] - bounds[0] + 1) * u64::from(bounds[3] - bounds[1] + 1);
+                    est_on = est::mark(&a, dir, projection, bounds, &mut marks, 64 * area + 65536);
+                    clearance = Some(a.clearance);
+                    stats.est_boxes += u64::from(est_on);
+                }
+                if !est_on {
+                    dir = Dir::Right;
+                }
+                let t2 = Instant::now();
+                est_s += (t2 - t1).as_secs_f64();
+                // The scan lines: rows as the raster gives them, or the columns of the
+                // (convex) covered set.
+                lines.clear();
+                if dir.rows() {
+                    lines.extend_from_slice(&spans);
+                } else {
+                    let x_lo = spans.iter().map(|s| s.1).min().unwrap_or(0);
+                    let x_hi = spans.iter().map(|s| s.2).max().unwrap_or(0);
+                    columns.clear();
+                    columns.resize((x_hi - x_lo + 1) as usize, (u32::MAX, 0));
+                    for &(y, x0, x1) in &spans {
+                        for c in &mut columns[(x0 - x_lo) as usize..=(x1 - x_lo) as usize] {
+                            *c = (c.0.min(y), c.1.max(y));
+                        }
+                    }
+                    for (i, &(y0, y1)) in columns.iter().enumerate() {
+                        if y0 <= y1 {
+                            lines.push((x_lo + i as u32, y0, y1));
+                        }
+                    }
+                }
+                let cells = CellBox::new(b.lo, b.hi);
+                let flag = if dir.rows() { ROW_DROPPED } else { COL_DROPPED };
+                let step: i64 = if dir.ascending() { 1 } else { -1 };
+                for &(fixed, first, last) in &lines {
+                    let at = |pos: i64| {
+                        if dir.rows() {
+                            (pos as u32, fixed)
+                        } else {
+                            (fixed, pos as u32)
+                        }
+                    };
+                    let (begin, end) = if dir.ascending() {
+                        (i64::from(first), i64::from(last))
+                    } else {
+                        (i64::from(last), i64::from(first))
+                    };
+                    let within = |pos: i64| if step > 0 { pos <= end } else { pos >= end };
+                    let mut pos = begin;
+                    // The pixel before the line's first is not covered: the raster hands out
+                    // every pixel whose ray meets the box, so that ray misses the box, surfaces
+                    // and all, and serves as the first clear miss. (Not at the image's edge,
+                    // where the box may reach beyond.)
+                    // Positions of the line's axis within the band.
+                    let (lim_lo, lim_hi) = if dir.rows() {
+                        (0, i64::from(w))
+                    } else {
+                        (i64::from(y0), i64::from(y1))
+                    };
+                    let mut armed = est_on
+                        && est_mode == Est::Sound
+                        && (lim_lo..lim_hi).contains(&(begin - step));
+                    let mut seen_hit = false;
+                    let mut dropped_last = false;
+                    while within(pos) {
+                        let (x, y) = at(pos);
+                        let i = ix(x, y);
+                        if opt.screen_regions {
+                            let r = region(x, y);
+                            if filled[r] == capacity[r] {
+                                // Skipped pixels are not looked at: a critical one may be
+                                // among them, so the scan must cast again after the jump.
+                                armed = false;
+                                dropped_last = false;
+                                let p = pos as u32;
+                                let edge = if step > 0 {
+                                    (p / SCREEN_REGION + 1) * SCREEN_REGION - 1
+                                } else {
+                                    p / SCREEN_REGION * SCREEN_REGION
+                                };
+                                pos = i64::from(edge) + step;
+                                continue;
+                            }
+                        }
+                        let marked = est_on && marks.marked(x, y);
+                        if marked {
+                            armed = false;
+                        }
+                        if hits[i].is_some() || state[i] & ERRONEOUS != 0 {
+                            dropped_last = false;
+                            pos += step;
+                            continue;
+                        }
+                        if armed {
+                            state[i] |= flag;
+                            stats.est_dropped += 1;
+                            dropped_last = true;
+                            pos += step;
+                            continue;
+                        }
+                        dropped_last = false;
+                        let check = est_on && est_mode == Est::Sound && !marked;
+                        let traced =
+                            cast(x, y, cells, if check { clearance.as_ref() } else { None });
+                        state[i] &= !(ROW_DROPPED | COL_DROPPED);
+                        stats.rays += 1;
+                        stats.ray_steps += traced.steps;
+                        stats.boundary_steps += traced.boundary;
+                        let count = &mut rays[i];
+                        *count = count.saturating_add(1);
+                        if let Some(hit) = traced.hit {
+                            seen_hit = true;
+                            open -= 1;
+                            filled[region(x, y)] += 1;
+                            if est_mode == Est::Paper && traced.entered_beyond {
+                                // Met the surface the wrong way round: a pixel dropped
+                                // earlier. Left blank and marked for recovery.
+                                state[i] |= ERRONEOUS;
+                            } else {
+                                hits[i] = Some(hit);
+                                stats.pixels_hit += 1;
+                            }
+                        } else if check && traced.clear {
+                            armed = true;
+                            stats.pixels_verified += 1;
+                        } else if est_on && est_mode == Est::Paper && seen_hit && !marked {
+                            // The paper: the rest of the line is dropped.
+                            let mut p = pos + step;
+                            while within(p) {
+                                let (x, y) = at(p);
+                                let j = ix(x, y);
+                                if hits[j].is_none() && state[j] & ERRONEOUS == 0 {
+                                    state[j] |= flag;
+                                    stats.est_dropped += 1;
+                                }
+                                p += step;
+                            }
+                            dropped_last = true;
+                            break;
+                        }
+                        pos += step;
+                    }
+                    // The pixel after a dropped sequence bounds it.
+                    if dropped_last {
+                        let past = end + step;
+                        if (lim_lo..lim_hi).contains(&past) {
+                            let (x, y) = at(past);
+                            state[ix(x, y)] &= !flag;
+                        }
+                    }
+                }
+                rays_s += t2.elapsed().as_secs_f64();
+                if opt.early_end && open == 0 {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            });
+        let elapsed = band_start.elapsed().as_secs_f64();
+        (
+            stats,
+            [
+                raster_s,
+                rays_s,
+                est_s,
+                (elapsed - raster_s - rays_s - est_s).max(0.0),
+            ],
+        )
+    }
+
+    /// One local ray through `cells` for pixel (x, y).
+    fn cast<T: Sample>(
+        &self,
+        f: &FrameSetup<'_, T>,
+        x: u32,
+        y: u32,
+        cells: CellBox,
+        clearance: Option<&Clearance>,
+    ) -> Traced {
+        let all = CellBox::of_volume(f.volume.dims());
+        let ray = f.view.pixel_ray(x, y);
+        // A crossing at a span's start is a cap only if the span is the first with a length
+        // of the ray's whole walk.
+        let mut volume_first: Option<f32> = None;
+        let mut volume_entry = |t: f32, _: bool| {
+            let first = *volume_first.get_or_insert_with(|| {
+                self.walk
+                    .walk(ray, all)
+                    .find(|s| s.t_exit > s.t_enter)
+                    .map_or(f32::NAN, |s| s.t_enter)
+            });
+            t == first
+        };
+        trace_cells(
+            &self.walk,
+            &self.intersector,
+            f.volume,
+            f.iso,
+            &f.view,
+            f.class,
+            ray,
+            cells,
+            &mut volume_entry,
+            clearance,
+        )
+    }
 }
 
 impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector + Sync> Renderer
@@ -202,8 +575,7 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
         let class = start_class(volume, iso, view.eye);
         let projection = Projection::new(camera, view.eye, view.dir_to_world);
         let (w, h) = (camera.width(), camera.height());
-        let all = CellBox::of_volume(volume.dims());
-        let top = all.hi;
+        let top = CellBox::of_volume(volume.dims()).hi;
         let eye_outside = !volume.cell_box().contains(view.eye);
         let opt = self.opt;
         // Early termination orders rays by their pixels: where f32 rays cannot resolve pixels
@@ -216,34 +588,18 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
         let mut hits = Image::new(w, h, None::<Hit>);
         let mut rays = Image::new(w, h, 0u16);
         let mut state = vec![0u8; (w * h) as usize];
-        // One local ray through `cells` for pixel (x, y).
-        let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| -> Traced {
-            let ray = view.pixel_ray(x, y);
-            // A crossing at a span's start is a cap only if the span is the first with a
-            // length of the ray's whole walk.
-            let mut volume_first: Option<f32> = None;
-            let mut volume_entry = |t: f32, _: bool| {
-                let first = *volume_first.get_or_insert_with(|| {
-                    self.walk
-                        .walk(ray, all)
-                        .find(|s| s.t_exit > s.t_enter)
-                        .map_or(f32::NAN, |s| s.t_enter)
-                });
-                t == first
-            };
-            trace_cells(
-                &self.walk,
-                &self.intersector,
-                volume,
-                iso,
-                &view,
-                class,
-                ray,
-                cells,
-                &mut volume_entry,
-                clearance,
-            )
-        }; // The image in bands of whole screen regions' rows, rendered in parallel: each band
+        let setup = FrameSetup {
+            volume,
+            iso,
+            view,
+            projection,
+            class,
+            est_mode,
+            width: w,
+            top,
+            eye_outside,
+        };
+        // The image in bands of whole screen regions' rows, rendered in parallel: each band
         // runs the octree traversal for its own rows (nodes none of its rays meets culled),
         // so its pixels get the local rays a frame of their own would give them.
         let bands = match opt.bands {
@@ -265,325 +621,11 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
             .zip(state.par_chunks_mut(chunk))
             .enumerate()
             .map(|(band, ((hits, rays), state))| {
-                let band_start = Instant::now();
                 let y0 = band as u32 * band_h;
                 let y1 = (y0 + band_h).min(h);
-                let band_rows = y1 - y0;
-                let ix = |x: u32, y: u32| ((y - y0) * w + x) as usize;
-                let mut marks = if est_mode == Est::Off {
-                    Marks::new(0, 0, y0)
-                } else {
-                    Marks::new(w, band_rows, y0)
-                };
-                let regions_w = w.div_ceil(SCREEN_REGION);
-                let regions_h = band_rows.div_ceil(SCREEN_REGION);
-                let capacity: Vec<u32> = (0..regions_w * regions_h)
-                    .map(|r| {
-                        let (rx, ry) = (r % regions_w, r / regions_w);
-                        (w - rx * SCREEN_REGION).min(SCREEN_REGION)
-                            * (band_rows - ry * SCREEN_REGION).min(SCREEN_REGION)
-                    })
-                    .collect();
-                let mut filled = vec![0u32; capacity.len()];
-                let region = |x: u32, y: u32| {
-                    ((y - y0) / SCREEN_REGION * regions_w + x / SCREEN_REGION) as usize
-                };
-                let mut open = u64::from(w) * u64::from(band_rows);
-                let mut stats = FrameStats::default();
-                let (mut raster_s, mut rays_s, mut est_s) = (0.0f64, 0.0f64, 0.0f64);
-                let mut spans: Vec<(u32, u32, u32)> = Vec::new();
-                let mut lines: Vec<(u32, u32, u32)> = Vec::new();
-                let mut columns: Vec<(u32, u32)> = Vec::new();
-                // A node can hold a first hit if its values span two classes, or (eye outside) if it
-                // lies in another class than the rays start in and touches the border: a cap.
-                // Nodes no pixel ray meets (behind the eye, beside the view) are culled with their
-                // subtrees.
-                let mut active = |r: Range, b: CellRange| {
-                    let (c0, c1) = (iso.class(r.min), iso.class(r.max));
-                    (c0 != c1
-                        || (eye_outside
-                            && c0 != class
-                            && (0..3).any(|a| b.lo[a] == 0 || b.hi[a] == top[a])))
-                        && projection.may_see(
-                            DVec3::from(b.lo.map(f64::from)),
-                            DVec3::from(b.hi.map(f64::from)),
-                            (y0, y1 - 1),
-                        )
-                };
-                let _ = self
-                    .macro_cells
-                    .front_to_back(view.eye, &mut active, &mut |m| {
-                        stats.macro_cells_visited += 1;
-                        let t0 = Instant::now();
-                        let count_open = |spans: &[(u32, u32, u32)]| {
-                            open_pixels(
-                                spans,
-                                hits,
-                                state,
-                                w,
-                                y0,
-                                opt.screen_regions.then_some((
-                                    &filled[..],
-                                    &capacity[..],
-                                    regions_w,
-                                )),
-                            )
-                        };
-                        // A macro-cell whose every pixel is closed holds nothing visible: cheaper to
-                        // find out than to trim it. (A pixel whose ray meets the trimmed box meets
-                        // the macro-cell, so is among these.)
-                        if self.trim {
-                            spans.clear();
-                            let (lo, hi) =
-                                (m.cells.lo.map(|c| c as f32), m.cells.hi.map(|c| c as f32));
-                            self.raster.scan(
-                                &projection,
-                                Vec3::from(lo),
-                                Vec3::from(hi),
-                                &mut |y, x0, x1| {
-                                    if (y0..y1).contains(&y) {
-                                        spans.push((y, x0, x1))
-                                    }
-                                },
-                            );
-                            if count_open(&spans) == 0 {
-                                raster_s += t0.elapsed().as_secs_f64();
-                                return ControlFlow::Continue(());
-                            }
-                            raster_s += t0.elapsed().as_secs_f64();
-                        }
-                        let Some(b) = self.trimmed(volume, iso, class, &m) else {
-                            return ControlFlow::Continue(());
-                        };
-                        stats.macro_cells_projected += 1;
-                        let t0 = Instant::now();
-                        spans.clear();
-                        let lo = Vec3::from(b.lo.map(|c| c as f32));
-                        let hi = Vec3::from(b.hi.map(|c| c as f32));
-                        self.raster.scan(&projection, lo, hi, &mut |y, x0, x1| {
-                            if (y0..y1).contains(&y) {
-                                spans.push((y, x0, x1))
-                            }
-                        });
-                        // Is any covered pixel still open? (Skipping full screen regions.)
-                        let open_here = count_open(&spans);
-                        let t1 = Instant::now();
-                        raster_s += (t1 - t0).as_secs_f64();
-                        if open_here == 0 {
-                            return ControlFlow::Continue(());
-                        }
-                        // Finding the critical region costs about a local ray per cell of the box
-                        // (and what it can save is a fraction of the box's rays): not worth it on
-                        // boxes with fewer open pixels than cells.
-                        let box_cells: u64 = (0..3).map(|a| u64::from(b.hi[a] - b.lo[a])).product();
-                        let est_mode = if open_here < box_cells && !opt.est_every_box {
-                            Est::Off
-                        } else {
-                            est_mode
-                        };
-                        // Early termination: the box's critical region, in its best direction.
-                        let mut dir = Dir::Right;
-                        let mut clearance = None;
-                        let mut est_on = false;
-                        if let Some(a) = est::analyse(
-                            est_mode,
-                            volume,
-                            iso,
-                            class,
-                            b,
-                            m.range,
-                            view.right,
-                            view.up,
-                            &projection,
-                        ) {
-                            dir = a.best();
-                            let bounds =
-                                spans
-                                    .iter()
-                                    .fold([u32::MAX, u32::MAX, 0, 0], |r, &(y, x0, x1)| {
-                                        [r[0].min(x0), r[1].min(y), r[2].max(x1), r[3].max(y)]
-                                    });
-                            let area = u64::from(bounds[2] - bounds[0] + 1)
-                                * u64::from(bounds[3] - bounds[1] + 1);
-                            est_on = est::mark(
-                                &a,
-                                dir,
-                                &projection,
-                                bounds,
-                                &mut marks,
-                                64 * area + 65536,
-                            );
-                            clearance = Some(a.clearance);
-                            stats.est_boxes += u64::from(est_on);
-                        }
-                        if !est_on {
-                            dir = Dir::Right;
-                        }
-                        let t2 = Instant::now();
-                        est_s += (t2 - t1).as_secs_f64();
-                        // The scan lines: rows as the raster gives them, or the columns of the
-                        // (convex) covered set.
-                        lines.clear();
-                        if dir.rows() {
-                            lines.extend_from_slice(&spans);
-                        } else {
-                            let x_lo = spans.iter().map(|s| s.1).min().unwrap_or(0);
-                            let x_hi = spans.iter().map(|s| s.2).max().unwrap_or(0);
-                            columns.clear();
-                            columns.resize((x_hi - x_lo + 1) as usize, (u32::MAX, 0));
-                            for &(y, x0, x1) in &spans {
-                                for c in &mut columns[(x0 - x_lo) as usize..=(x1 - x_lo) as usize] {
-                                    *c = (c.0.min(y), c.1.max(y));
-                                }
-                            }
-                            for (i, &(y0, y1)) in columns.iter().enumerate() {
-                                if y0 <= y1 {
-                                    lines.push((x_lo + i as u32, y0, y1));
-                                }
-                            }
-                        }
-                        let cells = CellBox::new(b.lo, b.hi);
-                        let flag = if dir.rows() { ROW_DROPPED } else { COL_DROPPED };
-                        let step: i64 = if dir.ascending() { 1 } else { -1 };
-                        for &(fixed, first, last) in &lines {
-                            let at = |pos: i64| {
-                                if dir.rows() {
-                                    (pos as u32, fixed)
-                                } else {
-                                    (fixed, pos as u32)
-                                }
-                            };
-                            let (begin, end) = if dir.ascending() {
-                                (i64::from(first), i64::from(last))
-                            } else {
-                                (i64::from(last), i64::from(first))
-                            };
-                            let within = |pos: i64| if step > 0 { pos <= end } else { pos >= end };
-                            let mut pos = begin;
-                            // The pixel before the line's first is not covered: the raster hands out
-                            // every pixel whose ray meets the box, so that ray misses the box, surfaces
-                            // and all, and serves as the first clear miss. (Not at the image's edge,
-                            // where the box may reach beyond.)
-                            // Positions of the line's axis within the band.
-                            let (lim_lo, lim_hi) = if dir.rows() {
-                                (0, i64::from(w))
-                            } else {
-                                (i64::from(y0), i64::from(y1))
-                            };
-                            let mut armed = est_on
-                                && est_mode == Est::Sound
-                                && (lim_lo..lim_hi).contains(&(begin - step));
-                            let mut seen_hit = false;
-                            let mut dropped_last = false;
-                            while within(pos) {
-                                let (x, y) = at(pos);
-                                let i = ix(x, y);
-                                if opt.screen_regions {
-                                    let r = region(x, y);
-                                    if filled[r] == capacity[r] {
-                                        // Skipped pixels are not looked at: a critical one may be
-                                        // among them, so the scan must cast again after the jump.
-                                        armed = false;
-                                        dropped_last = false;
-                                        let p = pos as u32;
-                                        let edge = if step > 0 {
-                                            (p / SCREEN_REGION + 1) * SCREEN_REGION - 1
-                                        } else {
-                                            p / SCREEN_REGION * SCREEN_REGION
-                                        };
-                                        pos = i64::from(edge) + step;
-                                        continue;
-                                    }
-                                }
-                                let marked = est_on && marks.marked(x, y);
-                                if marked {
-                                    armed = false;
-                                }
-                                if hits[i].is_some() || state[i] & ERRONEOUS != 0 {
-                                    dropped_last = false;
-                                    pos += step;
-                                    continue;
-                                }
-                                if armed {
-                                    state[i] |= flag;
-                                    stats.est_dropped += 1;
-                                    dropped_last = true;
-                                    pos += step;
-                                    continue;
-                                }
-                                dropped_last = false;
-                                let check = est_on && est_mode == Est::Sound && !marked;
-                                let traced = cast(
-                                    x,
-                                    y,
-                                    cells,
-                                    if check { clearance.as_ref() } else { None },
-                                );
-                                state[i] &= !(ROW_DROPPED | COL_DROPPED);
-                                stats.rays += 1;
-                                stats.ray_steps += traced.steps;
-                                stats.boundary_steps += traced.boundary;
-                                let count = &mut rays[i];
-                                *count = count.saturating_add(1);
-                                if let Some(hit) = traced.hit {
-                                    seen_hit = true;
-                                    open -= 1;
-                                    filled[region(x, y)] += 1;
-                                    if est_mode == Est::Paper && traced.entered_beyond {
-                                        // Met the surface the wrong way round: a pixel dropped
-                                        // earlier. Left blank and marked for recovery.
-                                        state[i] |= ERRONEOUS;
-                                    } else {
-                                        hits[i] = Some(hit);
-                                        stats.pixels_hit += 1;
-                                    }
-                                } else if check && traced.clear {
-                                    armed = true;
-                                    stats.pixels_verified += 1;
-                                } else if est_on && est_mode == Est::Paper && seen_hit && !marked {
-                                    // The paper: the rest of the line is dropped.
-                                    let mut p = pos + step;
-                                    while within(p) {
-                                        let (x, y) = at(p);
-                                        let j = ix(x, y);
-                                        if hits[j].is_none() && state[j] & ERRONEOUS == 0 {
-                                            state[j] |= flag;
-                                            stats.est_dropped += 1;
-                                        }
-                                        p += step;
-                                    }
-                                    dropped_last = true;
-                                    break;
-                                }
-                                pos += step;
-                            }
-                            // The pixel after a dropped sequence bounds it.
-                            if dropped_last {
-                                let past = end + step;
-                                if (lim_lo..lim_hi).contains(&past) {
-                                    let (x, y) = at(past);
-                                    state[ix(x, y)] &= !flag;
-                                }
-                            }
-                        }
-                        rays_s += t2.elapsed().as_secs_f64();
-                        if opt.early_end && open == 0 {
-                            ControlFlow::Break(())
-                        } else {
-                            ControlFlow::Continue(())
-                        }
-                    });
-                progress.rows_done(band_rows);
-                let elapsed = band_start.elapsed().as_secs_f64();
-                (
-                    stats,
-                    [
-                        raster_s,
-                        rays_s,
-                        est_s,
-                        (elapsed - raster_s - rays_s - est_s).max(0.0),
-                    ],
-                )
+                let out = self.render_band(&setup, (y0, y1), hits, rays, state);
+                progress.rows_done(y1 - y0);
+                out
             })
             .collect();
         let mut stats = FrameStats::default();
