@@ -533,9 +533,9 @@ impl Marks {
     }
 }
 
-/// Marks, in `marks`, under a new stamp, the pixels of the critical
-/// region of `analysis` for `dir` within the pixel rectangle `bounds` (x0, y0, x1, y1,
-/// inclusive, within the rows of `marks`): every pixel whose centre lies within a pixel of a critical cell's projected
+/// Marks, in `marks`, under a new stamp, the pixels of the critical region of `analysis` for
+/// `dir` within the pixel rectangle `bounds` (x0, y0, x1, y1, inclusive, within the rows of
+/// `marks`): every pixel whose centre lies within a pixel of a critical cell's projected
 /// bounding rectangle, one pixel more for rounding. Returns false (nothing usable marked) if
 /// the region would cost more than `budget` marks.
 pub(crate) fn mark(
