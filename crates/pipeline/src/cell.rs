@@ -215,17 +215,10 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         rays: &mut [u16],
         state: &mut [u8],
     ) -> (FrameStats, [f64; 4]) {
-        let FrameSetup {
-            volume,
-            iso,
-            view,
-            projection,
-            class,
-            est_mode,
-            ..
-        } = f;
-        let (volume, iso, class, est_mode) = (*volume, *iso, *class, *est_mode);
-        let (w, top, eye_outside, opt) = (f.width, f.top, f.eye_outside, self.opt);
+        let (volume, iso, view, projection) = (f.volume, f.iso, &f.view, &f.projection);
+        let (class, est_mode, w, top, eye_outside) =
+            (f.class, f.est_mode, f.width, f.top, f.eye_outside);
+        let opt = self.opt;
         let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| {
             self.cast(f, x, y, cells, clearance)
         };

@@ -138,28 +138,42 @@ impl Projection {
     /// box: then [`Hull`] hands out none of the rows' pixels for it, and none of their rays
     /// meets it. For culling whole octree nodes before rasterising their macro-cells.
     pub fn may_see(&self, lo: DVec3, hi: DVec3, rows: (u32, u32)) -> bool {
-        let e = self.eye;
-        let touch = 1e-6 * (1.0 + e.abs().max_element());
-        let gap = (lo - e).max(e - hi).max(DVec3::ZERO);
-        if gap.max_element() <= touch {
+        if self.eye_gap(lo, hi).is_none() {
             return true;
         }
         let c = corners(lo, hi).map(|p| self.camera_coords(p));
-        let m = self.margin;
-        let (w_f, h_f) = (f64::from(self.width), f64::from(self.height));
-        let a_of = |x: f64| (2.0 * (x + 0.5) / w_f - 1.0) * self.tan_x;
-        let b_of = |y: f64| (1.0 - 2.0 * (y + 0.5) / h_f) * self.tan_y;
-        let (a_lo, a_hi) = (a_of(-0.5 - 2.0 * m), a_of(w_f - 0.5 + 2.0 * m));
-        let (b_hi, b_lo) = (
-            b_of(f64::from(rows.0) - 0.5 - 2.0 * m),
-            b_of(f64::from(rows.1) + 0.5 + 2.0 * m),
-        );
+        let [a_lo, a_hi, b_lo, b_hi] = self.window_slopes(rows);
         let outside = |f: &dyn Fn(DVec3) -> f64| c.iter().all(|&q| f(q) < 0.0);
         !(outside(&|q| q.x)
             || outside(&|q| q.y - a_lo * q.x)
             || outside(&|q| a_hi * q.x - q.y)
             || outside(&|q| q.z - b_lo * q.x)
             || outside(&|q| b_hi * q.x - q.z))
+    }
+
+    /// How far (index units, per axis) the eye lies outside the box `[lo, hi]`; `None` if it
+    /// is on the box or so near it that a cut in front of it would be lost in the rounding of
+    /// the box's own coordinates.
+    fn eye_gap(&self, lo: DVec3, hi: DVec3) -> Option<DVec3> {
+        let e = self.eye;
+        let touch = 1e-6 * (1.0 + e.abs().max_element());
+        let gap = (lo - e).max(e - hi).max(DVec3::ZERO);
+        (gap.max_element() > touch).then_some(gap)
+    }
+
+    /// The image-plane bounds (slopes a/z left and right, b/z bottom and top) of the part of
+    /// the image rows `rows` (first, last) see, widened by twice the margin.
+    fn window_slopes(&self, rows: (u32, u32)) -> [f64; 4] {
+        let m = self.margin;
+        let (w_f, h_f) = (f64::from(self.width), f64::from(self.height));
+        let a_of = |x: f64| (2.0 * (x + 0.5) / w_f - 1.0) * self.tan_x;
+        let b_of = |y: f64| (1.0 - 2.0 * (y + 0.5) / h_f) * self.tan_y;
+        [
+            a_of(-0.5 - 2.0 * m),
+            a_of(w_f - 0.5 + 2.0 * m),
+            b_of(f64::from(rows.1) + 0.5 + 2.0 * m),
+            b_of(f64::from(rows.0) - 0.5 - 2.0 * m),
+        ]
     }
 
     /// The pixels whose ray enters the box `[lo, hi]` straight from the eye `e`, which lies
@@ -347,11 +361,9 @@ impl Hull {
         // An eye on the box, or so near it that a cut in front of it would be lost in the
         // rounding of the box's own coordinates: the directions that move towards the box
         // along every axis the eye lies beyond (a superset of those that meet it).
-        let touch = 1e-6 * (1.0 + e.abs().max_element());
-        let gap = (lo - e).max(e - hi).max(DVec3::ZERO);
-        if gap.max_element() <= touch {
+        let Some(gap) = projection.eye_gap(lo, hi) else {
             return projection.scan_tangent_cone(e, lo, hi, row);
-        }
+        };
         // The eye is outside, `gap` (index units) away: every point of the box a pixel ray can
         // see lies at least `gap * sigma * cos(widest angle)` mm in front of the eye plane
         // (sigma bounds how much the affine shrinks a length), so cutting at half of that
@@ -362,12 +374,8 @@ impl Hull {
         // the hull below is computed on numbers of the image's size, however near the eye.
         let c = corners(lo, hi).map(|p| projection.camera_coords(p));
         let m = projection.margin;
-        let (w_f, h_f) = (f64::from(w), f64::from(h));
         // Image-plane bounds of the widened window, as slopes a/z and b/z.
-        let a_of = |x: f64| (2.0 * (x + 0.5) / w_f - 1.0) * projection.tan_x;
-        let b_of = |y: f64| (1.0 - 2.0 * (y + 0.5) / h_f) * projection.tan_y;
-        let (a_lo, a_hi) = (a_of(-0.5 - 2.0 * m), a_of(w_f - 0.5 + 2.0 * m));
-        let (b_hi, b_lo) = (b_of(-0.5 - 2.0 * m), b_of(h_f - 0.5 + 2.0 * m));
+        let [a_lo, a_hi, b_lo, b_hi] = projection.window_slopes((0, h - 1));
         // Each plane as a function that is >= 0 on the kept side, of (z, a, b).
         let planes: [&dyn Fn(DVec3) -> f64; 5] = [
             &|q| q.x - near,
@@ -376,8 +384,7 @@ impl Hull {
             &|q| q.z - b_lo * q.x,
             &|q| b_hi * q.x - q.z,
         ];
-        let pts = outline_points(projection, &c, &planes, shortcut);
-        let mut pts = pts;
+        let mut pts = outline_points(projection, &c, &planes, shortcut);
         if pts.is_empty() {
             return; // nothing of the box where the image looks
         }
