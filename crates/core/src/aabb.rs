@@ -41,13 +41,19 @@ impl Aabb {
     /// (`None` when the ray's own `t_min` was the later bound, e.g. it starts inside).
     #[inline]
     pub fn clip_with_axis(&self, ray: &Ray) -> Option<(f32, f32, Option<usize>)> {
+        self.clip_with_inverse(ray, Vec3::ONE / ray.dir)
+    }
+
+    /// As [`Aabb::clip_with_axis`], given the direction's componentwise inverse `inv`
+    /// (`1 / ray.dir`, computed by the caller who needs it too): the same test to the bit.
+    #[inline]
+    pub fn clip_with_inverse(&self, ray: &Ray, inv: Vec3) -> Option<(f32, f32, Option<usize>)> {
         let mut t0 = ray.t_min;
         let mut t1 = ray.t_max;
         let mut axis = None;
         for a in 0..3 {
             let o = ray.origin[a];
-            let d = ray.dir[a];
-            let inv = 1.0 / d;
+            let inv = inv[a];
             // Zero (of either sign) or so small that its inverse overflows: parallel to the
             // slab, in it or not by the origin alone (a subnormal drift is below f32 anyway).
             // Half-open, so a ray lying in a face two boxes share is in exactly one of them.

@@ -174,7 +174,8 @@ impl<T: Sample> Volume<T> {
         for a in 0..3 {
             let top = (self.dims[a] - 1) as f32;
             let x = p[a].clamp(0.0, top);
-            let c = (x.floor() as u32).min(self.dims[a].saturating_sub(2) as u32);
+            // x >= 0 (or NaN, which casts to 0 as its floor does): truncation is the floor.
+            let c = (x as u32).min(self.dims[a].saturating_sub(2) as u32);
             cell[a] = c;
             local[a] = x - c as f32;
         }

@@ -524,7 +524,11 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         cells: CellBox,
         clearance: Option<&Clearance>,
     ) -> Traced {
-        let all = CellBox::of_volume(f.volume.dims());
+        // The volume's cells (`CellBox::of_volume`, built once per frame as `top`).
+        let all = CellBox {
+            lo: [0; 3],
+            hi: f.top,
+        };
         let ray = f.view.pixel_ray(x, y);
         // A crossing at a span's start is a cap only if the span is the first with a length
         // of the ray's whole walk.

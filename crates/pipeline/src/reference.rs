@@ -235,37 +235,57 @@ fn beyond_at_exit<T: Sample>(
 ) -> Option<u8> {
     let dims = volume.dims();
     // Per axis, the cells holding p's coordinate: its own, and the neighbour across a face
-    // it lies on.
-    let choices: [[Option<u32>; 2]; 3] = std::array::from_fn(|a| {
+    // it lies on (if any: `count` says which of `choices` are meant).
+    let mut choices = [[0u32; 2]; 3];
+    let mut count = [1usize; 3];
+    for a in 0..3 {
         let c = cell[a];
         let local = p[a] - c as f32;
         let near = 1e-4 * (1.0 + p[a].abs());
-        let other = if local <= near && c > 0 {
-            Some(c - 1)
+        choices[a][0] = c;
+        if local <= near && c > 0 {
+            choices[a][1] = c - 1;
+            count[a] = 2;
         } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
-            Some(c + 1)
-        } else {
-            None
-        };
-        [Some(c), other]
-    });
-    for i in choices[0].into_iter().flatten() {
-        for j in choices[1].into_iter().flatten() {
-            for k in choices[2].into_iter().flatten() {
+            choices[a][1] = c + 1;
+            count[a] = 2;
+        }
+    }
+    if count == [1; 3] {
+        return None;
+    }
+    // Corner `c` of a cell is on its upper side along axis `a` when bit `a` of `c` is set.
+    const UPPER: [u8; 3] = [0b1010_1010, 0b1100_1100, 0b1111_0000];
+    for &i in &choices[0][..count[0]] {
+        for &j in &choices[1][..count[1]] {
+            for &k in &choices[2][..count[2]] {
                 let n = [i, j, k];
                 if n == cell {
                     continue;
                 }
-                // The shared corners: on each axis where `n` differs, the side facing it.
-                let shared = (0..8usize).filter(|&c| {
-                    (0..3).all(|a| n[a] == cell[a] || (c >> a & 1 == 1) == (n[a] > cell[a]))
-                });
-                let beyond = iso.class(own[shared.clone().next().unwrap_or(0)]);
-                if beyond == class
-                    || shared
-                        .clone()
-                        .any(|c| own[c].is_nan() || iso.class(own[c]) != beyond)
-                {
+                // The shared corners (a bit mask): on each axis where `n` differs, the side
+                // facing it.
+                let mut shared = 0xffu8;
+                for a in 0..3 {
+                    if n[a] != cell[a] {
+                        shared &= if n[a] > cell[a] { UPPER[a] } else { !UPPER[a] };
+                    }
+                }
+                let beyond = iso.class(own[shared.trailing_zeros() as usize]);
+                if beyond == class {
+                    continue;
+                }
+                let mut rest = shared;
+                let mut all_beyond = true;
+                while rest != 0 {
+                    let c = rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    if own[c].is_nan() || iso.class(own[c]) != beyond {
+                        all_beyond = false;
+                        break;
+                    }
+                }
+                if !all_beyond {
                     continue;
                 }
                 let corners = volume.cell_corners(n);

@@ -14,7 +14,7 @@
 
 #![deny(missing_docs)]
 
-use firsthit_core::{Aabb, Ray, glam::Vec3};
+use firsthit_core::{Aabb, Ray, floor_i32, glam::Vec3};
 
 /// A box of cells `lo..hi` (half-open per axis) in index space. Cell `c` spans the points
 /// `c..=c + 1`, so the box covers the points `lo..=hi`.
@@ -132,13 +132,15 @@ impl Walk {
             t_next: [f32::INFINITY; 3],
             done: true,
         };
-        let Some((t0, t1)) = cells.aabb().clip(&ray) else {
+        // One set of inverses for the slab test and the walk: the same values either way.
+        let inv_dir = Vec3::ONE / ray.dir;
+        let Some((t0, t1, _)) = cells.aabb().clip_with_inverse(&ray, inv_dir) else {
             return walk;
         };
         let p = ray.at(t0);
         for a in 0..3 {
             let d = ray.dir[a];
-            let inv = 1.0 / d;
+            let inv = inv_dir[a];
             // Zero of either sign, or so small its inverse overflows: parallel, as in the
             // slab test (`Aabb::clip`).
             let step = if !inv.is_finite() {
@@ -150,47 +152,14 @@ impl Walk {
             };
             walk.step[a] = step;
             walk.inv_dir[a] = if step == 0 { 0.0 } else { inv };
-            walk.cell[a] = (p[a].floor() as i32).clamp(lo[a], hi[a] - 1);
-            if step != 0 {
-                walk.settle(a, t0);
-            }
-            walk.t_next[a] = walk.crossing(a);
+            let guess = floor_i32(p[a]).clamp(lo[a], hi[a] - 1);
+            (walk.cell[a], walk.t_next[a]) =
+                start_axis(ray.origin[a], inv, step, guess, (lo[a], hi[a] - 1), t0);
         }
         walk.t = t0;
         walk.t_end = t1;
         walk.done = false;
         walk
-    }
-
-    /// Moves the guessed start cell on axis `a` to the one the ray is in just after `t0`,
-    /// decided by the same plane crossings the walk steps by: the cell whose exit crossing
-    /// is the first one after `t0`. A guess from `floor(ray.at(t0))` alone can be a cell off
-    /// when the origin is far away, which would make a walk started here differ from the
-    /// walk of an enclosing box.
-    fn settle(&mut self, a: usize, t0: f32) {
-        let (lo, hi) = (self.lo[a], self.hi[a] - 1);
-        // Step back while the previous cell is still left only after t0 ...
-        loop {
-            let c = self.cell[a];
-            let prev = c - self.step[a];
-            if !(lo..=hi).contains(&prev) {
-                break;
-            }
-            self.cell[a] = prev;
-            if self.crossing(a) > t0 {
-                continue;
-            }
-            self.cell[a] = c;
-            break;
-        }
-        // ... and forward while the current cell is already left by t0.
-        while self.crossing(a) <= t0 {
-            let next = self.cell[a] + self.step[a];
-            if !(lo..=hi).contains(&next) {
-                break;
-            }
-            self.cell[a] = next;
-        }
     }
 
     /// The parameter at which the ray leaves the current cell through its face on axis `a`.
@@ -204,6 +173,41 @@ impl Walk {
             }
         }
     }
+}
+
+/// The start cell on one axis (of `cells`, inclusive) and the parameter at which the ray
+/// leaves it, from a `guess` by `floor(ray.at(t0))`: the cell whose exit crossing is the first
+/// one after `t0`, decided by the same plane crossings the walk steps by
+/// ([`Walk::crossing`]). The guess alone can be a cell off when the origin is far away,
+/// which would make a walk started here differ from the walk of an enclosing box.
+#[inline(always)]
+fn start_axis(o: f32, inv: f32, step: i32, guess: i32, cells: (i32, i32), t0: f32) -> (i32, f32) {
+    if step == 0 {
+        return (guess, f32::INFINITY);
+    }
+    let (lo, hi) = cells;
+    let up = i32::from(step > 0);
+    let cross = |c: i32| ((c + up) as f32 - o) * inv;
+    let mut cell = guess;
+    // Step back while the previous cell is still left only after t0 ...
+    loop {
+        let prev = cell - step;
+        if prev < lo || prev > hi || cross(prev) <= t0 {
+            break;
+        }
+        cell = prev;
+    }
+    // ... and forward while the current cell is already left by t0.
+    let mut t_next = cross(cell);
+    while t_next <= t0 {
+        let next = cell + step;
+        if next < lo || next > hi {
+            break;
+        }
+        cell = next;
+        t_next = cross(cell);
+    }
+    (cell, t_next)
 }
 
 impl Iterator for Walk {
