@@ -347,3 +347,117 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firsthit_core::glam::DAffine3;
+
+    /// [`beyond_at_exit`] as first written, its shared corners found by filtering all 8: the
+    /// oracle for the bit-mask version.
+    fn beyond_at_exit_plain<T: Sample>(
+        volume: &Volume<T>,
+        iso: &IsoSet,
+        class: Class,
+        cell: [u32; 3],
+        own: &[f32; 8],
+        p: Vec3,
+    ) -> Option<u8> {
+        let dims = volume.dims();
+        let choices: [[Option<u32>; 2]; 3] = std::array::from_fn(|a| {
+            let c = cell[a];
+            let local = p[a] - c as f32;
+            let near = 1e-4 * (1.0 + p[a].abs());
+            let other = if local <= near && c > 0 {
+                Some(c - 1)
+            } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
+                Some(c + 1)
+            } else {
+                None
+            };
+            [Some(c), other]
+        });
+        for i in choices[0].into_iter().flatten() {
+            for j in choices[1].into_iter().flatten() {
+                for k in choices[2].into_iter().flatten() {
+                    let n = [i, j, k];
+                    if n == cell {
+                        continue;
+                    }
+                    let shared = (0..8usize).filter(|&c| {
+                        (0..3).all(|a| n[a] == cell[a] || (c >> a & 1 == 1) == (n[a] > cell[a]))
+                    });
+                    let beyond = iso.class(own[shared.clone().next().unwrap_or(0)]);
+                    if beyond == class
+                        || shared
+                            .clone()
+                            .any(|c| own[c].is_nan() || iso.class(own[c]) != beyond)
+                    {
+                        continue;
+                    }
+                    let corners = volume.cell_corners(n);
+                    let c0 = iso.class(corners[0]);
+                    if c0 != class
+                        && !corners[0].is_nan()
+                        && corners.iter().all(|&v| !v.is_nan() && iso.class(v) == c0)
+                    {
+                        return Some(iso.boundary(class, c0) as u8);
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn beyond_at_exit_agrees_with_the_plain_version() {
+        // Small volumes split in two values by a plane, some voxels changed (so that whole
+        // faces and cells lie in one class often), exit points on faces, edges and corners
+        // and off them.
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move |n: u64| {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 33) % n
+        };
+        let iso = IsoSet::new(&[0.0, 1.0]).unwrap();
+        let values = [-1.0, -0.5, 0.5, 0.7, 2.0, 3.0, f32::NAN];
+        let offsets = [0.0, 2e-5, 0.5, 1.0 - 2e-5, 1.0];
+        let (mut found, mut cases) = (0, 0);
+        for _ in 0..200 {
+            // Two values either side of a plane across an axis, a few voxels changed.
+            let (axis, split) = (next(3) as usize, next(4) as usize);
+            let (v0, v1) = (values[next(6) as usize], values[next(6) as usize]);
+            let data: Vec<f32> = (0..64usize)
+                .map(|i| {
+                    let at = [i % 4, i / 4 % 4, i / 16];
+                    match next(12) {
+                        0 => values[next(7) as usize],
+                        _ if at[axis] < split => v0,
+                        _ => v1,
+                    }
+                })
+                .collect();
+            let volume = Volume::new([4, 4, 4], data, DAffine3::IDENTITY).unwrap();
+            for _ in 0..500 {
+                let cell = [next(3) as u32, next(3) as u32, next(3) as u32];
+                let p = Vec3::from(std::array::from_fn::<f32, 3, _>(|a| {
+                    cell[a] as f32 + offsets[next(5) as usize]
+                }));
+                let class = next(3) as Class;
+                let own = volume.cell_corners(cell);
+                let want = beyond_at_exit_plain(&volume, &iso, class, cell, &own, p);
+                let got = beyond_at_exit(&volume, &iso, class, cell, &own, p);
+                assert_eq!(got, want, "cell {cell:?} p {p} class {class} own {own:?}");
+                found += usize::from(want.is_some());
+                cases += 1;
+            }
+        }
+        // The cases reach the interesting branch, not only the early outs.
+        assert!(
+            found * 50 > cases,
+            "only {found} of {cases} cases found a crossing"
+        );
+    }
+}
