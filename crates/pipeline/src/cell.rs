@@ -142,8 +142,8 @@ struct FrameSetup<'a, T> {
     /// Early termination as this frame can use it.
     est_mode: Est,
     width: u32,
-    /// The volume's cell count per axis (the upper border of its cells).
-    top: [u32; 3],
+    /// All the volume's cells (`hi` is the upper border of its cells).
+    all: CellBox,
     eye_outside: bool,
 }
 
@@ -217,7 +217,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
     ) -> (FrameStats, [f64; 4]) {
         let (volume, iso, view, projection) = (f.volume, f.iso, &f.view, &f.projection);
         let (class, est_mode, w, top, eye_outside) =
-            (f.class, f.est_mode, f.width, f.top, f.eye_outside);
+            (f.class, f.est_mode, f.width, f.all.hi, f.eye_outside);
         let opt = self.opt;
         let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| {
             self.cast(f, x, y, cells, clearance)
@@ -524,11 +524,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         cells: CellBox,
         clearance: Option<&Clearance>,
     ) -> Traced {
-        // The volume's cells (`CellBox::of_volume`, built once per frame as `top`).
-        let all = CellBox {
-            lo: [0; 3],
-            hi: f.top,
-        };
+        let all = f.all;
         let ray = f.view.pixel_ray(x, y);
         // A crossing at a span's start is a cap only if the span is the first with a length
         // of the ray's whole walk.
@@ -572,7 +568,7 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
         let class = start_class(volume, iso, view.eye);
         let projection = Projection::new(camera, view.eye, view.dir_to_world);
         let (w, h) = (camera.width(), camera.height());
-        let top = CellBox::of_volume(volume.dims()).hi;
+        let all = CellBox::of_volume(volume.dims());
         let eye_outside = !volume.cell_box().contains(view.eye);
         let opt = self.opt;
         // Early termination orders rays by their pixels: where f32 rays cannot resolve pixels
@@ -593,7 +589,7 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
             class,
             est_mode,
             width: w,
-            top,
+            all,
             eye_outside,
         };
         // The image in bands of whole screen regions' rows, rendered in parallel: each band

@@ -272,20 +272,9 @@ fn beyond_at_exit<T: Sample>(
                     }
                 }
                 let beyond = iso.class(own[shared.trailing_zeros() as usize]);
-                if beyond == class {
-                    continue;
-                }
-                let mut rest = shared;
-                let mut all_beyond = true;
-                while rest != 0 {
-                    let c = rest.trailing_zeros() as usize;
-                    rest &= rest - 1;
-                    if own[c].is_nan() || iso.class(own[c]) != beyond {
-                        all_beyond = false;
-                        break;
-                    }
-                }
-                if !all_beyond {
+                if beyond == class
+                    || set_bits(shared).any(|c| own[c].is_nan() || iso.class(own[c]) != beyond)
+                {
                     continue;
                 }
                 let corners = volume.cell_corners(n);
@@ -300,6 +289,17 @@ fn beyond_at_exit<T: Sample>(
         }
     }
     None
+}
+
+/// The indices of the set bits of `mask`, lowest first.
+fn set_bits(mut mask: u8) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let c = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            c
+        })
+    })
 }
 
 impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {

@@ -165,20 +165,25 @@ impl Walk {
     /// The parameter at which the ray leaves the current cell through its face on axis `a`.
     #[inline(always)]
     fn crossing(&self, a: usize) -> f32 {
-        match self.step[a] {
-            0 => f32::INFINITY,
-            s => {
-                let plane = (self.cell[a] + i32::from(s > 0)) as f32;
-                (plane - self.origin[a]) * self.inv_dir[a]
-            }
-        }
+        exit_crossing(self.cell[a], self.step[a], self.origin[a], self.inv_dir[a])
+    }
+}
+
+/// The parameter at which a ray (origin `o`, inverse direction `inv` on one axis, stepping
+/// `step`) leaves cell `cell` on that axis: the one expression every crossing of a walk is
+/// computed by, so that walks of nested boxes agree to the bit.
+#[inline(always)]
+fn exit_crossing(cell: i32, step: i32, o: f32, inv: f32) -> f32 {
+    match step {
+        0 => f32::INFINITY,
+        s => ((cell + i32::from(s > 0)) as f32 - o) * inv,
     }
 }
 
 /// The start cell on one axis (of `cells`, inclusive) and the parameter at which the ray
 /// leaves it, from a `guess` by `floor(ray.at(t0))`: the cell whose exit crossing is the first
 /// one after `t0`, decided by the same plane crossings the walk steps by
-/// ([`Walk::crossing`]). The guess alone can be a cell off when the origin is far away,
+/// ([`exit_crossing`]). The guess alone can be a cell off when the origin is far away,
 /// which would make a walk started here differ from the walk of an enclosing box.
 #[inline(always)]
 fn start_axis(o: f32, inv: f32, step: i32, guess: i32, cells: (i32, i32), t0: f32) -> (i32, f32) {
@@ -186,8 +191,7 @@ fn start_axis(o: f32, inv: f32, step: i32, guess: i32, cells: (i32, i32), t0: f3
         return (guess, f32::INFINITY);
     }
     let (lo, hi) = cells;
-    let up = i32::from(step > 0);
-    let cross = |c: i32| ((c + up) as f32 - o) * inv;
+    let cross = |c: i32| exit_crossing(c, step, o, inv);
     let mut cell = guess;
     // Step back while the previous cell is still left only after t0 ...
     loop {
