@@ -136,6 +136,23 @@ fn check<O: MacroCells + Sync, R: Raster + Sync + Copy>(
         r.stats.boundary_steps,
         c.stats.boundary_steps
     );
+    // The local rays' cells are the whole rays' cells in front of the hits, each box's a
+    // stretch of them: a gap between two boundary cells of a local ray is one of the whole
+    // ray's, and what a local ray walks from its first boundary cell on, the whole ray walks
+    // from its first boundary cell on.
+    prop_assert!(
+        c.stats.boundary_gaps <= r.stats.boundary_gaps,
+        "gaps: reference {}, cell-based {}",
+        r.stats.boundary_gaps,
+        c.stats.boundary_gaps
+    );
+    let from_first = |s: &firsthit_pipeline::FrameStats| s.ray_steps - s.steps_before_boundary;
+    prop_assert!(
+        from_first(&c.stats) <= from_first(&r.stats),
+        "steps from the first boundary cell: reference {}, cell-based {}",
+        from_first(&r.stats),
+        from_first(&c.stats)
+    );
     Ok(())
 }
 

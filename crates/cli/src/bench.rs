@@ -231,6 +231,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "boundary/px: steps into cells with a corner beyond the start class, each of which a walk must test; the reference's {:.3} is the floor of any renderer's steps/px here but for boxes early termination proves empty",
             rows[0].measured.boundary_per_pixel
         );
+        let last = &rows[rows.len() - 1].measured;
+        let _ = writeln!(
+            r,
+            "from 1st b/px: the steps per pixel of the same (local) rays, had each started at its first boundary cell ({:.3} in the last row); b + gaps/px: had each also crossed every run of cells wholly in its start class between two boundary cells in one step ({:.3}): what walks told where these rays' boundary cells lie would take",
+            last.from_first_boundary_per_pixel, last.boundary_and_gaps_per_pixel
+        );
         let all = &rows[rows.len() - 1].measured;
         let _ = writeln!(
             r,
@@ -326,17 +332,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     plot_figure9(&out.join("figure9.png"), &points)?;
     if let Some(rows) = &table2 {
         let mut csv = String::from(
-            "algorithm,rays_per_pixel,steps_per_pixel,boundary_steps_per_pixel,seconds,pixels_hit\n",
+            "algorithm,rays_per_pixel,steps_per_pixel,boundary_steps_per_pixel,steps_from_first_boundary_per_pixel,boundary_and_gaps_per_pixel,seconds,pixels_hit\n",
         );
         for row in rows {
             let m = &row.measured;
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{}",
                 row.name,
                 m.rays_per_pixel,
                 m.steps_per_pixel,
                 m.boundary_per_pixel,
+                m.from_first_boundary_per_pixel,
+                m.boundary_and_gaps_per_pixel,
                 m.seconds,
                 m.stats.pixels_hit
             );

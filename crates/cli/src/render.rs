@@ -175,6 +175,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "rays_per_pixel": s.rays as f64 / pixels,
             "ray_steps_per_pixel": s.ray_steps as f64 / pixels,
             "boundary_steps": s.boundary_steps,
+            "steps_before_boundary": s.steps_before_boundary,
+            "boundary_gaps": s.boundary_gaps,
             "width": w,
             "height": h,
             "threads": rayon::current_num_threads(),

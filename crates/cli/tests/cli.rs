@@ -300,6 +300,8 @@ fn a_demo_render_writes_png_depth_and_stats() {
         "ray_steps",
         "ray_steps_per_pixel",
         "boundary_steps",
+        "steps_before_boundary",
+        "boundary_gaps",
     ] {
         assert!(stats.get(key).is_some(), "stats lack {key}: {stats}");
     }

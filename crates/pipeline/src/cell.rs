@@ -451,8 +451,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
                             cast(x, y, cells, if check { clearance.as_ref() } else { None });
                         state[i] &= !(ROW_DROPPED | COL_DROPPED);
                         stats.rays += 1;
-                        stats.ray_steps += traced.steps;
-                        stats.boundary_steps += traced.boundary;
+                        stats.add_steps(&traced);
                         let count = &mut rays[i];
                         *count = count.saturating_add(1);
                         if let Some(hit) = traced.hit {
@@ -700,8 +699,7 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
                     ray,
                 );
                 stats.rays += 1;
-                stats.ray_steps += traced.steps;
-                stats.boundary_steps += traced.boundary;
+                stats.add_steps(&traced);
                 let count = rays.get_mut(x, y);
                 *count = count.saturating_add(1);
                 if let Some(hit) = traced.hit {

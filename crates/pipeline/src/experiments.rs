@@ -22,6 +22,13 @@ pub struct Measured {
     pub steps_per_pixel: f64,
     /// Of those, steps into boundary cells ([`FrameStats::boundary_steps`]) per pixel.
     pub boundary_per_pixel: f64,
+    /// Steps per pixel from each ray's first boundary cell on ([`FrameStats::steps_before_boundary`]):
+    /// what a walk that started each of these rays at its first boundary cell would take.
+    pub from_first_boundary_per_pixel: f64,
+    /// Boundary cells and runs of in-class cells between them, per pixel
+    /// ([`FrameStats::boundary_gaps`]): what a walk that also crossed each run in one step
+    /// would take.
+    pub boundary_and_gaps_per_pixel: f64,
     /// The statistics of the last run.
     pub stats: FrameStats,
 }
@@ -86,6 +93,12 @@ impl Bench<'_> {
                     rays_per_pixel: stats.rays as f64 / pixels,
                     steps_per_pixel: stats.ray_steps as f64 / pixels,
                     boundary_per_pixel: stats.boundary_steps as f64 / pixels,
+                    from_first_boundary_per_pixel: (stats.ray_steps - stats.steps_before_boundary)
+                        as f64
+                        / pixels,
+                    boundary_and_gaps_per_pixel: (stats.boundary_steps + stats.boundary_gaps)
+                        as f64
+                        / pixels,
                     stats,
                 })
             })
@@ -292,18 +305,27 @@ pub fn table2_text(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<24} {:>10} {:>11} {:>13} {:>12} {:>9}",
-        "algorithm", "rays/px", "steps/px", "boundary/px", "seconds", "hit px"
+        "{:<24} {:>10} {:>11} {:>13} {:>13} {:>13} {:>12} {:>9}",
+        "algorithm",
+        "rays/px",
+        "steps/px",
+        "boundary/px",
+        "from 1st b/px",
+        "b + gaps/px",
+        "seconds",
+        "hit px"
     );
     for r in rows {
         let m = &r.measured;
         let _ = writeln!(
             s,
-            "{:<24} {:>10.3} {:>11.3} {:>13.3} {:>12.4} {:>9}",
+            "{:<24} {:>10.3} {:>11.3} {:>13.3} {:>13.3} {:>13.3} {:>12.4} {:>9}",
             r.name,
             m.rays_per_pixel,
             m.steps_per_pixel,
             m.boundary_per_pixel,
+            m.from_first_boundary_per_pixel,
+            m.boundary_and_gaps_per_pixel,
             m.seconds,
             m.stats.pixels_hit
         );

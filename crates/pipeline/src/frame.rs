@@ -1,3 +1,4 @@
+use crate::reference::Traced;
 use firsthit_core::{Hit, Image};
 
 /// What a renderer did for one frame.
@@ -13,6 +14,15 @@ pub struct FrameStats {
     /// so the reference's count is a floor for any renderer's `ray_steps`, less only what a
     /// proof that a whole box holds no hit (early termination) spares.
     pub boundary_steps: u64,
+    /// Of `ray_steps`, those each ray took before its first boundary cell (all of its steps
+    /// if it met none). `ray_steps - steps_before_boundary` is what a walk that knew where
+    /// each of these rays first meets a boundary cell, and started there, would take.
+    pub steps_before_boundary: u64,
+    /// Runs of cells wholly in the start class that rays crossed between two boundary cells.
+    /// `boundary_steps + boundary_gaps` is what a walk would take that also crossed each such
+    /// run in one step: with `boundary_steps` and the above, floors of other walks' steps
+    /// on the same rays.
+    pub boundary_gaps: u64,
     /// Pixels whose ray hit a surface.
     pub pixels_hit: u64,
     /// Wall-clock time of the render, in seconds.
@@ -47,11 +57,21 @@ pub struct FrameStats {
 }
 
 impl FrameStats {
+    /// Adds one ray's walk.
+    pub(crate) fn add_steps(&mut self, traced: &Traced) {
+        self.ray_steps += traced.steps;
+        self.boundary_steps += traced.boundary;
+        self.steps_before_boundary += traced.before_boundary;
+        self.boundary_gaps += traced.gaps;
+    }
+
     /// Adds another part's counts (not its time).
     pub fn add_counts(&mut self, other: &FrameStats) {
         self.rays += other.rays;
         self.ray_steps += other.ray_steps;
         self.boundary_steps += other.boundary_steps;
+        self.steps_before_boundary += other.steps_before_boundary;
+        self.boundary_gaps += other.boundary_gaps;
         self.pixels_hit += other.pixels_hit;
         self.macro_cells_visited += other.macro_cells_visited;
         self.macro_cells_projected += other.macro_cells_projected;

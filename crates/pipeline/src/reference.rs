@@ -78,6 +78,10 @@ pub(crate) struct Traced {
     /// Of those, cells with a corner outside the start class (or NaN), passed with positive
     /// length: the ones whose intersection test no walk can skip.
     pub boundary: u64,
+    /// Of `steps`, those before the first boundary cell (all of them if none).
+    pub before_boundary: u64,
+    /// Runs of cells wholly in the start class between two boundary cells.
+    pub gaps: u64,
     /// The hit lies where the ray entered `cells`, its value there already beyond the class,
     /// and it is not a cap: the ray met the surface before this box (or rounding put the
     /// shared face's value beyond).
@@ -103,7 +107,7 @@ pub(crate) struct Clearance {
 /// the whole volume: a crossing at its start is a cap. With `clearance`, a ray without a hit
 /// also reports whether its path stayed clear.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     walk: &W,
     intersector: &I,
@@ -118,6 +122,10 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
 ) -> Traced {
     let mut steps = 0u64;
     let mut boundary = 0u64;
+    // For the floors of `FrameStats`, kept on the boundary cells' path only: the step of the
+    // last boundary cell, the steps before the first, the gaps (a boundary cell that is not
+    // the step right after the last).
+    let (mut last_boundary, mut before_boundary, mut gaps) = (0u64, 0u64, 0u64);
     let mut first = true;
     let mut clear = clearance.is_some();
     for span in walk.walk(ray, cells) {
@@ -135,7 +143,15 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
                 (lo.min(v), hi.max(v))
             });
         let inside = iso.range_in_class(lo, hi, class);
-        boundary += u64::from(!inside);
+        if !inside {
+            if boundary == 0 {
+                before_boundary = steps - 1;
+            } else {
+                gaps += u64::from(last_boundary + 1 != steps);
+            }
+            last_boundary = steps;
+            boundary += 1;
+        }
         // Near the surfaces (or NaN): a clear path must be checked along the segment.
         let near = clear
             && clearance.is_some_and(|c| {
@@ -207,6 +223,12 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             }),
             steps,
             boundary,
+            before_boundary: if boundary == 0 {
+                steps
+            } else {
+                before_boundary
+            },
+            gaps,
             entered_beyond: x.s == 0.0 && first_here && cap_axis.is_none(),
             clear: false,
         };
@@ -215,6 +237,12 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
         hit: None,
         steps,
         boundary,
+        before_boundary: if boundary == 0 {
+            steps
+        } else {
+            before_boundary
+        },
+        gaps,
         entered_beyond: false,
         clear,
     }
@@ -323,12 +351,19 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
                 let mut s = FrameStats::default();
                 for (x, px) in row.iter_mut().enumerate() {
                     let ray = view.pixel_ray(x as u32, y as u32);
-                    let (hit, steps, boundary) = self.trace(volume, iso, &view, class, ray);
+                    let traced = trace_volume(
+                        &self.walk,
+                        &self.intersector,
+                        volume,
+                        iso,
+                        &view,
+                        class,
+                        ray,
+                    );
                     s.rays += 1;
-                    s.ray_steps += steps;
-                    s.boundary_steps += boundary;
-                    s.pixels_hit += u64::from(hit.is_some());
-                    *px = hit;
+                    s.add_steps(&traced);
+                    s.pixels_hit += u64::from(traced.hit.is_some());
+                    *px = traced.hit;
                 }
                 progress.rows_done(1);
                 s
@@ -351,7 +386,61 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Renderer for Reference<W, I> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use firsthit_core::glam::DAffine3;
+    use crate::NoProgress;
+    use firsthit_core::glam::{DAffine3, DVec3};
+    use firsthit_intersect::Fast;
+    use firsthit_traversal::AmanatidesWoo;
+
+    /// One ray along +x through a row of seven cells: in class, three boundary cells it passes
+    /// by (a corner beyond, the value along the ray well short of the threshold), two in class,
+    /// and, if `wall`, a boundary cell holding the hit.
+    fn row_of_cells(wall: bool) -> FrameStats {
+        let data: Vec<f32> = (0..32usize)
+            .map(|i| {
+                let (x, y) = (i % 8, i / 8 % 2);
+                let beyond = (y == 1 && (x == 2 || x == 3)) || (wall && x == 7);
+                if beyond { 200.0 } else { 0.0 }
+            })
+            .collect();
+        let volume = Volume::new([8, 2, 2], data, DAffine3::IDENTITY).unwrap();
+        let iso = IsoSet::new(&[100.0]).unwrap();
+        let camera = Camera::new(
+            DVec3::new(-1.0, 0.05, 0.5),
+            DVec3::new(10.0, 0.05, 0.5),
+            DVec3::Z,
+            30.0,
+            1,
+            1,
+        )
+        .unwrap();
+        let frame = Reference::new(AmanatidesWoo, Fast::new(2))
+            .render(&volume, &iso, &camera, &NoProgress)
+            .unwrap();
+        assert_eq!(frame.stats.pixels_hit, u64::from(wall));
+        frame.stats
+    }
+
+    #[test]
+    fn steps_are_counted_before_the_first_boundary_cell_and_gaps_between_them() {
+        let s = row_of_cells(true);
+        let got = (
+            s.ray_steps,
+            s.boundary_steps,
+            s.steps_before_boundary,
+            s.boundary_gaps,
+        );
+        // Cells 0..=6: 0 in class, 1-3 boundary, 4-5 in class (a gap), 6 the hit.
+        assert_eq!(got, (7, 4, 1, 1));
+        // Without the wall the run after the last boundary cell closes no gap.
+        let s = row_of_cells(false);
+        let got = (
+            s.ray_steps,
+            s.boundary_steps,
+            s.steps_before_boundary,
+            s.boundary_gaps,
+        );
+        assert_eq!(got, (7, 3, 1, 0));
+    }
 
     /// [`beyond_at_exit`] as first written, its shared corners found by filtering all 8: the
     /// oracle for the bit-mask version.
