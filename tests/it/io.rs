@@ -740,3 +740,124 @@ fn regression_dicom_fuzz_claim_after_pixel_data_is_never_read() {
     let loaded = firsthit_io::load_dicom(&path, None).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(loaded.volume.dims(), [64, 64, 1]);
 }
+
+/// A NIfTI-2 header and image pair whose frame 1 starts 2^63 bytes in and holds 2^63 more:
+/// where it ends overflows (it once overflowed unchecked, a panic in a debug build).
+#[test]
+fn a_nifti_pair_frame_ending_beyond_u64_is_refused() {
+    let mut h = vec![0u8; 540];
+    h[0..4].copy_from_slice(&540i32.to_le_bytes());
+    h[4..12].copy_from_slice(b"ni2\0\r\n\x1a\n");
+    h[12..14].copy_from_slice(&64i16.to_le_bytes()); // float64
+    h[14..16].copy_from_slice(&64i16.to_le_bytes());
+    for (i, d) in [4i64, 1 << 24, 1 << 24, 1 << 12, 2, 1, 1, 1]
+        .iter()
+        .enumerate()
+    {
+        h[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    for i in 0..8 {
+        h[104 + 8 * i..112 + 8 * i].copy_from_slice(&1f64.to_le_bytes());
+    }
+    let hdr = write("huge-pair.hdr", &h);
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    gz.write_all(&[0u8; 64]).unwrap();
+    write("huge-pair.img.gz", &gz.finish().unwrap());
+    let options = Options {
+        frame: 1,
+        ..Options::default()
+    };
+    assert_refused("huge-pair.hdr", load(&hdr, &options), "dim");
+}
+
+/// A detached NRRD data file must be a regular file: `/dev/zero` would be read without end.
+#[cfg(unix)]
+#[test]
+fn a_nrrd_data_file_that_is_a_device_is_refused() {
+    let nhdr = write(
+        "device.nhdr",
+        b"NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\ndata file: /dev/zero\n",
+    );
+    let Err(e) = load(&nhdr, &Options::default()) else {
+        panic!("loaded /dev/zero")
+    };
+    let msg = e.to_string();
+    assert!(
+        msg.contains("device.nhdr")
+            && msg.contains("/dev/zero")
+            && msg.contains("not a regular file"),
+        "{msg}"
+    );
+}
+
+/// A folder that links to itself is walked once: each link followed would list the folder
+/// again, 40 levels deep (the kernel's limit), or 2^40 times with two links.
+#[cfg(unix)]
+#[test]
+fn a_dicom_folder_linking_to_itself_is_read_once() {
+    let folder = dir().join("self-linked");
+    let _ = std::fs::remove_dir_all(&folder);
+    std::fs::create_dir_all(&folder).unwrap();
+    std::fs::copy(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures/fuzz/dicom-oom-after-pixel-data.dcm"),
+        folder.join("slice.dcm"),
+    )
+    .unwrap();
+    std::os::unix::fs::symlink(".", folder.join("again")).unwrap();
+    let loaded = firsthit_io::load_dicom(&folder, None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims(), [64, 64, 1]);
+}
+
+/// The same file with its data set deflated (transfer syntax 1.2.840.10008.1.2.1.99): the
+/// claim after the pixel data is inside the deflate stream, where only the inflated walk
+/// sees it. dicom-object must not be handed the stream beyond the pixel data either.
+#[test]
+fn regression_dicom_deflated_claim_after_pixel_data_is_never_read() {
+    let plain = std::fs::read(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures/fuzz/dicom-oom-after-pixel-data.dcm"),
+    )
+    .unwrap();
+    // The meta group (explicit VR little endian) element by element, its transfer syntax
+    // replaced and its group length recomputed.
+    let group_len = u32::from_le_bytes(plain[140..144].try_into().unwrap()) as usize;
+    let meta_end = 144 + group_len;
+    let mut meta = Vec::new();
+    let mut at = 144;
+    while at < meta_end {
+        let (tag, vr) = (&plain[at..at + 4], &plain[at + 4..at + 6]);
+        let long = matches!(vr, b"OB" | b"OW" | b"UN" | b"SQ" | b"UT");
+        let (len, head) = if long {
+            (
+                u32::from_le_bytes(plain[at + 8..at + 12].try_into().unwrap()) as usize,
+                12,
+            )
+        } else {
+            (
+                u16::from_le_bytes(plain[at + 6..at + 8].try_into().unwrap()) as usize,
+                8,
+            )
+        };
+        if tag == [0x02, 0x00, 0x10, 0x00] {
+            let uid = b"1.2.840.10008.1.2.1.99";
+            meta.extend([0x02, 0x00, 0x10, 0x00, b'U', b'I', uid.len() as u8, 0]);
+            meta.extend(uid);
+        } else {
+            meta.extend(&plain[at..at + head + len]);
+        }
+        at += head + len;
+    }
+    let mut b = plain[..132].to_vec();
+    b.extend([0x02, 0x00, 0x00, 0x00, b'U', b'L', 4, 0]);
+    b.extend((meta.len() as u32).to_le_bytes());
+    b.extend(meta);
+    let mut deflate = flate2::write::DeflateEncoder::new(b, flate2::Compression::default());
+    deflate.write_all(&plain[meta_end..]).unwrap();
+    let path = write(
+        "deflated-claim-after-pixel-data.dcm",
+        &deflate.finish().unwrap(),
+    );
+    let loaded = firsthit_io::load_dicom(&path, None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims(), [64, 64, 1]);
+}

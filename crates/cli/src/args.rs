@@ -207,10 +207,19 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
     if step <= 0.0 || to < from {
         return Err(format!("{s}: need FROM <= TO and STEP > 0"));
     }
-    let n = ((to - from) / step).floor() as usize + 1;
-    if n > 1000 {
-        return Err(format!("{s}: {n} thresholds; at most 1000"));
+    // In f64: (to - from) / step may overflow f32 or be huge (a subnormal step).
+    let steps = ((f64::from(to) - f64::from(from)) / f64::from(step)).floor();
+    if steps >= 1000.0 {
+        return Err(format!(
+            "{s}: {} thresholds; at most 1000",
+            if steps < 1e15 {
+                format!("{}", steps + 1.0)
+            } else {
+                format!("{:.3e}", steps + 1.0)
+            }
+        ));
     }
+    let n = steps as usize + 1;
     Ok(Sweep((0..n).map(|i| from + step * i as f32).collect()))
 }
 

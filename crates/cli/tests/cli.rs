@@ -795,6 +795,14 @@ fn bench_refuses_incomplete_inside_frames() {
     );
     check_exit(2, &["bench", p, "--sweep", "5:1:1"], &["FROM <= TO"]);
     check_exit(2, &["bench", p, "--sweep", "0:1e9:0.5"], &["at most 1000"]);
+    // Counts beyond usize and a subnormal step (an infinite count) are refused alike.
+    check_exit(2, &["bench", p, "--sweep", "0:1e20:1"], &["at most 1000"]);
+    check_exit(2, &["bench", p, "--sweep", "0:1:1e-45"], &["at most 1000"]);
+    check_exit(
+        2,
+        &["bench", p, "--sweep=-3e38:3e38:1e30"],
+        &["at most 1000"],
+    );
 }
 
 #[test]

@@ -229,9 +229,10 @@ fn lookup(
 /// gigabytes; this walk refuses such a file first. Deflated data sets are inflated (bounded)
 /// and walked the same way.
 ///
-/// Returns the file's bytes and where its top-level pixel data ends (`None` for a deflated
-/// data set), so the reader can be handed exactly the checked bytes: dicom-object reads the
-/// header after the last element it keeps, and would allocate what that one declares.
+/// Returns the file's bytes and where its top-level pixel data ends (a deflated data set's
+/// checked elements deflated again), so the reader can be handed exactly the checked bytes:
+/// dicom-object reads the header after the last element it keeps, and would allocate what
+/// that one declares.
 fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
     // Read into the caller's buffer (the header scan reuses one per thread).
     bytes.clear();
@@ -285,29 +286,40 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
             &mut inflated,
         )
         .map_err(|e| Error::invalid(path, "data set", format!("deflate stream is damaged: {e}")))?;
-        walk(path, &inflated, 0, enc, false)?;
-        return Ok(Checked {
+        let w = walk(path, &inflated, 0, enc, false)?;
+        // dicom-object would inflate on past the pixel data and allocate what the next
+        // element claims: it gets the checked elements, deflated again.
+        let mut out = bytes;
+        out.truncate(meta_end);
+        let mut deflate = flate2::write::DeflateEncoder::new(out, flate2::Compression::fast());
+        std::io::Write::write_all(&mut deflate, &inflated[..w.end])
+            .and_then(|()| deflate.finish())
+            .map(|out| Checked {
+                end: out.len(),
+                bytes: out,
+                ts,
+                native_pixels: None,
+            })
+            .map_err(|e| Error::io(path, e))
+    } else {
+        let rle = ts == "1.2.840.10008.1.2.5";
+        let w = walk(path, &bytes, meta_end, Encoding { rle, ..enc }, false)?;
+        Ok(Checked {
             bytes,
-            end: None,
+            end: w.end,
             ts,
-            native_pixels: None,
-        });
+            native_pixels: w.native_pixels,
+        })
     }
-    let rle = ts == "1.2.840.10008.1.2.5";
-    let w = walk(path, &bytes, meta_end, Encoding { rle, ..enc }, false)?;
-    Ok(Checked {
-        bytes,
-        end: Some(w.end),
-        ts,
-        native_pixels: w.native_pixels,
-    })
 }
 
 /// A file that passed [`check_lengths`].
 struct Checked {
+    /// The file's bytes; for a deflated data set, its meta group and the checked elements
+    /// deflated again.
     bytes: Vec<u8>,
-    /// Where the top-level pixel data ends (`None` for a deflated data set).
-    end: Option<usize>,
+    /// Where the top-level pixel data ends in `bytes` (the end of the checked elements).
+    end: usize,
     ts: String,
     /// Offset and length of native pixel data, if the file has it.
     native_pixels: Option<(usize, usize)>,
@@ -768,11 +780,9 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
     let checked = check_lengths(path, std::mem::take(buf))?;
     let (bytes, end) = (&checked.bytes, checked.end);
     let read = OpenFileOptions::new().read_until(tags::PIXEL_DATA);
-    let obj = match end {
-        Some(end) => read.from_reader(&bytes[128..end]),
-        None => read.open_file(path),
-    }
-    .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
+    let obj = read
+        .from_reader(&bytes[128..end])
+        .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
     let (Some(rows), Some(columns)) = (int(&obj, tags::ROWS), int(&obj, tags::COLUMNS)) else {
         return Ok(Vec::new());
     };
@@ -968,13 +978,27 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
     Ok(out)
 }
 
+/// The files in `dir` and its subfolders, in name order. Links are followed, but no folder
+/// is walked twice (a link to a parent would walk without end).
 fn files_below(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
+    files_below_once(dir, out, &mut std::collections::HashSet::new())
+}
+
+fn files_below_once(
+    dir: &Path,
+    out: &mut Vec<PathBuf>,
+    seen: &mut std::collections::HashSet<PathBuf>,
+) -> Result<(), Error> {
+    let real = std::fs::canonicalize(dir).map_err(|e| Error::io(dir, e))?;
+    if !seen.insert(real) {
+        return Ok(());
+    }
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
     let mut paths: Vec<PathBuf> = entries.flatten().map(|e| e.path()).collect();
     paths.sort();
     for p in paths {
         if p.is_dir() {
-            files_below(&p, out)?;
+            files_below_once(&p, out, seen)?;
         } else if p.is_file() {
             out.push(p);
         }
@@ -1014,11 +1038,8 @@ fn contained<T>(f: impl FnOnce() -> T) -> Option<T> {
 fn open_to_pixel_data(path: &Path) -> Result<DefaultDicomObject, Error> {
     let Checked { bytes, end, .. } = check_lengths(path, Vec::new())?;
     let read = OpenFileOptions::new().read_to(tags::PIXEL_DATA);
-    let obj = match end {
-        Some(end) => read.from_reader(&bytes[128..end]),
-        None => read.open_file(path),
-    };
-    obj.map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))
+    read.from_reader(&bytes[128..end])
+        .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))
 }
 
 /// The decoded, rescaled values of one single-frame image, row by row.

@@ -490,6 +490,9 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
         ));
     }
     let (start, n) = sizes(&h)?;
+    let end = start
+        .checked_add(n)
+        .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
     let (data_path, data): (PathBuf, Vec<u8>) = if h.pair {
         let stem = name
             .trim_end_matches(".gz")
@@ -508,14 +511,11 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
                     format!("neither {} nor {} exists", candidates[0], candidates[1]),
                 )
             })?;
-        let (bytes, _) = read_maybe_gz(&img, |_| Ok(start + n))?;
+        let (bytes, _) = read_maybe_gz(&img, |_| Ok(end))?;
         (img, bytes)
     } else {
         (path.to_path_buf(), header_bytes)
     };
-    let end = start
-        .checked_add(n)
-        .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
     if (data.len() as u64) < end {
         return Err(Error::invalid(
             &data_path,

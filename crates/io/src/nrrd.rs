@@ -367,10 +367,18 @@ fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
 /// Loads a NRRD file.
 pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    decode_nrrd(path, &bytes, |name| {
+    decode_nrrd(path, &bytes, |name, limit| {
         let p = path.parent().unwrap_or(Path::new(".")).join(name);
-        let b = std::fs::read(&p)
-            .map_err(|e| Error::invalid(path, "data file", format!("{}: {e}", p.display())))?;
+        let fail = |e: String| Error::invalid(path, "data file", format!("{}: {e}", p.display()));
+        // A device or a pipe (`/dev/zero`) would be read without end.
+        let meta = std::fs::metadata(&p).map_err(|e| fail(e.to_string()))?;
+        if !meta.is_file() {
+            return Err(fail("is not a regular file".into()));
+        }
+        let mut b = Vec::new();
+        std::fs::File::open(&p)
+            .and_then(|f| f.take(limit.unwrap_or(u64::MAX)).read_to_end(&mut b))
+            .map_err(|e| fail(e.to_string()))?;
         Ok((p, b))
     })
 }
@@ -378,7 +386,7 @@ pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
 /// Decodes a NRRD held in memory; `path` only names it in errors. A detached data file is
 /// refused (the fuzz target's entry point).
 pub fn load_nrrd_bytes(path: &Path, bytes: &[u8]) -> Result<Loaded, Error> {
-    decode_nrrd(path, bytes, |name| {
+    decode_nrrd(path, bytes, |name, _| {
         Err(Error::unsupported(
             path,
             "data file",
@@ -390,19 +398,22 @@ pub fn load_nrrd_bytes(path: &Path, bytes: &[u8]) -> Result<Loaded, Error> {
 fn decode_nrrd(
     path: &Path,
     bytes: &[u8],
-    read_detached: impl FnOnce(&str) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
+    read_detached: impl FnOnce(&str, Option<u64>) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
 ) -> Result<Loaded, Error> {
     let h = parse_nrrd_header(path, bytes)?;
+    let need = data_bytes(h.dims, h.scalar.size())
+        .ok_or_else(|| Error::invalid(path, "sizes", format!("{:?} overflows", h.dims)))?;
     let (data_path, file): (_, Cow<'_, [u8]>) = match &h.data_file {
         Some(name) => {
-            let (p, b) = read_detached(name)?;
+            // Raw samples at a known offset: no more of the file than they need is read.
+            let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
+                .then(|| need.saturating_add(h.byte_skip as u64));
+            let (p, b) = read_detached(name, limit)?;
             (p, Cow::Owned(b))
         }
         None => (path.to_path_buf(), Cow::Borrowed(&bytes[h.header_len..])),
     };
     let dp = data_path.as_path();
-    let need = data_bytes(h.dims, h.scalar.size())
-        .ok_or_else(|| Error::invalid(path, "sizes", format!("{:?} overflows", h.dims)))?;
     let start = skip_lines(dp, &file, h.line_skip)?;
     let data = &file[start..];
     let too_big = |what: &str| {
@@ -447,7 +458,9 @@ fn decode_nrrd(
             }
             let n = usize::try_from(total)
                 .map_err(|_| too_big("more than this machine can address"))?;
-            let mut out = Vec::with_capacity(n);
+            // Grown as the stream inflates: the claim passed the ratio test, but a damaged
+            // stream may end long before it.
+            let mut out = Vec::with_capacity(n.min(data.len().saturating_mul(4)));
             flate2::read::MultiGzDecoder::new(data)
                 .take(total + 1)
                 .read_to_end(&mut out)
