@@ -298,8 +298,12 @@ fn fuzz_frames(name: &str) -> [Result<Frame, firsthit_pipeline::RenderError>; 2]
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("fixtures/fuzz")
         .join(name);
-    let data = std::fs::read(&path).unwrap();
-    let (volume, iso, camera, n, trim, opt) = fuzz_scene(&data).expect("a scene");
+    fuzz_frames_of(name, &std::fs::read(&path).unwrap())
+}
+
+/// [`fuzz_frames`] of the bytes `data` (`name` labels them).
+fn fuzz_frames_of(name: &str, data: &[u8]) -> [Result<Frame, firsthit_pipeline::RenderError>; 2] {
+    let (volume, iso, camera, n, trim, opt) = fuzz_scene(data).expect("a scene");
     eprintln!(
         "{name}: dims {:?} spacing {:?} iso {:?} eye {:?} fov {} {}x{} n {n} trim {trim}",
         volume.dims(),
@@ -353,6 +357,20 @@ fn assert_spacing_refused(name: &str) {
 #[test]
 fn regression_fuzz_render_cell_differs_1() {
     assert_spacing_refused("render-cell-differs-1.bin");
+    // The spacing refused, the narrow pixels still reach the raster's margin: the same
+    // input with a spacing of 1 mm renders alike, with pixels hit.
+    let name = "render-cell-differs-1.bin";
+    let mut data = std::fs::read(
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures/fuzz")
+            .join(name),
+    )
+    .unwrap();
+    data[48..52].copy_from_slice(&1f32.to_le_bytes());
+    let [reference, cell] =
+        fuzz_frames_of(name, &data).map(|f| f.unwrap_or_else(|e| panic!("{e}")));
+    eprintln!("{name} at 1 mm: {} pixels hit", reference.stats.pixels_hit);
+    compare(&reference.hits, &cell.hits).unwrap_or_else(|e| panic!("{name}: {e}"));
 }
 
 /// Found by `fuzz/render` (a bug in the code): an eye 4e-16 voxel below the volume's face and

@@ -304,32 +304,85 @@ fn view_order_property_rejects_storage_order() {
     assert!(e.contains("emitted after it"), "{e}");
 }
 
+/// A traversal that asks about every node but descends regardless of the answer (and drops
+/// inactive macro-cells only when it hands them out): right macro-cells, no pruning.
+struct NoPruning(MinMaxOctree);
+impl MacroCells for NoPruning {
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        self.0.macro_cell_edges()
+    }
+    fn front_to_back(
+        &self,
+        eye: Vec3,
+        active: &mut dyn FnMut(Range, CellRange) -> bool,
+        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        let leaf = std::cell::RefCell::new(std::collections::HashMap::new());
+        self.0.front_to_back(
+            eye,
+            &mut |r, c| {
+                leaf.borrow_mut().insert((c.lo, c.hi), active(r, c));
+                true
+            },
+            &mut |m| {
+                let on = leaf.borrow().get(&(m.cells.lo, m.cells.hi)) == Some(&true);
+                if on {
+                    visit(m)
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
+        )
+    }
+}
+
 /// With a threshold query, exactly the macro-cells whose range straddles the threshold come
-/// out, and no node whose range does not is descended into.
-#[test]
-fn only_macro_cells_straddling_the_threshold_are_visited() {
-    let mut runner = TestRunner::new(config(2000));
+/// out, and no node inside one found inactive is asked about (the inactive one is pruned).
+fn run_straddling(
+    cases: u32,
+    wrap: impl Fn(MinMaxOctree) -> Box<dyn MacroCells>,
+) -> Result<(), String> {
+    let mut runner = TestRunner::new(config(cases));
     runner
         .run(&(volume(), 4u32..=16, -1000.0f32..5000.0), |(v, n, iso)| {
             let tree = MinMaxOctree::build(&v, n).unwrap();
-            let straddles = |r: Range| r.min < iso && r.max >= iso;
-            let mut asked_inactive_child = false;
-            let mut seen = Vec::new();
-            let _ = tree.front_to_back(Vec3::splat(-1.0), &mut |r, _| straddles(r), &mut |m| {
-                asked_inactive_child |= !straddles(m.range);
-                seen.push(m.index);
-                ControlFlow::Continue(())
-            });
-            prop_assert!(!asked_inactive_child);
             let g = tree.grid();
             let mut want = Vec::new();
             for z in 0..g[2] {
                 for y in 0..g[1] {
                     for x in 0..g[0] {
-                        if straddles(brute_range(&v, tree.node_cells(0, [x, y, z]))) {
+                        if straddles(brute_range(&v, tree.node_cells(0, [x, y, z])), iso) {
                             want.push([x, y, z]);
                         }
                     }
+                }
+            }
+            let tree = wrap(tree);
+            let mut asked: Vec<(CellRange, bool)> = Vec::new();
+            let mut seen = Vec::new();
+            let _ = tree.front_to_back(
+                Vec3::splat(-1.0),
+                &mut |r, c| {
+                    let on = straddles(r, iso);
+                    asked.push((c, on));
+                    on
+                },
+                &mut |m| {
+                    seen.push(m.index);
+                    ControlFlow::Continue(())
+                },
+            );
+            // Depth first: whatever is asked after an inactive node, inside it, is below it.
+            for (i, (a, on)) in asked.iter().enumerate() {
+                if *on {
+                    continue;
+                }
+                let inside =
+                    |b: &CellRange| (0..3).all(|k| a.lo[k] <= b.lo[k] && b.hi[k] <= a.hi[k]);
+                if let Some((b, _)) = asked[i + 1..].iter().find(|(b, _)| inside(b)) {
+                    return Err(TestCaseError::fail(format!(
+                        "node {b:?} asked about inside inactive node {a:?}"
+                    )));
                 }
             }
             seen.sort();
@@ -337,7 +390,22 @@ fn only_macro_cells_straddling_the_threshold_are_visited() {
             prop_assert_eq!(seen, want);
             Ok(())
         })
-        .unwrap();
+        .map_err(|e| e.to_string())
+}
+
+fn straddles(r: Range, iso: f32) -> bool {
+    r.min < iso && r.max >= iso
+}
+
+#[test]
+fn only_macro_cells_straddling_the_threshold_are_visited() {
+    run_straddling(2000, |t| Box::new(t)).unwrap();
+}
+
+#[test]
+fn straddling_property_rejects_a_traversal_without_pruning() {
+    let e = run_straddling(500, |t| Box::new(NoPruning(t))).expect_err("no pruning passed");
+    assert!(e.contains("inside inactive node"), "{e}");
 }
 
 /// The tree's ranges take at most 2 % of an i16 volume's bytes with the default macro-cell

@@ -1,5 +1,5 @@
-//! Real volumes fetched by `scripts/fetch-data.py` (see shared/data/SOURCES.md). The data is
-//! part of the test set: a missing cache fails these tests with the command that fetches it.
+//! Real volumes fetched by `scripts/fetch-data.py` (pinned by version and sha256 there). The
+//! data is part of the test set: a missing cache fails these tests with the command that fetches it.
 
 use firsthit_core::{SampleType, glam::DVec3, with_volume};
 use firsthit_io::{Options, load};
@@ -441,7 +441,11 @@ fn pydicom_differences(path: &std::path::Path, loaded: &firsthit_io::Loaded) -> 
     assert_eq!(loaded.volume.dims(), json_dims(&json), "{}", path.display());
     let f32_storage = loaded.volume.sample_type() == SampleType::F32;
     let quantise = |w: f64| if f32_storage { f64::from(w as f32) } else { w };
-    let diffs = values_f64(&loaded.volume)
+    let got = values_f64(&loaded.volume);
+    // Equal dims but a short dump would compare a prefix only (an empty one, nothing).
+    assert_eq!(got.len(), want.len(), "{}: voxels", path.display());
+    assert!(!got.is_empty(), "{}: no voxels", path.display());
+    let diffs = got
         .iter()
         .zip(&want)
         .map(|(g, w)| (g - quantise(*w)).abs())

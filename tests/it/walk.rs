@@ -305,30 +305,83 @@ fn axis_parallel_rays_with_negative_zero_from_a_cell_corner() {
 
 /// A walk started at a sub-box's entry (a macro-cell, for the cell-based renderer) reports
 /// bit for bit the spans of positive length that the walk of the whole box reports inside
-/// the sub-box, also for eyes thousands of voxels away.
-#[test]
-fn a_walk_of_a_sub_box_reproduces_the_whole_walk_bit_for_bit() {
+/// the sub-box, also for eyes thousands of voxels away. Returns the cases in which the ray
+/// crossed the sub-box.
+fn run_sub_box<W: Traversal>(walk: &W, cases: u32) -> Result<usize, String> {
     let whole = CellBox::new([0; 3], [16, 16, 16]);
     let case = (
         ray_and_box(),
-        prop::array::uniform3(0u32..12),
+        any::<u32>(),
+        prop::array::uniform3(0u32..4),
         prop::array::uniform3(1u32..5),
     );
-    let mut runner = TestRunner::new(config(4000));
-    let result = runner.run(&case, |((ray, _), lo, n)| {
-        let sub = CellBox::new(lo, [lo[0] + n[0], lo[1] + n[1], lo[2] + n[2]]);
-        let positive = |s: &CellSpan| s.t_exit > s.t_enter;
-        let global: Vec<CellSpan> = AmanatidesWoo
-            .walk(ray, whole)
-            .filter(|s| positive(s) && sub.contains(s.cell))
-            .collect();
-        let local: Vec<CellSpan> = AmanatidesWoo.walk(ray, sub).filter(positive).collect();
-        prop_assert_eq!(local, global);
-        Ok(())
-    });
-    if let Err(e) = result {
-        panic!("{e}");
+    let crossed = std::cell::Cell::new(0);
+    TestRunner::new(config(cases))
+        .run(&case, |((ray, _), pick, off, n)| {
+            let positive = |s: &CellSpan| s.t_exit > s.t_enter;
+            // A sub-box around a cell the whole walk crosses (if it crosses any), that cell
+            // `off` from its lower corner.
+            let crossed_cells: Vec<[u32; 3]> = AmanatidesWoo
+                .walk(ray, whole)
+                .filter(positive)
+                .map(|s| s.cell)
+                .collect();
+            let around = crossed_cells
+                .get(pick as usize % crossed_cells.len().max(1))
+                .copied()
+                .unwrap_or([8; 3]);
+            let lo: [u32; 3] =
+                std::array::from_fn(|a| around[a].saturating_sub(off[a] % n[a]).min(16 - n[a]));
+            let sub = CellBox::new(lo, [lo[0] + n[0], lo[1] + n[1], lo[2] + n[2]]);
+            let global: Vec<CellSpan> = walk
+                .walk(ray, whole)
+                .filter(|s| positive(s) && sub.contains(s.cell))
+                .collect();
+            let local: Vec<CellSpan> = walk.walk(ray, sub).filter(positive).collect();
+            crossed.set(crossed.get() + usize::from(!global.is_empty()));
+            prop_assert_eq!(local, global);
+            Ok(())
+        })
+        .map_err(|e| e.to_string())?;
+    Ok(crossed.get())
+}
+
+#[test]
+fn a_walk_of_a_sub_box_reproduces_the_whole_walk_bit_for_bit() {
+    let cases = 4000;
+    let crossed = run_sub_box(&AmanatidesWoo, cases).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("{crossed} of {cases} rays crossed their sub-box");
+    // The ray's box is random and the whole walk's is 16^3: about half the rays cross it.
+    assert!(
+        crossed * 3 > cases as usize,
+        "only {crossed} rays crossed their sub-box"
+    );
+}
+
+/// Planted bug: the first span of every walk starts one float step late (what a start
+/// computed from the entry point rather than the planes' crossings can do).
+struct NudgesEntry;
+impl Traversal for NudgesEntry {
+    type Walk = std::vec::IntoIter<CellSpan>;
+    fn walk(&self, ray: Ray, cells: CellBox) -> Self::Walk {
+        let mut v: Vec<_> = AmanatidesWoo.walk(ray, cells).collect();
+        if let Some(first) = v.first_mut() {
+            // The next f32 up (f32::next_up is newer than the MSRV).
+            let t = first.t_enter;
+            first.t_enter = match t {
+                t if t > 0.0 => f32::from_bits(t.to_bits() + 1),
+                t if t < 0.0 => f32::from_bits(t.to_bits() - 1),
+                _ => f32::from_bits(1),
+            };
+        }
+        v.into_iter()
     }
+}
+
+#[test]
+fn the_sub_box_property_rejects_a_walk_whose_start_is_off_by_a_float_step() {
+    let e = run_sub_box(&NudgesEntry, 1000).expect_err("a nudged start passed");
+    assert!(e.contains("t_enter"), "{e}");
 }
 
 #[test]

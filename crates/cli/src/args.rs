@@ -256,7 +256,8 @@ Convert a volume file to NIfTI-1 (.nii, or .nii.gz compressed).
 The output has sform and qform (code 1, scanner) set from the volume's affine, turned from
 firsthit's LPS to NIfTI's RAS. Voxel values are written as firsthit holds them: integer
 types stay integer (u8, i16, u16); scl_slope/scl_inter of a NIfTI input are already applied
-(an intercept-only CT stays i16; other scalings become f32), so the output's slope is 1.
+(scaled values that are all whole numbers in the i16 range, as an intercept-only CT's, are
+stored as i16; any others as f32), so the output's slope is 1.
 The file is written to a temporary name beside OUT and renamed into place; an existing OUT
 is kept unless --force.";
 

@@ -13,8 +13,8 @@
 //! wholly in the air.
 //!
 //! A macro-cell of `n` cells spans `n + 1` voxels per axis: its range includes the voxel layer
-//! it shares with the next macro-cell (NOTES.md), or a surface that crosses the shared face
-//! would be lost. NaN samples count as below every threshold (as the renderers classify them),
+//! it shares with the next macro-cell (a convention the paper leaves open), or a surface that
+//! crosses the shared face would be lost. NaN samples count as below every threshold (as the renderers classify them),
 //! so they widen a range downwards to `-inf`.
 
 use firsthit_core::glam::Vec3;
