@@ -305,13 +305,14 @@ pub fn log_plot(path: &Path, title: &str, x_label: &str, curves: &[Curve]) -> Re
         2,
         ink,
     );
-    // Legend, top right.
-    let mut ly = top as i64 + 12;
+    // Legend, in a row between the title and the plot (right-aligned), where no curve runs.
+    let entry = |k: &Curve| 34 + Canvas::text_width(k.label, 2) + 24;
+    let mut lx = right as i64 - curves.iter().map(entry).sum::<i64>() + 24;
+    let ly = top as i64 - 22;
     for k in curves {
-        let lx = right as i64 - 230;
         c.rect(lx, ly + 2, lx + 24, ly + 10, k.color);
         c.text(lx + 34, ly, k.label, 2, ink);
-        ly += 24;
+        lx += entry(k);
     }
     c.save(path)
 }
