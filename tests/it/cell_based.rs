@@ -295,10 +295,17 @@ fn fuzz_scene(
 /// Both renderers' frames (reference, cell-based) for the fuzz input `name`, as
 /// `fuzz/fuzz_targets/render.rs` renders it.
 fn fuzz_frames(name: &str) -> [Result<Frame, firsthit_pipeline::RenderError>; 2] {
-    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/fuzz")
-        .join(name);
-    fuzz_frames_of(name, &std::fs::read(&path).unwrap())
+    fuzz_frames_of(name, &fuzz_input(name))
+}
+
+/// The bytes of the fuzz finding `name` in tests/fixtures/fuzz.
+fn fuzz_input(name: &str) -> Vec<u8> {
+    std::fs::read(
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures/fuzz")
+            .join(name),
+    )
+    .unwrap()
 }
 
 /// [`fuzz_frames`] of the bytes `data` (`name` labels them).
@@ -360,12 +367,7 @@ fn regression_fuzz_render_cell_differs_1() {
     // The spacing refused, the narrow pixels still reach the raster's margin: the same
     // input with a spacing of 1 mm renders alike, with pixels hit.
     let name = "render-cell-differs-1.bin";
-    let mut data = std::fs::read(
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("fixtures/fuzz")
-            .join(name),
-    )
-    .unwrap();
+    let mut data = fuzz_input(name);
     data[48..52].copy_from_slice(&1f32.to_le_bytes());
     let [reference, cell] =
         fuzz_frames_of(name, &data).map(|f| f.unwrap_or_else(|e| panic!("{e}")));

@@ -26,21 +26,6 @@ impl<W: Traversal + Sync, I: Intersector + Sync> Reference<W, I> {
     pub fn new(walk: W, intersector: I) -> Self {
         Reference { walk, intersector }
     }
-
-    /// The first hit of one index-space ray, the number of cells it visited, and how many of
-    /// those were boundary cells (a corner outside the start class).
-    #[inline]
-    pub fn trace<T: Sample>(
-        &self,
-        volume: &Volume<T>,
-        iso: &IsoSet,
-        view: &VoxelView,
-        class: Class,
-        ray: Ray,
-    ) -> (Option<Hit>, u64, u64) {
-        let traced = trace_volume(&self.walk, &self.intersector, volume, iso, view, class, ray);
-        (traced.hit, traced.steps, traced.boundary)
-    }
 }
 
 /// [`trace_cells`] over every cell of the volume, from the ray's entry into it: a whole ray.
@@ -215,6 +200,8 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             None => volume.gradient(base + seg.point(x.s)),
         };
         let normal = view.facing_normal(gradient, &ray);
+        // Only a boundary cell holds a crossing: `before_boundary` is set.
+        debug_assert!(boundary > 0);
         return Traced {
             hit: Some(Hit {
                 t,
@@ -223,11 +210,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             }),
             steps,
             boundary,
-            before_boundary: if boundary == 0 {
-                steps
-            } else {
-                before_boundary
-            },
+            before_boundary,
             gaps,
             entered_beyond: x.s == 0.0 && first_here && cap_axis.is_none(),
             clear: false,
