@@ -244,59 +244,67 @@ fn beyond_at_exit<T: Sample>(
     own: &[f32; 8],
     p: Vec3,
 ) -> Option<u8> {
+    // Corner `c` of a cell is on its upper side along axis `a` when bit `a` of `c` is set.
+    const UPPER: [u8; 3] = [0b1010_1010, 0b1100_1100, 0b1111_0000];
     let dims = volume.dims();
-    // Per axis, the cells holding p's coordinate: its own, and the neighbour across a face
-    // it lies on (if any: `count` says which of `choices` are meant).
-    let mut choices = [[0u32; 2]; 3];
-    let mut count = [1usize; 3];
+    let p = p.to_array();
+    // Per axis, the neighbour across a face `p` lies on (-1 below, 1 above, 0 none: not near
+    // a face, or that face is the grid's), and the corners of the faces `p` lies on.
+    let mut side = [0i32; 3];
+    let mut on_all = 0xffu8;
     for a in 0..3 {
         let c = cell[a];
         let local = p[a] - c as f32;
         let near = 1e-4 * (1.0 + p[a].abs());
-        choices[a][0] = c;
         if local <= near && c > 0 {
-            choices[a][1] = c - 1;
-            count[a] = 2;
+            side[a] = -1;
+            on_all &= !UPPER[a];
         } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
-            choices[a][1] = c + 1;
-            count[a] = 2;
+            side[a] = 1;
+            on_all &= UPPER[a];
         }
     }
-    if count == [1; 3] {
+    if side == [0; 3] {
         return None;
     }
-    // Corner `c` of a cell is on its upper side along axis `a` when bit `a` of `c` is set.
-    const UPPER: [u8; 3] = [0b1010_1010, 0b1100_1100, 0b1111_0000];
-    for &i in &choices[0][..count[0]] {
-        for &j in &choices[1][..count[1]] {
-            for &k in &choices[2][..count[2]] {
-                let n = [i, j, k];
-                if n == cell {
-                    continue;
-                }
-                // The shared corners (a bit mask): on each axis where `n` differs, the side
-                // facing it.
-                let mut shared = 0xffu8;
-                for a in 0..3 {
-                    if n[a] != cell[a] {
-                        shared &= if n[a] > cell[a] { UPPER[a] } else { !UPPER[a] };
-                    }
-                }
-                let beyond = iso.class(own[shared.trailing_zeros() as usize]);
-                if beyond == class
-                    || set_bits(shared).any(|c| own[c].is_nan() || iso.class(own[c]) != beyond)
-                {
-                    continue;
-                }
-                let corners = volume.cell_corners(n);
-                let c0 = iso.class(corners[0]);
-                if c0 != class
-                    && !corners[0].is_nan()
-                    && corners.iter().all(|&v| !v.is_nan() && iso.class(v) == c0)
-                {
-                    return Some(iso.boundary(class, c0) as u8);
-                }
+    // Whether the corners `shared` are all in one class beyond `class` (none NaN): that class.
+    let uniform_beyond = |shared: u8| {
+        let beyond = iso.class(own[shared.trailing_zeros() as usize]);
+        (beyond != class
+            && set_bits(shared).all(|c| !own[c].is_nan() && iso.class(own[c]) == beyond))
+        .then_some(beyond)
+    };
+    // Every neighbour shares with `cell` at least the corners on all the faces `p` lies on
+    // (a face, an edge or one corner): unless those are all in one class beyond `class`, no
+    // neighbour qualifies. The usual way out: a ray leaving a boundary cell in its class
+    // through the middle of a face.
+    uniform_beyond(on_all)?;
+    // The neighbours, in the order x outermost, a cell's own index before its neighbour's:
+    // bit 2 of `which` moves along x, bit 1 along y, bit 0 along z.
+    for which in 1..8u32 {
+        let moved = [which >> 2 & 1 == 1, which >> 1 & 1 == 1, which & 1 == 1];
+        if (0..3).any(|a| moved[a] && side[a] == 0) {
+            continue;
+        }
+        // The corners shared with that neighbour: on each axis moved along, the side facing it.
+        let mut shared = 0xffu8;
+        let mut n = cell;
+        for a in 0..3 {
+            if moved[a] {
+                shared &= if side[a] > 0 { UPPER[a] } else { !UPPER[a] };
+                n[a] = n[a].wrapping_add_signed(side[a]);
             }
+        }
+        if uniform_beyond(shared).is_none() {
+            continue;
+        }
+        let corners = volume.cell_corners(n);
+        let c0 = iso.class(corners[0]);
+        if c0 != class
+            && !corners[0].is_nan()
+            && corners.iter().all(|&v| !v.is_nan() && iso.class(v) == c0)
+        {
+            return Some(iso.boundary(class, c0) as u8);
         }
     }
     None
