@@ -790,6 +790,62 @@ fn a_nrrd_data_file_that_is_a_device_is_refused() {
     );
 }
 
+/// A volume file named on the command line, or the image file of a NIfTI pair, must be a
+/// regular file: a link to `/dev/zero` (or a pipe) would be read without end.
+#[cfg(unix)]
+#[test]
+fn a_volume_file_that_is_a_device_is_refused() {
+    let folder = dir().join("devices");
+    let _ = std::fs::remove_dir_all(&folder);
+    std::fs::create_dir_all(&folder).unwrap();
+    let refused = |path: &std::path::Path, named: &str| {
+        let Err(e) = load(path, &Options::default()) else {
+            panic!("loaded {}", path.display())
+        };
+        let msg = e.to_string();
+        assert!(
+            msg.contains(named) && msg.contains("not a regular file"),
+            "{msg}"
+        );
+    };
+    for name in [
+        "zero.nii",
+        "zero.nii.gz",
+        "zero.nrrd",
+        "zero.dcm",
+        "zero.hdr",
+    ] {
+        let link = folder.join(name);
+        std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+        refused(&link, name);
+        if name.ends_with(".nii") {
+            refused_nifti(&link);
+        }
+    }
+    // A valid NIfTI-1 header whose image file is the device.
+    let mut h = vec![0u8; 348];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    for (i, d) in [3i16, 2, 2, 2, 1, 1, 1, 1].iter().enumerate() {
+        h[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&4i16.to_le_bytes()); // int16
+    h[72..74].copy_from_slice(&16i16.to_le_bytes());
+    for i in 0..8 {
+        h[76 + 4 * i..80 + 4 * i].copy_from_slice(&1f32.to_le_bytes());
+    }
+    h[344..348].copy_from_slice(b"ni1\0");
+    std::fs::write(folder.join("pair.hdr"), &h).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", folder.join("pair.img")).unwrap();
+    refused(&folder.join("pair.hdr"), "pair.img");
+
+    fn refused_nifti(path: &std::path::Path) {
+        let Err(e) = firsthit_io::load_nifti(path, 0) else {
+            panic!("loaded {}", path.display())
+        };
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+    }
+}
+
 /// A folder that links to itself is walked once: each link followed would list the folder
 /// again, 40 levels deep (the kernel's limit), or 2^40 times with two links.
 #[cfg(unix)]

@@ -1476,6 +1476,7 @@ pub(crate) fn load_dicom_with(
     if path.is_dir() {
         files_below(path, &mut files)?;
     } else {
+        crate::regular_file(path)?;
         files.push(path.to_path_buf());
     }
     progress.begin("reading DICOM headers", files.len() as u64);

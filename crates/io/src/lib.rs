@@ -66,6 +66,21 @@ pub struct Options {
     pub series: Option<String>,
 }
 
+/// Refuses a path that is not a regular file (after links): a device or a pipe (`/dev/zero`)
+/// would be read without end.
+pub(crate) fn regular_file(path: &Path) -> Result<(), Error> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_file() {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            path,
+            "file",
+            "is not a regular file (a device or a pipe would be read without end)",
+        ))
+    }
+}
+
 /// Whether `path` looks like a DICOM file: a `.dcm` name or the `DICM` marker at byte 128.
 fn is_dicom(path: &Path, name: &str) -> bool {
     if name.ends_with(".dcm") || name.ends_with(".dicom") {
@@ -113,6 +128,7 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
     if path.is_dir() {
         return dicom::load_dicom_with(path, options.series.as_deref(), progress);
     }
+    regular_file(path)?;
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         return load_nrrd(path);
     }

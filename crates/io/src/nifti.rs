@@ -407,6 +407,7 @@ fn read_maybe_gz(
     path: &Path,
     need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
 ) -> Result<(Vec<u8>, bool), Error> {
+    crate::regular_file(path)?;
     let raw = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     maybe_gunzip(path, raw, need_from_header)
 }
@@ -436,6 +437,7 @@ fn maybe_gunzip(
 
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
 pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
+    crate::regular_file(path)?;
     let raw = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     load_nifti_bytes(path, raw, frame)
 }

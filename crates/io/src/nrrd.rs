@@ -366,6 +366,7 @@ fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
 
 /// Loads a NRRD file.
 pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
+    crate::regular_file(path)?;
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     decode_nrrd(path, &bytes, |name, limit| {
         let p = path.parent().unwrap_or(Path::new(".")).join(name);
