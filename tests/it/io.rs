@@ -798,7 +798,7 @@ fn a_volume_file_that_is_a_device_is_refused() {
     let folder = dir().join("devices");
     let _ = std::fs::remove_dir_all(&folder);
     std::fs::create_dir_all(&folder).unwrap();
-    let refused = |path: &std::path::Path, named: &str| {
+    let refused = |path: &Path, named: &str| {
         let Err(e) = load(path, &Options::default()) else {
             panic!("loaded {}", path.display())
         };
@@ -838,7 +838,7 @@ fn a_volume_file_that_is_a_device_is_refused() {
     std::os::unix::fs::symlink("/dev/zero", folder.join("pair.img")).unwrap();
     refused(&folder.join("pair.hdr"), "pair.img");
 
-    fn refused_nifti(path: &std::path::Path) {
+    fn refused_nifti(path: &Path) {
         let Err(e) = firsthit_io::load_nifti(path, 0) else {
             panic!("loaded {}", path.display())
         };
