@@ -194,13 +194,21 @@ pub(crate) fn analyse<T: Sample>(
         let eps = 1e-6 * v.abs().max_element();
         std::array::from_fn(|a| (v[a] >= -eps, v[a] <= eps))
     });
-    // Faces whose plane (nearly) holds the eye: seen edge-on.
+    // Per axis, the low and high face: rays enter the box there (the eye beyond its plane),
+    // leave it there, or the plane (nearly) holds the eye (seen edge-on).
     let eye = projection.eye();
-    let edge_on: [(bool, bool); 3] = std::array::from_fn(|a| {
-        (
-            (eye[a] - f64::from(b.lo[a])).abs() <= 1e-3,
-            (eye[a] - f64::from(b.hi[a])).abs() <= 1e-3,
-        )
+    let kinds: [[Kind; 2]; 3] = std::array::from_fn(|a| {
+        let (lo, hi) = (f64::from(b.lo[a]), f64::from(b.hi[a]));
+        let kind = |beyond: f64| {
+            if beyond > 1e-3 {
+                Kind::Entering
+            } else if beyond < -1e-3 {
+                Kind::Exiting
+            } else {
+                Kind::EdgeOn
+            }
+        };
+        [kind(lo - eye[a]), kind(eye[a] - hi)]
     });
     // The paper's dangerous faces: at the box's vertex projected first along the scan, the
     // faces whose far side is processed later (seen from inside: the eye beyond their plane).
@@ -236,7 +244,7 @@ pub(crate) fn analyse<T: Sample>(
                     (cell == b.lo[a], cell + 1 == b.hi[a])
                 };
                 let mask = match mode {
-                    Est::Sound => face_mask(&c, u, l, &faces, &edge_on, on),
+                    Est::Sound => face_mask(&c, u, l, &faces, &kinds, [i, j, k], eye, on),
                     Est::Paper => paper_mask(&c, lo, hi, upper, lower, &vectors, &dangerous, on),
                     Est::Off => 0,
                 };
@@ -376,79 +384,170 @@ fn interior_masks(
     out
 }
 
-/// The sound rule on the box's faces: a bit per [`Dir`] for which the solid could begin in
-/// this cell where the scan comes into the box (see `docs/early-termination.md`).
+/// Where rays meet a face of the box being scanned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// Rays enter the box through it (the eye lies beyond its plane).
+    Entering,
+    /// Rays leave the box through it.
+    Exiting,
+    /// Its plane (nearly) holds the eye.
+    EdgeOn,
+}
+
+/// The sound rule on the box's faces and edges: a bit per [`Dir`] for which the solid could
+/// begin, as the scan moves on, at a point of this cell (at `cell`) on the box's boundary
+/// where moving against the scan leaves the box (see `docs/early-termination.md`, rules 2 and
+/// 3). There a first point of the solid `q` has the value `u` (or `l`) and, along the ray
+/// through it, the value does not rise (fall) into the box where rays enter through every
+/// box face holding `q`, nor fall (rise) out of it where they all leave; elsewhere (faces of
+/// both kinds, or one seen edge-on) any point reaching the solid is kept.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 fn face_mask(
     c: &[f32; 8],
     u: Option<f64>,
     l: Option<f64>,
     faces: &[[(bool, bool); 3]; 4],
-    edge_on: &[(bool, bool); 3],
+    kinds: &[[Kind; 2]; 3],
+    cell: [u32; 3],
+    eye: DVec3,
     on: impl Fn(usize) -> (bool, bool),
 ) -> u8 {
-    let on_face = (0..3).map(&on).any(|(a, z)| a || z);
-    let mut mask = 0u8;
-    if on_face {
-        let range_of = |pick: &dyn Fn(usize) -> bool| {
-            (0..8).filter(|&corner| pick(corner)).fold(
-                (f64::INFINITY, f64::NEG_INFINITY),
-                |(x, y), corner| {
-                    let v = f64::from(c[corner]);
-                    (x.min(v), y.max(v))
-                },
-            )
-        };
-        let reaches =
-            |(flo, fhi): (f64, f64)| u.is_some_and(|u| fhi >= u) || l.is_some_and(|l| flo <= l);
-        let straddles = |(flo, fhi): (f64, f64)| {
-            u.is_some_and(|u| flo < u && fhi >= u) || l.is_some_and(|l| flo <= l && fhi > l)
-        };
-        // The cell's faces on the box's faces: (axis, side).
-        let sides: Vec<(usize, usize)> = (0..3)
-            .flat_map(|a| {
-                let (at_lo, at_hi) = on(a);
-                [(at_lo, 0), (at_hi, 1)]
-                    .into_iter()
-                    .filter(|&(at, _)| at)
-                    .map(move |(_, side)| (a, side))
-            })
-            .collect();
-        for (d, f) in Dir::ALL.iter().zip(faces) {
-            if mask & d.bit() != 0 {
+    // The cell's faces on the box's faces: (axis, side).
+    let mut sides = [(0usize, 0usize); 6];
+    let mut count = 0;
+    for a in 0..3 {
+        let (at_lo, at_hi) = on(a);
+        for (at, side) in [(at_lo, 0), (at_hi, 1)] {
+            if at {
+                sides[count] = (a, side);
+                count += 1;
+            }
+        }
+    }
+    let sides = &sides[..count];
+    if sides.is_empty() {
+        return 0;
+    }
+    let v = c.map(f64::from);
+    // Nothing here reaches the solid: no rule can mark the cell.
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, z), &x| {
+            (a.min(x), z.max(x))
+        });
+    if !(u.is_some_and(|u| hi >= u) || l.is_some_and(|l| lo <= l)) {
+        return 0;
+    }
+    // The part of the cell on each (axis, side) of `part`: its values' range, and the range
+    // of the gradient's component along the ray, g . (p - eye), over it (interval products:
+    // each gradient component is multilinear, its extremes at the part's corners, where it is
+    // the corner's one-sided differences, and p - eye is bounded by the part's extent).
+    let part = |part: &[(usize, usize)]| {
+        let on_part = |corner: usize| part.iter().all(|&(a, side)| corner >> a & 1 == side);
+        let (mut flo, mut fhi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut g_lo = [f64::INFINITY; 3];
+        let mut g_hi = [f64::NEG_INFINITY; 3];
+        for corner in (0..8).filter(|&n| on_part(n)) {
+            flo = flo.min(v[corner]);
+            fhi = fhi.max(v[corner]);
+            let (i, j, k) = (corner & 1, corner >> 1 & 1, corner >> 2);
+            let g = [
+                v[1 + 2 * j + 4 * k] - v[2 * j + 4 * k],
+                v[i + 2 + 4 * k] - v[i + 4 * k],
+                v[i + 2 * j + 4] - v[i + 2 * j],
+            ];
+            for a in 0..3 {
+                g_lo[a] = g_lo[a].min(g[a]);
+                g_hi[a] = g_hi[a].max(g[a]);
+            }
+        }
+        let (mut rlo, mut rhi, mut size) = (0.0f64, 0.0f64, 0.0f64);
+        for a in 0..3 {
+            let base = f64::from(cell[a]) - eye[a];
+            let (p_lo, p_hi) = match part.iter().find(|&&(b, _)| b == a) {
+                Some(&(_, side)) => (base + side as f64, base + side as f64),
+                None => (base, base + 1.0),
+            };
+            let products = [
+                g_lo[a] * p_lo,
+                g_lo[a] * p_hi,
+                g_hi[a] * p_lo,
+                g_hi[a] * p_hi,
+            ];
+            rlo += products.iter().copied().fold(f64::INFINITY, f64::min);
+            rhi += products.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            size += g_lo[a].abs().max(g_hi[a].abs()) * p_lo.abs().max(p_hi.abs());
+        }
+        // The rounding of the sums (the differences of f32 values are exact in f64).
+        let tol = 1e-9 * size;
+        (flo, fhi, rlo - tol, rhi + tol)
+    };
+    let reaches = |(flo, fhi, _, _): (f64, f64, f64, f64)| {
+        u.is_some_and(|u| fhi >= u) || l.is_some_and(|l| flo <= l)
+    };
+    let holds = |t: Option<f64>, flo: f64, fhi: f64| t.is_some_and(|t| flo <= t && t <= fhi);
+    // At a point where every box face holding it is one rays enter by (all leave by), the
+    // solid can begin only if the value along the ray can stop rising (falling) into the
+    // solid there.
+    let along_ray = |(flo, fhi, rlo, rhi): (f64, f64, f64, f64), entering: bool| {
+        let (rises, falls) = (rhi >= 0.0, rlo <= 0.0);
+        if entering {
+            (holds(u, flo, fhi) && falls) || (holds(l, flo, fhi) && rises)
+        } else {
+            (holds(u, flo, fhi) && rises) || (holds(l, flo, fhi) && falls)
+        }
+    };
+    let kind = |(a, side): (usize, usize)| kinds[a][side];
+    let critical = |part_sides: &[(usize, usize)], holding: &[Kind]| match holding.first() {
+        Some(&first) if first != Kind::EdgeOn && holding.iter().all(|&k| k == first) => {
+            along_ray(part(part_sides), first == Kind::Entering)
+        }
+        _ => reaches(part(part_sides)),
+    };
+    // Per face and per edge of the box the cell lies on, computed once, used per direction.
+    let mut face_critical = [false; 6];
+    for (n, &f) in sides.iter().enumerate() {
+        face_critical[n] = critical(&[f], &[kind(f)]);
+    }
+    let mut edge_critical = [[false; 6]; 6];
+    for (i, &f1) in sides.iter().enumerate() {
+        for (j, &f2) in sides.iter().enumerate().skip(i + 1) {
+            if f1.0 == f2.0 {
                 continue;
             }
-            let left = |(a, side): (usize, usize)| if side == 0 { f[a].0 } else { f[a].1 };
-            for &(a, side) in &sides {
-                if !left((a, side)) {
-                    continue;
-                }
-                let face = range_of(&|corner| corner >> a & 1 == side);
-                // On a face the scan comes in through, the solid can begin further along
-                // only where the face's values straddle the threshold; on a face whose plane
-                // holds the eye (seen edge-on), anywhere it reaches.
-                let edge_on = if side == 0 {
-                    edge_on[a].0
-                } else {
-                    edge_on[a].1
-                };
-                if (edge_on && reaches(face)) || straddles(face) {
-                    mask |= d.bit();
+            // The box faces holding points of this edge: its two, and at its ends those
+            // across the third axis the cell lies on.
+            let third = 3 - f1.0 - f2.0;
+            let mut holding = [Kind::EdgeOn; 4];
+            let mut n = 0;
+            for f in [f1, f2]
+                .into_iter()
+                .chain(sides.iter().copied().filter(|&(a, _)| a == third))
+            {
+                holding[n] = kind(f);
+                n += 1;
+            }
+            edge_critical[i][j] = critical(&[f1, f2], &holding[..n]);
+        }
+    }
+    let mut mask = 0u8;
+    for (d, f) in Dir::ALL.iter().zip(faces) {
+        let left = |(a, side): (usize, usize)| if side == 0 { f[a].0 } else { f[a].1 };
+        let mut hit = false;
+        for (i, &f1) in sides.iter().enumerate() {
+            if left(f1) && face_critical[i] {
+                hit = true;
+            }
+            for (j, &f2) in sides.iter().enumerate().skip(i + 1) {
+                if f1.0 != f2.0 && (left(f1) || left(f2)) && edge_critical[i][j] {
+                    hit = true;
                 }
             }
-            // At the box's edges the scan can come in from beside the box altogether (a
-            // silhouette): anywhere the edge reaches the solid.
-            for (i, &(a1, s1)) in sides.iter().enumerate() {
-                for &(a2, s2) in &sides[i + 1..] {
-                    if a1 != a2 && (left((a1, s1)) || left((a2, s2))) {
-                        let edge =
-                            range_of(&|corner| corner >> a1 & 1 == s1 && corner >> a2 & 1 == s2);
-                        if reaches(edge) {
-                            mask |= d.bit();
-                        }
-                    }
-                }
-            }
+        }
+        if hit {
+            mask |= d.bit();
         }
     }
     mask
@@ -618,4 +717,102 @@ pub(crate) fn mark(
         }
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Corner values of `f(x, y, z) = a . (x, y, z) + b` on the cell at `cell`.
+    fn linear(cell: [u32; 3], a: [f32; 3], b: f32) -> [f32; 8] {
+        std::array::from_fn(|n| {
+            let p = [0, 1, 2].map(|i| (cell[i] + (n >> i & 1) as u32) as f32);
+            a[0] * p[0] + a[1] * p[1] + a[2] * p[2] + b
+        })
+    }
+
+    /// Every face left for every direction: only the face and edge tests decide.
+    const ALL_LEFT: [[(bool, bool); 3]; 4] = [[(true, true); 3]; 4];
+
+    #[test]
+    fn an_entered_face_where_the_value_rises_along_the_rays_is_not_critical() {
+        // The box [0, 4]^3 seen from below (the eye at z = -10): rays enter by its low z face.
+        // Cell (1, 1, 0) lies on that face only; the threshold 3 crosses the face, and the
+        // value rises along every ray into the box.
+        let kinds = [
+            [Kind::Exiting, Kind::Exiting],
+            [Kind::Exiting, Kind::Exiting],
+            [Kind::Entering, Kind::Exiting],
+        ];
+        let on = |a: usize| (a == 2, false);
+        let eye = DVec3::new(1.5, 1.5, -10.0);
+        let rising = linear([1, 1, 0], [2.0, 0.0, 10.0], 0.0);
+        let mask =
+            |c: &[f32; 8]| face_mask(c, Some(3.0), None, &ALL_LEFT, &kinds, [1, 1, 0], eye, on);
+        assert_eq!(mask(&rising), 0);
+        // Falling along the rays (a solid the rays come out of): the solid can begin there.
+        let falling = linear([1, 1, 0], [2.0, 0.0, -10.0], 0.0);
+        assert_eq!(mask(&falling), 0b1111);
+        // Left by the rays instead (seen from above, the rays going down), a value rising
+        // along them as they leave is the critical one, falling it is not.
+        let kinds_above = [kinds[0], kinds[1], [Kind::Exiting, Kind::Entering]];
+        let eye_above = DVec3::new(1.5, 1.5, 10.0);
+        let above = |c: &[f32; 8]| {
+            face_mask(
+                c,
+                Some(3.0),
+                None,
+                &ALL_LEFT,
+                &kinds_above,
+                [1, 1, 0],
+                eye_above,
+                on,
+            )
+        };
+        assert_eq!(above(&falling), 0b1111);
+        assert_eq!(above(&rising), 0);
+    }
+
+    #[test]
+    fn a_silhouette_edge_keeps_every_cell_reaching_the_solid() {
+        // Cell (0, 1, 0) on the box's low x and low z faces; the eye at x = 2, z = -10 enters
+        // by the low z face and leaves by the low x face: that edge is on the box's silhouette,
+        // where the first ray to touch the box may meet the solid. The value rises along the
+        // rays and the low z face alone would not be critical.
+        let kinds = [
+            [Kind::Exiting, Kind::Exiting],
+            [Kind::Exiting, Kind::Exiting],
+            [Kind::Entering, Kind::Exiting],
+        ];
+        let eye = DVec3::new(2.0, 1.5, -10.0);
+        let c = linear([0, 1, 0], [2.0, 0.0, 10.0], 1.0);
+        let face_only = |a: usize| (a == 2, false);
+        assert_eq!(
+            face_mask(
+                &c,
+                Some(2.0),
+                None,
+                &ALL_LEFT,
+                &kinds,
+                [0, 1, 0],
+                eye,
+                face_only
+            ),
+            0
+        );
+        let on_edge = |a: usize| (a == 0 || a == 2, false);
+        assert_eq!(
+            face_mask(
+                &c,
+                Some(2.0),
+                None,
+                &ALL_LEFT,
+                &kinds,
+                [0, 1, 0],
+                eye,
+                on_edge
+            ),
+            0b1111
+        );
+    }
 }
