@@ -62,7 +62,7 @@ pub struct Optimisations {
     /// are trimmed and analysed once per band).
     pub bands: u32,
     /// Early termination on every box, also where it is not expected to pay (fewer open
-    /// pixels than cells): for tests, which render small images.
+    /// pixels than [`EST_PIXELS_PER_CELL`] per cell): for tests, which render small images.
     pub est_every_box: bool,
 }
 
@@ -123,6 +123,14 @@ fn open_pixels(
 
 /// The edge of a screen region, in pixels.
 pub const SCREEN_REGION: u32 = 8;
+
+/// Early termination is used on a box only where it has at least this many open pixels per
+/// cell. With 1, the critical regions cost more than the rays they save on the demo
+/// angioscopy frame (callgrind, one thread: 47 M instructions more than without termination)
+/// and about break even on the lung1 trachea frame; 8 keeps most of the saving in local rays
+/// (1.312 per pixel on the demo frame, against 1.290 with 1 and 1.481 without termination) at
+/// about no cost ([docs/early-termination.md](../../../docs/early-termination.md)).
+pub const EST_PIXELS_PER_CELL: u64 = 8;
 
 /// Per-pixel sequence flags (section 2.5.3): dropped by row / by column termination, and
 /// closed as erroneous (its local ray began beyond the surface).
@@ -322,11 +330,12 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
                 if open_here == 0 {
                     return ControlFlow::Continue(());
                 }
-                // Finding the critical region costs about a local ray per cell of the box
-                // (and what it can save is a fraction of the box's rays): not worth it on
-                // boxes with fewer open pixels than cells.
+                // Finding the critical region costs about a local ray per cell of the box,
+                // and saves a fraction of the box's rays: not worth it on boxes with fewer
+                // open pixels than [`EST_PIXELS_PER_CELL`] per cell.
                 let box_cells: u64 = (0..3).map(|a| u64::from(b.hi[a] - b.lo[a])).product();
-                let est_mode = if open_here < box_cells && !opt.est_every_box {
+                let est_mode = if open_here < EST_PIXELS_PER_CELL * box_cells && !opt.est_every_box
+                {
                     Est::Off
                 } else {
                     est_mode
