@@ -128,7 +128,6 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
     if path.is_dir() {
         return dicom::load_dicom_with(path, options.series.as_deref(), progress);
     }
-    regular_file(path)?;
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         return load_nrrd(path);
     }
