@@ -103,8 +103,8 @@ impl Traversal for AmanatidesWoo {
 /// The iterator of [`AmanatidesWoo`].
 #[derive(Debug, Clone)]
 pub struct Walk {
-    origin: Vec3,
-    inv_dir: Vec3,
+    origin: [f32; 3],
+    inv_dir: [f32; 3],
     step: [i32; 3],
     cell: [i32; 3],
     lo: [i32; 3],
@@ -121,8 +121,8 @@ impl Walk {
         let lo = cells.lo.map(|v| v as i32);
         let hi = cells.hi.map(|v| v as i32);
         let mut walk = Walk {
-            origin: ray.origin,
-            inv_dir: Vec3::ZERO,
+            origin: ray.origin.to_array(),
+            inv_dir: [0.0; 3],
             step: [0; 3],
             cell: lo,
             lo,
@@ -137,9 +137,10 @@ impl Walk {
         let Some((t0, t1, _)) = cells.aabb().clip_with_inverse(&ray, inv_dir) else {
             return walk;
         };
-        let p = ray.at(t0);
+        let p = ray.at(t0).to_array();
+        let (dir, inv_dir) = (ray.dir.to_array(), inv_dir.to_array());
         for a in 0..3 {
-            let d = ray.dir[a];
+            let d = dir[a];
             let inv = inv_dir[a];
             // Zero of either sign, or so small its inverse overflows: parallel, as in the
             // slab test (`Aabb::clip`).
@@ -154,7 +155,7 @@ impl Walk {
             walk.inv_dir[a] = if step == 0 { 0.0 } else { inv };
             let guess = floor_i32(p[a]).clamp(lo[a], hi[a] - 1);
             (walk.cell[a], walk.t_next[a]) =
-                start_axis(ray.origin[a], inv, step, guess, (lo[a], hi[a] - 1), t0);
+                start_axis(walk.origin[a], inv, step, guess, (lo[a], hi[a] - 1), t0);
         }
         walk.t = t0;
         walk.t_end = t1;
