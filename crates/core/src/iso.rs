@@ -79,6 +79,16 @@ impl IsoSet {
         self.class(lo) == c && self.class(hi) == c
     }
 
+    /// The bounds of class `c`, for testing many values against one class.
+    #[inline]
+    pub fn bounds(&self, c: Class) -> ClassBounds {
+        let c = c as usize;
+        ClassBounds {
+            below: c.checked_sub(1).and_then(|i| self.values.get(i).copied()),
+            above: self.values.get(c).copied(),
+        }
+    }
+
     /// The index of the threshold a value leaving class `from` for class `to` crosses first
     /// (`from != to`): the class' upper bound when going up, its lower bound when going down.
     #[inline(always)]
@@ -92,9 +102,62 @@ impl IsoSet {
     }
 }
 
+/// The thresholds around one class ([`IsoSet::bounds`]): `v` is in the class when
+/// `below <= v < above` (a missing bound always holds; NaN is in class 0 only, as
+/// [`IsoSet::class`] has it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassBounds {
+    below: Option<f32>,
+    above: Option<f32>,
+}
+
+impl ClassBounds {
+    /// Whether `v` is in the class: [`IsoSet::class`] of `v` is it.
+    #[inline(always)]
+    // "Not a <= v" on purpose: true for a NaN `v`, which `v < a` is not.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    pub fn contains(&self, v: f32) -> bool {
+        self.below.is_none_or(|b| b <= v) && self.above.is_none_or(|a| !(a <= v))
+    }
+
+    /// [`IsoSet::range_in_class`] for this class.
+    #[inline(always)]
+    pub fn contains_range(&self, lo: f32, hi: f32) -> bool {
+        self.contains(lo) && self.contains(hi)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn class_bounds_agree_with_classes() {
+        let values = [
+            f32::NEG_INFINITY,
+            -2.0,
+            -1.0,
+            -0.0,
+            0.0,
+            0.5,
+            1.0,
+            3.0,
+            f32::INFINITY,
+            f32::NAN,
+        ];
+        for thresholds in [vec![0.0], vec![-1.0, 1.0], vec![-1.0, 0.5, 3.0]] {
+            let iso = IsoSet::new(&thresholds).unwrap();
+            for c in 0..=iso.len() as Class {
+                let b = iso.bounds(c);
+                for &v in &values {
+                    assert_eq!(b.contains(v), iso.class(v) == c, "{thresholds:?} {c} {v}");
+                    for &w in &values {
+                        assert_eq!(b.contains_range(v, w), iso.range_in_class(v, w, c));
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn classes_and_boundaries() {

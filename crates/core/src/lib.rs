@@ -37,7 +37,7 @@ pub use float::floor_i32;
 pub use glam;
 pub use hit::Hit;
 pub use image::Image;
-pub use iso::{Class, IsoSet};
+pub use iso::{Class, ClassBounds, IsoSet};
 pub use ray::Ray;
 pub use sample::{Sample, SampleType};
 pub use volume::{AnyVolume, Volume, trilinear};

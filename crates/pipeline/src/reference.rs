@@ -113,6 +113,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     let (mut last_boundary, mut before_boundary, mut gaps) = (0u64, 0u64, 0u64);
     let mut first = true;
     let mut clear = clearance.is_some();
+    let bounds = iso.bounds(class);
     for span in walk.walk(ray, cells) {
         steps += 1;
         // A zero-length span only touches its cell at an edge or a corner, a point the
@@ -127,7 +128,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
                 (lo.min(v), hi.max(v))
             });
-        let inside = iso.range_in_class(lo, hi, class);
+        let inside = bounds.contains_range(lo, hi);
         if !inside {
             if boundary == 0 {
                 before_boundary = steps - 1;
