@@ -194,22 +194,8 @@ pub(crate) fn analyse<T: Sample>(
         let eps = 1e-6 * v.abs().max_element();
         std::array::from_fn(|a| (v[a] >= -eps, v[a] <= eps))
     });
-    // Per axis, the low and high face: rays enter the box there (the eye beyond its plane),
-    // leave it there, or the plane (nearly) holds the eye (seen edge-on).
     let eye = projection.eye();
-    let kinds: [[Kind; 2]; 3] = std::array::from_fn(|a| {
-        let (lo, hi) = (f64::from(b.lo[a]), f64::from(b.hi[a]));
-        let kind = |beyond: f64| {
-            if beyond > 1e-3 {
-                Kind::Entering
-            } else if beyond < -1e-3 {
-                Kind::Exiting
-            } else {
-                Kind::EdgeOn
-            }
-        };
-        [kind(lo - eye[a]), kind(eye[a] - hi)]
-    });
+    let kinds = face_kinds(b, eye);
     // The paper's dangerous faces: at the box's vertex projected first along the scan, the
     // faces whose far side is processed later (seen from inside: the eye beyond their plane).
     let dangerous: [[(bool, bool); 3]; 4] = Dir::ALL.map(|d| {
@@ -393,6 +379,25 @@ enum Kind {
     Exiting,
     /// Its plane (nearly) holds the eye.
     EdgeOn,
+}
+
+/// Per axis, how rays meet the low and high face of box `b` seen from `eye` (index space):
+/// they enter there (the eye beyond its plane by more than 1e-3 of a cell), leave there, or
+/// the plane holds the eye (seen edge-on).
+fn face_kinds(b: CellRange, eye: DVec3) -> [[Kind; 2]; 3] {
+    std::array::from_fn(|a| {
+        let (lo, hi) = (f64::from(b.lo[a]), f64::from(b.hi[a]));
+        let kind = |beyond: f64| {
+            if beyond > 1e-3 {
+                Kind::Entering
+            } else if beyond < -1e-3 {
+                Kind::Exiting
+            } else {
+                Kind::EdgeOn
+            }
+        };
+        [kind(lo - eye[a]), kind(eye[a] - hi)]
+    })
 }
 
 /// The sound rule on the box's faces and edges: a bit per [`Dir`] for which the solid could
@@ -771,6 +776,45 @@ mod tests {
         };
         assert_eq!(above(&falling), 0b1111);
         assert_eq!(above(&rising), 0);
+    }
+
+    #[test]
+    fn faces_are_entered_left_or_seen_edge_on() {
+        use Kind::{EdgeOn, Entering, Exiting};
+        let b = CellRange {
+            lo: [0, 0, 0],
+            hi: [4, 4, 4],
+        };
+        // Below the box in z, level with its middle in x and y.
+        let kinds = face_kinds(b, DVec3::new(2.0, 2.0, -10.0));
+        assert_eq!(kinds, [[Exiting; 2], [Exiting; 2], [Entering, Exiting]]);
+        // In the plane of its low x face (within 1e-3 of a cell), or of its high y face.
+        let kinds = face_kinds(b, DVec3::new(5e-4, 4.0, -10.0));
+        assert_eq!(kinds[0], [EdgeOn, Exiting]);
+        assert_eq!(kinds[1], [Exiting, EdgeOn]);
+        // A hair further out, entered.
+        assert_eq!(
+            face_kinds(b, DVec3::new(-2e-3, 2.0, 2.0))[0],
+            [Entering, Exiting]
+        );
+        // An edge-on face keeps a cell whose face reaches the solid; entered, the same face
+        // is not critical, the value rising along the rays into the box.
+        let c = linear([0, 1, 1], [10.0, 2.0, 0.0], 2.0);
+        let on = |a: usize| (a == 0, false);
+        let mask = |eye: DVec3| {
+            face_mask(
+                &c,
+                Some(5.0),
+                None,
+                &ALL_LEFT,
+                &face_kinds(b, eye),
+                [0, 1, 1],
+                eye,
+                on,
+            )
+        };
+        assert_eq!(mask(DVec3::new(0.0, 1.5, 1.5)), 0b1111);
+        assert_eq!(mask(DVec3::new(-10.0, 1.5, 1.5)), 0);
     }
 
     #[test]
