@@ -66,6 +66,12 @@ pub struct Options {
     pub series: Option<String>,
 }
 
+/// The bytes of the regular file at `path` (after links), read whole.
+pub(crate) fn read_regular_file(path: &Path) -> Result<Vec<u8>, Error> {
+    regular_file(path)?;
+    std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
 /// Refuses a path that is not a regular file (after links): a device or a pipe (`/dev/zero`)
 /// would be read without end.
 pub(crate) fn regular_file(path: &Path) -> Result<(), Error> {

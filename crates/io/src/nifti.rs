@@ -407,8 +407,7 @@ fn read_maybe_gz(
     path: &Path,
     need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
 ) -> Result<(Vec<u8>, bool), Error> {
-    crate::regular_file(path)?;
-    let raw = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let raw = crate::read_regular_file(path)?;
     maybe_gunzip(path, raw, need_from_header)
 }
 
@@ -437,8 +436,7 @@ fn maybe_gunzip(
 
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
 pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
-    crate::regular_file(path)?;
-    let raw = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let raw = crate::read_regular_file(path)?;
     load_nifti_bytes(path, raw, frame)
 }
 

@@ -366,8 +366,7 @@ fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
 
 /// Loads a NRRD file.
 pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
-    crate::regular_file(path)?;
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::read_regular_file(path)?;
     decode_nrrd(path, &bytes, |name, limit| {
         let p = path.parent().unwrap_or(Path::new(".")).join(name);
         let fail = |e: String| Error::invalid(path, "data file", format!("{}: {e}", p.display()));

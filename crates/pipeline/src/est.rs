@@ -739,18 +739,20 @@ mod tests {
     /// Every face left for every direction: only the face and edge tests decide.
     const ALL_LEFT: [[(bool, bool); 3]; 4] = [[(true, true); 3]; 4];
 
+    /// The box the cells of these tests lie in.
+    const BOX: CellRange = CellRange {
+        lo: [0, 0, 0],
+        hi: [4, 4, 4],
+    };
+
     #[test]
     fn an_entered_face_where_the_value_rises_along_the_rays_is_not_critical() {
         // The box [0, 4]^3 seen from below (the eye at z = -10): rays enter by its low z face.
         // Cell (1, 1, 0) lies on that face only; the threshold 3 crosses the face, and the
         // value rises along every ray into the box.
-        let kinds = [
-            [Kind::Exiting, Kind::Exiting],
-            [Kind::Exiting, Kind::Exiting],
-            [Kind::Entering, Kind::Exiting],
-        ];
-        let on = |a: usize| (a == 2, false);
         let eye = DVec3::new(1.5, 1.5, -10.0);
+        let kinds = face_kinds(BOX, eye);
+        let on = |a: usize| (a == 2, false);
         let rising = linear([1, 1, 0], [2.0, 0.0, 10.0], 0.0);
         let mask =
             |c: &[f32; 8]| face_mask(c, Some(3.0), None, &ALL_LEFT, &kinds, [1, 1, 0], eye, on);
@@ -760,8 +762,8 @@ mod tests {
         assert_eq!(mask(&falling), 0b1111);
         // Left by the rays instead (seen from above, the rays going down), a value rising
         // along them as they leave is the critical one, falling it is not.
-        let kinds_above = [kinds[0], kinds[1], [Kind::Exiting, Kind::Entering]];
         let eye_above = DVec3::new(1.5, 1.5, 10.0);
+        let kinds_above = face_kinds(BOX, eye_above);
         let above = |c: &[f32; 8]| {
             face_mask(
                 c,
@@ -781,10 +783,7 @@ mod tests {
     #[test]
     fn faces_are_entered_left_or_seen_edge_on() {
         use Kind::{EdgeOn, Entering, Exiting};
-        let b = CellRange {
-            lo: [0, 0, 0],
-            hi: [4, 4, 4],
-        };
+        let b = BOX;
         // Below the box in z, level with its middle in x and y.
         let kinds = face_kinds(b, DVec3::new(2.0, 2.0, -10.0));
         assert_eq!(kinds, [[Exiting; 2], [Exiting; 2], [Entering, Exiting]]);
@@ -823,12 +822,8 @@ mod tests {
         // by the low z face and leaves by the low x face: that edge is on the box's silhouette,
         // where the first ray to touch the box may meet the solid. The value rises along the
         // rays and the low z face alone would not be critical.
-        let kinds = [
-            [Kind::Exiting, Kind::Exiting],
-            [Kind::Exiting, Kind::Exiting],
-            [Kind::Entering, Kind::Exiting],
-        ];
         let eye = DVec3::new(2.0, 1.5, -10.0);
+        let kinds = face_kinds(BOX, eye);
         let c = linear([0, 1, 0], [2.0, 0.0, 10.0], 1.0);
         let face_only = |a: usize| (a == 2, false);
         assert_eq!(

@@ -250,36 +250,35 @@ fn beyond_at_exit<T: Sample>(
     let dims = volume.dims();
     let p = p.to_array();
     // Per axis, the neighbour across a face `p` lies on (-1 below, 1 above, 0 none: not near
-    // a face, or that face is the grid's), and the corners of the faces `p` lies on.
+    // a face, or that face is the grid's), and the corners on that face (all 8 where none).
     let mut side = [0i32; 3];
-    let mut on_all = 0xffu8;
+    let mut face = [0xffu8; 3];
     for a in 0..3 {
         let c = cell[a];
         let local = p[a] - c as f32;
         let near = 1e-4 * (1.0 + p[a].abs());
         if local <= near && c > 0 {
-            side[a] = -1;
-            on_all &= !UPPER[a];
+            (side[a], face[a]) = (-1, !UPPER[a]);
         } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
-            side[a] = 1;
-            on_all &= UPPER[a];
+            (side[a], face[a]) = (1, UPPER[a]);
         }
     }
     if side == [0; 3] {
         return None;
     }
-    // Whether the corners `shared` are all in one class beyond `class` (none NaN): that class.
-    let uniform_beyond = |shared: u8| {
-        let beyond = iso.class(own[shared.trailing_zeros() as usize]);
+    // Whether the corners `mask` of `values` are all in one class beyond `class` (none NaN):
+    // that class.
+    let one_class_beyond = |values: &[f32; 8], mask: u8| {
+        let beyond = iso.class(values[mask.trailing_zeros() as usize]);
         (beyond != class
-            && set_bits(shared).all(|c| !own[c].is_nan() && iso.class(own[c]) == beyond))
+            && set_bits(mask).all(|c| !values[c].is_nan() && iso.class(values[c]) == beyond))
         .then_some(beyond)
     };
     // Every neighbour shares with `cell` at least the corners on all the faces `p` lies on
     // (a face, an edge or one corner): unless those are all in one class beyond `class`, no
     // neighbour qualifies. The usual way out: a ray leaving a boundary cell in its class
     // through the middle of a face.
-    uniform_beyond(on_all)?;
+    one_class_beyond(own, face[0] & face[1] & face[2])?;
     // The neighbours, in the order x outermost, a cell's own index before its neighbour's:
     // bit 2 of `which` moves along x, bit 1 along y, bit 0 along z.
     for which in 1..8u32 {
@@ -292,19 +291,14 @@ fn beyond_at_exit<T: Sample>(
         let mut n = cell;
         for a in 0..3 {
             if moved[a] {
-                shared &= if side[a] > 0 { UPPER[a] } else { !UPPER[a] };
+                shared &= face[a];
                 n[a] = n[a].wrapping_add_signed(side[a]);
             }
         }
-        if uniform_beyond(shared).is_none() {
+        if one_class_beyond(own, shared).is_none() {
             continue;
         }
-        let corners = volume.cell_corners(n);
-        let c0 = iso.class(corners[0]);
-        if c0 != class
-            && !corners[0].is_nan()
-            && corners.iter().all(|&v| !v.is_nan() && iso.class(v) == c0)
-        {
+        if let Some(c0) = one_class_beyond(&volume.cell_corners(n), 0xff) {
             return Some(iso.boundary(class, c0) as u8);
         }
     }
