@@ -218,14 +218,27 @@ impl<T: Sample> Volume<T> {
         let mut g = [Vec3::ZERO; 8];
         if i >= 1 && j >= 1 && k >= 1 && i + 2 < dims[0] && j + 2 < dims[1] && k + 2 < dims[2] {
             // Every corner has both neighbours on every axis: the central differences of
-            // `voxel_gradient`, the same arithmetic, without its border cases.
-            let (sx, sy, sz) = (1, dims[0], dims[0] * dims[1]);
+            // `voxel_gradient`, the same arithmetic, without its border cases. The 48
+            // neighbours are 32 voxels: the 8 corners, read once, and one beyond each corner
+            // along each axis.
+            let strides = [1, dims[0], dims[0] * dims[1]];
             let d = &self.data;
             let b = self.index(i, j, k);
+            let offset = |n: usize| (0..3).map(|a| ((n >> a) & 1) * strides[a]).sum::<usize>();
+            let inner: [f32; 8] = std::array::from_fn(|n| d[b + offset(n)].to_f32());
             for (n, slot) in g.iter_mut().enumerate() {
-                let o = b + (n & 1) * sx + ((n >> 1) & 1) * sy + ((n >> 2) & 1) * sz;
-                let diff = |s: usize| (d[o + s].to_f32() - d[o - s].to_f32()) / 2.0;
-                *slot = Vec3::new(diff(sx), diff(sy), diff(sz));
+                let o = b + offset(n);
+                let diff = |a: usize| {
+                    let (s, bit) = (strides[a], 1 << a);
+                    // The neighbour on the cell's side is a corner; the other lies beyond.
+                    let (below, above) = if n & bit == 0 {
+                        (d[o - s].to_f32(), inner[n | bit])
+                    } else {
+                        (inner[n & !bit], d[o + s].to_f32())
+                    };
+                    (above - below) / 2.0
+                };
+                *slot = Vec3::new(diff(0), diff(1), diff(2));
             }
         } else {
             for (n, slot) in g.iter_mut().enumerate() {

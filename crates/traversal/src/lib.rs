@@ -117,11 +117,18 @@ pub struct Walk {
 
 impl Walk {
     /// Starts a walk of `ray` through `cells`.
+    ///
+    /// The slab test is [`Aabb::clip_with_inverse`]'s, written out over arrays: the same
+    /// operations in the same order, so the same interval, but with every axis a constant
+    /// index (a `Vec3` indexed by a run-time axis is a branch per access, and this runs once
+    /// per local ray).
     pub fn new(ray: Ray, cells: CellBox) -> Self {
         let lo = cells.lo.map(|v| v as i32);
         let hi = cells.hi.map(|v| v as i32);
+        let origin = ray.origin.to_array();
+        let dir = ray.dir.to_array();
         let mut walk = Walk {
-            origin: ray.origin.to_array(),
+            origin,
             inv_dir: [0.0; 3],
             step: [0; 3],
             cell: lo,
@@ -133,17 +140,40 @@ impl Walk {
             done: true,
         };
         // One set of inverses for the slab test and the walk: the same values either way.
-        let inv_dir = Vec3::ONE / ray.dir;
-        let Some((t0, t1, _)) = cells.aabb().clip_with_inverse(&ray, inv_dir) else {
+        let inv_dir = dir.map(|d| 1.0 / d);
+        let (mut t0, mut t1) = (ray.t_min, ray.t_max);
+        for a in 0..3 {
+            let (o, inv) = (origin[a], inv_dir[a]);
+            let (min, max) = (cells.lo[a] as f32, cells.hi[a] as f32);
+            // Parallel (zero of either sign, or an inverse that overflows): in the slab or
+            // not by the origin alone, half-open as in `Aabb::clip_with_inverse`.
+            if !inv.is_finite() {
+                if o < min || o >= max {
+                    return walk;
+                }
+                continue;
+            }
+            let ta = (min - o) * inv;
+            let tb = (max - o) * inv;
+            let (near, far) = if ta <= tb { (ta, tb) } else { (tb, ta) };
+            if near > t0 {
+                t0 = near;
+            }
+            if far < t1 {
+                t1 = far;
+            }
+        }
+        // Also false for a NaN bound, as the slab test's `t0 < t1`.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if !(t0 < t1) {
             return walk;
-        };
+        }
         let p = ray.at(t0).to_array();
-        let (dir, inv_dir) = (ray.dir.to_array(), inv_dir.to_array());
         for a in 0..3 {
             let d = dir[a];
             let inv = inv_dir[a];
             // Zero of either sign, or so small its inverse overflows: parallel, as in the
-            // slab test (`Aabb::clip`).
+            // slab test.
             let step = if !inv.is_finite() {
                 0
             } else if d > 0.0 {
@@ -155,7 +185,7 @@ impl Walk {
             walk.inv_dir[a] = if step == 0 { 0.0 } else { inv };
             let guess = floor_i32(p[a]).clamp(lo[a], hi[a] - 1);
             (walk.cell[a], walk.t_next[a]) =
-                start_axis(walk.origin[a], inv, step, guess, (lo[a], hi[a] - 1), t0);
+                start_axis(origin[a], inv, step, guess, (lo[a], hi[a] - 1), t0);
         }
         walk.t = t0;
         walk.t_end = t1;
@@ -305,5 +335,64 @@ mod tests {
         let b = CellBox::new([0; 3], [2, 2, 2]);
         let r = Ray::from_origin(Vec3::new(-1.0, 5.0, 0.5), Vec3::X);
         assert!(cells(r, b).is_empty());
+    }
+
+    #[test]
+    fn the_walk_starts_where_the_boxs_slab_test_does_to_the_bit() {
+        // `Walk::new` writes the slab test out; it must stay `Aabb::clip_with_inverse`'s:
+        // empty exactly when that misses, else the first span starting at its `t0`. Rays from
+        // a hashed stream, their components drawn from values that stress the test: zeros of
+        // both signs, subnormals, inverses that overflow, origins on the box's planes.
+        let special = [
+            0.0, -0.0, 1e-45, -1e-45, 1e-39, -1e-39, 1.0, -1.0, 0.5, 3.0, 7.0, -2.5, 1e7, -1e30,
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let next = |state: &mut u64| {
+            *state ^= *state << 13;
+            *state ^= *state >> 7;
+            *state ^= *state << 17;
+            *state
+        };
+        let value = |state: &mut u64, scale: f32| {
+            let r = next(state);
+            if r % 3 == 0 {
+                special[(r >> 8) as usize % special.len()]
+            } else {
+                ((r >> 16) as u32 as f32 / u32::MAX as f32 - 0.3) * scale
+            }
+        };
+        let (mut walked, mut missed) = (0, 0);
+        for _ in 0..200_000 {
+            let lo = [1, 0, 2];
+            let b = CellBox::new(lo, [4, 3, 9]);
+            let origin = Vec3::new(
+                value(&mut state, 12.0),
+                value(&mut state, 12.0),
+                value(&mut state, 12.0),
+            );
+            let dir = Vec3::new(
+                value(&mut state, 2.0),
+                value(&mut state, 2.0),
+                value(&mut state, 2.0),
+            );
+            let (t_min, t_max) = match next(&mut state) % 4 {
+                0 => (0.0, f32::INFINITY),
+                1 => (value(&mut state, 5.0), f32::INFINITY),
+                2 => (f32::NEG_INFINITY, value(&mut state, 20.0)),
+                _ => (value(&mut state, 3.0), value(&mut state, 30.0)),
+            };
+            let ray = Ray::new(origin, dir, t_min, t_max);
+            let want = b.aabb().clip_with_inverse(&ray, Vec3::ONE / dir);
+            let first = Walk::new(ray, b).next();
+            match (want, first) {
+                (None, None) => missed += 1,
+                (Some((t0, _, _)), Some(s)) => {
+                    assert_eq!(s.t_enter.to_bits(), t0.to_bits(), "{ray:?}");
+                    walked += 1;
+                }
+                (w, f) => panic!("{ray:?}: slab test {w:?}, walk {f:?}"),
+            }
+        }
+        assert!(walked > 10_000 && missed > 10_000, "{walked} {missed}");
     }
 }
