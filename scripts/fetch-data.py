@@ -54,7 +54,7 @@ SOURCES = {
                      [("data_store/data/", "")]),
 }
 
-# Files whose own checksum SOURCES.md gives.
+# Files whose own checksum the data's source list gives (besides the package's).
 FILE_SHA256 = {
     "chest-ct/lung1_image.nrrd": "379fa48bf34cfa961e6f5ec19c0c38757a30b9aa884212ef28dc29b5061c64ed",
 }
