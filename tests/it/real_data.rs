@@ -21,8 +21,9 @@ fn data(rel: &str) -> PathBuf {
 
 #[test]
 fn the_pyradiomics_chest_ct_loads_with_its_geometry_and_hounsfield_units() {
-    // The data's source list: 512 x 512 x 48, 0.570 x 0.570 x 5 mm, int16 HU -1024..3071; the header's
-    // space directions and origin (LPS) are (0.5703125, 0.5703125, 5) and (-146, -325, -777.5).
+    // The data's source list: 512 x 512 x 48, 0.570 x 0.570 x 5 mm, int16 HU -1024..3071; the
+    // header's space directions and origin (LPS) are (0.5703125, 0.5703125, 5) and
+    // (-146, -325, -777.5).
     let loaded = load(&data("chest-ct/lung1_image.nrrd"), &Options::default())
         .unwrap_or_else(|e| panic!("{e}"));
     let v = &loaded.volume;
@@ -208,7 +209,8 @@ fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
 }
 
 /// `convert`'s NIfTI-1, read back by nibabel, holds the same voxel values and affine as the
-/// volume firsthit loaded (itself checked against nibabel above, or against the geometry its source lists).
+/// volume firsthit loaded (itself checked against nibabel above, or against the geometry its
+/// source lists).
 fn check_round_trip(source: &std::path::Path, frame: usize) {
     let loaded = load(
         source,
