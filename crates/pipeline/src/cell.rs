@@ -1,4 +1,5 @@
 use crate::est::{self, Dir, Est, Marks};
+use crate::mask::BoundaryMask;
 use crate::reference::{Clearance, Traced, trace_cells, trace_volume};
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
 use firsthit_core::{
@@ -227,9 +228,14 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         let (class, est_mode, w, top, eye_outside) =
             (f.class, f.est_mode, f.width, f.all.hi, f.eye_outside);
         let opt = self.opt;
-        let cast = |x: u32, y: u32, cells: CellBox, clearance: Option<&Clearance>| {
-            self.cast(f, x, y, cells, clearance)
+        let cast = |x: u32,
+                    y: u32,
+                    cells: CellBox,
+                    clearance: Option<&Clearance>,
+                    mask: Option<&BoundaryMask>| {
+            self.cast(f, x, y, cells, clearance, mask)
         };
+        let mut mask = BoundaryMask::default();
         let band_start = Instant::now();
         let band_rows = y1 - y0;
         let ix = |x: u32, y: u32| ((y - y0) * w + x) as usize;
@@ -386,6 +392,9 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
                     }
                 }
                 let cells = CellBox::new(b.lo, b.hi);
+                let mask = mask
+                    .build(volume, iso.bounds(class), b.lo, b.hi)
+                    .then_some(&mask);
                 let flag = if dir.rows() { ROW_DROPPED } else { COL_DROPPED };
                 let step: i64 = if dir.ascending() { 1 } else { -1 };
                 for &(fixed, first, last) in &lines {
@@ -456,8 +465,13 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
                         }
                         dropped_last = false;
                         let check = est_on && est_mode == Est::Sound && !marked;
-                        let traced =
-                            cast(x, y, cells, if check { clearance.as_ref() } else { None });
+                        let traced = cast(
+                            x,
+                            y,
+                            cells,
+                            if check { clearance.as_ref() } else { None },
+                            mask,
+                        );
                         state[i] &= !(ROW_DROPPED | COL_DROPPED);
                         stats.rays += 1;
                         stats.add_steps(&traced);
@@ -531,6 +545,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         y: u32,
         cells: CellBox,
         clearance: Option<&Clearance>,
+        mask: Option<&BoundaryMask>,
     ) -> Traced {
         let all = f.all;
         let ray = f.view.pixel_ray(x, y);
@@ -557,6 +572,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
             cells,
             &mut volume_entry,
             clearance,
+            mask,
         )
     }
 }

@@ -22,6 +22,7 @@ mod choice;
 mod est;
 pub mod experiments;
 mod frame;
+mod mask;
 mod reference;
 mod shade;
 mod view;

@@ -1,3 +1,4 @@
+use crate::mask::BoundaryMask;
 use crate::{Frame, FrameStats, Progress, RenderError, Renderer, VoxelView, start_class};
 use firsthit_core::{Camera, Class, Hit, Image, IsoSet, Ray, Sample, Volume, glam::Vec3};
 use firsthit_intersect::{Crossing, Intersector, Segment, segment_range};
@@ -50,6 +51,7 @@ pub(crate) fn trace_volume<T: Sample, W: Traversal, I: Intersector>(
         CellBox::of_volume(volume.dims()),
         &mut |_, first_here| first_here,
         None,
+        None,
     )
 }
 
@@ -90,7 +92,10 @@ pub(crate) struct Clearance {
 /// first_here)` says whether a span with positive length starting at `t_enter` (the first
 /// such span of this walk if `first_here`) is the first such span of the ray's walk through
 /// the whole volume: a crossing at its start is a cap. With `clearance`, a ray without a hit
-/// also reports whether its path stayed clear.
+/// also reports whether its path stayed clear. With `mask` (the boundary cells of `cells` for
+/// `class`), a cell it marks as wholly in the class is passed without reading its corners
+/// once the path is known not to be clear (the same outcome: such a cell is only read for
+/// the clear-path check).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
@@ -104,6 +109,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     cells: CellBox,
     volume_entry: &mut dyn FnMut(f32, bool) -> bool,
     clearance: Option<&Clearance>,
+    mask: Option<&BoundaryMask>,
 ) -> Traced {
     let mut steps = 0u64;
     let mut boundary = 0u64;
@@ -122,6 +128,9 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
             continue;
         }
         let first_here = std::mem::replace(&mut first, false);
+        if !clear && mask.is_some_and(|m| !m.boundary(span.cell)) {
+            continue;
+        }
         let corners = volume.cell_corners(span.cell);
         let (lo, hi) = corners
             .iter()
@@ -426,6 +435,59 @@ mod tests {
             s.boundary_gaps,
         );
         assert_eq!(got, (7, 3, 1, 0));
+    }
+
+    #[test]
+    fn a_mask_does_not_pass_cells_a_clear_path_check_must_read() {
+        // All in the class below 100, one slab of voxels at 95: inside the class, but not
+        // clear of it with a margin to 90. The slab's cells are not boundary cells, so the
+        // mask would pass them; while the path may still be clear, it must not.
+        for slab in [false, true] {
+            let data: Vec<f32> = (0..32usize)
+                .map(|i| if slab && i % 8 == 3 { 95.0 } else { 0.0 })
+                .collect();
+            let volume = Volume::new([8, 2, 2], data, DAffine3::IDENTITY).unwrap();
+            let iso = IsoSet::new(&[100.0]).unwrap();
+            let camera = Camera::new(
+                DVec3::new(-1.0, 0.5, 0.5),
+                DVec3::new(10.0, 0.5, 0.5),
+                DVec3::Z,
+                30.0,
+                1,
+                1,
+            )
+            .unwrap();
+            let view = VoxelView::new(&volume, &camera).unwrap();
+            let ray = Ray::from_origin(Vec3::new(-1.0, 0.5, 0.5), Vec3::X);
+            let cells = CellBox::of_volume(volume.dims());
+            let clearance = Clearance {
+                below: f64::NEG_INFINITY,
+                above: 90.0,
+            };
+            let mut mask = BoundaryMask::default();
+            assert!(mask.build(&volume, iso.bounds(0), cells.lo, cells.hi));
+            assert!((0..7).all(|x| !mask.boundary([x, 0, 0])));
+            let trace = |mask: Option<&BoundaryMask>| {
+                trace_cells(
+                    &AmanatidesWoo,
+                    &Fast::new(2),
+                    &volume,
+                    &iso,
+                    &view,
+                    0,
+                    ray,
+                    cells,
+                    &mut |_, first_here| first_here,
+                    Some(&clearance),
+                    mask,
+                )
+            };
+            let (plain, masked) = (trace(None), trace(Some(&mask)));
+            assert!(plain.hit.is_none() && masked.hit.is_none());
+            assert_eq!(plain.clear, !slab);
+            assert_eq!(masked.clear, !slab, "slab {slab}");
+            assert_eq!(masked.steps, plain.steps);
+        }
     }
 
     /// [`beyond_at_exit`] as first written, its shared corners found by filtering all 8: the
