@@ -71,14 +71,6 @@ impl IsoSet {
         0
     }
 
-    /// Whether the closed value range `[lo, hi]` lies wholly in class `c`, i.e. no value of a
-    /// cell whose corners span `[lo, hi]` can leave `c` (trilinear interpolation stays inside
-    /// the corners' range).
-    #[inline(always)]
-    pub fn range_in_class(&self, lo: f32, hi: f32, c: Class) -> bool {
-        self.class(lo) == c && self.class(hi) == c
-    }
-
     /// The bounds of class `c`, for testing many values against one class.
     #[inline]
     pub fn bounds(&self, c: Class) -> ClassBounds {
@@ -120,7 +112,9 @@ impl ClassBounds {
         self.below.is_none_or(|b| b <= v) && self.above.is_none_or(|a| !(a <= v))
     }
 
-    /// [`IsoSet::range_in_class`] for this class.
+    /// Whether the closed value range `[lo, hi]` lies wholly in the class, i.e. no value of a
+    /// cell whose corners span `[lo, hi]` can leave it (trilinear interpolation stays inside
+    /// the corners' range).
     #[inline(always)]
     pub fn contains_range(&self, lo: f32, hi: f32) -> bool {
         self.contains(lo) && self.contains(hi)
@@ -152,7 +146,8 @@ mod tests {
                 for &v in &values {
                     assert_eq!(b.contains(v), iso.class(v) == c, "{thresholds:?} {c} {v}");
                     for &w in &values {
-                        assert_eq!(b.contains_range(v, w), iso.range_in_class(v, w, c));
+                        let both = iso.class(v) == c && iso.class(w) == c;
+                        assert_eq!(b.contains_range(v, w), both, "{thresholds:?} {c} {v} {w}");
                     }
                 }
             }
@@ -171,8 +166,8 @@ mod tests {
         assert_eq!(iso.boundary(1, 0), 0);
         assert_eq!(iso.boundary(1, 2), 1);
         assert_eq!(iso.boundary(0, 2), 0);
-        assert!(iso.range_in_class(200.0, 1000.0, 1));
-        assert!(!iso.range_in_class(100.0, 1000.0, 1));
+        assert!(iso.bounds(1).contains_range(200.0, 1000.0));
+        assert!(!iso.bounds(1).contains_range(100.0, 1000.0));
     }
 
     #[test]

@@ -825,33 +825,11 @@ mod tests {
         let eye = DVec3::new(2.0, 1.5, -10.0);
         let kinds = face_kinds(BOX, eye);
         let c = linear([0, 1, 0], [2.0, 0.0, 10.0], 1.0);
-        let face_only = |a: usize| (a == 2, false);
-        assert_eq!(
-            face_mask(
-                &c,
-                Some(2.0),
-                None,
-                &ALL_LEFT,
-                &kinds,
-                [0, 1, 0],
-                eye,
-                face_only
-            ),
-            0
-        );
-        let on_edge = |a: usize| (a == 0 || a == 2, false);
-        assert_eq!(
-            face_mask(
-                &c,
-                Some(2.0),
-                None,
-                &ALL_LEFT,
-                &kinds,
-                [0, 1, 0],
-                eye,
-                on_edge
-            ),
-            0b1111
-        );
+        let mask_on = |on: &dyn Fn(usize) -> (bool, bool)| {
+            face_mask(&c, Some(2.0), None, &ALL_LEFT, &kinds, [0, 1, 0], eye, on)
+        };
+        // On the low z face alone; on the silhouette edge of the low x and low z faces.
+        assert_eq!(mask_on(&|a| (a == 2, false)), 0);
+        assert_eq!(mask_on(&|a| (a == 0 || a == 2, false)), 0b1111);
     }
 }
