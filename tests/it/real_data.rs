@@ -177,15 +177,22 @@ fn check_against_nibabel(path: &std::path::Path, frame: usize) -> String {
     assert_affine(&name, loaded.volume.voxel_to_world(), &affine);
     let got = values_f64(&loaded.volume);
     assert_eq!(got.len(), want.len(), "{name}");
-    // Integer data must match exactly; scaled and wide data within the f32 it is stored in.
-    let worst = got
+    // Integer data must match exactly; scaled and wide data are nibabel's f64 value rounded
+    // to the f32 they are stored in, exactly.
+    let differ = got
         .iter()
         .zip(&want)
-        .map(|(g, w)| (g - w).abs() / w.abs().max(1.0))
-        .fold(0.0, f64::max);
+        .filter(|&(&g, &w)| g != w && g != f64::from(w as f32))
+        .count();
+    let first = got
+        .iter()
+        .zip(&want)
+        .position(|(&g, &w)| g != w && g != f64::from(w as f32));
     assert!(
-        worst < 1e-6,
-        "{name} frame {frame}: relative difference {worst} from nibabel"
+        differ == 0,
+        "{name} frame {frame}: {differ} voxels differ from nibabel's (rounded to f32), the first \
+         {first:?}: {:?}",
+        first.map(|i| (got[i], want[i]))
     );
     format!("{} from {}", loaded.info.format, loaded.info.affine_source)
 }
@@ -367,12 +374,14 @@ fn the_oblique_uneven_mr_series_is_resampled_between_pydicom_slices() {
         let d = d0 + (d1 - d0) * k as f64 / (n - 1) as f64;
         let i = depths.partition_point(|&x| x <= d).clamp(1, n - 1);
         let t = ((d - depths[i - 1]) / (depths[i] - depths[i - 1])).clamp(0.0, 1.0);
-        for p in (0..plane).step_by(97) {
+        for p in 0..plane {
             let (a, b) = (want[(i - 1) * plane + p], want[i * plane + p]);
             let expect = a + (b - a) * t;
             let g = got[k * plane + p];
+            // Stored as f32: within a few of its rounding errors (the depths, and so `t`,
+            // are computed apart from pydicom's and may differ in the last bits).
             assert!(
-                (g - expect).abs() <= 1e-3 * expect.abs().max(1.0),
+                (g - expect).abs() <= 2.5e-7 * expect.abs().max(1.0),
                 "slice {k} voxel {p}: {g} vs {expect}"
             );
         }

@@ -142,26 +142,18 @@ impl Walk {
         // One set of inverses for the slab test and the walk: the same values either way.
         let inv_dir = dir.map(|d| 1.0 / d);
         let (mut t0, mut t1) = (ray.t_min, ray.t_max);
-        for a in 0..3 {
-            let (o, inv) = (origin[a], inv_dir[a]);
-            let (min, max) = (cells.lo[a] as f32, cells.hi[a] as f32);
-            // Parallel (zero of either sign, or an inverse that overflows): in the slab or
-            // not by the origin alone, half-open as in `Aabb::clip_with_inverse`.
-            if !inv.is_finite() {
-                if o < min || o >= max {
-                    return walk;
-                }
-                continue;
-            }
-            let ta = (min - o) * inv;
-            let tb = (max - o) * inv;
-            let (near, far) = if ta <= tb { (ta, tb) } else { (tb, ta) };
-            if near > t0 {
-                t0 = near;
-            }
-            if far < t1 {
-                t1 = far;
-            }
+        // Each axis by a call with a constant index (a loop over the axes compiles to array
+        // accesses by a run-time index, kept in memory).
+        let box_lo = cells.lo.map(|v| v as f32);
+        let box_hi = cells.hi.map(|v| v as f32);
+        if !slab_axis(
+            origin[0], inv_dir[0], box_lo[0], box_hi[0], &mut t0, &mut t1,
+        ) || !slab_axis(
+            origin[1], inv_dir[1], box_lo[1], box_hi[1], &mut t0, &mut t1,
+        ) || !slab_axis(
+            origin[2], inv_dir[2], box_lo[2], box_hi[2], &mut t0, &mut t1,
+        ) {
+            return walk;
         }
         // Also false for a NaN bound, as the slab test's `t0 < t1`.
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -169,7 +161,7 @@ impl Walk {
             return walk;
         }
         let p = ray.at(t0).to_array();
-        for a in 0..3 {
+        let axis = |a: usize, walk: &mut Walk| {
             let d = dir[a];
             let inv = inv_dir[a];
             // Zero of either sign, or so small its inverse overflows: parallel, as in the
@@ -186,7 +178,10 @@ impl Walk {
             let guess = floor_i32(p[a]).clamp(lo[a], hi[a] - 1);
             (walk.cell[a], walk.t_next[a]) =
                 start_axis(origin[a], inv, step, guess, (lo[a], hi[a] - 1), t0);
-        }
+        };
+        axis(0, &mut walk);
+        axis(1, &mut walk);
+        axis(2, &mut walk);
         walk.t = t0;
         walk.t_end = t1;
         walk.done = false;
@@ -198,6 +193,27 @@ impl Walk {
     fn crossing(&self, a: usize) -> f32 {
         exit_crossing(self.cell[a], self.step[a], self.origin[a], self.inv_dir[a])
     }
+}
+
+/// One axis of the slab test of [`Walk::new`], narrowing `[t0, t1]` to the slab
+/// `min..=max`: false when the ray, parallel to the axis (a zero of either sign, or an inverse
+/// that overflows), lies outside it (half-open, as in `Aabb::clip_with_inverse`).
+#[inline(always)]
+fn slab_axis(o: f32, inv: f32, min: f32, max: f32, t0: &mut f32, t1: &mut f32) -> bool {
+    if !inv.is_finite() {
+        // Not `o >= min && o < max`: a NaN origin is not outside, as there.
+        return !(o < min || o >= max);
+    }
+    let ta = (min - o) * inv;
+    let tb = (max - o) * inv;
+    let (near, far) = if ta <= tb { (ta, tb) } else { (tb, ta) };
+    if near > *t0 {
+        *t0 = near;
+    }
+    if far < *t1 {
+        *t1 = far;
+    }
+    true
 }
 
 /// The parameter at which a ray (origin `o`, inverse direction `inv` on one axis, stepping
