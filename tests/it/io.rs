@@ -2,7 +2,7 @@
 //! volumes, and a collection of malformed inputs that must each give one clear error.
 
 use firsthit_core::{
-    AnyVolume,
+    AnyVolume, Volume,
     glam::{DAffine3, DMat3, DVec3},
     with_volume,
 };
@@ -641,8 +641,43 @@ fn malformed_nifti_gives_one_clear_error_each() {
             "srow",
         ),
         (
+            // nibabel refuses this too: a slope to apply and no intercept to add.
+            "nan-intercept.nii",
+            nifti1(|h| {
+                set_f32(h, 112, 2.0);
+                set_f32(h, 116, f32::NAN);
+            }),
+            "scl_inter",
+        ),
+        (
+            // Samples of -50 to 73 times 1e38: beyond f32, they would be stored as infinities.
+            "overflowing-slope.nii",
+            nifti1(|h| set_f32(h, 112, 1e38)),
+            "scl_slope",
+        ),
+        (
             "bad-gzip.nii.gz",
             gzip(&nifti1(|_| {}))[..60].to_vec(),
+            "gzip",
+        ),
+        (
+            // The data inflate whole but the member's CRC is wrong: a voxel was damaged.
+            "bad-crc.nii.gz",
+            {
+                let mut g = gzip(&nifti1(|_| {}));
+                let n = g.len();
+                g[n - 8] ^= 0x5a;
+                g
+            },
+            "gzip",
+        ),
+        (
+            // The trailer (CRC and length) cut off after the last data byte.
+            "no-trailer.nii.gz",
+            {
+                let g = gzip(&nifti1(|_| {}));
+                g[..g.len() - 8].to_vec()
+            },
             "gzip",
         ),
         (
@@ -916,4 +951,21 @@ fn regression_dicom_deflated_claim_after_pixel_data_is_never_read() {
     );
     let loaded = firsthit_io::load_dicom(&path, None).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(loaded.volume.dims(), [64, 64, 1]);
+}
+
+/// `convert` refuses an affine NIfTI-1's f32 cannot hold (it would write infinities, a file
+/// no reader takes) before writing anything.
+#[test]
+fn an_affine_beyond_f32_is_not_written_as_nifti() {
+    let affine = DAffine3::from_translation(DVec3::new(1e300, 0.0, 0.0));
+    let volume: AnyVolume = Volume::new([2, 2, 2], vec![0i16; 8], affine)
+        .unwrap()
+        .into();
+    let out = std::env::temp_dir().join(format!("firsthit-far-{}.nii", std::process::id()));
+    assert_refused(
+        "firsthit-far-",
+        firsthit_io::write_nifti1(&volume, &out, true),
+        "affine",
+    );
+    assert!(!out.exists());
 }

@@ -43,10 +43,15 @@ pub struct InputArgs {
     #[arg(long, value_name = "ORDER", value_parser = parse_endian, requires = "raw_dims")]
     pub raw_endian: Option<Endian>,
     /// Raw voxel spacing in mm [default: 1,1,1].
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, requires = "raw_dims")]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, requires = "raw_dims")]
     pub raw_spacing: Option<DVec3>,
     /// Bytes to skip before the first raw sample [default: 0].
-    #[arg(long, value_name = "BYTES", requires = "raw_dims")]
+    #[arg(
+        long,
+        value_name = "BYTES",
+        allow_hyphen_values = true,
+        requires = "raw_dims"
+    )]
     pub raw_offset: Option<u64>,
     /// World position (LPS mm) of the centre of raw voxel 0,0,0 [default: 0,0,0].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, requires = "raw_dims")]
@@ -152,10 +157,10 @@ pub struct BenchArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<DVec3>,
     /// Field of view of the inside frames, degrees.
-    #[arg(long, value_name = "DEG", default_value_t = 90.0, value_parser = parse_fov)]
+    #[arg(long, value_name = "DEG", default_value_t = 90.0, value_parser = parse_fov, allow_hyphen_values = true)]
     pub fov: f64,
     /// Thresholds of the inside frames; repeat for several [the demo: 150 and 1100].
-    #[arg(long = "inside-iso", value_name = "VALUE", value_parser = parse_iso, allow_negative_numbers = true)]
+    #[arg(long = "inside-iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
     pub inside_iso: Vec<f32>,
     /// Threshold sweep of figure 9, FROM:TO:STEP (450 and 1100, the thresholds the paper
     /// quotes, are always added).
@@ -168,7 +173,7 @@ pub struct BenchArgs {
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub runs: u32,
     /// Image size in pixels.
-    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
+    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Cell-based renderer: macro-cell edge in cells (4..=16) along the finest-spaced axis;
     /// an axis with 2, 4, 8 times coarser voxels gets a half, a quarter, an eighth of it (at
@@ -330,7 +335,7 @@ pub struct RenderArgs {
     /// Iso threshold in the volume's units (HU for CT); repeat for several surfaces.
     /// Demo defaults: chest 200 (bone and contrast-filled aorta), angioscopy 150 and 1100
     /// (vessel wall and stent).
-    #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_negative_numbers = true)]
+    #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
     pub iso: Vec<f32>,
     /// Eye position in world mm, X,Y,Z. Needs --look-at.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
@@ -344,10 +349,10 @@ pub struct RenderArgs {
     pub up: Option<DVec3>,
     /// Vertical field of view in degrees, up to 170 [default: 30; 90 in the built-in
     /// angioscopy view, i.e. --demo angioscopy without --eye].
-    #[arg(long, value_name = "DEG", value_parser = parse_fov)]
+    #[arg(long, value_name = "DEG", value_parser = parse_fov, allow_hyphen_values = true)]
     pub fov: Option<f64>,
     /// Image size in pixels.
-    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
+    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Output PNG.
     #[arg(short, long, value_name = "OUT.png")]

@@ -109,7 +109,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
     };
     let load_seconds = load_start.elapsed().as_secs_f64();
-    let outside = crate::render::front_view(&volume, FOV_OUTSIDE, None, w, h)?;
+    crate::render::castable(&volume, &source)?;
+    let outside = crate::render::front_view(&volume, &source, FOV_OUTSIDE, None, w, h)?;
 
     let choice = Choice {
         renderer: RendererKind::Cell,

@@ -41,16 +41,23 @@ pub fn read_f32_2d(bytes: &[u8]) -> Result<(usize, usize, Vec<f32>), String> {
         .get(header_at..header_at + len)
         .and_then(|h| std::str::from_utf8(h).ok())
         .ok_or("has a truncated or non-text header")?;
-    if !header.contains("'descr': '<f4'") {
+    // NumPy writes `{'descr': '<f4', ...}`, others without the spaces (or with more, or
+    // with double quotes): the keys are looked for in the header without its white space.
+    let compact: String = header
+        .chars()
+        .filter(|c| !c.is_whitespace())
+        .map(|c| if c == '"' { '\'' } else { c })
+        .collect();
+    if !compact.contains("'descr':'<f4'") {
         return Err(format!(
             "holds {header:?}; little-endian f32 ('<f4') is read"
         ));
     }
-    if header.contains("'fortran_order': True") {
+    if compact.contains("'fortran_order':True") {
         return Err("is in Fortran order; C order is read".into());
     }
-    let shape = header
-        .split("'shape': (")
+    let shape = compact
+        .split("'shape':(")
         .nth(1)
         .and_then(|s| s.split(')').next())
         .ok_or("has no shape")?;
@@ -66,6 +73,9 @@ pub fn read_f32_2d(bytes: &[u8]) -> Result<(usize, usize, Vec<f32>), String> {
     let [rows, cols] = dims[..] else {
         return Err(format!("has shape ({shape}); a 2-D array is read"));
     };
+    if rows == 0 || cols == 0 {
+        return Err(format!("has shape ({shape}): no pixels"));
+    }
     let body = &bytes[header_at + len..];
     let n = rows
         .checked_mul(cols)
@@ -98,6 +108,13 @@ mod tests {
         let (r, c, d) = read_f32_2d(&buf).unwrap();
         assert_eq!((r, c), (2, 3));
         assert_eq!(d, [0.0, 1.0, 2.0, 3.0, 4.0, f32::INFINITY]);
+        // The same array with the header written without spaces and with double quotes.
+        let terse = "{\"descr\":\"<f4\",\"fortran_order\":False,\"shape\":(2,3)}";
+        let mut other = b"\x93NUMPY\x01\x00".to_vec();
+        other.extend((terse.len() as u16).to_le_bytes());
+        other.extend(terse.as_bytes());
+        other.extend(&buf[10 + hlen..]);
+        assert_eq!(read_f32_2d(&other).unwrap(), (r, c, d));
         assert!(read_f32_2d(&buf[..buf.len() - 1]).is_err());
         assert!(read_f32_2d(b"not numpy").is_err());
     }

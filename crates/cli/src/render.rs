@@ -2,7 +2,7 @@
 
 use crate::args::usage;
 use crate::args::{Demo, RenderArgs};
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
 use firsthit_pipeline::{
     Choice, Palette, Progress, RendererKind, depth, prepare, render_prepared, shade,
@@ -64,6 +64,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     };
     let iso = IsoSet::new(&iso_values).map_err(|e| usage(format!("--iso: {e}")))?;
+    check_outputs(args)?;
     let (w, h) = args.size;
     let explicit = match (args.eye, args.look_at) {
         (Some(eye), Some(look_at)) => {
@@ -94,6 +95,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     };
     let load_seconds = load_start.elapsed().as_secs_f64();
+    castable(&volume, &source_name)?;
 
     let camera = match explicit {
         Some(camera) => camera,
@@ -106,7 +108,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             h,
         )
         .map_err(usage)?,
-        None => front_view(&volume, args.fov.unwrap_or(FOV_OUTSIDE), args.up, w, h)?,
+        None => front_view(
+            &volume,
+            &source_name,
+            args.fov.unwrap_or(FOV_OUTSIDE),
+            args.up,
+            w,
+            h,
+        )?,
     };
 
     let mut palette = Palette::default();
@@ -277,11 +286,69 @@ fn write_file(
 /// posterior, head up, far enough that the volume's world bounding box fits the view.
 pub(crate) fn front_view(
     volume: &AnyVolume,
+    name: &str,
     fov: f64,
     up: Option<DVec3>,
     w: u32,
     h: u32,
 ) -> Result<Camera> {
-    firsthit_pipeline::experiments::front_view(volume, fov, up.unwrap_or(DVec3::Z), w, h)
-        .map_err(usage)
+    firsthit_pipeline::experiments::front_view(volume, fov, up.unwrap_or(DVec3::Z), w, h).map_err(
+        |e| {
+            usage(format!(
+                "{name}: no view of it from the front (give --eye and --look-at): {e}"
+            ))
+        },
+    )
+}
+
+/// Refuses output paths that would fail or clash only after the frame is rendered: images
+/// not named `.png`, folders that do not exist, two outputs on one file.
+fn check_outputs(args: &RenderArgs) -> Result<()> {
+    let outputs = [
+        ("-o", Some(&args.output), true),
+        ("--depth", args.depth.as_ref(), false),
+        ("--stats", args.stats.as_ref(), false),
+        ("--heatmap", args.heatmap.as_ref(), true),
+    ];
+    let mut seen: Vec<(&str, std::path::PathBuf)> = Vec::new();
+    for (flag, path, png) in outputs {
+        let Some(path) = path else { continue };
+        let is_png = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+        if png && !is_png {
+            return Err(usage(format!(
+                "{flag} {}: the image is written as PNG: name it .png",
+                path.display()
+            )));
+        }
+        let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+        if let Some(dir) = parent.filter(|d| !d.is_dir()) {
+            return Err(usage(format!(
+                "{flag} {}: the folder {} does not exist",
+                path.display(),
+                dir.display()
+            )));
+        }
+        let full = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        if let Some((other, _)) = seen.iter().find(|(_, p)| *p == full) {
+            return Err(usage(format!(
+                "{flag} {}: {other} writes that file too",
+                path.display()
+            )));
+        }
+        seen.push((flag, full));
+    }
+    Ok(())
+}
+
+/// Refuses, naming the volume, one too thin to hold a cell along some axis.
+pub(crate) fn castable(volume: &AnyVolume, name: &str) -> Result<()> {
+    if let Some(n) = volume.dims().iter().find(|&&n| n < 2) {
+        bail!(
+            "{name}: dims {:?}: ray casting needs at least 2 voxels along every axis (one has {n})",
+            volume.dims()
+        );
+    }
+    Ok(())
 }

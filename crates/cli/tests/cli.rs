@@ -83,7 +83,7 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
             "--renderer",
             "reference",
             "--heatmap",
-            o,
+            scratch("never-heat.png").to_str().unwrap(),
             "-o",
             o,
         ],
@@ -229,8 +229,9 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["eye", "farther"],
     );
     check_error(&["render", "--demo", "chest"], &["--output"]);
+    // Refused before the phantom is built, as a bad argument.
     check_exit(
-        1,
+        2,
         &[
             "render",
             "--demo",
@@ -240,7 +241,7 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
             "-o",
             "/nonexistent-dir/x.png",
         ],
-        &["/nonexistent-dir/x.png"],
+        &["/nonexistent-dir/x.png", "does not exist"],
     );
     assert!(!out.exists(), "a failed render wrote its output");
 }
@@ -702,6 +703,19 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
         ],
         &["not-depth.npy", "not a .npy file"],
     );
+    // A device is refused before it is read (it would be read without end).
+    #[cfg(unix)]
+    check_exit(
+        1,
+        &[
+            "diff",
+            "/dev/zero",
+            exact.to_str().unwrap(),
+            "-o",
+            map.to_str().unwrap(),
+        ],
+        &["/dev/zero", "not a regular file"],
+    );
     check_exit(
         2,
         &[
@@ -854,5 +868,86 @@ fn optimisations_switched_off_give_the_same_depth_map() {
         2,
         &["render", p, "--iso", "500", "--est", "maybe", "-o", "x.png"],
         &["maybe"],
+    );
+}
+
+/// Outputs that could not be written, or would overwrite each other, are refused before the
+/// volume is loaded or rendered (the image is not left behind half of a set).
+#[test]
+fn render_refuses_unwritable_or_clashing_outputs_up_front() {
+    let path = sphere_nrrd("outputs");
+    let input = path.to_str().unwrap();
+    let png = scratch("outputs.png");
+    let png = png.to_str().unwrap();
+    let missing = scratch("no-such-folder/x.png");
+    for (args, needles) in [
+        (vec!["-o", "x.txt"], vec!["-o x.txt", ".png"]),
+        (
+            vec!["-o", png, "--heatmap", "h.jpg"],
+            vec!["--heatmap", ".png"],
+        ),
+        (
+            vec!["-o", png, "--depth", png],
+            vec!["--depth", "-o writes that file too"],
+        ),
+        (
+            vec!["-o", missing.to_str().unwrap()],
+            vec!["no-such-folder", "does not exist"],
+        ),
+    ] {
+        let mut all = vec!["render", input, "--iso", "500"];
+        all.extend(&args);
+        check_exit(2, &all, &needles);
+    }
+    assert!(!std::path::Path::new(png).exists());
+}
+
+/// Values that start with a minus reach the checks of their flags (rather than being taken
+/// for flags themselves), which name the flag and the value.
+#[test]
+fn negative_values_reach_their_flags_checks() {
+    let path = sphere_nrrd("negative");
+    let input = path.to_str().unwrap();
+    let png = scratch("negative.png");
+    let png = png.to_str().unwrap();
+    for (flag, value, needle) in [
+        ("--iso", "-inf", "not a finite number"),
+        ("--fov", "-5", "degrees"),
+        ("--size", "-5x5", "each side"),
+    ] {
+        let mut args = vec!["render", input, "-o", png, flag, value];
+        if flag != "--iso" {
+            args.extend(["--iso", "500"]);
+        }
+        check_exit(2, &args, &[flag, value, needle]);
+    }
+    // A negative threshold is a threshold: rendered.
+    let out = firsthit(&["render", input, "--iso", "-1", "--size", "8x8", "-o", png]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A volume too thin to hold a cell is refused naming the file, whatever the camera.
+#[test]
+fn a_volume_without_cells_is_refused_naming_the_file() {
+    let path = scratch("flat.nrrd");
+    let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 1\nendian: little\nencoding: raw\nspacings: 1 1 1\n\n".to_vec();
+    bytes.extend([0u8; 32]);
+    std::fs::write(&path, bytes).unwrap();
+    let png = scratch("flat.png");
+    check_exit(
+        1,
+        &[
+            "render",
+            path.to_str().unwrap(),
+            "--iso",
+            "1",
+            "-o",
+            png.to_str().unwrap(),
+        ],
+        &["flat.nrrd", "dims [4, 4, 1]", "2 voxels"],
     );
 }

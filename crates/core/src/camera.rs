@@ -43,7 +43,7 @@ fn position(field: &'static str, v: DVec3) -> Result<DVec3, Error> {
         Err(camera_error(
             field,
             format!(
-                "{},{},{} is farther than {MAX_CAMERA_DISTANCE} mm",
+                "{:?},{:?},{:?} is farther than {MAX_CAMERA_DISTANCE} mm",
                 v.x, v.y, v.z
             ),
         ))

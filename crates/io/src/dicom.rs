@@ -1565,6 +1565,18 @@ pub(crate) fn load_dicom_with(
                 ),
             ));
         }
+        // One grid for every slice: a slice of another PixelSpacing would be stretched.
+        let relative = |a: f64, b: f64| (a - b).abs() > 1e-4 * b.abs();
+        if relative(s.spacing[0], first.spacing[0]) || relative(s.spacing[1], first.spacing[1]) {
+            return Err(Error::invalid(
+                &s.path,
+                "PixelSpacing",
+                format!(
+                    "{}\\{} differs from the series' {}\\{}",
+                    s.spacing[0], s.spacing[1], first.spacing[0], first.spacing[1]
+                ),
+            ));
+        }
         if (s.row - first.row).length() > 1e-4 || (s.col - first.col).length() > 1e-4 {
             return Err(Error::invalid(
                 &s.path,
@@ -1677,6 +1689,23 @@ fn general(
             r
         })
         .collect::<Result<_, _>>()?;
+    // A rescale that takes a stored value beyond f32 (RescaleSlope 1e300) would store
+    // infinities.
+    for (s, values) in slices.iter().zip(&per_slice) {
+        if let Some(v) = values
+            .iter()
+            .find(|v| v.is_finite() && !(**v as f32).is_finite())
+        {
+            return Err(Error::invalid(
+                &s.path,
+                "RescaleSlope/Intercept",
+                format!(
+                    "{:?} / {:?} takes a stored value to {v:e}, beyond the range of f32",
+                    s.slope, s.intercept
+                ),
+            ));
+        }
+    }
     let mut values: Vec<f64> = Vec::with_capacity(dims.iter().product());
     if uneven {
         // Resample along the slice axis onto nz uniform steps from first to last.

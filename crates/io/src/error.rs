@@ -34,6 +34,18 @@ pub enum Error {
     },
 }
 
+/// The longest field or value an error message repeats: a file's line can be megabytes
+/// long, and the message should stay one readable line.
+const MAX_QUOTED: usize = 200;
+
+/// `text`, cut to [`MAX_QUOTED`] characters (saying how long it was) if longer.
+fn shortened(text: String) -> String {
+    match text.char_indices().nth(MAX_QUOTED) {
+        None => text,
+        Some((at, _)) => format!("{}... ({} bytes in all)", &text[..at], text.len()),
+    }
+}
+
 impl Error {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         Error::Io {
@@ -48,8 +60,8 @@ impl Error {
     ) -> Self {
         Error::Invalid {
             path: path.to_path_buf(),
-            field: field.into(),
-            problem: problem.into(),
+            field: shortened(field.into()),
+            problem: shortened(problem.into()),
         }
     }
     pub(crate) fn unsupported(
@@ -59,8 +71,33 @@ impl Error {
     ) -> Self {
         Error::Unsupported {
             path: path.to_path_buf(),
-            field: field.into(),
-            value: value.into(),
+            field: shortened(field.into()),
+            value: shortened(value.into()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_long_value_is_cut_in_the_message() {
+        let problem = format!("{:?} is not a field", "x".repeat(1 << 20));
+        let all = problem.len();
+        let msg = Error::invalid(Path::new("a.nrrd"), "header line", problem).to_string();
+        assert!(msg.len() < 400, "{} bytes", msg.len());
+        assert!(msg.starts_with("a.nrrd: header line \"xxx"), "{msg}");
+        assert!(
+            msg.ends_with(&format!("x... ({all} bytes in all)")),
+            "{msg}"
+        );
+        // Short ones are left alone, multi-byte characters are not split.
+        let e = Error::unsupported(Path::new("b.nii"), "datatype", "é".repeat(300));
+        assert!(e.to_string().contains(&"é".repeat(200)));
+        assert_eq!(
+            Error::invalid(Path::new("c"), "f", "short").to_string(),
+            "c: f short"
+        );
     }
 }

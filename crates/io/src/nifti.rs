@@ -288,6 +288,15 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
         ));
     }
     let (slope, inter) = (real(slope_at, 0), real(slope_at, 1));
+    // As nibabel: a slope of 0 or not finite means no scaling; a usable slope with an
+    // intercept that is not finite is an error.
+    if slope.is_finite() && slope != 0.0 && !inter.is_finite() {
+        return Err(Error::invalid(
+            path,
+            "scl_inter",
+            format!("{inter} with scl_slope {slope}: a scaling needs a finite intercept"),
+        ));
+    }
     let scaling = if slope.is_finite()
         && slope != 0.0
         && inter.is_finite()
@@ -391,13 +400,21 @@ fn gzipped(b: &[u8]) -> bool {
     b.starts_with(&[0x1f, 0x8b])
 }
 
-/// Decompresses at most `limit` bytes of a gzip stream.
-fn gunzip(path: &Path, b: &[u8], limit: u64) -> Result<Vec<u8>, Error> {
+/// Decompresses at most `limit` bytes of a gzip stream. With `verify`, the rest of the
+/// stream is decompressed too (into nothing) so that its CRC and length are checked: a
+/// damaged member is refused, not loaded with wrong voxels.
+fn gunzip(path: &Path, b: &[u8], limit: u64, verify: bool) -> Result<Vec<u8>, Error> {
+    let damaged =
+        |e: std::io::Error| Error::invalid(path, "data", format!("gzip stream is damaged: {e}"));
     let mut out = Vec::new();
-    flate2::read::MultiGzDecoder::new(b)
+    let mut decoder = flate2::read::MultiGzDecoder::new(b);
+    (&mut decoder)
         .take(limit)
         .read_to_end(&mut out)
-        .map_err(|e| Error::invalid(path, "data", format!("gzip stream is damaged: {e}")))?;
+        .map_err(damaged)?;
+    if verify {
+        std::io::copy(&mut decoder, &mut std::io::sink()).map_err(damaged)?;
+    }
     Ok(out)
 }
 
@@ -419,7 +436,7 @@ fn maybe_gunzip(
     if !gzipped(&raw) {
         return Ok((raw, false));
     }
-    let head = gunzip(path, &raw, 540)?;
+    let head = gunzip(path, &raw, 540, false)?;
     let need = need_from_header(&head)?;
     if need > (raw.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
         return Err(Error::invalid(
@@ -431,7 +448,7 @@ fn maybe_gunzip(
             ),
         ));
     }
-    Ok((gunzip(path, &raw, need)?, true))
+    Ok((gunzip(path, &raw, need, true)?, true))
 }
 
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).

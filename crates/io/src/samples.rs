@@ -221,6 +221,19 @@ pub(crate) fn rescale(
     inter: f64,
 ) -> Result<AnyVolume, Error> {
     let values: Vec<f64> = firsthit_core::with_volume!(v, vol => vol.samples().iter().map(|s| f64::from(firsthit_core::Sample::to_f32(*s)) * slope + inter).collect());
+    // A scaling that takes a finite sample beyond f32 would store infinities.
+    if let Some(x) = values
+        .iter()
+        .find(|x| x.is_finite() && !(**x as f32).is_finite())
+    {
+        return Err(Error::invalid(
+            path,
+            "scl_slope",
+            format!(
+                "{slope:?} with scl_inter {inter:?} takes a sample to {x:e}, beyond the range of f32"
+            ),
+        ));
+    }
     let integral = values
         .iter()
         .all(|x| x.fract() == 0.0 && (-32768.0..=32767.0).contains(x));

@@ -156,6 +156,21 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), E
             format!("{:?} (NIfTI-1 holds at most 32767 per axis)", volume.dims()),
         ));
     }
+    // NIfTI-1 keeps the affine in f32: one beyond its range would be written as infinities,
+    // a file no reader takes.
+    let a = volume.voxel_to_world();
+    let values = a
+        .matrix3
+        .to_cols_array()
+        .into_iter()
+        .chain(a.translation.to_array());
+    if let Some(v) = values.into_iter().find(|v| !(*v as f32).is_finite()) {
+        return Err(Error::unsupported(
+            out,
+            "affine",
+            format!("holds {v:e}, beyond the f32 a NIfTI-1 header stores it in"),
+        ));
+    }
     let header = nifti1_header(volume.dims(), volume.sample_type(), volume.voxel_to_world());
     let name = out
         .file_name()
