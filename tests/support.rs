@@ -20,10 +20,7 @@ pub fn config(cases: u32) -> Config {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(SEED);
-    let cases = std::env::var("FIRSTHIT_PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(cases);
+    let cases = configured_cases(cases);
     eprintln!("FIRSTHIT_PROPTEST_SEED={seed} FIRSTHIT_PROPTEST_CASES={cases}");
     Config {
         cases,
@@ -31,6 +28,15 @@ pub fn config(cases: u32) -> Config {
         failure_persistence: None,
         ..Config::default()
     }
+}
+
+/// The number of cases a property runs: `default`, or `FIRSTHIT_PROPTEST_CASES`. Coverage
+/// floors (at least so many cases with hits) are taken of this, not of the default.
+pub fn configured_cases(default: u32) -> u32 {
+    std::env::var("FIRSTHIT_PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
 }
 
 /// Whether a direction component counts as parallel: zero of either sign, or so small that

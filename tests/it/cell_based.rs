@@ -95,14 +95,19 @@ fn both<O: MacroCells + Sync, R: Raster + Sync + Copy, I: Intersector + Sync + C
     Ok((reference, cell))
 }
 
-/// The images must agree pixel for pixel.
+/// A hit's fields as bits: "the same to the bit" tells -0.0 from 0.0 (and a NaN equals itself).
+pub(crate) fn hit_bits(h: &Option<Hit>) -> Option<(u32, u8, [u32; 3])> {
+    h.map(|h| (h.t.to_bits(), h.iso, h.normal.to_array().map(f32::to_bits)))
+}
+
+/// The images must agree pixel for pixel, to the bit.
 fn compare(reference: &Image<Option<Hit>>, cell: &Image<Option<Hit>>) -> Result<(), TestCaseError> {
     for y in 0..reference.height() {
         for x in 0..reference.width() {
             let (r, c) = (reference.get(x, y), cell.get(x, y));
             prop_assert_eq!(
-                r,
-                c,
+                hit_bits(r),
+                hit_bits(c),
                 "pixel ({}, {}): reference {:?}, cell-based {:?}",
                 x,
                 y,
@@ -185,7 +190,7 @@ fn run<O: MacroCells + Sync, R: Raster + Sync + Copy>(
 
 #[test]
 fn cell_based_and_reference_renderers_give_the_same_image() {
-    let cases = 2000;
+    let cases = firsthit_tests::configured_cases(2000);
     let with_hits = run(cases, |t| t, Hull).unwrap_or_else(|e| panic!("{e}"));
     eprintln!("{cases} scenes, {with_hits} with at least one pixel hit");
     assert!(
@@ -339,8 +344,11 @@ fn fuzz_frames_of(name: &str, data: &[u8]) -> [Result<Frame, firsthit_pipeline::
 }
 
 /// Both renderers give the same image for the fuzz input `name`.
+/// Each such input lost a hit pixel, so the frames have some: two blank frames would agree
+/// without showing anything.
 fn assert_same_image(name: &str) {
     let [reference, cell] = fuzz_frames(name).map(|f| f.unwrap_or_else(|e| panic!("{e}")));
+    assert!(reference.stats.pixels_hit > 0, "{name}: no pixel hit");
     compare(&reference.hits, &cell.hits).unwrap_or_else(|e| panic!("{name}: {e}"));
 }
 
@@ -372,6 +380,10 @@ fn regression_fuzz_render_cell_differs_1() {
     let [reference, cell] =
         fuzz_frames_of(name, &data).map(|f| f.unwrap_or_else(|e| panic!("{e}")));
     eprintln!("{name} at 1 mm: {} pixels hit", reference.stats.pixels_hit);
+    assert!(
+        reference.stats.pixels_hit > 0,
+        "{name} at 1 mm: no pixel hit"
+    );
     compare(&reference.hits, &cell.hits).unwrap_or_else(|e| panic!("{name}: {e}"));
 }
 

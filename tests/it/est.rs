@@ -158,7 +158,8 @@ fn cell<I: Intersector + Sync + Copy>(
 fn difference(a: &Image<Option<Hit>>, b: &Image<Option<Hit>>) -> Option<String> {
     for y in 0..a.height() {
         for x in 0..a.width() {
-            if a.get(x, y) != b.get(x, y) {
+            if crate::cell_based::hit_bits(a.get(x, y)) != crate::cell_based::hit_bits(b.get(x, y))
+            {
                 return Some(format!(
                     "pixel ({x}, {y}): {:?} vs {:?}",
                     a.get(x, y),

@@ -261,7 +261,9 @@ fn check<R: Renderer>(r: &R, scene: &Scene, cam: &Camera) -> Result<usize, TestC
 }
 
 fn run<R: Renderer>(r: &R, cases: u32) -> Result<(), String> {
-    let mut runner = TestRunner::new(config(cases));
+    let config = config(cases);
+    let cases = config.cases;
+    let mut runner = TestRunner::new(config);
     let ambiguous = AtomicUsize::new(0);
     runner
         .run(&(scene(), camera(20)), |(s, cam)| {

@@ -162,7 +162,7 @@ fn run<I: Intersector>(large: &I, cases: u32, tally: Option<&Mutex<Tally>>) -> R
 
 #[test]
 fn fast_intersection_error_shrinks_with_k_and_reaches_a_thousandth_of_a_cell() {
-    let cases = 4000;
+    let cases = firsthit_tests::configured_cases(4000);
     let tally = Mutex::new(Tally::default());
     if let Err(e) = run(&Fast::new(LARGE_K), cases, Some(&tally)) {
         panic!("{e}");
@@ -379,7 +379,7 @@ fn run_exact<I: Intersector>(method: &I, cases: u32) -> Result<usize, String> {
 
 #[test]
 fn exact_intersection_finds_the_first_crossing_within_a_ten_thousandth_of_a_cell() {
-    let cases = 4000;
+    let cases = firsthit_tests::configured_cases(4000);
     let same_side = run_exact(&Exact, cases).unwrap_or_else(|e| panic!("{e}"));
     eprintln!(
         "exact: {cases} segments, {same_side} of them leave the class and come back inside the cell"

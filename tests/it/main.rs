@@ -1,8 +1,13 @@
 //! The integration and property tests of firsthit, as one test binary.
 //!
-//! Each module checks a stage through its trait against a brute-force oracle from
-//! `firsthit_tests` (the `support.rs` library), and shows that the check has teeth by running
-//! it against a deliberately broken implementation that it must reject.
+//! The stage modules (walk, octree, raster, intersect, first_cell, reference) check a stage
+//! through its trait against a brute-force oracle from `firsthit_tests` (the `support.rs`
+//! library), and show that the check has teeth by running it against a deliberately broken
+//! implementation that it must reject. `cell_based` and `est` hold the cell-based renderer,
+//! each optimisation on and off, to the reference's image (itself checked in `reference` and
+//! `first_cell`), with the paper's unsound rule as the implementation that must fail. `io`
+//! loads files written here, good and malformed; `real_data` compares the loaders with
+//! nibabel and pydicom on the fetched files.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 

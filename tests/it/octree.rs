@@ -76,13 +76,29 @@ fn check_ranges(
     tree: &MinMaxOctree,
     range: &dyn Fn(usize, [u32; 3]) -> Range,
 ) -> Result<(), TestCaseError> {
+    let (dims, edges) = (v.dims(), tree.macro_cell_edges());
     for level in 0..tree.depth() {
         let g = tree.level_grid(level);
         for z in 0..g[2] {
             for y in 0..g[1] {
                 for x in 0..g[0] {
                     let c = [x, y, z];
-                    let want = brute_range(v, tree.node_cells(level, c));
+                    // The node's voxels worked out here, not taken from the tree: its 2^level
+                    // macro-cells per axis, and the layer shared with the next node (the
+                    // grid's last voxel at the end).
+                    let span = |a: usize| edges[a] << level;
+                    let cells = CellRange {
+                        lo: [0, 1, 2].map(|a| c[a] * span(a)),
+                        hi: [0, 1, 2].map(|a| ((c[a] + 1) * span(a)).min(dims[a] as u32 - 1)),
+                    };
+                    prop_assert_eq!(
+                        tree.node_cells(level, c),
+                        cells,
+                        "level {} node {:?}",
+                        level,
+                        c
+                    );
+                    let want = brute_range(v, cells);
                     let got = range(level, c);
                     prop_assert_eq!(got, want, "level {} node {:?}", level, c);
                 }
@@ -166,6 +182,17 @@ fn check_order(
             .product()
     };
     prop_assert_eq!(order.len(), all, "every macro-cell once");
+    // And each one of the grid's (not one twice and another never): their first cells are
+    // `all` distinct multiples of the edges.
+    let e = tree.macro_cell_edges();
+    let firsts: std::collections::BTreeSet<[u32; 3]> = order.iter().map(|m| m.cells.lo).collect();
+    prop_assert_eq!(firsts.len(), all, "a macro-cell handed out twice");
+    prop_assert!(
+        firsts
+            .iter()
+            .all(|lo| (0..3).all(|a| lo[a] % e[a] == 0 && lo[a] < grid_cells[a])),
+        "a macro-cell off the grid"
+    );
     for &d in dirs {
         let ray = Ray::new(eye, d, 0.0, f32::INFINITY);
         let eps = 1e-3 / f64::from(d.length());

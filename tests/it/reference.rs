@@ -247,13 +247,17 @@ fn reference_depth_on_the_sphere_is_within_a_fiftieth_of_a_voxel() {
         angles.extend(r.normal_degrees);
     }
     let (median, p99) = (quantile(&mut all, 0.5), quantile(&mut all, 0.99));
+    let worst = quantile(&mut all, 1.0);
     let worst_angle = quantile(&mut angles, 1.0);
     eprintln!(
-        "sphere, all views: {} pixels, median {median:.1e}, p99 {p99:.1e} voxel, normals within {worst_angle:.2} deg",
+        "sphere, all views: {} pixels, median {median:.1e}, p99 {p99:.1e}, max {worst:.1e} voxel, normals within {worst_angle:.2} deg",
         all.len()
     );
-    assert!(median < 0.02, "median depth error {median} voxel");
-    assert!(p99 < 0.1, "99th percentile depth error {p99} voxel");
+    // Every pixel, not a share of them (the worst is about 1e-3 voxel, at grazing rays).
+    assert!(
+        worst < 0.02,
+        "depth error up to {worst} voxel (median {median}, p99 {p99})"
+    );
     assert!(
         worst_angle < 0.5,
         "a normal is {worst_angle} degrees off the sphere's"
@@ -281,11 +285,8 @@ fn eye_inside_the_sphere_sees_its_inside() {
     );
     let mut r = compare_with_sphere(&v, &frame, &pin, c, 15.0, 0.1);
     assert!(r.mismatches.is_empty(), "{:?}", r.mismatches);
-    assert!(
-        quantile(&mut r.errors, 0.5) < 0.02,
-        "median {}",
-        quantile(&mut r.errors, 0.5)
-    );
+    let worst = quantile(&mut r.errors, 1.0);
+    assert!(worst < 0.02, "depth error up to {worst} voxel");
     // From inside, the normal faces the eye: inwards.
     assert!(
         quantile(&mut r.normal_degrees, 1.0) < 2.0,
@@ -316,12 +317,16 @@ fn an_oblique_anisotropic_grid_gives_world_millimetre_depths_and_normals() {
     let n = r.mismatches.len();
     assert!(n == 0, "{n} mismatches: {:?}", &r.mismatches[..3.min(n)]);
     let median = quantile(&mut r.errors, 0.5);
+    let worst = quantile(&mut r.errors, 1.0);
     let worst_angle = quantile(&mut r.normal_degrees, 1.0);
     eprintln!(
-        "oblique anisotropic sphere: {} pixels, depth median {median:.1e} voxel, normals within {worst_angle:.2} deg",
+        "oblique anisotropic sphere: {} pixels, depth median {median:.1e}, max {worst:.1e} voxel, normals within {worst_angle:.2} deg",
         r.errors.len()
     );
-    assert!(median < 0.02, "median {median} voxel");
+    assert!(
+        worst < 0.02,
+        "depth error up to {worst} voxel (median {median})"
+    );
     assert!(
         worst_angle < 1.0,
         "a normal is {worst_angle} degrees off the sphere's"

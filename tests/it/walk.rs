@@ -202,7 +202,7 @@ fn run<W: Traversal>(walk: &W, cases: u32) -> Result<usize, String> {
 
 #[test]
 fn walk_visits_exactly_the_cells_a_slab_test_finds_in_t_order() {
-    let cases = 4000;
+    let cases = firsthit_tests::configured_cases(4000);
     match run(&AmanatidesWoo, cases) {
         // The generator must mostly produce rays that cross the box, or the property is idle.
         Ok(crossing) => assert!(
@@ -348,7 +348,7 @@ fn run_sub_box<W: Traversal>(walk: &W, cases: u32) -> Result<usize, String> {
 
 #[test]
 fn a_walk_of_a_sub_box_reproduces_the_whole_walk_bit_for_bit() {
-    let cases = 4000;
+    let cases = firsthit_tests::configured_cases(4000);
     let crossed = run_sub_box(&AmanatidesWoo, cases).unwrap_or_else(|e| panic!("{e}"));
     eprintln!("{crossed} of {cases} rays crossed their sub-box");
     // The ray's box is random and the whole walk's is 16^3: about half the rays cross it.
@@ -381,7 +381,9 @@ impl Traversal for NudgesEntry {
 #[test]
 fn the_sub_box_property_rejects_a_walk_whose_start_is_off_by_a_float_step() {
     let e = run_sub_box(&NudgesEntry, 1000).expect_err("a nudged start passed");
-    assert!(e.contains("t_enter"), "{e}");
+    // A case failed the comparison (not an abort, such as too many rejected inputs): with the
+    // seed and cases of the passing run, only the nudge can make it fail.
+    assert!(e.starts_with("Test failed:"), "{e}");
 }
 
 #[test]

@@ -394,7 +394,15 @@ mod tests {
                         let x11 = lerp(g[6], g[7], l.x);
                         let want = lerp(lerp(x00, x10, l.y), lerp(x01, x11, l.y), l.z);
                         assert_eq!(v.gradient(p), want, "cell {i} {j} {k}, local {l}");
-                        interior += usize::from(i >= 1 && j >= 1 && k >= 1 && i + 2 < dims[0]);
+                        // The cells `gradient` takes its fast path for.
+                        interior += usize::from(
+                            i >= 1
+                                && j >= 1
+                                && k >= 1
+                                && i + 2 < dims[0]
+                                && j + 2 < dims[1]
+                                && k + 2 < dims[2],
+                        );
                     }
                 }
             }

@@ -490,6 +490,69 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_miss_whose_path_rises_beyond_the_class_inside_a_cell_is_not_clear() {
+        // One cell; along the diagonal z = 0.5 the interpolant is -1 at both ends and 1 in
+        // the middle: beyond the threshold 0 and back inside one cell. The fast intersection
+        // looks at the ends and reports no crossing, but the path is not clear: early
+        // termination must not take such a miss for a clear one (which the whole-image
+        // property, on random scenes, does not catch).
+        let corner = |x: usize, y: usize| if x == y { -1.0f32 } else { 3.0 };
+        let data: Vec<f32> = (0..8usize).map(|i| corner(i & 1, (i >> 1) & 1)).collect();
+        let volume = Volume::new([2, 2, 2], data, DAffine3::IDENTITY).unwrap();
+        let iso = IsoSet::new(&[0.0]).unwrap();
+        let camera = Camera::new(
+            DVec3::new(-1.0, -1.0, 0.5),
+            DVec3::new(2.0, 2.0, 0.5),
+            DVec3::Z,
+            30.0,
+            1,
+            1,
+        )
+        .unwrap();
+        let view = VoxelView::new(&volume, &camera).unwrap();
+        let ray = Ray::from_origin(Vec3::new(-1.0, -1.0, 0.5), Vec3::new(1.0, 1.0, 0.0));
+        let cells = CellBox::of_volume(volume.dims());
+        for (clearance, want_clear) in [
+            // Margins about the class (-inf, 0): the path rises to 1.
+            (
+                Clearance {
+                    below: f64::NEG_INFINITY,
+                    above: -0.001,
+                },
+                false,
+            ),
+            // Bounds wide enough for the whole path: clear.
+            (
+                Clearance {
+                    below: -2.0,
+                    above: 2.0,
+                },
+                true,
+            ),
+        ] {
+            let traced = trace_cells(
+                &AmanatidesWoo,
+                &Fast::new(2),
+                &volume,
+                &iso,
+                &view,
+                0,
+                ray,
+                cells,
+                &mut |_, first_here| first_here,
+                Some(&clearance),
+                None,
+            );
+            assert!(
+                traced.hit.is_none(),
+                "the fast intersection sees the ends only"
+            );
+            assert_eq!(traced.steps, 1);
+            assert_eq!(traced.clear, want_clear, "{clearance:?}");
+        }
+    }
+
     /// [`beyond_at_exit`] as first written, its shared corners found by filtering all 8: the
     /// oracle for the bit-mask version.
     fn beyond_at_exit_plain<T: Sample>(
