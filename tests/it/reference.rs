@@ -517,6 +517,17 @@ fn check_sphere_case<R: Renderer>(
     pin: &Pinhole,
 ) -> Result<(), TestCaseError> {
     let v = analytic::sphere([41, 41, 41], c, radius);
+    // An eye so near the surface that the trilinear field puts it on the other side than
+    // the sphere does (found with seed 1007: 0.024 voxel inside): the sphere oracle cannot
+    // say where its rays meet the field (`regression_eye_within_a_hair_of_the_sphere` checks
+    // such a case against the field itself).
+    let inside_sphere = (pin.eye - c.as_dvec3()).length() < f64::from(radius);
+    let inside_field = sample64(&v, v.world_to_voxel().transform_point3(pin.eye)) >= 0.0;
+    if inside_sphere != inside_field {
+        return Err(TestCaseError::reject(
+            "eye between the sphere and the field's surface",
+        ));
+    }
     let cam = pin.camera().ok_or_else(|| TestCaseError::fail("camera"))?;
     let frame = render(r, &v, &[0.0], &cam);
     let report = compare_with_sphere(&v, &frame, pin, c.as_dvec3(), f64::from(radius), 0.1);
@@ -541,6 +552,45 @@ fn run_sphere_property<R: Renderer>(r: &R, cases: u32) -> Result<(), String> {
             check_sphere_case(r, c, radius, &pin)
         })
         .map_err(|e| e.to_string())
+}
+
+/// Found by the sphere property with seed 1007 (a bug in the oracle, not the renderer): the
+/// eye 0.024 voxel inside the sphere of radius 6.09, where the trilinear field is already
+/// below 0. The renderer starts its rays outside, as the field says, and they meet the surface
+/// at once; the oracle, from the true sphere, expected the far side 12 voxels away. The
+/// property now leaves such eyes out; here the frame is held to the field itself: every hit
+/// is the first root of the interpolated field along its ray.
+#[test]
+fn regression_eye_within_a_hair_of_the_sphere() {
+    let c = Vec3::splat(18.0);
+    let radius = 6.093_856_3f32;
+    let pin = Pinhole {
+        eye: DVec3::new(21.904196519453265, 15.431441653139894, 21.89270801097106),
+        look_at: c.as_dvec3(),
+        up: DVec3::new(0.0, 0.0, 0.7980616900159057),
+        fov: 10.0,
+        width: 4,
+        height: 4,
+    };
+    let v = analytic::sphere([41, 41, 41], c, radius);
+    let w2v = v.world_to_voxel();
+    assert!((pin.eye - c.as_dvec3()).length() < f64::from(radius));
+    assert!(sample64(&v, w2v.transform_point3(pin.eye)) < 0.0);
+    let frame = render(&reference(), &v, &[0.0], &pin.camera().unwrap());
+    assert_eq!(frame.stats.pixels_hit, 16);
+    for y in 0..4 {
+        for x in 0..4 {
+            let dir = pin.dir(x, y);
+            let f = |t: f64| sample64(&v, w2v.transform_point3(pin.eye + dir * t));
+            let first = roots(f, 0.0, 30.0, 30_000)[0];
+            let h = frame.hits.get(x, y).expect("a hit");
+            assert!(
+                (f64::from(h.t) - first).abs() < 1e-3,
+                "pixel {x},{y}: hit at {}, the field's first root at {first}",
+                h.t
+            );
+        }
+    }
 }
 
 #[test]
