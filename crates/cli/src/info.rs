@@ -4,8 +4,15 @@ use crate::args::InfoArgs;
 use anyhow::Result;
 use firsthit_core::{Sample, Volume, with_volume};
 
-/// Value statistics of a volume: range, mean and percentiles from a 4096-bin histogram.
+/// Value statistics of a volume's finite samples: range, mean and percentiles from a
+/// 4096-bin histogram; NaN and infinite samples are counted apart (None: no finite sample).
 struct Values {
+    finite: Option<Finite>,
+    nan: u64,
+    infinite: u64,
+}
+
+struct Finite {
     min: f64,
     max: f64,
     mean: f64,
@@ -14,8 +21,26 @@ struct Values {
 }
 
 fn values<T: Sample>(v: &Volume<T>) -> Values {
-    let (lo, hi) = v.value_range();
-    let (lo, hi) = (f64::from(lo), f64::from(hi));
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut nan, mut infinite) = (0u64, 0u64);
+    for s in v.samples() {
+        let x = f64::from(s.to_f32());
+        if x.is_nan() {
+            nan += 1;
+        } else if x.is_infinite() {
+            infinite += 1;
+        } else {
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    if lo > hi {
+        return Values {
+            finite: None,
+            nan,
+            infinite,
+        };
+    }
     const BINS: usize = 4096;
     let mut hist = vec![0u64; BINS];
     let width = if hi > lo {
@@ -27,7 +52,7 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
     let mut n = 0u64;
     for s in v.samples() {
         let x = f64::from(s.to_f32());
-        if x.is_nan() {
+        if !x.is_finite() {
             continue;
         }
         sum += x;
@@ -47,10 +72,14 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
         })
         .collect();
     Values {
-        min: lo,
-        max: hi,
-        mean: if n > 0 { sum / n as f64 } else { f64::NAN },
-        percentiles,
+        finite: Some(Finite {
+            min: lo,
+            max: hi,
+            mean: sum / n as f64,
+            percentiles,
+        }),
+        nan,
+        infinite,
     }
 }
 
@@ -81,12 +110,14 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             "affine_source": info.affine_source,
             "file_type": info.file_type.name(),
             "sample_type": v.sample_type().name(),
-            "values": {
-                "min": stats.min,
-                "max": stats.max,
-                "mean": stats.mean,
-                "percentiles": stats.percentiles.iter().map(|(p, x)| serde_json::json!({"percent": p, "value": x})).collect::<Vec<_>>(),
-            },
+            "values": stats.finite.as_ref().map(|f| serde_json::json!({
+                "min": f.min,
+                "max": f.max,
+                "mean": f.mean,
+                "percentiles": f.percentiles.iter().map(|(p, x)| serde_json::json!({"percent": p, "value": x})).collect::<Vec<_>>(),
+            })),
+            "nan_samples": stats.nan,
+            "infinite_samples": stats.infinite,
             "warnings": info.warnings,
         });
         println!("{}", serde_json::to_string_pretty(&json)?);
@@ -97,8 +128,10 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     println!("format        {}", info.format);
     println!("dimensions    {} x {} x {}", d[0], d[1], d[2]);
     println!(
-        "spacing       {:.4} x {:.4} x {:.4} mm",
-        spacing.x, spacing.y, spacing.z
+        "spacing       {} x {} x {} mm",
+        short(spacing.x),
+        short(spacing.y),
+        short(spacing.z)
     );
     println!(
         "sample type   {} in the file, {} in memory",
@@ -115,18 +148,38 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             r[0], r[1], r[2], r[3]
         );
     }
-    println!(
-        "values        {} .. {}, mean {:.2}",
-        stats.min, stats.max, stats.mean
-    );
-    let p: Vec<String> = stats
-        .percentiles
-        .iter()
-        .map(|(p, x)| format!("p{p}: {x:.1}"))
-        .collect();
-    println!("percentiles   {}", p.join(", "));
+    match &stats.finite {
+        Some(f) => {
+            println!("values        {} .. {}, mean {:.2}", f.min, f.max, f.mean);
+            let p: Vec<String> = f
+                .percentiles
+                .iter()
+                .map(|(p, x)| format!("p{p}: {x:.1}"))
+                .collect();
+            println!("percentiles   {}", p.join(", "));
+        }
+        None => println!("values        none finite"),
+    }
+    if stats.nan > 0 || stats.infinite > 0 {
+        println!(
+            "not finite    {} NaN and {} infinite of {} samples",
+            stats.nan,
+            stats.infinite,
+            d.iter().product::<usize>()
+        );
+    }
     for w in &info.warnings {
         println!("warning       {w}");
     }
     Ok(())
+}
+
+/// A spacing for people: four decimals, or in exponent form where those would show nothing
+/// (or too much).
+fn short(x: f64) -> String {
+    if x != 0.0 && !(1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.4e}")
+    } else {
+        format!("{x:.4}")
+    }
 }

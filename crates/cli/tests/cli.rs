@@ -951,3 +951,42 @@ fn a_volume_without_cells_is_refused_naming_the_file() {
         &["flat.nrrd", "dims [4, 4, 1]", "2 voxels"],
     );
 }
+
+/// `info` states the range of the finite samples and counts the others apart (the range of
+/// a volume with infinities or only NaN said `inf .. -inf, mean NaN`).
+#[test]
+fn info_counts_samples_that_are_not_finite() {
+    let path = scratch("nan.nrrd");
+    let mut bytes = b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\nspacings: 1 1 1\n\n".to_vec();
+    for v in [
+        1.0f32,
+        f32::NAN,
+        3.0,
+        f32::INFINITY,
+        -2.0,
+        f32::NAN,
+        0.5,
+        f32::NEG_INFINITY,
+    ] {
+        bytes.extend(v.to_le_bytes());
+    }
+    std::fs::write(&path, &bytes).unwrap();
+    let out = firsthit(&["info", path.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("values        -2 .. 3, mean 0.62"), "{text}");
+    assert!(text.contains("2 NaN and 2 infinite of 8 samples"), "{text}");
+    // Nothing finite at all.
+    let all_nan = scratch("all-nan.nrrd");
+    bytes.truncate(bytes.len() - 32);
+    bytes.extend(f32::NAN.to_le_bytes().repeat(8));
+    std::fs::write(&all_nan, &bytes).unwrap();
+    let out = firsthit(&["info", all_nan.to_str().unwrap(), "--json"]);
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(json["values"].is_null(), "{json}");
+    assert_eq!(json["nan_samples"], 8);
+}

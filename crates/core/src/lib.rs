@@ -40,4 +40,4 @@ pub use image::Image;
 pub use iso::{Class, ClassBounds, IsoSet};
 pub use ray::Ray;
 pub use sample::{Sample, SampleType};
-pub use volume::{AnyVolume, Volume, trilinear};
+pub use volume::{AnyVolume, Volume, affine_problem, affine_rows, trilinear};

@@ -27,6 +27,38 @@ pub fn trilinear(c: &[f32; 8], p: Vec3) -> f32 {
     y0 + (y1 - y0) * p.z
 }
 
+/// Why `a` cannot place a volume, if it cannot: a value that is not finite, or axes that span
+/// no volume (a zero axis, or three that lie in a plane). The test is relative to the axes'
+/// lengths, so a grid of tiny voxels is as good as one of large ones.
+pub fn affine_problem(a: &DAffine3) -> Option<String> {
+    let m = a.matrix3;
+    let mut values = m
+        .to_cols_array()
+        .into_iter()
+        .chain(a.translation.to_array());
+    if let Some(v) = values.find(|v| !v.is_finite()) {
+        return Some(format!("holds {v:?}"));
+    }
+    let lengths = m.x_axis.length() * m.y_axis.length() * m.z_axis.length();
+    // Also true for axes of zero length (0 > 0 is false).
+    if !(m.determinant().abs() > 1e-9 * lengths) {
+        return Some("has axes that span no volume (a zero axis, or three in a plane)".into());
+    }
+    None
+}
+
+/// `a` as its three rows `[m0 m1 m2 t]`, for messages.
+pub fn affine_rows(a: &DAffine3) -> String {
+    let m = a.matrix3;
+    let row = |r: usize| {
+        format!(
+            "[{:?} {:?} {:?} {:?}]",
+            m.x_axis[r], m.y_axis[r], m.z_axis[r], a.translation[r]
+        )
+    };
+    format!("{} {} {}", row(0), row(1), row(2))
+}
+
 impl<T: Sample> Volume<T> {
     /// A volume of `dims` voxels (each at least 1) holding `data` (x fastest), placed in the
     /// world by the invertible, finite `voxel_to_world` affine.
@@ -49,12 +81,10 @@ impl<T: Sample> Volume<T> {
                 format!("holds {} samples, dims {dims:?} need {count}", data.len()),
             ));
         }
-        let m = voxel_to_world.matrix3;
-        let det = m.determinant();
-        if !voxel_to_world.translation.is_finite() || !m.is_finite() || det.abs() <= 1e-12 {
+        if let Some(problem) = affine_problem(&voxel_to_world) {
             return Err(err(
                 "affine",
-                format!("{voxel_to_world:?} is not finite and invertible"),
+                format!("{} {problem}", affine_rows(&voxel_to_world)),
             ));
         }
         Ok(Volume {
@@ -416,6 +446,20 @@ mod tests {
         assert!(Volume::<u8>::new([0, 1, 1], vec![], id).is_err());
         assert!(Volume::<u8>::new([2, 2, 2], vec![0; 7], id).is_err());
         assert!(Volume::<u8>::new([1, 1, 1], vec![0], DAffine3::from_scale(DVec3::ZERO)).is_err());
+        // Degenerate is relative to the axes' lengths: tiny voxels are fine, axes in a plane
+        // are not, whatever their length.
+        let tiny = DAffine3::from_scale(DVec3::splat(1e-5));
+        assert!(Volume::<u8>::new([1, 1, 1], vec![0], tiny).is_ok());
+        let flat = DAffine3::from_mat3(glam::DMat3::from_cols(
+            DVec3::X * 1e3,
+            DVec3::new(1.0, 1e-10, 0.0) * 1e3,
+            DVec3::Z * 1e3,
+        ));
+        let e = Volume::<u8>::new([1, 1, 1], vec![0], flat).unwrap_err();
+        assert!(e.to_string().contains("span no volume"), "{e}");
+        let nan = DAffine3::from_translation(DVec3::new(0.0, f64::NAN, 0.0));
+        let e = Volume::<u8>::new([1, 1, 1], vec![0], nan).unwrap_err();
+        assert!(e.to_string().contains("holds NaN"), "{e}");
         assert!(
             Volume::<u8>::with_spacing([1, 1, 1], vec![0], DVec3::new(1.0, -1.0, 1.0), DVec3::ZERO)
                 .is_err()

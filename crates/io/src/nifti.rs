@@ -367,19 +367,19 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
     let (ras, source) = ras;
     let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
     let lps = DAffine3::from_mat3_translation(flip * ras.matrix3, flip * ras.translation);
-    if !lps.matrix3.is_finite()
-        || !lps.translation.is_finite()
-        || lps.matrix3.determinant().abs() <= 1e-12
-    {
+    if let Some(problem) = firsthit_core::affine_problem(&ras) {
         let field = match source {
-            "sform" => "srow",
+            "sform" => "srow_x/y/z",
             "qform" => "quatern/qoffset/pixdim",
             _ => "pixdim",
         };
         return Err(Error::invalid(
             path,
             field,
-            format!("give a degenerate or non-finite affine {:?}", ras),
+            format!(
+                "give the affine {} (RAS), which {problem}",
+                firsthit_core::affine_rows(&ras)
+            ),
         ));
     }
     Ok(NiftiHeader {

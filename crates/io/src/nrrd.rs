@@ -290,7 +290,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         ([DVec3::X, DVec3::Y, DVec3::Z], "none (1 mm identity)")
     };
     let m = DMat3::from_cols(columns[0] * flip, columns[1] * flip, columns[2] * flip);
-    if m.determinant().abs() <= 1e-12 {
+    if firsthit_core::affine_problem(&DAffine3::from_mat3(m)).is_some() {
         return Err(Error::invalid(
             path,
             "space directions",
