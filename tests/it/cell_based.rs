@@ -238,10 +238,13 @@ impl MacroCells for BackToFront {
 
 #[test]
 fn the_whole_image_property_rejects_planted_bugs() {
+    // Either a pixel differs or, first in the shrunk case, the count of boundary cells the
+    // local rays test (with seed 1008 a lost pixel's ray showed there first).
+    let lost = |e: &str| e.contains("pixel") || e.contains("boundary steps");
     let e = run(500, |t| t, ShortRows).expect_err("a raster losing pixels passed");
-    assert!(e.contains("pixel"), "{e}");
+    assert!(lost(&e), "{e}");
     let e = run(500, BackToFront, Hull).expect_err("back-to-front order passed");
-    assert!(e.contains("pixel"), "{e}");
+    assert!(lost(&e), "{e}");
 }
 
 /// A fuzz input decoded as `fuzz/fuzz_targets/render.rs` decodes it: the scene, the camera,

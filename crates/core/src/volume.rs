@@ -40,8 +40,8 @@ pub fn affine_problem(a: &DAffine3) -> Option<String> {
         return Some(format!("holds {v:?}"));
     }
     let lengths = m.x_axis.length() * m.y_axis.length() * m.z_axis.length();
-    // Also true for axes of zero length (0 > 0 is false).
-    if !(m.determinant().abs() > 1e-9 * lengths) {
+    // Also true for axes of zero length (0 <= 0); every value is finite here.
+    if m.determinant().abs() <= 1e-9 * lengths {
         return Some("has axes that span no volume (a zero axis, or three in a plane)".into());
     }
     None
