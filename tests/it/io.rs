@@ -416,10 +416,36 @@ fn malformed_inputs_give_one_clear_error_each() {
             b"NRRD0004\ntype: short\n\xff\xfe\n\n".to_vec(),
             "header",
         ),
+        (
+            // Readers differ in which of two they take.
+            "twice.nrrd",
+            with_body(&header(&format!("{base}sizes: 4 3 2\n\n"))),
+            "sizes is given twice",
+        ),
+        (
+            "four-directions.nrrd",
+            with_body(&header(&format!(
+                "{base}space directions: none (1,0,0) (0,1,0) (0,0,1)\n\n"
+            ))),
+            "space directions",
+        ),
     ];
     for (name, bytes, field) in cases {
         assert_refused(name, load(&write(name, &bytes), &Options::default()), field);
     }
+    // Options only other formats read are refused, not ignored.
+    let good = write("good.nrrd", &with_body(&header(&format!("{base}\n"))));
+    assert!(load(&good, &Options::default()).is_ok());
+    let frame = Options {
+        frame: 2,
+        ..Options::default()
+    };
+    assert_refused("good.nrrd", load(&good, &frame), "--frame");
+    let series = Options {
+        series: Some("1.2.3".into()),
+        ..Options::default()
+    };
+    assert_refused("good.nrrd", load(&good, &series), "--series");
 }
 
 /// `result` is an error of one line naming the file `name` and `field`.

@@ -124,23 +124,39 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
 
 /// [`load`], telling `progress` how far it has got.
 pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Result<Loaded, Error> {
-    if let Some(spec) = &options.raw {
-        return load_raw(path, spec);
-    }
+    // Options that only one format reads are refused elsewhere rather than ignored.
+    let only = |option: &str, value: String, formats: &str| {
+        Err(Error::invalid(
+            path,
+            option,
+            format!("{value}: only {formats} files hold more than one"),
+        ))
+    };
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
+    let nifti = [".nii", ".nii.gz", ".hdr", ".hdr.gz"]
+        .iter()
+        .any(|e| name.ends_with(e));
+    if options.frame > 0 && (options.raw.is_some() || !nifti) {
+        return only("--frame", options.frame.to_string(), "4-D NIfTI");
+    }
+    if let Some(series) = &options.series {
+        if options.raw.is_some() || !(path.is_dir() || is_dicom(path, &name)) {
+            return only("--series", series.clone(), "DICOM");
+        }
+    }
+    if let Some(spec) = &options.raw {
+        return load_raw(path, spec);
+    }
     if path.is_dir() {
         return dicom::load_dicom_with(path, options.series.as_deref(), progress);
     }
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         return load_nrrd(path);
     }
-    if [".nii", ".nii.gz", ".hdr", ".hdr.gz"]
-        .iter()
-        .any(|e| name.ends_with(e))
-    {
+    if nifti {
         return load_nifti(path, options.frame);
     }
     if is_dicom(path, &name) {

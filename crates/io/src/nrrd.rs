@@ -161,6 +161,16 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             ));
         }
     }
+    // A field given twice is ambiguous (readers differ in which one they take).
+    for (i, (key, _)) in fields.iter().enumerate() {
+        if fields[..i].iter().any(|(k, _)| k == key) {
+            return Err(Error::invalid(
+                path,
+                key.as_str(),
+                "is given twice in the header",
+            ));
+        }
+    }
     let get = |names: &[&str]| {
         fields
             .iter()
@@ -257,12 +267,14 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
                 format!("{text:?} is not (x,y,z) (x,y,z) (x,y,z)"),
             )
         })?;
-        let cols: Vec<DVec3> = vs.into_iter().flatten().collect();
-        if cols.len() != 3 || cols.iter().any(|c| !c.is_finite()) {
+        // One entry per axis, each a vector: `none` marks a non-spatial axis, which a 3-D
+        // scalar volume has not.
+        let cols: Vec<DVec3> = vs.iter().flatten().copied().collect();
+        if vs.len() != 3 || cols.len() != 3 || cols.iter().any(|c| !c.is_finite()) {
             return Err(Error::invalid(
                 path,
                 "space directions",
-                format!("{text:?} is not three finite vectors"),
+                format!("{text:?} is not three finite vectors, one per axis"),
             ));
         }
         let lengths = [cols[0].length(), cols[1].length(), cols[2].length()];
