@@ -813,6 +813,23 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             ),
         ));
     }
+    // Native (uncompressed) pixel data must hold every sample the header declares: said here,
+    // rather than as the decoder's "frame out of range". (Packed 1-bit and 4:2:2 chroma data
+    // hold fewer bytes per pixel and are left to the decoder.)
+    let packed = bits % 8 != 0
+        || text(&obj, tags::PHOTOMETRIC_INTERPRETATION)
+            .is_some_and(|p| p.trim_end().ends_with("_422"));
+    if let (Some((_, len)), false) = (checked.native_pixels, packed) {
+        if (len as u64) < need {
+            return Err(bad(
+                "PixelData",
+                format!(
+                    "holds {len} bytes; Rows {rows} x Columns {columns} x {frames} frame(s) x \
+                     {samples} sample(s) of {bits} bits need {need}"
+                ),
+            ));
+        }
+    }
     // Uncompressed little-endian grayscale 8/16-bit samples can be read straight from the
     // file (see `assemble_native`).
     let frame_bytes = (rows as usize) * (columns as usize) * bits.div_ceil(8) as usize;
@@ -1803,6 +1820,32 @@ mod tests {
             .position(|w| w == tag)
             .expect("the element is there");
         bytes[at + 8..at + 10].copy_from_slice(&value.to_le_bytes());
+    }
+
+    /// Native pixel data shorter than Rows x Columns x frames x samples x bits is refused
+    /// with both numbers (the decoder only said "Frame #0 is out of range").
+    #[test]
+    fn short_native_pixel_data_is_refused_with_both_sizes() {
+        let mut bytes = std::fs::read(data("pydicom/CT_small.dcm")).expect("fetched data");
+        // Rows (0028,0010), explicit VR US: 128 -> 200.
+        let tag = [0x28, 0x00, 0x10, 0x00, b'U', b'S', 2, 0];
+        let at = bytes.windows(8).position(|w| w == tag).expect("Rows");
+        bytes[at + 8..at + 10].copy_from_slice(&200u16.to_le_bytes());
+        let dir = std::env::temp_dir().join(format!("firsthit-dicom-short-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("short.dcm");
+        std::fs::write(&path, &bytes).expect("write");
+        let Err(e) = scan(&path) else {
+            panic!("a file with 128 rows of pixels for 200 scanned")
+        };
+        let msg = e.to_string();
+        assert!(
+            msg.contains("short.dcm")
+                && msg.contains("PixelData holds 32768 bytes")
+                && msg.contains("need 51200"),
+            "{msg}"
+        );
+        std::fs::remove_dir_all(&dir).expect("clean up");
     }
 
     #[test]
