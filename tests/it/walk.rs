@@ -92,7 +92,12 @@ fn ray_and_box() -> impl Strategy<Value = (Ray, CellBox)> {
 fn check<W: Traversal>(walk: &W, ray: Ray, b: CellBox) -> Result<(), TestCaseError> {
     let spans: Vec<CellSpan> = walk.walk(ray, b).collect();
     let speed = f64::from(ray.dir.length());
-    let eps_t = 1e-4 * (1.0 + f64::from(ray.origin.abs().max_element())) / speed;
+    // The walk's crossings are f32 `(plane - origin) * inverse`: three roundings, an error of
+    // a few f32 epsilons of the distance from the origin to the plane, at most its distance
+    // to the box's far corner (`reach`).
+    let reach =
+        1.0 + f64::from(ray.origin.abs().max_element()) + f64::from(*b.hi.iter().max().unwrap());
+    let eps_t = 8.0 * f64::from(f32::EPSILON) * reach / speed;
     let touched = brute_force_cells(&ray, b.lo, b.hi);
     let crossed: Vec<_> = touched.iter().filter(|c| c.2 - c.1 > eps_t).collect();
 
