@@ -733,16 +733,30 @@ fn malformed_nifti_gives_one_clear_error_each() {
 /// and refuses them at once.
 #[test]
 fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
-    for name in [
-        "dicom-oom-tiff-header.dcm",
-        "dicom-oom-unknown-vr.dcm",
-        "dicom-oom-implicit-sequence.dcm",
-        "dicom-oom-header-scan.dcm",
-        "dicom-oom-j2k-size.dcm",
-        "dicom-oom-j2k-tile-origin.dcm",
-        "dicom-oom-delimiter-in-item.dcm",
-        "dicom-oom-short-binary-value.dcm",
-        "dicom-panic-meta-length-cut.dcm",
+    // Each with the words of the check that walks the element headers before dicom-object
+    // and the decoders see the file: refused there, not by them after they allocated.
+    for (name, check) in [
+        ("dicom-oom-tiff-header.dcm", "claims 3036982276 bytes"),
+        ("dicom-oom-unknown-vr.dcm", "claims 4294967088 bytes"),
+        ("dicom-oom-implicit-sequence.dcm", "claims 1174405258 bytes"),
+        ("dicom-oom-header-scan.dcm", "claims 2131755087 bytes"),
+        ("dicom-oom-j2k-size.dcm", "SIZ marker declares"),
+        (
+            "dicom-oom-j2k-tile-origin.dcm",
+            "not a whole number of 8-byte values",
+        ),
+        (
+            "dicom-oom-delimiter-in-item.dcm",
+            "is an item tag or delimiter among elements",
+        ),
+        (
+            "dicom-oom-short-binary-value.dcm",
+            "not a whole number of 4-byte values",
+        ),
+        (
+            "dicom-panic-meta-length-cut.dcm",
+            "does not start with its 4-byte group length",
+        ),
     ] {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("fixtures/fuzz")
@@ -750,7 +764,8 @@ fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
         let e = firsthit_io::load_dicom(&path, None)
             .err()
             .unwrap_or_else(|| panic!("{name} loaded"));
-        assert!(e.to_string().contains(name), "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains(name) && msg.contains(check), "{msg}");
     }
     // And a DICM file whose element claims more bytes than follow.
     let mut b = vec![0u8; 128];
