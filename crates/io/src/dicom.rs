@@ -1683,9 +1683,10 @@ pub(crate) fn load_dicom_with(
     })
 }
 
-/// Any series: each slice decoded by dicom-pixeldata and rescaled in f64, resampled along
-/// the slice axis when the steps are uneven, kept in the narrowest type that holds every value
-/// exactly (i16, u16), else f32.
+/// Any series: each slice decoded by dicom-pixeldata and rescaled in f64, kept as f32 (exact
+/// for every whole value an i16 or u16 can hold), resampled along the slice axis when the steps
+/// are uneven, kept in the narrowest type that holds every value exactly (i16, u16), else
+/// f32. About 6 bytes per voxel at the peak (10 when resampled), not the 18 of f64 copies.
 #[allow(clippy::type_complexity)]
 fn general(
     slices: &[Slice],
@@ -1698,32 +1699,30 @@ fn general(
 ) -> Result<(Result<AnyVolume, firsthit_core::Error>, ScalarType), Error> {
     let nz = dims[2];
     progress.begin("decoding DICOM", slices.len() as u64);
-    let per_slice: Vec<Vec<f64>> = slices
+    let mut per_slice: Vec<Vec<f32>> = slices
         .par_iter()
         .map(|s| {
-            let r = pixels(s);
+            let values = pixels(s)?;
+            // A rescale that takes a stored value beyond f32 (RescaleSlope 1e300) would
+            // store infinities.
+            if let Some(v) = values
+                .iter()
+                .find(|v| v.is_finite() && !(**v as f32).is_finite())
+            {
+                return Err(Error::invalid(
+                    &s.path,
+                    "RescaleSlope/Intercept",
+                    format!(
+                        "{:?} / {:?} takes a stored value to {v:e}, beyond the range of f32",
+                        s.slope, s.intercept
+                    ),
+                ));
+            }
             progress.step();
-            r
+            Ok(values.into_iter().map(|v| v as f32).collect())
         })
         .collect::<Result<_, _>>()?;
-    // A rescale that takes a stored value beyond f32 (RescaleSlope 1e300) would store
-    // infinities.
-    for (s, values) in slices.iter().zip(&per_slice) {
-        if let Some(v) = values
-            .iter()
-            .find(|v| v.is_finite() && !(**v as f32).is_finite())
-        {
-            return Err(Error::invalid(
-                &s.path,
-                "RescaleSlope/Intercept",
-                format!(
-                    "{:?} / {:?} takes a stored value to {v:e}, beyond the range of f32",
-                    s.slope, s.intercept
-                ),
-            ));
-        }
-    }
-    let mut values: Vec<f64> = Vec::with_capacity(dims.iter().product());
+    let mut values: Vec<f32> = Vec::with_capacity(dims.iter().product());
     if uneven {
         // Resample along the slice axis onto nz uniform steps from first to last.
         let total = depth[nz - 1] - depth[0];
@@ -1731,24 +1730,24 @@ fn general(
             let d = depth[0] + total * k as f64 / (nz - 1) as f64;
             let i = depth.partition_point(|&x| x <= d).clamp(1, nz - 1);
             let t = ((d - depth[i - 1]) / (depth[i] - depth[i - 1])).clamp(0.0, 1.0);
-            values.extend(
-                per_slice[i - 1]
-                    .iter()
-                    .zip(&per_slice[i])
-                    .map(|(a, b)| a + (b - a) * t),
-            );
+            values.extend(per_slice[i - 1].iter().zip(&per_slice[i]).map(|(&a, &b)| {
+                let (a, b) = (f64::from(a), f64::from(b));
+                (a + (b - a) * t) as f32
+            }));
         }
         warnings.push(format!(
             "steps vary by more than 1 %: resampled to {nz} uniform slices"
         ));
     } else {
-        for s in &per_slice {
+        // Each slice freed once it is in place.
+        for s in per_slice.drain(..) {
             values.extend(s);
         }
     }
+    drop(per_slice);
     // The narrowest integer type that holds every value exactly, else f32.
     let whole = values.iter().all(|v| v.fract() == 0.0);
-    let fits = |lo: f64, hi: f64| whole && values.iter().all(|v| (lo..=hi).contains(v));
+    let fits = |lo: f32, hi: f32| whole && values.iter().all(|v| (lo..=hi).contains(v));
     let (volume, stored): (Result<AnyVolume, _>, ScalarType) = if fits(-32768.0, 32767.0) {
         (
             Volume::new(dims, values.iter().map(|&v| v as i16).collect(), affine).map(Into::into),
@@ -1761,7 +1760,7 @@ fn general(
         )
     } else {
         (
-            Volume::new(dims, values.iter().map(|&v| v as f32).collect(), affine).map(Into::into),
+            Volume::new(dims, values, affine).map(Into::into),
             ScalarType::F32,
         )
     };
