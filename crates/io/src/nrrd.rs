@@ -161,15 +161,15 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             ));
         }
     }
-    // A field given twice is ambiguous (readers differ in which one they take).
-    for (i, (key, _)) in fields.iter().enumerate() {
-        if fields[..i].iter().any(|(k, _)| k == key) {
-            return Err(Error::invalid(
-                path,
-                key.as_str(),
-                "is given twice in the header",
-            ));
-        }
+    // A field given twice is ambiguous (readers differ in which one they take). A set, not
+    // a scan of the fields before each: a header can hold a hundred thousand lines.
+    let mut seen = std::collections::HashSet::new();
+    if let Some((key, _)) = fields.iter().find(|(k, _)| !seen.insert(k.as_str())) {
+        return Err(Error::invalid(
+            path,
+            key.as_str(),
+            "is given twice in the header",
+        ));
     }
     let get = |names: &[&str]| {
         fields
