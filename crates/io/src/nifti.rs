@@ -547,16 +547,18 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
         ));
     }
     let body = &data[start as usize..end as usize];
+    let decoded = samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?;
+    // The file's bytes are not needed past here (nor held while a scaled copy is made).
+    drop(data);
     let mut warnings: Vec<String> = Vec::new();
     let volume = match h.scaling {
         None => {
             warnings.extend(samples::conversion_note(h.scalar));
-            samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?
+            decoded
         }
         Some((slope, inter)) => {
             warnings.push(format!("scl_slope {slope} and scl_inter {inter} applied"));
-            let raw = samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?;
-            samples::rescale(path, &raw, slope, inter)?
+            samples::rescale(path, &decoded, slope, inter)?
         }
     };
     if h.frames > 1 {

@@ -213,19 +213,26 @@ pub(crate) fn from_values(
 }
 
 /// Applies `v * slope + inter` to every sample: kept as `i16` when every result is a whole
-/// number in its range (CT stored with an intercept), else stored as `f32`.
+/// number in its range (CT stored with an intercept), else stored as `f32`. Two passes over
+/// the samples (one to decide, one to store), so no f64 copy of the volume is held.
 pub(crate) fn rescale(
     path: &Path,
     v: &AnyVolume,
     slope: f64,
     inter: f64,
 ) -> Result<AnyVolume, Error> {
-    let values: Vec<f64> = firsthit_core::with_volume!(v, vol => vol.samples().iter().map(|s| f64::from(firsthit_core::Sample::to_f32(*s)) * slope + inter).collect());
+    fn scaled<T: firsthit_core::Sample>(
+        vol: &Volume<T>,
+        slope: f64,
+        inter: f64,
+    ) -> impl Iterator<Item = f64> + '_ {
+        vol.samples()
+            .iter()
+            .map(move |s| f64::from(s.to_f32()) * slope + inter)
+    }
     // A scaling that takes a finite sample beyond f32 would store infinities.
-    if let Some(x) = values
-        .iter()
-        .find(|x| x.is_finite() && !(**x as f32).is_finite())
-    {
+    let beyond = firsthit_core::with_volume!(v, vol => scaled(vol, slope, inter).find(|x| x.is_finite() && !(*x as f32).is_finite()));
+    if let Some(x) = beyond {
         return Err(Error::invalid(
             path,
             "scl_slope",
@@ -234,23 +241,13 @@ pub(crate) fn rescale(
             ),
         ));
     }
-    let integral = values
-        .iter()
-        .all(|x| x.fract() == 0.0 && (-32768.0..=32767.0).contains(x));
+    let integral = firsthit_core::with_volume!(v, vol => scaled(vol, slope, inter).all(|x| x.fract() == 0.0 && (-32768.0..=32767.0).contains(&x)));
     let (dims, affine) = (v.dims(), v.voxel_to_world());
     if integral {
-        volume(
-            path,
-            dims,
-            values.iter().map(|&x| x as i16).collect::<Vec<_>>(),
-            affine,
-        )
+        let data: Vec<i16> = firsthit_core::with_volume!(v, vol => scaled(vol, slope, inter).map(|x| x as i16).collect());
+        volume(path, dims, data, affine)
     } else {
-        volume(
-            path,
-            dims,
-            values.iter().map(|&x| x as f32).collect::<Vec<_>>(),
-            affine,
-        )
+        let data: Vec<f32> = firsthit_core::with_volume!(v, vol => scaled(vol, slope, inter).map(|x| x as f32).collect());
+        volume(path, dims, data, affine)
     }
 }
