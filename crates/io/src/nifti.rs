@@ -400,30 +400,42 @@ fn gzipped(b: &[u8]) -> bool {
     b.starts_with(&[0x1f, 0x8b])
 }
 
-/// Decompresses at most `limit` bytes of a gzip stream. With `verify`, the rest of the
-/// stream is decompressed too (into nothing) so that its CRC and length are checked: a
-/// damaged member is refused, not loaded with wrong voxels.
-fn gunzip(path: &Path, b: &[u8], limit: u64, verify: bool) -> Result<Vec<u8>, Error> {
-    let damaged =
-        |e: std::io::Error| Error::invalid(path, "data", format!("gzip stream is damaged: {e}"));
+/// Decompresses at most `limit` bytes of a gzip stream (a header's worth).
+fn gunzip(path: &Path, b: &[u8], limit: u64) -> Result<Vec<u8>, Error> {
     let mut out = Vec::new();
-    let mut decoder = flate2::read::MultiGzDecoder::new(b);
-    (&mut decoder)
+    flate2::read::MultiGzDecoder::new(b)
         .take(limit)
         .read_to_end(&mut out)
-        .map_err(damaged)?;
-    if verify {
-        std::io::copy(&mut decoder, &mut std::io::sink()).map_err(damaged)?;
-    }
+        .map_err(|e| damaged(path, e))?;
     Ok(out)
 }
 
-/// The file's bytes, decompressed (up to what the header says is needed) when gzipped, and
-/// whether it was.
+fn damaged(path: &Path, e: std::io::Error) -> Error {
+    Error::invalid(path, "data", format!("gzip stream is damaged: {e}"))
+}
+
+/// A file's bytes as read: plain, or a gzip stream, kept compressed (its samples are inflated
+/// straight into the volume), with the first bytes it inflates to (the header).
+enum FileBytes {
+    Plain(Vec<u8>),
+    Gzip { stream: Vec<u8>, head: Vec<u8> },
+}
+
+impl FileBytes {
+    fn head(&self) -> &[u8] {
+        match self {
+            FileBytes::Plain(b) => b,
+            FileBytes::Gzip { head, .. } => head,
+        }
+    }
+}
+
+/// The file's bytes; when gzipped, with the stream checked to be able to hold what its header
+/// says is needed.
 fn read_maybe_gz(
     path: &Path,
     need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
-) -> Result<(Vec<u8>, bool), Error> {
+) -> Result<FileBytes, Error> {
     let raw = crate::read_regular_file(path)?;
     maybe_gunzip(path, raw, need_from_header)
 }
@@ -432,11 +444,11 @@ fn maybe_gunzip(
     path: &Path,
     raw: Vec<u8>,
     need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
-) -> Result<(Vec<u8>, bool), Error> {
+) -> Result<FileBytes, Error> {
     if !gzipped(&raw) {
-        return Ok((raw, false));
+        return Ok(FileBytes::Plain(raw));
     }
-    let head = gunzip(path, &raw, 540, false)?;
+    let head = gunzip(path, &raw, 540)?;
     let need = need_from_header(&head)?;
     if need > (raw.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
         return Err(Error::invalid(
@@ -448,7 +460,7 @@ fn maybe_gunzip(
             ),
         ));
     }
-    Ok((gunzip(path, &raw, need, true)?, true))
+    Ok(FileBytes::Gzip { stream: raw, head })
 }
 
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
@@ -475,7 +487,7 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
             .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
         Ok((start, frame_bytes))
     };
-    let (header_bytes, gz) = maybe_gunzip(path, raw, |head| {
+    let file = maybe_gunzip(path, raw, |head| {
         let h = parse_nifti_header(path, head)?;
         if h.pair {
             Ok(if h.version == 1 { 348 } else { 540 })
@@ -486,7 +498,8 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
                 .ok_or_else(|| Error::invalid(path, "dim", "overflows"))
         }
     })?;
-    let h = parse_nifti_header(path, &header_bytes)?;
+    let gz = matches!(file, FileBytes::Gzip { .. });
+    let h = parse_nifti_header(path, file.head())?;
     if frame >= h.frames {
         return Err(Error::invalid(
             path,
@@ -510,7 +523,7 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
     let end = start
         .checked_add(n)
         .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
-    let (data_path, data): (PathBuf, Vec<u8>) = if h.pair {
+    let (data_path, data): (PathBuf, FileBytes) = if h.pair {
         let stem = name
             .trim_end_matches(".gz")
             .trim_end_matches(".hdr")
@@ -528,26 +541,56 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
                     format!("neither {} nor {} exists", candidates[0], candidates[1]),
                 )
             })?;
-        let (bytes, _) = read_maybe_gz(&img, |_| Ok(end))?;
-        (img, bytes)
+        (img.clone(), read_maybe_gz(&img, |_| Ok(end))?)
     } else {
-        (path.to_path_buf(), header_bytes)
+        (path.to_path_buf(), file)
     };
-    if (data.len() as u64) < end {
-        return Err(Error::invalid(
+    let short = |holds: u64| {
+        Error::invalid(
             &data_path,
             "data",
             format!(
-                "holds {} bytes; vox_offset {} + frame {frame} of {:?} {} needs {end}",
-                data.len(),
+                "holds {holds} bytes; vox_offset {} + frame {frame} of {:?} {} needs {end}",
                 h.vox_offset,
                 h.dims,
                 h.scalar.name()
             ),
-        ));
-    }
-    let body = &data[start as usize..end as usize];
-    let decoded = samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?;
+        )
+    };
+    let decoded = match &data {
+        FileBytes::Plain(bytes) => {
+            if (bytes.len() as u64) < end {
+                return Err(short(bytes.len() as u64));
+            }
+            let body = &bytes[start as usize..end as usize];
+            samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?
+        }
+        FileBytes::Gzip { stream, .. } => {
+            // Inflated a block at a time into the volume; then the rest of the stream, into
+            // nothing, so that its CRC and length are checked (a damaged member is refused,
+            // not loaded with wrong voxels).
+            let damaged = |e| damaged(&data_path, e);
+            let mut inflate = flate2::read::MultiGzDecoder::new(&stream[..]);
+            let skipped = std::io::copy(&mut (&mut inflate).take(start), &mut std::io::sink())
+                .map_err(damaged)?;
+            if skipped < start {
+                return Err(short(skipped));
+            }
+            let mut body = (&mut inflate).take(n);
+            let v = samples::decode_stream(
+                path,
+                &mut body,
+                h.scalar,
+                h.endian,
+                h.dims,
+                h.voxel_to_world,
+                &damaged,
+            )?
+            .map_err(|got| short(start + got))?;
+            std::io::copy(&mut inflate, &mut std::io::sink()).map_err(damaged)?;
+            v
+        }
+    };
     // The file's bytes are not needed past here (nor held while a scaled copy is made).
     drop(data);
     let mut warnings: Vec<String> = Vec::new();

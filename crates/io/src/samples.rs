@@ -93,6 +93,69 @@ where
         .map_err(|e| Error::invalid(path, "geometry", e.to_string()))
 }
 
+/// Samples decoded so far, in the type the volume keeps for the file's type.
+enum Decoded {
+    U8(Vec<u8>),
+    I16(Vec<i16>),
+    U16(Vec<u16>),
+    F32(Vec<f32>),
+}
+
+impl Decoded {
+    /// Room for `n` samples of the type kept for `ty`.
+    fn with_capacity(ty: ScalarType, n: usize) -> Self {
+        match ty {
+            ScalarType::U8 => Decoded::U8(Vec::with_capacity(n)),
+            ScalarType::I8 | ScalarType::I16 => Decoded::I16(Vec::with_capacity(n)),
+            ScalarType::U16 => Decoded::U16(Vec::with_capacity(n)),
+            _ => Decoded::F32(Vec::with_capacity(n)),
+        }
+    }
+
+    /// Appends the samples of `bytes` (whole samples of `ty` in `endian` order).
+    fn append(&mut self, bytes: &[u8], ty: ScalarType, endian: Endian) {
+        macro_rules! words {
+            ($t:ty, $n:literal) => {
+                bytes.chunks_exact($n).map(|c| {
+                    let mut a = [0u8; $n];
+                    a.copy_from_slice(c);
+                    match endian {
+                        Endian::Little => <$t>::from_le_bytes(a),
+                        Endian::Big => <$t>::from_be_bytes(a),
+                    }
+                })
+            };
+        }
+        match (self, ty) {
+            (Decoded::U8(v), ScalarType::U8) => v.extend_from_slice(bytes),
+            (Decoded::I16(v), ScalarType::I8) => {
+                v.extend(bytes.iter().map(|&b| i16::from(b as i8)))
+            }
+            (Decoded::I16(v), ScalarType::I16) => v.extend(words!(i16, 2)),
+            (Decoded::U16(v), ScalarType::U16) => v.extend(words!(u16, 2)),
+            (Decoded::F32(v), ScalarType::I32) => v.extend(words!(i32, 4).map(|x| x as f32)),
+            (Decoded::F32(v), ScalarType::U32) => v.extend(words!(u32, 4).map(|x| x as f32)),
+            (Decoded::F32(v), ScalarType::F32) => v.extend(words!(f32, 4)),
+            (Decoded::F32(v), ScalarType::F64) => v.extend(words!(f64, 8).map(|x| x as f32)),
+            _ => unreachable!("Decoded::with_capacity picks the kept type of every file type"),
+        }
+    }
+
+    fn into_volume(
+        self,
+        path: &Path,
+        dims: [usize; 3],
+        affine: DAffine3,
+    ) -> Result<AnyVolume, Error> {
+        match self {
+            Decoded::U8(v) => volume(path, dims, v, affine),
+            Decoded::I16(v) => volume(path, dims, v, affine),
+            Decoded::U16(v) => volume(path, dims, v, affine),
+            Decoded::F32(v) => volume(path, dims, v, affine),
+        }
+    }
+}
+
 /// Decodes `bytes` (exactly `dims` samples of `ty` in `endian` order, x fastest) into a
 /// volume. The caller has checked the length.
 pub(crate) fn decode(
@@ -103,52 +166,46 @@ pub(crate) fn decode(
     dims: [usize; 3],
     affine: DAffine3,
 ) -> Result<AnyVolume, Error> {
-    macro_rules! words {
-        ($t:ty, $n:literal) => {
-            bytes.chunks_exact($n).map(|c| {
-                let mut a = [0u8; $n];
-                a.copy_from_slice(c);
-                match endian {
-                    Endian::Little => <$t>::from_le_bytes(a),
-                    Endian::Big => <$t>::from_be_bytes(a),
-                }
-            })
-        };
-    }
     debug_assert_eq!(bytes.len(), dims.iter().product::<usize>() * ty.size());
-    match ty {
-        ScalarType::U8 => volume(path, dims, bytes.to_vec(), affine),
-        ScalarType::I8 => volume(
-            path,
-            dims,
-            bytes
-                .iter()
-                .map(|&b| i16::from(b as i8))
-                .collect::<Vec<i16>>(),
-            affine,
-        ),
-        ScalarType::I16 => volume(path, dims, words!(i16, 2).collect::<Vec<_>>(), affine),
-        ScalarType::U16 => volume(path, dims, words!(u16, 2).collect::<Vec<_>>(), affine),
-        ScalarType::I32 => volume(
-            path,
-            dims,
-            words!(i32, 4).map(|v| v as f32).collect::<Vec<_>>(),
-            affine,
-        ),
-        ScalarType::U32 => volume(
-            path,
-            dims,
-            words!(u32, 4).map(|v| v as f32).collect::<Vec<_>>(),
-            affine,
-        ),
-        ScalarType::F32 => volume(path, dims, words!(f32, 4).collect::<Vec<_>>(), affine),
-        ScalarType::F64 => volume(
-            path,
-            dims,
-            words!(f64, 8).map(|v| v as f32).collect::<Vec<_>>(),
-            affine,
-        ),
+    let mut out = Decoded::with_capacity(ty, bytes.len() / ty.size());
+    out.append(bytes, ty, endian);
+    out.into_volume(path, dims, affine)
+}
+
+/// As [`decode`], the samples read from `r` a block at a time, so that an inflating stream is
+/// never held whole beside the volume. `Ok(Err(got))`: `r` ended after `got` bytes; an error
+/// reading it (a damaged stream) is `Err`, named by `damaged`.
+pub(crate) fn decode_stream(
+    path: &Path,
+    r: &mut dyn std::io::Read,
+    ty: ScalarType,
+    endian: Endian,
+    dims: [usize; 3],
+    affine: DAffine3,
+    damaged: &dyn Fn(std::io::Error) -> Error,
+) -> Result<Result<AnyVolume, u64>, Error> {
+    const BLOCK: usize = 1 << 16;
+    let n: usize = dims.iter().product();
+    let size = ty.size();
+    let mut out = Decoded::with_capacity(ty, n);
+    let mut block = vec![0u8; BLOCK.min(n) * size];
+    let (mut left, mut got) = (n, 0u64);
+    while left > 0 {
+        let chunk = &mut block[..left.min(BLOCK) * size];
+        let mut filled = 0;
+        while filled < chunk.len() {
+            match r.read(&mut chunk[filled..]) {
+                Ok(0) => return Ok(Err(got + filled as u64)),
+                Ok(k) => filled += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(damaged(e)),
+            }
+        }
+        out.append(chunk, ty, endian);
+        got += chunk.len() as u64;
+        left -= chunk.len() / size;
     }
+    Ok(Ok(out.into_volume(path, dims, affine)?))
 }
 
 /// Builds a volume from text values already parsed as f64, checking each fits `ty`.
@@ -249,5 +306,82 @@ pub(crate) fn rescale(
     } else {
         let data: Vec<f32> = firsthit_core::with_volume!(v, vol => scaled(vol, slope, inter).map(|x| x as f32).collect());
         volume(path, dims, data, affine)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firsthit_core::with_volume;
+
+    /// Hands out at most 7 bytes per read: blocks arrive in pieces, as from an inflater.
+    struct Trickle<'a>(&'a [u8]);
+    impl std::io::Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let k = buf.len().min(7).min(self.0.len());
+            buf[..k].copy_from_slice(&self.0[..k]);
+            self.0 = &self.0[k..];
+            Ok(k)
+        }
+    }
+
+    fn bits(v: &AnyVolume) -> Vec<u32> {
+        with_volume!(v, vol => vol.samples().iter().map(|s| firsthit_core::Sample::to_f32(*s).to_bits()).collect())
+    }
+
+    #[test]
+    fn a_stream_decodes_as_the_bytes_do_and_a_short_one_says_how_short() {
+        let path = Path::new("t.nii.gz");
+        let dims = [70, 50, 40]; // 140 000 samples: three blocks of 65 536, the last short
+        let n: usize = dims.iter().product();
+        let damaged = |e: std::io::Error| Error::invalid(path, "data", e.to_string());
+        for ty in [
+            ScalarType::I8,
+            ScalarType::U8,
+            ScalarType::I16,
+            ScalarType::U16,
+            ScalarType::I32,
+            ScalarType::U32,
+            ScalarType::F32,
+            ScalarType::F64,
+        ] {
+            let mut seed = 0x2545_f491_4f6c_dd1du64;
+            let bytes: Vec<u8> = (0..n * ty.size())
+                .map(|_| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    (seed >> 24) as u8
+                })
+                .collect();
+            for endian in [Endian::Little, Endian::Big] {
+                let want = decode(path, &bytes, ty, endian, dims, DAffine3::IDENTITY).unwrap();
+                let got = decode_stream(
+                    path,
+                    &mut Trickle(&bytes),
+                    ty,
+                    endian,
+                    dims,
+                    DAffine3::IDENTITY,
+                    &damaged,
+                )
+                .unwrap()
+                .unwrap();
+                assert_eq!(got.sample_type(), want.sample_type(), "{ty:?}");
+                assert_eq!(bits(&got), bits(&want), "{ty:?} {endian:?}");
+            }
+            let cut = n * ty.size() - 3;
+            let short = decode_stream(
+                path,
+                &mut Trickle(&bytes[..cut]),
+                ty,
+                Endian::Little,
+                dims,
+                DAffine3::IDENTITY,
+                &damaged,
+            )
+            .unwrap();
+            assert_eq!(short.err(), Some(cut as u64), "{ty:?}");
+        }
     }
 }
