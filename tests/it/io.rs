@@ -329,6 +329,29 @@ fn malformed_inputs_give_one_clear_error_each() {
             "data",
         ),
         (
+            "long-gzip.nrrd",
+            {
+                let mut v = header("endian: little\nencoding: gzip\n\n").into_bytes();
+                let mut more = body.clone();
+                more.extend([0u8; 6]);
+                v.extend(gzip(&more));
+                v
+            },
+            "holds 49 bytes or more, sizes need 48",
+        ),
+        (
+            "bad-crc.nrrd",
+            {
+                let mut v = header("endian: little\nencoding: gzip\n\n").into_bytes();
+                let mut g = gzip(&body);
+                let n = g.len();
+                g[n - 8] ^= 0x5a;
+                v.extend(g);
+                v
+            },
+            "gzip stream is damaged",
+        ),
+        (
             "broken-gzip.nrrd",
             {
                 let mut v = header("endian: little\nencoding: gzip\n\n").into_bytes();

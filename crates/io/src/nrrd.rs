@@ -468,38 +468,44 @@ fn decode_nrrd(
                     data.len()
                 )));
             }
-            let n = usize::try_from(total)
-                .map_err(|_| too_big("more than this machine can address"))?;
-            // Grown as the stream inflates: the claim passed the ratio test, but a damaged
-            // stream may end long before it.
-            let mut out = Vec::with_capacity(n.min(data.len().saturating_mul(4)));
-            flate2::read::MultiGzDecoder::new(data)
-                .take(total + 1)
-                .read_to_end(&mut out)
-                .map_err(|e| Error::invalid(dp, "data", format!("gzip stream is damaged: {e}")))?;
-            if out.len() as u64 != total {
-                return Err(Error::invalid(
+            usize::try_from(total).map_err(|_| too_big("more than this machine can address"))?;
+            // Inflated a block at a time straight into the volume (the claim passed the ratio
+            // test, but a damaged stream may end long before it); then the stream must end,
+            // which checks its CRC.
+            let damaged = |e: std::io::Error| {
+                Error::invalid(dp, "data", format!("gzip stream is damaged: {e}"))
+            };
+            let holds = |got: u64, more: bool| {
+                Error::invalid(
                     dp,
                     "data",
                     format!(
-                        "gzip stream holds {} bytes{}, sizes need {total}",
-                        out.len(),
-                        if out.len() as u64 > total {
-                            " or more"
-                        } else {
-                            ""
-                        }
+                        "gzip stream holds {got} bytes{}, sizes need {total}",
+                        if more { " or more" } else { "" }
                     ),
-                ));
+                )
+            };
+            let mut inflate = flate2::read::MultiGzDecoder::new(data);
+            let skipped = std::io::copy(&mut (&mut inflate).take(skip), &mut std::io::sink())
+                .map_err(damaged)?;
+            if skipped < skip {
+                return Err(holds(skipped, false));
             }
-            samples::decode(
+            let v = samples::decode_stream(
                 dp,
-                &out[skip as usize..],
+                &mut (&mut inflate).take(need),
                 h.scalar,
                 endian,
                 h.dims,
                 h.voxel_to_world,
+                &damaged,
             )?
+            .map_err(|got| holds(skip + got, false))?;
+            let mut extra = [0u8; 1];
+            if inflate.read(&mut extra).map_err(damaged)? > 0 {
+                return Err(holds(total + 1, true));
+            }
+            v
         }
         Encoding::Ascii => {
             let skip = (h.byte_skip.max(0) as usize).min(data.len());
