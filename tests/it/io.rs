@@ -440,6 +440,17 @@ fn malformed_inputs_give_one_clear_error_each() {
             "header",
         ),
         (
+            // The header's lines after it name the data files.
+            "list.nrrd",
+            header(&format!("{base}data file: LIST\na.raw\nb.raw\n")).into_bytes(),
+            "unsupported data file LIST",
+        ),
+        (
+            "endless-header.nrrd",
+            header(&format!("{base}{}", "# a comment\n".repeat(100_000))).into_bytes(),
+            "no blank line ending it within 1048576 bytes",
+        ),
+        (
             // Readers differ in which of two they take.
             "twice.nrrd",
             with_body(&header(&format!("{base}sizes: 4 3 2\n\n"))),
@@ -506,6 +517,11 @@ fn malformed_raw_specs_give_one_clear_error_each() {
         (spec([5, 5, 2], [1.0, 0.0, 1.0], 0), "--raw-spacing"),
         (spec([5, 5, 2], [1.0, f64::NAN, 1.0], 0), "--raw-spacing"),
         (spec([0, 5, 2], [1.0; 3], 0), "--raw-dims"),
+        // The offset, not the dims, overflows.
+        (
+            spec([5, 5, 2], [1.0; 3], u64::MAX),
+            "--raw-offset 18446744073709551615",
+        ),
     ];
     for (s, field) in cases {
         let e = load(

@@ -152,7 +152,13 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         let text = std::str::from_utf8(line)
             .map_err(|_| Error::invalid(path, "header", "holds a line that is not text"))?;
         if let Some((key, value)) = text.split_once(": ") {
-            fields.push((key.trim().to_string(), value.trim().to_string()));
+            let (key, value) = (key.trim(), value.trim());
+            fields.push((key.to_string(), value.to_string()));
+            // `data file: LIST`: the header's other lines name the data files (refused
+            // below as unsupported, not as lines that are not fields).
+            if matches!(key, "data file" | "datafile") && value.starts_with("LIST") {
+                break;
+            }
         } else if !text.contains(":=") {
             return Err(Error::invalid(
                 path,
@@ -329,7 +335,11 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         return Err(Error::invalid(
             path,
             "header",
-            "has no blank line ending it and no data file",
+            if bytes.len() > MAX_HEADER {
+                format!("has no blank line ending it within {MAX_HEADER} bytes, and no data file")
+            } else {
+                "has no blank line ending it and no data file".to_string()
+            },
         ));
     }
     let int_field = |names: &[&str], lo: i64| -> Result<i64, Error> {

@@ -152,12 +152,19 @@ pub fn load_raw(path: &Path, spec: &RawSpec) -> Result<Loaded, Error> {
         .map_err(|e| Error::io(path, e))?
         .len();
     let need = data_bytes(spec.dims, spec.scalar.size())
-        .and_then(|n| n.checked_add(spec.offset))
         .ok_or_else(|| {
             Error::invalid(
                 path,
                 "--raw-dims",
                 format!("{:?} x {} bytes overflows", spec.dims, spec.scalar.size()),
+            )
+        })?
+        .checked_add(spec.offset)
+        .ok_or_else(|| {
+            Error::invalid(
+                path,
+                "--raw-offset",
+                format!("{} plus the data's size overflows", spec.offset),
             )
         })?;
     if need > len {
