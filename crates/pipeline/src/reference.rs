@@ -437,6 +437,32 @@ mod tests {
         assert_eq!(got, (7, 3, 1, 0));
     }
 
+    /// [`trace_cells`] from class 0 with the fast intersection (k = 2), asking whether the
+    /// path stays inside `clearance`.
+    fn trace_checking_clearance(
+        volume: &Volume<f32>,
+        iso: &IsoSet,
+        view: &VoxelView,
+        ray: Ray,
+        cells: CellBox,
+        clearance: &Clearance,
+        mask: Option<&BoundaryMask>,
+    ) -> Traced {
+        trace_cells(
+            &AmanatidesWoo,
+            &Fast::new(2),
+            volume,
+            iso,
+            view,
+            0,
+            ray,
+            cells,
+            &mut |_, first_here| first_here,
+            Some(clearance),
+            mask,
+        )
+    }
+
     #[test]
     fn a_mask_does_not_pass_cells_a_clear_path_check_must_read() {
         // All in the class below 100, one slab of voxels at 95: inside the class, but not
@@ -468,19 +494,7 @@ mod tests {
             assert!(mask.build(&volume, iso.bounds(0), cells.lo, cells.hi));
             assert!((0..7).all(|x| !mask.boundary([x, 0, 0])));
             let trace = |mask: Option<&BoundaryMask>| {
-                trace_cells(
-                    &AmanatidesWoo,
-                    &Fast::new(2),
-                    &volume,
-                    &iso,
-                    &view,
-                    0,
-                    ray,
-                    cells,
-                    &mut |_, first_here| first_here,
-                    Some(&clearance),
-                    mask,
-                )
+                trace_checking_clearance(&volume, &iso, &view, ray, cells, &clearance, mask)
             };
             let (plain, masked) = (trace(None), trace(Some(&mask)));
             assert!(plain.hit.is_none() && masked.hit.is_none());
@@ -531,19 +545,8 @@ mod tests {
                 true,
             ),
         ] {
-            let traced = trace_cells(
-                &AmanatidesWoo,
-                &Fast::new(2),
-                &volume,
-                &iso,
-                &view,
-                0,
-                ray,
-                cells,
-                &mut |_, first_here| first_here,
-                Some(&clearance),
-                None,
-            );
+            let traced =
+                trace_checking_clearance(&volume, &iso, &view, ray, cells, &clearance, None);
             assert!(
                 traced.hit.is_none(),
                 "the fast intersection sees the ends only"
