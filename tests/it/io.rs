@@ -457,6 +457,12 @@ fn malformed_inputs_give_one_clear_error_each() {
             "sizes is given twice",
         ),
         (
+            // Two spellings of one field.
+            "twice-spelt.nrrd",
+            with_body(&header(&format!("{base}byte skip: 0\nbyteskip: 2\n\n"))),
+            "byteskip is given twice",
+        ),
+        (
             "four-directions.nrrd",
             with_body(&header(&format!(
                 "{base}space directions: none (1,0,0) (0,1,0) (0,0,1)\n\n"
@@ -480,6 +486,10 @@ fn malformed_inputs_give_one_clear_error_each() {
         ..Options::default()
     };
     assert_refused("good.nrrd", load(&good, &series), "--series");
+    // A file that is not there is reported as missing, whatever the options.
+    let absent = dir().join("absent.nrrd");
+    assert!(matches!(load(&absent, &frame), Err(Error::Io { .. })));
+    assert!(matches!(load(&absent, &series), Err(Error::Io { .. })));
 }
 
 /// `result` is an error of one line naming the file `name` and `field`.
@@ -1048,4 +1058,40 @@ fn an_affine_beyond_f32_is_not_written_as_nifti() {
         "affine",
     );
     assert!(!out.exists());
+}
+
+/// gzip as `gzip -d` reads it: zero padding (or other bytes) after the last member is ignored,
+/// a damaged CRC is not, in a single file and in a NIfTI-2 pair's header (whose 540 bytes end
+/// where reading the header alone would stop).
+#[test]
+fn gzip_padding_is_ignored_and_every_crc_checked() {
+    let plain = load(&write("plain.nii", &nifti1(|_| {})), &Options::default()).unwrap();
+    let mut padded = gzip(&nifti1(|_| {}));
+    padded.extend([0u8; 512]);
+    let loaded = load(&write("padded.nii.gz", &padded), &Options::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(values(&loaded.volume), values(&plain.volume));
+
+    // A NIfTI-2 pair: 4 x 3 x 2 i16, placed by pixdim.
+    let mut h = vec![0u8; 540];
+    h[0..4].copy_from_slice(&540i32.to_le_bytes());
+    h[4..12].copy_from_slice(b"ni2\0\r\n\x1a\n");
+    h[12..14].copy_from_slice(&4i16.to_le_bytes()); // int16
+    h[14..16].copy_from_slice(&16i16.to_le_bytes());
+    for (i, d) in [3i64, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
+        h[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    for i in 0..8 {
+        h[104 + 8 * i..112 + 8 * i].copy_from_slice(&1f64.to_le_bytes());
+    }
+    write("pair2.img", &le(&ramp()));
+    let good = gzip(&h);
+    let hdr = write("pair2.hdr.gz", &good);
+    let loaded = load(&hdr, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(values(&loaded.volume), values(&plain.volume));
+    let mut bad = good.clone();
+    let n = bad.len();
+    bad[n - 8] ^= 0x5a;
+    std::fs::write(&hdr, &bad).unwrap();
+    assert_refused("pair2.hdr.gz", load(&hdr, &Options::default()), "gzip");
 }

@@ -14,6 +14,7 @@
 
 mod dicom;
 mod error;
+mod gz;
 mod nifti;
 mod nrrd;
 mod raw;
@@ -139,6 +140,10 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
     let nifti = [".nii", ".nii.gz", ".hdr", ".hdr.gz"]
         .iter()
         .any(|e| name.ends_with(e));
+    if options.frame > 0 || options.series.is_some() {
+        // A missing file is reported as such, not as a format the option does not suit.
+        std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    }
     if options.frame > 0 && (options.raw.is_some() || !nifti) {
         return only("--frame", options.frame.to_string(), "4-D NIfTI");
     }

@@ -377,7 +377,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
             path,
             field,
             format!(
-                "give the affine {} (RAS), which {problem}",
+                "give an affine that {problem}: {} (RAS)",
                 firsthit_core::affine_rows(&ras)
             ),
         ));
@@ -396,14 +396,10 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
     })
 }
 
-fn gzipped(b: &[u8]) -> bool {
-    b.starts_with(&[0x1f, 0x8b])
-}
-
 /// Decompresses at most `limit` bytes of a gzip stream (a header's worth).
 fn gunzip(path: &Path, b: &[u8], limit: u64) -> Result<Vec<u8>, Error> {
     let mut out = Vec::new();
-    flate2::read::MultiGzDecoder::new(b)
+    crate::gz::Members::new(b)
         .take(limit)
         .read_to_end(&mut out)
         .map_err(|e| damaged(path, e))?;
@@ -445,7 +441,7 @@ fn maybe_gunzip(
     raw: Vec<u8>,
     need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
 ) -> Result<FileBytes, Error> {
-    if !gzipped(&raw) {
+    if !crate::gz::gzipped(&raw) {
         return Ok(FileBytes::Plain(raw));
     }
     let head = gunzip(path, &raw, 540)?;
@@ -523,6 +519,11 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
     let end = start
         .checked_add(n)
         .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
+    // A gzipped header of a pair is read to its end too, so that its CRC is checked (540
+    // bytes of a NIfTI-2 header end exactly where the peek stopped).
+    if let (true, FileBytes::Gzip { stream, .. }) = (h.pair, &file) {
+        crate::gz::drain(&mut crate::gz::Members::new(stream)).map_err(|e| damaged(path, e))?;
+    }
     let (data_path, data): (PathBuf, FileBytes) = if h.pair {
         let stem = name
             .trim_end_matches(".gz")
@@ -570,9 +571,8 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
             // nothing, so that its CRC and length are checked (a damaged member is refused,
             // not loaded with wrong voxels).
             let damaged = |e| damaged(&data_path, e);
-            let mut inflate = flate2::read::MultiGzDecoder::new(&stream[..]);
-            let skipped = std::io::copy(&mut (&mut inflate).take(start), &mut std::io::sink())
-                .map_err(damaged)?;
+            let mut inflate = crate::gz::Members::new(stream);
+            let skipped = crate::gz::skip(&mut inflate, start).map_err(damaged)?;
             if skipped < start {
                 return Err(short(skipped));
             }
@@ -584,10 +584,11 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
                 h.endian,
                 h.dims,
                 h.voxel_to_world,
+                stream.len().saturating_mul(4),
                 &damaged,
             )?
             .map_err(|got| short(start + got))?;
-            std::io::copy(&mut inflate, &mut std::io::sink()).map_err(damaged)?;
+            crate::gz::drain(&mut inflate).map_err(damaged)?;
             v
         }
     };

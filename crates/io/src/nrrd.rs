@@ -169,8 +169,18 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     }
     // A field given twice is ambiguous (readers differ in which one they take). A set, not
     // a scan of the fields before each: a header can hold a hundred thousand lines.
+    // The spellings NRRD allows for one field count as one.
+    let canonical = |k: &str| {
+        match k {
+            "datafile" => "data file",
+            "lineskip" => "line skip",
+            "byteskip" => "byte skip",
+            other => other,
+        }
+        .to_string()
+    };
     let mut seen = std::collections::HashSet::new();
-    if let Some((key, _)) = fields.iter().find(|(k, _)| !seen.insert(k.as_str())) {
+    if let Some((key, _)) = fields.iter().find(|(k, _)| !seen.insert(canonical(k))) {
         return Err(Error::invalid(
             path,
             key.as_str(),
@@ -495,9 +505,8 @@ fn decode_nrrd(
                     ),
                 )
             };
-            let mut inflate = flate2::read::MultiGzDecoder::new(data);
-            let skipped = std::io::copy(&mut (&mut inflate).take(skip), &mut std::io::sink())
-                .map_err(damaged)?;
+            let mut inflate = crate::gz::Members::new(data);
+            let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
             if skipped < skip {
                 return Err(holds(skipped, false));
             }
@@ -508,6 +517,7 @@ fn decode_nrrd(
                 endian,
                 h.dims,
                 h.voxel_to_world,
+                data.len().saturating_mul(4),
                 &damaged,
             )?
             .map_err(|got| holds(skip + got, false))?;

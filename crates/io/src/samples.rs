@@ -141,6 +141,23 @@ impl Decoded {
         }
     }
 
+    /// Makes room for `more` samples, doubling the room (but to no more than `total`) when
+    /// it runs out: amortised like `Vec`'s own growth, without passing the volume's size.
+    fn grow_for(&mut self, more: usize, total: usize) {
+        fn grow<T>(v: &mut Vec<T>, more: usize, total: usize) {
+            if v.len() + more > v.capacity() {
+                let want = (v.capacity() * 2).max(v.len() + more).min(total);
+                v.reserve_exact(want - v.len());
+            }
+        }
+        match self {
+            Decoded::U8(v) => grow(v, more, total),
+            Decoded::I16(v) => grow(v, more, total),
+            Decoded::U16(v) => grow(v, more, total),
+            Decoded::F32(v) => grow(v, more, total),
+        }
+    }
+
     fn into_volume(
         self,
         path: &Path,
@@ -173,8 +190,11 @@ pub(crate) fn decode(
 }
 
 /// As [`decode`], the samples read from `r` a block at a time, so that an inflating stream is
-/// never held whole beside the volume. `Ok(Err(got))`: `r` ended after `got` bytes; an error
-/// reading it (a damaged stream) is `Err`, named by `damaged`.
+/// never held whole beside the volume. Room for at most `guess` samples is made at first, then
+/// doubled (up to the volume's size) as they arrive: a damaged stream that claims a large
+/// volume and ends early never has the claim allocated. `Ok(Err(got))`: `r` ended after `got`
+/// bytes; an error reading it (a damaged stream) is `Err`, named by `damaged`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn decode_stream(
     path: &Path,
     r: &mut dyn std::io::Read,
@@ -182,12 +202,13 @@ pub(crate) fn decode_stream(
     endian: Endian,
     dims: [usize; 3],
     affine: DAffine3,
+    guess: usize,
     damaged: &dyn Fn(std::io::Error) -> Error,
 ) -> Result<Result<AnyVolume, u64>, Error> {
     const BLOCK: usize = 1 << 16;
     let n: usize = dims.iter().product();
     let size = ty.size();
-    let mut out = Decoded::with_capacity(ty, n);
+    let mut out = Decoded::with_capacity(ty, guess.clamp(BLOCK.min(n), n));
     let mut block = vec![0u8; BLOCK.min(n) * size];
     let (mut left, mut got) = (n, 0u64);
     while left > 0 {
@@ -201,6 +222,7 @@ pub(crate) fn decode_stream(
                 Err(e) => return Err(damaged(e)),
             }
         }
+        out.grow_for(chunk.len() / size, n);
         out.append(chunk, ty, endian);
         got += chunk.len() as u64;
         left -= chunk.len() / size;
@@ -363,6 +385,7 @@ mod tests {
                     endian,
                     dims,
                     DAffine3::IDENTITY,
+                    1000,
                     &damaged,
                 )
                 .unwrap()
@@ -378,6 +401,7 @@ mod tests {
                 Endian::Little,
                 dims,
                 DAffine3::IDENTITY,
+                1000,
                 &damaged,
             )
             .unwrap();
