@@ -460,7 +460,7 @@ fn malformed_inputs_give_one_clear_error_each() {
             // Two spellings of one field.
             "twice-spelt.nrrd",
             with_body(&header(&format!("{base}byte skip: 0\nbyteskip: 2\n\n"))),
-            "byteskip is given twice",
+            "byte skip is given twice",
         ),
         (
             "four-directions.nrrd",

@@ -1705,10 +1705,7 @@ fn general(
             let values = pixels(s)?;
             // A rescale that takes a stored value beyond f32 (RescaleSlope 1e300) would
             // store infinities.
-            if let Some(v) = values
-                .iter()
-                .find(|v| v.is_finite() && !(**v as f32).is_finite())
-            {
+            if let Some(v) = values.iter().find(|&&v| crate::samples::overflows_f32(v)) {
                 return Err(Error::invalid(
                     &s.path,
                     "RescaleSlope/Intercept",

@@ -152,11 +152,18 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         let text = std::str::from_utf8(line)
             .map_err(|_| Error::invalid(path, "header", "holds a line that is not text"))?;
         if let Some((key, value)) = text.split_once(": ") {
-            let (key, value) = (key.trim(), value.trim());
+            // The spellings NRRD allows for one field are kept as one name.
+            let key = match key.trim() {
+                "datafile" => "data file",
+                "lineskip" => "line skip",
+                "byteskip" => "byte skip",
+                other => other,
+            };
+            let value = value.trim();
             fields.push((key.to_string(), value.to_string()));
             // `data file: LIST`: the header's other lines name the data files (refused
             // below as unsupported, not as lines that are not fields).
-            if matches!(key, "data file" | "datafile") && value.starts_with("LIST") {
+            if key == "data file" && value.starts_with("LIST") {
                 break;
             }
         } else if !text.contains(":=") {
@@ -167,34 +174,24 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             ));
         }
     }
-    // A field given twice is ambiguous (readers differ in which one they take). A set, not
-    // a scan of the fields before each: a header can hold a hundred thousand lines.
-    // The spellings NRRD allows for one field count as one.
-    let canonical = |k: &str| {
-        match k {
-            "datafile" => "data file",
-            "lineskip" => "line skip",
-            "byteskip" => "byte skip",
-            other => other,
-        }
-        .to_string()
-    };
+    // A field given twice (in either spelling) is ambiguous: readers differ in which one they
+    // take. A set, not a scan of the fields before each: a header can hold a hundred thousand
+    // lines.
     let mut seen = std::collections::HashSet::new();
-    if let Some((key, _)) = fields.iter().find(|(k, _)| !seen.insert(canonical(k))) {
+    if let Some((key, _)) = fields.iter().find(|(k, _)| !seen.insert(k.as_str())) {
         return Err(Error::invalid(
             path,
             key.as_str(),
             "is given twice in the header",
         ));
     }
-    let get = |names: &[&str]| {
+    let get = |name: &str| {
         fields
             .iter()
-            .find(|(k, _)| names.contains(&k.as_str()))
+            .find(|(k, _)| k == name)
             .map(|(_, v)| v.as_str())
     };
-    let required =
-        |name: &str| get(&[name]).ok_or_else(|| Error::invalid(path, name, "is missing"));
+    let required = |name: &str| get(name).ok_or_else(|| Error::invalid(path, name, "is missing"));
 
     let ty_text = required("type")?;
     let scalar = scalar_type(ty_text).ok_or_else(|| Error::unsupported(path, "type", ty_text))?;
@@ -230,7 +227,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             format!("{dims:?} exceeds 2^24 along an axis"),
         ));
     }
-    let endian = match get(&["endian"]) {
+    let endian = match get("endian") {
         None => None,
         Some("little") => Some(Endian::Little),
         Some("big") => Some(Endian::Big),
@@ -258,14 +255,14 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     }
 
     let mut warnings = Vec::new();
-    let flip = match get(&["space"]) {
+    let flip = match get("space") {
         Some(space) => to_lps(space).unwrap_or_else(|| {
             warnings.push(format!("space {space:?} taken as LPS"));
             DVec3::ONE
         }),
         None => DVec3::ONE,
     };
-    let origin = match get(&["space origin"]) {
+    let origin = match get("space origin") {
         Some(text) => vector(text).filter(|v| v.is_finite()).ok_or_else(|| {
             Error::invalid(
                 path,
@@ -275,7 +272,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         })?,
         None => DVec3::ZERO,
     };
-    let (columns, affine_source) = if let Some(text) = get(&["space directions"]) {
+    let (columns, affine_source) = if let Some(text) = get("space directions") {
         let vs = vectors(text).ok_or_else(|| {
             Error::invalid(
                 path,
@@ -299,7 +296,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             [cols[0], cols[1], cols[2]],
             "space directions + space origin",
         )
-    } else if let Some(text) = get(&["spacings"]) {
+    } else if let Some(text) = get("spacings") {
         let s: Vec<f64> = text
             .split_whitespace()
             .map(|v| v.parse().ok())
@@ -326,7 +323,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         ));
     }
     let voxel_to_world = DAffine3::from_mat3_translation(m, origin * flip);
-    if let Some(units) = get(&["space units"]) {
+    if let Some(units) = get("space units") {
         if units
             .split_whitespace()
             .any(|u| u.trim_matches('"') != "mm")
@@ -335,7 +332,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         }
     }
 
-    let data_file = get(&["data file", "datafile"]).map(str::to_string);
+    let data_file = get("data file").map(str::to_string);
     if let Some(f) = &data_file {
         if f.starts_with("LIST") || f.contains(' ') {
             return Err(Error::unsupported(path, "data file", f.clone()));
@@ -352,16 +349,16 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             },
         ));
     }
-    let int_field = |names: &[&str], lo: i64| -> Result<i64, Error> {
-        match get(names) {
+    let int_field = |name: &str, lo: i64| -> Result<i64, Error> {
+        match get(name) {
             None => Ok(0),
             Some(t) => t.parse::<i64>().ok().filter(|&v| v >= lo).ok_or_else(|| {
-                Error::invalid(path, names[0], format!("{t:?} is not an integer >= {lo}"))
+                Error::invalid(path, name, format!("{t:?} is not an integer >= {lo}"))
             }),
         }
     };
-    let line_skip = int_field(&["line skip", "lineskip"], 0)? as u64;
-    let byte_skip = int_field(&["byte skip", "byteskip"], -1)?;
+    let line_skip = int_field("line skip", 0)? as u64;
+    let byte_skip = int_field("byte skip", -1)?;
     if byte_skip == -1 && encoding != Encoding::Raw {
         return Err(Error::invalid(path, "byte skip", "-1 needs raw encoding"));
     }

@@ -93,6 +93,12 @@ where
         .map_err(|e| Error::invalid(path, "geometry", e.to_string()))
 }
 
+/// Whether a finite value becomes an infinity as f32: what a rescale beyond f32's range
+/// would store.
+pub(crate) fn overflows_f32(x: f64) -> bool {
+    x.is_finite() && !(x as f32).is_finite()
+}
+
 /// Samples decoded so far, in the type the volume keeps for the file's type.
 enum Decoded {
     U8(Vec<u8>),
@@ -310,7 +316,7 @@ pub(crate) fn rescale(
             .map(move |s| f64::from(s.to_f32()) * slope + inter)
     }
     // A scaling that takes a finite sample beyond f32 would store infinities.
-    let beyond = firsthit_core::with_volume!(v, vol => scaled(vol, slope, inter).find(|x| x.is_finite() && !(*x as f32).is_finite()));
+    let beyond = firsthit_core::with_volume!(v, vol => scaled(vol, slope, inter).find(|&x| overflows_f32(x)));
     if let Some(x) = beyond {
         return Err(Error::invalid(
             path,
