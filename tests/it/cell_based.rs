@@ -8,184 +8,38 @@
 //! local walks give each cell the spans the whole walk gives it, and both run the same
 //! per-cell code. The specification allows 1e-3 voxel of depth; any difference is reported.
 
-use crate::first_cell::{Scene, camera, scene, sized_in_world};
 use firsthit_core::{Camera, Hit, Image, IsoSet, glam::Vec3};
-use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
+use firsthit_intersect::Fast;
 use firsthit_octree::{CellRange, MacroCell, MacroCells, MinMaxOctree, Range};
 use firsthit_pipeline::{CellBased, Est, Frame, NoProgress, Optimisations, Reference, Renderer};
 use firsthit_raster::{Hull, Projection, Raster};
 use firsthit_traversal::AmanatidesWoo;
-use proptest::prelude::*;
-use proptest::test_runner::{TestCaseError, TestRunner};
 use std::ops::ControlFlow;
 
-/// A frame's hits.
-
-#[derive(Debug, Clone, Copy)]
-enum Method {
-    Trivial,
-    Fast(u8),
-    Exact,
-}
-
-#[derive(Debug, Clone)]
-struct Case {
-    scene: Scene,
-    camera: Camera,
-    method: Method,
-    n: u32,
-    trim: bool,
-}
-
-fn case() -> impl Strategy<Value = Case> {
-    (
-        scene(),
-        camera(20),
-        (4u32..=24, 4u32..=24),
-        prop_oneof![
-            1 => Just(Method::Trivial),
-            3 => (1u8..=3).prop_map(Method::Fast),
-            2 => Just(Method::Exact)
-        ],
-        4u32..=16,
-        any::<bool>(),
-    )
-        .prop_filter_map(
-            "a camera in the world",
-            |(scene, cam, (w, h), method, n, trim)| {
-                let camera = sized_in_world(&cam, w, h, &scene.volume)?;
-                Some(Case {
-                    scene,
-                    camera,
-                    method,
-                    n,
-                    trim,
-                })
-            },
-        )
-}
-
-/// Both renderers' frames for `case`, the cell-based one built from `macro_cells` and
-/// `raster`.
-fn both<O: MacroCells + Sync, R: Raster + Sync + Copy, I: Intersector + Sync + Copy>(
-    case: &Case,
-    macro_cells: &O,
-    raster: R,
-    intersector: I,
-) -> Result<(Frame, Frame), TestCaseError> {
-    let iso = IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
-    let v = &case.scene.volume;
-    let reference = Reference::new(AmanatidesWoo, intersector)
-        .render(v, &iso, &case.camera, &NoProgress)
-        .map_err(|e| TestCaseError::fail(e.to_string()))?;
-    let cell = CellBased {
-        macro_cells,
-        raster,
-        walk: AmanatidesWoo,
-        intersector,
-        trim: case.trim,
-        // One to three bands of rows, by the case's macro-cell size.
-        opt: Optimisations {
-            bands: 1 + case.n % 3,
-            ..Optimisations::NONE
-        },
-    }
-    .render(v, &iso, &case.camera, &NoProgress)
-    .map_err(|e| TestCaseError::fail(e.to_string()))?;
-    Ok((reference, cell))
-}
-
-/// A hit's fields as bits: "the same to the bit" tells -0.0 from 0.0 (and a NaN equals itself).
-pub(crate) fn hit_bits(h: &Option<Hit>) -> Option<(u32, u8, [u32; 3])> {
-    h.map(|h| (h.t.to_bits(), h.iso, h.normal.to_array().map(f32::to_bits)))
-}
-
-/// The images must agree pixel for pixel, to the bit.
-fn compare(reference: &Image<Option<Hit>>, cell: &Image<Option<Hit>>) -> Result<(), TestCaseError> {
-    for y in 0..reference.height() {
-        for x in 0..reference.width() {
-            let (r, c) = (reference.get(x, y), cell.get(x, y));
-            prop_assert_eq!(
-                hit_bits(r),
-                hit_bits(c),
-                "pixel ({}, {}): reference {:?}, cell-based {:?}",
-                x,
-                y,
-                r,
-                c
-            );
-        }
-    }
-    Ok(())
-}
-
-fn check<O: MacroCells + Sync, R: Raster + Sync + Copy>(
-    case: &Case,
-    macro_cells: &O,
-    raster: R,
-) -> Result<(), TestCaseError> {
-    let (r, c) = match case.method {
-        Method::Trivial => both(case, macro_cells, raster, Trivial)?,
-        Method::Fast(k) => both(case, macro_cells, raster, Fast::new(k))?,
-        Method::Exact => both(case, macro_cells, raster, Exact)?,
-    };
-    compare(&r.hits, &c.hits)?;
-    // Without early termination the local rays test the very boundary cells the whole rays
-    // test in front of their hits: no more (trimming and inactive macro-cells leave out only
-    // cells wholly in the start class), no fewer (which is what makes the reference's count
-    // a floor).
-    prop_assert_eq!(
-        r.stats.boundary_steps,
-        c.stats.boundary_steps,
-        "boundary steps: reference {}, cell-based {}",
-        r.stats.boundary_steps,
-        c.stats.boundary_steps
-    );
-    // The local rays' cells are the whole rays' cells in front of the hits, each box's a
-    // stretch of them: a gap between two boundary cells of a local ray is one of the whole
-    // ray's, and what a local ray walks from its first boundary cell on, the whole ray walks
-    // from its first boundary cell on.
-    prop_assert!(
-        c.stats.boundary_gaps <= r.stats.boundary_gaps,
-        "gaps: reference {}, cell-based {}",
-        r.stats.boundary_gaps,
-        c.stats.boundary_gaps
-    );
-    let from_first = |s: &firsthit_pipeline::FrameStats| s.ray_steps - s.steps_before_boundary;
-    prop_assert!(
-        from_first(&c.stats) <= from_first(&r.stats),
-        "steps from the first boundary cell: reference {}, cell-based {}",
-        from_first(&r.stats),
-        from_first(&c.stats)
-    );
-    Ok(())
-}
-
-/// Runs the property with the octree (wrapped by `wrap`) and the raster given; returns the
-/// number of cases with at least one hit.
+/// `firsthit_verify::image::same_as_reference` with the octree (wrapped by `wrap`), the
+/// raster given and the crate's walk; returns the number of cases with at least one hit.
 fn run<O: MacroCells + Sync, R: Raster + Sync + Copy>(
     cases: u32,
     wrap: impl Fn(MinMaxOctree) -> O,
     raster: R,
 ) -> Result<usize, String> {
-    let mut runner = TestRunner::new(crate::first_cell_config(cases));
-    let hits = std::sync::atomic::AtomicUsize::new(0);
-    runner
-        .run(&case(), |case| {
-            let tree = MinMaxOctree::build_with_edges(&case.scene.volume, crate::edges(case.n))
-                .map_err(|e| TestCaseError::fail(e.to_string()))?;
-            let o = wrap(tree);
-            let iso =
-                IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
-            let any = Reference::new(AmanatidesWoo, Fast::new(2))
-                .render(&case.scene.volume, &iso, &case.camera, &NoProgress)
-                .map(|f| f.stats.pixels_hit > 0)
-                .unwrap_or(false);
-            hits.fetch_add(usize::from(any), std::sync::atomic::Ordering::Relaxed);
-            check(&case, &o, raster)
-        })
-        .map_err(|e| e.to_string())?;
-    Ok(hits.into_inner())
+    firsthit_verify::image::same_as_reference(
+        |v, edges| {
+            MinMaxOctree::build_with_edges(v, edges)
+                .map(&wrap)
+                .map_err(|e| e.to_string())
+        },
+        raster,
+        AmanatidesWoo,
+        cases,
+    )
+    .map(|r| r.exercised)
+    .map_err(|e| e.to_string())
+}
+
+/// The images agree to the bit, or the first pixel that differs.
+fn compare(reference: &Image<Option<Hit>>, cell: &Image<Option<Hit>>) -> Result<(), String> {
+    firsthit_verify::image::first_difference(reference, cell).map_or(Ok(()), Err)
 }
 
 #[test]
@@ -236,6 +90,23 @@ impl MacroCells for BackToFront {
     }
 }
 
+/// Planted bug: a walk that loses the last cell of every box (the local rays' walk: the
+/// reference keeps the crate's own).
+#[derive(Clone, Copy)]
+struct DropsLastCell;
+impl firsthit_traversal::Traversal for DropsLastCell {
+    type Walk = std::vec::IntoIter<firsthit_traversal::CellSpan>;
+    fn walk(
+        &self,
+        ray: firsthit_core::Ray,
+        cells: firsthit_traversal::CellBox,
+    ) -> std::vec::IntoIter<firsthit_traversal::CellSpan> {
+        let mut v: Vec<_> = AmanatidesWoo.walk(ray, cells).collect();
+        v.pop();
+        v.into_iter()
+    }
+}
+
 #[test]
 fn the_whole_image_property_rejects_planted_bugs() {
     // Either a pixel differs or, first in the shrunk case, the count of boundary cells the
@@ -245,6 +116,14 @@ fn the_whole_image_property_rejects_planted_bugs() {
     assert!(lost(&e), "{e}");
     let e = run(500, BackToFront, Hull).expect_err("back-to-front order passed");
     assert!(lost(&e), "{e}");
+    let e = firsthit_verify::image::same_as_reference(
+        |v, edges| MinMaxOctree::build_with_edges(v, edges).map_err(|e| e.to_string()),
+        Hull,
+        DropsLastCell,
+        500,
+    )
+    .expect_err("a walk losing cells passed");
+    assert!(lost(&e.message), "{e}");
 }
 
 /// A fuzz input decoded as `fuzz/fuzz_targets/render.rs` decodes it: the scene, the camera,

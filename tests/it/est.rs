@@ -10,7 +10,6 @@
 //! per boundary cell, dangerous faces) and its blank-run hole recovery must go wrong in some
 //! of them: otherwise the property could not tell a sound rule from the paper's.
 
-use crate::first_cell::{Scene, camera, scene, sized_in_world};
 use firsthit_core::{Camera, Hit, Image, IsoSet};
 use firsthit_intersect::{Exact, Fast, Intersector};
 use firsthit_octree::MinMaxOctree;
@@ -18,6 +17,7 @@ use firsthit_phantom::analytic;
 use firsthit_pipeline::{CellBased, Est, Frame, NoProgress, Optimisations, Reference, Renderer};
 use firsthit_raster::Hull;
 use firsthit_traversal::AmanatidesWoo;
+use firsthit_verify::scene::{Scene, camera, edges, scene, sized_in_world};
 use proptest::prelude::*;
 use proptest::test_runner::{TestCaseError, TestRunner};
 use std::sync::Mutex;
@@ -158,7 +158,8 @@ fn cell<I: Intersector + Sync + Copy>(
 fn difference(a: &Image<Option<Hit>>, b: &Image<Option<Hit>>) -> Option<String> {
     for y in 0..a.height() {
         for x in 0..a.width() {
-            if crate::cell_based::hit_bits(a.get(x, y)) != crate::cell_based::hit_bits(b.get(x, y))
+            if firsthit_verify::image::hit_bits(a.get(x, y))
+                != firsthit_verify::image::hit_bits(b.get(x, y))
             {
                 return Some(format!(
                     "pixel ({x}, {y}): {:?} vs {:?}",
@@ -177,7 +178,7 @@ fn check<I: Intersector + Sync + Copy>(
     tally: &Mutex<Tally>,
 ) -> Result<(), TestCaseError> {
     let iso = IsoSet::new(&case.scene.iso).map_err(|e| TestCaseError::fail(e.to_string()))?;
-    let tree = MinMaxOctree::build_with_edges(&case.scene.volume, crate::edges(case.n))
+    let tree = MinMaxOctree::build_with_edges(&case.scene.volume, edges(case.n))
         .map_err(|e| TestCaseError::fail(e.to_string()))?;
     let reference = Reference::new(AmanatidesWoo, intersector)
         .render(&case.scene.volume, &iso, &case.camera, &NoProgress)

@@ -1,200 +1,17 @@
 //! The rasteriser against brute force: every pixel whose centre ray meets the box is handed
 //! out, and every pixel handed out lies within one pixel of one whose ray does (sub-pixel
 //! rays within a pixel of its centre are tried).
+//!
+//! The property itself is `firsthit_verify::raster`'s; here it runs on the crate's raster,
+//! on planted bugs it must reject, and on pinned counterexamples.
 
-use firsthit_core::{Camera, Ray, glam::DVec3, glam::Mat3, glam::Vec3};
+use firsthit_core::{Camera, glam::DVec3, glam::Vec3};
 use firsthit_raster::{Hull, Projection, Raster};
-use firsthit_tests::{config, slab};
-use proptest::prelude::*;
-use proptest::test_runner::{TestCaseError, TestRunner};
-
-#[derive(Debug, Clone)]
-struct Case {
-    camera: Camera,
-    lo: Vec3,
-    hi: Vec3,
-}
-
-fn case() -> impl Strategy<Value = Case> {
-    let corner = prop::array::uniform3(-10.0f32..10.0).prop_map(Vec3::from);
-    let size = prop::array::uniform3(0.05f32..12.0).prop_map(Vec3::from);
-    (corner, size).prop_flat_map(|(lo, size)| {
-        let hi = lo + size;
-        let mid = (lo + hi) * 0.5;
-        // Eyes far, near, inside the box, or on the plane of one of its faces.
-        let eye = prop_oneof![
-            prop::array::uniform3(-40.0f64..40.0).prop_map(DVec3::from),
-            prop::array::uniform3(0.0f64..1.0)
-                .prop_map(move |u| lo.as_dvec3() + (hi - lo).as_dvec3() * DVec3::from(u)),
-            (
-                prop::array::uniform3(-0.2f64..1.2),
-                0usize..3,
-                any::<bool>()
-            )
-                .prop_map(move |(u, a, top)| {
-                    let mut p = lo.as_dvec3() + (hi - lo).as_dvec3() * DVec3::from(u);
-                    p[a] = if top {
-                        f64::from(hi[a])
-                    } else {
-                        f64::from(lo[a])
-                    };
-                    p
-                }),
-        ];
-        (
-            eye,
-            prop::array::uniform3(-1.0f64..1.0),
-            prop::array::uniform3(-1.0f64..1.0),
-            5.0f64..=170.0,
-            (1u32..=40, 1u32..=40),
-        )
-            .prop_filter_map("a camera", move |(eye, look, up, fov, (w, h))| {
-                let target = mid.as_dvec3() + DVec3::from(look) * f64::from(size.max_element());
-                Camera::new(eye, target, DVec3::from(up), fov, w, h)
-                    .ok()
-                    .map(|camera| Case { camera, lo, hi })
-            })
-    })
-}
-
-/// Whether the ray through continuous pixel position `(x, y)` (centre of pixel `(x, y)` at
-/// integers) meets the box for a positive stretch in front of the eye.
-fn meets(c: &Camera, x: f64, y: f64, lo: Vec3, hi: Vec3) -> bool {
-    let (a, b) = c.plane_offsets(x, y);
-    let d = (c.forward() + c.right() * a + c.up() * b).normalize();
-    let ray = Ray::from_origin(c.eye().as_vec3(), d.as_vec3());
-    slab(&ray, lo, hi).is_some_and(|(t0, t1)| t1 - t0 > 1e-6 * (1.0 + t1.abs()))
-}
-
-/// The box's outline on the image when it lies wholly in front of the eye: its corners'
-/// continuous pixel positions, wrapped into a convex polygon (gift wrapping).
-fn outline(c: &Camera, lo: Vec3, hi: Vec3) -> Option<Vec<[f64; 2]>> {
-    let tan_y = c.fov_y_degrees().to_radians() * 0.5;
-    let tan_y = tan_y.tan();
-    let tan_x = tan_y * f64::from(c.width()) / f64::from(c.height());
-    let mut pts = Vec::new();
-    for i in 0..8 {
-        let p = DVec3::new(
-            f64::from(if i & 1 == 1 { hi.x } else { lo.x }),
-            f64::from(if i & 2 == 2 { hi.y } else { lo.y }),
-            f64::from(if i & 4 == 4 { hi.z } else { lo.z }),
-        ) - c.eye();
-        let z = p.dot(c.forward());
-        if z <= 1e-9 {
-            return None;
-        }
-        let (a, b) = (p.dot(c.right()) / z, p.dot(c.up()) / z);
-        pts.push([
-            (a / tan_x + 1.0) * 0.5 * f64::from(c.width()) - 0.5,
-            (1.0 - b / tan_y) * 0.5 * f64::from(c.height()) - 0.5,
-        ]);
-    }
-    let start = (0..8)
-        .min_by(|&i, &j| pts[i][0].total_cmp(&pts[j][0]))
-        .unwrap_or(0);
-    let mut hull = vec![start];
-    loop {
-        let last = hull[hull.len() - 1];
-        let mut next = (last + 1) % 8;
-        for k in 0..8 {
-            let (o, a, b) = (pts[last], pts[next], pts[k]);
-            let cross = (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
-            if cross < 0.0 {
-                next = k;
-            }
-        }
-        if next == start || hull.len() > 8 {
-            break;
-        }
-        hull.push(next);
-    }
-    Some(hull.into_iter().map(|i| pts[i]).collect())
-}
-
-/// Whether the square of half-side `r` around `(x, y)` meets the convex polygon (separating
-/// axes: the square's two and the polygon's edge normals).
-fn square_meets(poly: &[[f64; 2]], x: f64, y: f64, r: f64) -> bool {
-    let square = [
-        [x - r, y - r],
-        [x + r, y - r],
-        [x + r, y + r],
-        [x - r, y + r],
-    ];
-    let mut axes = vec![[1.0, 0.0], [0.0, 1.0]];
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        axes.push([b[1] - a[1], a[0] - b[0]]);
-    }
-    axes.iter().all(|n| {
-        let proj = |pts: &[[f64; 2]]| {
-            pts.iter()
-                .map(|p| p[0] * n[0] + p[1] * n[1])
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-                    (l.min(v), h.max(v))
-                })
-        };
-        let (a, b) = (proj(poly), proj(&square));
-        a.0 <= b.1 && b.0 <= a.1
-    })
-}
-
-fn check<R: Raster>(raster: &R, case: &Case) -> Result<(), TestCaseError> {
-    let c = &case.camera;
-    let (w, h) = (c.width(), c.height());
-    let projection = Projection::new(c, c.eye().as_vec3(), Mat3::IDENTITY);
-    let mut given = vec![false; (w * h) as usize];
-    let mut last_row = None;
-    raster.scan(&projection, case.lo, case.hi, &mut |y, x0, x1| {
-        assert!(
-            last_row < Some(y) || last_row.is_none(),
-            "rows out of order"
-        );
-        last_row = Some(y);
-        assert!(
-            x0 <= x1 && x1 < w && y < h,
-            "row {y}: {x0}..={x1} off a {w}x{h} image"
-        );
-        for x in x0..=x1 {
-            given[(y * w + x) as usize] = true;
-        }
-    });
-    for y in 0..h {
-        for x in 0..w {
-            let g = given[(y * w + x) as usize];
-            let (fx, fy) = (f64::from(x), f64::from(y));
-            if meets(c, fx, fy, case.lo, case.hi) {
-                prop_assert!(g, "pixel ({}, {}) sees the box but is not handed out", x, y);
-            } else if g {
-                // Within a pixel of the box's outline: the pixel's surrounding square meets
-                // it (when the box lies wholly in front), or some ray within a pixel does.
-                let near = outline(c, case.lo, case.hi)
-                    .is_some_and(|poly| square_meets(&poly, fx, fy, 1.0))
-                    || (-4..=4).any(|i| {
-                        (-4..=4).any(|j| {
-                            meets(
-                                c,
-                                fx + f64::from(i) / 4.0,
-                                fy + f64::from(j) / 4.0,
-                                case.lo,
-                                case.hi,
-                            )
-                        })
-                    });
-                prop_assert!(
-                    near,
-                    "pixel ({}, {}) is handed out, but no ray within a pixel of it meets the box",
-                    x,
-                    y
-                );
-            }
-        }
-    }
-    Ok(())
-}
+use firsthit_verify::raster::{Case, check_box};
 
 fn run<R: Raster>(raster: &R, cases: u32) -> Result<(), String> {
-    TestRunner::new(config(cases))
-        .run(&case(), |case| check(raster, &case))
+    firsthit_verify::raster::coverage(raster, cases)
+        .map(|_| ())
         .map_err(|e| e.to_string())
 }
 
@@ -275,7 +92,7 @@ fn regression_raster_eye_on_a_box_corner_looking_away() {
         5.0,
         (1, 1),
     );
-    check(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
+    check_box(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
 }
 
 /// Found by the raster property (a bug in the code): with the eye on a face of the box, a
@@ -291,7 +108,7 @@ fn regression_raster_eye_on_a_box_face_next_to_an_edge() {
         151.97862,
         (7, 1),
     );
-    check(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
+    check_box(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
 }
 
 /// Found by the raster property (a bug in the code): with the eye on an edge of the box, the
@@ -306,7 +123,7 @@ fn regression_raster_eye_on_a_box_edge_rounding() {
         161.05123,
         (1, 12),
     );
-    check(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
+    check_box(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
 }
 
 /// Found by the raster property (a bug in the oracle): a box far smaller than a pixel,
@@ -321,5 +138,5 @@ fn regression_raster_oracle_box_far_smaller_than_a_pixel() {
         99.612918,
         (7, 15),
     );
-    check(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
+    check_box(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
 }

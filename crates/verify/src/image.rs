@@ -1,0 +1,200 @@
+//! Stages composed: the cell-based renderer built from your macro-cells, raster and walk
+//! against the reference renderer, whole images, to the bit.
+//!
+//! The two must agree to the bit: the cell-based renderer casts the same pixel rays, its
+//! local walks give each cell the spans the whole walk gives it, and both run the same
+//! per-cell code; a stage that loses a pixel, a macro-cell, a cell or the view order shows
+//! as a pixel that differs (or, first in a shrunk case, as a boundary cell the local rays did
+//! not test). The reference always uses firsthit's own walk, so a swapped walk is checked
+//! against it too.
+
+use crate::scene::{Scene, camera, edges, scene, sized_in_world};
+use crate::{Failure, Report, fail, run};
+use firsthit_core::{Camera, Hit, Image, IsoSet, Volume};
+use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
+use firsthit_octree::MacroCells;
+use firsthit_pipeline::{
+    CellBased, Frame, FrameStats, NoProgress, Optimisations, Reference, Renderer,
+};
+use firsthit_raster::Raster;
+use firsthit_traversal::{AmanatidesWoo, Traversal};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+
+/// An intersection method of a case.
+#[derive(Debug, Clone, Copy)]
+enum Method {
+    Trivial,
+    Fast(u8),
+    Exact,
+}
+
+/// A scene, a camera, an intersection method, a macro-cell size and trimming on or off.
+#[derive(Debug, Clone)]
+struct Case {
+    scene: Scene,
+    camera: Camera,
+    method: Method,
+    n: u32,
+    trim: bool,
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (
+        scene(),
+        camera(20),
+        (4u32..=24, 4u32..=24),
+        prop_oneof![
+            1 => Just(Method::Trivial),
+            3 => (1u8..=3).prop_map(Method::Fast),
+            2 => Just(Method::Exact)
+        ],
+        4u32..=16,
+        any::<bool>(),
+    )
+        .prop_filter_map(
+            "a camera in the world",
+            |(scene, cam, (w, h), method, n, trim)| {
+                let camera = sized_in_world(&cam, w, h, &scene.volume)?;
+                Some(Case {
+                    scene,
+                    camera,
+                    method,
+                    n,
+                    trim,
+                })
+            },
+        )
+}
+
+/// A hit's fields as bits: "the same to the bit" tells -0.0 from 0.0 (and a NaN equals itself).
+pub fn hit_bits(h: &Option<Hit>) -> Option<(u32, u8, [u32; 3])> {
+    h.map(|h| (h.t.to_bits(), h.iso, h.normal.to_array().map(f32::to_bits)))
+}
+
+/// The first pixel where two images differ (to the bit), as a message; `None` if none does.
+pub fn first_difference(
+    reference: &Image<Option<Hit>>,
+    other: &Image<Option<Hit>>,
+) -> Option<String> {
+    for y in 0..reference.height() {
+        for x in 0..reference.width() {
+            let (r, c) = (reference.get(x, y), other.get(x, y));
+            if hit_bits(r) != hit_bits(c) {
+                return Some(format!(
+                    "pixel ({x}, {y}): reference {r:?}, cell-based {c:?}"
+                ));
+            }
+        }
+    }
+    None
+}
+
+/// Both renderers' frames for `case`, the cell-based one built from the stages given.
+fn both<O, R, W, I>(
+    case: &Case,
+    macro_cells: &O,
+    raster: R,
+    walk: W,
+    intersector: I,
+) -> Result<(Frame, Frame), TestCaseError>
+where
+    O: MacroCells + Sync,
+    R: Raster + Sync + Copy,
+    W: Traversal + Sync + Copy,
+    I: Intersector + Sync + Copy,
+{
+    let iso = IsoSet::new(&case.scene.iso).map_err(fail)?;
+    let v = &case.scene.volume;
+    let reference = Reference::new(AmanatidesWoo, intersector)
+        .render(v, &iso, &case.camera, &NoProgress)
+        .map_err(fail)?;
+    let cell = CellBased {
+        macro_cells,
+        raster,
+        walk,
+        intersector,
+        trim: case.trim,
+        // One to three bands of rows, by the case's macro-cell size.
+        opt: Optimisations {
+            bands: 1 + case.n % 3,
+            ..Optimisations::NONE
+        },
+    }
+    .render(v, &iso, &case.camera, &NoProgress)
+    .map_err(fail)?;
+    Ok((reference, cell))
+}
+
+fn check<O, R, W>(case: &Case, macro_cells: &O, raster: R, walk: W) -> Result<bool, TestCaseError>
+where
+    O: MacroCells + Sync,
+    R: Raster + Sync + Copy,
+    W: Traversal + Sync + Copy,
+{
+    let (r, c) = match case.method {
+        Method::Trivial => both(case, macro_cells, raster, walk, Trivial)?,
+        Method::Fast(k) => both(case, macro_cells, raster, walk, Fast::new(k))?,
+        Method::Exact => both(case, macro_cells, raster, walk, Exact)?,
+    };
+    if let Some(d) = first_difference(&r.hits, &c.hits) {
+        return Err(TestCaseError::fail(d));
+    }
+    // Without early termination the local rays test the very boundary cells the whole rays
+    // test in front of their hits: no more (trimming and inactive macro-cells leave out only
+    // cells wholly in the start class), no fewer (which is what makes the reference's count
+    // a floor).
+    prop_assert_eq!(
+        r.stats.boundary_steps,
+        c.stats.boundary_steps,
+        "boundary steps: reference {}, cell-based {}",
+        r.stats.boundary_steps,
+        c.stats.boundary_steps
+    );
+    // The local rays' cells are the whole rays' cells in front of the hits, each box's a
+    // stretch of them: a gap between two boundary cells of a local ray is one of the whole
+    // ray's, and what a local ray walks from its first boundary cell on, the whole ray walks
+    // from its first boundary cell on.
+    prop_assert!(
+        c.stats.boundary_gaps <= r.stats.boundary_gaps,
+        "gaps: reference {}, cell-based {}",
+        r.stats.boundary_gaps,
+        c.stats.boundary_gaps
+    );
+    let from_first = |s: &FrameStats| s.ray_steps - s.steps_before_boundary;
+    prop_assert!(
+        from_first(&c.stats) <= from_first(&r.stats),
+        "steps from the first boundary cell: reference {}, cell-based {}",
+        from_first(&r.stats),
+        from_first(&c.stats)
+    );
+    Ok(r.stats.pixels_hit > 0)
+}
+
+/// The cell-based renderer with your macro-cells (`build(volume, edges)`, for each case's
+/// macro-cell size: cubic edges of 4 to 16 cells, or fewer cells along y and z, as
+/// thick-slice volumes get), `raster` and `walk` gives, on every case, the reference
+/// renderer's image to the bit (hit mask, depth, threshold and normal of every pixel), and
+/// its local rays test exactly the boundary cells the reference's rays test in front of
+/// their hits. Cases: the [`scene`]s (thin shells, sub-voxel struts, saddles, noise; half on
+/// rotated, sheared, anisotropic grids), one or two thresholds, cameras outside, inside and
+/// on the axes with fields of view up to 170 degrees and images of 4 to 24 pixels a side,
+/// every intersection method, trimming on and off, one to three bands of rows; early
+/// termination and the other optimisations off (the est property checks those).
+/// `exercised`: the cases with a pixel hit.
+pub fn same_as_reference<O, R, W>(
+    build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
+    raster: R,
+    walk: W,
+    cases: u32,
+) -> Result<Report, Failure>
+where
+    O: MacroCells + Sync,
+    R: Raster + Sync + Copy,
+    W: Traversal + Sync + Copy,
+{
+    run("image::same_as_reference", cases, &case(), |case| {
+        let o = build(&case.scene.volume, edges(case.n)).map_err(TestCaseError::fail)?;
+        check(&case, &o, raster, walk)
+    })
+}

@@ -1,0 +1,263 @@
+//! Ray/iso-surface intersection ([`Intersector`]) against the true crossings of the
+//! trilinear interpolant along the segment, found in f64 by dense sampling and bisection.
+
+use crate::oracle::{roots, trilinear64};
+use crate::{Failure, Report, fail, run};
+use firsthit_core::{IsoSet, glam::Vec3};
+use firsthit_intersect::{Intersector, Segment};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+
+/// On segments whose ends lie in different classes ([`bracketed_case`]), the method reports
+/// a crossing of the threshold the exit lies beyond, on the segment, within `tolerance`
+/// cells of a true crossing (not necessarily the first: a method that sees only the ends, as
+/// the paper's fast one, may converge to a later one). `exercised`: the segments that cross
+/// more than once.
+pub fn bracketed<I: Intersector>(
+    method: &I,
+    tolerance: f64,
+    cases: u32,
+) -> Result<Report, Failure> {
+    run("intersect::bracketed", cases, &bracketed_case(), |case| {
+        let (err, _, count) = error(method, &case)?;
+        prop_assert!(
+            err < tolerance,
+            "error {} cell (tolerance {})",
+            err,
+            tolerance
+        );
+        Ok(count > 1)
+    })
+}
+
+/// A method that claims to be exact finds, on any segment through a random trilinear cell
+/// with one or two thresholds ([`any_case`]: many leave the class and come back inside the
+/// cell), the first point where the value leaves the entry's class, within 1e-4 cell, and
+/// none where it never leaves. `exercised`: the segments that leave and come back.
+pub fn exact<I: Intersector>(method: &I, cases: u32) -> Result<Report, Failure> {
+    run("intersect::exact", cases, &any_case(), |(seg, iso)| {
+        check_exact(method, &seg, &iso)
+    })
+}
+
+/// A point of the unit cell: inside it, or on one of its faces (where walks enter and leave).
+fn cell_point() -> impl Strategy<Value = Vec3> {
+    let inside = prop::array::uniform3(0.0f32..=1.0).prop_map(Vec3::from);
+    let on_face = (
+        prop::array::uniform3(0.0f32..=1.0),
+        0usize..3,
+        any::<bool>(),
+    )
+        .prop_map(|(p, axis, top)| {
+            let mut p = Vec3::from(p);
+            p[axis] = if top { 1.0 } else { 0.0 };
+            p
+        });
+    prop_oneof![inside, on_face]
+}
+
+/// A segment through a random trilinear cell, the thresholds, and the one the ray must
+/// cross: the segment's ends lie in different classes, so the fast method must bracket.
+#[derive(Debug, Clone)]
+pub struct Case {
+    /// The segment.
+    pub seg: Segment,
+    /// The thresholds, one or two.
+    pub iso: Vec<f32>,
+    /// The threshold the exit lies beyond.
+    pub theta: f32,
+}
+
+/// Segments whose ends lie in different classes: thresholds strictly between the end
+/// values, exactly on the entry or the exit value, or with a second threshold on the entry's
+/// far side; ends inside the cell or on its faces.
+pub fn bracketed_case() -> impl Strategy<Value = Case> {
+    // How the thresholds sit: 0 strictly between the end values; 1 exactly on the entry
+    // value; 2 exactly on the exit value; 3 a second threshold on the entry's far side.
+    (
+        prop::array::uniform8(-1.0f32..1.0),
+        cell_point(),
+        cell_point(),
+        0.02f32..0.98,
+        0u8..4,
+        0.1f32..3.0,
+    )
+        .prop_filter_map(
+            "ends in different classes",
+            |(corners, entry, exit, u, mode, w)| {
+                let seg = Segment {
+                    corners,
+                    entry,
+                    exit,
+                };
+                let (v0, v1) = (seg.value(0.0), seg.value(1.0));
+                if (v1 - v0).abs() <= 1e-3 || (entry - exit).length() <= 1e-3 {
+                    return None;
+                }
+                let between = v0 + (v1 - v0) * u;
+                let (theta, iso) = match mode {
+                    // On the entry value, the entry is in the class above: only a fall leaves it.
+                    1 if v1 < v0 => (v0, vec![v0]),
+                    // On the exit value, the exit is in the class above: only a rise reaches it.
+                    2 if v1 > v0 => (v1, vec![v1]),
+                    3 => (between, vec![between, v0 - (between - v0) * w]),
+                    _ => (between, vec![between]),
+                };
+                let set = IsoSet::new(&iso).ok()?;
+                (set.class(v0) != set.class(v1)).then_some(Case { seg, iso, theta })
+            },
+        )
+}
+
+/// How far (in cells) the method's answer is from the true crossings of the threshold it
+/// must cross: (to the nearest, to the first, how many there are).
+pub fn error<I: Intersector>(method: &I, case: &Case) -> Result<(f64, f64, usize), TestCaseError> {
+    let seg = &case.seg;
+    let iso = IsoSet::new(&case.iso).map_err(fail)?;
+    let class = iso.class(seg.value(0.0));
+    let hit = method.first_crossing(seg, &iso, class).ok_or_else(|| {
+        TestCaseError::fail("no crossing although the ends are in different classes")
+    })?;
+    prop_assert!(
+        (0.0..=1.0).contains(&hit.s),
+        "s = {} is off the segment",
+        hit.s
+    );
+    let index = iso
+        .values()
+        .iter()
+        .position(|&t| t == case.theta)
+        .ok_or_else(|| TestCaseError::fail("theta"))?;
+    prop_assert_eq!(usize::from(hit.iso), index, "crossed the wrong threshold");
+    let (e, x) = (seg.entry.as_dvec3(), seg.exit.as_dvec3());
+    let theta = f64::from(case.theta);
+    // f >= 0 beyond the threshold (the class above holds the threshold itself).
+    let f = |s: f64| trilinear64(&seg.corners, (e + (x - e) * s).to_array()) - theta;
+    let rs = roots(f, 0.0, 1.0, 4000);
+    // A threshold placed on an end value (in f32) crosses there: the f64 oracle may see it a
+    // rounding error to either side, so an end within 1e-6 of the threshold is a crossing.
+    let mut rs = rs;
+    if f(0.0).abs() < 1e-6 {
+        rs.insert(0, 0.0);
+    }
+    if f(1.0).abs() < 1e-6 {
+        rs.push(1.0);
+    }
+    prop_assert!(!rs.is_empty(), "the oracle found no crossing");
+    let len = (x - e).length();
+    let s = f64::from(hit.s);
+    let nearest = rs
+        .iter()
+        .map(|r| (r - s).abs())
+        .fold(f64::INFINITY, f64::min);
+    Ok((nearest * len, (rs[0] - s).abs() * len, rs.len()))
+}
+
+/// A segment through a random trilinear cell and one or two thresholds drawn from the values
+/// the segment passes (so that many segments cross a threshold and come back, entering and
+/// leaving on the same side).
+pub fn any_case() -> impl Strategy<Value = (Segment, Vec<f32>)> {
+    (
+        prop::array::uniform8(-1.0f32..1.0),
+        cell_point(),
+        cell_point(),
+        prop::collection::vec(0.0f32..1.0, 1..=2),
+        0u8..3,
+    )
+        .prop_filter_map(
+            "a segment and thresholds",
+            |(corners, entry, exit, u, mode)| {
+                let seg = Segment {
+                    corners,
+                    entry,
+                    exit,
+                };
+                if (entry - exit).length() <= 1e-3 {
+                    return None;
+                }
+                let vs: Vec<f32> = (0..=32).map(|i| seg.value(i as f32 / 32.0)).collect();
+                let lo = vs.iter().copied().fold(f32::INFINITY, f32::min);
+                let hi = vs.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                // Mode 1 and 2: thresholds beyond both ends' values, towards the segment's
+                // largest or smallest value, so the ray crosses and comes back.
+                let (v0, v1) = (vs[0], vs[32]);
+                let (a, b) = match mode {
+                    1 if hi > v0.max(v1) + 1e-3 => (v0.max(v1), hi),
+                    2 if lo < v0.min(v1) - 1e-3 => (lo, v0.min(v1)),
+                    _ => (lo, hi),
+                };
+                let iso: Vec<f32> = u.iter().map(|t| a + (b - a) * t).collect();
+                IsoSet::new(&iso).ok()?;
+                Some((seg, iso))
+            },
+        )
+}
+
+/// The first point where the f64 interpolant leaves the entry's class, by dense sampling and
+/// bisection; `None` if it never does.
+fn first_exit(seg: &Segment, iso: &IsoSet) -> Option<f64> {
+    let class = iso.class(seg.value(0.0)) as usize;
+    let (e, x) = (seg.entry.as_dvec3(), seg.exit.as_dvec3());
+    let f = |s: f64| trilinear64(&seg.corners, (e + (x - e) * s).to_array());
+    let t = iso.values();
+    let up = t.get(class).and_then(|&u| {
+        roots(|s| f(s) - f64::from(u), 0.0, 1.0, 4000)
+            .first()
+            .copied()
+    });
+    let down = (class > 0)
+        .then(|| {
+            roots(|s| f64::from(t[class - 1]) - f(s), 0.0, 1.0, 4000)
+                .first()
+                .copied()
+        })
+        .flatten();
+    match (up, down) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// Checks a method that claims to be exact: its crossing within 1e-4 cell of the oracle's
+/// first one, or, where the oracle's sampling saw none, a point on a threshold (a grazing
+/// touch between two samples). Returns whether the segment left its class and came back.
+pub fn check_exact<I: Intersector>(
+    method: &I,
+    seg: &Segment,
+    iso: &[f32],
+) -> Result<bool, TestCaseError> {
+    let iso = IsoSet::new(iso).map_err(fail)?;
+    let class = iso.class(seg.value(0.0));
+    let got = method.first_crossing(seg, &iso, class);
+    let want = first_exit(seg, &iso);
+    let len = f64::from((seg.exit - seg.entry).length());
+    let same_side = iso.class(seg.value(1.0)) == class && want.is_some();
+    match (got, want) {
+        (Some(c), Some(w)) => {
+            let err = (f64::from(c.s) - w).abs() * len;
+            prop_assert!(
+                err < 1e-4,
+                "crossing at s {} but the first is at {w}: {err} cell",
+                c.s
+            );
+        }
+        (None, Some(w)) => prop_assert!(
+            false,
+            "no crossing, but the value leaves the class at s {w}"
+        ),
+        (Some(c), None) => {
+            let v = f64::from(seg.value(c.s));
+            let near = iso
+                .values()
+                .iter()
+                .any(|&t| (v - f64::from(t)).abs() < 1e-4);
+            prop_assert!(
+                near,
+                "crossing at s {} (value {v}) where the value never leaves",
+                c.s
+            );
+        }
+        (None, None) => {}
+    }
+    Ok(same_side)
+}

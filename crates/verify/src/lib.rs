@@ -1,0 +1,184 @@
+//! Conformance checks for firsthit's stages: swap one in, run its check, and know whether the
+//! renderer is still right.
+//!
+//! Every stage of the cell-based renderer sits behind a trait ([`Traversal`], [`Raster`],
+//! [`MacroCells`], [`Intersector`]; whole renderers behind [`Renderer`]). Each function here
+//! is a property test of one such contract against a brute-force oracle written
+//! independently of the code under test (a slab test of every cell instead of a walk, dense
+//! sampling plus bisection instead of interpolation, the pixel rays themselves instead of a
+//! projected outline), over generated cases chosen to be hard: rays through cell edges and
+//! corners, `-0.0` directions, eyes on box faces, sub-voxel struts, thin shells, noise,
+//! sheared grids, fields of view up to 170 degrees. firsthit's own tests run these very
+//! functions on its own stages (and on deliberately broken ones, which they must reject).
+//!
+//! | stage | check | what it holds the stage to |
+//! |---|---|---|
+//! | voxel walk | [`walk::cells`], [`walk::sub_box`] | the cells a slab test finds, in `t` order, contiguous; a sub-box's walk gives the whole walk's spans bit for bit |
+//! | rasteriser | [`raster::coverage`] | every pixel whose ray meets the box, and none more than a pixel away |
+//! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] | every macro-cell once, in the order every ray from the eye meets them; exactly the active ones, inactive nodes pruned |
+//! | intersection | [`intersect::bracketed`], [`intersect::exact`] | a crossing within a tolerance of a true one when the ends are in different classes; the first root of the cubic |
+//! | whole renderer | [`renderer::first_hits`] | every pixel hits in the first cell whose entry or exit value leaves the start class |
+//! | stages composed | [`image::same_as_reference`] | your macro-cells, raster and walk in the cell-based renderer give the reference's image to the bit |
+//!
+//! Each returns a [`Report`] (how many cases ran, and how many of them exercised the stage)
+//! or a [`Failure`]: the shrunk counterexample, with the seed and case count that reproduce
+//! it. Runs are deterministic: a fixed seed unless `FIRSTHIT_PROPTEST_SEED` gives another,
+//! the given number of cases unless `FIRSTHIT_PROPTEST_CASES` gives another.
+//!
+//! ```no_run
+//! use firsthit_raster::{Hull, Projection, Raster};
+//! use firsthit_core::glam::Vec3;
+//!
+//! /// My rasteriser (here it hands out the hull's rows).
+//! #[derive(Clone, Copy)]
+//! struct Mine;
+//! impl Raster for Mine {
+//!     fn scan(&self, p: &Projection, lo: Vec3, hi: Vec3, row: &mut dyn FnMut(u32, u32, u32)) {
+//!         Hull.scan(p, lo, hi, row)
+//!     }
+//! }
+//!
+//! # fn main() -> Result<(), firsthit_verify::Failure> {
+//! firsthit_verify::raster::coverage(&Mine, 2000)?;
+//! firsthit_verify::image::same_as_reference(
+//!     |volume, edges| firsthit_octree::MinMaxOctree::build_with_edges(volume, edges)
+//!         .map_err(|e| e.to_string()),
+//!     Mine,
+//!     firsthit_traversal::AmanatidesWoo,
+//!     2000,
+//! )?;
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! [`Traversal`]: firsthit_traversal::Traversal
+//! [`Raster`]: firsthit_raster::Raster
+//! [`MacroCells`]: firsthit_octree::MacroCells
+//! [`Intersector`]: firsthit_intersect::Intersector
+//! [`Renderer`]: firsthit_pipeline::Renderer
+
+#![deny(missing_docs)]
+
+pub mod image;
+pub mod intersect;
+pub mod macro_cells;
+pub mod oracle;
+pub mod raster;
+pub mod renderer;
+pub mod scene;
+pub mod walk;
+
+use proptest::strategy::Strategy;
+use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use std::fmt;
+
+/// The seed every property runs with unless `FIRSTHIT_PROPTEST_SEED` says otherwise.
+pub const SEED: u64 = 0xF125_7A17;
+
+/// The seed a property runs with: `FIRSTHIT_PROPTEST_SEED`, or [`SEED`].
+pub fn seed() -> u64 {
+    std::env::var("FIRSTHIT_PROPTEST_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(SEED)
+}
+
+/// A proptest configuration with a fixed, printed seed and `cases` cases (overridable by
+/// `FIRSTHIT_PROPTEST_CASES`). Failure files are off: a counterexample found is pinned as a
+/// named regression test instead.
+pub fn config(cases: u32) -> Config {
+    let seed = seed();
+    let cases = configured_cases(cases);
+    eprintln!("FIRSTHIT_PROPTEST_SEED={seed} FIRSTHIT_PROPTEST_CASES={cases}");
+    Config {
+        cases,
+        rng_seed: RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..Config::default()
+    }
+}
+
+/// The number of cases a property runs: `default`, or `FIRSTHIT_PROPTEST_CASES`. Coverage
+/// floors (at least so many cases with hits) are taken of this, not of the default.
+pub fn configured_cases(default: u32) -> u32 {
+    std::env::var("FIRSTHIT_PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+/// What a check that passed ran.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Report {
+    /// Cases run (after `FIRSTHIT_PROPTEST_CASES`).
+    pub cases: u32,
+    /// Of them, those that exercised the stage; each check says what that means (rays that
+    /// crossed a cell, scenes with a pixel hit, ...). A stage that makes every case trivial
+    /// (a walk that reports nothing) shows here.
+    pub exercised: usize,
+}
+
+/// A check that failed: proptest's message (the reason and the shrunk failing input), and
+/// how to rerun it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Failure {
+    /// The check that failed, e.g. `walk::cells`.
+    pub check: &'static str,
+    /// The seed it ran with.
+    pub seed: u64,
+    /// The cases it was to run.
+    pub cases: u32,
+    /// proptest's message: `Test failed: <reason>; minimal failing input: <case>`, or why
+    /// the run was aborted (too many rejected cases), or what a coverage floor found.
+    pub message: String,
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}\n(check {}; rerun with FIRSTHIT_PROPTEST_SEED={} FIRSTHIT_PROPTEST_CASES={})",
+            self.message, self.check, self.seed, self.cases
+        )
+    }
+}
+
+impl std::error::Error for Failure {}
+
+/// Runs `test` on `cases` cases drawn from `strategy` (with [`config`]); `exercised` counts
+/// the cases that exercised the stage.
+fn run<S: Strategy>(
+    check: &'static str,
+    cases: u32,
+    strategy: &S,
+    test: impl Fn(S::Value) -> Result<bool, TestCaseError>,
+) -> Result<Report, Failure> {
+    let config = config(cases);
+    let cases = config.cases;
+    let exercised = std::sync::atomic::AtomicUsize::new(0);
+    TestRunner::new(config)
+        .run(strategy, |value| {
+            let used = test(value)?;
+            exercised.fetch_add(usize::from(used), std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        })
+        .map_err(|e| failure(check, cases, e.to_string()))?;
+    Ok(Report {
+        cases,
+        exercised: exercised.into_inner(),
+    })
+}
+
+fn failure(check: &'static str, cases: u32, message: String) -> Failure {
+    Failure {
+        check,
+        seed: seed(),
+        cases,
+        message,
+    }
+}
+
+/// A [`TestCaseError`] from anything displayable (a render or construction error).
+fn fail(e: impl fmt::Display) -> TestCaseError {
+    TestCaseError::fail(e.to_string())
+}

@@ -1,0 +1,315 @@
+//! The macro-cell traversal ([`MacroCells`]) against brute force: every macro-cell once, in
+//! the order every ray from the eye meets them; with a threshold query, exactly the
+//! macro-cells whose voxels straddle it, and nothing asked about inside a node found
+//! inactive.
+//!
+//! A stage under test is built by the caller's `build(volume, edges)` for each case: edges
+//! of 1 to 16 cells per axis (cubic for half the cases, fewer cells along some axes for the
+//! others, as thick-slice volumes get).
+
+use crate::oracle::slab;
+use crate::{Failure, Report, fail, run};
+use firsthit_core::{Ray, Volume, glam::DAffine3, glam::Vec3};
+use firsthit_octree::{CellRange, MacroCell, MacroCells, Range};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+use std::ops::ControlFlow;
+
+/// A volume of random dims (2..=34 voxels per axis) with values from a few kinds of fields:
+/// uniform noise, mostly flat with rare spikes (ranges differ between neighbours), a ramp;
+/// f32 ones hold NaN now and then (a min-max tree counts NaN as -inf).
+pub fn volume() -> impl Strategy<Value = Volume<f32>> {
+    (
+        prop::array::uniform3(2usize..=34),
+        any::<u64>(),
+        0u8..3,
+        prop::bool::weighted(0.2),
+    )
+        .prop_map(|(dims, seed, kind, nan)| {
+            let mut s = seed | 1;
+            let mut next = move || {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                s
+            };
+            let n = dims[0] * dims[1] * dims[2];
+            let data = (0..n)
+                .map(|i| {
+                    let r = next();
+                    if nan && r % 97 == 0 {
+                        return f32::NAN;
+                    }
+                    match kind {
+                        0 => (r % 2001) as f32 - 1000.0,
+                        // Mostly flat with rare spikes: ranges differ between neighbours.
+                        1 => {
+                            if r % 61 == 0 {
+                                (r % 5000) as f32
+                            } else {
+                                0.0
+                            }
+                        }
+                        _ => (i % dims[0]) as f32 * 3.0 - (i / (dims[0] * dims[1])) as f32,
+                    }
+                })
+                .collect();
+            Volume::new(dims, data, DAffine3::IDENTITY)
+                .unwrap_or_else(|e| unreachable!("a valid volume: {e}"))
+        })
+}
+
+/// The range of the voxels `lo..=hi` per axis (a macro-cell's cells and the voxel layer it
+/// shares with its upper neighbours), NaN as -inf, by looking at each.
+pub fn brute_range(v: &Volume<f32>, cells: CellRange) -> Range {
+    let mut r = Range {
+        min: f32::INFINITY,
+        max: f32::NEG_INFINITY,
+    };
+    for k in cells.lo[2]..=cells.hi[2] {
+        for j in cells.lo[1]..=cells.hi[1] {
+            for i in cells.lo[0]..=cells.hi[0] {
+                let x = v.value(i as usize, j as usize, k as usize);
+                let x = if x.is_nan() { f32::NEG_INFINITY } else { x };
+                r.min = r.min.min(x);
+                r.max = r.max.max(x);
+            }
+        }
+    }
+    r
+}
+
+/// Per axis, how many times the macro-cell edge is halved: none for half the cases.
+pub fn edge_shifts() -> impl Strategy<Value = [u32; 3]> {
+    prop_oneof![Just([0u32; 3]), prop::array::uniform3(0u32..=4)]
+}
+
+/// Macro-cell edges from a size `n` and [`edge_shifts`].
+fn edges(n: u32, shift: [u32; 3]) -> [u32; 3] {
+    [0, 1, 2].map(|a| (n >> shift[a]).max(1))
+}
+
+/// The cells of macro-cell `index` of a grid of `grid_cells` cells with `edges`, worked out
+/// here: `edges` cells per axis from `index * edges`, fewer at the grid's end; `hi` is one
+/// past the last cell, i.e. the last voxel.
+fn cells_of(index: [u32; 3], edges: [u32; 3], grid_cells: [u32; 3]) -> CellRange {
+    CellRange {
+        lo: [0, 1, 2].map(|a| index[a] * edges[a]),
+        hi: [0, 1, 2].map(|a| ((index[a] + 1) * edges[a]).min(grid_cells[a])),
+    }
+}
+
+/// The macro-cells `tree` hands out from `eye`, every one active.
+fn emitted(tree: &dyn MacroCells, eye: Vec3) -> Vec<MacroCell> {
+    let mut out = Vec::new();
+    let _ = tree.front_to_back(eye, &mut |_, _| true, &mut |m| {
+        out.push(m);
+        ControlFlow::Continue(())
+    });
+    out
+}
+
+/// Along each ray from the eye, the macro-cells it pierces (a stretch longer than `eps` in
+/// front of the eye) come in the order the ray meets them; and each macro-cell of the grid
+/// comes once, with its own cells.
+pub fn check_order(
+    tree: &dyn MacroCells,
+    grid_cells: [u32; 3],
+    eye: Vec3,
+    dirs: &[Vec3],
+) -> Result<(), TestCaseError> {
+    let order = emitted(tree, eye);
+    let e = tree.macro_cell_edges();
+    let all: usize = (0..3)
+        .map(|a| grid_cells[a].div_ceil(e[a]) as usize)
+        .product();
+    prop_assert_eq!(order.len(), all, "every macro-cell once");
+    // And each one of the grid's (not one twice and another never): their first cells are
+    // `all` distinct multiples of the edges.
+    let firsts: std::collections::BTreeSet<[u32; 3]> = order.iter().map(|m| m.cells.lo).collect();
+    prop_assert_eq!(firsts.len(), all, "a macro-cell handed out twice");
+    prop_assert!(
+        firsts
+            .iter()
+            .all(|lo| (0..3).all(|a| lo[a] % e[a] == 0 && lo[a] < grid_cells[a])),
+        "a macro-cell off the grid"
+    );
+    for m in &order {
+        let index = [0, 1, 2].map(|a| m.cells.lo[a] / e[a]);
+        prop_assert_eq!(m.index, index, "macro-cell index of cells {:?}", m.cells);
+        prop_assert_eq!(
+            m.cells,
+            cells_of(index, e, grid_cells),
+            "cells of macro-cell {:?}",
+            index
+        );
+    }
+    for &d in dirs {
+        let ray = Ray::new(eye, d, 0.0, f32::INFINITY);
+        let eps = 1e-3 / f64::from(d.length());
+        let mut met: Vec<(f64, usize)> = order
+            .iter()
+            .enumerate()
+            .filter_map(|(i, m)| {
+                let lo = Vec3::from(m.cells.lo.map(|c| c as f32));
+                let hi = Vec3::from(m.cells.hi.map(|c| c as f32));
+                slab(&ray, lo, hi)
+                    .filter(|(t0, t1)| t1 - t0 > eps)
+                    .map(|(t0, _)| (t0, i))
+            })
+            .collect();
+        met.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for w in met.windows(2) {
+            if w[1].0 - w[0].0 > eps {
+                prop_assert!(
+                    w[0].1 < w[1].1,
+                    "ray {:?}: met {:?} at t {} before {:?} at t {}, emitted after it",
+                    d,
+                    order[w[0].1].index,
+                    w[0].0,
+                    order[w[1].1].index,
+                    w[1].0
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// An eye outside the grid, inside it, or on macro-cell boundary planes.
+fn eye(cells: [u32; 3], n: [u32; 3]) -> impl Strategy<Value = Vec3> {
+    let size = Vec3::from(cells.map(|c| c as f32));
+    let inside = prop::array::uniform3(0.0f32..1.0).prop_map(move |u| size * Vec3::from(u));
+    let outside = prop::array::uniform3(-1.0f32..2.0).prop_map(move |u| size * Vec3::from(u));
+    let planes = (
+        prop::array::uniform3(0u32..6),
+        prop::array::uniform3(prop::bool::ANY),
+        prop::array::uniform3(0.0f32..1.0),
+    )
+        .prop_map(move |(k, snap, f)| {
+            Vec3::from(std::array::from_fn::<f32, 3, _>(|a| {
+                let p = (k[a] * n[a]) as f32;
+                if snap[a] { p } else { p + f[a] * n[a] as f32 }
+            }))
+        });
+    prop_oneof![inside, outside, planes]
+}
+
+/// [`check_order`] on grids of 1 to 60 cells per axis (all active), eyes inside, outside
+/// and on macro-cell planes, eight rays each (half aimed at the grid's centre region).
+/// `build(volume, edges)` makes the stage under test; it must use the edges it is given.
+/// `exercised`: the cases with more than one macro-cell.
+pub fn order<O: MacroCells>(
+    build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
+    cases: u32,
+) -> Result<Report, Failure> {
+    let case = (prop::array::uniform3(1u32..=60), 4u32..=16, edge_shifts()).prop_flat_map(
+        |(cells, n, shift)| {
+            let edges = edges(n, shift);
+            (
+                Just(cells),
+                Just(edges),
+                eye(cells, edges),
+                prop::collection::vec(prop::array::uniform3(-1.0f32..1.0), 8),
+            )
+        },
+    );
+    run(
+        "macro_cells::order",
+        cases,
+        &case,
+        |(cells, edges, eye, dirs)| {
+            let dims = cells.map(|c| c as usize + 1);
+            let v = Volume::new(
+                dims,
+                vec![0.0f32; dims.iter().product()],
+                DAffine3::IDENTITY,
+            )
+            .map_err(fail)?;
+            let tree = build(&v, edges).map_err(TestCaseError::fail)?;
+            prop_assert_eq!(tree.macro_cell_edges(), edges, "edges");
+            // Half the rays aim at the grid's centre region, so that they pierce cells.
+            let centre = Vec3::from(cells.map(|c| c as f32)) * 0.5;
+            let dirs: Vec<Vec3> = dirs
+                .iter()
+                .enumerate()
+                .map(|(i, d)| {
+                    let d = Vec3::from(*d);
+                    if i % 2 == 0 {
+                        centre + d * centre - eye
+                    } else {
+                        d
+                    }
+                })
+                .filter(|d| d.length() > 1e-3)
+                .collect();
+            check_order(&tree, cells, eye, &dirs)?;
+            Ok((0..3).any(|a| cells[a] > edges[a]))
+        },
+    )
+}
+
+fn straddles(r: Range, iso: f32) -> bool {
+    r.min < iso && r.max >= iso
+}
+
+/// With the threshold query of a renderer (a node is active when its range straddles the
+/// threshold), exactly the macro-cells whose voxels (by [`brute_range`]) straddle it come
+/// out, and no node inside one found inactive is asked about afterwards (the inactive one is
+/// pruned), over [`volume`]s and thresholds from -1000 to 5000. `build(volume, edges)` makes
+/// the stage under test. `exercised`: the cases with an active macro-cell.
+pub fn active<O: MacroCells>(
+    build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
+    cases: u32,
+) -> Result<Report, Failure> {
+    let case = (volume(), 4u32..=16, edge_shifts(), -1000.0f32..5000.0);
+    run("macro_cells::active", cases, &case, |(v, n, shift, iso)| {
+        let edges = edges(n, shift);
+        let tree = build(&v, edges).map_err(TestCaseError::fail)?;
+        prop_assert_eq!(tree.macro_cell_edges(), edges, "edges");
+        let d = v.dims();
+        let grid_cells = [0, 1, 2].map(|a| d[a] as u32 - 1);
+        let g = [0, 1, 2].map(|a| grid_cells[a].div_ceil(edges[a]));
+        let mut want = Vec::new();
+        for z in 0..g[2] {
+            for y in 0..g[1] {
+                for x in 0..g[0] {
+                    let c = [x, y, z];
+                    if straddles(brute_range(&v, cells_of(c, edges, grid_cells)), iso) {
+                        want.push(c);
+                    }
+                }
+            }
+        }
+        let mut asked: Vec<(CellRange, bool)> = Vec::new();
+        let mut seen = Vec::new();
+        let _ = tree.front_to_back(
+            Vec3::splat(-1.0),
+            &mut |r, c| {
+                let on = straddles(r, iso);
+                asked.push((c, on));
+                on
+            },
+            &mut |m| {
+                seen.push(m.index);
+                ControlFlow::Continue(())
+            },
+        );
+        // Depth first: whatever is asked after an inactive node, inside it, is below it.
+        for (i, (a, on)) in asked.iter().enumerate() {
+            if *on {
+                continue;
+            }
+            let inside = |b: &CellRange| (0..3).all(|k| a.lo[k] <= b.lo[k] && b.hi[k] <= a.hi[k]);
+            if let Some((b, _)) = asked[i + 1..].iter().find(|(b, _)| inside(b)) {
+                return Err(TestCaseError::fail(format!(
+                    "node {b:?} asked about inside inactive node {a:?}"
+                )));
+            }
+        }
+        seen.sort_unstable();
+        want.sort_unstable();
+        prop_assert_eq!(&seen, &want, "active macro-cells");
+        Ok(!want.is_empty())
+    })
+}
