@@ -310,7 +310,10 @@ Examples:
   firsthit render --demo chest -o chest.png
   firsthit render lung1_image.nrrd --iso 250 -o lung1.png
   firsthit render --demo chest --iso 450 --stats s.json -o bone.png
-  firsthit render --demo angioscopy --depth depth.npy -o inside.png";
+  firsthit render --demo angioscopy --depth depth.npy -o inside.png
+  firsthit render --demo angioscopy --frames 50 -o fly.png   (fly-000.png ... fly-049.png)
+  firsthit render ct.nrrd --iso 150 --eye 30,38,36 --fly-through 30,38,0 \\
+      --fly-through 36,30,-40 --frames 80 -o fly.png";
 
 /// Built-in volumes and views.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -337,7 +340,7 @@ pub struct RenderArgs {
     /// (vessel wall and stent).
     #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
     pub iso: Vec<f32>,
-    /// Eye position in world mm, X,Y,Z. Needs --look-at.
+    /// Eye position in world mm, X,Y,Z. Needs --look-at (or --fly-through).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub eye: Option<DVec3>,
     /// Point the eye looks at, in world mm. Needs --eye.
@@ -354,6 +357,19 @@ pub struct RenderArgs {
     /// Image size in pixels.
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
+    /// Fly-through: from --eye, the eye moves at constant speed through these points in
+    /// turn (repeat the flag for a path along a vessel), looking --look-ahead mm ahead along
+    /// the path (instead of at --look-at). The frames are written as OUT-000.png,
+    /// OUT-001.png, ... (--depth and --heatmap alike; --stats holds every frame).
+    #[arg(long = "fly-through", value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub fly_through: Vec<DVec3>,
+    /// Frames of the fly-through [default: 50]. With --demo angioscopy and no --eye, the
+    /// demo's fly-through: 80 mm down the aorta, through the stent.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=100_000))]
+    pub frames: Option<u32>,
+    /// How far ahead along the path a fly-through frame looks, in mm.
+    #[arg(long, value_name = "MM", default_value_t = 10.0, value_parser = parse_look_ahead, allow_hyphen_values = true)]
+    pub look_ahead: f64,
     /// Output PNG.
     #[arg(short, long, value_name = "OUT.png")]
     pub output: PathBuf,
@@ -470,6 +486,18 @@ pub fn parse_fov(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!("{v} is not in (0, {MAX_FOV_DEGREES}] degrees"))
+    }
+}
+
+fn parse_look_ahead(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a positive distance in mm"))
     }
 }
 

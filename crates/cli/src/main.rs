@@ -11,6 +11,7 @@
 mod args;
 mod bench;
 mod diff;
+mod fly;
 mod info;
 mod load;
 mod npy;

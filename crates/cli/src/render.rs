@@ -5,7 +5,7 @@ use crate::args::{Demo, RenderArgs};
 use anyhow::{Context, Result, bail};
 use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
 use firsthit_pipeline::{
-    Choice, Palette, Progress, RendererKind, depth, prepare, render_prepared, shade,
+    Choice, NoProgress, Palette, Progress, RendererKind, depth, prepare, render_prepared, shade,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 use std::{fs, io::BufWriter, path::Path, time::Instant};
@@ -66,7 +66,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let iso = IsoSet::new(&iso_values).map_err(|e| usage(format!("--iso: {e}")))?;
     check_outputs(args)?;
     let (w, h) = args.size;
+    let fly = fly_path(args, demo, &layout)?;
     let explicit = match (args.eye, args.look_at) {
+        _ if fly.is_some() => None,
         (Some(eye), Some(look_at)) => {
             let up = args.up.unwrap_or(DVec3::Z);
             let fov = args.fov.unwrap_or(FOV_OUTSIDE);
@@ -75,6 +77,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (Some(_), None) => return Err(usage("--eye needs --look-at")),
         (None, Some(_)) => return Err(usage("--look-at needs --eye")),
         (None, None) => None,
+    };
+    let fly_cameras = match &fly {
+        Some((points, up)) => Some(crate::fly::cameras(
+            points,
+            args.frames.unwrap_or(DEFAULT_FRAMES),
+            args.look_ahead,
+            *up,
+            args.fov.unwrap_or(FOV_ANGIOSCOPY),
+            args.size,
+        )?),
+        None => None,
     };
 
     let load_start = Instant::now();
@@ -97,25 +110,28 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let load_seconds = load_start.elapsed().as_secs_f64();
     castable(&volume, &source_name)?;
 
-    let camera = match explicit {
-        Some(camera) => camera,
-        None if demo == Some(Demo::Angioscopy) => Camera::new(
-            layout.angioscopy_eye,
-            layout.angioscopy_look_at,
-            args.up.unwrap_or(layout.angioscopy_up),
-            args.fov.unwrap_or(FOV_ANGIOSCOPY),
-            w,
-            h,
-        )
-        .map_err(usage)?,
-        None => front_view(
+    let cameras = match (fly_cameras, explicit) {
+        (Some(path), _) => path,
+        (None, Some(camera)) => vec![camera],
+        (None, None) if demo == Some(Demo::Angioscopy) => vec![
+            Camera::new(
+                layout.angioscopy_eye,
+                layout.angioscopy_look_at,
+                args.up.unwrap_or(layout.angioscopy_up),
+                args.fov.unwrap_or(FOV_ANGIOSCOPY),
+                w,
+                h,
+            )
+            .map_err(usage)?,
+        ],
+        (None, None) => vec![front_view(
             &volume,
             &source_name,
             args.fov.unwrap_or(FOV_OUTSIDE),
             args.up,
             w,
             h,
-        )?,
+        )?],
     };
 
     let mut palette = Palette::default();
@@ -141,51 +157,78 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let build_start = Instant::now();
     let octree = prepare(choice, &volume)?;
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
-    let bar = ProgressBar::new(u64::from(h)).with_style(
-        ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed}")
+    let flying = fly.is_some();
+    let digits = cameras.len().saturating_sub(1).to_string().len().max(3);
+    let name = |path: &Path, i: usize| {
+        if flying {
+            crate::fly::numbered(path, i, digits)
+        } else {
+            path.to_path_buf()
+        }
+    };
+    let bar = if flying {
+        ProgressBar::new(cameras.len() as u64).with_style(
+            ProgressStyle::with_template(
+                "flying {bar:40} {pos}/{len} frames {elapsed} (eta {eta})",
+            )
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let frame = render_prepared(
-        choice,
-        &volume,
-        octree.as_ref(),
-        &iso,
-        &camera,
-        &Bar(bar.clone()),
-    )?;
+        )
+    } else {
+        ProgressBar::new(u64::from(h)).with_style(
+            ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        )
+    };
+    let mut frames_json = Vec::with_capacity(cameras.len());
+    let mut total = FrameTotals::default();
+    for (i, camera) in cameras.iter().enumerate() {
+        let frame = if flying {
+            render_prepared(choice, &volume, octree.as_ref(), &iso, camera, &NoProgress)?
+        } else {
+            render_prepared(
+                choice,
+                &volume,
+                octree.as_ref(),
+                &iso,
+                camera,
+                &Bar(bar.clone()),
+            )?
+        };
+        let png = name(&args.output, i);
+        let image = shade(&frame.hits, camera, &palette);
+        let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
+        image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
+            .with_context(|| format!("writing {}", png.display()))?;
+        if let Some(path) = &args.depth {
+            let path = name(path, i);
+            let d = depth(&frame.hits);
+            write_file(&path, |f| {
+                crate::npy::write_f32_2d(f, h as usize, w as usize, d.pixels())
+            })?;
+        }
+        if let (Some(path), Some(counts)) = (&args.heatmap, &frame.rays_per_pixel) {
+            let path = name(path, i);
+            let bytes: Vec<u8> = counts.pixels().iter().flat_map(|&n| heat(n)).collect();
+            image::save_buffer(&path, &bytes, w, h, image::ExtendedColorType::Rgb8)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        total.add(&frame);
+        if args.stats.is_some() {
+            let mut json = frame_json(&frame, camera);
+            if flying {
+                json["png"] = serde_json::json!(png.display().to_string());
+            }
+            frames_json.push(json);
+        }
+        if flying {
+            bar.inc(1);
+        }
+    }
     bar.finish_and_clear();
 
-    let image = shade(&frame.hits, &camera, &palette);
-    let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
-    image::save_buffer(&args.output, &bytes, w, h, image::ExtendedColorType::Rgb8)
-        .with_context(|| format!("writing {}", args.output.display()))?;
-
-    if let Some(path) = &args.depth {
-        let d = depth(&frame.hits);
-        write_file(path, |f| {
-            crate::npy::write_f32_2d(f, h as usize, w as usize, d.pixels())
-        })?;
-    }
-    if let (Some(path), Some(counts)) = (&args.heatmap, &frame.rays_per_pixel) {
-        let bytes: Vec<u8> = counts.pixels().iter().flat_map(|&n| heat(n)).collect();
-        image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8)
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    let s = frame.stats;
-    let pixels = frame.pixels() as f64;
     if let Some(path) = &args.stats {
-        let json = serde_json::json!({
-            "frame_seconds": s.seconds,
+        let mut json = serde_json::json!({
             "load_seconds": load_seconds,
-            "pixels": frame.pixels(),
-            "pixels_hit": s.pixels_hit,
-            "rays": s.rays,
-            "ray_steps": s.ray_steps,
-            "rays_per_pixel": s.rays as f64 / pixels,
-            "ray_steps_per_pixel": s.ray_steps as f64 / pixels,
-            "boundary_steps": s.boundary_steps,
-            "steps_before_boundary": s.steps_before_boundary,
-            "boundary_gaps": s.boundary_gaps,
             "width": w,
             "height": h,
             "threads": rayon::current_num_threads(),
@@ -194,22 +237,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "trim": choice.trim,
             "octree_build_seconds": octree.as_ref().map(|_| octree_build_seconds),
             "octree_bytes": octree.as_ref().map(|t| t.memory_bytes()),
-            "octree_seconds": s.octree_seconds,
-            "raster_seconds": s.raster_seconds,
-            "rays_seconds": s.rays_seconds,
-            "macro_cells_visited": s.macro_cells_visited,
-            "macro_cells_projected": s.macro_cells_projected,
+            "macro_cell_edges": octree.as_ref().map(|t| t.edges()),
             "est": choice.opt.est.to_string(),
             "holes": choice.opt.holes,
             "screen_regions": choice.opt.screen_regions,
             "early_end": choice.opt.early_end,
-            "est_boxes": s.est_boxes,
-            "est_dropped": s.est_dropped,
-            "pixels_verified": s.pixels_verified,
-            "holes_found": s.holes_found,
-            "holes_recovered": s.holes_recovered,
-            "est_seconds": s.est_seconds,
-            "holes_seconds": s.holes_seconds,
             "intersection": choice.intersection.to_string(),
             "iso": iso.values(),
             "volume": {
@@ -217,36 +249,164 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 "dims": volume.dims(),
                 "sample_type": volume.sample_type().name(),
             },
-            "camera": {
-                "eye": camera.eye().to_array(),
-                "forward": camera.forward().to_array(),
-                "up": camera.up().to_array(),
-                "fov_degrees": camera.fov_y_degrees(),
-            },
             "build_profile": if cfg!(debug_assertions) { "debug" } else { "release" },
         });
-        // (Added after the literal: one more key there exceeds the macro's recursion limit.)
-        let mut json = json;
-        json["macro_cell_edges"] = serde_json::json!(octree.as_ref().map(|t| t.edges()));
+        if flying {
+            json["frames"] = serde_json::Value::Array(frames_json);
+            json["look_ahead_mm"] = serde_json::json!(args.look_ahead);
+        } else if let Some(serde_json::Value::Object(frame)) = frames_json.pop() {
+            // One frame: its fields at the top level.
+            for (k, v) in frame {
+                json[k] = v;
+            }
+        }
         let text = serde_json::to_string_pretty(&json)?;
         fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
-    eprintln!(
-        "{}x{} in {:.3} s ({} thread{}): {} pixels hit, {:.2} ray steps per pixel -> {}",
-        w,
-        h,
-        s.seconds,
-        rayon::current_num_threads(),
-        if rayon::current_num_threads() == 1 {
-            ""
-        } else {
-            "s"
-        },
-        s.pixels_hit,
-        s.ray_steps as f64 / pixels,
-        args.output.display()
-    );
+    let threads = rayon::current_num_threads();
+    let plural = if threads == 1 { "" } else { "s" };
+    if flying {
+        eprintln!(
+            "{} frames {}x{} in {:.3} s ({} thread{}; frame times {:.3} to {:.3} s, mean {:.3} s), {:.2} ray steps per pixel -> {} .. {}",
+            cameras.len(),
+            w,
+            h,
+            total.seconds,
+            threads,
+            plural,
+            total.min_seconds,
+            total.max_seconds,
+            total.seconds / cameras.len() as f64,
+            total.ray_steps as f64 / total.pixels as f64,
+            name(&args.output, 0).display(),
+            name(&args.output, cameras.len() - 1).display(),
+        );
+    } else {
+        eprintln!(
+            "{}x{} in {:.3} s ({} thread{}): {} pixels hit, {:.2} ray steps per pixel -> {}",
+            w,
+            h,
+            total.seconds,
+            threads,
+            plural,
+            total.pixels_hit,
+            total.ray_steps as f64 / total.pixels as f64,
+            args.output.display()
+        );
+    }
     Ok(())
+}
+
+/// Frames in a fly-through unless `--frames` says otherwise.
+const DEFAULT_FRAMES: u32 = 50;
+
+/// The fly-through's waypoints (from the eye) and image up, if the arguments ask for one:
+/// `--fly-through` points after `--eye`, or `--frames` with the angioscopy demo's view (80 mm
+/// down the aorta, through the stent, as `firsthit bench` flies).
+fn fly_path(
+    args: &RenderArgs,
+    demo: Option<Demo>,
+    layout: &firsthit_phantom::ChestLayout,
+) -> Result<Option<(Vec<DVec3>, DVec3)>> {
+    if args.fly_through.is_empty() {
+        return match (args.frames, demo, args.eye) {
+            (None, _, _) => Ok(None),
+            (Some(_), Some(Demo::Angioscopy), None) => {
+                let e = layout.angioscopy_eye;
+                Ok(Some((
+                    vec![e, DVec3::new(e.x, e.y, e.z - 80.0)],
+                    args.up.unwrap_or(layout.angioscopy_up),
+                )))
+            }
+            (Some(_), _, _) => Err(usage(
+                "--frames renders a fly-through: give its path with --eye and --fly-through X,Y,Z (or use --demo angioscopy alone)",
+            )),
+        };
+    }
+    let Some(eye) = args.eye else {
+        return Err(usage(
+            "--fly-through needs --eye: the fly-through starts there",
+        ));
+    };
+    if args.look_at.is_some() {
+        return Err(usage(
+            "--look-at and --fly-through: a fly-through looks ahead along its path (--look-ahead)",
+        ));
+    }
+    let mut points = vec![eye];
+    points.extend(&args.fly_through);
+    Ok(Some((points, args.up.unwrap_or(DVec3::Z))))
+}
+
+/// The fields of one frame in `--stats`.
+fn frame_json(frame: &firsthit_pipeline::Frame, camera: &Camera) -> serde_json::Value {
+    let s = frame.stats;
+    let pixels = frame.pixels() as f64;
+    serde_json::json!({
+        "frame_seconds": s.seconds,
+        "pixels": frame.pixels(),
+        "pixels_hit": s.pixels_hit,
+        "rays": s.rays,
+        "ray_steps": s.ray_steps,
+        "rays_per_pixel": s.rays as f64 / pixels,
+        "ray_steps_per_pixel": s.ray_steps as f64 / pixels,
+        "boundary_steps": s.boundary_steps,
+        "steps_before_boundary": s.steps_before_boundary,
+        "boundary_gaps": s.boundary_gaps,
+        "octree_seconds": s.octree_seconds,
+        "raster_seconds": s.raster_seconds,
+        "rays_seconds": s.rays_seconds,
+        "macro_cells_visited": s.macro_cells_visited,
+        "macro_cells_projected": s.macro_cells_projected,
+        "est_boxes": s.est_boxes,
+        "est_dropped": s.est_dropped,
+        "pixels_verified": s.pixels_verified,
+        "holes_found": s.holes_found,
+        "holes_recovered": s.holes_recovered,
+        "est_seconds": s.est_seconds,
+        "holes_seconds": s.holes_seconds,
+        "camera": {
+            "eye": camera.eye().to_array(),
+            "forward": camera.forward().to_array(),
+            "up": camera.up().to_array(),
+            "fov_degrees": camera.fov_y_degrees(),
+        },
+    })
+}
+
+/// What the frames of a run add up to, for the closing line.
+struct FrameTotals {
+    seconds: f64,
+    min_seconds: f64,
+    max_seconds: f64,
+    pixels: u64,
+    pixels_hit: u64,
+    ray_steps: u64,
+}
+
+impl Default for FrameTotals {
+    fn default() -> Self {
+        FrameTotals {
+            seconds: 0.0,
+            min_seconds: f64::INFINITY,
+            max_seconds: 0.0,
+            pixels: 0,
+            pixels_hit: 0,
+            ray_steps: 0,
+        }
+    }
+}
+
+impl FrameTotals {
+    fn add(&mut self, frame: &firsthit_pipeline::Frame) {
+        let s = frame.stats;
+        self.seconds += s.seconds;
+        self.min_seconds = self.min_seconds.min(s.seconds);
+        self.max_seconds = self.max_seconds.max(s.seconds);
+        self.pixels += frame.pixels();
+        self.pixels_hit += s.pixels_hit;
+        self.ray_steps += s.ray_steps;
+    }
 }
 
 /// The heat map's colour for `n` local rays: black, blue, green, yellow, white at 8 and more.

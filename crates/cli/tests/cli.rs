@@ -990,3 +990,158 @@ fn info_counts_samples_that_are_not_finite() {
     assert!(json["values"].is_null(), "{json}");
     assert_eq!(json["nan_samples"], 8);
 }
+
+#[test]
+fn a_fly_through_writes_numbered_frames_along_its_path() {
+    let path = sphere_nrrd("fly");
+    let p = path.to_str().unwrap();
+    let png = scratch("fly.png");
+    let npy = scratch("fly.npy");
+    let json = scratch("fly.json");
+    let (o, d, j) = (
+        png.to_str().unwrap(),
+        npy.to_str().unwrap(),
+        json.to_str().unwrap(),
+    );
+    // Up the z axis towards the sphere, then sideways past it.
+    let out = firsthit(&[
+        "render",
+        p,
+        "--iso",
+        "500",
+        "--eye",
+        "-0.25,-0.25,-12",
+        "--fly-through",
+        "-0.25,-0.25,-8",
+        "--fly-through",
+        "5,-0.25,-8",
+        "--look-ahead",
+        "2",
+        "--frames",
+        "4",
+        "--up",
+        "0,-1,0",
+        "--size",
+        "32x32",
+        "-o",
+        o,
+        "--depth",
+        d,
+        "--stats",
+        j,
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("4 frames 32x32"), "{stderr}");
+    for i in 0..4 {
+        for ext in ["png", "npy"] {
+            let f = scratch(&format!("fly-{i:03}.{ext}"));
+            assert!(f.is_file(), "{} missing", f.display());
+        }
+    }
+    assert!(!png.exists(), "the unnumbered name was written too");
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let frames = stats["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 4);
+    let eye = |i: usize| -> Vec<f64> {
+        frames[i]["camera"]["eye"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    assert_eq!(eye(0), vec![-0.25, -0.25, -12.0]);
+    // 9.25 mm of path in 3 steps: frame 1 is 3.0833 mm up the first leg.
+    let e1 = eye(1);
+    assert!((e1[2] - (-12.0 + 9.25 / 3.0)).abs() < 1e-9, "{e1:?}");
+    let e3 = eye(3);
+    assert!(
+        (e3[0] - 5.0).abs() < 1e-9 && (e3[2] + 8.0).abs() < 1e-9,
+        "{e3:?}"
+    );
+    // The first frame looks 2 mm ahead along the path: up the z axis at the sphere; the
+    // second 2 mm past the corner.
+    assert_eq!(
+        frames[0]["camera"]["forward"],
+        serde_json::json!([0.0, 0.0, 1.0])
+    );
+    let forward: Vec<f64> = frames[1]["camera"]["forward"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    // From s = 9.25 / 3 to s = 9.25 / 3 + 2: the corner is at s = 4.
+    let (up_z, along_x) = (4.0 - 9.25 / 3.0, 9.25 / 3.0 + 2.0 - 4.0);
+    let len = f64::hypot(up_z, along_x);
+    let want = [along_x / len, 0.0, up_z / len];
+    assert!(
+        forward.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9),
+        "{forward:?}, want {want:?}"
+    );
+    assert!(frames[0]["pixels_hit"].as_u64().unwrap() > 10, "{stats}");
+    assert!(frames[3]["png"].as_str().unwrap().ends_with("fly-003.png"));
+}
+
+#[test]
+fn a_fly_through_is_refused_without_a_path_it_can_fly() {
+    let path = sphere_nrrd("fly-bad");
+    let p = path.to_str().unwrap();
+    let png = scratch("never-fly.png");
+    let o = png.to_str().unwrap();
+    let base = ["render", p, "--iso", "500", "--size", "8x8", "-o", o];
+    let with = |extra: &[&'static str]| -> Vec<&str> {
+        let mut v = base.to_vec();
+        v.extend_from_slice(extra);
+        v
+    };
+    check_error(
+        &with(&["--fly-through", "1,1,1"]),
+        &["--fly-through needs --eye"],
+    );
+    check_error(
+        &with(&[
+            "--eye",
+            "0,0,-20",
+            "--look-at",
+            "0,0,0",
+            "--fly-through",
+            "1,1,1",
+        ]),
+        &["--look-at and --fly-through"],
+    );
+    check_error(&with(&["--frames", "10"]), &["--frames", "--fly-through"]);
+    check_error(
+        &with(&["--eye", "0,0,-20", "--fly-through", "0,0,-20"]),
+        &["no length"],
+    );
+    // Straight up z with the default up (z): frame 0 cannot be oriented.
+    check_error(
+        &with(&["--eye", "0,0,-20", "--fly-through", "0,0,20"]),
+        &["--fly-through: frame 0"],
+    );
+    check_error(
+        &with(&[
+            "--eye",
+            "0,0,-20",
+            "--fly-through",
+            "0,1,20",
+            "--look-ahead",
+            "-1",
+        ]),
+        &["--look-ahead", "-1"],
+    );
+    check_error(
+        &with(&[
+            "--eye",
+            "0,0,-20",
+            "--fly-through",
+            "0,1,20",
+            "--frames",
+            "1",
+        ]),
+        &["--frames", "1"],
+    );
+    assert!(!scratch("never-fly-000.png").exists());
+}
