@@ -62,12 +62,11 @@ impl Renderer for FirstThresholdOnly {
 
 #[test]
 fn the_first_cell_property_rejects_planted_bugs() {
-    assert!(
-        run(&Reference::new(AmanatidesWoo, ExitOnly), 600).is_err(),
-        "a renderer ignoring entry values passed"
-    );
-    assert!(
-        run(&FirstThresholdOnly, 600).is_err(),
-        "a renderer ignoring the second threshold passed"
-    );
+    // Each fails a case (not an aborted run: too many rejected cameras would be an error too).
+    let e = run(&Reference::new(AmanatidesWoo, ExitOnly), 600)
+        .expect_err("a renderer ignoring entry values passed");
+    assert!(e.starts_with("Test failed:"), "{e}");
+    let e =
+        run(&FirstThresholdOnly, 600).expect_err("a renderer ignoring the second threshold passed");
+    assert!(e.starts_with("Test failed:"), "{e}");
 }

@@ -118,18 +118,20 @@ impl Intersector for FromTheExit {
 #[test]
 fn the_intersection_property_rejects_planted_bugs() {
     use firsthit_verify::intersect::bracketed;
-    assert!(
-        bracketed(&NearestEnd, LARGE_K_TOLERANCE, 1000).is_err(),
-        "a method answering the nearer end passed"
-    );
-    assert!(
-        bracketed(&NeverRefines, LARGE_K_TOLERANCE, 1000).is_err(),
-        "an unrefined method passed"
-    );
-    assert!(
-        bracketed(&FromTheExit, LARGE_K_TOLERANCE, 1000).is_err(),
-        "a mirrored method passed"
-    );
+    for (name, result) in [
+        (
+            "answering the nearer end",
+            bracketed(&NearestEnd, LARGE_K_TOLERANCE, 1000),
+        ),
+        (
+            "unrefined",
+            bracketed(&NeverRefines, LARGE_K_TOLERANCE, 1000),
+        ),
+        ("mirrored", bracketed(&FromTheExit, LARGE_K_TOLERANCE, 1000)),
+    ] {
+        let e = result.expect_err(name);
+        assert!(e.message.starts_with("Test failed:"), "{name}: {e}");
+    }
     // The same check passes the method the test above measures.
     bracketed(&Fast::new(LARGE_K), LARGE_K_TOLERANCE, 1000).unwrap_or_else(|e| panic!("{e}"));
 }
@@ -195,14 +197,10 @@ impl Intersector for LastCrossing {
 #[test]
 fn the_exact_property_rejects_planted_bugs() {
     // The fast method sees only the ends' classes: it misses same-side crossings.
-    assert!(
-        run_exact(&Fast::new(64), 2000).is_err(),
-        "an end-only method passed"
-    );
-    assert!(
-        run_exact(&LastCrossing, 2000).is_err(),
-        "a last-crossing method passed"
-    );
+    let e = run_exact(&Fast::new(64), 2000).expect_err("an end-only method passed");
+    assert!(e.starts_with("Test failed:"), "{e}");
+    let e = run_exact(&LastCrossing, 2000).expect_err("a last-crossing method passed");
+    assert!(e.starts_with("Test failed:"), "{e}");
 }
 
 #[test]

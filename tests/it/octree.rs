@@ -237,6 +237,58 @@ fn only_macro_cells_straddling_the_threshold_are_visited() {
     run_straddling(2000, |t| t).unwrap();
 }
 
+/// Planted bug: the right macro-cells, each handed out with a range 1 too low at the top
+/// (as one that left out a voxel can be): early termination reads it.
+struct LowRange(MinMaxOctree);
+impl MacroCells for LowRange {
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        self.0.macro_cell_edges()
+    }
+    fn front_to_back(
+        &self,
+        eye: Vec3,
+        active: &mut dyn FnMut(Range, CellRange) -> bool,
+        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        self.0.front_to_back(eye, active, &mut |mut m| {
+            m.range.max -= 1.0;
+            visit(m)
+        })
+    }
+}
+
+/// Planted bug: asks about every node with a range 1 too low at the bottom, and hands out
+/// what that finds active.
+struct AsksWithLowRange(MinMaxOctree);
+impl MacroCells for AsksWithLowRange {
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        self.0.macro_cell_edges()
+    }
+    fn front_to_back(
+        &self,
+        eye: Vec3,
+        active: &mut dyn FnMut(Range, CellRange) -> bool,
+        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        self.0.front_to_back(
+            eye,
+            &mut |mut r, c| {
+                r.min -= 1.0;
+                active(r, c)
+            },
+            visit,
+        )
+    }
+}
+
+#[test]
+fn straddling_property_rejects_wrong_ranges() {
+    let e = run_straddling(500, LowRange).expect_err("low ranges passed");
+    assert!(e.contains("range of macro-cell"), "{e}");
+    let e = run_straddling(500, AsksWithLowRange).expect_err("asking with low ranges passed");
+    assert!(e.contains("with range"), "{e}");
+}
+
 #[test]
 fn straddling_property_rejects_a_traversal_without_pruning() {
     let e = run_straddling(500, NoPruning).expect_err("no pruning passed");

@@ -104,17 +104,20 @@ pub struct MacroCell {
 
 /// A grouping of the cells into macro-cells that can hand out the active ones front to back.
 /// The renderers see only this trait, so another structure (a flat grid, a k-d tree) can take
-/// the octree's place; the property tests in `tests/it/octree.rs` say whether it still works.
+/// the octree's place; `firsthit_verify::macro_cells` (and `firsthit_verify::image`, with the
+/// whole renderer) says whether it still works.
 pub trait MacroCells: Send + Sync {
     /// The macro-cells' edges, in cells per axis.
     fn macro_cell_edges(&self) -> [u32; 3];
 
-    /// Calls `visit` with every macro-cell that `active` accepts, in an order in which no
-    /// macro-cell comes after one it hides from `eye` (index space; inside the volume or not):
-    /// along any ray from the eye, macro-cells come in the order the ray meets them.
-    /// `active` is asked about nodes too (with the union range and box of what they hold) and
-    /// must answer no for a node only if it would for all it holds. `visit` may stop the
-    /// traversal with `ControlFlow::Break`.
+    /// Calls `visit` with exactly the macro-cells that `active` accepts, each once, in an
+    /// order in which no macro-cell comes after one it hides from `eye` (index space; inside
+    /// the volume or not): along any ray from the eye, macro-cells come in the order the ray
+    /// meets them. A macro-cell's `range` is that of the voxels it touches, the layer shared
+    /// with its upper neighbours included (NaN counted as -inf), and `active` is asked with
+    /// it. `active` may be asked about nodes too, with the range and box of all they hold; it
+    /// answers no for a node only if it would for all it holds, and nothing inside a node it
+    /// refused need be asked about. `visit` may stop the traversal with `ControlFlow::Break`.
     fn front_to_back(
         &self,
         eye: Vec3,

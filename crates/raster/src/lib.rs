@@ -233,7 +233,10 @@ impl Projection {
 pub trait Raster {
     /// Calls `row(y, x0, x1)` (inclusive) for each image row, top to bottom, with the pixels
     /// of that row whose centre ray may meet the index-space box `[lo, hi]`: every pixel
-    /// whose centre ray does is among them.
+    /// whose centre ray does is among them. The image is right with any such superset (a
+    /// local ray through a pixel that does not see the box finds nothing); firsthit's
+    /// contract also bounds the work, to pixels within a pixel of the box's outline
+    /// (`firsthit_verify::raster::coverage` checks both).
     fn scan(&self, projection: &Projection, lo: Vec3, hi: Vec3, row: &mut dyn FnMut(u32, u32, u32));
 }
 

@@ -5,8 +5,11 @@
 //! local walks give each cell the spans the whole walk gives it, and both run the same
 //! per-cell code; a stage that loses a pixel, a macro-cell, a cell or the view order shows
 //! as a pixel that differs (or, first in a shrunk case, as a boundary cell the local rays did
-//! not test). The reference always uses firsthit's own walk, so a swapped walk is checked
-//! against it too.
+//! not test). The reference walks with the walk under test too: two renderers that share a
+//! walk agree to the bit only if a macro-cell's walk gives the whole walk's spans (what
+//! [`crate::walk::sub_box`] checks), and [`crate::walk::cells`] says whether those spans are
+//! the right cells. With firsthit's own walk the reference is itself checked against the
+//! first-hit rule ([`crate::renderer::first_hits`]).
 
 use crate::scene::{Scene, camera, edges, scene, sized_in_world};
 use crate::{Failure, Report, fail, run};
@@ -99,14 +102,14 @@ fn both<O, R, W, I>(
     intersector: I,
 ) -> Result<(Frame, Frame), TestCaseError>
 where
-    O: MacroCells + Sync,
-    R: Raster + Sync + Copy,
-    W: Traversal + Sync + Copy,
+    O: MacroCells,
+    R: Raster + Sync,
+    W: Traversal + Sync + Clone,
     I: Intersector + Sync + Copy,
 {
     let iso = IsoSet::new(&case.scene.iso).map_err(fail)?;
     let v = &case.scene.volume;
-    let reference = Reference::new(AmanatidesWoo, intersector)
+    let reference = Reference::new(walk.clone(), intersector)
         .render(v, &iso, &case.camera, &NoProgress)
         .map_err(fail)?;
     let cell = CellBased {
@@ -126,11 +129,11 @@ where
     Ok((reference, cell))
 }
 
-fn check<O, R, W>(case: &Case, macro_cells: &O, raster: R, walk: W) -> Result<bool, TestCaseError>
+fn check<O, R, W>(case: &Case, macro_cells: &O, raster: R, walk: W) -> Result<(), TestCaseError>
 where
-    O: MacroCells + Sync,
-    R: Raster + Sync + Copy,
-    W: Traversal + Sync + Copy,
+    O: MacroCells,
+    R: Raster + Sync,
+    W: Traversal + Sync + Clone,
 {
     let (r, c) = match case.method {
         Method::Trivial => both(case, macro_cells, raster, walk, Trivial)?,
@@ -168,7 +171,7 @@ where
         from_first(&r.stats),
         from_first(&c.stats)
     );
-    Ok(r.stats.pixels_hit > 0)
+    Ok(())
 }
 
 /// The cell-based renderer with your macro-cells (`build(volume, edges)`, for each case's
@@ -180,8 +183,9 @@ where
 /// rotated, sheared, anisotropic grids), one or two thresholds, cameras outside, inside and
 /// on the axes with fields of view up to 170 degrees and images of 4 to 24 pixels a side,
 /// every intersection method, trimming on and off, one to three bands of rows; early
-/// termination and the other optimisations off (the est property checks those).
-/// `exercised`: the cases with a pixel hit.
+/// termination and the other optimisations off (the est property checks those). The
+/// reference walks with `walk` too (see the module's notes). `exercised`: the cases in which
+/// firsthit's reference renderer (its own walk, fast intersection) hits a pixel.
 pub fn same_as_reference<O, R, W>(
     build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
     raster: R,
@@ -189,12 +193,20 @@ pub fn same_as_reference<O, R, W>(
     cases: u32,
 ) -> Result<Report, Failure>
 where
-    O: MacroCells + Sync,
-    R: Raster + Sync + Copy,
-    W: Traversal + Sync + Copy,
+    O: MacroCells,
+    R: Raster + Sync + Clone,
+    W: Traversal + Sync + Clone,
 {
     run("image::same_as_reference", cases, &case(), |case| {
         let o = build(&case.scene.volume, edges(case.n)).map_err(TestCaseError::fail)?;
-        check(&case, &o, raster, walk)
+        check(&case, &o, raster.clone(), walk.clone())?;
+        let iso = IsoSet::new(&case.scene.iso).map_err(fail)?;
+        let hit = Reference::new(AmanatidesWoo, Fast::new(2))
+            .render(&case.scene.volume, &iso, &case.camera, &NoProgress)
+            .map_err(fail)?
+            .stats
+            .pixels_hit
+            > 0;
+        Ok(hit)
     })
 }

@@ -13,12 +13,12 @@
 //!
 //! | stage | check | what it holds the stage to |
 //! |---|---|---|
-//! | voxel walk | [`walk::cells`], [`walk::sub_box`] | the cells a slab test finds, in `t` order, contiguous; a sub-box's walk gives the whole walk's spans bit for bit |
-//! | rasteriser | [`raster::coverage`] | every pixel whose ray meets the box, and none more than a pixel away |
-//! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] | every macro-cell once, in the order every ray from the eye meets them; exactly the active ones, inactive nodes pruned |
+//! | voxel walk | [`walk::cells`], [`walk::sub_box`] | the cells a slab test finds (within f32 rounding), in `t` order, contiguous; a sub-box's walk gives the same walk's spans of the whole box, bit for bit |
+//! | rasteriser | [`raster::coverage`] | every pixel whose ray meets the box, and (a bound on the work, stricter than the image needs) none more than a pixel away |
+//! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] | every macro-cell once, with its cells, in the order every ray from the eye meets them; exactly the active ones, with their voxels' ranges, nothing asked about inside a node found inactive |
 //! | intersection | [`intersect::bracketed`], [`intersect::exact`] | a crossing within a tolerance of a true one when the ends are in different classes; the first root of the cubic |
 //! | whole renderer | [`renderer::first_hits`] | every pixel hits in the first cell whose entry or exit value leaves the start class |
-//! | stages composed | [`image::same_as_reference`] | your macro-cells, raster and walk in the cell-based renderer give the reference's image to the bit |
+//! | stages composed | [`image::same_as_reference`] | your macro-cells, raster and walk in the cell-based renderer give the image of the reference renderer (walking with the same walk) to the bit |
 //!
 //! Each returns a [`Report`] (how many cases ran, and how many of them exercised the stage)
 //! or a [`Failure`]: the shrunk counterexample, with the seed and case count that reproduce
@@ -58,6 +58,10 @@
 //! [`Renderer`]: firsthit_pipeline::Renderer
 
 #![deny(missing_docs)]
+
+/// The proptest the checks' strategies and per-case results are built with, for callers
+/// that pin a case or write a property of their own around them.
+pub use proptest;
 
 pub mod image;
 pub mod intersect;
@@ -128,8 +132,9 @@ pub struct Failure {
     pub seed: u64,
     /// The cases it was to run.
     pub cases: u32,
-    /// proptest's message: `Test failed: <reason>; minimal failing input: <case>`, or why
-    /// the run was aborted (too many rejected cases), or what a coverage floor found.
+    /// proptest's message, `Test failed: <reason> at <file>:<line>.` and on the next lines
+    /// `minimal failing input: <case>`; or why the run was aborted (too many rejected cases);
+    /// or what a coverage floor found.
     pub message: String,
 }
 

@@ -254,10 +254,12 @@ fn straddles(r: Range, iso: f32) -> bool {
 }
 
 /// With the threshold query of a renderer (a node is active when its range straddles the
-/// threshold), exactly the macro-cells whose voxels (by [`brute_range`]) straddle it come
-/// out, and no node inside one found inactive is asked about afterwards (the inactive one is
-/// pruned), over [`volume`]s and thresholds from -1000 to 5000. `build(volume, edges)` makes
-/// the stage under test. `exercised`: the cases with an active macro-cell.
+/// threshold), exactly the macro-cells whose voxels (by [`brute_range`], the shared layer
+/// included) straddle it come out, each with its own cells and that range; every node or
+/// macro-cell `active` is asked about comes with its voxels' range; and nothing inside (or
+/// equal to) a node found inactive is asked about afterwards. Over [`volume`]s (NaN now and
+/// then) and thresholds from -1000 to 5000. `build(volume, edges)` makes the stage under
+/// test. `exercised`: the cases with an active macro-cell.
 pub fn active<O: MacroCells>(
     build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
     cases: u32,
@@ -282,19 +284,41 @@ pub fn active<O: MacroCells>(
             }
         }
         let mut asked: Vec<(CellRange, bool)> = Vec::new();
+        let mut wrong_range = None;
         let mut seen = Vec::new();
         let _ = tree.front_to_back(
             Vec3::splat(-1.0),
             &mut |r, c| {
+                // Whatever is asked about, node or macro-cell, comes with its voxels' range.
+                let want = brute_range(&v, c);
+                if r != want && wrong_range.is_none() {
+                    wrong_range = Some(format!(
+                        "asked about {c:?} with range {r:?}, its voxels' is {want:?}"
+                    ));
+                }
                 let on = straddles(r, iso);
                 asked.push((c, on));
                 on
             },
             &mut |m| {
-                seen.push(m.index);
+                seen.push(m);
                 ControlFlow::Continue(())
             },
         );
+        if let Some(e) = wrong_range {
+            return Err(TestCaseError::fail(e));
+        }
+        for m in &seen {
+            let cells = cells_of(m.index, edges, grid_cells);
+            prop_assert_eq!(m.cells, cells, "cells of macro-cell {:?}", m.index);
+            prop_assert_eq!(
+                m.range,
+                brute_range(&v, cells),
+                "range of macro-cell {:?}",
+                m.index
+            );
+        }
+        let mut seen: Vec<[u32; 3]> = seen.iter().map(|m| m.index).collect();
         // Depth first: whatever is asked after an inactive node, inside it, is below it.
         for (i, (a, on)) in asked.iter().enumerate() {
             if *on {

@@ -168,5 +168,6 @@ pub fn check_frame<R: Renderer>(
             }
         }
     }
-    Ok((ambiguous, frame.stats.pixels_hit))
+    let hit = frame.hits.pixels().iter().filter(|h| h.is_some()).count() as u64;
+    Ok((ambiguous, hit))
 }

@@ -146,7 +146,7 @@ pub fn camera(dims: usize) -> impl Strategy<Value = Camera> {
 }
 
 /// Macro-cell edges for a case's size `n` (4..=16): cubic for even `n`; for odd `n` fewer
-/// cells along y and z (1 to 4 along z), as thick-slice volumes get.
+/// cells along y and z (1 to 3 along z), as thick-slice volumes get.
 pub fn edges(n: u32) -> [u32; 3] {
     if n % 2 == 0 {
         [n; 3]

@@ -209,10 +209,11 @@ pub fn check_ray<W: Traversal>(walk: &W, ray: Ray, b: CellBox) -> Result<(), Tes
 }
 
 /// A walk started at a sub-box's entry (a macro-cell, for the cell-based renderer) reports
-/// bit for bit the spans of positive length that the walk of the whole box (16^3 cells)
-/// reports inside the sub-box, also for eyes thousands of voxels away: what lets the
-/// cell-based renderer give the reference's image to the bit. `exercised`: the cases whose
-/// ray crossed its sub-box.
+/// bit for bit the spans of positive length that the same walk of the whole box (16^3
+/// cells) reports inside the sub-box, also for eyes thousands of voxels away: what lets the
+/// cell-based renderer give the image of a reference that walks alike, to the bit. (The
+/// sub-box is placed around a cell firsthit's own walk finds the ray crossing.)
+/// `exercised`: the cases whose ray crossed its sub-box.
 pub fn sub_box<W: Traversal>(walk: &W, cases: u32) -> Result<Report, Failure> {
     let whole = CellBox::new([0; 3], [16, 16, 16]);
     let case = (
