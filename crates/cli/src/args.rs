@@ -306,6 +306,9 @@ Without a camera the whole volume is framed from the front (anterior, head up). 
 volume's centre is the world origin; it spans +-179 mm in x and y and +-132.5 mm in z, and
 its stented aorta runs along z through x = 30, y = 38 (stent from z = -40 to 40).
 
+With --fly-through (virtual angioscopy) the eye flies from --eye through the given points,
+and --frames frames are written as OUT-000.png, OUT-001.png, ...
+
 Examples:
   firsthit render --demo chest -o chest.png
   firsthit render lung1_image.nrrd --iso 250 -o lung1.png
@@ -351,7 +354,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<DVec3>,
     /// Vertical field of view in degrees, up to 170 [default: 30; 90 in the built-in
-    /// angioscopy view, i.e. --demo angioscopy without --eye].
+    /// angioscopy view, i.e. --demo angioscopy without --eye, and in fly-throughs].
     #[arg(long, value_name = "DEG", value_parser = parse_fov, allow_hyphen_values = true)]
     pub fov: Option<f64>,
     /// Image size in pixels.
@@ -360,16 +363,17 @@ pub struct RenderArgs {
     /// Fly-through: from --eye, the eye moves at constant speed through these points in
     /// turn (repeat the flag for a path along a vessel), looking --look-ahead mm ahead along
     /// the path (instead of at --look-at). The frames are written as OUT-000.png,
-    /// OUT-001.png, ... (--depth and --heatmap alike; --stats holds every frame).
+    /// OUT-001.png, ... (four digits from 1001 frames on; --depth and --heatmap alike;
+    /// --stats holds every frame).
     #[arg(long = "fly-through", value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub fly_through: Vec<DVec3>,
     /// Frames of the fly-through [default: 50]. With --demo angioscopy and no --eye, the
     /// demo's fly-through: 80 mm down the aorta, through the stent.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=100_000))]
     pub frames: Option<u32>,
-    /// How far ahead along the path a fly-through frame looks, in mm.
-    #[arg(long, value_name = "MM", default_value_t = 10.0, value_parser = parse_look_ahead, allow_hyphen_values = true)]
-    pub look_ahead: f64,
+    /// How far ahead along the path a fly-through frame looks, in mm [default: 10].
+    #[arg(long, value_name = "MM", value_parser = parse_look_ahead, allow_hyphen_values = true)]
+    pub look_ahead: Option<f64>,
     /// Output PNG.
     #[arg(short, long, value_name = "OUT.png")]
     pub output: PathBuf,

@@ -3,12 +3,15 @@
 
 use crate::args::usage;
 use anyhow::Result;
-use firsthit_core::{Camera, glam::DVec3};
+use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
 
 /// `frames` cameras along the polyline `points` (at least two; the first and last frames sit
-/// on its ends, the others evenly spaced by arc length), each looking at the point `ahead`
-/// mm further along the path (past the end, along the last leg), with image `up`, `fov` and
-/// size `w` x `h`. Legs of zero length are skipped; a path of zero length is refused.
+/// on its ends, the others evenly spaced by arc length), each looking towards the point
+/// `ahead` mm further along the path (past the end, on along the direction of the path's last
+/// `ahead` mm; where that point is the eye itself, as at the tip of a path that turns back,
+/// along the leg the eye is on), with image `up`, `fov` and size `w` x `h`. Legs of zero
+/// length are skipped; a path of zero length, or a point beyond the cameras' reach, is
+/// refused.
 pub fn cameras(
     points: &[DVec3],
     frames: u32,
@@ -17,32 +20,58 @@ pub fn cameras(
     fov: f64,
     (w, h): (u32, u32),
 ) -> Result<Vec<Camera>> {
+    if let Some(p) = points
+        .iter()
+        .find(|p| p.abs().max_element() > MAX_CAMERA_DISTANCE)
+    {
+        return Err(usage(format!(
+            "--fly-through: point {:?} mm is farther than {MAX_CAMERA_DISTANCE} mm",
+            p.to_array()
+        )));
+    }
+    if up.length_squared() == 0.0 {
+        return Err(usage("--up 0,0,0: an image up needs a direction"));
+    }
     let legs: Vec<(DVec3, DVec3)> = points
         .windows(2)
         .map(|p| (p[0], p[1]))
         .filter(|(a, b)| a.distance(*b) > 0.0)
         .collect();
     let total: f64 = legs.iter().map(|(a, b)| a.distance(*b)).sum();
-    let Some(&(_, last_end)) = legs.last() else {
+    let (Some(&(first, _)), Some(&(_, end))) = (legs.first(), legs.last()) else {
         return Err(usage(
             "--fly-through: the path has no length (its points are all the --eye)",
         ));
     };
-    let last_dir = {
-        let (a, b) = legs[legs.len() - 1];
-        (b - a).normalize()
-    };
-    // The point at arc length `s` (beyond the end, along the last leg).
-    let at = |s: f64| {
-        let mut left = s;
-        for &(a, b) in &legs {
+    // The point at arc length `s` in 0..=total, and the direction of the leg it lies on (the
+    // later leg at a vertex).
+    let on_path = |s: f64| -> (DVec3, DVec3) {
+        let mut left = s.max(0.0);
+        for (i, &(a, b)) in legs.iter().enumerate() {
             let len = a.distance(b);
-            if left <= len {
-                return a + (b - a) * (left / len);
+            if left < len || i + 1 == legs.len() {
+                return (a + (b - a) * (left.min(len) / len), (b - a) / len);
             }
             left -= len;
         }
-        last_end + last_dir * left
+        (end, (end - first).normalize())
+    };
+    // Past the end: on along the path's last `ahead` mm (not a last leg that may be tiny).
+    let beyond = {
+        let back = on_path(total - ahead.min(total)).0;
+        let d = end - back;
+        if d.length() > 0.0 {
+            d.normalize()
+        } else {
+            on_path(total).1
+        }
+    };
+    let at = |s: f64| {
+        if s <= total {
+            on_path(s).0
+        } else {
+            end + beyond * (s - total)
+        }
     };
     (0..frames)
         .map(|i| {
@@ -52,7 +81,16 @@ pub fn cameras(
                 total * f64::from(i) / f64::from(frames - 1)
             };
             let eye = at(s);
-            Camera::new(eye, at(s + ahead), up, fov, w, h).map_err(|e| {
+            // Scaled by its largest component first: a look-ahead of 1e300 mm must not
+            // overflow the length.
+            let towards = at(s + ahead) - eye;
+            let scale = towards.abs().max_element();
+            let forward = if scale.is_finite() && scale > 1e-9 * ahead.clamp(1.0, 1e9) {
+                (towards / scale).normalize()
+            } else {
+                on_path(s).1
+            };
+            Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
                 usage(format!(
                     "--fly-through: frame {i} (eye {:?} mm): {e}",
                     eye.to_array()
@@ -139,6 +177,60 @@ mod tests {
         let up = [DVec3::ZERO, DVec3::new(0.0, 0.0, 50.0)];
         let e = cameras(&up, 5, 10.0, DVec3::Z, 60.0, (8, 8)).expect_err("along up");
         assert!(e.to_string().contains("--fly-through: frame 0"), "{e}");
+    }
+
+    #[test]
+    fn a_path_that_turns_back_looks_along_its_legs() {
+        // Out 40 mm and back: at the tip the point 10 mm ahead is the eye itself.
+        let c = path(
+            &[[-20.0, 0.0, 0.0], [20.0, 0.0, 0.0], [-20.0, 0.0, 0.0]],
+            17,
+        );
+        // Frame 7 is 35 mm out, 5 mm before the tip: 10 mm ahead is 5 mm back from it, the eye.
+        assert!(c[7].eye().distance(DVec3::new(15.0, 0.0, 0.0)) < 1e-9);
+        assert!(
+            c[7].forward().distance(DVec3::X) < 1e-12,
+            "{}",
+            c[7].forward()
+        );
+        // At the tip and after: back along -x.
+        assert!(c[8].forward().distance(-DVec3::X) < 1e-12);
+        assert!(c[16].forward().distance(-DVec3::X) < 1e-12);
+    }
+
+    #[test]
+    fn past_the_end_a_frame_looks_along_the_last_stretch_not_a_tiny_last_leg() {
+        let c = path(&[[0.0, 0.0, 0.0], [20.0, 0.0, 0.0], [20.0, 1e-6, 0.0]], 5);
+        for (i, c) in c.iter().enumerate() {
+            assert!(
+                c.forward().distance(DVec3::X) < 1e-6,
+                "frame {i}: {}",
+                c.forward()
+            );
+        }
+    }
+
+    #[test]
+    fn look_ahead_of_any_size_gives_a_direction() {
+        let points = [DVec3::ZERO, DVec3::new(30.0, 0.0, 0.0)];
+        for ahead in [1e-300, 1e-12, 1e8, 1e300] {
+            let c = cameras(&points, 4, ahead, DVec3::Z, 60.0, (8, 8))
+                .unwrap_or_else(|e| panic!("{ahead}: {e}"));
+            assert!(
+                c.iter().all(|c| c.forward().distance(DVec3::X) < 1e-12),
+                "{ahead}"
+            );
+        }
+    }
+
+    #[test]
+    fn points_beyond_reach_are_refused_before_they_overflow() {
+        let points = [DVec3::new(-1e200, 0.0, 0.0), DVec3::new(1e200, 0.0, 0.0)];
+        let e = cameras(&points, 4, 10.0, DVec3::Z, 60.0, (8, 8)).expect_err("1e200");
+        assert!(e.to_string().contains("farther than"), "{e}");
+        let e = cameras(&[DVec3::ZERO, DVec3::X], 4, 10.0, DVec3::ZERO, 60.0, (8, 8))
+            .expect_err("up zero");
+        assert!(e.to_string().contains("--up 0,0,0"), "{e}");
     }
 
     #[test]

@@ -78,17 +78,25 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (None, Some(_)) => return Err(usage("--look-at needs --eye")),
         (None, None) => None,
     };
+    if fly.is_none() && args.look_ahead.is_some() {
+        return Err(usage(
+            "--look-ahead sets where a fly-through looks: it needs --fly-through (or --frames with --demo angioscopy)",
+        ));
+    }
     let fly_cameras = match &fly {
         Some((points, up)) => Some(crate::fly::cameras(
             points,
             args.frames.unwrap_or(DEFAULT_FRAMES),
-            args.look_ahead,
+            args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD),
             *up,
             args.fov.unwrap_or(FOV_ANGIOSCOPY),
             args.size,
         )?),
         None => None,
     };
+    if let (Some(path), Some(stats)) = (&fly_cameras, &args.stats) {
+        check_numbered_outputs(args, stats, path.len())?;
+    }
 
     let load_start = Instant::now();
     let (volume, source_name): (AnyVolume, String) = match source {
@@ -133,6 +141,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             h,
         )?],
     };
+
+    if fly.is_some() {
+        check_eyes(&volume, &source_name, &cameras)?;
+    }
 
     let mut palette = Palette::default();
     if demo == Some(Demo::Angioscopy) && args.iso.is_empty() {
@@ -217,6 +229,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             let mut json = frame_json(&frame, camera);
             if flying {
                 json["png"] = serde_json::json!(png.display().to_string());
+                for (key, path) in [("depth", &args.depth), ("heatmap", &args.heatmap)] {
+                    if let Some(path) = path {
+                        json[key] = serde_json::json!(name(path, i).display().to_string());
+                    }
+                }
             }
             frames_json.push(json);
         }
@@ -253,7 +270,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         });
         if flying {
             json["frames"] = serde_json::Value::Array(frames_json);
-            json["look_ahead_mm"] = serde_json::json!(args.look_ahead);
+            json["look_ahead_mm"] =
+                serde_json::json!(args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD));
+            json["seconds_total"] = serde_json::json!(total.seconds);
+            json["frame_seconds_min"] = serde_json::json!(total.min_seconds);
+            json["frame_seconds_mean"] = serde_json::json!(total.seconds / cameras.len() as f64);
+            json["frame_seconds_max"] = serde_json::json!(total.max_seconds);
         } else if let Some(serde_json::Value::Object(frame)) = frames_json.pop() {
             // One frame: its fields at the top level.
             for (k, v) in frame {
@@ -299,6 +321,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
 /// Frames in a fly-through unless `--frames` says otherwise.
 const DEFAULT_FRAMES: u32 = 50;
+/// How far ahead along its path a fly-through frame looks unless `--look-ahead` says, in mm.
+const DEFAULT_LOOK_AHEAD: f64 = 10.0;
 
 /// The fly-through's waypoints (from the eye) and image up, if the arguments ask for one:
 /// `--fly-through` points after `--eye`, or `--frames` with the angioscopy demo's view (80 mm
@@ -311,6 +335,9 @@ fn fly_path(
     if args.fly_through.is_empty() {
         return match (args.frames, demo, args.eye) {
             (None, _, _) => Ok(None),
+            (Some(_), Some(Demo::Angioscopy), None) if args.look_at.is_some() => Err(usage(
+                "--look-at and --frames: a fly-through looks ahead along its path (--look-ahead)",
+            )),
             (Some(_), Some(Demo::Angioscopy), None) => {
                 let e = layout.angioscopy_eye;
                 Ok(Some((
@@ -473,6 +500,12 @@ fn check_outputs(args: &RenderArgs) -> Result<()> {
     let mut seen: Vec<(&str, std::path::PathBuf)> = Vec::new();
     for (flag, path, png) in outputs {
         let Some(path) = path else { continue };
+        if path.file_name().is_none() || path.is_dir() {
+            return Err(usage(format!(
+                "{flag} {}: that is a folder; name a file",
+                path.display()
+            )));
+        }
         let is_png = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("png"));
@@ -498,6 +531,49 @@ fn check_outputs(args: &RenderArgs) -> Result<()> {
             )));
         }
         seen.push((flag, full));
+    }
+    Ok(())
+}
+
+/// Refuses a fly-through whose eye leaves the range the renderers cast single-precision rays
+/// from, naming the first such frame, before any frame is written.
+fn check_eyes(volume: &AnyVolume, name: &str, cameras: &[Camera]) -> Result<()> {
+    let to_index = volume.voxel_to_world().inverse();
+    for (i, c) in cameras.iter().enumerate() {
+        let eye = to_index.transform_point3(c.eye());
+        if !eye.is_finite() || eye.abs().max_element() > firsthit_pipeline::MAX_INDEX_COORDINATE {
+            return Err(usage(format!(
+                "--fly-through: frame {i} (eye {:?} mm) is at voxel index {:?} of {name}, farther than {} voxels from it",
+                c.eye().to_array(),
+                eye.to_array(),
+                firsthit_pipeline::MAX_INDEX_COORDINATE
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// With a fly-through, `--stats` (the one output not numbered) must not be one of the
+/// numbered frames of another output.
+fn check_numbered_outputs(args: &RenderArgs, stats: &Path, frames: usize) -> Result<()> {
+    let digits = frames.saturating_sub(1).to_string().len().max(3);
+    let stats_full = std::path::absolute(stats).unwrap_or_else(|_| stats.to_path_buf());
+    for (flag, path) in [
+        ("-o", Some(&args.output)),
+        ("--depth", args.depth.as_ref()),
+        ("--heatmap", args.heatmap.as_ref()),
+    ] {
+        let Some(path) = path else { continue };
+        for i in 0..frames {
+            let frame = crate::fly::numbered(path, i, digits);
+            let full = std::path::absolute(&frame).unwrap_or(frame);
+            if full == stats_full {
+                return Err(usage(format!(
+                    "--stats {}: {flag} writes that file too (frame {i})",
+                    stats.display()
+                )));
+            }
+        }
     }
     Ok(())
 }

@@ -47,6 +47,11 @@ fn check_error(args: &[&str], needles: &[&str]) {
     check_exit(2, args, needles);
 }
 
+/// `args` as the `&str`s the checks take.
+fn refs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
 #[test]
 fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
     let out = scratch("never.png");
@@ -1091,57 +1096,144 @@ fn a_fly_through_is_refused_without_a_path_it_can_fly() {
     let png = scratch("never-fly.png");
     let o = png.to_str().unwrap();
     let base = ["render", p, "--iso", "500", "--size", "8x8", "-o", o];
-    let with = |extra: &[&'static str]| -> Vec<&str> {
-        let mut v = base.to_vec();
-        v.extend_from_slice(extra);
-        v
+    let with = |extra: &[&str]| -> Vec<String> {
+        base.iter().chain(extra).map(|s| s.to_string()).collect()
     };
     check_error(
-        &with(&["--fly-through", "1,1,1"]),
+        &refs(&with(&["--fly-through", "1,1,1"])),
         &["--fly-through needs --eye"],
     );
     check_error(
-        &with(&[
+        &refs(&with(&[
             "--eye",
             "0,0,-20",
             "--look-at",
             "0,0,0",
             "--fly-through",
             "1,1,1",
-        ]),
+        ])),
         &["--look-at and --fly-through"],
     );
-    check_error(&with(&["--frames", "10"]), &["--frames", "--fly-through"]);
     check_error(
-        &with(&["--eye", "0,0,-20", "--fly-through", "0,0,-20"]),
+        &refs(&with(&["--frames", "10"])),
+        &["--frames", "--fly-through"],
+    );
+    check_error(
+        &refs(&with(&["--eye", "0,0,-20", "--fly-through", "0,0,-20"])),
         &["no length"],
     );
     // Straight up z with the default up (z): frame 0 cannot be oriented.
     check_error(
-        &with(&["--eye", "0,0,-20", "--fly-through", "0,0,20"]),
+        &refs(&with(&["--eye", "0,0,-20", "--fly-through", "0,0,20"])),
         &["--fly-through: frame 0"],
     );
     check_error(
-        &with(&[
+        &refs(&with(&[
             "--eye",
             "0,0,-20",
             "--fly-through",
             "0,1,20",
             "--look-ahead",
             "-1",
-        ]),
+        ])),
         &["--look-ahead", "-1"],
     );
     check_error(
-        &with(&[
+        &refs(&with(&[
             "--eye",
             "0,0,-20",
             "--fly-through",
             "0,1,20",
             "--frames",
             "1",
-        ]),
+        ])),
         &["--frames", "1"],
     );
+    check_error(
+        &refs(&with(&["--look-ahead", "5"])),
+        &["--look-ahead", "--fly-through"],
+    );
+    let fly = [
+        "--eye",
+        "-20,0,0",
+        "--fly-through",
+        "20,0,0",
+        "--frames",
+        "3",
+    ];
+    // Outputs that are folders, or --stats on a numbered frame, are refused before rendering.
+    let dir = scratch("");
+    let d = dir.to_str().unwrap();
+    check_error(
+        &refs(&with(&[&fly[..], &["--depth", d]].concat())),
+        &["--depth", "folder"],
+    );
+    check_error(
+        &refs(&with(&[&fly[..], &["--stats", "/"]].concat())),
+        &["--stats /", "folder"],
+    );
+    let clash = scratch("never-fly-001.png");
+    check_error(
+        &refs(&with(
+            &[&fly[..], &["--stats", clash.to_str().unwrap()]].concat(),
+        )),
+        &["--stats", "-o writes that file too (frame 1)"],
+    );
+    // A frame whose eye leaves the renderers' range is found before any frame is written.
+    let far = [
+        "--eye",
+        "0,0,0",
+        "--fly-through",
+        "1e6,0,0",
+        "--frames",
+        "5",
+    ];
+    check_error(
+        &refs(&with(&far)),
+        &["--fly-through: frame 1", "farther than 100000 voxels"],
+    );
     assert!(!scratch("never-fly-000.png").exists());
+}
+
+#[test]
+fn a_fly_through_that_turns_back_flies_out_and_back() {
+    let path = sphere_nrrd("fly-back");
+    let json = scratch("back.json");
+    let out = firsthit(&[
+        "render",
+        path.to_str().unwrap(),
+        "--iso",
+        "500",
+        "--size",
+        "8x8",
+        "--eye",
+        "-20,0,0",
+        "--fly-through",
+        "20,0,0",
+        "--fly-through",
+        "-20,0,0",
+        "--frames",
+        "17",
+        "-o",
+        scratch("back.png").to_str().unwrap(),
+        "--stats",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let forward_x = |i: usize| stats["frames"][i]["camera"]["forward"][0].as_f64().unwrap();
+    assert_eq!(forward_x(0), 1.0);
+    // Frame 7 is 5 mm before the tip, where 10 mm ahead is the eye itself: along its leg.
+    assert_eq!(forward_x(7), 1.0);
+    assert_eq!(forward_x(8), -1.0);
+    assert_eq!(forward_x(16), -1.0);
+    assert_eq!(stats["frames"].as_array().unwrap().len(), 17);
+    assert!(
+        stats["frame_seconds_mean"].as_f64().unwrap() > 0.0,
+        "{stats}"
+    );
 }
