@@ -141,12 +141,16 @@ fn macro_cells_come_in_the_order_every_ray_from_the_eye_meets_them() {
     run_order(2000, false).unwrap();
 }
 
-/// Planted bug: macro-cells handed out in the right order, but each one cell short along x
-/// (where it has more than one): the renderer would trim and walk too little.
-struct ShortCells(MinMaxOctree);
-impl MacroCells for ShortCells {
+/// The octree with what it hands out (`handed`) and the ranges it asks about (`asked`)
+/// altered: planted bugs.
+struct Tweaked {
+    tree: MinMaxOctree,
+    handed: fn(MacroCell) -> MacroCell,
+    asked: fn(Range) -> Range,
+}
+impl MacroCells for Tweaked {
     fn macro_cell_edges(&self) -> [u32; 3] {
-        self.0.macro_cell_edges()
+        self.tree.macro_cell_edges()
     }
     fn front_to_back(
         &self,
@@ -154,12 +158,25 @@ impl MacroCells for ShortCells {
         active: &mut dyn FnMut(Range, CellRange) -> bool,
         visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
     ) -> ControlFlow<()> {
-        self.0.front_to_back(eye, active, &mut |mut m| {
+        self.tree
+            .front_to_back(eye, &mut |r, c| active((self.asked)(r), c), &mut |m| {
+                visit((self.handed)(m))
+            })
+    }
+}
+
+/// Planted bug: macro-cells handed out in the right order, but each one cell short along x
+/// (where it has more than one): the renderer would trim and walk too little.
+fn short_cells(tree: MinMaxOctree) -> Tweaked {
+    Tweaked {
+        tree,
+        handed: |mut m| {
             if m.cells.hi[0] > m.cells.lo[0] + 1 {
                 m.cells.hi[0] -= 1;
             }
-            visit(m)
-        })
+            m
+        },
+        asked: |r| r,
     }
 }
 
@@ -168,7 +185,7 @@ fn view_order_property_rejects_macro_cells_with_the_wrong_cells() {
     let e = firsthit_verify::macro_cells::order(
         |v, edges| {
             MinMaxOctree::build_with_edges(v, edges)
-                .map(ShortCells)
+                .map(short_cells)
                 .map_err(|e| e.to_string())
         },
         500,
@@ -239,53 +256,35 @@ fn only_macro_cells_straddling_the_threshold_are_visited() {
 
 /// Planted bug: the right macro-cells, each handed out with a range 1 too low at the top
 /// (as one that left out a voxel can be): early termination reads it.
-struct LowRange(MinMaxOctree);
-impl MacroCells for LowRange {
-    fn macro_cell_edges(&self) -> [u32; 3] {
-        self.0.macro_cell_edges()
-    }
-    fn front_to_back(
-        &self,
-        eye: Vec3,
-        active: &mut dyn FnMut(Range, CellRange) -> bool,
-        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
-    ) -> ControlFlow<()> {
-        self.0.front_to_back(eye, active, &mut |mut m| {
+fn low_range(tree: MinMaxOctree) -> Tweaked {
+    Tweaked {
+        tree,
+        handed: |mut m| {
             m.range.max -= 1.0;
-            visit(m)
-        })
+            m
+        },
+        asked: |r| r,
     }
 }
 
 /// Planted bug: asks about every node with a range 1 too low at the bottom, and hands out
 /// what that finds active.
-struct AsksWithLowRange(MinMaxOctree);
-impl MacroCells for AsksWithLowRange {
-    fn macro_cell_edges(&self) -> [u32; 3] {
-        self.0.macro_cell_edges()
-    }
-    fn front_to_back(
-        &self,
-        eye: Vec3,
-        active: &mut dyn FnMut(Range, CellRange) -> bool,
-        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
-    ) -> ControlFlow<()> {
-        self.0.front_to_back(
-            eye,
-            &mut |mut r, c| {
-                r.min -= 1.0;
-                active(r, c)
-            },
-            visit,
-        )
+fn asks_with_low_range(tree: MinMaxOctree) -> Tweaked {
+    Tweaked {
+        tree,
+        handed: |m| m,
+        asked: |mut r| {
+            r.min -= 1.0;
+            r
+        },
     }
 }
 
 #[test]
 fn straddling_property_rejects_wrong_ranges() {
-    let e = run_straddling(500, LowRange).expect_err("low ranges passed");
+    let e = run_straddling(500, low_range).expect_err("low ranges passed");
     assert!(e.contains("range of macro-cell"), "{e}");
-    let e = run_straddling(500, AsksWithLowRange).expect_err("asking with low ranges passed");
+    let e = run_straddling(500, asks_with_low_range).expect_err("asking with low ranges passed");
     assert!(e.contains("with range"), "{e}");
 }
 
