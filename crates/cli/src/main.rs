@@ -5,9 +5,6 @@
 //! as one `error: ...` line on stderr and a non-zero exit code; nothing here panics on user
 //! input.
 
-// `render --stats` writes one `serde_json::json!` object of over 40 fields.
-#![recursion_limit = "256"]
-
 mod args;
 mod bench;
 mod diff;
