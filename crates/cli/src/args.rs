@@ -307,13 +307,15 @@ volume's centre is the world origin; it spans +-179 mm in x and y and +-132.5 mm
 its stented aorta runs along z through x = 30, y = 38 (stent from z = -40 to 40).
 
 With --fly-through (virtual angioscopy) the eye flies from --eye through the given points,
-and --frames frames are written as OUT-000.png, OUT-001.png, ...
+and --frames frames are written as OUT-000.png, OUT-001.png, ... With --iso-sweep one
+frame per threshold goes into a contact sheet, to choose a threshold by eye.
 
 Examples:
   firsthit render --demo chest -o chest.png
   firsthit render lung1_image.nrrd --iso 250 -o lung1.png
   firsthit render --demo chest --iso 450 --stats s.json -o bone.png
   firsthit render --demo angioscopy --depth depth.npy -o inside.png
+  firsthit render --demo chest --iso-sweep 100:1100:100 --size 256x256 -o sheet.png
   firsthit render --demo angioscopy --frames 50 -o fly.png   (fly-000.png ... fly-049.png)
   firsthit render ct.nrrd --iso 150 --eye 30,38,36 --fly-through 30,38,0 \\
       --fly-through 36,30,-40 --frames 80 -o fly.png";
@@ -360,6 +362,11 @@ pub struct RenderArgs {
     /// Image size in pixels.
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
+    /// Threshold sweep, FROM:TO:STEP (e.g. 100:1100:100): one frame per threshold, from the
+    /// same camera, written as one contact sheet (-o), each tile labelled with its threshold;
+    /// for choosing a threshold. The octree is built once for all of them.
+    #[arg(long, value_name = "FROM:TO:STEP", value_parser = parse_sweep, allow_hyphen_values = true, conflicts_with_all = ["iso", "fly_through", "frames"])]
+    pub iso_sweep: Option<Sweep>,
     /// Fly-through: from --eye, the eye moves at constant speed through these points in
     /// turn (repeat the flag for a path along a vessel), looking --look-ahead mm ahead along
     /// the path (instead of at --look-at). The frames are written as OUT-000.png,

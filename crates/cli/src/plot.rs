@@ -83,6 +83,44 @@ impl Canvas {
     }
 }
 
+/// A contact sheet: the `tiles` (RGB images of `w` x `h`, each with a label) in a grid of
+/// about as many columns as rows, a dark gap between them, each label in the tile's top left
+/// corner on a dark box.
+pub fn contact_sheet(path: &Path, tiles: &[(String, Vec<u8>)], w: u32, h: u32) -> Result<()> {
+    const GAP: u32 = 4;
+    let n = tiles.len().max(1) as u32;
+    let cols = (f64::from(n).sqrt().ceil() as u32).max(1);
+    let rows = n.div_ceil(cols);
+    let (sw, sh) = (cols * w + (cols + 1) * GAP, rows * h + (rows + 1) * GAP);
+    let mut c = Canvas::new(sw, sh);
+    c.rect(0, 0, i64::from(sw) - 1, i64::from(sh) - 1, [40, 40, 40]);
+    let scale = if w.min(h) >= 160 { 2 } else { 1 };
+    for (k, (label, px)) in tiles.iter().enumerate() {
+        let k = k as u32;
+        let (x0, y0) = (GAP + (k % cols) * (w + GAP), GAP + (k / cols) * (h + GAP));
+        for y in 0..h {
+            let src = (y * w * 3) as usize;
+            let dst = (((y0 + y) * sw + x0) * 3) as usize;
+            let len = (w * 3) as usize;
+            c.px[dst..dst + len].copy_from_slice(&px[src..src + len]);
+        }
+        let (lx, ly) = (i64::from(x0), i64::from(y0));
+        let tw = Canvas::text_width(label, scale);
+        // A label wider or taller than its tile is left out rather than drawn over the next.
+        if tw + 2 * scale <= i64::from(w) && 9 * scale <= i64::from(h) {
+            c.rect(
+                lx,
+                ly,
+                lx + tw + 2 * scale,
+                ly + 9 * scale - 1,
+                [20, 20, 20],
+            );
+            c.text(lx + 2 * scale, ly + scale, label, scale, [255, 255, 255]);
+        }
+    }
+    c.save(path)
+}
+
 /// 5x7 glyphs of the characters the plot writes.
 fn glyph(c: char) -> Option<[&'static str; 7]> {
     Some(match c {

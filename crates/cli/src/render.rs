@@ -54,6 +54,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     // Validate everything the user typed before spending time on the volume.
     let layout = firsthit_phantom::chest_layout();
     let iso_values = match (args.iso.is_empty(), demo) {
+        _ if args.iso_sweep.is_some() => vec![0.0],
         (false, _) => args.iso.clone(),
         (true, Some(Demo::Chest)) => vec![200.0],
         (true, Some(Demo::Angioscopy)) => layout.angioscopy_iso.to_vec(),
@@ -64,6 +65,35 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     };
     let iso = IsoSet::new(&iso_values).map_err(|e| usage(format!("--iso: {e}")))?;
+    let sweep: Option<Vec<IsoSet>> = match &args.iso_sweep {
+        Some(s) => {
+            for (flag, given) in [
+                ("--depth", args.depth.is_some()),
+                ("--heatmap", args.heatmap.is_some()),
+            ] {
+                if given {
+                    return Err(usage(format!(
+                        "{flag} with --iso-sweep: the sweep writes one contact sheet; render the threshold you choose with --iso for {flag}"
+                    )));
+                }
+            }
+            let (w, h) = args.size;
+            let pixels = s.0.len() as u64 * u64::from(w) * u64::from(h);
+            if pixels > firsthit_core::MAX_PIXELS {
+                return Err(usage(format!(
+                    "--iso-sweep: {} tiles of {w}x{h} make a sheet of {pixels} pixels, over the limit of {}; give a smaller --size or fewer thresholds",
+                    s.0.len(),
+                    firsthit_core::MAX_PIXELS
+                )));
+            }
+            Some(
+                s.0.iter()
+                    .map(|&t| IsoSet::new(&[t]).map_err(|e| usage(format!("--iso-sweep: {e}"))))
+                    .collect::<Result<_>>()?,
+            )
+        }
+        None => None,
+    };
     check_outputs(args)?;
     let (w, h) = args.size;
     let fly = fly_path(args, demo, &layout)?;
@@ -145,6 +175,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if fly.is_some() {
         check_eyes(&volume, &source_name, &cameras)?;
     }
+    // What each frame renders: a camera of the path with the thresholds, or the one camera
+    // with each threshold of the sweep.
+    let shots: Vec<(&Camera, &IsoSet)> = match &sweep {
+        Some(sets) => sets.iter().map(|set| (&cameras[0], set)).collect(),
+        None => cameras.iter().map(|c| (c, &iso)).collect(),
+    };
 
     let mut palette = Palette::default();
     if demo == Some(Demo::Angioscopy) && args.iso.is_empty() {
@@ -170,6 +206,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let octree = prepare(choice, &volume)?;
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
     let flying = fly.is_some();
+    let many = shots.len() > 1 || flying;
     let digits = cameras.len().saturating_sub(1).to_string().len().max(3);
     let name = |path: &Path, i: usize| {
         if flying {
@@ -178,10 +215,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             path.to_path_buf()
         }
     };
-    let bar = if flying {
-        ProgressBar::new(cameras.len() as u64).with_style(
+    let bar = if many {
+        ProgressBar::new(shots.len() as u64).with_style(
             ProgressStyle::with_template(
-                "flying {bar:40} {pos}/{len} frames {elapsed} (eta {eta})",
+                "rendering {bar:40} {pos}/{len} frames {elapsed} (eta {eta})",
             )
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         )
@@ -191,17 +228,18 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         )
     };
-    let mut frames_json = Vec::with_capacity(cameras.len());
+    let mut frames_json = Vec::with_capacity(shots.len());
+    let mut tiles = Vec::new();
     let mut total = FrameTotals::default();
-    for (i, camera) in cameras.iter().enumerate() {
-        let frame = if flying {
-            render_prepared(choice, &volume, octree.as_ref(), &iso, camera, &NoProgress)?
+    for (i, &(camera, iso)) in shots.iter().enumerate() {
+        let frame = if many {
+            render_prepared(choice, &volume, octree.as_ref(), iso, camera, &NoProgress)?
         } else {
             render_prepared(
                 choice,
                 &volume,
                 octree.as_ref(),
-                &iso,
+                iso,
                 camera,
                 &Bar(bar.clone()),
             )?
@@ -209,8 +247,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let png = name(&args.output, i);
         let image = shade(&frame.hits, camera, &palette);
         let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
-        image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
-            .with_context(|| format!("writing {}", png.display()))?;
+        if sweep.is_some() {
+            tiles.push((format!("{}", iso.values()[0]), bytes));
+        } else {
+            image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
+                .with_context(|| format!("writing {}", png.display()))?;
+        }
         if let Some(path) = &args.depth {
             let path = name(path, i);
             let d = depth(&frame.hits);
@@ -227,6 +269,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         total.add(&frame);
         if args.stats.is_some() {
             let mut json = frame_json(&frame, camera);
+            if sweep.is_some() {
+                json["iso"] = serde_json::json!(iso.values());
+            }
             if flying {
                 json["png"] = serde_json::json!(png.display().to_string());
                 for (key, path) in [("depth", &args.depth), ("heatmap", &args.heatmap)] {
@@ -237,11 +282,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             }
             frames_json.push(json);
         }
-        if flying {
+        if many {
             bar.inc(1);
         }
     }
     bar.finish_and_clear();
+    if sweep.is_some() {
+        crate::plot::contact_sheet(&args.output, &tiles, w, h)?;
+    }
 
     if let Some(path) = &args.stats {
         let mut json = serde_json::json!({
@@ -268,13 +316,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             },
             "build_profile": if cfg!(debug_assertions) { "debug" } else { "release" },
         });
-        if flying {
+        if many {
             json["frames"] = serde_json::Value::Array(frames_json);
-            json["look_ahead_mm"] =
-                serde_json::json!(args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD));
             json["seconds_total"] = serde_json::json!(total.seconds);
             json["frame_seconds_min"] = serde_json::json!(total.min_seconds);
-            json["frame_seconds_mean"] = serde_json::json!(total.seconds / cameras.len() as f64);
+            json["frame_seconds_mean"] = serde_json::json!(total.seconds / shots.len() as f64);
             json["frame_seconds_max"] = serde_json::json!(total.max_seconds);
         } else if let Some(serde_json::Value::Object(frame)) = frames_json.pop() {
             // One frame: its fields at the top level.
@@ -282,12 +328,33 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 json[k] = v;
             }
         }
+        if flying {
+            json["look_ahead_mm"] =
+                serde_json::json!(args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD));
+        }
+        if sweep.is_some() {
+            // Each frame has its own threshold.
+            json["iso"] = serde_json::Value::Null;
+        }
         let text = serde_json::to_string_pretty(&json)?;
         fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
     let threads = rayon::current_num_threads();
     let plural = if threads == 1 { "" } else { "s" };
-    if flying {
+    if let Some(sets) = &sweep {
+        eprintln!(
+            "{} thresholds from {} to {}, {}x{} each, in {:.3} s ({} thread{}) -> {}",
+            sets.len(),
+            sets[0].values()[0],
+            sets[sets.len() - 1].values()[0],
+            w,
+            h,
+            total.seconds,
+            threads,
+            plural,
+            args.output.display()
+        );
+    } else if flying {
         eprintln!(
             "{} frames {}x{} in {:.3} s ({} thread{}; frame times {:.3} to {:.3} s, mean {:.3} s), {:.2} ray steps per pixel -> {} .. {}",
             cameras.len(),

@@ -1237,3 +1237,110 @@ fn a_fly_through_that_turns_back_flies_out_and_back() {
         "{stats}"
     );
 }
+
+#[test]
+fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
+    let path = sphere_nrrd("sweep");
+    let p = path.to_str().unwrap();
+    let sheet = scratch("sheet.png");
+    let json = scratch("sheet.json");
+    let out = firsthit(&[
+        "render",
+        p,
+        "--iso-sweep",
+        "200:800:300",
+        "--size",
+        "16x16",
+        "-o",
+        sheet.to_str().unwrap(),
+        "--stats",
+        json.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("3 thresholds from 200 to 800"), "{stderr}");
+    // Three tiles of 16 x 16 on two columns and two rows, 4 pixels apart and around.
+    let sheet = image::open(&sheet).unwrap().to_rgb8();
+    assert_eq!(sheet.dimensions(), (44, 44));
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let isos: Vec<f64> = stats["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["iso"][0].as_f64().unwrap())
+        .collect();
+    assert_eq!(isos, vec![200.0, 500.0, 800.0]);
+    // Each tile is the frame rendered with its threshold alone (tiles this small carry no
+    // label).
+    for (k, iso) in ["200", "500", "800"].iter().enumerate() {
+        let single = scratch(&format!("single-{iso}.png"));
+        let out = firsthit(&[
+            "render",
+            p,
+            "--iso",
+            iso,
+            "--size",
+            "16x16",
+            "-o",
+            single.to_str().unwrap(),
+        ]);
+        assert!(out.status.success());
+        let single = image::open(&single).unwrap().to_rgb8();
+        let (x0, y0) = (4 + (k as u32 % 2) * 20, 4 + (k as u32 / 2) * 20);
+        for y in 0..16 {
+            for x in 0..16 {
+                assert_eq!(
+                    sheet.get_pixel(x0 + x, y0 + y),
+                    single.get_pixel(x, y),
+                    "iso {iso}, pixel ({x}, {y})"
+                );
+            }
+        }
+    }
+    // The sweep draws something: the sphere at 500.
+    let lit = (0..16 * 16)
+        .filter(|i| sheet.get_pixel(24 + i % 16, 4 + i / 16)[0] > 100)
+        .count();
+    assert!(lit > 10, "{lit} lit pixels in the 500 tile");
+    let o = scratch("never-sheet.png");
+    let o = o.to_str().unwrap();
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso-sweep",
+            "200:800:300",
+            "--iso",
+            "5",
+            "-o",
+            o,
+        ],
+        &["--iso-sweep", "--iso"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso-sweep",
+            "200:800:300",
+            "--depth",
+            scratch("never.npy").to_str().unwrap(),
+            "-o",
+            o,
+        ],
+        &["--depth with --iso-sweep"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso-sweep",
+            "0:999:1",
+            "--size",
+            "512x512",
+            "-o",
+            o,
+        ],
+        &["--iso-sweep", "1000 tiles", "over the limit"],
+    );
+}
