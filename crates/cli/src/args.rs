@@ -195,7 +195,9 @@ pub struct BenchArgs {
 #[derive(Debug, Clone)]
 pub struct Sweep(pub Vec<f32>);
 
-/// A threshold sweep FROM:TO:STEP, as its values.
+/// A threshold sweep FROM:TO:STEP, as its values: FROM + i STEP up to TO (allowing for
+/// decimal steps that binary floating point holds a little off, so 0.1:0.5:0.1 ends at 0.5),
+/// worked out in f64, each then the nearest f32; at most 1000, no two the same in f32.
 fn parse_sweep(s: &str) -> Result<Sweep, String> {
     let parts: Vec<&str> = s.split(':').collect();
     let [from, to, step] = parts[..] else {
@@ -203,17 +205,16 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
     };
     let num = |v: &str| {
         v.trim()
-            .parse::<f32>()
+            .parse::<f64>()
             .ok()
-            .filter(|x| x.is_finite())
+            .filter(|x| (*x as f32).is_finite())
             .ok_or_else(|| format!("{s}: {v} is not a finite number"))
     };
     let (from, to, step) = (num(from)?, num(to)?, num(step)?);
     if step <= 0.0 || to < from {
         return Err(format!("{s}: need FROM <= TO and STEP > 0"));
     }
-    // In f64: (to - from) / step may overflow f32 or be huge (a subnormal step).
-    let steps = ((f64::from(to) - f64::from(from)) / f64::from(step)).floor();
+    let steps = ((to - from) / step * (1.0 + 1e-9)).floor();
     if steps >= 1000.0 {
         return Err(format!(
             "{s}: {} thresholds; at most 1000",
@@ -225,7 +226,16 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
         ));
     }
     let n = steps as usize + 1;
-    Ok(Sweep((0..n).map(|i| from + step * i as f32).collect()))
+    let values: Vec<f32> = (0..n)
+        .map(|i| (from + step * i as f64).min(to) as f32)
+        .collect();
+    if let Some(w) = values.windows(2).find(|w| w[0] >= w[1]) {
+        return Err(format!(
+            "{s}: the threshold {} comes twice: the step is finer than f32 resolves there",
+            w[0]
+        ));
+    }
+    Ok(Sweep(values))
 }
 
 const DIFF_ABOUT: &str = "\
@@ -615,4 +625,36 @@ pub fn report_clap_error(e: clap::Error) -> ExitCode {
     let line = line.strip_prefix("error: ").unwrap_or(&line);
     eprintln!("error: {line}");
     ExitCode::from(2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_sweep;
+
+    #[test]
+    fn a_sweep_reaches_its_end_with_decimal_steps_and_stays_in_f32() {
+        let v = |s: &str| parse_sweep(s).unwrap_or_else(|e| panic!("{e}")).0;
+        assert_eq!(v("0.1:0.5:0.1"), vec![0.1, 0.2, 0.3, 0.4, 0.5]);
+        assert_eq!(v("0.1:1.0:0.1").len(), 10);
+        assert_eq!(v("0.1:1.0:0.1")[6], 0.7);
+        assert_eq!(v("0:1100:100").len(), 12);
+        assert_eq!(v("-1000:-100:100")[9], -100.0);
+        assert_eq!(v("500:500:1"), vec![500.0]);
+        // From one end of f32 to the other: no overflow on the way.
+        let wide = v("-3e38:3e38:1e37");
+        assert_eq!((wide.len(), wide[60]), (61, 3e38));
+    }
+
+    #[test]
+    fn a_sweep_refuses_repeats_and_too_many_thresholds() {
+        let e = parse_sweep("16777216:16777226:1").expect_err("repeats");
+        assert!(e.contains("comes twice"), "{e}");
+        assert!(parse_sweep("0:1e-7:1e-8").is_ok());
+        let e = parse_sweep("0:1000:1").expect_err("1001");
+        assert!(e.contains("1001 thresholds"), "{e}");
+        assert!(parse_sweep("0:999:1").is_ok());
+        for bad in ["1:0:1", "0:1:0", "0:1:-1", "0:nan:1", "0:1e39:1", "0:1"] {
+            assert!(parse_sweep(bad).is_err(), "{bad}");
+        }
+    }
 }

@@ -87,11 +87,9 @@ impl Canvas {
 /// about as many columns as rows, a dark gap between them, each label in the tile's top left
 /// corner on a dark box.
 pub fn contact_sheet(path: &Path, tiles: &[(String, Vec<u8>)], w: u32, h: u32) -> Result<()> {
-    const GAP: u32 = 4;
-    let n = tiles.len().max(1) as u32;
-    let cols = (f64::from(n).sqrt().ceil() as u32).max(1);
-    let rows = n.div_ceil(cols);
-    let (sw, sh) = (cols * w + (cols + 1) * GAP, rows * h + (rows + 1) * GAP);
+    let cols = sheet_columns(tiles.len());
+    let (sw, sh) = sheet_size(tiles.len(), w, h);
+    let (sw, sh) = (sw as u32, sh as u32);
     let mut c = Canvas::new(sw, sh);
     c.rect(0, 0, i64::from(sw) - 1, i64::from(sh) - 1, [40, 40, 40]);
     let scale = if w.min(h) >= 160 { 2 } else { 1 };
@@ -105,20 +103,46 @@ pub fn contact_sheet(path: &Path, tiles: &[(String, Vec<u8>)], w: u32, h: u32) -
             c.px[dst..dst + len].copy_from_slice(&px[src..src + len]);
         }
         let (lx, ly) = (i64::from(x0), i64::from(y0));
-        let tw = Canvas::text_width(label, scale);
+        // The text's width ends in a glyph gap, the box's right margin; `scale` on the left.
+        let bw = scale + Canvas::text_width(label, scale);
         // A label wider or taller than its tile is left out rather than drawn over the next.
-        if tw + 2 * scale <= i64::from(w) && 9 * scale <= i64::from(h) {
-            c.rect(
-                lx,
-                ly,
-                lx + tw + 2 * scale,
-                ly + 9 * scale - 1,
-                [20, 20, 20],
-            );
-            c.text(lx + 2 * scale, ly + scale, label, scale, [255, 255, 255]);
+        if bw <= i64::from(w) && 9 * scale <= i64::from(h) {
+            c.rect(lx, ly, lx + bw - 1, ly + 9 * scale - 1, [20, 20, 20]);
+            c.text(lx + scale, ly + scale, label, scale, [255, 255, 255]);
         }
     }
     c.save(path)
+}
+
+/// The gap around and between the tiles of a contact sheet, in pixels.
+const GAP: u32 = 4;
+
+/// Columns of a contact sheet of `n` tiles: about as many as rows.
+fn sheet_columns(n: usize) -> u32 {
+    ((n.max(1) as f64).sqrt().ceil() as u32).max(1)
+}
+
+/// Width and height of a contact sheet of `n` tiles of `w` x `h` (in u64: a caller checks
+/// them against a limit before anything is allocated).
+pub fn sheet_size(n: usize, w: u32, h: u32) -> (u64, u64) {
+    let cols = u64::from(sheet_columns(n));
+    let rows = (n.max(1) as u64).div_ceil(cols);
+    let gap = u64::from(GAP);
+    (
+        cols * u64::from(w) + (cols + 1) * gap,
+        rows * u64::from(h) + (rows + 1) * gap,
+    )
+}
+
+/// A threshold as a short label: plain below a million and down to a thousandth, else in
+/// exponent form (`1e30`, `2.5e-7`).
+pub fn number_label(v: f32) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-3..1e6).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
 }
 
 /// 5x7 glyphs of the characters the plot writes.

@@ -78,10 +78,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 }
             }
             let (w, h) = args.size;
-            let pixels = s.0.len() as u64 * u64::from(w) * u64::from(h);
-            if pixels > firsthit_core::MAX_PIXELS {
+            let (sw, sh) = crate::plot::sheet_size(s.0.len(), w, h);
+            if sw * sh > firsthit_core::MAX_PIXELS {
                 return Err(usage(format!(
-                    "--iso-sweep: {} tiles of {w}x{h} make a sheet of {pixels} pixels, over the limit of {}; give a smaller --size or fewer thresholds",
+                    "--iso-sweep: {} tiles of {w}x{h} make a sheet of {sw}x{sh} pixels, over the limit of {}; give a smaller --size or fewer thresholds",
                     s.0.len(),
                     firsthit_core::MAX_PIXELS
                 )));
@@ -206,7 +206,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let octree = prepare(choice, &volume)?;
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
     let flying = fly.is_some();
-    let many = shots.len() > 1 || flying;
+    let many = flying || sweep.is_some();
     let digits = cameras.len().saturating_sub(1).to_string().len().max(3);
     let name = |path: &Path, i: usize| {
         if flying {
@@ -248,7 +248,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let image = shade(&frame.hits, camera, &palette);
         let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
         if sweep.is_some() {
-            tiles.push((format!("{}", iso.values()[0]), bytes));
+            tiles.push((crate::plot::number_label(iso.values()[0]), bytes));
         } else {
             image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
                 .with_context(|| format!("writing {}", png.display()))?;
@@ -332,9 +332,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             json["look_ahead_mm"] =
                 serde_json::json!(args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD));
         }
-        if sweep.is_some() {
+        if let Some(sets) = &sweep {
             // Each frame has its own threshold.
             json["iso"] = serde_json::Value::Null;
+            let (sw, sh) = crate::plot::sheet_size(sets.len(), w, h);
+            json["sheet_width"] = serde_json::json!(sw);
+            json["sheet_height"] = serde_json::json!(sh);
         }
         let text = serde_json::to_string_pretty(&json)?;
         fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
@@ -343,10 +346,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let plural = if threads == 1 { "" } else { "s" };
     if let Some(sets) = &sweep {
         eprintln!(
-            "{} thresholds from {} to {}, {}x{} each, in {:.3} s ({} thread{}) -> {}",
+            "{} threshold{} from {} to {}, {}x{} each, in {:.3} s ({} thread{}) -> {}",
             sets.len(),
-            sets[0].values()[0],
-            sets[sets.len() - 1].values()[0],
+            if sets.len() == 1 { "" } else { "s" },
+            crate::plot::number_label(sets[0].values()[0]),
+            crate::plot::number_label(sets[sets.len() - 1].values()[0]),
             w,
             h,
             total.seconds,

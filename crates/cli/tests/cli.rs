@@ -1343,4 +1343,44 @@ fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
         ],
         &["--iso-sweep", "1000 tiles", "over the limit"],
     );
+    // The limit is on the sheet, gaps included: 1000 tiles of 16384 x 4 are 524420 x 260.
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso-sweep",
+            "0:999:1",
+            "--size",
+            "16384x4",
+            "-o",
+            o,
+        ],
+        &["524420x260", "over the limit"],
+    );
+    // One threshold: a sheet of one tile, the threshold in the statistics.
+    let one = scratch("one.png");
+    let out = firsthit(&[
+        "render",
+        p,
+        "--iso-sweep",
+        "500:500:1",
+        "--size",
+        "16x16",
+        "-o",
+        one.to_str().unwrap(),
+        "--stats",
+        json.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("1 threshold from 500 to 500"), "{stderr}");
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(stats["frames"][0]["iso"], serde_json::json!([500.0]));
+    assert_eq!(
+        (
+            stats["sheet_width"].as_u64(),
+            stats["sheet_height"].as_u64()
+        ),
+        (Some(24), Some(24))
+    );
+    assert_eq!(image::open(&one).unwrap().to_rgb8().dimensions(), (24, 24));
 }
