@@ -172,9 +172,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         )?],
     };
 
-    if fly.is_some() {
-        check_eyes(&volume, &source_name, &cameras)?;
-    }
+    check_eyes(
+        &volume,
+        &source_name,
+        &cameras,
+        fly.is_some(),
+        explicit.is_some(),
+    )?;
     // What each frame renders: a camera of the path with the thresholds, or the one camera
     // with each threshold of the sweep.
     let shots: Vec<(&Camera, &IsoSet)> = match &sweep {
@@ -608,18 +612,37 @@ fn check_outputs(args: &RenderArgs) -> Result<()> {
 
 /// Refuses a fly-through whose eye leaves the range the renderers cast single-precision rays
 /// from, naming the first such frame, before any frame is written.
-fn check_eyes(volume: &AnyVolume, name: &str, cameras: &[Camera]) -> Result<()> {
+/// Refuses, before anything is rendered, an eye beyond the range the renderers cast
+/// single-precision rays from: the first such frame of a fly-through, `--eye`, or the eye the
+/// default view chose (far away for a very narrow image or field of view).
+fn check_eyes(
+    volume: &AnyVolume,
+    name: &str,
+    cameras: &[Camera],
+    flying: bool,
+    given: bool,
+) -> Result<()> {
     let to_index = volume.voxel_to_world().inverse();
+    let limit = firsthit_pipeline::MAX_INDEX_COORDINATE;
     for (i, c) in cameras.iter().enumerate() {
         let eye = to_index.transform_point3(c.eye());
-        if !eye.is_finite() || eye.abs().max_element() > firsthit_pipeline::MAX_INDEX_COORDINATE {
-            return Err(usage(format!(
-                "--fly-through: frame {i} (eye {:?} mm) is at voxel index {:?} of {name}, farther than {} voxels from it",
-                c.eye().to_array(),
-                eye.to_array(),
-                firsthit_pipeline::MAX_INDEX_COORDINATE
-            )));
+        if eye.is_finite() && eye.abs().max_element() <= limit {
+            continue;
         }
+        let (e, at) = (c.eye().to_array(), eye.to_array());
+        return Err(usage(if flying {
+            format!(
+                "--fly-through: frame {i} (eye {e:?} mm) is at voxel index {at:?} of {name}, farther than {limit} voxels from it"
+            )
+        } else if given {
+            format!(
+                "--eye {e:?} mm is at voxel index {at:?} of {name}, farther than {limit} voxels from it"
+            )
+        } else {
+            format!(
+                "{name}: the default view puts the eye at {e:?} mm, voxel index {at:?}, farther than {limit} voxels from the volume (a very narrow --size or --fov); give --eye and --look-at"
+            )
+        }));
     }
     Ok(())
 }

@@ -1193,6 +1193,27 @@ fn a_fly_through_is_refused_without_a_path_it_can_fly() {
         &["--fly-through: frame 1", "farther than 100000 voxels"],
     );
     assert!(!scratch("never-fly-000.png").exists());
+    // The same check for one frame: --eye, or the eye a very narrow default view chooses.
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--eye",
+            "1e6,0,0",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            o,
+        ],
+        &["--eye", "farther than 100000 voxels"],
+    );
+    check_error(
+        &["render", p, "--iso", "500", "--size", "1x5000", "-o", o],
+        &["the default view", "give --eye"],
+    );
+    assert!(!png.exists());
 }
 
 #[test]
