@@ -294,6 +294,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if sweep.is_some() {
         crate::plot::contact_sheet(&args.output, &tiles, w, h)?;
     }
+    if flying {
+        // Frames of an earlier, longer run would pass for this run's in a glob.
+        let next = name(&args.output, cameras.len());
+        if next.exists() {
+            eprintln!(
+                "warning: {} is from an earlier run: this one wrote {} frames",
+                next.display(),
+                cameras.len()
+            );
+        }
+    }
 
     if let Some(path) = &args.stats {
         let mut json = serde_json::json!({

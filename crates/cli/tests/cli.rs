@@ -1257,6 +1257,29 @@ fn a_fly_through_that_turns_back_flies_out_and_back() {
         stats["frame_seconds_mean"].as_f64().unwrap() > 0.0,
         "{stats}"
     );
+    // A shorter run over the same names says that the longer run's last frames remain.
+    let out = firsthit(&[
+        "render",
+        path.to_str().unwrap(),
+        "--iso",
+        "500",
+        "--size",
+        "8x8",
+        "--eye",
+        "-20,0,0",
+        "--fly-through",
+        "20,0,0",
+        "--frames",
+        "5",
+        "-o",
+        scratch("back.png").to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("back-005.png is from an earlier run"),
+        "{stderr}"
+    );
 }
 
 #[test]
