@@ -111,6 +111,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let load_seconds = load_start.elapsed().as_secs_f64();
     crate::render::castable(&volume, &source)?;
     let outside = crate::render::front_view(&volume, &source, FOV_OUTSIDE, None, w, h)?;
+    // Every camera's eye within the renderers' range, before the first frame is timed.
+    crate::render::check_eyes(&volume, &source, &[outside], &|_, e| {
+        format!("the outside view's eye {e:?} mm (a very narrow --size puts it far away)")
+    })?;
+    if let Some((frame, path)) = &inside_cameras {
+        crate::render::check_eyes(&volume, &source, std::slice::from_ref(frame), &|_, e| {
+            format!("--eye {e:?} mm")
+        })?;
+        crate::render::check_eyes(&volume, &source, path, &|i, e| {
+            format!("the fly-through's frame {i} (eye {e:?} mm)")
+        })?;
+    }
 
     let choice = Choice {
         renderer: RendererKind::Cell,

@@ -172,13 +172,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         )?],
     };
 
-    check_eyes(
-        &volume,
-        &source_name,
-        &cameras,
-        fly.is_some(),
-        explicit.is_some(),
-    )?;
+    let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
+        (Some(_), _) => format!("--fly-through: frame {i} (eye {e:?} mm)"),
+        (None, Some(_)) => format!("--eye {e:?} mm"),
+        (None, None) => format!(
+            "the default view's eye {e:?} mm (a very narrow --size or --fov puts it far away; give --eye and --look-at)"
+        ),
+    };
+    check_eyes(&volume, &source_name, &cameras, &what)?;
     // What each frame renders: a camera of the path with the thresholds, or the one camera
     // with each threshold of the sweep.
     let shots: Vec<(&Camera, &IsoSet)> = match &sweep {
@@ -624,36 +625,26 @@ fn check_outputs(args: &RenderArgs) -> Result<()> {
 /// Refuses a fly-through whose eye leaves the range the renderers cast single-precision rays
 /// from, naming the first such frame, before any frame is written.
 /// Refuses, before anything is rendered, an eye beyond the range the renderers cast
-/// single-precision rays from: the first such frame of a fly-through, `--eye`, or the eye the
-/// default view chose (far away for a very narrow image or field of view).
-fn check_eyes(
+/// single-precision rays from: the first such camera, described by `what(i, eye)`, e.g. the
+/// frame of a fly-through, `--eye`, or the eye a default view chose (far away for a very
+/// narrow image or field of view).
+pub(crate) fn check_eyes(
     volume: &AnyVolume,
     name: &str,
     cameras: &[Camera],
-    flying: bool,
-    given: bool,
+    what: &dyn Fn(usize, [f64; 3]) -> String,
 ) -> Result<()> {
     let to_index = volume.voxel_to_world().inverse();
     let limit = firsthit_pipeline::MAX_INDEX_COORDINATE;
     for (i, c) in cameras.iter().enumerate() {
         let eye = to_index.transform_point3(c.eye());
-        if eye.is_finite() && eye.abs().max_element() <= limit {
-            continue;
+        if !eye.is_finite() || eye.abs().max_element() > limit {
+            return Err(usage(format!(
+                "{} is at voxel index {:?} of {name}, farther than {limit} voxels from it",
+                what(i, c.eye().to_array()),
+                eye.to_array()
+            )));
         }
-        let (e, at) = (c.eye().to_array(), eye.to_array());
-        return Err(usage(if flying {
-            format!(
-                "--fly-through: frame {i} (eye {e:?} mm) is at voxel index {at:?} of {name}, farther than {limit} voxels from it"
-            )
-        } else if given {
-            format!(
-                "--eye {e:?} mm is at voxel index {at:?} of {name}, farther than {limit} voxels from it"
-            )
-        } else {
-            format!(
-                "{name}: the default view puts the eye at {e:?} mm, voxel index {at:?}, farther than {limit} voxels from the volume (a very narrow --size or --fov); give --eye and --look-at"
-            )
-        }));
     }
     Ok(())
 }

@@ -822,6 +822,43 @@ fn bench_refuses_incomplete_inside_frames() {
         &["bench", p, "--sweep=-3e38:3e38:1e30"],
         &["at most 1000"],
     );
+    // Eyes beyond the renderers' range are refused before anything is timed.
+    let out = scratch("bench-far");
+    let o = out.to_str().unwrap();
+    check_exit(
+        2,
+        &[
+            "bench",
+            p,
+            "--eye=1e6,0,0",
+            "--look-at=0,0,0",
+            "--inside-iso",
+            "500",
+            "-o",
+            o,
+        ],
+        &["--eye", "farther than 100000 voxels"],
+    );
+    check_exit(
+        2,
+        &[
+            "bench",
+            p,
+            "--eye=0,0,0",
+            "--look-at=1,0,0",
+            "--path-to=1e6,0,0",
+            "--inside-iso",
+            "500",
+            "-o",
+            o,
+        ],
+        &["the fly-through's frame", "farther than 100000 voxels"],
+    );
+    check_exit(
+        2,
+        &["bench", p, "--size", "1x5000", "-o", o],
+        &["the outside view's eye", "farther than 100000 voxels"],
+    );
 }
 
 #[test]
