@@ -89,6 +89,13 @@ impl Canvas {
 pub fn contact_sheet(path: &Path, tiles: &[(String, Vec<u8>)], w: u32, h: u32) -> Result<()> {
     let cols = sheet_columns(tiles.len());
     let (sw, sh) = sheet_size(tiles.len(), w, h);
+    // The callers check this before rendering; here it keeps the u32 arithmetic below exact.
+    anyhow::ensure!(
+        sw * sh <= firsthit_core::MAX_PIXELS,
+        "{}: a contact sheet of {sw}x{sh} pixels is over the limit of {}",
+        path.display(),
+        firsthit_core::MAX_PIXELS
+    );
     let (sw, sh) = (sw as u32, sh as u32);
     let mut c = Canvas::new(sw, sh);
     c.rect(0, 0, i64::from(sw) - 1, i64::from(sh) - 1, [40, 40, 40]);

@@ -124,8 +124,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         )?),
         None => None,
     };
-    if let (Some(path), Some(stats)) = (&fly_cameras, &args.stats) {
-        check_numbered_outputs(args, stats, path.len())?;
+    if let Some(path) = &fly_cameras {
+        check_numbered_outputs(args, path.len())?;
     }
 
     let load_start = Instant::now();
@@ -173,6 +173,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
+        (Some(_), _) if args.fly_through.is_empty() => {
+            format!("the fly-through's frame {i} (eye {e:?} mm)")
+        }
         (Some(_), _) => format!("--fly-through: frame {i} (eye {e:?} mm)"),
         (None, Some(_)) => format!("--eye {e:?} mm"),
         (None, None) => format!(
@@ -252,12 +255,6 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let png = name(&args.output, i);
         let image = shade(&frame.hits, camera, &palette);
         let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
-        if sweep.is_some() {
-            tiles.push((crate::plot::number_label(iso.values()[0]), bytes));
-        } else {
-            image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
-                .with_context(|| format!("writing {}", png.display()))?;
-        }
         if let Some(path) = &args.depth {
             let path = name(path, i);
             let d = depth(&frame.hits);
@@ -270,6 +267,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             let bytes: Vec<u8> = counts.pixels().iter().flat_map(|&n| heat(n)).collect();
             image::save_buffer(&path, &bytes, w, h, image::ExtendedColorType::Rgb8)
                 .with_context(|| format!("writing {}", path.display()))?;
+        }
+        // The picture last: a frame whose depth map could not be written leaves no PNG.
+        if sweep.is_some() {
+            tiles.push((crate::plot::number_label(iso.values()[0]), bytes));
+        } else {
+            image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
+                .with_context(|| format!("writing {}", png.display()))?;
         }
         total.add(&frame);
         if args.stats.is_some() {
@@ -297,13 +301,25 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     if flying {
         // Frames of an earlier, longer run would pass for this run's in a glob.
-        let next = name(&args.output, cameras.len());
-        if next.exists() {
-            eprintln!(
-                "warning: {} is from an earlier run: this one wrote {} frames",
-                next.display(),
-                cameras.len()
-            );
+        for path in [
+            Some(&args.output),
+            args.depth.as_ref(),
+            args.heatmap.as_ref(),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let stale = stale_frames(path, cameras.len());
+            if let (Some(first), Some(last)) = (stale.first(), stale.last()) {
+                eprintln!(
+                    "warning: {} frame{} of an earlier run remain beside this run's {} ({} .. {})",
+                    stale.len(),
+                    if stale.len() == 1 { "" } else { "s" },
+                    cameras.len(),
+                    first.display(),
+                    last.display()
+                );
+            }
         }
     }
 
@@ -622,8 +638,6 @@ fn check_outputs(args: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// Refuses a fly-through whose eye leaves the range the renderers cast single-precision rays
-/// from, naming the first such frame, before any frame is written.
 /// Refuses, before anything is rendered, an eye beyond the range the renderers cast
 /// single-precision rays from: the first such camera, described by `what(i, eye)`, e.g. the
 /// frame of a fly-through, `--eye`, or the eye a default view chose (far away for a very
@@ -649,11 +663,14 @@ pub(crate) fn check_eyes(
     Ok(())
 }
 
-/// With a fly-through, `--stats` (the one output not numbered) must not be one of the
-/// numbered frames of another output.
-fn check_numbered_outputs(args: &RenderArgs, stats: &Path, frames: usize) -> Result<()> {
+/// With a fly-through: no numbered frame name is a folder, and `--stats` (the one output not
+/// numbered) is none of them.
+fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
     let digits = frames.saturating_sub(1).to_string().len().max(3);
-    let stats_full = std::path::absolute(stats).unwrap_or_else(|_| stats.to_path_buf());
+    let stats = args
+        .stats
+        .as_ref()
+        .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
     for (flag, path) in [
         ("-o", Some(&args.output)),
         ("--depth", args.depth.as_ref()),
@@ -662,16 +679,57 @@ fn check_numbered_outputs(args: &RenderArgs, stats: &Path, frames: usize) -> Res
         let Some(path) = path else { continue };
         for i in 0..frames {
             let frame = crate::fly::numbered(path, i, digits);
+            if frame.is_dir() {
+                return Err(usage(format!(
+                    "{flag} {}: frame {i}'s name, {}, is a folder",
+                    path.display(),
+                    frame.display()
+                )));
+            }
             let full = std::path::absolute(&frame).unwrap_or(frame);
-            if full == stats_full {
+            if stats.as_ref() == Some(&full) {
                 return Err(usage(format!(
                     "--stats {}: {flag} writes that file too (frame {i})",
-                    stats.display()
+                    args.stats
+                        .as_ref()
+                        .map(|p| p.display().to_string())
+                        .unwrap_or_default()
                 )));
             }
         }
     }
     Ok(())
+}
+
+/// The frames of an earlier fly-through over the same names that this one, of `frames`
+/// frames, left in place: `stem-N.ext` beside `path`, of any number of digits, N >= frames.
+fn stale_frames(path: &Path, frames: usize) -> Vec<std::path::PathBuf> {
+    let stem = path
+        .file_stem()
+        .map(|s| format!("{}-", s.to_string_lossy()))
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
+    let Ok(entries) = fs::read_dir(dir.unwrap_or(Path::new("."))) else {
+        return Vec::new();
+    };
+    let mut stale: Vec<(usize, std::path::PathBuf)> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let n = name.strip_prefix(&stem)?.strip_suffix(&ext)?;
+            let i: usize = n
+                .bytes()
+                .all(|b| b.is_ascii_digit())
+                .then(|| n.parse().ok())??;
+            (n.len() >= 3 && i >= frames).then(|| (i, e.path()))
+        })
+        .collect();
+    stale.sort();
+    stale.into_iter().map(|(_, p)| p).collect()
 }
 
 /// Refuses, naming the volume, one too thin to hold a cell along some axis.

@@ -299,18 +299,60 @@ fn a_demo_render_writes_png_depth_and_stats() {
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
     let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
-    for key in [
+    // Every key of a single frame's statistics (the object is built in two parts).
+    let keys: std::collections::BTreeSet<&str> = stats
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    let want: std::collections::BTreeSet<&str> = [
         "frame_seconds",
+        "load_seconds",
+        "pixels",
         "pixels_hit",
         "rays",
         "ray_steps",
+        "rays_per_pixel",
         "ray_steps_per_pixel",
         "boundary_steps",
         "steps_before_boundary",
         "boundary_gaps",
-    ] {
-        assert!(stats.get(key).is_some(), "stats lack {key}: {stats}");
-    }
+        "width",
+        "height",
+        "threads",
+        "renderer",
+        "macro_cell",
+        "trim",
+        "octree_build_seconds",
+        "octree_bytes",
+        "octree_seconds",
+        "raster_seconds",
+        "rays_seconds",
+        "macro_cells_visited",
+        "macro_cells_projected",
+        "est",
+        "holes",
+        "screen_regions",
+        "early_end",
+        "est_boxes",
+        "est_dropped",
+        "pixels_verified",
+        "holes_found",
+        "holes_recovered",
+        "est_seconds",
+        "holes_seconds",
+        "intersection",
+        "iso",
+        "volume",
+        "camera",
+        "build_profile",
+        "macro_cell_edges",
+    ]
+    .into_iter()
+    .collect();
+    assert_eq!(keys, want);
+    assert_eq!(stats["iso"], serde_json::json!([150.0, 1100.0]));
     // The default renderer is the cell-based one: local rays, at least one per pixel hit.
     assert_eq!(stats["renderer"], "cell");
     let hit = stats["pixels_hit"].as_u64().unwrap();
@@ -1124,6 +1166,64 @@ fn a_fly_through_writes_numbered_frames_along_its_path() {
     );
     assert!(frames[0]["pixels_hit"].as_u64().unwrap() > 10, "{stats}");
     assert!(frames[3]["png"].as_str().unwrap().ends_with("fly-003.png"));
+    assert!(
+        frames[3]["depth"]
+            .as_str()
+            .unwrap()
+            .ends_with("fly-003.npy")
+    );
+    // Heat maps are numbered alike; from 1001 frames on, names have four digits (the clash
+    // with --stats is found before anything is rendered).
+    let heat = scratch("fly-heat.png");
+    let out = firsthit(&[
+        "render",
+        p,
+        "--iso",
+        "500",
+        "--eye",
+        "-0.25,-0.25,-12",
+        "--fly-through",
+        "-0.25,-0.25,-8",
+        "--frames",
+        "2",
+        "--up",
+        "0,-1,0",
+        "--size",
+        "8x8",
+        "-o",
+        o,
+        "--heatmap",
+        heat.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(scratch("fly-heat-001.png").is_file());
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--eye",
+            "-0.25,-0.25,-12",
+            "--fly-through",
+            "-0.25,-0.25,-8",
+            "--frames",
+            "1001",
+            "--up",
+            "0,-1,0",
+            "--size",
+            "8x8",
+            "-o",
+            o,
+            "--stats",
+            scratch("fly-1000.png").to_str().unwrap(),
+        ],
+        &["-o writes that file too (frame 1000)"],
+    );
 }
 
 #[test]
@@ -1184,7 +1284,7 @@ fn a_fly_through_is_refused_without_a_path_it_can_fly() {
             "--frames",
             "1",
         ])),
-        &["--frames", "1"],
+        &["--frames", "2..=100000"],
     );
     check_error(
         &refs(&with(&["--look-ahead", "5"])),
@@ -1230,7 +1330,15 @@ fn a_fly_through_is_refused_without_a_path_it_can_fly() {
         &["--fly-through: frame 1", "farther than 100000 voxels"],
     );
     assert!(!scratch("never-fly-000.png").exists());
-    // The same check for one frame: --eye, or the eye a very narrow default view chooses.
+}
+
+#[test]
+fn an_eye_beyond_the_renderers_range_is_refused_before_rendering() {
+    let path = sphere_nrrd("far-eye");
+    let p = path.to_str().unwrap();
+    let png = scratch("never-far.png");
+    let o = png.to_str().unwrap();
+    // --eye, or the eye a very narrow default view chooses.
     check_error(
         &[
             "render",
@@ -1314,7 +1422,9 @@ fn a_fly_through_that_turns_back_flies_out_and_back() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("back-005.png is from an earlier run"),
+        stderr.contains("12 frames of an earlier run remain beside this run's 5")
+            && stderr.contains("back-005.png ..")
+            && stderr.contains("back-016.png)"),
         "{stderr}"
     );
 }
@@ -1396,7 +1506,7 @@ fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
             "-o",
             o,
         ],
-        &["--iso-sweep", "--iso"],
+        &["--iso-sweep", "'--iso <VALUE>'"],
     );
     check_error(
         &[
@@ -1464,4 +1574,39 @@ fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
         (Some(24), Some(24))
     );
     assert_eq!(image::open(&one).unwrap().to_rgb8().dimensions(), (24, 24));
+    // Tiles of 160 pixels and more carry their threshold, twice the font's size, in a dark
+    // box in the top left corner that ends inside the tile.
+    let big = scratch("labelled.png");
+    let out = firsthit(&[
+        "render",
+        p,
+        "--iso-sweep",
+        "500:500:1",
+        "--size",
+        "160x160",
+        "-o",
+        big.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let big = image::open(&big).unwrap().to_rgb8();
+    assert_eq!(big.dimensions(), (168, 168));
+    // "500": three glyphs of 6 x 2 pixels, plus a 2-pixel margin: the box is 38 x 18.
+    let (box_px, white) = ((4..42).flat_map(|x| (4..22).map(move |y| (x, y))), [255; 3]);
+    let lit = box_px
+        .clone()
+        .filter(|&(x, y)| big.get_pixel(x, y).0 == white)
+        .count();
+    assert!(lit > 30, "{lit} white label pixels");
+    assert!(box_px.clone().all(|(x, y)| {
+        let c = big.get_pixel(x, y).0;
+        c == white || c == [20; 3]
+    }));
+    // The gap around the tile is untouched by the box.
+    for (x, y) in [(3, 10), (10, 3), (3, 3)] {
+        assert_eq!(big.get_pixel(x, y).0, [40; 3], "gap pixel ({x}, {y})");
+    }
 }
