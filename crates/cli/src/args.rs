@@ -49,6 +49,7 @@ pub struct InputArgs {
     #[arg(
         long,
         value_name = "BYTES",
+        value_parser = parse_offset,
         allow_hyphen_values = true,
         requires = "raw_dims"
     )]
@@ -199,6 +200,7 @@ pub struct Sweep(pub Vec<f32>);
 /// decimal steps that binary floating point holds a little off, so 0.1:0.5:0.1 ends at 0.5),
 /// worked out in f64, each then the nearest f32; at most 1000, no two the same in f32.
 fn parse_sweep(s: &str) -> Result<Sweep, String> {
+    not_a_flag(s)?;
     let parts: Vec<&str> = s.split(':').collect();
     let [from, to, step] = parts[..] else {
         return Err(format!("{s}: expected FROM:TO:STEP, e.g. 0:1100:100"));
@@ -261,7 +263,7 @@ pub struct DiffArgs {
     #[arg(short, long, value_name = "OUT.png")]
     pub output: PathBuf,
     /// The difference (mm) shown white; default: the largest difference.
-    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
+    #[arg(long, value_name = "MM", value_parser = parse_scale, allow_hyphen_values = true)]
     pub scale: Option<f32>,
 }
 
@@ -445,7 +447,8 @@ pub struct RenderArgs {
     /// wrong, for comparison).
     #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
     pub intersection: IntersectionKind,
-    /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.
+    /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several
+    /// (at most one per threshold; cycled when fewer).
     #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_color)]
     pub colors: Vec<[f32; 3]>,
 }
@@ -467,7 +470,24 @@ pub fn usage(message: impl ToString) -> anyhow::Error {
     Usage(message.to_string()).into()
 }
 
+/// Refuses a value that is really the next flag: the options that take negative numbers
+/// (`--eye -10,5,3`) let clap hand them anything that starts with `-`, so `--fov -o x.png`
+/// would otherwise take `-o` as the field of view and report a baffling number error.
+fn not_a_flag(s: &str) -> Result<(), String> {
+    let t = s.trim_start();
+    let flag = t.starts_with("--")
+        || (t.starts_with('-') && t[1..].starts_with(|c: char| c.is_ascii_alphabetic()));
+    if flag && t.parse::<f64>().is_err() {
+        Err(format!(
+            "{s:?} is a flag, not a value: this option's value is missing"
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 pub fn parse_iso(s: &str) -> Result<f32, String> {
+    not_a_flag(s)?;
     let v: f32 = s
         .trim()
         .parse()
@@ -480,6 +500,7 @@ pub fn parse_iso(s: &str) -> Result<f32, String> {
 }
 
 pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
+    not_a_flag(s)?;
     let parts: Vec<&str> = s.split(',').collect();
     if parts.len() != 3 {
         return Err(format!("{s:?} is not X,Y,Z"));
@@ -499,6 +520,7 @@ pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
 }
 
 pub fn parse_fov(s: &str) -> Result<f64, String> {
+    not_a_flag(s)?;
     let v: f64 = s
         .trim()
         .parse()
@@ -511,6 +533,7 @@ pub fn parse_fov(s: &str) -> Result<f64, String> {
 }
 
 fn parse_look_ahead(s: &str) -> Result<f64, String> {
+    not_a_flag(s)?;
     let v: f64 = s
         .trim()
         .parse()
@@ -523,6 +546,7 @@ fn parse_look_ahead(s: &str) -> Result<f64, String> {
 }
 
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    not_a_flag(s)?;
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("{s:?} is not WxH"))?;
@@ -537,6 +561,20 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("{s:?}: at most {MAX_PIXELS} pixels in all"));
     }
     Ok((w, h))
+}
+
+fn parse_offset(s: &str) -> Result<u64, String> {
+    not_a_flag(s)?;
+    s.trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number of bytes"))
+}
+
+fn parse_scale(s: &str) -> Result<f32, String> {
+    not_a_flag(s)?;
+    s.trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))
 }
 
 pub fn parse_dims(s: &str) -> Result<[usize; 3], String> {

@@ -65,6 +65,18 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     };
     let iso = IsoSet::new(&iso_values).map_err(|e| usage(format!("--iso: {e}")))?;
+    let surfaces = iso.values().len();
+    if args.colors.len() > surfaces {
+        let per = if args.iso_sweep.is_some() {
+            "each frame of --iso-sweep has one threshold".to_string()
+        } else {
+            format!("{surfaces} threshold(s) {:?}", iso.values())
+        };
+        return Err(usage(format!(
+            "--color given {} times for {per}: the extra colours would never be used",
+            args.colors.len()
+        )));
+    }
     let sweep: Option<Vec<IsoSet>> = match &args.iso_sweep {
         Some(s) => {
             for (flag, given) in [

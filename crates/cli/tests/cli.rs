@@ -64,6 +64,48 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["render", "--demo", "chest", "--macro-cell", "3", "-o", o],
         &["--macro-cell", "3"],
     );
+    // An option that takes negative numbers, missing its value, names the flag it swallowed.
+    for opt in [
+        "--fov",
+        "--eye",
+        "--iso",
+        "--size",
+        "--look-ahead",
+        "--iso-sweep",
+    ] {
+        check_error(
+            &["render", "--demo", "chest", opt, "-o", o],
+            &[opt, "\"-o\" is a flag, not a value"],
+        );
+    }
+    check_error(
+        &[
+            "render", "--demo", "chest", "--fov", "--stats", "s.json", "-o", o,
+        ],
+        &["--fov", "\"--stats\" is a flag"],
+    );
+    check_error(
+        &[
+            "render", "--demo", "chest", "--color", "ff0000", "--color", "00ff00", "-o", o,
+        ],
+        &["--color given 2 times", "1 threshold(s) [200.0]"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--iso-sweep",
+            "100:300:100",
+            "--color",
+            "ff0000",
+            "--color",
+            "00ff00",
+            "-o",
+            o,
+        ],
+        &["--color given 2 times", "--iso-sweep has one threshold"],
+    );
     check_error(
         &["render", "--demo", "chest", "--renderer", "fast", "-o", o],
         &["fast", "cell", "reference"],
