@@ -151,15 +151,15 @@ pub struct BenchArgs {
     /// Where the inside frame looks, world mm.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub look_at: Option<DVec3>,
-    /// Where the fly-through ends [default: --look-at].
+    /// Where the fly-through ends [default: --look-at; the demo: 80 mm down the aorta].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub path_to: Option<DVec3>,
     /// Image up of the inside frames [default: 0,0,1; the demo: anterior].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<DVec3>,
-    /// Field of view of the inside frames, degrees.
-    #[arg(long, value_name = "DEG", default_value_t = 90.0, value_parser = parse_fov, allow_hyphen_values = true)]
-    pub fov: f64,
+    /// Field of view of the inside frames, degrees [default: 90].
+    #[arg(long, value_name = "DEG", value_parser = parse_fov, allow_hyphen_values = true)]
+    pub fov: Option<f64>,
     /// Thresholds of the inside frames; repeat for several [the demo: 150 and 1100].
     #[arg(long = "inside-iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
     pub inside_iso: Vec<f32>,
@@ -167,9 +167,9 @@ pub struct BenchArgs {
     /// quotes, are always added).
     #[arg(long, value_name = "FROM:TO:STEP", default_value = "0:1100:100", value_parser = parse_sweep, allow_hyphen_values = true)]
     pub sweep: Sweep,
-    /// Frames of the fly-through (table 1).
-    #[arg(long, value_name = "N", default_value_t = 50, value_parser = clap::value_parser!(u32).range(2..=10000))]
-    pub frames: u32,
+    /// Frames of the fly-through (table 1) [default: 50].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=10000))]
+    pub frames: Option<u32>,
     /// Renders per frame and configuration; the median time is kept.
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub runs: u32,
@@ -200,7 +200,6 @@ pub struct Sweep(pub Vec<f32>);
 /// decimal steps that binary floating point holds a little off, so 0.1:0.5:0.1 ends at 0.5),
 /// worked out in f64, each then the nearest f32; at most 1000, no two the same in f32.
 fn parse_sweep(s: &str) -> Result<Sweep, String> {
-    not_a_flag(s)?;
     let parts: Vec<&str> = s.split(':').collect();
     let [from, to, step] = parts[..] else {
         return Err(format!("{s}: expected FROM:TO:STEP, e.g. 0:1100:100"));
@@ -470,24 +469,7 @@ pub fn usage(message: impl ToString) -> anyhow::Error {
     Usage(message.to_string()).into()
 }
 
-/// Refuses a value that is really the next flag: the options that take negative numbers
-/// (`--eye -10,5,3`) let clap hand them anything that starts with `-`, so `--fov -o x.png`
-/// would otherwise take `-o` as the field of view and report a baffling number error.
-fn not_a_flag(s: &str) -> Result<(), String> {
-    let t = s.trim_start();
-    let flag = t.starts_with("--")
-        || (t.starts_with('-') && t[1..].starts_with(|c: char| c.is_ascii_alphabetic()));
-    if flag && t.parse::<f64>().is_err() {
-        Err(format!(
-            "{s:?} is a flag, not a value: this option's value is missing"
-        ))
-    } else {
-        Ok(())
-    }
-}
-
 pub fn parse_iso(s: &str) -> Result<f32, String> {
-    not_a_flag(s)?;
     let v: f32 = s
         .trim()
         .parse()
@@ -500,7 +482,6 @@ pub fn parse_iso(s: &str) -> Result<f32, String> {
 }
 
 pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
-    not_a_flag(s)?;
     let parts: Vec<&str> = s.split(',').collect();
     if parts.len() != 3 {
         return Err(format!("{s:?} is not X,Y,Z"));
@@ -520,7 +501,6 @@ pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
 }
 
 pub fn parse_fov(s: &str) -> Result<f64, String> {
-    not_a_flag(s)?;
     let v: f64 = s
         .trim()
         .parse()
@@ -533,7 +513,6 @@ pub fn parse_fov(s: &str) -> Result<f64, String> {
 }
 
 fn parse_look_ahead(s: &str) -> Result<f64, String> {
-    not_a_flag(s)?;
     let v: f64 = s
         .trim()
         .parse()
@@ -546,7 +525,6 @@ fn parse_look_ahead(s: &str) -> Result<f64, String> {
 }
 
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    not_a_flag(s)?;
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("{s:?} is not WxH"))?;
@@ -564,14 +542,12 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 fn parse_offset(s: &str) -> Result<u64, String> {
-    not_a_flag(s)?;
     s.trim()
         .parse()
         .map_err(|_| format!("{s:?} is not a whole number of bytes"))
 }
 
 fn parse_scale(s: &str) -> Result<f32, String> {
-    not_a_flag(s)?;
     s.trim()
         .parse()
         .map_err(|_| format!("{s:?} is not a number"))
@@ -636,6 +612,48 @@ fn parse_renderer(s: &str) -> Result<RendererKind, String> {
 
 fn parse_intersection(s: &str) -> Result<IntersectionKind, String> {
     s.parse()
+}
+
+/// The options that take negative numbers (`--eye -10,5,3`) let clap hand them anything that
+/// starts with `-`, so `--fov -o x.png` would take `-o` as the field of view and report a
+/// baffling number error, or `x.png` as an unexpected argument. Finds, before clap parses,
+/// the first such option whose value is really the next flag, and says so.
+pub fn missing_value(argv: &[std::ffi::OsString]) -> Option<String> {
+    use clap::CommandFactory;
+    let mut cmd = Cli::command();
+    cmd.build();
+    let mut current = &cmd;
+    let mut tokens = argv.iter().skip(1).map(|t| t.to_string_lossy());
+    while let Some(t) = tokens.next() {
+        if t == "--" {
+            return None;
+        }
+        if let Some(sub) = current.find_subcommand(t.as_ref()) {
+            current = sub;
+            continue;
+        }
+        let Some(long) = t.strip_prefix("--").filter(|l| !l.contains('=')) else {
+            continue;
+        };
+        let Some(arg) = current.get_arguments().find(|a| a.get_long() == Some(long)) else {
+            continue;
+        };
+        if !(arg.get_action().takes_values() && arg.is_allow_hyphen_values_set()) {
+            continue;
+        }
+        let Some(value) = tokens.next() else {
+            return None;
+        };
+        let flag = value.starts_with("--")
+            || (value.starts_with('-')
+                && value[1..].starts_with(|c: char| c.is_ascii_alphabetic()));
+        if flag && value.parse::<f64>().is_err() {
+            return Some(format!(
+                "--{long} is missing its value: {value:?} is a flag, not a value"
+            ));
+        }
+    }
+    None
 }
 
 /// Prints help and version as clap does; any other parse error as one line, exit code 2.

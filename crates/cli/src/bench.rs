@@ -27,6 +27,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         return Err(usage("--raw-* options describe a volume file"));
     }
     // The inside frame and the fly-through: given, or the demo's aorta.
+    if !demo && args.eye.is_none() && args.look_at.is_none() {
+        let inside_only = [
+            ("--path-to", args.path_to.is_some()),
+            ("--up", args.up.is_some()),
+            ("--fov", args.fov.is_some()),
+            ("--inside-iso", !args.inside_iso.is_empty()),
+            ("--frames", args.frames.is_some()),
+        ];
+        if let Some((flag, _)) = inside_only.iter().find(|(_, given)| *given) {
+            return Err(usage(format!(
+                "{flag} places the inside frames (table 2 and the fly-through): with a volume file they need --eye and --look-at"
+            )));
+        }
+    }
+    let (fov, frames) = (args.fov.unwrap_or(90.0), args.frames.unwrap_or(50));
     let inside = match (args.eye, args.look_at, demo) {
         (Some(eye), Some(at), _) => Some((
             eye,
@@ -42,7 +57,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 e,
                 layout.angioscopy_look_at,
                 // Down the aorta, 80 mm from the table-2 frame, through the stent.
-                DVec3::new(e.x, e.y, e.z - 80.0),
+                args.path_to.unwrap_or(DVec3::new(e.x, e.y, e.z - 80.0)),
                 args.up.unwrap_or(layout.angioscopy_up),
             ))
         }
@@ -75,13 +90,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let inside_cameras = match inside {
         Some((eye, at, to, up)) => {
-            let frame = Camera::new(eye, at, up, args.fov, w, h).map_err(usage)?;
+            let frame = Camera::new(eye, at, up, fov, w, h).map_err(usage)?;
             let dir = at - eye;
-            let n = args.frames;
+            let n = frames;
             let path = (0..n)
                 .map(|i| {
                     let p = eye + (to - eye) * (f64::from(i) / f64::from(n - 1));
-                    Camera::new(p, p + dir, up, args.fov, w, h).map_err(usage)
+                    Camera::new(p, p + dir, up, fov, w, h).map_err(usage)
                 })
                 .collect::<Result<Vec<_>>>()?;
             Some((frame, path))
@@ -231,7 +246,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "\ntable 2: one frame inside (eye {:?} mm, looking at {:?}, fov {} deg, thresholds {:?})",
             frame.eye().to_array(),
             (frame.eye() + frame.forward()).to_array(),
-            args.fov,
+            fov,
             iso.values()
         );
         r.push_str(&table2_text(rows));
@@ -412,8 +427,10 @@ fn plot_figure9(path: &Path, points: &[(f64, f64, f64)]) -> Result<()> {
 /// Draws `DIR/figure9.png` again from `DIR/figure9.csv` of an earlier run.
 fn replot(dir: &Path) -> Result<()> {
     let csv_path = dir.join("figure9.csv");
-    let text =
-        fs::read_to_string(&csv_path).with_context(|| format!("reading {}", csv_path.display()))?;
+    // A sweep has at most 1000 thresholds, a row fewer than 200 bytes.
+    let bytes = crate::load::read_small_file(&csv_path, 1 << 20, "a bench's figure9.csv")?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| anyhow::anyhow!("{}: is not UTF-8 text", csv_path.display()))?;
     let mut points = Vec::new();
     for (n, line) in text.lines().enumerate().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
@@ -431,6 +448,9 @@ fn replot(dir: &Path) -> Result<()> {
                 })
         };
         points.push((num(0)?, num(1)?, num(2)?));
+    }
+    if points.is_empty() {
+        anyhow::bail!("{}: holds no thresholds to plot", csv_path.display());
     }
     plot_figure9(&dir.join("figure9.png"), &points)?;
     eprintln!("-> {}", dir.join("figure9.png").display());

@@ -2,7 +2,7 @@
 
 use crate::args::DiffArgs;
 use crate::npy::read_f32_2d;
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
 use firsthit_core::MAX_PIXELS;
 use std::path::Path;
 
@@ -11,24 +11,8 @@ use std::path::Path;
 const MAX_NPY_BYTES: u64 = 10 + 65_535 + 4 * MAX_PIXELS;
 
 fn read(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
-    // Only a regular file of bounded size is read: a device or a pipe (`/dev/zero`) would be
-    // read without end, a huge file whole into memory.
-    let meta = std::fs::metadata(path).with_context(|| format!("{}", path.display()))?;
-    if !meta.is_file() {
-        bail!(
-            "{}: is not a regular file (a device or a pipe would be read without end)",
-            path.display()
-        );
-    }
-    if meta.len() > MAX_NPY_BYTES {
-        bail!(
-            "{}: holds {} bytes; a depth map of at most {MAX_PIXELS} pixels takes at most \
-             {MAX_NPY_BYTES}",
-            path.display(),
-            meta.len()
-        );
-    }
-    let bytes = std::fs::read(path).with_context(|| format!("{}", path.display()))?;
+    let what = format!("a depth map of at most {MAX_PIXELS} pixels");
+    let bytes = crate::load::read_small_file(path, MAX_NPY_BYTES, &what)?;
     read_f32_2d(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))
 }
 

@@ -49,3 +49,25 @@ impl Drop for LoadBar {
 pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
     firsthit_io::load_with(path, options, &LoadBar::default())
 }
+
+/// The bytes of a small file the CLI reads whole (a depth map, a CSV): only a regular file,
+/// of at most `max` bytes. A device or a pipe (`/dev/zero`) would be read without end, a huge
+/// file whole into memory.
+pub fn read_small_file(path: &Path, max: u64, what: &str) -> anyhow::Result<Vec<u8>> {
+    use anyhow::{Context, bail};
+    let meta = std::fs::metadata(path).with_context(|| format!("{}", path.display()))?;
+    if !meta.is_file() {
+        bail!(
+            "{}: is not a regular file (a device or a pipe would be read without end)",
+            path.display()
+        );
+    }
+    if meta.len() > max {
+        bail!(
+            "{}: holds {} bytes; {what} takes at most {max}",
+            path.display(),
+            meta.len()
+        );
+    }
+    std::fs::read(path).with_context(|| format!("{}", path.display()))
+}

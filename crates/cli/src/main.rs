@@ -21,7 +21,12 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     // A pixel decoder's panic is contained by the loader and reported as one error line.
     firsthit_io::quiet_decoder_panics();
-    let cli = match args::Cli::try_parse() {
+    let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if let Some(message) = args::missing_value(&argv) {
+        eprintln!("error: {message}");
+        return ExitCode::from(2);
+    }
+    let cli = match args::Cli::try_parse_from(&argv) {
         Ok(cli) => cli,
         Err(e) => return args::report_clap_error(e),
     };

@@ -75,15 +75,70 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
     ] {
         check_error(
             &["render", "--demo", "chest", opt, "-o", o],
-            &[opt, "\"-o\" is a flag, not a value"],
+            &[
+                &format!("{opt} is missing its value"),
+                "\"-o\" is a flag, not a value",
+            ],
         );
     }
     check_error(
         &[
             "render", "--demo", "chest", "--fov", "--stats", "s.json", "-o", o,
         ],
-        &["--fov", "\"--stats\" is a flag"],
+        &["--fov is missing its value", "\"--stats\" is a flag"],
     );
+    // Whatever the subcommand, and with the input already given (the swallowed flag's value
+    // would otherwise be an unexpected argument).
+    for (args, opt) in [
+        (
+            &["render", "v.nrrd", "--iso", "300", "--fov", "-o", o][..],
+            "--fov",
+        ),
+        (
+            &["render", "v.nrrd", "-o", o, "--iso", "--size", "64x64"][..],
+            "--iso",
+        ),
+        (
+            &[
+                "render",
+                "v.raw",
+                "--raw-dims",
+                "2,2,2",
+                "--raw-type",
+                "u8",
+                "--raw-offset",
+                "-o",
+                o,
+            ][..],
+            "--raw-offset",
+        ),
+        (&["bench", "v.nrrd", "--eye", "-o", o][..], "--eye"),
+        (
+            &["diff", "a.npy", "b.npy", "--scale", "-o", o][..],
+            "--scale",
+        ),
+        (
+            &["info", "v.raw", "--raw-origin", "--raw-dims", "4,4,4"][..],
+            "--raw-origin",
+        ),
+        (
+            &[
+                "--threads",
+                "1",
+                "render",
+                "--demo",
+                "chest",
+                "--up",
+                "--eye",
+                "1,2,3",
+                "-o",
+                o,
+            ][..],
+            "--up",
+        ),
+    ] {
+        check_error(args, &[&format!("{opt} is missing its value")]);
+    }
     check_error(
         &[
             "render", "--demo", "chest", "--color", "ff0000", "--color", "00ff00", "-o", o,
@@ -897,6 +952,24 @@ fn bench_refuses_incomplete_inside_frames() {
         &["--inside-iso"],
     );
     check_exit(2, &["bench", p, "--sweep", "5:1:1"], &["FROM <= TO"]);
+    // The inside frames' options mean nothing without an inside frame.
+    for flag in [
+        &["--path-to=1,2,3"][..],
+        &["--up=1,0,0"],
+        &["--fov", "20"],
+        &["--inside-iso", "5"],
+        &["--frames", "7"],
+    ] {
+        let args: Vec<&str> = ["bench", p].iter().chain(flag).copied().collect();
+        check_exit(
+            2,
+            &args,
+            &[
+                flag[0].split('=').next().unwrap(),
+                "need --eye and --look-at",
+            ],
+        );
+    }
     check_exit(2, &["bench", p, "--sweep", "0:1e9:0.5"], &["at most 1000"]);
     // Counts beyond usize and a subnormal step (an infinite count) are refused alike.
     check_exit(2, &["bench", p, "--sweep", "0:1e20:1"], &["at most 1000"]);
@@ -1650,5 +1723,81 @@ fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
     // The gap around the tile is untouched by the box.
     for (x, y) in [(3, 10), (10, 3), (3, 3)] {
         assert_eq!(big.get_pixel(x, y).0, [40; 3], "gap pixel ({x}, {y})");
+    }
+}
+
+#[test]
+fn bench_on_the_demo_flies_to_path_to() {
+    let dir = scratch("bench-demo-path");
+    let out = firsthit(&[
+        "--threads",
+        "1",
+        "bench",
+        "--size",
+        "16x16",
+        "--sweep",
+        "0:100:100",
+        "--frames",
+        "2",
+        "--path-to=28.5,39.5,0",
+        "-o",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let fly = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
+    let last = fly.lines().last().unwrap();
+    assert_eq!(
+        &last.split(',').take(4).collect::<Vec<_>>(),
+        &["1", "28.5", "39.5", "0"],
+        "{fly}"
+    );
+}
+
+#[test]
+fn bench_replot_reads_only_a_small_regular_csv() {
+    let dir = scratch("replot");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("figure9.csv");
+    let d = dir.to_str().unwrap();
+    std::fs::write(&csv, "iso,reference_seconds,cell_seconds\n").unwrap();
+    check_exit(
+        1,
+        &["bench", "--replot", d],
+        &["figure9.csv", "no thresholds"],
+    );
+    std::fs::write(
+        &csv,
+        "iso,reference_seconds,cell_seconds\n0,0.5,0.1\n450,0.7,x\n",
+    )
+    .unwrap();
+    check_exit(1, &["bench", "--replot", d], &["line 3", "column 3"]);
+    std::fs::write(
+        &csv,
+        "iso,reference_seconds,cell_seconds\n0,0.5,0.1\n450,0.7,0.07\n",
+    )
+    .unwrap();
+    let out = firsthit(&["bench", "--replot", d]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        &std::fs::read(dir.join("figure9.png")).unwrap()[1..4],
+        b"PNG"
+    );
+    #[cfg(unix)]
+    {
+        std::fs::remove_file(&csv).unwrap();
+        std::os::unix::fs::symlink("/dev/zero", &csv).unwrap();
+        check_exit(
+            1,
+            &["bench", "--replot", d],
+            &["figure9.csv", "not a regular file"],
+        );
     }
 }
