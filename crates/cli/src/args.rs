@@ -641,9 +641,7 @@ pub fn missing_value(argv: &[std::ffi::OsString]) -> Option<String> {
         if !(arg.get_action().takes_values() && arg.is_allow_hyphen_values_set()) {
             continue;
         }
-        let Some(value) = tokens.next() else {
-            return None;
-        };
+        let value = tokens.next()?;
         let flag = value.starts_with("--")
             || (value.starts_with('-')
                 && value[1..].starts_with(|c: char| c.is_ascii_alphabetic()));
