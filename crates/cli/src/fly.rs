@@ -100,6 +100,11 @@ pub fn cameras(
         .collect()
 }
 
+/// The digits of the frame numbers of a fly-through of `frames` frames: 3, more from 1001.
+pub fn digits(frames: usize) -> usize {
+    frames.saturating_sub(1).to_string().len().max(3)
+}
+
 /// `path` with the frame number `i` before its extension, zero-padded to `digits`:
 /// `fly.png` -> `fly-007.png`.
 pub fn numbered(path: &std::path::Path, i: usize, digits: usize) -> std::path::PathBuf {

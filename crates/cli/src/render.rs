@@ -227,7 +227,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
     let flying = fly.is_some();
     let many = flying || sweep.is_some();
-    let digits = cameras.len().saturating_sub(1).to_string().len().max(3);
+    let digits = crate::fly::digits(cameras.len());
     let name = |path: &Path, i: usize| {
         if flying {
             crate::fly::numbered(path, i, digits)
@@ -603,6 +603,17 @@ pub(crate) fn front_view(
     )
 }
 
+/// What two output paths that name one file have in common: the file name in its folder,
+/// the folder's `..` and links resolved (it exists: checked first).
+fn file_key(path: &Path) -> std::path::PathBuf {
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    let dir = fs::canonicalize(parent.unwrap_or(Path::new(".")));
+    match (dir, path.file_name()) {
+        (Ok(dir), Some(name)) => dir.join(name),
+        _ => std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()),
+    }
+}
+
 /// Refuses output paths that would fail or clash only after the frame is rendered: images
 /// not named `.png`, folders that do not exist, two outputs on one file.
 fn check_outputs(args: &RenderArgs) -> Result<()> {
@@ -638,7 +649,7 @@ fn check_outputs(args: &RenderArgs) -> Result<()> {
                 dir.display()
             )));
         }
-        let full = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        let full = file_key(path);
         if let Some((other, _)) = seen.iter().find(|(_, p)| *p == full) {
             return Err(usage(format!(
                 "{flag} {}: {other} writes that file too",
@@ -678,11 +689,8 @@ pub(crate) fn check_eyes(
 /// With a fly-through: no numbered frame name is a folder, and `--stats` (the one output not
 /// numbered) is none of them.
 fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
-    let digits = frames.saturating_sub(1).to_string().len().max(3);
-    let stats = args
-        .stats
-        .as_ref()
-        .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
+    let digits = crate::fly::digits(frames);
+    let stats = args.stats.as_ref().map(|p| file_key(p));
     for (flag, path) in [
         ("-o", Some(&args.output)),
         ("--depth", args.depth.as_ref()),
@@ -698,8 +706,7 @@ fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
                     frame.display()
                 )));
             }
-            let full = std::path::absolute(&frame).unwrap_or(frame);
-            if stats.as_ref() == Some(&full) {
+            if stats.as_ref() == Some(&file_key(&frame)) {
                 return Err(usage(format!(
                     "--stats {}: {flag} writes that file too (frame {i})",
                     args.stats
@@ -714,8 +721,10 @@ fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
 }
 
 /// The frames of an earlier fly-through over the same names that this one, of `frames`
-/// frames, left in place: `stem-N.ext` beside `path`, of any number of digits, N >= frames.
+/// frames, left in place: `stem-N.ext` beside `path`, of 3 digits or more, with N >= frames
+/// or another number of digits than this run's (whose names it does not overwrite).
 fn stale_frames(path: &Path, frames: usize) -> Vec<std::path::PathBuf> {
+    let digits = crate::fly::digits(frames);
     let stem = path
         .file_stem()
         .map(|s| format!("{}-", s.to_string_lossy()))
@@ -737,7 +746,7 @@ fn stale_frames(path: &Path, frames: usize) -> Vec<std::path::PathBuf> {
                 .bytes()
                 .all(|b| b.is_ascii_digit())
                 .then(|| n.parse().ok())??;
-            (n.len() >= 3 && i >= frames).then(|| (i, e.path()))
+            (n.len() >= 3 && (i >= frames || n.len() != digits)).then(|| (i, e.path()))
         })
         .collect();
     stale.sort();

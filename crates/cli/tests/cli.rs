@@ -1079,6 +1079,12 @@ fn render_refuses_unwritable_or_clashing_outputs_up_front() {
     let png = scratch("outputs.png");
     let png = png.to_str().unwrap();
     let missing = scratch("no-such-folder/x.png");
+    let dir = scratch("");
+    let around = dir
+        .join("..")
+        .join(dir.file_name().unwrap())
+        .join("outputs.png");
+    let around = around.to_str().unwrap().to_string();
     for (args, needles) in [
         (vec!["-o", "x.txt"], vec!["-o x.txt", ".png"]),
         (
@@ -1092,6 +1098,11 @@ fn render_refuses_unwritable_or_clashing_outputs_up_front() {
         (
             vec!["-o", missing.to_str().unwrap()],
             vec!["no-such-folder", "does not exist"],
+        ),
+        // One file named two ways: through `..`.
+        (
+            vec!["-o", png, "--heatmap", &around],
+            vec!["--heatmap", "-o writes that file too"],
         ),
     ] {
         let mut all = vec!["render", input, "--iso", "500"];
@@ -1517,7 +1528,9 @@ fn a_fly_through_that_turns_back_flies_out_and_back() {
         stats["frame_seconds_mean"].as_f64().unwrap() > 0.0,
         "{stats}"
     );
-    // A shorter run over the same names says that the longer run's last frames remain.
+    // A shorter run over the same names says that the longer run's last frames remain, and
+    // frames numbered with another count of digits (of a run of more than 1000 frames).
+    std::fs::write(scratch("back-0003.png"), b"an older run's frame").unwrap();
     let out = firsthit(&[
         "render",
         path.to_str().unwrap(),
@@ -1537,8 +1550,8 @@ fn a_fly_through_that_turns_back_flies_out_and_back() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("12 frames of an earlier run remain beside this run's 5")
-            && stderr.contains("back-005.png ..")
+        stderr.contains("13 frames of an earlier run remain beside this run's 5")
+            && stderr.contains("back-0003.png ..")
             && stderr.contains("back-016.png)"),
         "{stderr}"
     );
