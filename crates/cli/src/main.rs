@@ -56,6 +56,14 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
             args.output.display()
         )));
     }
+    // What would fail only after the whole series is read.
+    render::check_output("-o", &args.output, false)?;
+    if args.output.exists() && !args.force {
+        return Err(args::usage(format!(
+            "-o {}: exists (give --force to replace it)",
+            args.output.display()
+        )));
+    }
     let loaded = load::load(&args.input, &args.raw.options()?)?;
     for w in &loaded.info.warnings {
         eprintln!("warning: {}: {w}", args.input.display());

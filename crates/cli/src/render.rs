@@ -614,6 +614,35 @@ fn file_key(path: &Path) -> std::path::PathBuf {
     }
 }
 
+/// Refuses an output path that would fail only after the work is done: a folder, an image
+/// (`png`) not named `.png`, a folder that does not exist.
+pub(crate) fn check_output(flag: &str, path: &Path, png: bool) -> Result<()> {
+    if path.file_name().is_none() || path.is_dir() {
+        return Err(usage(format!(
+            "{flag} {}: that is a folder; name a file",
+            path.display()
+        )));
+    }
+    let is_png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if png && !is_png {
+        return Err(usage(format!(
+            "{flag} {}: the image is written as PNG: name it .png",
+            path.display()
+        )));
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(dir) = parent.filter(|d| !d.is_dir()) {
+        return Err(usage(format!(
+            "{flag} {}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Refuses output paths that would fail or clash only after the frame is rendered: images
 /// not named `.png`, folders that do not exist, two outputs on one file.
 fn check_outputs(args: &RenderArgs) -> Result<()> {
@@ -626,29 +655,7 @@ fn check_outputs(args: &RenderArgs) -> Result<()> {
     let mut seen: Vec<(&str, std::path::PathBuf)> = Vec::new();
     for (flag, path, png) in outputs {
         let Some(path) = path else { continue };
-        if path.file_name().is_none() || path.is_dir() {
-            return Err(usage(format!(
-                "{flag} {}: that is a folder; name a file",
-                path.display()
-            )));
-        }
-        let is_png = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-        if png && !is_png {
-            return Err(usage(format!(
-                "{flag} {}: the image is written as PNG: name it .png",
-                path.display()
-            )));
-        }
-        let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-        if let Some(dir) = parent.filter(|d| !d.is_dir()) {
-            return Err(usage(format!(
-                "{flag} {}: the folder {} does not exist",
-                path.display(),
-                dir.display()
-            )));
-        }
+        check_output(flag, path, png)?;
         let full = file_key(path);
         if let Some((other, _)) = seen.iter().find(|(_, p)| *p == full) {
             return Err(usage(format!(

@@ -689,10 +689,17 @@ fn convert_writes_nifti_once_and_refuses_to_overwrite() {
         serde_json::json!([0.5, 0.0, 0.0, -3.0])
     );
     assert_eq!(json["sample_type"], "i16");
+    // Refused before the input is read: an output that exists, a folder that does not.
     check_exit(
-        1,
+        2,
         &["convert", p, "-o", o],
         &["sphere.nii.gz", "exists", "--force"],
+    );
+    let missing = scratch("no-such-folder/x.nii");
+    check_exit(
+        2,
+        &["convert", p, "-o", missing.to_str().unwrap()],
+        &["no-such-folder", "does not exist"],
     );
     let again = firsthit(&["convert", p, "-o", o, "--force"]);
     assert!(again.status.success());
@@ -834,6 +841,18 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
         ],
         &["64x48", "32x24"],
     );
+    // The error map's name is checked before the maps are read.
+    for (o, needle) in [
+        ("map.txt", ".png"),
+        ("no-such-folder/m.png", "does not exist"),
+    ] {
+        let o = scratch(o);
+        check_exit(
+            2,
+            &["diff", "a.npy", "b.npy", "-o", o.to_str().unwrap()],
+            &["-o", needle],
+        );
+    }
     let txt = scratch("not-depth.npy");
     std::fs::write(&txt, b"hello").unwrap();
     check_exit(
