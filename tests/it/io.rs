@@ -685,6 +685,9 @@ fn malformed_nifti_gives_one_clear_error_each() {
             "data",
         ),
         ("frame.nii", nifti1(|_| {}), "--frame"),
+        // A frame whose offset would overflow u64 is named as beyond the file's frames.
+        ("huge-frame.nii", nifti1(|_| {}), "the file has 1 frames"),
+        ("huge-frame.nii.gz", gzip(&nifti1(|_| {})), "the file has 1 frames"),
         (
             "negative-pixdim.nii",
             nifti1(|h| {
@@ -768,7 +771,11 @@ fn malformed_nifti_gives_one_clear_error_each() {
         ),
     ];
     for (name, bytes, field) in cases {
-        let frame = if name == "frame.nii" { 1 } else { 0 };
+        let frame = match name {
+            "frame.nii" => 1,
+            _ if name.starts_with("huge-frame") => usize::MAX,
+            _ => 0,
+        };
         let options = Options {
             frame,
             ..Options::default()

@@ -483,8 +483,21 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
             .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
         Ok((start, frame_bytes))
     };
+    let in_file = |h: &NiftiHeader| {
+        if frame < h.frames {
+            Ok(())
+        } else {
+            Err(Error::invalid(
+                path,
+                "--frame",
+                format!("{frame}: the file has {} frames", h.frames),
+            ))
+        }
+    };
     let file = maybe_gunzip(path, raw, |head| {
         let h = parse_nifti_header(path, head)?;
+        // Before the frame's offset is worked out: a huge --frame would overflow it.
+        in_file(&h)?;
         if h.pair {
             Ok(if h.version == 1 { 348 } else { 540 })
         } else {
@@ -496,13 +509,7 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
     })?;
     let gz = matches!(file, FileBytes::Gzip { .. });
     let h = parse_nifti_header(path, file.head())?;
-    if frame >= h.frames {
-        return Err(Error::invalid(
-            path,
-            "--frame",
-            format!("{frame}: the file has {} frames", h.frames),
-        ));
-    }
+    in_file(&h)?;
     if h.pair != is_hdr {
         let what = if h.pair {
             "ni1/ni2 (header and .img pair)"
