@@ -687,7 +687,11 @@ fn malformed_nifti_gives_one_clear_error_each() {
         ("frame.nii", nifti1(|_| {}), "--frame"),
         // A frame whose offset would overflow u64 is named as beyond the file's frames.
         ("huge-frame.nii", nifti1(|_| {}), "the file has 1 frames"),
-        ("huge-frame.nii.gz", gzip(&nifti1(|_| {})), "the file has 1 frames"),
+        (
+            "huge-frame.nii.gz",
+            gzip(&nifti1(|_| {})),
+            "the file has 1 frames",
+        ),
         (
             "negative-pixdim.nii",
             nifti1(|h| {

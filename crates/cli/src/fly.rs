@@ -19,13 +19,14 @@ pub fn cameras(
     up: DVec3,
     fov: f64,
     (w, h): (u32, u32),
+    label: &str,
 ) -> Result<Vec<Camera>> {
     if let Some(p) = points
         .iter()
         .find(|p| p.abs().max_element() > MAX_CAMERA_DISTANCE)
     {
         return Err(usage(format!(
-            "--fly-through: point {:?} mm is farther than {MAX_CAMERA_DISTANCE} mm",
+            "{label}: point {:?} mm is farther than {MAX_CAMERA_DISTANCE} mm",
             p.to_array()
         )));
     }
@@ -92,7 +93,7 @@ pub fn cameras(
             };
             Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
                 usage(format!(
-                    "--fly-through: frame {i} (eye {:?} mm): {e}",
+                    "{label}: frame {i} (eye {:?} mm): {e}",
                     eye.to_array()
                 ))
             })
@@ -125,7 +126,16 @@ mod tests {
 
     fn path(points: &[[f64; 3]], frames: u32) -> Vec<Camera> {
         let points: Vec<DVec3> = points.iter().map(|&p| DVec3::from(p)).collect();
-        cameras(&points, frames, 10.0, DVec3::Z, 60.0, (8, 8)).unwrap_or_else(|e| panic!("{e}"))
+        cameras(
+            &points,
+            frames,
+            10.0,
+            DVec3::Z,
+            60.0,
+            (8, 8),
+            "--fly-through",
+        )
+        .unwrap_or_else(|e| panic!("{e}"))
     }
 
     #[test]
@@ -166,6 +176,7 @@ mod tests {
             DVec3::Z,
             60.0,
             (8, 8),
+            "--fly-through",
         )
         .unwrap_or_else(|e| panic!("{e}"));
         // 70 mm in 14 steps of 5 mm: frame 5 is at 25 mm.
@@ -177,10 +188,12 @@ mod tests {
     #[test]
     fn a_path_without_length_or_along_up_is_refused_by_name() {
         let points = [DVec3::ONE, DVec3::ONE];
-        let e = cameras(&points, 5, 10.0, DVec3::Z, 60.0, (8, 8)).expect_err("no length");
+        let e = cameras(&points, 5, 10.0, DVec3::Z, 60.0, (8, 8), "--fly-through")
+            .expect_err("no length");
         assert!(e.to_string().contains("no length"), "{e}");
         let up = [DVec3::ZERO, DVec3::new(0.0, 0.0, 50.0)];
-        let e = cameras(&up, 5, 10.0, DVec3::Z, 60.0, (8, 8)).expect_err("along up");
+        let e =
+            cameras(&up, 5, 10.0, DVec3::Z, 60.0, (8, 8), "--fly-through").expect_err("along up");
         assert!(e.to_string().contains("--fly-through: frame 0"), "{e}");
     }
 
@@ -219,7 +232,7 @@ mod tests {
     fn look_ahead_of_any_size_gives_a_direction() {
         let points = [DVec3::ZERO, DVec3::new(30.0, 0.0, 0.0)];
         for ahead in [1e-300, 1e-12, 1e8, 1e300] {
-            let c = cameras(&points, 4, ahead, DVec3::Z, 60.0, (8, 8))
+            let c = cameras(&points, 4, ahead, DVec3::Z, 60.0, (8, 8), "--fly-through")
                 .unwrap_or_else(|e| panic!("{ahead}: {e}"));
             assert!(
                 c.iter().all(|c| c.forward().distance(DVec3::X) < 1e-12),
@@ -231,10 +244,19 @@ mod tests {
     #[test]
     fn points_beyond_reach_are_refused_before_they_overflow() {
         let points = [DVec3::new(-1e200, 0.0, 0.0), DVec3::new(1e200, 0.0, 0.0)];
-        let e = cameras(&points, 4, 10.0, DVec3::Z, 60.0, (8, 8)).expect_err("1e200");
+        let e =
+            cameras(&points, 4, 10.0, DVec3::Z, 60.0, (8, 8), "--fly-through").expect_err("1e200");
         assert!(e.to_string().contains("farther than"), "{e}");
-        let e = cameras(&[DVec3::ZERO, DVec3::X], 4, 10.0, DVec3::ZERO, 60.0, (8, 8))
-            .expect_err("up zero");
+        let e = cameras(
+            &[DVec3::ZERO, DVec3::X],
+            4,
+            10.0,
+            DVec3::ZERO,
+            60.0,
+            (8, 8),
+            "--fly-through",
+        )
+        .expect_err("up zero");
         assert!(e.to_string().contains("--up 0,0,0"), "{e}");
     }
 

@@ -107,6 +107,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         None => None,
     };
     check_outputs(args)?;
+    if args.heatmap.is_some() && args.renderer != RendererKind::Cell {
+        return Err(usage(
+            "--heatmap counts local rays: it needs --renderer cell",
+        ));
+    }
     let (w, h) = args.size;
     let fly = fly_path(args, demo, &layout)?;
     let explicit = match (args.eye, args.look_at) {
@@ -133,6 +138,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             *up,
             args.fov.unwrap_or(FOV_ANGIOSCOPY),
             args.size,
+            if args.fly_through.is_empty() {
+                "the demo's fly-through (--demo angioscopy --frames)"
+            } else {
+                "--fly-through"
+            },
         )?),
         None => None,
     };
@@ -186,7 +196,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
         (Some(_), _) if args.fly_through.is_empty() => {
-            format!("the fly-through's frame {i} (eye {e:?} mm)")
+            format!("the demo's fly-through: frame {i} (eye {e:?} mm)")
         }
         (Some(_), _) => format!("--fly-through: frame {i} (eye {e:?} mm)"),
         (None, Some(_)) => format!("--eye {e:?} mm"),
@@ -217,11 +227,6 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         trim: !args.no_trim,
         opt: args.optimisations(),
     };
-    if args.heatmap.is_some() && choice.renderer != RendererKind::Cell {
-        return Err(usage(
-            "--heatmap counts local rays: it needs --renderer cell",
-        ));
-    }
     let build_start = Instant::now();
     let octree = prepare(choice, &volume)?;
     let octree_build_seconds = build_start.elapsed().as_secs_f64();

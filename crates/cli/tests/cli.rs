@@ -87,6 +87,37 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         ],
         &["--fov is missing its value", "\"--stats\" is a flag"],
     );
+    let heat = scratch("never-heat.png").to_str().unwrap().to_string();
+    // The demo's fly-through is named as such, not as a --fly-through not given; and a
+    // --heatmap the reference cannot draw is refused before the phantom is built.
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "angioscopy",
+            "--frames",
+            "3",
+            "--up",
+            "0,0,1",
+            "-o",
+            o,
+        ],
+        &["the demo's fly-through", "frame 0", "up"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--renderer",
+            "reference",
+            "--heatmap",
+            &heat,
+            "-o",
+            o,
+        ],
+        &["--heatmap", "--renderer cell"],
+    );
     // Whatever the subcommand, and with the input already given (the swallowed flag's value
     // would otherwise be an unexpected argument).
     for (args, opt) in [
