@@ -205,17 +205,29 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
         return Err(format!("{s}: expected FROM:TO:STEP, e.g. 0:1100:100"));
     };
     let num = |v: &str| {
-        v.trim()
-            .parse::<f64>()
-            .ok()
-            .filter(|x| (*x as f32).is_finite())
-            .ok_or_else(|| format!("{s}: {v} is not a finite number"))
+        let x: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("{s}: {v:?} is not a number"))?;
+        if (x as f32).is_finite() {
+            Ok(x)
+        } else {
+            Err(format!(
+                "{s}: {v} is beyond the thresholds' range (finite f32, about 3.4e38)"
+            ))
+        }
     };
     let (from, to, step) = (num(from)?, num(to)?, num(step)?);
     if step <= 0.0 || to < from {
         return Err(format!("{s}: need FROM <= TO and STEP > 0"));
     }
-    let steps = ((to - from) / step * (1.0 + 1e-9)).floor();
+    // Whole steps from FROM to TO: a quotient a rounding short of a whole number reaches TO.
+    let q = (to - from) / step;
+    let steps = if (q - q.round()).abs() <= 1e-9 * q.round().max(1.0) {
+        q.round()
+    } else {
+        q.floor()
+    };
     if steps >= 1000.0 {
         return Err(format!(
             "{s}: {} thresholds; at most 1000",
@@ -422,7 +434,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "MODE", default_value = "sound", value_parser = parse_est)]
     pub est: Est,
     /// Cell-based renderer: no early scan-line termination (same as --est off).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "est")]
     pub no_est: bool,
     /// Cell-based renderer: no hole recovery after the frame (blank runs left by early
     /// termination, bounded by hit pixels, re-cast through the whole volume).
@@ -704,6 +716,12 @@ mod tests {
         let e = parse_sweep("16777216:16777226:1").expect_err("repeats");
         assert!(e.contains("comes twice"), "{e}");
         assert!(parse_sweep("0:1e-7:1e-8").is_ok());
+        let e = parse_sweep("0:1e-30:1e-40").expect_err("1e10 + 1");
+        assert!(e.contains("10000000001 thresholds"), "{e}");
+        let e = parse_sweep("::").expect_err("empty");
+        assert!(e.contains("\"\" is not a number"), "{e}");
+        let e = parse_sweep("0:1e300:1e299").expect_err("beyond f32");
+        assert!(e.contains("1e300 is beyond"), "{e}");
         let e = parse_sweep("0:1000:1").expect_err("1001");
         assert!(e.contains("1001 thresholds"), "{e}");
         assert!(parse_sweep("0:999:1").is_ok());
