@@ -13,7 +13,19 @@ const MAX_NPY_BYTES: u64 = 10 + 65_535 + 4 * MAX_PIXELS;
 fn read(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
     let what = format!("a depth map of at most {MAX_PIXELS} pixels");
     let bytes = crate::load::read_small_file(path, MAX_NPY_BYTES, &what)?;
-    read_f32_2d(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))
+    let (rows, cols, depth) =
+        read_f32_2d(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    // What render --depth writes: distances from the eye, +inf where nothing was hit.
+    if let Some(i) = depth.iter().position(|d| d.is_nan() || *d < 0.0) {
+        return Err(anyhow!(
+            "{}: {} at row {}, column {}: a depth map holds distances >= 0 (+inf where nothing was hit)",
+            path.display(),
+            depth[i],
+            i / cols.max(1),
+            i % cols.max(1)
+        ));
+    }
+    Ok((rows, cols, depth))
 }
 
 /// Black through red and yellow to white as `t` goes from 0 to 1.
@@ -45,13 +57,14 @@ pub fn run(args: &DiffArgs) -> Result<()> {
     let mut only_one = 0usize;
     for (x, y) in a.iter().zip(&b) {
         match (x.is_finite(), y.is_finite()) {
-            (true, true) => diffs.push((x - y).abs()),
+            // In f64: depths near f32's end differ by more than it holds.
+            (true, true) => diffs.push((f64::from(*x) - f64::from(*y)).abs()),
             (false, false) => {}
             _ => only_one += 1,
         }
     }
     let mut sorted = diffs.clone();
-    sorted.sort_by(f32::total_cmp);
+    sorted.sort_by(f64::total_cmp);
     let at = |q: f64| {
         sorted
             .get(((sorted.len().saturating_sub(1)) as f64 * q).round() as usize)
@@ -59,11 +72,13 @@ pub fn run(args: &DiffArgs) -> Result<()> {
             .unwrap_or(0.0)
     };
     let (median, p99, max) = (at(0.5), at(0.99), at(1.0));
-    let scale = args.scale.unwrap_or(if max > 0.0 { max } else { 1.0 });
+    let scale = args
+        .scale
+        .map_or(if max > 0.0 { max } else { 1.0 }, f64::from);
     let mut png = Vec::with_capacity(a.len() * 3);
     for (x, y) in a.iter().zip(&b) {
         png.extend(match (x.is_finite(), y.is_finite()) {
-            (true, true) => heat((x - y).abs() / scale),
+            (true, true) => heat(((f64::from(*x) - f64::from(*y)).abs() / scale) as f32),
             (false, false) => [38, 40, 52],
             _ => [255, 0, 255],
         });

@@ -897,6 +897,39 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
         ],
         &["not-depth.npy", "not a .npy file"],
     );
+    // Depths are distances: a negative one is refused, naming where it is; two near f32's
+    // ends differ by a finite amount.
+    let npy = |name: &str, values: [f32; 2]| {
+        let mut header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 2), }".to_string();
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend((header.len() as u16).to_le_bytes());
+        bytes.extend(header.as_bytes());
+        values.iter().for_each(|v| bytes.extend(v.to_le_bytes()));
+        let path = scratch(name);
+        std::fs::write(&path, bytes).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let (far, near, negative) = (
+        npy("far.npy", [3e38, 1.0]),
+        npy("near.npy", [0.0, f32::INFINITY]),
+        npy("negative.npy", [1.0, -2.0]),
+    );
+    let m = map.to_str().unwrap();
+    check_exit(
+        1,
+        &["diff", &far, &negative, "-o", m],
+        &["negative.npy", "-2 at row 0, column 1", ">= 0"],
+    );
+    let out = firsthit(&["diff", &far, &near, "-o", m]);
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains("max 3.000e38") && summary.contains("1 in only one"),
+        "{summary}"
+    );
     // A device is refused before it is read (it would be read without end).
     #[cfg(unix)]
     check_exit(

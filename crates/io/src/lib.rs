@@ -171,7 +171,7 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
         path,
         "format",
         format!(
-            "{name:?} (readable so far: .nrrd, .nhdr, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
+            "{name:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
         ),
     ))
 }
