@@ -481,6 +481,15 @@ pub fn usage(message: impl ToString) -> anyhow::Error {
     Usage(message.to_string()).into()
 }
 
+/// A camera the user placed with flags, refused: the error names the flag (`--eye 1e300,0,0
+/// is farther than ...`), not the camera's field.
+pub fn camera_usage(e: firsthit_core::Error) -> anyhow::Error {
+    match e {
+        firsthit_core::Error::Camera { field, value } => usage(format!("--{field} {value}")),
+        other => usage(other),
+    }
+}
+
 pub fn parse_iso(s: &str) -> Result<f32, String> {
     let v: f32 = s
         .trim()

@@ -90,7 +90,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let inside_cameras = match inside {
         Some((eye, at, to, up)) => {
-            let frame = Camera::new(eye, at, up, fov, w, h).map_err(usage)?;
+            let frame = Camera::new(eye, at, up, fov, w, h).map_err(|e| match args.eye {
+                Some(_) => crate::args::camera_usage(e),
+                None => usage(e),
+            })?;
             let dir = at - eye;
             let n = frames;
             let path = (0..n)

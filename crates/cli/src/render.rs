@@ -119,7 +119,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (Some(eye), Some(look_at)) => {
             let up = args.up.unwrap_or(DVec3::Z);
             let fov = args.fov.unwrap_or(FOV_OUTSIDE);
-            Some(Camera::new(eye, look_at, up, fov, w, h).map_err(usage)?)
+            Some(Camera::new(eye, look_at, up, fov, w, h).map_err(crate::args::camera_usage)?)
         }
         (Some(_), None) => return Err(usage("--eye needs --look-at")),
         (None, Some(_)) => return Err(usage("--look-at needs --eye")),

@@ -118,6 +118,35 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         ],
         &["--heatmap", "--renderer cell"],
     );
+    // A camera placed by flags is refused naming the flag.
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "1e300,0,0",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            o,
+        ],
+        &["--eye 1e300", "is farther than"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "0,0,0",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            o,
+        ],
+        &["--look-at"],
+    );
     // Whatever the subcommand, and with the input already given (the swallowed flag's value
     // would otherwise be an unexpected argument).
     for (args, opt) in [
