@@ -209,12 +209,14 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
             .trim()
             .parse()
             .map_err(|_| format!("{s}: {v:?} is not a number"))?;
-        if (x as f32).is_finite() {
-            Ok(x)
-        } else {
+        if !x.is_finite() {
+            Err(format!("{s}: {v} is not a finite number"))
+        } else if !(x as f32).is_finite() {
             Err(format!(
                 "{s}: {v} is beyond the thresholds' range (finite f32, about 3.4e38)"
             ))
+        } else {
+            Ok(x)
         }
     };
     let (from, to, step) = (num(from)?, num(to)?, num(step)?);
@@ -482,10 +484,16 @@ pub fn usage(message: impl ToString) -> anyhow::Error {
 }
 
 /// A camera the user placed with flags, refused: the error names the flag (`--eye 1e300,0,0
-/// is farther than ...`), not the camera's field.
-pub fn camera_usage(e: firsthit_core::Error) -> anyhow::Error {
+/// is farther than ...`), not the camera's field; one `given` says was not given is named as
+/// its default (`the default --up 0,0,1 ...`).
+pub fn camera_usage(e: firsthit_core::Error, given: &dyn Fn(&str) -> bool) -> anyhow::Error {
     match e {
-        firsthit_core::Error::Camera { field, value } => usage(format!("--{field} {value}")),
+        firsthit_core::Error::Camera { field, value } if given(field) => {
+            usage(format!("--{field} {value}"))
+        }
+        firsthit_core::Error::Camera { field, value } => {
+            usage(format!("the default --{field} {value}"))
+        }
         other => usage(other),
     }
 }
@@ -638,7 +646,8 @@ fn parse_intersection(s: &str) -> Result<IntersectionKind, String> {
 /// The options that take negative numbers (`--eye -10,5,3`) let clap hand them anything that
 /// starts with `-`, so `--fov -o x.png` would take `-o` as the field of view and report a
 /// baffling number error, or `x.png` as an unexpected argument. Finds, before clap parses,
-/// the first such option whose value is really the next flag, and says so.
+/// the first such option whose value is really the next flag, and says so. (Every such
+/// option is long, without aliases, and takes one value per occurrence.)
 pub fn missing_value(argv: &[std::ffi::OsString]) -> Option<String> {
     use clap::CommandFactory;
     let mut cmd = Cli::command();
@@ -663,10 +672,17 @@ pub fn missing_value(argv: &[std::ffi::OsString]) -> Option<String> {
             continue;
         }
         let value = tokens.next()?;
+        if value == "--" {
+            return Some(format!(
+                "--{long} is missing its value: \"--\" ends the options"
+            ));
+        }
+        // A number, or a list of them (X,Y,Z or FROM:TO:STEP), may start with `-inf`.
+        let first = value.split([',', ':']).next().unwrap_or_default();
         let flag = value.starts_with("--")
             || (value.starts_with('-')
                 && value[1..].starts_with(|c: char| c.is_ascii_alphabetic()));
-        if flag && value.parse::<f64>().is_err() {
+        if flag && first.trim().parse::<f64>().is_err() {
             return Some(format!(
                 "--{long} is missing its value: {value:?} is a flag, not a value"
             ));
@@ -721,6 +737,76 @@ mod tests {
     }
 
     #[test]
+    fn a_missing_value_is_told_from_a_negative_one() {
+        let scan = |args: &[&str]| {
+            let argv: Vec<std::ffi::OsString> = std::iter::once("firsthit")
+                .chain(args.iter().copied())
+                .map(Into::into)
+                .collect();
+            super::missing_value(&argv)
+        };
+        for fine in [
+            &["render", "--demo", "chest", "--iso", "-500", "-o", "x.png"][..],
+            &["render", "--demo", "chest", "--iso", "-inf", "-o", "x.png"],
+            &["render", "--demo", "chest", "--iso", "-1e3", "-o", "x.png"],
+            &[
+                "render", "--demo", "chest", "--eye", "-inf,0,0", "-o", "x.png",
+            ],
+            &[
+                "render",
+                "--demo",
+                "chest",
+                "--eye",
+                "-10,5,3",
+                "--look-at",
+                "-.5,0,0",
+            ],
+            &[
+                "render",
+                "--demo",
+                "chest",
+                "--iso-sweep",
+                "-inf:0:1",
+                "-o",
+                "x.png",
+            ],
+            &["render", "--demo", "chest", "--fov=-o", "-o", "x.png"],
+            &["--threads", "1", "render", "--demo", "chest", "-o", "x.png"],
+            &[
+                "render", "--demo", "chest", "-o", "x.png", "--", "--fov", "-o",
+            ],
+            &["render", "--demo", "chest", "--fov"],
+        ] {
+            assert_eq!(scan(fine), None, "{fine:?}");
+        }
+        for (bad, want) in [
+            (
+                &["render", "--demo", "chest", "--fov", "-o", "x.png"][..],
+                "--fov is missing its value: \"-o\" is a flag",
+            ),
+            (
+                &["render", "--demo", "chest", "--eye", "--look-at", "0,0,0"],
+                "--eye is missing its value: \"--look-at\"",
+            ),
+            (
+                &["render", "--demo", "chest", "--fov", "--", "x.png"],
+                "--fov is missing its value: \"--\" ends the options",
+            ),
+            (
+                &["bench", "--eye", "-o", "out"],
+                "--eye is missing its value",
+            ),
+            (
+                &["diff", "a.npy", "b.npy", "--scale", "-o", "m.png"],
+                "--scale is missing its value",
+            ),
+        ] {
+            let got = scan(bad).unwrap_or_else(|| panic!("{bad:?} passed"));
+            assert!(got.contains(want), "{bad:?}: {got}");
+        }
+    }
+
+    #[test]
     fn a_sweep_refuses_repeats_and_too_many_thresholds() {
         let e = parse_sweep("16777216:16777226:1").expect_err("repeats");
         assert!(e.contains("comes twice"), "{e}");
@@ -731,6 +817,8 @@ mod tests {
         assert!(e.contains("\"\" is not a number"), "{e}");
         let e = parse_sweep("0:1e300:1e299").expect_err("beyond f32");
         assert!(e.contains("1e300 is beyond"), "{e}");
+        let e = parse_sweep("0:nan:1").expect_err("nan");
+        assert!(e.contains("nan is not a finite number"), "{e}");
         let e = parse_sweep("0:1000:1").expect_err("1001");
         assert!(e.contains("1001 thresholds"), "{e}");
         assert!(parse_sweep("0:999:1").is_ok());

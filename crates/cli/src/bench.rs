@@ -41,7 +41,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             )));
         }
     }
-    let (fov, frames) = (args.fov.unwrap_or(90.0), args.frames.unwrap_or(50));
+    let fov = args.fov.unwrap_or(crate::render::FOV_ANGIOSCOPY);
+    let frames = args.frames.unwrap_or(crate::render::DEFAULT_FRAMES);
     let inside = match (args.eye, args.look_at, demo) {
         (Some(eye), Some(at), _) => Some((
             eye,
@@ -91,7 +92,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let inside_cameras = match inside {
         Some((eye, at, to, up)) => {
             let frame = Camera::new(eye, at, up, fov, w, h).map_err(|e| match args.eye {
-                Some(_) => crate::args::camera_usage(e),
+                Some(_) => crate::args::camera_usage(e, &|field| match field {
+                    "up" => args.up.is_some(),
+                    "fov" => args.fov.is_some(),
+                    _ => true,
+                }),
                 None => usage(e),
             })?;
             let dir = at - eye;
@@ -99,7 +104,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let path = (0..n)
                 .map(|i| {
                     let p = eye + (to - eye) * (f64::from(i) / f64::from(n - 1));
-                    Camera::new(p, p + dir, up, fov, w, h).map_err(usage)
+                    Camera::new(p, p + dir, up, fov, w, h).map_err(|e| {
+                        let what = match args.path_to {
+                            Some(to) => format!("--path-to {:?}", to.to_array()),
+                            None => "the fly-through".to_string(),
+                        };
+                        usage(format!(
+                            "{what}: frame {i} (eye {:?} mm): {e}",
+                            p.to_array()
+                        ))
+                    })
                 })
                 .collect::<Result<Vec<_>>>()?;
             Some((frame, path))
@@ -137,8 +151,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         crate::render::check_eyes(&volume, &source, std::slice::from_ref(frame), &|_, e| {
             format!("--eye {e:?} mm")
         })?;
-        crate::render::check_eyes(&volume, &source, path, &|i, e| {
-            format!("the fly-through's frame {i} (eye {e:?} mm)")
+        crate::render::check_eyes(&volume, &source, path, &|i, e| match args.path_to {
+            Some(to) => format!(
+                "--path-to {:?}: the fly-through's frame {i} (eye {e:?} mm)",
+                to.to_array()
+            ),
+            None => format!("the fly-through's frame {i} (eye {e:?} mm)"),
         })?;
     }
 

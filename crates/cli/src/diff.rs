@@ -53,18 +53,17 @@ pub fn run(args: &DiffArgs) -> Result<()> {
             args.b.display()
         ));
     }
-    let mut diffs = Vec::new();
+    // Depths are finite and >= 0 (or +inf): their differences fit in f32.
+    let mut sorted = Vec::new();
     let mut only_one = 0usize;
     for (x, y) in a.iter().zip(&b) {
         match (x.is_finite(), y.is_finite()) {
-            // In f64: depths near f32's end differ by more than it holds.
-            (true, true) => diffs.push((f64::from(*x) - f64::from(*y)).abs()),
+            (true, true) => sorted.push((x - y).abs()),
             (false, false) => {}
             _ => only_one += 1,
         }
     }
-    let mut sorted = diffs.clone();
-    sorted.sort_by(f64::total_cmp);
+    sorted.sort_unstable_by(f32::total_cmp);
     let at = |q: f64| {
         sorted
             .get(((sorted.len().saturating_sub(1)) as f64 * q).round() as usize)
@@ -72,13 +71,11 @@ pub fn run(args: &DiffArgs) -> Result<()> {
             .unwrap_or(0.0)
     };
     let (median, p99, max) = (at(0.5), at(0.99), at(1.0));
-    let scale = args
-        .scale
-        .map_or(if max > 0.0 { max } else { 1.0 }, f64::from);
+    let scale = args.scale.unwrap_or(if max > 0.0 { max } else { 1.0 });
     let mut png = Vec::with_capacity(a.len() * 3);
     for (x, y) in a.iter().zip(&b) {
         png.extend(match (x.is_finite(), y.is_finite()) {
-            (true, true) => heat(((f64::from(*x) - f64::from(*y)).abs() / scale) as f32),
+            (true, true) => heat((x - y).abs() / scale),
             (false, false) => [38, 40, 52],
             _ => [255, 0, 255],
         });
@@ -93,7 +90,7 @@ pub fn run(args: &DiffArgs) -> Result<()> {
     .with_context(|| format!("{}", args.output.display()))?;
     println!(
         "{} pixels hit in both, {only_one} in only one; depth difference median {median:.3e}, p99 {p99:.3e}, max {max:.3e} mm (white: {scale:.3e} mm) -> {}",
-        diffs.len(),
+        sorted.len(),
         args.output.display()
     );
     Ok(())

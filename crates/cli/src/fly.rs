@@ -40,9 +40,9 @@ pub fn cameras(
         .collect();
     let total: f64 = legs.iter().map(|(a, b)| a.distance(*b)).sum();
     let (Some(&(first, _)), Some(&(_, end))) = (legs.first(), legs.last()) else {
-        return Err(usage(
-            "--fly-through: the path has no length (its points are all the --eye)",
-        ));
+        return Err(usage(format!(
+            "{label}: the path has no length (its points are all the --eye)"
+        )));
     };
     // The point at arc length `s` in 0..=total, and the direction of the leg it lies on (the
     // later leg at a vertex).

@@ -13,7 +13,7 @@ use std::{fs, io::BufWriter, path::Path, time::Instant};
 /// Default vertical field of view from outside.
 const FOV_OUTSIDE: f64 = 30.0;
 /// Default vertical field of view for the angioscopy demo.
-const FOV_ANGIOSCOPY: f64 = 90.0;
+pub(crate) const FOV_ANGIOSCOPY: f64 = 90.0;
 
 struct Bar(ProgressBar);
 
@@ -68,12 +68,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let surfaces = iso.values().len();
     if args.colors.len() > surfaces {
         let per = if args.iso_sweep.is_some() {
-            "each frame of --iso-sweep has one threshold".to_string()
+            "but each frame of --iso-sweep has one threshold".to_string()
         } else {
-            format!("{surfaces} threshold(s) {:?}", iso.values())
+            format!("for {surfaces} threshold(s) {:?}", iso.values())
         };
         return Err(usage(format!(
-            "--color given {} times for {per}: the extra colours would never be used",
+            "--color given {} times, {per}: the extra colours would never be used",
             args.colors.len()
         )));
     }
@@ -119,7 +119,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (Some(eye), Some(look_at)) => {
             let up = args.up.unwrap_or(DVec3::Z);
             let fov = args.fov.unwrap_or(FOV_OUTSIDE);
-            Some(Camera::new(eye, look_at, up, fov, w, h).map_err(crate::args::camera_usage)?)
+            let given = |field: &str| match field {
+                "up" => args.up.is_some(),
+                "fov" => args.fov.is_some(),
+                _ => true,
+            };
+            let camera = Camera::new(eye, look_at, up, fov, w, h);
+            Some(camera.map_err(|e| crate::args::camera_usage(e, &given))?)
         }
         (Some(_), None) => return Err(usage("--eye needs --look-at")),
         (None, Some(_)) => return Err(usage("--look-at needs --eye")),
@@ -440,7 +446,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 }
 
 /// Frames in a fly-through unless `--frames` says otherwise.
-const DEFAULT_FRAMES: u32 = 50;
+pub(crate) const DEFAULT_FRAMES: u32 = 50;
 /// How far ahead along its path a fly-through frame looks unless `--look-ahead` says, in mm.
 const DEFAULT_LOOK_AHEAD: f64 = 10.0;
 
@@ -611,12 +617,20 @@ pub(crate) fn front_view(
 /// What two output paths that name one file have in common: the file name in its folder,
 /// the folder's `..` and links resolved (it exists: checked first).
 fn file_key(path: &Path) -> std::path::PathBuf {
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-    let dir = fs::canonicalize(parent.unwrap_or(Path::new(".")));
-    match (dir, path.file_name()) {
-        (Ok(dir), Some(name)) => dir.join(name),
+    if let Ok(file) = fs::canonicalize(path) {
+        // It exists: a link to another output is that output.
+        return file;
+    }
+    match (folder_key(path), path.file_name()) {
+        (Some(dir), Some(name)) => dir.join(name),
         _ => std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()),
     }
+}
+
+/// The folder `path` names a file in, resolved.
+fn folder_key(path: &Path) -> Option<std::path::PathBuf> {
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    fs::canonicalize(parent.unwrap_or(Path::new("."))).ok()
 }
 
 /// Refuses an output path that would fail only after the work is done: a folder, an image
@@ -709,6 +723,8 @@ fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
         ("--heatmap", args.heatmap.as_ref()),
     ] {
         let Some(path) = path else { continue };
+        // The frames' folder resolved once, not per frame.
+        let folder = stats.as_ref().and_then(|_| folder_key(path));
         for i in 0..frames {
             let frame = crate::fly::numbered(path, i, digits);
             if frame.is_dir() {
@@ -718,7 +734,11 @@ fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
                     frame.display()
                 )));
             }
-            if stats.as_ref() == Some(&file_key(&frame)) {
+            let key = folder
+                .as_ref()
+                .zip(frame.file_name())
+                .map(|(dir, name)| dir.join(name));
+            if key.is_some() && key == stats {
                 return Err(usage(format!(
                     "--stats {}: {flag} writes that file too (frame {i})",
                     args.stats

@@ -89,7 +89,7 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
     );
     let heat = scratch("never-heat.png").to_str().unwrap().to_string();
     // The demo's fly-through is named as such, not as a --fly-through not given; and a
-    // --heatmap the reference cannot draw is refused before the phantom is built.
+    // --heatmap the reference cannot draw is refused before the volume is read.
     check_error(
         &[
             "render",
@@ -104,11 +104,13 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         ],
         &["the demo's fly-through", "frame 0", "up"],
     );
+    // (A file that does not exist: read first, it would fail with exit 1.)
     check_error(
         &[
             "render",
-            "--demo",
-            "chest",
+            "no-such-volume.nrrd",
+            "--iso",
+            "1",
             "--renderer",
             "reference",
             "--heatmap",
@@ -118,7 +120,27 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         ],
         &["--heatmap", "--renderer cell"],
     );
-    // A camera placed by flags is refused naming the flag.
+    // A camera placed by flags is refused naming the flag, or the default of one not given.
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "0,0,100",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            o,
+        ],
+        &["the default --up 0,0,1", "parallel"],
+    );
+    check_error(
+        &[
+            "render", "--demo", "chest", "--no-est", "--est", "paper", "-o", o,
+        ],
+        &["--no-est", "--est"],
+    );
     check_error(
         &[
             "render",
@@ -203,7 +225,7 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &[
             "render", "--demo", "chest", "--color", "ff0000", "--color", "00ff00", "-o", o,
         ],
-        &["--color given 2 times", "1 threshold(s) [200.0]"],
+        &["--color given 2 times, for 1 threshold(s) [200.0]"],
     );
     check_error(
         &[
@@ -219,7 +241,7 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
             "-o",
             o,
         ],
-        &["--color given 2 times", "--iso-sweep has one threshold"],
+        &["--color given 2 times, but each frame of --iso-sweep has one threshold"],
     );
     check_error(
         &["render", "--demo", "chest", "--renderer", "fast", "-o", o],
@@ -926,8 +948,8 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
         ],
         &["not-depth.npy", "not a .npy file"],
     );
-    // Depths are distances: a negative one is refused, naming where it is; two near f32's
-    // ends differ by a finite amount.
+    // Depths are distances: a negative or NaN one is refused, naming where it is; a
+    // hand-made pair is summarised (3e38 - 0 in both, one pixel hit in one only).
     let npy = |name: &str, values: [f32; 2]| {
         let mut header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 2), }".to_string();
         while (10 + header.len() + 1) % 64 != 0 {
@@ -947,11 +969,17 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
         npy("near.npy", [0.0, f32::INFINITY]),
         npy("negative.npy", [1.0, -2.0]),
     );
+    let nan = npy("nan.npy", [f32::NAN, 1.0]);
     let m = map.to_str().unwrap();
     check_exit(
         1,
         &["diff", &far, &negative, "-o", m],
         &["negative.npy", "-2 at row 0, column 1", ">= 0"],
+    );
+    check_exit(
+        1,
+        &["diff", &nan, &far, "-o", m],
+        &["nan.npy", "NaN at row 0, column 0"],
     );
     let out = firsthit(&["diff", &far, &near, "-o", m]);
     let summary = String::from_utf8_lossy(&out.stdout);
@@ -1072,7 +1100,9 @@ fn bench_refuses_incomplete_inside_frames() {
         &["--inside-iso", "5"],
         &["--frames", "7"],
     ] {
-        let args: Vec<&str> = ["bench", p].iter().chain(flag).copied().collect();
+        let out = scratch("never-bench");
+        let mut args: Vec<&str> = ["bench", p].iter().chain(flag).copied().collect();
+        args.extend(["-o", out.to_str().unwrap()]);
         check_exit(
             2,
             &args,
@@ -1121,7 +1151,10 @@ fn bench_refuses_incomplete_inside_frames() {
             "-o",
             o,
         ],
-        &["the fly-through's frame", "farther than 100000 voxels"],
+        &[
+            "--path-to [1000000.0, 0.0, 0.0]: the fly-through's frame",
+            "farther than 100000 voxels",
+        ],
     );
     check_exit(
         2,
@@ -1222,6 +1255,20 @@ fn render_refuses_unwritable_or_clashing_outputs_up_front() {
         check_exit(2, &all, &needles);
     }
     assert!(!std::path::Path::new(png).exists());
+    // Through a link to an earlier output.
+    #[cfg(unix)]
+    {
+        let (earlier, link) = (scratch("earlier.png"), scratch("link-to-earlier.png"));
+        std::fs::write(&earlier, b"an earlier image").unwrap();
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink(&earlier, &link).unwrap();
+        let (e, l) = (earlier.to_str().unwrap(), link.to_str().unwrap());
+        check_exit(
+            2,
+            &["render", input, "--iso", "500", "-o", e, "--heatmap", l],
+            &["--heatmap", "-o writes that file too"],
+        );
+    }
 }
 
 /// Values that start with a minus reach the checks of their flags (rather than being taken
