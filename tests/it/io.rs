@@ -394,6 +394,11 @@ fn malformed_inputs_give_one_clear_error_each() {
             "space directions",
         ),
         (
+            "huge-spacing.nrrd",
+            with_body(&header(&format!("{base}spacings: 1e308 1e308 1e308\n\n"))),
+            "spacings make an affine that has axes too long",
+        ),
+        (
             "nan-origin.nrrd",
             with_body(&header(&format!("{base}space origin: (0,nan,0)\n\n"))),
             "space origin",

@@ -40,8 +40,12 @@ pub fn affine_problem(a: &DAffine3) -> Option<String> {
         return Some(format!("holds {v:?}"));
     }
     let lengths = m.x_axis.length() * m.y_axis.length() * m.z_axis.length();
+    let det = m.determinant();
+    if !(lengths.is_finite() && det.is_finite()) {
+        return Some("has axes too long to work with (their volume overflows f64)".into());
+    }
     // Also true for axes of zero length (0 <= 0); every value is finite here.
-    if m.determinant().abs() <= 1e-9 * lengths {
+    if det.abs() <= 1e-9 * lengths {
         return Some("has axes that span no volume (a zero axis, or three in a plane)".into());
     }
     None
@@ -457,6 +461,10 @@ mod tests {
         ));
         let e = Volume::<u8>::new([1, 1, 1], vec![0], flat).unwrap_err();
         assert!(e.to_string().contains("span no volume"), "{e}");
+        // Axes whose volume overflows are called that, not flat.
+        let huge = DAffine3::from_scale(DVec3::splat(1e308));
+        let e = Volume::<u8>::new([1, 1, 1], vec![0], huge).unwrap_err();
+        assert!(e.to_string().contains("overflows f64"), "{e}");
         let nan = DAffine3::from_translation(DVec3::new(0.0, f64::NAN, 0.0));
         let e = Volume::<u8>::new([1, 1, 1], vec![0], nan).unwrap_err();
         assert!(e.to_string().contains("holds NaN"), "{e}");

@@ -315,11 +315,16 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         ([DVec3::X, DVec3::Y, DVec3::Z], "none (1 mm identity)")
     };
     let m = DMat3::from_cols(columns[0] * flip, columns[1] * flip, columns[2] * flip);
-    if firsthit_core::affine_problem(&DAffine3::from_mat3(m)).is_some() {
+    if let Some(problem) = firsthit_core::affine_problem(&DAffine3::from_mat3(m)) {
+        let field = if affine_source.starts_with("spacings") {
+            "spacings"
+        } else {
+            "space directions"
+        };
         return Err(Error::invalid(
             path,
-            "space directions",
-            "are degenerate (not three independent vectors)",
+            field,
+            format!("make an affine that {problem}"),
         ));
     }
     let voxel_to_world = DAffine3::from_mat3_translation(m, origin * flip);
