@@ -144,17 +144,25 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     );
     for r in &rows {
         println!(
-            "              [{:>10.4} {:>10.4} {:>10.4} | {:>10.3}]",
-            r[0], r[1], r[2], r[3]
+            "              [{:>10} {:>10} {:>10} | {:>10}]",
+            fixed(r[0], 4),
+            fixed(r[1], 4),
+            fixed(r[2], 4),
+            fixed(r[3], 3)
         );
     }
     match &stats.finite {
         Some(f) => {
-            println!("values        {} .. {}, mean {:.2}", f.min, f.max, f.mean);
+            println!(
+                "values        {} .. {}, mean {}",
+                brief(f.min),
+                brief(f.max),
+                fixed(f.mean, 2)
+            );
             let p: Vec<String> = f
                 .percentiles
                 .iter()
-                .map(|(p, x)| format!("p{p}: {x:.1}"))
+                .map(|(p, x)| format!("p{p}: {}", fixed(*x, 1)))
                 .collect();
             println!("percentiles   {}", p.join(", "));
         }
@@ -172,6 +180,28 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         println!("warning       {w}");
     }
     Ok(())
+}
+
+/// `x` with `decimals` decimals, or in exponent form beyond 1e15 (where the digits would run
+/// to hundreds: samples of 3e38, an origin of 1e300) and where the decimals would show a
+/// value that is not zero as zero.
+fn fixed(x: f64, decimals: usize) -> String {
+    let shown_as_zero = x != 0.0 && x.abs() < 0.5 * 10f64.powi(-(decimals as i32));
+    if x.abs() >= 1e15 || shown_as_zero {
+        format!("{x:.4e}")
+    } else {
+        format!("{x:.decimals$}")
+    }
+}
+
+/// `x` as short as it reads back (`-1024`, `0.5`); in exponent form, to five digits, beyond
+/// 1e15 and below 1e-4.
+fn brief(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e15).contains(&x.abs()) {
+        format!("{x:.4e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 /// A spacing for people: four decimals, or in exponent form where those would show nothing

@@ -1349,6 +1349,39 @@ fn info_counts_samples_that_are_not_finite() {
     );
     assert!(text.contains("values        -2 .. 3, mean 0.62"), "{text}");
     assert!(text.contains("2 NaN and 2 infinite of 8 samples"), "{text}");
+    // Huge and tiny numbers in exponent form, not hundreds of digits or a zero.
+    let huge = scratch("huge.raw");
+    let samples: Vec<u8> = [3e38f32, -3e38, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    std::fs::write(&huge, samples).unwrap();
+    let out = firsthit(&[
+        "info",
+        huge.to_str().unwrap(),
+        "--raw-dims",
+        "2,2,2",
+        "--raw-type",
+        "f32",
+        "--raw-origin",
+        "1e300,0,0",
+        "--raw-spacing",
+        "1e-7,1,1",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.lines().all(|l| l.len() < 120), "{text}");
+    for needle in [
+        "1.0000e300]",
+        "[ 1.0000e-7",
+        "values        -3.0000e38 .. 3.0000e38",
+    ] {
+        assert!(text.contains(needle), "{needle:?} in {text}");
+    }
     // Nothing finite at all.
     let all_nan = scratch("all-nan.nrrd");
     bytes.truncate(bytes.len() - 32);
