@@ -41,6 +41,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             )));
         }
     }
+    // What a fly-through frame's error starts with: the flag that placed the path, if given.
+    let path_label = || match args.path_to {
+        Some(to) => format!("--path-to {:?}: ", to.to_array()),
+        None => String::new(),
+    };
     let fov = args.fov.unwrap_or(crate::render::FOV_ANGIOSCOPY);
     let frames = args.frames.unwrap_or(crate::render::DEFAULT_FRAMES);
     let inside = match (args.eye, args.look_at, demo) {
@@ -105,12 +110,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 .map(|i| {
                     let p = eye + (to - eye) * (f64::from(i) / f64::from(n - 1));
                     Camera::new(p, p + dir, up, fov, w, h).map_err(|e| {
-                        let what = match args.path_to {
-                            Some(to) => format!("--path-to {:?}", to.to_array()),
-                            None => "the fly-through".to_string(),
-                        };
                         usage(format!(
-                            "{what}: frame {i} (eye {:?} mm): {e}",
+                            "{}the fly-through's frame {i} (eye {:?} mm): {e}",
+                            path_label(),
                             p.to_array()
                         ))
                     })
@@ -151,12 +153,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         crate::render::check_eyes(&volume, &source, std::slice::from_ref(frame), &|_, e| {
             format!("--eye {e:?} mm")
         })?;
-        crate::render::check_eyes(&volume, &source, path, &|i, e| match args.path_to {
-            Some(to) => format!(
-                "--path-to {:?}: the fly-through's frame {i} (eye {e:?} mm)",
-                to.to_array()
-            ),
-            None => format!("the fly-through's frame {i} (eye {e:?} mm)"),
+        crate::render::check_eyes(&volume, &source, path, &|i, e| {
+            format!("{}the fly-through's frame {i} (eye {e:?} mm)", path_label())
         })?;
     }
 

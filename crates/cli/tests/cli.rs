@@ -147,20 +147,6 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
             "--demo",
             "chest",
             "--eye",
-            "1e300,0,0",
-            "--look-at",
-            "0,0,0",
-            "-o",
-            o,
-        ],
-        &["--eye 1e300", "is farther than"],
-    );
-    check_error(
-        &[
-            "render",
-            "--demo",
-            "chest",
-            "--eye",
             "0,0,0",
             "--look-at",
             "0,0,0",
@@ -410,7 +396,7 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
             "-o",
             o,
         ],
-        &["eye", "farther"],
+        &["--eye 1e300", "is farther than"],
     );
     check_error(&["render", "--demo", "chest"], &["--output"]);
     // Refused before the phantom is built, as a bad argument.

@@ -272,7 +272,8 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         })?,
         None => DVec3::ZERO,
     };
-    let (columns, affine_source) = if let Some(text) = get("space directions") {
+    // The axes, where they came from, and the field that gave them.
+    let (columns, affine_source, field) = if let Some(text) = get("space directions") {
         let vs = vectors(text).ok_or_else(|| {
             Error::invalid(
                 path,
@@ -295,6 +296,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         (
             [cols[0], cols[1], cols[2]],
             "space directions + space origin",
+            "space directions",
         )
     } else if let Some(text) = get("spacings") {
         let s: Vec<f64> = text
@@ -309,18 +311,14 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         (
             [DVec3::X * s[0], DVec3::Y * s[1], DVec3::Z * s[2]],
             "spacings (axis-aligned)",
+            "spacings",
         )
     } else {
         warnings.push("no space directions or spacings: 1 mm isotropic, axis-aligned".into());
-        ([DVec3::X, DVec3::Y, DVec3::Z], "none (1 mm identity)")
+        ([DVec3::X, DVec3::Y, DVec3::Z], "none (1 mm identity)", "")
     };
     let m = DMat3::from_cols(columns[0] * flip, columns[1] * flip, columns[2] * flip);
     if let Some(problem) = firsthit_core::affine_problem(&DAffine3::from_mat3(m)) {
-        let field = if affine_source.starts_with("spacings") {
-            "spacings"
-        } else {
-            "space directions"
-        };
         return Err(Error::invalid(
             path,
             field,
