@@ -2,7 +2,7 @@
 //! touches (the shared layer included), and the traversal hands out macro-cells in the order
 //! any ray from the eye meets them.
 
-use firsthit_core::{Volume, glam::DAffine3, glam::Vec3};
+use firsthit_core::{Sample, Volume, glam::DAffine3, glam::Vec3};
 use firsthit_octree::{CellRange, MacroCell, MacroCells, MinMaxOctree, Range};
 use firsthit_tests::config;
 use firsthit_verify::macro_cells::{brute_range, edge_shifts, volume};
@@ -89,6 +89,50 @@ fn octree_node_ranges_equal_a_brute_force_scan_shared_layer_included() {
 fn octree_range_property_rejects_ranges_without_the_shared_layer() {
     let e = run_ranges(2000, true).expect_err("the planted bug went unnoticed");
     assert!(e.contains("level"), "{e}");
+}
+
+/// The volume's values stored as `T` by `to` (NaN and out-of-range values saturate, as `as`
+/// does), and that volume's values as f32 again, for the brute-force ranges.
+fn stored<T: Sample>(v: &Volume<f32>, to: impl Fn(f32) -> T) -> (Volume<T>, Volume<f32>) {
+    let data: Vec<T> = v.samples().iter().map(|&x| to(x)).collect();
+    let back: Vec<f32> = data.iter().map(|s| s.to_f32()).collect();
+    (
+        Volume::new(v.dims(), data, DAffine3::IDENTITY).unwrap(),
+        Volume::new(v.dims(), back, DAffine3::IDENTITY).unwrap(),
+    )
+}
+
+/// The integer sample types are compared as stored (not converted sample by sample): the same
+/// ranges as brute force on their values, for each type and macro-cell shape.
+#[test]
+fn octree_ranges_of_integer_volumes_equal_a_brute_force_scan() {
+    let mut runner = TestRunner::new(config(1000));
+    runner
+        .run(&(volume(), 4u32..=16, edge_shifts()), |(v, n, shift)| {
+            let edges = [0, 1, 2].map(|a| (n >> shift[a]).max(1));
+            let (i16s, i16_values) = stored(&v, |x| x as i16);
+            let (u16s, u16_values) = stored(&v, |x| (x + 1000.0) as u16);
+            let (u8s, u8_values) = stored(&v, |x| (x / 8.0 + 128.0) as u8);
+            let trees = [
+                (
+                    MinMaxOctree::build_with_edges(&i16s, edges).unwrap(),
+                    i16_values,
+                ),
+                (
+                    MinMaxOctree::build_with_edges(&u16s, edges).unwrap(),
+                    u16_values,
+                ),
+                (
+                    MinMaxOctree::build_with_edges(&u8s, edges).unwrap(),
+                    u8_values,
+                ),
+            ];
+            for (tree, values) in &trees {
+                check_ranges(values, tree, &|l, c| tree.node_range(l, c))?;
+            }
+            Ok(())
+        })
+        .unwrap();
 }
 
 /// A grid that hands its macro-cells out in storage order, whatever the eye: the planted bug.

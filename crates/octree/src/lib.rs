@@ -66,14 +66,6 @@ impl Range {
         max: f32::NEG_INFINITY,
     };
 
-    fn with(self, v: f32) -> Range {
-        let v = if v.is_nan() { f32::NEG_INFINITY } else { v };
-        Range {
-            min: self.min.min(v),
-            max: self.max.max(v),
-        }
-    }
-
     fn union(self, o: Range) -> Range {
         Range {
             min: self.min.min(o.min),
@@ -205,34 +197,45 @@ impl MinMaxOctree {
         let samples = volume.samples();
         let (sx, sy) = (d[0], d[0] * d[1]);
         // One z-slab of macro-cells per task: the voxels [nz k, nz k + nz] along z, clamped.
+        // Per row of macro-cells, the least and greatest value of each voxel column across
+        // its rows (y in [ny j, ny j + ny], z likewise) first, element by element (a loop the
+        // compiler vectorises), then each macro-cell's run of columns [nx i, nx i + nx].
         let slabs: Vec<Vec<Range>> = (0..dims0[2])
             .into_par_iter()
             .map(|mz| {
-                let mut out = vec![Range::EMPTY; (dims0[0] * dims0[1]) as usize];
+                let mut out = Vec::with_capacity((dims0[0] * dims0[1]) as usize);
+                let mut lo = vec![0f32; d[0]];
+                let mut hi = vec![0f32; d[0]];
                 let z0 = (mz * nz) as usize;
                 let z1 = ((mz + 1) * nz).min(cells[2]) as usize;
-                for z in z0..=z1 {
-                    for y in 0..d[1] {
-                        // A voxel row belongs to the macro-cells on both sides of a shared layer.
-                        let my_hi = (y as u32 / ny).min(dims0[1] - 1);
-                        let my_lo = if y as u32 % ny == 0 && y > 0 {
-                            y as u32 / ny - 1
-                        } else {
-                            my_hi
-                        };
-                        let row = &samples[z * sy + y * sx..z * sy + y * sx + d[0]];
-                        for mx in 0..dims0[0] {
-                            let x0 = (mx * nx) as usize;
-                            let x1 = ((mx + 1) * nx).min(cells[0]) as usize;
-                            let r = row[x0..=x1]
-                                .iter()
-                                .fold(Range::EMPTY, |r, s| r.with(s.to_f32()));
-                            for my in my_lo..=my_hi {
-                                let i = (mx + dims0[0] * my) as usize;
-                                out[i] = out[i].union(r);
+                for my in 0..dims0[1] {
+                    let y0 = (my * ny) as usize;
+                    let y1 = ((my + 1) * ny).min(cells[1]) as usize;
+                    lo.fill(f32::INFINITY);
+                    hi.fill(f32::NEG_INFINITY);
+                    for z in z0..=z1 {
+                        for y in y0..=y1 {
+                            let row = &samples[z * sy + y * sx..z * sy + y * sx + d[0]];
+                            for ((lo, hi), s) in lo.iter_mut().zip(hi.iter_mut()).zip(row) {
+                                let v = s.to_f32();
+                                // NaN counts as -inf: it lowers the least value; `max`
+                                // passes it over.
+                                *lo = lo.min(if v.is_nan() { f32::NEG_INFINITY } else { v });
+                                *hi = hi.max(v);
                             }
                         }
                     }
+                    out.extend((0..dims0[0]).map(|mx| {
+                        let x0 = (mx * nx) as usize;
+                        let x1 = ((mx + 1) * nx).min(cells[0]) as usize;
+                        Range {
+                            min: lo[x0..=x1].iter().copied().fold(f32::INFINITY, f32::min),
+                            max: hi[x0..=x1]
+                                .iter()
+                                .copied()
+                                .fold(f32::NEG_INFINITY, f32::max),
+                        }
+                    }));
                 }
                 out
             })
