@@ -102,8 +102,8 @@ fn stored<T: Sample>(v: &Volume<f32>, to: impl Fn(f32) -> T) -> (Volume<T>, Volu
     )
 }
 
-/// The integer sample types are compared as stored (not converted sample by sample): the same
-/// ranges as brute force on their values, for each type and macro-cell shape.
+/// Volumes of the integer sample types (a CT's i16, u16, u8) get the ranges brute force finds
+/// on their values, for each macro-cell shape.
 #[test]
 fn octree_ranges_of_integer_volumes_equal_a_brute_force_scan() {
     let mut runner = TestRunner::new(config(1000));
