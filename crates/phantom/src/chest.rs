@@ -161,7 +161,8 @@ impl Grid {
     }
 }
 
-/// Builds the demo chest CT (about 140 MB; well under a second per core on a release build).
+/// Builds the demo chest CT (about 140 MB; about 1.7 s on one core of a 2-core AMD EPYC, 0.9 s
+/// on both, release build).
 pub fn chest() -> Volume<i16> {
     let [nx, ny, nz] = CHEST_DIMS;
     let spacing = DVec3::from(CHEST_SPACING);
@@ -198,12 +199,24 @@ pub fn chest() -> Volume<i16> {
                 let u1 = (h & 0xFFFF) as f32 / 65535.0;
                 let u2 = ((h >> 16) & 0xFFFF) as f32 / 65535.0;
                 let noisy = val + (u1 + u2 - 1.0) * NOISE_HU;
-                *out = noisy.round().clamp(-1024.0, 3071.0) as i16;
+                *out = to_hu(noisy);
             }
         });
     #[allow(clippy::expect_used)] // fixed, valid dimensions and spacing
     Volume::with_spacing(CHEST_DIMS, data, spacing, origin)
         .expect("the phantom's geometry is valid")
+}
+
+/// `x.round().clamp(-1024.0, 3071.0) as i16` (halves away from zero, NaN to 0), by an integer
+/// cast: without SSE4.1, the baseline x86-64 has no rounding instruction and `round` is a
+/// library call, a tenth of the phantom's build.
+#[inline(always)]
+fn to_hu(x: f32) -> i16 {
+    let x = x.clamp(-1024.0, 3071.0);
+    // Truncated towards zero (NaN to 0); the fraction is exact, |x| being far below 2^23.
+    let t = x as i32;
+    let frac = x - t as f32;
+    (t + i32::from(frac >= 0.5) - i32::from(frac <= -0.5)) as i16
 }
 
 /// Tissue layers that are cheap closed forms per voxel: body, lungs, heart, spine, abdomen.
@@ -514,6 +527,35 @@ fn stent_slice(grid: &Grid, k: usize, v: &mut [f32]) {
                 best = best.max((-d * d / (2.0 * SIGMA_RING * SIGMA_RING)).exp());
             }
             v[i + nx * j] += STRUT_AMPLITUDE * best;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn to_hu_rounds_as_round_does() {
+        let want = |x: f32| x.round().clamp(-1024.0, 3071.0) as i16;
+        // Every 1/1024 over the range and beyond, and each side of every half.
+        let grid = (-1_200 * 1024..=3_200 * 1024).map(|i| i as f32 / 1024.0);
+        let halves = (-2_400..=6_400).flat_map(|i| {
+            let h = i as f32 / 2.0;
+            [h.next_down(), h, h.next_up()]
+        });
+        for x in grid.chain(halves) {
+            assert_eq!(to_hu(x), want(x), "{x}");
+        }
+        for x in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            1e30,
+            -1e30,
+            -0.0,
+        ] {
+            assert_eq!(to_hu(x), want(x), "{x}");
         }
     }
 }
