@@ -138,6 +138,26 @@ impl ToLe for f32 {
     }
 }
 
+/// Puts the finished file `tmp` at `out`. With `force` a rename, which replaces any file
+/// there; without, a hard link, which fails if `out` exists, so that a file that appeared
+/// there since the caller looked is not replaced either (on a file system without hard
+/// links, a rename after one more look). `tmp` is gone afterwards unless this fails.
+fn place(tmp: &Path, out: &Path, force: bool) -> std::io::Result<()> {
+    if force {
+        return std::fs::rename(tmp, out);
+    }
+    match std::fs::hard_link(tmp, out) {
+        Ok(()) => std::fs::remove_file(tmp),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists || out.exists() => {
+            Err(std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "exists: it appeared while this was written (give --force to replace it)",
+            ))
+        }
+        Err(_) => std::fs::rename(tmp, out),
+    }
+}
+
 /// Writes `volume` as NIfTI-1 to `out` (gzipped when the name ends in `.gz`), atomically: a
 /// temporary file beside it is renamed into place. Refuses to replace an existing file
 /// unless `force`.
@@ -193,10 +213,39 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), E
             with_volume!(volume, v => write_body(v, &mut w))?;
             w.flush()?;
         }
-        std::fs::rename(&tmp, out)
+        place(&tmp, out, force)
     })();
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         Error::io(out, e)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn placing_without_force_keeps_a_file_that_is_there() {
+        let dir = std::env::temp_dir().join(format!("firsthit-place-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (tmp, out) = (dir.join("tmp"), dir.join("out.nii"));
+        std::fs::write(&tmp, b"new").unwrap();
+        std::fs::write(&out, b"old").unwrap();
+        let e = place(&tmp, &out, false).expect_err("replaced a file without force");
+        assert_eq!(e.kind(), std::io::ErrorKind::AlreadyExists);
+        assert!(e.to_string().contains("--force"), "{e}");
+        assert_eq!(std::fs::read(&out).unwrap(), b"old");
+        // Without a file there it is put in place, and the temporary is gone.
+        std::fs::remove_file(&out).unwrap();
+        place(&tmp, &out, false).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"new");
+        assert!(!tmp.exists());
+        // With force, what is there is replaced.
+        std::fs::write(&tmp, b"newer").unwrap();
+        place(&tmp, &out, true).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"newer");
+        assert!(!tmp.exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
