@@ -161,8 +161,8 @@ impl Grid {
     }
 }
 
-/// Builds the demo chest CT (about 140 MB; about 1.7 s on one core of a 2-core AMD EPYC, 0.9 s
-/// on both, release build).
+/// Builds the demo chest CT (about 140 MB; 1.7 to 1.9 s on one core of a 2-core AMD EPYC, 0.9
+/// to 1.1 s on both, release build).
 pub fn chest() -> Volume<i16> {
     let [nx, ny, nz] = CHEST_DIMS;
     let spacing = DVec3::from(CHEST_SPACING);
@@ -209,7 +209,7 @@ pub fn chest() -> Volume<i16> {
 
 /// `x.round().clamp(-1024.0, 3071.0) as i16` (halves away from zero, NaN to 0), by an integer
 /// cast: without SSE4.1, the baseline x86-64 has no rounding instruction and `round` is a
-/// library call, a tenth of the phantom's build.
+/// library call, an eighth of the phantom's instructions.
 #[inline(always)]
 fn to_hu(x: f32) -> i16 {
     let x = x.clamp(-1024.0, 3071.0);
