@@ -159,8 +159,8 @@ fn place(tmp: &Path, out: &Path, force: bool) -> std::io::Result<()> {
 }
 
 /// Writes `volume` as NIfTI-1 to `out` (gzipped when the name ends in `.gz`), atomically: a
-/// temporary file beside it is put in place (hard-linked, or with `force` renamed). Refuses to replace an existing file
-/// unless `force`, also one that appears while the file is written.
+/// temporary file beside it is put in place (hard-linked, or with `force` renamed). Refuses
+/// to replace an existing file unless `force`, also one that appears while it is written.
 pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), Error> {
     if out.exists() && !force {
         return Err(Error::invalid(
