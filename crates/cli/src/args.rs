@@ -504,9 +504,16 @@ pub fn parse_iso(s: &str) -> Result<f32, String> {
         .parse()
         .map_err(|_| format!("{s:?} is not a number"))?;
     if v.is_finite() {
-        Ok(v)
+        return Ok(v);
+    }
+    // Infinite as f32: written so, or only too large for it (1e40).
+    let written = s.trim();
+    if written.parse::<f64>().is_ok_and(f64::is_finite) {
+        Err(format!(
+            "threshold {written} is beyond the thresholds' range (finite f32, about 3.4e38)"
+        ))
     } else {
-        Err(format!("threshold {v} is not a finite number"))
+        Err(format!("threshold {written} is not a finite number"))
     }
 }
 
@@ -720,7 +727,7 @@ pub fn report_clap_error(e: clap::Error) -> ExitCode {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_sweep;
+    use super::{parse_iso, parse_sweep};
 
     #[test]
     fn a_sweep_reaches_its_end_with_decimal_steps_and_stays_in_f32() {
@@ -804,6 +811,23 @@ mod tests {
             let got = scan(bad).unwrap_or_else(|| panic!("{bad:?} passed"));
             assert!(got.contains(want), "{bad:?}: {got}");
         }
+    }
+
+    #[test]
+    fn a_threshold_beyond_f32_is_called_that() {
+        let e = parse_iso("1e40").expect_err("beyond f32");
+        assert_eq!(
+            e,
+            "threshold 1e40 is beyond the thresholds' range (finite f32, about 3.4e38)"
+        );
+        let e = parse_iso(" -inf").expect_err("infinite");
+        assert_eq!(e, "threshold -inf is not a finite number");
+        assert!(
+            parse_iso("nan")
+                .expect_err("NaN")
+                .contains("not a finite number")
+        );
+        assert_eq!(parse_iso("-3.4e38"), Ok(-3.4e38));
     }
 
     #[test]
