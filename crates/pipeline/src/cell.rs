@@ -154,6 +154,8 @@ struct FrameSetup<'a, T> {
     /// All the volume's cells (`hi` is the upper border of its cells).
     all: CellBox,
     eye_outside: bool,
+    /// The image-plane offsets of the columns and of the rows ([`VoxelView::offset_tables`]).
+    offsets: (Vec<f64>, Vec<f64>),
 }
 
 impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R, W, I> {
@@ -548,7 +550,9 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         mask: Option<&BoundaryMask>,
     ) -> Traced {
         let all = f.all;
-        let ray = f.view.pixel_ray(x, y);
+        let ray = f
+            .view
+            .ray_through(f.offsets.0[x as usize], f.offsets.1[y as usize]);
         // A crossing at a span's start is a cap only if the span is the first with a length
         // of the ray's whole walk.
         let mut volume_first: Option<f32> = None;
@@ -615,6 +619,7 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
             width: w,
             all,
             eye_outside,
+            offsets: view.offset_tables(),
         };
         // The image in bands of whole screen regions' rows, rendered in parallel: each band
         // runs the octree traversal for its own rows (nodes none of its rays meets culled),

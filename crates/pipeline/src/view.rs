@@ -75,6 +75,23 @@ impl VoxelView {
     #[inline]
     pub fn pixel_ray(&self, x: u32, y: u32) -> Ray {
         let (a, b) = self.camera.plane_offsets(f64::from(x), f64::from(y));
+        self.ray_through(a, b)
+    }
+
+    /// The image-plane offsets of every column and of every row: [`Camera::plane_offsets`]'s
+    /// `a` depends on the column alone and `b` on the row alone, so a renderer casting several
+    /// rays per pixel looks them up instead of dividing again (three f64 divisions a ray).
+    pub(crate) fn offset_tables(&self) -> (Vec<f64>, Vec<f64>) {
+        let c = &self.camera;
+        let a = (0..c.width()).map(|x| c.plane_offsets(f64::from(x), 0.0).0);
+        let b = (0..c.height()).map(|y| c.plane_offsets(0.0, f64::from(y)).1);
+        (a.collect(), b.collect())
+    }
+
+    /// The ray through the image-plane offsets `(a, b)` of a pixel: [`Self::pixel_ray`] of the
+    /// pixel whose offsets they are.
+    #[inline]
+    pub(crate) fn ray_through(&self, a: f64, b: f64) -> Ray {
         let inv_len = (1.0 / (1.0 + a * a + b * b).sqrt()) as f32;
         let (a, b) = (a as f32, b as f32);
         let dir = (self.forward + self.right * a + self.up * b) * inv_len;
@@ -107,5 +124,58 @@ pub fn start_class<T: Sample>(volume: &Volume<T>, iso: &IsoSet, eye: Vec3) -> Cl
         iso.class(volume.sample(eye))
     } else {
         iso.outside_class()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firsthit_core::glam::{DAffine3, DVec3};
+
+    /// Rays from the offset tables are the pixel rays, to the bit, on wide and narrow images
+    /// and fields of view, through an oblique affine.
+    #[test]
+    fn rays_from_the_offset_tables_are_the_pixel_rays() {
+        let affine = DAffine3::from_cols_array(&[
+            0.7, 0.1, 0.0, -0.05, 0.7, 0.02, 0.0, 0.0, 2.5, -90.0, 12.0, 300.0,
+        ]);
+        let volume = Volume::new([4, 5, 6], vec![0i16; 120], affine).unwrap();
+        for (fov, w, h) in [
+            (30.0, 37, 19),
+            (90.0, 8, 64),
+            (170.0, 101, 100),
+            (1e-3, 3, 1),
+        ] {
+            let camera = Camera::new(
+                DVec3::new(-80.0, 20.0, 310.0),
+                DVec3::new(3.0, -7.0, 290.0),
+                DVec3::Z,
+                fov,
+                w,
+                h,
+            )
+            .unwrap();
+            let view = VoxelView::new(&volume, &camera).unwrap();
+            let (a, b) = view.offset_tables();
+            for y in 0..h {
+                for x in 0..w {
+                    let (want, got) = (
+                        view.pixel_ray(x, y),
+                        view.ray_through(a[x as usize], b[y as usize]),
+                    );
+                    assert_eq!(
+                        (
+                            want.origin.to_array().map(f32::to_bits),
+                            want.dir.to_array().map(f32::to_bits)
+                        ),
+                        (
+                            got.origin.to_array().map(f32::to_bits),
+                            got.dir.to_array().map(f32::to_bits)
+                        ),
+                        "fov {fov} {w}x{h} pixel ({x}, {y})"
+                    );
+                }
+            }
+        }
     }
 }
