@@ -13,6 +13,17 @@ fn firsthit(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `firsthit` with `args`, which must succeed (its stderr shown if not).
+fn firsthit_ok(args: &[&str]) -> Output {
+    let out = firsthit(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("firsthit-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -443,7 +454,7 @@ fn a_demo_render_writes_png_depth_and_stats() {
         scratch("demo.npy"),
         scratch("demo.json"),
     );
-    let out = firsthit(&[
+    firsthit_ok(&[
         "render",
         "--demo",
         "angioscopy",
@@ -456,11 +467,6 @@ fn a_demo_render_writes_png_depth_and_stats() {
         "--stats",
         json.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
     let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
@@ -568,12 +574,7 @@ fn sphere_nrrd(test: &str) -> PathBuf {
 #[test]
 fn info_describes_a_nrrd_file() {
     let path = sphere_nrrd("info");
-    let out = firsthit(&["info", path.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = firsthit_ok(&["info", path.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
     for needle in [
         "NRRD (raw)",
@@ -605,21 +606,16 @@ fn render_reads_nrrd_and_raw_files() {
         png.to_str().unwrap(),
         json.to_str().unwrap(),
     );
-    let out = firsthit(&[
+    firsthit_ok(&[
         "render", p, "--iso", "500", "--size", "32x32", "-o", o, "--stats", j,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert!(stats["pixels_hit"].as_u64().unwrap() > 50, "{stats}");
     assert_eq!(stats["volume"]["source"], p);
     // The same voxels as raw: skip the header by offset.
     let bytes = std::fs::read(&path).unwrap();
     let offset = (bytes.len() - 12 * 12 * 12 * 2).to_string();
-    let out = firsthit(&[
+    firsthit_ok(&[
         "render",
         p,
         "--raw-dims",
@@ -641,11 +637,6 @@ fn render_reads_nrrd_and_raw_files() {
         "--stats",
         j,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let raw: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert_eq!(raw["pixels_hit"], stats["pixels_hit"]);
     assert_eq!(raw["ray_steps"], stats["ray_steps"]);
@@ -808,12 +799,7 @@ fn series_picks_one_of_several_in_a_folder() {
     let info = |extra: &[&str]| {
         let mut args = vec!["info", "--json", d];
         args.extend(extra);
-        let out = firsthit(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = firsthit_ok(&args);
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };
     let largest = info(&[]);
@@ -846,7 +832,7 @@ fn series_picks_one_of_several_in_a_folder() {
 fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
     let render = |name: &str, size: &str, method: &str| {
         let npy = scratch(&format!("{name}.npy"));
-        let out = firsthit(&[
+        firsthit_ok(&[
             "render",
             "--demo",
             "angioscopy",
@@ -859,29 +845,19 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
             "-o",
             scratch(&format!("{name}.png")).to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
         npy
     };
     let exact = render("diff-exact", "64x48", "exact");
     let trivial = render("diff-trivial", "64x48", "trivial");
     let small = render("diff-small", "32x24", "exact");
     let map = scratch("diff-map.png");
-    let out = firsthit(&[
+    let out = firsthit_ok(&[
         "diff",
         exact.to_str().unwrap(),
         trivial.to_str().unwrap(),
         "-o",
         map.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(summary.contains("pixels hit in both"), "{summary}");
     assert!(std::fs::metadata(&map).unwrap().len() > 100);
@@ -1184,12 +1160,7 @@ fn optimisations_switched_off_give_the_same_depth_map() {
             png.to_str().unwrap(),
         ];
         args.extend_from_slice(flags);
-        let out = firsthit(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        firsthit_ok(&args);
         maps.push(std::fs::read(&depth).unwrap());
     }
     assert_eq!(maps[0], maps[1]);
@@ -1277,12 +1248,7 @@ fn negative_values_reach_their_flags_checks() {
         check_exit(2, &args, &[flag, value, needle]);
     }
     // A negative threshold is a threshold: rendered.
-    let out = firsthit(&["render", input, "--iso", "-1", "--size", "8x8", "-o", png]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    firsthit_ok(&["render", input, "--iso", "-1", "--size", "8x8", "-o", png]);
 }
 
 /// A volume too thin to hold a cell is refused naming the file, whatever the camera.
@@ -1479,7 +1445,7 @@ fn a_fly_through_writes_numbered_frames_along_its_path() {
     // Heat maps are numbered alike; from 1001 frames on, names have four digits (the clash
     // with --stats is found before anything is rendered).
     let heat = scratch("fly-heat.png");
-    let out = firsthit(&[
+    firsthit_ok(&[
         "render",
         p,
         "--iso",
@@ -1499,11 +1465,6 @@ fn a_fly_through_writes_numbered_frames_along_its_path() {
         "--heatmap",
         heat.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert!(scratch("fly-heat-001.png").is_file());
     check_error(
         &[
@@ -1669,7 +1630,7 @@ fn an_eye_beyond_the_renderers_range_is_refused_before_rendering() {
 fn a_fly_through_that_turns_back_flies_out_and_back() {
     let path = sphere_nrrd("fly-back");
     let json = scratch("back.json");
-    let out = firsthit(&[
+    firsthit_ok(&[
         "render",
         path.to_str().unwrap(),
         "--iso",
@@ -1689,11 +1650,6 @@ fn a_fly_through_that_turns_back_flies_out_and_back() {
         "--stats",
         json.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let forward_x = |i: usize| stats["frames"][i]["camera"]["forward"][0].as_f64().unwrap();
     assert_eq!(forward_x(0), 1.0);
@@ -1883,7 +1839,7 @@ fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
     // Tiles of 160 pixels and more carry their threshold, twice the font's size, in a dark
     // box in the top left corner that ends inside the tile.
     let big = scratch("labelled.png");
-    let out = firsthit(&[
+    firsthit_ok(&[
         "render",
         p,
         "--iso-sweep",
@@ -1893,11 +1849,6 @@ fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
         "-o",
         big.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let big = image::open(&big).unwrap().to_rgb8();
     assert_eq!(big.dimensions(), (168, 168));
     // "500": three glyphs of 6 x 2 pixels, plus a 2-pixel margin: the box is 38 x 18.
@@ -1920,7 +1871,7 @@ fn a_threshold_sweep_writes_a_contact_sheet_of_the_single_frames() {
 #[test]
 fn bench_on_the_demo_flies_to_path_to() {
     let dir = scratch("bench-demo-path");
-    let out = firsthit(&[
+    firsthit_ok(&[
         "--threads",
         "1",
         "bench",
@@ -1934,11 +1885,6 @@ fn bench_on_the_demo_flies_to_path_to() {
         "-o",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let fly = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
     let last = fly.lines().last().unwrap();
     assert_eq!(
@@ -1971,12 +1917,7 @@ fn bench_replot_reads_only_a_small_regular_csv() {
         "iso,reference_seconds,cell_seconds\n0,0.5,0.1\n450,0.7,0.07\n",
     )
     .unwrap();
-    let out = firsthit(&["bench", "--replot", d]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    firsthit_ok(&["bench", "--replot", d]);
     assert_eq!(
         &std::fs::read(dir.join("figure9.png")).unwrap()[1..4],
         b"PNG"
