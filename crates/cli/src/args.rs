@@ -109,6 +109,96 @@ pub enum Command {
     /// volume file, in one run: frame times, ratios, rays and steps per pixel.
     #[command(long_about = BENCH_ABOUT)]
     Bench(Box<BenchArgs>),
+    /// Load a volume once and render it again after each command typed (a threshold, a turn
+    /// of the camera, a step along a vessel), the PNG rewritten in place.
+    #[command(long_about = VIEW_ABOUT)]
+    View(Box<ViewArgs>),
+}
+
+const VIEW_ABOUT: &str = "\
+Load a volume once (and build its octree once), render it, then read commands from standard
+input, one per line (several joined by ';'), and render again after each one that changes
+the picture. The PNG (-o) is rewritten in place each time, whole (written beside it and
+renamed over it): keep it open in an image viewer that reloads a changed file. Every frame
+is the one `firsthit render` gives for the same thresholds and camera; `show` prints that
+command.
+
+Commands:
+  iso V [V ...]      thresholds (replacing the current ones)
+  color RRGGBB ...   surface colours, one per threshold in ascending order; alone: defaults
+  orbit DEG          the eye circles the look-at point about the image's up, to the right
+                     (negative: to the left)
+  tilt DEG           the eye circles the look-at point over the top (the image's up turns
+                     with it)
+  roll DEG           the camera turns about its view direction
+  turn DEG           the view turns about the eye, to the right (negative: to the left)
+  pitch DEG          the view turns about the eye, upwards (negative: down)
+  zoom F             the eye moves F times closer to the look-at point (F < 1: away)
+  forward MM         eye and look-at move MM mm along the view direction (negative: back),
+                     e.g. to fly along a vessel from inside
+  eye X,Y,Z | look-at X,Y,Z | up X,Y,Z | fov DEG | size WxH
+  front              the default view again (from the front, or the demo's own)
+  renderer cell|reference | intersection fast[:K]|exact|trivial
+  save OUT.png       a copy of the current picture
+  show               the `firsthit render` command for the current picture
+  help, quit         (end of input quits too)
+
+Lines starting with '#' are comments. At a terminal (or with --keep-going) a bad command
+is reported and the session goes on; from a pipe or a file the first bad command ends it
+with its line number (exit code 2).
+
+Examples:
+  firsthit view lung1_image.nrrd --iso 250 -o view.png
+  firsthit view --demo angioscopy -o inside.png
+  printf 'iso 450\\norbit 30; zoom 1.5\\nsave turned.png\\n' | firsthit view --demo chest -o view.png";
+
+/// `firsthit view`: the volume and the first frame's camera and thresholds.
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// Volume to view: a DICOM file or folder, NRRD, NIfTI-1/2 or raw voxels, as for
+    /// `render`.
+    pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub raw: InputArgs,
+    /// View a built-in volume and view instead of a file.
+    #[arg(long, value_enum)]
+    pub demo: Option<Demo>,
+    /// First iso threshold(s), repeat for several [demo defaults: chest 200, angioscopy 150
+    /// and 1100].
+    #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
+    pub iso: Vec<f32>,
+    /// First eye position in world mm, X,Y,Z. Needs --look-at.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub eye: Option<DVec3>,
+    /// First point looked at, in world mm. Needs --eye.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub look_at: Option<DVec3>,
+    /// Upward direction of the image [default: 0,0,1; 0,-1,0 in the built-in angioscopy
+    /// view].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub up: Option<DVec3>,
+    /// Vertical field of view in degrees [default: 30; 90 in the built-in angioscopy view].
+    #[arg(long, value_name = "DEG", value_parser = parse_fov, allow_hyphen_values = true)]
+    pub fov: Option<f64>,
+    /// Image size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
+    pub size: (u32, u32),
+    /// Renderer: cell or reference (the same image).
+    #[arg(long, default_value = "cell", value_parser = parse_renderer)]
+    pub renderer: RendererKind,
+    /// Ray/iso-surface intersection: fast[:K], exact or trivial, as for `render`.
+    #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
+    pub intersection: IntersectionKind,
+    /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.
+    #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_hex_color)]
+    pub colors: Vec<String>,
+    /// The PNG, rewritten after every command that changes the picture.
+    #[arg(short, long, value_name = "OUT.png")]
+    pub output: PathBuf,
+    /// Report a bad command and read on, as at a terminal (from a pipe or a file the first
+    /// bad command otherwise ends the session).
+    #[arg(long)]
+    pub keep_going: bool,
 }
 
 const BENCH_ABOUT: &str = "\
@@ -614,6 +704,13 @@ fn parse_endian(s: &str) -> Result<Endian, String> {
     }
 }
 
+/// A colour as [`parse_color`] takes it, kept as the six hex digits (upper case) it was
+/// given in.
+pub fn parse_hex_color(s: &str) -> Result<String, String> {
+    parse_color(s)?;
+    Ok(s.trim().trim_start_matches('#').to_ascii_uppercase())
+}
+
 pub fn parse_color(s: &str) -> Result<[f32; 3], String> {
     let hex = s.trim().trim_start_matches('#');
     let digits = hex.len() == 6 && hex.bytes().all(|b| b.is_ascii_hexdigit());
@@ -642,11 +739,11 @@ fn parse_est(s: &str) -> Result<Est, String> {
     s.parse()
 }
 
-fn parse_renderer(s: &str) -> Result<RendererKind, String> {
+pub fn parse_renderer(s: &str) -> Result<RendererKind, String> {
     s.parse()
 }
 
-fn parse_intersection(s: &str) -> Result<IntersectionKind, String> {
+pub fn parse_intersection(s: &str) -> Result<IntersectionKind, String> {
     s.parse()
 }
 

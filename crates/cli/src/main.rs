@@ -14,6 +14,7 @@ mod load;
 mod npy;
 mod plot;
 mod render;
+mod view;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -95,5 +96,6 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Convert(c) => convert(&c),
         args::Command::Diff(d) => diff::run(&d),
         args::Command::Bench(b) => bench::run(&b),
+        args::Command::View(v) => view::run(&v),
     }
 }

@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::{fs, io::BufWriter, path::Path, time::Instant};
 
 /// Default vertical field of view from outside.
-const FOV_OUTSIDE: f64 = 30.0;
+pub(crate) const FOV_OUTSIDE: f64 = 30.0;
 /// Default vertical field of view for the angioscopy demo.
 pub(crate) const FOV_ANGIOSCOPY: f64 = 90.0;
 
@@ -24,32 +24,88 @@ impl Progress for Bar {
 }
 
 /// Where the volume comes from.
-enum Source<'a> {
+#[derive(Clone, Copy)]
+pub(crate) enum Source<'a> {
     Demo(Demo),
     File(&'a Path),
 }
 
-pub fn run(args: &RenderArgs) -> Result<()> {
-    let source = match (&args.input, args.demo) {
-        (Some(_), Some(_)) => return Err(usage("give a volume file or --demo, not both")),
-        (Some(path), None) => Source::File(path),
-        (None, Some(demo)) => Source::Demo(demo),
-        (None, None) => {
+impl<'a> Source<'a> {
+    /// The volume file or the demo the arguments name (one, not both), and the options to
+    /// read it with (raw layout only for a file); `verb` is what the command does with it.
+    pub(crate) fn of(
+        input: &'a Option<std::path::PathBuf>,
+        demo: Option<Demo>,
+        raw: &crate::args::InputArgs,
+        verb: &str,
+    ) -> Result<(Self, firsthit_io::Options)> {
+        let source = match (input, demo) {
+            (Some(_), Some(_)) => return Err(usage("give a volume file or --demo, not both")),
+            (Some(path), None) => Source::File(path),
+            (None, Some(demo)) => Source::Demo(demo),
+            (None, None) => {
+                return Err(usage(format!(
+                    "nothing to {verb}: give a volume file or --demo chest|angioscopy"
+                )));
+            }
+        };
+        let options = raw.options()?;
+        if options.raw.is_some() && matches!(source, Source::Demo(_)) {
             return Err(usage(
-                "nothing to render: give a volume file or --demo chest|angioscopy",
+                "--raw-* options describe a volume file; --demo needs none",
             ));
         }
-    };
-    let options = args.raw.options()?;
-    if options.raw.is_some() && matches!(source, Source::Demo(_)) {
-        return Err(usage(
-            "--raw-* options describe a volume file; --demo needs none",
-        ));
+        Ok((source, options))
     }
-    let demo = match source {
-        Source::Demo(d) => Some(d),
-        Source::File(_) => None,
-    };
+
+    /// The demo, if it is one.
+    pub(crate) fn demo(self) -> Option<Demo> {
+        match self {
+            Source::Demo(d) => Some(d),
+            Source::File(_) => None,
+        }
+    }
+
+    /// The volume (the phantom built, or the file read, its warnings printed) and the name
+    /// messages call it by; refused if it has no cells to cast through.
+    pub(crate) fn load(self, options: &firsthit_io::Options) -> Result<(AnyVolume, String)> {
+        let (volume, name): (AnyVolume, String) = match self {
+            Source::Demo(d) => {
+                let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
+                spinner.enable_steady_tick(std::time::Duration::from_millis(100));
+                let volume = firsthit_phantom::chest().into();
+                spinner.finish_and_clear();
+                (volume, format!("demo:{}", demo_name(d)))
+            }
+            Source::File(path) => {
+                let loaded = crate::load::load(path, options)?;
+                for w in &loaded.info.warnings {
+                    eprintln!("warning: {}: {w}", path.display());
+                }
+                (loaded.volume, path.display().to_string())
+            }
+        };
+        castable(&volume, &name)?;
+        Ok((volume, name))
+    }
+}
+
+/// The surface colours: `colors` if given, else the angioscopy demo's wall and stent colours
+/// for its own thresholds (no `--iso` given), else the default palette.
+pub(crate) fn palette(demo: Option<Demo>, iso_given: bool, colors: &[[f32; 3]]) -> Palette {
+    let mut palette = Palette::default();
+    if demo == Some(Demo::Angioscopy) && !iso_given {
+        palette.surfaces = vec![[0.78, 0.30, 0.24], [0.80, 0.86, 0.95]];
+    }
+    if !colors.is_empty() {
+        palette.surfaces = colors.to_vec();
+    }
+    palette
+}
+
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let (source, options) = Source::of(&args.input, args.demo, &args.raw, "render")?;
+    let demo = source.demo();
 
     // Validate everything the user typed before spending time on the volume.
     let layout = firsthit_phantom::chest_layout();
@@ -157,24 +213,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
 
     let load_start = Instant::now();
-    let (volume, source_name): (AnyVolume, String) = match source {
-        Source::Demo(d) => {
-            let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
-            spinner.enable_steady_tick(std::time::Duration::from_millis(100));
-            let volume = firsthit_phantom::chest().into();
-            spinner.finish_and_clear();
-            (volume, format!("demo:{}", demo_name(d)))
-        }
-        Source::File(path) => {
-            let loaded = crate::load::load(path, &options)?;
-            for w in &loaded.info.warnings {
-                eprintln!("warning: {}: {w}", path.display());
-            }
-            (loaded.volume, path.display().to_string())
-        }
-    };
+    let (volume, source_name) = source.load(&options)?;
     let load_seconds = load_start.elapsed().as_secs_f64();
-    castable(&volume, &source_name)?;
 
     let cameras = match (fly_cameras, explicit) {
         (Some(path), _) => path,
@@ -218,13 +258,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         None => cameras.iter().map(|c| (c, &iso)).collect(),
     };
 
-    let mut palette = Palette::default();
-    if demo == Some(Demo::Angioscopy) && args.iso.is_empty() {
-        palette.surfaces = vec![[0.78, 0.30, 0.24], [0.80, 0.86, 0.95]];
-    }
-    if !args.colors.is_empty() {
-        palette.surfaces = args.colors.clone();
-    }
+    let palette = palette(demo, !args.iso.is_empty(), &args.colors);
 
     let choice = Choice {
         renderer: args.renderer,
@@ -579,7 +613,7 @@ fn heat(n: u16) -> [u8; 3] {
     })
 }
 
-fn demo_name(d: Demo) -> &'static str {
+pub(crate) fn demo_name(d: Demo) -> &'static str {
     match d {
         Demo::Chest => "chest",
         Demo::Angioscopy => "angioscopy",

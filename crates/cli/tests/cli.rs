@@ -1933,3 +1933,218 @@ fn bench_replot_reads_only_a_small_regular_csv() {
         );
     }
 }
+
+/// `firsthit` with `args`, the commands `input` on its standard input.
+fn firsthit_with_input(args: &[&str], input: &str) -> Output {
+    use std::io::Write;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_firsthit"))
+        .args(args)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() {
+    let path = sphere_nrrd("view");
+    let (png, saved) = (scratch("view.png"), scratch("view-saved.png"));
+    let (p, o, s) = (
+        path.to_str().unwrap(),
+        png.to_str().unwrap(),
+        saved.to_str().unwrap(),
+    );
+    let script = format!(
+        "# turn the sphere and keep a copy\n\
+         iso 400 ; orbit 30; tilt -20\n\
+         save {s}\n\
+         show\n\
+         \n\
+         zoom 2; roll 10; intersection exact; color 00FF80\n\
+         show\n"
+    );
+    let out = firsthit_with_input(
+        &["view", p, "--iso", "500", "--size", "40x30", "-o", o],
+        &script,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    // The first frame, then one per line that changed the picture.
+    let drawn: Vec<&str> = stderr.lines().filter(|l| l.contains(" -> ")).collect();
+    assert_eq!(drawn.len(), 3, "{stderr}");
+    assert!(drawn[0].starts_with("iso 500: 40x30"), "{stderr}");
+    assert!(drawn[1].starts_with("iso 400: 40x30"), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let shown: Vec<&str> = stdout.lines().collect();
+    assert_eq!(shown.len(), 2, "{stdout}");
+    // Each `show` is a render command that draws the very picture the view held then.
+    for (command, picture) in shown.iter().zip([&saved, &png]) {
+        let words: Vec<&str> = command.split_whitespace().collect();
+        assert_eq!(words[..3], ["firsthit", "render", p], "{command}");
+        assert_eq!(words[words.len() - 2..], ["-o", o], "{command}");
+        let again = scratch("view-again.png");
+        let mut args: Vec<&str> = words[1..words.len() - 1].to_vec();
+        args.push(again.to_str().unwrap());
+        firsthit_ok(&args);
+        assert_eq!(
+            std::fs::read(&again).unwrap(),
+            std::fs::read(picture).unwrap(),
+            "{command}"
+        );
+    }
+    assert!(shown[1].contains("--intersection=exact") && shown[1].contains("--color=00FF80"));
+    // The turned picture differs from the first frame's.
+    let first = scratch("view-first.png");
+    firsthit_ok(&[
+        "render",
+        p,
+        "--iso",
+        "500",
+        "--size",
+        "40x30",
+        "-o",
+        first.to_str().unwrap(),
+    ]);
+    assert_ne!(
+        std::fs::read(&first).unwrap(),
+        std::fs::read(&saved).unwrap()
+    );
+}
+
+#[test]
+fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
+    let path = sphere_nrrd("view-bad");
+    let png = scratch("view-bad.png");
+    let (p, o) = (path.to_str().unwrap(), png.to_str().unwrap());
+    let args = ["view", p, "--iso", "500", "--size", "24x24", "-o", o];
+    let script = "iso 400\nspin 30\niso 300\n";
+    let out = firsthit_with_input(&args, script);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let last = stderr.lines().last().unwrap();
+    assert_eq!(
+        last,
+        "error: line 2: spin 30: \"spin\" is not a command (help lists them)"
+    );
+    assert!(!stderr.contains("iso 300"), "{stderr}");
+    // The picture is line 1's.
+    let at_400 = scratch("view-bad-400.png");
+    firsthit_ok(&[
+        "render",
+        p,
+        "--iso",
+        "400",
+        "--size",
+        "24x24",
+        "-o",
+        at_400.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        std::fs::read(&png).unwrap(),
+        std::fs::read(&at_400).unwrap()
+    );
+    // A refused camera changes nothing: the line after it starts from the view before it.
+    let mut keep = args.to_vec();
+    keep.push("--keep-going");
+    let out = firsthit_with_input(
+        &keep,
+        "iso 400\nup 0,1,0\nspin\norbit 1e400\nfront\niso 300\n",
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .collect();
+    assert_eq!(errors.len(), 3, "{stderr}");
+    assert!(errors[0].contains("line 2: up 0,1,0: camera up 0,1,0 is zero or parallel"));
+    assert!(errors[1].contains("line 3: spin"));
+    assert!(errors[2].contains("line 4: orbit 1e400: \"1e400\" is not finite"));
+    assert!(
+        stderr.lines().last().unwrap().starts_with("iso 300: 24x24"),
+        "{stderr}"
+    );
+    // A command line too long to be one is refused, and the next line read.
+    let long = format!("iso {}\niso 350\n", "1".repeat(10_000));
+    let out = firsthit_with_input(&keep, &long);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("error: line 1: longer than 4096 bytes"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.lines().last().unwrap().starts_with("iso 350: 24x24"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn view_refuses_bad_arguments_before_reading_the_volume() {
+    let o = scratch("view-never.png");
+    let o = o.to_str().unwrap();
+    let missing = scratch("no-such-volume.nrrd");
+    let m = missing.to_str().unwrap();
+    check_error(&["view", "-o", o], &["nothing to view"]);
+    check_error(
+        &["view", m, "-o", o],
+        &["--iso is needed to view a volume file"],
+    );
+    check_error(
+        &[
+            "view", m, "--iso", "1", "--color", "FF0000", "--color", "00FF00", "-o", o,
+        ],
+        &["--color given 2 times for 1 threshold"],
+    );
+    check_error(
+        &["view", m, "--iso", "1", "--eye", "0,0,0", "-o", o],
+        &["--eye needs --look-at"],
+    );
+    check_error(
+        &[
+            "view",
+            m,
+            "--iso",
+            "1",
+            "--eye",
+            "0,0,0",
+            "--look-at",
+            "0,0,1",
+            "-o",
+            o,
+        ],
+        &["--up 0,0,1 is zero or parallel"],
+    );
+    check_error(
+        &["view", m, "--iso", "1", "-o", "view.jpg"],
+        &["name it .png"],
+    );
+    check_error(
+        &[
+            "view",
+            "--demo",
+            "chest",
+            "--raw-dims",
+            "2,2,2",
+            "--raw-type",
+            "u8",
+            "-o",
+            o,
+        ],
+        &["--raw-* options describe a volume file"],
+    );
+    check_exit(
+        1,
+        &["view", m, "--iso", "1", "-o", o],
+        &["no-such-volume.nrrd"],
+    );
+}

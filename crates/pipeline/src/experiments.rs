@@ -423,6 +423,13 @@ pub fn front_view(
     w: u32,
     h: u32,
 ) -> Result<Camera, firsthit_core::Error> {
+    let (eye, centre) = front_eye(volume, fov, w, h);
+    Camera::new(eye, centre, up, fov, w, h)
+}
+
+/// The eye of [`front_view`] and the point it looks at: the centre of the volume's world
+/// bounding box.
+pub fn front_eye(volume: &AnyVolume, fov: f64, w: u32, h: u32) -> (DVec3, DVec3) {
     let m = volume.voxel_to_world();
     let d = volume.dims().map(|n| (n.max(1) - 1) as f64);
     let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
@@ -441,6 +448,5 @@ pub fn front_view(
     let tan_y = (fov.to_radians() * 0.5).tan();
     let tan_x = tan_y * f64::from(w) / f64::from(h);
     let distance = (half.z / tan_y).max(half.x / tan_x) * 1.04 + half.y;
-    let eye = centre - DVec3::Y * distance;
-    Camera::new(eye, centre, up, fov, w, h)
+    (centre - DVec3::Y * distance, centre)
 }

@@ -1,0 +1,857 @@
+//! `firsthit view`: one volume, loaded once (its octree built once), rendered again after
+//! every command read from standard input: a threshold, a turn of the camera, a step along a
+//! vessel. The picture is rewritten in place for an image viewer that reloads it.
+//!
+//! A command changes a copy of the view's [`State`]; the copy replaces the state only once
+//! its camera and thresholds are accepted, so a refused command leaves the view as it was.
+
+use crate::args::{
+    Demo, ViewArgs, parse_fov, parse_hex_color, parse_intersection, parse_iso, parse_renderer,
+    parse_size, parse_vec3, usage,
+};
+use crate::render::{FOV_ANGIOSCOPY, FOV_OUTSIDE, Source, check_eyes, check_output, palette};
+use anyhow::{Context, Result};
+use firsthit_core::{
+    AnyVolume, Camera, IsoSet,
+    glam::{DQuat, DVec3},
+};
+use firsthit_pipeline::{
+    Choice, IntersectionKind, NoProgress, RendererKind, render_prepared, shade,
+};
+use firsthit_pipeline::{MinMaxOctree, prepare};
+use std::io::{BufRead, IsTerminal, Read, Write};
+use std::path::{Path, PathBuf};
+
+/// The longest command line read; a longer one is refused (a stream without newlines is not
+/// read into memory whole).
+const MAX_LINE: usize = 4096;
+
+/// What the picture is rendered from: every field `firsthit render` takes as a flag.
+#[derive(Debug, Clone, PartialEq)]
+struct State {
+    iso: Vec<f32>,
+    /// Whether thresholds were given (by `--iso` or `iso`), not the demo's own: the
+    /// angioscopy demo's colours go with its own thresholds only, as in `render`.
+    iso_given: bool,
+    /// Hex RRGGBB, as `--color` takes them.
+    colors: Vec<String>,
+    eye: DVec3,
+    look_at: DVec3,
+    up: DVec3,
+    fov: f64,
+    size: (u32, u32),
+    renderer: RendererKind,
+    intersection: IntersectionKind,
+}
+
+/// One command of a line.
+#[derive(Debug, Clone, PartialEq)]
+enum Command {
+    Iso(Vec<f32>),
+    Color(Vec<String>),
+    Orbit(f64),
+    Tilt(f64),
+    Roll(f64),
+    Turn(f64),
+    Pitch(f64),
+    Zoom(f64),
+    Forward(f64),
+    Eye(DVec3),
+    LookAt(DVec3),
+    Up(DVec3),
+    Fov(f64),
+    Size((u32, u32)),
+    Front,
+    Renderer(RendererKind),
+    Intersection(IntersectionKind),
+    Save(PathBuf),
+    Show,
+    Help,
+    Quit,
+}
+
+const HELP: &str = "\
+iso V [V ...]        thresholds          color RRGGBB ...   surface colours (alone: defaults)
+orbit DEG            eye around the look-at point, to the right (negative: left)
+tilt DEG             eye around the look-at point, over the top
+roll DEG             camera about its view direction
+turn DEG             view direction about the eye, to the right (negative: left)
+pitch DEG            view direction about the eye, upwards (negative: down)
+zoom F               F times closer to the look-at point (F < 1: away)
+forward MM           eye and look-at along the view direction (negative: back)
+eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the default view)
+renderer cell|reference   intersection fast[:K]|exact|trivial
+save OUT.png   show (the render command)   help   quit      several per line: a; b";
+
+/// A finite number of degrees, millimetres or a factor, named `what` in errors.
+fn number(word: Option<&str>, what: &str) -> Result<f64, String> {
+    let w = word.ok_or_else(|| format!("needs {what}"))?;
+    match w.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("{w:?} is not finite")),
+        Err(_) => Err(format!("{w:?} is not a number")),
+    }
+}
+
+/// One value for `parse` (the flag's own parser), none after it.
+fn one<T>(
+    words: &[&str],
+    what: &str,
+    parse: impl Fn(&str) -> Result<T, String>,
+) -> Result<T, String> {
+    match words {
+        [w] => parse(w),
+        [] => Err(format!("needs {what}")),
+        [_, extra, ..] => Err(format!(
+            "takes one value ({what}); {extra:?} is one too many"
+        )),
+    }
+}
+
+/// Parses one command (`iso 450`, `orbit -30`, ...). The error names what is wrong.
+fn parse_command(text: &str) -> Result<Command, String> {
+    let words: Vec<&str> = text.split_whitespace().collect();
+    let Some((&name, rest)) = words.split_first() else {
+        return Err("empty command".into());
+    };
+    let degrees = |rest: &[&str]| one(rest, "degrees", |w| number(Some(w), "degrees"));
+    let cmd = match name {
+        "iso" if rest.is_empty() => return Err("needs a threshold or more".into()),
+        "iso" => Command::Iso(
+            rest.iter()
+                .map(|w| parse_iso(w))
+                .collect::<Result<_, _>>()?,
+        ),
+        "color" | "colour" => Command::Color(
+            rest.iter()
+                .map(|w| parse_hex_color(w))
+                .collect::<Result<_, _>>()?,
+        ),
+        "orbit" => Command::Orbit(degrees(rest)?),
+        "tilt" => Command::Tilt(degrees(rest)?),
+        "roll" => Command::Roll(degrees(rest)?),
+        "turn" => Command::Turn(degrees(rest)?),
+        "pitch" => Command::Pitch(degrees(rest)?),
+        "zoom" => {
+            let f = one(rest, "a factor", |w| number(Some(w), "a factor"))?;
+            if f <= 0.0 {
+                return Err(format!("{f} is not a positive factor"));
+            }
+            Command::Zoom(f)
+        }
+        "forward" => Command::Forward(one(rest, "mm", |w| number(Some(w), "mm"))?),
+        "eye" => Command::Eye(one(rest, "X,Y,Z", parse_vec3)?),
+        "look-at" => Command::LookAt(one(rest, "X,Y,Z", parse_vec3)?),
+        "up" => Command::Up(one(rest, "X,Y,Z", parse_vec3)?),
+        "fov" => Command::Fov(one(rest, "degrees", parse_fov)?),
+        "size" => Command::Size(one(rest, "WxH", parse_size)?),
+        "renderer" => Command::Renderer(one(rest, "cell or reference", parse_renderer)?),
+        "intersection" => {
+            Command::Intersection(one(rest, "fast[:K], exact or trivial", parse_intersection)?)
+        }
+        "save" => Command::Save(one(rest, "a file name", |w| Ok(PathBuf::from(w)))?),
+        "front" | "show" | "help" | "quit" | "exit" if !rest.is_empty() => {
+            return Err(format!("takes no value; {:?} is one too many", rest[0]));
+        }
+        "front" => Command::Front,
+        "show" => Command::Show,
+        "help" => Command::Help,
+        "quit" | "exit" => Command::Quit,
+        other => {
+            return Err(format!("{other:?} is not a command (help lists them)"));
+        }
+    };
+    Ok(cmd)
+}
+
+/// `v` rotated by `degrees` about `axis` (right-handed).
+fn rotate(v: DVec3, axis: DVec3, degrees: f64) -> DVec3 {
+    DQuat::from_axis_angle(axis.normalize(), degrees.to_radians()) * v
+}
+
+impl State {
+    /// The camera of this state.
+    fn camera(&self) -> Result<Camera, firsthit_core::Error> {
+        let (w, h) = self.size;
+        Camera::new(self.eye, self.look_at, self.up, self.fov, w, h)
+    }
+
+    /// The state after `cmd`, which must change the picture (not `save`, `show`, ...): its
+    /// camera still to be checked. `front` is the state the view started from, modulo the
+    /// thresholds, colours and renderer.
+    fn apply(&self, cmd: &Command, front: &State) -> Result<State, String> {
+        let mut s = self.clone();
+        // The camera's own axes: the view is a valid camera (checked when it was made).
+        let camera = self.camera().map_err(|e| e.to_string())?;
+        let offset = s.eye - s.look_at;
+        match cmd {
+            Command::Iso(values) => {
+                s.iso = values.clone();
+                s.iso_given = true;
+            }
+            Command::Color(colors) => s.colors = colors.clone(),
+            Command::Orbit(deg) => s.eye = s.look_at + rotate(offset, camera.up(), *deg),
+            Command::Tilt(deg) => {
+                // About the image's right axis, the eye moving up: up turns with it.
+                let axis = -camera.right();
+                s.eye = s.look_at + rotate(offset, axis, *deg);
+                s.up = rotate(camera.up(), axis, *deg);
+            }
+            Command::Roll(deg) => s.up = rotate(camera.up(), camera.forward(), *deg),
+            // The look-at point circles the eye: about the image's up (to the right), or
+            // about its right (upwards, up turning with it).
+            Command::Turn(deg) => s.look_at = s.eye + rotate(-offset, -camera.up(), *deg),
+            Command::Pitch(deg) => {
+                s.look_at = s.eye + rotate(-offset, camera.right(), *deg);
+                s.up = rotate(camera.up(), camera.right(), *deg);
+            }
+            Command::Zoom(f) => s.eye = s.look_at + offset / *f,
+            Command::Forward(mm) => {
+                let step = camera.forward() * *mm;
+                s.eye += step;
+                s.look_at += step;
+            }
+            Command::Eye(p) => s.eye = *p,
+            Command::LookAt(p) => s.look_at = *p,
+            Command::Up(v) => s.up = *v,
+            Command::Fov(f) => s.fov = *f,
+            Command::Size(size) => s.size = *size,
+            Command::Front => {
+                (s.eye, s.look_at, s.up) = (front.eye, front.look_at, front.up);
+            }
+            Command::Renderer(r) => s.renderer = *r,
+            Command::Intersection(i) => s.intersection = *i,
+            Command::Save(_) | Command::Show | Command::Help | Command::Quit => {}
+        }
+        if s.colors.len() > s.iso.len() {
+            return Err(format!(
+                "{} colours for {} threshold(s) {:?}: the extra colours would never be used",
+                s.colors.len(),
+                s.iso.len(),
+                s.iso
+            ));
+        }
+        IsoSet::new(&s.iso).map_err(|e| e.to_string())?;
+        s.camera().map_err(|e| e.to_string())?;
+        Ok(s)
+    }
+
+    /// The `firsthit render` arguments (after `render INPUT`) that give this picture.
+    fn render_flags(&self) -> Vec<String> {
+        let v = |p: DVec3| format!("{},{},{}", p.x, p.y, p.z);
+        let mut flags = Vec::new();
+        if self.iso_given {
+            for t in &self.iso {
+                flags.push(format!("--iso={t}"));
+            }
+        }
+        flags.push(format!("--eye={}", v(self.eye)));
+        flags.push(format!("--look-at={}", v(self.look_at)));
+        flags.push(format!("--up={}", v(self.up)));
+        flags.push(format!("--fov={}", self.fov));
+        flags.push(format!("--size={}x{}", self.size.0, self.size.1));
+        if self.renderer != RendererKind::default() {
+            flags.push(format!("--renderer={}", self.renderer));
+        }
+        if self.intersection != IntersectionKind::default() {
+            flags.push(format!("--intersection={}", self.intersection));
+        }
+        for c in &self.colors {
+            flags.push(format!("--color={c}"));
+        }
+        flags
+    }
+}
+
+/// `s` as one shell word.
+fn shell_word(s: &str) -> String {
+    let plain = !s.is_empty()
+        && s.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"_-+=.,:/@%".contains(&b));
+    if plain {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', r"'\''"))
+    }
+}
+
+/// The `render` words naming the input: the demo, or the file with the options it was read
+/// with.
+fn input_words(args: &ViewArgs) -> Vec<String> {
+    let mut words = Vec::new();
+    if let Some(d) = args.demo {
+        words.push(format!("--demo={}", crate::render::demo_name(d)));
+    }
+    if let Some(p) = &args.input {
+        words.push(shell_word(&p.display().to_string()));
+    }
+    let raw = &args.raw;
+    if raw.frame != 0 {
+        words.push(format!("--frame={}", raw.frame));
+    }
+    if let Some(uid) = &raw.series {
+        words.push(shell_word(&format!("--series={uid}")));
+    }
+    let v = |p: DVec3| format!("{},{},{}", p.x, p.y, p.z);
+    if let (Some(d), Some(t)) = (raw.raw_dims, raw.raw_type) {
+        words.push(format!("--raw-dims={},{},{}", d[0], d[1], d[2]));
+        words.push(format!("--raw-type={}", t.name()));
+        if raw.raw_endian == Some(firsthit_io::Endian::Big) {
+            words.push("--raw-endian=big".into());
+        }
+        if let Some(s) = raw.raw_spacing {
+            words.push(format!("--raw-spacing={}", v(s)));
+        }
+        if let Some(o) = raw.raw_offset {
+            words.push(format!("--raw-offset={o}"));
+        }
+        if let Some(o) = raw.raw_origin {
+            words.push(format!("--raw-origin={}", v(o)));
+        }
+    }
+    words
+}
+
+/// Writes the RGB picture `bytes` of `w` x `h` to `path` whole: into a file beside it, then
+/// renamed over it, so a viewer never reads half a picture.
+fn write_png(path: &Path, bytes: &[u8], w: u32, h: u32) -> Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
+    let written = image::save_buffer(&tmp, bytes, w, h, image::ExtendedColorType::Rgb8)
+        .with_context(|| format!("writing {}", tmp.display()))
+        .and_then(|()| {
+            std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+        });
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
+/// Why a line could not be read.
+#[derive(Debug, PartialEq)]
+enum LineError {
+    /// The input failed: the session cannot go on.
+    Io(String),
+    /// The line is not a command line (too long, not text); it has been read past.
+    Bad(String),
+}
+
+/// Reads one line of at most [`MAX_LINE`] bytes (without its line end) into `line`; false at
+/// the end of the input. A longer line is read past to its end, in bounded pieces, and
+/// refused.
+fn read_line(input: &mut impl BufRead, line: &mut String) -> Result<bool, LineError> {
+    let io = |e: std::io::Error| LineError::Io(format!("reading the commands: {e}"));
+    let mut bytes = Vec::new();
+    let n = input
+        .by_ref()
+        .take(MAX_LINE as u64 + 1)
+        .read_until(b'\n', &mut bytes)
+        .map_err(io)?;
+    if n == 0 {
+        return Ok(false);
+    }
+    if bytes.last() == Some(&b'\n') {
+        bytes.pop();
+    } else if bytes.len() > MAX_LINE {
+        loop {
+            let buf = input.fill_buf().map_err(io)?;
+            if buf.is_empty() {
+                break;
+            }
+            match buf.iter().position(|&b| b == b'\n') {
+                Some(i) => {
+                    input.consume(i + 1);
+                    break;
+                }
+                None => {
+                    let all = buf.len();
+                    input.consume(all);
+                }
+            }
+        }
+        return Err(LineError::Bad(format!("longer than {MAX_LINE} bytes")));
+    }
+    if bytes.last() == Some(&b'\r') {
+        bytes.pop();
+    }
+    *line = String::from_utf8(bytes).map_err(|_| LineError::Bad("is not UTF-8 text".into()))?;
+    Ok(true)
+}
+
+/// The volume and what renders it.
+struct Viewer<'a> {
+    args: &'a ViewArgs,
+    volume: AnyVolume,
+    name: String,
+    demo: Option<Demo>,
+    /// Built the first time the cell-based renderer draws.
+    octree: Option<MinMaxOctree>,
+    /// The last picture: RGB bytes, width, height.
+    picture: (Vec<u8>, u32, u32),
+}
+
+impl Viewer<'_> {
+    /// Renders `state` into `-o`, and says so on stderr.
+    fn draw(&mut self, state: &State) -> Result<()> {
+        let camera = state.camera().map_err(usage)?;
+        check_eyes(
+            &self.volume,
+            &self.name,
+            std::slice::from_ref(&camera),
+            &|_, e| format!("the eye {e:?} mm"),
+        )?;
+        let iso = IsoSet::new(&state.iso).map_err(usage)?;
+        let choice = Choice {
+            renderer: state.renderer,
+            intersection: state.intersection,
+            ..Choice::default()
+        };
+        if choice.renderer == RendererKind::Cell && self.octree.is_none() {
+            self.octree = prepare(choice, &self.volume)?;
+        }
+        let octree = self
+            .octree
+            .as_ref()
+            .filter(|_| choice.renderer == RendererKind::Cell);
+        let frame = render_prepared(choice, &self.volume, octree, &iso, &camera, &NoProgress)?;
+        let colors: Vec<[f32; 3]> = state
+            .colors
+            .iter()
+            .map(|c| crate::args::parse_color(c).map_err(usage))
+            .collect::<Result<_>>()?;
+        let palette = palette(self.demo, state.iso_given, &colors);
+        let image = shade(&frame.hits, &camera, &palette);
+        let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
+        let (w, h) = state.size;
+        write_png(&self.args.output, &bytes, w, h)?;
+        self.picture = (bytes, w, h);
+        let values: Vec<String> = iso.values().iter().map(|v| v.to_string()).collect();
+        eprintln!(
+            "iso {}: {w}x{h} in {:.3} s ({}), {} pixels hit -> {}",
+            values.join(" "),
+            frame.stats.seconds,
+            state.renderer,
+            frame.stats.pixels_hit,
+            self.args.output.display()
+        );
+        Ok(())
+    }
+}
+
+/// What a line asks for after its commands are applied.
+enum Next {
+    Go,
+    Quit,
+}
+
+pub fn run(args: &ViewArgs) -> Result<()> {
+    let (source, options) = Source::of(&args.input, args.demo, &args.raw, "view")?;
+    let demo = source.demo();
+    check_output("-o", &args.output, true)?;
+    let layout = firsthit_phantom::chest_layout();
+    let (iso, iso_given) = match (args.iso.is_empty(), demo) {
+        (false, _) => (args.iso.clone(), true),
+        (true, Some(Demo::Chest)) => (vec![200.0], false),
+        (true, Some(Demo::Angioscopy)) => (layout.angioscopy_iso.to_vec(), false),
+        (true, None) => {
+            return Err(usage(
+                "--iso is needed to view a volume file (e.g. --iso 300 for bone in CT)",
+            ));
+        }
+    };
+    let inside = demo == Some(Demo::Angioscopy) && args.eye.is_none();
+    let fov = args
+        .fov
+        .unwrap_or(if inside { FOV_ANGIOSCOPY } else { FOV_OUTSIDE });
+    let mut state = State {
+        iso,
+        iso_given,
+        colors: args.colors.clone(),
+        eye: DVec3::ZERO,
+        look_at: DVec3::ZERO,
+        up: args.up.unwrap_or(DVec3::Z),
+        fov,
+        size: args.size,
+        renderer: args.renderer,
+        intersection: args.intersection,
+    };
+    // The thresholds and colours checked as a command would be, before the volume is read.
+    if state.colors.len() > state.iso.len() {
+        return Err(usage(format!(
+            "--color given {} times for {} threshold(s) {:?}: the extra colours would never be used",
+            state.colors.len(),
+            state.iso.len(),
+            state.iso
+        )));
+    }
+    IsoSet::new(&state.iso).map_err(|e| usage(format!("--iso: {e}")))?;
+    let explicit = match (args.eye, args.look_at) {
+        (Some(eye), Some(look_at)) => Some((eye, look_at)),
+        (Some(_), None) => return Err(usage("--eye needs --look-at")),
+        (None, Some(_)) => return Err(usage("--look-at needs --eye")),
+        (None, None) => None,
+    };
+    let given = |field: &str| match field {
+        "up" => args.up.is_some(),
+        "fov" => args.fov.is_some(),
+        _ => true,
+    };
+    if let Some((eye, look_at)) = explicit {
+        (state.eye, state.look_at) = (eye, look_at);
+        state
+            .camera()
+            .map_err(|e| crate::args::camera_usage(e, &given))?;
+    }
+
+    let (volume, name) = source.load(&options)?;
+    if explicit.is_none() {
+        if inside {
+            (state.eye, state.look_at) = (layout.angioscopy_eye, layout.angioscopy_look_at);
+            state.up = args.up.unwrap_or(layout.angioscopy_up);
+        } else {
+            (state.eye, state.look_at) =
+                firsthit_pipeline::experiments::front_eye(&volume, fov, args.size.0, args.size.1);
+        }
+        state
+            .camera()
+            .map_err(|e| usage(format!("{name}: no default view of it: {e}")))?;
+    }
+    let front = state.clone();
+    let mut viewer = Viewer {
+        args,
+        volume,
+        name,
+        demo,
+        octree: None,
+        picture: (Vec::new(), 0, 0),
+    };
+    viewer.draw(&state)?;
+
+    let stdin = std::io::stdin();
+    let interactive = stdin.is_terminal();
+    let keep_going = interactive || args.keep_going;
+    if interactive {
+        eprintln!("commands: iso, orbit, tilt, turn, zoom, forward, show, save, help, quit ...");
+    }
+    let mut input = stdin.lock();
+    let mut line = String::new();
+    for number in 1.. {
+        if interactive {
+            eprint!("> ");
+            let _ = std::io::stderr().flush();
+        }
+        let read = read_line(&mut input, &mut line);
+        let outcome = match read {
+            Ok(false) => break,
+            Ok(true) => run_line(&line, &mut state, &front, &mut viewer),
+            Err(LineError::Bad(e)) => Err(usage(e)),
+            Err(LineError::Io(e)) => return Err(anyhow::anyhow!(e)),
+        };
+        match outcome {
+            Ok(Next::Go) => {}
+            Ok(Next::Quit) => break,
+            // A mistake in a command is told at a terminal (or with --keep-going) and the
+            // session goes on; from a script it ends the session, as a failure while working
+            // does anywhere.
+            Err(e) if keep_going && e.downcast_ref::<crate::args::Usage>().is_some() => {
+                eprintln!("error: line {number}: {e:#}");
+            }
+            Err(e) if e.downcast_ref::<crate::args::Usage>().is_some() => {
+                return Err(usage(format!("line {number}: {e:#}")));
+            }
+            Err(e) => return Err(e.context(format!("line {number}"))),
+        }
+    }
+    Ok(())
+}
+
+/// Runs one line's commands in turn, drawing after each that changes the picture (once, at
+/// the end or before a `save`/`show` that needs it); a refused command ends the line.
+fn run_line(line: &str, state: &mut State, front: &State, viewer: &mut Viewer) -> Result<Next> {
+    let line = line.trim();
+    if line.starts_with('#') {
+        return Ok(Next::Go);
+    }
+    let mut dirty = false;
+    let mut next = Next::Go;
+    for text in line.split(';').map(str::trim).filter(|t| !t.is_empty()) {
+        let cmd = parse_command(text).map_err(|e| usage(format!("{text}: {e}")))?;
+        match &cmd {
+            Command::Save(path) => {
+                if dirty {
+                    viewer.draw(state)?;
+                    dirty = false;
+                }
+                check_output("save", path, true)?;
+                let (bytes, w, h) = &viewer.picture;
+                write_png(path, bytes, *w, *h)?;
+                eprintln!("saved {}", path.display());
+            }
+            Command::Show => {
+                let mut words = vec!["firsthit".to_string(), "render".to_string()];
+                words.extend(input_words(viewer.args));
+                words.extend(state.render_flags().iter().map(|f| shell_word(f)));
+                words.push("-o".into());
+                words.push(shell_word(&viewer.args.output.display().to_string()));
+                println!("{}", words.join(" "));
+            }
+            Command::Help => println!("{HELP}"),
+            Command::Quit => {
+                next = Next::Quit;
+                break;
+            }
+            _ => {
+                let changed = state
+                    .apply(&cmd, front)
+                    .map_err(|e| usage(format!("{text}: {e}")))?;
+                // The eye checked against the volume before the state takes it.
+                let camera = changed.camera().map_err(usage)?;
+                check_eyes(
+                    &viewer.volume,
+                    &viewer.name,
+                    std::slice::from_ref(&camera),
+                    &|_, e| format!("{text}: the eye {e:?} mm"),
+                )?;
+                dirty |= changed != *state;
+                *state = changed;
+            }
+        }
+    }
+    if dirty {
+        viewer.draw(state)?;
+    }
+    Ok(next)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn state() -> State {
+        State {
+            iso: vec![200.0],
+            iso_given: false,
+            colors: Vec::new(),
+            eye: DVec3::new(0.0, -100.0, 0.0),
+            look_at: DVec3::ZERO,
+            up: DVec3::Z,
+            fov: 30.0,
+            size: (64, 48),
+            renderer: RendererKind::Cell,
+            intersection: IntersectionKind::default(),
+        }
+    }
+
+    fn close(a: DVec3, b: DVec3) -> bool {
+        (a - b).length() < 1e-9 * (1.0 + b.length())
+    }
+
+    #[test]
+    fn commands_parse_and_bad_ones_say_why() {
+        assert_eq!(
+            parse_command("iso 450 -500"),
+            Ok(Command::Iso(vec![450.0, -500.0]))
+        );
+        assert_eq!(parse_command("  orbit   -30 "), Ok(Command::Orbit(-30.0)));
+        assert_eq!(
+            parse_command("eye 1,-2,3.5"),
+            Ok(Command::Eye(DVec3::new(1.0, -2.0, 3.5)))
+        );
+        assert_eq!(parse_command("size 32x16"), Ok(Command::Size((32, 16))));
+        assert_eq!(
+            parse_command("color #ff8000 00ff00"),
+            Ok(Command::Color(vec!["FF8000".into(), "00FF00".into()]))
+        );
+        assert_eq!(parse_command("color"), Ok(Command::Color(vec![])));
+        assert_eq!(
+            parse_command("intersection exact"),
+            Ok(Command::Intersection(IntersectionKind::Exact))
+        );
+        assert_eq!(
+            parse_command("save a b.png").unwrap_err(),
+            "takes one value (a file name); \"b.png\" is one too many"
+        );
+        for (text, needle) in [
+            ("iso", "needs a threshold"),
+            ("iso 1e40", "beyond the thresholds' range"),
+            ("iso nan", "not a finite number"),
+            ("orbit", "needs degrees"),
+            ("orbit x", "\"x\" is not a number"),
+            ("orbit inf", "not finite"),
+            ("zoom 0", "not a positive factor"),
+            ("zoom -2", "not a positive factor"),
+            ("fov 180", "not in (0, 170]"),
+            ("size 0x10", "each side"),
+            ("eye 1,2", "is not X,Y,Z"),
+            ("color 12345", "is not RRGGBB"),
+            ("renderer gpu", "gpu"),
+            ("front now", "takes no value"),
+            ("spin 30", "\"spin\" is not a command"),
+        ] {
+            let e = parse_command(text).unwrap_err();
+            assert!(e.contains(needle), "{text:?}: {e:?} lacks {needle:?}");
+        }
+    }
+
+    #[test]
+    fn orbit_tilt_and_roll_turn_about_the_look_at_point_and_back() {
+        let s = state();
+        let front = s.clone();
+        let distance = s.eye.distance(s.look_at);
+        // A quarter orbit to the right puts the eye on the camera's right (+x here).
+        let right = s.camera().unwrap().right();
+        let o = s.apply(&Command::Orbit(90.0), &front).unwrap();
+        assert!(close(o.eye, s.look_at + right * distance), "{:?}", o.eye);
+        assert_eq!(o.up, s.up);
+        // Tilting 90 degrees puts the eye over the top, looking down; up turns with it.
+        let t = s.apply(&Command::Tilt(90.0), &front).unwrap();
+        assert!(close(t.eye, DVec3::new(0.0, 0.0, 100.0)), "{:?}", t.eye);
+        assert!(close(t.up, DVec3::Y), "{:?}", t.up);
+        let r = s.apply(&Command::Roll(90.0), &front).unwrap();
+        assert!(close(r.up, right), "{:?}", r.up);
+        // Turning and pitching keep the eye and move what it looks at.
+        let t = s.apply(&Command::Turn(90.0), &front).unwrap();
+        assert_eq!(t.eye, s.eye);
+        assert!(
+            close(t.look_at, s.eye + right * distance),
+            "{:?}",
+            t.look_at
+        );
+        let p = s.apply(&Command::Pitch(90.0), &front).unwrap();
+        assert!(
+            close(p.look_at, s.eye + DVec3::Z * distance),
+            "{:?}",
+            p.look_at
+        );
+        assert!(close(p.up, -DVec3::Y), "{:?}", p.up);
+        // Each undone by its opposite, and the distance kept throughout.
+        for (cmd, back) in [
+            (Command::Orbit(37.0), Command::Orbit(-37.0)),
+            (Command::Tilt(-61.0), Command::Tilt(61.0)),
+            (Command::Roll(15.0), Command::Roll(-15.0)),
+            (Command::Turn(-50.0), Command::Turn(50.0)),
+            (Command::Pitch(33.0), Command::Pitch(-33.0)),
+            (Command::Zoom(2.5), Command::Zoom(0.4)),
+            (Command::Forward(40.0), Command::Forward(-40.0)),
+        ] {
+            let there = s.apply(&cmd, &front).unwrap();
+            assert!(
+                (there.eye.distance(there.look_at) - distance).abs() < 1e-9
+                    || matches!(cmd, Command::Zoom(_)),
+                "{cmd:?}"
+            );
+            let again = there.apply(&back, &front).unwrap();
+            assert!(close(again.eye, s.eye), "{cmd:?}: {:?}", again.eye);
+            assert!(close(again.look_at, s.look_at), "{cmd:?}");
+            let (a, b) = (again.camera().unwrap(), s.camera().unwrap());
+            assert!(close(a.up(), b.up()), "{cmd:?}: {:?}", a.up());
+        }
+        let z = s.apply(&Command::Zoom(4.0), &front).unwrap();
+        assert!(close(z.eye, DVec3::new(0.0, -25.0, 0.0)), "{:?}", z.eye);
+        let f = s.apply(&Command::Forward(30.0), &front).unwrap();
+        assert!(close(f.eye, DVec3::new(0.0, -70.0, 0.0)));
+        assert!(close(f.look_at, DVec3::new(0.0, 30.0, 0.0)));
+        // `front` goes back to where the view began, thresholds kept.
+        let moved = f.apply(&Command::Iso(vec![5.0]), &front).unwrap();
+        let back = moved.apply(&Command::Front, &front).unwrap();
+        assert_eq!((back.eye, back.look_at, back.up), (s.eye, s.look_at, s.up));
+        assert_eq!(back.iso, vec![5.0]);
+        assert!(back.iso_given);
+    }
+
+    #[test]
+    fn a_refused_command_names_the_camera_field_and_changes_nothing() {
+        let s = state();
+        let e = s.apply(&Command::Up(DVec3::Y), &s).unwrap_err();
+        assert!(e.contains("camera up") && e.contains("parallel"), "{e}");
+        let e = s.apply(&Command::LookAt(s.eye), &s).unwrap_err();
+        assert!(e.contains("is the eye position"), "{e}");
+        let e = s.apply(&Command::Zoom(1e-320), &s).unwrap_err();
+        assert!(e.contains("camera eye"), "{e}");
+        let mut two = s.clone();
+        two.colors = vec!["FF0000".into()];
+        let e = two
+            .apply(&Command::Color(vec!["FF0000".into(), "00FF00".into()]), &s)
+            .unwrap_err();
+        assert!(e.contains("2 colours for 1 threshold"), "{e}");
+        let e = s.apply(&Command::Iso(vec![1.0, 1.0]), &s).unwrap_err();
+        assert!(e.contains('1'), "{e}");
+    }
+
+    #[test]
+    fn render_flags_name_every_value_exactly() {
+        let mut s = state();
+        s.eye = DVec3::new(0.1 + 0.2, -1e-7, 123456.789);
+        s.iso = vec![-500.5];
+        s.iso_given = true;
+        s.renderer = RendererKind::Reference;
+        s.colors = vec!["FF8000".into()];
+        let flags = s.render_flags();
+        assert!(flags.contains(&"--eye=0.30000000000000004,-0.0000001,123456.789".to_string()));
+        assert!(flags.contains(&"--iso=-500.5".to_string()));
+        assert!(flags.contains(&"--renderer=reference".to_string()));
+        assert!(flags.contains(&"--color=FF8000".to_string()));
+        assert!(!flags.iter().any(|f| f.starts_with("--intersection")));
+        // Each number reads back as the same f64.
+        let eye = flags.iter().find_map(|f| f.strip_prefix("--eye=")).unwrap();
+        assert_eq!(parse_vec3(eye).unwrap(), s.eye);
+        s.iso_given = false;
+        assert!(!s.render_flags().iter().any(|f| f.starts_with("--iso")));
+    }
+
+    #[test]
+    fn shell_words_quote_what_a_shell_would_split() {
+        assert_eq!(shell_word("a/b-c.nrrd"), "a/b-c.nrrd");
+        assert_eq!(shell_word("my scan.nrrd"), "'my scan.nrrd'");
+        assert_eq!(shell_word("it's"), r"'it'\''s'");
+        assert_eq!(shell_word(""), "''");
+    }
+
+    #[test]
+    fn lines_are_read_up_to_a_bound() {
+        let mut line = String::new();
+        let mut input = std::io::Cursor::new(b"iso 450\r\norbit 30\nlast".to_vec());
+        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(line, "iso 450");
+        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(line, "orbit 30");
+        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(line, "last");
+        assert_eq!(read_line(&mut input, &mut line), Ok(false));
+        // Exactly MAX_LINE bytes and a newline is a line; one more byte is not.
+        let mut ok = vec![b'#'; MAX_LINE];
+        ok.push(b'\n');
+        let mut input = std::io::Cursor::new(ok);
+        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(line.len(), MAX_LINE);
+        // A longer one is refused and read past: the next line is the one after it.
+        let mut long = b"iso ".to_vec();
+        long.extend(std::iter::repeat_n(b'1', 3 * MAX_LINE));
+        long.extend(b"\norbit 5\n");
+        let mut input = std::io::BufReader::with_capacity(64, std::io::Cursor::new(long));
+        assert_eq!(
+            read_line(&mut input, &mut line),
+            Err(LineError::Bad(format!("longer than {MAX_LINE} bytes")))
+        );
+        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(line, "orbit 5");
+        let mut input = std::io::Cursor::new(vec![b'#'; MAX_LINE + 1]);
+        assert_eq!(
+            read_line(&mut input, &mut line),
+            Err(LineError::Bad(format!("longer than {MAX_LINE} bytes")))
+        );
+        assert_eq!(read_line(&mut input, &mut line), Ok(false));
+        let mut input = std::io::Cursor::new(b"iso \xff\nfront\n".to_vec());
+        assert_eq!(
+            read_line(&mut input, &mut line),
+            Err(LineError::Bad("is not UTF-8 text".into()))
+        );
+        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(line, "front");
+    }
+}
