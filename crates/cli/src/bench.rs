@@ -351,7 +351,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "\nthe outside view at 450 HU, each optimisation of the cell-based renderer off in turn"
     );
     r.push_str(&ablation_text(&outside_ablation));
-    print!("{r}");
+    crate::print_out(&r)?;
 
     let out = &args.output;
     write(&out.join("report.txt"), &r)?;

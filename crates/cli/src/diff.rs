@@ -88,10 +88,9 @@ pub fn run(args: &DiffArgs) -> Result<()> {
         image::ExtendedColorType::Rgb8,
     )
     .with_context(|| format!("{}", args.output.display()))?;
-    println!(
-        "{} pixels hit in both, {only_one} in only one; depth difference median {median:.3e}, p99 {p99:.3e}, max {max:.3e} mm (white: {scale:.3e} mm) -> {}",
+    crate::print_out(&format!(
+        "{} pixels hit in both, {only_one} in only one; depth difference median {median:.3e}, p99 {p99:.3e}, max {max:.3e} mm (white: {scale:.3e} mm) -> {}\n",
         sorted.len(),
         args.output.display()
-    );
-    Ok(())
+    ))
 }

@@ -84,6 +84,14 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {
+    // The description is written whole at the end, its failure (a closed pipe) an error.
+    let mut text = String::new();
+    macro_rules! say {
+        ($($arg:tt)*) => {{
+            text.push_str(&format!($($arg)*));
+            text.push('\n');
+        }};
+    }
     let loaded = crate::load::load(&args.input, &args.raw.options()?)?;
     let v = &loaded.volume;
     let info = &loaded.info;
@@ -120,30 +128,30 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             "infinite_samples": stats.infinite,
             "warnings": info.warnings,
         });
-        println!("{}", serde_json::to_string_pretty(&json)?);
-        return Ok(());
+        say!("{}", serde_json::to_string_pretty(&json)?);
+        return crate::print_out(&text);
     }
     let d = v.dims();
-    println!("file          {}", args.input.display());
-    println!("format        {}", info.format);
-    println!("dimensions    {} x {} x {}", d[0], d[1], d[2]);
-    println!(
+    say!("file          {}", args.input.display());
+    say!("format        {}", info.format);
+    say!("dimensions    {} x {} x {}", d[0], d[1], d[2]);
+    say!(
         "spacing       {} x {} x {} mm",
         short(spacing.x),
         short(spacing.y),
         short(spacing.z)
     );
-    println!(
+    say!(
         "sample type   {} in the file, {} in memory",
         info.file_type.name(),
         v.sample_type().name()
     );
-    println!(
+    say!(
         "affine        from {} (voxel index to LPS mm)",
         info.affine_source
     );
     for r in &rows {
-        println!(
+        say!(
             "              [{:>10} {:>10} {:>10} | {:>10}]",
             fixed(r[0], 4),
             fixed(r[1], 4),
@@ -153,7 +161,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     }
     match &stats.finite {
         Some(f) => {
-            println!(
+            say!(
                 "values        {} .. {}, mean {}",
                 brief(f.min),
                 brief(f.max),
@@ -164,12 +172,12 @@ pub fn run(args: &InfoArgs) -> Result<()> {
                 .iter()
                 .map(|(p, x)| format!("p{p}: {}", fixed(*x, 1)))
                 .collect();
-            println!("percentiles   {}", p.join(", "));
+            say!("percentiles   {}", p.join(", "));
         }
-        None => println!("values        none finite"),
+        None => say!("values        none finite"),
     }
     if stats.nan > 0 || stats.infinite > 0 {
-        println!(
+        say!(
             "not finite    {} NaN and {} infinite of {} samples",
             stats.nan,
             stats.infinite,
@@ -177,9 +185,9 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         );
     }
     for w in &info.warnings {
-        println!("warning       {w}");
+        say!("warning       {w}");
     }
-    Ok(())
+    crate::print_out(&text)
 }
 
 /// `x` with `decimals` decimals, or in exponent form beyond 1e15 (where the digits would run

@@ -33,6 +33,8 @@ fn main() -> ExitCode {
     };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that stopped early (`firsthit info x | head -3`) wanted no more.
+        Err(e) if broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             // 2 for a mistake in the arguments, as clap uses; 1 for a failure while working.
@@ -43,6 +45,26 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// Writes `text` to standard output and flushes it; an error (a closed pipe) is returned,
+/// not a panic as `print!`'s.
+pub(crate) fn print_out(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| anyhow::Error::new(e).context("writing to standard output"))
+}
+
+/// Whether `e` is standard output's pipe closed by its reader.
+fn broken_pipe(e: &anyhow::Error) -> bool {
+    let mut chain = e.chain();
+    chain.any(|c| c.to_string() == "writing to standard output")
+        && chain.any(|c| {
+            c.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        })
 }
 
 fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {

@@ -597,9 +597,9 @@ fn run_line(line: &str, state: &mut State, front: &State, viewer: &mut Viewer) -
                 words.extend(state.render_flags().iter().map(|f| shell_word(f)));
                 words.push("-o".into());
                 words.push(shell_word(&viewer.args.output.display().to_string()));
-                println!("{}", words.join(" "));
+                crate::print_out(&(words.join(" ") + "\n"))?;
             }
-            Command::Help => println!("{HELP}"),
+            Command::Help => crate::print_out(&format!("{HELP}\n"))?,
             Command::Quit => {
                 next = Next::Quit;
                 break;

@@ -2148,3 +2148,26 @@ fn view_refuses_bad_arguments_before_reading_the_volume() {
         &["no-such-volume.nrrd"],
     );
 }
+
+#[test]
+fn output_to_a_reader_that_has_gone_ends_quietly() {
+    // The pipe's read end closed before the output is written: `firsthit info x | head -0`.
+    let path = sphere_nrrd("closed-pipe");
+    for args in [
+        vec!["info", path.to_str().unwrap()],
+        vec!["info", "--json", path.to_str().unwrap()],
+    ] {
+        let child = Command::new(env!("CARGO_BIN_EXE_firsthit"))
+            .args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut child = child;
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: {:?} {stderr}", out.status);
+        assert!(stderr.is_empty(), "{args:?}: {stderr}");
+    }
+}
