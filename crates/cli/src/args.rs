@@ -130,7 +130,8 @@ Commands:
                      (negative: to the left)
   tilt DEG           the eye circles the look-at point over the top (the image's up turns
                      with it)
-  roll DEG           the camera turns about its view direction
+  roll DEG           the camera turns clockwise about its view direction (the picture
+                     anticlockwise)
   turn DEG           the view turns about the eye, to the right (negative: to the left)
   pitch DEG          the view turns about the eye, upwards (negative: down)
   zoom F             the eye moves F times closer to the look-at point (F < 1: away)
@@ -139,13 +140,16 @@ Commands:
   eye X,Y,Z | look-at X,Y,Z | up X,Y,Z | fov DEG | size WxH
   front              the default view again (from the front, or the demo's own)
   renderer cell|reference | intersection fast[:K]|exact|trivial
-  save OUT.png       a copy of the current picture
+  save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
+                     the name)
   show               the `firsthit render` command for the current picture
   help, quit         (end of input quits too)
 
-Lines starting with '#' are comments. At a terminal (or with --keep-going) a bad command
-is reported and the session goes on; from a pipe or a file the first bad command ends it
-with its line number (exit code 2).
+Angles are within -360..=360 degrees. Turns keep the camera whole: the opposite turn
+undoes one. Lines starting with '#' are comments; lines are at most 4096 bytes. At a
+terminal (or with --keep-going) a bad command is reported and the session goes on with the
+view as it was (what the line's earlier commands changed is drawn); from a pipe or a file
+the first bad command ends it with its line number (exit code 2).
 
 Examples:
   firsthit view lung1_image.nrrd --iso 250 -o view.png

@@ -74,14 +74,15 @@ const HELP: &str = "\
 iso V [V ...]        thresholds          color RRGGBB ...   surface colours (alone: defaults)
 orbit DEG            eye around the look-at point, to the right (negative: left)
 tilt DEG             eye around the look-at point, over the top
-roll DEG             camera about its view direction
+roll DEG             camera about its view direction, clockwise (the picture anticlockwise)
 turn DEG             view direction about the eye, to the right (negative: left)
 pitch DEG            view direction about the eye, upwards (negative: down)
 zoom F               F times closer to the look-at point (F < 1: away)
 forward MM           eye and look-at along the view direction (negative: back)
 eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the default view)
 renderer cell|reference   intersection fast[:K]|exact|trivial
-save OUT.png   show (the render command)   help   quit      several per line: a; b";
+save OUT.png   show (the render command)   help   quit      several per line: a; b
+(angles within -360..=360 degrees)";
 
 /// A finite number of degrees, millimetres or a factor, named `what` in errors.
 fn number(word: Option<&str>, what: &str) -> Result<f64, String> {
@@ -114,7 +115,13 @@ fn parse_command(text: &str) -> Result<Command, String> {
     let Some((&name, rest)) = words.split_first() else {
         return Err("empty command".into());
     };
-    let degrees = |rest: &[&str]| one(rest, "degrees", |w| number(Some(w), "degrees"));
+    let degrees = |rest: &[&str]| {
+        let deg = one(rest, "degrees", |w| number(Some(w), "degrees"))?;
+        if deg.abs() > 360.0 {
+            return Err(format!("{deg} is not within -360..=360 degrees"));
+        }
+        Ok(deg)
+    };
     let cmd = match name {
         "iso" if rest.is_empty() => return Err("needs a threshold or more".into()),
         "iso" => Command::Iso(
@@ -149,7 +156,9 @@ fn parse_command(text: &str) -> Result<Command, String> {
         "intersection" => {
             Command::Intersection(one(rest, "fast[:K], exact or trivial", parse_intersection)?)
         }
-        "save" => Command::Save(one(rest, "a file name", |w| Ok(PathBuf::from(w)))?),
+        // The rest of the command is the name, spaces and all.
+        "save" if rest.is_empty() => return Err("needs a file name".into()),
+        "save" => Command::Save(PathBuf::from(text.trim()[name.len()..].trim())),
         "front" | "show" | "help" | "quit" | "exit" if !rest.is_empty() => {
             return Err(format!("takes no value; {:?} is one too many", rest[0]));
         }
@@ -176,10 +185,18 @@ impl State {
         Camera::new(self.eye, self.look_at, self.up, self.fov, w, h)
     }
 
-    /// The state after `cmd`, which must change the picture (not `save`, `show`, ...): its
-    /// camera still to be checked. `front` is the state the view started from, modulo the
-    /// thresholds, colours and renderer.
-    fn apply(&self, cmd: &Command, front: &State) -> Result<State, String> {
+    /// The state after `cmd`, which must change the picture (not `save`, `show`, ...), its
+    /// camera accepted. `front(state)` is the eye, look-at and up of the default view for
+    /// that state's field of view and size.
+    ///
+    /// Every turn rotates eye, look-at and up together about an axis through the eye or the
+    /// look-at point, so the camera turns as a whole (no roll creeps in where `up` is not at
+    /// right angles to the view) and the opposite turn undoes it.
+    fn apply(
+        &self,
+        cmd: &Command,
+        front: &dyn Fn(&State) -> (DVec3, DVec3, DVec3),
+    ) -> Result<State, String> {
         let mut s = self.clone();
         // The camera's own axes: the view is a valid camera (checked when it was made).
         let camera = self.camera().map_err(|e| e.to_string())?;
@@ -190,20 +207,21 @@ impl State {
                 s.iso_given = true;
             }
             Command::Color(colors) => s.colors = colors.clone(),
-            Command::Orbit(deg) => s.eye = s.look_at + rotate(offset, camera.up(), *deg),
+            // About `up` (which the rotation keeps), the eye moving to the right.
+            Command::Orbit(deg) => s.eye = s.look_at + rotate(offset, s.up, *deg),
             Command::Tilt(deg) => {
                 // About the image's right axis, the eye moving up: up turns with it.
                 let axis = -camera.right();
                 s.eye = s.look_at + rotate(offset, axis, *deg);
-                s.up = rotate(camera.up(), axis, *deg);
+                s.up = rotate(s.up, axis, *deg);
             }
-            Command::Roll(deg) => s.up = rotate(camera.up(), camera.forward(), *deg),
-            // The look-at point circles the eye: about the image's up (to the right), or
-            // about its right (upwards, up turning with it).
-            Command::Turn(deg) => s.look_at = s.eye + rotate(-offset, -camera.up(), *deg),
+            Command::Roll(deg) => s.up = rotate(s.up, camera.forward(), *deg),
+            // The look-at point circles the eye: about `up` (to the right), or about the
+            // image's right (upwards, up turning with it).
+            Command::Turn(deg) => s.look_at = s.eye + rotate(-offset, -s.up, *deg),
             Command::Pitch(deg) => {
                 s.look_at = s.eye + rotate(-offset, camera.right(), *deg);
-                s.up = rotate(camera.up(), camera.right(), *deg);
+                s.up = rotate(s.up, camera.right(), *deg);
             }
             Command::Zoom(f) => s.eye = s.look_at + offset / *f,
             Command::Forward(mm) => {
@@ -216,23 +234,31 @@ impl State {
             Command::Up(v) => s.up = *v,
             Command::Fov(f) => s.fov = *f,
             Command::Size(size) => s.size = *size,
-            Command::Front => {
-                (s.eye, s.look_at, s.up) = (front.eye, front.look_at, front.up);
-            }
+            Command::Front => (s.eye, s.look_at, s.up) = front(&s),
             Command::Renderer(r) => s.renderer = *r,
             Command::Intersection(i) => s.intersection = *i,
             Command::Save(_) | Command::Show | Command::Help | Command::Quit => {}
         }
         if s.colors.len() > s.iso.len() {
             return Err(format!(
-                "{} colours for {} threshold(s) {:?}: the extra colours would never be used",
+                "{} colours for {} threshold(s) {:?}: the extra colours would never be used ('color' alone goes back to the default colours)",
                 s.colors.len(),
                 s.iso.len(),
                 s.iso
             ));
         }
         IsoSet::new(&s.iso).map_err(|e| e.to_string())?;
-        s.camera().map_err(|e| e.to_string())?;
+        s.camera().map_err(|e| match (cmd, &e) {
+            (
+                Command::Zoom(_),
+                firsthit_core::Error::Camera {
+                    field: "look-at", ..
+                },
+            ) => {
+                format!("the eye would reach the look-at point ({e})")
+            }
+            _ => e.to_string(),
+        })?;
         Ok(s)
     }
 
@@ -275,15 +301,28 @@ fn shell_word(s: &str) -> String {
     }
 }
 
+/// `path` as one shell word that `render` reads as a path (not as a flag); none for a name
+/// that is not UTF-8, which a printed command could not give back.
+fn path_word(path: &Path) -> Result<String, String> {
+    let text = path
+        .to_str()
+        .ok_or_else(|| format!("{}: the name is not UTF-8 text", path.display()))?;
+    Ok(if text.starts_with('-') {
+        shell_word(&format!("./{text}"))
+    } else {
+        shell_word(text)
+    })
+}
+
 /// The `render` words naming the input: the demo, or the file with the options it was read
 /// with.
-fn input_words(args: &ViewArgs) -> Vec<String> {
+fn input_words(args: &ViewArgs) -> Result<Vec<String>, String> {
     let mut words = Vec::new();
     if let Some(d) = args.demo {
         words.push(format!("--demo={}", crate::render::demo_name(d)));
     }
     if let Some(p) = &args.input {
-        words.push(shell_word(&p.display().to_string()));
+        words.push(path_word(p)?);
     }
     let raw = &args.raw;
     if raw.frame != 0 {
@@ -309,26 +348,26 @@ fn input_words(args: &ViewArgs) -> Vec<String> {
             words.push(format!("--raw-origin={}", v(o)));
         }
     }
-    words
+    Ok(words)
 }
 
 /// Writes the RGB picture `bytes` of `w` x `h` to `path` whole: into a file beside it, then
-/// renamed over it, so a viewer never reads half a picture.
+/// renamed over it, so a viewer never reads half a picture. A link is followed (its target
+/// replaced), as writing through it would.
 fn write_png(path: &Path, bytes: &[u8], w: u32, h: u32) -> Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
+    let target = match std::fs::canonicalize(path) {
+        Ok(t) if path.is_symlink() => t,
+        _ => path.to_path_buf(),
+    };
+    // Short, whatever the name's length; the process id keeps two sessions apart.
+    let tmp = target.with_file_name(format!(".firsthit-view-{}.png", std::process::id()));
     let written = image::save_buffer(&tmp, bytes, w, h, image::ExtendedColorType::Rgb8)
-        .with_context(|| format!("writing {}", tmp.display()))
-        .and_then(|()| {
-            std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
-        });
+        .map_err(anyhow::Error::from)
+        .and_then(|()| std::fs::rename(&tmp, &target).map_err(anyhow::Error::from));
     if written.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    written
+    written.with_context(|| format!("writing {}", path.display()))
 }
 
 /// Why a line could not be read.
@@ -340,46 +379,76 @@ enum LineError {
     Bad(String),
 }
 
-/// Reads one line of at most [`MAX_LINE`] bytes (without its line end) into `line`; false at
-/// the end of the input. A longer line is read past to its end, in bounded pieces, and
-/// refused.
-fn read_line(input: &mut impl BufRead, line: &mut String) -> Result<bool, LineError> {
+/// Reads one line of at most [`MAX_LINE`] bytes (without its line end, `\n` or `\r\n`)
+/// into `line`; false at the end of the input. A longer line is refused; with `read_past`
+/// (the session goes on) it is first read to its end, in bounded pieces, so that the next
+/// line is the one after it.
+fn read_line(
+    input: &mut impl BufRead,
+    line: &mut String,
+    read_past: bool,
+) -> Result<bool, LineError> {
     let io = |e: std::io::Error| LineError::Io(format!("reading the commands: {e}"));
+    let too_long = || LineError::Bad(format!("the line is longer than {MAX_LINE} bytes"));
     let mut bytes = Vec::new();
+    // The longest line and its `\r\n`.
+    let limit = MAX_LINE + 2;
     let n = input
         .by_ref()
-        .take(MAX_LINE as u64 + 1)
+        .take(limit as u64)
         .read_until(b'\n', &mut bytes)
         .map_err(io)?;
     if n == 0 {
         return Ok(false);
     }
-    if bytes.last() == Some(&b'\n') {
+    let ended = bytes.last() == Some(&b'\n');
+    if ended {
         bytes.pop();
-    } else if bytes.len() > MAX_LINE {
-        loop {
-            let buf = input.fill_buf().map_err(io)?;
-            if buf.is_empty() {
-                break;
-            }
-            match buf.iter().position(|&b| b == b'\n') {
-                Some(i) => {
-                    input.consume(i + 1);
-                    break;
-                }
-                None => {
-                    let all = buf.len();
-                    input.consume(all);
-                }
-            }
-        }
-        return Err(LineError::Bad(format!("longer than {MAX_LINE} bytes")));
     }
     if bytes.last() == Some(&b'\r') {
         bytes.pop();
     }
-    *line = String::from_utf8(bytes).map_err(|_| LineError::Bad("is not UTF-8 text".into()))?;
+    if !ended && n == limit {
+        // Cut off: the rest of the line is still to come.
+        if read_past {
+            loop {
+                let buf = input.fill_buf().map_err(io)?;
+                if buf.is_empty() {
+                    break;
+                }
+                match buf.iter().position(|&b| b == b'\n') {
+                    Some(i) => {
+                        input.consume(i + 1);
+                        break;
+                    }
+                    None => {
+                        let all = buf.len();
+                        input.consume(all);
+                    }
+                }
+            }
+        }
+        return Err(too_long());
+    }
+    if bytes.len() > MAX_LINE {
+        return Err(too_long());
+    }
+    *line = String::from_utf8(bytes)
+        .map_err(|_| LineError::Bad("the line is not UTF-8 text".into()))?;
     Ok(true)
+}
+
+/// `text` as typed, its control characters escaped (they would act on a terminal).
+fn shown(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 /// The volume and what renders it.
@@ -392,9 +461,29 @@ struct Viewer<'a> {
     octree: Option<MinMaxOctree>,
     /// The last picture: RGB bytes, width, height.
     picture: (Vec<u8>, u32, u32),
+    /// The eye, look-at and up the session started with.
+    start: (DVec3, DVec3, DVec3),
+    /// Whether that view was the framing from the front, to be worked out again for the
+    /// current field of view and size (not given, nor the demo's own view from inside).
+    framed: bool,
 }
 
 impl Viewer<'_> {
+    /// Eye, look-at and up of `front` for `state`: the view from the front framing the whole
+    /// volume at its field of view and size, as `render` frames it, or the view given.
+    fn front(&self, state: &State) -> (DVec3, DVec3, DVec3) {
+        if !self.framed {
+            return self.start;
+        }
+        let (eye, centre) = firsthit_pipeline::experiments::front_eye(
+            &self.volume,
+            state.fov,
+            state.size.0,
+            state.size.1,
+        );
+        (eye, centre, self.start.2)
+    }
+
     /// Renders `state` into `-o`, and says so on stderr.
     fn draw(&mut self, state: &State) -> Result<()> {
         let camera = state.camera().map_err(usage)?;
@@ -520,7 +609,13 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             .camera()
             .map_err(|e| usage(format!("{name}: no default view of it: {e}")))?;
     }
-    let front = state.clone();
+    // The first eye named as render names it, --eye or the default view's.
+    let label = |_: usize, e: [f64; 3]| match explicit {
+        Some(_) => format!("--eye {e:?} mm"),
+        None => format!("the default view's eye {e:?} mm"),
+    };
+    let first = state.camera().map_err(usage)?;
+    check_eyes(&volume, &name, std::slice::from_ref(&first), &label)?;
     let mut viewer = Viewer {
         args,
         volume,
@@ -528,6 +623,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         demo,
         octree: None,
         picture: (Vec::new(), 0, 0),
+        start: (state.eye, state.look_at, state.up),
+        framed: explicit.is_none() && !inside,
     };
     viewer.draw(&state)?;
 
@@ -544,10 +641,10 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             eprint!("> ");
             let _ = std::io::stderr().flush();
         }
-        let read = read_line(&mut input, &mut line);
+        let read = read_line(&mut input, &mut line, keep_going);
         let outcome = match read {
             Ok(false) => break,
-            Ok(true) => run_line(&line, &mut state, &front, &mut viewer),
+            Ok(true) => run_line(&line, &mut state, &mut viewer),
             Err(LineError::Bad(e)) => Err(usage(e)),
             Err(LineError::Io(e)) => return Err(anyhow::anyhow!(e)),
         };
@@ -569,62 +666,77 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     Ok(())
 }
 
-/// Runs one line's commands in turn, drawing after each that changes the picture (once, at
-/// the end or before a `save`/`show` that needs it); a refused command ends the line.
-fn run_line(line: &str, state: &mut State, front: &State, viewer: &mut Viewer) -> Result<Next> {
+/// Runs one line's commands in turn, drawing after those that change the picture (once, at
+/// the end or before a `save` that needs it). A refused command ends the line; what the
+/// commands before it changed is drawn before the refusal is reported, so the picture is
+/// always the state's.
+fn run_line(line: &str, state: &mut State, viewer: &mut Viewer) -> Result<Next> {
     let line = line.trim();
     if line.starts_with('#') {
         return Ok(Next::Go);
     }
     let mut dirty = false;
-    let mut next = Next::Go;
+    let mut outcome = Ok(Next::Go);
     for text in line.split(';').map(str::trim).filter(|t| !t.is_empty()) {
-        let cmd = parse_command(text).map_err(|e| usage(format!("{text}: {e}")))?;
-        match &cmd {
-            Command::Save(path) => {
-                if dirty {
-                    viewer.draw(state)?;
-                    dirty = false;
-                }
-                check_output("save", path, true)?;
-                let (bytes, w, h) = &viewer.picture;
-                write_png(path, bytes, *w, *h)?;
-                eprintln!("saved {}", path.display());
-            }
-            Command::Show => {
-                let mut words = vec!["firsthit".to_string(), "render".to_string()];
-                words.extend(input_words(viewer.args));
-                words.extend(state.render_flags().iter().map(|f| shell_word(f)));
-                words.push("-o".into());
-                words.push(shell_word(&viewer.args.output.display().to_string()));
-                crate::print_out(&(words.join(" ") + "\n"))?;
-            }
-            Command::Help => crate::print_out(&format!("{HELP}\n"))?,
-            Command::Quit => {
-                next = Next::Quit;
+        match run_command(text, state, viewer, &mut dirty) {
+            Ok(Next::Go) => {}
+            done => {
+                outcome = done;
                 break;
-            }
-            _ => {
-                let changed = state
-                    .apply(&cmd, front)
-                    .map_err(|e| usage(format!("{text}: {e}")))?;
-                // The eye checked against the volume before the state takes it.
-                let camera = changed.camera().map_err(usage)?;
-                check_eyes(
-                    &viewer.volume,
-                    &viewer.name,
-                    std::slice::from_ref(&camera),
-                    &|_, e| format!("{text}: the eye {e:?} mm"),
-                )?;
-                dirty |= changed != *state;
-                *state = changed;
             }
         }
     }
     if dirty {
         viewer.draw(state)?;
     }
-    Ok(next)
+    outcome
+}
+
+/// Runs one command, `dirty` saying whether the state has changed since the last frame.
+fn run_command(
+    text: &str,
+    state: &mut State,
+    viewer: &mut Viewer,
+    dirty: &mut bool,
+) -> Result<Next> {
+    let refused = |e: String| usage(format!("{}: {e}", shown(text)));
+    let cmd = parse_command(text).map_err(refused)?;
+    match &cmd {
+        Command::Save(path) => {
+            if *dirty {
+                viewer.draw(state)?;
+                *dirty = false;
+            }
+            check_output("save", path, true)?;
+            let (bytes, w, h) = &viewer.picture;
+            write_png(path, bytes, *w, *h)?;
+            eprintln!("saved {}", path.display());
+        }
+        Command::Show => {
+            let mut words = vec!["firsthit".to_string(), "render".to_string()];
+            words.extend(input_words(viewer.args).map_err(refused)?);
+            words.extend(state.render_flags().iter().map(|f| shell_word(f)));
+            words.push("-o".into());
+            words.push(path_word(&viewer.args.output).map_err(refused)?);
+            crate::print_out(&(words.join(" ") + "\n"))?;
+        }
+        Command::Help => crate::print_out(&format!("{HELP}\n"))?,
+        Command::Quit => return Ok(Next::Quit),
+        _ => {
+            let changed = state.apply(&cmd, &|s| viewer.front(s)).map_err(refused)?;
+            // The eye checked against the volume before the state takes it.
+            let camera = changed.camera().map_err(usage)?;
+            check_eyes(
+                &viewer.volume,
+                &viewer.name,
+                std::slice::from_ref(&camera),
+                &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
+            )?;
+            *dirty |= changed != *state;
+            *state = changed;
+        }
+    }
+    Ok(Next::Go)
 }
 
 #[cfg(test)]
@@ -645,6 +757,12 @@ mod tests {
             renderer: RendererKind::Cell,
             intersection: IntersectionKind::default(),
         }
+    }
+
+    /// `front` for `apply`: always the view of `s`.
+    fn front_of(s: &State) -> impl Fn(&State) -> (DVec3, DVec3, DVec3) + use<> {
+        let start = (s.eye, s.look_at, s.up);
+        move |_| start
     }
 
     fn close(a: DVec3, b: DVec3) -> bool {
@@ -672,9 +790,14 @@ mod tests {
             parse_command("intersection exact"),
             Ok(Command::Intersection(IntersectionKind::Exact))
         );
+        // A name may hold spaces: the rest of the command is the name.
         assert_eq!(
-            parse_command("save a b.png").unwrap_err(),
-            "takes one value (a file name); \"b.png\" is one too many"
+            parse_command(" save  my scan 2.png "),
+            Ok(Command::Save("my scan 2.png".into()))
+        );
+        assert_eq!(
+            parse_command("orbit 1 2").unwrap_err(),
+            "takes one value (degrees); \"2\" is one too many"
         );
         for (text, needle) in [
             ("iso", "needs a threshold"),
@@ -683,6 +806,9 @@ mod tests {
             ("orbit", "needs degrees"),
             ("orbit x", "\"x\" is not a number"),
             ("orbit inf", "not finite"),
+            ("orbit 360.5", "not within -360..=360 degrees"),
+            ("tilt -1e300", "not within -360..=360 degrees"),
+            ("save", "needs a file name"),
             ("zoom 0", "not a positive factor"),
             ("zoom -2", "not a positive factor"),
             ("fov 180", "not in (0, 170]"),
@@ -701,7 +827,7 @@ mod tests {
     #[test]
     fn orbit_tilt_and_roll_turn_about_the_look_at_point_and_back() {
         let s = state();
-        let front = s.clone();
+        let front = front_of(&s);
         let distance = s.eye.distance(s.look_at);
         // A quarter orbit to the right puts the eye on the camera's right (+x here).
         let right = s.camera().unwrap().right();
@@ -765,21 +891,70 @@ mod tests {
     }
 
     #[test]
+    fn turns_with_an_up_not_at_right_angles_to_the_view_turn_the_camera_whole() {
+        // Looking down at 45 degrees, up given as +z: every turn rotates the camera as a
+        // rigid body (its axes rotated alike: no roll), and the opposite turn undoes it.
+        let mut s = state();
+        s.eye = DVec3::new(0.0, -100.0, 100.0);
+        let front = front_of(&s);
+        let c = s.camera().unwrap();
+        for (cmd, back, axis) in [
+            (Command::Orbit(90.0), Command::Orbit(-90.0), DVec3::Z),
+            (Command::Turn(90.0), Command::Turn(-90.0), -DVec3::Z),
+            (Command::Orbit(33.0), Command::Orbit(-33.0), DVec3::Z),
+            (Command::Turn(-21.0), Command::Turn(21.0), -DVec3::Z),
+        ] {
+            let deg = match cmd {
+                Command::Orbit(d) | Command::Turn(d) => d,
+                _ => unreachable!(),
+            };
+            let t = s.apply(&cmd, &front).unwrap();
+            let tc = t.camera().unwrap();
+            for (turned, before) in [
+                (tc.forward(), c.forward()),
+                (tc.right(), c.right()),
+                (tc.up(), c.up()),
+            ] {
+                assert!(
+                    close(turned, rotate(before, axis, deg)),
+                    "{cmd:?}: {turned:?} is not {before:?} turned"
+                );
+            }
+            let again = t.apply(&back, &front).unwrap();
+            assert!(close(again.eye, s.eye), "{cmd:?}: {:?}", again.eye);
+            assert!(
+                close(again.look_at, s.look_at),
+                "{cmd:?}: {:?}",
+                again.look_at
+            );
+            assert!(close(again.up, s.up), "{cmd:?}: {:?}", again.up);
+        }
+        // An orbit keeps the elevation: the eye stays 100 above the look-at point.
+        let o = s.apply(&Command::Orbit(90.0), &front).unwrap();
+        assert!(close(o.eye, DVec3::new(100.0, 0.0, 100.0)), "{:?}", o.eye);
+    }
+
+    #[test]
     fn a_refused_command_names_the_camera_field_and_changes_nothing() {
         let s = state();
-        let e = s.apply(&Command::Up(DVec3::Y), &s).unwrap_err();
+        let e = s.apply(&Command::Up(DVec3::Y), &front_of(&s)).unwrap_err();
         assert!(e.contains("camera up") && e.contains("parallel"), "{e}");
-        let e = s.apply(&Command::LookAt(s.eye), &s).unwrap_err();
+        let e = s.apply(&Command::LookAt(s.eye), &front_of(&s)).unwrap_err();
         assert!(e.contains("is the eye position"), "{e}");
-        let e = s.apply(&Command::Zoom(1e-320), &s).unwrap_err();
+        let e = s.apply(&Command::Zoom(1e-320), &front_of(&s)).unwrap_err();
         assert!(e.contains("camera eye"), "{e}");
         let mut two = s.clone();
         two.colors = vec!["FF0000".into()];
         let e = two
-            .apply(&Command::Color(vec!["FF0000".into(), "00FF00".into()]), &s)
+            .apply(
+                &Command::Color(vec!["FF0000".into(), "00FF00".into()]),
+                &front_of(&s),
+            )
             .unwrap_err();
         assert!(e.contains("2 colours for 1 threshold"), "{e}");
-        let e = s.apply(&Command::Iso(vec![1.0, 1.0]), &s).unwrap_err();
+        let e = s
+            .apply(&Command::Iso(vec![1.0, 1.0]), &front_of(&s))
+            .unwrap_err();
         assert!(e.contains('1'), "{e}");
     }
 
@@ -816,42 +991,67 @@ mod tests {
     fn lines_are_read_up_to_a_bound() {
         let mut line = String::new();
         let mut input = std::io::Cursor::new(b"iso 450\r\norbit 30\nlast".to_vec());
-        assert_eq!(read_line(&mut input, &mut line), Ok(true));
-        assert_eq!(line, "iso 450");
-        assert_eq!(read_line(&mut input, &mut line), Ok(true));
-        assert_eq!(line, "orbit 30");
-        assert_eq!(read_line(&mut input, &mut line), Ok(true));
-        assert_eq!(line, "last");
-        assert_eq!(read_line(&mut input, &mut line), Ok(false));
-        // Exactly MAX_LINE bytes and a newline is a line; one more byte is not.
-        let mut ok = vec![b'#'; MAX_LINE];
-        ok.push(b'\n');
-        let mut input = std::io::Cursor::new(ok);
-        assert_eq!(read_line(&mut input, &mut line), Ok(true));
-        assert_eq!(line.len(), MAX_LINE);
-        // A longer one is refused and read past: the next line is the one after it.
+        for expected in ["iso 450", "orbit 30", "last"] {
+            assert_eq!(read_line(&mut input, &mut line, false), Ok(true));
+            assert_eq!(line, expected);
+        }
+        assert_eq!(read_line(&mut input, &mut line, false), Ok(false));
+        let too_long = Err(LineError::Bad(format!(
+            "the line is longer than {MAX_LINE} bytes"
+        )));
+        // Exactly MAX_LINE bytes is a line, with either line end; one more byte is not.
+        for end in [&b"\n"[..], b"\r\n", b""] {
+            let mut ok = vec![b'#'; MAX_LINE];
+            ok.extend(end);
+            let mut input = std::io::Cursor::new(ok);
+            assert_eq!(read_line(&mut input, &mut line, false), Ok(true), "{end:?}");
+            assert_eq!(line.len(), MAX_LINE);
+            let mut long = vec![b'#'; MAX_LINE + 1];
+            long.extend(end);
+            let mut input = std::io::Cursor::new(long);
+            assert_eq!(read_line(&mut input, &mut line, false), too_long, "{end:?}");
+        }
+        // Going on, a longer line is read past: the next line is the one after it.
         let mut long = b"iso ".to_vec();
         long.extend(std::iter::repeat_n(b'1', 3 * MAX_LINE));
         long.extend(b"\norbit 5\n");
         let mut input = std::io::BufReader::with_capacity(64, std::io::Cursor::new(long));
-        assert_eq!(
-            read_line(&mut input, &mut line),
-            Err(LineError::Bad(format!("longer than {MAX_LINE} bytes")))
-        );
-        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(read_line(&mut input, &mut line, true), too_long);
+        assert_eq!(read_line(&mut input, &mut line, true), Ok(true));
         assert_eq!(line, "orbit 5");
-        let mut input = std::io::Cursor::new(vec![b'#'; MAX_LINE + 1]);
-        assert_eq!(
-            read_line(&mut input, &mut line),
-            Err(LineError::Bad(format!("longer than {MAX_LINE} bytes")))
-        );
-        assert_eq!(read_line(&mut input, &mut line), Ok(false));
+        // Not going on, it is refused as soon as it is too long: an endless line (from
+        // /dev/zero) is not read to its end.
+        let mut endless = std::io::BufReader::new(std::io::repeat(0));
+        assert_eq!(read_line(&mut endless, &mut line, false), too_long);
         let mut input = std::io::Cursor::new(b"iso \xff\nfront\n".to_vec());
         assert_eq!(
-            read_line(&mut input, &mut line),
-            Err(LineError::Bad("is not UTF-8 text".into()))
+            read_line(&mut input, &mut line, true),
+            Err(LineError::Bad("the line is not UTF-8 text".into()))
         );
-        assert_eq!(read_line(&mut input, &mut line), Ok(true));
+        assert_eq!(read_line(&mut input, &mut line, true), Ok(true));
         assert_eq!(line, "front");
+    }
+
+    #[test]
+    fn control_characters_are_shown_escaped() {
+        assert_eq!(shown("o\u{1b}[2Jrbit 5"), "o\\u{1b}[2Jrbit 5");
+        assert_eq!(shown("orbit 1\0"), "orbit 1\\u{0}");
+        assert_eq!(shown("iso 450 é"), "iso 450 é");
+    }
+
+    #[test]
+    fn names_that_read_as_flags_or_are_not_text_are_made_paths_or_refused() {
+        assert_eq!(path_word(Path::new("-s.nrrd")), Ok("./-s.nrrd".into()));
+        assert_eq!(path_word(Path::new("a b.png")), Ok("'a b.png'".into()));
+        #[cfg(unix)]
+        {
+            use std::os::unix::ffi::OsStrExt;
+            let name = std::ffi::OsStr::from_bytes(b"b\xff.nrrd");
+            assert!(
+                path_word(Path::new(name))
+                    .unwrap_err()
+                    .contains("not UTF-8")
+            );
+        }
     }
 }

@@ -2001,6 +2001,34 @@ fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() 
         );
     }
     assert!(shown[1].contains("--intersection=exact") && shown[1].contains("--color=00FF80"));
+    // `front` frames the volume for the field of view and size of the moment, as render does
+    // without a camera.
+    let framed = scratch("view-framed.png");
+    let out = firsthit_with_input(
+        &["view", p, "--iso", "500", "--size", "40x30", "-o", o],
+        "orbit 40; fov 10; size 64x16; front\n",
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    firsthit_ok(&[
+        "render",
+        p,
+        "--iso",
+        "500",
+        "--fov",
+        "10",
+        "--size",
+        "64x16",
+        "-o",
+        framed.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        std::fs::read(&framed).unwrap(),
+        std::fs::read(&png).unwrap()
+    );
     // The turned picture differs from the first frame's.
     let first = scratch("view-first.png");
     firsthit_ok(&[
@@ -2079,12 +2107,31 @@ fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("error: line 1: longer than 4096 bytes"),
+        stderr.contains("error: line 1: the line is longer than 4096 bytes"),
         "{stderr}"
     );
     assert!(
         stderr.lines().last().unwrap().starts_with("iso 350: 24x24"),
         "{stderr}"
+    );
+    // What a line's commands changed before a refused one is drawn: the picture is the
+    // one `show` then names.
+    let before = scratch("view-bad-before.png");
+    let script = format!("save {}\norbit 30; bogus\nshow\n", before.to_str().unwrap());
+    let out = firsthit_with_input(&keep, &script);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("error: line 2: bogus"), "{stderr}");
+    let shown = String::from_utf8_lossy(&out.stdout);
+    let words: Vec<&str> = shown.split_whitespace().collect();
+    let again = scratch("view-bad-again.png");
+    let mut args: Vec<&str> = words[1..words.len() - 1].to_vec();
+    args.push(again.to_str().unwrap());
+    firsthit_ok(&args);
+    assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&png).unwrap());
+    assert_ne!(
+        std::fs::read(&before).unwrap(),
+        std::fs::read(&png).unwrap()
     );
 }
 
