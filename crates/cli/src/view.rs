@@ -891,47 +891,14 @@ mod tests {
     }
 
     #[test]
-    fn turns_with_an_up_not_at_right_angles_to_the_view_turn_the_camera_whole() {
-        // Looking down at 45 degrees, up given as +z: every turn rotates the camera as a
-        // rigid body (its axes rotated alike: no roll), and the opposite turn undoes it.
+    fn an_orbit_keeps_the_elevation_where_up_is_not_at_right_angles_to_the_view() {
+        // Looking down at 45 degrees, up given as +z: the eye circles the look-at point at
+        // its height (the property tests below check every turn is rigid and undone).
         let mut s = state();
         s.eye = DVec3::new(0.0, -100.0, 100.0);
-        let front = front_of(&s);
-        let c = s.camera().unwrap();
-        for (cmd, back, axis) in [
-            (Command::Orbit(90.0), Command::Orbit(-90.0), DVec3::Z),
-            (Command::Turn(90.0), Command::Turn(-90.0), -DVec3::Z),
-            (Command::Orbit(33.0), Command::Orbit(-33.0), DVec3::Z),
-            (Command::Turn(-21.0), Command::Turn(21.0), -DVec3::Z),
-        ] {
-            let deg = match cmd {
-                Command::Orbit(d) | Command::Turn(d) => d,
-                _ => unreachable!(),
-            };
-            let t = s.apply(&cmd, &front).unwrap();
-            let tc = t.camera().unwrap();
-            for (turned, before) in [
-                (tc.forward(), c.forward()),
-                (tc.right(), c.right()),
-                (tc.up(), c.up()),
-            ] {
-                assert!(
-                    close(turned, rotate(before, axis, deg)),
-                    "{cmd:?}: {turned:?} is not {before:?} turned"
-                );
-            }
-            let again = t.apply(&back, &front).unwrap();
-            assert!(close(again.eye, s.eye), "{cmd:?}: {:?}", again.eye);
-            assert!(
-                close(again.look_at, s.look_at),
-                "{cmd:?}: {:?}",
-                again.look_at
-            );
-            assert!(close(again.up, s.up), "{cmd:?}: {:?}", again.up);
-        }
-        // An orbit keeps the elevation: the eye stays 100 above the look-at point.
-        let o = s.apply(&Command::Orbit(90.0), &front).unwrap();
+        let o = s.apply(&Command::Orbit(90.0), &front_of(&s)).unwrap();
         assert!(close(o.eye, DVec3::new(100.0, 0.0, 100.0)), "{:?}", o.eye);
+        assert_eq!(o.up, DVec3::Z);
     }
 
     #[test]
@@ -1052,6 +1019,125 @@ mod tests {
                     .unwrap_err()
                     .contains("not UTF-8")
             );
+        }
+    }
+
+    mod properties {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn point(r: f64) -> impl Strategy<Value = DVec3> {
+            (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| DVec3::new(x, y, z))
+        }
+
+        /// A command as a user might type it: a name and words of numbers, lists and junk.
+        fn typed() -> impl Strategy<Value = String> {
+            let name = prop_oneof![
+                Just("iso"),
+                Just("color"),
+                Just("orbit"),
+                Just("tilt"),
+                Just("roll"),
+                Just("turn"),
+                Just("pitch"),
+                Just("zoom"),
+                Just("forward"),
+                Just("eye"),
+                Just("look-at"),
+                Just("up"),
+                Just("fov"),
+                Just("size"),
+                Just("front"),
+                Just("renderer"),
+                Just("intersection"),
+                Just("spin"),
+            ];
+            let word = prop_oneof![
+                "-?[0-9]{1,4}(\\.[0-9]{1,3})?(e-?[0-9]{1,3})?",
+                "-?[0-9.e]{1,6},-?[0-9.e]{1,6},-?[0-9.e]{1,6}",
+                "[0-9]{1,5}x[0-9]{1,5}",
+                "#?[0-9A-Fa-f]{6}",
+                "(fast(:[0-9]{1,3})?|exact|trivial|cell|reference|nan|inf|-inf)",
+                "\\PC{0,8}",
+            ];
+            (name, prop::collection::vec(word, 0..4))
+                .prop_map(|(n, words)| format!("{n} {}", words.join(" ")))
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+            /// Whatever is typed is a command or refused, never a panic, and a command
+            /// accepted leaves a view `render` takes: a camera, thresholds, colours for them.
+            #[test]
+            fn typed_commands_are_refused_or_keep_a_valid_view(
+                lines in prop::collection::vec(prop_oneof![typed(), "\\PC{0,30}"], 1..8),
+            ) {
+                let mut s = state();
+                let front = front_of(&s);
+                for text in &lines {
+                    let Ok(cmd) = parse_command(text) else { continue };
+                    if matches!(cmd, Command::Save(_) | Command::Show | Command::Help | Command::Quit) {
+                        continue;
+                    }
+                    if let Ok(next) = s.apply(&cmd, &front) {
+                        prop_assert!(next.camera().is_ok(), "{text:?}: {next:?}");
+                        prop_assert!(IsoSet::new(&next.iso).is_ok(), "{text:?}");
+                        prop_assert!(next.colors.len() <= next.iso.len(), "{text:?}");
+                        s = next;
+                    }
+                }
+            }
+
+            /// Each turn moves the camera as a rigid body, its three axes rotated about the
+            /// turn's axis, whatever the up given; the opposite turn brings it back.
+            #[test]
+            fn turns_are_rigid_and_undone_by_their_opposite(
+                eye in point(500.0),
+                look_at in point(500.0),
+                up in point(1.0),
+                deg in -360.0f64..360.0,
+                which in 0usize..5,
+            ) {
+                let mut s = state();
+                (s.eye, s.look_at, s.up) = (eye, look_at, up);
+                let Ok(c) = s.camera() else { return Ok(()) };
+                // Not within a degree of the view direction, where the camera's up is
+                // ill-conditioned.
+                prop_assume!(c.forward().cross(up.normalize()).length() > 0.02);
+                let (cmd, back, axis) = match which {
+                    0 => (Command::Orbit(deg), Command::Orbit(-deg), up.normalize()),
+                    1 => (Command::Turn(deg), Command::Turn(-deg), -up.normalize()),
+                    2 => (Command::Tilt(deg), Command::Tilt(-deg), -c.right()),
+                    3 => (Command::Pitch(deg), Command::Pitch(-deg), c.right()),
+                    _ => (Command::Roll(deg), Command::Roll(-deg), c.forward()),
+                };
+                let front = front_of(&s);
+                let t = s.apply(&cmd, &front).unwrap();
+                let tc = t.camera().unwrap();
+                for (turned, before) in [
+                    (tc.forward(), c.forward()),
+                    (tc.right(), c.right()),
+                    (tc.up(), c.up()),
+                ] {
+                    let expected = rotate(before, axis, deg);
+                    prop_assert!(
+                        (turned - expected).length() < 1e-9,
+                        "{cmd:?}: {turned:?} against {expected:?}"
+                    );
+                }
+                // The pivot stays put: the look-at point, or the eye.
+                let scale = 1.0 + eye.length() + look_at.length();
+                let pivot_kept = match which {
+                    0 | 2 => t.look_at.distance(s.look_at),
+                    _ => t.eye.distance(s.eye),
+                };
+                prop_assert!(pivot_kept < 1e-12 * scale, "{cmd:?}: pivot moved {pivot_kept}");
+                let again = t.apply(&back, &front).unwrap();
+                prop_assert!(again.eye.distance(s.eye) < 1e-9 * scale, "{cmd:?}: {:?}", again.eye);
+                prop_assert!(again.look_at.distance(s.look_at) < 1e-9 * scale, "{cmd:?}");
+                prop_assert!((again.up - s.up).length() < 1e-9, "{cmd:?}: {:?}", again.up);
+            }
         }
     }
 }

@@ -1953,6 +1953,18 @@ fn firsthit_with_input(args: &[&str], input: &str) -> Output {
     child.wait_with_output().unwrap()
 }
 
+/// The PNG that the `firsthit render ... -o OUT.png` command `show` printed draws, into the
+/// scratch file `name` (the names in it hold no spaces).
+fn render_shown(command: &str, name: &str) -> Vec<u8> {
+    let words: Vec<&str> = command.split_whitespace().collect();
+    assert_eq!(words[words.len() - 2], "-o", "{command}");
+    let again = scratch(name);
+    let mut args: Vec<&str> = words[1..words.len() - 1].to_vec();
+    args.push(again.to_str().unwrap());
+    firsthit_ok(&args);
+    std::fs::read(&again).unwrap()
+}
+
 #[test]
 fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() {
     let path = sphere_nrrd("view");
@@ -1990,12 +2002,8 @@ fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() 
         let words: Vec<&str> = command.split_whitespace().collect();
         assert_eq!(words[..3], ["firsthit", "render", p], "{command}");
         assert_eq!(words[words.len() - 2..], ["-o", o], "{command}");
-        let again = scratch("view-again.png");
-        let mut args: Vec<&str> = words[1..words.len() - 1].to_vec();
-        args.push(again.to_str().unwrap());
-        firsthit_ok(&args);
         assert_eq!(
-            std::fs::read(&again).unwrap(),
+            render_shown(command, "view-again.png"),
             std::fs::read(picture).unwrap(),
             "{command}"
         );
@@ -2123,12 +2131,10 @@ fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("error: line 2: bogus"), "{stderr}");
     let shown = String::from_utf8_lossy(&out.stdout);
-    let words: Vec<&str> = shown.split_whitespace().collect();
-    let again = scratch("view-bad-again.png");
-    let mut args: Vec<&str> = words[1..words.len() - 1].to_vec();
-    args.push(again.to_str().unwrap());
-    firsthit_ok(&args);
-    assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&png).unwrap());
+    assert_eq!(
+        render_shown(&shown, "view-bad-again.png"),
+        std::fs::read(&png).unwrap()
+    );
     assert_ne!(
         std::fs::read(&before).unwrap(),
         std::fs::read(&png).unwrap()
