@@ -1065,7 +1065,9 @@ mod tests {
         }
 
         proptest! {
-            #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+            // The project's fixed seed (FIRSTHIT_PROPTEST_SEED and _CASES override it), no
+            // failure files: a counterexample is pinned as a named test.
+            #![proptest_config(firsthit_verify::config(3000))]
 
             /// Whatever is typed is a command or refused, never a panic, and a command
             /// accepted leaves a view `render` takes: a camera, thresholds, colours for them.
