@@ -15,7 +15,8 @@ pub(crate) const FOV_OUTSIDE: f64 = 30.0;
 /// Default vertical field of view for the angioscopy demo.
 pub(crate) const FOV_ANGIOSCOPY: f64 = 90.0;
 
-struct Bar(ProgressBar);
+/// A frame's progress drawn as a bar of rows.
+pub(crate) struct Bar(pub(crate) ProgressBar);
 
 impl Progress for Bar {
     fn rows_done(&self, rows: u32) {

@@ -15,9 +15,7 @@ use firsthit_core::{
     AnyVolume, Camera, IsoSet,
     glam::{DQuat, DVec3},
 };
-use firsthit_pipeline::{
-    Choice, IntersectionKind, NoProgress, RendererKind, render_prepared, shade,
-};
+use firsthit_pipeline::{Choice, IntersectionKind, RendererKind, render_prepared, shade};
 use firsthit_pipeline::{MinMaxOctree, prepare};
 use std::io::{BufRead, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
@@ -506,7 +504,23 @@ impl Viewer<'_> {
             .octree
             .as_ref()
             .filter(|_| choice.renderer == RendererKind::Cell);
-        let frame = render_prepared(choice, &self.volume, octree, &iso, &camera, &NoProgress)?;
+        // A bar for a slow frame (a large size, the exact intersection); at a terminal only.
+        let bar = indicatif::ProgressBar::new(u64::from(state.size.1)).with_style(
+            indicatif::ProgressStyle::with_template(
+                "rendering {bar:40} {pos}/{len} rows {elapsed}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        let frame = render_prepared(
+            choice,
+            &self.volume,
+            octree,
+            &iso,
+            &camera,
+            &crate::render::Bar(bar.clone()),
+        );
+        bar.finish_and_clear();
+        let frame = frame?;
         let colors: Vec<[f32; 3]> = state
             .colors
             .iter()
