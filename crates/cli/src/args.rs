@@ -126,19 +126,22 @@ command.
 Commands:
   iso V [V ...]      thresholds (replacing the current ones)
   color RRGGBB ...   surface colours, one per threshold in ascending order; alone: defaults
-  orbit DEG          the eye circles the look-at point about the image's up, to the right
-                     (negative: to the left)
+  orbit DEG          the eye circles the look-at point about the up direction (--up, as
+                     tilt, pitch and roll turn it), to the right (negative: to the left)
   tilt DEG           the eye circles the look-at point over the top (the image's up turns
                      with it)
   roll DEG           the camera turns clockwise about its view direction (the picture
                      anticlockwise)
-  turn DEG           the view turns about the eye, to the right (negative: to the left)
+  turn DEG           the view turns about the eye and the up direction, to the right
+                     (negative: to the left)
   pitch DEG          the view turns about the eye, upwards (negative: down)
   zoom F             the eye moves F times closer to the look-at point (F < 1: away)
   forward MM         eye and look-at move MM mm along the view direction (negative: back),
                      e.g. to fly along a vessel from inside
   eye X,Y,Z | look-at X,Y,Z | up X,Y,Z | fov DEG | size WxH
-  front              the default view again (from the front, or the demo's own)
+  front              the view the session began with: with --eye and --look-at that view,
+                     else the volume framed from the front (at the current fov and size) or
+                     the angioscopy demo's own
   renderer cell|reference | intersection fast[:K]|exact|trivial
   save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
                      the name)
@@ -149,7 +152,9 @@ Angles are within -360..=360 degrees. Turns keep the camera whole: the opposite 
 undoes one. Lines starting with '#' are comments; lines are at most 4096 bytes. At a
 terminal (or with --keep-going) a bad command is reported and the session goes on with the
 view as it was (what the line's earlier commands changed is drawn); from a pipe or a file
-the first bad command ends it with its line number (exit code 2).
+the first bad command ends it with its line number (exit code 2). With --keep-going the
+exit code is 0 at the end of the input whatever was refused; a failure while working (the
+PNG cannot be written) ends the session with exit code 1.
 
 Examples:
   firsthit view lung1_image.nrrd --iso 250 -o view.png

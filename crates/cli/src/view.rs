@@ -70,14 +70,14 @@ enum Command {
 
 const HELP: &str = "\
 iso V [V ...]        thresholds          color RRGGBB ...   surface colours (alone: defaults)
-orbit DEG            eye around the look-at point, to the right (negative: left)
+orbit DEG            eye around the look-at point and up, to the right (negative: left)
 tilt DEG             eye around the look-at point, over the top
 roll DEG             camera about its view direction, clockwise (the picture anticlockwise)
-turn DEG             view direction about the eye, to the right (negative: left)
+turn DEG             view direction about the eye and up, to the right (negative: left)
 pitch DEG            view direction about the eye, upwards (negative: down)
 zoom F               F times closer to the look-at point (F < 1: away)
 forward MM           eye and look-at along the view direction (negative: back)
-eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the default view)
+eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the first view)
 renderer cell|reference   intersection fast[:K]|exact|trivial
 save OUT.png   show (the render command)   help   quit      several per line: a; b
 (angles within -360..=360 degrees)";
@@ -116,7 +116,7 @@ fn parse_command(text: &str) -> Result<Command, String> {
     let degrees = |rest: &[&str]| {
         let deg = one(rest, "degrees", |w| number(Some(w), "degrees"))?;
         if deg.abs() > 360.0 {
-            return Err(format!("{deg} is not within -360..=360 degrees"));
+            return Err(format!("{} is not within -360..=360 degrees", rest[0]));
         }
         Ok(deg)
     };
@@ -140,7 +140,7 @@ fn parse_command(text: &str) -> Result<Command, String> {
         "zoom" => {
             let f = one(rest, "a factor", |w| number(Some(w), "a factor"))?;
             if f <= 0.0 {
-                return Err(format!("{f} is not a positive factor"));
+                return Err(format!("{} is not a positive factor", rest[0]));
             }
             Command::Zoom(f)
         }
@@ -156,7 +156,17 @@ fn parse_command(text: &str) -> Result<Command, String> {
         }
         // The rest of the command is the name, spaces and all.
         "save" if rest.is_empty() => return Err("needs a file name".into()),
-        "save" => Command::Save(PathBuf::from(text.trim()[name.len()..].trim())),
+        "save" => {
+            let given = text.trim()[name.len()..].trim();
+            // A name in quotes, as `show` prints one with spaces, is the name within them.
+            let unquoted = ['\'', '"'].iter().find_map(|&q| {
+                given
+                    .strip_prefix(q)
+                    .and_then(|g| g.strip_suffix(q))
+                    .filter(|g| !g.contains(q))
+            });
+            Command::Save(PathBuf::from(unquoted.unwrap_or(given)))
+        }
         "front" | "show" | "help" | "quit" | "exit" if !rest.is_empty() => {
             return Err(format!("takes no value; {:?} is one too many", rest[0]));
         }
@@ -171,9 +181,11 @@ fn parse_command(text: &str) -> Result<Command, String> {
     Ok(cmd)
 }
 
-/// `v` rotated by `degrees` about `axis` (right-handed).
+/// `v` rotated by `degrees` about `axis` (right-handed; any length but zero: scaled by its
+/// largest component first, so that a huge or tiny `up` neither overflows nor underflows).
 fn rotate(v: DVec3, axis: DVec3, degrees: f64) -> DVec3 {
-    DQuat::from_axis_angle(axis.normalize(), degrees.to_radians()) * v
+    let axis = (axis / axis.abs().max_element()).normalize();
+    DQuat::from_axis_angle(axis, degrees.to_radians()) * v
 }
 
 impl State {
@@ -353,9 +365,17 @@ fn input_words(args: &ViewArgs) -> Result<Vec<String>, String> {
 /// renamed over it, so a viewer never reads half a picture. A link is followed (its target
 /// replaced), as writing through it would.
 fn write_png(path: &Path, bytes: &[u8], w: u32, h: u32) -> Result<()> {
-    let target = match std::fs::canonicalize(path) {
-        Ok(t) if path.is_symlink() => t,
-        _ => path.to_path_buf(),
+    let target = if path.is_symlink() {
+        match std::fs::canonicalize(path) {
+            Ok(t) => t,
+            // A link to no file yet: its target, relative to the link's folder.
+            Err(_) => match std::fs::read_link(path) {
+                Ok(t) => path.parent().unwrap_or(Path::new("")).join(t),
+                Err(_) => path.to_path_buf(),
+            },
+        }
+    } else {
+        path.to_path_buf()
     };
     // Short, whatever the name's length; the process id keeps two sessions apart.
     let tmp = target.with_file_name(format!(".firsthit-view-{}.png", std::process::id()));
@@ -619,14 +639,18 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             (state.eye, state.look_at) =
                 firsthit_pipeline::experiments::front_eye(&volume, fov, args.size.0, args.size.1);
         }
-        state
-            .camera()
-            .map_err(|e| usage(format!("{name}: no default view of it: {e}")))?;
+        state.camera().map_err(|e| {
+            usage(format!(
+                "{name}: no view of it from the front (give --eye and --look-at): {e}"
+            ))
+        })?;
     }
     // The first eye named as render names it, --eye or the default view's.
     let label = |_: usize, e: [f64; 3]| match explicit {
         Some(_) => format!("--eye {e:?} mm"),
-        None => format!("the default view's eye {e:?} mm"),
+        None => format!(
+            "the default view's eye {e:?} mm (a very narrow --size or --fov puts it far away; give --eye and --look-at)"
+        ),
     };
     let first = state.camera().map_err(usage)?;
     check_eyes(&volume, &name, std::slice::from_ref(&first), &label)?;
@@ -650,7 +674,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     }
     let mut input = stdin.lock();
     let mut line = String::new();
-    for number in 1.. {
+    for number in 1u64.. {
         if interactive {
             eprint!("> ");
             let _ = std::io::stderr().flush();
@@ -668,13 +692,22 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             // A mistake in a command is told at a terminal (or with --keep-going) and the
             // session goes on; from a script it ends the session, as a failure while working
             // does anywhere.
+            // The whole message escaped: a name or a value typed may hold control characters.
             Err(e) if keep_going && e.downcast_ref::<crate::args::Usage>().is_some() => {
-                eprintln!("error: line {number}: {e:#}");
+                eprintln!("error: line {number}: {}", shown(&format!("{e:#}")));
             }
             Err(e) if e.downcast_ref::<crate::args::Usage>().is_some() => {
-                return Err(usage(format!("line {number}: {e:#}")));
+                return Err(usage(format!(
+                    "line {number}: {}",
+                    shown(&format!("{e:#}"))
+                )));
             }
-            Err(e) => return Err(e.context(format!("line {number}"))),
+            Err(e) => {
+                return Err(anyhow::anyhow!(
+                    "line {number}: {}",
+                    shown(&format!("{e:#}"))
+                ));
+            }
         }
     }
     Ok(())
@@ -723,10 +756,16 @@ fn run_command(
             }
             check_output("save", path, true)?;
             let (bytes, w, h) = &viewer.picture;
-            write_png(path, bytes, *w, *h)?;
-            eprintln!("saved {}", path.display());
+            // A name that cannot be written is the user's to change: refused, not fatal.
+            write_png(path, bytes, *w, *h).map_err(|e| usage(format!("save: {e:#}")))?;
+            eprintln!("saved {}", shown(&path.display().to_string()));
         }
         Command::Show => {
+            // The command names the picture drawn: what the line changed so far first.
+            if *dirty {
+                viewer.draw(state)?;
+                *dirty = false;
+            }
             let mut words = vec!["firsthit".to_string(), "render".to_string()];
             words.extend(input_words(viewer.args).map_err(refused)?);
             words.extend(state.render_flags().iter().map(|f| shell_word(f)));
@@ -809,6 +848,19 @@ mod tests {
             parse_command(" save  my scan 2.png "),
             Ok(Command::Save("my scan 2.png".into()))
         );
+        // Quoted as `show` quotes names.
+        assert_eq!(
+            parse_command("save 'my scan.png'"),
+            Ok(Command::Save("my scan.png".into()))
+        );
+        assert_eq!(
+            parse_command("save \"a.png\""),
+            Ok(Command::Save("a.png".into()))
+        );
+        assert_eq!(
+            parse_command("save 'it's.png'"),
+            Ok(Command::Save("'it's.png'".into()))
+        );
         assert_eq!(
             parse_command("orbit 1 2").unwrap_err(),
             "takes one value (degrees); \"2\" is one too many"
@@ -821,7 +873,8 @@ mod tests {
             ("orbit x", "\"x\" is not a number"),
             ("orbit inf", "not finite"),
             ("orbit 360.5", "not within -360..=360 degrees"),
-            ("tilt -1e300", "not within -360..=360 degrees"),
+            ("tilt -1e300", "-1e300 is not within -360..=360 degrees"),
+            ("zoom -1e300", "-1e300 is not a positive factor"),
             ("save", "needs a file name"),
             ("zoom 0", "not a positive factor"),
             ("zoom -2", "not a positive factor"),
@@ -1112,18 +1165,22 @@ mod tests {
                 eye in point(500.0),
                 look_at in point(500.0),
                 up in point(1.0),
+                scale in -250i32..250,
                 deg in -360.0f64..360.0,
                 which in 0usize..5,
             ) {
+                // Up of any length, 1e-250 to 1e250 (its direction is what counts).
+                let up = up * 10f64.powi(scale);
+                let unit = (up / up.abs().max_element()).normalize();
                 let mut s = state();
                 (s.eye, s.look_at, s.up) = (eye, look_at, up);
                 let Ok(c) = s.camera() else { return Ok(()) };
                 // Not within a degree of the view direction, where the camera's up is
                 // ill-conditioned.
-                prop_assume!(c.forward().cross(up.normalize()).length() > 0.02);
+                prop_assume!(c.forward().cross(unit).length() > 0.02);
                 let (cmd, back, axis) = match which {
-                    0 => (Command::Orbit(deg), Command::Orbit(-deg), up.normalize()),
-                    1 => (Command::Turn(deg), Command::Turn(-deg), -up.normalize()),
+                    0 => (Command::Orbit(deg), Command::Orbit(-deg), unit),
+                    1 => (Command::Turn(deg), Command::Turn(-deg), -unit),
                     2 => (Command::Tilt(deg), Command::Tilt(-deg), -c.right()),
                     3 => (Command::Pitch(deg), Command::Pitch(-deg), c.right()),
                     _ => (Command::Roll(deg), Command::Roll(-deg), c.forward()),
@@ -1152,7 +1209,8 @@ mod tests {
                 let again = t.apply(&back, &front).unwrap();
                 prop_assert!(again.eye.distance(s.eye) < 1e-9 * scale, "{cmd:?}: {:?}", again.eye);
                 prop_assert!(again.look_at.distance(s.look_at) < 1e-9 * scale, "{cmd:?}");
-                prop_assert!((again.up - s.up).length() < 1e-9, "{cmd:?}: {:?}", again.up);
+                let up_off = (again.up - s.up) / s.up.abs().max_element();
+                prop_assert!(up_off.length() < 1e-9, "{cmd:?}: {:?}", again.up);
             }
         }
     }

@@ -2122,6 +2122,49 @@ fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
         stderr.lines().last().unwrap().starts_with("iso 350: 24x24"),
         "{stderr}"
     );
+    // Control characters typed are shown escaped in the whole message; a name that cannot
+    // be written is refused, and the session goes on.
+    let out = firsthit_with_input(
+        &keep,
+        "renderer g\x1b[31mpu\nsave x\x1b[31m.jpg\nsave y.png/\niso 300\n",
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains('\x1b'), "{stderr:?}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .collect();
+    assert_eq!(errors.len(), 3, "{stderr}");
+    assert!(errors[0].contains("g\\u{1b}[31mpu"), "{}", errors[0]);
+    assert!(
+        errors[2].contains("line 3: save: writing y.png/"),
+        "{}",
+        errors[2]
+    );
+    assert!(
+        stderr.lines().last().unwrap().starts_with("iso 300:"),
+        "{stderr}"
+    );
+    // A link is written through, to a file that is not there yet too.
+    #[cfg(unix)]
+    {
+        let (link, target) = (scratch("view-link.png"), scratch("view-link-target.png"));
+        let _ = std::fs::remove_file(&link);
+        let _ = std::fs::remove_file(&target);
+        std::os::unix::fs::symlink("view-link-target.png", &link).unwrap();
+        let out = firsthit_with_input(&args, &format!("save {}\n", link.to_str().unwrap()));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(link.is_symlink());
+        assert_eq!(
+            std::fs::read(&target).unwrap(),
+            std::fs::read(&png).unwrap()
+        );
+    }
     // What a line's commands changed before a refused one is drawn: the picture is the
     // one `show` then names.
     let before = scratch("view-bad-before.png");
