@@ -827,7 +827,7 @@ pub fn report_clap_error(e: clap::Error) -> ExitCode {
         .collect();
     let line = line.join(" ");
     let line = line.strip_prefix("error: ").unwrap_or(&line);
-    eprintln!("error: {line}");
+    note!("error: {line}");
     ExitCode::from(2)
 }
 

@@ -137,7 +137,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         Some(path) => {
             let loaded = crate::load::load(path, &options)?;
             for w in &loaded.info.warnings {
-                eprintln!("warning: {}: {w}", path.display());
+                note!("warning: {}: {w}", path.display());
             }
             (loaded.volume, path.display().to_string())
         }
@@ -418,7 +418,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
         write(&out.join("table1.csv"), &csv)?;
     }
-    eprintln!("-> {}", out.display());
+    note!("-> {}", out.display());
     Ok(())
 }
 
@@ -472,7 +472,7 @@ fn replot(dir: &Path) -> Result<()> {
         anyhow::bail!("{}: holds no thresholds to plot", csv_path.display());
     }
     plot_figure9(&dir.join("figure9.png"), &points)?;
-    eprintln!("-> {}", dir.join("figure9.png").display());
+    note!("-> {}", dir.join("figure9.png").display());
     Ok(())
 }
 

@@ -5,6 +5,15 @@
 //! as one `error: ...` line on stderr and a non-zero exit code; nothing here panics on user
 //! input.
 
+/// `eprintln!` that does not panic when standard error is a pipe its reader has closed: the
+/// line is lost and the run goes on to its own exit code (`eprintln!` would panic, exit 101).
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 mod args;
 mod bench;
 mod diff;
@@ -24,7 +33,7 @@ fn main() -> ExitCode {
     firsthit_io::quiet_decoder_panics();
     let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
     if let Some(message) = args::missing_value(&argv) {
-        eprintln!("error: {message}");
+        note!("error: {message}");
         return ExitCode::from(2);
     }
     let cli = match args::Cli::try_parse_from(&argv) {
@@ -36,7 +45,7 @@ fn main() -> ExitCode {
         // A reader that stopped early (`firsthit info x | head -3`) wanted no more.
         Err(e) if broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            note!("error: {e:#}");
             // 2 for a mistake in the arguments, as clap uses; 1 for a failure while working.
             if e.downcast_ref::<args::Usage>().is_some() {
                 ExitCode::from(2)
@@ -89,11 +98,11 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
     }
     let loaded = load::load(&args.input, &args.raw.options()?)?;
     for w in &loaded.info.warnings {
-        eprintln!("warning: {}: {w}", args.input.display());
+        note!("warning: {}: {w}", args.input.display());
     }
     firsthit_io::write_nifti1(&loaded.volume, &args.output, args.force)?;
     let d = loaded.volume.dims();
-    eprintln!(
+    note!(
         "{} ({}, {}x{}x{} {}) -> {}",
         args.input.display(),
         loaded.info.format,

@@ -81,7 +81,7 @@ impl<'a> Source<'a> {
             Source::File(path) => {
                 let loaded = crate::load::load(path, options)?;
                 for w in &loaded.info.warnings {
-                    eprintln!("warning: {}: {w}", path.display());
+                    note!("warning: {}: {w}", path.display());
                 }
                 (loaded.volume, path.display().to_string())
             }
@@ -369,7 +369,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         {
             let stale = stale_frames(path, cameras.len());
             if let (Some(first), Some(last)) = (stale.first(), stale.last()) {
-                eprintln!(
+                note!(
                     "warning: {} frame{} of an earlier run remain beside this run's {} ({} .. {})",
                     stale.len(),
                     if stale.len() == 1 { "" } else { "s" },
@@ -435,7 +435,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
     let plural = if threads == 1 { "" } else { "s" };
     if let Some(sets) = &sweep {
-        eprintln!(
+        note!(
             "{} threshold{} from {} to {}, {}x{} each, in {:.3} s ({} thread{}) -> {}",
             sets.len(),
             if sets.len() == 1 { "" } else { "s" },
@@ -449,7 +449,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.output.display()
         );
     } else if flying {
-        eprintln!(
+        note!(
             "{} frames {}x{} in {:.3} s ({} thread{}; frame times {:.3} to {:.3} s, mean {:.3} s), {:.2} ray steps per pixel -> {} .. {}",
             cameras.len(),
             w,
@@ -465,7 +465,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             name(&args.output, cameras.len() - 1).display(),
         );
     } else {
-        eprintln!(
+        note!(
             "{}x{} in {:.3} s ({} thread{}): {} pixels hit, {:.2} ray steps per pixel -> {}",
             w,
             h,

@@ -553,7 +553,7 @@ impl Viewer<'_> {
         write_png(&self.args.output, &bytes, w, h)?;
         self.picture = (bytes, w, h);
         let values: Vec<String> = iso.values().iter().map(|v| v.to_string()).collect();
-        eprintln!(
+        note!(
             "iso {}: {w}x{h} in {:.3} s ({}), {} pixels hit -> {}",
             values.join(" "),
             frame.stats.seconds,
@@ -670,13 +670,13 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     let interactive = stdin.is_terminal();
     let keep_going = interactive || args.keep_going;
     if interactive {
-        eprintln!("commands: iso, orbit, tilt, turn, zoom, forward, show, save, help, quit ...");
+        note!("commands: iso, orbit, tilt, turn, zoom, forward, show, save, help, quit ...");
     }
     let mut input = stdin.lock();
     let mut line = String::new();
     for number in 1u64.. {
         if interactive {
-            eprint!("> ");
+            let _ = write!(std::io::stderr(), "> ");
             let _ = std::io::stderr().flush();
         }
         let read = read_line(&mut input, &mut line, keep_going);
@@ -694,7 +694,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             // does anywhere.
             // The whole message escaped: a name or a value typed may hold control characters.
             Err(e) if keep_going && e.downcast_ref::<crate::args::Usage>().is_some() => {
-                eprintln!("error: line {number}: {}", shown(&format!("{e:#}")));
+                note!("error: line {number}: {}", shown(&format!("{e:#}")));
             }
             Err(e) if e.downcast_ref::<crate::args::Usage>().is_some() => {
                 return Err(usage(format!(
@@ -758,7 +758,7 @@ fn run_command(
             let (bytes, w, h) = &viewer.picture;
             // A name that cannot be written is the user's to change: refused, not fatal.
             write_png(path, bytes, *w, *h).map_err(|e| usage(format!("save: {e:#}")))?;
-            eprintln!("saved {}", shown(&path.display().to_string()));
+            note!("saved {}", shown(&path.display().to_string()));
         }
         Command::Show => {
             // The command names the picture drawn: what the line changed so far first.

@@ -2266,4 +2266,41 @@ fn output_to_a_reader_that_has_gone_ends_quietly() {
         assert!(out.status.success(), "{args:?}: {:?} {stderr}", out.status);
         assert!(stderr.is_empty(), "{args:?}: {stderr}");
     }
+    // Standard error's reader gone: the run still ends with its own exit code, not a panic's
+    // 101 (a render's summary line, a bad argument's error line).
+    let png = scratch("closed-stderr.png");
+    for (args, code) in [
+        (
+            vec![
+                "render",
+                path.to_str().unwrap(),
+                "--iso",
+                "500",
+                "--size",
+                "8x8",
+                "-o",
+                png.to_str().unwrap(),
+            ],
+            0,
+        ),
+        (
+            vec![
+                "render",
+                path.to_str().unwrap(),
+                "-o",
+                png.to_str().unwrap(),
+            ],
+            2,
+        ),
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_firsthit"))
+            .args(&args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stderr.take());
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(code), "{args:?}");
+    }
 }
