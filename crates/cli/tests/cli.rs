@@ -2009,6 +2009,35 @@ fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() 
         );
     }
     assert!(shown[1].contains("--intersection=exact") && shown[1].contains("--color=00FF80"));
+    // Begun with the reference renderer, the cell-based one (its octree built only now)
+    // draws the same picture render does.
+    let out = firsthit_with_input(
+        &[
+            "view",
+            p,
+            "--iso",
+            "500",
+            "--size",
+            "40x30",
+            "--renderer",
+            "reference",
+            "-o",
+            o,
+        ],
+        "orbit -70; renderer cell\nshow\n",
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let shown = String::from_utf8_lossy(&out.stdout);
+    assert!(!shown.contains("--renderer"), "{shown}");
+    assert_eq!(
+        render_shown(&shown, "view-cell-again.png"),
+        std::fs::read(&png).unwrap()
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("(cell)"));
     // `front` frames the volume for the field of view and size of the moment, as render does
     // without a camera.
     let framed = scratch("view-framed.png");
