@@ -143,6 +143,10 @@ Commands:
                      else the volume framed from the front (at the current fov and size) or
                      the angioscopy demo's own
   renderer cell|reference | intersection fast[:K]|exact|trivial
+  pick X Y           the surface point under pixel X Y (column, row; 0 0 is the top left):
+                     where it is (LPS mm), its threshold and its distance from the eye
+  center X Y         look at the surface point under pixel X Y (the eye stays), so that
+                     orbit, tilt and zoom then go about it
   save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
                      the name)
   show               the `firsthit render` command for the current picture

@@ -62,6 +62,8 @@ enum Command {
     Front,
     Renderer(RendererKind),
     Intersection(IntersectionKind),
+    Pick((u32, u32)),
+    Center((u32, u32)),
     Save(PathBuf),
     Show,
     Help,
@@ -79,6 +81,8 @@ zoom F               F times closer to the look-at point (F < 1: away)
 forward MM           eye and look-at along the view direction (negative: back)
 eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the first view)
 renderer cell|reference   intersection fast[:K]|exact|trivial
+pick X Y             the surface point under pixel X Y (0 0: top left), and its distance
+center X Y           look at the surface point under pixel X Y (then orbit about it)
 save OUT.png   show (the render command)   help   quit      several per line: a; b
 (angles within -360..=360 degrees)";
 
@@ -104,6 +108,21 @@ fn one<T>(
         [_, extra, ..] => Err(format!(
             "takes one value ({what}); {extra:?} is one too many"
         )),
+    }
+}
+
+/// A pixel's column and row, two whole numbers.
+fn pixel(words: &[&str]) -> Result<(u32, u32), String> {
+    match words {
+        [x, y] => {
+            let n = |w: &str| {
+                w.parse::<u32>()
+                    .map_err(|_| format!("{w:?} is not a pixel column or row (0, 1, 2, ...)"))
+            };
+            Ok((n(x)?, n(y)?))
+        }
+        [_] | [] => Err("needs a pixel's column and row, X Y".into()),
+        [_, _, extra, ..] => Err(format!("takes X Y; {extra:?} is one too many")),
     }
 }
 
@@ -154,6 +173,8 @@ fn parse_command(text: &str) -> Result<Command, String> {
         "intersection" => {
             Command::Intersection(one(rest, "fast[:K], exact or trivial", parse_intersection)?)
         }
+        "pick" => Command::Pick(pixel(rest)?),
+        "center" | "centre" => Command::Center(pixel(rest)?),
         // The rest of the command is the name, spaces and all.
         "save" if rest.is_empty() => return Err("needs a file name".into()),
         "save" => {
@@ -247,7 +268,12 @@ impl State {
             Command::Front => (s.eye, s.look_at, s.up) = front(&s),
             Command::Renderer(r) => s.renderer = *r,
             Command::Intersection(i) => s.intersection = *i,
-            Command::Save(_) | Command::Show | Command::Help | Command::Quit => {}
+            Command::Pick(_)
+            | Command::Center(_)
+            | Command::Save(_)
+            | Command::Show
+            | Command::Help
+            | Command::Quit => {}
         }
         if s.colors.len() > s.iso.len() {
             return Err(format!(
@@ -479,6 +505,9 @@ struct Viewer<'a> {
     octree: Option<MinMaxOctree>,
     /// The last picture: RGB bytes, width, height.
     picture: (Vec<u8>, u32, u32),
+    /// The last picture's surfaces: per pixel, the distance from the eye (mm, infinite
+    /// where nothing is hit) and the threshold crossed; and the camera it was seen with.
+    surfaces: (Vec<f32>, Vec<f32>, Option<Camera>),
     /// The eye, look-at and up the session started with.
     start: (DVec3, DVec3, DVec3),
     /// Whether that view was the framing from the front, to be worked out again for the
@@ -487,6 +516,30 @@ struct Viewer<'a> {
 }
 
 impl Viewer<'_> {
+    /// The surface point under pixel `(x, y)` of the last picture (world mm), its distance
+    /// from the eye and its threshold; `None` where the pixel sees no surface.
+    fn surface_at(&self, (x, y): (u32, u32)) -> Result<Option<(DVec3, f32, f32)>, String> {
+        let (_, w, h) = self.picture;
+        let (depths, thresholds, camera) = &self.surfaces;
+        let Some(camera) = camera else {
+            return Err("no picture yet".into());
+        };
+        if x >= w || y >= h {
+            return Err(format!(
+                "pixel {x} {y} is outside the {w}x{h} picture (0 0 to {} {})",
+                w - 1,
+                h - 1
+            ));
+        }
+        let i = y as usize * w as usize + x as usize;
+        let t = depths[i];
+        if !t.is_finite() {
+            return Ok(None);
+        }
+        let point = camera.eye() + camera.pixel_dir(x, y) * f64::from(t);
+        Ok(Some((point, t, thresholds[i])))
+    }
+
     /// Eye, look-at and up of `front` for `state`: the view from the front framing the whole
     /// volume at its field of view and size, as `render` frames it, or the view given.
     fn front(&self, state: &State) -> (DVec3, DVec3, DVec3) {
@@ -541,6 +594,18 @@ impl Viewer<'_> {
         );
         bar.finish_and_clear();
         let frame = frame?;
+        let depths: Vec<f32> = frame
+            .hits
+            .pixels()
+            .iter()
+            .map(|h| h.map_or(f32::INFINITY, |h| h.t))
+            .collect();
+        let thresholds: Vec<f32> = frame
+            .hits
+            .pixels()
+            .iter()
+            .map(|h| h.map_or(f32::NAN, |h| iso.values()[usize::from(h.iso)]))
+            .collect();
         let colors: Vec<[f32; 3]> = state
             .colors
             .iter()
@@ -552,6 +617,7 @@ impl Viewer<'_> {
         let (w, h) = state.size;
         write_png(&self.args.output, &bytes, w, h)?;
         self.picture = (bytes, w, h);
+        self.surfaces = (depths, thresholds, Some(camera));
         let values: Vec<String> = iso.values().iter().map(|v| v.to_string()).collect();
         note!(
             "iso {}: {w}x{h} in {:.3} s ({}), {} pixels hit -> {}",
@@ -661,6 +727,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         demo,
         octree: None,
         picture: (Vec::new(), 0, 0),
+        surfaces: (Vec::new(), Vec::new(), None),
         start: (state.eye, state.look_at, state.up),
         framed: explicit.is_none() && !inside,
     };
@@ -774,6 +841,33 @@ fn run_command(
             crate::print_out(&(words.join(" ") + "\n"))?;
         }
         Command::Help => crate::print_out(&format!("{HELP}\n"))?,
+        Command::Pick(px) | Command::Center(px) => {
+            // The picture asked about is the one drawn: what the line changed so far first.
+            if *dirty {
+                viewer.draw(state)?;
+                *dirty = false;
+            }
+            let found = viewer.surface_at(*px).map_err(refused)?;
+            match (&cmd, found) {
+                (Command::Pick(_), Some((p, t, iso))) => crate::print_out(&format!(
+                    "pick {} {}: surface of {iso} at {:.3},{:.3},{:.3} mm, {t:.3} mm from the eye\n",
+                    px.0, px.1, p.x, p.y, p.z
+                ))?,
+                (Command::Pick(_), None) => {
+                    crate::print_out(&format!("pick {} {}: no surface\n", px.0, px.1))?
+                }
+                (_, Some((p, _, _))) => {
+                    return run_command(
+                        &format!("look-at {},{},{}", p.x, p.y, p.z),
+                        state,
+                        viewer,
+                        dirty,
+                    )
+                    .map_err(|e| usage(format!("{}: {e:#}", shown(text))));
+                }
+                (_, None) => return Err(refused("no surface at that pixel to look at".into())),
+            }
+        }
         Command::Quit => return Ok(Next::Quit),
         _ => {
             let changed = state.apply(&cmd, &|s| viewer.front(s)).map_err(refused)?;

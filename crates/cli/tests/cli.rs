@@ -2085,6 +2085,95 @@ fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() 
 }
 
 #[test]
+fn view_picks_the_surface_point_render_finds_and_looks_at_it() {
+    let path = sphere_nrrd("view-pick");
+    let (png, npy) = (scratch("view-pick.png"), scratch("view-pick.npy"));
+    let (p, o) = (path.to_str().unwrap(), png.to_str().unwrap());
+    let out = firsthit_with_input(
+        &["view", p, "--iso", "500", "--size", "32x32", "-o", o],
+        "pick 16 16\npick 0 0\ncenter 16 16\nshow\n",
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 3, "{stdout}");
+    // The depth render --depth writes for that pixel, and a point on the sphere's front
+    // (centre -0.25,-0.25,-0.5 mm, 4 voxels of 0.5 mm across in y): y near -2.25.
+    firsthit_ok(&[
+        "render",
+        p,
+        "--iso",
+        "500",
+        "--size",
+        "32x32",
+        "-o",
+        scratch("view-pick-render.png").to_str().unwrap(),
+        "--depth",
+        npy.to_str().unwrap(),
+    ]);
+    let bytes = std::fs::read(&npy).unwrap();
+    let start = 10 + usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
+    let at = start + 4 * (16 * 32 + 16);
+    let depth = f32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
+    let pick = lines[0];
+    assert!(pick.starts_with("pick 16 16: surface of 500 at "), "{pick}");
+    assert!(
+        pick.ends_with(&format!(", {depth:.3} mm from the eye")),
+        "{pick} ({depth})"
+    );
+    let xyz: Vec<f64> = pick["pick 16 16: surface of 500 at ".len()..]
+        .split(" mm")
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        (xyz[1] + 2.25).abs() < 0.5 && xyz[0].abs() < 1.0 && xyz[2].abs() < 1.5,
+        "{pick}"
+    );
+    assert_eq!(lines[1], "pick 0 0: no surface");
+    // `center` looks at that point: show names it, and render draws the picture the view has.
+    let look_at = lines[2]
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("--look-at="))
+        .unwrap();
+    let look: Vec<f64> = look_at.split(',').map(|v| v.parse().unwrap()).collect();
+    for a in 0..3 {
+        assert!((look[a] - xyz[a]).abs() < 1e-3, "{look_at} against {pick}");
+    }
+    assert_eq!(
+        render_shown(lines[2], "view-pick-again.png"),
+        std::fs::read(&png).unwrap()
+    );
+    // Pixels outside the picture, or without a surface, are refused by name.
+    let out = firsthit_with_input(
+        &[
+            "view",
+            p,
+            "--iso",
+            "500",
+            "--size",
+            "32x32",
+            "-o",
+            o,
+            "--keep-going",
+        ],
+        "pick 32 0\ncenter 0 0\npick 1\n",
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .collect();
+    assert_eq!(errors.len(), 3, "{stderr}");
+    assert!(errors[0].contains("pixel 32 0 is outside the 32x32 picture (0 0 to 31 31)"));
+    assert!(errors[1].contains("center 0 0: no surface at that pixel"));
+    assert!(errors[2].contains("pick 1: needs a pixel's column and row"));
+}
+
+#[test]
 fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
     let path = sphere_nrrd("view-bad");
     let png = scratch("view-bad.png");
