@@ -928,6 +928,8 @@ mod tests {
             Ok(Command::Eye(DVec3::new(1.0, -2.0, 3.5)))
         );
         assert_eq!(parse_command("size 32x16"), Ok(Command::Size((32, 16))));
+        assert_eq!(parse_command("pick 3 4"), Ok(Command::Pick((3, 4))));
+        assert_eq!(parse_command("centre 0 7"), Ok(Command::Center((0, 7))));
         assert_eq!(
             parse_command("color #ff8000 00ff00"),
             Ok(Command::Color(vec!["FF8000".into(), "00FF00".into()]))
@@ -970,6 +972,10 @@ mod tests {
             ("tilt -1e300", "-1e300 is not within -360..=360 degrees"),
             ("zoom -1e300", "-1e300 is not a positive factor"),
             ("save", "needs a file name"),
+            ("pick -1 2", "\"-1\" is not a pixel column or row"),
+            ("pick 1.5 2", "\"1.5\" is not a pixel column"),
+            ("center 1 2 3", "takes X Y; \"3\" is one too many"),
+            ("center", "needs a pixel's column and row"),
             ("zoom 0", "not a positive factor"),
             ("zoom -2", "not a positive factor"),
             ("fov 180", "not in (0, 170]"),
