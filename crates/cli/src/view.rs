@@ -87,8 +87,7 @@ save OUT.png   show (the render command)   help   quit      several per line: a;
 (angles within -360..=360 degrees)";
 
 /// A finite number of degrees, millimetres or a factor, named `what` in errors.
-fn number(word: Option<&str>, what: &str) -> Result<f64, String> {
-    let w = word.ok_or_else(|| format!("needs {what}"))?;
+fn number(w: &str) -> Result<f64, String> {
     match w.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
         Ok(_) => Err(format!("{w:?} is not finite")),
@@ -133,7 +132,7 @@ fn parse_command(text: &str) -> Result<Command, String> {
         return Err("empty command".into());
     };
     let degrees = |rest: &[&str]| {
-        let deg = one(rest, "degrees", |w| number(Some(w), "degrees"))?;
+        let deg = one(rest, "degrees", number)?;
         if deg.abs() > 360.0 {
             return Err(format!("{} is not within -360..=360 degrees", rest[0]));
         }
@@ -157,13 +156,13 @@ fn parse_command(text: &str) -> Result<Command, String> {
         "turn" => Command::Turn(degrees(rest)?),
         "pitch" => Command::Pitch(degrees(rest)?),
         "zoom" => {
-            let f = one(rest, "a factor", |w| number(Some(w), "a factor"))?;
+            let f = one(rest, "a factor", number)?;
             if f <= 0.0 {
                 return Err(format!("{} is not a positive factor", rest[0]));
             }
             Command::Zoom(f)
         }
-        "forward" => Command::Forward(one(rest, "mm", |w| number(Some(w), "mm"))?),
+        "forward" => Command::Forward(one(rest, "mm", number)?),
         "eye" => Command::Eye(one(rest, "X,Y,Z", parse_vec3)?),
         "look-at" => Command::LookAt(one(rest, "X,Y,Z", parse_vec3)?),
         "up" => Command::Up(one(rest, "X,Y,Z", parse_vec3)?),
@@ -495,6 +494,15 @@ fn shown(text: &str) -> String {
         .collect()
 }
 
+/// A picture drawn: its RGB bytes, and the frame's hits with the camera and thresholds
+/// they were found with (for `pick`).
+struct Drawn {
+    rgb: Vec<u8>,
+    hits: firsthit_pipeline::Image<Option<firsthit_pipeline::Hit>>,
+    camera: Camera,
+    iso: IsoSet,
+}
+
 /// The volume and what renders it.
 struct Viewer<'a> {
     args: &'a ViewArgs,
@@ -503,11 +511,8 @@ struct Viewer<'a> {
     demo: Option<Demo>,
     /// Built the first time the cell-based renderer draws.
     octree: Option<MinMaxOctree>,
-    /// The last picture: RGB bytes, width, height.
-    picture: (Vec<u8>, u32, u32),
-    /// The last picture's surfaces: per pixel, the distance from the eye (mm, infinite
-    /// where nothing is hit) and the threshold crossed; and the camera it was seen with.
-    surfaces: (Vec<f32>, Vec<f32>, Option<Camera>),
+    /// The last picture drawn (one is drawn before the first command is read).
+    drawn: Option<Drawn>,
     /// The eye, look-at and up the session started with.
     start: (DVec3, DVec3, DVec3),
     /// Whether that view was the framing from the front, to be worked out again for the
@@ -519,11 +524,10 @@ impl Viewer<'_> {
     /// The surface point under pixel `(x, y)` of the last picture (world mm), its distance
     /// from the eye and its threshold; `None` where the pixel sees no surface.
     fn surface_at(&self, (x, y): (u32, u32)) -> Result<Option<(DVec3, f32, f32)>, String> {
-        let (_, w, h) = self.picture;
-        let (depths, thresholds, camera) = &self.surfaces;
-        let Some(camera) = camera else {
+        let Some(drawn) = &self.drawn else {
             return Err("no picture yet".into());
         };
+        let (w, h) = (drawn.hits.width(), drawn.hits.height());
         if x >= w || y >= h {
             return Err(format!(
                 "pixel {x} {y} is outside the {w}x{h} picture (0 0 to {} {})",
@@ -531,13 +535,10 @@ impl Viewer<'_> {
                 h - 1
             ));
         }
-        let i = y as usize * w as usize + x as usize;
-        let t = depths[i];
-        if !t.is_finite() {
-            return Ok(None);
-        }
-        let point = camera.eye() + camera.pixel_dir(x, y) * f64::from(t);
-        Ok(Some((point, t, thresholds[i])))
+        Ok(drawn.hits.get(x, y).map(|hit| {
+            let point = drawn.camera.eye() + drawn.camera.pixel_dir(x, y) * f64::from(hit.t);
+            (point, hit.t, drawn.iso.values()[usize::from(hit.iso)])
+        }))
     }
 
     /// Eye, look-at and up of `front` for `state`: the view from the front framing the whole
@@ -577,6 +578,9 @@ impl Viewer<'_> {
             .octree
             .as_ref()
             .filter(|_| choice.renderer == RendererKind::Cell);
+        // The last picture let go before the next is rendered (its hits are as large as the
+        // new frame's); a frame that fails ends the session.
+        self.drawn = None;
         // A bar for a slow frame (a large size, the exact intersection); at a terminal only.
         let bar = indicatif::ProgressBar::new(u64::from(state.size.1)).with_style(
             indicatif::ProgressStyle::with_template(
@@ -594,18 +598,6 @@ impl Viewer<'_> {
         );
         bar.finish_and_clear();
         let frame = frame?;
-        let depths: Vec<f32> = frame
-            .hits
-            .pixels()
-            .iter()
-            .map(|h| h.map_or(f32::INFINITY, |h| h.t))
-            .collect();
-        let thresholds: Vec<f32> = frame
-            .hits
-            .pixels()
-            .iter()
-            .map(|h| h.map_or(f32::NAN, |h| iso.values()[usize::from(h.iso)]))
-            .collect();
         let colors: Vec<[f32; 3]> = state
             .colors
             .iter()
@@ -616,8 +608,6 @@ impl Viewer<'_> {
         let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
         let (w, h) = state.size;
         write_png(&self.args.output, &bytes, w, h)?;
-        self.picture = (bytes, w, h);
-        self.surfaces = (depths, thresholds, Some(camera));
         let values: Vec<String> = iso.values().iter().map(|v| v.to_string()).collect();
         note!(
             "iso {}: {w}x{h} in {:.3} s ({}), {} pixels hit -> {}",
@@ -627,6 +617,21 @@ impl Viewer<'_> {
             frame.stats.pixels_hit,
             self.args.output.display()
         );
+        self.drawn = Some(Drawn {
+            rgb: bytes,
+            hits: frame.hits,
+            camera,
+            iso,
+        });
+        Ok(())
+    }
+
+    /// Draws `state` if it has changed since the last picture (`dirty`), so that what a
+    /// command asks about or writes is the state's.
+    fn catch_up(&mut self, state: &State, dirty: &mut bool) -> Result<()> {
+        if std::mem::take(dirty) {
+            self.draw(state)?;
+        }
         Ok(())
     }
 }
@@ -726,8 +731,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         name,
         demo,
         octree: None,
-        picture: (Vec::new(), 0, 0),
-        surfaces: (Vec::new(), Vec::new(), None),
+        drawn: None,
         start: (state.eye, state.look_at, state.up),
         framed: explicit.is_none() && !inside,
     };
@@ -758,22 +762,15 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             Ok(Next::Quit) => break,
             // A mistake in a command is told at a terminal (or with --keep-going) and the
             // session goes on; from a script it ends the session, as a failure while working
-            // does anywhere.
-            // The whole message escaped: a name or a value typed may hold control characters.
-            Err(e) if keep_going && e.downcast_ref::<crate::args::Usage>().is_some() => {
-                note!("error: line {number}: {}", shown(&format!("{e:#}")));
-            }
-            Err(e) if e.downcast_ref::<crate::args::Usage>().is_some() => {
-                return Err(usage(format!(
-                    "line {number}: {}",
-                    shown(&format!("{e:#}"))
-                )));
-            }
+            // does anywhere. The whole message escaped: a name or a value typed may hold
+            // control characters.
             Err(e) => {
-                return Err(anyhow::anyhow!(
-                    "line {number}: {}",
-                    shown(&format!("{e:#}"))
-                ));
+                let message = format!("line {number}: {}", shown(&format!("{e:#}")));
+                match e.downcast_ref::<crate::args::Usage>() {
+                    Some(_) if keep_going => note!("error: {message}"),
+                    Some(_) => return Err(usage(message)),
+                    None => return Err(anyhow::anyhow!(message)),
+                }
             }
         }
     }
@@ -781,7 +778,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
 }
 
 /// Runs one line's commands in turn, drawing after those that change the picture (once, at
-/// the end or before a `save` that needs it). A refused command ends the line; what the
+/// the end or before a `save`, `show`, `pick` or `center` that needs it). A refused command ends the line; what the
 /// commands before it changed is drawn before the refusal is reported, so the picture is
 /// always the state's.
 fn run_line(line: &str, state: &mut State, viewer: &mut Viewer) -> Result<Next> {
@@ -817,22 +814,19 @@ fn run_command(
     let cmd = parse_command(text).map_err(refused)?;
     match &cmd {
         Command::Save(path) => {
-            if *dirty {
-                viewer.draw(state)?;
-                *dirty = false;
-            }
+            viewer.catch_up(state, dirty)?;
             check_output("save", path, true)?;
-            let (bytes, w, h) = &viewer.picture;
+            let Some(drawn) = &viewer.drawn else {
+                return Err(refused("no picture yet".into()));
+            };
+            let (w, h) = (drawn.hits.width(), drawn.hits.height());
             // A name that cannot be written is the user's to change: refused, not fatal.
-            write_png(path, bytes, *w, *h).map_err(|e| usage(format!("save: {e:#}")))?;
+            write_png(path, &drawn.rgb, w, h).map_err(|e| usage(format!("save: {e:#}")))?;
             note!("saved {}", shown(&path.display().to_string()));
         }
         Command::Show => {
             // The command names the picture drawn: what the line changed so far first.
-            if *dirty {
-                viewer.draw(state)?;
-                *dirty = false;
-            }
+            viewer.catch_up(state, dirty)?;
             let mut words = vec!["firsthit".to_string(), "render".to_string()];
             words.extend(input_words(viewer.args).map_err(refused)?);
             words.extend(state.render_flags().iter().map(|f| shell_word(f)));
@@ -843,10 +837,7 @@ fn run_command(
         Command::Help => crate::print_out(&format!("{HELP}\n"))?,
         Command::Pick(px) | Command::Center(px) => {
             // The picture asked about is the one drawn: what the line changed so far first.
-            if *dirty {
-                viewer.draw(state)?;
-                *dirty = false;
-            }
+            viewer.catch_up(state, dirty)?;
             let found = viewer.surface_at(*px).map_err(refused)?;
             match (&cmd, found) {
                 (Command::Pick(_), Some((p, t, iso))) => crate::print_out(&format!(
@@ -856,34 +847,38 @@ fn run_command(
                 (Command::Pick(_), None) => {
                     crate::print_out(&format!("pick {} {}: no surface\n", px.0, px.1))?
                 }
-                (_, Some((p, _, _))) => {
-                    return run_command(
-                        &format!("look-at {},{},{}", p.x, p.y, p.z),
-                        state,
-                        viewer,
-                        dirty,
-                    )
-                    .map_err(|e| usage(format!("{}: {e:#}", shown(text))));
-                }
+                (_, Some((p, _, _))) => change(&Command::LookAt(p), text, state, viewer, dirty)?,
                 (_, None) => return Err(refused("no surface at that pixel to look at".into())),
             }
         }
         Command::Quit => return Ok(Next::Quit),
-        _ => {
-            let changed = state.apply(&cmd, &|s| viewer.front(s)).map_err(refused)?;
-            // The eye checked against the volume before the state takes it.
-            let camera = changed.camera().map_err(usage)?;
-            check_eyes(
-                &viewer.volume,
-                &viewer.name,
-                std::slice::from_ref(&camera),
-                &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
-            )?;
-            *dirty |= changed != *state;
-            *state = changed;
-        }
+        _ => change(&cmd, text, state, viewer, dirty)?,
     }
     Ok(Next::Go)
+}
+
+/// Applies `cmd` (typed as `text`), a change of the picture, to `state` once its camera is
+/// accepted and its eye is within the volume's reach; `dirty` if the state changed.
+fn change(
+    cmd: &Command,
+    text: &str,
+    state: &mut State,
+    viewer: &Viewer,
+    dirty: &mut bool,
+) -> Result<()> {
+    let changed = state
+        .apply(cmd, &|s| viewer.front(s))
+        .map_err(|e| usage(format!("{}: {e}", shown(text))))?;
+    let camera = changed.camera().map_err(usage)?;
+    check_eyes(
+        &viewer.volume,
+        &viewer.name,
+        std::slice::from_ref(&camera),
+        &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
+    )?;
+    *dirty |= changed != *state;
+    *state = changed;
+    Ok(())
 }
 
 #[cfg(test)]
