@@ -4,8 +4,8 @@ use crate::args::InfoArgs;
 use anyhow::Result;
 use firsthit_core::{Sample, Volume, with_volume};
 
-/// Value statistics of a volume's finite samples: range, mean and percentiles from a
-/// 4096-bin histogram; NaN and infinite samples are counted apart (None: no finite sample).
+/// Value statistics of a volume's finite samples: range, mean and exact percentiles; NaN and
+/// infinite samples are counted apart (None: no finite sample).
 struct Values {
     finite: Option<Finite>,
     nan: u64,
@@ -20,57 +20,34 @@ struct Finite {
     percentiles: Vec<(f64, f64)>,
 }
 
+/// The percentiles `info` shows.
+const PERCENTS: [f64; 5] = [1.0, 5.0, 50.0, 95.0, 99.0];
+
 fn values<T: Sample>(v: &Volume<T>) -> Values {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    let (mut nan, mut infinite) = (0u64, 0u64);
-    for s in v.samples() {
-        let x = f64::from(s.to_f32());
-        if x.is_nan() {
-            nan += 1;
-        } else if x.is_infinite() {
-            infinite += 1;
-        } else {
-            lo = lo.min(x);
-            hi = hi.max(x);
-        }
+    let finite = || {
+        v.samples()
+            .iter()
+            .map(|s| f64::from(s.to_f32()))
+            .filter(|x| x.is_finite())
+    };
+    let (mut lo, mut hi, mut sum, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0u64);
+    for x in finite() {
+        lo = lo.min(x);
+        hi = hi.max(x);
+        sum += x;
+        n += 1;
     }
-    if lo > hi {
+    let total = v.samples().len() as u64;
+    let nan = v.samples().iter().filter(|s| s.to_f32().is_nan()).count() as u64;
+    let (nan, infinite) = (nan, total - n - nan);
+    if n == 0 {
         return Values {
             finite: None,
             nan,
             infinite,
         };
     }
-    const BINS: usize = 4096;
-    let mut hist = vec![0u64; BINS];
-    let width = if hi > lo {
-        (hi - lo) / BINS as f64
-    } else {
-        1.0
-    };
-    let mut sum = 0.0;
-    let mut n = 0u64;
-    for s in v.samples() {
-        let x = f64::from(s.to_f32());
-        if !x.is_finite() {
-            continue;
-        }
-        sum += x;
-        n += 1;
-        hist[(((x - lo) / width) as usize).min(BINS - 1)] += 1;
-    }
-    let percentiles = [1.0, 5.0, 50.0, 95.0, 99.0]
-        .iter()
-        .map(|&p| {
-            let target = (p / 100.0 * n as f64).ceil() as u64;
-            let mut seen = 0;
-            let bin = hist.iter().position(|&c| {
-                seen += c;
-                seen >= target.max(1)
-            });
-            (p, lo + (bin.unwrap_or(BINS - 1) as f64 + 0.5) * width)
-        })
-        .collect();
+    let percentiles = percentiles(finite, (lo, hi), n, &PERCENTS);
     Values {
         finite: Some(Finite {
             min: lo,
@@ -81,6 +58,97 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
         nan,
         infinite,
     }
+}
+
+/// The `percents` of `n` values (all in `range`, inclusive) by the nearest-rank method: the
+/// value of rank ceil(p/100 n), exactly. Each pass counts the values into 4096 bins of the
+/// range still searched, keeping each bin's least and greatest value; the bin that holds the
+/// rank is searched next, until it holds one value (whole numbers spanning fewer than 4096:
+/// the first pass; floats: a few more).
+fn percentiles<I: Iterator<Item = f64>>(
+    values: impl Fn() -> I,
+    range: (f64, f64),
+    n: u64,
+    percents: &[f64],
+) -> Vec<(f64, f64)> {
+    const BINS: usize = 4096;
+    #[derive(Clone, Copy)]
+    struct Bin {
+        count: u64,
+        min: f64,
+        max: f64,
+    }
+    struct Search {
+        lo: f64,
+        hi: f64,
+        /// 1-based, among the values in lo..=hi.
+        rank: u64,
+        found: Option<f64>,
+    }
+    let mut searches: Vec<Search> = percents
+        .iter()
+        .map(|p| Search {
+            lo: range.0,
+            hi: range.1,
+            rank: ((p / 100.0 * n as f64).ceil() as u64).clamp(1, n),
+            found: None,
+        })
+        .collect();
+    // Each pass narrows a range by 4096 at least; an f64 range cannot narrow 20 times.
+    for _ in 0..20 {
+        let pending: Vec<usize> = (0..searches.len())
+            .filter(|&i| searches[i].found.is_none())
+            .collect();
+        if pending.is_empty() {
+            break;
+        }
+        let empty = Bin {
+            count: 0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        };
+        let mut bins = vec![vec![empty; BINS]; pending.len()];
+        for x in values() {
+            for (bins, &i) in bins.iter_mut().zip(&pending) {
+                let q = &searches[i];
+                if x < q.lo || x > q.hi {
+                    continue;
+                }
+                let width = (q.hi - q.lo) / BINS as f64;
+                let b = if width > 0.0 {
+                    (((x - q.lo) / width) as usize).min(BINS - 1)
+                } else {
+                    0
+                };
+                let bin = &mut bins[b];
+                bin.count += 1;
+                bin.min = bin.min.min(x);
+                bin.max = bin.max.max(x);
+            }
+        }
+        for (bins, &i) in bins.iter().zip(&pending) {
+            let q = &mut searches[i];
+            let mut seen = 0;
+            for bin in bins {
+                if seen + bin.count >= q.rank {
+                    // The bin index grows with the value, so the values in min..=max are
+                    // exactly this bin's.
+                    if bin.min == bin.max {
+                        q.found = Some(bin.min);
+                    } else {
+                        (q.lo, q.hi, q.rank) = (bin.min, bin.max, q.rank - seen);
+                    }
+                    break;
+                }
+                seen += bin.count;
+            }
+        }
+    }
+    percents
+        .iter()
+        .zip(&searches)
+        .map(|(&p, q)| (p, q.found.unwrap_or(q.lo)))
+        .collect()
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {
@@ -219,5 +287,62 @@ fn short(x: f64) -> String {
         format!("{x:.4e}")
     } else {
         format!("{x:.4}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The nearest-rank percentile of `values` by sorting them.
+    fn by_sorting(values: &[f64], p: f64) -> f64 {
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let rank = ((p / 100.0 * v.len() as f64).ceil() as usize).clamp(1, v.len());
+        v[rank - 1]
+    }
+
+    fn check(values: &[f64]) {
+        let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let found = percentiles(
+            || values.iter().copied(),
+            (lo, hi),
+            values.len() as u64,
+            &PERCENTS,
+        );
+        for (p, x) in found {
+            assert_eq!(x, by_sorting(values, p), "p{p} of {} values", values.len());
+        }
+    }
+
+    #[test]
+    fn percentiles_of_constant_and_two_valued_volumes_are_their_values() {
+        // Once the bins' centres: 0.5 for a volume of zeros, 0.1 for half 0, half 1000.
+        check(&[0.0; 1000]);
+        check(&[-1000.0; 7]);
+        let half: Vec<f64> = (0..1000)
+            .map(|i| if i < 500 { 0.0 } else { 1000.0 })
+            .collect();
+        check(&half);
+        check(&[-1000.0, 1810.0]);
+    }
+
+    proptest! {
+        #![proptest_config(firsthit_verify::config(500))]
+        /// Floats spread over many magnitudes and clustered in a few (air at -1000 beside
+        /// fine-grained tissue), whole numbers wider than the bins: exact every time.
+        #[test]
+        fn percentiles_equal_those_of_the_sorted_values(
+            spread in prop::collection::vec(-1e6f64..1e6, 1..300),
+            cluster in prop::collection::vec(-1000.0f64..-999.999, 0..300),
+            whole in prop::collection::vec(-40000i32..40000, 0..300),
+        ) {
+            let mut values = spread;
+            values.extend(cluster);
+            values.extend(whole.iter().map(|&w| f64::from(w)));
+            check(&values);
+        }
     }
 }

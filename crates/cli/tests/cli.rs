@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn firsthit(args: &[&str]) -> Output {
@@ -354,10 +354,49 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["render", "--demo", "chest", "--threads", "0", "-o", o],
         &["0"],
     );
+    let vtk = scratch("scan.vtk");
+    std::fs::write(&vtk, b"# vtk DataFile Version 3.0\n").unwrap();
+    let vtk = vtk.to_str().unwrap();
     check_exit(
         1,
-        &["render", "scan.vtk", "--iso", "100", "-o", o],
+        &["render", vtk, "--iso", "100", "-o", o],
         &["scan.vtk", "unsupported format"],
+    );
+    // Half of a NIfTI pair: the header is named.
+    let img = scratch("Head.img");
+    std::fs::write(&img, [0u8; 64]).unwrap();
+    check_exit(
+        1,
+        &["info", img.to_str().unwrap()],
+        &["Head.img", "give Head.hdr"],
+    );
+    // A folder is not raw voxels.
+    let folder = scratch("a-folder");
+    std::fs::create_dir_all(&folder).unwrap();
+    let folder = folder.to_str().unwrap();
+    check_exit(
+        1,
+        &["info", folder, "--raw-dims", "2,2,2", "--raw-type", "u8"],
+        &["a-folder", "is a folder"],
+    );
+    // A folder without DICOM says so, not that DICOM holds no series.
+    std::fs::write(Path::new(folder).join("volume.nrrd"), b"NRRD0004\n").unwrap();
+    check_exit(
+        1,
+        &["info", folder],
+        &["a-folder", "none of its 1 files is readable DICOM"],
+    );
+    // A path that is not there is reported so, whatever its name says of its format.
+    check_exit(1, &["info", "nothere/"], &["nothere/", "No such file"]);
+    // A named pipe would block its opener until something writes to it: refused unopened.
+    let fifo = scratch("pipe");
+    let _ = std::fs::remove_file(&fifo);
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    assert!(made.is_ok_and(|s| s.success()), "mkfifo {fifo:?}");
+    check_exit(
+        1,
+        &["info", fifo.to_str().unwrap()],
+        &["pipe", "not a regular file or a folder"],
     );
     check_exit(
         1,
@@ -1211,7 +1250,7 @@ fn render_refuses_unwritable_or_clashing_outputs_up_front() {
         all.extend(&args);
         check_exit(2, &all, &needles);
     }
-    assert!(!std::path::Path::new(png).exists());
+    assert!(!Path::new(png).exists());
     // Through a link to an earlier output.
     #[cfg(unix)]
     {

@@ -45,8 +45,13 @@ struct Slice {
     native: Option<Native>,
     /// Three samples per pixel: loaded as luma.
     colour: bool,
-    /// How the pixel spacing was found when the file's was unusable.
-    spacing_note: Option<&'static str>,
+    /// What was assumed for geometry the file does not give: the attribute, and the warning.
+    notes: Vec<(&'static str, String)>,
+    /// False when the file gives no ImagePositionPatient for this frame: it cannot be
+    /// placed among other slices.
+    placed: bool,
+    /// The type the file stores samples in (BitsAllocated, PixelRepresentation).
+    stored: ScalarType,
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -208,19 +213,47 @@ fn item(obj: &InMemDicomObject, tag: Tag) -> Option<&InMemDicomObject> {
 }
 
 /// Attribute `tag`, looked up in functional-group sequence `group` of the frame's own
-/// item, then of the shared item, then at the top level (classic single-frame files).
+/// item, then of the shared item, then at the top level (classic single-frame files): its
+/// numbers, `None` when it is nowhere (or empty), and the element's text when it is there
+/// but holds no numbers (a position written as words must not become the origin).
 fn lookup(
     top: &InMemDicomObject,
     frame: Option<&InMemDicomObject>,
     shared: Option<&InMemDicomObject>,
     group: Tag,
     tag: Tag,
-) -> Option<Vec<f64>> {
-    [frame, shared]
-        .into_iter()
-        .flatten()
-        .find_map(|g| item(g, group).and_then(|i| floats(i, tag)))
-        .or_else(|| floats(top, tag))
+) -> Result<Option<Vec<f64>>, String> {
+    checked_numbers(
+        [frame, shared]
+            .into_iter()
+            .flatten()
+            .find_map(|g| item(g, group).and_then(|i| i.element_opt(tag).ok().flatten()))
+            .or_else(|| top.element_opt(tag).ok().flatten()),
+    )
+}
+
+/// An element's numbers (see [`lookup`]): `None` for no element or an empty one, its text
+/// when it holds no numbers.
+fn checked_numbers(
+    element: Option<&dicom_object::mem::InMemElement>,
+) -> Result<Option<Vec<f64>>, String> {
+    let Some(e) = element else {
+        return Ok(None);
+    };
+    match numbers(e) {
+        Some(v) if v.is_empty() => Ok(None),
+        Some(v) => Ok(Some(v)),
+        None if e
+            .to_str()
+            .is_ok_and(|t| t.trim_matches(['\0', ' ']).is_empty()) =>
+        {
+            Ok(None)
+        }
+        None => Err(e
+            .to_str()
+            .map(|t| format!("{:?}", t.trim_end_matches(['\0', ' '])))
+            .unwrap_or_else(|_| "(unreadable)".into())),
+    }
 }
 
 /// Walks the element headers of a DICOM file up to the end of its top-level pixel data and
@@ -235,17 +268,7 @@ fn lookup(
 /// that one declares.
 fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
     // Read into the caller's buffer (the header scan reuses one per thread).
-    bytes.clear();
-    std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read_to_end(&mut f, &mut bytes))
-        .map_err(|e| Error::io(path, e))?;
-    if bytes.len() < 132 || &bytes[128..132] != b"DICM" {
-        return Err(Error::invalid(
-            path,
-            "DICOM",
-            "has no DICM marker after its 128-byte preamble",
-        ));
-    }
+    read_if_dicom(path, &mut bytes)?;
     // The meta group is explicit VR little endian; it names the transfer syntax.
     let Walked {
         end: meta_end, ts, ..
@@ -311,6 +334,25 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
             native_pixels: w.native_pixels,
         })
     }
+}
+
+/// Reads the file at `path` into `bytes` (cleared first), the rest of it only once its first
+/// 132 bytes end in the DICM marker: a folder scanned for a series can hold files of
+/// gigabytes that are no DICOM.
+fn read_if_dicom(path: &Path, bytes: &mut Vec<u8>) -> Result<(), Error> {
+    bytes.clear();
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    std::io::Read::read_to_end(&mut std::io::Read::take(&mut file, 132), bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() < 132 || &bytes[128..132] != b"DICM" {
+        return Err(Error::invalid(
+            path,
+            "DICOM",
+            "has no DICM marker after its 128-byte preamble",
+        ));
+    }
+    std::io::Read::read_to_end(&mut file, bytes).map_err(|e| Error::io(path, e))?;
+    Ok(())
 }
 
 /// A file that passed [`check_lengths`].
@@ -865,9 +907,63 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
     }
     let shared = item(&obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE);
     let series = text(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default();
+    let stored = match (
+        bits.div_ceil(8),
+        int(&obj, tags::PIXEL_REPRESENTATION) == Some(1),
+    ) {
+        (1, false) => ScalarType::U8,
+        (1, true) => ScalarType::I8,
+        (2, false) => ScalarType::U16,
+        (2, true) => ScalarType::I16,
+        (_, false) => ScalarType::U32,
+        (_, true) => ScalarType::I32,
+    };
+    // A classic multi-frame file stacks its frames along the normal from one position: an RT
+    // dose by its GridFrameOffsetVector (relative to the first frame when its first offset is
+    // 0, absolute z positions otherwise: either way the offsets from the first), else by the
+    // slice spacing.
+    let classic_offsets = if frames > 1 && per_frame.is_none() {
+        let offsets = checked_numbers(
+            obj.element_opt(tags::GRID_FRAME_OFFSET_VECTOR)
+                .ok()
+                .flatten(),
+        )
+        .map_err(|t| bad("GridFrameOffsetVector", format!("{t} is not numbers")))?;
+        let step = floats(&obj, tags::SPACING_BETWEEN_SLICES)
+            .or_else(|| floats(&obj, tags::SLICE_THICKNESS))
+            .and_then(|v| v.first().copied())
+            .filter(|s| s.is_finite() && *s > 0.0);
+        Some(match (offsets, step) {
+            (Some(v), _) => {
+                if v.len() != frames as usize || v.iter().any(|o| !o.is_finite()) {
+                    return Err(bad(
+                        "GridFrameOffsetVector",
+                        format!(
+                            "holds {} numbers for {frames} frames (or one not finite)",
+                            v.len()
+                        ),
+                    ));
+                }
+                (v.iter().map(|o| o - v[0]).collect::<Vec<f64>>(), None)
+            }
+            (None, Some(step)) => ((0..frames).map(|f| step * f as f64).collect(), None),
+            (None, None) => (
+                (0..frames).map(|f| f as f64).collect(),
+                Some(
+                    "frames stacked 1 mm apart (no GridFrameOffsetVector, SpacingBetweenSlices \
+                     or SliceThickness)"
+                        .to_string(),
+                ),
+            ),
+        })
+    } else {
+        None
+    };
     let mut out = Vec::with_capacity(frames as usize);
     for f in 0..frames as usize {
         let own = per_frame.map(|items| &items[f]);
+        let mut notes = Vec::new();
+        let unreadable = |field: &str, t: String| bad(field, format!("{t} is not numbers"));
         let iop = lookup(
             &obj,
             own,
@@ -875,7 +971,15 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             tags::PLANE_ORIENTATION_SEQUENCE,
             tags::IMAGE_ORIENTATION_PATIENT,
         )
-        .unwrap_or_else(|| vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        .map_err(|t| unreadable("ImageOrientationPatient", t))?
+        .unwrap_or_else(|| {
+            notes.push((
+                "ImageOrientationPatient",
+                "no ImageOrientationPatient: axial rows and columns (1,0,0 and 0,1,0) assumed"
+                    .into(),
+            ));
+            vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        });
         if iop.len() != 6 || iop.iter().any(|v| !v.is_finite()) {
             return Err(bad(
                 "ImageOrientationPatient",
@@ -895,29 +999,32 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
                 format!("{iop:?} is not two orthonormal directions"),
             ));
         }
-        let mut position = lookup(
+        let position = lookup(
             &obj,
             own,
             shared,
             tags::PLANE_POSITION_SEQUENCE,
             tags::IMAGE_POSITION_PATIENT,
         )
-        .unwrap_or_else(|| vec![0.0; 3]);
+        .map_err(|t| unreadable("ImagePositionPatient", t))?;
+        let placed = position.is_some() || classic_offsets.is_some();
+        let mut position = position.unwrap_or_else(|| {
+            notes.push((
+                "ImagePositionPatient",
+                "no ImagePositionPatient: the first voxel placed at 0,0,0".into(),
+            ));
+            vec![0.0; 3]
+        });
         if position.len() != 3 || position.iter().any(|v| !v.is_finite()) {
             return Err(bad(
                 "ImagePositionPatient",
                 format!("{position:?} is not 3 finite numbers"),
             ));
         }
-        if frames > 1 && own.is_none() {
-            // A classic multi-frame file: frames stacked along the normal from one position.
-            let step = floats(&obj, tags::SPACING_BETWEEN_SLICES)
-                .or_else(|| floats(&obj, tags::SLICE_THICKNESS))
-                .and_then(|v| v.first().copied())
-                .filter(|s| s.is_finite() && *s > 0.0)
-                .unwrap_or(1.0);
-            let p = DVec3::from_slice(&position) + row.cross(col) * step * f as f64;
+        if let Some((offsets, note)) = &classic_offsets {
+            let p = DVec3::from_slice(&position) + row.cross(col) * offsets[f];
             position = p.to_array().to_vec();
+            notes.extend(note.clone().map(|n| ("slice spacing", n)));
         }
         let spacing = lookup(
             &obj,
@@ -926,17 +1033,30 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             tags::PIXEL_MEASURES_SEQUENCE,
             tags::PIXEL_SPACING,
         )
-        .unwrap_or_else(|| vec![1.0, 1.0]);
+        .map_err(|t| unreadable("PixelSpacing", t))?;
+        let spacing_missing = spacing.is_none();
+        let spacing = spacing.unwrap_or_else(|| vec![0.0, 0.0]);
         // 0\0 is how some writers say "unknown" (projection radiographs among them): the
         // detector's ImagerPixelSpacing then, else 1 mm, and a warning either way.
         let usable = |v: &Vec<f64>| v.len() == 2 && v.iter().all(|x| x.is_finite() && *x > 0.0);
-        let (spacing, spacing_note) = if spacing.len() == 2 && spacing.iter().all(|v| *v == 0.0) {
+        let spacing = if spacing.len() == 2 && spacing.iter().all(|v| *v == 0.0) {
+            let said = if spacing_missing {
+                "no PixelSpacing"
+            } else {
+                "PixelSpacing is 0\\0"
+            };
             match floats(&obj, tags::IMAGER_PIXEL_SPACING).filter(usable) {
-                Some(v) => (v, Some("PixelSpacing is 0\\0: ImagerPixelSpacing used")),
-                None => (vec![1.0, 1.0], Some("PixelSpacing is 0\\0: 1 mm assumed")),
+                Some(v) => {
+                    notes.push(("PixelSpacing", format!("{said}: ImagerPixelSpacing used")));
+                    v
+                }
+                None => {
+                    notes.push(("PixelSpacing", format!("{said}: 1 mm assumed")));
+                    vec![1.0, 1.0]
+                }
             }
         } else {
-            (spacing, None)
+            spacing
         };
         if !usable(&spacing) {
             return Err(bad(
@@ -945,21 +1065,27 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             ));
         }
         let first = |v: Option<Vec<f64>>| v.and_then(|v| v.first().copied());
-        let slope = first(lookup(
-            &obj,
-            own,
-            shared,
-            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
-            tags::RESCALE_SLOPE,
-        ))
+        let slope = first(
+            lookup(
+                &obj,
+                own,
+                shared,
+                tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+                tags::RESCALE_SLOPE,
+            )
+            .map_err(|t| unreadable("RescaleSlope", t))?,
+        )
         .unwrap_or(1.0);
-        let intercept = first(lookup(
-            &obj,
-            own,
-            shared,
-            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
-            tags::RESCALE_INTERCEPT,
-        ))
+        let intercept = first(
+            lookup(
+                &obj,
+                own,
+                shared,
+                tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+                tags::RESCALE_INTERCEPT,
+            )
+            .map_err(|t| unreadable("RescaleIntercept", t))?,
+        )
         .unwrap_or(0.0);
         if !slope.is_finite() || slope == 0.0 || !intercept.is_finite() {
             return Err(bad(
@@ -980,7 +1106,9 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             intercept,
             frame: f as u32,
             colour: samples == 3,
-            spacing_note,
+            notes,
+            placed,
+            stored,
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -1520,8 +1648,20 @@ pub(crate) fn load_dicom_with(
     }
     if by_series.is_empty() {
         // A single file: its own error says best what is wrong.
-        if let (false, Some((_, e))) = (path.is_dir(), unreadable.into_iter().next()) {
-            return Err(e);
+        if !path.is_dir() && !unreadable.is_empty() {
+            return Err(unreadable.swap_remove(0).1);
+        }
+        if path.is_dir() && skipped_objects == 0 {
+            return Err(Error::invalid(
+                path,
+                "folder",
+                match unreadable.len() {
+                    0 => "holds no files".to_string(),
+                    n => format!(
+                        "holds no DICOM image: none of its {n} files is readable DICOM (a file of another format is read when given itself)"
+                    ),
+                },
+            ));
         }
         return Err(Error::invalid(
             path,
@@ -1534,8 +1674,9 @@ pub(crate) fn load_dicom_with(
     }
     if !unreadable.is_empty() {
         warnings.push(format!(
-            "{} files are not readable DICOM and were skipped",
-            unreadable.len()
+            "{} files are not readable DICOM and were skipped, the first: {}",
+            unreadable.len(),
+            unreadable[0].1
         ));
     }
     let chosen = match series {
@@ -1565,8 +1706,19 @@ pub(crate) fn load_dicom_with(
         )
     })?;
     let first = slices[0].clone();
-    if let Some(note) = first.spacing_note {
-        warnings.push(note.to_string());
+    warnings.extend(first.notes.iter().map(|(_, n)| n.clone()));
+    // Slices without a position cannot be ordered or spaced: refused, not put at the origin.
+    if slices.len() > 1 {
+        if let Some(s) = slices.iter().find(|s| !s.placed) {
+            return Err(Error::invalid(
+                &s.path,
+                "ImagePositionPatient",
+                format!(
+                    "is missing: the slice cannot be placed among the series' {} (remove the file, or choose another series with --series)",
+                    slices.len()
+                ),
+            ));
+        }
     }
     if first.colour {
         warnings.push("colour image: loaded as its luma, 0.299 R + 0.587 G + 0.114 B".into());
@@ -1613,9 +1765,9 @@ pub(crate) fn load_dicom_with(
             "repeats another slice's position",
         ));
     }
-    let nz = slices.len();
-    let (step_vec, uneven) = if nz > 1 {
-        let v = (slices[nz - 1].position - slices[0].position) / (nz - 1) as f64;
+    let n_in = slices.len();
+    let (step_vec, uneven, nz) = if n_in > 1 {
+        let v = (slices[n_in - 1].position - slices[0].position) / (n_in - 1) as f64;
         let mean = v.dot(normal);
         let (lo, hi) = steps
             .iter()
@@ -1634,9 +1786,36 @@ pub(crate) fn load_dicom_with(
                 "slices step {tilt:.3} degrees off the normal (gantry tilt): a shear in the affine"
             ));
         }
-        (v, (hi - lo) > 0.01 * mean.abs())
+        if (hi - lo) > 0.01 * mean.abs() {
+            // Resampled at the series' usual (median) step, so that a missing slice leaves
+            // a gap rather than stretching every step; a gap of many steps is no series.
+            let mut sorted = steps.clone();
+            sorted.sort_by(f64::total_cmp);
+            let usual = sorted[(sorted.len() - 1) / 2];
+            let nz = ((depth[n_in - 1] - depth[0]) / usual).round() as usize + 1;
+            if nz > 4 * n_in {
+                let (i, gap) = steps
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map(|(i, g)| (i, *g))
+                    .unwrap_or((0, hi));
+                return Err(Error::invalid(
+                    &slices[i + 1].path,
+                    "ImagePositionPatient",
+                    format!(
+                        "lies {gap:.1} mm beyond the slice before it, {:.0} times the usual step of {usual:.4} mm: not one volume with the others (remove the file?)",
+                        gap / usual
+                    ),
+                ));
+            }
+            let v = (slices[n_in - 1].position - slices[0].position) / (nz - 1) as f64;
+            (v, true, nz)
+        } else {
+            (v, false, n_in)
+        }
     } else {
-        (normal, false)
+        (normal, false, 1)
     };
     let (nx, ny) = (first.columns, first.rows);
     let m = DMat3::from_cols(
@@ -1651,7 +1830,7 @@ pub(crate) fn load_dicom_with(
     } else {
         assemble_native(&slices, nx * ny, progress).transpose()?
     };
-    let (volume, stored): (Result<AnyVolume, _>, ScalarType) = match fast {
+    let (volume, _in_memory): (Result<AnyVolume, _>, ScalarType) = match fast {
         Some(Samples::I16(v)) => (
             Volume::new(dims, v, affine).map(Into::into),
             ScalarType::I16,
@@ -1671,12 +1850,34 @@ pub(crate) fn load_dicom_with(
         )?,
     };
     let volume = volume.map_err(|e| Error::invalid(path, "geometry", e.to_string()))?;
+    // The attributes the affine came from; those assumed are named in the warnings.
+    let noted: Vec<&str> = first.notes.iter().map(|(f, _)| *f).collect();
+    let given: Vec<&str> = [
+        "ImageOrientationPatient",
+        "ImagePositionPatient",
+        "PixelSpacing",
+    ]
+    .into_iter()
+    .filter(|f| !noted.contains(f))
+    .collect();
+    let affine_source = match (given.is_empty(), noted.is_empty()) {
+        (_, true) => given.join(", "),
+        (true, false) => format!(
+            "nothing in the file: {} assumed (see the warnings)",
+            noted.join(", ")
+        ),
+        (false, false) => format!(
+            "{}; {} assumed (see the warnings)",
+            given.join(", "),
+            noted.join(", ")
+        ),
+    };
     Ok(Loaded {
         volume,
         info: Info {
             format: format!("DICOM series {chosen} ({nz} images)"),
-            file_type: stored,
-            affine_source: "ImageOrientationPatient, ImagePositionPatient, PixelSpacing".into(),
+            file_type: first.stored,
+            affine_source,
             voxel_to_world: affine,
             warnings,
         },
@@ -1722,10 +1923,11 @@ fn general(
     let mut values: Vec<f32> = Vec::with_capacity(dims.iter().product());
     if uneven {
         // Resample along the slice axis onto nz uniform steps from first to last.
-        let total = depth[nz - 1] - depth[0];
+        let n_in = depth.len();
+        let total = depth[n_in - 1] - depth[0];
         for k in 0..nz {
             let d = depth[0] + total * k as f64 / (nz - 1) as f64;
-            let i = depth.partition_point(|&x| x <= d).clamp(1, nz - 1);
+            let i = depth.partition_point(|&x| x <= d).clamp(1, n_in - 1);
             let t = ((d - depth[i - 1]) / (depth[i] - depth[i - 1])).clamp(0.0, 1.0);
             values.extend(per_slice[i - 1].iter().zip(&per_slice[i]).map(|(&a, &b)| {
                 let (a, b) = (f64::from(a), f64::from(b));
@@ -1733,7 +1935,8 @@ fn general(
             }));
         }
         warnings.push(format!(
-            "steps vary by more than 1 %: resampled to {nz} uniform slices"
+            "steps vary by more than 1 %: resampled to {nz} uniform slices ({} mm apart)",
+            (total / (nz - 1) as f64 * 1e4).round() / 1e4
         ));
     } else {
         // Each slice freed once it is in place.
@@ -1820,6 +2023,25 @@ mod tests {
 
     /// Native pixel data shorter than Rows x Columns x frames x samples x bits is refused
     /// with both numbers (the decoder only said "Frame #0 is out of range").
+    /// A file without the marker is refused after its first 132 bytes (a folder scan once
+    /// read a 1 GB file whole, 20 GB ones until the system killed it).
+    #[test]
+    fn only_the_head_of_a_file_without_the_marker_is_read() {
+        let dir = std::env::temp_dir().join(format!("firsthit-dicm-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (big, dicom) = (dir.join("big.bin"), dir.join("real.dcm"));
+        std::fs::write(&big, vec![7u8; 1 << 20]).unwrap();
+        let mut bytes = Vec::new();
+        let e = read_if_dicom(&big, &mut bytes).expect_err("no marker");
+        assert!(e.to_string().contains("no DICM marker"), "{e}");
+        assert_eq!(bytes.len(), 132);
+        // A DICOM file is read whole, over what the buffer held.
+        std::fs::copy(data("pydicom/CT_small.dcm"), &dicom).unwrap();
+        read_if_dicom(&dicom, &mut bytes).expect("DICOM");
+        assert_eq!(bytes, std::fs::read(&dicom).unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn short_native_pixel_data_is_refused_with_both_sizes() {
         let mut bytes = std::fs::read(data("pydicom/CT_small.dcm")).expect("fetched data");

@@ -140,9 +140,15 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
     let nifti = [".nii", ".nii.gz", ".hdr", ".hdr.gz"]
         .iter()
         .any(|e| name.ends_with(e));
-    if options.frame > 0 || options.series.is_some() {
-        // A missing file is reported as such, not as a format the option does not suit.
-        std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    // A missing file is reported as such, not as a format it does not have; a pipe or a
+    // device is refused before it is opened (opening a pipe waits for a writer).
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() && !meta.is_dir() {
+        return Err(Error::invalid(
+            path,
+            "file",
+            "is not a regular file or a folder (a pipe, socket or device): give a file",
+        ));
     }
     if options.frame > 0 && (options.raw.is_some() || !nifti) {
         return only("--frame", options.frame.to_string(), "4-D NIfTI");
@@ -153,6 +159,13 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
         }
     }
     if let Some(spec) = &options.raw {
+        if meta.is_dir() {
+            return Err(Error::invalid(
+                path,
+                "file",
+                "is a folder: --raw-dims and --raw-type describe one file of voxels",
+            ));
+        }
         return load_raw(path, spec);
     }
     if path.is_dir() {
@@ -166,6 +179,20 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
     }
     if is_dicom(path, &name) {
         return dicom::load_dicom_with(path, options.series.as_deref(), progress);
+    }
+    if name.ends_with(".img") || name.ends_with(".img.gz") {
+        let original = path.file_name().unwrap_or_default().to_string_lossy();
+        let cut = if name.ends_with(".gz") { 7 } else { 4 };
+        let stem = original
+            .get(..original.len().saturating_sub(cut))
+            .unwrap_or(&original);
+        return Err(Error::unsupported(
+            path,
+            "format",
+            format!(
+                "{name:?}: a NIfTI-1 pair is read from its header: give {stem}.hdr, which names this file"
+            ),
+        ));
     }
     Err(Error::unsupported(
         path,

@@ -90,7 +90,8 @@ where
 {
     use rayon::prelude::*;
     let n: usize = spec.dims.iter().product();
-    let mut data = vec![T::zeroed(); n];
+    let mut data = samples::room(path, n)?;
+    data.resize(n, T::zeroed());
     read_at(path, file, bytemuck::cast_slice_mut(&mut data), spec.offset)?;
     let native = if cfg!(target_endian = "little") {
         Endian::Little
@@ -194,7 +195,8 @@ pub fn load_raw(path: &Path, spec: &RawSpec) -> Result<Loaded, Error> {
         _ => {
             let len = usize::try_from(need - spec.offset)
                 .map_err(|_| Error::invalid(path, "--raw-dims", need.to_string()))?;
-            let mut bytes = vec![0u8; len];
+            let mut bytes = samples::room(path, len)?;
+            bytes.resize(len, 0u8);
             read_at(path, &file, &mut bytes, spec.offset)?;
             samples::decode(path, &bytes, spec.scalar, spec.endian, spec.dims, affine)?
         }

@@ -107,15 +107,38 @@ enum Decoded {
     F32(Vec<f32>),
 }
 
+/// An empty `Vec` with room for `n` values, or an error naming the file when the memory cannot
+/// be had: a volume's size comes from its header (or the command line), and an allocation
+/// that fails must say so rather than abort.
+pub(crate) fn room<T>(path: &Path, n: usize) -> Result<Vec<T>, Error> {
+    let mut v = Vec::new();
+    more_room(path, &mut v, n)?;
+    Ok(v)
+}
+
+/// Room for `more` values beyond the length of `v`, as [`room`].
+fn more_room<T>(path: &Path, v: &mut Vec<T>, more: usize) -> Result<(), Error> {
+    v.try_reserve_exact(more).map_err(|_| {
+        Error::invalid(
+            path,
+            "data",
+            format!(
+                "of {} bytes does not fit in this machine's memory",
+                (v.len() as u128 + more as u128) * size_of::<T>() as u128
+            ),
+        )
+    })
+}
+
 impl Decoded {
     /// Room for `n` samples of the type kept for `ty`.
-    fn with_capacity(ty: ScalarType, n: usize) -> Self {
-        match ty {
-            ScalarType::U8 => Decoded::U8(Vec::with_capacity(n)),
-            ScalarType::I8 | ScalarType::I16 => Decoded::I16(Vec::with_capacity(n)),
-            ScalarType::U16 => Decoded::U16(Vec::with_capacity(n)),
-            _ => Decoded::F32(Vec::with_capacity(n)),
-        }
+    fn with_capacity(path: &Path, ty: ScalarType, n: usize) -> Result<Self, Error> {
+        Ok(match ty {
+            ScalarType::U8 => Decoded::U8(room(path, n)?),
+            ScalarType::I8 | ScalarType::I16 => Decoded::I16(room(path, n)?),
+            ScalarType::U16 => Decoded::U16(room(path, n)?),
+            _ => Decoded::F32(room(path, n)?),
+        })
     }
 
     /// Appends the samples of `bytes` (whole samples of `ty` in `endian` order).
@@ -149,18 +172,19 @@ impl Decoded {
 
     /// Makes room for `more` samples, doubling the room (but to no more than `total`) when
     /// it runs out: amortised like `Vec`'s own growth, without passing the volume's size.
-    fn grow_for(&mut self, more: usize, total: usize) {
-        fn grow<T>(v: &mut Vec<T>, more: usize, total: usize) {
+    fn grow_for(&mut self, path: &Path, more: usize, total: usize) -> Result<(), Error> {
+        fn grow<T>(path: &Path, v: &mut Vec<T>, more: usize, total: usize) -> Result<(), Error> {
             if v.len() + more > v.capacity() {
                 let want = (v.capacity() * 2).max(v.len() + more).min(total);
-                v.reserve_exact(want - v.len());
+                more_room(path, v, want - v.len())?;
             }
+            Ok(())
         }
         match self {
-            Decoded::U8(v) => grow(v, more, total),
-            Decoded::I16(v) => grow(v, more, total),
-            Decoded::U16(v) => grow(v, more, total),
-            Decoded::F32(v) => grow(v, more, total),
+            Decoded::U8(v) => grow(path, v, more, total),
+            Decoded::I16(v) => grow(path, v, more, total),
+            Decoded::U16(v) => grow(path, v, more, total),
+            Decoded::F32(v) => grow(path, v, more, total),
         }
     }
 
@@ -190,7 +214,7 @@ pub(crate) fn decode(
     affine: DAffine3,
 ) -> Result<AnyVolume, Error> {
     debug_assert_eq!(bytes.len(), dims.iter().product::<usize>() * ty.size());
-    let mut out = Decoded::with_capacity(ty, bytes.len() / ty.size());
+    let mut out = Decoded::with_capacity(path, ty, bytes.len() / ty.size())?;
     out.append(bytes, ty, endian);
     out.into_volume(path, dims, affine)
 }
@@ -214,7 +238,7 @@ pub(crate) fn decode_stream(
     const BLOCK: usize = 1 << 16;
     let n: usize = dims.iter().product();
     let size = ty.size();
-    let mut out = Decoded::with_capacity(ty, guess.clamp(BLOCK.min(n), n));
+    let mut out = Decoded::with_capacity(path, ty, guess.clamp(BLOCK.min(n), n))?;
     let mut block = vec![0u8; BLOCK.min(n) * size];
     let (mut left, mut got) = (n, 0u64);
     while left > 0 {
@@ -228,7 +252,7 @@ pub(crate) fn decode_stream(
                 Err(e) => return Err(damaged(e)),
             }
         }
-        out.grow_for(chunk.len() / size, n);
+        out.grow_for(path, chunk.len() / size, n)?;
         out.append(chunk, ty, endian);
         got += chunk.len() as u64;
         left -= chunk.len() / size;
@@ -355,6 +379,26 @@ mod tests {
 
     fn bits(v: &AnyVolume) -> Vec<u32> {
         with_volume!(v, vol => vol.samples().iter().map(|s| firsthit_core::Sample::to_f32(*s).to_bits()).collect())
+    }
+
+    /// Memory that cannot be had is an error naming the file and the bytes, not an abort
+    /// (raw voxels of 3000 x 3000 x 2000 under a 4 GB limit once aborted the process).
+    #[test]
+    fn room_that_cannot_be_had_is_an_error_naming_the_file() {
+        let path = Path::new("huge.raw");
+        let e = room::<u16>(path, usize::MAX / 4).expect_err("no such room");
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("huge.raw: data of ")
+                && msg.contains(&(u128::from(u64::MAX / 4) * 2).to_string())
+                && msg.contains("does not fit"),
+            "{msg}"
+        );
+        let mut v = room::<u16>(path, 10).expect("room for 10");
+        assert!(v.capacity() >= 10 && v.is_empty());
+        v.push(1);
+        assert!(more_room(path, &mut v, usize::MAX / 2).is_err());
+        assert_eq!(v, [1]);
     }
 
     #[test]
