@@ -147,6 +147,86 @@ fn nrrd_spacings_without_directions_and_types_are_kept() {
     assert!(loaded.info.affine_source.contains("spacings"));
 }
 
+/// Units are millimetres whatever a header writes: `space units` scale the directions and the
+/// origin, `units` the spacings; units not known are taken as mm aloud. A header with both
+/// spacings and space directions is refused (the format gives an axis one or the other), and
+/// directions without a space are taken as LPS aloud. (cm and m were once read as mm.)
+#[test]
+fn nrrd_units_are_converted_and_conflicting_geometry_refused() {
+    let load_header = |name: &str, fields: &str| {
+        let mut b = header(&format!("endian: little\nencoding: raw\n{fields}\n")).into_bytes();
+        b.extend(le(&ramp()));
+        load(&write(name, &b), &Options::default())
+    };
+    let cm = load_header(
+        "space-cm.nrrd",
+        "space: LPS\nspace directions: (0.05,0,0) (0,0.075,0) (0,0,0.25)\nspace origin: (-1,2,3)\nspace units: \"cm\" \"cm\" \"cm\"\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let a = cm.volume.voxel_to_world();
+    assert!(a.abs_diff_eq(expected_affine(DVec3::ONE), 1e-12), "{a:?}");
+    assert!(cm.info.warnings.is_empty(), "{:?}", cm.info.warnings);
+
+    let m = load_header(
+        "spacings-m.nrrd",
+        "spacings: 0.0005 0.00075 0.0025\nunits: m m m\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let want = DAffine3::from_scale(DVec3::new(0.5, 0.75, 2.5));
+    assert!(m.volume.voxel_to_world().abs_diff_eq(want, 1e-12));
+
+    let furlongs = load_header(
+        "furlongs.nrrd",
+        "spacings: 1 1 1\nunits: furlong furlong furlong\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        furlongs
+            .info
+            .warnings
+            .iter()
+            .any(|w| w.contains("units furlong furlong furlong taken as mm")),
+        "{:?}",
+        furlongs.info.warnings
+    );
+
+    let both = load_header(
+        "both.nrrd",
+        &format!("space: LPS\n{DIRECTIONS}spacings: 5 5 5\n"),
+    );
+    let Err(e) = both else {
+        panic!("spacings beside space directions loaded")
+    };
+    let msg = e.to_string();
+    assert!(
+        msg.contains("both.nrrd: spacings \"5 5 5\" is given beside space directions"),
+        "{msg}"
+    );
+    // NaN spacings say "none": allowed beside directions.
+    load_header(
+        "nan.nrrd",
+        &format!("space: LPS\n{DIRECTIONS}spacings: nan nan nan\n"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+
+    let spaceless = load_header("spaceless.nrrd", DIRECTIONS).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        spaceless
+            .volume
+            .voxel_to_world()
+            .abs_diff_eq(expected_affine(DVec3::ONE), 1e-12)
+    );
+    assert!(
+        spaceless
+            .info
+            .warnings
+            .iter()
+            .any(|w| w.contains("space directions without a space: taken as LPS")),
+        "{:?}",
+        spaceless.info.warnings
+    );
+}
+
 #[test]
 fn raw_volumes_load_with_offset_endianness_spacing_and_origin() {
     let mut b = vec![9u8; 16];

@@ -193,7 +193,7 @@ pub struct ViewArgs {
     /// Vertical field of view in degrees [default: 30; 90 in the built-in angioscopy view].
     #[arg(long, value_name = "DEG", value_parser = parse_fov, allow_hyphen_values = true)]
     pub fov: Option<f64>,
-    /// Image size in pixels.
+    /// Image size in pixels, WxH: each side 1..=16384, at most 67108864 (8192x8192) pixels.
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Renderer: cell or reference (the same image).
@@ -276,7 +276,7 @@ pub struct BenchArgs {
     /// Renders per frame and configuration; the median time is kept.
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub runs: u32,
-    /// Image size in pixels.
+    /// Image size in pixels, WxH: each side 1..=16384, at most 67108864 (8192x8192) pixels.
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Cell-based renderer: macro-cell edge in cells (4..=16) along the finest-spaced axis;
@@ -487,7 +487,7 @@ pub struct RenderArgs {
     /// angioscopy view, i.e. --demo angioscopy without --eye, and in fly-throughs].
     #[arg(long, value_name = "DEG", value_parser = parse_fov, allow_hyphen_values = true)]
     pub fov: Option<f64>,
-    /// Image size in pixels.
+    /// Image size in pixels, WxH: each side 1..=16384, at most 67108864 (8192x8192) pixels.
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Threshold sweep, FROM:TO:STEP (e.g. 100:1100:100): one frame per threshold, from the
@@ -526,18 +526,19 @@ pub struct RenderArgs {
     pub renderer: RendererKind,
     /// Cell-based renderer: macro-cell edge in cells (4..=16) along the finest-spaced axis;
     /// an axis with 2, 4, 8 times coarser voxels gets a half, a quarter, an eighth of it (at
-    /// least 1), e.g. 8x8x1 for 0.57 mm pixels and 5 mm slices.
-    #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u32).range(4..=16))]
-    pub macro_cell: u32,
+    /// least 1), e.g. 8x8x1 for 0.57 mm pixels and 5 mm slices [default: 8].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(4..=16))]
+    pub macro_cell: Option<u32>,
     /// Cell-based renderer: project whole macro-cells, not their trimmed boundary-cell boxes.
     #[arg(long)]
     pub no_trim: bool,
     /// Cell-based renderer: early scan-line termination. sound (the default: a local ray that
     /// misses clear of the surface, outside the box's critical region, drops the pixels after
     /// it up to the next critical one; the image is unchanged) or paper (the paper's
-    /// heuristic: representative normals and dangerous faces; can leave wrong pixels).
-    #[arg(long, value_name = "MODE", default_value = "sound", value_parser = parse_est)]
-    pub est: Est,
+    /// heuristic: representative normals and dangerous faces; can leave wrong pixels)
+    /// [default: sound].
+    #[arg(long, value_name = "MODE", value_parser = parse_est)]
+    pub est: Option<Est>,
     /// Cell-based renderer: no early scan-line termination (same as --est off).
     #[arg(long, conflicts_with = "est")]
     pub no_est: bool,
@@ -736,9 +737,30 @@ pub fn parse_color(s: &str) -> Result<[f32; 3], String> {
 
 impl RenderArgs {
     /// The cell-based renderer's optimisations these flags ask for.
+    /// The cell-based renderer's options given: refused with the reference renderer, which
+    /// would ignore them.
+    pub fn cell_only_given(&self) -> Option<&'static str> {
+        [
+            ("--macro-cell", self.macro_cell.is_some()),
+            ("--no-trim", self.no_trim),
+            ("--est", self.est.is_some()),
+            ("--no-est", self.no_est),
+            ("--no-holes", self.no_holes),
+            ("--no-screen-regions", self.no_screen_regions),
+            ("--no-early-end", self.no_early_end),
+            ("--heatmap", self.heatmap.is_some()),
+        ]
+        .into_iter()
+        .find_map(|(flag, given)| given.then_some(flag))
+    }
+
     pub fn optimisations(&self) -> Optimisations {
         Optimisations {
-            est: if self.no_est { Est::Off } else { self.est },
+            est: if self.no_est {
+                Est::Off
+            } else {
+                self.est.unwrap_or(Est::Sound)
+            },
             holes: !self.no_holes,
             screen_regions: !self.no_screen_regions,
             early_end: !self.no_early_end,

@@ -104,6 +104,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 }),
                 None => usage(e),
             })?;
+            if to == eye {
+                return Err(usage(format!(
+                    "--path-to {:?} is the eye: the fly-through has no length",
+                    to.to_array()
+                )));
+            }
             let dir = at - eye;
             let n = frames;
             let path = (0..n)
@@ -123,6 +129,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         None => None,
     };
 
+    if args.output.exists() && !args.output.is_dir() {
+        return Err(usage(format!(
+            "-o {}: is a file; bench writes a folder of results (report, CSVs, plot) there",
+            args.output.display()
+        )));
+    }
     fs::create_dir_all(&args.output)
         .with_context(|| format!("creating {}", args.output.display()))?;
     let load_start = Instant::now();
@@ -222,21 +234,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         r,
         "firsthit bench: the paper's experiments (section 3) in one run"
     );
+    let threads = rayon::current_num_threads();
+    let profile = if cfg!(debug_assertions) {
+        "debug"
+    } else {
+        "release"
+    };
     let _ = writeln!(r, "machine      {}", machine());
     let _ = writeln!(
         r,
-        "threads      {} (the rayon pool; the reference splits the image by rows, the cell-based renderer by bands of rows)",
-        rayon::current_num_threads()
+        "threads      {threads} (the rayon pool; the reference splits the image by rows, the cell-based renderer by bands of rows)"
     );
-    let _ = writeln!(
-        r,
-        "build        {}",
-        if cfg!(debug_assertions) {
-            "debug"
-        } else {
-            "release"
-        }
-    );
+    let _ = writeln!(r, "build        {profile}");
     let _ = writeln!(
         r,
         "volume       {source}: {}x{}x{} {}, spacing {:?} mm (loaded in {load_seconds:.2} s; octree {octree_seconds:.3} s, {} bytes)",
@@ -262,9 +271,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if let (Some(rows), Some((frame, path)), Some(iso)) = (&table2, &inside_cameras, &inside_iso) {
         let _ = writeln!(
             r,
-            "\ntable 2: one frame inside (eye {:?} mm, looking at {:?}, fov {} deg, thresholds {:?})",
+            "\ntable 2: one frame inside (eye {:?} mm, looking along {:?}, fov {} deg, thresholds {:?})",
             frame.eye().to_array(),
-            (frame.eye() + frame.forward()).to_array(),
+            frame.forward().to_array(),
             fov,
             iso.values()
         );
@@ -355,13 +364,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
 
     let out = &args.output;
     write(&out.join("report.txt"), &r)?;
+    // Every row says what it measured and how, as the report's head does.
+    let run = Run {
+        volume: source.clone(),
+        threads,
+        profile,
+    };
+    let tail = run.csv();
     let mut csv = String::from(
-        "iso,reference_seconds,cell_seconds,ratio,cell_rays_per_pixel,cell_steps_per_pixel,reference_steps_per_pixel\n",
+        "iso,reference_seconds,cell_seconds,ratio,cell_rays_per_pixel,cell_steps_per_pixel,reference_steps_per_pixel,volume,threads,build\n",
     );
     for s in &figure9 {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{tail}",
             s.iso,
             s.reference.seconds,
             s.cell.seconds,
@@ -376,16 +392,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .iter()
         .map(|s| (f64::from(s.iso), s.reference.seconds, s.cell.seconds))
         .collect();
-    plot_figure9(&out.join("figure9.png"), &points)?;
+    plot_figure9(&out.join("figure9.png"), &points, &run.note(demo))?;
     if let Some(rows) = &table2 {
         let mut csv = String::from(
-            "algorithm,rays_per_pixel,steps_per_pixel,boundary_steps_per_pixel,steps_from_first_boundary_per_pixel,boundary_and_gaps_per_pixel,seconds,pixels_hit\n",
+            "algorithm,rays_per_pixel,steps_per_pixel,boundary_steps_per_pixel,steps_from_first_boundary_per_pixel,boundary_and_gaps_per_pixel,seconds,pixels_hit,volume,threads,build\n",
         );
         for row in rows {
             let m = &row.measured;
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{tail}",
                 row.name,
                 m.rays_per_pixel,
                 m.steps_per_pixel,
@@ -400,13 +416,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     if let (Some(frames), Some((_, path))) = (&table1, &inside_cameras) {
         let mut csv = String::from(
-            "frame,eye_x,eye_y,eye_z,reference_seconds,cell_seconds,cell_rays_per_pixel,cell_steps_per_pixel\n",
+            "frame,eye_x,eye_y,eye_z,reference_seconds,cell_seconds,cell_rays_per_pixel,cell_steps_per_pixel,volume,threads,build\n",
         );
         for (i, (f, c)) in frames.iter().zip(path).enumerate() {
             let e = c.eye();
             let _ = writeln!(
                 csv,
-                "{i},{},{},{},{},{},{},{}",
+                "{i},{},{},{},{},{},{},{},{tail}",
                 e.x,
                 e.y,
                 e.z,
@@ -422,12 +438,67 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// What a bench measured and how: the last three columns of its CSVs.
+struct Run {
+    volume: String,
+    threads: usize,
+    profile: &'static str,
+}
+
+impl Run {
+    /// The three columns, the volume quoted (a path may hold commas).
+    fn csv(&self) -> String {
+        format!(
+            "\"{}\",{},{}",
+            self.volume.replace('"', "\"\""),
+            self.threads,
+            self.profile
+        )
+    }
+
+    /// The columns back from a CSV row (of at least `before` columns ahead of them).
+    fn from_csv(row: &str, before: usize) -> Option<Run> {
+        let fields: Vec<&str> = row.splitn(before + 1, ',').collect();
+        let rest = fields.get(before)?;
+        let (volume, rest) = rest.rsplit_once(',').and_then(|(a, profile)| {
+            a.rsplit_once(',')
+                .map(|(v, threads)| (v, (threads, profile)))
+        })?;
+        let volume = volume
+            .strip_prefix('"')?
+            .strip_suffix('"')?
+            .replace("\"\"", "\"");
+        Some(Run {
+            volume,
+            threads: rest.0.parse().ok()?,
+            profile: match rest.1 {
+                "debug" => "debug",
+                "release" => "release",
+                _ => return None,
+            },
+        })
+    }
+
+    /// The plot's note.
+    fn note(&self, demo: bool) -> String {
+        let units = if demo { "HU" } else { "the volume's units" };
+        format!(
+            "{}, {} thread{}, {} build, thresholds in {units}",
+            self.volume,
+            self.threads,
+            if self.threads == 1 { "" } else { "s" },
+            self.profile
+        )
+    }
+}
+
 /// Figure 9's plot from (threshold, reference seconds, cell-based seconds).
-fn plot_figure9(path: &Path, points: &[(f64, f64, f64)]) -> Result<()> {
+fn plot_figure9(path: &Path, points: &[(f64, f64, f64)], note: &str) -> Result<()> {
     log_plot(
         path,
         "frame time (s, log scale) against threshold",
-        "threshold (HU)",
+        note,
+        "threshold",
         &[
             Curve {
                 label: "reference",
@@ -451,6 +522,8 @@ fn replot(dir: &Path) -> Result<()> {
     let text = String::from_utf8(bytes)
         .map_err(|_| anyhow::anyhow!("{}: is not UTF-8 text", csv_path.display()))?;
     let mut points = Vec::new();
+    // Columns 8 to 10 (since 2026-12-20): the volume, threads and build of the run.
+    let run = text.lines().nth(1).and_then(|row| Run::from_csv(row, 7));
     for (n, line) in text.lines().enumerate().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
         let num = |i: usize| -> Result<f64> {
@@ -471,7 +544,8 @@ fn replot(dir: &Path) -> Result<()> {
     if points.is_empty() {
         anyhow::bail!("{}: holds no thresholds to plot", csv_path.display());
     }
-    plot_figure9(&dir.join("figure9.png"), &points)?;
+    let note = run.map_or_else(String::new, |r| r.note(r.volume == "demo chest phantom"));
+    plot_figure9(&dir.join("figure9.png"), &points, &note)?;
     note!("-> {}", dir.join("figure9.png").display());
     Ok(())
 }
@@ -493,4 +567,32 @@ fn machine() -> String {
         .unwrap_or_else(|| "unknown CPU".to_string());
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!("{model}, {cores} logical cores, {}", std::env::consts::OS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Run;
+
+    /// What a run measured comes back from its CSV row as written, a volume whose path holds
+    /// commas and quotes included (so that `--replot` draws the same note).
+    #[test]
+    fn a_run_reads_back_from_its_csv_columns() {
+        let run = Run {
+            volume: r#"scans/a,b "c".nrrd"#.to_string(),
+            threads: 2,
+            profile: "release",
+        };
+        let row = format!("450,1.5,0.25,6,1.3,6.5,43.1,{}", run.csv());
+        let back = Run::from_csv(&row, 7).expect("reads back");
+        assert_eq!(
+            (back.volume.as_str(), back.threads, back.profile),
+            (run.volume.as_str(), 2, "release")
+        );
+        assert_eq!(
+            back.note(false),
+            r#"scans/a,b "c".nrrd, 2 threads, release build, thresholds in the volume's units"#
+        );
+        // A row of an older run, without the columns: no note.
+        assert!(Run::from_csv("450,1.5,0.25,6,1.3,6.5,43.1", 7).is_none());
+    }
 }

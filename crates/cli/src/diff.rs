@@ -88,9 +88,47 @@ pub fn run(args: &DiffArgs) -> Result<()> {
         image::ExtendedColorType::Rgb8,
     )
     .with_context(|| format!("{}", args.output.display()))?;
-    crate::print_out(&format!(
-        "{} pixels hit in both, {only_one} in only one; depth difference median {median:.3e}, p99 {p99:.3e}, max {max:.3e} mm (white: {scale:.3e} mm) -> {}\n",
-        sorted.len(),
-        args.output.display()
-    ))
+    let out = args.output.display();
+    crate::print_out(&if sorted.is_empty() {
+        format!("no pixel hit in both, {only_one} in only one -> {out}\n")
+    } else {
+        format!(
+            "{} pixels hit in both, {only_one} in only one; depth difference median {} mm, p99 {} mm, max {} mm (white: {} mm) -> {out}\n",
+            sorted.len(),
+            mm(median),
+            mm(p99),
+            mm(max),
+            mm(scale)
+        )
+    })
+}
+
+/// A depth difference in mm to four significant digits (`1.113`, `0.0004217`), in exponent
+/// form beyond 1e6 and below 1e-6.
+fn mm(x: f32) -> String {
+    let x = f64::from(x);
+    if x == 0.0 {
+        "0".to_string()
+    } else if (1e-6..1e6).contains(&x.abs()) {
+        let decimals = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mm;
+
+    #[test]
+    fn differences_read_to_four_significant_digits() {
+        assert_eq!(mm(0.0), "0");
+        assert_eq!(mm(1.11349), "1.113");
+        assert_eq!(mm(0.000421749), "0.0004217");
+        assert_eq!(mm(152.26), "152.3");
+        assert_eq!(mm(4321.7), "4322");
+        assert_eq!(mm(3e-9), "3.000e-9");
+        assert_eq!(mm(2.5e7), "2.500e7");
+    }
 }

@@ -92,6 +92,13 @@ pub fn cameras(
                 on_path(s).1
             };
             Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
+                let e = match e {
+                    // Given or the default, --up is what to change.
+                    firsthit_core::Error::Camera { field: "up", value } => {
+                        format!("--up {value} (give an --up across the path)")
+                    }
+                    e => e.to_string(),
+                };
                 usage(format!(
                     "{label}: frame {i} (eye {:?} mm): {e}",
                     eye.to_array()

@@ -238,7 +238,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             let p: Vec<String> = f
                 .percentiles
                 .iter()
-                .map(|(p, x)| format!("p{p}: {}", fixed(*x, 1)))
+                .map(|(p, x)| format!("p{p}: {}", brief(*x)))
                 .collect();
             say!("percentiles   {}", p.join(", "));
         }
@@ -270,11 +270,14 @@ fn fixed(x: f64, decimals: usize) -> String {
     }
 }
 
-/// `x` as short as it reads back (`-1024`, `0.5`); in exponent form, to five digits, beyond
-/// 1e15 and below 1e-4.
+/// `x` as short as it reads back (`-1024`, `0.5`; a sample, which is an f32, as an f32:
+/// `1052.7413`, not `1052.7413330078125`); in exponent form, to five digits, beyond 1e15 and
+/// below 1e-4.
 fn brief(x: f64) -> String {
     if x != 0.0 && !(1e-4..1e15).contains(&x.abs()) {
         format!("{x:.4e}")
+    } else if f64::from(x as f32) == x {
+        format!("{}", x as f32)
     } else {
         format!("{x}")
     }

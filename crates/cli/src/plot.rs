@@ -53,7 +53,8 @@ impl Canvas {
     fn text(&mut self, x: i64, y: i64, s: &str, scale: i64, c: Rgb) {
         let mut cx = x;
         for ch in s.chars() {
-            if let Some(rows) = glyph(ch) {
+            // Capitals but H and U in their lower-case form.
+            if let Some(rows) = glyph(ch).or_else(|| glyph(ch.to_ascii_lowercase())) {
                 for (r, row) in rows.iter().enumerate() {
                     for (k, b) in row.bytes().enumerate() {
                         if b == b'#' {
@@ -275,6 +276,24 @@ fn glyph(c: char) -> Option<[&'static str; 7]> {
         'U' => [
             "#...#", "#...#", "#...#", "#...#", "#...#", "#...#", ".###.",
         ],
+        'j' => [
+            "...#.", ".....", "..##.", "...#.", "...#.", "#..#.", ".##..",
+        ],
+        'k' => [
+            "#....", "#....", "#..#.", "#.#..", "##...", "#.#..", "#..#.",
+        ],
+        'q' => [
+            ".....", ".....", ".####", "#...#", ".####", "....#", "....#",
+        ],
+        'w' => [
+            ".....", ".....", "#...#", "#...#", "#.#.#", "#.#.#", ".#.#.",
+        ],
+        'z' => [
+            ".....", ".....", "#####", "...#.", "..#..", ".#...", "#####",
+        ],
+        '_' => [
+            ".....", ".....", ".....", ".....", ".....", ".....", "#####",
+        ],
         ' ' => [
             ".....", ".....", ".....", ".....", ".....", ".....", ".....",
         ],
@@ -290,7 +309,15 @@ pub struct Curve<'a> {
 }
 
 /// Writes a plot of `curves` (log y) to `path`.
-pub fn log_plot(path: &Path, title: &str, x_label: &str, curves: &[Curve]) -> Result<()> {
+/// `note` (what was measured, and how) is written small under the title, cut short where the
+/// legend begins.
+pub fn log_plot(
+    path: &Path,
+    title: &str,
+    note: &str,
+    x_label: &str,
+    curves: &[Curve],
+) -> Result<()> {
     let (w, h) = (900u32, 560u32);
     let mut c = Canvas::new(w, h);
     let (left, right, top, bottom) = (90.0, 870.0, 60.0, 490.0);
@@ -378,6 +405,15 @@ pub fn log_plot(path: &Path, title: &str, x_label: &str, curves: &[Curve]) -> Re
     let entry = |k: &Curve| 34 + Canvas::text_width(k.label, 2) + 24;
     let mut lx = right as i64 - curves.iter().map(entry).sum::<i64>() + 24;
     let ly = top as i64 - 22;
+    let room = ((lx - 16 - left as i64) / 6).max(0) as usize;
+    let note: String = if note.chars().count() > room {
+        let mut cut: String = note.chars().take(room.saturating_sub(3)).collect();
+        cut.push_str("...");
+        cut
+    } else {
+        note.to_string()
+    };
+    c.text(left as i64, ly + 2, &note, 1, ink);
     for k in curves {
         c.rect(lx, ly + 2, lx + 24, ly + 10, k.color);
         c.text(lx + 34, ly, k.label, 2, ink);

@@ -164,10 +164,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         None => None,
     };
     check_outputs(args)?;
-    if args.heatmap.is_some() && args.renderer != RendererKind::Cell {
-        return Err(usage(
-            "--heatmap counts local rays: it needs --renderer cell",
-        ));
+    if let (Some(flag), false) = (args.cell_only_given(), args.renderer == RendererKind::Cell) {
+        return Err(usage(if flag == "--heatmap" {
+            "--heatmap counts local rays: it needs --renderer cell".to_string()
+        } else {
+            format!("{flag} sets the cell-based renderer: it needs --renderer cell")
+        }));
     }
     let (w, h) = args.size;
     let fly = fly_path(args, demo, &layout)?;
@@ -264,7 +266,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let choice = Choice {
         renderer: args.renderer,
         intersection: args.intersection,
-        macro_cell: args.macro_cell,
+        macro_cell: args
+            .macro_cell
+            .unwrap_or(firsthit_pipeline::DEFAULT_MACRO_CELL),
         trim: !args.no_trim,
         opt: args.optimisations(),
     };
@@ -476,6 +480,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             total.ray_steps as f64 / total.pixels as f64,
             args.output.display()
         );
+        if total.pixels_hit == 0 {
+            // Nothing seen: say whether any threshold lies within the volume's values.
+            let (lo, hi) = firsthit_core::with_volume!(&volume, v => v.value_range());
+            if iso.values().iter().all(|&t| t < lo || t > hi) {
+                note!(
+                    "note: no threshold lies within the volume's values, {} .. {}",
+                    crate::plot::number_label(lo),
+                    crate::plot::number_label(hi)
+                );
+            }
+        }
     }
     Ok(())
 }
@@ -643,7 +658,7 @@ pub(crate) fn front_view(
     firsthit_pipeline::experiments::front_view(volume, fov, up.unwrap_or(DVec3::Z), w, h).map_err(
         |e| {
             usage(format!(
-                "{name}: no view of it from the front (give --eye and --look-at): {e}"
+                "{name}: no view of it from the front at --fov {fov:?} and {w}x{h} pixels (widen --fov or give --eye and --look-at): {e}"
             ))
         },
     )

@@ -712,7 +712,9 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         }
         state.camera().map_err(|e| {
             usage(format!(
-                "{name}: no view of it from the front (give --eye and --look-at): {e}"
+                "{name}: no view of it from the front at --fov {fov:?} and {}x{} pixels (widen --fov or give --eye and --look-at): {e}",
+                args.size.0,
+                args.size.1
             ))
         })?;
     }

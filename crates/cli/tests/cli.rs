@@ -362,6 +362,50 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["render", vtk, "--iso", "100", "-o", o],
         &["scan.vtk", "unsupported format"],
     );
+    // The cell-based renderer's options with the reference renderer would do nothing.
+    for flag in [
+        &["--macro-cell", "5"][..],
+        &["--no-trim"],
+        &["--est", "paper"],
+        &["--no-est"],
+        &["--no-holes"],
+        &["--no-screen-regions"],
+        &["--no-early-end"],
+    ] {
+        let mut args = vec!["render", "--demo", "chest", "--renderer", "reference"];
+        args.extend_from_slice(flag);
+        args.extend(["-o", o]);
+        check_error(&args, &[flag[0], "needs --renderer cell"]);
+    }
+    // A fly-through along the default up names --up as what to change.
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "chest",
+            "--eye",
+            "0,0,100",
+            "--fly-through",
+            "0,0,-100",
+            "-o",
+            o,
+        ],
+        &[
+            "--fly-through: frame 0",
+            "--up 0,0,1",
+            "give an --up across the path",
+        ],
+    );
+    // bench writes a folder; a fly-through of no length is refused as render refuses it.
+    let file = scratch("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let file = file.to_str().unwrap();
+    check_error(&["bench", "-o", file], &["-o", "a-file", "is a file"]);
+    // (The demo's inside eye, 28.5,39.5,36.)
+    check_error(
+        &["bench", "--path-to", "28.5,39.5,36", "-o", o],
+        &["--path-to [28.5, 39.5, 36.0] is the eye", "no length"],
+    );
     // Half of a NIfTI pair: the header is named.
     let img = scratch("Head.img");
     std::fs::write(&img, [0u8; 64]).unwrap();
@@ -861,7 +905,11 @@ fn series_picks_one_of_several_in_a_folder() {
     check_exit(
         1,
         &["info", d, "--series", "1.2.3.4"],
-        &["--series", "1.2.3.4 is not among the series found"],
+        &[
+            "--series",
+            "1.2.3.4 is not among the 2 series found",
+            &format!("{mr_uid} (20 images)"),
+        ],
     );
 }
 
@@ -910,7 +958,41 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
     ]);
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(
-        summary.contains("0 in only one") && summary.contains("max 0.000e0"),
+        summary.contains("0 in only one") && summary.contains("max 0 mm"),
+        "{summary}"
+    );
+    // Nothing hit in either: no statistics of nothing. (A threshold above every value, which
+    // render says.)
+    let none = scratch("diff-none.npy");
+    let out = firsthit_ok(&[
+        "render",
+        "--demo",
+        "angioscopy",
+        "--iso",
+        "9000",
+        "--size",
+        "64x48",
+        "--depth",
+        none.to_str().unwrap(),
+        "-o",
+        scratch("diff-none.png").to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains("0 pixels hit")
+            && said.contains("no threshold lies within the volume's values, -1024 .. "),
+        "{said}"
+    );
+    let out = firsthit_ok(&[
+        "diff",
+        none.to_str().unwrap(),
+        none.to_str().unwrap(),
+        "-o",
+        map.to_str().unwrap(),
+    ]);
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.starts_with("no pixel hit in both, 0 in only one -> "),
         "{summary}"
     );
     check_exit(
@@ -1074,9 +1156,39 @@ fn bench_runs_the_papers_experiments_on_a_file() {
     let rows: Vec<Vec<f64>> = table2
         .lines()
         .skip(1)
-        .map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect())
+        .map(|l| {
+            l.split(',')
+                .skip(1)
+                .take(7)
+                .map(|v| v.parse().unwrap())
+                .collect()
+        })
         .collect();
     assert_eq!(rows[0][2], rows[1][2], "{table2}");
+    // Every row of every CSV says what it measured and how: volume, threads, build.
+    let build = if cfg!(debug_assertions) {
+        "debug"
+    } else {
+        "release"
+    };
+    for csv in [&sweep, &fly, &table2] {
+        assert!(
+            csv.lines()
+                .next()
+                .unwrap()
+                .ends_with(",volume,threads,build"),
+            "{csv}"
+        );
+        for row in csv.lines().skip(1) {
+            let tail: Vec<&str> = row.rsplitn(3, ',').collect();
+            assert_eq!(tail[0], build, "{row}");
+            assert_eq!(tail[1], "1", "{row}");
+            assert!(
+                tail[2].ends_with(&format!("\"{}\"", path.display())),
+                "{row}"
+            );
+        }
+    }
     assert!(rows.iter().all(|r| r[2] <= r[1]), "{table2}");
     let png = std::fs::read(dir.join("figure9.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");

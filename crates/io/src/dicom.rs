@@ -1702,7 +1702,11 @@ pub(crate) fn load_dicom_with(
         Error::invalid(
             path,
             "--series",
-            format!("{chosen} is not among the series found"),
+            format!(
+                "{chosen} is not among the {} series found: {}",
+                others.len(),
+                others.join(", ")
+            ),
         )
     })?;
     let first = slices[0].clone();

@@ -4,7 +4,9 @@
 //! Supported: NRRD0001-0005 magic, 3-D scalar volumes of any integer or float type up to 32
 //! bits (and doubles), `raw`, `gzip` and `ascii` encodings, `endian`, `space` (LPS, RAS,
 //! LAS, RPS; others taken as LPS with a warning), `space directions`, `space origin`,
-//! `spacings`, `data file`, `line skip`, `byte skip` (including -1 for raw data at the end).
+//! `spacings` (not both: the format gives an axis one or the other), `space units` and `units`
+//! (mm, cm, m, um: converted to mm; others taken as mm with a warning), `data file`,
+//! `line skip`, `byte skip` (including -1 for raw data at the end).
 
 use crate::raw::{check_spacing, data_bytes};
 use crate::{Endian, Error, Info, Loaded, ScalarType, samples};
@@ -260,8 +262,48 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             warnings.push(format!("space {space:?} taken as LPS"));
             DVec3::ONE
         }),
-        None => DVec3::ONE,
+        None => {
+            if get("space directions").is_some() {
+                warnings.push("space directions without a space: taken as LPS".into());
+            }
+            DVec3::ONE
+        }
     };
+    // Millimetres per unit, per world axis (`space units`) or per index axis (`units`, for
+    // `spacings`); units not known are taken as mm, aloud.
+    let scales = |field: &str, warnings: &mut Vec<String>| -> Result<DVec3, Error> {
+        let Some(text) = get(field) else {
+            return Ok(DVec3::ONE);
+        };
+        let units: Vec<&str> = text
+            .split_whitespace()
+            .map(|u| u.trim_matches('"'))
+            .collect();
+        if units.len() != 3 {
+            return Err(Error::invalid(
+                path,
+                field,
+                format!("{text:?} is not 3 units, one per axis"),
+            ));
+        }
+        let mut unknown = false;
+        let mm = units.iter().map(|u| match *u {
+            "mm" => 1.0,
+            "cm" => 10.0,
+            "m" => 1000.0,
+            "um" | "\u{b5}m" | "micron" => 1e-3,
+            _ => {
+                unknown = true;
+                1.0
+            }
+        });
+        let mm: Vec<f64> = mm.collect();
+        if unknown {
+            warnings.push(format!("{field} {text} taken as mm"));
+        }
+        Ok(DVec3::new(mm[0], mm[1], mm[2]))
+    };
+    let space_mm = scales("space units", &mut warnings)?;
     let origin = match get("space origin") {
         Some(text) => vector(text).filter(|v| v.is_finite()).ok_or_else(|| {
             Error::invalid(
@@ -271,9 +313,22 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             )
         })?,
         None => DVec3::ZERO,
-    };
+    } * space_mm;
     // The axes, where they came from, and the field that gave them.
     let (columns, affine_source, field) = if let Some(text) = get("space directions") {
+        // The format gives each axis its spacing by one field or the other, not both.
+        if let Some(spacings) = get("spacings").filter(|t| {
+            t.split_whitespace()
+                .any(|v| !v.trim_matches('"').eq_ignore_ascii_case("nan"))
+        }) {
+            return Err(Error::invalid(
+                path,
+                "spacings",
+                format!(
+                    "{spacings:?} is given beside space directions: a NRRD header gives one or the other"
+                ),
+            ));
+        }
         let vs = vectors(text).ok_or_else(|| {
             Error::invalid(
                 path,
@@ -283,7 +338,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         })?;
         // One entry per axis, each a vector: `none` marks a non-spatial axis, which a 3-D
         // scalar volume has not.
-        let cols: Vec<DVec3> = vs.iter().flatten().copied().collect();
+        let cols: Vec<DVec3> = vs.iter().flatten().map(|&c| c * space_mm).collect();
         if vs.len() != 3 || cols.len() != 3 || cols.iter().any(|c| !c.is_finite()) {
             return Err(Error::invalid(
                 path,
@@ -307,7 +362,9 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             .ok_or_else(|| {
                 Error::invalid(path, "spacings", format!("{text:?} is not 3 numbers"))
             })?;
-        check_spacing(path, "spacings", [s[0], s[1], s[2]])?;
+        let mm = scales("units", &mut warnings)?;
+        let s = [s[0] * mm.x, s[1] * mm.y, s[2] * mm.z];
+        check_spacing(path, "spacings", s)?;
         (
             [DVec3::X * s[0], DVec3::Y * s[1], DVec3::Z * s[2]],
             "spacings (axis-aligned)",
@@ -326,14 +383,6 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         ));
     }
     let voxel_to_world = DAffine3::from_mat3_translation(m, origin * flip);
-    if let Some(units) = get("space units") {
-        if units
-            .split_whitespace()
-            .any(|u| u.trim_matches('"') != "mm")
-        {
-            warnings.push(format!("space units {units} taken as mm"));
-        }
-    }
 
     let data_file = get("data file").map(str::to_string);
     if let Some(f) = &data_file {

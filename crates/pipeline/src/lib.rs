@@ -38,7 +38,7 @@ pub use view::{MAX_INDEX_COORDINATE, SPACING_RANGE, VoxelView, start_class};
 use firsthit_core::{Camera, IsoSet, Sample, Volume};
 pub use firsthit_core::{Hit, Image};
 /// The octree [`prepare`] builds, to keep across frames.
-pub use firsthit_octree::MinMaxOctree;
+pub use firsthit_octree::{DEFAULT_MACRO_CELL, MinMaxOctree};
 
 /// Why a frame could not be rendered.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
