@@ -607,6 +607,9 @@ fn the_oblique_uneven_mr_series_is_resampled_between_pydicom_slices() {
         "{:?}",
         loaded.info.warnings
     );
+    // Resampled values are f32s, but the files hold 16-bit signed samples, as info says.
+    assert_eq!(loaded.info.file_type, firsthit_io::ScalarType::I16);
+    assert_eq!(loaded.volume.sample_type(), SampleType::F32);
     let (dims, affine, depths, want) = pydicom_series(&dir);
     assert_eq!(loaded.volume.dims(), dims);
     // The same first position and mean step: the uniform grid spans the same slab.
