@@ -8,18 +8,24 @@ use std::sync::Mutex;
 /// Stages with fewer steps than this finish too fast for a bar to help.
 const MIN_STEPS_FOR_A_BAR: u64 = 16;
 
-/// One bar per load stage (headers, then decoding); indicatif hides it when stderr is not a
-/// terminal.
+/// One bar per load stage (headers, then decoding), and the spinner of a large file until a
+/// stage's bar takes its place; indicatif hides both when stderr is not a terminal.
 #[derive(Default)]
-struct LoadBar(Mutex<Option<ProgressBar>>);
+struct LoadBar {
+    bar: Mutex<Option<ProgressBar>>,
+    spinner: Mutex<Option<ProgressBar>>,
+}
 
 impl Progress for LoadBar {
     fn begin(&self, stage: &str, total: u64) {
-        let mut bar = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let mut bar = self.bar.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(old) = bar.take() {
             old.finish_and_clear();
         }
         if total >= MIN_STEPS_FOR_A_BAR {
+            if let Some(s) = self.spinner.lock().unwrap_or_else(|e| e.into_inner()).take() {
+                s.finish_and_clear();
+            }
             let style = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} {elapsed}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar());
             *bar = Some(
@@ -31,7 +37,7 @@ impl Progress for LoadBar {
     }
 
     fn step(&self) {
-        if let Some(bar) = &*self.0.lock().unwrap_or_else(|e| e.into_inner()) {
+        if let Some(bar) = &*self.bar.lock().unwrap_or_else(|e| e.into_inner()) {
             bar.inc(1);
         }
     }
@@ -39,15 +45,41 @@ impl Progress for LoadBar {
 
 impl Drop for LoadBar {
     fn drop(&mut self) {
-        if let Some(bar) = self.0.get_mut().unwrap_or_else(|e| e.into_inner()).take() {
-            bar.finish_and_clear();
+        for m in [&mut self.bar, &mut self.spinner] {
+            if let Some(bar) = m.get_mut().unwrap_or_else(|e| e.into_inner()).take() {
+                bar.finish_and_clear();
+            }
         }
     }
 }
 
-/// Loads `path` as `firsthit_io::load` does, drawing its progress.
+/// Files smaller than this load too fast for a spinner to help.
+const MIN_BYTES_FOR_A_SPINNER: u64 = 64 << 20;
+
+/// Loads `path` as `firsthit_io::load` does, drawing its progress: bars for a DICOM series'
+/// stages, a spinner with the time taken for a single large file (NIfTI, NRRD, raw: read
+/// and, if gzipped, inflated in one go).
 pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
-    firsthit_io::load_with(path, options, &LoadBar::default())
+    let size = std::fs::metadata(path)
+        .ok()
+        .filter(|m| m.is_file())
+        .map(|m| m.len());
+    let spinner = size.filter(|&b| b >= MIN_BYTES_FOR_A_SPINNER).map(|bytes| {
+        let name = path.file_name().unwrap_or(path.as_os_str()).to_string_lossy();
+        let s = ProgressBar::new_spinner()
+            .with_style(
+                ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+                    .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+            )
+            .with_message(format!("reading {name} ({} MB)", bytes >> 20));
+        s.enable_steady_tick(std::time::Duration::from_millis(100));
+        s
+    });
+    let bars = LoadBar {
+        bar: Mutex::new(None),
+        spinner: Mutex::new(spinner),
+    };
+    firsthit_io::load_with(path, options, &bars)
 }
 
 /// The bytes of a small file the CLI reads whole (a depth map, a CSV): only a regular file,
