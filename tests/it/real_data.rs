@@ -482,7 +482,7 @@ fn a_position_that_is_not_numbers_is_refused_with_its_text() {
         Some(patched(b, &from, &to))
     });
     let said = |msg: &str| {
-        msg.contains(&name) && msg.contains("ImagePositionPatient") && msg.contains("left\\\\xxx")
+        msg.contains(&name) && msg.contains("ImagePositionPatient") && msg.contains("\"left\\xxx")
     };
     let msg = refused(&dir.join(&name));
     assert!(said(&msg), "{msg}");
@@ -499,27 +499,34 @@ fn a_position_that_is_not_numbers_is_refused_with_its_text() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// One slice a kilometre away makes no volume with the others: refused by name (it once
-/// gave 64 slices 16 m apart, the real ones all in the first).
+/// One slice a kilometre away, above the others or below them, makes no volume with them:
+/// refused naming that slice (it once gave 64 slices 16 m apart, the real ones all in the
+/// first; below them, the slice next to it was named at first).
 #[test]
 fn a_series_with_a_slice_far_away_is_refused_by_name() {
-    let (dir, name) = catphan_with("far-slice", |b| {
-        let from = catphan_position(&b);
-        let text = String::from_utf8(from.clone()).unwrap();
-        let z = text.trim_end().rsplit('\\').next().unwrap().to_string();
-        // The same number of characters: z becomes 1e6 mm or so.
-        let far = format!("{:<width$}", "1000000.", width = z.len()).replace(' ', "0");
-        let to = text.replacen(&z, &far, 1);
-        Some(patched(b, &from, to.as_bytes()))
-    });
-    let msg = refused(&dir);
-    assert!(
-        msg.contains(&name)
-            && msg.contains("ImagePositionPatient")
-            && msg.contains("times the usual step of 2.5000 mm"),
-        "{msg}"
-    );
-    std::fs::remove_dir_all(&dir).unwrap();
+    for (tag, far, side) in [
+        ("far-above", "1000000.", "beyond the slice before it"),
+        ("far-below", "-1000000.", "below the slice after it"),
+    ] {
+        let (dir, name) = catphan_with(tag, |b| {
+            let from = catphan_position(&b);
+            let text = String::from_utf8(from.clone()).unwrap();
+            let z = text.trim_end().rsplit('\\').next().unwrap().to_string();
+            // The same number of characters: z becomes 1e6 mm or so, or -1e6.
+            let far = format!("{far:<width$}", width = z.len()).replace(' ', "0");
+            let to = text.replacen(&z, &far, 1);
+            Some(patched(b, &from, to.as_bytes()))
+        });
+        let msg = refused(&dir);
+        assert!(
+            msg.contains(&name)
+                && msg.contains("ImagePositionPatient")
+                && msg.contains(side)
+                && msg.contains("times the usual step of 2.5000 mm"),
+            "{msg}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
 
 /// A slice missing from the middle of a series leaves a gap, resampled at the series' own
@@ -533,6 +540,12 @@ fn a_series_missing_a_slice_keeps_its_step() {
     assert_eq!(gap.volume.dims(), whole.volume.dims());
     let step = |l: &firsthit_io::Loaded| l.volume.voxel_to_world().matrix3.z_axis.length();
     assert!((step(&gap) - 2.5).abs() < 1e-6, "{}", step(&gap));
+    // The images read, not the slices resampled.
+    assert!(
+        gap.info.format.ends_with("(63 images)"),
+        "{}",
+        gap.info.format
+    );
     assert!(
         gap.info
             .warnings

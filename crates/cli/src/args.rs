@@ -736,7 +736,6 @@ pub fn parse_color(s: &str) -> Result<[f32; 3], String> {
 }
 
 impl RenderArgs {
-    /// The cell-based renderer's optimisations these flags ask for.
     /// The cell-based renderer's options given: refused with the reference renderer, which
     /// would ignore them.
     pub fn cell_only_given(&self) -> Option<&'static str> {
@@ -754,6 +753,7 @@ impl RenderArgs {
         .find_map(|(flag, given)| given.then_some(flag))
     }
 
+    /// The cell-based renderer's optimisations these flags ask for.
     pub fn optimisations(&self) -> Optimisations {
         Optimisations {
             est: if self.no_est {

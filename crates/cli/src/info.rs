@@ -64,7 +64,10 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
 /// value of rank ceil(p/100 n), exactly. Each pass counts the values into 4096 bins of the
 /// range still searched, keeping each bin's least and greatest value; the bin that holds the
 /// rank is searched next, until it holds one value (whole numbers spanning fewer than 4096:
-/// the first pass; floats: a few more).
+/// the first pass; floats: a few more). The range's ends are values in different bins, so
+/// each pass drops one at least and the search ends; values spread over every binary order
+/// of f32 shed about a dozen orders a pass, and after 32 passes the values left in each range
+/// are sorted instead.
 fn percentiles<I: Iterator<Item = f64>>(
     values: impl Fn() -> I,
     range: (f64, f64),
@@ -94,12 +97,21 @@ fn percentiles<I: Iterator<Item = f64>>(
             found: None,
         })
         .collect();
-    // Each pass narrows a range by 4096 at least; an f64 range cannot narrow 20 times.
-    for _ in 0..20 {
+    const PASSES: usize = 32;
+    for pass in 0.. {
         let pending: Vec<usize> = (0..searches.len())
             .filter(|&i| searches[i].found.is_none())
             .collect();
         if pending.is_empty() {
+            break;
+        }
+        if pass == PASSES {
+            for &i in &pending {
+                let q = &mut searches[i];
+                let mut left: Vec<f64> = values().filter(|x| (q.lo..=q.hi).contains(x)).collect();
+                left.sort_by(f64::total_cmp);
+                q.found = left.get(q.rank as usize - 1).copied();
+            }
             break;
         }
         let empty = Bin {
@@ -115,6 +127,8 @@ fn percentiles<I: Iterator<Item = f64>>(
                     continue;
                 }
                 let width = (q.hi - q.lo) / BINS as f64;
+                // (A width that underflows to 0 puts every value in the first bin: the
+                // search then ends by sorting.)
                 let b = if width > 0.0 {
                     (((x - q.lo) / width) as usize).min(BINS - 1)
                 } else {
@@ -330,6 +344,18 @@ mod tests {
             .collect();
         check(&half);
         check(&[-1000.0, 1810.0]);
+    }
+
+    /// Every power of two an f32 holds, and their negatives: each pass sheds only a dozen
+    /// binary orders (a search of 20 passes once gave 1.4e-45 for 5.6e-45).
+    #[test]
+    fn percentiles_of_values_over_every_order_of_f32_are_exact() {
+        let powers: Vec<f64> = (-149..=127).map(|e| 2f64.powi(e)).collect();
+        check(&powers);
+        let both: Vec<f64> = powers.iter().flat_map(|&p| [p, -p]).collect();
+        check(&both);
+        // A range whose bins are narrower than an f64 can tell apart.
+        check(&[5e-324, 1e-323, 1.5e-323, 5e-324]);
     }
 
     proptest! {

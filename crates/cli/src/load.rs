@@ -23,7 +23,12 @@ impl Progress for LoadBar {
             old.finish_and_clear();
         }
         if total >= MIN_STEPS_FOR_A_BAR {
-            if let Some(s) = self.spinner.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            if let Some(s) = self
+                .spinner
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .take()
+            {
                 s.finish_and_clear();
             }
             let style = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} {elapsed}")
@@ -65,7 +70,10 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
         .filter(|m| m.is_file())
         .map(|m| m.len());
     let spinner = size.filter(|&b| b >= MIN_BYTES_FOR_A_SPINNER).map(|bytes| {
-        let name = path.file_name().unwrap_or(path.as_os_str()).to_string_lossy();
+        let name = path
+            .file_name()
+            .unwrap_or(path.as_os_str())
+            .to_string_lossy();
         let s = ProgressBar::new_spinner()
             .with_style(
                 ProgressStyle::with_template("{spinner} {msg} {elapsed}")

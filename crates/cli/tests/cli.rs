@@ -412,7 +412,14 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
     check_exit(
         1,
         &["info", img.to_str().unwrap()],
-        &["Head.img", "give Head.hdr"],
+        &["Head.img", "give Head.hdr "],
+    );
+    let img = scratch("Head.img.gz");
+    std::fs::write(&img, [0u8; 64]).unwrap();
+    check_exit(
+        1,
+        &["info", img.to_str().unwrap()],
+        &["Head.img.gz", "give Head.hdr.gz "],
     );
     // A folder is not raw voxels.
     let folder = scratch("a-folder");

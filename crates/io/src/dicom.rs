@@ -232,6 +232,21 @@ fn lookup(
     )
 }
 
+/// `text` in double quotes as the file holds it (a DICOM value's `\` separators single),
+/// control characters escaped so that a message stays one line.
+fn quoted(text: &str) -> String {
+    let mut out = String::from("\"");
+    for c in text.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out.push('"');
+    out
+}
+
 /// An element's numbers (see [`lookup`]): `None` for no element or an empty one, its text
 /// when it holds no numbers.
 fn checked_numbers(
@@ -251,7 +266,7 @@ fn checked_numbers(
         }
         None => Err(e
             .to_str()
-            .map(|t| format!("{:?}", t.trim_end_matches(['\0', ' '])))
+            .map(|t| quoted(t.trim_end_matches(['\0', ' '])))
             .unwrap_or_else(|_| "(unreadable)".into())),
     }
 }
@@ -1804,11 +1819,18 @@ pub(crate) fn load_dicom_with(
                     .max_by(|a, b| a.1.total_cmp(b.1))
                     .map(|(i, g)| (i, *g))
                     .unwrap_or((0, hi));
+                // The gap parts the slices in two: the one beside it of the smaller part is
+                // named (the stray slice, when one lies apart from all the others).
+                let (named, side) = if i + 1 < n_in - (i + 1) {
+                    (&slices[i], "below the slice after it")
+                } else {
+                    (&slices[i + 1], "beyond the slice before it")
+                };
                 return Err(Error::invalid(
-                    &slices[i + 1].path,
+                    &named.path,
                     "ImagePositionPatient",
                     format!(
-                        "lies {gap:.1} mm beyond the slice before it, {:.0} times the usual step of {usual:.4} mm: not one volume with the others (remove the file?)",
+                        "lies {gap:.1} mm {side}, {:.0} times the usual step of {usual:.4} mm: not one volume with the others (remove the file?)",
                         gap / usual
                     ),
                 ));
@@ -1879,7 +1901,7 @@ pub(crate) fn load_dicom_with(
     Ok(Loaded {
         volume,
         info: Info {
-            format: format!("DICOM series {chosen} ({nz} images)"),
+            format: format!("DICOM series {chosen} ({n_in} images)"),
             file_type: first.stored,
             affine_source,
             voxel_to_world: affine,
@@ -2025,8 +2047,6 @@ mod tests {
         bytes[at + 8..at + 10].copy_from_slice(&value.to_le_bytes());
     }
 
-    /// Native pixel data shorter than Rows x Columns x frames x samples x bits is refused
-    /// with both numbers (the decoder only said "Frame #0 is out of range").
     /// A file without the marker is refused after its first 132 bytes (a folder scan once
     /// read a 1 GB file whole, 20 GB ones until the system killed it).
     #[test]
@@ -2046,6 +2066,8 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// Native pixel data shorter than Rows x Columns x frames x samples x bits is refused
+    /// with both numbers (the decoder only said "Frame #0 is out of range").
     #[test]
     fn short_native_pixel_data_is_refused_with_both_sizes() {
         let mut bytes = std::fs::read(data("pydicom/CT_small.dcm")).expect("fetched data");

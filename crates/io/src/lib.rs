@@ -182,7 +182,11 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
     }
     if name.ends_with(".img") || name.ends_with(".img.gz") {
         let original = path.file_name().unwrap_or_default().to_string_lossy();
-        let cut = if name.ends_with(".gz") { 7 } else { 4 };
+        let (cut, header) = if name.ends_with(".gz") {
+            (7, "hdr.gz")
+        } else {
+            (4, "hdr")
+        };
         let stem = original
             .get(..original.len().saturating_sub(cut))
             .unwrap_or(&original);
@@ -190,7 +194,7 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
             path,
             "format",
             format!(
-                "{name:?}: a NIfTI-1 pair is read from its header: give {stem}.hdr, which names this file"
+                "{name:?}: a NIfTI-1 pair is read from its header: give {stem}.{header} (the image beside it is found by its name)"
             ),
         ));
     }
