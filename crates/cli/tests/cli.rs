@@ -945,25 +945,22 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
     let trivial = render("diff-trivial", "64x48", "trivial");
     let small = render("diff-small", "32x24", "exact");
     let map = scratch("diff-map.png");
-    let out = firsthit_ok(&[
-        "diff",
-        exact.to_str().unwrap(),
-        trivial.to_str().unwrap(),
-        "-o",
-        map.to_str().unwrap(),
-    ]);
-    let summary = String::from_utf8_lossy(&out.stdout);
+    // The summary line of `diff a b -o map`.
+    let diff = |a: &Path, b: &Path| {
+        let out = firsthit_ok(&[
+            "diff",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "-o",
+            map.to_str().unwrap(),
+        ]);
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let summary = diff(&exact, &trivial);
     assert!(summary.contains("pixels hit in both"), "{summary}");
     assert!(std::fs::metadata(&map).unwrap().len() > 100);
     // The same map against itself: no difference at all.
-    let out = firsthit(&[
-        "diff",
-        exact.to_str().unwrap(),
-        exact.to_str().unwrap(),
-        "-o",
-        map.to_str().unwrap(),
-    ]);
-    let summary = String::from_utf8_lossy(&out.stdout);
+    let summary = diff(&exact, &exact);
     assert!(
         summary.contains("0 in only one") && summary.contains("max 0 mm"),
         "{summary}"
@@ -990,14 +987,7 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
             && said.contains("no threshold lies within the volume's values, -1024 .. "),
         "{said}"
     );
-    let out = firsthit_ok(&[
-        "diff",
-        none.to_str().unwrap(),
-        none.to_str().unwrap(),
-        "-o",
-        map.to_str().unwrap(),
-    ]);
-    let summary = String::from_utf8_lossy(&out.stdout);
+    let summary = diff(&none, &none);
     assert!(
         summary.starts_with("no pixel hit in both, 0 in only one -> "),
         "{summary}"
