@@ -479,12 +479,18 @@ impl Run {
         })
     }
 
-    /// The plot's note.
+    /// The plot's note: the volume (a file by its name; the demo's thresholds are HU),
+    /// threads and build.
     fn note(&self, demo: bool) -> String {
-        let units = if demo { "HU" } else { "the volume's units" };
+        let volume = if demo {
+            format!("{} (HU)", self.volume)
+        } else {
+            Path::new(&self.volume)
+                .file_name()
+                .map_or_else(|| self.volume.clone(), |n| n.to_string_lossy().into_owned())
+        };
         format!(
-            "{}, {} thread{}, {} build, thresholds in {units}",
-            self.volume,
+            "{volume}, {} thread{}, {} build",
             self.threads,
             if self.threads == 1 { "" } else { "s" },
             self.profile
@@ -590,7 +596,7 @@ mod tests {
         );
         assert_eq!(
             back.note(false),
-            r#"scans/a,b "c".nrrd, 2 threads, release build, thresholds in the volume's units"#
+            r#"a,b "c".nrrd, 2 threads, release build"#
         );
         // A row of an older run, without the columns: no note.
         assert!(Run::from_csv("450,1.5,0.25,6,1.3,6.5,43.1", 7).is_none());
