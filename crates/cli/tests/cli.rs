@@ -444,6 +444,14 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
     let _ = std::fs::remove_file(&fifo);
     let made = Command::new("mkfifo").arg(&fifo).status();
     assert!(made.is_ok_and(|s| s.success()), "mkfifo {fifo:?}");
+    // Should firsthit open it again, a writer that comes and goes after 5 s ends its wait,
+    // and the check below fails rather than hangs. (Refused unopened, the pipe never gets a
+    // reader and this thread waits on, detached, until the tests end.)
+    let writer = fifo.clone();
+    std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_secs(5));
+        let _ = std::fs::OpenOptions::new().write(true).open(writer);
+    });
     check_exit(
         1,
         &["info", fifo.to_str().unwrap()],
