@@ -209,6 +209,20 @@ fn nrrd_units_are_converted_and_conflicting_geometry_refused() {
     )
     .unwrap_or_else(|e| panic!("{e}"));
 
+    // A direction of no length is named by its axis.
+    let flat = load_header(
+        "flat.nrrd",
+        "space: LPS\nspace directions: (1,0,0) (0,0,0) (0,0,1)\n",
+    );
+    let Err(e) = flat else {
+        panic!("a direction of no length loaded")
+    };
+    let msg = e.to_string();
+    assert!(
+        msg.contains("axis 1's direction [0.0, 0.0, 0.0] has no length"),
+        "{msg}"
+    );
+
     let spaceless = load_header("spaceless.nrrd", DIRECTIONS).unwrap_or_else(|e| panic!("{e}"));
     assert!(
         spaceless

@@ -599,6 +599,24 @@ fn missing_geometry_is_assumed_aloud() {
     );
 }
 
+/// A lone slice is as deep as its file says (CT_small.dcm: SliceThickness and
+/// SpacingBetweenSlices 5 mm; it was given 1 mm), and an image's integer attributes that are
+/// not integers are refused with their text (badVR.dcm's NumberOfFrames "1A", once a
+/// decoder's message cut short).
+#[test]
+fn a_lone_slice_has_its_files_depth_and_bad_integers_are_named() {
+    let ct =
+        load(&data("pydicom/CT_small.dcm"), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    let z = ct.volume.voxel_to_world().matrix3.z_axis;
+    assert!((z.length() - 5.0).abs() < 1e-9, "{z:?}");
+    assert!(ct.info.warnings.is_empty(), "{:?}", ct.info.warnings);
+    let msg = refused(&data("pydicom/badVR.dcm"));
+    assert!(
+        msg.contains("badVR.dcm: NumberOfFrames \"1A\" is not an integer"),
+        "{msg}"
+    );
+}
+
 /// An RT dose stacks its frames by GridFrameOffsetVector (pydicom's rtdose.dcm: 0, 5, ... 70
 /// mm), not 1 mm apart.
 #[test]

@@ -354,13 +354,14 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         &["render", "--demo", "chest", "--threads", "0", "-o", o],
         &["0"],
     );
-    let vtk = scratch("scan.vtk");
+    // (The name as it is on disk.)
+    let vtk = scratch("Scan.VTK");
     std::fs::write(&vtk, b"# vtk DataFile Version 3.0\n").unwrap();
     let vtk = vtk.to_str().unwrap();
     check_exit(
         1,
         &["render", vtk, "--iso", "100", "-o", o],
-        &["scan.vtk", "unsupported format"],
+        &["Scan.VTK: unsupported format \"Scan.VTK\""],
     );
     // The cell-based renderer's options with the reference renderer would do nothing.
     for flag in [

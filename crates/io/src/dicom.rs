@@ -52,6 +52,8 @@ struct Slice {
     placed: bool,
     /// The type the file stores samples in (BitsAllocated, PixelRepresentation).
     stored: ScalarType,
+    /// SpacingBetweenSlices, else SliceThickness, if positive: a lone slice's depth.
+    thickness: Option<f64>,
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -146,6 +148,25 @@ fn text(obj: &InMemDicomObject, tag: Tag) -> Option<String> {
 
 fn floats(obj: &InMemDicomObject, tag: Tag) -> Option<Vec<f64>> {
     obj.element_opt(tag).ok().flatten().and_then(numbers)
+}
+
+/// Integer attribute `tag`: `None` when absent or empty, its text when it holds no integer.
+fn integer(obj: &InMemDicomObject, tag: Tag) -> Result<Option<i64>, String> {
+    let Some(e) = obj.element_opt(tag).ok().flatten() else {
+        return Ok(None);
+    };
+    if let Some(v) = int(obj, tag) {
+        return Ok(Some(v));
+    }
+    let text = e
+        .to_str()
+        .map(|t| t.trim_matches(['\0', ' ']).to_string())
+        .unwrap_or_default();
+    if text.is_empty() {
+        Ok(None)
+    } else {
+        Err(quoted(&text))
+    }
 }
 
 fn int(obj: &InMemDicomObject, tag: Tag) -> Option<i64> {
@@ -840,24 +861,35 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
     let obj = read
         .from_reader(&bytes[128..end])
         .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
-    let (Some(rows), Some(columns)) = (int(&obj, tags::ROWS), int(&obj, tags::COLUMNS)) else {
+    let bad = |field: &str, what: String| Error::invalid(path, field, what);
+    // The image's integers: absent (a default, or no image), or refused with their text.
+    let int_field = |tag: Tag, field: &str| {
+        integer(&obj, tag).map_err(|t| bad(field, format!("{t} is not an integer")))
+    };
+    let (Some(rows), Some(columns)) = (
+        int_field(tags::ROWS, "Rows")?,
+        int_field(tags::COLUMNS, "Columns")?,
+    ) else {
         return Ok(Vec::new());
     };
-    let bad = |field: &str, what: String| Error::invalid(path, field, what);
     if !(1..=65535).contains(&rows) || !(1..=65535).contains(&columns) {
         return Err(bad(
             "Rows/Columns",
             format!("{rows} x {columns} is not an image size"),
         ));
     }
-    let frames = int(&obj, tags::NUMBER_OF_FRAMES).unwrap_or(1);
+    let frames = int_field(tags::NUMBER_OF_FRAMES, "NumberOfFrames")?.unwrap_or(1);
     if !(1..=1 << 16).contains(&frames) {
         return Err(bad("NumberOfFrames", format!("{frames} is not 1..65536")));
     }
     // Decoders allocate what the header declares: refuse sizes the file cannot justify (no
     // codec compresses better than about 1000:1; native data needs every byte).
-    let bits = int(&obj, tags::BITS_ALLOCATED).unwrap_or(16).clamp(1, 64) as u64;
-    let samples = int(&obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1).clamp(1, 4) as u64;
+    let bits = int_field(tags::BITS_ALLOCATED, "BitsAllocated")?
+        .unwrap_or(16)
+        .clamp(1, 64) as u64;
+    let samples = int_field(tags::SAMPLES_PER_PIXEL, "SamplesPerPixel")?
+        .unwrap_or(1)
+        .clamp(1, 4) as u64;
     let need = (rows as u64) * (columns as u64) * (frames as u64) * samples * bits.div_ceil(8);
     let have = std::fs::metadata(path)
         .map_err(|e| Error::io(path, e))?
@@ -933,6 +965,11 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
         (_, false) => ScalarType::U32,
         (_, true) => ScalarType::I32,
     };
+    // How far apart slices of this file lie, as it says (a single slice's depth).
+    let thickness = floats(&obj, tags::SPACING_BETWEEN_SLICES)
+        .or_else(|| floats(&obj, tags::SLICE_THICKNESS))
+        .and_then(|v| v.first().copied())
+        .filter(|s| s.is_finite() && *s > 0.0);
     // A classic multi-frame file stacks its frames along the normal from one position: an RT
     // dose by its GridFrameOffsetVector (relative to the first frame when its first offset is
     // 0, absolute z positions otherwise: either way the offsets from the first), else by the
@@ -944,11 +981,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
                 .flatten(),
         )
         .map_err(|t| bad("GridFrameOffsetVector", format!("{t} is not numbers")))?;
-        let step = floats(&obj, tags::SPACING_BETWEEN_SLICES)
-            .or_else(|| floats(&obj, tags::SLICE_THICKNESS))
-            .and_then(|v| v.first().copied())
-            .filter(|s| s.is_finite() && *s > 0.0);
-        Some(match (offsets, step) {
+        Some(match (offsets, thickness) {
             (Some(v), _) => {
                 if v.len() != frames as usize || v.iter().any(|o| !o.is_finite()) {
                     return Err(bad(
@@ -1124,6 +1157,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             notes,
             placed,
             stored,
+            thickness,
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -1841,7 +1875,14 @@ pub(crate) fn load_dicom_with(
             (v, false, n_in)
         }
     } else {
-        (normal, false, 1)
+        // One slice: as deep as its file says, else 1 mm, aloud.
+        let depth = first.thickness.unwrap_or_else(|| {
+            warnings.push(
+                "one slice, without SpacingBetweenSlices or SliceThickness: 1 mm deep".into(),
+            );
+            1.0
+        });
+        (normal * depth, false, 1)
     };
     let (nx, ny) = (first.columns, first.rows);
     let m = DMat3::from_cols(

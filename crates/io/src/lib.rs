@@ -194,15 +194,16 @@ pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Res
             path,
             "format",
             format!(
-                "{name:?}: a NIfTI-1 pair is read from its header: give {stem}.{header} (the image beside it is found by its name)"
+                "{original:?}: a NIfTI-1 pair is read from its header: give {stem}.{header} (the image beside it is found by its name)"
             ),
         ));
     }
+    let original = path.file_name().unwrap_or_default().to_string_lossy();
     Err(Error::unsupported(
         path,
         "format",
         format!(
-            "{name:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
+            "{original:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
         ),
     ))
 }

@@ -347,7 +347,16 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             ));
         }
         let lengths = [cols[0].length(), cols[1].length(), cols[2].length()];
-        check_spacing(path, "space directions", lengths)?;
+        if let Some(i) = (0..3).find(|&i| !(lengths[i].is_finite() && lengths[i] > 0.0)) {
+            return Err(Error::invalid(
+                path,
+                "space directions",
+                format!(
+                    "{text:?}: axis {i}'s direction {:?} has no length a voxel can step",
+                    cols[i].to_array()
+                ),
+            ));
+        }
         (
             [cols[0], cols[1], cols[2]],
             "space directions + space origin",
