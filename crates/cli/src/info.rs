@@ -31,15 +31,20 @@ fn values<T: Sample>(v: &Volume<T>) -> Values {
             .filter(|x| x.is_finite())
     };
     let (mut lo, mut hi, mut sum, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0u64);
-    for x in finite() {
-        lo = lo.min(x);
-        hi = hi.max(x);
-        sum += x;
-        n += 1;
+    let (mut nan, mut infinite) = (0u64, 0u64);
+    for s in v.samples() {
+        let x = f64::from(s.to_f32());
+        if x.is_nan() {
+            nan += 1;
+        } else if x.is_infinite() {
+            infinite += 1;
+        } else {
+            lo = lo.min(x);
+            hi = hi.max(x);
+            sum += x;
+            n += 1;
+        }
     }
-    let total = v.samples().len() as u64;
-    let nan = v.samples().iter().filter(|s| s.to_f32().is_nan()).count() as u64;
-    let (nan, infinite) = (nan, total - n - nan);
     if n == 0 {
         return Values {
             finite: None,

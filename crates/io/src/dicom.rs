@@ -155,17 +155,19 @@ fn integer(obj: &InMemDicomObject, tag: Tag) -> Result<Option<i64>, String> {
     let Some(e) = obj.element_opt(tag).ok().flatten() else {
         return Ok(None);
     };
-    if let Some(v) = int(obj, tag) {
-        return Ok(Some(v));
+    match int(obj, tag) {
+        Some(v) => Ok(Some(v)),
+        None => unparsed(e),
     }
-    let text = e
-        .to_str()
-        .map(|t| t.trim_matches(['\0', ' ']).to_string())
-        .unwrap_or_default();
-    if text.is_empty() {
-        Ok(None)
-    } else {
-        Err(quoted(&text))
+}
+
+/// An element whose value could not be read as numbers: none if it is blank (an empty
+/// type-2 attribute), else its text, quoted, for the error.
+fn unparsed<T>(e: &dicom_object::mem::InMemElement) -> Result<Option<T>, String> {
+    match e.to_str() {
+        Ok(t) if t.trim_matches(['\0', ' ']).is_empty() => Ok(None),
+        Ok(t) => Err(quoted(t.trim_matches(['\0', ' ']))),
+        Err(_) => Err("(unreadable)".into()),
     }
 }
 
@@ -279,16 +281,7 @@ fn checked_numbers(
     match numbers(e) {
         Some(v) if v.is_empty() => Ok(None),
         Some(v) => Ok(Some(v)),
-        None if e
-            .to_str()
-            .is_ok_and(|t| t.trim_matches(['\0', ' ']).is_empty()) =>
-        {
-            Ok(None)
-        }
-        None => Err(e
-            .to_str()
-            .map(|t| quoted(t.trim_end_matches(['\0', ' '])))
-            .unwrap_or_else(|_| "(unreadable)".into())),
+        None => unparsed(e),
     }
 }
 
