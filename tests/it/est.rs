@@ -64,7 +64,9 @@ fn optimisations() -> impl Strategy<Value = Optimisations> {
         any::<bool>(),
         any::<bool>(),
         any::<bool>(),
-        0u32..=5,
+        // Explicit counts (0 would be two per thread of this machine's pool, so that a seed
+        // ran differently on another machine).
+        1u32..=5,
     )
         .prop_map(|(e, h, s, x, bands)| Optimisations {
             est: if e { Est::Sound } else { Est::Off },
@@ -103,13 +105,14 @@ fn case() -> impl Strategy<Value = Case> {
 }
 
 /// Every optimisation on, termination on every box (the small test images would otherwise
-/// leave most boxes below the cost rule's bar).
+/// leave most boxes below the cost rule's bar), in four bands of rows (what the renderer's
+/// default makes of a two-thread pool, fixed so that a seed runs alike on every machine).
 const ALL: Optimisations = Optimisations {
     est: Est::Sound,
     holes: true,
     screen_regions: true,
     early_end: true,
-    bands: 0,
+    bands: 4,
     est_every_box: true,
 };
 
@@ -117,6 +120,12 @@ const ALL: Optimisations = Optimisations {
 const PAPER: Optimisations = Optimisations {
     est: Est::Paper,
     ..ALL
+};
+
+/// The paper's termination rule without its recovery: to show the recovery does recover.
+const PAPER_NO_HOLES: Optimisations = Optimisations {
+    holes: false,
+    ..PAPER
 };
 
 #[derive(Debug, Default)]
@@ -132,6 +141,7 @@ struct Tally {
     paper_wrong_surface: u64,
     paper_unrecovered: u64,
     paper_holes_recovered: u64,
+    paper_no_holes_unrecovered: u64,
     first_paper_failure: Option<String>,
 }
 
@@ -187,6 +197,7 @@ fn check<I: Intersector + Sync + Copy>(
     let on = cell(case, &tree, &iso, intersector, ALL)?;
     let some = cell(case, &tree, &iso, intersector, case.some)?;
     let paper = cell(case, &tree, &iso, intersector, PAPER)?;
+    let paper_no_holes = cell(case, &tree, &iso, intersector, PAPER_NO_HOLES)?;
     if let Some(d) = difference(&reference.hits, &off.hits) {
         return Err(TestCaseError::fail(format!("all off vs reference: {d}")));
     }
@@ -208,6 +219,13 @@ fn check<I: Intersector + Sync + Copy>(
     t.rays_off += off.stats.rays;
     t.rays_on += on.stats.rays;
     t.paper_holes_recovered += paper.stats.holes_recovered;
+    t.paper_no_holes_unrecovered += reference
+        .hits
+        .pixels()
+        .iter()
+        .zip(paper_no_holes.hits.pixels())
+        .filter(|(r, p)| r.is_some() && p.is_none())
+        .count() as u64;
     if let Some(d) = difference(&reference.hits, &paper.hits) {
         t.paper_failures += 1;
         for (r, p) in reference.hits.pixels().iter().zip(paper.hits.pixels()) {
@@ -241,6 +259,17 @@ fn early_termination_with_hole_recovery_gives_the_unoptimised_image() {
     assert!(t.with_hits > t.cases / 2, "{} cases with hits", t.with_hits);
     // The rule did work: it dropped pixels and saved local rays.
     assert!(t.dropped > 10_000 && t.rays_on < t.rays_off, "{t:?}");
-    // And the paper's rule, on the same cases, did not always give the right image.
+    // And the paper's rule, on the same cases, did not always give the right image: its
+    // recovery fills blank runs (fewer pixels left blank than without it), but some pixels
+    // stay blank and, as NOTES.md predicts, some show a farther surface, which no blank-run
+    // test can see.
     assert!(t.paper_failures > 0, "the paper's rule never failed: {t:?}");
+    assert!(
+        t.paper_holes_recovered > 0 && t.paper_unrecovered < t.paper_no_holes_unrecovered,
+        "the paper's recovery recovered nothing: {t:?}"
+    );
+    assert!(
+        t.paper_wrong_surface > 0,
+        "the paper's rule never showed a farther surface: {t:?}"
+    );
 }

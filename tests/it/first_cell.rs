@@ -70,3 +70,32 @@ fn the_first_cell_property_rejects_planted_bugs() {
         run(&FirstThresholdOnly, 600).expect_err("a renderer ignoring the second threshold passed");
     assert!(e.starts_with("Test failed:"), "{e}");
 }
+
+/// Found by the first-hit property once its scenes held integer labels with a threshold on
+/// their plateaus (a bug in the code): a ray leaving a cell still in its class near an edge
+/// of a cell wholly beyond it was taken to cross into that cell, and hit a surface it passes
+/// by. The crossing found at the exit is meant for exits a rounding short of a face (2e-7 of
+/// a cell in `regression_fuzz_render_differs_3`), but took any exit within `1e-4 (1 + |p|)`
+/// of one, far more than rounding; it now takes those within `1e-6 (1 + |p|)`.
+#[test]
+fn regression_first_hit_ray_passing_beside_a_cell_wholly_beyond() {
+    use firsthit_core::glam::DVec3;
+    use firsthit_verify::scene::Scene;
+    let scene = Scene {
+        name: "labels seed 17812181064659292410 count 2".into(),
+        volume: firsthit_phantom::analytic::labels([20; 3], 17812181064659292410, 2),
+        iso: vec![2.0],
+    };
+    let eye = DVec3::new(6.567330992590212, 16.17183968924418, 9.456262530573666);
+    let forward = DVec3::new(
+        0.8039568239837586,
+        -0.5946848059121871,
+        -0.0018457483935686472,
+    );
+    let up = DVec3::new(0.07120040168482357, 0.0993365889585098, -0.9925032719815126);
+    let camera = Camera::new(eye, eye + forward, up, 90.5990989950879, 10, 10)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let renderer = Reference::new(AmanatidesWoo, Fast::default());
+    firsthit_verify::renderer::check_frame(&renderer, &scene, &camera)
+        .unwrap_or_else(|e| panic!("{e}"));
+}

@@ -5,7 +5,7 @@
 //! The property itself is `firsthit_verify::raster`'s; here it runs on the crate's raster,
 //! on planted bugs it must reject, and on pinned counterexamples.
 
-use firsthit_core::{Camera, glam::DVec3, glam::Vec3};
+use firsthit_core::{Camera, glam::DMat3, glam::DVec3, glam::Vec3};
 use firsthit_raster::{Hull, Projection, Raster};
 use firsthit_verify::raster::{Case, check_box};
 
@@ -75,6 +75,8 @@ fn pinned(eye: [f64; 3], forward: [f64; 3], up: [f64; 3], fov: f64, size: (u32, 
     .unwrap_or_else(|e| panic!("{e}"));
     Case {
         camera,
+        eye,
+        to_world: DMat3::IDENTITY,
         lo: Vec3::ZERO,
         hi: Vec3::splat(0.05),
     }

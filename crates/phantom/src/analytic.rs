@@ -122,6 +122,35 @@ pub fn wire_mesh(
     })
 }
 
+/// A label volume: `count` random balls and boxes (1 to 6 voxels across) of the labels 1
+/// and 2, later ones over earlier ones, on 0; every value a small integer, so a threshold of
+/// 1 or 2 equals whole plateaus of samples (as an integer HU threshold does in CT), where the
+/// rule that a value on a threshold is in the class above decides every cell.
+pub fn labels(dims: [usize; 3], seed: u64, count: usize) -> Volume<f32> {
+    let mut rng = SplitMix64(seed);
+    let size = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - 1.0;
+    let shapes: Vec<(Vec3, f32, bool, f32)> = (0..count)
+        .map(|_| {
+            let c = Vec3::new(rng.unit() as f32, rng.unit() as f32, rng.unit() as f32) * size;
+            let r = rng.range(0.5, 3.0) as f32;
+            let ball = rng.unit() < 0.5;
+            let label = if rng.unit() < 0.5 { 1.0 } else { 2.0 };
+            (c, r, ball, label)
+        })
+        .collect();
+    build(dims, DAffine3::IDENTITY, |p| {
+        shapes.iter().fold(0.0, |v, &(c, r, ball, label)| {
+            let d = p - c;
+            let inside = if ball {
+                d.length() <= r
+            } else {
+                d.abs().max_element() <= r
+            };
+            if inside { label } else { v }
+        })
+    })
+}
+
 /// The trilinear saddle `(x - cx)(y - cy) + slope (z - cz)`: trilinear interpolation
 /// reproduces it exactly, so its iso-surface is known in closed form inside every cell.
 pub fn saddle(dims: [usize; 3], centre: Vec3, slope: f32) -> Volume<f32> {

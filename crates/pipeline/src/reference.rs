@@ -265,7 +265,7 @@ fn beyond_at_exit<T: Sample>(
     for a in 0..3 {
         let c = cell[a];
         let local = p[a] - c as f32;
-        let near = 1e-4 * (1.0 + p[a].abs());
+        let near = 1e-6 * (1.0 + p[a].abs());
         if local <= near && c > 0 {
             (side[a], face[a]) = (-1, !UPPER[a]);
         } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
@@ -570,7 +570,7 @@ mod tests {
         let choices: [[Option<u32>; 2]; 3] = std::array::from_fn(|a| {
             let c = cell[a];
             let local = p[a] - c as f32;
-            let near = 1e-4 * (1.0 + p[a].abs());
+            let near = 1e-6 * (1.0 + p[a].abs());
             let other = if local <= near && c > 0 {
                 Some(c - 1)
             } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
@@ -626,7 +626,7 @@ mod tests {
         };
         let iso = IsoSet::new(&[0.0, 1.0]).unwrap();
         let values = [-1.0, -0.5, 0.5, 0.7, 2.0, 3.0, f32::NAN];
-        let offsets = [0.0, 2e-5, 0.5, 1.0 - 2e-5, 1.0];
+        let offsets = [0.0, 2e-7, 2e-5, 0.5, 1.0 - 2e-5, 1.0 - 2e-7, 1.0];
         let (mut found, mut cases) = (0, 0);
         for _ in 0..200 {
             // Two values either side of a plane across an axis, a few voxels changed.
@@ -646,7 +646,7 @@ mod tests {
             for _ in 0..500 {
                 let cell = [next(3) as u32, next(3) as u32, next(3) as u32];
                 let p = Vec3::from(std::array::from_fn::<f32, 3, _>(|a| {
-                    cell[a] as f32 + offsets[next(5) as usize]
+                    cell[a] as f32 + offsets[next(7) as usize]
                 }));
                 let class = next(3) as Class;
                 let own = volume.cell_corners(cell);

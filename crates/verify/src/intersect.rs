@@ -32,12 +32,21 @@ pub fn bracketed<I: Intersector>(
 
 /// A method that claims to be exact finds, on any segment through a random trilinear cell
 /// with one or two thresholds ([`any_case`]: many leave the class and come back inside the
-/// cell), the first point where the value leaves the entry's class, within 1e-4 cell, and
-/// none where it never leaves. `exercised`: the segments that leave and come back.
+/// cell), the first point where the value leaves the entry's class, within 1e-4 cell, with
+/// the threshold crossed there, and none where it never leaves; and, handed a ray whose class
+/// is not the entry's, a crossing at the entry. `exercised`: the segments that leave and come back.
 pub fn exact<I: Intersector>(method: &I, cases: u32) -> Result<Report, Failure> {
-    run("intersect::exact", cases, &any_case(), |(seg, iso)| {
-        check_exact(method, &seg, &iso)
-    })
+    // One case in eight hands the method a ray whose class is not the entry's.
+    let strategy = (
+        any_case(),
+        prop_oneof![7 => Just(None), 1 => any::<u8>().prop_map(Some)],
+    );
+    run(
+        "intersect::exact",
+        cases,
+        &strategy,
+        |((seg, iso), other)| check_exact(method, &seg, &iso, other),
+    )
 }
 
 /// A point of the unit cell: inside it, or on one of its faces (where walks enter and leave).
@@ -193,10 +202,11 @@ pub fn any_case() -> impl Strategy<Value = (Segment, Vec<f32>)> {
         )
 }
 
-/// The first point where the f64 interpolant leaves the entry's class, by dense sampling and
-/// bisection; `None` if it never does.
-fn first_exit(seg: &Segment, iso: &IsoSet) -> Option<f64> {
-    let class = iso.class(seg.value(0.0)) as usize;
+/// The first point where the f64 interpolant leaves class `class`, by dense sampling and
+/// bisection, and the index of the threshold crossed there; `None` if it never does. When
+/// the ray leaves through both of the class' thresholds within `1e-9` of each other, either
+/// index is right: the second is `Some` then.
+fn first_exit(seg: &Segment, iso: &IsoSet, class: usize) -> Option<(f64, usize, Option<usize>)> {
     let (e, x) = (seg.entry.as_dvec3(), seg.exit.as_dvec3());
     let f = |s: f64| trilinear64(&seg.corners, (e + (x - e) * s).to_array());
     let t = iso.values();
@@ -213,48 +223,81 @@ fn first_exit(seg: &Segment, iso: &IsoSet) -> Option<f64> {
         })
         .flatten();
     match (up, down) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
+        (Some(a), Some(b)) if (a - b).abs() < 1e-9 => Some((a.min(b), class, Some(class - 1))),
+        (Some(a), Some(b)) if b < a => Some((b, class - 1, None)),
+        (Some(a), _) => Some((a, class, None)),
+        (None, Some(b)) => Some((b, class - 1, None)),
+        (None, None) => None,
     }
 }
 
 /// Checks a method that claims to be exact: its crossing within 1e-4 cell of the oracle's
-/// first one, or, where the oracle's sampling saw none, a point on a threshold (a grazing
-/// touch between two samples). Returns whether the segment left its class and came back.
+/// first one, of the threshold crossed there, or, where the oracle's sampling saw none, a
+/// point on the threshold it names (a grazing touch between two samples). The ray's class is
+/// the entry's, or with `other` another class (a segment whose entry already lies outside
+/// the ray's class, crossed at `s = 0`). Returns whether the segment left its class and came
+/// back.
 pub fn check_exact<I: Intersector>(
     method: &I,
     seg: &Segment,
     iso: &[f32],
+    other: Option<u8>,
 ) -> Result<bool, TestCaseError> {
     let iso = IsoSet::new(iso).map_err(fail)?;
-    let class = iso.class(seg.value(0.0));
+    let entry = iso.class(seg.value(0.0));
+    let class = match other {
+        // Any class but the entry's, of the 1 + len classes.
+        Some(k) => (entry + 1 + k % iso.values().len() as u8) % (iso.values().len() as u8 + 1),
+        None => entry,
+    };
     let got = method.first_crossing(seg, &iso, class);
-    let want = first_exit(seg, &iso);
+    if class != entry {
+        let want = iso.boundary(class, entry);
+        let c = got.ok_or_else(|| {
+            TestCaseError::fail(format!(
+                "no crossing, but the entry is in class {entry}, not the ray's {class}"
+            ))
+        })?;
+        prop_assert!(
+            c.s == 0.0 && usize::from(c.iso) == want,
+            "entry outside the ray's class {class} (in {entry}): crossing at s {} of \
+             threshold {}, not at 0 of threshold {want}",
+            c.s,
+            c.iso
+        );
+        return Ok(false);
+    }
+    let want = first_exit(seg, &iso, usize::from(class));
     let len = f64::from((seg.exit - seg.entry).length());
     let same_side = iso.class(seg.value(1.0)) == class && want.is_some();
     match (got, want) {
-        (Some(c), Some(w)) => {
+        (Some(c), Some((w, index, tie))) => {
             let err = (f64::from(c.s) - w).abs() * len;
             prop_assert!(
                 err < 1e-4,
                 "crossing at s {} but the first is at {w}: {err} cell",
                 c.s
             );
+            let named = usize::from(c.iso);
+            prop_assert!(
+                named == index || Some(named) == tie,
+                "crossing at s {} of threshold {named}, but the value leaves the class \
+                 through threshold {index}",
+                c.s
+            );
         }
-        (None, Some(w)) => prop_assert!(
+        (None, Some((w, _, _))) => prop_assert!(
             false,
             "no crossing, but the value leaves the class at s {w}"
         ),
         (Some(c), None) => {
             let v = f64::from(seg.value(c.s));
-            let near = iso
-                .values()
-                .iter()
-                .any(|&t| (v - f64::from(t)).abs() < 1e-4);
+            let t = iso.values().get(usize::from(c.iso)).copied();
             prop_assert!(
-                near,
-                "crossing at s {} (value {v}) where the value never leaves",
-                c.s
+                t.is_some_and(|t| (v - f64::from(t)).abs() < 1e-4),
+                "crossing at s {} (value {v}) of threshold {} where the value never leaves",
+                c.s,
+                c.iso
             );
         }
         (None, None) => {}

@@ -8,16 +8,16 @@
 //! sampling plus bisection instead of interpolation, the pixel rays themselves instead of a
 //! projected outline), over generated cases chosen to be hard: rays through cell edges and
 //! corners, `-0.0` directions, eyes on box faces, sub-voxel struts, thin shells, noise,
-//! sheared grids, fields of view up to 170 degrees. firsthit's own tests run these very
+//! integer labels with thresholds on their plateaus, sheared grids, fields of view up to 170 degrees. firsthit's own tests run these very
 //! functions on its own stages (and on deliberately broken ones, which they must reject).
 //!
 //! | stage | check | what it holds the stage to |
 //! |---|---|---|
-//! | voxel walk | [`walk::cells`], [`walk::sub_box`] | the cells a slab test finds (within f32 rounding), in `t` order, contiguous; a sub-box's walk gives the same walk's spans of the whole box, bit for bit |
+//! | voxel walk | [`walk::cells`], [`walk::sub_box`] | the cells a slab test finds (within f32 rounding), in `t` order, contiguous; a sub-box's walk gives the same walk's spans of the whole box, bit for bit (a zero's sign aside) |
 //! | rasteriser | [`raster::coverage`] | every pixel whose ray meets the box, and (a bound on the work, stricter than the image needs) none more than a pixel away |
 //! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] | every macro-cell once, with its cells, in the order every ray from the eye meets them; exactly the active ones, with their voxels' ranges, nothing asked about inside a node found inactive |
-//! | intersection | [`intersect::bracketed`], [`intersect::exact`] | a crossing within a tolerance of a true one when the ends are in different classes; the first root of the cubic |
-//! | whole renderer | [`renderer::first_hits`] | every pixel hits in the first cell whose entry or exit value leaves the start class |
+//! | intersection | [`intersect::bracketed`], [`intersect::exact`] | a crossing within a tolerance of a true one when the ends are in different classes; the first root of the cubic, and its threshold |
+//! | whole renderer | [`renderer::first_hits`] | every pixel hits in the first cell whose entry or exit value leaves the start class, on the threshold crossed there |
 //! | stages composed | [`image::same_as_reference`] | your macro-cells, raster and walk in the cell-based renderer give the image of the reference renderer (walking with the same walk) to the bit |
 //!
 //! Each returns a [`Report`] (how many cases ran, and how many of them exercised the stage)
@@ -79,12 +79,32 @@ use std::fmt;
 /// The seed every property runs with unless `FIRSTHIT_PROPTEST_SEED` says otherwise.
 pub const SEED: u64 = 0xF125_7A17;
 
-/// The seed a property runs with: `FIRSTHIT_PROPTEST_SEED`, or [`SEED`].
+/// The seed a property runs with: `FIRSTHIT_PROPTEST_SEED` (decimal, or hexadecimal after
+/// `0x`; `_` allowed), or [`SEED`].
+///
+/// # Panics
+/// If the variable is set but not such a number: a mistyped seed must not quietly rerun the
+/// default one.
 pub fn seed() -> u64 {
-    std::env::var("FIRSTHIT_PROPTEST_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(SEED)
+    from_env("FIRSTHIT_PROPTEST_SEED").unwrap_or(SEED)
+}
+
+/// The variable `name` as a number (decimal, or hexadecimal after `0x`; `_` allowed), `None`
+/// if it is not set; panics naming it and its value if it is set to something else.
+fn from_env<T: TryFrom<u64>>(name: &str) -> Option<T> {
+    let value = std::env::var(name).ok()?;
+    match parse_number(&value).and_then(|n| T::try_from(n).ok()) {
+        Some(n) => Some(n),
+        None => panic!("{name}={value:?} is not a number this run can use"),
+    }
+}
+
+fn parse_number(s: &str) -> Option<u64> {
+    let s = s.trim().replace('_', "");
+    match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(hex) => u64::from_str_radix(hex, 16).ok(),
+        None => s.parse().ok(),
+    }
 }
 
 /// A proptest configuration with a fixed, printed seed and `cases` cases (overridable by
@@ -104,11 +124,11 @@ pub fn config(cases: u32) -> Config {
 
 /// The number of cases a property runs: `default`, or `FIRSTHIT_PROPTEST_CASES`. Coverage
 /// floors (at least so many cases with hits) are taken of this, not of the default.
+///
+/// # Panics
+/// If the variable is set but not a number that fits a `u32`.
 pub fn configured_cases(default: u32) -> u32 {
-    std::env::var("FIRSTHIT_PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
+    from_env("FIRSTHIT_PROPTEST_CASES").unwrap_or(default)
 }
 
 /// What a check that passed ran.
@@ -186,4 +206,20 @@ fn failure(check: &'static str, cases: u32, message: String) -> Failure {
 /// A [`TestCaseError`] from anything displayable (a render or construction error).
 fn fail(e: impl fmt::Display) -> TestCaseError {
     TestCaseError::fail(e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_number;
+
+    #[test]
+    fn seeds_are_read_in_decimal_or_hexadecimal_and_nothing_else() {
+        assert_eq!(parse_number("4045765143"), Some(0xF125_7A17));
+        assert_eq!(parse_number("0xF125_7A17"), Some(0xF125_7A17));
+        assert_eq!(parse_number(" 50_000 "), Some(50_000));
+        assert_eq!(parse_number("0x"), None);
+        assert_eq!(parse_number("5e4"), None);
+        assert_eq!(parse_number("-1"), None);
+        assert_eq!(parse_number(""), None);
+    }
 }

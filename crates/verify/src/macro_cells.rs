@@ -159,16 +159,18 @@ pub fn check_order(
             })
             .collect();
         met.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for w in met.windows(2) {
-            if w[1].0 - w[0].0 > eps {
+        // Every pair, not only neighbours: a near-tie between neighbours must not hide a
+        // macro-cell emitted after one the ray meets clearly later.
+        for (k, a) in met.iter().enumerate() {
+            for b in met[k + 1..].iter().filter(|b| b.0 - a.0 > eps) {
                 prop_assert!(
-                    w[0].1 < w[1].1,
+                    a.1 < b.1,
                     "ray {:?}: met {:?} at t {} before {:?} at t {}, emitted after it",
                     d,
-                    order[w[0].1].index,
-                    w[0].0,
-                    order[w[1].1].index,
-                    w[1].0
+                    order[a.1].index,
+                    a.0,
+                    order[b.1].index,
+                    b.0
                 );
             }
         }

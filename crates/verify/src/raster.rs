@@ -5,7 +5,7 @@
 
 use crate::oracle::slab;
 use crate::{Failure, Report, run};
-use firsthit_core::{Camera, Ray, glam::DVec3, glam::Mat3, glam::Vec3};
+use firsthit_core::{Camera, Ray, glam::DMat3, glam::DVec3, glam::Vec3};
 use firsthit_raster::{Projection, Raster};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
@@ -17,32 +17,69 @@ use proptest::test_runner::TestCaseError;
 pub fn coverage<R: Raster>(raster: &R, cases: u32) -> Result<Report, Failure> {
     run("raster::coverage", cases, &case(), |case| {
         check_box(raster, &case)?;
-        let c = &case.camera;
-        let projection = Projection::new(c, c.eye().as_vec3(), Mat3::IDENTITY);
+        let projection = case.projection();
         let mut any = false;
         raster.scan(&projection, case.lo, case.hi, &mut |_, _, _| any = true);
         Ok(any)
     })
 }
 
-/// A camera and a box (voxel-index space is as good as any: the raster sees a projection).
+/// A camera in the world, a grid's linear voxel-to-world part and a box in the grid's index
+/// space.
 #[derive(Debug, Clone)]
 pub struct Case {
-    /// The camera.
+    /// The camera, in the world.
     pub camera: Camera,
-    /// The box's lower corner.
+    /// The eye in index space (`to_world` times it is the camera's eye, to rounding).
+    pub eye: DVec3,
+    /// Index-space direction to world direction.
+    pub to_world: DMat3,
+    /// The box's lower corner, in index space.
     pub lo: Vec3,
-    /// The box's upper corner.
+    /// The box's upper corner, in index space.
     pub hi: Vec3,
+}
+
+impl Case {
+    /// The projection the renderer would make of the case.
+    pub fn projection(&self) -> Projection {
+        Projection::new(&self.camera, self.eye.as_vec3(), self.to_world.as_mat3())
+    }
+
+    /// The ray (in index space) through continuous pixel position `(x, y)`.
+    fn ray(&self, x: f64, y: f64) -> Ray {
+        let c = &self.camera;
+        let (a, b) = c.plane_offsets(x, y);
+        let d = (c.forward() + c.right() * a + c.up() * b).normalize();
+        Ray::from_origin(self.eye.as_vec3(), (self.to_world.inverse() * d).as_vec3())
+    }
+}
+
+/// A grid's voxel-to-world linear part: half the cases the identity, the others rotated,
+/// scaled 0.3 to 3 per axis and sheared.
+fn grid() -> impl Strategy<Value = DMat3> {
+    let placed = (
+        prop::array::uniform3(0.3f64..3.0),
+        prop::array::uniform3(-1.0f64..1.0),
+        0.0f64..3.2,
+        -0.5f64..0.5,
+    )
+        .prop_map(|(scale, axis, angle, shear)| {
+            let r = DMat3::from_axis_angle(DVec3::from(axis).normalize_or(DVec3::Z), angle);
+            let mut m = r * DMat3::from_diagonal(DVec3::from(scale));
+            m.z_axis += m.x_axis * shear;
+            m
+        });
+    prop_oneof![Just(DMat3::IDENTITY), placed]
 }
 
 /// Boxes 0.05 to 12 units a side, eyes far, near, inside the box or on the plane of one of
 /// its faces, looking anywhere near the box, fields of view 5 to 170 degrees, images of 1 to
-/// 40 pixels a side.
+/// 40 pixels a side; on grids the identity or rotated, scaled and sheared ([`grid`]).
 pub fn case() -> impl Strategy<Value = Case> {
     let corner = prop::array::uniform3(-10.0f32..10.0).prop_map(Vec3::from);
     let size = prop::array::uniform3(0.05f32..12.0).prop_map(Vec3::from);
-    (corner, size).prop_flat_map(|(lo, size)| {
+    (corner, size, grid()).prop_flat_map(|(lo, size, to_world)| {
         let hi = lo + size;
         let mid = (lo + hi) * 0.5;
         // Eyes far, near, inside the box, or on the plane of one of its faces.
@@ -74,35 +111,48 @@ pub fn case() -> impl Strategy<Value = Case> {
         )
             .prop_filter_map("a camera", move |(eye, look, up, fov, (w, h))| {
                 let target = mid.as_dvec3() + DVec3::from(look) * f64::from(size.max_element());
-                Camera::new(eye, target, DVec3::from(up), fov, w, h)
-                    .ok()
-                    .map(|camera| Case { camera, lo, hi })
+                Camera::new(
+                    to_world * eye,
+                    to_world * target,
+                    DVec3::from(up),
+                    fov,
+                    w,
+                    h,
+                )
+                .ok()
+                .map(|camera| Case {
+                    camera,
+                    eye,
+                    to_world,
+                    lo,
+                    hi,
+                })
             })
     })
 }
 
 /// Whether the ray through continuous pixel position `(x, y)` (centre of pixel `(x, y)` at
 /// integers) meets the box for a positive stretch in front of the eye.
-fn meets(c: &Camera, x: f64, y: f64, lo: Vec3, hi: Vec3) -> bool {
-    let (a, b) = c.plane_offsets(x, y);
-    let d = (c.forward() + c.right() * a + c.up() * b).normalize();
-    let ray = Ray::from_origin(c.eye().as_vec3(), d.as_vec3());
-    slab(&ray, lo, hi).is_some_and(|(t0, t1)| t1 - t0 > 1e-6 * (1.0 + t1.abs()))
+fn meets(case: &Case, x: f64, y: f64) -> bool {
+    slab(&case.ray(x, y), case.lo, case.hi)
+        .is_some_and(|(t0, t1)| t1 - t0 > 1e-6 * (1.0 + t1.abs()))
 }
 
 /// The box's outline on the image when it lies wholly in front of the eye: its corners'
 /// continuous pixel positions, wrapped into a convex polygon (gift wrapping).
-fn outline(c: &Camera, lo: Vec3, hi: Vec3) -> Option<Vec<[f64; 2]>> {
+fn outline(case: &Case) -> Option<Vec<[f64; 2]>> {
+    let (c, lo, hi) = (&case.camera, case.lo, case.hi);
     let tan_y = c.fov_y_degrees().to_radians() * 0.5;
     let tan_y = tan_y.tan();
     let tan_x = tan_y * f64::from(c.width()) / f64::from(c.height());
     let mut pts = Vec::new();
     for i in 0..8 {
-        let p = DVec3::new(
-            f64::from(if i & 1 == 1 { hi.x } else { lo.x }),
-            f64::from(if i & 2 == 2 { hi.y } else { lo.y }),
-            f64::from(if i & 4 == 4 { hi.z } else { lo.z }),
-        ) - c.eye();
+        let p = case.to_world
+            * (DVec3::new(
+                f64::from(if i & 1 == 1 { hi.x } else { lo.x }),
+                f64::from(if i & 2 == 2 { hi.y } else { lo.y }),
+                f64::from(if i & 4 == 4 { hi.z } else { lo.z }),
+            ) - case.eye);
         let z = p.dot(c.forward());
         if z <= 1e-9 {
             return None;
@@ -167,7 +217,7 @@ fn square_meets(poly: &[[f64; 2]], x: f64, y: f64, r: f64) -> bool {
 pub fn check_box<R: Raster>(raster: &R, case: &Case) -> Result<(), TestCaseError> {
     let c = &case.camera;
     let (w, h) = (c.width(), c.height());
-    let projection = Projection::new(c, c.eye().as_vec3(), Mat3::IDENTITY);
+    let projection = case.projection();
     let mut given = vec![false; (w * h) as usize];
     let mut last_row = None;
     raster.scan(&projection, case.lo, case.hi, &mut |y, x0, x1| {
@@ -188,23 +238,15 @@ pub fn check_box<R: Raster>(raster: &R, case: &Case) -> Result<(), TestCaseError
         for x in 0..w {
             let g = given[(y * w + x) as usize];
             let (fx, fy) = (f64::from(x), f64::from(y));
-            if meets(c, fx, fy, case.lo, case.hi) {
+            if meets(case, fx, fy) {
                 prop_assert!(g, "pixel ({}, {}) sees the box but is not handed out", x, y);
             } else if g {
                 // Within a pixel of the box's outline: the pixel's surrounding square meets
                 // it (when the box lies wholly in front), or some ray within a pixel does.
-                let near = outline(c, case.lo, case.hi)
-                    .is_some_and(|poly| square_meets(&poly, fx, fy, 1.0))
+                let near = outline(case).is_some_and(|poly| square_meets(&poly, fx, fy, 1.0))
                     || (-4..=4).any(|i| {
-                        (-4..=4).any(|j| {
-                            meets(
-                                c,
-                                fx + f64::from(i) / 4.0,
-                                fy + f64::from(j) / 4.0,
-                                case.lo,
-                                case.hi,
-                            )
-                        })
+                        (-4..=4)
+                            .any(|j| meets(case, fx + f64::from(i) / 4.0, fy + f64::from(j) / 4.0))
                     });
                 prop_assert!(
                     near,

@@ -1,7 +1,8 @@
 //! A whole renderer ([`Renderer`]) against the first-hit rule, pixel by pixel, on hard
 //! volumes.
 //!
-//! The oracle lists the cells a pixel ray crosses by a slab test of every cell, evaluates
+//! The oracle lists the cells a pixel ray crosses by a slab test of every cell (the
+//! renderer's own rays, checked against a pinhole camera worked out here), evaluates
 //! the trilinear field in f64 at each cell's entry and exit, and predicts the hit: the first
 //! cell whose entry or exit value lies outside the start class (the class of the value at
 //! the eye when the eye is in the volume, else the class below every threshold).
@@ -124,6 +125,38 @@ fn expect<T: Sample>(volume: &Volume<T>, iso: &[f32], view: &VoxelView, x: u32, 
     Expect::Miss
 }
 
+/// The oracle walks the renderer's own pixel rays ([`VoxelView::pixel_ray`], so that it
+/// and the renderer agree on every cell a ray grazes); this checks those rays against a
+/// pinhole camera worked out here in f64: from the eye, through the centre of pixel `(x, y)`
+/// on an image plane one unit ahead whose height is `2 tan(fov / 2)`, mapped into index
+/// space by the inverse of the volume's affine, the direction's world length one (so that
+/// a hit's `t` is millimetres from the eye).
+fn check_pixel_ray<T: Sample>(
+    volume: &Volume<T>,
+    cam: &Camera,
+    view: &VoxelView,
+    x: u32,
+    y: u32,
+) -> Result<(), TestCaseError> {
+    let (w, h) = (f64::from(cam.width()), f64::from(cam.height()));
+    let half_height = (cam.fov_y_degrees().to_radians() / 2.0).tan();
+    let a = ((f64::from(x) + 0.5) / w * 2.0 - 1.0) * half_height * w / h;
+    let b = (1.0 - (f64::from(y) + 0.5) / h * 2.0) * half_height;
+    let world = (cam.forward() + cam.right() * a + cam.up() * b).normalize();
+    let to_index = volume.voxel_to_world().inverse();
+    let eye = to_index.transform_point3(cam.eye());
+    let dir = to_index.transform_vector3(world);
+    let ray = view.pixel_ray(x, y);
+    let eye_off = (ray.origin.as_dvec3() - eye).length();
+    let dir_off = (ray.dir.as_dvec3() - dir).length() / dir.length();
+    prop_assert!(
+        eye_off <= 1e-5 * (1.0 + eye.length()) && dir_off <= 1e-5,
+        "pixel {x},{y}: the renderer's ray {ray:?} is not the camera's (eye {eye}, direction \
+         {dir}: {eye_off} voxel and {dir_off} of the direction off)"
+    );
+    Ok(())
+}
+
 /// Checks one frame of `r` against the oracle; returns the number of pixels not compared and
 /// the number hit.
 pub fn check_frame<R: Renderer>(
@@ -140,6 +173,7 @@ pub fn check_frame<R: Renderer>(
     let mut ambiguous = 0;
     for y in 0..cam.height() {
         for x in 0..cam.width() {
+            check_pixel_ray(&scene.volume, cam, &view, x, y)?;
             let hit = frame.hits.get(x, y);
             match (expect(&scene.volume, sorted, &view, x, y), hit) {
                 (Expect::Ambiguous, _) => ambiguous += 1,

@@ -26,8 +26,10 @@ impl fmt::Debug for Scene {
 }
 
 /// Hard volumes of 20^3 voxels: thin shells (0.15 to 2 voxels thick), sub-voxel struts in
-/// random directions, a trilinear saddle, white noise with one or two thresholds; half of
-/// them on an anisotropic, rotated, sheared, shifted grid.
+/// random directions, a trilinear saddle, white noise with one or two thresholds (the lower
+/// one in two cases equal to a voxel's value), integer labels with thresholds on their
+/// plateaus ([`analytic::labels`]); half of them on an anisotropic, rotated, sheared,
+/// shifted grid.
 pub fn scene() -> impl Strategy<Value = Scene> {
     let n = 20usize;
     let c = prop::array::uniform3(7.0f32..13.0).prop_map(Vec3::from);
@@ -47,14 +49,30 @@ pub fn scene() -> impl Strategy<Value = Scene> {
         volume: analytic::saddle([n, n, n], c, slope),
         iso: vec![iso],
     });
-    let noise = (any::<u64>(), -0.6f32..0.0, 0.05f32..0.6, any::<bool>()).prop_map(
-        move |(seed, lo, gap, two)| Scene {
-            name: format!("noise seed {seed}"),
-            volume: analytic::noise([n, n, n], seed),
-            iso: if two { vec![lo, lo + gap] } else { vec![lo] },
-        },
-    );
-    let placed = prop_oneof![shell, struts, saddle, noise];
+    let noise = (
+        any::<u64>(),
+        -0.6f32..0.0,
+        0.05f32..0.6,
+        any::<bool>(),
+        prop::option::of(0usize..n * n * n),
+    )
+        .prop_map(move |(seed, lo, gap, two, on_sample)| {
+            let volume = analytic::noise([n, n, n], seed);
+            // Or a threshold equal to one voxel's value.
+            let lo = on_sample.map_or(lo, |i| volume.samples()[i]);
+            Scene {
+                name: format!("noise seed {seed}"),
+                volume,
+                iso: if two { vec![lo, lo + gap] } else { vec![lo] },
+            }
+        });
+    let labels =
+        (any::<u64>(), 1usize..12, 0usize..3).prop_map(move |(seed, count, which)| Scene {
+            name: format!("labels seed {seed} count {count}"),
+            volume: analytic::labels([n, n, n], seed, count),
+            iso: [vec![1.0], vec![2.0], vec![1.0, 2.0]][which].clone(),
+        });
+    let placed = prop_oneof![shell, struts, saddle, noise, labels];
     // Half the scenes sit on an anisotropic, rotated, sheared, shifted grid.
     (placed, prop::option::of(affine())).prop_map(|(mut s, affine)| {
         if let Some(a) = affine {
@@ -116,30 +134,63 @@ pub fn in_world(cam: &Camera, volume: &Volume<f32>) -> Option<Camera> {
 }
 
 /// A camera in the index space of a `dims`^3 grid (10 x 10 pixels): outside (1.2 to 4 half
-/// grids from the centre), inside, or on an axis; fields of view 10 to 170 degrees.
+/// grids from the centre), inside, on an axis, or on a cell face (an integer coordinate: the
+/// volume's own face at 0 or `dims - 1`, a macro-cell's face where it is a multiple of the
+/// edge) or a lattice point, inside the grid or on its border; looking near the centre, or
+/// (one camera in four) straight along an axis with its up along another, so that whole rows
+/// of pixel rays have zero components; fields of view 10 to 170 degrees.
 pub fn camera(dims: usize) -> impl Strategy<Value = Camera> {
     let mid = (dims as f64 - 1.0) / 2.0;
+    let centre = DVec3::splat(mid);
     let outside = (prop::array::uniform3(-1.0f64..1.0), 1.2f64..4.0)
-        .prop_map(move |(d, r)| DVec3::from(d).normalize_or(DVec3::X) * r * mid);
-    let inside = prop::array::uniform3(-0.9f64..0.9).prop_map(move |d| DVec3::from(d) * mid);
+        .prop_map(move |(d, r)| centre + DVec3::from(d).normalize_or(DVec3::X) * r * mid);
+    let inside =
+        prop::array::uniform3(-0.9f64..0.9).prop_map(move |d| centre + DVec3::from(d) * mid);
     let axis = (0usize..6, 1.5f64..3.0).prop_map(move |(a, r)| {
-        let mut d = DVec3::ZERO;
-        d[a % 3] = if a < 3 { r * mid } else { -r * mid };
+        let mut d = centre;
+        d[a % 3] += if a < 3 { r * mid } else { -r * mid };
         d
     });
+    let last = dims as u32 - 1;
+    let on_face = (
+        prop::array::uniform3(-0.9f64..0.9),
+        0usize..3,
+        prop_oneof![Just(0u32), Just(last), 0u32..=last],
+        any::<bool>(),
+    )
+        .prop_map(move |(d, a, i, lattice)| {
+            let mut p = centre + DVec3::from(d) * mid;
+            if lattice {
+                p = p.round();
+            }
+            p[a] = f64::from(i);
+            p
+        });
+    let aligned = prop::option::weighted(0.25, (0usize..6, 1usize..3));
     (
-        prop_oneof![outside, inside, axis],
+        prop_oneof![outside, inside, axis, on_face],
         prop::array::uniform3(-1.0f64..1.0),
         10.0f64..=170.0,
         prop::array::uniform3(-1.0f64..1.0),
+        aligned,
     )
-        .prop_filter_map("a valid camera", move |(offset, look, fov, up)| {
-            let eye = DVec3::splat(mid) + offset;
-            let target = DVec3::splat(mid) + DVec3::from(look) * mid * 0.5;
-            let up = if DVec3::from(up).length() < 0.1 {
-                DVec3::Z
-            } else {
-                DVec3::from(up)
+        .prop_filter_map("a valid camera", move |(eye, look, fov, up, aligned)| {
+            let (target, up) = match aligned {
+                Some((k, j)) => {
+                    let mut f = DVec3::ZERO;
+                    f[k % 3] = if k < 3 { 1.0 } else { -1.0 };
+                    let mut u = DVec3::ZERO;
+                    u[(k + j) % 3] = 1.0;
+                    (eye + f * mid, u)
+                }
+                None => {
+                    let up = if DVec3::from(up).length() < 0.1 {
+                        DVec3::Z
+                    } else {
+                        DVec3::from(up)
+                    };
+                    (centre + DVec3::from(look) * mid * 0.5, up)
+                }
             };
             Camera::new(eye, target, up, fov, 10, 10).ok()
         })

@@ -125,6 +125,22 @@ pub fn check_ray<W: Traversal>(walk: &W, ray: Ray, b: CellBox) -> Result<(), Tes
         spans.len(),
         b
     );
+    // Whatever the ray crosses: every span in the box, none backwards, each next to the last
+    // across a face.
+    for s in &spans {
+        prop_assert!(s.t_enter <= s.t_exit, "backwards span {s:?}");
+        prop_assert!(b.contains(s.cell), "{s:?} outside {b:?}");
+    }
+    for w in spans.windows(2) {
+        let diff: u32 = (0..3).map(|a| w[0].cell[a].abs_diff(w[1].cell[a])).sum();
+        prop_assert_eq!(
+            diff,
+            1,
+            "{:?} -> {:?} is not a face step",
+            w[0].cell,
+            w[1].cell
+        );
+    }
     if crossed.is_empty() {
         let long: Vec<_> = spans
             .iter()
@@ -155,10 +171,6 @@ pub fn check_ray<W: Traversal>(walk: &W, ray: Ray, b: CellBox) -> Result<(), Tes
         "ends at {} not {t1}",
         last.t_exit
     );
-    for s in &spans {
-        prop_assert!(s.t_enter <= s.t_exit, "backwards span {s:?}");
-        prop_assert!(b.contains(s.cell), "{s:?} outside {b:?}");
-    }
     for w in spans.windows(2) {
         prop_assert_eq!(
             w[0].t_exit,
@@ -166,14 +178,6 @@ pub fn check_ray<W: Traversal>(walk: &W, ray: Ray, b: CellBox) -> Result<(), Tes
             "gap or overlap between {:?} and {:?}",
             w[0],
             w[1]
-        );
-        let diff: u32 = (0..3).map(|a| w[0].cell[a].abs_diff(w[1].cell[a])).sum();
-        prop_assert_eq!(
-            diff,
-            1,
-            "{:?} -> {:?} is not a face step",
-            w[0].cell,
-            w[1].cell
         );
     }
     // Every crossed cell appears with its interval; every long span is a crossed cell.
@@ -243,7 +247,24 @@ pub fn sub_box<W: Traversal>(walk: &W, cases: u32) -> Result<Report, Failure> {
             .filter(|s| positive(s) && sub.contains(s.cell))
             .collect();
         let local: Vec<CellSpan> = walk.walk(ray, sub).filter(positive).collect();
-        prop_assert_eq!(&local, &global);
+        // Bit for bit, but for the sign of a zero: a crossing at `t = 0` is `-0.0` where the
+        // ray runs down through a plane it starts on, and the whole walk may come to it
+        // across that plane while the sub-box's walk starts there by its slab test. No use
+        // of a span tells the two apart: a hit at a span's entry lies at
+        // `t_enter + 0 * (t_exit - t_enter)`, which is `+0.0` either way.
+        let bits = |spans: &[CellSpan]| -> Vec<([u32; 3], u32, u32)> {
+            spans
+                .iter()
+                .map(|s| {
+                    (
+                        s.cell,
+                        (s.t_enter + 0.0).to_bits(),
+                        (s.t_exit + 0.0).to_bits(),
+                    )
+                })
+                .collect()
+        };
+        prop_assert_eq!(bits(&local), bits(&global), "{:?} vs {:?}", local, global);
         Ok(!global.is_empty())
     })
 }
