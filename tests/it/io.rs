@@ -720,6 +720,83 @@ fn a_hand_made_nifti_loads_in_lps() {
     );
 }
 
+/// Found by a review against nibabel and SimpleITK (a bug in the code): `xyzt_units` was
+/// ignored, so a file in metres came out 1000 times too small. Its spatial unit (the low
+/// three bits) now scales the affine to mm, aloud; mm, unknown and the time bits change
+/// nothing. NIfTI-1 (a byte at 123) and NIfTI-2 (an int at 500) alike.
+#[test]
+fn nifti_spatial_units_are_converted_to_mm() {
+    let unit = |name: &str, code: u8| {
+        let loaded = load(
+            &write(name, &nifti1(|h| h[123] = code)),
+            &Options::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        (
+            loaded.volume.voxel_to_world(),
+            loaded.info.warnings.join("; "),
+        )
+    };
+    let mm = expected_affine(DVec3::ONE);
+    let scaled = |k: f64| DAffine3::from_mat3_translation(mm.matrix3 * k, mm.translation * k);
+    for (name, code, k, note) in [
+        ("unit-unknown.nii", 0u8, 1.0, None),
+        ("unit-mm.nii", 2, 1.0, None),
+        ("unit-mm-seconds.nii", 2 | 8, 1.0, None),
+        ("unit-m.nii", 1, 1000.0, Some("metres, converted to mm")),
+        (
+            "unit-um-ms.nii",
+            3 | 16,
+            0.001,
+            Some("microns, converted to mm"),
+        ),
+        (
+            "unit-odd.nii",
+            5,
+            1.0,
+            Some("5 is no spatial unit; mm assumed"),
+        ),
+    ] {
+        let (affine, warnings) = unit(name, code);
+        assert!(
+            affine.abs_diff_eq(scaled(k), 1e-9),
+            "{name}: {affine:?}, want {:?}",
+            scaled(k)
+        );
+        match note {
+            Some(n) => assert!(warnings.contains(n), "{name}: {warnings}"),
+            None => assert!(!warnings.contains("xyzt_units"), "{name}: {warnings}"),
+        }
+    }
+    // NIfTI-2, placed by pixdim (1 mm), in metres.
+    let mut h = vec![0u8; 544];
+    h[0..4].copy_from_slice(&540i32.to_le_bytes());
+    h[4..12].copy_from_slice(b"n+2\0\r\n\x1a\n");
+    h[12..14].copy_from_slice(&4i16.to_le_bytes()); // int16
+    h[14..16].copy_from_slice(&16i16.to_le_bytes());
+    for (i, d) in [3i64, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
+        h[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    for i in 0..8 {
+        h[104 + 8 * i..112 + 8 * i].copy_from_slice(&1f64.to_le_bytes());
+    }
+    h[168..176].copy_from_slice(&544i64.to_le_bytes()); // vox_offset
+    h[500..504].copy_from_slice(&1i32.to_le_bytes()); // xyzt_units: metres
+    h.extend(le(&ramp()));
+    let loaded =
+        load(&write("unit-m2.nii", &h), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    let m = loaded.volume.voxel_to_world().matrix3;
+    assert_eq!(
+        [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()],
+        [1000.0; 3]
+    );
+    assert!(
+        loaded.info.warnings.iter().any(|w| w.contains("metres")),
+        "{:?}",
+        loaded.info.warnings
+    );
+}
+
 #[test]
 fn malformed_nifti_gives_one_clear_error_each() {
     let no_sform = |h: &mut [u8]| set_i16(h, 254, 0);

@@ -77,8 +77,8 @@ impl InputArgs {
         let spacing = self.raw_spacing.unwrap_or(DVec3::ONE);
         if !spacing.is_finite() || spacing.min_element() <= 0.0 {
             return Err(format!(
-                "--raw-spacing {},{},{}: spacing must be positive",
-                spacing.x, spacing.y, spacing.z
+                "--raw-spacing {}: spacing must be positive",
+                firsthit_core::xyz(spacing)
             ));
         }
         Ok(Some(RawSpec {

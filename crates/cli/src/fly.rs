@@ -11,12 +11,13 @@ use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
 /// `ahead` mm; where that point is the eye itself, as at the tip of a path that turns back,
 /// along the leg the eye is on), with image `up`, `fov` and size `w` x `h`. Legs of zero
 /// length are skipped; a path of zero length, or a point beyond the cameras' reach, is
-/// refused.
+/// refused. Without an `up` ([`default_up`]): superior, or anterior on a path that runs
+/// along the body's axis.
 pub fn cameras(
     points: &[DVec3],
     frames: u32,
     ahead: f64,
-    up: DVec3,
+    up: Option<DVec3>,
     fov: f64,
     (w, h): (u32, u32),
     label: &str,
@@ -30,7 +31,7 @@ pub fn cameras(
             p.to_array()
         )));
     }
-    if up.length_squared() == 0.0 {
+    if up.is_some_and(|u| u.length_squared() == 0.0) {
         return Err(usage("--up 0,0,0: an image up needs a direction"));
     }
     let legs: Vec<(DVec3, DVec3)> = points
@@ -74,7 +75,7 @@ pub fn cameras(
             end + beyond * (s - total)
         }
     };
-    (0..frames)
+    let views: Vec<(DVec3, DVec3)> = (0..frames)
         .map(|i| {
             let s = if frames == 1 {
                 0.0
@@ -91,6 +92,14 @@ pub fn cameras(
             } else {
                 on_path(s).1
             };
+            (eye, forward)
+        })
+        .collect();
+    let up = up.unwrap_or_else(|| default_up(views.iter().map(|v| v.1)));
+    views
+        .iter()
+        .enumerate()
+        .map(|(i, &(eye, forward))| {
             Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
                 let e = match e {
                     // Given or the default, --up is what to change.
@@ -106,6 +115,18 @@ pub fn cameras(
             })
         })
         .collect()
+}
+
+/// The image up of a fly-through given none: superior (`0,0,1`), unless some frame looks
+/// within 30 degrees of it or of inferior, as down a vessel along the body's axis, where
+/// it would swing about or fail: then anterior (`0,-1,0`, LPS), the patient's front at the
+/// top, as in the demo's angioscopy. The same up for every frame, so the image does not
+/// jump between them.
+pub fn default_up(forwards: impl Iterator<Item = DVec3>) -> DVec3 {
+    let along_axis = forwards
+        .into_iter()
+        .any(|f| f.dot(DVec3::Z).abs() > 30f64.to_radians().cos());
+    if along_axis { DVec3::NEG_Y } else { DVec3::Z }
 }
 
 /// The digits of the frame numbers of a fly-through of `frames` frames: 3, more from 1001.
@@ -137,7 +158,7 @@ mod tests {
             &points,
             frames,
             10.0,
-            DVec3::Z,
+            Some(DVec3::Z),
             60.0,
             (8, 8),
             "--fly-through",
@@ -180,7 +201,7 @@ mod tests {
             ],
             15,
             10.0,
-            DVec3::Z,
+            Some(DVec3::Z),
             60.0,
             (8, 8),
             "--fly-through",
@@ -195,13 +216,57 @@ mod tests {
     #[test]
     fn a_path_without_length_or_along_up_is_refused_by_name() {
         let points = [DVec3::ONE, DVec3::ONE];
-        let e = cameras(&points, 5, 10.0, DVec3::Z, 60.0, (8, 8), "--fly-through")
-            .expect_err("no length");
+        let e = cameras(
+            &points,
+            5,
+            10.0,
+            Some(DVec3::Z),
+            60.0,
+            (8, 8),
+            "--fly-through",
+        )
+        .expect_err("no length");
         assert!(e.to_string().contains("no length"), "{e}");
         let up = [DVec3::ZERO, DVec3::new(0.0, 0.0, 50.0)];
-        let e =
-            cameras(&up, 5, 10.0, DVec3::Z, 60.0, (8, 8), "--fly-through").expect_err("along up");
+        let e = cameras(&up, 5, 10.0, Some(DVec3::Z), 60.0, (8, 8), "--fly-through")
+            .expect_err("along up");
         assert!(e.to_string().contains("--fly-through: frame 0"), "{e}");
+    }
+
+    /// Found by a review (a bug in the code): `render --help`'s own fly-through example
+    /// (a first leg straight down z) failed, the default up 0,0,1 parallel to the view. A
+    /// fly-through given no --up now takes anterior where it runs along the body's axis.
+    #[test]
+    fn a_fly_through_along_the_body_axis_defaults_to_anterior_up() {
+        let points = [
+            DVec3::new(30.0, 38.0, 36.0),
+            DVec3::new(30.0, 38.0, 0.0),
+            DVec3::new(36.0, 30.0, -40.0),
+        ];
+        let c = cameras(&points, 80, 10.0, None, 60.0, (8, 8), "--fly-through")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            c.iter().all(|c| c.up().dot(DVec3::NEG_Y) > 0.9),
+            "{:?}",
+            c[0].up()
+        );
+        // Across the body: superior, as everywhere else.
+        let across = [DVec3::ZERO, DVec3::new(40.0, 0.0, 5.0)];
+        let c = cameras(&across, 4, 10.0, None, 60.0, (8, 8), "--fly-through")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(c.iter().all(|c| c.up().dot(DVec3::Z) > 0.99));
+        // Along z and then along y, no one up fits: --up named.
+        let both = [
+            DVec3::ZERO,
+            DVec3::new(0.0, 0.0, 40.0),
+            DVec3::new(0.0, 40.0, 40.0),
+        ];
+        let e = cameras(&both, 20, 1.0, None, 60.0, (8, 8), "--fly-through")
+            .expect_err("along z and y");
+        assert!(
+            e.to_string().contains("give an --up across the path"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -239,8 +304,16 @@ mod tests {
     fn look_ahead_of_any_size_gives_a_direction() {
         let points = [DVec3::ZERO, DVec3::new(30.0, 0.0, 0.0)];
         for ahead in [1e-300, 1e-12, 1e8, 1e300] {
-            let c = cameras(&points, 4, ahead, DVec3::Z, 60.0, (8, 8), "--fly-through")
-                .unwrap_or_else(|e| panic!("{ahead}: {e}"));
+            let c = cameras(
+                &points,
+                4,
+                ahead,
+                Some(DVec3::Z),
+                60.0,
+                (8, 8),
+                "--fly-through",
+            )
+            .unwrap_or_else(|e| panic!("{ahead}: {e}"));
             assert!(
                 c.iter().all(|c| c.forward().distance(DVec3::X) < 1e-12),
                 "{ahead}"
@@ -251,14 +324,22 @@ mod tests {
     #[test]
     fn points_beyond_reach_are_refused_before_they_overflow() {
         let points = [DVec3::new(-1e200, 0.0, 0.0), DVec3::new(1e200, 0.0, 0.0)];
-        let e =
-            cameras(&points, 4, 10.0, DVec3::Z, 60.0, (8, 8), "--fly-through").expect_err("1e200");
+        let e = cameras(
+            &points,
+            4,
+            10.0,
+            Some(DVec3::Z),
+            60.0,
+            (8, 8),
+            "--fly-through",
+        )
+        .expect_err("1e200");
         assert!(e.to_string().contains("farther than"), "{e}");
         let e = cameras(
             &[DVec3::ZERO, DVec3::X],
             4,
             10.0,
-            DVec3::ZERO,
+            Some(DVec3::ZERO),
             60.0,
             (8, 8),
             "--fly-through",

@@ -100,7 +100,9 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
     for w in &loaded.info.warnings {
         note!("warning: {}: {w}", args.input.display());
     }
-    firsthit_io::write_nifti1(&loaded.volume, &args.output, args.force)?;
+    if let Some(n) = firsthit_io::write_nifti1(&loaded.volume, &args.output, args.force)? {
+        note!("note: {}: {n}", args.output.display());
+    }
     let d = loaded.volume.dims();
     note!(
         "{} ({}, {}x{}x{} {}) -> {}",

@@ -500,14 +500,15 @@ pub(crate) const DEFAULT_FRAMES: u32 = 50;
 /// How far ahead along its path a fly-through frame looks unless `--look-ahead` says, in mm.
 const DEFAULT_LOOK_AHEAD: f64 = 10.0;
 
-/// The fly-through's waypoints (from the eye) and image up, if the arguments ask for one:
+/// The fly-through's waypoints (from the eye) and image up (`None`: chosen by the path,
+/// [`crate::fly::default_up`]), if the arguments ask for one:
 /// `--fly-through` points after `--eye`, or `--frames` with the angioscopy demo's view (80 mm
 /// down the aorta, through the stent, as `firsthit bench` flies).
 fn fly_path(
     args: &RenderArgs,
     demo: Option<Demo>,
     layout: &firsthit_phantom::ChestLayout,
-) -> Result<Option<(Vec<DVec3>, DVec3)>> {
+) -> Result<Option<(Vec<DVec3>, Option<DVec3>)>> {
     if args.fly_through.is_empty() {
         return match (args.frames, demo, args.eye) {
             (None, _, _) => Ok(None),
@@ -518,7 +519,7 @@ fn fly_path(
                 let e = layout.angioscopy_eye;
                 Ok(Some((
                     vec![e, DVec3::new(e.x, e.y, e.z - 80.0)],
-                    args.up.unwrap_or(layout.angioscopy_up),
+                    Some(args.up.unwrap_or(layout.angioscopy_up)),
                 )))
             }
             (Some(_), _, _) => Err(usage(
@@ -538,7 +539,7 @@ fn fly_path(
     }
     let mut points = vec![eye];
     points.extend(&args.fly_through);
-    Ok(Some((points, args.up.unwrap_or(DVec3::Z))))
+    Ok(Some((points, args.up)))
 }
 
 /// The fields of one frame in `--stats`.

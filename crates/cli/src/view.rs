@@ -784,7 +784,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
 /// commands before it changed is drawn before the refusal is reported, so the picture is
 /// always the state's.
 fn run_line(line: &str, state: &mut State, viewer: &mut Viewer) -> Result<Next> {
-    let line = line.trim();
+    // A byte-order mark (which some editors put at the start of a file) is no command.
+    let line = line.trim_start_matches('\u{feff}').trim();
     if line.starts_with('#') {
         return Ok(Next::Go);
     }

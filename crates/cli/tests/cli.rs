@@ -378,7 +378,7 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
         args.extend(["-o", o]);
         check_error(&args, &[flag[0], "needs --renderer cell"]);
     }
-    // A fly-through along the default up names --up as what to change.
+    // A fly-through along its up names --up as what to change.
     check_error(
         &[
             "render",
@@ -388,6 +388,8 @@ fn bad_arguments_give_one_error_line_and_a_non_zero_exit() {
             "0,0,100",
             "--fly-through",
             "0,0,-100",
+            "--up",
+            "0,0,1",
             "-o",
             o,
         ],
@@ -1681,10 +1683,29 @@ fn a_fly_through_is_refused_without_a_path_it_can_fly() {
         &refs(&with(&["--eye", "0,0,-20", "--fly-through", "0,0,-20"])),
         &["no length"],
     );
-    // Straight up z with the default up (z): frame 0 cannot be oriented.
+    // Straight up z with an up along z: frame 0 cannot be oriented.
     check_error(
-        &refs(&with(&["--eye", "0,0,-20", "--fly-through", "0,0,20"])),
-        &["--fly-through: frame 0"],
+        &refs(&with(&[
+            "--eye",
+            "0,0,-20",
+            "--fly-through",
+            "0,0,20",
+            "--up",
+            "0,0,1",
+        ])),
+        &["--fly-through: frame 0", "--up 0,0,1"],
+    );
+    // Up z and then along y, without --up: no one up serves every frame.
+    check_error(
+        &refs(&with(&[
+            "--eye",
+            "0,0,-20",
+            "--fly-through",
+            "0,0,20",
+            "--fly-through",
+            "0,40,20",
+        ])),
+        &["give an --up across the path"],
     );
     check_error(
         &refs(&with(&[
@@ -2382,6 +2403,20 @@ fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
     assert!(errors[2].contains("line 4: orbit 1e400: \"1e400\" is not finite"));
     assert!(
         stderr.lines().last().unwrap().starts_with("iso 300: 24x24"),
+        "{stderr}"
+    );
+    // A byte-order mark before the first command (from an editor) is no part of it; a tiny
+    // number is quoted as written, not as three hundred digits.
+    let out = firsthit_with_input(&keep, "\u{feff}iso 400\nup 1e-300,1,0\niso 350\n");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    assert!(
+        errors[0].contains("camera up 1e-300,1,0 is zero or parallel"),
         "{stderr}"
     );
     // A command line too long to be one is refused, and the next line read.

@@ -37,7 +37,7 @@ fn position(field: &'static str, v: DVec3) -> Result<DVec3, Error> {
     if !v.is_finite() {
         Err(camera_error(
             field,
-            format!("{},{},{} is not finite", v.x, v.y, v.z),
+            format!("{} is not finite", crate::xyz(v)),
         ))
     } else if v.abs().max_element() > MAX_CAMERA_DISTANCE {
         Err(camera_error(
@@ -69,7 +69,7 @@ impl Camera {
         if !up.is_finite() {
             return Err(camera_error(
                 "up",
-                format!("{},{},{} is not finite", up.x, up.y, up.z),
+                format!("{} is not finite", crate::xyz(up)),
             ));
         }
         // Scaled by its largest component, so a huge but finite vector does not overflow.
@@ -99,10 +99,7 @@ impl Camera {
         if distance <= 1e-9 * (1.0 + eye.length()) {
             return Err(camera_error(
                 "look-at",
-                format!(
-                    "{},{},{} is the eye position",
-                    look_at.x, look_at.y, look_at.z
-                ),
+                format!("{} is the eye position", crate::xyz(look_at)),
             ));
         }
         let forward = view / distance;
@@ -112,8 +109,8 @@ impl Camera {
             return Err(camera_error(
                 "up",
                 format!(
-                    "{},{},{} is zero or parallel to the view direction",
-                    up.x, up.y, up.z
+                    "{} is zero or parallel to the view direction",
+                    crate::xyz(up)
                 ),
             ));
         }

@@ -15,9 +15,48 @@ pub fn floor_i32(x: f32) -> i32 {
     }
 }
 
+/// A number as a message quotes it: as Rust prints it (the shortest digits that read back
+/// as the same `f64`), in exponent form where that would run to many zeros (`1e-300`, not
+/// three hundred digits; `1e30`).
+pub fn number(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || !a.is_finite() || (1e-5..1e16).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// Three numbers as `x,y,z`, each as [`number`] has it: how vector options are written.
+pub fn xyz(v: glam::DVec3) -> String {
+    format!("{},{},{}", number(v.x), number(v.y), number(v.z))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbers_are_quoted_short_and_read_back_the_same() {
+        assert_eq!(number(1e-300), "1e-300");
+        assert_eq!(number(1e30), "1e30");
+        assert_eq!(number(10.0), "10");
+        assert_eq!(number(-0.5), "-0.5");
+        assert_eq!(number(0.0), "0");
+        assert_eq!(number(f64::NAN), "NaN");
+        assert_eq!(xyz(glam::DVec3::new(1.0, 0.0, 1e-300)), "1,0,1e-300");
+        for x in [
+            1e-300,
+            3.5e-6,
+            1.0 / 3.0,
+            1e15,
+            1.25e16,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+        ] {
+            assert_eq!(number(x).parse::<f64>(), Ok(x), "{x}");
+        }
+    }
 
     #[test]
     fn floor_i32_matches_floor_then_cast() {

@@ -33,7 +33,7 @@ mod volume;
 pub use aabb::Aabb;
 pub use camera::{Camera, MAX_CAMERA_DISTANCE, MAX_FOV_DEGREES, MAX_IMAGE_SIDE, MAX_PIXELS};
 pub use error::Error;
-pub use float::floor_i32;
+pub use float::{floor_i32, number, xyz};
 pub use glam;
 pub use hit::Hit;
 pub use image::Image;

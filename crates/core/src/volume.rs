@@ -110,10 +110,7 @@ impl<T: Sample> Volume<T> {
         if !spacing.is_finite() || spacing.min_element() <= 0.0 {
             return Err(Error::Volume {
                 field: "spacing",
-                value: format!(
-                    "{},{},{} is not positive and finite",
-                    spacing.x, spacing.y, spacing.z
-                ),
+                value: format!("{} is not positive and finite", crate::xyz(spacing)),
             });
         }
         let affine = DAffine3::from_scale(spacing);

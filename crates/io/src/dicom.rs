@@ -842,22 +842,65 @@ struct Walked {
 /// without an image (skipped). `Err`: not DICOM at all, or a broken header.
 #[cfg(test)]
 fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
-    scan_with(path, &mut Vec::new())
+    scan_classified(path, &mut Vec::new()).map_err(Unusable::error)
 }
 
-/// [`scan`], reading the file into `buf` (and leaving it there for the next file).
-fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
+/// Why a file of a folder gave no slices.
+enum Unusable {
+    /// Not DICOM, or not readable as DICOM: skipped, with a warning.
+    NotDicom(Error),
+    /// A DICOM image of this series (`""` if it names none) with a field that cannot be
+    /// used: it refuses its series, which would otherwise lack a slice.
+    BadImage(String, Error),
+}
+
+impl Unusable {
+    #[cfg(test)]
+    fn error(self) -> Error {
+        match self {
+            Unusable::NotDicom(e) | Unusable::BadImage(_, e) => e,
+        }
+    }
+}
+
+/// [`scan`], reading the file into `buf` (and leaving it there for the next file), telling
+/// a file that is no readable DICOM from a DICOM image that is broken.
+fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusable> {
     // Only the bytes the length walk checked reach dicom-object.
-    let checked = check_lengths(path, std::mem::take(buf))?;
-    let (bytes, end) = (&checked.bytes, checked.end);
+    let checked = check_lengths(path, std::mem::take(buf)).map_err(Unusable::NotDicom)?;
     let read = OpenFileOptions::new().read_until(tags::PIXEL_DATA);
     let obj = read
-        .from_reader(&bytes[128..end])
-        .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
+        .from_reader(&checked.bytes[128..checked.end])
+        .map_err(|e| {
+            Unusable::NotDicom(Error::invalid(
+                path,
+                "DICOM",
+                format!("cannot be read: {e}"),
+            ))
+        })?;
+    match image_slices(path, &checked, &obj) {
+        Ok(out) => {
+            *buf = checked.bytes;
+            Ok(out)
+        }
+        Err(e) => Err(Unusable::BadImage(
+            text(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
+            e,
+        )),
+    }
+}
+
+/// The slices of a DICOM object read up to its pixel data: one per frame, none if it holds
+/// no image.
+fn image_slices(
+    path: &Path,
+    checked: &Checked,
+    obj: &InMemDicomObject,
+) -> Result<Vec<Slice>, Error> {
     let bad = |field: &str, what: String| Error::invalid(path, field, what);
     // The image's integers: absent (a default, or no image), or refused with their text.
     let int_field = |tag: Tag, field: &str| {
-        integer(&obj, tag).map_err(|t| bad(field, format!("{t} is not an integer")))
+        integer(obj, tag).map_err(|t| bad(field, format!("{t} is not an integer")))
     };
     let (Some(rows), Some(columns)) = (
         int_field(tags::ROWS, "Rows")?,
@@ -869,6 +912,27 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
         return Err(bad(
             "Rows/Columns",
             format!("{rows} x {columns} is not an image size"),
+        ));
+    }
+    // Values the stored samples are not: refused, not read as indices or stored values.
+    if text(obj, tags::PHOTOMETRIC_INTERPRETATION).is_some_and(|p| p.trim() == "PALETTE COLOR") {
+        return Err(Error::unsupported(
+            path,
+            "PhotometricInterpretation",
+            "PALETTE COLOR (its samples are indices into a colour palette, which is not applied)",
+        ));
+    }
+    if obj
+        .element_opt(tags::MODALITY_LUT_SEQUENCE)
+        .ok()
+        .flatten()
+        .is_some()
+    {
+        return Err(Error::unsupported(
+            path,
+            "ModalityLUTSequence",
+            "a modality LUT in place of RescaleSlope/Intercept (not applied: the stored values \
+             would be read as the values)",
         ));
     }
     let frames = int_field(tags::NUMBER_OF_FRAMES, "NumberOfFrames")?.unwrap_or(1);
@@ -899,7 +963,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
     // rather than as the decoder's "frame out of range". (Packed 1-bit and 4:2:2 chroma data
     // hold fewer bytes per pixel and are left to the decoder.)
     let packed = bits % 8 != 0
-        || text(&obj, tags::PHOTOMETRIC_INTERPRETATION)
+        || text(obj, tags::PHOTOMETRIC_INTERPRETATION)
             .is_some_and(|p| p.trim_end().ends_with("_422"));
     if let (Some((_, len)), false) = (checked.native_pixels, packed) {
         if (len as u64) < need {
@@ -921,12 +985,12 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
                 && (bits == 8 || bits == 16)
                 && len >= frame_bytes * frames as usize =>
         {
-            let stored = int(&obj, tags::BITS_STORED).unwrap_or(bits as i64);
+            let stored = int(obj, tags::BITS_STORED).unwrap_or(bits as i64);
             Some(Native {
                 offset,
                 bits: bits as u32,
                 stored: (stored.clamp(1, bits as i64)) as u32,
-                signed: int(&obj, tags::PIXEL_REPRESENTATION) == Some(1),
+                signed: int(obj, tags::PIXEL_REPRESENTATION) == Some(1),
                 range: (0, 0),
             })
         }
@@ -945,11 +1009,11 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             ));
         }
     }
-    let shared = item(&obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE);
-    let series = text(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default();
+    let shared = item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE);
+    let series = text(obj, tags::SERIES_INSTANCE_UID).unwrap_or_default();
     let stored = match (
         bits.div_ceil(8),
-        int(&obj, tags::PIXEL_REPRESENTATION) == Some(1),
+        int(obj, tags::PIXEL_REPRESENTATION) == Some(1),
     ) {
         (1, false) => ScalarType::U8,
         (1, true) => ScalarType::I8,
@@ -959,10 +1023,26 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
         (_, true) => ScalarType::I32,
     };
     // How far apart slices of this file lie, as it says (a single slice's depth).
-    let thickness = floats(&obj, tags::SPACING_BETWEEN_SLICES)
-        .or_else(|| floats(&obj, tags::SLICE_THICKNESS))
+    let thickness = floats(obj, tags::SPACING_BETWEEN_SLICES)
+        .or_else(|| floats(obj, tags::SLICE_THICKNESS))
         .and_then(|v| v.first().copied())
         .filter(|s| s.is_finite() && *s > 0.0);
+    // Frames that are time points (a cine loop, FrameIncrementPointer to FrameTime or
+    // FrameTimeVector) are no slices: stacked anyway, but aloud.
+    let temporal = (frames > 1 && per_frame.is_none())
+        .then(|| {
+            obj.element_opt(tags::FRAME_INCREMENT_POINTER)
+                .ok()
+                .flatten()
+        })
+        .flatten()
+        .and_then(|e| e.value().to_tag().ok())
+        .filter(|t| *t == tags::FRAME_TIME || *t == tags::FRAME_TIME_VECTOR)
+        .map(|_| {
+            "its frames are time points (FrameIncrementPointer: FrameTime), not slices: \
+             stacked as slices all the same"
+                .to_string()
+        });
     // A classic multi-frame file stacks its frames along the normal from one position: an RT
     // dose by its GridFrameOffsetVector (relative to the first frame when its first offset is
     // 0, absolute z positions otherwise: either way the offsets from the first), else by the
@@ -1006,7 +1086,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
         let mut notes = Vec::new();
         let unreadable = |field: &str, t: String| bad(field, format!("{t} is not numbers"));
         let iop = lookup(
-            &obj,
+            obj,
             own,
             shared,
             tags::PLANE_ORIENTATION_SEQUENCE,
@@ -1041,7 +1121,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             ));
         }
         let position = lookup(
-            &obj,
+            obj,
             own,
             shared,
             tags::PLANE_POSITION_SEQUENCE,
@@ -1066,9 +1146,10 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             let p = DVec3::from_slice(&position) + row.cross(col) * offsets[f];
             position = p.to_array().to_vec();
             notes.extend(note.clone().map(|n| ("slice spacing", n)));
+            notes.extend(temporal.clone().map(|n| ("FrameIncrementPointer", n)));
         }
         let spacing = lookup(
-            &obj,
+            obj,
             own,
             shared,
             tags::PIXEL_MEASURES_SEQUENCE,
@@ -1086,7 +1167,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             } else {
                 "PixelSpacing is 0\\0"
             };
-            match floats(&obj, tags::IMAGER_PIXEL_SPACING).filter(usable) {
+            match floats(obj, tags::IMAGER_PIXEL_SPACING).filter(usable) {
                 Some(v) => {
                     notes.push(("PixelSpacing", format!("{said}: ImagerPixelSpacing used")));
                     v
@@ -1108,7 +1189,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
         let first = |v: Option<Vec<f64>>| v.and_then(|v| v.first().copied());
         let slope = first(
             lookup(
-                &obj,
+                obj,
                 own,
                 shared,
                 tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
@@ -1119,7 +1200,7 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
         .unwrap_or(1.0);
         let intercept = first(
             lookup(
-                &obj,
+                obj,
                 own,
                 shared,
                 tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
@@ -1161,7 +1242,6 @@ fn scan_with(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Error> {
             }),
         });
     }
-    *buf = checked.bytes;
     Ok(out)
 }
 
@@ -1667,10 +1747,10 @@ pub(crate) fn load_dicom_with(
         files.push(path.to_path_buf());
     }
     progress.begin("reading DICOM headers", files.len() as u64);
-    let scanned: Vec<(PathBuf, Result<Vec<Slice>, Error>)> = files
+    let scanned: Vec<(PathBuf, Result<Vec<Slice>, Unusable>)> = files
         .par_iter()
         .map_init(Vec::new, |buf, f| {
-            let r = (f.clone(), scan_with(f, buf));
+            let r = (f.clone(), scan_classified(f, buf));
             progress.step();
             r
         })
@@ -1678,6 +1758,8 @@ pub(crate) fn load_dicom_with(
     let mut warnings = Vec::new();
     let (mut skipped_objects, mut unreadable) = (0usize, Vec::new());
     let mut by_series: BTreeMap<String, Vec<Slice>> = BTreeMap::new();
+    // DICOM images that cannot be used, by series: each refuses its series.
+    let mut broken: BTreeMap<String, Vec<Error>> = BTreeMap::new();
     for (f, r) in scanned {
         match r {
             Ok(frames) if frames.is_empty() => skipped_objects += 1,
@@ -1685,11 +1767,15 @@ pub(crate) fn load_dicom_with(
                 .entry(frames[0].series.clone())
                 .or_default()
                 .extend(frames),
-            Err(e) => unreadable.push((f, e)),
+            Err(Unusable::NotDicom(e)) => unreadable.push((f, e)),
+            Err(Unusable::BadImage(series, e)) => broken.entry(series).or_default().push(e),
         }
     }
     if by_series.is_empty() {
-        // A single file: its own error says best what is wrong.
+        // A broken image, or a single file: its own error says best what is wrong.
+        if let Some(e) = broken.into_values().flatten().next() {
+            return Err(e);
+        }
         if !path.is_dir() && !unreadable.is_empty() {
             return Err(unreadable.swap_remove(0).1);
         }
@@ -1700,7 +1786,8 @@ pub(crate) fn load_dicom_with(
                 match unreadable.len() {
                     0 => "holds no files".to_string(),
                     n => format!(
-                        "holds no DICOM image: none of its {n} files is readable DICOM (a file of another format is read when given itself)"
+                        "holds no DICOM image: none of its {n} files is readable DICOM (a file of another format is read when given itself), the first: {}",
+                        unreadable[0].1
                     ),
                 },
             ));
@@ -1725,10 +1812,25 @@ pub(crate) fn load_dicom_with(
         Some(uid) => uid.to_string(),
         None => by_series
             .iter()
-            .max_by_key(|(_, v)| v.len())
+            .max_by_key(|(k, v)| v.len() + broken.get(*k).map_or(0, Vec::len))
             .map(|(k, _)| k.clone())
             .unwrap_or_default(),
     };
+    // A slice of the chosen series that cannot be read would leave a gap the resampling
+    // fills in: refused, naming the file and its field. Those of other series are only told.
+    if let Some(e) = broken.remove(&chosen).and_then(|v| v.into_iter().next()) {
+        return Err(e);
+    }
+    if let Some((n, first)) = broken
+        .values()
+        .flatten()
+        .next()
+        .map(|e| (broken.values().map(Vec::len).sum::<usize>(), e))
+    {
+        warnings.push(format!(
+            "{n} images of other series cannot be used, the first: {first}"
+        ));
+    }
     let others: Vec<String> = by_series
         .iter()
         .filter(|(k, _)| **k != chosen)

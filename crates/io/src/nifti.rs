@@ -40,6 +40,9 @@ pub struct NiftiHeader {
     pub affine_source: String,
     /// The header says the data is in a separate `.img` file.
     pub pair: bool,
+    /// What `xyzt_units` made of the affine, when not millimetres as they stand: metres or
+    /// microns converted, or a code that is no spatial unit.
+    pub units_note: Option<String>,
 }
 
 struct Fields<'a> {
@@ -365,6 +368,31 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
         )
     };
     let (ras, source) = ras;
+    // The spatial unit (xyzt_units' low 3 bits): 0 unknown (taken as mm, as nibabel does),
+    // 1 metre, 2 mm, 3 micron; the affine is in it, sform or qform or pixdim alike.
+    let units = if version == 1 {
+        i32::from(b[123])
+    } else {
+        f.i32(500)
+    };
+    let (mm, units_note) = match units & 7 {
+        1 => (
+            1000.0,
+            Some("xyzt_units: metres, converted to mm".to_string()),
+        ),
+        3 => (
+            0.001,
+            Some("xyzt_units: microns, converted to mm".to_string()),
+        ),
+        0 | 2 => (1.0, None),
+        other => (
+            1.0,
+            Some(format!(
+                "xyzt_units: {other} is no spatial unit; mm assumed"
+            )),
+        ),
+    };
+    let ras = DAffine3::from_mat3_translation(ras.matrix3 * mm, ras.translation * mm);
     let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
     let lps = DAffine3::from_mat3_translation(flip * ras.matrix3, flip * ras.translation);
     if let Some(problem) = firsthit_core::affine_problem(&ras) {
@@ -393,6 +421,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
         voxel_to_world: lps,
         affine_source: source.into(),
         pair,
+        units_note,
     })
 }
 
@@ -615,6 +644,7 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
     if h.frames > 1 {
         warnings.push(format!("frame {frame} of {}", h.frames));
     }
+    warnings.extend(h.units_note.clone());
     let format = format!(
         "NIfTI-{}{}{}",
         h.version,

@@ -37,8 +37,49 @@ fn datatype(t: SampleType) -> (i16, i16) {
     }
 }
 
+/// How far (mm) the qform `(quat, zooms, qfac)` puts a corner voxel of a `dims` grid from
+/// where the linear part `m` puts it.
+fn qform_error(m: DMat3, dims: [usize; 3], (quat, zooms, qfac): ([f64; 3], DVec3, f64)) -> f64 {
+    let [b, c, d] = quat;
+    let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+    let q = DMat3::from_quat(DQuat::from_xyzw(b, c, d, a))
+        * DMat3::from_diagonal(DVec3::new(zooms.x, zooms.y, zooms.z * qfac));
+    let far = |n: usize| (n as f64 - 1.0).max(0.0);
+    (0..8)
+        .map(|i| {
+            let p = DVec3::new(
+                if i & 1 == 1 { far(dims[0]) } else { 0.0 },
+                if i & 2 == 2 { far(dims[1]) } else { 0.0 },
+                if i & 4 == 4 { far(dims[2]) } else { 0.0 },
+            );
+            ((m - q) * p).length()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The qform is only written (code 1) when it places every voxel within this of the sform.
+const QFORM_TOLERANCE_MM: f64 = 1e-3;
+
+/// Why [`nifti1_header`] left the qform unset (code 0), if it did: the affine has a shear
+/// (gantry tilt, or an uneven series resampled) that no qform can hold, which a reader
+/// preferring the qform would otherwise drop without a word.
+pub fn qform_unset(dims: [usize; 3], lps: DAffine3) -> Option<String> {
+    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
+    let m = flip * lps.matrix3;
+    let e = qform_error(m, dims, qform(m));
+    (e > QFORM_TOLERANCE_MM).then(|| {
+        format!(
+            "qform left unset (qform_code 0): the affine has a shear no qform can hold (a \
+             qform would place voxels up to {e:.3} mm off); the sform holds it exactly, and \
+             readers that need an orthonormal grid (ITK, 3D Slicer) refuse the file rather \
+             than misplace it"
+        )
+    })
+}
+
 /// The 352 bytes (header and an empty extension flag) of a little-endian NIfTI-1 file
-/// holding `dims` samples of `t` placed by the LPS affine `lps`.
+/// holding `dims` samples of `t` placed by the LPS affine `lps`: the sform always (code 1),
+/// the qform (code 1) only where it places the voxels as the sform does ([`qform_unset`]).
 pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> {
     let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
     let ras = DAffine3::from_mat3_translation(flip * lps.matrix3, flip * lps.translation);
@@ -73,7 +114,12 @@ pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> 
     put(&mut h, 112, &1f32.to_le_bytes()); // scl_slope: values are stored as they are
     put(&mut h, 123, &[2u8]); // xyzt_units: mm
     put(&mut h, 148, b"firsthit convert");
-    put(&mut h, 252, &1i16.to_le_bytes()); // qform_code: scanner
+    let qform_code: i16 = if qform_unset(dims, lps).is_some() {
+        0
+    } else {
+        1
+    };
+    put(&mut h, 252, &qform_code.to_le_bytes()); // qform_code: scanner, or unset
     put(&mut h, 254, &1i16.to_le_bytes()); // sform_code: scanner
     for (i, v) in quat
         .iter()
@@ -161,7 +207,8 @@ fn place(tmp: &Path, out: &Path, force: bool) -> std::io::Result<()> {
 /// Writes `volume` as NIfTI-1 to `out` (gzipped when the name ends in `.gz`), atomically: a
 /// temporary file beside it is put in place (hard-linked, or with `force` renamed). Refuses
 /// to replace an existing file unless `force`, also one that appears while it is written.
-pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), Error> {
+/// Returns a note when the qform was left unset ([`qform_unset`]).
+pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<Option<String>, Error> {
     if out.exists() && !force {
         return Err(Error::invalid(
             out,
@@ -218,12 +265,55 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<(), E
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         Error::io(out, e)
-    })
+    })?;
+    Ok(qform_unset(volume.dims(), volume.voxel_to_world()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Found by a review against SimpleITK (a bug in the code): a sheared affine (a gantry
+    /// tilt) was written with a shear-free qform and code 1 beside the exact sform, two
+    /// "scanner" transforms 15.5 mm apart at the corners on a 15 degree tilt, and a reader
+    /// preferring the qform placed the volume wrong. Such a qform is now left unset; a
+    /// rotated, anisotropic, mirrored grid keeps its qform.
+    #[test]
+    fn a_qform_is_written_only_where_it_holds_the_affine() {
+        let code = |h: &[u8]| i16::from_le_bytes([h[252], h[253]]);
+        let dims = [64, 64, 40];
+        let r = DMat3::from_axis_angle(DVec3::new(0.3, -0.5, 0.8).normalize(), 0.7);
+        let rotated = DAffine3::from_mat3_translation(
+            r * DMat3::from_diagonal(DVec3::new(0.7, 0.7, -2.5)),
+            DVec3::new(-100.0, 50.0, 20.0),
+        );
+        assert_eq!(qform_unset(dims, rotated), None);
+        assert_eq!(code(&nifti1_header(dims, SampleType::I16, rotated)), 1);
+        let tilt = 15f64.to_radians();
+        let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
+        m.z_axis.y = 2.0 * tilt.tan();
+        let sheared = DAffine3::from_mat3_translation(m, DVec3::ZERO);
+        let note = qform_unset(dims, sheared).expect("a sheared affine kept its qform");
+        assert!(
+            note.contains("qform_code 0") && note.contains("shear"),
+            "{note}"
+        );
+        assert_eq!(code(&nifti1_header(dims, SampleType::I16, sheared)), 0);
+        // The sform is the affine, code 1, either way.
+        let h = nifti1_header(dims, SampleType::I16, sheared);
+        assert_eq!(i16::from_le_bytes([h[254], h[255]]), 1);
+        let srow_y_z = f32::from_le_bytes([
+            h[280 + 16 + 8],
+            h[281 + 16 + 8],
+            h[282 + 16 + 8],
+            h[283 + 16 + 8],
+        ]);
+        // RAS: y is negated.
+        assert!(
+            (f64::from(srow_y_z) + 2.0 * tilt.tan()).abs() < 1e-6,
+            "{srow_y_z}"
+        );
+    }
 
     #[test]
     fn placing_without_force_keeps_a_file_that_is_there() {
