@@ -231,7 +231,8 @@ fn check<I: Intersector + Sync + Copy>(
         for (r, p) in reference.hits.pixels().iter().zip(paper.hits.pixels()) {
             match (r, p) {
                 (Some(_), None) => t.paper_unrecovered += 1,
-                (r, Some(_)) if r != p => t.paper_wrong_surface += 1,
+                // A farther surface: the pixel hit, but behind the first hit.
+                (Some(r), Some(p)) if p.t > r.t * (1.0 + 1e-4) + 1e-4 => t.paper_wrong_surface += 1,
                 _ => {}
             }
         }

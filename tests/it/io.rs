@@ -752,9 +752,9 @@ fn nifti_spatial_units_are_converted_to_mm() {
         ),
         (
             "unit-odd.nii",
-            5,
+            5 | 8,
             1.0,
-            Some("5 is no spatial unit; mm assumed"),
+            Some("xyzt_units 13: spatial code 5 is no unit; mm assumed"),
         ),
     ] {
         let (affine, warnings) = unit(name, code);

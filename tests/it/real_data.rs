@@ -481,6 +481,59 @@ fn a_broken_image_of_another_series_is_only_warned_about() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Found by a review (a bug in the code): a slice cut short in its pixel data was skipped
+/// as "not readable DICOM" and the series resampled across the gap, exit 0. It is refused
+/// by file and field, as a broken header is.
+#[test]
+fn a_series_with_a_truncated_slice_is_refused() {
+    let (dir, name) = catphan_with("truncated-slice", |b| Some(b[..b.len() / 2].to_vec()));
+    let msg = refused(&dir);
+    assert!(
+        msg.contains(&name) && msg.contains("PixelData") && msg.contains("ends"),
+        "{msg}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Found by a review: in a folder of files without SeriesInstanceUID (anonymised), a broken
+/// stray image of another size refused the series, all of whose files fall in the same
+/// unnamed series. Such a file now refuses it only if it has the series' rows and columns;
+/// this one (128 x 128 beside 512 x 512) is warned about.
+#[test]
+fn a_broken_stray_image_without_a_series_uid_is_only_warned_about() {
+    let dir = std::env::temp_dir().join(format!("firsthit-no-uid-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let uid = b"1.2.246.352.61.2.5147840527645334612.15241426881197360286\0";
+    let blank = [b' '; 58];
+    for e in std::fs::read_dir(data("catphan")).unwrap() {
+        let p = e.unwrap().path();
+        if p.file_name().unwrap().to_string_lossy().starts_with("CT.") {
+            let b = patched(std::fs::read(&p).unwrap(), uid, &blank);
+            std::fs::write(dir.join(p.file_name().unwrap()), b).unwrap();
+        }
+    }
+    let stray = patched(
+        std::fs::read(data("pydicom/CT_small.dcm")).unwrap(),
+        b"1.3.6.1.4.1.5962.1.3.1.1.20040119072730.12322",
+        &[b' '; 45],
+    );
+    let stray = patched(stray, b"-1024 ", b"-10x4 ");
+    std::fs::write(dir.join("zz_stray.dcm"), stray).unwrap();
+    let loaded = load(&dir, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims(), [512, 512, 64]);
+    assert!(
+        loaded
+            .info
+            .warnings
+            .iter()
+            .any(|w| w.contains("zz_stray.dcm") && w.contains("RescaleIntercept")),
+        "{:?}",
+        loaded.info.warnings
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A folder whose only image is broken says why (it once said only "none of its files is
 /// readable DICOM"), and so does one of files that are no DICOM, by its first.
 #[test]

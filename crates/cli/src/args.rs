@@ -480,7 +480,8 @@ pub struct RenderArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub look_at: Option<DVec3>,
     /// Upward direction of the image [default: 0,0,1, superior; 0,-1,0, anterior, in the
-    /// built-in angioscopy view].
+    /// built-in angioscopy view; in a fly-through, the first of superior, anterior (0,-1,0)
+    /// and left (1,0,0) that the path stays 15 degrees from].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<DVec3>,
     /// Vertical field of view in degrees, up to 170 [default: 30; 90 in the built-in

@@ -11,8 +11,8 @@ use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
 /// `ahead` mm; where that point is the eye itself, as at the tip of a path that turns back,
 /// along the leg the eye is on), with image `up`, `fov` and size `w` x `h`. Legs of zero
 /// length are skipped; a path of zero length, or a point beyond the cameras' reach, is
-/// refused. Without an `up` ([`default_up`]): superior, or anterior on a path that runs
-/// along the body's axis.
+/// refused. Without an `up`, [`default_up`]: superior, else anterior (a path along the
+/// body's axis), else left.
 pub fn cameras(
     points: &[DVec3],
     frames: u32,
@@ -95,15 +95,30 @@ pub fn cameras(
             (eye, forward)
         })
         .collect();
-    let up = up.unwrap_or_else(|| default_up(views.iter().map(|v| v.1)));
+    let given = up.is_some();
+    let up = match up {
+        Some(up) => up,
+        None => default_up(
+            legs.iter()
+                .map(|(a, b)| *b - *a)
+                .chain(views.iter().map(|v| v.1)),
+        )
+        .ok_or_else(|| {
+            usage(format!(
+                "{label}: the path looks within {UP_CLEARANCE_DEGREES} degrees of superior \
+                 (0,0,1), anterior (0,-1,0) and left (1,0,0) alike, so none of them serves \
+                 as the image's up for every frame: give an --up across the path"
+            ))
+        })?,
+    };
     views
         .iter()
         .enumerate()
         .map(|(i, &(eye, forward))| {
             Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
                 let e = match e {
-                    // Given or the default, --up is what to change.
-                    firsthit_core::Error::Camera { field: "up", value } => {
+                    // --up is what to change.
+                    firsthit_core::Error::Camera { field: "up", value } if given => {
                         format!("--up {value} (give an --up across the path)")
                     }
                     e => e.to_string(),
@@ -117,16 +132,22 @@ pub fn cameras(
         .collect()
 }
 
-/// The image up of a fly-through given none: superior (`0,0,1`), unless some frame looks
-/// within 30 degrees of it or of inferior, as down a vessel along the body's axis, where
-/// it would swing about or fail: then anterior (`0,-1,0`, LPS), the patient's front at the
-/// top, as in the demo's angioscopy. The same up for every frame, so the image does not
-/// jump between them.
-pub fn default_up(forwards: impl Iterator<Item = DVec3>) -> DVec3 {
-    let along_axis = forwards
+/// The least angle at which a fly-through may look past its default up (15 degrees): nearer,
+/// the image turns fast about the view as the path bends past it.
+const UP_CLEARANCE_DEGREES: f64 = 15.0;
+
+/// The image up of a fly-through given none: the first of superior (`0,0,1`), anterior
+/// (`0,-1,0`, LPS: the patient's front at the top, as in the demo's angioscopy) and left
+/// (`1,0,0`) that stays at least [`UP_CLEARANCE_DEGREES`] from the direction of every leg
+/// of the path and of every frame's view. The same up for every frame, so the image does
+/// not jump between them; judged on the legs too, so that it does not hang on which frames
+/// `--frames` samples. `None` if none of the three does.
+pub fn default_up(directions: impl Iterator<Item = DVec3>) -> Option<DVec3> {
+    let directions: Vec<DVec3> = directions.filter_map(|d| d.try_normalize()).collect();
+    let limit = UP_CLEARANCE_DEGREES.to_radians().cos();
+    [DVec3::Z, DVec3::NEG_Y, DVec3::X]
         .into_iter()
-        .any(|f| f.dot(DVec3::Z).abs() > 30f64.to_radians().cos());
-    if along_axis { DVec3::NEG_Y } else { DVec3::Z }
+        .find(|up| directions.iter().all(|d| d.dot(*up).abs() < limit))
 }
 
 /// The digits of the frame numbers of a fly-through of `frames` frames: 3, more from 1001.
@@ -235,7 +256,8 @@ mod tests {
 
     /// Found by a review (a bug in the code): `render --help`'s own fly-through example
     /// (a first leg straight down z) failed, the default up 0,0,1 parallel to the view. A
-    /// fly-through given no --up now takes anterior where it runs along the body's axis.
+    /// fly-through given no --up now takes anterior where it runs along the body's axis,
+    /// left where it also runs front to back.
     #[test]
     fn a_fly_through_along_the_body_axis_defaults_to_anterior_up() {
         let points = [
@@ -255,14 +277,48 @@ mod tests {
         let c = cameras(&across, 4, 10.0, None, 60.0, (8, 8), "--fly-through")
             .unwrap_or_else(|e| panic!("{e}"));
         assert!(c.iter().all(|c| c.up().dot(DVec3::Z) > 0.99));
-        // Along z and then along y, no one up fits: --up named.
+        // Along z and then along y: left, for every frame.
         let both = [
             DVec3::ZERO,
             DVec3::new(0.0, 0.0, 40.0),
             DVec3::new(0.0, 40.0, 40.0),
         ];
-        let e = cameras(&both, 20, 1.0, None, 60.0, (8, 8), "--fly-through")
-            .expect_err("along z and y");
+        let c = cameras(&both, 20, 1.0, None, 60.0, (8, 8), "--fly-through")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(c.iter().all(|c| c.up().dot(DVec3::X) > 0.99));
+        // A short vertical dip in a horizontal path: anterior whatever the frames (the
+        // legs decide, not the frames that happen to fall on the dip).
+        let dip = [
+            DVec3::new(-50.0, 0.0, 8.0),
+            DVec3::new(0.0, 0.0, 8.0),
+            DVec3::ZERO,
+            DVec3::new(50.0, 0.0, 0.0),
+        ];
+        for frames in [3, 7, 40] {
+            let c = cameras(&dip, frames, 10.0, None, 60.0, (8, 8), "--fly-through")
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                c.iter().all(|c| c.up().dot(DVec3::NEG_Y) > 0.99),
+                "{frames}"
+            );
+        }
+        // Steep but not vertical (20 degrees off): superior still.
+        let steep = [
+            DVec3::ZERO,
+            DVec3::new(0.0, 20f64.to_radians().tan(), -1.0) * 30.0,
+        ];
+        let c = cameras(&steep, 5, 10.0, None, 60.0, (8, 8), "--fly-through")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(c.iter().all(|c| c.up().z > 0.3));
+        // Along z, y and x in turn: none of the three fits, --up asked for.
+        let all = [
+            DVec3::ZERO,
+            DVec3::new(0.0, 0.0, 40.0),
+            DVec3::new(0.0, 40.0, 40.0),
+            DVec3::new(40.0, 40.0, 40.0),
+        ];
+        let e = cameras(&all, 20, 1.0, None, 60.0, (8, 8), "--fly-through")
+            .expect_err("along z, y and x");
         assert!(
             e.to_string().contains("give an --up across the path"),
             "{e}"

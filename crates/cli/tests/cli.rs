@@ -1695,7 +1695,7 @@ fn a_fly_through_is_refused_without_a_path_it_can_fly() {
         ])),
         &["--fly-through: frame 0", "--up 0,0,1"],
     );
-    // Up z and then along y, without --up: no one up serves every frame.
+    // Up z, then along y, then along x, without --up: no default up serves every frame.
     check_error(
         &refs(&with(&[
             "--eye",
@@ -1704,8 +1704,10 @@ fn a_fly_through_is_refused_without_a_path_it_can_fly() {
             "0,0,20",
             "--fly-through",
             "0,40,20",
+            "--fly-through",
+            "40,40,20",
         ])),
-        &["give an --up across the path"],
+        &["none of them serves", "give an --up across the path"],
     );
     check_error(
         &refs(&with(&[

@@ -351,6 +351,7 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
                 bytes: out,
                 ts,
                 native_pixels: None,
+                cut: w.cut,
             })
             .map_err(|e| Error::io(path, e))
     } else {
@@ -361,6 +362,7 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
             end: w.end,
             ts,
             native_pixels: w.native_pixels,
+            cut: w.cut,
         })
     }
 }
@@ -394,6 +396,8 @@ struct Checked {
     ts: String,
     /// Offset and length of native pixel data, if the file has it.
     native_pixels: Option<(usize, usize)>,
+    /// See [`Walked::cut`].
+    cut: Option<usize>,
 }
 
 #[derive(Clone, Copy)]
@@ -708,6 +712,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                         end: body,
                         ts,
                         native_pixels: None,
+                        cut: None,
                     }); // the end of the top-level encapsulated pixel data
                 }
                 (0xFFFE, 0xE000) => {}
@@ -751,6 +756,16 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             continue;
         }
         let len = len as usize;
+        if len > remaining && !meta && tag == (0x7FE0, 0x0010) && open.is_empty() {
+            // Native pixel data cut short (a truncated copy): every element before it was
+            // walked, so the header can be read, and the image refused by its series.
+            return Ok(Walked {
+                end: at,
+                ts,
+                native_pixels: Some((body, remaining)),
+                cut: Some(len),
+            });
+        }
         if len > remaining {
             return Err(Error::invalid(
                 path,
@@ -807,6 +822,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                     end: at,
                     ts,
                     native_pixels: Some((body, len)),
+                    cut: None,
                 });
             }
         }
@@ -815,6 +831,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         end: at,
         ts,
         native_pixels: None,
+        cut: None,
     })
 }
 
@@ -836,6 +853,9 @@ struct Walked {
     ts: Option<String>,
     /// The offset and length of top-level native (not encapsulated) pixel data.
     native_pixels: Option<(usize, usize)>,
+    /// The length top-level native pixel data claims when the file ends before it does
+    /// (`native_pixels` then holds what there is).
+    cut: Option<usize>,
 }
 
 /// Reads a file's header (up to the pixel data): one slice per frame. Empty: a DICOM object
@@ -845,20 +865,35 @@ fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
     scan_classified(path, &mut Vec::new()).map_err(Unusable::error)
 }
 
+/// The key of a slice's note that its frames are time points: no geometry assumed, so not
+/// named in the affine's source.
+const TIME_FRAMES: &str = "frames in time";
+
 /// Why a file of a folder gave no slices.
 enum Unusable {
     /// Not DICOM, or not readable as DICOM: skipped, with a warning.
     NotDicom(Error),
-    /// A DICOM image of this series (`""` if it names none) with a field that cannot be
-    /// used: it refuses its series, which would otherwise lack a slice.
-    BadImage(String, Error),
+    /// A DICOM image with a field that cannot be used: it refuses its series, which would
+    /// otherwise lack a slice.
+    BadImage(Box<Broken>),
+}
+
+/// A DICOM image that cannot be used ([`Unusable::BadImage`]).
+struct Broken {
+    /// Its series (`""` if it names none).
+    series: String,
+    /// Its rows and columns, if it says.
+    size: Option<(i64, i64)>,
+    /// Why it cannot be used.
+    error: Error,
 }
 
 impl Unusable {
     #[cfg(test)]
     fn error(self) -> Error {
         match self {
-            Unusable::NotDicom(e) | Unusable::BadImage(_, e) => e,
+            Unusable::NotDicom(e) => e,
+            Unusable::BadImage(b) => b.error,
         }
     }
 }
@@ -883,10 +918,11 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
             *buf = checked.bytes;
             Ok(out)
         }
-        Err(e) => Err(Unusable::BadImage(
-            text(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
-            e,
-        )),
+        Err(error) => Err(Unusable::BadImage(Box::new(Broken {
+            series: text(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
+            size: int(&obj, tags::ROWS).zip(int(&obj, tags::COLUMNS)),
+            error,
+        }))),
     }
 }
 
@@ -957,6 +993,12 @@ fn image_slices(
             format!(
                 "{rows} x {columns} x {frames} of {bits} bits need {need} bytes; a file of {have} bytes cannot hold them"
             ),
+        ));
+    }
+    if let (Some(claimed), Some((_, len))) = (checked.cut, checked.native_pixels) {
+        return Err(bad(
+            "PixelData",
+            format!("claims {claimed} bytes, but the file ends {len} bytes into it"),
         ));
     }
     // Native (uncompressed) pixel data must hold every sample the header declares: said here,
@@ -1037,11 +1079,16 @@ fn image_slices(
         })
         .flatten()
         .and_then(|e| e.value().to_tag().ok())
-        .filter(|t| *t == tags::FRAME_TIME || *t == tags::FRAME_TIME_VECTOR)
-        .map(|_| {
-            "its frames are time points (FrameIncrementPointer: FrameTime), not slices: \
-             stacked as slices all the same"
-                .to_string()
+        .and_then(|t| match t {
+            tags::FRAME_TIME => Some("FrameTime"),
+            tags::FRAME_TIME_VECTOR => Some("FrameTimeVector"),
+            _ => None,
+        })
+        .map(|name| {
+            format!(
+                "its frames are time points (FrameIncrementPointer: {name}), not slices: \
+                 stacked as slices all the same"
+            )
         });
     // A classic multi-frame file stacks its frames along the normal from one position: an RT
     // dose by its GridFrameOffsetVector (relative to the first frame when its first offset is
@@ -1146,7 +1193,7 @@ fn image_slices(
             let p = DVec3::from_slice(&position) + row.cross(col) * offsets[f];
             position = p.to_array().to_vec();
             notes.extend(note.clone().map(|n| ("slice spacing", n)));
-            notes.extend(temporal.clone().map(|n| ("FrameIncrementPointer", n)));
+            notes.extend(temporal.clone().map(|n| (TIME_FRAMES, n)));
         }
         let spacing = lookup(
             obj,
@@ -1733,6 +1780,29 @@ pub fn load_dicom(path: &Path, series: Option<&str>) -> Result<Loaded, Error> {
     load_dicom_with(path, series, &crate::Silent)
 }
 
+/// `e`, of a slice of the series being loaded, with what to do about it.
+fn in_series(e: Error) -> Error {
+    const HINT: &str = " (a slice of the series loaded: mend or remove the file, or choose \
+                        another series with --series)";
+    match e {
+        Error::Invalid {
+            path,
+            field,
+            problem,
+        } => Error::Invalid {
+            path,
+            field,
+            problem: problem + HINT,
+        },
+        Error::Unsupported { path, field, value } => Error::Unsupported {
+            path,
+            field,
+            value: value + HINT,
+        },
+        e => e,
+    }
+}
+
 /// [`load_dicom`], telling `progress` how far it has got.
 pub(crate) fn load_dicom_with(
     path: &Path,
@@ -1758,8 +1828,9 @@ pub(crate) fn load_dicom_with(
     let mut warnings = Vec::new();
     let (mut skipped_objects, mut unreadable) = (0usize, Vec::new());
     let mut by_series: BTreeMap<String, Vec<Slice>> = BTreeMap::new();
-    // DICOM images that cannot be used, by series: each refuses its series.
-    let mut broken: BTreeMap<String, Vec<Error>> = BTreeMap::new();
+    // DICOM images that cannot be used, by series, with their rows and columns: each
+    // refuses its series.
+    let mut broken: BTreeMap<String, Vec<Broken>> = BTreeMap::new();
     for (f, r) in scanned {
         match r {
             Ok(frames) if frames.is_empty() => skipped_objects += 1,
@@ -1768,13 +1839,13 @@ pub(crate) fn load_dicom_with(
                 .or_default()
                 .extend(frames),
             Err(Unusable::NotDicom(e)) => unreadable.push((f, e)),
-            Err(Unusable::BadImage(series, e)) => broken.entry(series).or_default().push(e),
+            Err(Unusable::BadImage(b)) => broken.entry(b.series.clone()).or_default().push(*b),
         }
     }
     if by_series.is_empty() {
         // A broken image, or a single file: its own error says best what is wrong.
-        if let Some(e) = broken.into_values().flatten().next() {
-            return Err(e);
+        if let Some(b) = broken.into_values().flatten().next() {
+            return Err(b.error);
         }
         if !path.is_dir() && !unreadable.is_empty() {
             return Err(unreadable.swap_remove(0).1);
@@ -1817,18 +1888,27 @@ pub(crate) fn load_dicom_with(
             .unwrap_or_default(),
     };
     // A slice of the chosen series that cannot be read would leave a gap the resampling
-    // fills in: refused, naming the file and its field. Those of other series are only told.
-    if let Some(e) = broken.remove(&chosen).and_then(|v| v.into_iter().next()) {
-        return Err(e);
+    // fills in: refused, naming the file and its field. Without a series UID (anonymised
+    // files), a broken image is taken for one of the series' only if it has the series'
+    // rows and columns. Those of other series are only told.
+    let size = by_series
+        .get(&chosen)
+        .and_then(|v| v.first())
+        .map(|s| (s.rows as i64, s.columns as i64));
+    let ours = |b: &Broken| !chosen.is_empty() || (b.size.is_some() && b.size == size);
+    if let Some(mine) = broken.get_mut(&chosen) {
+        if let Some(at) = mine.iter().position(ours) {
+            return Err(in_series(mine.swap_remove(at).error));
+        }
     }
-    if let Some((n, first)) = broken
+    if let Some((n, Broken { error: first, .. })) = broken
         .values()
         .flatten()
         .next()
         .map(|e| (broken.values().map(Vec::len).sum::<usize>(), e))
     {
         warnings.push(format!(
-            "{n} images of other series cannot be used, the first: {first}"
+            "{n} images of other series (or none) cannot be used, the first: {first}"
         ));
     }
     let others: Vec<String> = by_series
@@ -2013,7 +2093,12 @@ pub(crate) fn load_dicom_with(
     };
     let volume = volume.map_err(|e| Error::invalid(path, "geometry", e.to_string()))?;
     // The attributes the affine came from; those assumed are named in the warnings.
-    let noted: Vec<&str> = first.notes.iter().map(|(f, _)| *f).collect();
+    let noted: Vec<&str> = first
+        .notes
+        .iter()
+        .map(|(f, _)| *f)
+        .filter(|f| *f != TIME_FRAMES)
+        .collect();
     let given: Vec<&str> = [
         "ImageOrientationPatient",
         "ImagePositionPatient",

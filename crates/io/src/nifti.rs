@@ -388,7 +388,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
         other => (
             1.0,
             Some(format!(
-                "xyzt_units: {other} is no spatial unit; mm assumed"
+                "xyzt_units {units}: spatial code {other} is no unit; mm assumed"
             )),
         ),
     };

@@ -57,17 +57,17 @@ fn qform_error(m: DMat3, dims: [usize; 3], (quat, zooms, qfac): ([f64; 3], DVec3
         .fold(0.0, f64::max)
 }
 
-/// The qform is only written (code 1) when it places every voxel within this of the sform.
-const QFORM_TOLERANCE_MM: f64 = 1e-3;
+/// The qform is only written (code 1) when it places every voxel within this share of the
+/// smallest voxel edge of where the sform does: rounding and the odd thousandth of a degree
+/// of tilt pass, a gantry tilt does not.
+const QFORM_TOLERANCE_VOXELS: f64 = 0.05;
 
-/// Why [`nifti1_header`] left the qform unset (code 0), if it did: the affine has a shear
-/// (gantry tilt, or an uneven series resampled) that no qform can hold, which a reader
-/// preferring the qform would otherwise drop without a word.
-pub fn qform_unset(dims: [usize; 3], lps: DAffine3) -> Option<String> {
-    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
-    let m = flip * lps.matrix3;
-    let e = qform_error(m, dims, qform(m));
-    (e > QFORM_TOLERANCE_MM).then(|| {
+/// Why a qform cannot stand for the RAS linear part `m` of a `dims` grid, if it cannot: a
+/// shear (gantry tilt, or an uneven series resampled), which a reader preferring the qform
+/// would drop without a word.
+fn qform_unset(dims: [usize; 3], m: DMat3, q: ([f64; 3], DVec3, f64)) -> Option<String> {
+    let e = qform_error(m, dims, q);
+    (e > QFORM_TOLERANCE_VOXELS * q.1.min_element()).then(|| {
         format!(
             "qform left unset (qform_code 0): the affine has a shear no qform can hold (a \
              qform would place voxels up to {e:.3} mm off); the sform holds it exactly, and \
@@ -79,8 +79,13 @@ pub fn qform_unset(dims: [usize; 3], lps: DAffine3) -> Option<String> {
 
 /// The 352 bytes (header and an empty extension flag) of a little-endian NIfTI-1 file
 /// holding `dims` samples of `t` placed by the LPS affine `lps`: the sform always (code 1),
-/// the qform (code 1) only where it places the voxels as the sform does ([`qform_unset`]).
+/// the qform (code 1) only where it places the voxels as the sform does.
 pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> {
+    header(dims, t, lps).0
+}
+
+/// [`nifti1_header`], and why the qform was left unset if it was.
+fn header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> (Vec<u8>, Option<String>) {
     let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
     let ras = DAffine3::from_mat3_translation(flip * lps.matrix3, flip * lps.translation);
     let mut h = vec![0u8; 352];
@@ -104,6 +109,7 @@ pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> 
     put(&mut h, 70, &code.to_le_bytes());
     put(&mut h, 72, &bits.to_le_bytes());
     let (quat, zooms, qfac) = qform(ras.matrix3);
+    let unset = qform_unset(dims, ras.matrix3, (quat, zooms, qfac));
     for (i, p) in [qfac, zooms.x, zooms.y, zooms.z, 0.0, 0.0, 0.0, 0.0]
         .iter()
         .enumerate()
@@ -114,11 +120,7 @@ pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> 
     put(&mut h, 112, &1f32.to_le_bytes()); // scl_slope: values are stored as they are
     put(&mut h, 123, &[2u8]); // xyzt_units: mm
     put(&mut h, 148, b"firsthit convert");
-    let qform_code: i16 = if qform_unset(dims, lps).is_some() {
-        0
-    } else {
-        1
-    };
+    let qform_code: i16 = if unset.is_some() { 0 } else { 1 };
     put(&mut h, 252, &qform_code.to_le_bytes()); // qform_code: scanner, or unset
     put(&mut h, 254, &1i16.to_le_bytes()); // sform_code: scanner
     for (i, v) in quat
@@ -136,7 +138,7 @@ pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> 
         }
     }
     put(&mut h, 344, b"n+1\0");
-    h
+    (h, unset)
 }
 
 /// Writes the samples little-endian. On a little-endian machine that is their memory: written
@@ -207,7 +209,7 @@ fn place(tmp: &Path, out: &Path, force: bool) -> std::io::Result<()> {
 /// Writes `volume` as NIfTI-1 to `out` (gzipped when the name ends in `.gz`), atomically: a
 /// temporary file beside it is put in place (hard-linked, or with `force` renamed). Refuses
 /// to replace an existing file unless `force`, also one that appears while it is written.
-/// Returns a note when the qform was left unset ([`qform_unset`]).
+/// Returns a note when the qform was left unset.
 pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<Option<String>, Error> {
     if out.exists() && !force {
         return Err(Error::invalid(
@@ -238,7 +240,7 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<Optio
             format!("holds {v:e}, beyond the f32 a NIfTI-1 header stores it in"),
         ));
     }
-    let header = nifti1_header(volume.dims(), volume.sample_type(), volume.voxel_to_world());
+    let (header, note) = header(volume.dims(), volume.sample_type(), volume.voxel_to_world());
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
@@ -266,7 +268,7 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<Optio
         let _ = std::fs::remove_file(&tmp);
         Error::io(out, e)
     })?;
-    Ok(qform_unset(volume.dims(), volume.voxel_to_world()))
+    Ok(note)
 }
 
 #[cfg(test)]
@@ -287,13 +289,20 @@ mod tests {
             r * DMat3::from_diagonal(DVec3::new(0.7, 0.7, -2.5)),
             DVec3::new(-100.0, 50.0, 20.0),
         );
-        assert_eq!(qform_unset(dims, rotated), None);
+        assert_eq!(header(dims, SampleType::I16, rotated).1, None);
         assert_eq!(code(&nifti1_header(dims, SampleType::I16, rotated)), 1);
+        // A thousandth of a degree of tilt (a drift in the positions) keeps it too.
+        let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
+        m.z_axis.y = 2.0 * 0.001f64.to_radians().tan();
+        let drift = DAffine3::from_mat3_translation(m, DVec3::ZERO);
+        assert_eq!(header(dims, SampleType::I16, drift).1, None);
         let tilt = 15f64.to_radians();
         let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
         m.z_axis.y = 2.0 * tilt.tan();
         let sheared = DAffine3::from_mat3_translation(m, DVec3::ZERO);
-        let note = qform_unset(dims, sheared).expect("a sheared affine kept its qform");
+        let note = header(dims, SampleType::I16, sheared)
+            .1
+            .expect("a sheared affine kept its qform");
         assert!(
             note.contains("qform_code 0") && note.contains("shear"),
             "{note}"

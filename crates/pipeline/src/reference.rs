@@ -177,14 +177,19 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
         // said otherwise). Found here, not at the next cell's entry, so that a renderer which
         // never visits that cell (its macro-cell lies wholly in another class) finds it too.
         let found = match found {
-            None if !inside => {
-                beyond_at_exit(volume, iso, class, span.cell, &corners, base + seg.exit).map(
-                    |iso_index| Crossing {
-                        s: 1.0,
-                        iso: iso_index,
-                    },
-                )
-            }
+            None if !inside => beyond_at_exit(
+                volume,
+                iso,
+                class,
+                span.cell,
+                &corners,
+                base + seg.exit,
+                ray.origin.abs().max_element(),
+            )
+            .map(|iso_index| Crossing {
+                s: 1.0,
+                iso: iso_index,
+            }),
             f => f,
         };
         let Some(x) = found else {
@@ -241,11 +246,18 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     }
 }
 
+/// How near a face (relative to the size of the numbers that made it: about eight f32
+/// roundings) a ray's exit point counts as on it for [`beyond_at_exit`]. Not more: a ray
+/// passing a cell's edge farther off than rounding explains does not enter the cell.
+const EXIT_ON_FACE: f32 = 1e-6;
+
 /// Whether a cell other than `cell` (whose corner values are `own`) that holds the point `p` (a
 /// ray's exit from `cell`, in index space: on a face, an edge or a corner, give or take
 /// rounding) has all its corners in one class other than `class`; the threshold the ray
 /// crosses into it if so. The corners the two cells share are looked at first, so a
 /// neighbour's values are read only where `cell`'s own already lie wholly beyond there.
+/// `reach`: the largest component of the ray's origin, which rounds `p` as much as `p`'s
+/// own size does.
 fn beyond_at_exit<T: Sample>(
     volume: &Volume<T>,
     iso: &IsoSet,
@@ -253,6 +265,7 @@ fn beyond_at_exit<T: Sample>(
     cell: [u32; 3],
     own: &[f32; 8],
     p: Vec3,
+    reach: f32,
 ) -> Option<u8> {
     // Corner `c` of a cell is on its upper side along axis `a` when bit `a` of `c` is set.
     const UPPER: [u8; 3] = [0b1010_1010, 0b1100_1100, 0b1111_0000];
@@ -265,7 +278,7 @@ fn beyond_at_exit<T: Sample>(
     for a in 0..3 {
         let c = cell[a];
         let local = p[a] - c as f32;
-        let near = 1e-6 * (1.0 + p[a].abs());
+        let near = EXIT_ON_FACE * (1.0 + p[a].abs() + reach);
         if local <= near && c > 0 {
             (side[a], face[a]) = (-1, !UPPER[a]);
         } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
@@ -565,12 +578,13 @@ mod tests {
         cell: [u32; 3],
         own: &[f32; 8],
         p: Vec3,
+        reach: f32,
     ) -> Option<u8> {
         let dims = volume.dims();
         let choices: [[Option<u32>; 2]; 3] = std::array::from_fn(|a| {
             let c = cell[a];
             let local = p[a] - c as f32;
-            let near = 1e-6 * (1.0 + p[a].abs());
+            let near = EXIT_ON_FACE * (1.0 + p[a].abs() + reach);
             let other = if local <= near && c > 0 {
                 Some(c - 1)
             } else if local >= 1.0 - near && (c as usize) + 2 < dims[a] {
@@ -650,8 +664,10 @@ mod tests {
                 }));
                 let class = next(3) as Class;
                 let own = volume.cell_corners(cell);
-                let want = beyond_at_exit_plain(&volume, &iso, class, cell, &own, p);
-                let got = beyond_at_exit(&volume, &iso, class, cell, &own, p);
+                // Eyes near and far.
+                let reach = [0.0, 1e3][next(2) as usize];
+                let want = beyond_at_exit_plain(&volume, &iso, class, cell, &own, p, reach);
+                let got = beyond_at_exit(&volume, &iso, class, cell, &own, p, reach);
                 assert_eq!(got, want, "cell {cell:?} p {p} class {class} own {own:?}");
                 found += usize::from(want.is_some());
                 cases += 1;

@@ -28,8 +28,10 @@ impl fmt::Debug for Scene {
 /// Hard volumes of 20^3 voxels: thin shells (0.15 to 2 voxels thick), sub-voxel struts in
 /// random directions, a trilinear saddle, white noise with one or two thresholds (the lower
 /// one in two cases equal to a voxel's value), integer labels with thresholds on their
-/// plateaus ([`analytic::labels`]); half of them on an anisotropic, rotated, sheared,
-/// shifted grid.
+/// plateaus ([`analytic::labels`]: the first-hit oracle leaves a pixel that a value on a
+/// threshold decides uncompared, so there they check that no pixel hits where none can,
+/// and the image checks compare them to the bit); half of them on an anisotropic, rotated,
+/// sheared, shifted grid.
 pub fn scene() -> impl Strategy<Value = Scene> {
     let n = 20usize;
     let c = prop::array::uniform3(7.0f32..13.0).prop_map(Vec3::from);

@@ -247,24 +247,12 @@ pub fn sub_box<W: Traversal>(walk: &W, cases: u32) -> Result<Report, Failure> {
             .filter(|s| positive(s) && sub.contains(s.cell))
             .collect();
         let local: Vec<CellSpan> = walk.walk(ray, sub).filter(positive).collect();
-        // Bit for bit, but for the sign of a zero: a crossing at `t = 0` is `-0.0` where the
-        // ray runs down through a plane it starts on, and the whole walk may come to it
-        // across that plane while the sub-box's walk starts there by its slab test. No use
-        // of a span tells the two apart: a hit at a span's entry lies at
-        // `t_enter + 0 * (t_exit - t_enter)`, which is `+0.0` either way.
-        let bits = |spans: &[CellSpan]| -> Vec<([u32; 3], u32, u32)> {
-            spans
-                .iter()
-                .map(|s| {
-                    (
-                        s.cell,
-                        (s.t_enter + 0.0).to_bits(),
-                        (s.t_exit + 0.0).to_bits(),
-                    )
-                })
-                .collect()
-        };
-        prop_assert_eq!(bits(&local), bits(&global), "{:?} vs {:?}", local, global);
+        // Equal as numbers, which is bit for bit but for the sign of a zero: a crossing at
+        // `t = 0` is `-0.0` where the ray runs down through a plane it starts on, and the
+        // whole walk may come to it across that plane while the sub-box's walk starts there
+        // by its slab test. No use of a span tells the two apart: a hit at a span's entry
+        // lies at `t_enter + 0 * (t_exit - t_enter)`, which is `+0.0` either way.
+        prop_assert_eq!(&local, &global);
         Ok(!global.is_empty())
     })
 }
