@@ -173,7 +173,7 @@ pub struct ViewArgs {
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub raw: InputArgs,
-    /// View a built-in volume and view instead of a file.
+    /// View a built-in volume and camera instead of a file.
     #[arg(long, value_enum)]
     pub demo: Option<Demo>,
     /// First iso threshold(s), repeat for several [demo defaults: chest 200, angioscopy 150
@@ -465,7 +465,7 @@ pub struct RenderArgs {
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub raw: InputArgs,
-    /// Render a built-in volume and view instead of a file.
+    /// Render a built-in volume and camera instead of a file.
     #[arg(long, value_enum)]
     pub demo: Option<Demo>,
     /// Iso threshold in the volume's units (HU for CT); repeat for several surfaces.
@@ -480,8 +480,8 @@ pub struct RenderArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub look_at: Option<DVec3>,
     /// Upward direction of the image [default: 0,0,1, superior; 0,-1,0, anterior, in the
-    /// built-in angioscopy view; in a fly-through, the first of superior, anterior (0,-1,0)
-    /// and left (1,0,0) that the path stays 15 degrees from].
+    /// built-in angioscopy view; in a fly-through, anterior if the path runs along the
+    /// body's axis, else superior, else left: see the README].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<DVec3>,
     /// Vertical field of view in degrees, up to 170 [default: 30; 90 in the built-in
@@ -535,9 +535,9 @@ pub struct RenderArgs {
     pub no_trim: bool,
     /// Cell-based renderer: early scan-line termination. sound (the default: a local ray that
     /// misses clear of the surface, outside the box's critical region, drops the pixels after
-    /// it up to the next critical one; the image is unchanged) or paper (the paper's
-    /// heuristic: representative normals and dangerous faces; can leave wrong pixels)
-    /// [default: sound].
+    /// it up to the next critical one; the image is unchanged), paper (the paper's
+    /// heuristic: representative normals and dangerous faces; can leave wrong pixels) or
+    /// off [default: sound].
     #[arg(long, value_name = "MODE", value_parser = parse_est)]
     pub est: Option<Est>,
     /// Cell-based renderer: no early scan-line termination (same as --est off).

@@ -11,9 +11,22 @@ use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
 /// `ahead` mm; where that point is the eye itself, as at the tip of a path that turns back,
 /// along the leg the eye is on), with image `up`, `fov` and size `w` x `h`. Legs of zero
 /// length are skipped; a path of zero length, or a point beyond the cameras' reach, is
-/// refused. Without an `up`, [`default_up`]: superior, else anterior (a path along the
-/// body's axis), else left.
+/// refused. Without an `up`, [`default_up`]'s.
+#[cfg(test)]
 pub fn cameras(
+    points: &[DVec3],
+    frames: u32,
+    ahead: f64,
+    up: Option<DVec3>,
+    fov: f64,
+    size: (u32, u32),
+    label: &str,
+) -> Result<Vec<Camera>> {
+    flight(points, frames, ahead, up, fov, size, label).map(|(c, _)| c)
+}
+
+/// [`cameras`], and the up [`default_up`] chose if `up` is `None`.
+pub fn flight(
     points: &[DVec3],
     frames: u32,
     ahead: f64,
@@ -21,7 +34,7 @@ pub fn cameras(
     fov: f64,
     (w, h): (u32, u32),
     label: &str,
-) -> Result<Vec<Camera>> {
+) -> Result<(Vec<Camera>, Option<DVec3>)> {
     if let Some(p) = points
         .iter()
         .find(|p| p.abs().max_element() > MAX_CAMERA_DISTANCE)
@@ -99,9 +112,8 @@ pub fn cameras(
     let up = match up {
         Some(up) => up,
         None => default_up(
-            legs.iter()
-                .map(|(a, b)| *b - *a)
-                .chain(views.iter().map(|v| v.1)),
+            &legs.iter().map(|(a, b)| *b - *a).collect::<Vec<_>>(),
+            &views.iter().map(|v| v.1).collect::<Vec<_>>(),
         )
         .ok_or_else(|| {
             usage(format!(
@@ -111,6 +123,7 @@ pub fn cameras(
             ))
         })?,
     };
+    let chosen = (!given).then_some(up);
     views
         .iter()
         .enumerate()
@@ -129,25 +142,40 @@ pub fn cameras(
                 ))
             })
         })
-        .collect()
+        .collect::<Result<Vec<_>>>()
+        .map(|c| (c, chosen))
 }
 
 /// The least angle at which a fly-through may look past its default up (15 degrees): nearer,
 /// the image turns fast about the view as the path bends past it.
 const UP_CLEARANCE_DEGREES: f64 = 15.0;
 
-/// The image up of a fly-through given none: the first of superior (`0,0,1`), anterior
-/// (`0,-1,0`, LPS: the patient's front at the top, as in the demo's angioscopy) and left
-/// (`1,0,0`) that stays at least [`UP_CLEARANCE_DEGREES`] from the direction of every leg
-/// of the path and of every frame's view. The same up for every frame, so the image does
-/// not jump between them; judged on the legs too, so that it does not hang on which frames
-/// `--frames` samples. `None` if none of the three does.
-pub fn default_up(directions: impl Iterator<Item = DVec3>) -> Option<DVec3> {
-    let directions: Vec<DVec3> = directions.filter_map(|d| d.try_normalize()).collect();
+/// The image up of a fly-through given none, the same for every frame (so that the image
+/// does not jump between them): on a path whose every leg runs within 45 degrees of the
+/// body's axis (down the aorta, the trachea), anterior (`0,-1,0`, LPS: the patient's front
+/// at the top, as in the demo's angioscopy), else superior (`0,0,1`); where that one comes
+/// within [`UP_CLEARANCE_DEGREES`] of a leg or of a frame's view, the other, then left
+/// (`1,0,0`). Decided on the legs, not on which frames `--frames` samples, but for the
+/// clearance. `None` if none of the three clears them all.
+pub fn default_up(legs: &[DVec3], views: &[DVec3]) -> Option<DVec3> {
+    let unit = |d: &[DVec3]| {
+        d.iter()
+            .filter_map(|d| d.try_normalize())
+            .collect::<Vec<_>>()
+    };
+    let (legs, views) = (unit(legs), unit(views));
+    let along_axis = legs
+        .iter()
+        .all(|d| d.dot(DVec3::Z).abs() >= 45f64.to_radians().cos());
+    let order = if along_axis {
+        [DVec3::NEG_Y, DVec3::Z, DVec3::X]
+    } else {
+        [DVec3::Z, DVec3::NEG_Y, DVec3::X]
+    };
     let limit = UP_CLEARANCE_DEGREES.to_radians().cos();
-    [DVec3::Z, DVec3::NEG_Y, DVec3::X]
+    order
         .into_iter()
-        .find(|up| directions.iter().all(|d| d.dot(*up).abs() < limit))
+        .find(|up| legs.iter().chain(&views).all(|d| d.dot(*up).abs() < limit))
 }
 
 /// The digits of the frame numbers of a fly-through of `frames` frames: 3, more from 1001.
@@ -302,12 +330,26 @@ mod tests {
                 "{frames}"
             );
         }
-        // Steep but not vertical (20 degrees off): superior still.
-        let steep = [
+        // Steep, 14 and 16 degrees off vertical (down and back): anterior both (superior
+        // would put posterior at the top, and the film would turn over between the two).
+        for degrees in [14f64, 16.0] {
+            let steep = [
+                DVec3::ZERO,
+                DVec3::new(0.0, degrees.to_radians().tan(), -1.0) * 30.0,
+            ];
+            let c = cameras(&steep, 5, 10.0, None, 60.0, (8, 8), "--fly-through")
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                c.iter().all(|c| c.up().dot(DVec3::NEG_Y) > 0.9),
+                "{degrees}"
+            );
+        }
+        // Shallow (60 degrees off vertical): superior.
+        let shallow = [
             DVec3::ZERO,
-            DVec3::new(0.0, 20f64.to_radians().tan(), -1.0) * 30.0,
+            DVec3::new(0.0, 60f64.to_radians().tan(), -1.0) * 30.0,
         ];
-        let c = cameras(&steep, 5, 10.0, None, 60.0, (8, 8), "--fly-through")
+        let c = cameras(&shallow, 5, 10.0, None, 60.0, (8, 8), "--fly-through")
             .unwrap_or_else(|e| panic!("{e}"));
         assert!(c.iter().all(|c| c.up().z > 0.3));
         // Along z, y and x in turn: none of the three fits, --up asked for.

@@ -196,7 +196,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         ));
     }
     let fly_cameras = match &fly {
-        Some((points, up)) => Some(crate::fly::cameras(
+        Some((points, up)) => Some(crate::fly::flight(
             points,
             args.frames.unwrap_or(DEFAULT_FRAMES),
             args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD),
@@ -211,6 +211,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         )?),
         None => None,
     };
+    let chosen_up = fly_cameras.as_ref().and_then(|f| f.1);
+    let fly_cameras = fly_cameras.map(|(path, _)| path);
     if let Some(path) = &fly_cameras {
         check_numbered_outputs(args, path.len())?;
     }
@@ -274,6 +276,19 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
     let build_start = Instant::now();
     let octree = prepare(choice, &volume)?;
+    // Said once nothing can fail any more but the frames.
+    if let Some(up) = chosen_up {
+        let name = match up.to_array() {
+            [0.0, -1.0, 0.0] => "anterior",
+            [0.0, 0.0, 1.0] => "superior",
+            _ => "left",
+        };
+        note!(
+            "note: the fly-through's image up: {name} ({}; --up chooses another)",
+            firsthit_core::xyz(up)
+        );
+    }
+
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
     let flying = fly.is_some();
     let many = flying || sweep.is_some();
@@ -480,16 +495,33 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             total.ray_steps as f64 / total.pixels as f64,
             args.output.display()
         );
+        // Say why a picture shows nothing, or only the volume's box.
+        let (lo, hi) = firsthit_core::with_volume!(&volume, v => v.value_range());
+        let range = || {
+            format!(
+                "{} .. {}",
+                crate::plot::number_label(lo),
+                crate::plot::number_label(hi)
+            )
+        };
         if total.pixels_hit == 0 {
-            // Nothing seen: say whether any threshold lies within the volume's values.
-            let (lo, hi) = firsthit_core::with_volume!(&volume, v => v.value_range());
             if iso.values().iter().all(|&t| t < lo || t > hi) {
                 note!(
-                    "note: no threshold lies within the volume's values, {} .. {}",
-                    crate::plot::number_label(lo),
-                    crate::plot::number_label(hi)
+                    "note: no threshold lies within the volume's values, {}",
+                    range()
+                );
+            } else {
+                note!(
+                    "note: no ray met a surface: does the camera look at the volume? (`firsthit \
+                     info` gives its affine and size)"
                 );
             }
+        } else if iso.values().iter().all(|&t| t <= lo) {
+            note!(
+                "note: every value of the volume ({}) lies at or above the threshold(s): \
+                 what is drawn is the volume's own box",
+                range()
+            );
         }
     }
     Ok(())

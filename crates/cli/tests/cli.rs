@@ -1003,6 +1003,26 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
         summary.starts_with("no pixel hit in both, 0 in only one -> "),
         "{summary}"
     );
+    // A camera that looks away from the volume, and a threshold below every value (the
+    // volume's box drawn), each say so.
+    let sphere = sphere_nrrd("notes");
+    let note = |extra: &[&str]| {
+        let mut a = vec!["render", sphere.to_str().unwrap(), "--size", "16x16", "-o"];
+        let png = scratch("notes.png");
+        a.push(png.to_str().unwrap());
+        a.extend(extra);
+        let a: Vec<String> = a.iter().map(|s| s.to_string()).collect();
+        String::from_utf8_lossy(&firsthit_ok(&refs(&a)).stderr).into_owned()
+    };
+    let away = note(&["--iso", "500", "--eye", "50,0,0", "--look-at", "100,0,0"]);
+    assert!(away.contains("no ray met a surface"), "{away}");
+    let below = note(&["--iso=-5000"]);
+    assert!(
+        below.contains("what is drawn is the volume's own box"),
+        "{below}"
+    );
+    let inside = note(&["--iso", "500"]);
+    assert!(!inside.contains("note:"), "{inside}");
     check_exit(
         1,
         &[

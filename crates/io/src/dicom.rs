@@ -955,7 +955,8 @@ fn image_slices(
         return Err(Error::unsupported(
             path,
             "PhotometricInterpretation",
-            "PALETTE COLOR (its samples are indices into a colour palette, which is not applied)",
+            "PALETTE COLOR (its samples are indices into a colour palette, which is not \
+             applied)",
         ));
     }
     if obj
@@ -967,8 +968,8 @@ fn image_slices(
         return Err(Error::unsupported(
             path,
             "ModalityLUTSequence",
-            "a modality LUT in place of RescaleSlope/Intercept (not applied: the stored values \
-             would be read as the values)",
+            "(a modality LUT in place of RescaleSlope/Intercept, which is not applied: the \
+             stored values would be read as the values)",
         ));
     }
     let frames = int_field(tags::NUMBER_OF_FRAMES, "NumberOfFrames")?.unwrap_or(1);
@@ -1470,7 +1471,7 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
             }
             return Err(
                 if msg.to_lowercase().contains("unsupported") || msg.contains("not supported") {
-                    Error::unsupported(path, "transfer syntax", format!("{ts} ({msg})"))
+                    Error::unsupported(path, "PixelData", format!("{msg} (transfer syntax {ts})"))
                 } else {
                     Error::invalid(
                         path,
@@ -2011,7 +2012,8 @@ pub(crate) fn load_dicom_with(
             .to_degrees();
         if tilt > 0.01 {
             warnings.push(format!(
-                "slices step {tilt:.3} degrees off the normal (gantry tilt): a shear in the affine"
+                "slices step {tilt:.3} degrees off the normal (a gantry tilt, or rounding in the \
+                 positions): a shear in the affine"
             ));
         }
         if (hi - lo) > 0.01 * mean.abs() {

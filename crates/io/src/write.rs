@@ -58,9 +58,10 @@ fn qform_error(m: DMat3, dims: [usize; 3], (quat, zooms, qfac): ([f64; 3], DVec3
 }
 
 /// The qform is only written (code 1) when it places every voxel within this share of the
-/// smallest voxel edge of where the sform does: rounding and the odd thousandth of a degree
-/// of tilt pass, a gantry tilt does not.
-const QFORM_TOLERANCE_VOXELS: f64 = 0.05;
+/// smallest voxel edge of where the sform does: rounding and the hundredths of a degree by
+/// which positions drift pass (a reader of the qform is off by less than half a voxel), a
+/// gantry tilt does not.
+const QFORM_TOLERANCE_VOXELS: f64 = 0.5;
 
 /// Why a qform cannot stand for the RAS linear part `m` of a `dims` grid, if it cannot: a
 /// shear (gantry tilt, or an uneven series resampled), which a reader preferring the qform
@@ -291,9 +292,9 @@ mod tests {
         );
         assert_eq!(header(dims, SampleType::I16, rotated).1, None);
         assert_eq!(code(&nifti1_header(dims, SampleType::I16, rotated)), 1);
-        // A thousandth of a degree of tilt (a drift in the positions) keeps it too.
+        // A fiftieth of a degree of tilt (the drift of an MR series' positions) keeps it too.
         let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
-        m.z_axis.y = 2.0 * 0.001f64.to_radians().tan();
+        m.z_axis.y = 2.0 * 0.02f64.to_radians().tan();
         let drift = DAffine3::from_mat3_translation(m, DVec3::ZERO);
         assert_eq!(header(dims, SampleType::I16, drift).1, None);
         let tilt = 15f64.to_radians();
