@@ -5,13 +5,7 @@ use crate::args::usage;
 use anyhow::Result;
 use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
 
-/// `frames` cameras along the polyline `points` (at least two; the first and last frames sit
-/// on its ends, the others evenly spaced by arc length), each looking towards the point
-/// `ahead` mm further along the path (past the end, on along the direction of the path's last
-/// `ahead` mm; where that point is the eye itself, as at the tip of a path that turns back,
-/// along the leg the eye is on), with image `up`, `fov` and size `w` x `h`. Legs of zero
-/// length are skipped; a path of zero length, or a point beyond the cameras' reach, is
-/// refused. Without an `up`, [`default_up`]'s.
+/// [`flight`]'s cameras alone (for the tests).
 #[cfg(test)]
 pub fn cameras(
     points: &[DVec3],
@@ -25,7 +19,13 @@ pub fn cameras(
     flight(points, frames, ahead, up, fov, size, label).map(|(c, _)| c)
 }
 
-/// [`cameras`], and the up [`default_up`] chose if `up` is `None`.
+/// `frames` cameras along the polyline `points` (at least two; the first and last frames sit
+/// on its ends, the others evenly spaced by arc length), each looking towards the point
+/// `ahead` mm further along the path (past the end, on along the direction of the path's last
+/// `ahead` mm; where that point is the eye itself, as at the tip of a path that turns back,
+/// along the leg the eye is on), with image `up`, `fov` and size `w` x `h`. Legs of zero
+/// length are skipped; a path of zero length, or a point beyond the cameras' reach, is
+/// refused. Without an `up`, [`default_up`]'s, which is returned beside them.
 pub fn flight(
     points: &[DVec3],
     frames: u32,
