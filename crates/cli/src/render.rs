@@ -173,10 +173,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     let (w, h) = args.size;
     let fly = fly_path(args, demo, &layout)?;
+    let mut steep_up = None;
     let explicit = match (args.eye, args.look_at) {
         _ if fly.is_some() => None,
         (Some(eye), Some(look_at)) => {
             let up = args.up.unwrap_or(DVec3::Z);
+            steep_up = near_parallel_up(up, look_at - eye, args.up.is_some());
             let fov = args.fov.unwrap_or(FOV_OUTSIDE);
             let given = |field: &str| match field {
                 "up" => args.up.is_some(),
@@ -277,6 +279,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let build_start = Instant::now();
     let octree = prepare(choice, &volume)?;
     // Said once nothing can fail any more but the frames.
+    if let Some(n) = steep_up {
+        note!("{n}");
+    }
     if let Some(up) = chosen_up {
         let name = match up.to_array() {
             [0.0, -1.0, 0.0] => "anterior",
@@ -525,6 +530,22 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A note when the image's up lies within a degree of the view direction `view` (not on
+/// it: that is refused): the picture's roll then hangs on that small angle, which a
+/// rounding of the camera's numbers can turn right round.
+fn near_parallel_up(up: DVec3, view: DVec3, given: bool) -> Option<String> {
+    let (u, v) = (up.try_normalize()?, view.try_normalize()?);
+    let degrees = u.dot(v).abs().min(1.0).acos().to_degrees();
+    (degrees < 1.0).then(|| {
+        format!(
+            "note: {} {} lies {degrees:.2} degrees from the view direction: the picture's roll \
+             hangs on that (give an --up across the view)",
+            if given { "--up" } else { "the default up" },
+            firsthit_core::xyz(up)
+        )
+    })
 }
 
 /// Frames in a fly-through unless `--frames` says otherwise.

@@ -1023,6 +1023,13 @@ fn diff_writes_an_error_map_and_refuses_mismatched_maps() {
     );
     let inside = note(&["--iso", "500"]);
     assert!(!inside.contains("note:"), "{inside}");
+    // An up a tenth of a degree from the view: drawn, with a note (an up on the view is
+    // refused).
+    let steep = note(&["--iso", "500", "--eye", "0,0,-50", "--look-at", "0.087,0,0"]);
+    assert!(
+        steep.contains("the default up 0,0,1 lies 0.10 degrees from the view direction"),
+        "{steep}"
+    );
     check_exit(
         1,
         &[
