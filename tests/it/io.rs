@@ -693,6 +693,23 @@ fn nifti1(edit: impl FnOnce(&mut [u8])) -> Vec<u8> {
     h
 }
 
+/// A NIfTI-2 header of 540 bytes with `magic`: 4 x 3 x 2 i16 (the ramp's), pixdim 1, no
+/// sform or qform, `vox_offset` 0.
+fn nifti2(magic: &[u8; 8]) -> Vec<u8> {
+    let mut h = vec![0u8; 540];
+    h[0..4].copy_from_slice(&540i32.to_le_bytes());
+    h[4..12].copy_from_slice(magic);
+    h[12..14].copy_from_slice(&4i16.to_le_bytes()); // int16
+    h[14..16].copy_from_slice(&16i16.to_le_bytes());
+    for (i, d) in [3i64, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
+        h[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    for i in 0..8 {
+        h[104 + 8 * i..112 + 8 * i].copy_from_slice(&1f64.to_le_bytes());
+    }
+    h
+}
+
 fn set_i16(h: &mut [u8], at: usize, v: i16) {
     h[at..at + 2].copy_from_slice(&v.to_le_bytes());
 }
@@ -769,17 +786,8 @@ fn nifti_spatial_units_are_converted_to_mm() {
         }
     }
     // NIfTI-2, placed by pixdim (1 mm), in metres.
-    let mut h = vec![0u8; 544];
-    h[0..4].copy_from_slice(&540i32.to_le_bytes());
-    h[4..12].copy_from_slice(b"n+2\0\r\n\x1a\n");
-    h[12..14].copy_from_slice(&4i16.to_le_bytes()); // int16
-    h[14..16].copy_from_slice(&16i16.to_le_bytes());
-    for (i, d) in [3i64, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
-        h[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
-    }
-    for i in 0..8 {
-        h[104 + 8 * i..112 + 8 * i].copy_from_slice(&1f64.to_le_bytes());
-    }
+    let mut h = nifti2(b"n+2\0\r\n\x1a\n");
+    h.resize(544, 0); // the extension flag
     h[168..176].copy_from_slice(&544i64.to_le_bytes()); // vox_offset
     h[500..504].copy_from_slice(&1i32.to_le_bytes()); // xyzt_units: metres
     h.extend(le(&ramp()));
@@ -1260,17 +1268,7 @@ fn gzip_padding_is_ignored_and_every_crc_checked() {
     assert_eq!(values(&loaded.volume), values(&plain.volume));
 
     // A NIfTI-2 pair: 4 x 3 x 2 i16, placed by pixdim.
-    let mut h = vec![0u8; 540];
-    h[0..4].copy_from_slice(&540i32.to_le_bytes());
-    h[4..12].copy_from_slice(b"ni2\0\r\n\x1a\n");
-    h[12..14].copy_from_slice(&4i16.to_le_bytes()); // int16
-    h[14..16].copy_from_slice(&16i16.to_le_bytes());
-    for (i, d) in [3i64, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
-        h[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
-    }
-    for i in 0..8 {
-        h[104 + 8 * i..112 + 8 * i].copy_from_slice(&1f64.to_le_bytes());
-    }
+    let h = nifti2(b"ni2\0\r\n\x1a\n");
     write("pair2.img", &le(&ramp()));
     let good = gzip(&h);
     let hdr = write("pair2.hdr.gz", &good);

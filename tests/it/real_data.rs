@@ -430,18 +430,18 @@ fn refused(dir: &std::path::Path) -> String {
     }
 }
 
+/// A CatPhan slice's RescaleIntercept element (implicit VR: (0028,1052), a 4-byte length
+/// 6, then the value), and the same with a value that is no number.
+const CATPHAN_INTERCEPT: &[u8] = b"\x28\x00\x52\x10\x06\x00\x00\x00-1000 ";
+const BROKEN_INTERCEPT: &[u8] = b"\x28\x00\x52\x10\x06\x00\x00\x00-10x0 ";
+
 /// Found by a review (a bug in the code): a slice whose header is broken (here its
 /// RescaleIntercept `-10x0`) was skipped as "not readable DICOM", and the series loaded with
 /// that slice interpolated from its neighbours, exit 0. It is now refused, by file and field.
 #[test]
 fn a_series_with_a_slice_whose_header_is_broken_is_refused() {
     let (dir, name) = catphan_with("broken-slice", |b| {
-        // Implicit VR: (0028,1052), a 4-byte length 6, then the value.
-        Some(patched(
-            b,
-            b"\x28\x00\x52\x10\x06\x00\x00\x00-1000 ",
-            b"\x28\x00\x52\x10\x06\x00\x00\x00-10x0 ",
-        ))
+        Some(patched(b, CATPHAN_INTERCEPT, BROKEN_INTERCEPT))
     });
     let msg = refused(&dir);
     assert!(
@@ -462,11 +462,7 @@ fn a_broken_image_of_another_series_is_only_warned_about() {
             b"1.2.246.352.61.2.5147840527645334612.15241426881197360286\0",
             b"1.2.246.352.61.2.5147840527645334612.15241426881197360287\0",
         );
-        Some(patched(
-            b,
-            b"\x28\x00\x52\x10\x06\x00\x00\x00-1000 ",
-            b"\x28\x00\x52\x10\x06\x00\x00\x00-10x0 ",
-        ))
+        Some(patched(b, CATPHAN_INTERCEPT, BROKEN_INTERCEPT))
     });
     let loaded = load(&dir, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
     assert!(

@@ -5,20 +5,6 @@ use crate::args::usage;
 use anyhow::Result;
 use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
 
-/// [`flight`]'s cameras alone (for the tests).
-#[cfg(test)]
-pub fn cameras(
-    points: &[DVec3],
-    frames: u32,
-    ahead: f64,
-    up: Option<DVec3>,
-    fov: f64,
-    size: (u32, u32),
-    label: &str,
-) -> Result<Vec<Camera>> {
-    flight(points, frames, ahead, up, fov, size, label).map(|(c, _)| c)
-}
-
 /// `frames` cameras along the polyline `points` (at least two; the first and last frames sit
 /// on its ends, the others evenly spaced by arc length), each looking towards the point
 /// `ahead` mm further along the path (past the end, on along the direction of the path's last
@@ -201,18 +187,19 @@ pub fn numbered(path: &std::path::Path, i: usize, digits: usize) -> std::path::P
 mod tests {
     use super::*;
 
+    /// [`flight`]'s cameras, 8 x 8 pixels with a 60 degree field of view.
+    fn cameras(
+        points: &[DVec3],
+        frames: u32,
+        ahead: f64,
+        up: Option<DVec3>,
+    ) -> Result<Vec<Camera>> {
+        flight(points, frames, ahead, up, 60.0, (8, 8), "--fly-through").map(|(c, _)| c)
+    }
+
     fn path(points: &[[f64; 3]], frames: u32) -> Vec<Camera> {
         let points: Vec<DVec3> = points.iter().map(|&p| DVec3::from(p)).collect();
-        cameras(
-            &points,
-            frames,
-            10.0,
-            Some(DVec3::Z),
-            60.0,
-            (8, 8),
-            "--fly-through",
-        )
-        .unwrap_or_else(|e| panic!("{e}"))
+        cameras(&points, frames, 10.0, Some(DVec3::Z)).unwrap_or_else(|e| panic!("{e}"))
     }
 
     #[test]
@@ -251,9 +238,6 @@ mod tests {
             15,
             10.0,
             Some(DVec3::Z),
-            60.0,
-            (8, 8),
-            "--fly-through",
         )
         .unwrap_or_else(|e| panic!("{e}"));
         // 70 mm in 14 steps of 5 mm: frame 5 is at 25 mm.
@@ -265,20 +249,10 @@ mod tests {
     #[test]
     fn a_path_without_length_or_along_up_is_refused_by_name() {
         let points = [DVec3::ONE, DVec3::ONE];
-        let e = cameras(
-            &points,
-            5,
-            10.0,
-            Some(DVec3::Z),
-            60.0,
-            (8, 8),
-            "--fly-through",
-        )
-        .expect_err("no length");
+        let e = cameras(&points, 5, 10.0, Some(DVec3::Z)).expect_err("no length");
         assert!(e.to_string().contains("no length"), "{e}");
         let up = [DVec3::ZERO, DVec3::new(0.0, 0.0, 50.0)];
-        let e = cameras(&up, 5, 10.0, Some(DVec3::Z), 60.0, (8, 8), "--fly-through")
-            .expect_err("along up");
+        let e = cameras(&up, 5, 10.0, Some(DVec3::Z)).expect_err("along up");
         assert!(e.to_string().contains("--fly-through: frame 0"), "{e}");
     }
 
@@ -293,8 +267,7 @@ mod tests {
             DVec3::new(30.0, 38.0, 0.0),
             DVec3::new(36.0, 30.0, -40.0),
         ];
-        let c = cameras(&points, 80, 10.0, None, 60.0, (8, 8), "--fly-through")
-            .unwrap_or_else(|e| panic!("{e}"));
+        let c = cameras(&points, 80, 10.0, None).unwrap_or_else(|e| panic!("{e}"));
         assert!(
             c.iter().all(|c| c.up().dot(DVec3::NEG_Y) > 0.9),
             "{:?}",
@@ -302,8 +275,7 @@ mod tests {
         );
         // Across the body: superior, as everywhere else.
         let across = [DVec3::ZERO, DVec3::new(40.0, 0.0, 5.0)];
-        let c = cameras(&across, 4, 10.0, None, 60.0, (8, 8), "--fly-through")
-            .unwrap_or_else(|e| panic!("{e}"));
+        let c = cameras(&across, 4, 10.0, None).unwrap_or_else(|e| panic!("{e}"));
         assert!(c.iter().all(|c| c.up().dot(DVec3::Z) > 0.99));
         // Along z and then along y: left, for every frame.
         let both = [
@@ -311,8 +283,7 @@ mod tests {
             DVec3::new(0.0, 0.0, 40.0),
             DVec3::new(0.0, 40.0, 40.0),
         ];
-        let c = cameras(&both, 20, 1.0, None, 60.0, (8, 8), "--fly-through")
-            .unwrap_or_else(|e| panic!("{e}"));
+        let c = cameras(&both, 20, 1.0, None).unwrap_or_else(|e| panic!("{e}"));
         assert!(c.iter().all(|c| c.up().dot(DVec3::X) > 0.99));
         // A short vertical dip in a horizontal path: anterior whatever the frames (the
         // legs decide, not the frames that happen to fall on the dip).
@@ -323,8 +294,7 @@ mod tests {
             DVec3::new(50.0, 0.0, 0.0),
         ];
         for frames in [3, 7, 40] {
-            let c = cameras(&dip, frames, 10.0, None, 60.0, (8, 8), "--fly-through")
-                .unwrap_or_else(|e| panic!("{e}"));
+            let c = cameras(&dip, frames, 10.0, None).unwrap_or_else(|e| panic!("{e}"));
             assert!(
                 c.iter().all(|c| c.up().dot(DVec3::NEG_Y) > 0.99),
                 "{frames}"
@@ -337,8 +307,7 @@ mod tests {
                 DVec3::ZERO,
                 DVec3::new(0.0, degrees.to_radians().tan(), -1.0) * 30.0,
             ];
-            let c = cameras(&steep, 5, 10.0, None, 60.0, (8, 8), "--fly-through")
-                .unwrap_or_else(|e| panic!("{e}"));
+            let c = cameras(&steep, 5, 10.0, None).unwrap_or_else(|e| panic!("{e}"));
             assert!(
                 c.iter().all(|c| c.up().dot(DVec3::NEG_Y) > 0.9),
                 "{degrees}"
@@ -349,8 +318,7 @@ mod tests {
             DVec3::ZERO,
             DVec3::new(0.0, 60f64.to_radians().tan(), -1.0) * 30.0,
         ];
-        let c = cameras(&shallow, 5, 10.0, None, 60.0, (8, 8), "--fly-through")
-            .unwrap_or_else(|e| panic!("{e}"));
+        let c = cameras(&shallow, 5, 10.0, None).unwrap_or_else(|e| panic!("{e}"));
         assert!(c.iter().all(|c| c.up().z > 0.3));
         // Along z, y and x in turn: none of the three fits, --up asked for.
         let all = [
@@ -359,8 +327,7 @@ mod tests {
             DVec3::new(0.0, 40.0, 40.0),
             DVec3::new(40.0, 40.0, 40.0),
         ];
-        let e = cameras(&all, 20, 1.0, None, 60.0, (8, 8), "--fly-through")
-            .expect_err("along z, y and x");
+        let e = cameras(&all, 20, 1.0, None).expect_err("along z, y and x");
         assert!(
             e.to_string().contains("give an --up across the path"),
             "{e}"
@@ -402,16 +369,8 @@ mod tests {
     fn look_ahead_of_any_size_gives_a_direction() {
         let points = [DVec3::ZERO, DVec3::new(30.0, 0.0, 0.0)];
         for ahead in [1e-300, 1e-12, 1e8, 1e300] {
-            let c = cameras(
-                &points,
-                4,
-                ahead,
-                Some(DVec3::Z),
-                60.0,
-                (8, 8),
-                "--fly-through",
-            )
-            .unwrap_or_else(|e| panic!("{ahead}: {e}"));
+            let c = cameras(&points, 4, ahead, Some(DVec3::Z))
+                .unwrap_or_else(|e| panic!("{ahead}: {e}"));
             assert!(
                 c.iter().all(|c| c.forward().distance(DVec3::X) < 1e-12),
                 "{ahead}"
@@ -422,27 +381,9 @@ mod tests {
     #[test]
     fn points_beyond_reach_are_refused_before_they_overflow() {
         let points = [DVec3::new(-1e200, 0.0, 0.0), DVec3::new(1e200, 0.0, 0.0)];
-        let e = cameras(
-            &points,
-            4,
-            10.0,
-            Some(DVec3::Z),
-            60.0,
-            (8, 8),
-            "--fly-through",
-        )
-        .expect_err("1e200");
+        let e = cameras(&points, 4, 10.0, Some(DVec3::Z)).expect_err("1e200");
         assert!(e.to_string().contains("farther than"), "{e}");
-        let e = cameras(
-            &[DVec3::ZERO, DVec3::X],
-            4,
-            10.0,
-            Some(DVec3::ZERO),
-            60.0,
-            (8, 8),
-            "--fly-through",
-        )
-        .expect_err("up zero");
+        let e = cameras(&[DVec3::ZERO, DVec3::X], 4, 10.0, Some(DVec3::ZERO)).expect_err("up zero");
         assert!(e.to_string().contains("--up 0,0,0"), "{e}");
     }
 

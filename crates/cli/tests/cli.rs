@@ -2422,10 +2422,13 @@ fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
     );
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("error: "))
-        .collect();
+    let error_lines = |s: &str| -> Vec<String> {
+        s.lines()
+            .filter(|l| l.starts_with("error: "))
+            .map(str::to_string)
+            .collect()
+    };
+    let errors = error_lines(&stderr);
     assert_eq!(errors.len(), 3, "{stderr}");
     assert!(errors[0].contains("line 2: up 0,1,0: camera up 0,1,0 is zero or parallel"));
     assert!(errors[1].contains("line 3: spin"));
@@ -2439,10 +2442,7 @@ fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
     let out = firsthit_with_input(&keep, "\u{feff}iso 400\nup 1e-300,1,0\niso 350\n");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("error: "))
-        .collect();
+    let errors = error_lines(&stderr);
     assert_eq!(errors.len(), 1, "{stderr}");
     assert!(
         errors[0].contains("camera up 1e-300,1,0 is zero or parallel"),

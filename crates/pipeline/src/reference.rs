@@ -120,6 +120,8 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
     let mut first = true;
     let mut clear = clearance.is_some();
     let bounds = iso.bounds(class);
+    // How much the ray's origin rounds its points (for `beyond_at_exit`): once per ray.
+    let reach = ray.origin.abs().max_element();
     for span in walk.walk(ray, cells) {
         steps += 1;
         // A zero-length span only touches its cell at an edge or a corner, a point the
@@ -184,7 +186,7 @@ pub(crate) fn trace_cells<T: Sample, W: Traversal, I: Intersector>(
                 span.cell,
                 &corners,
                 base + seg.exit,
-                ray.origin.abs().max_element(),
+                reach,
             )
             .map(|iso_index| Crossing {
                 s: 1.0,

@@ -10,7 +10,7 @@
 use crate::oracle::{brute_force_cells, trilinear64};
 use crate::scene::{Scene, camera, in_world, scene};
 use crate::{Failure, Report, config, fail, failure};
-use firsthit_core::{Camera, IsoSet, Sample, Volume};
+use firsthit_core::{Camera, IsoSet, Sample, Volume, glam::DAffine3};
 use firsthit_pipeline::{NoProgress, Renderer, VoxelView};
 use proptest::prelude::*;
 use proptest::test_runner::{TestCaseError, TestRunner};
@@ -131,8 +131,8 @@ fn expect<T: Sample>(volume: &Volume<T>, iso: &[f32], view: &VoxelView, x: u32, 
 /// on an image plane one unit ahead whose height is `2 tan(fov / 2)`, mapped into index
 /// space by the inverse of the volume's affine, the direction's world length one (so that
 /// a hit's `t` is millimetres from the eye).
-fn check_pixel_ray<T: Sample>(
-    volume: &Volume<T>,
+fn check_pixel_ray(
+    to_index: &DAffine3,
     cam: &Camera,
     view: &VoxelView,
     x: u32,
@@ -143,7 +143,6 @@ fn check_pixel_ray<T: Sample>(
     let a = ((f64::from(x) + 0.5) / w * 2.0 - 1.0) * half_height * w / h;
     let b = (1.0 - (f64::from(y) + 0.5) / h * 2.0) * half_height;
     let world = (cam.forward() + cam.right() * a + cam.up() * b).normalize();
-    let to_index = volume.voxel_to_world().inverse();
     let eye = to_index.transform_point3(cam.eye());
     let dir = to_index.transform_vector3(world);
     let ray = view.pixel_ray(x, y);
@@ -171,9 +170,10 @@ pub fn check_frame<R: Renderer>(
     let view = VoxelView::new(&scene.volume, cam).map_err(fail)?;
     let sorted = iso.values();
     let mut ambiguous = 0;
+    let to_index = scene.volume.voxel_to_world().inverse();
     for y in 0..cam.height() {
         for x in 0..cam.width() {
-            check_pixel_ray(&scene.volume, cam, &view, x, y)?;
+            check_pixel_ray(&to_index, cam, &view, x, y)?;
             let hit = frame.hits.get(x, y);
             match (expect(&scene.volume, sorted, &view, x, y), hit) {
                 (Expect::Ambiguous, _) => ambiguous += 1,
