@@ -391,6 +391,11 @@ firsthit's LPS to NIfTI's RAS. Voxel values are written as firsthit holds them: 
 types stay integer (u8, i16, u16); scl_slope/scl_inter of a NIfTI input are already applied
 (scaled values that are all whole numbers in the i16 range, as an intercept-only CT's, are
 stored as i16; any others as f32), so the output's slope is 1.
+A sheared affine (a gantry tilt) is kept exactly in the sform, with the qform unset; readers
+that need orthogonal axes (ITK, 3D Slicer) refuse such a file. --deshear resamples it
+(trilinear) onto an orthogonal grid that reaches over the whole scan: rows and slices kept,
+the slice axis turned onto the slices' normal, voxels beyond the scan set to its smallest
+value. A volume without such a shear is written as it is.
 The file is written to a temporary name beside OUT and renamed into place; an existing OUT
 is kept unless --force.";
 
@@ -405,6 +410,10 @@ pub struct ConvertArgs {
     /// Replace OUT if it exists.
     #[arg(long)]
     pub force: bool,
+    /// Resample a sheared volume (a gantry tilt) onto an orthogonal grid, for readers that
+    /// refuse a shear.
+    #[arg(long)]
+    pub deshear: bool,
     #[command(flatten)]
     pub raw: InputArgs,
 }

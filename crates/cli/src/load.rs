@@ -90,6 +90,11 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
     firsthit_io::load_with(path, options, &bars)
 }
 
+/// `work` with a bar drawn for the stages it reports (as a load's are).
+pub fn with_bar<R>(work: impl FnOnce(&dyn Progress) -> R) -> R {
+    work(&LoadBar::default())
+}
+
 /// The bytes of a small file the CLI reads whole (a depth map, a CSV): only a regular file,
 /// of at most `max` bytes. A device or a pipe (`/dev/zero`) would be read without end, a huge
 /// file whole into memory.

@@ -96,12 +96,27 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
             args.output.display()
         )));
     }
-    let loaded = load::load(&args.input, &args.raw.options()?)?;
+    let mut loaded = load::load(&args.input, &args.raw.options()?)?;
     for w in &loaded.info.warnings {
         note!("warning: {}: {w}", args.input.display());
     }
+    let v = &loaded.volume;
+    if args.deshear {
+        if firsthit_io::needs_deshear(v.dims(), v.voxel_to_world()) {
+            let d = load::with_bar(|bar| firsthit_io::deshear(v, &args.input, bar))?;
+            note!("note: {}: {}", args.input.display(), d.note);
+            loaded.volume = d.volume;
+        } else {
+            note!(
+                "note: {}: --deshear: no shear to take out (the axes are orthogonal to within \
+                 half a voxel): written as it is",
+                args.input.display()
+            );
+        }
+    }
     if let Some(n) = firsthit_io::write_nifti1(&loaded.volume, &args.output, args.force)? {
-        note!("note: {}: {n}", args.output.display());
+        let hint = if args.deshear { "" } else { " (--deshear resamples it onto a grid they read)" };
+        note!("note: {}: {n}{hint}", args.output.display());
     }
     let d = loaded.volume.dims();
     note!(

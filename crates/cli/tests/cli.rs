@@ -876,6 +876,66 @@ fn convert_writes_nifti_once_and_refuses_to_overwrite() {
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }
 
+#[test]
+fn convert_deshears_a_gantry_tilt_on_request() {
+    // The sphere's slices stepped along z with a shift of 0.4 mm along y: a tilt of 21.8°.
+    let sphere = std::fs::read(sphere_nrrd("deshear")).unwrap();
+    let at = sphere.windows(7).position(|w| w == b"(0,0,1)").unwrap();
+    let tilted = [&sphere[..at], b"(0,0.4,1)", &sphere[at + 7..]].concat();
+    let path = scratch("tilted-sphere.nrrd");
+    std::fs::write(&path, tilted).unwrap();
+    let p = path.to_str().unwrap();
+    let (kept, resampled) = (scratch("tilted-kept.nii"), scratch("tilted-resampled.nii"));
+    let qform_code = |f: &PathBuf| {
+        let b = std::fs::read(f).unwrap();
+        i16::from_le_bytes([b[252], b[253]])
+    };
+    let out = firsthit_ok(&["convert", p, "-o", kept.to_str().unwrap(), "--force"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("qform_code 0") && err.contains("--deshear resamples it"),
+        "{err}"
+    );
+    assert_eq!(qform_code(&kept), 0);
+    let args = ["convert", p, "-o", resampled.to_str().unwrap(), "--force", "--deshear"];
+    let out = firsthit_ok(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("12x21x12 voxels at 0.5 x 0.5 x 1 mm")
+            && err.contains("21.8014 degrees")
+            && err.contains("hold its smallest value, 0")
+            && !err.contains("qform_code 0"),
+        "{err}"
+    );
+    assert_eq!(qform_code(&resampled), 1);
+    let info = firsthit_ok(&["info", "--json", resampled.to_str().unwrap()]);
+    let json: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(json["dims"], serde_json::json!([12, 21, 12]));
+    assert_eq!(
+        json["voxel_to_world_lps"],
+        serde_json::json!([
+            [0.5, 0.0, 0.0, -3.0],
+            [0.0, 0.5, 0.0, -3.0],
+            [0.0, 0.0, 1.0, -6.0]
+        ])
+    );
+    // A grid without a shear is written as it is.
+    let plain = sphere_nrrd("deshear-plain");
+    let out = firsthit_ok(&[
+        "convert",
+        plain.to_str().unwrap(),
+        "-o",
+        resampled.to_str().unwrap(),
+        "--force",
+        "--deshear",
+    ]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no shear to take out"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// Real data fetched by scripts/fetch-data.py.
 fn data(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

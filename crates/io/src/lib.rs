@@ -8,7 +8,8 @@
 //!
 //! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings), NIfTI-1
 //! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
-//! ([`RawSpec`]), and DICOM files and folders of series.
+//! ([`RawSpec`]), and DICOM files and folders of series. Out: NIfTI-1 ([`write_nifti1`]),
+//! a sheared grid resampled first onto an orthogonal one if asked ([`deshear`]).
 
 #![deny(missing_docs)]
 
@@ -18,6 +19,7 @@ mod gz;
 mod nifti;
 mod nrrd;
 mod raw;
+mod resample;
 mod samples;
 mod write;
 
@@ -26,8 +28,9 @@ pub use error::Error;
 pub use nifti::{NiftiHeader, load_nifti, load_nifti_bytes, parse_nifti_header};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
+pub use resample::{Desheared, Grid, MAX_GROWTH, deshear, orthogonal_grid};
 pub use samples::ScalarType;
-pub use write::{nifti1_header, write_nifti1};
+pub use write::{needs_deshear, nifti1_header, write_nifti1};
 
 use firsthit_core::{AnyVolume, glam::DAffine3};
 use std::path::Path;

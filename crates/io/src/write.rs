@@ -78,6 +78,13 @@ fn qform_unset(dims: [usize; 3], m: DMat3, q: ([f64; 3], DVec3, f64)) -> Option<
     })
 }
 
+/// Whether the LPS affine `lps` of a `dims` grid holds a shear no qform can hold (one that
+/// [`write_nifti1`] writes with the qform unset, and `firsthit convert --deshear` resamples).
+pub fn needs_deshear(dims: [usize; 3], lps: DAffine3) -> bool {
+    let m = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0)) * lps.matrix3;
+    qform_unset(dims, m, qform(m)).is_some()
+}
+
 /// The 352 bytes (header and an empty extension flag) of a little-endian NIfTI-1 file
 /// holding `dims` samples of `t` placed by the LPS affine `lps`: the sform always (code 1),
 /// the qform (code 1) only where it places the voxels as the sform does.
