@@ -330,3 +330,51 @@ fn regression_fuzz_render_trim_differs_1() {
 fn regression_fuzz_render_differs_3() {
     assert_same_image("render-differs-3.bin");
 }
+
+/// Claims to cross only where the value leaves the class (turning early termination on),
+/// but crosses in every boundary cell as the trivial method does.
+#[derive(Clone, Copy)]
+struct ClaimsBeyond;
+impl firsthit_intersect::Intersector for ClaimsBeyond {
+    fn first_crossing(
+        &self,
+        seg: &firsthit_intersect::Segment,
+        iso: &IsoSet,
+        class: u8,
+    ) -> Option<firsthit_intersect::Crossing> {
+        firsthit_intersect::Trivial.first_crossing(seg, iso, class)
+    }
+    fn crosses_only_beyond(&self) -> bool {
+        true
+    }
+}
+
+#[test]
+fn an_intersector_of_ones_own_is_checked_in_the_whole_image_with_the_optimisations() {
+    let octree = |v: &firsthit_core::Volume<f32>, edges| {
+        MinMaxOctree::build_with_edges(v, edges).map_err(|e| e.to_string())
+    };
+    let cases = firsthit_tests::configured_cases(500);
+    let r = firsthit_verify::image::same_as_reference_with(
+        octree,
+        Hull,
+        AmanatidesWoo,
+        firsthit_intersect::Exact,
+        cases,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(r.exercised > cases as usize / 2, "{r:?}");
+    let e = firsthit_verify::image::same_as_reference_with(
+        octree,
+        Hull,
+        AmanatidesWoo,
+        ClaimsBeyond,
+        500,
+    )
+    .expect_err("a false claim passed the image check");
+    // Only where early termination ran: with the optimisations off the image is right.
+    assert!(
+        e.message.contains("with Optimisations") && e.message.contains("est: Sound"),
+        "{e}"
+    );
+}

@@ -58,26 +58,6 @@ fn scenes() -> impl Strategy<Value = Scene> {
     prop_oneof![3 => scene(), 1 => mesh]
 }
 
-fn optimisations() -> impl Strategy<Value = Optimisations> {
-    (
-        any::<bool>(),
-        any::<bool>(),
-        any::<bool>(),
-        any::<bool>(),
-        // Explicit counts (0 would be two per thread of this machine's pool, so that a seed
-        // ran differently on another machine).
-        1u32..=5,
-    )
-        .prop_map(|(e, h, s, x, bands)| Optimisations {
-            est: if e { Est::Sound } else { Est::Off },
-            holes: h,
-            screen_regions: s,
-            early_end: x,
-            bands,
-            est_every_box: true,
-        })
-}
-
 fn case() -> impl Strategy<Value = Case> {
     (
         scenes(),
@@ -86,7 +66,7 @@ fn case() -> impl Strategy<Value = Case> {
         prop_oneof![3 => (1u8..=3).prop_map(Method::Fast), 1 => Just(Method::Exact)],
         4u32..=16,
         any::<bool>(),
-        optimisations(),
+        firsthit_verify::image::optimisations(),
     )
         .prop_filter_map(
             "a camera in the world",

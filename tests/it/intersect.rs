@@ -224,3 +224,81 @@ fn trivial_intersection_takes_the_cell_centre_in_boundary_cells() {
     };
     assert_eq!(Trivial.first_crossing(&flat, &iso, 0), None);
 }
+
+/// Claims to cross only beyond, but crosses in every boundary cell as the trivial method does.
+struct ClaimsBeyond;
+impl Intersector for ClaimsBeyond {
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: u8) -> Option<Crossing> {
+        Trivial.first_crossing(seg, iso, class)
+    }
+    fn crosses_only_beyond(&self) -> bool {
+        true
+    }
+}
+
+#[test]
+fn only_methods_that_cross_where_the_value_leaves_may_claim_it() {
+    use firsthit_verify::intersect::only_beyond;
+    for (name, report) in [
+        ("fast", only_beyond(&Fast::default(), 2000)),
+        ("fast 1", only_beyond(&Fast::new(1), 2000)),
+        ("exact", only_beyond(&Exact, 2000)),
+    ] {
+        let r = report.unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(r.exercised > 500, "{name}: {r:?}");
+    }
+    // The trivial method makes no claim, so there is nothing to check.
+    let r = only_beyond(&Trivial, 2000).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((r.cases, r.exercised), (0, 0));
+    let e = only_beyond(&ClaimsBeyond, 2000).expect_err("a false claim passed");
+    assert!(e.message.contains("stays in class"), "{e}");
+}
+
+/// Loops on a NaN corner's value as a method bisecting on comparisons might: here it panics,
+/// what the check must report (a loop would hang the run instead).
+struct PanicsOnNan;
+impl Intersector for PanicsOnNan {
+    fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: u8) -> Option<Crossing> {
+        assert!(
+            seg.corners.iter().all(|v| !v.is_nan()),
+            "a NaN corner"
+        );
+        Exact.first_crossing(seg, iso, class)
+    }
+}
+
+#[test]
+fn every_method_takes_nan_and_infinite_corners() {
+    use firsthit_verify::intersect::nan_corners;
+    for (name, report) in [
+        ("fast", nan_corners(&Fast::default(), 3000)),
+        ("fast 5", nan_corners(&Fast::new(5), 3000)),
+        ("exact", nan_corners(&Exact, 3000)),
+        ("trivial", nan_corners(&Trivial, 3000)),
+    ] {
+        let r = report.unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(r.exercised > 300, "{name}: {r:?}");
+    }
+    let e = nan_corners(&PanicsOnNan, 500).expect_err("a panic passed");
+    assert!(e.message.contains("a NaN corner"), "{e}");
+}
+
+/// Found by `intersect::nan_corners` (a bug in the code, debug builds only): a ray in the
+/// class above the threshold entering where the value is infinite and leaving where an
+/// infinite corner times a zero weight makes it NaN (below every threshold, as
+/// `IsoSet::class` counts it) tripped the fast method's bracket assertion; release builds
+/// crossed at the entry, as they still do. The shrunk case, as printed.
+#[test]
+fn regression_fast_intersection_from_an_infinite_entry_to_a_nan_exit() {
+    let seg = Segment {
+        corners: [0.0, 0.0, 0.0, 0.0, f32::MAX, 0.0, 0.0, f32::INFINITY],
+        entry: Vec3::new(0.86378294, 0.726109, 0.7056272),
+        exit: Vec3::ZERO,
+    };
+    let iso = IsoSet::new(&[0.0]).unwrap_or_else(|e| panic!("{e}"));
+    assert!(seg.value(0.0) == f32::INFINITY && seg.value(1.0).is_nan());
+    for k in [1, 2, 5] {
+        let c = Fast::new(k).first_crossing(&seg, &iso, 1);
+        assert_eq!(c, Some(Crossing { s: 0.0, iso: 0 }), "fast:{k}");
+    }
+}

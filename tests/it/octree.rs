@@ -235,7 +235,112 @@ fn view_order_property_rejects_macro_cells_with_the_wrong_cells() {
         500,
     )
     .expect_err("short macro-cells passed");
-    assert!(e.message.contains("cells of macro-cell"), "{e}");
+    assert!(e.message.contains("macro-cells handed out, not in one"), "{e}");
+}
+
+/// firsthit's octree is a uniform grid of the edges it is asked for (what the checks, which
+/// take any split of the cells, leave to it): macro-cell `index` holds the cells from
+/// `index * edges`, `edges` per axis, fewer at the grid's end.
+#[test]
+fn the_octree_hands_out_the_grid_of_its_edges() {
+    let case = (
+        prop::array::uniform3(1u32..=40),
+        4u32..=16,
+        edge_shifts(),
+        prop::array::uniform3(-1.0f32..2.0),
+    );
+    let mut runner = TestRunner::new(config(300));
+    runner
+        .run(&case, |(cells, n, shift, eye)| {
+            let edges = [0, 1, 2].map(|a| (n >> shift[a]).max(1));
+            let dims = cells.map(|c| c as usize + 1);
+            let v = Volume::new(dims, vec![0.0f32; dims.iter().product()], DAffine3::IDENTITY)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let tree = MinMaxOctree::build_with_edges(&v, edges)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            prop_assert_eq!(tree.macro_cell_edges(), edges);
+            let eye = Vec3::from(eye) * Vec3::from(cells.map(|c| c as f32));
+            let mut n = 0usize;
+            let _ = tree.front_to_back(eye, &mut |_, _| true, &mut |m| {
+                n += 1;
+                let want = CellRange {
+                    lo: [0, 1, 2].map(|a| m.index[a] * edges[a]),
+                    hi: [0, 1, 2].map(|a| ((m.index[a] + 1) * edges[a]).min(cells[a])),
+                };
+                assert_eq!(m.cells, want, "macro-cell {:?}", m.index);
+                ControlFlow::Continue(())
+            });
+            let grid: usize = (0..3).map(|a| cells[a].div_ceil(edges[a]) as usize).product();
+            prop_assert_eq!(n, grid);
+            Ok(())
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+}
+
+/// Macro-cells of one's own that are no grid: whole slabs across x and y, 1, 2, 3, ... cells
+/// thick along z (whatever edges are asked for), handed out from the eye's slab outwards.
+struct Slabs(Vec<MacroCell>);
+
+impl Slabs {
+    fn build(v: &Volume<f32>) -> Slabs {
+        let d = v.dims().map(|n| n as u32 - 1);
+        let (mut slabs, mut z, mut thick) = (Vec::new(), 0, 1);
+        while z < d[2] {
+            let cells = CellRange {
+                lo: [0, 0, z],
+                hi: [d[0], d[1], (z + thick).min(d[2])],
+            };
+            slabs.push(MacroCell {
+                index: [0, 0, slabs.len() as u32],
+                cells,
+                range: brute_range(v, cells),
+            });
+            z = cells.hi[2];
+            thick += 1;
+        }
+        Slabs(slabs)
+    }
+}
+
+impl MacroCells for Slabs {
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        [0, 0, 0]
+    }
+    fn front_to_back(
+        &self,
+        eye: Vec3,
+        active: &mut dyn FnMut(Range, CellRange) -> bool,
+        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        // A ray moves one way along z: the slabs on each side of the eye's in turn.
+        let at = self
+            .0
+            .iter()
+            .position(|m| eye.z < m.cells.hi[2] as f32)
+            .unwrap_or(self.0.len() - 1);
+        let (below, above) = self.0.split_at(at);
+        let order = above.iter().chain(below.iter().rev());
+        for m in order {
+            if active(m.range, m.cells) {
+                visit(*m)?;
+            }
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+#[test]
+fn macro_cells_that_are_no_grid_pass_the_checks_and_the_image() {
+    let build = |v: &Volume<f32>, _| Ok(Slabs::build(v));
+    firsthit_verify::macro_cells::order(build, 500).unwrap_or_else(|e| panic!("{e}"));
+    firsthit_verify::macro_cells::active(build, 500).unwrap_or_else(|e| panic!("{e}"));
+    firsthit_verify::image::same_as_reference(
+        build,
+        firsthit_raster::Hull,
+        firsthit_traversal::AmanatidesWoo,
+        300,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
 }
 
 #[test]

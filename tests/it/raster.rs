@@ -53,11 +53,59 @@ impl Raster for Shrunk {
     }
 }
 
+/// Planted bug: exactly the pixels whose centres lie inside the projected outline, with no
+/// margin for the f32 rays' stray (the hull's rows where the box is not wholly in front).
+struct NoMargin;
+impl Raster for NoMargin {
+    fn scan(&self, p: &Projection, lo: Vec3, hi: Vec3, row: &mut dyn FnMut(u32, u32, u32)) {
+        let corners: Vec<_> = (0..8)
+            .map(|i| {
+                let pick = |a: usize| if i >> a & 1 == 1 { hi[a] } else { lo[a] };
+                p.camera_coords(DVec3::new(pick(0).into(), pick(1).into(), pick(2).into()))
+            })
+            .collect();
+        if corners.iter().any(|c| c.x <= 1e-9) {
+            return Hull.scan(p, lo, hi, row);
+        }
+        let px: Vec<_> = corners.iter().map(|&c| p.to_pixel(c)).collect();
+        // Inside the convex hull of the corners: on the inner side of some hull edge for
+        // none of them, found by testing every pair of corners as a candidate edge.
+        let inside = |x: f64, y: f64| {
+            (0..8).all(|a| {
+                (0..8).all(|b| {
+                    let (pa, pb) = (px[a], px[b]);
+                    let n = (pb.y - pa.y, pa.x - pb.x);
+                    let side = |q: firsthit_core::glam::DVec2| n.0 * (q.x - pa.x) + n.1 * (q.y - pa.y);
+                    // An edge of the hull has every corner on one side; the point must be on it.
+                    let (mut lo_s, mut hi_s) = (0f64, 0f64);
+                    for &q in &px {
+                        lo_s = lo_s.min(side(q));
+                        hi_s = hi_s.max(side(q));
+                    }
+                    let s = side(firsthit_core::glam::DVec2::new(x, y));
+                    !(lo_s >= -1e-12 && s < 0.0 || hi_s <= 1e-12 && s > 0.0)
+                })
+            })
+        };
+        let (w, h) = p.size();
+        for y in 0..h {
+            let xs: Vec<u32> = (0..w).filter(|&x| inside(f64::from(x), f64::from(y))).collect();
+            if let (Some(&x0), Some(&x1)) = (xs.first(), xs.last()) {
+                row(y, x0, x1);
+            }
+        }
+    }
+}
+
 #[test]
 fn the_raster_property_rejects_planted_bugs() {
     let e = run(&Rectangle, 2000).expect_err("the bounding rectangle passed");
     assert!(e.contains("no ray within a pixel"), "{e}");
     let e = run(&Shrunk, 2000).expect_err("a shrunk outline passed");
+    assert!(e.contains("not handed out"), "{e}");
+    // Under the default seed a pixel within the margin; under others, shrinking may settle
+    // on a pixel on the outline itself.
+    let e = run(&NoMargin, 2000).expect_err("an outline without the margin passed");
     assert!(e.contains("not handed out"), "{e}");
 }
 
@@ -140,5 +188,33 @@ fn regression_raster_oracle_box_far_smaller_than_a_pixel() {
         99.612918,
         (7, 15),
     );
+    check_box(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
+}
+
+/// Found by the raster property once it held the raster to the margin (a bug in the oracle):
+/// with the eye on the plane of a box face, that face is seen edge-on and four corners
+/// project onto one line; the oracle's gift wrapping of the outline went round in circles
+/// and gave a polygon reaching over pixels three pixels beyond the outline, which the
+/// margin check then demanded. The outline test now takes the normals of every pair of
+/// corners as separating axes and builds no hull.
+#[test]
+fn regression_raster_oracle_outline_with_a_face_seen_edge_on() {
+    let eye = DVec3::new(10.21811294555664, 3.70872677312762, -1.4755107207270965);
+    let camera = Camera::new(
+        eye,
+        eye + DVec3::new(-0.48329640077490293, 0.2647670412513173, -0.8344597071549037),
+        DVec3::new(-0.41419736560027787, 0.770586996375396, 0.4843926334565125),
+        54.29952003534531,
+        36,
+        32,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let case = Case {
+        camera,
+        eye,
+        to_world: DMat3::IDENTITY,
+        lo: Vec3::new(5.9774427, 3.6476533, -7.150689),
+        hi: Vec3::new(10.218113, 11.775041, -2.4173923),
+    };
     check_box(&Hull, &case).unwrap_or_else(|e| panic!("{e}"));
 }

@@ -160,7 +160,13 @@ impl Intersector for Fast {
         };
         let (mut a, mut ga) = (0.0f32, g(v0));
         let (mut b, mut gb) = (1.0f32, g(v1));
-        debug_assert!(ga < 0.0 && gb >= 0.0, "bracket {ga} {gb}");
+        // A NaN value (a masked voxel, or infinities that cancel in the interpolation) counts
+        // as below every threshold (`IsoSet::class`), so an end can be NaN here: the first
+        // ratio is then NaN, and the crossing is the bracket's start.
+        debug_assert!(
+            ga < 0.0 && gb >= 0.0 || ga.is_nan() || gb.is_nan(),
+            "bracket {ga} {gb}"
+        );
         let mut s = a;
         let mut kept = 0i8; // +1: `a` kept last time, -1: `b` kept
         for n in 0..self.k {

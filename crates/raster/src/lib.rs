@@ -233,10 +233,13 @@ impl Projection {
 pub trait Raster {
     /// Calls `row(y, x0, x1)` (inclusive) for each image row, top to bottom, with the pixels
     /// of that row whose centre ray may meet the index-space box `[lo, hi]`: every pixel
-    /// whose centre ray does is among them. The image is right with any such superset (a
-    /// local ray through a pixel that does not see the box finds nothing); firsthit's
-    /// contract also bounds the work, to pixels within a pixel of the box's outline
-    /// (`firsthit_verify::raster::coverage` checks both).
+    /// whose centre ray does is among them, and, since the renderer casts its rays in f32,
+    /// which strays from the exact ray by up to [`Projection::margin`] pixels, every pixel
+    /// whose centre lies within that margin of the box's outline. Early termination relies
+    /// on it: the pixel before a scan line's first is taken to miss the box. The image is
+    /// right with any such superset (a local ray through a pixel that does not see the box
+    /// finds nothing); firsthit's contract also bounds the work, to pixels within a pixel of
+    /// the box's outline (`firsthit_verify::raster::coverage` checks both).
     fn scan(&self, projection: &Projection, lo: Vec3, hi: Vec3, row: &mut dyn FnMut(u32, u32, u32));
 }
 

@@ -83,8 +83,11 @@ pub trait Traversal {
     ///
     /// A ray lying in a cell face (zero direction component, integer coordinate) belongs to
     /// the cell on the face's upper side; lying in the box's upper face, it misses the box
-    /// (the slab test is half-open there), so boxes that tile space agree on every face. A ray
-    /// through an edge or a corner may report the cells it merely touches as zero-length spans.
+    /// (the slab test is half-open there), so boxes that tile space agree on every face.
+    /// Consecutive spans are face neighbours: where a ray passes through an edge or a corner
+    /// the walk steps one axis at a time, the cells between reported as zero-length spans
+    /// (the renderer passes them by); other cells the ray merely touches it may report so
+    /// or leave out (`firsthit_verify::walk::cells` checks exactly this).
     fn walk(&self, ray: Ray, cells: CellBox) -> Self::Walk;
 }
 

@@ -17,7 +17,7 @@ use firsthit_core::{Camera, Hit, Image, IsoSet, Volume};
 use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
 use firsthit_octree::MacroCells;
 use firsthit_pipeline::{
-    CellBased, Frame, FrameStats, NoProgress, Optimisations, Reference, Renderer,
+    CellBased, Est, Frame, FrameStats, NoProgress, Optimisations, Reference, Renderer,
 };
 use firsthit_raster::Raster;
 use firsthit_traversal::{AmanatidesWoo, Traversal};
@@ -25,24 +25,61 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
 /// An intersection method of a case.
-#[derive(Debug, Clone, Copy)]
-enum Method {
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// [`Trivial`].
     Trivial,
+    /// [`Fast`] with this many interpolations.
     Fast(u8),
+    /// [`Exact`].
     Exact,
 }
 
-/// A scene, a camera, an intersection method, a macro-cell size and trimming on or off.
+/// A scene, a camera, an intersection method (for [`same_as_reference`]; the intersector
+/// under test in [`same_as_reference_with`]), a macro-cell size, trimming on or off, and a
+/// set of the optimisations the renderer is checked with beside all of them off.
 #[derive(Debug, Clone)]
-struct Case {
-    scene: Scene,
-    camera: Camera,
-    method: Method,
-    n: u32,
-    trim: bool,
+pub struct Case {
+    /// The volume and its thresholds.
+    pub scene: Scene,
+    /// The camera, in the volume's world.
+    pub camera: Camera,
+    /// The intersection method.
+    pub method: Method,
+    /// Macro-cell edge (cells), before [`edges`] makes it anisotropic in some cases.
+    pub n: u32,
+    /// Trimming.
+    pub trim: bool,
+    /// The optimisations of the second cell-based frame ([`optimisations`]).
+    pub opt: Optimisations,
 }
 
-fn case() -> impl Strategy<Value = Case> {
+/// A random set of the optimisations (paper, sections 2.5.2 to 2.7): sound early
+/// termination on every box or off, hole recovery, screen regions and early end each on or
+/// off, one to five bands of rows (explicit: 0, two per thread, would run a seed
+/// differently on another machine).
+pub fn optimisations() -> impl Strategy<Value = Optimisations> {
+    (
+        any::<bool>(),
+        any::<bool>(),
+        any::<bool>(),
+        any::<bool>(),
+        1u32..=5,
+    )
+        .prop_map(|(e, h, s, x, bands)| Optimisations {
+            est: if e { Est::Sound } else { Est::Off },
+            holes: h,
+            screen_regions: s,
+            early_end: x,
+            bands,
+            est_every_box: true,
+        })
+}
+
+/// The cases of [`same_as_reference`]: the [`scene`]s, cameras outside, inside and on the
+/// axes, images of 4 to 24 pixels a side, every intersection method, macro-cells of 4 to 16,
+/// trimming on and off, random [`optimisations`].
+pub fn case() -> impl Strategy<Value = Case> {
     (
         scene(),
         camera(20),
@@ -54,10 +91,11 @@ fn case() -> impl Strategy<Value = Case> {
         ],
         4u32..=16,
         any::<bool>(),
+        optimisations(),
     )
         .prop_filter_map(
             "a camera in the world",
-            |(scene, cam, (w, h), method, n, trim)| {
+            |(scene, cam, (w, h), method, n, trim, opt)| {
                 let camera = sized_in_world(&cam, w, h, &scene.volume)?;
                 Some(Case {
                     scene,
@@ -65,6 +103,7 @@ fn case() -> impl Strategy<Value = Case> {
                     method,
                     n,
                     trim,
+                    opt,
                 })
             },
         )
@@ -93,17 +132,18 @@ pub fn first_difference(
     None
 }
 
-/// Both renderers' frames for `case`, the cell-based one built from the stages given.
-fn both<O, R, W, I>(
+/// The reference's frame and the cell-based renderer's, built from the stages given, with
+/// the optimisations off and with the case's.
+fn frames<O, R, W, I>(
     case: &Case,
     macro_cells: &O,
     raster: R,
     walk: W,
     intersector: I,
-) -> Result<(Frame, Frame), TestCaseError>
+) -> Result<[Frame; 3], TestCaseError>
 where
     O: MacroCells,
-    R: Raster + Sync,
+    R: Raster + Sync + Clone,
     W: Traversal + Sync + Clone,
     I: Intersector + Sync + Copy,
 {
@@ -112,36 +152,69 @@ where
     let reference = Reference::new(walk.clone(), intersector)
         .render(v, &iso, &case.camera, &NoProgress)
         .map_err(fail)?;
-    let cell = CellBased {
-        macro_cells,
-        raster,
-        walk,
-        intersector,
-        trim: case.trim,
-        // One to three bands of rows, by the case's macro-cell size.
-        opt: Optimisations {
-            bands: 1 + case.n % 3,
-            ..Optimisations::NONE
-        },
-    }
-    .render(v, &iso, &case.camera, &NoProgress)
-    .map_err(fail)?;
-    Ok((reference, cell))
+    let cell = |opt| {
+        CellBased {
+            macro_cells,
+            raster: raster.clone(),
+            walk: walk.clone(),
+            intersector,
+            trim: case.trim,
+            opt,
+        }
+        .render(v, &iso, &case.camera, &NoProgress)
+        .map_err(fail)
+    };
+    // One to three bands of rows, by the case's macro-cell size.
+    let off = cell(Optimisations {
+        bands: 1 + case.n % 3,
+        ..Optimisations::NONE
+    })?;
+    let on = cell(case.opt)?;
+    Ok([reference, off, on])
 }
 
-fn check<O, R, W>(case: &Case, macro_cells: &O, raster: R, walk: W) -> Result<(), TestCaseError>
+/// One case of [`same_as_reference`] (the case's own intersection method), for pinning a
+/// counterexample as a regression test; `Ok(true)` if firsthit's reference renderer (its own
+/// walk, fast intersection) hits a pixel.
+pub fn check_case<O, R, W>(
+    case: &Case,
+    macro_cells: &O,
+    raster: R,
+    walk: W,
+) -> Result<bool, TestCaseError>
 where
     O: MacroCells,
-    R: Raster + Sync,
+    R: Raster + Sync + Clone,
     W: Traversal + Sync + Clone,
 {
-    let (r, c) = match case.method {
-        Method::Trivial => both(case, macro_cells, raster, walk, Trivial)?,
-        Method::Fast(k) => both(case, macro_cells, raster, walk, Fast::new(k))?,
-        Method::Exact => both(case, macro_cells, raster, walk, Exact)?,
-    };
+    match case.method {
+        Method::Trivial => check_case_with(case, macro_cells, raster, walk, Trivial),
+        Method::Fast(k) => check_case_with(case, macro_cells, raster, walk, Fast::new(k)),
+        Method::Exact => check_case_with(case, macro_cells, raster, walk, Exact),
+    }
+}
+
+/// One case of [`same_as_reference_with`]: `intersector` in both renderers (the case's
+/// method is not used).
+pub fn check_case_with<O, R, W, I>(
+    case: &Case,
+    macro_cells: &O,
+    raster: R,
+    walk: W,
+    intersector: I,
+) -> Result<bool, TestCaseError>
+where
+    O: MacroCells,
+    R: Raster + Sync + Clone,
+    W: Traversal + Sync + Clone,
+    I: Intersector + Sync + Copy,
+{
+    let [r, c, o] = frames(case, macro_cells, raster, walk, intersector)?;
     if let Some(d) = first_difference(&r.hits, &c.hits) {
         return Err(TestCaseError::fail(d));
+    }
+    if let Some(d) = first_difference(&r.hits, &o.hits) {
+        return Err(TestCaseError::fail(format!("with {:?}: {d}", case.opt)));
     }
     // Without early termination the local rays test the very boundary cells the whole rays
     // test in front of their hits: no more (trimming and inactive macro-cells leave out only
@@ -171,21 +244,30 @@ where
         from_first(&r.stats),
         from_first(&c.stats)
     );
-    Ok(())
+    let iso = IsoSet::new(&case.scene.iso).map_err(fail)?;
+    let hit = Reference::new(AmanatidesWoo, Fast::new(2))
+        .render(&case.scene.volume, &iso, &case.camera, &NoProgress)
+        .map_err(fail)?
+        .stats
+        .pixels_hit
+        > 0;
+    Ok(hit)
 }
 
 /// The cell-based renderer with your macro-cells (`build(volume, edges)`, for each case's
 /// macro-cell size: cubic edges of 4 to 16 cells, or fewer cells along y and z, as
 /// thick-slice volumes get), `raster` and `walk` gives, on every case, the reference
-/// renderer's image to the bit (hit mask, depth, threshold and normal of every pixel), and
-/// its local rays test exactly the boundary cells the reference's rays test in front of
-/// their hits. Cases: the [`scene`]s (thin shells, sub-voxel struts, saddles, noise; half on
-/// rotated, sheared, anisotropic grids), one or two thresholds, cameras outside, inside and
-/// on the axes with fields of view up to 170 degrees and images of 4 to 24 pixels a side,
-/// every intersection method, trimming on and off, one to three bands of rows; early
-/// termination and the other optimisations off (the est property checks those). The
-/// reference walks with `walk` too (see the module's notes). `exercised`: the cases in which
-/// firsthit's reference renderer (its own walk, fast intersection) hits a pixel.
+/// renderer's image to the bit (hit mask, depth, threshold and normal of every pixel), with
+/// the optimisations off and with a random set of them on (sound early termination on
+/// every box, hole recovery, screen regions, early end, one to five bands: what renders
+/// use), and with them off its local rays test exactly the boundary cells the reference's
+/// rays test in front of their hits. Cases: the [`scene`]s (thin shells, sub-voxel struts,
+/// saddles, noise, integer labels; half on rotated, sheared, anisotropic grids), one or two
+/// thresholds, cameras outside, inside and on the axes with fields of view up to 170
+/// degrees and images of 4 to 24 pixels a side, every intersection method, trimming on and
+/// off. The reference walks with `walk` too (see the module's notes). `exercised`: the
+/// cases in which firsthit's reference renderer (its own walk, fast intersection) hits a
+/// pixel.
 pub fn same_as_reference<O, R, W>(
     build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
     raster: R,
@@ -199,14 +281,32 @@ where
 {
     run("image::same_as_reference", cases, &case(), |case| {
         let o = build(&case.scene.volume, edges(case.n)).map_err(TestCaseError::fail)?;
-        check(&case, &o, raster.clone(), walk.clone())?;
-        let iso = IsoSet::new(&case.scene.iso).map_err(fail)?;
-        let hit = Reference::new(AmanatidesWoo, Fast::new(2))
-            .render(&case.scene.volume, &iso, &case.camera, &NoProgress)
-            .map_err(fail)?
-            .stats
-            .pixels_hit
-            > 0;
-        Ok(hit)
+        check_case(&case, &o, raster.clone(), walk.clone())
+    })
+}
+
+/// [`same_as_reference`] with your intersector in both renderers instead of firsthit's
+/// three: for an intersection method of your own, with the other stages yours or
+/// firsthit's (`MinMaxOctree`, `Hull`, `AmanatidesWoo`). Early termination runs only with
+/// a method whose [`Intersector::crosses_only_beyond`] is true, and then holds it to that
+/// claim: a method that crosses where the value has not left the class shows as a pixel
+/// the termination dropped (check the claim alone with
+/// [`crate::intersect::only_beyond`]).
+pub fn same_as_reference_with<O, R, W, I>(
+    build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
+    raster: R,
+    walk: W,
+    intersector: I,
+    cases: u32,
+) -> Result<Report, Failure>
+where
+    O: MacroCells,
+    R: Raster + Sync + Clone,
+    W: Traversal + Sync + Clone,
+    I: Intersector + Sync + Copy,
+{
+    run("image::same_as_reference_with", cases, &case(), |case| {
+        let o = build(&case.scene.volume, edges(case.n)).map_err(TestCaseError::fail)?;
+        check_case_with(&case, &o, raster.clone(), walk.clone(), intersector)
     })
 }

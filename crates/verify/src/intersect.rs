@@ -304,3 +304,157 @@ pub fn check_exact<I: Intersector>(
     }
     Ok(same_side)
 }
+
+/// A method that claims [`Intersector::crosses_only_beyond`] (early termination relies on
+/// the claim) reports a crossing only on a segment that does leave the class: on [`any_case`]
+/// segments, and on segments through cells whose corners (not necessarily the segment)
+/// straddle a threshold, some point of a crossed one lies at or beyond one of the class's thresholds
+/// drawn in by early termination's margin (`1e-4 (1 + |corners| + |thresholds|)`), by dense
+/// sampling of the f64 interpolant; a segment whose entry lies outside the ray's class (one
+/// case in eight) is beyond at its entry. A method that does not claim it has nothing to
+/// hold to: the report says 0 cases. `exercised`: the segments crossed.
+pub fn only_beyond<I: Intersector>(method: &I, cases: u32) -> Result<Report, Failure> {
+    if !method.crosses_only_beyond() {
+        return Ok(Report {
+            cases: 0,
+            exercised: 0,
+        });
+    }
+    let strategy = (
+        prop_oneof![any_case(), corner_case()],
+        prop_oneof![7 => Just(None), 1 => any::<u8>().prop_map(Some)],
+    );
+    run(
+        "intersect::only_beyond",
+        cases,
+        &strategy,
+        |((seg, iso), other)| check_only_beyond(method, &seg, &iso, other),
+    )
+}
+
+/// A segment through a random trilinear cell and one or two thresholds drawn from the
+/// range of the cell's corners, not of the segment's values: many segments pass a cell the
+/// thresholds cut without leaving their class.
+fn corner_case() -> impl Strategy<Value = (Segment, Vec<f32>)> {
+    (
+        prop::array::uniform8(-1.0f32..1.0),
+        cell_point(),
+        cell_point(),
+        prop::collection::vec(0.0f32..1.0, 1..=2),
+    )
+        .prop_filter_map("a segment and thresholds", |(corners, entry, exit, u)| {
+            let lo = corners.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = corners.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let iso: Vec<f32> = u.iter().map(|t| lo + (hi - lo) * t).collect();
+            IsoSet::new(&iso).ok()?;
+            Some((
+                Segment {
+                    corners,
+                    entry,
+                    exit,
+                },
+                iso,
+            ))
+        })
+}
+
+/// One case of [`only_beyond`] (the ray's class chosen as in [`check_exact`]); `Ok(true)` if
+/// the method reported a crossing.
+pub fn check_only_beyond<I: Intersector>(
+    method: &I,
+    seg: &Segment,
+    iso: &[f32],
+    other: Option<u8>,
+) -> Result<bool, TestCaseError> {
+    let set = IsoSet::new(iso).map_err(fail)?;
+    let entry = set.class(seg.value(0.0));
+    let n = set.values().len() as u8;
+    let class = match other {
+        Some(k) => (entry + 1 + k % n) % (n + 1),
+        None => entry,
+    };
+    let Some(c) = method.first_crossing(seg, &set, class) else {
+        return Ok(false);
+    };
+    prop_assert!(
+        (0.0..=1.0).contains(&c.s),
+        "s = {} is off the segment",
+        c.s
+    );
+    if class != entry {
+        return Ok(true);
+    }
+    let t = set.values();
+    let scale = 1.0
+        + seg.corners.iter().fold(0f64, |m, &v| m.max(f64::from(v.abs())))
+        + t.iter().fold(0f64, |m, &v| m.max(f64::from(v.abs())));
+    let margin = 1e-4 * scale;
+    let upper = t.get(usize::from(class)).map(|&u| f64::from(u) - margin);
+    let lower = (class > 0).then(|| f64::from(t[usize::from(class) - 1]) + margin);
+    let (e, x) = (seg.entry.as_dvec3(), seg.exit.as_dvec3());
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..=4000 {
+        let v = trilinear64(&seg.corners, (e + (x - e) * (f64::from(i) / 4000.0)).to_array());
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    let beyond = upper.is_some_and(|u| hi >= u) || lower.is_some_and(|l| lo <= l);
+    prop_assert!(
+        beyond,
+        "crossing at s {} of threshold {}, but the value stays in class {class} (between \
+         {lower:?} and {upper:?}, margins drawn in) along the whole segment: it runs from {lo} \
+         to {hi}",
+        c.s,
+        c.iso
+    );
+    Ok(true)
+}
+
+/// On cells with NaN corners (masked float volumes hold them), infinities and huge values
+/// beside ordinary ones, the method returns, without panicking, no crossing or one on the
+/// segment (`s` in `[0, 1]`) naming one of the thresholds; the ray's class is any of the
+/// classes. `exercised`: the cases with a crossing.
+pub fn nan_corners<I: Intersector>(method: &I, cases: u32) -> Result<Report, Failure> {
+    let corner = prop_oneof![
+        4 => -1.0f32..1.0,
+        2 => Just(f32::NAN),
+        1 => Just(f32::INFINITY),
+        1 => Just(f32::NEG_INFINITY),
+        1 => Just(f32::MAX),
+        1 => Just(-f32::MAX),
+    ];
+    let strategy = (
+        prop::array::uniform8(corner),
+        cell_point(),
+        cell_point(),
+        prop::collection::vec(-1.0f32..1.0, 1..=2),
+        any::<u8>(),
+    );
+    run(
+        "intersect::nan_corners",
+        cases,
+        &strategy,
+        |(corners, entry, exit, iso, k)| {
+            let Ok(set) = IsoSet::new(&iso) else {
+                return Ok(false);
+            };
+            let seg = Segment {
+                corners,
+                entry,
+                exit,
+            };
+            let class = k % (set.values().len() as u8 + 1);
+            let Some(c) = method.first_crossing(&seg, &set, class) else {
+                return Ok(false);
+            };
+            prop_assert!(
+                (0.0..=1.0).contains(&c.s) && usize::from(c.iso) < set.values().len(),
+                "crossing at s {} of threshold {} (of {})",
+                c.s,
+                c.iso,
+                set.values().len()
+            );
+            Ok(true)
+        },
+    )
+}

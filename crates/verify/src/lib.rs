@@ -14,11 +14,11 @@
 //! | stage | check | what it holds the stage to |
 //! |---|---|---|
 //! | voxel walk | [`walk::cells`], [`walk::sub_box`] | the cells a slab test finds (within f32 rounding), in `t` order, contiguous; a sub-box's walk gives the same walk's spans of the whole box, bit for bit (a zero's sign aside) |
-//! | rasteriser | [`raster::coverage`] | every pixel whose ray meets the box, and (a bound on the work, stricter than the image needs) none more than a pixel away |
-//! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] | every macro-cell once, with its cells, in the order every ray from the eye meets them; exactly the active ones, with their voxels' ranges, nothing asked about inside a node found inactive |
-//! | intersection | [`intersect::bracketed`], [`intersect::exact`] | a crossing within a tolerance of a true one when the ends are in different classes; the first root of the cubic, and its threshold |
+//! | rasteriser | [`raster::coverage`] | every pixel whose ray meets the box or whose centre lies within the projection's margin of its outline, and (a bound on the work, stricter than the image needs) none more than a pixel away |
+//! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] | macro-cells that split the grid's cells (a uniform grid or any other split), each once, in the order every ray from the eye meets them; exactly the active ones, with their voxels' ranges, nothing asked about inside a node found inactive |
+//! | intersection | [`intersect::bracketed`], [`intersect::exact`], [`intersect::only_beyond`], [`intersect::nan_corners`] | a crossing within a tolerance of a true one when the ends are in different classes; the first root of the cubic, and its threshold; crossings only on segments that leave the class, if the method claims so (early termination relies on it); no panic and a crossing on the segment with NaN or infinite corners |
 //! | whole renderer | [`renderer::first_hits`] | every pixel hits in the first cell whose entry or exit value leaves the start class, on the threshold crossed there |
-//! | stages composed | [`image::same_as_reference`] | your macro-cells, raster and walk in the cell-based renderer give the image of the reference renderer (walking with the same walk) to the bit |
+//! | stages composed | [`image::same_as_reference`], [`image::same_as_reference_with`] | your macro-cells, raster and walk (and, with the second, your intersector) in the cell-based renderer give the image of the reference renderer (walking with the same walk) to the bit, with the optimisations off and with a random set of them on |
 //!
 //! Each returns a [`Report`] (how many cases ran, and how many of them exercised the stage)
 //! or a [`Failure`]: the shrunk counterexample, with the seed and case count that reproduce

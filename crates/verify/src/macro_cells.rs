@@ -1,11 +1,14 @@
-//! The macro-cell traversal ([`MacroCells`]) against brute force: every macro-cell once, in
-//! the order every ray from the eye meets them; with a threshold query, exactly the
-//! macro-cells whose voxels straddle it, and nothing asked about inside a node found
-//! inactive.
+//! The macro-cell traversal ([`MacroCells`]) against brute force: macro-cells that split the
+//! grid's cells (each cell in exactly one), each once, in the order every ray from the eye
+//! meets them; with a threshold query, exactly the macro-cells whose voxels straddle it, and
+//! nothing asked about inside a node found inactive.
 //!
 //! A stage under test is built by the caller's `build(volume, edges)` for each case: edges
 //! of 1 to 16 cells per axis (cubic for half the cases, fewer cells along some axes for the
-//! others, as thick-slice volumes get).
+//! others, as thick-slice volumes get). The edges are a request: a uniform grid (firsthit's
+//! octree) uses them, a k-d tree or an adaptive grid may split the cells otherwise; the
+//! renderer reads only a macro-cell's `cells` and `range`, and so do these checks (`index`
+//! and `macro_cell_edges` are the structure's own business).
 
 use crate::oracle::slab;
 use crate::{Failure, Report, fail, run};
@@ -89,16 +92,6 @@ fn edges(n: u32, shift: [u32; 3]) -> [u32; 3] {
     [0, 1, 2].map(|a| (n >> shift[a]).max(1))
 }
 
-/// The cells of macro-cell `index` of a grid of `grid_cells` cells with `edges`, worked out
-/// here: `edges` cells per axis from `index * edges`, fewer at the grid's end; `hi` is one
-/// past the last cell, i.e. the last voxel.
-fn cells_of(index: [u32; 3], edges: [u32; 3], grid_cells: [u32; 3]) -> CellRange {
-    CellRange {
-        lo: [0, 1, 2].map(|a| index[a] * edges[a]),
-        hi: [0, 1, 2].map(|a| ((index[a] + 1) * edges[a]).min(grid_cells[a])),
-    }
-}
-
 /// The macro-cells `tree` hands out from `eye`, every one active.
 fn emitted(tree: &dyn MacroCells, eye: Vec3) -> Vec<MacroCell> {
     let mut out = Vec::new();
@@ -109,9 +102,40 @@ fn emitted(tree: &dyn MacroCells, eye: Vec3) -> Vec<MacroCell> {
     out
 }
 
+/// Whether `macro_cells` split the `grid_cells` cells of a grid: each a box of at least one
+/// cell inside the grid, and every cell in exactly one of them.
+pub fn check_partition(macro_cells: &[MacroCell], grid_cells: [u32; 3]) -> Result<(), TestCaseError> {
+    let [nx, ny, _] = grid_cells.map(|c| c as usize);
+    let mut owners = vec![0u32; grid_cells.iter().map(|&c| c as usize).product()];
+    for m in macro_cells {
+        let c = m.cells;
+        prop_assert!(
+            (0..3).all(|a| c.lo[a] < c.hi[a] && c.hi[a] <= grid_cells[a]),
+            "macro-cell {:?} is empty or reaches beyond the grid's {:?} cells",
+            c,
+            grid_cells
+        );
+        for k in c.lo[2]..c.hi[2] {
+            for j in c.lo[1]..c.hi[1] {
+                for i in c.lo[0]..c.hi[0] {
+                    owners[i as usize + nx * (j as usize + ny * k as usize)] += 1;
+                }
+            }
+        }
+    }
+    if let Some(at) = owners.iter().position(|&n| n != 1) {
+        let cell = [at % nx, at / nx % ny, at / (nx * ny)];
+        return Err(TestCaseError::fail(format!(
+            "cell {cell:?} lies in {} macro-cells handed out, not in one",
+            owners[at]
+        )));
+    }
+    Ok(())
+}
+
 /// Along each ray from the eye, the macro-cells it pierces (a stretch longer than `eps` in
-/// front of the eye) come in the order the ray meets them; and each macro-cell of the grid
-/// comes once, with its own cells.
+/// front of the eye) come in the order the ray meets them; and the macro-cells split the
+/// grid's cells, each handed out once ([`check_partition`]).
 pub fn check_order(
     tree: &dyn MacroCells,
     grid_cells: [u32; 3],
@@ -119,31 +143,7 @@ pub fn check_order(
     dirs: &[Vec3],
 ) -> Result<(), TestCaseError> {
     let order = emitted(tree, eye);
-    let e = tree.macro_cell_edges();
-    let all: usize = (0..3)
-        .map(|a| grid_cells[a].div_ceil(e[a]) as usize)
-        .product();
-    prop_assert_eq!(order.len(), all, "every macro-cell once");
-    // And each one of the grid's (not one twice and another never): their first cells are
-    // `all` distinct multiples of the edges.
-    let firsts: std::collections::BTreeSet<[u32; 3]> = order.iter().map(|m| m.cells.lo).collect();
-    prop_assert_eq!(firsts.len(), all, "a macro-cell handed out twice");
-    prop_assert!(
-        firsts
-            .iter()
-            .all(|lo| (0..3).all(|a| lo[a] % e[a] == 0 && lo[a] < grid_cells[a])),
-        "a macro-cell off the grid"
-    );
-    for m in &order {
-        let index = [0, 1, 2].map(|a| m.cells.lo[a] / e[a]);
-        prop_assert_eq!(m.index, index, "macro-cell index of cells {:?}", m.cells);
-        prop_assert_eq!(
-            m.cells,
-            cells_of(index, e, grid_cells),
-            "cells of macro-cell {:?}",
-            index
-        );
-    }
+    check_partition(&order, grid_cells)?;
     for &d in dirs {
         let ray = Ray::new(eye, d, 0.0, f32::INFINITY);
         let eps = 1e-3 / f64::from(d.length());
@@ -167,9 +167,9 @@ pub fn check_order(
                     a.1 < b.1,
                     "ray {:?}: met {:?} at t {} before {:?} at t {}, emitted after it",
                     d,
-                    order[a.1].index,
+                    order[a.1].cells,
                     a.0,
-                    order[b.1].index,
+                    order[b.1].cells,
                     b.0
                 );
             }
@@ -198,9 +198,9 @@ fn eye(cells: [u32; 3], n: [u32; 3]) -> impl Strategy<Value = Vec3> {
 }
 
 /// [`check_order`] on grids of 1 to 60 cells per axis (all active), eyes inside, outside
-/// and on macro-cell planes, eight rays each (half aimed at the grid's centre region).
-/// `build(volume, edges)` makes the stage under test; it must use the edges it is given.
-/// `exercised`: the cases with more than one macro-cell.
+/// and on the planes of a grid of the requested edges, eight rays each (half aimed at the
+/// grid's centre region). `build(volume, edges)` makes the stage under test. `exercised`:
+/// the cases with more than one macro-cell.
 pub fn order<O: MacroCells>(
     build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
     cases: u32,
@@ -229,7 +229,6 @@ pub fn order<O: MacroCells>(
             )
             .map_err(fail)?;
             let tree = build(&v, edges).map_err(TestCaseError::fail)?;
-            prop_assert_eq!(tree.macro_cell_edges(), edges, "edges");
             // Half the rays aim at the grid's centre region, so that they pierce cells.
             let centre = Vec3::from(cells.map(|c| c as f32)) * 0.5;
             let dirs: Vec<Vec3> = dirs
@@ -246,7 +245,7 @@ pub fn order<O: MacroCells>(
                 .filter(|d| d.length() > 1e-3)
                 .collect();
             check_order(&tree, cells, eye, &dirs)?;
-            Ok((0..3).any(|a| cells[a] > edges[a]))
+            Ok(emitted(&tree, eye).len() > 1)
         },
     )
 }
@@ -256,12 +255,13 @@ fn straddles(r: Range, iso: f32) -> bool {
 }
 
 /// With the threshold query of a renderer (a node is active when its range straddles the
-/// threshold), exactly the macro-cells whose voxels (by [`brute_range`], the shared layer
-/// included) straddle it come out, each with its own cells and that range; every node or
-/// macro-cell `active` is asked about comes with its voxels' range; and nothing inside (or
-/// equal to) a node found inactive is asked about afterwards. Over [`volume`]s (NaN now and
-/// then) and thresholds from -1000 to 5000. `build(volume, edges)` makes the stage under
-/// test. `exercised`: the cases with an active macro-cell.
+/// threshold), exactly the macro-cells (of those handed out with every one active, which
+/// must split the grid: [`check_partition`]) whose voxels (by [`brute_range`], the shared
+/// layer included) straddle it come out, each with that range; every node or macro-cell
+/// `active` is asked about comes with its voxels' range; and nothing inside (or equal to) a
+/// node found inactive is asked about afterwards. Over [`volume`]s (NaN now and then) and
+/// thresholds from -1000 to 5000. `build(volume, edges)` makes the stage under test.
+/// `exercised`: the cases with an active macro-cell.
 pub fn active<O: MacroCells>(
     build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
     cases: u32,
@@ -270,26 +270,21 @@ pub fn active<O: MacroCells>(
     run("macro_cells::active", cases, &case, |(v, n, shift, iso)| {
         let edges = edges(n, shift);
         let tree = build(&v, edges).map_err(TestCaseError::fail)?;
-        prop_assert_eq!(tree.macro_cell_edges(), edges, "edges");
         let d = v.dims();
         let grid_cells = [0, 1, 2].map(|a| d[a] as u32 - 1);
-        let g = [0, 1, 2].map(|a| grid_cells[a].div_ceil(edges[a]));
-        let mut want = Vec::new();
-        for z in 0..g[2] {
-            for y in 0..g[1] {
-                for x in 0..g[0] {
-                    let c = [x, y, z];
-                    if straddles(brute_range(&v, cells_of(c, edges, grid_cells)), iso) {
-                        want.push(c);
-                    }
-                }
-            }
-        }
+        let eye = Vec3::splat(-1.0);
+        let all = emitted(&tree, eye);
+        check_partition(&all, grid_cells)?;
+        let mut want: Vec<([u32; 3], [u32; 3])> = all
+            .iter()
+            .filter(|m| straddles(brute_range(&v, m.cells), iso))
+            .map(|m| (m.cells.lo, m.cells.hi))
+            .collect();
         let mut asked: Vec<(CellRange, bool)> = Vec::new();
         let mut wrong_range = None;
         let mut seen = Vec::new();
         let _ = tree.front_to_back(
-            Vec3::splat(-1.0),
+            eye,
             &mut |r, c| {
                 // Whatever is asked about, node or macro-cell, comes with its voxels' range.
                 let want = brute_range(&v, c);
@@ -311,16 +306,15 @@ pub fn active<O: MacroCells>(
             return Err(TestCaseError::fail(e));
         }
         for m in &seen {
-            let cells = cells_of(m.index, edges, grid_cells);
-            prop_assert_eq!(m.cells, cells, "cells of macro-cell {:?}", m.index);
             prop_assert_eq!(
                 m.range,
-                brute_range(&v, cells),
+                brute_range(&v, m.cells),
                 "range of macro-cell {:?}",
-                m.index
+                m.cells
             );
         }
-        let mut seen: Vec<[u32; 3]> = seen.iter().map(|m| m.index).collect();
+        let mut seen: Vec<([u32; 3], [u32; 3])> =
+            seen.iter().map(|m| (m.cells.lo, m.cells.hi)).collect();
         // Depth first: whatever is asked after an inactive node, inside it, is below it.
         for (i, (a, on)) in asked.iter().enumerate() {
             if *on {
@@ -335,7 +329,7 @@ pub fn active<O: MacroCells>(
         }
         seen.sort_unstable();
         want.sort_unstable();
-        prop_assert_eq!(&seen, &want, "active macro-cells");
+        prop_assert_eq!(&seen, &want, "active macro-cells (first and one-past-last cells)");
         Ok(!want.is_empty())
     })
 }

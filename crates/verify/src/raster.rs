@@ -10,8 +10,9 @@ use firsthit_raster::{Projection, Raster};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
-/// The raster hands out, for every [`case`], every pixel whose ray meets the box and no pixel
-/// farther than a pixel from it, rows in order. A conservative raster that hands out whole
+/// The raster hands out, for every [`case`], every pixel whose ray meets the box or whose
+/// centre lies within the projection's margin of the box's outline (the renderer's f32 rays
+/// stray by that much), and no pixel farther than a pixel from it, rows in order. A conservative raster that hands out whole
 /// bounding rectangles fails: it is not wrong, but its extra local rays are work the
 /// contract rules out. `exercised`: the cases in which some pixel was handed out.
 pub fn coverage<R: Raster>(raster: &R, cases: u32) -> Result<Report, Failure> {
@@ -139,7 +140,7 @@ fn meets(case: &Case, x: f64, y: f64) -> bool {
 }
 
 /// The box's outline on the image when it lies wholly in front of the eye: its corners'
-/// continuous pixel positions, wrapped into a convex polygon (gift wrapping).
+/// continuous pixel positions, whose convex hull it is.
 fn outline(case: &Case) -> Option<Vec<[f64; 2]>> {
     let (c, lo, hi) = (&case.camera, case.lo, case.hi);
     let tan_y = c.fov_y_degrees().to_radians() * 0.5;
@@ -163,31 +164,14 @@ fn outline(case: &Case) -> Option<Vec<[f64; 2]>> {
             (1.0 - b / tan_y) * 0.5 * f64::from(c.height()) - 0.5,
         ]);
     }
-    let start = (0..8)
-        .min_by(|&i, &j| pts[i][0].total_cmp(&pts[j][0]))
-        .unwrap_or(0);
-    let mut hull = vec![start];
-    loop {
-        let last = hull[hull.len() - 1];
-        let mut next = (last + 1) % 8;
-        for k in 0..8 {
-            let (o, a, b) = (pts[last], pts[next], pts[k]);
-            let cross = (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
-            if cross < 0.0 {
-                next = k;
-            }
-        }
-        if next == start || hull.len() > 8 {
-            break;
-        }
-        hull.push(next);
-    }
-    Some(hull.into_iter().map(|i| pts[i]).collect())
+    Some(pts)
 }
 
-/// Whether the square of half-side `r` around `(x, y)` meets the convex polygon (separating
-/// axes: the square's two and the polygon's edge normals).
-fn square_meets(poly: &[[f64; 2]], x: f64, y: f64, r: f64) -> bool {
+/// Whether the square of half-side `r` around `(x, y)` meets the convex hull of `points`
+/// (separating axes: the square's two and the normals of every pair of points, among which
+/// are the hull's edges; no hull is built, so collinear corners, as a face seen edge-on
+/// gives, cannot throw it).
+fn square_meets(points: &[[f64; 2]], x: f64, y: f64, r: f64) -> bool {
     let square = [
         [x - r, y - r],
         [x + r, y - r],
@@ -195,9 +179,10 @@ fn square_meets(poly: &[[f64; 2]], x: f64, y: f64, r: f64) -> bool {
         [x - r, y + r],
     ];
     let mut axes = vec![[1.0, 0.0], [0.0, 1.0]];
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        axes.push([b[1] - a[1], a[0] - b[0]]);
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            axes.push([b[1] - a[1], a[0] - b[0]]);
+        }
     }
     axes.iter().all(|n| {
         let proj = |pts: &[[f64; 2]]| {
@@ -207,7 +192,7 @@ fn square_meets(poly: &[[f64; 2]], x: f64, y: f64, r: f64) -> bool {
                     (l.min(v), h.max(v))
                 })
         };
-        let (a, b) = (proj(poly), proj(&square));
+        let (a, b) = (proj(points), proj(&square));
         a.0 <= b.1 && b.0 <= a.1
     })
 }
@@ -234,16 +219,34 @@ pub fn check_box<R: Raster>(raster: &R, case: &Case) -> Result<(), TestCaseError
             given[(y * w + x) as usize] = true;
         }
     });
+    // The renderer's f32 rays stray from these f64 ones by up to the projection's margin:
+    // a pixel whose centre lies within it of the outline must be handed out too (a hair
+    // inside it, so that the test does not hang on the last bit of the raster's rounding).
+    let r = projection.margin() * (1.0 - 1e-6);
+    let poly = outline(case);
     for y in 0..h {
         for x in 0..w {
             let g = given[(y * w + x) as usize];
             let (fx, fy) = (f64::from(x), f64::from(y));
             if meets(case, fx, fy) {
                 prop_assert!(g, "pixel ({}, {}) sees the box but is not handed out", x, y);
+            } else if poly.as_ref().is_some_and(|p| square_meets(p, fx, fy, r))
+                || [(-r, -r), (-r, r), (r, -r), (r, r), (-r, 0.0), (r, 0.0), (0.0, -r), (0.0, r)]
+                    .iter()
+                    .any(|&(dx, dy)| meets(case, fx + dx, fy + dy))
+            {
+                prop_assert!(
+                    g,
+                    "pixel ({}, {}) lies within the margin ({} pixel) of the box's outline but \
+                     is not handed out",
+                    x,
+                    y,
+                    projection.margin()
+                );
             } else if g {
                 // Within a pixel of the box's outline: the pixel's surrounding square meets
                 // it (when the box lies wholly in front), or some ray within a pixel does.
-                let near = outline(case).is_some_and(|poly| square_meets(&poly, fx, fy, 1.0))
+                let near = poly.as_ref().is_some_and(|p| square_meets(p, fx, fy, 1.0))
                     || (-4..=4).any(|i| {
                         (-4..=4)
                             .any(|j| meets(case, fx + f64::from(i) / 4.0, fy + f64::from(j) / 4.0))
