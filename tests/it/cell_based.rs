@@ -378,3 +378,40 @@ fn an_intersector_of_ones_own_is_checked_in_the_whole_image_with_the_optimisatio
         "{e}"
     );
 }
+
+/// Macro-cells built for a larger volume than the one rendered would be read beyond it: the
+/// frame is refused with an error naming the box, not a panic (a swapped-in structure gets
+/// the same).
+#[test]
+fn macro_cells_of_another_volume_are_refused_not_read_out_of_bounds() {
+    use firsthit_core::glam::DVec3;
+    use firsthit_phantom::analytic::sphere;
+    let small = sphere([12, 12, 12], Vec3::splat(5.5), 4.0);
+    let large = sphere([20, 20, 20], Vec3::splat(9.5), 7.0);
+    let tree = MinMaxOctree::build_with_edges(&large, [8, 8, 8]).unwrap_or_else(|e| panic!("{e}"));
+    let camera = Camera::new(
+        DVec3::new(5.5, -30.0, 5.5),
+        DVec3::splat(5.5),
+        DVec3::Z,
+        30.0,
+        16,
+        16,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let iso = IsoSet::new(&[0.0]).unwrap_or_else(|e| panic!("{e}"));
+    let e = CellBased {
+        macro_cells: &tree,
+        raster: Hull,
+        walk: AmanatidesWoo,
+        intersector: Fast::default(),
+        trim: true,
+        opt: Optimisations::default(),
+    }
+    .render(&small, &iso, &camera, &NoProgress)
+    .expect_err("macro-cells of a larger volume rendered");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("reaches beyond the volume's [11, 11, 11] cells"),
+        "{msg}"
+    );
+}

@@ -225,7 +225,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
         hits: &mut [Option<Hit>],
         rays: &mut [u16],
         state: &mut [u8],
-    ) -> (FrameStats, [f64; 4]) {
+    ) -> (FrameStats, [f64; 4], Option<CellRange>) {
         let (volume, iso, view, projection) = (f.volume, f.iso, &f.view, &f.projection);
         let (class, est_mode, w, top, eye_outside) =
             (f.class, f.est_mode, f.width, f.all.hi, f.eye_outside);
@@ -280,9 +280,16 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
                     (y0, y1 - 1),
                 )
         };
+        // A macro-cell beyond the volume's cells (macro-cells built for another volume) would
+        // be read out of bounds: the frame is refused instead.
+        let mut foreign = None;
         let _ = self
             .macro_cells
             .front_to_back(view.eye, &mut active, &mut |m| {
+                if (0..3).any(|a| m.cells.lo[a] >= m.cells.hi[a] || m.cells.hi[a] > top[a]) {
+                    foreign = Some(m.cells);
+                    return ControlFlow::Break(());
+                }
                 stats.macro_cells_visited += 1;
                 let t0 = Instant::now();
                 let count_open = |spans: &[(u32, u32, u32)]| {
@@ -536,6 +543,7 @@ impl<O: MacroCells, R: Raster, W: Traversal, I: Intersector> CellBased<'_, O, R,
                 est_s,
                 (elapsed - raster_s - rays_s - est_s).max(0.0),
             ],
+            foreign,
         )
     }
 
@@ -636,7 +644,7 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
             .div_ceil(SCREEN_REGION)
             * SCREEN_REGION;
         let chunk = (band_h * w) as usize;
-        let done: Vec<(FrameStats, [f64; 4])> = hits
+        let done: Vec<(FrameStats, [f64; 4], Option<CellRange>)> = hits
             .pixels_mut()
             .par_chunks_mut(chunk)
             .zip(rays.pixels_mut().par_chunks_mut(chunk))
@@ -652,7 +660,14 @@ impl<O: MacroCells + Sync, R: Raster + Sync, W: Traversal + Sync, I: Intersector
             .collect();
         let mut stats = FrameStats::default();
         let (mut raster_s, mut rays_s, mut est_s, mut octree_s) = (0.0, 0.0, 0.0, 0.0);
-        for (s, [r, l, e, o]) in &done {
+        if let Some(cells) = done.iter().find_map(|d| d.2) {
+            return Err(RenderError::MacroCellOutside {
+                lo: cells.lo,
+                hi: cells.hi,
+                cells: all.hi,
+            });
+        }
+        for (s, [r, l, e, o], _) in &done {
             stats.add_counts(s);
             raster_s += r;
             rays_s += l;

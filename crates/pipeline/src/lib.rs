@@ -61,6 +61,20 @@ pub enum RenderError {
         /// The size asked for.
         size: u32,
     },
+    /// The macro-cells handed out a box that is empty or reaches beyond the volume's cells:
+    /// they were built for another volume (or a swapped-in structure is broken).
+    #[error(
+        "macro-cell of cells {lo:?}..{hi:?} is empty or reaches beyond the volume's {cells:?} \
+         cells: the macro-cells were not built for this volume"
+    )]
+    MacroCellOutside {
+        /// Its first cell per axis.
+        lo: [u32; 3],
+        /// One past its last cell per axis.
+        hi: [u32; 3],
+        /// The volume's cells per axis.
+        cells: [u32; 3],
+    },
     /// The eye is too far from the volume, in voxels, for single-precision rays.
     #[error("eye at voxel index {eye:?} is too far from the volume (limit {limit} voxels)", limit = view::MAX_INDEX_COORDINATE)]
     EyeOutOfRange {

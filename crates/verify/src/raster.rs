@@ -76,7 +76,7 @@ fn grid() -> impl Strategy<Value = DMat3> {
 
 /// Boxes 0.05 to 12 units a side, eyes far, near, inside the box or on the plane of one of
 /// its faces, looking anywhere near the box, fields of view 5 to 170 degrees, images of 1 to
-/// 40 pixels a side; on grids the identity or rotated, scaled and sheared ([`grid`]).
+/// 40 pixels a side; on grids the identity or rotated, scaled and sheared (`grid`).
 pub fn case() -> impl Strategy<Value = Case> {
     let corner = prop::array::uniform3(-10.0f32..10.0).prop_map(Vec3::from);
     let size = prop::array::uniform3(0.05f32..12.0).prop_map(Vec3::from);
