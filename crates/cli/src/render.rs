@@ -536,9 +536,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 /// it: that is refused): the picture's roll then hangs on that small angle, which a
 /// rounding of the camera's numbers can turn right round.
 fn near_parallel_up(up: DVec3, view: DVec3, given: bool) -> Option<String> {
-    let (u, v) = (up.try_normalize()?, view.try_normalize()?);
-    let degrees = u.dot(v).abs().min(1.0).acos().to_degrees();
-    (degrees < 1.0).then(|| {
+    steep_up_degrees(up, view).map(|degrees| {
         format!(
             "note: {} {} lies {degrees:.2} degrees from the view direction: the picture's roll \
              hangs on that (give an --up across the view)",
@@ -546,6 +544,14 @@ fn near_parallel_up(up: DVec3, view: DVec3, given: bool) -> Option<String> {
             firsthit_core::xyz(up)
         )
     })
+}
+
+/// The angle (degrees) between the image's up and the view direction, if it is below one
+/// degree (or 180 less it): then the picture's roll hangs on that hair.
+pub(crate) fn steep_up_degrees(up: DVec3, view: DVec3) -> Option<f64> {
+    let (u, v) = (up.try_normalize()?, view.try_normalize()?);
+    let degrees = u.dot(v).abs().min(1.0).acos().to_degrees();
+    (degrees < 1.0).then_some(degrees)
 }
 
 /// Frames in a fly-through unless `--frames` says otherwise.

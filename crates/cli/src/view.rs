@@ -879,6 +879,16 @@ fn change(
         std::slice::from_ref(&camera),
         &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
     )?;
+    // Told once, when a change brings the up within a degree of the view (as render tells).
+    let steep = |s: &State| crate::render::steep_up_degrees(s.up, s.look_at - s.eye);
+    if let (Some(degrees), None) = (steep(&changed), steep(state)) {
+        note!(
+            "note: {}: the up {} lies {degrees:.2} degrees from the view direction: the \
+             picture's roll hangs on that (give an 'up' across the view)",
+            shown(text),
+            firsthit_core::xyz(changed.up)
+        );
+    }
     *dirty |= changed != *state;
     *state = changed;
     Ok(())

@@ -2352,6 +2352,30 @@ fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() 
 }
 
 #[test]
+fn view_notes_once_when_the_up_comes_within_a_degree_of_the_view() {
+    let path = sphere_nrrd("view-steep");
+    let png = scratch("view-steep.png");
+    let (p, o) = (path.to_str().unwrap(), png.to_str().unwrap());
+    // From 20 mm above, 0.2 mm aside: the default up (superior) lies 0.57 degrees from the
+    // view; the orbit keeps it there (no second note), the new up takes it away.
+    let out = firsthit_with_input(
+        &["view", p, "--iso", "500", "--size", "16x16", "-o", o],
+        "eye 0.2,0,20; look-at 0,0,0\norbit 10\nup 0,1,0\n",
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let notes: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains("degrees from the view direction"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{stderr}");
+    assert!(
+        notes[0].starts_with("note: look-at 0,0,0: the up 0,0,1 lies 0.57 degrees"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn view_picks_the_surface_point_render_finds_and_looks_at_it() {
     let path = sphere_nrrd("view-pick");
     let (png, npy) = (scratch("view-pick.png"), scratch("view-pick.npy"));
