@@ -369,7 +369,7 @@ fn an_intersector_of_ones_own_is_checked_in_the_whole_image_with_the_optimisatio
         Hull,
         AmanatidesWoo,
         ClaimsBeyond,
-        500,
+        2000,
     )
     .expect_err("a false claim passed the image check");
     // Only where early termination ran: with the optimisations off the image is right.

@@ -1280,3 +1280,23 @@ fn gzip_padding_is_ignored_and_every_crc_checked() {
     std::fs::write(&hdr, &bad).unwrap();
     assert_refused("pair2.hdr.gz", load(&hdr, &Options::default()), "gzip");
 }
+
+/// Found by `fuzz/jpegls` (a bug in the code, found the day the decoder was written): codes
+/// that decode to a mapped error far beyond the sample range overflowed the reconstruction.
+/// They are refused as a damaged stream.
+#[test]
+fn regression_jpegls_fuzz_coded_errors_beyond_the_range() {
+    for name in [
+        "jpegls-coded-error-overflow.jls",
+        "jpegls-coded-error-overflow-2.jls",
+    ] {
+        let bytes = std::fs::read(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("fixtures/fuzz")
+                .join(name),
+        )
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let e = firsthit_io::jpegls::decode(&bytes, 1 << 16).expect_err(name);
+        assert!(e.contains("beyond the range"), "{name}: {e}");
+    }
+}

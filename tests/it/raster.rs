@@ -103,10 +103,14 @@ fn the_raster_property_rejects_planted_bugs() {
     assert!(e.contains("no ray within a pixel"), "{e}");
     let e = run(&Shrunk, 2000).expect_err("a shrunk outline passed");
     assert!(e.contains("not handed out"), "{e}");
-    // Under the default seed a pixel within the margin; under others, shrinking may settle
-    // on a pixel on the outline itself.
+    // Under the default seed a pixel within the margin (only the margin check rejects it);
+    // under others, shrinking may settle on a pixel on the outline itself.
     let e = run(&NoMargin, 2000).expect_err("an outline without the margin passed");
-    assert!(e.contains("not handed out"), "{e}");
+    if firsthit_verify::seed() == firsthit_verify::SEED {
+        assert!(e.contains("within the margin"), "{e}");
+    } else {
+        assert!(e.contains("not handed out"), "{e}");
+    }
 }
 
 /// A pinned counterexample, rebuilt from its printed camera.

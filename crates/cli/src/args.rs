@@ -489,9 +489,9 @@ pub struct RenderArgs {
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub look_at: Option<DVec3>,
     /// Upward direction of the image [default: 0,0,1, superior; 0,-1,0, anterior, in the
-    /// built-in angioscopy view; in a fly-through, anterior if the path runs along the
-    /// body's axis, else superior, then anterior, then left, the first clear of the path's
-    /// legs and views: see the README].
+    /// built-in angioscopy view; in a fly-through, the first clear of the path's legs and
+    /// views of: anterior, superior, left if the path runs along the body's axis, else
+    /// superior, anterior, left: see the README].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<DVec3>,
     /// Vertical field of view in degrees, up to 170 [default: 30; 90 in the built-in

@@ -1438,6 +1438,12 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
             .map(|v| v * s.slope + s.intercept)
             .collect());
     }
+    if matches!(
+        ts.as_str(),
+        "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81"
+    ) {
+        return jpeg_ls_pixels(s, &obj, &ts);
+    }
     // The decoder was seen to panic on malformed data: contain it.
     let decoded = contained(|| {
         obj.decode_pixel_data_frame(s.frame).map(|d| {
@@ -1563,6 +1569,85 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
     }
     let raw = if samples == 3 {
         colour_to_luma(path, raw, planar, &photometric, bits)?
+    } else {
+        raw
+    };
+    Ok(raw.into_iter().map(|v| v * s.slope + s.intercept).collect())
+}
+
+/// A JPEG-LS frame (lossless or near-lossless), which dicom-pixeldata's Rust codecs do not
+/// decode, by firsthit's own decoder (`jpegls.rs`): the frame's fragment (or, in a file of
+/// one frame, all fragments in turn), its samples taken as BitsStored-bit values of the
+/// file's PixelRepresentation, rescaled.
+fn jpeg_ls_pixels(
+    s: &Slice,
+    obj: &DefaultDicomObject,
+    ts: &str,
+) -> Result<Vec<f64>, Error> {
+    let path = &s.path;
+    let bad = |what: String| Error::invalid(path, "PixelData", what);
+    let fragments = obj
+        .element(tags::PIXEL_DATA)
+        .ok()
+        .and_then(|e| e.fragments())
+        .ok_or_else(|| bad(format!("is not encapsulated, as transfer syntax {ts} needs")))?;
+    let frames = int(obj, tags::NUMBER_OF_FRAMES).unwrap_or(1).max(1) as usize;
+    let stream: Vec<u8> = if frames == 1 {
+        fragments.iter().flatten().copied().collect()
+    } else if fragments.len() == frames {
+        fragments[s.frame as usize].clone()
+    } else {
+        return Err(Error::unsupported(
+            path,
+            "PixelData",
+            format!(
+                "{} JPEG-LS fragments for {frames} frames (a frame split over fragments)",
+                fragments.len()
+            ),
+        ));
+    };
+    let samples = int(obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1).max(1) as usize;
+    let image =
+        crate::jpegls::decode(&stream, (s.rows * s.columns * samples) as u64).map_err(|e| {
+            if e.contains("not supported") {
+                Error::unsupported(path, "PixelData", format!("JPEG-LS: {e} (transfer syntax {ts})"))
+            } else {
+                bad(format!("JPEG-LS stream (transfer syntax {ts}): {e}"))
+            }
+        })?;
+    if (image.width, image.height, image.components) != (s.columns, s.rows, samples) {
+        return Err(bad(format!(
+            "JPEG-LS stream holds {}x{} with {} components; Columns x Rows {}x{} with \
+             SamplesPerPixel {samples}",
+            image.width, image.height, image.components, s.columns, s.rows
+        )));
+    }
+    let bits = int(obj, tags::BITS_ALLOCATED).unwrap_or(16).clamp(1, 16) as u16;
+    let stored = int(obj, tags::BITS_STORED)
+        .unwrap_or(i64::from(image.precision))
+        .clamp(1, 16) as u32;
+    let signed = int(obj, tags::PIXEL_REPRESENTATION) == Some(1);
+    let value = |v: u16| {
+        let v = u32::from(v) & ((1u32 << stored) - 1);
+        if signed && (v >> (stored - 1)) & 1 == 1 {
+            f64::from(v) - f64::from(1u32 << stored)
+        } else {
+            f64::from(v)
+        }
+    };
+    let raw: Vec<f64> = image.samples.iter().map(|&v| value(v)).collect();
+    let raw = if samples == 3 {
+        let photometric = text(obj, tags::PHOTOMETRIC_INTERPRETATION)
+            .map(|p| dicom_pixeldata::PhotometricInterpretation::from(p.trim()))
+            .unwrap_or(dicom_pixeldata::PhotometricInterpretation::Rgb);
+        // One scan per component: the planes follow each other.
+        colour_to_luma(
+            path,
+            raw,
+            dicom_pixeldata::PlanarConfiguration::PixelFirst,
+            &photometric,
+            bits,
+        )?
     } else {
         raw
     };

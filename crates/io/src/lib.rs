@@ -8,7 +8,7 @@
 //!
 //! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings), NIfTI-1
 //! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
-//! ([`RawSpec`]), and DICOM files and folders of series. Out: NIfTI-1 ([`write_nifti1`]),
+//! ([`RawSpec`]), and DICOM files and folders of series (JPEG-LS decoded by [`jpegls`]). Out: NIfTI-1 ([`write_nifti1`]),
 //! a sheared grid resampled first onto an orthogonal one if asked ([`deshear`]).
 
 #![deny(missing_docs)]
@@ -16,6 +16,7 @@
 mod dicom;
 mod error;
 mod gz;
+pub mod jpegls;
 mod nifti;
 mod nrrd;
 mod raw;

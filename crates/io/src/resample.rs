@@ -37,14 +37,71 @@ pub struct Grid {
     pub dims: [usize; 3],
 }
 
+/// The order in which Gram-Schmidt takes the axes of a `dims` grid with linear part `m`, so
+/// that it turns the axis a shear moved, whatever the axes' order in the file: the axis
+/// turned is the one whose two others are nearest to orthogonal (for a gantry tilt, the
+/// rows and columns), taken last. Where two choices keep an orthogonal pair (a tilt about
+/// the row direction leaves the rows orthogonal to both others) the coarser axis is turned
+/// (the slices: the values are then interpolated along the finer one, within each slice),
+/// and on a tie the later. An axis of one voxel is turned before any other: its direction
+/// is free (no two voxels along it to place), so turning it costs nothing.
+pub(crate) fn axis_order(m: DMat3, dims: [usize; 3]) -> [usize; 3] {
+    let c = [m.x_axis, m.y_axis, m.z_axis];
+    let cos = |i: usize, j: usize| (c[i].dot(c[j]) / (c[i].length() * c[j].length())).abs();
+    let others = |t: usize| [[1, 2], [0, 2], [0, 1]][t];
+    let best_cos = (0..3)
+        .filter(|&t| dims[t] == 1 || (0..3).all(|a| dims[a] > 1))
+        .map(|t| {
+            let [i, j] = others(t);
+            cos(i, j)
+        })
+        .fold(f64::INFINITY, f64::min);
+    let turned = (0..3)
+        .max_by(|&s, &t| {
+            let fit = |t: usize| {
+                let [i, j] = others(t);
+                cos(i, j) <= best_cos + 1e-9
+            };
+            (dims[s] == 1)
+                .cmp(&(dims[t] == 1))
+                .then(fit(s).cmp(&fit(t)))
+                .then(c[s].length().total_cmp(&c[t].length()))
+                .then(s.cmp(&t))
+        })
+        .unwrap_or(2);
+    let [i, j] = others(turned);
+    [i, j, turned]
+}
+
+/// The orthonormal directions (in index order) that Gram-Schmidt in `order` makes of the
+/// columns of `m`: the first kept, the second made orthogonal to it, the third to both.
+/// Each keeps a positive component along its column, so the handedness is `m`'s.
+pub(crate) fn orthonormal(m: DMat3, order: [usize; 3]) -> DMat3 {
+    let c = [m.x_axis, m.y_axis, m.z_axis];
+    let mut u = [DVec3::ZERO; 3];
+    for (n, &a) in order.iter().enumerate() {
+        let mut v = c[a];
+        for &b in &order[..n] {
+            v -= u[b] * u[b].dot(c[a]);
+        }
+        u[a] = v.normalize();
+    }
+    DMat3::from_cols(u[0], u[1], u[2])
+}
+
 /// The orthogonal grid [`deshear`] resamples a `dims` volume placed by `a` onto.
 pub fn orthogonal_grid(dims: [usize; 3], a: DAffine3) -> Grid {
     let m = a.matrix3;
-    let u = m.x_axis.normalize();
-    let v = (m.y_axis - u * u.dot(m.y_axis)).normalize();
-    let w = (m.z_axis - u * u.dot(m.z_axis) - v * v.dot(m.z_axis)).normalize();
-    let spacing = DVec3::new(m.x_axis.length(), v.dot(m.y_axis), w.dot(m.z_axis));
-    let frame = DMat3::from_cols(u, v, w);
+    let frame = orthonormal(m, axis_order(m, dims));
+    let (u, v, w) = (frame.x_axis, frame.y_axis, frame.z_axis);
+    // The spacing along each new axis: the old axis' component along it (the distance
+    // between rows, between slices); an axis of one voxel keeps its length.
+    let along = |d: DVec3, c: DVec3, n: usize| if n == 1 { c.length() } else { d.dot(c) };
+    let spacing = DVec3::new(
+        along(u, m.x_axis, dims[0]),
+        along(v, m.y_axis, dims[1]),
+        along(w, m.z_axis, dims[2]),
+    );
     // Every old voxel centre lies within the box of the eight corner centres.
     let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
     for corner in 0..8 {
@@ -122,7 +179,9 @@ impl FromF64 for f32 {
 }
 
 /// Where an index-space coordinate `x` falls on an axis of `n` voxels: the lower voxel, the
-/// upper one and the weight of the upper; `None` beyond the grid.
+/// upper one and the weight of the upper; `None` beyond the grid. A coordinate within
+/// rounding of a voxel lies on it (weight exactly 0 or 1), so that a tilt's new slices read
+/// their old slice alone.
 fn axis_weight(x: f64, n: usize) -> Option<(usize, usize, f64)> {
     let last = (n - 1) as f64;
     if !(-ON_GRID..=last + ON_GRID).contains(&x) {
@@ -131,6 +190,11 @@ fn axis_weight(x: f64, n: usize) -> Option<(usize, usize, f64)> {
     if n == 1 {
         return Some((0, 0, 0.0));
     }
+    let x = if (x - x.round()).abs() <= ON_GRID {
+        x.round()
+    } else {
+        x
+    };
     let x = x.clamp(0.0, last);
     let lower = (x.floor() as usize).min(n - 2);
     Some((lower, lower + 1, x - lower as f64))
@@ -190,7 +254,17 @@ where
                         out.push(T::from_f64(pad));
                         continue;
                     };
-                    let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+                    // A neighbour of weight 0 is left out, so that a NaN or an infinity
+                    // (masked voxels) reaches only the voxels it weighs in.
+                    let lerp = |a: f64, b: f64, t: f64| {
+                        if t == 0.0 {
+                            a
+                        } else if t == 1.0 {
+                            b
+                        } else {
+                            a * (1.0 - t) + b * t
+                        }
+                    };
                     let plane = |z| {
                         lerp(
                             lerp(value(x0, y0, z), value(x1, y0, z), tx),
@@ -212,17 +286,23 @@ where
         padded += p;
     }
     let m = v.voxel_to_world().matrix3;
-    let normal = grid.voxel_to_world.matrix3.z_axis.normalize();
-    let tilt = normal.angle_between(m.z_axis).to_degrees();
     let s = grid.voxel_to_world.matrix3;
     let short = |x: f64| firsthit_core::number((x * 1e4).round() / 1e4);
     let spacing = [s.x_axis, s.y_axis, s.z_axis].map(|c| short(c.length()));
+    // The axes Gram-Schmidt turned, and by how much (for a tilt, the slice axis k alone).
+    let turned: Vec<String> = [(m.x_axis, s.x_axis), (m.y_axis, s.y_axis), (m.z_axis, s.z_axis)]
+        .iter()
+        .zip(["i", "j", "k"])
+        .map(|((old, new), name)| (name, old.angle_between(*new).to_degrees()))
+        .filter(|&(_, degrees)| degrees > 1e-3)
+        .map(|(name, degrees)| format!("{name} by {} degrees", short(degrees)))
+        .collect();
     let note = format!(
         "resampled (trilinear) onto an orthogonal grid of {nx}x{ny}x{nz} voxels at {} mm \
-         (the slice axis was {} degrees off the slices' normal); {padded} voxels ({:.1} %) lie \
+         (index axis {} turned to make it orthogonal); {padded} voxels ({:.1} %) lie \
          beyond the scan and hold its smallest value, {}",
         spacing.join(" x "),
-        short(tilt),
+        turned.join(", "),
         100.0 * padded as f64 / count as f64,
         firsthit_core::number(pad),
     );
@@ -402,6 +482,97 @@ mod tests {
             assert_eq!(values, want, "slice {k}");
         }
         assert!(out.note.contains("20 degrees"), "{}", out.note);
+    }
+
+    /// Found by a review (a bug in the code): Gram-Schmidt always turned the third axis, so a
+    /// tilted series stored slice axis first was resampled across its slices.
+    #[test]
+    fn a_tilt_is_found_whatever_the_order_of_the_axes() {
+        let t = tilted(20.0).matrix3;
+        let a = DAffine3::from_mat3_translation(
+            DMat3::from_cols(t.z_axis, t.x_axis, t.y_axis),
+            DVec3::ZERO,
+        );
+        let dims = [6, 8, 10];
+        let mut data = Vec::new();
+        for _ in 0..dims[2] {
+            for _ in 0..dims[1] {
+                data.extend((0..dims[0]).map(|i| 100 * i as i16));
+            }
+        }
+        let old = Volume::new(dims, data, a).expect("a volume");
+        let out = deshear(&old.into(), Path::new("t.nii"), &crate::Silent).expect("resamples");
+        let AnyVolume::I16(new) = out.volume else {
+            panic!("the sample type changed")
+        };
+        let [nx, ny, nz] = new.dims();
+        assert_eq!(nx, dims[0], "{}", out.note);
+        let m = new.voxel_to_world().matrix3;
+        assert!((m.x_axis.length() - 1.25).abs() < 1e-12, "{m:?}");
+        for i in 0..nx {
+            let values: std::collections::BTreeSet<i16> = (0..nz)
+                .flat_map(|k| (0..ny).map(move |j| (j, k)))
+                .map(|(j, k)| new.samples()[new.index(i, j, k)])
+                .collect();
+            let want: std::collections::BTreeSet<i16> = [0, 100 * i as i16].into();
+            assert_eq!(values, want, "slice {i}");
+        }
+        assert!(out.note.contains("axis i by 20 degrees"), "{}", out.note);
+    }
+
+    /// Found by a review (a bug in the code): a neighbour of weight 0 still entered the
+    /// interpolation, and a NaN there (or an infinity, as inf - inf) made NaNs of voxels it
+    /// does not weigh in, across slices too.
+    #[test]
+    fn a_nan_voxel_reaches_only_the_voxels_it_weighs_in() {
+        let dims = [8, 10, 6];
+        let a = tilted(20.0);
+        let mut old = volume_of(dims, a, linear);
+        let at = old.index(3, 4, 2);
+        let mut data = old.samples().to_vec();
+        data[at] = f32::NAN;
+        data[old.index(6, 7, 4)] = f32::INFINITY;
+        old = Volume::new(dims, data, a).expect("a volume");
+        let out = deshear(&old.into(), Path::new("t.nii"), &crate::Silent).expect("resamples");
+        let AnyVolume::F32(new) = out.volume else {
+            panic!("the sample type changed")
+        };
+        let [nx, ny, nz] = new.dims();
+        let mut nan = Vec::new();
+        let mut inf = Vec::new();
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let v = new.value(i, j, k);
+                    if v.is_nan() {
+                        nan.push([i, j, k]);
+                    } else if v.is_infinite() {
+                        inf.push([i, j, k]);
+                    }
+                }
+            }
+        }
+        // In-plane along y only (x lies on the old columns): at most two voxels, in slice 2.
+        assert!(!nan.is_empty() && nan.len() <= 2, "{nan:?}");
+        assert!(nan.iter().all(|p| p[0] == 3 && p[2] == 2), "{nan:?}");
+        assert!(!inf.is_empty() && inf.len() <= 2, "{inf:?}");
+        assert!(inf.iter().all(|p| p[0] == 6 && p[2] == 4), "{inf:?}");
+    }
+
+    /// Found by a review (a bug in the code): an axis of one voxel, whose direction is free,
+    /// counted as sheared, and the grid over it was refused as too large.
+    #[test]
+    fn an_axis_of_one_voxel_is_free() {
+        let dims = [20, 1, 20];
+        let a = DAffine3::from_mat3_translation(
+            DMat3::from_cols(DVec3::X, DVec3::Y, DVec3::new(0.0, 0.4, 1.0)),
+            DVec3::ZERO,
+        );
+        assert_eq!(axis_order(a.matrix3, dims), [0, 2, 1]);
+        assert!(!crate::needs_deshear(dims, a));
+        let grid = orthogonal_grid(dims, a);
+        assert_eq!(grid.dims, dims);
+        assert!(orthogonal(grid.voxel_to_world.matrix3));
     }
 
     #[test]

@@ -9,19 +9,17 @@ use firsthit_core::{
 use std::io::Write;
 use std::path::Path;
 
-/// The qform of an affine's linear part: a rotation (as NIfTI's quaternion b, c, d), zooms
-/// and qfac. A shear (gantry tilt) has no qform; the nearest rotation is used and the sform,
-/// which readers prefer, keeps the exact affine.
-fn qform(m: DMat3) -> ([f64; 3], DVec3, f64) {
+/// The qform of the linear part `m` of a `dims` grid: a rotation (as NIfTI's quaternion b,
+/// c, d), zooms and qfac. A shear (gantry tilt) has no qform; the rotation Gram-Schmidt
+/// makes of the axes (in `resample::axis_order`: the axis a tilt moved turned, an axis of
+/// one voxel, whose direction is free, before any other) is used, and the sform, which
+/// readers prefer, keeps the exact affine.
+fn qform(m: DMat3, dims: [usize; 3]) -> ([f64; 3], DVec3, f64) {
     let zooms = DVec3::new(m.x_axis.length(), m.y_axis.length(), m.z_axis.length());
-    let mut r = DMat3::from_cols(m.x_axis / zooms.x, m.y_axis / zooms.y, m.z_axis / zooms.z);
+    let mut r = crate::resample::orthonormal(m, crate::resample::axis_order(m, dims));
     let qfac = if r.determinant() < 0.0 { -1.0 } else { 1.0 };
     r.z_axis *= qfac;
-    // Gram-Schmidt: the nearest rotation when the columns are not quite orthogonal.
-    let x = r.x_axis.normalize();
-    let y = (r.y_axis - x * x.dot(r.y_axis)).normalize();
-    let z = x.cross(y);
-    let mut q = DQuat::from_mat3(&DMat3::from_cols(x, y, z)).normalize();
+    let mut q = DQuat::from_mat3(&r).normalize();
     if q.w < 0.0 {
         q = -q;
     }
@@ -82,7 +80,7 @@ fn qform_unset(dims: [usize; 3], m: DMat3, q: ([f64; 3], DVec3, f64)) -> Option<
 /// [`write_nifti1`] writes with the qform unset, and `firsthit convert --deshear` resamples).
 pub fn needs_deshear(dims: [usize; 3], lps: DAffine3) -> bool {
     let m = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0)) * lps.matrix3;
-    qform_unset(dims, m, qform(m)).is_some()
+    qform_unset(dims, m, qform(m, dims)).is_some()
 }
 
 /// The 352 bytes (header and an empty extension flag) of a little-endian NIfTI-1 file
@@ -116,7 +114,7 @@ fn header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> (Vec<u8>, Option<St
     let (code, bits) = datatype(t);
     put(&mut h, 70, &code.to_le_bytes());
     put(&mut h, 72, &bits.to_le_bytes());
-    let (quat, zooms, qfac) = qform(ras.matrix3);
+    let (quat, zooms, qfac) = qform(ras.matrix3, dims);
     let unset = qform_unset(dims, ras.matrix3, (quat, zooms, qfac));
     for (i, p) in [qfac, zooms.x, zooms.y, zooms.z, 0.0, 0.0, 0.0, 0.0]
         .iter()

@@ -65,7 +65,7 @@ pub enum RenderError {
     /// they were built for another volume (or a swapped-in structure is broken).
     #[error(
         "macro-cell of cells {lo:?}..{hi:?} is empty or reaches beyond the volume's {cells:?} \
-         cells: the macro-cells were not built for this volume"
+         cells: the macro-cells do not fit this volume (built for another, or broken)"
     )]
     MacroCellOutside {
         /// Its first cell per axis.

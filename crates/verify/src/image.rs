@@ -55,9 +55,11 @@ pub struct Case {
 }
 
 /// A random set of the optimisations (paper, sections 2.5.2 to 2.7): sound early
-/// termination on every box or off, hole recovery, screen regions and early end each on or
-/// off, one to five bands of rows (explicit: 0, two per thread, would run a seed
-/// differently on another machine).
+/// termination or off, hole recovery, screen regions and early end each on or off, one to
+/// five bands of rows (explicit: 0, two per thread, would run a seed differently on another
+/// machine); termination on every box in three cases of four (the small test images would
+/// otherwise leave most boxes below its cost rule's bar), by that rule, as renders run it,
+/// in the fourth.
 pub fn optimisations() -> impl Strategy<Value = Optimisations> {
     (
         any::<bool>(),
@@ -65,14 +67,15 @@ pub fn optimisations() -> impl Strategy<Value = Optimisations> {
         any::<bool>(),
         any::<bool>(),
         1u32..=5,
+        prop::bool::weighted(0.75),
     )
-        .prop_map(|(e, h, s, x, bands)| Optimisations {
+        .prop_map(|(e, h, s, x, bands, every)| Optimisations {
             est: if e { Est::Sound } else { Est::Off },
             holes: h,
             screen_regions: s,
             early_end: x,
             bands,
-            est_every_box: true,
+            est_every_box: every,
         })
 }
 
@@ -258,9 +261,9 @@ where
 /// macro-cell size: cubic edges of 4 to 16 cells, or fewer cells along y and z, as
 /// thick-slice volumes get), `raster` and `walk` gives, on every case, the reference
 /// renderer's image to the bit (hit mask, depth, threshold and normal of every pixel), with
-/// the optimisations off and with a random set of them on (sound early termination on
-/// every box, hole recovery, screen regions, early end, one to five bands: what renders
-/// use), and with them off its local rays test exactly the boundary cells the reference's
+/// the optimisations off and with a random set of them on (sound early termination, mostly
+/// forced on every box, hole recovery, screen regions, early end, one to five bands: the
+/// optimisations renders use), and with them off its local rays test exactly the boundary cells the reference's
 /// rays test in front of their hits. Cases: the [`scene`]s (thin shells, sub-voxel struts,
 /// saddles, noise, integer labels; half on rotated, sheared, anisotropic grids), one or two
 /// thresholds, cameras outside, inside and on the axes with fields of view up to 170
