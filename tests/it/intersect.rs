@@ -259,10 +259,7 @@ fn only_methods_that_cross_where_the_value_leaves_may_claim_it() {
 struct PanicsOnNan;
 impl Intersector for PanicsOnNan {
     fn first_crossing(&self, seg: &Segment, iso: &IsoSet, class: u8) -> Option<Crossing> {
-        assert!(
-            seg.corners.iter().all(|v| !v.is_nan()),
-            "a NaN corner"
-        );
+        assert!(seg.corners.iter().all(|v| !v.is_nan()), "a NaN corner");
         Exact.first_crossing(seg, iso, class)
     }
 }

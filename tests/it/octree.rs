@@ -235,7 +235,10 @@ fn view_order_property_rejects_macro_cells_with_the_wrong_cells() {
         500,
     )
     .expect_err("short macro-cells passed");
-    assert!(e.message.contains("macro-cells handed out, not in one"), "{e}");
+    assert!(
+        e.message.contains("macro-cells handed out, not in one"),
+        "{e}"
+    );
 }
 
 /// firsthit's octree is a uniform grid of the edges it is asked for (what the checks, which
@@ -254,8 +257,12 @@ fn the_octree_hands_out_the_grid_of_its_edges() {
         .run(&case, |(cells, n, shift, eye)| {
             let edges = [0, 1, 2].map(|a| (n >> shift[a]).max(1));
             let dims = cells.map(|c| c as usize + 1);
-            let v = Volume::new(dims, vec![0.0f32; dims.iter().product()], DAffine3::IDENTITY)
-                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let v = Volume::new(
+                dims,
+                vec![0.0f32; dims.iter().product()],
+                DAffine3::IDENTITY,
+            )
+            .map_err(|e| TestCaseError::fail(e.to_string()))?;
             let tree = MinMaxOctree::build_with_edges(&v, edges)
                 .map_err(|e| TestCaseError::fail(e.to_string()))?;
             prop_assert_eq!(tree.macro_cell_edges(), edges);
@@ -270,7 +277,9 @@ fn the_octree_hands_out_the_grid_of_its_edges() {
                 assert_eq!(m.cells, want, "macro-cell {:?}", m.index);
                 ControlFlow::Continue(())
             });
-            let grid: usize = (0..3).map(|a| cells[a].div_ceil(edges[a]) as usize).product();
+            let grid: usize = (0..3)
+                .map(|a| cells[a].div_ceil(edges[a]) as usize)
+                .product();
             prop_assert_eq!(n, grid);
             Ok(())
         })

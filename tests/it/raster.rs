@@ -75,7 +75,8 @@ impl Raster for NoMargin {
                 (0..8).all(|b| {
                     let (pa, pb) = (px[a], px[b]);
                     let n = (pb.y - pa.y, pa.x - pb.x);
-                    let side = |q: firsthit_core::glam::DVec2| n.0 * (q.x - pa.x) + n.1 * (q.y - pa.y);
+                    let side =
+                        |q: firsthit_core::glam::DVec2| n.0 * (q.x - pa.x) + n.1 * (q.y - pa.y);
                     // An edge of the hull has every corner on one side; the point must be on it.
                     let (mut lo_s, mut hi_s) = (0f64, 0f64);
                     for &q in &px {
@@ -89,7 +90,9 @@ impl Raster for NoMargin {
         };
         let (w, h) = p.size();
         for y in 0..h {
-            let xs: Vec<u32> = (0..w).filter(|&x| inside(f64::from(x), f64::from(y))).collect();
+            let xs: Vec<u32> = (0..w)
+                .filter(|&x| inside(f64::from(x), f64::from(y)))
+                .collect();
             if let (Some(&x0), Some(&x1)) = (xs.first(), xs.last()) {
                 row(y, x0, x1);
             }
@@ -206,7 +209,11 @@ fn regression_raster_oracle_outline_with_a_face_seen_edge_on() {
     let eye = DVec3::new(10.21811294555664, 3.70872677312762, -1.4755107207270965);
     let camera = Camera::new(
         eye,
-        eye + DVec3::new(-0.48329640077490293, 0.2647670412513173, -0.8344597071549037),
+        eye + DVec3::new(
+            -0.48329640077490293,
+            0.2647670412513173,
+            -0.8344597071549037,
+        ),
         DVec3::new(-0.41419736560027787, 0.770586996375396, 0.4843926334565125),
         54.29952003534531,
         36,

@@ -115,7 +115,11 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
         }
     }
     if let Some(n) = firsthit_io::write_nifti1(&loaded.volume, &args.output, args.force)? {
-        let hint = if args.deshear { "" } else { " (--deshear resamples it onto a grid they read)" };
+        let hint = if args.deshear {
+            ""
+        } else {
+            " (--deshear resamples it onto a grid they read)"
+        };
         note!("note: {}: {n}{hint}", args.output.display());
     }
     let d = loaded.volume.dims();

@@ -897,7 +897,14 @@ fn convert_deshears_a_gantry_tilt_on_request() {
         "{err}"
     );
     assert_eq!(qform_code(&kept), 0);
-    let args = ["convert", p, "-o", resampled.to_str().unwrap(), "--force", "--deshear"];
+    let args = [
+        "convert",
+        p,
+        "-o",
+        resampled.to_str().unwrap(),
+        "--force",
+        "--deshear",
+    ];
     let out = firsthit_ok(&args);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -1579,18 +1579,18 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
 /// decode, by firsthit's own decoder (`jpegls.rs`): the frame's fragment (or, in a file of
 /// one frame, all fragments in turn), its samples taken as BitsStored-bit values of the
 /// file's PixelRepresentation, rescaled.
-fn jpeg_ls_pixels(
-    s: &Slice,
-    obj: &DefaultDicomObject,
-    ts: &str,
-) -> Result<Vec<f64>, Error> {
+fn jpeg_ls_pixels(s: &Slice, obj: &DefaultDicomObject, ts: &str) -> Result<Vec<f64>, Error> {
     let path = &s.path;
     let bad = |what: String| Error::invalid(path, "PixelData", what);
     let fragments = obj
         .element(tags::PIXEL_DATA)
         .ok()
         .and_then(|e| e.fragments())
-        .ok_or_else(|| bad(format!("is not encapsulated, as transfer syntax {ts} needs")))?;
+        .ok_or_else(|| {
+            bad(format!(
+                "is not encapsulated, as transfer syntax {ts} needs"
+            ))
+        })?;
     let frames = int(obj, tags::NUMBER_OF_FRAMES).unwrap_or(1).max(1) as usize;
     let stream: Vec<u8> = if frames == 1 {
         fragments.iter().flatten().copied().collect()
@@ -1610,7 +1610,11 @@ fn jpeg_ls_pixels(
     let image =
         crate::jpegls::decode(&stream, (s.rows * s.columns * samples) as u64).map_err(|e| {
             if e.contains("not supported") {
-                Error::unsupported(path, "PixelData", format!("JPEG-LS: {e} (transfer syntax {ts})"))
+                Error::unsupported(
+                    path,
+                    "PixelData",
+                    format!("JPEG-LS: {e} (transfer syntax {ts})"),
+                )
             } else {
                 bad(format!("JPEG-LS stream (transfer syntax {ts}): {e}"))
             }

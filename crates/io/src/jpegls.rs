@@ -192,7 +192,11 @@ impl Params {
             (t1, t2, clamp((21 / factor).max(4) + 7 * near, t2))
         };
         let pick = |given: i32, default: i32| if given != 0 { given } else { default };
-        let (t1, t2, t3) = (pick(preset[1], d1), pick(preset[2], d2), pick(preset[3], d3));
+        let (t1, t2, t3) = (
+            pick(preset[1], d1),
+            pick(preset[2], d2),
+            pick(preset[3], d3),
+        );
         let reset = pick(preset[4], 64);
         // T.87, C.2.4.1.1: near < T1 <= T2 <= T3 <= MAXVAL, 3 <= RESET <= max(255, MAXVAL).
         if !(near < t1
@@ -292,7 +296,15 @@ impl<'p> Scan<'p> {
         let a = ((p.range + 32) / 64).max(2);
         Scan {
             p,
-            contexts: vec![Context { a, b: 0, c: 0, n: 1 }; 365],
+            contexts: vec![
+                Context {
+                    a,
+                    b: 0,
+                    c: 0,
+                    n: 1
+                };
+                365
+            ],
             runs: [
                 RunContext {
                     a,
@@ -387,7 +399,9 @@ impl<'p> Scan<'p> {
             count += bits.value(J[self.run_index]) as usize;
         }
         if count > left {
-            return Err(format!("a run of {count} samples where {left} are left in the line"));
+            return Err(format!(
+                "a run of {count} samples where {left} are left in the line"
+            ));
         }
         for s in &mut line[x..x + count] {
             *s = ra;
@@ -546,7 +560,9 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
             }
             0xF8 => {
                 let len = u16_at(at)?;
-                let body = data.get(at + 2..at + len).ok_or("ends inside an LSE segment")?;
+                let body = data
+                    .get(at + 2..at + len)
+                    .ok_or("ends inside an LSE segment")?;
                 match body.first() {
                     Some(1) if body.len() == 11 => {
                         for (i, v) in preset.iter_mut().enumerate() {
@@ -565,7 +581,9 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
             0xDA => {
                 let (p, width, height, nf) = frame.ok_or("a scan before the frame header")?;
                 let len = u16_at(at)?;
-                let h = data.get(at + 2..at + len).ok_or("ends inside a scan header")?;
+                let h = data
+                    .get(at + 2..at + len)
+                    .ok_or("ends inside a scan header")?;
                 let ns = usize::from(*h.first().ok_or("empty scan header")?);
                 if ns == 0 || h.len() != 1 + 2 * ns + 3 {
                     return Err(format!("scan header of {ns} components in {len} bytes"));
@@ -652,15 +670,29 @@ mod tests {
         for (data, needle) in [
             (&[0u8, 1][..], "start of image"),
             (&soi[..], "expected a marker"),
-            (&[0xFF, 0xD8, 0xFF, 0xF7, 0x00, 0x0B, 1, 0, 1, 0, 1, 1, 1, 0x11, 0][..], "1 bits"),
-            (&[0xFF, 0xD8, 0xFF, 0xDA, 0x00, 0x08, 1, 1, 0, 0, 0, 0][..], "before the frame"),
+            (
+                &[
+                    0xFF, 0xD8, 0xFF, 0xF7, 0x00, 0x0B, 1, 0, 1, 0, 1, 1, 1, 0x11, 0,
+                ][..],
+                "1 bits",
+            ),
+            (
+                &[0xFF, 0xD8, 0xFF, 0xDA, 0x00, 0x08, 1, 1, 0, 0, 0, 0][..],
+                "before the frame",
+            ),
             (&[0xFF, 0xD8, 0xFF, 0xC4, 0x00, 0x02][..], "not JPEG-LS"),
         ] {
             let e = decode(data, 1 << 20).expect_err("a bad stream decoded");
             assert!(e.contains(needle), "{e}");
         }
         // Declaring more samples than the caller allows.
-        let big = [0xFF, 0xD8, 0xFF, 0xF7, 0x00, 0x0B, 8, 0x10, 0, 0x10, 0, 1, 1, 0x11, 0];
-        assert!(decode(&big, 1000).expect_err("too big").contains("more than the 1000"));
+        let big = [
+            0xFF, 0xD8, 0xFF, 0xF7, 0x00, 0x0B, 8, 0x10, 0, 0x10, 0, 1, 1, 0x11, 0,
+        ];
+        assert!(
+            decode(&big, 1000)
+                .expect_err("too big")
+                .contains("more than the 1000")
+        );
     }
 }

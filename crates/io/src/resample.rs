@@ -290,13 +290,17 @@ where
     let short = |x: f64| firsthit_core::number((x * 1e4).round() / 1e4);
     let spacing = [s.x_axis, s.y_axis, s.z_axis].map(|c| short(c.length()));
     // The axes Gram-Schmidt turned, and by how much (for a tilt, the slice axis k alone).
-    let turned: Vec<String> = [(m.x_axis, s.x_axis), (m.y_axis, s.y_axis), (m.z_axis, s.z_axis)]
-        .iter()
-        .zip(["i", "j", "k"])
-        .map(|((old, new), name)| (name, old.angle_between(*new).to_degrees()))
-        .filter(|&(_, degrees)| degrees > 1e-3)
-        .map(|(name, degrees)| format!("{name} by {} degrees", short(degrees)))
-        .collect();
+    let turned: Vec<String> = [
+        (m.x_axis, s.x_axis),
+        (m.y_axis, s.y_axis),
+        (m.z_axis, s.z_axis),
+    ]
+    .iter()
+    .zip(["i", "j", "k"])
+    .map(|((old, new), name)| (name, old.angle_between(*new).to_degrees()))
+    .filter(|&(_, degrees)| degrees > 1e-3)
+    .map(|(name, degrees)| format!("{name} by {} degrees", short(degrees)))
+    .collect();
     let note = format!(
         "resampled (trilinear) onto an orthogonal grid of {nx}x{ny}x{nz} voxels at {} mm \
          (index axis {} turned to make it orthogonal); {padded} voxels ({:.1} %) lie \
@@ -451,8 +455,15 @@ mod tests {
                 }
             }
             assert!(inside >= dims.iter().product::<usize>() / 2, "{inside}");
-            assert!(beyond > 0, "a sheared grid's box has corners the scan missed");
-            assert!(out.note.contains(&format!("{beyond} voxels")), "{}", out.note);
+            assert!(
+                beyond > 0,
+                "a sheared grid's box has corners the scan missed"
+            );
+            assert!(
+                out.note.contains(&format!("{beyond} voxels")),
+                "{}",
+                out.note
+            );
         }
     }
 

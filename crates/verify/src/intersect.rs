@@ -376,17 +376,16 @@ pub fn check_only_beyond<I: Intersector>(
     let Some(c) = method.first_crossing(seg, &set, class) else {
         return Ok(false);
     };
-    prop_assert!(
-        (0.0..=1.0).contains(&c.s),
-        "s = {} is off the segment",
-        c.s
-    );
+    prop_assert!((0.0..=1.0).contains(&c.s), "s = {} is off the segment", c.s);
     if class != entry {
         return Ok(true);
     }
     let t = set.values();
     let scale = 1.0
-        + seg.corners.iter().fold(0f64, |m, &v| m.max(f64::from(v.abs())))
+        + seg
+            .corners
+            .iter()
+            .fold(0f64, |m, &v| m.max(f64::from(v.abs())))
         + t.iter().fold(0f64, |m, &v| m.max(f64::from(v.abs())));
     let margin = 1e-4 * scale;
     let upper = t.get(usize::from(class)).map(|&u| f64::from(u) - margin);
@@ -394,7 +393,10 @@ pub fn check_only_beyond<I: Intersector>(
     let (e, x) = (seg.entry.as_dvec3(), seg.exit.as_dvec3());
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for i in 0..=4000 {
-        let v = trilinear64(&seg.corners, (e + (x - e) * (f64::from(i) / 4000.0)).to_array());
+        let v = trilinear64(
+            &seg.corners,
+            (e + (x - e) * (f64::from(i) / 4000.0)).to_array(),
+        );
         lo = lo.min(v);
         hi = hi.max(v);
     }

@@ -104,7 +104,10 @@ fn emitted(tree: &dyn MacroCells, eye: Vec3) -> Vec<MacroCell> {
 
 /// Whether `macro_cells` split the `grid_cells` cells of a grid: each a box of at least one
 /// cell inside the grid, and every cell in exactly one of them.
-pub fn check_partition(macro_cells: &[MacroCell], grid_cells: [u32; 3]) -> Result<(), TestCaseError> {
+pub fn check_partition(
+    macro_cells: &[MacroCell],
+    grid_cells: [u32; 3],
+) -> Result<(), TestCaseError> {
     let [nx, ny, _] = grid_cells.map(|c| c as usize);
     let mut owners = vec![0u32; grid_cells.iter().map(|&c| c as usize).product()];
     for m in macro_cells {
@@ -329,7 +332,11 @@ pub fn active<O: MacroCells>(
         }
         seen.sort_unstable();
         want.sort_unstable();
-        prop_assert_eq!(&seen, &want, "active macro-cells (first and one-past-last cells)");
+        prop_assert_eq!(
+            &seen,
+            &want,
+            "active macro-cells (first and one-past-last cells)"
+        );
         Ok(!want.is_empty())
     })
 }

@@ -231,9 +231,18 @@ pub fn check_box<R: Raster>(raster: &R, case: &Case) -> Result<(), TestCaseError
             if meets(case, fx, fy) {
                 prop_assert!(g, "pixel ({}, {}) sees the box but is not handed out", x, y);
             } else if poly.as_ref().is_some_and(|p| square_meets(p, fx, fy, r))
-                || [(-r, -r), (-r, r), (r, -r), (r, r), (-r, 0.0), (r, 0.0), (0.0, -r), (0.0, r)]
-                    .iter()
-                    .any(|&(dx, dy)| meets(case, fx + dx, fy + dy))
+                || [
+                    (-r, -r),
+                    (-r, r),
+                    (r, -r),
+                    (r, r),
+                    (-r, 0.0),
+                    (r, 0.0),
+                    (0.0, -r),
+                    (0.0, r),
+                ]
+                .iter()
+                .any(|&(dx, dy)| meets(case, fx + dx, fy + dy))
             {
                 prop_assert!(
                     g,
