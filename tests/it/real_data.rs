@@ -937,6 +937,9 @@ fn jpeg_family_dicom_files_match_pydicom() {
         "pydicom-data/RG3_J2KI.dcm",
         "pydicom/693_J2KI.dcm",
         "pydicom/JPEG2000.dcm",
+        // 12-bit extended JPEG, firsthit's own decoder (its inverse DCT in f64, libjpeg's in
+        // integers).
+        "pydicom/JPGExtended.dcm",
     ];
     for (rel, exact) in lossless
         .iter()

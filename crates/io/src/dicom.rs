@@ -1442,7 +1442,20 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
         ts.as_str(),
         "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81"
     ) {
-        return jpeg_ls_pixels(s, &obj, &ts);
+        return own_decoder_pixels(s, &obj, &ts, "JPEG-LS", crate::jpegls::decode);
+    }
+    // 12-bit DCT JPEG, which jpeg-decoder does not decode.
+    if matches!(
+        ts.as_str(),
+        "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51"
+    ) && obj
+        .element(tags::PIXEL_DATA)
+        .ok()
+        .and_then(|e| e.fragments())
+        .and_then(|f| f.first())
+        .is_some_and(|f| crate::jpeg12::is_12_bit_dct(f))
+    {
+        return own_decoder_pixels(s, &obj, &ts, "12-bit JPEG", crate::jpeg12::decode);
     }
     // The decoder was seen to panic on malformed data: contain it.
     let decoded = contained(|| {
@@ -1575,11 +1588,17 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
     Ok(raw.into_iter().map(|v| v * s.slope + s.intercept).collect())
 }
 
-/// A JPEG-LS frame (lossless or near-lossless), which dicom-pixeldata's Rust codecs do not
-/// decode, by firsthit's own decoder (`jpegls.rs`): the frame's fragment (or, in a file of
-/// one frame, all fragments in turn), its samples taken as BitsStored-bit values of the
-/// file's PixelRepresentation, rescaled.
-fn jpeg_ls_pixels(s: &Slice, obj: &DefaultDicomObject, ts: &str) -> Result<Vec<f64>, Error> {
+/// A frame that dicom-pixeldata's Rust codecs do not decode (JPEG-LS, 12-bit DCT JPEG), by
+/// firsthit's own decoder `decode` (`jpegls.rs`, `jpeg12.rs`) of the `codec`: the frame's
+/// fragment (or, in a file of one frame, all fragments in turn), its samples taken as
+/// BitsStored-bit values of the file's PixelRepresentation, rescaled.
+fn own_decoder_pixels(
+    s: &Slice,
+    obj: &DefaultDicomObject,
+    ts: &str,
+    codec: &str,
+    decode: fn(&[u8], u64) -> Result<crate::jpegls::Image, String>,
+) -> Result<Vec<f64>, Error> {
     let path = &s.path;
     let bad = |what: String| Error::invalid(path, "PixelData", what);
     let fragments = obj
@@ -1601,27 +1620,26 @@ fn jpeg_ls_pixels(s: &Slice, obj: &DefaultDicomObject, ts: &str) -> Result<Vec<f
             path,
             "PixelData",
             format!(
-                "{} JPEG-LS fragments for {frames} frames (a frame split over fragments)",
+                "{} {codec} fragments for {frames} frames (a frame split over fragments)",
                 fragments.len()
             ),
         ));
     };
     let samples = int(obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1).max(1) as usize;
-    let image =
-        crate::jpegls::decode(&stream, (s.rows * s.columns * samples) as u64).map_err(|e| {
-            if e.contains("not supported") {
-                Error::unsupported(
-                    path,
-                    "PixelData",
-                    format!("JPEG-LS: {e} (transfer syntax {ts})"),
-                )
-            } else {
-                bad(format!("JPEG-LS stream (transfer syntax {ts}): {e}"))
-            }
-        })?;
+    let image = decode(&stream, (s.rows * s.columns * samples) as u64).map_err(|e| {
+        if e.contains("not supported") || e.contains("is supported") {
+            Error::unsupported(
+                path,
+                "PixelData",
+                format!("{codec}: {e} (transfer syntax {ts})"),
+            )
+        } else {
+            bad(format!("{codec} stream (transfer syntax {ts}): {e}"))
+        }
+    })?;
     if (image.width, image.height, image.components) != (s.columns, s.rows, samples) {
         return Err(bad(format!(
-            "JPEG-LS stream holds {}x{} with {} components; Columns x Rows {}x{} with \
+            "{codec} stream holds {}x{} with {} components; Columns x Rows {}x{} with \
              SamplesPerPixel {samples}",
             image.width, image.height, image.components, s.columns, s.rows
         )));

@@ -16,6 +16,7 @@
 mod dicom;
 mod error;
 mod gz;
+pub mod jpeg12;
 pub mod jpegls;
 mod nifti;
 mod nrrd;
