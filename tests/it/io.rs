@@ -1300,3 +1300,38 @@ fn regression_jpegls_fuzz_coded_errors_beyond_the_range() {
         assert!(e.contains("beyond the range"), "{name}: {e}");
     }
 }
+
+/// firsthit's own sequential DCT decoder (the one for 12-bit JPEG; it takes 8-bit streams
+/// too) across restart intervals, which no DICOM test file has: an 8-bit image Pillow wrote
+/// with a restart marker every 3 blocks (tests/fixtures/jpeg/SOURCE.md) against Pillow's
+/// (libjpeg-turbo's) decoding of it: within a grey level (its inverse DCT in integers, ours
+/// in f64), and most samples the same.
+#[test]
+fn the_own_jpeg_decoder_follows_restart_markers() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/jpeg");
+    let stream = std::fs::read(dir.join("restart-every-3-blocks.jpg")).unwrap();
+    let want = std::fs::read(dir.join("restart-every-3-blocks.pillow.raw")).unwrap();
+    assert_eq!(
+        stream
+            .windows(2)
+            .filter(|w| w[0] == 0xFF && (0xD0..=0xD7).contains(&w[1]))
+            .count(),
+        39
+    );
+    let image = firsthit_io::jpeg12::decode(&stream, 1 << 20).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((image.width, image.height, image.precision), (93, 77, 8));
+    let differing = image
+        .samples
+        .iter()
+        .zip(&want)
+        .map(|(&a, &b)| (i32::from(a) - i32::from(b)).abs())
+        .inspect(|&d| assert!(d <= 1, "a sample {d} grey levels off"))
+        .filter(|&d| d > 0)
+        .count();
+    assert_eq!(image.samples.len(), want.len());
+    assert!(
+        differing * 20 < want.len(),
+        "{differing} of {} samples differ",
+        want.len()
+    );
+}
