@@ -969,6 +969,36 @@ fn jpeg_family_dicom_files_match_pydicom() {
     }
 }
 
+/// Found by a review of firsthit's own JPEG-LS and 12-bit JPEG decoders (bugs in the code,
+/// see tests/fixtures/codec/SOURCE.md): thresholds below MAXVAL 128 with NEAR, restart
+/// intervals, lossy samples beyond BitsStored, frames split over fragments, fill bytes before
+/// the frame header. Each file against pydicom (libjpeg): JPEG-LS to the sample, 12-bit JPEG
+/// within a grey level (the inverse DCTs differ).
+#[test]
+fn own_codec_edge_cases_match_pydicom() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/codec");
+    for (name, tolerance) in [
+        ("ls_p5_n1.dcm", 0.0),
+        ("ls_p6_n1.dcm", 0.0),
+        ("ls_p7_n1.dcm", 0.0),
+        ("ls_p12_dri_nomarkers.dcm", 0.0),
+        ("ls_p12_rst8.dcm", 0.0),
+        ("signed_near.dcm", 0.0),
+        ("unsigned_near.dcm", 0.0),
+        ("jls_mf_split.dcm", 0.0),
+        ("j12_fill_before_sof.dcm", 1.0),
+    ] {
+        let path = dir.join(name);
+        let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+        let (diffs, _) = pydicom_differences(&path, &loaded);
+        let worst = diffs.iter().copied().fold(0.0, f64::max);
+        assert!(
+            worst <= tolerance,
+            "{name}: differs from pydicom by {worst}"
+        );
+    }
+}
+
 /// Every DICOM test file firsthit loads, compared with pydicom: voxel-exact for lossless
 /// transfer syntaxes (values in f32 compared after rounding pydicom's to f32). Lossy ones:
 /// two decoders of one codestream may round differently (T.81 allows an inverse DCT off by

@@ -1611,20 +1611,32 @@ fn own_decoder_pixels(
             ))
         })?;
     let frames = int(obj, tags::NUMBER_OF_FRAMES).unwrap_or(1).max(1) as usize;
-    let stream: Vec<u8> = if frames == 1 {
-        fragments.iter().flatten().copied().collect()
-    } else if fragments.len() == frames {
-        fragments[s.frame as usize].clone()
-    } else {
+    // A frame's fragments: from one that begins a JPEG stream (FF D8) up to the next such
+    // (a frame may be split over several; found by a review, which saw it refused).
+    let mut starts: Vec<usize> = (0..fragments.len())
+        .filter(|&i| fragments[i].starts_with(&[0xFF, 0xD8]))
+        .collect();
+    if frames == 1 || starts.first() != Some(&0) {
+        starts = vec![0];
+    }
+    if starts.len() != frames {
         return Err(Error::unsupported(
             path,
             "PixelData",
             format!(
-                "{} {codec} fragments for {frames} frames (a frame split over fragments)",
-                fragments.len()
+                "{} {codec} fragments, {} of them starting a stream, for {frames} frames",
+                fragments.len(),
+                starts.len()
             ),
         ));
-    };
+    }
+    let frame = s.frame as usize;
+    let until = starts.get(frame + 1).copied().unwrap_or(fragments.len());
+    let stream: Vec<u8> = fragments[starts[frame]..until]
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
     let samples = int(obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1).max(1) as usize;
     let image = decode(&stream, (s.rows * s.columns * samples) as u64).map_err(|e| {
         if e.contains("not supported") || e.contains("is supported") {
@@ -1649,10 +1661,15 @@ fn own_decoder_pixels(
         .unwrap_or(i64::from(image.precision))
         .clamp(1, 16) as u32;
     let signed = int(obj, tags::PIXEL_REPRESENTATION) == Some(1);
+    // Samples as two's complement (if signed) of the wider of the stream's precision and
+    // BitsStored, not masked to BitsStored: a lossy stream may overshoot BitsStored's range
+    // (ringing, a near-lossless error), which a mask would wrap round, white to black (found
+    // by a review; pydicom keeps the overshoot too).
+    let width = stored.max(u32::from(image.precision)).clamp(1, 16);
     let value = |v: u16| {
-        let v = u32::from(v) & ((1u32 << stored) - 1);
-        if signed && (v >> (stored - 1)) & 1 == 1 {
-            f64::from(v) - f64::from(1u32 << stored)
+        let v = u32::from(v) & ((1u32 << width) - 1);
+        if signed && (v >> (width - 1)) & 1 == 1 {
+            f64::from(v) - f64::from(1u32 << width)
         } else {
             f64::from(v)
         }

@@ -4,8 +4,9 @@
 //! streams are left to jpeg-decoder; colour, progressive, hierarchical and arithmetic-coded
 //! streams are refused.
 //!
-//! The inverse DCT is computed in f64 and rounded: within one grey level of libjpeg's
-//! integer one, which T.81's accuracy test (and DICOM's lossy tolerance) allows. The stream
+//! The inverse DCT is computed in f64 and rounded, so it is nearer the exact transform than
+//! libjpeg's integer one: on CT data within a grey level of it, on full-contrast patterns
+//! up to a few levels apart (libjpeg's the farther from the source). The stream
 //! is hostile: lengths are checked against the bytes present, the image is at most the
 //! samples the caller allows, and every coding error is an error, not a panic.
 
@@ -176,12 +177,18 @@ fn idct(coef: &[i32; 64], cos: &[[f64; 8]; 8], p: u8, out: &mut [u16], stride: u
     }
 }
 
-/// Whether the JPEG stream `data` is a 12-bit DCT one (its first frame header is SOF0..SOF3
-/// or SOF5..SOF7, SOF9..SOF11 or SOF13..SOF15 with precision 12): the streams this module
-/// is for.
+/// Whether the JPEG stream `data` is a 12-bit DCT one (its first frame header is SOF0, SOF1,
+/// SOF2, SOF9 or SOF10 with precision 12): the streams this module is for (it decodes SOF0
+/// and SOF1 and refuses the others by name).
 pub fn is_12_bit_dct(data: &[u8]) -> bool {
     let mut at = 2;
     while at + 4 < data.len() && data[at] == 0xFF {
+        // Fill bytes before a marker (found by a review: read as a marker, they sent a
+        // 12-bit stream to jpeg-decoder, which refuses it).
+        if data[at + 1] == 0xFF {
+            at += 1;
+            continue;
+        }
         let marker = data[at + 1];
         let len = usize::from(u16::from_be_bytes([data[at + 2], data[at + 3]]));
         if matches!(marker, 0xC0..=0xC2 | 0xC9 | 0xCA) {

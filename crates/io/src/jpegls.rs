@@ -1,6 +1,6 @@
 //! A JPEG-LS decoder (ITU-T T.87, the LOCO-I algorithm): lossless and near-lossless, one
 //! component (or several, each in a scan of its own), 2 to 16 bits, the default or a
-//! preset coding parameter set. What DICOM's transfer syntaxes 1.2.840.10008.1.2.4.80 and
+//! preset coding parameter set, restart intervals. What DICOM's transfer syntaxes 1.2.840.10008.1.2.4.80 and
 //! .81 hold, and what dicom-pixeldata's Rust codecs do not decode. Interleaved colour
 //! scans, point transforms and mapping tables are refused.
 //!
@@ -125,19 +125,19 @@ impl<'a> Bits<'a> {
 /// A regular-mode context (T.87, A.2.2): A, B, C, N.
 #[derive(Debug, Clone, Copy)]
 struct Context {
-    a: i32,
-    b: i32,
-    c: i32,
-    n: i32,
+    a: i64,
+    b: i64,
+    c: i64,
+    n: i64,
 }
 
 /// A run-interruption context (A.7.2): A, N, Nn, and its type.
 #[derive(Debug, Clone, Copy)]
 struct RunContext {
-    a: i32,
-    n: i32,
-    nn: i32,
-    kind: i32,
+    a: i64,
+    n: i64,
+    nn: i64,
+    kind: i64,
 }
 
 /// The coding parameters of a scan.
@@ -187,9 +187,11 @@ impl Params {
             (t1, t2, clamp(factor * (21 - 4) + 4 + 7 * near, t2))
         } else {
             let factor = 256 / (maxval + 1);
-            let t1 = clamp((3 / factor).max(2) + 3 * near, near + 1);
-            let t2 = clamp((7 / factor).max(3) + 5 * near, t1);
-            (t1, t2, clamp((21 / factor).max(4) + 7 * near, t2))
+            // The NEAR terms inside the minimum (T.87, C.2.4.1.1.1; found by a review: they
+            // were added after it).
+            let t1 = clamp((3 / factor + 3 * near).max(2), near + 1);
+            let t2 = clamp((7 / factor + 5 * near).max(3), t1);
+            (t1, t2, clamp((21 / factor + 7 * near).max(4), t2))
         };
         let pick = |given: i32, default: i32| if given != 0 { given } else { default };
         let (t1, t2, t3) = (
@@ -293,7 +295,8 @@ struct Scan<'p> {
 
 impl<'p> Scan<'p> {
     fn new(p: &'p Params) -> Self {
-        let a = ((p.range + 32) / 64).max(2);
+        // In i64: a crafted stream can push A past i32 (valid ones keep it below n 2^15).
+        let a = i64::from(((p.range + 32) / 64).max(2));
         Scan {
             p,
             contexts: vec![
@@ -328,7 +331,7 @@ impl<'p> Scan<'p> {
         let p = self.p;
         let sign = if q < 0 { -1 } else { 1 };
         let ctx = &mut self.contexts[q.unsigned_abs() as usize];
-        let px = p.clamp(predicted + sign * ctx.c);
+        let px = p.clamp(predicted + sign * ctx.c as i32);
         let mut k = 0;
         while (ctx.n << k) < ctx.a {
             k += 1;
@@ -343,9 +346,9 @@ impl<'p> Scan<'p> {
             e = !e;
         }
         // Context update (A.6).
-        ctx.b += e * (2 * p.near + 1);
-        ctx.a += e.abs();
-        if ctx.n == p.reset {
+        ctx.b += i64::from(e * (2 * p.near + 1));
+        ctx.a += i64::from(e.abs());
+        if ctx.n == i64::from(p.reset) {
             ctx.a >>= 1;
             ctx.b >>= 1;
             ctx.n >>= 1;
@@ -429,7 +432,7 @@ impl<'p> Scan<'p> {
             .filter(|&l| l > p.qbpp)
             .ok_or("a run index past the code limit")?;
         let m = golomb(bits, k, limit, p.qbpp, p.range)?;
-        let t = m + ctx.kind;
+        let t = m + ctx.kind as i32;
         let map = t & 1 == 1;
         let abs = (t + i32::from(map)) / 2;
         let e = if (k != 0 || 2 * ctx.nn >= ctx.n) == map {
@@ -440,8 +443,8 @@ impl<'p> Scan<'p> {
         if e < 0 {
             ctx.nn += 1;
         }
-        ctx.a += (m + 1 - ctx.kind) >> 1;
-        if ctx.n == p.reset {
+        ctx.a += (i64::from(m) + 1 - ctx.kind) >> 1;
+        if ctx.n == i64::from(p.reset) {
             ctx.a >>= 1;
             ctx.n >>= 1;
             ctx.nn >>= 1;
@@ -456,19 +459,38 @@ impl<'p> Scan<'p> {
         Ok(count + 1)
     }
 
-    /// The lines of one component; `out` gets `width * height` samples.
+    /// The lines of one component from its scan's entropy-coded `data` (restart markers
+    /// included, after every `restart` lines if not 0: there the coding restarts as at the
+    /// scan's start, contexts, run index and line above reset); `out` gets `width * height`
+    /// samples.
     fn decode(
         &mut self,
-        bits: &mut Bits,
+        data: &[u8],
         width: usize,
         height: usize,
+        restart: usize,
         out: &mut Vec<u16>,
     ) -> Result<(), String> {
+        let mut bits = Bits::new(data);
+        let mut base = 0usize;
         // The line above, with a sample before (the line above it's first) and after (its
         // own last); the first line's is all zeros.
         let mut prev = vec![0i32; width + 2];
         let mut line = vec![0i32; width];
-        for _ in 0..height {
+        for y in 0..height {
+            if restart > 0 && y > 0 && y % restart == 0 {
+                // The reader stops at a marker, its FF taken in as data: look from there.
+                let from = base + bits.at.saturating_sub(1);
+                let rst = (from..data.len().saturating_sub(1))
+                    .find(|&i| data[i] == 0xFF && data[i + 1] >= 0x80)
+                    .filter(|&i| (0xD0..=0xD7).contains(&data[i + 1]))
+                    .ok_or_else(|| format!("no restart marker after line {y}"))?;
+                base = rst + 2;
+                bits = Bits::new(&data[base..]);
+                let p = self.p;
+                *self = Scan::new(p);
+                prev.fill(0);
+            }
             prev[width + 1] = prev[width];
             let mut x = 0;
             while x < width {
@@ -477,7 +499,7 @@ impl<'p> Scan<'p> {
                 let p = self.p;
                 let q = 81 * p.quantize(rd - rb) + 9 * p.quantize(rb - rc) + p.quantize(rc - ra);
                 if q == 0 {
-                    x += self.run(bits, &mut line, &prev, x, ra)?;
+                    x += self.run(&mut bits, &mut line, &prev, x, ra)?;
                 } else {
                     let predicted = if rc >= ra.max(rb) {
                         ra.min(rb)
@@ -486,7 +508,7 @@ impl<'p> Scan<'p> {
                     } else {
                         ra + rb - rc
                     };
-                    line[x] = self.regular(bits, q, predicted)?;
+                    line[x] = self.regular(&mut bits, q, predicted)?;
                     x += 1;
                 }
             }
@@ -517,6 +539,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
     let mut at = 2;
     let mut frame: Option<(u8, usize, usize, usize)> = None;
     let mut preset = [0i32; 5];
+    let mut restart = 0usize;
     let mut samples: Vec<u16> = Vec::new();
     let mut scans = 0usize;
     loop {
@@ -602,14 +625,28 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                 }
                 let params = Params::new(p, i32::from(near), preset)?;
                 at += len;
-                // The scan's data end at the next marker: FF followed by a byte >= 0x80.
+                // The scan's data end at the next marker but a restart marker: FF followed by
+                // a byte >= 0x80, not D0..D7.
                 let end = (at..data.len().saturating_sub(1))
-                    .find(|&i| data[i] == 0xFF && data[i + 1] >= 0x80)
+                    .find(|&i| {
+                        data[i] == 0xFF
+                            && data[i + 1] >= 0x80
+                            && !(0xD0..=0xD7).contains(&data[i + 1])
+                    })
                     .unwrap_or(data.len());
-                let mut bits = Bits::new(&data[at..end]);
-                Scan::new(&params).decode(&mut bits, width, height, &mut samples)?;
+                Scan::new(&params).decode(&data[at..end], width, height, restart, &mut samples)?;
                 scans += 1;
                 at = end;
+            }
+            // Restart interval, in lines (T.87 C.2.5: Ri of 2, 3 or 4 bytes).
+            0xDD => {
+                let len = u16_at(at)?;
+                let body = data
+                    .get(at + 2..at + len)
+                    .filter(|b| (2..=4).contains(&b.len()));
+                let body = body.ok_or("a restart interval segment of the wrong length")?;
+                restart = body.iter().fold(0usize, |r, &b| (r << 8) | usize::from(b));
+                at += len;
             }
             // APPn, COM and other segments with a length: skipped.
             0xE0..=0xEF | 0xFE => {
@@ -644,6 +681,10 @@ mod tests {
             assert_eq!([q.t1, q.t2, q.t3], t, "{p} bits");
             assert_eq!(q.reset, 64);
         }
+        // Found by a review (a bug in the code): below MAXVAL 128 the NEAR terms are inside
+        // the minimum. MAXVAL 63, NEAR 1: 3, 6, 12 (T.87 C.2.4.1.1.1, as CharLS computes).
+        let q = Params::new(6, 1, [0; 5]).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!([q.t1, q.t2, q.t3], [3, 6, 12]);
         // 8 bits, NEAR 3: RANGE = (255 + 6) / 7 + 1 = 38.
         let q = Params::new(8, 3, [0; 5]).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((q.range, q.qbpp, q.limit), (38, 6, 32));
