@@ -157,6 +157,22 @@ impl<'a> Bits<'a> {
     }
 }
 
+/// The inverse DCT's factors `C(u) cos((2x + 1) u pi / 16)`, indexed `[x][u]`.
+fn cosines() -> [[f64; 8]; 8] {
+    let mut cos = [[0f64; 8]; 8];
+    for (x, row) in cos.iter_mut().enumerate() {
+        for (u, c) in row.iter_mut().enumerate() {
+            let cu = if u == 0 {
+                std::f64::consts::FRAC_1_SQRT_2
+            } else {
+                1.0
+            };
+            *c = cu * ((2 * x + 1) as f64 * u as f64 * std::f64::consts::PI / 16.0).cos();
+        }
+    }
+    cos
+}
+
 /// The 8x8 inverse DCT (T.81, A.3.3) of `coef` (dequantised, row-major), level-shifted by
 /// `2^(p-1)`, rounded and clamped to `p` bits, into `out` at row stride `stride`.
 fn idct(coef: &[i32; 64], cos: &[[f64; 8]; 8], p: u8, out: &mut [u16], stride: usize) {
@@ -383,17 +399,7 @@ fn scan(
     let (bw, bh) = (width.div_ceil(8), height.div_ceil(8));
     let stride = bw * 8;
     let mut plane = vec![0u16; stride * bh * 8];
-    let mut cos = [[0f64; 8]; 8];
-    for (x, row) in cos.iter_mut().enumerate() {
-        for (u, c) in row.iter_mut().enumerate() {
-            let cu = if u == 0 {
-                std::f64::consts::FRAC_1_SQRT_2
-            } else {
-                1.0
-            };
-            *c = cu * ((2 * x + 1) as f64 * u as f64 * std::f64::consts::PI / 16.0).cos();
-        }
-    }
+    let cos = cosines();
     // The scan's segments: between restart markers, each decoded from a byte boundary.
     let mut start = 0usize;
     let mut bits = Bits::new(data);
@@ -469,17 +475,7 @@ mod tests {
 
     #[test]
     fn the_inverse_dct_of_a_dc_block_is_flat_and_of_one_cosine_is_that_cosine() {
-        let mut cos = [[0f64; 8]; 8];
-        for (x, row) in cos.iter_mut().enumerate() {
-            for (u, c) in row.iter_mut().enumerate() {
-                let cu = if u == 0 {
-                    std::f64::consts::FRAC_1_SQRT_2
-                } else {
-                    1.0
-                };
-                *c = cu * ((2 * x + 1) as f64 * u as f64 * std::f64::consts::PI / 16.0).cos();
-            }
-        }
+        let cos = cosines();
         // DC 80: every sample 80 / 8 above the 12-bit level shift of 2048.
         let mut coef = [0i32; 64];
         coef[0] = 80;
