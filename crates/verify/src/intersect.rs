@@ -37,16 +37,29 @@ pub fn bracketed<I: Intersector>(
 /// is not the entry's, a crossing at the entry. `exercised`: the segments that leave and come back.
 pub fn exact<I: Intersector>(method: &I, cases: u32) -> Result<Report, Failure> {
     // One case in eight hands the method a ray whose class is not the entry's.
-    let strategy = (
-        any_case(),
-        prop_oneof![7 => Just(None), 1 => any::<u8>().prop_map(Some)],
-    );
+    let strategy = (any_case(), other_class());
     run(
         "intersect::exact",
         cases,
         &strategy,
         |((seg, iso), other)| check_exact(method, &seg, &iso, other),
     )
+}
+
+/// Whether a case hands the method a ray whose class is not the entry's (one in eight), and
+/// which: see [`ray_class`].
+fn other_class() -> impl Strategy<Value = Option<u8>> {
+    prop_oneof![7 => Just(None), 1 => any::<u8>().prop_map(Some)]
+}
+
+/// The ray's class for a segment entering in class `entry`: the entry's, or with `other`
+/// any other of the `1 + len` classes of `iso`.
+fn ray_class(iso: &IsoSet, entry: u8, other: Option<u8>) -> u8 {
+    let n = iso.values().len() as u8;
+    match other {
+        Some(k) => (entry + 1 + k % n) % (n + 1),
+        None => entry,
+    }
 }
 
 /// A point of the unit cell: inside it, or on one of its faces (where walks enter and leave).
@@ -245,11 +258,7 @@ pub fn check_exact<I: Intersector>(
 ) -> Result<bool, TestCaseError> {
     let iso = IsoSet::new(iso).map_err(fail)?;
     let entry = iso.class(seg.value(0.0));
-    let class = match other {
-        // Any class but the entry's, of the 1 + len classes.
-        Some(k) => (entry + 1 + k % iso.values().len() as u8) % (iso.values().len() as u8 + 1),
-        None => entry,
-    };
+    let class = ray_class(&iso, entry, other);
     let got = method.first_crossing(seg, &iso, class);
     if class != entry {
         let want = iso.boundary(class, entry);
@@ -320,10 +329,7 @@ pub fn only_beyond<I: Intersector>(method: &I, cases: u32) -> Result<Report, Fai
             exercised: 0,
         });
     }
-    let strategy = (
-        prop_oneof![any_case(), corner_case()],
-        prop_oneof![7 => Just(None), 1 => any::<u8>().prop_map(Some)],
-    );
+    let strategy = (prop_oneof![any_case(), corner_case()], other_class());
     run(
         "intersect::only_beyond",
         cases,
@@ -368,11 +374,7 @@ pub fn check_only_beyond<I: Intersector>(
 ) -> Result<bool, TestCaseError> {
     let set = IsoSet::new(iso).map_err(fail)?;
     let entry = set.class(seg.value(0.0));
-    let n = set.values().len() as u8;
-    let class = match other {
-        Some(k) => (entry + 1 + k % n) % (n + 1),
-        None => entry,
-    };
+    let class = ray_class(&set, entry, other);
     let Some(c) = method.first_crossing(seg, &set, class) else {
         return Ok(false);
     };
