@@ -6,6 +6,7 @@ use firsthit_core::{
     glam::{DAffine3, DMat3, DVec3},
     with_volume,
 };
+use firsthit_io::jpegls::DecodeError;
 use firsthit_io::{Endian, Error, Options, RawSpec, ScalarType, load};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -1297,7 +1298,10 @@ fn regression_jpegls_fuzz_coded_errors_beyond_the_range() {
         )
         .unwrap_or_else(|e| panic!("{name}: {e}"));
         let e = firsthit_io::jpegls::decode(&bytes, 1 << 16).expect_err(name);
-        assert!(e.contains("beyond the range"), "{name}: {e}");
+        assert!(
+            matches!(&e, DecodeError::Invalid(m) if m.contains("beyond the range")),
+            "{name}: {e:?}"
+        );
     }
 }
 

@@ -12,6 +12,7 @@
 //! dicom-pixeldata decodes the pixel data (every pure-Rust transfer syntax it has, JPEG 2000
 //! included); its failures, panics included, become errors naming the file.
 
+use crate::jpegls::DecodeError;
 use crate::{Error, Info, Loaded, ScalarType};
 use dicom_dictionary_std::tags;
 use dicom_object::{DefaultDicomObject, InMemDicomObject, OpenFileOptions, Tag};
@@ -1597,7 +1598,7 @@ fn own_decoder_pixels(
     obj: &DefaultDicomObject,
     ts: &str,
     codec: &str,
-    decode: fn(&[u8], u64) -> Result<crate::jpegls::Image, String>,
+    decode: fn(&[u8], u64) -> Result<crate::jpegls::Image, DecodeError>,
 ) -> Result<Vec<f64>, Error> {
     let path = &s.path;
     let bad = |what: String| Error::invalid(path, "PixelData", what);
@@ -1638,16 +1639,13 @@ fn own_decoder_pixels(
         .copied()
         .collect();
     let samples = int(obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1).max(1) as usize;
-    let image = decode(&stream, (s.rows * s.columns * samples) as u64).map_err(|e| {
-        if e.contains("not supported") || e.contains("is supported") {
-            Error::unsupported(
-                path,
-                "PixelData",
-                format!("{codec}: {e} (transfer syntax {ts})"),
-            )
-        } else {
-            bad(format!("{codec} stream (transfer syntax {ts}): {e}"))
-        }
+    let image = decode(&stream, (s.rows * s.columns * samples) as u64).map_err(|e| match e {
+        DecodeError::Unsupported(e) => Error::unsupported(
+            path,
+            "PixelData",
+            format!("{codec}: {e} (transfer syntax {ts})"),
+        ),
+        DecodeError::Invalid(e) => bad(format!("{codec} stream (transfer syntax {ts}): {e}")),
     })?;
     if (image.width, image.height, image.components) != (s.columns, s.rows, samples) {
         return Err(bad(format!(

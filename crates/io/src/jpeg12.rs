@@ -10,7 +10,7 @@
 //! is hostile: lengths are checked against the bytes present, the image is at most the
 //! samples the caller allows, and every coding error is an error, not a panic.
 
-use crate::jpegls::Image;
+use crate::jpegls::{DecodeError, Image};
 
 /// Zig-zag position `k` to row-major position in the 8x8 block.
 const ZIGZAG: [usize; 64] = [
@@ -220,7 +220,7 @@ pub fn is_12_bit_dct(data: &[u8]) -> bool {
 
 /// Decodes the 12-bit (or 8-bit) sequential DCT JPEG stream `data` of one component and at
 /// most `max_samples` samples; an error says what in the stream is wrong or not supported.
-pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
+pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, DecodeError> {
     if data.get(..2) != Some(&[0xFF, 0xD8]) {
         return Err("does not begin with a JPEG start of image".into());
     }
@@ -230,7 +230,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
             .map(|b| usize::from(u16::from_be_bytes([b[0], b[1]])))
             .ok_or_else(|| format!("ends inside a marker segment at byte {at}"))?;
         if len < 2 {
-            return Err(format!("a marker segment of length {len} at byte {at}"));
+            return Err(format!("a marker segment of length {len} at byte {at}").into());
         }
         data.get(at + 2..at + len)
             .ok_or_else(|| format!("ends inside a marker segment at byte {at}"))
@@ -246,7 +246,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
             at += 1;
         }
         let (Some(&0xFF), Some(&marker)) = (data.get(at), data.get(at + 1)) else {
-            return Err(format!("expected a marker at byte {at}"));
+            return Err(format!("expected a marker at byte {at}").into());
         };
         at += 2;
         match marker {
@@ -261,7 +261,8 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                         return Err(format!(
                             "a quantisation table {pq_tq:#04x} of {} bytes",
                             rest.len()
-                        ));
+                        )
+                        .into());
                     }
                     let mut q = [0i32; 64];
                     for (k, v) in q.iter_mut().enumerate() {
@@ -288,7 +289,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                         .ok_or("a Huffman table longer than its segment")?
                         .to_vec();
                     if tc > 1 || th > 3 {
-                        return Err(format!("a Huffman table of class {tc}, number {th}"));
+                        return Err(format!("a Huffman table of class {tc}, number {th}").into());
                     }
                     let table = Huffman::new(&counts, symbols)?;
                     if tc == 0 {
@@ -323,26 +324,28 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                     usize::from(s[5]),
                 );
                 if nf != 1 || s.len() != 9 {
-                    return Err(format!("{nf} components (one, a grey image, is supported)"));
+                    return Err(DecodeError::Unsupported(format!(
+                        "{nf} components (one, a grey image, is supported)"
+                    )));
                 }
                 if !matches!(p, 8 | 12) || x == 0 || y == 0 {
-                    return Err(format!("a frame header declaring {x}x{y} of {p} bits"));
+                    return Err(format!("a frame header declaring {x}x{y} of {p} bits").into());
                 }
                 if (x as u64) * (y as u64) > max_samples {
                     return Err(format!(
                         "a frame header declaring {x}x{y}, more than the {max_samples} samples the image holds"
-                    ));
+                    ).into());
                 }
                 let tq = usize::from(s[8]);
                 if tq > 3 {
-                    return Err(format!("quantisation table {tq}"));
+                    return Err(format!("quantisation table {tq}").into());
                 }
                 frame = Some((p, x, y, tq));
             }
             0xC2 | 0xC3 | 0xC5..=0xC7 | 0xC9..=0xCB | 0xCD..=0xCF => {
-                return Err(format!(
+                return Err(DecodeError::Unsupported(format!(
                     "frame type FF{marker:02X} (progressive, lossless, hierarchical or arithmetic-coded) is not supported"
-                ));
+                )));
             }
             0xDA => {
                 let (p, width, height, tq) = frame.ok_or("a scan before the frame header")?;
@@ -356,7 +359,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                     return Err(format!(
                         "scan start {}, stop {}, approximation {:#04x}: sequential scans run from 0 to 63",
                         s[3], s[4], s[5]
-                    ));
+                    ).into());
                 }
                 let q = quant[tq].ok_or(format!("quantisation table {tq} is not defined"))?;
                 let dct = dc
@@ -379,7 +382,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
             0xE0..=0xEF | 0xFE | 0xDC | 0xDE | 0xDF | 0xF0..=0xFD => {
                 at += segment(at)?.len() + 2;
             }
-            other => return Err(format!("unexpected marker FF{other:02X}")),
+            other => return Err(format!("unexpected marker FF{other:02X}").into()),
         }
     }
 }
@@ -516,27 +519,39 @@ mod tests {
 
     #[test]
     fn bad_streams_are_errors_not_panics() {
-        for (data, needle) in [
-            (&[0u8, 1][..], "start of image"),
-            (&[0xFF, 0xD8, 0xFF, 0xD9][..], "no scan"),
+        for (data, needle, unsupported) in [
+            (&[0u8, 1][..], "start of image", false),
+            (&[0xFF, 0xD8, 0xFF, 0xD9][..], "no scan", false),
             (
                 &[
                     0xFF, 0xD8, 0xFF, 0xC1, 0x00, 0x0B, 12, 0, 8, 0, 8, 3, 1, 0x11, 0,
                 ][..],
                 "3 components",
+                true,
             ),
-            (&[0xFF, 0xD8, 0xFF, 0xC2, 0x00, 0x02][..], "not supported"),
+            (
+                &[0xFF, 0xD8, 0xFF, 0xC2, 0x00, 0x02][..],
+                "not supported",
+                true,
+            ),
             (
                 &[0xFF, 0xD8, 0xFF, 0xDA, 0x00, 0x08, 1, 1, 0, 0, 63, 0][..],
                 "before the frame",
+                false,
             ),
             (
                 &[0xFF, 0xD8, 0xFF, 0xDB, 0x00, 0x04, 0x00, 1][..],
                 "quantisation table",
+                false,
             ),
         ] {
             let e = decode(data, 1 << 20).expect_err("a bad stream decoded");
-            assert!(e.contains(needle), "{e}");
+            assert!(e.to_string().contains(needle), "{e}");
+            assert_eq!(
+                matches!(e, DecodeError::Unsupported(_)),
+                unsupported,
+                "{e:?}"
+            );
         }
         let big = [
             0xFF, 0xD8, 0xFF, 0xC1, 0x00, 0x0B, 12, 0x10, 0, 0x10, 0, 1, 1, 0x11, 0,
@@ -544,6 +559,7 @@ mod tests {
         assert!(
             decode(&big, 1000)
                 .expect_err("too big")
+                .to_string()
                 .contains("more than the 1000")
         );
         assert!(!is_12_bit_dct(&[

@@ -8,6 +8,38 @@
 //! at most what the caller allows, and a coding error (a code longer than the limit, a run
 //! past the line) is an error, not a panic.
 
+/// Why a stream did not decode: a feature the decoder does not implement in a stream that
+/// may well be valid, or a stream that is wrong (damaged, truncated, not conforming).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DecodeError {
+    /// A feature this decoder does not implement (interleaved colour, a point transform...).
+    Unsupported(String),
+    /// A damaged or non-conforming stream.
+    Invalid(String),
+}
+
+impl std::fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DecodeError::Unsupported(m) | DecodeError::Invalid(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for DecodeError {}
+
+impl From<String> for DecodeError {
+    fn from(m: String) -> DecodeError {
+        DecodeError::Invalid(m)
+    }
+}
+
+impl From<&str> for DecodeError {
+    fn from(m: &str) -> DecodeError {
+        DecodeError::Invalid(m.to_owned())
+    }
+}
+
 /// A decoded image: `width x height` samples per component, component after component.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Image {
@@ -527,7 +559,7 @@ impl<'p> Scan<'p> {
 
 /// Decodes the JPEG-LS stream `data` (SOI to EOI) of an image of at most `max_samples`
 /// samples; an error says what in the stream is wrong or not supported.
-pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
+pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, DecodeError> {
     let u16_at = |at: usize| -> Result<usize, String> {
         data.get(at..at + 2)
             .map(|b| usize::from(u16::from_be_bytes([b[0], b[1]])))
@@ -548,7 +580,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
             at += 1;
         }
         let (Some(&0xFF), Some(&marker)) = (data.get(at), data.get(at + 1)) else {
-            return Err(format!("expected a marker at byte {at}"));
+            return Err(format!("expected a marker at byte {at}").into());
         };
         at += 2;
         match marker {
@@ -571,12 +603,13 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                 if !(2..=16).contains(&p) || x == 0 || y == 0 || nf == 0 || len != 8 + 3 * nf {
                     return Err(format!(
                         "frame header declares {x}x{y}, {nf} components of {p} bits in {len} bytes"
-                    ));
+                    )
+                    .into());
                 }
                 if (x as u64) * (y as u64) * (nf as u64) > max_samples {
                     return Err(format!(
                         "frame header declares {x}x{y} with {nf} components, more than the {max_samples} samples the image holds"
-                    ));
+                    ).into());
                 }
                 frame = Some((p, x, y, nf));
                 at += len;
@@ -593,9 +626,9 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                         }
                     }
                     Some(id) => {
-                        return Err(format!(
+                        return Err(DecodeError::Unsupported(format!(
                             "LSE segment of type {id} (mapping tables, or oversize images) is not supported"
-                        ));
+                        )));
                     }
                     None => return Err("empty LSE segment".into()),
                 }
@@ -609,19 +642,22 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
                     .ok_or("ends inside a scan header")?;
                 let ns = usize::from(*h.first().ok_or("empty scan header")?);
                 if ns == 0 || h.len() != 1 + 2 * ns + 3 {
-                    return Err(format!("scan header of {ns} components in {len} bytes"));
+                    return Err(format!("scan header of {ns} components in {len} bytes").into());
                 }
                 let (near, ilv, pt) = (h[1 + 2 * ns], h[2 + 2 * ns], h[3 + 2 * ns]);
                 if ns != 1 {
-                    return Err(format!(
+                    return Err(DecodeError::Unsupported(format!(
                         "{ns} components interleaved in one scan (ILV {ilv}) are not supported"
-                    ));
+                    )));
                 }
                 if pt & 0x0F != 0 {
-                    return Err(format!("point transform {} is not supported", pt & 0x0F));
+                    return Err(DecodeError::Unsupported(format!(
+                        "point transform {} is not supported",
+                        pt & 0x0F
+                    )));
                 }
                 if scans >= nf {
-                    return Err(format!("more scans than the frame's {nf} components"));
+                    return Err(format!("more scans than the frame's {nf} components").into());
                 }
                 let params = Params::new(p, i32::from(near), preset)?;
                 at += len;
@@ -652,12 +688,12 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, String> {
             0xE0..=0xEF | 0xFE => {
                 at += u16_at(at)?;
             }
-            other => return Err(format!("marker FF{other:02X} is not JPEG-LS")),
+            other => return Err(format!("marker FF{other:02X} is not JPEG-LS").into()),
         }
     }
     let (precision, width, height, components) = frame.ok_or("no frame header")?;
     if scans != components || samples.len() != width * height * components {
-        return Err(format!("{scans} scans for {components} components"));
+        return Err(format!("{scans} scans for {components} components").into());
     }
     Ok(Image {
         width,
@@ -708,23 +744,34 @@ mod tests {
     #[test]
     fn bad_streams_are_errors_not_panics() {
         let soi = [0xFF, 0xD8];
-        for (data, needle) in [
-            (&[0u8, 1][..], "start of image"),
-            (&soi[..], "expected a marker"),
+        for (data, needle, unsupported) in [
+            (&[0u8, 1][..], "start of image", false),
+            (&soi[..], "expected a marker", false),
             (
                 &[
                     0xFF, 0xD8, 0xFF, 0xF7, 0x00, 0x0B, 1, 0, 1, 0, 1, 1, 1, 0x11, 0,
                 ][..],
                 "1 bits",
+                false,
             ),
             (
                 &[0xFF, 0xD8, 0xFF, 0xDA, 0x00, 0x08, 1, 1, 0, 0, 0, 0][..],
                 "before the frame",
+                false,
             ),
-            (&[0xFF, 0xD8, 0xFF, 0xC4, 0x00, 0x02][..], "not JPEG-LS"),
+            (
+                &[0xFF, 0xD8, 0xFF, 0xC4, 0x00, 0x02][..],
+                "not JPEG-LS",
+                false,
+            ),
         ] {
             let e = decode(data, 1 << 20).expect_err("a bad stream decoded");
-            assert!(e.contains(needle), "{e}");
+            assert!(e.to_string().contains(needle), "{e}");
+            assert_eq!(
+                matches!(e, DecodeError::Unsupported(_)),
+                unsupported,
+                "{e:?}"
+            );
         }
         // Declaring more samples than the caller allows.
         let big = [
@@ -733,6 +780,7 @@ mod tests {
         assert!(
             decode(&big, 1000)
                 .expect_err("too big")
+                .to_string()
                 .contains("more than the 1000")
         );
     }
