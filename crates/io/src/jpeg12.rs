@@ -230,7 +230,7 @@ pub fn decode(data: &[u8], max_samples: u64) -> Result<Image, DecodeError> {
             .map(|b| usize::from(u16::from_be_bytes([b[0], b[1]])))
             .ok_or_else(|| format!("ends inside a marker segment at byte {at}"))?;
         if len < 2 {
-            return Err(format!("a marker segment of length {len} at byte {at}").into());
+            return Err(format!("a marker segment of length {len} at byte {at}"));
         }
         data.get(at + 2..at + len)
             .ok_or_else(|| format!("ends inside a marker segment at byte {at}"))
