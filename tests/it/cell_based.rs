@@ -415,3 +415,61 @@ fn macro_cells_of_another_volume_are_refused_not_read_out_of_bounds() {
         "{msg}"
     );
 }
+
+/// `experiments::versus` times two renderers of any stages on the same frames: per camera the
+/// first renderer's frame, then the second's, each with its own counts (those of rendering
+/// it alone), and the text names them.
+#[test]
+fn versus_measures_each_renderer_on_each_frame() {
+    use firsthit_core::glam::DVec3;
+    use firsthit_phantom::analytic::sphere;
+    use firsthit_pipeline::experiments::{versus, versus_text};
+    let volume = sphere([20, 20, 20], Vec3::splat(9.5), 7.0);
+    let tree = MinMaxOctree::build_with_edges(&volume, [8, 8, 8]).unwrap_or_else(|e| panic!("{e}"));
+    let cell = CellBased {
+        macro_cells: &tree,
+        raster: Hull,
+        walk: AmanatidesWoo,
+        intersector: Fast::default(),
+        trim: true,
+        opt: Optimisations::default(),
+    };
+    let reference = Reference::new(AmanatidesWoo, Fast::default());
+    let iso = IsoSet::new(&[0.0]).unwrap_or_else(|e| panic!("{e}"));
+    // From afar (the sphere small in the image) and close up (it fills the image).
+    let cameras: Vec<Camera> = [-60.0, -12.0]
+        .map(|y| {
+            Camera::new(
+                DVec3::new(9.5, y, 9.5),
+                DVec3::splat(9.5),
+                DVec3::Z,
+                30.0,
+                24,
+                16,
+            )
+            .unwrap_or_else(|e| panic!("{e}"))
+        })
+        .to_vec();
+    let frames =
+        versus(&reference, &cell, &volume, &iso, &cameras, 2).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(frames.len(), 2);
+    for (camera, [a, b]) in cameras.iter().zip(&frames) {
+        let alone = |r: &dyn Fn() -> Result<Frame, firsthit_pipeline::RenderError>| {
+            r().unwrap_or_else(|e| panic!("{e}")).stats
+        };
+        let ra = alone(&|| reference.render(&volume, &iso, camera, &NoProgress));
+        let rb = alone(&|| cell.render(&volume, &iso, camera, &NoProgress));
+        assert_eq!((a.stats.rays, a.stats.ray_steps), (ra.rays, ra.ray_steps));
+        assert_eq!((b.stats.rays, b.stats.ray_steps), (rb.rays, rb.ray_steps));
+        assert_eq!(a.stats.pixels_hit, b.stats.pixels_hit);
+        assert_eq!(a.rays_per_pixel, ra.rays as f64 / (24.0 * 16.0));
+        assert!(a.seconds > 0.0 && b.seconds > 0.0, "{a:?} {b:?}");
+    }
+    // The close-up hits more pixels than the far view.
+    assert!(frames[1][0].stats.pixels_hit > frames[0][0].stats.pixels_hit);
+    let text = versus_text(["reference", "mine"], &frames);
+    assert!(
+        text.contains("\nmine ") && text.contains("ratio reference/mine per frame"),
+        "{text}"
+    );
+}

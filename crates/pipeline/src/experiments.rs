@@ -5,9 +5,10 @@
 //! both run these.
 
 use crate::{
-    Choice, Est, FrameStats, NoProgress, Optimisations, RenderError, RendererKind, render_prepared,
+    Choice, Est, Frame, FrameStats, NoProgress, Optimisations, RenderError, Renderer, RendererKind,
+    render_prepared,
 };
-use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
+use firsthit_core::{AnyVolume, Camera, IsoSet, Sample, Volume, glam::DVec3};
 use firsthit_octree::MinMaxOctree;
 use std::fmt::{self, Write as _};
 
@@ -69,40 +70,11 @@ impl Bench<'_> {
         iso: &IsoSet,
         camera: &Camera,
     ) -> Result<Vec<Measured>, RenderError> {
-        let mut times = vec![Vec::with_capacity(self.runs.max(1)); choices.len()];
-        let mut last = vec![None; choices.len()];
-        for _ in 0..self.runs.max(1) {
-            for (i, &choice) in choices.iter().enumerate() {
-                let octree = (choice.renderer == RendererKind::Cell).then_some(self.octree);
-                let frame = render_prepared(choice, self.volume, octree, iso, camera, &NoProgress)?;
-                times[i].push(frame.stats.seconds);
-                let pixels = frame.pixels() as f64;
-                last[i] = Some((frame.stats, pixels));
-            }
-        }
-        times
-            .into_iter()
-            .zip(last)
-            .map(|(mut t, last)| {
-                t.sort_by(f64::total_cmp);
-                let (stats, pixels) = last.ok_or(RenderError::NoCells {
-                    dims: self.volume.dims(),
-                })?;
-                Ok(Measured {
-                    seconds: t[t.len() / 2],
-                    rays_per_pixel: stats.rays as f64 / pixels,
-                    steps_per_pixel: stats.ray_steps as f64 / pixels,
-                    boundary_per_pixel: stats.boundary_steps as f64 / pixels,
-                    from_first_boundary_per_pixel: (stats.ray_steps - stats.steps_before_boundary)
-                        as f64
-                        / pixels,
-                    boundary_and_gaps_per_pixel: (stats.boundary_steps + stats.boundary_gaps)
-                        as f64
-                        / pixels,
-                    stats,
-                })
-            })
-            .collect()
+        interleaved(self.runs, choices.len(), self.volume.dims(), |i| {
+            let choice = choices[i];
+            let octree = (choice.renderer == RendererKind::Cell).then_some(self.octree);
+            render_prepared(choice, self.volume, octree, iso, camera, &NoProgress)
+        })
     }
 
     /// Named configurations measured together.
@@ -244,6 +216,76 @@ impl Bench<'_> {
     }
 }
 
+/// Renders `n` configurations' frames (`frame(i)` renders the `i`-th) `runs` rounds (at
+/// least one), the configurations interleaved within each round; each one's median time and
+/// last counts. `dims` names the volume in the error if nothing was rendered.
+fn interleaved(
+    runs: usize,
+    n: usize,
+    dims: [usize; 3],
+    mut frame: impl FnMut(usize) -> Result<Frame, RenderError>,
+) -> Result<Vec<Measured>, RenderError> {
+    let mut times = vec![Vec::with_capacity(runs.max(1)); n];
+    let mut last = vec![None; n];
+    for _ in 0..runs.max(1) {
+        for i in 0..n {
+            let frame = frame(i)?;
+            times[i].push(frame.stats.seconds);
+            let pixels = frame.pixels() as f64;
+            last[i] = Some((frame.stats, pixels));
+        }
+    }
+    times
+        .into_iter()
+        .zip(last)
+        .map(|(mut t, last)| {
+            t.sort_by(f64::total_cmp);
+            let (stats, pixels) = last.ok_or(RenderError::NoCells { dims })?;
+            Ok(Measured {
+                seconds: t[t.len() / 2],
+                rays_per_pixel: stats.rays as f64 / pixels,
+                steps_per_pixel: stats.ray_steps as f64 / pixels,
+                boundary_per_pixel: stats.boundary_steps as f64 / pixels,
+                from_first_boundary_per_pixel: (stats.ray_steps - stats.steps_before_boundary)
+                    as f64
+                    / pixels,
+                boundary_and_gaps_per_pixel: (stats.boundary_steps + stats.boundary_gaps) as f64
+                    / pixels,
+                stats,
+            })
+        })
+        .collect()
+}
+
+/// Two renderers of any stages (one of your own against firsthit's, say) on every frame of
+/// `cameras`: per camera, `[a, b]`, each frame rendered `runs` times (at least once) with
+/// the two interleaved within each round, the median time kept, as [`Bench`] measures
+/// firsthit's own. What `firsthit bench` cannot do for a stage it does not know; print the
+/// result with [`versus_text`]. Frame times are what the renderers measure themselves
+/// ([`FrameStats::seconds`]).
+pub fn versus<T: Sample, A: Renderer, B: Renderer>(
+    a: &A,
+    b: &B,
+    volume: &Volume<T>,
+    iso: &IsoSet,
+    cameras: &[Camera],
+    runs: usize,
+) -> Result<Vec<[Measured; 2]>, RenderError> {
+    cameras
+        .iter()
+        .map(|camera| {
+            let m = interleaved(runs, 2, volume.dims(), |i| {
+                if i == 0 {
+                    a.render(volume, iso, camera, &NoProgress)
+                } else {
+                    b.render(volume, iso, camera, &NoProgress)
+                }
+            })?;
+            Ok([m[0], m[1]])
+        })
+        .collect()
+}
+
 /// A named configuration's frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
@@ -373,28 +415,38 @@ pub fn sweep_text(rows: &[SweepRow]) -> String {
     s
 }
 
-/// Table 1 as text.
+/// Table 1 as text: the reference's and the cell-based renderer's frames.
 pub fn fly_through_text(frames: &[[Measured; 2]]) -> String {
+    versus_text(["reference", "cell-based"], frames)
+}
+
+/// Two renderers' frames (as [`versus`] measures them; `names` label them) as text: each
+/// one's shortest, longest and mean frame time, mean local rays and steps per pixel, and
+/// the ratios of the first's frame times to the second's.
+pub fn versus_text(names: [&str; 2], frames: &[[Measured; 2]]) -> String {
     let mut s = String::new();
+    let width = names.iter().map(|n| n.len()).max().unwrap_or(0).max(12);
     let _ = writeln!(
         s,
-        "{:<12} {:>10} {:>10} {:>10} {:>14} {:>14}",
+        "{:<width$} {:>10} {:>10} {:>10} {:>14} {:>14}",
         "algorithm", "min s", "max s", "mean s", "rays/px (mean)", "steps/px (mean)"
     );
-    for (i, name) in ["reference", "cell-based"].into_iter().enumerate() {
+    for (i, name) in names.into_iter().enumerate() {
         let t = Spread::of(frames.iter().map(|f| f[i].seconds));
         let r = Spread::of(frames.iter().map(|f| f[i].rays_per_pixel));
         let st = Spread::of(frames.iter().map(|f| f[i].steps_per_pixel));
         let _ = writeln!(
             s,
-            "{:<12} {:>10.4} {:>10.4} {:>10.4} {:>14.3} {:>14.3}",
+            "{:<width$} {:>10.4} {:>10.4} {:>10.4} {:>14.3} {:>14.3}",
             name, t.min, t.max, t.mean, r.mean, st.mean
         );
     }
     let ratio = Spread::of(frames.iter().map(|f| f[0].seconds / f[1].seconds));
     let _ = writeln!(
         s,
-        "ratio reference/cell per frame: min {:.2}x, max {:.2}x, mean {:.2}x; of the mean frame times {:.2}x",
+        "ratio {}/{} per frame: min {:.2}x, max {:.2}x, mean {:.2}x; of the mean frame times {:.2}x",
+        short(names[0]),
+        short(names[1]),
         ratio.min,
         ratio.max,
         ratio.mean,
@@ -402,6 +454,11 @@ pub fn fly_through_text(frames: &[[Measured; 2]]) -> String {
             / Spread::of(frames.iter().map(|f| f[1].seconds)).mean
     );
     s
+}
+
+/// A renderer's name in a ratio: "cell-based" as "cell" (as the reports have always said).
+fn short(name: &str) -> &str {
+    if name == "cell-based" { "cell" } else { name }
 }
 
 impl fmt::Display for Measured {

@@ -6,45 +6,16 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use firsthit_core::{Ray, glam::Vec3};
 use firsthit_octree::MinMaxOctree;
-use firsthit_raster::{Hull, Projection, Raster};
-use firsthit_traversal::{AmanatidesWoo, CellBox, CellSpan, Traversal};
+use firsthit_raster::Hull;
+use firsthit_traversal::AmanatidesWoo;
+
+mod stages;
+use stages::{Rectangle, StopsEarly};
 
 /// The octree, built as the renderer builds it.
 fn octree(volume: &firsthit_core::Volume<f32>, edges: [u32; 3]) -> Result<MinMaxOctree, String> {
     MinMaxOctree::build_with_edges(volume, edges).map_err(|e| e.to_string())
-}
-
-/// The bounding rectangle of the hull's rows: every pixel the hull hands out, and more.
-#[derive(Clone, Copy)]
-struct Rectangle;
-impl Raster for Rectangle {
-    fn scan(&self, p: &Projection, lo: Vec3, hi: Vec3, row: &mut dyn FnMut(u32, u32, u32)) {
-        let mut rows = Vec::new();
-        Hull.scan(p, lo, hi, &mut |y, x0, x1| rows.push((y, x0, x1)));
-        let (Some(x0), Some(x1)) = (
-            rows.iter().map(|r| r.1).min(),
-            rows.iter().map(|r| r.2).max(),
-        ) else {
-            return;
-        };
-        for &(y, _, _) in &rows {
-            row(y, x0, x1);
-        }
-    }
-}
-
-/// A walk that loses the last cell of every box.
-#[derive(Clone, Copy)]
-struct StopsEarly;
-impl Traversal for StopsEarly {
-    type Walk = std::vec::IntoIter<CellSpan>;
-    fn walk(&self, ray: Ray, cells: CellBox) -> Self::Walk {
-        let mut v: Vec<_> = AmanatidesWoo.walk(ray, cells).collect();
-        v.pop();
-        v.into_iter()
-    }
 }
 
 #[test]
