@@ -740,14 +740,36 @@ fn a_lone_slice_has_its_files_depth_and_bad_integers_are_named() {
 }
 
 /// An RT dose stacks its frames by GridFrameOffsetVector (pydicom's rtdose.dcm: 0, 5, ... 70
-/// mm), not 1 mm apart.
+/// mm), not 1 mm apart, and its values are the stored ones times DoseGridScaling (1e-6
+/// there: stored 795000 .. 1254000, doses 0.795 .. 1.254), which the warnings say.
 #[test]
-fn an_rt_dose_is_spaced_by_its_grid_frame_offsets() {
+fn an_rt_dose_is_spaced_by_its_grid_frame_offsets_and_scaled_by_its_dose_grid_scaling() {
     let loaded =
         load(&data("pydicom/rtdose.dcm"), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(loaded.volume.dims()[2], 15);
     let z = loaded.volume.voxel_to_world().matrix3.z_axis;
     assert!((z.length() - 5.0).abs() < 1e-9, "{z:?}");
+    let values = values_f64(&loaded.volume);
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    assert_eq!((lo, hi), (f64::from(0.795f32), f64::from(1.254f32)));
+    assert!(
+        loaded
+            .info
+            .warnings
+            .iter()
+            .any(|w| w.contains("times DoseGridScaling 0.000001 (relative units)")),
+        "{:?}",
+        loaded.info.warnings
+    );
+    assert!(
+        !loaded.info.affine_source.contains("DoseGridScaling"),
+        "{}",
+        loaded.info.affine_source
+    );
 }
 
 #[test]

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Independent oracle for single DICOM files (multi-frame included): pydicom's pixel array
-(colour as its BT.601 luma), rescaled per frame, frames ordered by ImagePositionPatient along the slice normal.
+(colour as its BT.601 luma), rescaled per frame (an RT dose times its DoseGridScaling), frames ordered by ImagePositionPatient along the slice normal.
 
 Usage: pydicom_file.py FILE OUT_PREFIX
 Writes OUT_PREFIX.json ({"dims": [columns, rows, frames], "slope": largest rescale slope}) and OUT_PREFIX.f64 (values as
@@ -47,9 +47,12 @@ for i in order:
     inter = float(lookup(i, "PixelValueTransformationSequence", "RescaleIntercept", 0) or 0)
     values.append(pixels[i] * slope + inter)
 volume = np.stack(values)
+# An RT dose: the stored values (rescaled, if at all) times DoseGridScaling are the doses.
+scaling = float(getattr(ds, "DoseGridScaling", 1) or 1)
+volume = volume * scaling
 with open(out + ".json", "w") as f:
     # The largest rescale slope: one stored unit in output units.
-    slopes = [abs(float(lookup(i, "PixelValueTransformationSequence", "RescaleSlope", 1) or 1)) for i in order]
+    slopes = [abs(float(lookup(i, "PixelValueTransformationSequence", "RescaleSlope", 1) or 1)) * scaling for i in order]
     json.dump({"dims": [int(ds.Columns), int(ds.Rows), frames], "slope": max(slopes)}, f)
 with open(out + ".f64", "wb") as f:
     f.write(volume.astype("<f8").tobytes(order="C"))

@@ -869,6 +869,8 @@ fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
 /// The key of a slice's note that its frames are time points: no geometry assumed, so not
 /// named in the affine's source.
 const TIME_FRAMES: &str = "frames in time";
+/// The note's field for an RT dose's scaling: about the values, not the geometry.
+const DOSE_SCALING: &str = "DoseGridScaling";
 
 /// Why a file of a folder gave no slices.
 enum Unusable {
@@ -1264,6 +1266,34 @@ fn image_slices(
                 format!("{slope} / {intercept} is not a usable rescale"),
             ));
         }
+        // An RT dose's stored values times DoseGridScaling are its doses, in DoseUnits (no
+        // rescale carries the factor; found by a review: pydicom's rtdose.dcm read as
+        // 795000 .. 1254000 for doses of 0.795 .. 1.254 Gy). After a rescale, if any.
+        let scaling = checked_numbers(obj.element_opt(tags::DOSE_GRID_SCALING).ok().flatten())
+            .map_err(|t| bad("DoseGridScaling", format!("{t} is not a number")))?
+            .and_then(|v| v.first().copied());
+        let (slope, intercept) = match scaling {
+            None => (slope, intercept),
+            Some(g) if g.is_finite() && g > 0.0 && (slope * g).is_normal() => {
+                let units = match text(obj, tags::DOSE_UNITS).as_deref() {
+                    Some("GY") => "Gy".to_string(),
+                    Some("RELATIVE") => "relative units".to_string(),
+                    Some(u) if !u.is_empty() => u.to_string(),
+                    _ => "DoseUnits not given".to_string(),
+                };
+                notes.push((
+                    DOSE_SCALING,
+                    format!("doses are the stored values times DoseGridScaling {g} ({units})"),
+                ));
+                (slope * g, intercept * g)
+            }
+            Some(g) => {
+                return Err(bad(
+                    "DoseGridScaling",
+                    format!("{g} is not a positive scaling factor"),
+                ));
+            }
+        };
         out.push(Slice {
             path: path.to_path_buf(),
             series: series.clone(),
@@ -2221,7 +2251,7 @@ pub(crate) fn load_dicom_with(
         .notes
         .iter()
         .map(|(f, _)| *f)
-        .filter(|f| *f != TIME_FRAMES)
+        .filter(|f| *f != TIME_FRAMES && *f != DOSE_SCALING)
         .collect();
     let given: Vec<&str> = [
         "ImageOrientationPatient",
