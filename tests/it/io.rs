@@ -232,11 +232,9 @@ fn nrrd_units_are_converted_and_conflicting_geometry_refused() {
             .abs_diff_eq(expected_affine(DVec3::ONE), 1e-12)
     );
     assert!(
-        spaceless
-            .info
-            .warnings
-            .iter()
-            .any(|w| w.contains("space directions without a space: taken as LPS")),
+        spaceless.info.warnings.iter().any(|w| w.contains(
+            "space directions without a space: the orientation is unknown; taken as LPS"
+        )),
         "{:?}",
         spaceless.info.warnings
     );
@@ -736,6 +734,42 @@ fn a_hand_made_nifti_loads_in_lps() {
         "{:?}",
         loaded.volume.voxel_to_world()
     );
+}
+
+/// A file that does not say how it lies in the patient is placed by convention, aloud
+/// (found by a review: a NIfTI with both form codes 0 and a NRRD without a space loaded
+/// without a word, where DICOM without ImageOrientationPatient warns): left and right may be
+/// swapped. A file that does say gets no such warning.
+#[test]
+fn a_file_without_an_orientation_says_so() {
+    let unknown = |loaded: &firsthit_io::Loaded| {
+        loaded.info.warnings.iter().any(|w| {
+            w.contains("the orientation is unknown") && w.contains("left and right may be swapped")
+        })
+    };
+    let formless = load(
+        &write("formless.nii", &nifti1(|h| set_i16(h, 254, 0))),
+        &Options::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(formless.info.affine_source, "pixdim (no sform or qform)");
+    assert!(unknown(&formless), "{:?}", formless.info.warnings);
+    let placed = load(&write("placed.nii", &nifti1(|_| {})), &Options::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(!unknown(&placed), "{:?}", placed.info.warnings);
+
+    let nrrd = |name: &str, space: &str| {
+        let mut b = format!(
+            "NRRD0005\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n{space}spacings: 0.7 0.7 1.25\n\n"
+        )
+        .into_bytes();
+        b.extend(0u8..8);
+        load(&write(name, &b), &Options::default()).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let spaceless = nrrd("spaceless-spacings.nrrd", "");
+    assert!(unknown(&spaceless), "{:?}", spaceless.info.warnings);
+    let lps = nrrd("lps-spacings.nrrd", "space: LPS\n");
+    assert!(!unknown(&lps), "{:?}", lps.info.warnings);
 }
 
 /// Found by a review against nibabel and SimpleITK (a bug in the code): `xyzt_units` was

@@ -645,6 +645,15 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
         warnings.push(format!("frame {frame} of {}", h.frames));
     }
     warnings.extend(h.units_note.clone());
+    if h.affine_source.starts_with("pixdim") {
+        // Found by a review: such a file was oriented without a word (DICOM says so).
+        warnings.push(
+            "neither sform nor qform is set (both codes 0): the orientation is unknown; \
+             placed by pixdim as nibabel does (i to the patient's left, j anterior, k \
+             superior), so left and right may be swapped"
+                .into(),
+        );
+    }
     let format = format!(
         "NIfTI-{}{}{}",
         h.version,

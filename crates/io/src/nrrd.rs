@@ -263,9 +263,18 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             DVec3::ONE
         }),
         None => {
-            if get("space directions").is_some() {
-                warnings.push("space directions without a space: taken as LPS".into());
-            }
+            // Found by a review: such a file was oriented without a word (DICOM says so).
+            warnings.push(
+                if get("space directions").is_some() {
+                    "space directions without a space: the orientation is unknown; taken as \
+                     LPS"
+                } else {
+                    "no space field: the orientation is unknown; the axes taken as LPS (i to \
+                     the patient's left, j posterior, k superior), so left and right may be \
+                     swapped"
+                }
+                .into(),
+            );
             DVec3::ONE
         }
     };
