@@ -138,24 +138,25 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     fs::create_dir_all(&args.output)
         .with_context(|| format!("creating {}", args.output.display()))?;
     let load_start = Instant::now();
-    let (volume, source): (AnyVolume, String) = match &args.input {
+    let (volume, source, hint): (AnyVolume, String, String) = match &args.input {
         None => {
             let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
             spinner.enable_steady_tick(std::time::Duration::from_millis(100));
             let v = firsthit_phantom::chest().into();
             spinner.finish_and_clear();
-            (v, "demo chest phantom".to_string())
+            (v, "demo chest phantom".to_string(), String::new())
         }
         Some(path) => {
             let loaded = crate::load::load(path, &options)?;
             for w in &loaded.info.warnings {
                 note!("warning: {}: {w}", path.display());
             }
-            (loaded.volume, path.display().to_string())
+            let hint = crate::render::thin_hint(path, &loaded.info);
+            (loaded.volume, path.display().to_string(), hint)
         }
     };
     let load_seconds = load_start.elapsed().as_secs_f64();
-    crate::render::castable(&volume, &source)?;
+    crate::render::castable(&volume, &source, &hint)?;
     let outside = crate::render::front_view(&volume, &source, FOV_OUTSIDE, None, w, h)?;
     // Every camera's eye within the renderers' range, before the first frame is timed.
     crate::render::check_eyes(&volume, &source, &[outside], &|_, e| {

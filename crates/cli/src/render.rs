@@ -70,23 +70,24 @@ impl<'a> Source<'a> {
     /// The volume (the phantom built, or the file read, its warnings printed) and the name
     /// messages call it by; refused if it has no cells to cast through.
     pub(crate) fn load(self, options: &firsthit_io::Options) -> Result<(AnyVolume, String)> {
-        let (volume, name): (AnyVolume, String) = match self {
+        let (volume, name, hint): (AnyVolume, String, String) = match self {
             Source::Demo(d) => {
                 let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
                 spinner.enable_steady_tick(std::time::Duration::from_millis(100));
                 let volume = firsthit_phantom::chest().into();
                 spinner.finish_and_clear();
-                (volume, format!("demo:{}", demo_name(d)))
+                (volume, format!("demo:{}", demo_name(d)), String::new())
             }
             Source::File(path) => {
                 let loaded = crate::load::load(path, options)?;
                 for w in &loaded.info.warnings {
                     note!("warning: {}: {w}", path.display());
                 }
-                (loaded.volume, path.display().to_string())
+                let hint = thin_hint(path, &loaded.info);
+                (loaded.volume, path.display().to_string(), hint)
             }
         };
-        castable(&volume, &name)?;
+        castable(&volume, &name, &hint)?;
         Ok((volume, name))
     }
 }
@@ -895,13 +896,32 @@ fn stale_frames(path: &Path, frames: usize) -> Vec<std::path::PathBuf> {
     stale.into_iter().map(|(_, p)| p).collect()
 }
 
-/// Refuses, naming the volume, one too thin to hold a cell along some axis.
-pub(crate) fn castable(volume: &AnyVolume, name: &str) -> Result<()> {
+/// Refuses, naming the volume, one too thin to hold a cell along some axis; `hint` (empty,
+/// or what to do instead) ends the message.
+pub(crate) fn castable(volume: &AnyVolume, name: &str, hint: &str) -> Result<()> {
     if let Some(n) = volume.dims().iter().find(|&&n| n < 2) {
         bail!(
-            "{name}: dims {:?}: ray casting needs at least 2 voxels along every axis (one has {n})",
+            "{name}: dims {:?}: ray casting needs at least 2 voxels along every axis (one has {n}){hint}",
             volume.dims()
         );
     }
     Ok(())
+}
+
+/// What to do about a volume too thin to render, loaded from `path` as `info` says: a lone
+/// DICOM image (found by a review: one file of a series, dragged in, was refused without a
+/// word of the folder) is one slice of what its folder may hold.
+pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
+    if info.format.starts_with("DICOM") && path.is_file() {
+        let folder = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        format!(
+            " (one DICOM image: pass its folder, {}, to load the whole series)",
+            folder.display()
+        )
+    } else {
+        String::new()
+    }
 }

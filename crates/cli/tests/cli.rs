@@ -996,6 +996,58 @@ fn series_picks_one_of_several_in_a_folder() {
             &format!("{mr_uid} (20 images)"),
         ],
     );
+    // The largest series broken (a CT slice cut short): the error says why and names the
+    // other series, which still loads (found by a review: it said only why).
+    let slice = std::fs::read_dir(dir.join("ct"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|e| e == "dcm") && p.to_string_lossy().contains("CT."))
+        .unwrap();
+    let bytes = std::fs::read(&slice).unwrap();
+    std::fs::write(&slice, &bytes[..bytes.len() / 2]).unwrap();
+    check_exit(
+        1,
+        &["info", d],
+        &[
+            "mend or remove the file",
+            "the largest of 2 series",
+            &format!("the others: {mr_uid} (20 images); choose one with --series"),
+        ],
+    );
+    assert_eq!(
+        info(&["--series", &mr_uid])["dims"][2],
+        serde_json::json!(20)
+    );
+}
+
+/// One image of a series given for a folder: refused, saying to pass the folder (found by a
+/// review: the error said only that one slice has no cells).
+#[test]
+fn one_dicom_image_of_a_series_says_to_pass_its_folder() {
+    let slice = std::fs::read_dir(data("catphan"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.to_string_lossy().contains("CT."))
+        .unwrap();
+    let out = scratch("one-slice.png");
+    check_exit(
+        1,
+        &[
+            "render",
+            slice.to_str().unwrap(),
+            "--iso",
+            "0",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        &[
+            "dims [512, 512, 1]",
+            "one DICOM image: pass its folder",
+            "catphan",
+        ],
+    );
 }
 
 /// `diff` compares two depth maps: a PNG and one summary line; different sizes and files

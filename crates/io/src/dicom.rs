@@ -1935,8 +1935,15 @@ pub fn load_dicom(path: &Path, series: Option<&str>) -> Result<Loaded, Error> {
 
 /// `e`, of a slice of the series being loaded, with what to do about it.
 fn in_series(e: Error) -> Error {
-    const HINT: &str = " (a slice of the series loaded: mend or remove the file, or choose \
-                        another series with --series)";
+    with_hint(
+        e,
+        " (a slice of the series loaded: mend or remove the file, or choose another series \
+         with --series)",
+    )
+}
+
+/// `e` with `hint` added to its problem (an invalid or unsupported file's; others as they are).
+fn with_hint(e: Error, hint: &str) -> Error {
     match e {
         Error::Invalid {
             path,
@@ -1945,12 +1952,12 @@ fn in_series(e: Error) -> Error {
         } => Error::Invalid {
             path,
             field,
-            problem: problem + HINT,
+            problem: problem + hint,
         },
         Error::Unsupported { path, field, value } => Error::Unsupported {
             path,
             field,
-            value: value + HINT,
+            value: value + hint,
         },
         e => e,
     }
@@ -2040,6 +2047,34 @@ pub(crate) fn load_dicom_with(
             .map(|(k, _)| k.clone())
             .unwrap_or_default(),
     };
+    // The other series, the largest first.
+    let mut others: Vec<(&String, usize)> = by_series
+        .iter()
+        .filter(|(k, _)| **k != chosen)
+        .map(|(k, v)| (k, v.len()))
+        .collect();
+    others.sort_by_key(|o| std::cmp::Reverse(o.1));
+    let others: Vec<String> = others
+        .into_iter()
+        .map(|(k, n)| format!("{k} ({n} images)"))
+        .collect();
+    // The default series (the largest) failing to load: the error names the others, which
+    // may load (found by a review: a folder whose largest series was broken said only why).
+    let hint = if series.is_none() && !others.is_empty() {
+        const NAMED: usize = 4;
+        let more = match others.len().saturating_sub(NAMED) {
+            0 => String::new(),
+            n => format!(" and {n} more (a --series not among them lists them all)"),
+        };
+        format!(
+            " (the largest of {} series in {}; the others: {}{more}; choose one with --series)",
+            others.len() + 1,
+            path.display(),
+            others[..others.len().min(NAMED)].join(", ")
+        )
+    } else {
+        String::new()
+    };
     // A slice of the chosen series that cannot be read would leave a gap the resampling
     // fills in: refused, naming the file and its field. Without a series UID (anonymised
     // files), a broken image is taken for one of the series' only if it has the series'
@@ -2051,7 +2086,15 @@ pub(crate) fn load_dicom_with(
     let ours = |b: &Broken| !chosen.is_empty() || (b.size.is_some() && b.size == size);
     if let Some(mine) = broken.get_mut(&chosen) {
         if let Some(at) = mine.iter().position(ours) {
-            return Err(in_series(mine.swap_remove(at).error));
+            let e = mine.swap_remove(at).error;
+            return Err(if hint.is_empty() {
+                in_series(e)
+            } else {
+                with_hint(
+                    e,
+                    &format!(" (a slice of the series loaded: mend or remove the file){hint}"),
+                )
+            });
         }
     }
     if let Some((n, Broken { error: first, .. })) = broken
@@ -2064,28 +2107,33 @@ pub(crate) fn load_dicom_with(
             "{n} images of other series (or none) cannot be used, the first: {first}"
         ));
     }
-    let others: Vec<String> = by_series
-        .iter()
-        .filter(|(k, _)| **k != chosen)
-        .map(|(k, v)| format!("{k} ({} images)", v.len()))
-        .collect();
     if !others.is_empty() {
         warnings.push(format!(
             "other series (choose with --series): {}",
             others.join(", ")
         ));
     }
-    let mut slices = by_series.remove(&chosen).ok_or_else(|| {
-        Error::invalid(
-            path,
-            "--series",
-            format!(
-                "{chosen} is not among the {} series found: {}",
-                others.len(),
-                others.join(", ")
-            ),
-        )
+    // Every series named, however long the line: the error is where to find them.
+    let slices = by_series.remove(&chosen).ok_or_else(|| Error::Invalid {
+        path: path.to_path_buf(),
+        field: "--series".into(),
+        problem: format!(
+            "{chosen} is not among the {} series found: {}",
+            others.len(),
+            others.join(", ")
+        ),
     })?;
+    assemble(path, &chosen, slices, warnings, progress).map_err(|e| with_hint(e, &hint))
+}
+
+/// The volume of the chosen series' `slices`, ordered, checked and spaced.
+fn assemble(
+    path: &Path,
+    chosen: &str,
+    mut slices: Vec<Slice>,
+    mut warnings: Vec<String>,
+    progress: &dyn crate::Progress,
+) -> Result<Loaded, Error> {
     let first = slices[0].clone();
     warnings.extend(first.notes.iter().map(|(_, n)| n.clone()));
     // Slices without a position cannot be ordered or spaced: refused, not put at the origin.
