@@ -27,9 +27,9 @@ pub struct Cli {
 /// dims and type).
 #[derive(Debug, Args, Default)]
 pub struct InputArgs {
-    /// Frame of a 4-D file to read (0 first).
-    #[arg(long, value_name = "N", default_value_t = 0)]
-    pub frame: usize,
+    /// Frame of a 4-D file to read (0 first) [default: 0].
+    #[arg(long, value_name = "N")]
+    pub frame: Option<usize>,
     /// DICOM series to read (SeriesInstanceUID) when a folder holds several [default: the largest].
     #[arg(long, value_name = "UID")]
     pub series: Option<String>,
@@ -64,7 +64,7 @@ impl InputArgs {
     pub fn options(&self) -> anyhow::Result<firsthit_io::Options> {
         Ok(firsthit_io::Options {
             raw: self.spec().map_err(usage)?,
-            frame: self.frame,
+            frame: self.frame.unwrap_or(0),
             series: self.series.clone(),
         })
     }

@@ -51,10 +51,19 @@ impl<'a> Source<'a> {
             }
         };
         let options = raw.options()?;
-        if options.raw.is_some() && matches!(source, Source::Demo(_)) {
-            return Err(usage(
-                "--raw-* options describe a volume file; --demo needs none",
-            ));
+        if matches!(source, Source::Demo(_)) {
+            // Found by a review: --series and --frame were ignored with --demo without a
+            // word, where --raw-* were refused.
+            let given = [
+                ("--raw-*", options.raw.is_some()),
+                ("--series", raw.series.is_some()),
+                ("--frame", raw.frame.is_some()),
+            ];
+            if let Some((name, _)) = given.iter().find(|g| g.1) {
+                return Err(usage(format!(
+                    "{name} describes a volume file; --demo needs none"
+                )));
+            }
         }
         Ok((source, options))
     }

@@ -360,8 +360,8 @@ fn input_words(args: &ViewArgs) -> Result<Vec<String>, String> {
         words.push(path_word(p)?);
     }
     let raw = &args.raw;
-    if raw.frame != 0 {
-        words.push(format!("--frame={}", raw.frame));
+    if let Some(frame) = raw.frame.filter(|&f| f != 0) {
+        words.push(format!("--frame={frame}"));
     }
     if let Some(uid) = &raw.series {
         words.push(shell_word(&format!("--series={uid}")));

@@ -1560,7 +1560,7 @@ fn negative_values_reach_their_flags_checks() {
 #[test]
 fn a_volume_without_cells_is_refused_naming_the_file() {
     let path = scratch("flat.nrrd");
-    let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 1\nendian: little\nencoding: raw\nspacings: 1 1 1\n\n".to_vec();
+    let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 1\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (1,0,0) (0,1,0) (0,0,1)\n\n".to_vec();
     bytes.extend([0u8; 32]);
     std::fs::write(&path, bytes).unwrap();
     let png = scratch("flat.png");
@@ -2718,8 +2718,14 @@ fn view_refuses_bad_arguments_before_reading_the_volume() {
             "-o",
             o,
         ],
-        &["--raw-* options describe a volume file"],
+        &["--raw-* describes a volume file; --demo needs none"],
     );
+    // So do --series and --frame (they were ignored without a word).
+    for extra in [["--series", "1.2.3"], ["--frame", "0"]] {
+        let mut args = vec!["render", "--demo", "chest", "-o", o];
+        args.extend(extra);
+        check_error(&args, &[&format!("{} describes a volume file", extra[0])]);
+    }
     check_exit(
         1,
         &["view", m, "--iso", "1", "-o", o],
