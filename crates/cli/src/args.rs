@@ -618,11 +618,18 @@ pub fn parse_iso(s: &str) -> Result<f32, String> {
         .trim()
         .parse()
         .map_err(|_| format!("{s:?} is not a number"))?;
+    let written = s.trim();
+    // Found by a review: 1e-300 became 0, and the notes then spoke of a threshold of 0.
+    if v == 0.0 && written.parse::<f64>().is_ok_and(|w| w != 0.0) {
+        return Err(format!(
+            "threshold {written} is 0 in the thresholds' single precision (f32): give 0, or a \
+             value of at least about 1.2e-38 in size"
+        ));
+    }
     if v.is_finite() {
         return Ok(v);
     }
     // Infinite as f32: written so, or only too large for it (1e40).
-    let written = s.trim();
     if written.parse::<f64>().is_ok_and(f64::is_finite) {
         Err(format!(
             "threshold {written} is beyond the thresholds' range (finite f32, about 3.4e38)"
@@ -971,6 +978,12 @@ mod tests {
                 .contains("not a finite number")
         );
         assert_eq!(parse_iso("-3.4e38"), Ok(-3.4e38));
+        // Too small for f32: it would be 0 (found by a review).
+        let e = parse_iso("1e-300").expect_err("0 in f32");
+        assert!(e.starts_with("threshold 1e-300 is 0 in"), "{e}");
+        assert_eq!(parse_iso("-0"), Ok(0.0));
+        assert_eq!(parse_iso("0.0"), Ok(0.0));
+        assert_eq!(parse_iso("1e-38"), Ok(1e-38));
     }
 
     #[test]
