@@ -1005,6 +1005,19 @@ fn malformed_nifti_gives_one_clear_error_each() {
         };
         assert_refused(name, load(&write(name, &bytes), &options), field);
     }
+    // Named .nii.gz but not gzip: read as it is, and the error says it is not gzip (found by
+    // a review); a plain .nii cut short says nothing of gzip.
+    let e = load(&write("not-gzip.nii.gz", b"hello\n"), &Options::default())
+        .expect_err("six bytes loaded")
+        .to_string();
+    assert!(
+        e.ends_with("(and the file is not gzip, though its name ends in .gz)"),
+        "{e}"
+    );
+    let e = load(&write("six.nii", b"hello\n"), &Options::default())
+        .expect_err("six bytes loaded")
+        .to_string();
+    assert!(!e.contains("gzip"), "{e}");
 }
 
 /// Found by `fuzz/dicom`: small inputs that made dicom-object allocate 1 to 4 GB before

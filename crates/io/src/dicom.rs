@@ -1935,32 +1935,10 @@ pub fn load_dicom(path: &Path, series: Option<&str>) -> Result<Loaded, Error> {
 
 /// `e`, of a slice of the series being loaded, with what to do about it.
 fn in_series(e: Error) -> Error {
-    with_hint(
-        e,
+    e.with_hint(
         " (a slice of the series loaded: mend or remove the file, or choose another series \
          with --series)",
     )
-}
-
-/// `e` with `hint` added to its problem (an invalid or unsupported file's; others as they are).
-fn with_hint(e: Error, hint: &str) -> Error {
-    match e {
-        Error::Invalid {
-            path,
-            field,
-            problem,
-        } => Error::Invalid {
-            path,
-            field,
-            problem: problem + hint,
-        },
-        Error::Unsupported { path, field, value } => Error::Unsupported {
-            path,
-            field,
-            value: value + hint,
-        },
-        e => e,
-    }
 }
 
 /// [`load_dicom`], telling `progress` how far it has got.
@@ -2090,10 +2068,9 @@ pub(crate) fn load_dicom_with(
             return Err(if hint.is_empty() {
                 in_series(e)
             } else {
-                with_hint(
-                    e,
-                    &format!(" (a slice of the series loaded: mend or remove the file){hint}"),
-                )
+                e.with_hint(&format!(
+                    " (a slice of the series loaded: mend or remove the file){hint}"
+                ))
             });
         }
     }
@@ -2123,7 +2100,7 @@ pub(crate) fn load_dicom_with(
             others.join(", ")
         ),
     })?;
-    assemble(path, &chosen, slices, warnings, progress).map_err(|e| with_hint(e, &hint))
+    assemble(path, &chosen, slices, warnings, progress).map_err(|e| e.with_hint(&hint))
 }
 
 /// The volume of the chosen series' `slices`, ordered, checked and spaced.

@@ -47,6 +47,27 @@ fn shortened(text: String) -> String {
 }
 
 impl Error {
+    /// The error with `hint` added to its problem (an invalid or unsupported file's; an I/O
+    /// error as it is).
+    pub(crate) fn with_hint(self, hint: &str) -> Error {
+        match self {
+            Error::Invalid {
+                path,
+                field,
+                problem,
+            } => Error::Invalid {
+                path,
+                field,
+                problem: problem + hint,
+            },
+            Error::Unsupported { path, field, value } => Error::Unsupported {
+                path,
+                field,
+                value: value + hint,
+            },
+            e => e,
+        }
+    }
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         Error::Io {
             path: path.to_path_buf(),
