@@ -281,6 +281,8 @@ pub fn run(args: &InfoArgs) -> Result<()> {
 /// to hundreds: samples of 3e38, an origin of 1e300) and where the decimals would show a
 /// value that is not zero as zero.
 fn fixed(x: f64, decimals: usize) -> String {
+    // A zero without its sign: affines printed -0.0000 (found by a review).
+    let x = if x == 0.0 { 0.0 } else { x };
     let shown_as_zero = x != 0.0 && x.abs() < 0.5 * 10f64.powi(-(decimals as i32));
     if x.abs() >= 1e15 || shown_as_zero {
         format!("{x:.4e}")
@@ -337,6 +339,13 @@ mod tests {
         for (p, x) in found {
             assert_eq!(x, by_sorting(values, p), "p{p} of {} values", values.len());
         }
+    }
+
+    #[test]
+    fn fixed_shows_a_negative_zero_as_zero_and_tiny_values_in_exponent_form() {
+        assert_eq!(fixed(-0.0, 4), "0.0000");
+        assert_eq!(fixed(-1.5, 4), "-1.5000");
+        assert_eq!(fixed(-1e-9, 4), "-1.0000e-9");
     }
 
     #[test]
