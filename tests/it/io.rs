@@ -772,6 +772,44 @@ fn a_file_without_an_orientation_says_so() {
     assert!(!unknown(&lps), "{:?}", lps.info.warnings);
 }
 
+/// A NIfTI file's space (its sform's code, else its qform's) is read and written back by
+/// `convert`'s writer in both forms (found by a review: an MNI template, code 4, came out as
+/// scanner coordinates, code 1); codes NIfTI does not define, and pixdim, are the scanner's.
+#[test]
+fn a_nifti_files_template_space_is_kept() {
+    let codes = |bytes: &[u8]| {
+        let code = |at: usize| i16::from_le_bytes([bytes[at], bytes[at + 1]]);
+        (code(252), code(254))
+    };
+    for (sform, qform, space) in [
+        (4, 0, firsthit_io::Space::Mni152),
+        (3, 1, firsthit_io::Space::Talairach),
+        (0, 2, firsthit_io::Space::Aligned),
+        (1, 0, firsthit_io::Space::Scanner),
+        (9, 0, firsthit_io::Space::Scanner),
+        (0, 0, firsthit_io::Space::Scanner),
+    ] {
+        let name = format!("space-{sform}-{qform}.nii");
+        let file = nifti1(|h| {
+            set_i16(h, 254, sform);
+            set_i16(h, 252, qform);
+        });
+        let loaded =
+            load(&write(&name, &file), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(loaded.info.space, space, "{name}");
+        let out = dir().join(format!("{name}.out.nii"));
+        firsthit_io::write_nifti1(&loaded.volume, loaded.info.space, &out, true)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let code = space.nifti_code();
+        assert_eq!(codes(&std::fs::read(&out).unwrap()), (code, code), "{name}");
+        assert_eq!(
+            load(&out, &Options::default()).unwrap().info.space,
+            space,
+            "{name}: read back"
+        );
+    }
+}
+
 /// Found by a review against nibabel and SimpleITK (a bug in the code): `xyzt_units` was
 /// ignored, so a file in metres came out 1000 times too small. Its spatial unit (the low
 /// three bits) now scales the affine to mm, aloud; mm, unknown and the time bits change
@@ -1297,7 +1335,7 @@ fn an_affine_beyond_f32_is_not_written_as_nifti() {
     let out = std::env::temp_dir().join(format!("firsthit-far-{}.nii", std::process::id()));
     assert_refused(
         "firsthit-far-",
-        firsthit_io::write_nifti1(&volume, &out, true),
+        firsthit_io::write_nifti1(&volume, firsthit_io::Space::Scanner, &out, true),
         "affine",
     );
     assert!(!out.exists());

@@ -233,7 +233,8 @@ fn check_round_trip(source: &std::path::Path, frame: usize) {
         std::process::id(),
         source.file_name().unwrap().to_string_lossy()
     ));
-    firsthit_io::write_nifti1(&loaded.volume, &out, true).unwrap_or_else(|e| panic!("{e}"));
+    firsthit_io::write_nifti1(&loaded.volume, loaded.info.space, &out, true)
+        .unwrap_or_else(|e| panic!("{e}"));
     let (dims, affine, want) = nibabel(&out, 0);
     let _ = std::fs::remove_file(&out);
     let name = source.display();

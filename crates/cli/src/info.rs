@@ -203,6 +203,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             "spacing_mm": spacing.to_array(),
             "voxel_to_world_lps": rows,
             "affine_source": info.affine_source,
+            "space": info.space.name(),
             "file_type": info.file_type.name(),
             "sample_type": v.sample_type().name(),
             "values": stats.finite.as_ref().map(|f| serde_json::json!({
@@ -233,8 +234,12 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         info.file_type.name(),
         v.sample_type().name()
     );
+    let space = match info.space {
+        firsthit_io::Space::Scanner => String::new(),
+        other => format!(", {} space", other.name()),
+    };
     say!(
-        "affine        from {} (voxel index to LPS mm)",
+        "affine        from {} (voxel index to LPS mm{space})",
         info.affine_source
     );
     for r in &rows {

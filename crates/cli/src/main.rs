@@ -114,7 +114,9 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
             );
         }
     }
-    if let Some(n) = firsthit_io::write_nifti1(&loaded.volume, &args.output, args.force)? {
+    if let Some(n) =
+        firsthit_io::write_nifti1(&loaded.volume, loaded.info.space, &args.output, args.force)?
+    {
         let hint = if args.deshear {
             ""
         } else {

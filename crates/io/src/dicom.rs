@@ -2306,6 +2306,7 @@ fn assemble(
             affine_source,
             voxel_to_world: affine,
             warnings,
+            space: crate::Space::Scanner,
         },
     })
 }

@@ -59,6 +59,61 @@ pub struct Info {
     pub voxel_to_world: DAffine3,
     /// Things worth telling a user (conversions, assumptions).
     pub warnings: Vec<String>,
+    /// The space the affine maps to: the scanner's (every format but NIfTI, and NIfTI's
+    /// code 1 or unknown codes) or a NIfTI file's aligned or template space.
+    pub space: Space,
+}
+
+/// What a NIfTI affine's world coordinates are (its sform or qform code, 1 to 5): `convert`
+/// writes it back (found by a review: an MNI template came out as scanner coordinates).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Space {
+    /// Scanner coordinates (code 1), as DICOM and NRRD give them.
+    #[default]
+    Scanner,
+    /// Aligned to another file's (code 2).
+    Aligned,
+    /// Talairach-Tournoux atlas space (code 3).
+    Talairach,
+    /// MNI-152 template space (code 4).
+    Mni152,
+    /// Another template's space (code 5).
+    Template,
+}
+
+impl Space {
+    /// The space of NIfTI code `code`: scanner for 1 and for codes NIfTI does not define.
+    pub fn from_nifti_code(code: i32) -> Space {
+        match code {
+            2 => Space::Aligned,
+            3 => Space::Talairach,
+            4 => Space::Mni152,
+            5 => Space::Template,
+            _ => Space::Scanner,
+        }
+    }
+
+    /// Its NIfTI code (1 to 5).
+    pub fn nifti_code(self) -> i16 {
+        match self {
+            Space::Scanner => 1,
+            Space::Aligned => 2,
+            Space::Talairach => 3,
+            Space::Mni152 => 4,
+            Space::Template => 5,
+        }
+    }
+
+    /// What `info` calls it (`... space`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Space::Scanner => "scanner",
+            Space::Aligned => "aligned",
+            Space::Talairach => "Talairach",
+            Space::Mni152 => "MNI-152",
+            Space::Template => "template",
+        }
+    }
 }
 
 /// How to read a file whose format cannot be told from its name.

@@ -38,6 +38,8 @@ pub struct NiftiHeader {
     pub voxel_to_world: DAffine3,
     /// `sform`, `qform` or `pixdim`.
     pub affine_source: String,
+    /// The space of the form the affine came from (scanner for pixdim).
+    pub space: crate::Space,
     /// The header says the data is in a separate `.img` file.
     pub pair: bool,
     /// What `xyzt_units` made of the affine, when not millimetres as they stand: metres or
@@ -326,6 +328,13 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
     } else {
         (f.i32(qform_at), f.i32(qform_at + 4))
     };
+    let space = crate::Space::from_nifti_code(if scode > 0 {
+        scode
+    } else if qcode > 0 {
+        qcode
+    } else {
+        1
+    });
     let ras = if scode > 0 {
         let row = |r: usize| -> [f64; 4] {
             std::array::from_fn(|c| real(srow_at + r * if version == 1 { 16 } else { 32 }, c))
@@ -420,6 +429,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
         scaling,
         voxel_to_world: lps,
         affine_source: source.into(),
+        space,
         pair,
         units_note,
     })
@@ -684,6 +694,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             affine_source: h.affine_source.clone(),
             voxel_to_world: h.voxel_to_world,
             warnings,
+            space: h.space,
         },
     })
 }

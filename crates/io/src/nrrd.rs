@@ -654,6 +654,7 @@ fn decode_nrrd(
             affine_source: h.affine_source,
             voxel_to_world: h.voxel_to_world,
             warnings,
+            space: crate::Space::Scanner,
         },
     })
 }

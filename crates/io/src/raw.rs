@@ -211,6 +211,7 @@ pub fn load_raw(path: &Path, spec: &RawSpec) -> Result<Loaded, Error> {
         affine_source: "--raw-spacing and --raw-origin (identity directions)".into(),
         voxel_to_world: affine,
         warnings,
+        space: crate::Space::Scanner,
     };
     Ok(Loaded { volume, info })
 }

@@ -1,6 +1,6 @@
 //! Writing NIfTI-1: what `firsthit convert` produces, readable by any NIfTI reader.
 
-use crate::Error;
+use crate::{Error, Space};
 use firsthit_core::{
     AnyVolume, Sample, SampleType, Volume,
     glam::{DAffine3, DMat3, DQuat, DVec3},
@@ -84,14 +84,20 @@ pub fn needs_deshear(dims: [usize; 3], lps: DAffine3) -> bool {
 }
 
 /// The 352 bytes (header and an empty extension flag) of a little-endian NIfTI-1 file
-/// holding `dims` samples of `t` placed by the LPS affine `lps`: the sform always (code 1),
-/// the qform (code 1) only where it places the voxels as the sform does.
-pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Vec<u8> {
-    header(dims, t, lps).0
+/// holding `dims` samples of `t` placed by the LPS affine `lps` into `space`: the sform
+/// always, the qform only where it places the voxels as the sform does, both with the
+/// space's code (1, scanner, for every format but a NIfTI file in a template's space).
+pub fn nifti1_header(dims: [usize; 3], t: SampleType, lps: DAffine3, space: Space) -> Vec<u8> {
+    header(dims, t, lps, space).0
 }
 
 /// [`nifti1_header`], and why the qform was left unset if it was.
-fn header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> (Vec<u8>, Option<String>) {
+fn header(
+    dims: [usize; 3],
+    t: SampleType,
+    lps: DAffine3,
+    space: Space,
+) -> (Vec<u8>, Option<String>) {
     let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
     let ras = DAffine3::from_mat3_translation(flip * lps.matrix3, flip * lps.translation);
     let mut h = vec![0u8; 352];
@@ -126,9 +132,14 @@ fn header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> (Vec<u8>, Option<St
     put(&mut h, 112, &1f32.to_le_bytes()); // scl_slope: values are stored as they are
     put(&mut h, 123, &[2u8]); // xyzt_units: mm
     put(&mut h, 148, b"firsthit convert");
-    let qform_code: i16 = if unset.is_some() { 0 } else { 1 };
-    put(&mut h, 252, &qform_code.to_le_bytes()); // qform_code: scanner, or unset
-    put(&mut h, 254, &1i16.to_le_bytes()); // sform_code: scanner
+    // Both forms in the space the affine is in (scanner, or the input's template space).
+    let qform_code: i16 = if unset.is_some() {
+        0
+    } else {
+        space.nifti_code()
+    };
+    put(&mut h, 252, &qform_code.to_le_bytes()); // qform_code: the space, or unset
+    put(&mut h, 254, &space.nifti_code().to_le_bytes()); // sform_code: the space
     for (i, v) in quat
         .iter()
         .chain(ras.translation.to_array().iter())
@@ -215,8 +226,14 @@ fn place(tmp: &Path, out: &Path, force: bool) -> std::io::Result<()> {
 /// Writes `volume` as NIfTI-1 to `out` (gzipped when the name ends in `.gz`), atomically: a
 /// temporary file beside it is put in place (hard-linked, or with `force` renamed). Refuses
 /// to replace an existing file unless `force`, also one that appears while it is written.
+/// The forms carry `space`'s code ([`crate::Info::space`] of the file it was read from).
 /// Returns a note when the qform was left unset.
-pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<Option<String>, Error> {
+pub fn write_nifti1(
+    volume: &AnyVolume,
+    space: Space,
+    out: &Path,
+    force: bool,
+) -> Result<Option<String>, Error> {
     if out.exists() && !force {
         return Err(Error::invalid(
             out,
@@ -246,7 +263,12 @@ pub fn write_nifti1(volume: &AnyVolume, out: &Path, force: bool) -> Result<Optio
             format!("holds {v:e}, beyond the f32 a NIfTI-1 header stores it in"),
         ));
     }
-    let (header, note) = header(volume.dims(), volume.sample_type(), volume.voxel_to_world());
+    let (header, note) = header(
+        volume.dims(),
+        volume.sample_type(),
+        volume.voxel_to_world(),
+        space,
+    );
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
@@ -295,27 +317,46 @@ mod tests {
             r * DMat3::from_diagonal(DVec3::new(0.7, 0.7, -2.5)),
             DVec3::new(-100.0, 50.0, 20.0),
         );
-        assert_eq!(header(dims, SampleType::I16, rotated).1, None);
-        assert_eq!(code(&nifti1_header(dims, SampleType::I16, rotated)), 1);
+        assert_eq!(
+            header(dims, SampleType::I16, rotated, Space::Scanner).1,
+            None
+        );
+        assert_eq!(
+            code(&nifti1_header(
+                dims,
+                SampleType::I16,
+                rotated,
+                Space::Scanner
+            )),
+            1
+        );
         // A fiftieth of a degree of tilt (the drift of an MR series' positions) keeps it too.
         let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
         m.z_axis.y = 2.0 * 0.02f64.to_radians().tan();
         let drift = DAffine3::from_mat3_translation(m, DVec3::ZERO);
-        assert_eq!(header(dims, SampleType::I16, drift).1, None);
+        assert_eq!(header(dims, SampleType::I16, drift, Space::Scanner).1, None);
         let tilt = 15f64.to_radians();
         let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
         m.z_axis.y = 2.0 * tilt.tan();
         let sheared = DAffine3::from_mat3_translation(m, DVec3::ZERO);
-        let note = header(dims, SampleType::I16, sheared)
+        let note = header(dims, SampleType::I16, sheared, Space::Scanner)
             .1
             .expect("a sheared affine kept its qform");
         assert!(
             note.contains("qform_code 0") && note.contains("shear"),
             "{note}"
         );
-        assert_eq!(code(&nifti1_header(dims, SampleType::I16, sheared)), 0);
+        assert_eq!(
+            code(&nifti1_header(
+                dims,
+                SampleType::I16,
+                sheared,
+                Space::Scanner
+            )),
+            0
+        );
         // The sform is the affine, code 1, either way.
-        let h = nifti1_header(dims, SampleType::I16, sheared);
+        let h = nifti1_header(dims, SampleType::I16, sheared, Space::Scanner);
         assert_eq!(i16::from_le_bytes([h[254], h[255]]), 1);
         let srow_y_z = f32::from_le_bytes([
             h[280 + 16 + 8],
