@@ -36,7 +36,7 @@ fn heat(t: f32) -> [u8; 3] {
 }
 
 pub fn run(args: &DiffArgs) -> Result<()> {
-    crate::render::check_output("-o", &args.output, true)?;
+    crate::render::check_output("-o", &args.output, crate::render::Written::Png)?;
     if let Some(s) = args.scale {
         if !(s.is_finite() && s > 0.0) {
             return Err(crate::args::usage(format!(

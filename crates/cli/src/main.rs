@@ -77,19 +77,8 @@ fn broken_pipe(e: &anyhow::Error) -> bool {
 }
 
 fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
-    let name = args
-        .output
-        .file_name()
-        .map(|n| n.to_string_lossy().to_lowercase())
-        .unwrap_or_default();
-    if !(name.ends_with(".nii") || name.ends_with(".nii.gz")) {
-        return Err(args::usage(format!(
-            "-o {}: the output must be .nii or .nii.gz",
-            args.output.display()
-        )));
-    }
     // What would fail only after the whole series is read.
-    render::check_output("-o", &args.output, false)?;
+    render::check_output("-o", &args.output, render::Written::Nifti)?;
     if args.output.exists() && !args.force {
         return Err(args::usage(format!(
             "-o {}: exists (give --force to replace it)",

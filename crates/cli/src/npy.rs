@@ -49,8 +49,15 @@ pub fn read_f32_2d(bytes: &[u8]) -> Result<(usize, usize, Vec<f32>), String> {
         .map(|c| if c == '"' { '\'' } else { c })
         .collect();
     if !compact.contains("'descr':'<f4'") {
+        // Its descr alone, not the whole header with its padding and newline (found by a
+        // review).
+        let descr = compact
+            .split("'descr':")
+            .nth(1)
+            .and_then(|d| d.split(',').next())
+            .unwrap_or("none");
         return Err(format!(
-            "holds {header:?}; little-endian f32 ('<f4') is read"
+            "holds samples of type {descr}; little-endian f32 ('<f4') is read"
         ));
     }
     if compact.contains("'fortran_order':True") {
@@ -117,5 +124,15 @@ mod tests {
         assert_eq!(read_f32_2d(&other).unwrap(), (r, c, d));
         assert!(read_f32_2d(&buf[..buf.len() - 1]).is_err());
         assert!(read_f32_2d(b"not numpy").is_err());
+        // Another dtype: named by its descr alone, on one line.
+        let f8 = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }          \n";
+        let mut wide = b"\x93NUMPY\x01\x00".to_vec();
+        wide.extend((f8.len() as u16).to_le_bytes());
+        wide.extend(f8.as_bytes());
+        wide.extend([0u8; 48]);
+        assert_eq!(
+            read_f32_2d(&wide),
+            Err("holds samples of type '<f8'; little-endian f32 ('<f4') is read".to_string())
+        );
     }
 }

@@ -753,23 +753,44 @@ fn folder_key(path: &Path) -> Option<std::path::PathBuf> {
     fs::canonicalize(parent.unwrap_or(Path::new("."))).ok()
 }
 
-/// Refuses an output path that would fail only after the work is done: a folder, an image
-/// (`png`) not named `.png`, a folder that does not exist.
-pub(crate) fn check_output(flag: &str, path: &Path, png: bool) -> Result<()> {
+/// What an output file holds, and so the names it may have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Written {
+    /// A PNG image: `.png`.
+    Png,
+    /// A NumPy array: `.npy` (found by a review: `--depth d.txt` was taken).
+    Npy,
+    /// A NIfTI-1 file: `.nii` or `.nii.gz`.
+    Nifti,
+    /// Anything (JSON statistics).
+    Any,
+}
+
+/// Refuses an output path that would fail only after the work is done: a folder, a file
+/// not named for what is written in it (`what`), a folder that does not exist.
+pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()> {
     if path.file_name().is_none() || path.is_dir() {
         return Err(usage(format!(
             "{flag} {}: that is a folder; name a file",
             path.display()
         )));
     }
-    let is_png = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if png && !is_png {
-        return Err(usage(format!(
-            "{flag} {}: the image is written as PNG: name it .png",
-            path.display()
-        )));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    let wrong = match what {
+        Written::Png => {
+            (!name.ends_with(".png")).then_some("the image is written as PNG: name it .png")
+        }
+        Written::Npy => (!name.ends_with(".npy"))
+            .then_some("the depth map is written as a NumPy array: name it .npy"),
+        Written::Nifti => (!(name.ends_with(".nii") || name.ends_with(".nii.gz")))
+            .then_some("the volume is written as NIfTI-1: name it .nii or .nii.gz"),
+        Written::Any => None,
+    };
+    if let Some(wrong) = wrong {
+        return Err(usage(format!("{flag} {}: {wrong}", path.display())));
     }
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
     if let Some(dir) = parent.filter(|d| !d.is_dir()) {
@@ -786,15 +807,15 @@ pub(crate) fn check_output(flag: &str, path: &Path, png: bool) -> Result<()> {
 /// not named `.png`, folders that do not exist, two outputs on one file.
 fn check_outputs(args: &RenderArgs) -> Result<()> {
     let outputs = [
-        ("-o", Some(&args.output), true),
-        ("--depth", args.depth.as_ref(), false),
-        ("--stats", args.stats.as_ref(), false),
-        ("--heatmap", args.heatmap.as_ref(), true),
+        ("-o", Some(&args.output), Written::Png),
+        ("--depth", args.depth.as_ref(), Written::Npy),
+        ("--stats", args.stats.as_ref(), Written::Any),
+        ("--heatmap", args.heatmap.as_ref(), Written::Png),
     ];
     let mut seen: Vec<(&str, std::path::PathBuf)> = Vec::new();
-    for (flag, path, png) in outputs {
+    for (flag, path, what) in outputs {
         let Some(path) = path else { continue };
-        check_output(flag, path, png)?;
+        check_output(flag, path, what)?;
         let full = file_key(path);
         if let Some((other, _)) = seen.iter().find(|(_, p)| *p == full) {
             return Err(usage(format!(

@@ -9,7 +9,9 @@ use crate::args::{
     Demo, ViewArgs, parse_fov, parse_hex_color, parse_intersection, parse_iso, parse_renderer,
     parse_size, parse_vec3, usage,
 };
-use crate::render::{FOV_ANGIOSCOPY, FOV_OUTSIDE, Source, check_eyes, check_output, palette};
+use crate::render::{
+    FOV_ANGIOSCOPY, FOV_OUTSIDE, Source, Written, check_eyes, check_output, palette,
+};
 use anyhow::{Context, Result};
 use firsthit_core::{
     AnyVolume, Camera, IsoSet,
@@ -645,7 +647,7 @@ enum Next {
 pub fn run(args: &ViewArgs) -> Result<()> {
     let (source, options) = Source::of(&args.input, args.demo, &args.raw, "view")?;
     let demo = source.demo();
-    check_output("-o", &args.output, true)?;
+    check_output("-o", &args.output, Written::Png)?;
     let layout = firsthit_phantom::chest_layout();
     let (iso, iso_given) = match (args.iso.is_empty(), demo) {
         (false, _) => (args.iso.clone(), true),
@@ -818,7 +820,7 @@ fn run_command(
     match &cmd {
         Command::Save(path) => {
             viewer.catch_up(state, dirty)?;
-            check_output("save", path, true)?;
+            check_output("save", path, Written::Png)?;
             let Some(drawn) = &viewer.drawn else {
                 return Err(refused("no picture yet".into()));
             };

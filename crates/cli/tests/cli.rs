@@ -1500,7 +1500,16 @@ fn render_refuses_unwritable_or_clashing_outputs_up_front() {
         ),
         (
             vec!["-o", png, "--depth", png],
-            vec!["--depth", "-o writes that file too"],
+            vec!["--depth", "name it .npy"],
+        ),
+        // Named for what is written in them (found by a review: --depth d.txt was taken).
+        (
+            vec!["-o", png, "--depth", "d.txt"],
+            vec!["--depth d.txt", "NumPy array: name it .npy"],
+        ),
+        (
+            vec!["-o", png, "--stats", png],
+            vec!["--stats", "-o writes that file too"],
         ),
         (
             vec!["-o", missing.to_str().unwrap()],

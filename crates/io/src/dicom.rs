@@ -1519,9 +1519,18 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
                 msg = format!("{msg}: {c}");
                 cause = c.source();
             }
+            // Mid-sentence in the error: "Could not ..." as "could not ..." (a review).
+            let mut chars = msg.chars();
+            if let Some(c) = chars.next() {
+                msg = c.to_lowercase().chain(chars).collect();
+            }
             return Err(
                 if msg.to_lowercase().contains("unsupported") || msg.contains("not supported") {
-                    Error::unsupported(path, "PixelData", format!("{msg} (transfer syntax {ts})"))
+                    Error::unsupported(
+                        path,
+                        "PixelData",
+                        format!("encoding: {msg} (transfer syntax {ts})"),
+                    )
                 } else {
                     Error::invalid(
                         path,
