@@ -622,6 +622,22 @@ fn a_position_that_is_not_numbers_is_refused_with_its_text() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Two files of one position (a slice copied under another name) are refused naming both
+/// (found by a review: only one was named).
+#[test]
+fn a_series_with_a_repeated_slice_position_names_both_files() {
+    let (dir, name) = catphan_with("repeated", Some);
+    let copy = dir.join(format!("copy-{name}"));
+    std::fs::copy(dir.join(&name), &copy).unwrap();
+    let msg = refused(&dir);
+    assert!(
+        msg.contains("ImagePositionPatient repeats the position of")
+            && msg.matches(name.as_str()).count() == 2,
+        "{msg}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// One slice a kilometre away, above the others or below them, makes no volume with them:
 /// refused naming that slice (it once gave 64 slices 16 m apart, the real ones all in the
 /// first; below them, the slice next to it was named at first).

@@ -2177,10 +2177,11 @@ fn assemble(
     let depth: Vec<f64> = slices.iter().map(|s| s.position.dot(normal)).collect();
     let steps: Vec<f64> = depth.windows(2).map(|w| w[1] - w[0]).collect();
     if let Some(i) = steps.iter().position(|&d| d.abs() < 1e-6) {
+        // Both files named (found by a review: only one was).
         return Err(Error::invalid(
             &slices[i + 1].path,
             "ImagePositionPatient",
-            "repeats another slice's position",
+            format!("repeats the position of {}", slices[i].path.display()),
         ));
     }
     let n_in = slices.len();
