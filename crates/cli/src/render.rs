@@ -537,9 +537,43 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                  what is drawn is the volume's own box",
                 range()
             );
+        } else if total.pixels_hit == total.pixels {
+            // Found by a review: with the eye inside bone every pixel hits, and nothing said
+            // why the picture is a wall.
+            if let Some(n) = eye_note(&volume, &iso, cameras[0].eye()) {
+                note!("{n}");
+            }
         }
     }
     Ok(())
+}
+
+/// What the eye at `eye` (world mm) sees from inside the volume: the value there and the
+/// class the rays start in, which they stop on leaving; `None` outside the volume or in
+/// its lowest class (air, as outside).
+fn eye_note(volume: &AnyVolume, iso: &IsoSet, eye: DVec3) -> Option<String> {
+    let value = firsthit_core::with_volume!(volume, v => {
+        let p = v.world_to_voxel().transform_point3(eye).as_vec3();
+        v.cell_box().contains(p).then(|| v.sample(p))
+    })?;
+    let t = iso.values();
+    let c = usize::from(iso.class(value));
+    if c == usize::from(iso.outside_class()) {
+        return None; // in air, as if outside: what it hits are surfaces seen from outside
+    }
+    let label = |x: f32| crate::plot::number_label(x);
+    let class = match (c.checked_sub(1).map(|i| t[i]), t.get(c)) {
+        (None, Some(&hi)) => format!("below {}", label(hi)),
+        (Some(lo), None) => format!("at or above {}", label(lo)),
+        (Some(lo), Some(&hi)) => format!("between {} and {}", label(lo), label(hi)),
+        (None, None) => return None,
+    };
+    Some(format!(
+        "note: the eye is inside the volume, where the value is {} ({class}): every ray starts \
+         there and stops where the value leaves that range, so a wall all round is hit by \
+         every pixel (move the eye, or choose another threshold)",
+        label(value)
+    ))
 }
 
 /// A note when the image's up lies within a degree of the view direction `view` (not on

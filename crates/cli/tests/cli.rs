@@ -2801,3 +2801,42 @@ fn output_to_a_reader_that_has_gone_ends_quietly() {
         assert_eq!(status.code(), Some(code), "{args:?}");
     }
 }
+
+/// With the eye inside a surface every pixel hits its wall; a note says where the eye is and
+/// why (found by a review: the eye inside a vertebra gave a wall, and not a word). An eye in
+/// the air beside it, whose every pixel also hits, gets no such note.
+#[test]
+fn an_eye_inside_a_surface_is_told() {
+    let path = sphere_nrrd("eye-inside");
+    let png = scratch("eye-inside.png");
+    let render = |eye: &str| {
+        let out = firsthit_ok(&[
+            "render",
+            path.to_str().unwrap(),
+            "--iso",
+            "500",
+            &format!("--eye={eye}"),
+            "--look-at=-0.25,5,-0.5",
+            "--fov",
+            "60",
+            "--size",
+            "16x16",
+            "-o",
+            png.to_str().unwrap(),
+        ]);
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let inside = render("-0.25,-0.25,-0.5");
+    assert!(inside.contains("256 pixels hit"), "{inside}");
+    assert!(
+        inside.contains(
+            "note: the eye is inside the volume, where the value is 1000 (at or above 500)"
+        ),
+        "{inside}"
+    );
+    // In the air beside the sphere (inside the volume, below the threshold), close enough
+    // that the sphere fills the picture: seen as from outside.
+    let beside = render("-0.25,-2.9,-0.5");
+    assert!(beside.contains("256 pixels hit"), "{beside}");
+    assert!(!beside.contains("the eye is inside"), "{beside}");
+}
