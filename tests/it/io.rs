@@ -132,6 +132,59 @@ fn nrrd_raw_gzip_ascii_detached_big_endian_and_ras_all_load_the_same_volume() {
     check_ramp(&write("tail.nrrd", &tail), lps);
 }
 
+/// `Options::crop` keeps a box of voxels where they lay: the ramp's i 1..3, j 1.., k 0..2
+/// holds i + 10 j + 100 k - 50 there, its affine moved to voxel (1, 1, 0), `Info` saying so.
+#[test]
+fn a_crop_keeps_its_voxels_where_they_lay() {
+    let path = write(
+        "crop.nrrd",
+        &[
+            header(&format!(
+                "endian: little\nencoding: raw\nspace: LPS\n{DIRECTIONS}\n"
+            ))
+            .into_bytes(),
+            le(&ramp()),
+        ]
+        .concat(),
+    );
+    let options = Options {
+        crop: Some(firsthit_io::Crop([(1, Some(3)), (1, None), (0, Some(2))])),
+        ..Options::default()
+    };
+    let loaded = load(&path, &options).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims(), [2, 2, 2]);
+    let mut want = Vec::new();
+    for k in 0..2 {
+        for j in 1..3 {
+            for i in 1..3 {
+                want.push((i + 10 * j + 100 * k - 50) as f32);
+            }
+        }
+    }
+    assert_eq!(values(&loaded.volume), want);
+    let e = expected_affine(DVec3::ONE);
+    let moved = DAffine3 {
+        translation: e.transform_point3(DVec3::new(1.0, 1.0, 0.0)),
+        ..e
+    };
+    assert!(loaded.volume.voxel_to_world().abs_diff_eq(moved, 1e-12));
+    assert_eq!(loaded.info.voxel_to_world, loaded.volume.voxel_to_world());
+    assert!(
+        loaded
+            .info
+            .warnings
+            .iter()
+            .any(|w| w == "cropped to voxels i 1..3, j 1..3, k 0..2 of 4x3x2 (--crop 1:3,1:,0:2)"),
+        "{:?}",
+        loaded.info.warnings
+    );
+    let beyond = Options {
+        crop: Some(firsthit_io::Crop([(0, None), (2, None), (0, None)])),
+        ..Options::default()
+    };
+    assert_refused("crop.nrrd", load(&path, &beyond), "--crop");
+}
+
 #[test]
 fn nrrd_spacings_without_directions_and_types_are_kept() {
     let mut b = "NRRD0005\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\nspacings: 0.7 0.7 1.25\n\n".as_bytes().to_vec();
@@ -259,6 +312,7 @@ fn raw_volumes_load_with_offset_endianness_spacing_and_origin() {
             raw: Some(spec),
             frame: 0,
             series: None,
+            crop: None,
         },
     )
     .unwrap();
@@ -638,6 +692,7 @@ fn malformed_raw_specs_give_one_clear_error_each() {
                 raw: Some(s.clone()),
                 frame: 0,
                 series: None,
+                crop: None,
             },
         )
         .err()
@@ -655,6 +710,7 @@ fn malformed_raw_specs_give_one_clear_error_each() {
                 raw: Some(spec([1, 1, 1], [1.0; 3], 0)),
                 frame: 0,
                 series: None,
+                crop: None,
             }
         ),
         Err(Error::Io { .. })

@@ -169,6 +169,7 @@ fn check_against_nibabel(path: &std::path::Path, frame: usize) -> String {
             raw: None,
             frame,
             series: None,
+            crop: None,
         },
     )
     .unwrap_or_else(|e| panic!("{e}"));
@@ -225,6 +226,7 @@ fn check_round_trip(source: &std::path::Path, frame: usize) {
             raw: None,
             frame,
             series: None,
+            crop: None,
         },
     )
     .unwrap_or_else(|e| panic!("{e}"));

@@ -33,6 +33,13 @@ pub struct InputArgs {
     /// DICOM series to read (SeriesInstanceUID) when a folder holds several [default: the largest].
     #[arg(long, value_name = "UID")]
     pub series: Option<String>,
+    /// Keep only these voxels, I0:I1,J0:J1,K0:K1 (from the first index up to the second,
+    /// excluded, 0 first; an end left out: to the last voxel), for a cut-away view: the cut
+    /// faces are drawn where the tissue is above the threshold, and what lies beyond them
+    /// shows through where it is not (e.g. lungs in a chest cut open). `firsthit info` gives
+    /// the dimensions and which way the axes point.
+    #[arg(long, value_name = "I0:I1,J0:J1,K0:K1", value_parser = parse_crop)]
+    pub crop: Option<firsthit_io::Crop>,
     /// Read INPUT as raw voxels of X,Y,Z samples (x fastest).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_dims, requires = "raw_type")]
     pub raw_dims: Option<[usize; 3]>,
@@ -66,6 +73,7 @@ impl InputArgs {
             raw: self.spec().map_err(usage)?,
             frame: self.frame.unwrap_or(0),
             series: self.series.clone(),
+            crop: self.crop,
         })
     }
 
@@ -611,6 +619,38 @@ pub fn camera_usage(e: firsthit_core::Error, given: &dyn Fn(&str) -> bool) -> an
         }
         other => usage(other),
     }
+}
+
+/// A crop, `I0:I1,J0:J1,K0:K1`: three ranges of voxel indices, each end may be left out.
+pub fn parse_crop(s: &str) -> Result<firsthit_io::Crop, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [i, j, k] = parts[..] else {
+        return Err(format!(
+            "{s:?} is not I0:I1,J0:J1,K0:K1 (e.g. 0:512,256:,: keeps j from 256 on)"
+        ));
+    };
+    let range = |r: &str| -> Result<(usize, Option<usize>), String> {
+        let (lo, hi) = r
+            .split_once(':')
+            .ok_or_else(|| format!("{s:?}: {r:?} is not FROM:TO (either may be left out)"))?;
+        let index = |v: &str| -> Result<Option<usize>, String> {
+            let v = v.trim();
+            if v.is_empty() {
+                return Ok(None);
+            }
+            v.parse()
+                .map(Some)
+                .map_err(|_| format!("{s:?}: {v:?} is not a voxel index (0, 1, 2, ...)"))
+        };
+        let (lo, hi) = (index(lo)?.unwrap_or(0), index(hi)?);
+        if hi.is_some_and(|hi| hi < lo + 2) {
+            return Err(format!(
+                "{s:?}: {r:?} keeps fewer than two voxels (the second index is excluded)"
+            ));
+        }
+        Ok((lo, hi))
+    };
+    Ok(firsthit_io::Crop([range(i)?, range(j)?, range(k)?]))
 }
 
 pub fn parse_iso(s: &str) -> Result<f32, String> {

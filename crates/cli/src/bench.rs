@@ -144,7 +144,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             spinner.enable_steady_tick(std::time::Duration::from_millis(100));
             let v = firsthit_phantom::chest().into();
             spinner.finish_and_clear();
-            (v, "demo chest phantom".to_string(), String::new())
+            let name = "demo chest phantom".to_string();
+            (
+                crate::render::crop_demo(v, &options, &name)?,
+                name,
+                String::new(),
+            )
         }
         Some(path) => {
             let loaded = crate::load::load(path, &options)?;

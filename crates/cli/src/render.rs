@@ -85,7 +85,8 @@ impl<'a> Source<'a> {
                 spinner.enable_steady_tick(std::time::Duration::from_millis(100));
                 let volume = firsthit_phantom::chest().into();
                 spinner.finish_and_clear();
-                (volume, format!("demo:{}", demo_name(d)), String::new())
+                let name = format!("demo:{}", demo_name(d));
+                (crop_demo(volume, options, &name)?, name, String::new())
             }
             Source::File(path) => {
                 let loaded = crate::load::load(path, options)?;
@@ -99,6 +100,22 @@ impl<'a> Source<'a> {
         castable(&volume, &name, &hint)?;
         Ok((volume, name))
     }
+}
+
+/// The demo volume `volume` cut to `options`' crop, if any (as a file's is when loaded).
+pub(crate) fn crop_demo(
+    volume: AnyVolume,
+    options: &firsthit_io::Options,
+    name: &str,
+) -> Result<AnyVolume> {
+    let Some(crop) = &options.crop else {
+        return Ok(volume);
+    };
+    let (cut, kept) = crop
+        .cut(&volume)
+        .map_err(|e| anyhow::anyhow!("{name}: --crop {e}"))?;
+    note!("note: {name}: {kept}");
+    Ok(cut)
 }
 
 /// The surface colours: `colors` if given, else the angioscopy demo's wall and stent colours

@@ -368,6 +368,9 @@ fn input_words(args: &ViewArgs) -> Result<Vec<String>, String> {
     if let Some(uid) = &raw.series {
         words.push(shell_word(&format!("--series={uid}")));
     }
+    if let Some(crop) = &raw.crop {
+        words.push(format!("--crop={}", crop.text()));
+    }
     let v = |p: DVec3| format!("{},{},{}", p.x, p.y, p.z);
     if let (Some(d), Some(t)) = (raw.raw_dims, raw.raw_type) {
         words.push(format!("--raw-dims={},{},{}", d[0], d[1], d[2]));

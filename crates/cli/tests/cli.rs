@@ -2840,3 +2840,81 @@ fn an_eye_inside_a_surface_is_told() {
     assert!(beside.contains("256 pixels hit"), "{beside}");
     assert!(!beside.contains("the eye is inside"), "{beside}");
 }
+
+/// The f32 samples of a .npy depth map firsthit wrote (version 1.0, C order).
+fn npy_values(path: &Path) -> Vec<f32> {
+    let bytes = std::fs::read(path).unwrap();
+    let header = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    bytes[10 + header..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
+/// `--crop` keeps a box of voxels where they lay, for a cut-away view: the sphere cut at
+/// j = 6 (y = 0 mm) and seen from the front shows its cut face there, a flat disc 40 mm from
+/// the eye, where uncut its front is 2 mm nearer; what is cut away is said; crops beyond the
+/// volume, of fewer than two voxels, or not three ranges are refused by name, demos alike.
+#[test]
+fn a_crop_cuts_the_volume_open_where_it_lay() {
+    let path = sphere_nrrd("crop");
+    let p = path.to_str().unwrap();
+    let (png, npy) = (scratch("crop.png"), scratch("crop.npy"));
+    let centre = |crop: &[&str]| {
+        let mut args = vec![
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--eye=-0.25,-40,-0.5",
+            "--look-at=-0.25,0,-0.5",
+            "--size",
+            "9x9",
+            "--fov",
+            "4",
+            "-o",
+            png.to_str().unwrap(),
+            "--depth",
+            npy.to_str().unwrap(),
+        ];
+        args.extend(crop);
+        let out = firsthit_ok(&args);
+        let d = npy_values(&npy);
+        assert_eq!(d.len(), 81);
+        (d[40], String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (whole, said) = centre(&[]);
+    assert!(!said.contains("cropped"), "{said}");
+    assert!(
+        (whole - 37.75).abs() < 0.5,
+        "the uncut sphere's front at {whole} mm"
+    );
+    let (cut, said) = centre(&["--crop", "0:,6:,:"]);
+    assert!((cut - 40.0).abs() < 1e-3, "the cut face at {cut} mm");
+    assert!(
+        said.contains("cropped to voxels i 0..12, j 6..12, k 0..12 of 12x12x12 (--crop 0:,6:,0:)"),
+        "{said}"
+    );
+    let o = png.to_str().unwrap();
+    check_exit(
+        1,
+        &["render", p, "--iso", "500", "-o", o, "--crop", "0:,6:,0:13"],
+        &["crop.nrrd", "--crop 0:,6:,0:13", "0..13 along k of its 12"],
+    );
+    check_exit(
+        1,
+        &["render", "--demo", "chest", "-o", o, "--crop", "600:,:,:"],
+        &["demo:chest: --crop 600:,0:,0:", "along i of its 512"],
+    );
+    for (crop, needle) in [
+        ("0:,5:6,:", "keeps fewer than two voxels"),
+        ("0:4,0:4", "is not I0:I1,J0:J1,K0:K1"),
+        ("0:4,-1:,:", "\"-1\" is not a voxel index"),
+        ("0:4,3,:", "\"3\" is not FROM:TO"),
+    ] {
+        check_error(
+            &["render", p, "--iso", "500", "-o", o, "--crop", crop],
+            &[needle],
+        );
+    }
+}

@@ -124,6 +124,40 @@ impl<T: Sample> Volume<T> {
         )
     }
 
+    /// The voxels `lo[a]..hi[a]` along each axis `a` (half-open), placed where they lay in
+    /// the world: a cut-away view's volume. Each range must lie within the volume and hold a
+    /// voxel.
+    pub fn crop(&self, lo: [usize; 3], hi: [usize; 3]) -> Result<Volume<T>, Error> {
+        if let Some(a) = (0..3).find(|&a| !(lo[a] < hi[a] && hi[a] <= self.dims[a])) {
+            return Err(Error::Volume {
+                field: "crop",
+                value: format!(
+                    "{}..{} along axis {} is not within its {} voxels",
+                    lo[a],
+                    hi[a],
+                    ["i", "j", "k"][a],
+                    self.dims[a]
+                ),
+            });
+        }
+        let dims = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+        let mut data = Vec::new();
+        data.try_reserve_exact(dims[0] * dims[1] * dims[2])
+            .map_err(|_| Error::Volume {
+                field: "crop",
+                value: format!("{dims:?} voxels do not fit in memory"),
+            })?;
+        for k in lo[2]..hi[2] {
+            for j in lo[1]..hi[1] {
+                let row = self.index(lo[0], j, k);
+                data.extend_from_slice(&self.data[row..row + dims[0]]);
+            }
+        }
+        let shift =
+            DAffine3::from_translation(DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64));
+        Volume::new(dims, data, self.voxel_to_world * shift)
+    }
+
     /// Voxels per axis `[nx, ny, nz]`.
     #[inline]
     pub fn dims(&self) -> [usize; 3] {
@@ -334,6 +368,10 @@ impl AnyVolume {
     pub fn voxel_to_world(&self) -> DAffine3 {
         with_volume!(self, v => v.voxel_to_world())
     }
+    /// [`Volume::crop`] of whichever sample type.
+    pub fn crop(&self, lo: [usize; 3], hi: [usize; 3]) -> Result<AnyVolume, Error> {
+        Ok(with_volume!(self, v => v.crop(lo, hi)?.into()))
+    }
 }
 
 fn sample_type_of<T: Sample>(_: &Volume<T>) -> SampleType {
@@ -376,6 +414,40 @@ mod tests {
             DVec3::new(10.0, 0.0, 0.0),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn a_crop_keeps_its_voxels_where_they_lay() {
+        let v = ramp();
+        let c = v.crop([1, 2, 1], [3, 4, 4]).unwrap();
+        assert_eq!(c.dims(), [2, 2, 3]);
+        for k in 0..3 {
+            for j in 0..2 {
+                for i in 0..2 {
+                    assert_eq!(c.value(i, j, k), v.value(i + 1, j + 2, k + 1));
+                    let at = |vol: &Volume<i16>, p: [usize; 3]| {
+                        vol.voxel_to_world().transform_point3(DVec3::new(
+                            p[0] as f64,
+                            p[1] as f64,
+                            p[2] as f64,
+                        ))
+                    };
+                    assert_eq!(at(&c, [i, j, k]), at(&v, [i + 1, j + 2, k + 1]));
+                }
+            }
+        }
+        assert_eq!(v.crop([0; 3], [3, 4, 5]).unwrap().samples(), v.samples());
+        for (lo, hi) in [
+            ([0, 0, 0], [4, 4, 5]),
+            ([2, 0, 0], [2, 4, 5]),
+            ([0, 3, 0], [3, 2, 5]),
+        ] {
+            let e = v
+                .crop(lo, hi)
+                .expect_err("a crop beyond the volume")
+                .to_string();
+            assert!(e.contains("is not within its"), "{e}");
+        }
     }
 
     #[test]

@@ -116,6 +116,78 @@ impl Space {
     }
 }
 
+/// The voxels to keep along each index axis (`--crop`, for a cut-away view): from the first
+/// number up to the second, excluded (`None`: to the last voxel).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Crop(pub [(usize, Option<usize>); 3]);
+
+impl Crop {
+    /// The half-open voxel ranges `(lo, hi)` it keeps of a volume of `dims`.
+    pub fn bounds(&self, dims: [usize; 3]) -> ([usize; 3], [usize; 3]) {
+        let lo = self.0.map(|r| r.0);
+        let hi = std::array::from_fn(|a| self.0[a].1.unwrap_or(dims[a]));
+        (lo, hi)
+    }
+
+    /// The crop's text as `--crop` takes it, `i0:i1,j0:j1,k0:k1` (an end left out: to the
+    /// last voxel).
+    pub fn text(&self) -> String {
+        self.0
+            .map(|(lo, hi)| match hi {
+                Some(hi) => format!("{lo}:{hi}"),
+                None => format!("{lo}:"),
+            })
+            .join(",")
+    }
+
+    /// `volume` cut to the crop, which must keep at least two voxels along every axis within
+    /// the volume, placed where its voxels lay; and what was kept, for the warnings. An error
+    /// says why the crop does not fit.
+    pub fn cut(&self, volume: &AnyVolume) -> Result<(AnyVolume, String), String> {
+        let dims = volume.dims();
+        let (lo, hi) = self.bounds(dims);
+        if let Some(a) = (0..3).find(|&a| !(hi[a] <= dims[a] && lo[a] + 2 <= hi[a])) {
+            return Err(format!(
+                "{}: keeps voxels {}..{} along {} of its {} (0..{}): a crop keeps at least two \
+                 voxels along every axis, within the volume",
+                self.text(),
+                lo[a],
+                hi[a],
+                ["i", "j", "k"][a],
+                dims[a],
+                dims[a]
+            ));
+        }
+        let cut = volume.crop(lo, hi).map_err(|e| e.to_string())?;
+        let note = format!(
+            "cropped to voxels i {}..{}, j {}..{}, k {}..{} of {}x{}x{} (--crop {})",
+            lo[0],
+            hi[0],
+            lo[1],
+            hi[1],
+            lo[2],
+            hi[2],
+            dims[0],
+            dims[1],
+            dims[2],
+            self.text()
+        );
+        Ok((cut, note))
+    }
+
+    /// `loaded` (read from `path`) [`cut`](Crop::cut) to the crop, its affine moved with it,
+    /// the crop said in the warnings.
+    pub fn apply(&self, path: &Path, loaded: Loaded) -> Result<Loaded, Error> {
+        let (volume, note) = self
+            .cut(&loaded.volume)
+            .map_err(|e| Error::invalid(path, "--crop", e))?;
+        let mut info = loaded.info;
+        info.voxel_to_world = volume.voxel_to_world();
+        info.warnings.push(note);
+        Ok(Loaded { volume, info })
+    }
+}
+
 /// How to read a file whose format cannot be told from its name.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Options {
@@ -125,6 +197,8 @@ pub struct Options {
     pub frame: usize,
     /// Which DICOM series to read (SeriesInstanceUID) when a folder holds several.
     pub series: Option<String>,
+    /// The voxels to keep (a cut-away view), if not all.
+    pub crop: Option<Crop>,
 }
 
 /// The bytes of the regular file at `path` (after links), read whole.
@@ -185,6 +259,15 @@ pub fn load(path: &Path, options: &Options) -> Result<Loaded, Error> {
 
 /// [`load`], telling `progress` how far it has got.
 pub fn load_with(path: &Path, options: &Options, progress: &dyn Progress) -> Result<Loaded, Error> {
+    let loaded = load_whole(path, options, progress)?;
+    match &options.crop {
+        None => Ok(loaded),
+        Some(crop) => crop.apply(path, loaded),
+    }
+}
+
+/// [`load_with`] but for the crop.
+fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result<Loaded, Error> {
     // Options that only one format reads are refused elsewhere rather than ignored.
     let only = |option: &str, value: String, formats: &str| {
         Err(Error::invalid(
