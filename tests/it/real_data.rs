@@ -1233,3 +1233,18 @@ fn byte_orders_and_pixel_data_vrs_match_pydicom() {
         assert_eq!(wrong, None, "{name}: first sample differing from pydicom");
     }
 }
+
+/// pydicom's SC_rgb_jpeg.dcm holds an implicit-VR data set under an explicit transfer
+/// syntax (pydicom reads it, warning): refused, saying so (found by a review: the error said
+/// only that an element claimed more bytes than the file holds).
+#[test]
+fn an_implicit_data_set_under_an_explicit_transfer_syntax_is_called_that() {
+    let msg = refused(&data("pydicom/SC_rgb_jpeg.dcm"));
+    assert!(
+        msg.contains("element 0008,0008 claims")
+            && msg.contains(
+                "the data set looks implicit VR, though its transfer syntax says explicit"
+            ),
+        "{msg}"
+    );
+}

@@ -768,10 +768,22 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             });
         }
         if len > remaining {
+            // Found by a review: an implicit-VR data set under an explicit transfer syntax
+            // (pydicom reads it, warning) read a value's bytes as a length.
+            let vr = [b[at + 4], b[at + 5]];
+            let implicit = if explicit_vr && !vr.iter().all(u8::is_ascii_uppercase) {
+                format!(
+                    " (its VR bytes {:02X} {:02X} are no VR: the data set looks implicit VR, \
+                     though its transfer syntax says explicit)",
+                    vr[0], vr[1]
+                )
+            } else {
+                String::new()
+            };
             return Err(Error::invalid(
                 path,
                 format!("element {group:04X},{element:04X}"),
-                format!("claims {len} bytes; {remaining} remain in the file"),
+                format!("claims {len} bytes; {remaining} remain in the file{implicit}"),
             ));
         }
         // dicom-parser reads a binary value as whole numbers and skips nothing: a length that
