@@ -67,6 +67,8 @@ enum Command {
     Pick((u32, u32)),
     Center((u32, u32)),
     Save(PathBuf),
+    /// A crop of the volume as loaded, or none.
+    Crop(Option<firsthit_io::Crop>),
     Show,
     Help,
     Quit,
@@ -85,6 +87,7 @@ eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the first vie
 renderer cell|reference   intersection fast[:K]|exact|trivial
 pick X Y             the surface point under pixel X Y (0 0: top left), and its distance
 center X Y           look at the surface point under pixel X Y (then orbit about it)
+crop I0:I1,J0:J1,K0:K1   crop off   a cut-away: only those voxels (as render --crop)
 save OUT.png   show (the render command)   help   quit      several per line: a; b
 (angles within -360..=360 degrees)";
 
@@ -174,6 +177,13 @@ fn parse_command(text: &str) -> Result<Command, String> {
         "intersection" => {
             Command::Intersection(one(rest, "fast[:K], exact or trivial", parse_intersection)?)
         }
+        "crop" => Command::Crop(one(rest, "I0:I1,J0:J1,K0:K1 or off", |w| {
+            if w == "off" {
+                Ok(None)
+            } else {
+                crate::args::parse_crop(w).map(Some)
+            }
+        })?),
         "pick" => Command::Pick(pixel(rest)?),
         "center" | "centre" => Command::Center(pixel(rest)?),
         // The rest of the command is the name, spaces and all.
@@ -272,6 +282,7 @@ impl State {
             Command::Pick(_)
             | Command::Center(_)
             | Command::Save(_)
+            | Command::Crop(_)
             | Command::Show
             | Command::Help
             | Command::Quit => {}
@@ -353,7 +364,7 @@ fn path_word(path: &Path) -> Result<String, String> {
 
 /// The `render` words naming the input: the demo, or the file with the options it was read
 /// with.
-fn input_words(args: &ViewArgs) -> Result<Vec<String>, String> {
+fn input_words(args: &ViewArgs, crop: Option<&firsthit_io::Crop>) -> Result<Vec<String>, String> {
     let mut words = Vec::new();
     if let Some(d) = args.demo {
         words.push(format!("--demo={}", crate::render::demo_name(d)));
@@ -368,7 +379,7 @@ fn input_words(args: &ViewArgs) -> Result<Vec<String>, String> {
     if let Some(uid) = &raw.series {
         words.push(shell_word(&format!("--series={uid}")));
     }
-    if let Some(crop) = &raw.crop {
+    if let Some(crop) = crop {
         words.push(format!("--crop={}", crop.text()));
     }
     let v = |p: DVec3| format!("{},{},{}", p.x, p.y, p.z);
@@ -511,7 +522,11 @@ struct Drawn {
 /// The volume and what renders it.
 struct Viewer<'a> {
     args: &'a ViewArgs,
-    volume: AnyVolume,
+    /// The volume as loaded.
+    full: AnyVolume,
+    /// The crop rendered (`--crop`, or the last `crop` command) and the volume cut to it.
+    crop: Option<firsthit_io::Crop>,
+    cropped: Option<AnyVolume>,
     name: String,
     demo: Option<Demo>,
     /// Built the first time the cell-based renderer draws.
@@ -526,6 +541,27 @@ struct Viewer<'a> {
 }
 
 impl Viewer<'_> {
+    /// The volume rendered: the one loaded, or its crop.
+    fn volume(&self) -> &AnyVolume {
+        self.cropped.as_ref().unwrap_or(&self.full)
+    }
+
+    /// Cuts the volume as loaded to `crop` (or none), its octree built again when next
+    /// drawn; the camera stays where it is.
+    fn set_crop(&mut self, crop: Option<firsthit_io::Crop>) -> Result<(), String> {
+        self.cropped = match &crop {
+            None => None,
+            Some(c) => {
+                let (cut, kept) = c.cut(&self.full)?;
+                note!("note: {}: {kept}", self.name);
+                Some(cut)
+            }
+        };
+        self.crop = crop;
+        self.octree = None;
+        Ok(())
+    }
+
     /// The surface point under pixel `(x, y)` of the last picture (world mm), its distance
     /// from the eye and its threshold; `None` where the pixel sees no surface.
     fn surface_at(&self, (x, y): (u32, u32)) -> Result<Option<(DVec3, f32, f32)>, String> {
@@ -553,7 +589,7 @@ impl Viewer<'_> {
             return self.start;
         }
         let (eye, centre) = firsthit_pipeline::experiments::front_eye(
-            &self.volume,
+            self.volume(),
             state.fov,
             state.size.0,
             state.size.1,
@@ -565,7 +601,7 @@ impl Viewer<'_> {
     fn draw(&mut self, state: &State) -> Result<()> {
         let camera = state.camera().map_err(usage)?;
         check_eyes(
-            &self.volume,
+            self.volume(),
             &self.name,
             std::slice::from_ref(&camera),
             &|_, e| format!("the eye {e:?} mm"),
@@ -577,7 +613,7 @@ impl Viewer<'_> {
             ..Choice::default()
         };
         if choice.renderer == RendererKind::Cell && self.octree.is_none() {
-            self.octree = prepare(choice, &self.volume)?;
+            self.octree = prepare(choice, self.volume())?;
         }
         let octree = self
             .octree
@@ -595,7 +631,7 @@ impl Viewer<'_> {
         );
         let frame = render_prepared(
             choice,
-            &self.volume,
+            self.volume(),
             octree,
             &iso,
             &camera,
@@ -706,14 +742,36 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             .map_err(|e| crate::args::camera_usage(e, &given))?;
     }
 
-    let (volume, name) = source.load(&options)?;
+    // Loaded whole, cut here, so that `crop` can cut it otherwise later.
+    let crop = options.crop;
+    let whole = firsthit_io::Options {
+        crop: None,
+        ..options
+    };
+    let (full, name) = source.load(&whole)?;
+    let mut viewer = Viewer {
+        args,
+        full,
+        crop: None,
+        cropped: None,
+        name,
+        demo,
+        octree: None,
+        drawn: None,
+        start: (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO),
+        framed: explicit.is_none() && !inside,
+    };
+    viewer
+        .set_crop(crop)
+        .map_err(|e| anyhow::anyhow!("{}: --crop {e}", viewer.name))?;
+    let (volume, name) = (viewer.volume(), viewer.name.clone());
     if explicit.is_none() {
         if inside {
             (state.eye, state.look_at) = (layout.angioscopy_eye, layout.angioscopy_look_at);
             state.up = args.up.unwrap_or(layout.angioscopy_up);
         } else {
             (state.eye, state.look_at) =
-                firsthit_pipeline::experiments::front_eye(&volume, fov, args.size.0, args.size.1);
+                firsthit_pipeline::experiments::front_eye(volume, fov, args.size.0, args.size.1);
         }
         state.camera().map_err(|e| {
             usage(format!(
@@ -731,17 +789,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         ),
     };
     let first = state.camera().map_err(usage)?;
-    check_eyes(&volume, &name, std::slice::from_ref(&first), &label)?;
-    let mut viewer = Viewer {
-        args,
-        volume,
-        name,
-        demo,
-        octree: None,
-        drawn: None,
-        start: (state.eye, state.look_at, state.up),
-        framed: explicit.is_none() && !inside,
-    };
+    check_eyes(volume, &name, std::slice::from_ref(&first), &label)?;
+    viewer.start = (state.eye, state.look_at, state.up);
     viewer.draw(&state)?;
 
     let stdin = std::io::stdin();
@@ -836,7 +885,7 @@ fn run_command(
             // The command names the picture drawn: what the line changed so far first.
             viewer.catch_up(state, dirty)?;
             let mut words = vec!["firsthit".to_string(), "render".to_string()];
-            words.extend(input_words(viewer.args).map_err(refused)?);
+            words.extend(input_words(viewer.args, viewer.crop.as_ref()).map_err(refused)?);
             words.extend(state.render_flags().iter().map(|f| shell_word(f)));
             words.push("-o".into());
             words.push(path_word(&viewer.args.output).map_err(refused)?);
@@ -859,6 +908,11 @@ fn run_command(
                 (_, None) => return Err(refused("no surface at that pixel to look at".into())),
             }
         }
+        Command::Crop(crop) => {
+            // The volume, not the view, changes: the camera stays where it is.
+            viewer.set_crop(*crop).map_err(refused)?;
+            *dirty = true;
+        }
         Command::Quit => return Ok(Next::Quit),
         _ => change(&cmd, text, state, viewer, dirty)?,
     }
@@ -879,7 +933,7 @@ fn change(
         .map_err(|e| usage(format!("{}: {e}", shown(text))))?;
     let camera = changed.camera().map_err(usage)?;
     check_eyes(
-        &viewer.volume,
+        viewer.volume(),
         &viewer.name,
         std::slice::from_ref(&camera),
         &|_, e| format!("{}: the eye {e:?} mm", shown(text)),

@@ -2918,3 +2918,58 @@ fn a_crop_cuts_the_volume_open_where_it_lay() {
         );
     }
 }
+
+/// `crop` in `view` cuts the volume as loaded (a new crop replaces the last, `crop off` ends
+/// it), keeps the camera, and `show` names the crop drawn: its render command gives the very
+/// picture; a crop beyond the volume is refused and the view goes on with the last one.
+#[test]
+fn view_crops_and_uncrops_and_show_repeats_the_crop() {
+    let path = sphere_nrrd("view-crop");
+    let (png, saved) = (scratch("view-crop.png"), scratch("view-crop-saved.png"));
+    let (p, o) = (path.to_str().unwrap(), png.to_str().unwrap());
+    let out = firsthit_with_input(
+        &[
+            "view",
+            p,
+            "--iso",
+            "500",
+            "--size",
+            "40x30",
+            "--crop",
+            "0:,2:,:",
+            "-o",
+            o,
+            "--keep-going",
+        ],
+        &format!(
+            "show\ncrop 0:,6:,:\nsave {}\nshow\ncrop 0:,6:,0:40\nshow\ncrop off\nshow\n",
+            saved.display()
+        ),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("crop 0:,6:,0:40: 0:,6:,0:40: keeps voxels 0..40 along k of its 12"),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let shown: Vec<&str> = stdout.lines().collect();
+    assert_eq!(shown.len(), 4, "{stdout}");
+    assert!(shown[0].contains("--crop=0:,2:,0:"), "{}", shown[0]);
+    assert!(
+        shown[1].contains("--crop=0:,6:,0:") && shown[2] == shown[1],
+        "{stdout}"
+    );
+    assert!(!shown[3].contains("--crop"), "{}", shown[3]);
+    // The same camera throughout: only the crop differs.
+    let camera = |s: &str| s.split(" --iso").nth(1).unwrap().to_string();
+    assert!(
+        shown.iter().all(|s| camera(s) == camera(shown[0])),
+        "{stdout}"
+    );
+    // Each picture is what its command draws, and the cut one is not the whole one.
+    let (cut, whole) = (std::fs::read(&saved).unwrap(), std::fs::read(&png).unwrap());
+    assert_eq!(render_shown(shown[1], "view-crop-cut.png"), cut);
+    assert_eq!(render_shown(shown[3], "view-crop-again.png"), whole);
+    assert_ne!(cut, whole);
+}
