@@ -6,7 +6,7 @@
 //! on the slice normal (the cross product of ImageOrientationPatient's row and column), never
 //! by file name or InstanceNumber; the step between slices comes from the positions, not
 //! SliceThickness. A step that is not along the normal (gantry tilt) becomes a shear in the
-//! affine. Slices more than 5 % of a step off a uniform grid are resampled onto one along the
+//! affine. Slices more than 5 % of a step (and 0.1 mm) off a uniform grid are resampled onto one along the
 //! slice axis (linear interpolation) and reported. RescaleSlope/Intercept apply per slice.
 //!
 //! dicom-pixeldata decodes the pixel data (every pure-Rust transfer syntax it has, JPEG 2000
@@ -882,8 +882,15 @@ fn scan(path: &Path) -> Result<Vec<Slice>, Error> {
 /// named in the affine's source.
 const TIME_FRAMES: &str = "frames in time";
 /// How far (a share of the mean step) a slice may lie from a uniform grid over the series'
-/// slab and the series still be taken as uniform, its samples as stored.
+/// slab and the series still be taken as uniform, its samples as stored; or, where that is
+/// less, [`POSITION_QUANTUM`] (but at most a quarter of the step, so that a slice missing
+/// from a series of very thin ones still is one).
 const UNIFORM_TOLERANCE: f64 = 0.05;
+/// Positions are often written to a tenth of a millimetre, which moves a slice up to 0.05 mm
+/// and the grid through the first and last up to as much again: slices that close to a
+/// uniform grid are taken as on it, however thin (found by a review: 0.625 mm slices so
+/// written were resampled).
+const POSITION_QUANTUM: f64 = 0.1;
 /// The note's field for an RT dose's scaling: about the values, not the geometry.
 const DOSE_SCALING: &str = "DoseGridScaling";
 
@@ -2228,7 +2235,8 @@ fn assemble(
             .enumerate()
             .map(|(i, d)| (d - depth[0] - mean * i as f64).abs())
             .fold(0.0, f64::max);
-        let uneven = off > UNIFORM_TOLERANCE * mean.abs();
+        let step = mean.abs();
+        let uneven = off > (UNIFORM_TOLERANCE * step).max(POSITION_QUANTUM.min(0.25 * step));
         if !uneven && (hi - lo) > 1e-3 {
             warnings.push(format!(
                 "the slices lie up to {off:.4} mm ({:.1} % of the {:.4} mm step) off a uniform \
@@ -2238,11 +2246,20 @@ fn assemble(
             ));
         }
         if uneven {
-            // Resampled at the series' usual (median) step, so that a missing slice leaves
-            // a gap rather than stretching every step; a gap of many steps is no series.
+            // Resampled at the series' usual step, so that a missing slice leaves a gap
+            // rather than stretching every step; a gap of many steps is no series. The usual
+            // step is the mean of the steps within a quarter of the median one: the median
+            // alone of steps rounded to 0.1 mm (0.6 and 0.7 for 0.625) is a rounded one
+            // (found by a review: 64 slices 0.625 mm apart became 67 0.6 mm apart).
             let mut sorted = steps.clone();
             sorted.sort_by(f64::total_cmp);
-            let usual = sorted[(sorted.len() - 1) / 2];
+            let median = sorted[(sorted.len() - 1) / 2];
+            let near: Vec<f64> = steps
+                .iter()
+                .copied()
+                .filter(|s| (s - median).abs() <= 0.25 * median.abs())
+                .collect();
+            let usual = near.iter().sum::<f64>() / near.len().max(1) as f64;
             let nz = ((depth[n_in - 1] - depth[0]) / usual).round() as usize + 1;
             if nz > 4 * n_in {
                 let (i, gap) = steps
@@ -2406,8 +2423,8 @@ fn general(
             }));
         }
         warnings.push(format!(
-            "slices more than 5 % of a step off a uniform grid: resampled to {nz} uniform \
-             slices ({} mm apart)",
+            "slices more than 5 % of a step (and 0.1 mm) off a uniform grid: resampled to \
+             {nz} uniform slices ({} mm apart)",
             (total / (nz - 1) as f64 * 1e4).round() / 1e4
         ));
     } else {
