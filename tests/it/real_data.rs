@@ -1338,4 +1338,17 @@ fn an_implicit_data_set_under_an_explicit_transfer_syntax_is_called_that() {
             ),
         "{msg}"
     );
+    // With no transfer syntax named, explicit VR was read (as a review found, the message
+    // blamed a transfer syntax the file does not have); inside a UN element of undefined
+    // length (implicit VR by the standard) the hint is not given.
+    let msg = refused(&data("pydicom/meta_missing_tsyntax.dcm"));
+    assert!(
+        msg.contains("the file names no transfer syntax, and explicit VR little endian was read"),
+        "{msg}"
+    );
+    let msg = refused(&data("pydicom/UN_sequence.dcm"));
+    assert!(
+        msg.contains("claims") && !msg.contains("looks implicit"),
+        "{msg}"
+    );
 }

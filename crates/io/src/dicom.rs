@@ -310,25 +310,30 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
             explicit: true,
             big: false,
             rle: false,
+            stated: true,
         },
         true,
     )?;
+    let stated = ts.is_some();
     let ts = ts.unwrap_or_default();
     let enc = match ts.as_str() {
         "1.2.840.10008.1.2" => Encoding {
             explicit: false,
             big: false,
             rle: false,
+            stated: true,
         },
         "1.2.840.10008.1.2.2" => Encoding {
             explicit: true,
             big: true,
             rle: false,
+            stated: true,
         },
         _ => Encoding {
             explicit: true,
             big: false,
             rle: false,
+            stated,
         },
     };
     if ts == "1.2.840.10008.1.2.1.99" {
@@ -407,6 +412,9 @@ struct Encoding {
     big: bool,
     /// RLE Lossless: every fragment after the offset table must hold a sane RLE header.
     rle: bool,
+    /// Whether the file names its transfer syntax (if not, explicit VR little endian is
+    /// read).
+    stated: bool,
 }
 
 /// A compressed frame's declared geometry must be one a file of `file_len` bytes can hold and
@@ -770,12 +778,25 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         if len > remaining {
             // Found by a review: an implicit-VR data set under an explicit transfer syntax
             // (pydicom reads it, warning) read a value's bytes as a length.
+            // Only among the data set's own elements: those nested in a UN element of
+            // undefined length are implicit VR by the standard (PS3.5 6.2.2).
             let vr = [b[at + 4], b[at + 5]];
-            let implicit = if explicit_vr && !vr.iter().all(u8::is_ascii_uppercase) {
+            let implicit = if explicit_vr
+                && !meta
+                && open.is_empty()
+                && !vr.iter().all(u8::is_ascii_uppercase)
+            {
                 format!(
                     " (its VR bytes {:02X} {:02X} are no VR: the data set looks implicit VR, \
-                     though its transfer syntax says explicit)",
-                    vr[0], vr[1]
+                     though {})",
+                    vr[0],
+                    vr[1],
+                    if enc.stated {
+                        "its transfer syntax says explicit"
+                    } else {
+                        "the file names no transfer syntax, and explicit VR little endian was \
+                         read"
+                    }
                 )
             } else {
                 String::new()
