@@ -23,8 +23,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let layout = firsthit_phantom::chest_layout();
     let demo = args.input.is_none();
     let options = args.raw.options()?;
-    if demo && options.raw.is_some() {
-        return Err(usage("--raw-* options describe a volume file"));
+    if demo {
+        crate::render::no_file_options(&args.raw, "the demo")?;
+        // Its experiments are frames of the whole phantom (found by a review: cropped, the
+        // inside frame's eye lay outside what was kept, and nothing said so).
+        if let Some(crop) = &options.crop {
+            return Err(usage(format!(
+                "--crop {}: the demo's experiments are fixed frames of the whole phantom; crop \
+                 a volume file, with its inside frame given by --eye and --look-at",
+                crop.text()
+            )));
+        }
     }
     // The inside frame and the fly-through: given, or the demo's aorta.
     if !demo && args.eye.is_none() && args.look_at.is_none() {
@@ -157,7 +166,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 note!("warning: {}: {w}", path.display());
             }
             let hint = crate::render::thin_hint(path, &loaded.info);
-            (loaded.volume, path.display().to_string(), hint)
+            // A crop is part of what was measured: named in the report, the CSV rows and
+            // the plot (found by a review: the report gave the cropped size as the file's).
+            let source = match &options.crop {
+                Some(crop) => format!("{} (--crop {})", path.display(), crop.text()),
+                None => path.display().to_string(),
+            };
+            (loaded.volume, source, hint)
         }
     };
     let load_seconds = load_start.elapsed().as_secs_f64();

@@ -31,6 +31,22 @@ pub(crate) enum Source<'a> {
     File(&'a Path),
 }
 
+/// Refuses, for a demo (`what`), the options that describe a volume file (found by a review:
+/// --series and --frame were ignored with --demo without a word, where --raw-* were refused).
+pub(crate) fn no_file_options(raw: &crate::args::InputArgs, what: &str) -> Result<()> {
+    let given = [
+        ("--raw-*", raw.raw_dims.is_some() || raw.raw_type.is_some()),
+        ("--series", raw.series.is_some()),
+        ("--frame", raw.frame.is_some()),
+    ];
+    match given.iter().find(|g| g.1) {
+        Some((name, _)) => Err(usage(format!(
+            "{name} describes a volume file; {what} needs none"
+        ))),
+        None => Ok(()),
+    }
+}
+
 impl<'a> Source<'a> {
     /// The volume file or the demo the arguments name (one, not both), and the options to
     /// read it with (raw layout only for a file); `verb` is what the command does with it.
@@ -52,18 +68,7 @@ impl<'a> Source<'a> {
         };
         let options = raw.options()?;
         if matches!(source, Source::Demo(_)) {
-            // Found by a review: --series and --frame were ignored with --demo without a
-            // word, where --raw-* were refused.
-            let given = [
-                ("--raw-*", options.raw.is_some()),
-                ("--series", raw.series.is_some()),
-                ("--frame", raw.frame.is_some()),
-            ];
-            if let Some((name, _)) = given.iter().find(|g| g.1) {
-                return Err(usage(format!(
-                    "{name} describes a volume file; --demo needs none"
-                )));
-            }
+            no_file_options(raw, "--demo")?;
         }
         Ok((source, options))
     }

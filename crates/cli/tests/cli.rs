@@ -1346,6 +1346,49 @@ fn bench_runs_the_papers_experiments_on_a_file() {
     assert!(rows.iter().all(|r| r[2] <= r[1]), "{table2}");
     let png = std::fs::read(dir.join("figure9.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    // A crop is named with the volume in the report and every CSV row (found by a review:
+    // the report gave the cropped size as the file's).
+    let cropped = scratch("bench-crop-out");
+    let p = path.to_str().unwrap();
+    let out = firsthit(&[
+        "--threads",
+        "1",
+        "bench",
+        p,
+        "--crop",
+        "0:,0:,2:",
+        "--eye=-0.25,-0.25,-0.5",
+        "--look-at=-0.25,-0.25,1.0",
+        "--up=0,-1,0",
+        "--inside-iso",
+        "500",
+        "--size",
+        "16x16",
+        "--frames",
+        "2",
+        "--sweep",
+        "0:1000:1000",
+        "-o",
+        cropped.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = std::fs::read_to_string(cropped.join("report.txt")).unwrap();
+    assert!(
+        report.contains(&format!("volume       {p} (--crop 0:,0:,2:): 12x12x10 i16")),
+        "{report}"
+    );
+    let sweep = std::fs::read_to_string(cropped.join("figure9.csv")).unwrap();
+    assert!(
+        sweep
+            .lines()
+            .skip(1)
+            .all(|r| r.contains(&format!("\"{p} (--crop 0:,0:,2:)\""))),
+        "{sweep}"
+    );
 }
 
 #[test]
@@ -1359,6 +1402,32 @@ fn bench_refuses_incomplete_inside_frames() {
         &["--inside-iso"],
     );
     check_exit(2, &["bench", p, "--sweep", "5:1:1"], &["FROM <= TO"]);
+    // The demo takes no file's options, nor a crop: its frames are of the whole phantom
+    // (found by a review: --frame and --series were ignored, a crop left the eye outside).
+    let never = scratch("never-bench-demo");
+    for (flag, value, said) in [
+        (
+            "--frame",
+            "3",
+            "--frame describes a volume file; the demo needs none",
+        ),
+        (
+            "--series",
+            "9.9",
+            "--series describes a volume file; the demo needs none",
+        ),
+        (
+            "--crop",
+            "0:,0:,0:100",
+            "--crop 0:,0:,0:100: the demo's experiments are fixed frames",
+        ),
+    ] {
+        check_exit(
+            2,
+            &["bench", flag, value, "-o", never.to_str().unwrap()],
+            &[said],
+        );
+    }
     // The inside frames' options mean nothing without an inside frame.
     for flag in [
         &["--path-to=1,2,3"][..],
