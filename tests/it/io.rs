@@ -824,13 +824,17 @@ fn a_file_without_an_orientation_says_so() {
     };
     let spaceless = nrrd("spaceless-spacings.nrrd", "");
     assert!(unknown(&spaceless), "{:?}", spaceless.info.warnings);
+    assert_eq!(spaceless.info.space, firsthit_io::Space::Unknown);
     let lps = nrrd("lps-spacings.nrrd", "space: LPS\n");
     assert!(!unknown(&lps), "{:?}", lps.info.warnings);
+    assert_eq!(lps.info.space, firsthit_io::Space::Scanner);
+    assert_eq!(formless.info.space, firsthit_io::Space::Unknown);
 }
 
 /// A NIfTI file's space (its sform's code, else its qform's) is read and written back by
 /// `convert`'s writer in both forms (found by a review: an MNI template, code 4, came out as
-/// scanner coordinates, code 1); codes NIfTI does not define, and pixdim, are the scanner's.
+/// scanner coordinates, code 1); codes NIfTI does not define are the scanner's; both codes
+/// 0 (pixdim) an unknown space, written as the scanner's.
 #[test]
 fn a_nifti_files_template_space_is_kept() {
     let codes = |bytes: &[u8]| {
@@ -843,7 +847,7 @@ fn a_nifti_files_template_space_is_kept() {
         (0, 2, firsthit_io::Space::Aligned),
         (1, 0, firsthit_io::Space::Scanner),
         (9, 0, firsthit_io::Space::Scanner),
-        (0, 0, firsthit_io::Space::Scanner),
+        (0, 0, firsthit_io::Space::Unknown),
     ] {
         let name = format!("space-{sform}-{qform}.nii");
         let file = nifti1(|h| {
@@ -858,9 +862,14 @@ fn a_nifti_files_template_space_is_kept() {
             .unwrap_or_else(|e| panic!("{e}"));
         let code = space.nifti_code();
         assert_eq!(codes(&std::fs::read(&out).unwrap()), (code, code), "{name}");
+        // Unknown is written as the scanner's (its placement kept), and so read back.
+        let back = match space {
+            firsthit_io::Space::Unknown => firsthit_io::Space::Scanner,
+            other => other,
+        };
         assert_eq!(
             load(&out, &Options::default()).unwrap().info.space,
-            space,
+            back,
             "{name}: read back"
         );
     }

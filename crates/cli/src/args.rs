@@ -322,6 +322,12 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
             .map_err(|_| format!("{s}: {v:?} is not a number"))?;
         if !x.is_finite() {
             Err(format!("{s}: {v} is not a finite number"))
+        } else if x != 0.0 && x as f32 == 0.0 {
+            // As --iso (found by a review: 1e-300:1:1 swept from 0).
+            Err(format!(
+                "{s}: {v} is 0 in the thresholds' single precision (f32): give 0, or a value \
+                 of at least about 1.4e-45 in size"
+            ))
         } else if !(x as f32).is_finite() {
             Err(format!(
                 "{s}: {v} is beyond the thresholds' range (finite f32, about 3.4e38)"
@@ -394,8 +400,10 @@ pub struct DiffArgs {
 const CONVERT_ABOUT: &str = "\
 Convert a volume file to NIfTI-1 (.nii, or .nii.gz compressed).
 
-The output has sform and qform (code 1, scanner) set from the volume's affine, turned from
-firsthit's LPS to NIfTI's RAS. Voxel values are written as firsthit holds them: integer
+The output has sform and qform set from the volume's affine, turned from firsthit's LPS to
+NIfTI's RAS, with the code of the input's space: 1 (scanner) but for a NIfTI input in an
+aligned (2), Talairach (3), MNI-152 (4) or template (5) space; an input that does not say
+how it lies is written as scanner coordinates, aloud. Voxel values are written as firsthit holds them: integer
 types stay integer (u8, i16, u16); scl_slope/scl_inter of a NIfTI input are already applied
 (scaled values that are all whole numbers in the i16 range, as an intercept-only CT's, are
 stored as i16; any others as f32), so the output's slope is 1.
@@ -643,7 +651,7 @@ pub fn parse_crop(s: &str) -> Result<firsthit_io::Crop, String> {
                 .map_err(|_| format!("{s:?}: {v:?} is not a voxel index (0, 1, 2, ...)"))
         };
         let (lo, hi) = (index(lo)?.unwrap_or(0), index(hi)?);
-        if hi.is_some_and(|hi| hi < lo + 2) {
+        if hi.is_some_and(|hi| hi < lo.saturating_add(2)) {
             return Err(format!(
                 "{s:?}: {r:?} keeps fewer than two voxels (the second index is excluded)"
             ));
@@ -663,7 +671,7 @@ pub fn parse_iso(s: &str) -> Result<f32, String> {
     if v == 0.0 && written.parse::<f64>().is_ok_and(|w| w != 0.0) {
         return Err(format!(
             "threshold {written} is 0 in the thresholds' single precision (f32): give 0, or a \
-             value of at least about 1.2e-38 in size"
+             value of at least about 1.4e-45 in size"
         ));
     }
     if v.is_finite() {
@@ -1024,6 +1032,13 @@ mod tests {
         assert_eq!(parse_iso("-0"), Ok(0.0));
         assert_eq!(parse_iso("0.0"), Ok(0.0));
         assert_eq!(parse_iso("1e-38"), Ok(1e-38));
+        assert!(parse_iso("1e-45").is_ok_and(|v| v > 0.0));
+        assert!(parse_iso("1e-46").is_err());
+        let e = parse_sweep("1e-300:1:1").expect_err("a sweep from 0 in f32");
+        assert!(
+            e.contains("1e-300 is 0 in the thresholds' single precision"),
+            "{e}"
+        );
     }
 
     #[test]

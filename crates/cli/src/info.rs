@@ -236,6 +236,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     );
     let space = match info.space {
         firsthit_io::Space::Scanner => String::new(),
+        firsthit_io::Space::Unknown => ", orientation unknown".to_string(),
         other => format!(", {} space", other.name()),
     };
     say!(

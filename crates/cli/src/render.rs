@@ -1003,10 +1003,23 @@ pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
-        format!(
-            " (one DICOM image: pass its folder, {}, to load the whole series)",
-            folder.display()
-        )
+        // The series by its UID, as the format names it: the folder may hold others, and
+        // its largest need not be this one (found by a review).
+        match info
+            .format
+            .strip_prefix("DICOM series ")
+            .and_then(|f| f.split(' ').next())
+        {
+            Some(uid) => format!(
+                " (one DICOM image: to load the whole series, pass its folder with --series: {} \
+                 --series {uid})",
+                folder.display()
+            ),
+            None => format!(
+                " (one DICOM image: pass its folder, {}, to load the whole series)",
+                folder.display()
+            ),
+        }
     } else {
         String::new()
     }

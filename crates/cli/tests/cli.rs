@@ -1021,8 +1021,9 @@ fn series_picks_one_of_several_in_a_folder() {
     );
 }
 
-/// One image of a series given for a folder: refused, saying to pass the folder (found by a
-/// review: the error said only that one slice has no cells).
+/// One image of a series given for a folder: refused, saying to pass the folder with the
+/// series' UID (found by a review: the error said only that one slice has no cells; then
+/// that the folder's largest series would do, which need not be this one).
 #[test]
 fn one_dicom_image_of_a_series_says_to_pass_its_folder() {
     let slice = std::fs::read_dir(data("catphan"))
@@ -1044,8 +1045,8 @@ fn one_dicom_image_of_a_series_says_to_pass_its_folder() {
         ],
         &[
             "dims [512, 512, 1]",
-            "one DICOM image: pass its folder",
-            "catphan",
+            "one DICOM image: to load the whole series, pass its folder with --series:",
+            "catphan --series 1.2.246.352.61.2.5147840527645334612.15241426881197360286)",
         ],
     );
 }
@@ -2968,18 +2969,37 @@ fn a_crop_cuts_the_volume_open_where_it_lay() {
     check_exit(
         1,
         &["render", p, "--iso", "500", "-o", o, "--crop", "0:,6:,0:13"],
-        &["crop.nrrd", "--crop 0:,6:,0:13", "0..13 along k of its 12"],
+        &[
+            "crop.nrrd",
+            "--crop 0:,6:,0:13 keeps voxels 0..13 along k, of its 12",
+        ],
+    );
+    check_exit(
+        1,
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "-o",
+            o,
+            "--crop",
+            "18446744073709551615:,:,:",
+        ],
+        &["--crop 18446744073709551615:,0:,0: starts at voxel 18446744073709551615 along i"],
     );
     check_exit(
         1,
         &["render", "--demo", "chest", "-o", o, "--crop", "600:,:,:"],
-        &["demo:chest: --crop 600:,0:,0:", "along i of its 512"],
+        &["demo:chest: --crop 600:,0:,0: starts at voxel 600 along i, beyond its 512"],
     );
     for (crop, needle) in [
         ("0:,5:6,:", "keeps fewer than two voxels"),
         ("0:4,0:4", "is not I0:I1,J0:J1,K0:K1"),
         ("0:4,-1:,:", "\"-1\" is not a voxel index"),
         ("0:4,3,:", "\"3\" is not FROM:TO"),
+        // No overflow (found by a review: a start of usize::MAX overflowed the check).
+        ("18446744073709551615:3,:,:", "keeps fewer than two voxels"),
     ] {
         check_error(
             &["render", p, "--iso", "500", "-o", o, "--crop", crop],
@@ -3018,7 +3038,7 @@ fn view_crops_and_uncrops_and_show_repeats_the_crop() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("crop 0:,6:,0:40: 0:,6:,0:40: keeps voxels 0..40 along k of its 12"),
+        stderr.contains("crop 0:,6:,0:40: 0:,6:,0:40 keeps voxels 0..40 along k, of its 12"),
         "{stderr}"
     );
     let stdout = String::from_utf8_lossy(&out.stdout);

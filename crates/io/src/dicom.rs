@@ -1311,7 +1311,7 @@ fn image_slices(
         }
         // An RT dose's stored values times DoseGridScaling are its doses, in DoseUnits (no
         // rescale carries the factor; found by a review: pydicom's rtdose.dcm read as
-        // 795000 .. 1254000 for doses of 0.795 .. 1.254 Gy). After a rescale, if any.
+        // 795000 .. 1254000 for doses of 0.795 .. 1.254, relative). After a rescale, if any.
         let scaling = checked_numbers(obj.element_opt(tags::DOSE_GRID_SCALING).ok().flatten())
             .map_err(|t| bad("DoseGridScaling", format!("{t} is not a number")))?
             .and_then(|v| v.first().copied());
@@ -1563,9 +1563,12 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
                 cause = c.source();
             }
             // Mid-sentence in the error: "Could not ..." as "could not ..." (a review).
+            // Only a word: "PixelData ..." stays a name.
             let mut chars = msg.chars();
-            if let Some(c) = chars.next() {
-                msg = c.to_lowercase().chain(chars).collect();
+            if let (Some(c), Some(next)) = (chars.next(), chars.clone().next()) {
+                if next.is_lowercase() {
+                    msg = c.to_lowercase().chain(chars).collect();
+                }
             }
             return Err(
                 if msg.to_lowercase().contains("unsupported") || msg.contains("not supported") {
@@ -2383,7 +2386,10 @@ fn assemble(
     Ok(Loaded {
         volume,
         info: Info {
-            format: format!("DICOM series {chosen} ({n_in} images)"),
+            format: format!(
+                "DICOM series {chosen} ({n_in} image{})",
+                if n_in == 1 { "" } else { "s" }
+            ),
             file_type: first.stored,
             affine_source,
             voxel_to_world: affine,

@@ -79,12 +79,18 @@ pub enum Space {
     Mni152,
     /// Another template's space (code 5).
     Template,
+    /// Not said: a NIfTI file with both form codes 0 (placed by pixdim), a NRRD file without
+    /// a space. Written back as scanner coordinates (code 1), aloud: NIfTI's code 0 would
+    /// have readers place the grid anew, centred, which a crop or resampling would move.
+    Unknown,
 }
 
 impl Space {
-    /// The space of NIfTI code `code`: scanner for 1 and for codes NIfTI does not define.
+    /// The space of NIfTI code `code`: unknown for 0, scanner for 1 and for codes NIfTI
+    /// does not define.
     pub fn from_nifti_code(code: i32) -> Space {
         match code {
+            0 => Space::Unknown,
             2 => Space::Aligned,
             3 => Space::Talairach,
             4 => Space::Mni152,
@@ -93,10 +99,10 @@ impl Space {
         }
     }
 
-    /// Its NIfTI code (1 to 5).
+    /// The NIfTI code it is written with (1 to 5; an unknown space as the scanner's, 1).
     pub fn nifti_code(self) -> i16 {
         match self {
-            Space::Scanner => 1,
+            Space::Scanner | Space::Unknown => 1,
             Space::Aligned => 2,
             Space::Talairach => 3,
             Space::Mni152 => 4,
@@ -112,6 +118,7 @@ impl Space {
             Space::Talairach => "Talairach",
             Space::Mni152 => "MNI-152",
             Space::Template => "template",
+            Space::Unknown => "unknown",
         }
     }
 }
@@ -146,17 +153,28 @@ impl Crop {
     pub fn cut(&self, volume: &AnyVolume) -> Result<(AnyVolume, String), String> {
         let dims = volume.dims();
         let (lo, hi) = self.bounds(dims);
-        if let Some(a) = (0..3).find(|&a| !(hi[a] <= dims[a] && lo[a] + 2 <= hi[a])) {
-            return Err(format!(
-                "{}: keeps voxels {}..{} along {} of its {} (0..{}): a crop keeps at least two \
-                 voxels along every axis, within the volume",
-                self.text(),
-                lo[a],
-                hi[a],
-                ["i", "j", "k"][a],
-                dims[a],
-                dims[a]
-            ));
+        // Found by a review: a start of usize::MAX overflowed `lo + 2`.
+        if let Some(a) = (0..3).find(|&a| !(hi[a] <= dims[a] && lo[a].saturating_add(2) <= hi[a])) {
+            let axis = ["i", "j", "k"][a];
+            return Err(if lo[a] >= dims[a] {
+                format!(
+                    "{} starts at voxel {} along {axis}, beyond its {} (0..{})",
+                    self.text(),
+                    lo[a],
+                    dims[a],
+                    dims[a]
+                )
+            } else {
+                format!(
+                    "{} keeps voxels {}..{} along {axis}, of its {} (0..{}): a crop keeps at \
+                     least two voxels along every axis, within the volume",
+                    self.text(),
+                    lo[a],
+                    hi[a],
+                    dims[a],
+                    dims[a]
+                )
+            });
         }
         let cut = volume.crop(lo, hi).map_err(|e| e.to_string())?;
         let note = format!(

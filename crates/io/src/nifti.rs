@@ -333,7 +333,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
     } else if qcode > 0 {
         qcode
     } else {
-        1
+        0
     });
     let ras = if scode > 0 {
         let row = |r: usize| -> [f64; 4] {

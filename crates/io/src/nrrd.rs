@@ -57,6 +57,9 @@ pub struct NrrdHeader {
     pub header_len: usize,
     /// Assumptions made while reading.
     pub warnings: Vec<String>,
+    /// Whether the header names a space (the scanner's); without one the orientation is
+    /// unknown.
+    pub has_space: bool,
 }
 
 fn scalar_type(s: &str) -> Option<ScalarType> {
@@ -444,6 +447,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         byte_skip,
         header_len: header_len.unwrap_or(bytes.len()),
         warnings,
+        has_space: get("space").is_some(),
     })
 }
 
@@ -654,7 +658,11 @@ fn decode_nrrd(
             affine_source: h.affine_source,
             voxel_to_world: h.voxel_to_world,
             warnings,
-            space: crate::Space::Scanner,
+            space: if h.has_space {
+                crate::Space::Scanner
+            } else {
+                crate::Space::Unknown
+            },
         },
     })
 }
