@@ -472,4 +472,44 @@ fn versus_measures_each_renderer_on_each_frame() {
         text.contains("\nmine ") && text.contains("ratio reference/mine per frame"),
         "{text}"
     );
+    // The two take turns at going first, and their frames are timed around the call: a
+    // renderer of one's own that leaves its frame time 0 is timed all the same.
+    struct Logged<'a, R> {
+        name: &'static str,
+        inner: R,
+        log: &'a std::sync::Mutex<Vec<&'static str>>,
+    }
+    impl<R: Renderer> Renderer for Logged<'_, R> {
+        fn render<T: firsthit_core::Sample>(
+            &self,
+            volume: &firsthit_core::Volume<T>,
+            iso: &IsoSet,
+            camera: &Camera,
+            progress: &dyn firsthit_pipeline::Progress,
+        ) -> Result<Frame, firsthit_pipeline::RenderError> {
+            self.log.lock().unwrap().push(self.name);
+            let mut frame = self.inner.render(volume, iso, camera, progress)?;
+            frame.stats.seconds = 0.0;
+            Ok(frame)
+        }
+    }
+    let log = std::sync::Mutex::new(Vec::new());
+    let (a, b) = (
+        Logged {
+            name: "a",
+            inner: reference,
+            log: &log,
+        },
+        Logged {
+            name: "b",
+            inner: cell,
+            log: &log,
+        },
+    );
+    let timed = versus(&a, &b, &volume, &iso, &cameras[..1], 4).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        *log.lock().unwrap(),
+        ["a", "b", "b", "a", "a", "b", "b", "a"]
+    );
+    assert!(timed[0].iter().all(|m| m.seconds > 0.0), "{timed:?}");
 }

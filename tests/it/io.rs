@@ -1121,6 +1121,18 @@ fn malformed_nifti_gives_one_clear_error_each() {
         .expect_err("six bytes loaded")
         .to_string();
     assert!(!e.contains("gzip"), "{e}");
+    // A whole file so misnamed loads, aloud.
+    let plain = load(&write("plain.nii.gz", &nifti1(|_| {})), &Options::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        plain
+            .info
+            .warnings
+            .iter()
+            .any(|w| w == "named .gz but not gzip: read as it is"),
+        "{:?}",
+        plain.info.warnings
+    );
 }
 
 /// Found by `fuzz/dicom`: small inputs that made dicom-object allocate 1 to 4 GB before

@@ -512,14 +512,21 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
-    // A file named .gz that is not gzip is read as it is (some are misnamed), and an error
-    // says what it is not (found by a review: only the header's length was said).
+    // A file named .gz that is not gzip is read as it is (some are misnamed), aloud, and an
+    // error says what it is not (found by a review: only the header's length was said).
     let hint = if name.ends_with(".gz") && !crate::gz::gzipped(&raw) {
         " (and the file is not gzip, though its name ends in .gz)"
     } else {
         ""
     };
-    load_nifti_named(path, &name, raw, frame).map_err(|e| e.with_hint(hint))
+    let mut loaded = load_nifti_named(path, &name, raw, frame).map_err(|e| e.with_hint(hint))?;
+    if !hint.is_empty() {
+        loaded
+            .info
+            .warnings
+            .push("named .gz but not gzip: read as it is".into());
+    }
+    Ok(loaded)
 }
 
 /// [`load_nifti_bytes`], the file's name given in lower case.

@@ -70,7 +70,7 @@ impl Bench<'_> {
         iso: &IsoSet,
         camera: &Camera,
     ) -> Result<Vec<Measured>, RenderError> {
-        interleaved(self.runs, choices.len(), self.volume.dims(), |i| {
+        interleaved(self.runs, choices.len(), false, self.volume.dims(), |i| {
             let choice = choices[i];
             let octree = (choice.renderer == RendererKind::Cell).then_some(self.octree);
             render_prepared(choice, self.volume, octree, iso, camera, &NoProgress)
@@ -217,18 +217,25 @@ impl Bench<'_> {
 }
 
 /// Renders `n` configurations' frames (`frame(i)` renders the `i`-th) `runs` rounds (at
-/// least one), the configurations interleaved within each round; each one's median time and
-/// last counts. `dims` names the volume in the error if nothing was rendered.
+/// least one), the configurations interleaved within each round (in reverse order in odd
+/// rounds if `alternate`); each one's median time and last counts. `dims` names the volume
+/// in the error if nothing was rendered.
 fn interleaved(
     runs: usize,
     n: usize,
+    alternate: bool,
     dims: [usize; 3],
     mut frame: impl FnMut(usize) -> Result<Frame, RenderError>,
 ) -> Result<Vec<Measured>, RenderError> {
     let mut times = vec![Vec::with_capacity(runs.max(1)); n];
     let mut last = vec![None; n];
-    for _ in 0..runs.max(1) {
-        for i in 0..n {
+    for round in 0..runs.max(1) {
+        for k in 0..n {
+            let i = if alternate && round % 2 == 1 {
+                n - 1 - k
+            } else {
+                k
+            };
             let frame = frame(i)?;
             times[i].push(frame.stats.seconds);
             let pixels = frame.pixels() as f64;
@@ -259,10 +266,11 @@ fn interleaved(
 
 /// Two renderers of any stages (one of your own against firsthit's, say) on every frame of
 /// `cameras`: per camera, `[a, b]`, each frame rendered `runs` times (at least once) with
-/// the two interleaved within each round, the median time kept, as [`Bench`] measures
-/// firsthit's own. What `firsthit bench` cannot do for a stage it does not know; print the
-/// result with [`versus_text`]. Frame times are what the renderers measure themselves
-/// ([`FrameStats::seconds`]).
+/// the two interleaved within each round, `a` first in even rounds and `b` in odd ones (so
+/// that neither always runs on what the other left in the caches), the median time kept.
+/// What `firsthit bench` cannot do for a stage it does not know; print the result with
+/// [`versus_text`]. Frame times are measured here, around each `render` call (a renderer of
+/// one's own need not fill [`FrameStats::seconds`]), and replace the frames' own.
 pub fn versus<T: Sample, A: Renderer, B: Renderer>(
     a: &A,
     b: &B,
@@ -274,12 +282,15 @@ pub fn versus<T: Sample, A: Renderer, B: Renderer>(
     cameras
         .iter()
         .map(|camera| {
-            let m = interleaved(runs, 2, volume.dims(), |i| {
-                if i == 0 {
+            let m = interleaved(runs, 2, true, volume.dims(), |i| {
+                let start = std::time::Instant::now();
+                let mut frame = if i == 0 {
                     a.render(volume, iso, camera, &NoProgress)
                 } else {
                     b.render(volume, iso, camera, &NoProgress)
-                }
+                }?;
+                frame.stats.seconds = start.elapsed().as_secs_f64();
+                Ok(frame)
             })?;
             Ok([m[0], m[1]])
         })
