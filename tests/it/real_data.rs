@@ -844,7 +844,7 @@ fn catphan_restacked(tag: &str, z: impl Fn(usize) -> f64, skip: Option<usize>) -
 /// steps of 0.6 and 0.7 mm) lie within 0.1 mm of a uniform grid and are taken as on it: 64
 /// slices, their samples as stored (found by a review: resampled to 67 slices 0.597 mm apart,
 /// from the median of the rounded steps). With a slice left out they are resampled, at the
-/// mean of the usual steps, 0.625 mm, into 64 slices again.
+/// mean of the steps near the finest, 0.625 mm, into 64 slices again.
 #[test]
 fn thin_slices_with_positions_rounded_to_a_tenth_of_a_millimetre_are_kept() {
     let z = |i: usize| ((-20.0 + 0.625 * i as f64) * 10.0).round() / 10.0;
@@ -879,6 +879,26 @@ fn thin_slices_with_positions_rounded_to_a_tenth_of_a_millimetre_are_kept() {
             .any(|w| w.contains("resampled to 64 uniform slices"))
     );
     assert!((step(&gap) - 39.4 / 63.0).abs() < 1e-9, "{}", step(&gap));
+    std::fs::remove_dir_all(&dir).unwrap();
+    // Thinner still (found by a review of the fix): 0.25 mm slices so written step 0.2 and
+    // 0.3 mm, one missing: 64 slices, not 79 0.2 mm apart.
+    let z = |i: usize| ((-20.0 + 0.25 * i as f64) * 10.0).round() / 10.0;
+    let dir = catphan_restacked("rounded-thinner-gap", z, Some(30));
+    let gap = load(&dir, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(gap.volume.dims()[2], 64, "{:?}", gap.info.warnings);
+    assert!(
+        (step(&gap) - (z(63) - z(0)) / 63.0).abs() < 1e-9,
+        "{}",
+        step(&gap)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    // 32 slices 1 mm apart, then 32 2 mm apart: resampled at the finer step (the median, 2
+    // mm, halved the fine half's resolution; a review).
+    let z = |i: usize| if i < 32 { i as f64 } else { 31.0 + 2.0 * (i - 31) as f64 } - 40.0;
+    let dir = catphan_restacked("two-spacings", z, None);
+    let two = load(&dir, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(two.volume.dims()[2], 96, "{:?}", two.info.warnings);
+    assert!((step(&two) - 1.0).abs() < 1e-9, "{}", step(&two));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -6,7 +6,7 @@
 //! on the slice normal (the cross product of ImageOrientationPatient's row and column), never
 //! by file name or InstanceNumber; the step between slices comes from the positions, not
 //! SliceThickness. A step that is not along the normal (gantry tilt) becomes a shear in the
-//! affine. Slices more than 5 % of a step (and 0.1 mm) off a uniform grid are resampled onto one along the
+//! affine. Slices more than 5 % of a step or 0.1 mm (up to a quarter step) off a uniform grid are resampled onto one along the
 //! slice axis (linear interpolation) and reported. RescaleSlope/Intercept apply per slice.
 //!
 //! dicom-pixeldata decodes the pixel data (every pure-Rust transfer syntax it has, JPEG 2000
@@ -2260,7 +2260,14 @@ fn assemble(
             .map(|(i, d)| (d - depth[0] - mean * i as f64).abs())
             .fold(0.0, f64::max);
         let step = mean.abs();
-        let uneven = off > (UNIFORM_TOLERANCE * step).max(POSITION_QUANTUM.min(0.25 * step));
+        let allowed = (UNIFORM_TOLERANCE * step).max(POSITION_QUANTUM.min(0.25 * step));
+        let uneven = off > allowed;
+        if uneven {
+            warnings.push(format!(
+                "the slices lie up to {off:.4} mm off a uniform grid, more than the {allowed:.4} \
+                 mm allowed (5 % of the step, or 0.1 mm up to a quarter of it)"
+            ));
+        }
         if !uneven && (hi - lo) > 1e-3 {
             warnings.push(format!(
                 "the slices lie up to {off:.4} mm ({:.1} % of the {:.4} mm step) off a uniform \
@@ -2272,16 +2279,30 @@ fn assemble(
         if uneven {
             // Resampled at the series' usual step, so that a missing slice leaves a gap
             // rather than stretching every step; a gap of many steps is no series. The usual
-            // step is the mean of the steps within a quarter of the median one: the median
-            // alone of steps rounded to 0.1 mm (0.6 and 0.7 for 0.625) is a rounded one
-            // (found by a review: 64 slices 0.625 mm apart became 67 0.6 mm apart).
+            // step is the finest the series takes (its smallest step of at least half the
+            // median, so that two slices a hair apart do not set it), averaged with the steps
+            // near it: rounded to 0.1 mm, 0.625 mm steps are 0.6 and 0.7 (found by a review:
+            // the median, a rounded 0.6, made 64 slices 67), and a series of 1 mm slices then
+            // 2 mm ones keeps its 1 mm (the median halved the fine part's resolution).
             let mut sorted = steps.clone();
             sorted.sort_by(f64::total_cmp);
             let median = sorted[(sorted.len() - 1) / 2];
+            let finest = sorted
+                .iter()
+                .copied()
+                .find(|&s| s >= 0.5 * median)
+                .unwrap_or(median);
+            // Near it: within a quarter of it, or of two quanta where slices are so thin that
+            // rounding alone moves a step further (0.25 mm slices written to 0.1 mm step 0.2
+            // and 0.3 mm; found by a review), but never half of it: a missing slice's step is
+            // twice the usual.
+            let window = (0.25 * finest)
+                .max(2.0 * POSITION_QUANTUM)
+                .min(0.5 * finest);
             let near: Vec<f64> = steps
                 .iter()
                 .copied()
-                .filter(|s| (s - median).abs() <= 0.25 * median.abs())
+                .filter(|s| (s - finest).abs() <= window)
                 .collect();
             let usual = near.iter().sum::<f64>() / near.len().max(1) as f64;
             let nz = ((depth[n_in - 1] - depth[0]) / usual).round() as usize + 1;
@@ -2450,8 +2471,7 @@ fn general(
             }));
         }
         warnings.push(format!(
-            "slices more than 5 % of a step (and 0.1 mm) off a uniform grid: resampled to \
-             {nz} uniform slices ({} mm apart)",
+            "resampled to {nz} uniform slices ({} mm apart)",
             (total / (nz - 1) as f64 * 1e4).round() / 1e4
         ));
     } else {
