@@ -155,6 +155,9 @@ Commands:
                      where it is (LPS mm), its threshold and its distance from the eye
   center X Y         look at the surface point under pixel X Y (the eye stays), so that
                      orbit, tilt and zoom then go about it
+  crop I0:I1,J0:J1,K0:K1 | crop off
+                     a cut-away: only those voxels of the volume as loaded (as --crop), the
+                     camera kept; off: the whole volume again
   save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
                      the name)
   show               the `firsthit render` command for the current picture

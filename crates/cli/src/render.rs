@@ -118,7 +118,7 @@ pub(crate) fn crop_demo(
     };
     let (cut, kept) = crop
         .cut(&volume)
-        .map_err(|e| anyhow::anyhow!("{name}: --crop {e}"))?;
+        .map_err(|e| anyhow::anyhow!("{name}: --crop {} {e}", crop.text()))?;
     note!("note: {name}: {kept}");
     Ok(cut)
 }

@@ -178,7 +178,7 @@ fn parse_command(text: &str) -> Result<Command, String> {
             Command::Intersection(one(rest, "fast[:K], exact or trivial", parse_intersection)?)
         }
         "crop" => Command::Crop(one(rest, "I0:I1,J0:J1,K0:K1 or off", |w| {
-            if w == "off" {
+            if w.eq_ignore_ascii_case("off") {
                 Ok(None)
             } else {
                 crate::args::parse_crop(w).map(Some)
@@ -549,17 +549,28 @@ impl Viewer<'_> {
     /// Cuts the volume as loaded to `crop` (or none), its octree built again when next
     /// drawn; the camera stays where it is.
     fn set_crop(&mut self, crop: Option<firsthit_io::Crop>) -> Result<(), String> {
-        self.cropped = match &crop {
-            None => None,
-            Some(c) => {
-                let (cut, kept) = c.cut(&self.full)?;
-                note!("note: {}: {kept}", self.name);
-                Some(cut)
-            }
-        };
+        let cut = self
+            .cut(crop.as_ref())
+            .map_err(|e| format!("{} {e}", crop.map(|c| c.text()).unwrap_or_default()))?;
+        self.commit(crop, cut);
+        Ok(())
+    }
+
+    /// The volume as loaded cut to `crop`, and what was kept (`None` for none); an error
+    /// says why the crop does not fit.
+    fn cut(&self, crop: Option<&firsthit_io::Crop>) -> Result<Option<(AnyVolume, String)>, String> {
+        crop.map(|c| c.cut(&self.full)).transpose()
+    }
+
+    /// Renders `cut` (of `crop`) from now on, said in a note; its octree is built when next
+    /// drawn.
+    fn commit(&mut self, crop: Option<firsthit_io::Crop>, cut: Option<(AnyVolume, String)>) {
+        self.cropped = cut.map(|(volume, kept)| {
+            note!("note: {}: {kept}", self.name);
+            volume
+        });
         self.crop = crop;
         self.octree = None;
-        Ok(())
     }
 
     /// The surface point under pixel `(x, y)` of the last picture (world mm), its distance
@@ -909,9 +920,23 @@ fn run_command(
             }
         }
         Command::Crop(crop) => {
-            // The volume, not the view, changes: the camera stays where it is.
-            viewer.set_crop(*crop).map_err(refused)?;
-            *dirty = true;
+            // The volume, not the view, changes: the camera stays where it is. The same crop
+            // again changes nothing.
+            if *crop != viewer.crop {
+                let cut = viewer.cut(crop.as_ref()).map_err(refused)?;
+                // The eye checked against what will be drawn before the crop is taken (found
+                // by a review: a crop refused at drawing stayed in force, and `show` named
+                // it).
+                let camera = state.camera().map_err(usage)?;
+                check_eyes(
+                    cut.as_ref().map_or(&viewer.full, |c| &c.0),
+                    &viewer.name,
+                    std::slice::from_ref(&camera),
+                    &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
+                )?;
+                viewer.commit(*crop, cut);
+                *dirty = true;
+            }
         }
         Command::Quit => return Ok(Next::Quit),
         _ => change(&cmd, text, state, viewer, dirty)?,

@@ -3038,7 +3038,7 @@ fn view_crops_and_uncrops_and_show_repeats_the_crop() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("crop 0:,6:,0:40: 0:,6:,0:40 keeps voxels 0..40 along k, of its 12"),
+        stderr.contains("crop 0:,6:,0:40: keeps voxels 0..40 along k, of its 12"),
         "{stderr}"
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -3061,4 +3061,47 @@ fn view_crops_and_uncrops_and_show_repeats_the_crop() {
     assert_eq!(render_shown(shown[1], "view-crop-cut.png"), cut);
     assert_eq!(render_shown(shown[3], "view-crop-again.png"), whole);
     assert_ne!(cut, whole);
+}
+
+/// A crop the eye cannot be rendered from (it would lie beyond the renderers' reach of the
+/// cut volume) is refused before it is taken: the view goes on uncut and `show` names no crop
+/// (found by a review: the crop stayed in force, and `show` printed a command that fails).
+#[test]
+fn view_refuses_a_crop_the_eye_cannot_be_rendered_from() {
+    let path = sphere_nrrd("view-crop-far");
+    let png = scratch("view-crop-far.png");
+    let (p, o) = (path.to_str().unwrap(), png.to_str().unwrap());
+    // The eye at voxel index i = -99995: within 1e5 of the whole volume, beyond it of the
+    // volume cut from i = 10 on.
+    let out = firsthit_with_input(
+        &[
+            "view",
+            p,
+            "--iso",
+            "500",
+            "--size",
+            "8x8",
+            "--eye=-50000.5,-0.25,-0.5",
+            "--look-at=0,-0.25,-0.5",
+            "--fov",
+            "1",
+            "-o",
+            o,
+            "--keep-going",
+        ],
+        "crop 10:,:,:\nshow\ncrop OFF\n",
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(
+            "error: line 1: crop 10:,:,:: the eye [-50000.5, -0.25, -0.5] mm is at voxel index"
+        ),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("cropped to"), "{stderr}");
+    let shown = String::from_utf8_lossy(&out.stdout);
+    assert!(!shown.contains("--crop"), "{shown}");
+    // `crop OFF` (any case) with nothing cropped changes nothing: no frame drawn again.
+    assert_eq!(stderr.matches(" -> ").count(), 1, "{stderr}");
 }

@@ -149,7 +149,7 @@ impl Crop {
 
     /// `volume` cut to the crop, which must keep at least two voxels along every axis within
     /// the volume, placed where its voxels lay; and what was kept, for the warnings. An error
-    /// says why the crop does not fit.
+    /// says why the crop does not fit (its text, [`Crop::text`], is the caller's to add).
     pub fn cut(&self, volume: &AnyVolume) -> Result<(AnyVolume, String), String> {
         let dims = volume.dims();
         let (lo, hi) = self.bounds(dims);
@@ -158,21 +158,14 @@ impl Crop {
             let axis = ["i", "j", "k"][a];
             return Err(if lo[a] >= dims[a] {
                 format!(
-                    "{} starts at voxel {} along {axis}, beyond its {} (0..{})",
-                    self.text(),
-                    lo[a],
-                    dims[a],
-                    dims[a]
+                    "starts at voxel {} along {axis}, beyond its {} (0..{})",
+                    lo[a], dims[a], dims[a]
                 )
             } else {
                 format!(
-                    "{} keeps voxels {}..{} along {axis}, of its {} (0..{}): a crop keeps at \
+                    "keeps voxels {}..{} along {axis}, of its {} (0..{}): a crop keeps at \
                      least two voxels along every axis, within the volume",
-                    self.text(),
-                    lo[a],
-                    hi[a],
-                    dims[a],
-                    dims[a]
+                    lo[a], hi[a], dims[a], dims[a]
                 )
             });
         }
@@ -198,7 +191,7 @@ impl Crop {
     pub fn apply(&self, path: &Path, loaded: Loaded) -> Result<Loaded, Error> {
         let (volume, note) = self
             .cut(&loaded.volume)
-            .map_err(|e| Error::invalid(path, "--crop", e))?;
+            .map_err(|e| Error::invalid(path, "--crop", format!("{} {e}", self.text())))?;
         let mut info = loaded.info;
         info.voxel_to_world = volume.voxel_to_world();
         info.warnings.push(note);
