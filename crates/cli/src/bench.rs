@@ -189,6 +189,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         crate::render::check_eyes(&volume, &source, path, &|i, e| {
             format!("{}the fly-through's frame {i} (eye {e:?} mm)", path_label())
         })?;
+        // The inside frame is the paper's view from within a vessel: said when the eye is
+        // not in the volume at all (found by a review: with a crop that left it out, the
+        // experiment ran as if it were).
+        let eye = frame.eye();
+        let inside = firsthit_core::with_volume!(&volume, v => v
+            .cell_box()
+            .contains(v.world_to_voxel().transform_point3(eye).as_vec3()));
+        if !inside {
+            note!(
+                "note: {source}: --eye {:?} mm lies outside the volume: table 2's frame and the \
+                 fly-through start outside it",
+                eye.to_array()
+            );
+        }
     }
 
     let choice = Choice {

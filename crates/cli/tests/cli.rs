@@ -1382,6 +1382,40 @@ fn bench_runs_the_papers_experiments_on_a_file() {
         report.contains(&format!("volume       {p} (--crop 0:,0:,2:): 12x12x10 i16")),
         "{report}"
     );
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("lies outside the volume"));
+    // A crop that leaves the inside frame's eye out is said (found by a review).
+    let out = firsthit(&[
+        "--threads",
+        "1",
+        "bench",
+        p,
+        "--crop",
+        "0:,0:,7:",
+        "--eye=-0.25,-0.25,-0.5",
+        "--look-at=-0.25,-0.25,1.0",
+        "--up=0,-1,0",
+        "--inside-iso",
+        "500",
+        "--size",
+        "8x8",
+        "--frames",
+        "2",
+        "--sweep",
+        "0:1000:1000",
+        "-o",
+        scratch("bench-crop-out-2").to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("--eye [-0.25, -0.25, -0.5] mm lies outside the volume"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let sweep = std::fs::read_to_string(cropped.join("figure9.csv")).unwrap();
     assert!(
         sweep
