@@ -325,16 +325,8 @@ fn parse_sweep(s: &str) -> Result<Sweep, String> {
             .map_err(|_| format!("{s}: {v:?} is not a number"))?;
         if !x.is_finite() {
             Err(format!("{s}: {v} is not a finite number"))
-        } else if x != 0.0 && x as f32 == 0.0 {
-            // As --iso (found by a review: 1e-300:1:1 swept from 0).
-            Err(format!(
-                "{s}: {v} is 0 in the thresholds' single precision (f32): give 0, or a value \
-                 of at least about 1.4e-45 in size"
-            ))
-        } else if !(x as f32).is_finite() {
-            Err(format!(
-                "{s}: {v} is beyond the thresholds' range (finite f32, about 3.4e38)"
-            ))
+        } else if let Some(problem) = threshold_problem(x, x as f32) {
+            Err(format!("{s}: {v} {problem}"))
         } else {
             Ok(x)
         }
@@ -670,23 +662,35 @@ pub fn parse_iso(s: &str) -> Result<f32, String> {
         .parse()
         .map_err(|_| format!("{s:?} is not a number"))?;
     let written = s.trim();
-    // Found by a review: 1e-300 became 0, and the notes then spoke of a threshold of 0.
-    if v == 0.0 && written.parse::<f64>().is_ok_and(|w| w != 0.0) {
-        return Err(format!(
-            "threshold {written} is 0 in the thresholds' single precision (f32): give 0, or a \
-             value of at least about 1.4e-45 in size"
-        ));
+    if let Some(problem) = written
+        .parse::<f64>()
+        .ok()
+        .and_then(|w| threshold_problem(w, v))
+    {
+        return Err(format!("threshold {written} {problem}"));
     }
     if v.is_finite() {
-        return Ok(v);
-    }
-    // Infinite as f32: written so, or only too large for it (1e40).
-    if written.parse::<f64>().is_ok_and(f64::is_finite) {
-        Err(format!(
-            "threshold {written} is beyond the thresholds' range (finite f32, about 3.4e38)"
-        ))
+        Ok(v)
     } else {
         Err(format!("threshold {written} is not a finite number"))
+    }
+}
+
+/// What is wrong with a finite threshold `written` (as given, in f64) that is `single` in the
+/// thresholds' f32: 0 where it was not (found by a review: 1e-300 became 0, and the notes
+/// then spoke of a threshold of 0), or infinite (only too large for f32: 1e40).
+fn threshold_problem(written: f64, single: f32) -> Option<&'static str> {
+    if !written.is_finite() {
+        None
+    } else if written != 0.0 && single == 0.0 {
+        Some(
+            "is 0 in the thresholds' single precision (f32): give 0, or a value of at least \
+             about 1.4e-45 in size",
+        )
+    } else if !single.is_finite() {
+        Some("is beyond the thresholds' range (finite f32, about 3.4e38)")
+    } else {
+        None
     }
 }
 

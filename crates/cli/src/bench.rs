@@ -193,10 +193,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         // not in the volume at all (found by a review: with a crop that left it out, the
         // experiment ran as if it were).
         let eye = frame.eye();
-        let inside = firsthit_core::with_volume!(&volume, v => v
-            .cell_box()
-            .contains(v.world_to_voxel().transform_point3(eye).as_vec3()));
-        if !inside {
+        if crate::render::value_at(&volume, eye).is_none() {
             note!(
                 "note: {source}: --eye {:?} mm lies outside the volume: table 2's frame and the \
                  fly-through start outside it",

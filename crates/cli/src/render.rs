@@ -570,14 +570,19 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// The interpolated value at `point` (world mm), `None` outside the volume's cells.
+pub(crate) fn value_at(volume: &AnyVolume, point: DVec3) -> Option<f32> {
+    firsthit_core::with_volume!(volume, v => {
+        let p = v.world_to_voxel().transform_point3(point).as_vec3();
+        v.cell_box().contains(p).then(|| v.sample(p))
+    })
+}
+
 /// What the eye at `eye` (world mm) sees from inside the volume: the value there and the
 /// class the rays start in, which they stop on leaving; `None` outside the volume or in
 /// its lowest class (air, as outside).
 fn eye_note(volume: &AnyVolume, iso: &IsoSet, eye: DVec3) -> Option<String> {
-    let value = firsthit_core::with_volume!(volume, v => {
-        let p = v.world_to_voxel().transform_point3(eye).as_vec3();
-        v.cell_box().contains(p).then(|| v.sample(p))
-    })?;
+    let value = value_at(volume, eye)?;
     let t = iso.values();
     let c = usize::from(iso.class(value));
     if c == usize::from(iso.outside_class()) {
