@@ -1358,17 +1358,224 @@ fn an_implicit_data_set_under_an_explicit_transfer_syntax_is_called_that() {
             ),
         "{msg}"
     );
-    // With no transfer syntax named, explicit VR was read (as a review found, the message
-    // blamed a transfer syntax the file does not have); inside a UN element of undefined
-    // length (implicit VR by the standard) the hint is not given.
+    // With no transfer syntax named, and a first element that reads as explicit VR (as a
+    // review found, the message blamed a transfer syntax the file does not have). The
+    // implicit data set of MR_small_implicit.dcm, its first element written explicit.
+    let bytes =
+        without_transfer_syntax(std::fs::read(data("pydicom/MR_small_implicit.dcm")).unwrap());
+    let meta_end = 144 + u32::from_le_bytes(bytes[140..144].try_into().unwrap()) as usize;
+    let explicit_first = b"\x08\x00\x05\x00CS\x0a\x00ISO_IR 100";
+    let mixed = [&bytes[..meta_end], &explicit_first[..], &bytes[meta_end..]].concat();
+    let dir = std::env::temp_dir().join(format!("firsthit-mixed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("mixed.dcm");
+    std::fs::write(&path, mixed).unwrap();
+    let msg = refused(&path);
+    assert!(
+        msg.contains("mixed.dcm")
+            && msg.contains(
+                "the file names no transfer syntax, and its first element reads as explicit VR"
+            ),
+        "{msg}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    // pydicom's meta_missing_tsyntax.dcm is read as implicit VR (its first element has no
+    // VR), as pydicom reads it; it holds no image.
     let msg = refused(&data("pydicom/meta_missing_tsyntax.dcm"));
-    assert!(
-        msg.contains("the file names no transfer syntax, and explicit VR little endian was read"),
-        "{msg}"
-    );
+    assert!(msg.contains("holds no image series"), "{msg}");
+    // pydicom's UN_sequence.dcm (a private sequence written as UN of undefined length) is
+    // read; it holds no image.
     let msg = refused(&data("pydicom/UN_sequence.dcm"));
+    assert!(msg.contains("holds no image series"), "{msg}");
+}
+
+/// `bytes` (a DICOM file) without the TransferSyntaxUID of its meta group.
+fn without_transfer_syntax(mut bytes: Vec<u8>) -> Vec<u8> {
+    let at = bytes
+        .windows(6)
+        .position(|w| w == b"\x02\x00\x10\x00UI")
+        .expect("a transfer syntax");
+    let len = 8 + usize::from(u16::from_le_bytes([bytes[at + 6], bytes[at + 7]]));
+    bytes.drain(at..at + len);
+    let group = u32::from_le_bytes(bytes[140..144].try_into().unwrap()) - len as u32;
+    bytes[140..144].copy_from_slice(&group.to_le_bytes());
+    bytes
+}
+
+/// Found by a review: a file whose meta group names no transfer syntax was refused
+/// (dicom-object reads no such file; pydicom guesses one). It is now guessed from the data
+/// set's first element, said in the warnings, and the image reads as the original does.
+#[test]
+fn a_file_naming_no_transfer_syntax_is_read_as_its_first_element_reads() {
+    let dir = std::env::temp_dir().join(format!("firsthit-no-ts-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (rel, read_as) in [
+        ("pydicom/CT_small.dcm", "explicit VR little endian"),
+        ("pydicom/MR_small_implicit.dcm", "implicit VR little endian"),
+        ("pydicom/MR_small_bigendian.dcm", "explicit VR big endian"),
+    ] {
+        let original = data(rel);
+        let path = dir.join(original.file_name().unwrap());
+        std::fs::write(
+            &path,
+            without_transfer_syntax(std::fs::read(&original).unwrap()),
+        )
+        .unwrap();
+        let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{rel}: {e}"));
+        let plain = load(&original, &Options::default()).unwrap();
+        assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{rel}");
+        assert_eq!(
+            values_f64(&loaded.volume),
+            values_f64(&plain.volume),
+            "{rel}"
+        );
+        assert_eq!(
+            loaded.volume.voxel_to_world(),
+            plain.volume.voxel_to_world(),
+            "{rel}"
+        );
+        let note = format!("the file names no transfer syntax: read as {read_as}");
+        assert!(
+            loaded.info.warnings.iter().any(|w| w.contains(&note)),
+            "{rel}: {:?}",
+            loaded.info.warnings
+        );
+        assert_eq!(loaded.info.affine_source, plain.info.affine_source, "{rel}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A private sequence written as UN of undefined length (a sequence its writer did not
+/// know, common in clinical files that passed through archives), in implicit VR little
+/// endian as PS3.5 6.2.2 says: nested items and sequences of both kinds of length.
+fn un_sequence(tag: (u16, u16), big: bool) -> Vec<u8> {
+    let implicit = |g: u16, e: u16, value: &[u8]| {
+        let mut v = [g.to_le_bytes(), e.to_le_bytes()].concat();
+        v.extend((value.len() as u32).to_le_bytes());
+        v.extend(value);
+        v
+    };
+    let undefined =
+        |g: u16, e: u16| [g.to_le_bytes(), e.to_le_bytes(), [0xFF; 2], [0xFF; 2]].concat();
+    let uid = b"1.2.840.10008.5.1.4.1.1.2\0";
+    // An item of defined length inside a nested sequence of undefined length.
+    let inner_item = implicit(0x0008, 0x1155, uid);
+    let mut inner = undefined(0x0008, 0x1115);
+    inner.extend(implicit(0xFFFE, 0xE000, &inner_item));
+    inner.extend(implicit(0xFFFE, 0xE0DD, &[]));
+    let mut item = undefined(0xFFFE, 0xE000);
+    item.extend(implicit(0x0008, 0x1150, uid));
+    item.extend(inner);
+    item.extend(implicit(0x0020, 0x000D, b"1.2.3.4\0"));
+    item.extend(implicit(0xFFFE, 0xE00D, &[]));
+    let (g, e) = if big {
+        (tag.0.to_be_bytes(), tag.1.to_be_bytes())
+    } else {
+        (tag.0.to_le_bytes(), tag.1.to_le_bytes())
+    };
+    let mut out = [&g[..], &e[..], b"UN\0\0", &[0xFF; 4]].concat();
+    out.extend(item);
+    out.extend(implicit(0xFFFE, 0xE0DD, &[]));
+    out
+}
+
+/// `data` with `insert` put before its top-level pixel data element.
+fn before_pixel_data(data: &[u8], insert: &[u8], big: bool) -> Vec<u8> {
+    let tag: &[u8] = if big {
+        b"\x7F\xE0\x00\x10"
+    } else {
+        b"\xE0\x7F\x10\x00"
+    };
+    let at = data
+        .windows(6)
+        .rposition(|w| &w[..4] == tag && matches!(&w[4..], b"OW" | b"OB"))
+        .expect("pixel data");
+    [&data[..at], insert, &data[at..]].concat()
+}
+
+/// Found by a review: dicom-object cannot read a sequence written as UN of undefined length
+/// (dicom-rs issue 169), and such a file was refused ("claims 3758161918 bytes"). Its
+/// contents are now walked as implicit VR and handed on as a UN value of the same bytes: the
+/// image reads as it did without it, in both byte orders and deflated (equal to pydicom
+/// where pydicom reads it).
+#[test]
+fn a_private_sequence_written_as_un_of_undefined_length_is_read_past() {
+    let dir = std::env::temp_dir().join(format!("firsthit-un-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (rel, big, deflated) in [
+        ("pydicom/CT_small.dcm", false, false),
+        ("pydicom/MR_small_bigendian.dcm", true, false),
+        ("pydicom/image_dfl.dcm", false, true),
+    ] {
+        let original = data(rel);
+        let bytes = std::fs::read(&original).unwrap();
+        let un = un_sequence((0x7FD1, 0x1010), big);
+        let changed = if deflated {
+            use std::io::{Read, Write};
+            let meta_end = 144 + u32::from_le_bytes(bytes[140..144].try_into().unwrap()) as usize;
+            let mut set = Vec::new();
+            flate2::read::DeflateDecoder::new(&bytes[meta_end..])
+                .read_to_end(&mut set)
+                .unwrap();
+            let mut z = flate2::write::DeflateEncoder::new(
+                bytes[..meta_end].to_vec(),
+                flate2::Compression::default(),
+            );
+            z.write_all(&before_pixel_data(&set, &un, false)).unwrap();
+            z.finish().unwrap()
+        } else {
+            before_pixel_data(&bytes, &un, big)
+        };
+        let path = dir.join(original.file_name().unwrap());
+        std::fs::write(&path, &changed).unwrap();
+        let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{rel}: {e}"));
+        let plain = load(&original, &Options::default()).unwrap();
+        assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{rel}");
+        assert_eq!(
+            values_f64(&loaded.volume),
+            values_f64(&plain.volume),
+            "{rel}"
+        );
+        assert_eq!(
+            loaded.volume.voxel_to_world(),
+            plain.volume.voxel_to_world(),
+            "{rel}"
+        );
+        // pydicom reads a big-endian file's UN sequence in big endian ("No tag to read"),
+        // where the standard says implicit VR little endian whatever the transfer syntax.
+        if !big {
+            let (diffs, _) = pydicom_differences(&path, &loaded);
+            assert!(
+                diffs.iter().all(|&d| d == 0.0),
+                "{rel}: differs from pydicom"
+            );
+        }
+    }
+    // A sequence this reader reads, written so, is refused by name, not read as absent.
+    let bytes = std::fs::read(data("pydicom/CT_small.dcm")).unwrap();
+    let path = dir.join("shared.dcm");
+    let un = un_sequence((0x5200, 0x9229), false);
+    std::fs::write(&path, before_pixel_data(&bytes, &un, false)).unwrap();
+    let msg = refused(&path);
     assert!(
-        msg.contains("claims") && !msg.contains("looks implicit"),
+        msg.contains("shared.dcm")
+            && msg.contains("SharedFunctionalGroupsSequence")
+            && msg.contains("(5200,9229) is written as UN of undefined length"),
         "{msg}"
     );
+    // Its implicit-VR contents are length-checked like any others.
+    let mut un = un_sequence((0x7FD1, 0x1010), false);
+    let at = un
+        .windows(4)
+        .position(|w| w == b"\x08\x00\x50\x11")
+        .unwrap();
+    un[at + 4..at + 8].copy_from_slice(&0x7FFF_FFF0u32.to_le_bytes());
+    let path = dir.join("long.dcm");
+    std::fs::write(&path, before_pixel_data(&bytes, &un, false)).unwrap();
+    let msg = refused(&path);
+    assert!(
+        msg.contains("long.dcm") && msg.contains("element 0008,1150 claims 2147483632 bytes"),
+        "{msg}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

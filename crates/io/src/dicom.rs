@@ -315,19 +315,28 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
         true,
     )?;
     let stated = ts.is_some();
-    let ts = ts.unwrap_or_default();
+    // A meta group without a transfer syntax (pydicom guesses one; dicom-object reads no such
+    // file): guessed from the data set's first element and written into the meta group.
+    let (mut bytes, meta_end, ts, guessed) = match ts {
+        Some(ts) => (bytes, meta_end, ts, None),
+        None => {
+            let guess = guess_transfer_syntax(&bytes, meta_end);
+            let (bytes, meta_end) = with_transfer_syntax(bytes, meta_end, guess.0);
+            (bytes, meta_end, guess.0.to_string(), Some(guess.1))
+        }
+    };
     let enc = match ts.as_str() {
         "1.2.840.10008.1.2" => Encoding {
             explicit: false,
             big: false,
             rle: false,
-            stated: true,
+            stated,
         },
         "1.2.840.10008.1.2.2" => Encoding {
             explicit: true,
             big: true,
             rle: false,
-            stated: true,
+            stated,
         },
         _ => Encoding {
             explicit: true,
@@ -345,6 +354,10 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
         )
         .map_err(|e| Error::invalid(path, "data set", format!("deflate stream is damaged: {e}")))?;
         let w = walk(path, &inflated, 0, enc, false)?;
+        let mut inflated = inflated;
+        for blob in &w.un_blobs {
+            blob.apply(&mut inflated, enc.big);
+        }
         // dicom-object would inflate on past the pixel data and allocate what the next
         // element claims: it gets the checked elements, deflated again.
         let mut out = bytes;
@@ -358,17 +371,24 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
                 ts,
                 native_pixels: None,
                 cut: w.cut,
+                unread: w.un_blobs.iter().map(|u| u.tag).collect(),
+                guessed,
             })
             .map_err(|e| Error::io(path, e))
     } else {
         let rle = ts == "1.2.840.10008.1.2.5";
         let w = walk(path, &bytes, meta_end, Encoding { rle, ..enc }, false)?;
+        for blob in &w.un_blobs {
+            blob.apply(&mut bytes, enc.big);
+        }
         Ok(Checked {
             bytes,
             end: w.end,
             ts,
             native_pixels: w.native_pixels,
             cut: w.cut,
+            unread: w.un_blobs.iter().map(|u| u.tag).collect(),
+            guessed,
         })
     }
 }
@@ -404,6 +424,71 @@ struct Checked {
     native_pixels: Option<(usize, usize)>,
     /// See [`Walked::cut`].
     cut: Option<usize>,
+    /// The tags of the UN elements of undefined length handed to dicom-object unread (see
+    /// [`UnBlob`]).
+    unread: Vec<(u16, u16)>,
+    /// The file names no transfer syntax: the one guessed, in words.
+    guessed: Option<&'static str>,
+}
+
+/// The transfer syntax of a data set starting at `at` that names none (UID, words), as its
+/// first element reads: explicit VR if its bytes 4..6 are a VR, big endian if its group
+/// number reads as one only so; else implicit VR little endian.
+fn guess_transfer_syntax(b: &[u8], at: usize) -> (&'static str, &'static str) {
+    const VRS: [&[u8; 2]; 34] = [
+        b"AE", b"AS", b"AT", b"CS", b"DA", b"DS", b"DT", b"FD", b"FL", b"IS", b"LO", b"LT", b"OB",
+        b"OD", b"OF", b"OL", b"OV", b"OW", b"PN", b"SH", b"SL", b"SQ", b"SS", b"ST", b"SV", b"TM",
+        b"UC", b"UI", b"UL", b"UN", b"UR", b"US", b"UT", b"UV",
+    ];
+    match b.get(at..at + 6) {
+        Some(h) if VRS.iter().any(|vr| &h[4..6] == *vr) => {
+            let (le, be) = (
+                u16::from_le_bytes([h[0], h[1]]),
+                u16::from_be_bytes([h[0], h[1]]),
+            );
+            if le > 0x00FF && be <= 0x00FF {
+                ("1.2.840.10008.1.2.2", "explicit VR big endian")
+            } else {
+                ("1.2.840.10008.1.2.1", "explicit VR little endian")
+            }
+        }
+        _ => ("1.2.840.10008.1.2", "implicit VR little endian"),
+    }
+}
+
+/// `bytes` with TransferSyntaxUID `uid` put into its meta group (which ends at `meta_end`,
+/// its elements walked), in tag order, and the group length grown by it; and the new end.
+fn with_transfer_syntax(bytes: Vec<u8>, meta_end: usize, uid: &str) -> (Vec<u8>, usize) {
+    let mut value = uid.as_bytes().to_vec();
+    if value.len() % 2 == 1 {
+        value.push(0);
+    }
+    let mut element = vec![0x02, 0x00, 0x10, 0x00, b'U', b'I'];
+    element.extend((value.len() as u16).to_le_bytes());
+    element.extend(value);
+    // Explicit VR little endian elements from the group length's end.
+    let mut at = 144;
+    while at + 8 <= meta_end && u16::from_le_bytes([bytes[at + 2], bytes[at + 3]]) < 0x0010 {
+        at += if short_length(&bytes[at + 4..at + 6]) {
+            8 + usize::from(u16::from_le_bytes([bytes[at + 6], bytes[at + 7]]))
+        } else {
+            12 + u32::from_le_bytes([bytes[at + 8], bytes[at + 9], bytes[at + 10], bytes[at + 11]])
+                as usize
+        };
+    }
+    let at = at.min(meta_end);
+    let group_length = u32::from_le_bytes([bytes[140], bytes[141], bytes[142], bytes[143]]);
+    let mut out = Vec::with_capacity(bytes.len() + element.len());
+    out.extend_from_slice(&bytes[..140]);
+    out.extend(
+        group_length
+            .saturating_add(element.len() as u32)
+            .to_le_bytes(),
+    );
+    out.extend_from_slice(&bytes[144..at]);
+    out.extend_from_slice(&element);
+    out.extend_from_slice(&bytes[at..]);
+    (out, meta_end + element.len())
 }
 
 #[derive(Clone, Copy)]
@@ -412,8 +497,8 @@ struct Encoding {
     big: bool,
     /// RLE Lossless: every fragment after the offset table must hold a sane RLE header.
     rle: bool,
-    /// Whether the file names its transfer syntax (if not, explicit VR little endian is
-    /// read).
+    /// Whether the file names its transfer syntax (if not, it was guessed from the first
+    /// element).
     stated: bool,
 }
 
@@ -543,6 +628,35 @@ fn check_sof(path: &Path, f: &[u8], budget: u64) -> Result<(), Error> {
     Err(bad("the fragment holds no frame header".into()))
 }
 
+/// Whether explicit VR `vr` has a 2-byte length; any other (unknown ones included, read as
+/// UN) has a 4-byte length, as dicom-object reads it.
+fn short_length(vr: &[u8]) -> bool {
+    matches!(
+        vr,
+        b"AE"
+            | b"AS"
+            | b"AT"
+            | b"CS"
+            | b"DA"
+            | b"DS"
+            | b"DT"
+            | b"FL"
+            | b"FD"
+            | b"IS"
+            | b"LO"
+            | b"LT"
+            | b"PN"
+            | b"SH"
+            | b"SL"
+            | b"SS"
+            | b"ST"
+            | b"TM"
+            | b"UI"
+            | b"UL"
+            | b"US"
+    )
+}
+
 /// The size of one value of a binary VR, whose values dicom-parser reads as whole numbers.
 fn binary_unit(vr: [u8; 2]) -> Option<usize> {
     match &vr {
@@ -596,16 +710,18 @@ fn check_rle_fragment(path: &Path, f: &[u8]) -> Result<(), Error> {
 /// Walks element headers from `at`; with `meta`, only group 0002 (and returns the transfer
 /// syntax). Returns where it stopped.
 fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Result<Walked, Error> {
-    let u16_at = |p: usize| {
-        if enc.big && !meta {
+    // `big`: big endian here (never in the meta group, nor inside a UN element of undefined
+    // length).
+    let u16_at = |p: usize, big: bool| {
+        if big {
             u16::from_be_bytes([b[p], b[p + 1]])
         } else {
             u16::from_le_bytes([b[p], b[p + 1]])
         }
     };
-    let u32_at = |p: usize| {
+    let u32_at = |p: usize, big: bool| {
         let a = [b[p], b[p + 1], b[p + 2], b[p + 3]];
-        if enc.big && !meta {
+        if big {
             u32::from_be_bytes(a)
         } else {
             u32::from_le_bytes(a)
@@ -615,13 +731,17 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
     let mut fragments = false; // inside encapsulated pixel data: item contents are raw bytes
     let mut fragment_index = 0usize;
     // Ends of the sequences and items the walk is inside (usize::MAX: undefined length).
-    let mut open: Vec<(usize, Open)> = Vec::new();
+    let mut open: Vec<Container> = Vec::new();
     let mut meta_end: Option<usize> = None;
+    let mut un_blobs = Vec::new();
     while at + 8 <= b.len() {
-        while open.last().is_some_and(|&(end, _)| at >= end) {
+        while open.last().is_some_and(|c| at >= c.end) {
             open.pop();
         }
-        let (group, element) = (u16_at(at), u16_at(at + 2));
+        // Inside a UN element of undefined length, implicit VR little endian (PS3.5 6.2.2).
+        let implicit_here = open.last().is_some_and(|c| c.implicit);
+        let big = enc.big && !meta && !implicit_here;
+        let (group, element) = (u16_at(at, big), u16_at(at + 2, big));
         // The meta group is read as dicom-object reads it: (0002,0000) first, then elements
         // (of any group) until its length is used up.
         if meta {
@@ -645,37 +765,12 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             }
         }
         let tag = (group, element);
-        let explicit_vr = (enc.explicit || meta) && group != 0xFFFE;
+        let explicit_vr = (enc.explicit || meta) && !implicit_here && group != 0xFFFE;
         let (len, header) = if !explicit_vr {
-            (u32_at(at + 4), 8)
+            (u32_at(at + 4, big), 8)
         } else {
             let vr = &b[at + 4..at + 6];
-            // Short-length VRs; any other (unknown ones included, read as UN) has a 4-byte
-            // length, as dicom-object reads it.
-            if !matches!(
-                vr,
-                b"AE"
-                    | b"AS"
-                    | b"AT"
-                    | b"CS"
-                    | b"DA"
-                    | b"DS"
-                    | b"DT"
-                    | b"FL"
-                    | b"FD"
-                    | b"IS"
-                    | b"LO"
-                    | b"LT"
-                    | b"PN"
-                    | b"SH"
-                    | b"SL"
-                    | b"SS"
-                    | b"ST"
-                    | b"TM"
-                    | b"UI"
-                    | b"UL"
-                    | b"US"
-            ) {
+            if !short_length(vr) {
                 if at + 12 > b.len() {
                     return Err(Error::invalid(
                         path,
@@ -683,9 +778,9 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                         format!("ends inside the header of element {group:04X},{element:04X}"),
                     ));
                 }
-                (u32_at(at + 8), 12)
+                (u32_at(at + 8, big), 12)
             } else {
-                (u32::from(u16_at(at + 6)), 8)
+                (u32::from(u16_at(at + 6, big)), 8)
             }
         };
         let body = at + header;
@@ -706,7 +801,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         // delimiter met among elements as a plain element with a length (and so would part
         // from this walk): refused.
         let top_fragments = fragments && open.is_empty();
-        let innermost = open.last().map(|&(_, kind)| kind);
+        let innermost = open.last().map(|c| c.kind);
         let refuse = |what: &str| {
             Err(Error::invalid(
                 path,
@@ -722,6 +817,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                         ts,
                         native_pixels: None,
                         cut: None,
+                        un_blobs,
                     }); // the end of the top-level encapsulated pixel data
                 }
                 (0xFFFE, 0xE000) => {}
@@ -731,7 +827,15 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             match (innermost, tag) {
                 (Some(Open::Sequence | Open::Fragments), (0xFFFE, 0xE000)) => {}
                 (Some(Open::Sequence | Open::Fragments), (0xFFFE, 0xE00D | 0xE0DD)) => {
-                    open.pop();
+                    if let Some(c) = open.pop() {
+                        if let Some(un) = c.un {
+                            un_blobs.push(UnBlob {
+                                tag: un.tag,
+                                length_at: un.length_at,
+                                length: (body - un.body) as u32,
+                            });
+                        }
+                    }
                     at = body;
                     continue;
                 }
@@ -748,18 +852,38 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             }
         }
         if len == 0xFFFF_FFFF {
+            let open_as = |kind| Container {
+                end: usize::MAX,
+                kind,
+                implicit: implicit_here,
+                un: None,
+            };
             if tag == (0x7FE0, 0x0010) && open.is_empty() {
                 fragments = true; // fragments follow as items
             } else if tag == (0x7FE0, 0x0010) {
-                open.push((usize::MAX, Open::Fragments));
+                open.push(open_as(Open::Fragments));
             } else if tag == (0xFFFE, 0xE000) {
                 if innermost == Some(Open::Fragments) || top_fragments {
                     return refuse("is a pixel data fragment of undefined length");
                 }
-                open.push((usize::MAX, Open::Item));
+                open.push(open_as(Open::Item));
+            } else if explicit_vr && &vr_bytes == b"UN" && !meta {
+                // A sequence the writer did not know, written as UN of undefined length: its
+                // items are implicit VR little endian (PS3.5 6.2.2), which dicom-parser does
+                // not read (dicom-rs issue 169). Walked as such, and handed to dicom-object
+                // as a UN value of the same bytes (see `UnBlob`).
+                open.push(Container {
+                    implicit: true,
+                    un: Some(UnStart {
+                        tag,
+                        length_at: at + 8,
+                        body,
+                    }),
+                    ..open_as(Open::Sequence)
+                });
             } else {
                 // dicom-parser reads any other undefined-length element as a sequence.
-                open.push((usize::MAX, Open::Sequence));
+                open.push(open_as(Open::Sequence));
             }
             at = body;
             continue;
@@ -773,6 +897,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                 ts,
                 native_pixels: Some((body, remaining)),
                 cut: Some(len),
+                un_blobs,
             });
         }
         if len > remaining {
@@ -794,8 +919,8 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                     if enc.stated {
                         "its transfer syntax says explicit"
                     } else {
-                        "the file names no transfer syntax, and explicit VR little endian was \
-                         read"
+                        "the file names no transfer syntax, and its first element reads as \
+                         explicit VR"
                     }
                 )
             } else {
@@ -846,7 +971,13 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             is_sequence.then_some(Open::Sequence)
         };
         if let Some(kind) = container {
-            open.push((body + len, kind)); // walk into it
+            // walk into it
+            open.push(Container {
+                end: body + len,
+                kind,
+                implicit: implicit_here,
+                un: None,
+            });
             at = body;
         } else {
             at = body + len;
@@ -857,6 +988,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                     ts,
                     native_pixels: Some((body, len)),
                     cut: None,
+                    un_blobs,
                 });
             }
         }
@@ -866,7 +998,52 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         ts,
         native_pixels: None,
         cut: None,
+        un_blobs,
     })
+}
+
+/// A sequence or item a [`walk`] is inside.
+struct Container {
+    /// Where it ends (`usize::MAX`: undefined length, ended by a delimiter).
+    end: usize,
+    kind: Open,
+    /// Its elements are implicit VR little endian (it lies inside a UN element of undefined
+    /// length).
+    implicit: bool,
+    /// For a UN element of undefined length (the outermost one), where it began.
+    un: Option<UnStart>,
+}
+
+#[derive(Clone, Copy)]
+struct UnStart {
+    tag: (u16, u16),
+    /// The offset of its 4-byte length.
+    length_at: usize,
+    /// The offset of its value.
+    body: usize,
+}
+
+/// A UN element of undefined length, found whole: its value, sequence delimiter included,
+/// is `length` bytes. Written in its length field, the element becomes a UN value of
+/// defined length with the same bytes, which dicom-object keeps unread, and no offset or
+/// enclosing length changes. Its contents are lost to the reader: [`image_slices`] refuses
+/// a file whose blob is an element it reads.
+#[derive(Clone, Copy, Debug)]
+struct UnBlob {
+    tag: (u16, u16),
+    length_at: usize,
+    length: u32,
+}
+
+impl UnBlob {
+    fn apply(self, bytes: &mut [u8], big: bool) {
+        let l = if big {
+            self.length.to_be_bytes()
+        } else {
+            self.length.to_le_bytes()
+        };
+        bytes[self.length_at..self.length_at + 4].copy_from_slice(&l);
+    }
 }
 
 /// What a [`walk`] is inside.
@@ -890,6 +1067,8 @@ struct Walked {
     /// The length top-level native pixel data claims when the file ends before it does
     /// (`native_pixels` then holds what there is).
     cut: Option<usize>,
+    /// The UN elements of undefined length it found (not yet written).
+    un_blobs: Vec<UnBlob>,
 }
 
 /// Reads a file's header (up to the pixel data): one slice per frame. Empty: a DICOM object
@@ -914,6 +1093,8 @@ const UNIFORM_TOLERANCE: f64 = 0.05;
 const POSITION_QUANTUM: f64 = 0.1;
 /// The note's field for an RT dose's scaling: about the values, not the geometry.
 const DOSE_SCALING: &str = "DoseGridScaling";
+/// The field of the note on a guessed transfer syntax.
+const TRANSFER_SYNTAX: &str = "TransferSyntaxUID";
 
 /// Why a file of a folder gave no slices.
 enum Unusable {
@@ -996,6 +1177,35 @@ fn image_slices(
             format!("{rows} x {columns} is not an image size"),
         ));
     }
+    // A sequence this reader reads, written as UN of undefined length, went unread (see
+    // `UnBlob`): refused, not read as absent.
+    let read_here = [
+        tags::MODALITY_LUT_SEQUENCE,
+        tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE,
+        tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE,
+        tags::PLANE_ORIENTATION_SEQUENCE,
+        tags::PLANE_POSITION_SEQUENCE,
+        tags::PIXEL_MEASURES_SEQUENCE,
+        tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+    ];
+    if let Some(&(g, e)) = checked
+        .unread
+        .iter()
+        .find(|&&(g, e)| read_here.contains(&Tag(g, e)))
+    {
+        use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
+        let name = dicom_dictionary_std::StandardDataDictionary
+            .by_tag(Tag(g, e))
+            .map_or("", |d| d.alias());
+        return Err(Error::unsupported(
+            path,
+            name,
+            format!(
+                "({g:04X},{e:04X}) is written as UN of undefined length (implicit VR inside, \
+                 PS3.5 6.2.2), which this reader does not read"
+            ),
+        ));
+    }
     // Values the stored samples are not: refused, not read as indices or stored values.
     if text(obj, tags::PHOTOMETRIC_INTERPRETATION).is_some_and(|p| p.trim() == "PALETTE COLOR") {
         return Err(Error::unsupported(
@@ -1072,7 +1282,9 @@ fn image_slices(
         ("1.2.840.10008.1.2" | "1.2.840.10008.1.2.1", Some((offset, len)))
             if samples == 1
                 && (bits == 8 || bits == 16)
-                && len >= frame_bytes * frames as usize =>
+                && len >= frame_bytes * frames as usize
+                // A guessed transfer syntax grew the meta group: offsets are not the file's.
+                && checked.guessed.is_none() =>
         {
             let stored = int(obj, tags::BITS_STORED).unwrap_or(bits as i64);
             Some(Native {
@@ -1178,6 +1390,14 @@ fn image_slices(
     for f in 0..frames as usize {
         let own = per_frame.map(|items| &items[f]);
         let mut notes = Vec::new();
+        if let Some(g) = checked.guessed {
+            notes.push((
+                TRANSFER_SYNTAX,
+                format!(
+                    "the file names no transfer syntax: read as {g}, as its first element reads"
+                ),
+            ));
+        }
         let unreadable = |field: &str, t: String| bad(field, format!("{t} is not numbers"));
         let iop = lookup(
             obj,
@@ -2382,7 +2602,7 @@ fn assemble(
         .notes
         .iter()
         .map(|(f, _)| *f)
-        .filter(|f| *f != TIME_FRAMES && *f != DOSE_SCALING)
+        .filter(|f| ![TIME_FRAMES, DOSE_SCALING, TRANSFER_SYNTAX].contains(f))
         .collect();
     let given: Vec<&str> = [
         "ImageOrientationPatient",
