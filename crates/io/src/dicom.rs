@@ -354,7 +354,6 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
         )
         .map_err(|e| Error::invalid(path, "data set", format!("deflate stream is damaged: {e}")))?;
         let w = walk(path, &inflated, 0, enc, false)?;
-        let mut inflated = inflated;
         for blob in &w.un_blobs {
             blob.apply(&mut inflated, enc.big);
         }
