@@ -1194,6 +1194,23 @@ fn regression_dicom_fuzz_oom_inputs_are_refused_without_allocating() {
     );
 }
 
+/// Found by `fuzz/dicom` (a bug in the code, added this session): a 137-byte file whose
+/// meta group names no transfer syntax and ends before its group length's value. Guessing
+/// the transfer syntax read the group length there and panicked.
+#[test]
+fn regression_dicom_fuzz_no_transfer_syntax_cut_short_is_an_error() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/fuzz/dicom-panic-no-transfer-syntax-cut.dcm");
+    let msg = firsthit_io::load_dicom(&path, None)
+        .err()
+        .unwrap_or_else(|| panic!("loaded"))
+        .to_string();
+    assert!(
+        msg.contains("dicom-panic-no-transfer-syntax-cut.dcm") && !msg.contains('\n'),
+        "{msg}"
+    );
+}
+
 /// Found by `fuzz/dicom`: malformed RLE data made dicom-pixeldata's RLE decoder index out
 /// of bounds (a panic). The loader contained it (`PixelData made the decoder fail`); the
 /// length walk added later refuses the file before decoding (a fragment claims more bytes

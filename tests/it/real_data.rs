@@ -1276,8 +1276,9 @@ fn every_loaded_dicom_file_matches_pydicom() {
     assert!(wrong.is_empty(), "{wrong:#?}");
     // 148 until the ten PALETTE COLOR and Modality LUT files were refused (see
     // `palette_colour_and_modality_luts_are_refused_not_misread`); 143 with the five
-    // single-component JPEG-LS files decoded, 144 with the 12-bit JPEG one.
-    assert!(compared >= 144, "only {compared} files loaded and compared");
+    // single-component JPEG-LS files decoded, 144 with the 12-bit JPEG one, 148 with the
+    // four 32-bit RLE ones (two RT doses, two colour images).
+    assert!(compared >= 148, "only {compared} files loaded and compared");
 }
 
 /// Found by a review against pydicom (a bug in the code): PALETTE COLOR images were read

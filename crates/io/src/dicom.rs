@@ -319,6 +319,8 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
     // file): guessed from the data set's first element and written into the meta group.
     let (mut bytes, meta_end, ts, guessed) = match ts {
         Some(ts) => (bytes, meta_end, ts, None),
+        // The file ends before its group length's value (found by fuzzing: it was indexed).
+        None if meta_end < 144 => (bytes, meta_end, String::new(), None),
         None => {
             let guess = guess_transfer_syntax(&bytes, meta_end);
             let (bytes, meta_end) = with_transfer_syntax(bytes, meta_end, guess.0);
@@ -1750,20 +1752,62 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
     {
         return own_decoder_pixels(s, &obj, &ts, "12-bit JPEG", crate::jpeg12::decode);
     }
-    // The decoder was seen to panic on malformed data: contain it.
-    let decoded = contained(|| {
-        obj.decode_pixel_data_frame(s.frame).map(|d| {
-            (
-                d.bits_allocated(),
-                d.bits_stored(),
-                d.pixel_representation(),
-                d.samples_per_pixel(),
-                d.frame_data(0).map(<[u8]>::to_vec),
-                d.planar_configuration(),
-                d.photometric_interpretation().clone(),
-            )
+    // RLE of samples wider than 16 bits (RT doses), which dicom-pixeldata refuses: by
+    // firsthit's own decoder (`rle.rs`), its samples then read as native ones are.
+    let bits_allocated = int(&obj, tags::BITS_ALLOCATED).unwrap_or(16);
+    let decoded = if ts == "1.2.840.10008.1.2.5" && bits_allocated == 32 {
+        let samples = int(&obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1).clamp(1, 4) as u16;
+        let fragment = obj
+            .element(tags::PIXEL_DATA)
+            .ok()
+            .and_then(|e| e.fragments())
+            .and_then(|f| f.get(s.frame as usize))
+            .ok_or_else(|| {
+                Error::invalid(
+                    path,
+                    "PixelData",
+                    format!("holds no RLE fragment for frame {}", s.frame + 1),
+                )
+            })?;
+        let data = crate::rle::decode(
+            fragment,
+            s.rows * s.columns,
+            usize::from(samples),
+            (bits_allocated / 8) as usize,
+        )
+        .map_err(|e| Error::invalid(path, "PixelData", e))?;
+        let bits = bits_allocated as u16;
+        Some(Ok((
+            bits,
+            int(&obj, tags::BITS_STORED).map_or(bits, |b| b.clamp(1, i64::from(bits)) as u16),
+            if int(&obj, tags::PIXEL_REPRESENTATION) == Some(1) {
+                dicom_pixeldata::PixelRepresentation::Signed
+            } else {
+                dicom_pixeldata::PixelRepresentation::Unsigned
+            },
+            samples,
+            Ok(data),
+            dicom_pixeldata::PlanarConfiguration::Standard,
+            text(&obj, tags::PHOTOMETRIC_INTERPRETATION)
+                .map(|p| dicom_pixeldata::PhotometricInterpretation::from(p.trim()))
+                .unwrap_or(dicom_pixeldata::PhotometricInterpretation::Monochrome2),
+        )))
+    } else {
+        // The decoder was seen to panic on malformed data: contain it.
+        contained(|| {
+            obj.decode_pixel_data_frame(s.frame).map(|d| {
+                (
+                    d.bits_allocated(),
+                    d.bits_stored(),
+                    d.pixel_representation(),
+                    d.samples_per_pixel(),
+                    d.frame_data(0).map(<[u8]>::to_vec),
+                    d.planar_configuration(),
+                    d.photometric_interpretation().clone(),
+                )
+            })
         })
-    });
+    };
     let (bits, stored, repr, samples, data, planar, photometric) = match decoded {
         None => {
             return Err(Error::invalid(

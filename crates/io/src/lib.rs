@@ -22,6 +22,7 @@ mod nifti;
 mod nrrd;
 mod raw;
 mod resample;
+pub mod rle;
 mod samples;
 mod write;
 
