@@ -791,6 +791,44 @@ fn an_rt_dose_is_spaced_by_its_grid_frame_offsets_and_scaled_by_its_dose_grid_sc
     );
 }
 
+/// Found by a review: an RT dose series whose slices have different DoseGridScaling got each
+/// slice's values right, but the note named the first slice's factor only. Two copies of
+/// pydicom's one-frame dose, 5 mm apart, the second scaled twice as much.
+#[test]
+fn an_rt_dose_series_of_several_factors_names_their_range() {
+    let dir = std::env::temp_dir().join(format!("firsthit-dose-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bytes = std::fs::read(data("pydicom/rtdose_1frame.dcm")).unwrap();
+    std::fs::write(dir.join("a.dcm"), &bytes).unwrap();
+    let moved = patched(bytes, b"-761.87000000000", b"-756.87000000000");
+    std::fs::write(
+        dir.join("b.dcm"),
+        patched(moved, b"1.0000000e-6", b"2.0000000e-6"),
+    )
+    .unwrap();
+    let loaded = load(&dir, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    let single = load(&data("pydicom/rtdose_1frame.dcm"), &Options::default()).unwrap();
+    assert_eq!(loaded.volume.dims()[2], 2);
+    let (two, one) = (values_f64(&loaded.volume), values_f64(&single.volume));
+    let n = one.len();
+    assert!(two[..n] == one[..], "first slice differs");
+    // The second slice's doses are twice the first's (to f32's rounding).
+    assert!(
+        two[n..]
+            .iter()
+            .zip(&one)
+            .all(|(b, a)| (b - 2.0 * a).abs() <= 1e-6 * a.abs()),
+        "second slice not doubled"
+    );
+    assert!(
+        loaded.info.warnings.iter().any(|w| w
+            .contains("times each slice's DoseGridScaling, 0.000001 .. 0.000002 (relative units)")),
+        "{:?}",
+        loaded.info.warnings
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A copy of the CatPhan series in a fresh folder named by `tag`, its slices (in position
 /// order) moved along z to `z(i)` mm, each written as the file writes its own (the same
 /// number of characters), the slice `skip` left out.
@@ -1425,10 +1463,9 @@ fn a_file_naming_no_transfer_syntax_is_read_as_its_first_element_reads() {
         let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{rel}: {e}"));
         let plain = load(&original, &Options::default()).unwrap();
         assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{rel}");
-        assert_eq!(
-            values_f64(&loaded.volume),
-            values_f64(&plain.volume),
-            "{rel}"
+        assert!(
+            values_f64(&loaded.volume) == values_f64(&plain.volume),
+            "{rel}: values differ"
         );
         assert_eq!(
             loaded.volume.voxel_to_world(),
@@ -1443,6 +1480,50 @@ fn a_file_naming_no_transfer_syntax_is_read_as_its_first_element_reads() {
         );
         assert_eq!(loaded.info.affine_source, plain.info.affine_source, "{rel}");
     }
+    // Compressed pixel data cannot be guessed (found by a review: "Frame #0 is out of range").
+    let path = dir.join("rle.dcm");
+    let rle = std::fs::read(data("pydicom/MR_small_RLE.dcm")).unwrap();
+    std::fs::write(&path, without_transfer_syntax(rle.clone())).unwrap();
+    let msg = refused(&path);
+    assert!(
+        msg.contains("rle.dcm: TransferSyntaxUID is missing, and the pixel data is compressed"),
+        "{msg}"
+    );
+    // A group length that ends the meta group before its transfer syntax is refused, not
+    // taken for a missing one (found by a review: one was guessed and a second written).
+    let mut short = rle;
+    let ts = short
+        .windows(6)
+        .position(|w| w == b"\x02\x00\x10\x00UI")
+        .unwrap();
+    short[140..144].copy_from_slice(&(ts as u32 - 144).to_le_bytes());
+    let path = dir.join("short.dcm");
+    std::fs::write(&path, short).unwrap();
+    let msg = refused(&path);
+    assert!(
+        msg.contains(&format!(
+            "short.dcm: meta group length (0002,0000) ends the meta group at byte {ts}, before \
+             its element (0002,0010)"
+        )),
+        "{msg}"
+    );
+    // In a series, the files that name none are counted (found by a review: the note came
+    // from the first slice only). Two one-frame doses 5 mm apart, the second naming none.
+    let series = dir.join("series");
+    std::fs::create_dir_all(&series).unwrap();
+    let dose = std::fs::read(data("pydicom/rtdose_1frame.dcm")).unwrap();
+    std::fs::write(series.join("a.dcm"), &dose).unwrap();
+    let moved = patched(dose, b"-761.87000000000", b"-756.87000000000");
+    std::fs::write(series.join("b.dcm"), without_transfer_syntax(moved)).unwrap();
+    let loaded = load(&series, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims()[2], 2);
+    assert!(
+        loaded.info.warnings.iter().any(|w| w
+            == "1 of 2 files name no transfer syntax: read as implicit VR little endian, as \
+                their first elements read"),
+        "{:?}",
+        loaded.info.warnings
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -1478,6 +1559,45 @@ fn un_sequence(tag: (u16, u16), big: bool) -> Vec<u8> {
     out.extend(item);
     out.extend(implicit(0xFFFE, 0xE0DD, &[]));
     out
+}
+
+/// Found by a review (a bug in the code): sequences the reader needs, written as UN (by an
+/// archive that did not know them), were read as absent: with a defined length, a
+/// PixelValueTransformationSequence so written left every value 1024 HU off without a word,
+/// and a functional-group sequence lost the geometry; with an undefined length they were
+/// refused. Their items are now read as implicit VR: the enhanced CT loads as it does
+/// without them, and as pydicom reads it.
+#[test]
+fn needed_sequences_written_as_un_are_read_as_the_sequences_they_are() {
+    let (dir, names) = write_cases("un_cases.py", "un-cases");
+    assert_eq!(names.len(), 10, "{names:?}");
+    let original = data("pydicom-data/eCT_Supplemental.dcm");
+    let plain = load(&original, &Options::default()).unwrap();
+    for name in &names {
+        let path = dir.join(name);
+        let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{name}");
+        assert!(
+            values_f64(&loaded.volume) == values_f64(&plain.volume),
+            "{name}: values differ"
+        );
+        assert_eq!(
+            loaded.volume.voxel_to_world(),
+            plain.volume.voxel_to_world(),
+            "{name}"
+        );
+        assert_eq!(
+            loaded.info.affine_source, plain.info.affine_source,
+            "{name}"
+        );
+        assert_eq!(loaded.info.warnings, plain.info.warnings, "{name}");
+        let (diffs, _) = pydicom_differences(&path, &loaded);
+        assert!(
+            diffs.iter().all(|&d| d == 0.0),
+            "{name}: differs from pydicom"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// `data` with `insert` put before its top-level pixel data element.
@@ -1532,10 +1652,9 @@ fn a_private_sequence_written_as_un_of_undefined_length_is_read_past() {
         let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{rel}: {e}"));
         let plain = load(&original, &Options::default()).unwrap();
         assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{rel}");
-        assert_eq!(
-            values_f64(&loaded.volume),
-            values_f64(&plain.volume),
-            "{rel}"
+        assert!(
+            values_f64(&loaded.volume) == values_f64(&plain.volume),
+            "{rel}: values differ"
         );
         assert_eq!(
             loaded.volume.voxel_to_world(),
@@ -1552,18 +1671,7 @@ fn a_private_sequence_written_as_un_of_undefined_length_is_read_past() {
             );
         }
     }
-    // A sequence this reader reads, written so, is refused by name, not read as absent.
     let bytes = std::fs::read(data("pydicom/CT_small.dcm")).unwrap();
-    let path = dir.join("shared.dcm");
-    let un = un_sequence((0x5200, 0x9229), false);
-    std::fs::write(&path, before_pixel_data(&bytes, &un, false)).unwrap();
-    let msg = refused(&path);
-    assert!(
-        msg.contains("shared.dcm")
-            && msg.contains("SharedFunctionalGroupsSequence")
-            && msg.contains("(5200,9229) is written as UN of undefined length"),
-        "{msg}"
-    );
     // Its implicit-VR contents are length-checked like any others.
     let mut un = un_sequence((0x7FD1, 0x1010), false);
     let at = un

@@ -1008,6 +1008,9 @@ pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
+        // As one shell word, so that the command can be pasted (found by a review).
+        let folder =
+            crate::view::path_word(folder).unwrap_or_else(|_| folder.display().to_string());
         // The series by its UID, as the format names it: the folder may hold others, and
         // its largest need not be this one (found by a review).
         match info
@@ -1016,14 +1019,12 @@ pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
             .and_then(|f| f.split(' ').next())
         {
             Some(uid) => format!(
-                " (one DICOM image: to load the whole series, pass its folder with --series: {} \
-                 --series {uid})",
-                folder.display()
+                " (one DICOM image: to load the whole series, pass its folder with --series: \
+                 {folder} --series {uid})"
             ),
-            None => format!(
-                " (one DICOM image: pass its folder, {}, to load the whole series)",
-                folder.display()
-            ),
+            None => {
+                format!(" (one DICOM image: pass its folder, {folder}, to load the whole series)")
+            }
         }
     } else {
         String::new()

@@ -351,7 +351,7 @@ fn shell_word(s: &str) -> String {
 
 /// `path` as one shell word that `render` reads as a path (not as a flag); none for a name
 /// that is not UTF-8, which a printed command could not give back.
-fn path_word(path: &Path) -> Result<String, String> {
+pub(crate) fn path_word(path: &Path) -> Result<String, String> {
     let text = path
         .to_str()
         .ok_or_else(|| format!("{}: the name is not UTF-8 text", path.display()))?;

@@ -1048,6 +1048,26 @@ fn one_dicom_image_of_a_series_says_to_pass_its_folder() {
             "one DICOM image: to load the whole series, pass its folder with --series:",
             "catphan --series 1.2.246.352.61.2.5147840527645334612.15241426881197360286)",
         ],
+    ); // A folder whose name a shell would split is quoted, so that the command can be pasted.
+    let folder = scratch("two words");
+    std::fs::create_dir_all(&folder).unwrap();
+    let copy = folder.join("slice.dcm");
+    std::fs::copy(&slice, &copy).unwrap();
+    check_exit(
+        1,
+        &[
+            "render",
+            copy.to_str().unwrap(),
+            "--iso",
+            "0",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        &[format!(
+            "--series: '{}' --series 1.2.246.352.61.2.5147840527645334612.15241426881197360286)",
+            folder.display()
+        )
+        .as_str()],
     );
 }
 

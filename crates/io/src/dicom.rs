@@ -55,6 +55,8 @@ struct Slice {
     stored: ScalarType,
     /// SpacingBetweenSlices, else SliceThickness, if positive: a lone slice's depth.
     thickness: Option<f64>,
+    /// An RT dose's DoseGridScaling (applied in `slope` and `intercept`), and its units.
+    dose_scaling: Option<(f64, String)>,
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -321,6 +323,18 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
         Some(ts) => (bytes, meta_end, ts, None),
         // The file ends before its group length's value (found by fuzzing: it was indexed).
         None if meta_end < 144 => (bytes, meta_end, String::new(), None),
+        // A group length too short: the transfer syntax may lie after it (found by a review:
+        // it was guessed, and a second one written).
+        None if bytes.get(meta_end..meta_end + 2) == Some(&[0x02, 0x00]) => {
+            return Err(Error::invalid(
+                path,
+                "meta group length (0002,0000)",
+                format!(
+                    "ends the meta group at byte {meta_end}, before its element (0002,{:04X})",
+                    u16::from_le_bytes([bytes[meta_end + 2], bytes[meta_end + 3]])
+                ),
+            ));
+        }
         None => {
             let guess = guess_transfer_syntax(&bytes, meta_end);
             let (bytes, meta_end) = with_transfer_syntax(bytes, meta_end, guess.0);
@@ -347,6 +361,14 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
             stated,
         },
     };
+    // Under a guessed transfer syntax, an error says so (found by a review: a deflated file
+    // without one was refused for an element claiming gigabytes, and nothing more).
+    let under_guess = |e: Error| match guessed {
+        Some(g) if !e.to_string().contains("names no transfer syntax") => e.with_hint(&format!(
+            " (the file names no transfer syntax; {g} was guessed from its first element)"
+        )),
+        _ => e,
+    };
     if ts == "1.2.840.10008.1.2.1.99" {
         let limit = (bytes.len() as u64).saturating_mul(1032);
         let mut inflated = Vec::new();
@@ -372,13 +394,23 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
                 ts,
                 native_pixels: None,
                 cut: w.cut,
-                unread: w.un_blobs.iter().map(|u| u.tag).collect(),
                 guessed,
             })
             .map_err(|e| Error::io(path, e))
     } else {
         let rle = ts == "1.2.840.10008.1.2.5";
-        let w = walk(path, &bytes, meta_end, Encoding { rle, ..enc }, false)?;
+        let w =
+            walk(path, &bytes, meta_end, Encoding { rle, ..enc }, false).map_err(under_guess)?;
+        if let (Some(g), true) = (guessed, w.encapsulated) {
+            return Err(Error::invalid(
+                path,
+                "TransferSyntaxUID",
+                format!(
+                    "is missing, and the pixel data is compressed (encapsulated), so its codec \
+                     cannot be known ({g} was guessed from the first element)"
+                ),
+            ));
+        }
         for blob in &w.un_blobs {
             blob.apply(&mut bytes, enc.big);
         }
@@ -388,7 +420,6 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
             ts,
             native_pixels: w.native_pixels,
             cut: w.cut,
-            unread: w.un_blobs.iter().map(|u| u.tag).collect(),
             guessed,
         })
     }
@@ -425,9 +456,6 @@ struct Checked {
     native_pixels: Option<(usize, usize)>,
     /// See [`Walked::cut`].
     cut: Option<usize>,
-    /// The tags of the UN elements of undefined length handed to dicom-object unread (see
-    /// [`UnBlob`]).
-    unread: Vec<(u16, u16)>,
     /// The file names no transfer syntax: the one guessed, in words.
     guessed: Option<&'static str>,
 }
@@ -819,6 +847,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                         native_pixels: None,
                         cut: None,
                         un_blobs,
+                        encapsulated: true,
                     }); // the end of the top-level encapsulated pixel data
                 }
                 (0xFFFE, 0xE000) => {}
@@ -831,7 +860,6 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                     if let Some(c) = open.pop() {
                         if let Some(un) = c.un {
                             un_blobs.push(UnBlob {
-                                tag: un.tag,
                                 length_at: un.length_at,
                                 length: (body - un.body) as u32,
                             });
@@ -876,7 +904,6 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                 open.push(Container {
                     implicit: true,
                     un: Some(UnStart {
-                        tag,
                         length_at: at + 8,
                         body,
                     }),
@@ -899,6 +926,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                 native_pixels: Some((body, remaining)),
                 cut: Some(len),
                 un_blobs,
+                encapsulated: false,
             });
         }
         if len > remaining {
@@ -927,10 +955,16 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             } else {
                 String::new()
             };
+            let inside_un = if implicit_here && enc.explicit && !meta {
+                " (inside a sequence written as UN, read as implicit VR little endian as PS3.5 \
+                 6.2.2 says)"
+            } else {
+                ""
+            };
             return Err(Error::invalid(
                 path,
                 format!("element {group:04X},{element:04X}"),
-                format!("claims {len} bytes; {remaining} remain in the file{implicit}"),
+                format!("claims {len} bytes; {remaining} remain in the file{implicit}{inside_un}"),
             ));
         }
         // dicom-parser reads a binary value as whole numbers and skips nothing: a length that
@@ -990,6 +1024,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                     native_pixels: Some((body, len)),
                     cut: None,
                     un_blobs,
+                    encapsulated: false,
                 });
             }
         }
@@ -1000,6 +1035,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         native_pixels: None,
         cut: None,
         un_blobs,
+        encapsulated: fragments,
     })
 }
 
@@ -1017,7 +1053,6 @@ struct Container {
 
 #[derive(Clone, Copy)]
 struct UnStart {
-    tag: (u16, u16),
     /// The offset of its 4-byte length.
     length_at: usize,
     /// The offset of its value.
@@ -1026,12 +1061,11 @@ struct UnStart {
 
 /// A UN element of undefined length, found whole: its value, sequence delimiter included,
 /// is `length` bytes. Written in its length field, the element becomes a UN value of
-/// defined length with the same bytes, which dicom-object keeps unread, and no offset or
-/// enclosing length changes. Its contents are lost to the reader: [`image_slices`] refuses
-/// a file whose blob is an element it reads.
+/// defined length with the same bytes, which dicom-object keeps as bytes, and no offset or
+/// enclosing length changes. The sequences the reader needs are read from those bytes by
+/// [`mend_un_sequences`].
 #[derive(Clone, Copy, Debug)]
 struct UnBlob {
-    tag: (u16, u16),
     length_at: usize,
     length: u32,
 }
@@ -1070,6 +1104,8 @@ struct Walked {
     cut: Option<usize>,
     /// The UN elements of undefined length it found (not yet written).
     un_blobs: Vec<UnBlob>,
+    /// It met top-level encapsulated (compressed) pixel data.
+    encapsulated: bool,
 }
 
 /// Reads a file's header (up to the pixel data): one slice per frame. Empty: a DICOM object
@@ -1132,7 +1168,7 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
     // Only the bytes the length walk checked reach dicom-object.
     let checked = check_lengths(path, std::mem::take(buf)).map_err(Unusable::NotDicom)?;
     let read = OpenFileOptions::new().read_until(tags::PIXEL_DATA);
-    let obj = read
+    let mut obj = read
         .from_reader(&checked.bytes[128..checked.end])
         .map_err(|e| {
             Unusable::NotDicom(Error::invalid(
@@ -1141,7 +1177,7 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
                 format!("cannot be read: {e}"),
             ))
         })?;
-    match image_slices(path, &checked, &obj) {
+    match mend_un_sequences(path, &mut obj, 0).and_then(|()| image_slices(path, &checked, &obj)) {
         Ok(out) => {
             *buf = checked.bytes;
             Ok(out)
@@ -1152,6 +1188,108 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
             error,
         }))),
     }
+}
+
+/// The sequences [`image_slices`] reads (at the top level, or in the items of the
+/// functional-group sequences among them).
+const READ_SEQUENCES: [Tag; 7] = [
+    tags::MODALITY_LUT_SEQUENCE,
+    tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE,
+    tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE,
+    tags::PLANE_ORIENTATION_SEQUENCE,
+    tags::PLANE_POSITION_SEQUENCE,
+    tags::PIXEL_MEASURES_SEQUENCE,
+    tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+];
+
+/// The sequences of `obj` that [`image_slices`] reads, where a writer that did not know them
+/// wrote them as UN (their items implicit VR little endian, PS3.5 6.2.2; of undefined length,
+/// see [`UnBlob`]), read as the sequences they are; then the same in their items (`depth`:
+/// how deep this object lies; the functional groups' items are the deepest read). Found by a
+/// review: dicom-object keeps a UN value as bytes, so a PixelValueTransformationSequence
+/// written so was read as absent, every value 1024 off.
+fn mend_un_sequences(path: &Path, obj: &mut InMemDicomObject, depth: u32) -> Result<(), Error> {
+    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
+    for tag in READ_SEQUENCES {
+        let Some(e) = obj.element_opt(tag).ok().flatten() else {
+            continue;
+        };
+        let name = || {
+            dicom_dictionary_std::StandardDataDictionary
+                .by_tag(tag)
+                .map_or("", |d| d.alias())
+        };
+        if e.vr() == dicom_core::VR::UN {
+            let value = e
+                .value()
+                .to_bytes()
+                .map_err(|_| Error::invalid(path, name(), "is written as UN but holds no bytes"))?;
+            let read = un_sequence(path, tag, &value).map_err(|why| {
+                Error::invalid(
+                    path,
+                    name(),
+                    format!(
+                        "({:04X},{:04X}) is written as UN (implicit VR inside, PS3.5 6.2.2), \
+                         and its items cannot be read: {why}",
+                        tag.0, tag.1
+                    ),
+                )
+            })?;
+            obj.put(read);
+        }
+        if depth == 0 {
+            let mut failed = None;
+            obj.update_value(tag, |v| {
+                for item in v.items_mut().into_iter().flatten() {
+                    if failed.is_none() {
+                        failed = mend_un_sequences(path, item, depth + 1).err();
+                    }
+                }
+            });
+            if let Some(e) = failed {
+                return Err(e);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Sequence `tag` from the bytes of its UN value (items in implicit VR little endian; a
+/// sequence delimiter after them if its length was undefined, which a sequence of the
+/// value's length reads past), length-checked first like any data set; or why not.
+fn un_sequence(
+    path: &Path,
+    tag: Tag,
+    value: &[u8],
+) -> Result<dicom_object::mem::InMemElement, String> {
+    // The value's length, whether or not the value ends in a delimiter: a defined-length
+    // value may end in a nested sequence's (found by a review).
+    let mut set = Vec::with_capacity(value.len() + 8);
+    set.extend(tag.0.to_le_bytes());
+    set.extend(tag.1.to_le_bytes());
+    set.extend((value.len() as u32).to_le_bytes());
+    set.extend(value);
+    let implicit = Encoding {
+        explicit: false,
+        big: false,
+        rle: false,
+        stated: true,
+    };
+    let walked = walk(path, &set, 0, implicit, false).map_err(|e| match e {
+        Error::Invalid { field, problem, .. } => format!("{field} {problem}"),
+        e => e.to_string(),
+    })?;
+    if walked.end != set.len() {
+        return Err(format!(
+            "they end {} bytes into its {}",
+            walked.end.saturating_sub(8),
+            value.len()
+        ));
+    }
+    let ts = dicom_transfer_syntax_registry::entries::IMPLICIT_VR_LITTLE_ENDIAN.erased();
+    let mut read =
+        InMemDicomObject::read_dataset_with_ts(&set[..], &ts).map_err(|e| e.to_string())?;
+    read.take_element(tag).map_err(|e| e.to_string())
 }
 
 /// The slices of a DICOM object read up to its pixel data: one per frame, none if it holds
@@ -1176,35 +1314,6 @@ fn image_slices(
         return Err(bad(
             "Rows/Columns",
             format!("{rows} x {columns} is not an image size"),
-        ));
-    }
-    // A sequence this reader reads, written as UN of undefined length, went unread (see
-    // `UnBlob`): refused, not read as absent.
-    let read_here = [
-        tags::MODALITY_LUT_SEQUENCE,
-        tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE,
-        tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE,
-        tags::PLANE_ORIENTATION_SEQUENCE,
-        tags::PLANE_POSITION_SEQUENCE,
-        tags::PIXEL_MEASURES_SEQUENCE,
-        tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
-    ];
-    if let Some(&(g, e)) = checked
-        .unread
-        .iter()
-        .find(|&&(g, e)| read_here.contains(&Tag(g, e)))
-    {
-        use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
-        let name = dicom_dictionary_std::StandardDataDictionary
-            .by_tag(Tag(g, e))
-            .map_or("", |d| d.alias());
-        return Err(Error::unsupported(
-            path,
-            name,
-            format!(
-                "({g:04X},{e:04X}) is written as UN of undefined length (implicit VR inside, \
-                 PS3.5 6.2.2), which this reader does not read"
-            ),
         ));
     }
     // Values the stored samples are not: refused, not read as indices or stored values.
@@ -1238,6 +1347,15 @@ fn image_slices(
     let bits = int_field(tags::BITS_ALLOCATED, "BitsAllocated")?
         .unwrap_or(16)
         .clamp(1, 64) as u64;
+    // BitsStored 0 was read as 1 (found by a review: every dose 0 or one step).
+    if let Some(stored) = int_field(tags::BITS_STORED, "BitsStored")? {
+        if !(1..=bits as i64).contains(&stored) {
+            return Err(bad(
+                "BitsStored",
+                format!("{stored} is not 1..=BitsAllocated ({bits})"),
+            ));
+        }
+    }
     let samples = int_field(tags::SAMPLES_PER_PIXEL, "SamplesPerPixel")?
         .unwrap_or(1)
         .clamp(1, 4) as u64;
@@ -1536,8 +1654,8 @@ fn image_slices(
         let scaling = checked_numbers(obj.element_opt(tags::DOSE_GRID_SCALING).ok().flatten())
             .map_err(|t| bad("DoseGridScaling", format!("{t} is not a number")))?
             .and_then(|v| v.first().copied());
-        let (slope, intercept) = match scaling {
-            None => (slope, intercept),
+        let (slope, intercept, dose_scaling) = match scaling {
+            None => (slope, intercept, None),
             Some(g) if g.is_finite() && g > 0.0 && (slope * g).is_normal() => {
                 let units = match text(obj, tags::DOSE_UNITS).as_deref() {
                     Some("GY") => "Gy".to_string(),
@@ -1549,7 +1667,7 @@ fn image_slices(
                     DOSE_SCALING,
                     format!("doses are the stored values times DoseGridScaling {g} ({units})"),
                 ));
-                (slope * g, intercept * g)
+                (slope * g, intercept * g, Some((g, units)))
             }
             Some(g) => {
                 return Err(bad(
@@ -1575,6 +1693,7 @@ fn image_slices(
             placed,
             stored,
             thickness,
+            dose_scaling: dose_scaling.clone(),
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -1779,7 +1898,9 @@ fn pixels(s: &Slice) -> Result<Vec<f64>, Error> {
         let bits = bits_allocated as u16;
         Some(Ok((
             bits,
-            int(&obj, tags::BITS_STORED).map_or(bits, |b| b.clamp(1, i64::from(bits)) as u16),
+            int(&obj, tags::BITS_STORED)
+                .ok_or_else(|| Error::invalid(path, "BitsStored", "is missing"))?
+                .clamp(1, i64::from(bits)) as u16,
             if int(&obj, tags::PIXEL_REPRESENTATION) == Some(1) {
                 dicom_pixeldata::PixelRepresentation::Signed
             } else {
@@ -2430,7 +2551,51 @@ fn assemble(
     progress: &dyn crate::Progress,
 ) -> Result<Loaded, Error> {
     let first = slices[0].clone();
-    warnings.extend(first.notes.iter().map(|(_, n)| n.clone()));
+    // Files that name no transfer syntax: counted over the series (found by a review: the
+    // note came from the first slice only, so a series of some such files had none).
+    let files: std::collections::BTreeSet<&Path> =
+        slices.iter().map(|s| s.path.as_path()).collect();
+    let guessed: std::collections::BTreeSet<&Path> = slices
+        .iter()
+        .filter(|s| s.notes.iter().any(|(f, _)| *f == TRANSFER_SYNTAX))
+        .map(|s| s.path.as_path())
+        .collect();
+    if let Some(note) = slices
+        .iter()
+        .flat_map(|s| &s.notes)
+        .find(|(f, _)| *f == TRANSFER_SYNTAX)
+        .filter(|_| files.len() > 1)
+    {
+        warnings.push(format!(
+            "{} of {} files name no transfer syntax: {}",
+            guessed.len(),
+            files.len(),
+            note.1
+                .strip_prefix("the file names no transfer syntax: ")
+                .unwrap_or(&note.1)
+                .replace("as its first element reads", "as their first elements read")
+        ));
+    }
+    warnings.extend(first.notes.iter().filter(|(field, _)| files.len() == 1 || *field != TRANSFER_SYNTAX).map(|(field, n)| {
+        // Slices of an RT dose may each have their own factor (found by a review: the
+        // note named the first slice's only).
+        let factors: Vec<f64> = slices
+            .iter()
+            .filter_map(|s| s.dose_scaling.as_ref().map(|d| d.0))
+            .collect();
+        let (lo, hi) = factors
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &g| {
+                (l.min(g), h.max(g))
+            });
+        match &first.dose_scaling {
+            Some((_, units)) if *field == DOSE_SCALING && lo < hi => format!(
+                "doses are the stored values times each slice's DoseGridScaling, {lo} .. {hi} \
+                 ({units})"
+            ),
+            _ => n.clone(),
+        }
+    }));
     // Slices without a position cannot be ordered or spaced: refused, not put at the origin.
     if slices.len() > 1 {
         if let Some(s) = slices.iter().find(|s| !s.placed) {
@@ -2863,6 +3028,25 @@ mod tests {
             "{msg}"
         );
         std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    /// Found by a review: BitsStored 0 was read as 1, every value 0 or 1, without a word.
+    #[test]
+    fn bits_stored_beyond_bits_allocated_is_refused() {
+        let dir = std::env::temp_dir().join(format!("firsthit-bits-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for stored in [0u16, 17] {
+            let mut bytes = std::fs::read(data("pydicom/CT_small.dcm")).expect("fetched data");
+            patch_us(&mut bytes, 0x01, stored); // BitsStored (0028,0101)
+            let path = dir.join(format!("stored-{stored}.dcm"));
+            std::fs::write(&path, &bytes).unwrap();
+            let msg = scan(&path).map(|_| ()).unwrap_err().to_string();
+            assert!(
+                msg.contains(&format!("BitsStored {stored} is not 1..=BitsAllocated (16)")),
+                "{msg}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
