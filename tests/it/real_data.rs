@@ -683,7 +683,9 @@ fn a_series_missing_a_slice_keeps_its_step() {
     assert!((step(&gap) - 2.5).abs() < 1e-6, "{}", step(&gap));
     // The images read, not the slices resampled.
     assert!(
-        gap.info.format.ends_with("(63 images)"),
+        gap.info
+            .format
+            .contains("(63 images: CT #0), implicit VR little endian"),
         "{}",
         gap.info.format
     );

@@ -974,7 +974,9 @@ fn series_picks_one_of_several_in_a_folder() {
     assert_eq!(largest["dims"], serde_json::json!([512, 512, 64]));
     let warnings = largest["warnings"].to_string();
     assert!(
-        warnings.contains("other series") && warnings.contains("(20 images)"),
+        // Each series named by its modality, number and description too.
+        warnings.contains("other series")
+            && warnings.contains("(20 images: MR #2 \\\"FSE PD AXIAL OBL\\\")"),
         "{warnings}"
     );
     // The MR series' UID, as the warning lists it.
@@ -986,14 +988,17 @@ fn series_picks_one_of_several_in_a_folder() {
         .to_string();
     let mr = info(&["--series", &mr_uid]);
     assert_eq!(mr["dims"][2], serde_json::json!(20), "{mr}");
-    assert!(mr["warnings"].to_string().contains("(64 images)"), "{mr}");
+    assert!(
+        mr["warnings"].to_string().contains("(64 images: CT #0)"),
+        "{mr}"
+    );
     check_exit(
         1,
         &["info", d, "--series", "1.2.3.4"],
         &[
             "--series",
             "1.2.3.4 is not among the 2 series found",
-            &format!("{mr_uid} (20 images)"),
+            &format!("{mr_uid} (20 images: MR #2 \"FSE PD AXIAL OBL\")"),
         ],
     );
     // The largest series broken (a CT slice cut short): the error says why and names the
@@ -1012,7 +1017,10 @@ fn series_picks_one_of_several_in_a_folder() {
         &[
             "mend or remove the file",
             "the largest of 2 series",
-            &format!("the others: {mr_uid} (20 images); choose one with --series"),
+            &format!(
+                "the others: {mr_uid} (20 images: MR #2 \"FSE PD AXIAL OBL\"); choose one with \
+                 --series"
+            ),
         ],
     );
     assert_eq!(

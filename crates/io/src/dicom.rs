@@ -30,6 +30,11 @@ use std::path::{Path, PathBuf};
 struct Slice {
     path: PathBuf,
     series: String,
+    /// The series as a reader names it: modality, series number, description (see
+    /// [`series_label`]).
+    label: String,
+    /// How the file stores its pixels, in words (see [`encoding_name`]).
+    encoding: String,
     rows: usize,
     columns: usize,
     /// Row and column direction cosines (LPS).
@@ -1190,6 +1195,44 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
     }
 }
 
+/// A series as a reader knows it: its modality, number and description, as far as the file
+/// gives them, e.g. `CT #3 "CHEST 1.25mm"` (found by a review: a folder's series were
+/// named by their UIDs only, which say nothing to the one choosing).
+fn series_label(obj: &InMemDicomObject) -> String {
+    let mut parts = Vec::new();
+    if let Some(m) = text(obj, tags::MODALITY).filter(|m| !m.trim().is_empty()) {
+        parts.push(m.trim().to_string());
+    }
+    if let Some(n) = int(obj, tags::SERIES_NUMBER) {
+        parts.push(format!("#{n}"));
+    }
+    if let Some(d) = text(obj, tags::SERIES_DESCRIPTION).filter(|d| !d.trim().is_empty()) {
+        let d: String = d.trim().chars().take(64).collect();
+        parts.push(quoted(&d));
+    }
+    parts.join(" ")
+}
+
+/// Transfer syntax `ts` in words (its UID if it is none firsthit names).
+fn encoding_name(ts: &str) -> String {
+    match ts {
+        "1.2.840.10008.1.2" => "implicit VR little endian",
+        "1.2.840.10008.1.2.1" => "explicit VR little endian",
+        "1.2.840.10008.1.2.2" => "explicit VR big endian",
+        "1.2.840.10008.1.2.1.99" => "deflated",
+        "1.2.840.10008.1.2.5" => "RLE lossless",
+        "1.2.840.10008.1.2.4.50" => "JPEG baseline",
+        "1.2.840.10008.1.2.4.51" => "JPEG extended",
+        "1.2.840.10008.1.2.4.57" | "1.2.840.10008.1.2.4.70" => "JPEG lossless",
+        "1.2.840.10008.1.2.4.80" => "JPEG-LS lossless",
+        "1.2.840.10008.1.2.4.81" => "JPEG-LS near-lossless",
+        "1.2.840.10008.1.2.4.90" => "JPEG 2000 lossless",
+        "1.2.840.10008.1.2.4.91" => "JPEG 2000",
+        other => return format!("transfer syntax {other}"),
+    }
+    .to_string()
+}
+
 /// The sequences [`image_slices`] reads (at the top level, or in the items of the
 /// functional-group sequences among them).
 const READ_SEQUENCES: [Tag; 7] = [
@@ -1431,6 +1474,8 @@ fn image_slices(
     }
     let shared = item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE);
     let series = text(obj, tags::SERIES_INSTANCE_UID).unwrap_or_default();
+    let label = series_label(obj);
+    let encoding = encoding_name(&checked.ts);
     let stored = match (
         bits.div_ceil(8),
         int(obj, tags::PIXEL_REPRESENTATION) == Some(1),
@@ -1679,6 +1724,8 @@ fn image_slices(
         out.push(Slice {
             path: path.to_path_buf(),
             series: series.clone(),
+            label: label.clone(),
+            encoding: encoding.clone(),
             rows: rows as usize,
             columns: columns as usize,
             row,
@@ -2465,15 +2512,21 @@ pub(crate) fn load_dicom_with(
             .unwrap_or_default(),
     };
     // The other series, the largest first.
-    let mut others: Vec<(&String, usize)> = by_series
+    let mut others: Vec<(&String, usize, &str)> = by_series
         .iter()
         .filter(|(k, _)| **k != chosen)
-        .map(|(k, v)| (k, v.len()))
+        .map(|(k, v)| (k, v.len(), v[0].label.as_str()))
         .collect();
     others.sort_by_key(|o| std::cmp::Reverse(o.1));
     let others: Vec<String> = others
         .into_iter()
-        .map(|(k, n)| format!("{k} ({n} images)"))
+        .map(|(k, n, label)| {
+            let images = if n == 1 { "image" } else { "images" };
+            match label {
+                "" => format!("{k} ({n} {images})"),
+                l => format!("{k} ({n} {images}: {l})"),
+            }
+        })
         .collect();
     // The default series (the largest) failing to load: the error names the others, which
     // may load (found by a review: a folder whose largest series was broken said only why).
@@ -2835,10 +2888,24 @@ fn assemble(
     Ok(Loaded {
         volume,
         info: Info {
-            format: format!(
-                "DICOM series {chosen} ({n_in} image{})",
-                if n_in == 1 { "" } else { "s" }
-            ),
+            format: {
+                // The encodings of the series' files, each once, in order.
+                let mut encodings: Vec<&str> = Vec::new();
+                for s in &slices {
+                    if !encodings.contains(&s.encoding.as_str()) {
+                        encodings.push(&s.encoding);
+                    }
+                }
+                let label = match first.label.as_str() {
+                    "" => String::new(),
+                    l => format!(": {l}"),
+                };
+                format!(
+                    "DICOM series {chosen} ({n_in} image{}{label}), {}",
+                    if n_in == 1 { "" } else { "s" },
+                    encodings.join(" and ")
+                )
+            },
             file_type: first.stored,
             affine_source,
             voxel_to_world: affine,
@@ -3042,7 +3109,9 @@ mod tests {
             std::fs::write(&path, &bytes).unwrap();
             let msg = scan(&path).map(|_| ()).unwrap_err().to_string();
             assert!(
-                msg.contains(&format!("BitsStored {stored} is not 1..=BitsAllocated (16)")),
+                msg.contains(&format!(
+                    "BitsStored {stored} is not 1..=BitsAllocated (16)"
+                )),
                 "{msg}"
             );
         }
