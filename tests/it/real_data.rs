@@ -1430,6 +1430,27 @@ fn an_implicit_data_set_under_an_explicit_transfer_syntax_is_called_that() {
     assert!(msg.contains("holds no image series"), "{msg}");
 }
 
+/// `path` and `original` loaded: the same dims, values and affine (`name` says which case).
+fn loads_as(
+    path: &std::path::Path,
+    original: &std::path::Path,
+    name: &str,
+) -> (firsthit_io::Loaded, firsthit_io::Loaded) {
+    let loaded = load(path, &Options::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let plain = load(original, &Options::default()).unwrap();
+    assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{name}");
+    assert!(
+        values_f64(&loaded.volume) == values_f64(&plain.volume),
+        "{name}: values differ"
+    );
+    assert_eq!(
+        loaded.volume.voxel_to_world(),
+        plain.volume.voxel_to_world(),
+        "{name}"
+    );
+    (loaded, plain)
+}
+
 /// `bytes` (a DICOM file) without the TransferSyntaxUID of its meta group.
 fn without_transfer_syntax(mut bytes: Vec<u8>) -> Vec<u8> {
     let at = bytes
@@ -1462,18 +1483,7 @@ fn a_file_naming_no_transfer_syntax_is_read_as_its_first_element_reads() {
             without_transfer_syntax(std::fs::read(&original).unwrap()),
         )
         .unwrap();
-        let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{rel}: {e}"));
-        let plain = load(&original, &Options::default()).unwrap();
-        assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{rel}");
-        assert!(
-            values_f64(&loaded.volume) == values_f64(&plain.volume),
-            "{rel}: values differ"
-        );
-        assert_eq!(
-            loaded.volume.voxel_to_world(),
-            plain.volume.voxel_to_world(),
-            "{rel}"
-        );
+        let (loaded, plain) = loads_as(&path, &original, rel);
         let note = format!("the file names no transfer syntax: read as {read_as}");
         assert!(
             loaded.info.warnings.iter().any(|w| w.contains(&note)),
@@ -1574,20 +1584,9 @@ fn needed_sequences_written_as_un_are_read_as_the_sequences_they_are() {
     let (dir, names) = write_cases("un_cases.py", "un-cases");
     assert_eq!(names.len(), 10, "{names:?}");
     let original = data("pydicom-data/eCT_Supplemental.dcm");
-    let plain = load(&original, &Options::default()).unwrap();
     for name in &names {
         let path = dir.join(name);
-        let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{name}");
-        assert!(
-            values_f64(&loaded.volume) == values_f64(&plain.volume),
-            "{name}: values differ"
-        );
-        assert_eq!(
-            loaded.volume.voxel_to_world(),
-            plain.volume.voxel_to_world(),
-            "{name}"
-        );
+        let (loaded, plain) = loads_as(&path, &original, name);
         assert_eq!(
             loaded.info.affine_source, plain.info.affine_source,
             "{name}"
@@ -1651,18 +1650,7 @@ fn a_private_sequence_written_as_un_of_undefined_length_is_read_past() {
         };
         let path = dir.join(original.file_name().unwrap());
         std::fs::write(&path, &changed).unwrap();
-        let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{rel}: {e}"));
-        let plain = load(&original, &Options::default()).unwrap();
-        assert_eq!(loaded.volume.dims(), plain.volume.dims(), "{rel}");
-        assert!(
-            values_f64(&loaded.volume) == values_f64(&plain.volume),
-            "{rel}: values differ"
-        );
-        assert_eq!(
-            loaded.volume.voxel_to_world(),
-            plain.volume.voxel_to_world(),
-            "{rel}"
-        );
+        let (loaded, _) = loads_as(&path, &original, rel);
         // pydicom reads a big-endian file's UN sequence in big endian ("No tag to read"),
         // where the standard says implicit VR little endian whatever the transfer syntax.
         if !big {
