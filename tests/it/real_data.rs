@@ -828,6 +828,53 @@ fn an_rt_dose_series_of_several_factors_names_their_range() {
         "{:?}",
         loaded.info.warnings
     );
+    // A slice without the factor beside one with it is refused (found by a review: stored
+    // values and doses a million times smaller shared the volume). Its tag made another.
+    let bytes = std::fs::read(dir.join("b.dcm")).unwrap();
+    let unscaled = patched(
+        bytes,
+        b"\x04\x30\x0e\x00\x0c\x00\x00\x002.0000000e-6",
+        b"\x04\x30\x0f\x00\x0c\x00\x00\x002.0000000e-6",
+    );
+    std::fs::write(dir.join("b.dcm"), unscaled).unwrap();
+    let msg = refused(&dir);
+    assert!(
+        msg.contains("b.dcm: DoseGridScaling is missing, while 1 of the series' 2 slices give one"),
+        "{msg}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Found by a review: a few KB nesting sequences thousands deep overflowed the stack in
+/// dicom-object's recursive reading (a crash, and in a folder, the whole scan's). Refused by
+/// name now; beside it in a folder, a good image still loads.
+#[test]
+fn sequences_nested_thousands_deep_are_refused_not_a_crash() {
+    let bytes = std::fs::read(data("pydicom/CT_small.dcm")).unwrap();
+    let mut deep = Vec::new();
+    for _ in 0..3000 {
+        // A private sequence of undefined length holding one item of undefined length.
+        deep.extend([
+            0x09, 0x00, 0x10, 0x10, b'S', b'Q', 0, 0, 0xFF, 0xFF, 0xFF, 0xFF,
+        ]);
+        deep.extend([0xFE, 0xFF, 0x00, 0xE0, 0xFF, 0xFF, 0xFF, 0xFF]);
+    }
+    for _ in 0..3000 {
+        deep.extend([0xFE, 0xFF, 0x0D, 0xE0, 0, 0, 0, 0]);
+        deep.extend([0xFE, 0xFF, 0xDD, 0xE0, 0, 0, 0, 0]);
+    }
+    let dir = std::env::temp_dir().join(format!("firsthit-deep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("deep.dcm");
+    std::fs::write(&path, before_pixel_data(&bytes, &deep, false)).unwrap();
+    let msg = refused(&path);
+    assert!(
+        msg.contains("deep.dcm: data set nests sequences and items more than 128 deep"),
+        "{msg}"
+    );
+    std::fs::copy(data("pydicom/MR_small.dcm"), dir.join("good.dcm")).unwrap();
+    let loaded = load(&dir, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims(), [64, 64, 1]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -1519,6 +1566,14 @@ fn a_file_naming_no_transfer_syntax_is_read_as_its_first_element_reads() {
         )),
         "{msg}"
     );
+    // Found by a review (a bug added this session): the same, the file ending 2 bytes after
+    // the group length's end, panicked reading the element there.
+    let mut cut = std::fs::read(&path).unwrap();
+    cut.truncate(ts + 2);
+    let path = dir.join("cut.dcm");
+    std::fs::write(&path, cut).unwrap();
+    let msg = refused(&path);
+    assert!(msg.contains("cut.dcm") && !msg.contains('\n'), "{msg}");
     // In a series, the files that name none are counted (found by a review: the note came
     // from the first slice only). Two one-frame doses 5 mm apart, the second naming none.
     let series = dir.join("series");

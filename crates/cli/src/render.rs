@@ -1017,10 +1017,12 @@ pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
             .format
             .strip_prefix("DICOM series ")
             .and_then(|f| f.split(' ').next())
+            .filter(|uid| !uid.is_empty())
         {
             Some(uid) => format!(
                 " (one DICOM image: to load the whole series, pass its folder with --series: \
-                 {folder} --series {uid})"
+                 {folder} --series {})",
+                crate::view::shell_word(uid)
             ),
             None => {
                 format!(" (one DICOM image: pass its folder, {folder}, to load the whole series)")

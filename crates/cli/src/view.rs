@@ -338,7 +338,7 @@ impl State {
 }
 
 /// `s` as one shell word.
-fn shell_word(s: &str) -> String {
+pub(crate) fn shell_word(s: &str) -> String {
     let plain = !s.is_empty()
         && s.bytes()
             .all(|b| b.is_ascii_alphanumeric() || b"_-+=.,:/@%".contains(&b));

@@ -62,6 +62,8 @@ struct Slice {
     thickness: Option<f64>,
     /// An RT dose's DoseGridScaling (applied in `slope` and `intercept`), and its units.
     dose_scaling: Option<(f64, String)>,
+    /// The file names no transfer syntax: the one guessed, in words.
+    guessed: Option<&'static str>,
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -266,7 +268,13 @@ fn lookup(
 /// `text` in double quotes as the file holds it (a DICOM value's `\` separators single),
 /// control characters escaped so that a message stays one line.
 fn quoted(text: &str) -> String {
-    let mut out = String::from("\"");
+    format!("\"{}\"", printable(text))
+}
+
+/// `text` with its control characters escaped, so that a message stays one line and a
+/// terminal is not sent codes (a file's words, printed).
+fn printable(text: &str) -> String {
+    let mut out = String::new();
     for c in text.chars() {
         if c.is_control() {
             out.extend(c.escape_default());
@@ -274,7 +282,6 @@ fn quoted(text: &str) -> String {
             out.push(c);
         }
     }
-    out.push('"');
     out
 }
 
@@ -330,7 +337,10 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
         None if meta_end < 144 => (bytes, meta_end, String::new(), None),
         // A group length too short: the transfer syntax may lie after it (found by a review:
         // it was guessed, and a second one written).
-        None if bytes.get(meta_end..meta_end + 2) == Some(&[0x02, 0x00]) => {
+        None if bytes
+            .get(meta_end..meta_end + 4)
+            .is_some_and(|t| t[..2] == [0x02, 0x00]) =>
+        {
             return Err(Error::invalid(
                 path,
                 "meta group length (0002,0000)",
@@ -772,6 +782,15 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         while open.last().is_some_and(|c| at >= c.end) {
             open.pop();
         }
+        // dicom-object reads nested sequences by recursion: a file of a few KB nesting
+        // thousands overflowed the stack (found by a review; real files nest a handful).
+        if open.len() > MAX_NESTING {
+            return Err(Error::invalid(
+                path,
+                "data set",
+                format!("nests sequences and items more than {MAX_NESTING} deep (at byte {at})"),
+            ));
+        }
         // Inside a UN element of undefined length, implicit VR little endian (PS3.5 6.2.2).
         let implicit_here = open.last().is_some_and(|c| c.implicit);
         let big = enc.big && !meta && !implicit_here;
@@ -836,11 +855,20 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         // from this walk): refused.
         let top_fragments = fragments && open.is_empty();
         let innermost = open.last().map(|c| c.kind);
+        // Inside a sequence written as UN, an error names it (found by a review: the
+        // message named an item delimiter only).
+        let inside_un = match open.iter().find_map(|c| c.un.map(|u| u.tag)) {
+            Some((g, e)) if enc.explicit && !meta => format!(
+                " (inside ({g:04X},{e:04X}), a sequence written as UN, read as implicit VR \
+                 little endian as PS3.5 6.2.2 says)"
+            ),
+            _ => String::new(),
+        };
         let refuse = |what: &str| {
             Err(Error::invalid(
                 path,
                 format!("element {group:04X},{element:04X}"),
-                what.to_string(),
+                format!("{what}{inside_un}"),
             ))
         };
         if top_fragments {
@@ -909,6 +937,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                 open.push(Container {
                     implicit: true,
                     un: Some(UnStart {
+                        tag,
                         length_at: at + 8,
                         body,
                     }),
@@ -959,12 +988,6 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
                 )
             } else {
                 String::new()
-            };
-            let inside_un = if implicit_here && enc.explicit && !meta {
-                " (inside a sequence written as UN, read as implicit VR little endian as PS3.5 \
-                 6.2.2 says)"
-            } else {
-                ""
             };
             return Err(Error::invalid(
                 path,
@@ -1044,6 +1067,11 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
     })
 }
 
+/// How many sequences and items (together) a data set may nest: far more than any real file
+/// (an SR content tree nests tens), few enough for dicom-object's recursion on a worker
+/// thread's stack.
+const MAX_NESTING: usize = 128;
+
 /// A sequence or item a [`walk`] is inside.
 struct Container {
     /// Where it ends (`usize::MAX`: undefined length, ended by a delimiter).
@@ -1058,6 +1086,7 @@ struct Container {
 
 #[derive(Clone, Copy)]
 struct UnStart {
+    tag: (u16, u16),
     /// The offset of its 4-byte length.
     length_at: usize,
     /// The offset of its value.
@@ -1182,7 +1211,15 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
                 format!("cannot be read: {e}"),
             ))
         })?;
-    match mend_un_sequences(path, &mut obj, 0).and_then(|()| image_slices(path, &checked, &obj)) {
+    // Only an image's sequences matter (found by a review: a broken one in an RT structure
+    // set refused the series it refers to).
+    let image = obj.element_opt(tags::ROWS).ok().flatten().is_some();
+    let mended = if image {
+        mend_un_sequences(path, &mut obj, 0)
+    } else {
+        Ok(())
+    };
+    match mended.and_then(|()| image_slices(path, &checked, &obj)) {
         Ok(out) => {
             *buf = checked.bytes;
             Ok(out)
@@ -1201,14 +1238,15 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
 fn series_label(obj: &InMemDicomObject) -> String {
     let mut parts = Vec::new();
     if let Some(m) = text(obj, tags::MODALITY).filter(|m| !m.trim().is_empty()) {
-        parts.push(m.trim().to_string());
+        parts.push(printable(m.trim()));
     }
     if let Some(n) = int(obj, tags::SERIES_NUMBER) {
         parts.push(format!("#{n}"));
     }
     if let Some(d) = text(obj, tags::SERIES_DESCRIPTION).filter(|d| !d.trim().is_empty()) {
+        // Its own quotes escaped, so that the quoted text reads back unambiguously.
         let d: String = d.trim().chars().take(64).collect();
-        parts.push(quoted(&d));
+        parts.push(quoted(&d.replace('"', "\\\"")));
     }
     parts.join(" ")
 }
@@ -1319,7 +1357,9 @@ fn un_sequence(
         stated: true,
     };
     let walked = walk(path, &set, 0, implicit, false).map_err(|e| match e {
-        Error::Invalid { field, problem, .. } => format!("{field} {problem}"),
+        Error::Invalid { field, problem, .. } => {
+            format!("{field} {problem}").replace("remain in the file", "remain in the value")
+        }
         e => e.to_string(),
     })?;
     if walked.end != set.len() {
@@ -1741,6 +1781,7 @@ fn image_slices(
             stored,
             thickness,
             dose_scaling: dose_scaling.clone(),
+            guessed: checked.guessed,
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -2523,8 +2564,8 @@ pub(crate) fn load_dicom_with(
         .map(|(k, n, label)| {
             let images = if n == 1 { "image" } else { "images" };
             match label {
-                "" => format!("{k} ({n} {images})"),
-                l => format!("{k} ({n} {images}: {l})"),
+                "" => format!("{} ({n} {images})", printable(k)),
+                l => format!("{} ({n} {images}: {l})", printable(k)),
             }
         })
         .collect();
@@ -2577,9 +2618,16 @@ pub(crate) fn load_dicom_with(
         ));
     }
     if !others.is_empty() {
+        // The largest 20 (found by a review: 61 series made a line of 3.6 KB); the
+        // `--series` error names them all.
+        const LISTED: usize = 20;
+        let more = match others.len().saturating_sub(LISTED) {
+            0 => String::new(),
+            n => format!(" and {n} more (a --series not among them lists them all)"),
+        };
         warnings.push(format!(
-            "other series (choose with --series): {}",
-            others.join(", ")
+            "other series (choose with --series): {}{more}",
+            others[..others.len().min(LISTED)].join(", ")
         ));
     }
     // Every series named, however long the line: the error is where to find them.
@@ -2604,51 +2652,73 @@ fn assemble(
     progress: &dyn crate::Progress,
 ) -> Result<Loaded, Error> {
     let first = slices[0].clone();
-    // Files that name no transfer syntax: counted over the series (found by a review: the
-    // note came from the first slice only, so a series of some such files had none).
+    // Files that name no transfer syntax, by the syntax guessed: counted over the series
+    // (found by reviews: the note came from the first slice only).
     let files: std::collections::BTreeSet<&Path> =
         slices.iter().map(|s| s.path.as_path()).collect();
-    let guessed: std::collections::BTreeSet<&Path> = slices
-        .iter()
-        .filter(|s| s.notes.iter().any(|(f, _)| *f == TRANSFER_SYNTAX))
-        .map(|s| s.path.as_path())
-        .collect();
-    if let Some(note) = slices
-        .iter()
-        .flat_map(|s| &s.notes)
-        .find(|(f, _)| *f == TRANSFER_SYNTAX)
-        .filter(|_| files.len() > 1)
-    {
+    let mut guesses: BTreeMap<&str, std::collections::BTreeSet<&Path>> = BTreeMap::new();
+    for s in &slices {
+        if let Some(g) = s.guessed {
+            guesses.entry(g).or_default().insert(&s.path);
+        }
+    }
+    if files.len() > 1 && !guesses.is_empty() {
+        let n: usize = guesses.values().map(|f| f.len()).sum();
+        let how = match guesses.iter().next() {
+            Some((g, _)) if guesses.len() == 1 => {
+                format!("read as {g}, as their first elements read")
+            }
+            _ => {
+                let each: Vec<String> = guesses
+                    .iter()
+                    .map(|(g, f)| format!("{} as {g}", f.len()))
+                    .collect();
+                format!("read as their first elements read, {}", each.join(", "))
+            }
+        };
         warnings.push(format!(
-            "{} of {} files name no transfer syntax: {}",
-            guessed.len(),
-            files.len(),
-            note.1
-                .strip_prefix("the file names no transfer syntax: ")
-                .unwrap_or(&note.1)
-                .replace("as its first element reads", "as their first elements read")
+            "{n} of {} files name no transfer syntax: {how}",
+            files.len()
         ));
     }
-    warnings.extend(first.notes.iter().filter(|(field, _)| files.len() == 1 || *field != TRANSFER_SYNTAX).map(|(field, n)| {
-        // Slices of an RT dose may each have their own factor (found by a review: the
-        // note named the first slice's only).
-        let factors: Vec<f64> = slices
-            .iter()
-            .filter_map(|s| s.dose_scaling.as_ref().map(|d| d.0))
-            .collect();
-        let (lo, hi) = factors
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &g| {
-                (l.min(g), h.max(g))
-            });
-        match &first.dose_scaling {
+    // An RT dose's factor on every slice or on none (found by a review: stored values and
+    // doses a million times smaller were stacked, the note naming one factor).
+    let scaled = slices.iter().filter(|s| s.dose_scaling.is_some()).count();
+    if let Some(s) = slices
+        .iter()
+        .find(|s| s.dose_scaling.is_none())
+        .filter(|_| scaled > 0)
+    {
+        return Err(Error::invalid(
+            &s.path,
+            "DoseGridScaling",
+            format!(
+                "is missing, while {scaled} of the series' {} slices give one: their doses \
+                 and this slice's stored values cannot share a volume",
+                slices.len()
+            ),
+        ));
+    }
+    // Slices of an RT dose may each have their own factor (found by a review: the note
+    // named the first slice's only).
+    let (lo, hi) = slices
+        .iter()
+        .filter_map(|s| s.dose_scaling.as_ref().map(|d| d.0))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), g| {
+            (l.min(g), h.max(g))
+        });
+    for (field, note) in &first.notes {
+        if *field == TRANSFER_SYNTAX && files.len() > 1 {
+            continue; // counted above
+        }
+        warnings.push(match &first.dose_scaling {
             Some((_, units)) if *field == DOSE_SCALING && lo < hi => format!(
                 "doses are the stored values times each slice's DoseGridScaling, {lo} .. {hi} \
                  ({units})"
             ),
-            _ => n.clone(),
-        }
-    }));
+            _ => note.clone(),
+        });
+    }
     // Slices without a position cannot be ordered or spaced: refused, not put at the origin.
     if slices.len() > 1 {
         if let Some(s) = slices.iter().find(|s| !s.placed) {
@@ -2900,10 +2970,17 @@ fn assemble(
                     "" => String::new(),
                     l => format!(": {l}"),
                 };
+                // "A", "A and B", "A, B and C".
+                let encodings = match encodings.split_last() {
+                    Some((last, rest)) if !rest.is_empty() => {
+                        format!("{} and {last}", rest.join(", "))
+                    }
+                    _ => encodings.join(""),
+                };
                 format!(
-                    "DICOM series {chosen} ({n_in} image{}{label}), {}",
+                    "DICOM series {} ({n_in} image{}{label}), {encodings}",
+                    printable(chosen),
                     if n_in == 1 { "" } else { "s" },
-                    encodings.join(" and ")
                 )
             },
             file_type: first.stored,
@@ -3095,6 +3172,38 @@ mod tests {
             "{msg}"
         );
         std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    /// Found by a review (a bug added this session): a broken UN-written functional-group
+    /// sequence in an object without an image (an SR here, as an RT structure set in the
+    /// review) refused the series it shared: only an image's sequences are read.
+    #[test]
+    fn a_non_image_with_a_broken_un_sequence_is_no_image_not_an_error() {
+        let mut bytes = std::fs::read(data("pydicom/test-SR.dcm")).expect("fetched data");
+        // (5200,9229) as UN holding 32 bytes that are no items, after the last element.
+        bytes.extend([0x00, 0x52, 0x29, 0x92, b'U', b'N', 0, 0, 32, 0, 0, 0]);
+        bytes.extend([0x5Au8; 32]);
+        let dir = std::env::temp_dir().join(format!("firsthit-sr-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("sr.dcm");
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(scan(&path).expect("read").is_empty());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A series label: control characters escaped (found by a review: a Modality with a
+    /// newline split the format line, one with ESC reached the terminal), the description's
+    /// own quotes escaped.
+    #[test]
+    fn series_labels_print_on_one_line_and_read_back() {
+        use dicom_core::{DataElement, VR};
+        let obj = InMemDicomObject::from_element_iter([
+            DataElement::new(tags::MODALITY, VR::CS, "C\nT\u{1b}"),
+            DataElement::new(tags::SERIES_NUMBER, VR::IS, "3"),
+            DataElement::new(tags::SERIES_DESCRIPTION, VR::LO, "say \"hi\""),
+        ]);
+        assert_eq!(series_label(&obj), r#"C\nT\u{1b} #3 "say \"hi\"""#);
+        assert_eq!(series_label(&InMemDicomObject::new_empty()), "");
     }
 
     /// Found by a review: BitsStored 0 was read as 1, every value 0 or 1, without a word.
