@@ -1008,6 +1008,15 @@ pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
+        // Alone in its folder, the file's series lies elsewhere (if anywhere).
+        let alone = std::fs::read_dir(folder)
+            .map(|d| d.flatten().filter(|e| e.path() != path).take(1).count() == 0)
+            .unwrap_or(false);
+        if alone {
+            return " (one DICOM image, alone in its folder: the series' other images, if any, \
+                    are elsewhere)"
+                .to_string();
+        }
         // As one shell word, so that the command can be pasted (found by a review).
         let folder =
             crate::view::path_word(folder).unwrap_or_else(|_| folder.display().to_string());
@@ -1020,12 +1029,15 @@ pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
             .filter(|uid| !uid.is_empty())
         {
             Some(uid) => format!(
-                " (one DICOM image: to load the whole series, pass its folder with --series: \
-                 {folder} --series {})",
+                " (one DICOM image: to load the whole series, if its folder holds the rest, \
+                 pass the folder with --series: {folder} --series {})",
                 crate::view::shell_word(uid)
             ),
             None => {
-                format!(" (one DICOM image: pass its folder, {folder}, to load the whole series)")
+                format!(
+                    " (one DICOM image: to load the whole series, if its folder holds the rest, \
+                     pass the folder, {folder})"
+                )
             }
         }
     } else {

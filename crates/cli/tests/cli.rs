@@ -1053,14 +1053,32 @@ fn one_dicom_image_of_a_series_says_to_pass_its_folder() {
         ],
         &[
             "dims [512, 512, 1]",
-            "one DICOM image: to load the whole series, pass its folder with --series:",
+            "one DICOM image: to load the whole series, if its folder holds the rest, pass the \
+             folder with --series:",
             "catphan --series 1.2.246.352.61.2.5147840527645334612.15241426881197360286)",
         ],
-    ); // A folder whose name a shell would split is quoted, so that the command can be pasted.
+    );
+    // Alone in its folder, the hint does not send one to the folder.
     let folder = scratch("two words");
     std::fs::create_dir_all(&folder).unwrap();
     let copy = folder.join("slice.dcm");
     std::fs::copy(&slice, &copy).unwrap();
+    check_exit(
+        1,
+        &[
+            "render",
+            copy.to_str().unwrap(),
+            "--iso",
+            "0",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        &[
+            "(one DICOM image, alone in its folder: the series' other images, if any, are elsewhere)",
+        ],
+    );
+    // A folder whose name a shell would split is quoted, so that the command can be pasted.
+    std::fs::copy(&slice, folder.join("another.dcm")).unwrap();
     check_exit(
         1,
         &[
