@@ -1009,7 +1009,7 @@ pub(crate) fn thin_hint(path: &Path, info: &firsthit_io::Info) -> String {
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
         // Alone in its folder, the file's series lies elsewhere (if anywhere).
-        let alone = std::fs::read_dir(folder)
+        let alone = fs::read_dir(folder)
             .map(|d| d.flatten().filter(|e| e.path() != path).take(1).count() == 0)
             .unwrap_or(false);
         if alone {
