@@ -1637,7 +1637,9 @@ fn un_sequence(tag: (u16, u16), big: bool) -> Vec<u8> {
 #[test]
 fn needed_sequences_written_as_un_are_read_as_the_sequences_they_are() {
     let (dir, names) = write_cases("un_cases.py", "un-cases");
-    assert_eq!(names.len(), 10, "{names:?}");
+    // Ten in implicit VR, one with the items' explicit VRs kept (against the standard; as
+    // pydicom does, read when the implicit reading fails).
+    assert_eq!(names.len(), 11, "{names:?}");
     let original = data("pydicom-data/eCT_Supplemental.dcm");
     for name in &names {
         let path = dir.join(name);

@@ -31,11 +31,20 @@ def implicit(ds):
     return fp.getvalue()
 
 
-def un_value(items, undefined):
-    """The items of a sequence in Implicit VR Little Endian, as a UN value's bytes."""
+def explicit(ds):
+    fp = DicomBytesIO()
+    fp.is_little_endian = True
+    fp.is_implicit_VR = False
+    write_dataset(fp, ds)
+    return fp.getvalue()
+
+
+def un_value(items, undefined, encode=implicit):
+    """The items of a sequence in Implicit VR Little Endian (or `encode`), as a UN value's
+    bytes."""
     value = b""
     for item in items:
-        body = implicit(item)
+        body = encode(item)
         if undefined:
             value += struct.pack("<HHI", 0xFFFE, 0xE000, 0xFFFFFFFF) + body
             value += struct.pack("<HHI", 0xFFFE, 0xE00D, 0)
@@ -54,14 +63,16 @@ cases = [
     ("shared-measures", ["SharedFunctionalGroupsSequence", 0, "PixelMeasuresSequence"]),
     ("frame-1-position", ["PerFrameFunctionalGroupsSequence", 1, "PlanePositionSequence"]),
 ]
+# Against the standard, some writers keep the items' explicit VRs (pydicom reads them).
+cases.append(("shared-transformation-explicit", ["SharedFunctionalGroupsSequence", 0, "PixelValueTransformationSequence"]))
 for name, path in cases:
-    for undefined in (False, True):
+    for undefined in (False,) if name.endswith("explicit") else (False, True):
         ds = pydicom.dcmread(source)
         node = ds
         for step in path[:-1]:
             node = node[step] if isinstance(step, int) else getattr(node, step)
         tag = pydicom.datadict.tag_for_keyword(path[-1])
-        value = un_value(node[tag].value, undefined)
+        value = un_value(node[tag].value, undefined, explicit if name.endswith("explicit") else implicit)
         # An OB of random bytes of the same size stands in, to be swapped for the UN element.
         marker = os.urandom(len(value))
         node[tag] = pydicom.DataElement(tag, "OB", marker)

@@ -1343,20 +1343,37 @@ fn un_sequence(
     tag: Tag,
     value: &[u8],
 ) -> Result<dicom_object::mem::InMemElement, String> {
+    // Some writers keep the items' explicit VRs inside the UN value, against the standard;
+    // pydicom reads them (dcm4che issue 159 met them in clinical files). Read so when the
+    // implicit reading fails; the implicit reading's error otherwise.
+    un_sequence_as(path, tag, value, false)
+        .or_else(|implicit| un_sequence_as(path, tag, value, true).map_err(|_| implicit))
+}
+
+/// [`un_sequence`], its items read as implicit or (`explicit`) explicit VR little endian.
+fn un_sequence_as(
+    path: &Path,
+    tag: Tag,
+    value: &[u8],
+    explicit: bool,
+) -> Result<dicom_object::mem::InMemElement, String> {
     // The value's length, whether or not the value ends in a delimiter: a defined-length
     // value may end in a nested sequence's (found by a review).
-    let mut set = Vec::with_capacity(value.len() + 8);
+    let mut set = Vec::with_capacity(value.len() + 12);
     set.extend(tag.0.to_le_bytes());
     set.extend(tag.1.to_le_bytes());
+    if explicit {
+        set.extend(b"SQ\0\0");
+    }
     set.extend((value.len() as u32).to_le_bytes());
     set.extend(value);
-    let implicit = Encoding {
-        explicit: false,
+    let encoding = Encoding {
+        explicit,
         big: false,
         rle: false,
         stated: true,
     };
-    let walked = walk(path, &set, 0, implicit, false).map_err(|e| match e {
+    let walked = walk(path, &set, 0, encoding, false).map_err(|e| match e {
         Error::Invalid { field, problem, .. } => {
             format!("{field} {problem}").replace("remain in the file", "remain in the value")
         }
@@ -1365,11 +1382,15 @@ fn un_sequence(
     if walked.end != set.len() {
         return Err(format!(
             "they end {} bytes into its {}",
-            walked.end.saturating_sub(8),
+            walked.end.saturating_sub(set.len() - value.len()),
             value.len()
         ));
     }
-    let ts = dicom_transfer_syntax_registry::entries::IMPLICIT_VR_LITTLE_ENDIAN.erased();
+    let ts = if explicit {
+        dicom_transfer_syntax_registry::entries::EXPLICIT_VR_LITTLE_ENDIAN.erased()
+    } else {
+        dicom_transfer_syntax_registry::entries::IMPLICIT_VR_LITTLE_ENDIAN.erased()
+    };
     let mut read =
         InMemDicomObject::read_dataset_with_ts(&set[..], &ts).map_err(|e| e.to_string())?;
     read.take_element(tag).map_err(|e| e.to_string())
