@@ -23,28 +23,21 @@ out = Path(sys.argv[1])
 out.mkdir(parents=True, exist_ok=True)
 
 
-def implicit(ds):
+def encoded(ds, implicit):
+    """`ds` in little endian, implicit or explicit VR."""
     fp = DicomBytesIO()
     fp.is_little_endian = True
-    fp.is_implicit_VR = True
+    fp.is_implicit_VR = implicit
     write_dataset(fp, ds)
     return fp.getvalue()
 
 
-def explicit(ds):
-    fp = DicomBytesIO()
-    fp.is_little_endian = True
-    fp.is_implicit_VR = False
-    write_dataset(fp, ds)
-    return fp.getvalue()
-
-
-def un_value(items, undefined, encode=implicit):
-    """The items of a sequence in Implicit VR Little Endian (or `encode`), as a UN value's
-    bytes."""
+def un_value(items, undefined, implicit=True):
+    """The items of a sequence in Implicit VR Little Endian (explicit VR if not `implicit`),
+    as a UN value's bytes."""
     value = b""
     for item in items:
-        body = encode(item)
+        body = encoded(item, implicit)
         if undefined:
             value += struct.pack("<HHI", 0xFFFE, 0xE000, 0xFFFFFFFF) + body
             value += struct.pack("<HHI", 0xFFFE, 0xE00D, 0)
@@ -72,7 +65,7 @@ for name, path in cases:
         for step in path[:-1]:
             node = node[step] if isinstance(step, int) else getattr(node, step)
         tag = pydicom.datadict.tag_for_keyword(path[-1])
-        value = un_value(node[tag].value, undefined, explicit if name.endswith("explicit") else implicit)
+        value = un_value(node[tag].value, undefined, not name.endswith("explicit"))
         # An OB of random bytes of the same size stands in, to be swapped for the UN element.
         marker = os.urandom(len(value))
         node[tag] = pydicom.DataElement(tag, "OB", marker)

@@ -1041,16 +1041,19 @@ fn one_dicom_image_of_a_series_says_to_pass_its_folder() {
         .find(|p| p.to_string_lossy().contains("CT."))
         .unwrap();
     let out = scratch("one-slice.png");
-    check_exit(
-        1,
-        &[
+    let refused = |file: &Path, needles: &[&str]| {
+        let args = [
             "render",
-            slice.to_str().unwrap(),
+            file.to_str().unwrap(),
             "--iso",
             "0",
             "-o",
             out.to_str().unwrap(),
-        ],
+        ];
+        check_exit(1, &args, needles);
+    };
+    refused(
+        &slice,
         &[
             "dims [512, 512, 1]",
             "one DICOM image: to load the whole series, if its folder holds the rest, pass the \
@@ -1063,32 +1066,16 @@ fn one_dicom_image_of_a_series_says_to_pass_its_folder() {
     std::fs::create_dir_all(&folder).unwrap();
     let copy = folder.join("slice.dcm");
     std::fs::copy(&slice, &copy).unwrap();
-    check_exit(
-        1,
-        &[
-            "render",
-            copy.to_str().unwrap(),
-            "--iso",
-            "0",
-            "-o",
-            out.to_str().unwrap(),
-        ],
+    refused(
+        &copy,
         &[
             "(one DICOM image, alone in its folder: the series' other images, if any, are elsewhere)",
         ],
     );
     // A folder whose name a shell would split is quoted, so that the command can be pasted.
     std::fs::copy(&slice, folder.join("another.dcm")).unwrap();
-    check_exit(
-        1,
-        &[
-            "render",
-            copy.to_str().unwrap(),
-            "--iso",
-            "0",
-            "-o",
-            out.to_str().unwrap(),
-        ],
+    refused(
+        &copy,
         &[format!(
             "--series: '{}' --series 1.2.246.352.61.2.5147840527645334612.15241426881197360286)",
             folder.display()

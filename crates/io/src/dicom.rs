@@ -62,8 +62,8 @@ struct Slice {
     thickness: Option<f64>,
     /// An RT dose's DoseGridScaling (applied in `slope` and `intercept`), and its units.
     dose_scaling: Option<(f64, String)>,
-    /// The file names no transfer syntax: the one guessed, in words.
-    guessed: Option<&'static str>,
+    /// The file names no transfer syntax: `encoding` was guessed.
+    guessed: bool,
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -332,9 +332,9 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
     // A meta group without a transfer syntax (pydicom guesses one; dicom-object reads no such
     // file): guessed from the data set's first element and written into the meta group.
     let (mut bytes, meta_end, ts, guessed) = match ts {
-        Some(ts) => (bytes, meta_end, ts, None),
+        Some(ts) => (bytes, meta_end, ts, false),
         // The file ends before its group length's value (found by fuzzing: it was indexed).
-        None if meta_end < 144 => (bytes, meta_end, String::new(), None),
+        None if meta_end < 144 => (bytes, meta_end, String::new(), false),
         // A group length too short: the transfer syntax may lie after it (found by a review:
         // it was guessed, and a second one written).
         None if bytes
@@ -352,8 +352,8 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
         }
         None => {
             let guess = guess_transfer_syntax(&bytes, meta_end);
-            let (bytes, meta_end) = with_transfer_syntax(bytes, meta_end, guess.0);
-            (bytes, meta_end, guess.0.to_string(), Some(guess.1))
+            let (bytes, meta_end) = with_transfer_syntax(bytes, meta_end, guess);
+            (bytes, meta_end, guess.to_string(), true)
         }
     };
     let enc = match ts.as_str() {
@@ -378,11 +378,15 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
     };
     // Under a guessed transfer syntax, an error says so (found by a review: a deflated file
     // without one was refused for an element claiming gigabytes, and nothing more).
-    let under_guess = |e: Error| match guessed {
-        Some(g) if !e.to_string().contains("names no transfer syntax") => e.with_hint(&format!(
-            " (the file names no transfer syntax; {g} was guessed from its first element)"
-        )),
-        _ => e,
+    let under_guess = |e: Error| {
+        if guessed && !e.to_string().contains("names no transfer syntax") {
+            e.with_hint(&format!(
+                " (the file names no transfer syntax; {} was guessed from its first element)",
+                encoding_name(&ts)
+            ))
+        } else {
+            e
+        }
     };
     if ts == "1.2.840.10008.1.2.1.99" {
         let limit = (bytes.len() as u64).saturating_mul(1032);
@@ -416,13 +420,14 @@ fn check_lengths(path: &Path, mut bytes: Vec<u8>) -> Result<Checked, Error> {
         let rle = ts == "1.2.840.10008.1.2.5";
         let w =
             walk(path, &bytes, meta_end, Encoding { rle, ..enc }, false).map_err(under_guess)?;
-        if let (Some(g), true) = (guessed, w.encapsulated) {
+        if guessed && w.encapsulated {
             return Err(Error::invalid(
                 path,
                 "TransferSyntaxUID",
                 format!(
                     "is missing, and the pixel data is compressed (encapsulated), so its codec \
-                     cannot be known ({g} was guessed from the first element)"
+                     cannot be known ({} was guessed from the first element)",
+                    encoding_name(&ts)
                 ),
             ));
         }
@@ -471,32 +476,27 @@ struct Checked {
     native_pixels: Option<(usize, usize)>,
     /// See [`Walked::cut`].
     cut: Option<usize>,
-    /// The file names no transfer syntax: the one guessed, in words.
-    guessed: Option<&'static str>,
+    /// The file names no transfer syntax: `ts` is the one guessed.
+    guessed: bool,
 }
 
-/// The transfer syntax of a data set starting at `at` that names none (UID, words), as its
-/// first element reads: explicit VR if its bytes 4..6 are a VR, big endian if its group
-/// number reads as one only so; else implicit VR little endian.
-fn guess_transfer_syntax(b: &[u8], at: usize) -> (&'static str, &'static str) {
-    const VRS: [&[u8; 2]; 34] = [
-        b"AE", b"AS", b"AT", b"CS", b"DA", b"DS", b"DT", b"FD", b"FL", b"IS", b"LO", b"LT", b"OB",
-        b"OD", b"OF", b"OL", b"OV", b"OW", b"PN", b"SH", b"SL", b"SQ", b"SS", b"ST", b"SV", b"TM",
-        b"UC", b"UI", b"UL", b"UN", b"UR", b"US", b"UT", b"UV",
-    ];
+/// The transfer syntax of a data set starting at `at` that names none, as its first element
+/// reads: explicit VR if its bytes 4..6 are a VR, big endian if its group number reads as
+/// one only so; else implicit VR little endian.
+fn guess_transfer_syntax(b: &[u8], at: usize) -> &'static str {
     match b.get(at..at + 6) {
-        Some(h) if VRS.iter().any(|vr| &h[4..6] == *vr) => {
+        Some(h) if dicom_core::VR::from_binary([h[4], h[5]]).is_some() => {
             let (le, be) = (
                 u16::from_le_bytes([h[0], h[1]]),
                 u16::from_be_bytes([h[0], h[1]]),
             );
             if le > 0x00FF && be <= 0x00FF {
-                ("1.2.840.10008.1.2.2", "explicit VR big endian")
+                "1.2.840.10008.1.2.2"
             } else {
-                ("1.2.840.10008.1.2.1", "explicit VR little endian")
+                "1.2.840.10008.1.2.1"
             }
         }
-        _ => ("1.2.840.10008.1.2", "implicit VR little endian"),
+        _ => "1.2.840.10008.1.2",
     }
 }
 
@@ -857,7 +857,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
         let innermost = open.last().map(|c| c.kind);
         // Inside a sequence written as UN, an error names it (found by a review: the
         // message named an item delimiter only).
-        let inside_un = match open.iter().find_map(|c| c.un.map(|u| u.tag)) {
+        let inside_un = || match open.iter().find_map(|c| c.un.map(|u| u.tag)) {
             Some((g, e)) if enc.explicit && !meta => format!(
                 " (inside ({g:04X},{e:04X}), a sequence written as UN, read as implicit VR \
                  little endian as PS3.5 6.2.2 says)"
@@ -868,7 +868,7 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             Err(Error::invalid(
                 path,
                 format!("element {group:04X},{element:04X}"),
-                format!("{what}{inside_un}"),
+                format!("{what}{}", inside_un()),
             ))
         };
         if top_fragments {
@@ -992,7 +992,10 @@ fn walk(path: &Path, b: &[u8], mut at: usize, enc: Encoding, meta: bool) -> Resu
             return Err(Error::invalid(
                 path,
                 format!("element {group:04X},{element:04X}"),
-                format!("claims {len} bytes; {remaining} remain in the file{implicit}{inside_un}"),
+                format!(
+                    "claims {len} bytes; {remaining} remain in the file{implicit}{}",
+                    inside_un()
+                ),
             ));
         }
         // dicom-parser reads a binary value as whole numbers and skips nothing: a length that
@@ -1164,8 +1167,6 @@ const UNIFORM_TOLERANCE: f64 = 0.05;
 const POSITION_QUANTUM: f64 = 0.1;
 /// The note's field for an RT dose's scaling: about the values, not the geometry.
 const DOSE_SCALING: &str = "DoseGridScaling";
-/// The field of the note on a guessed transfer syntax.
-const TRANSFER_SYNTAX: &str = "TransferSyntaxUID";
 
 /// Why a file of a folder gave no slices.
 enum Unusable {
@@ -1215,7 +1216,7 @@ fn scan_classified(path: &Path, buf: &mut Vec<u8>) -> Result<Vec<Slice>, Unusabl
     // set refused the series it refers to).
     let image = obj.element_opt(tags::ROWS).ok().flatten().is_some();
     let mended = if image {
-        mend_un_sequences(path, &mut obj, 0)
+        mend_un_sequences(path, &mut obj)
     } else {
         Ok(())
     };
@@ -1285,11 +1286,30 @@ const READ_SEQUENCES: [Tag; 7] = [
 
 /// The sequences of `obj` that [`image_slices`] reads, where a writer that did not know them
 /// wrote them as UN (their items implicit VR little endian, PS3.5 6.2.2; of undefined length,
-/// see [`UnBlob`]), read as the sequences they are; then the same in their items (`depth`:
-/// how deep this object lies; the functional groups' items are the deepest read). Found by a
-/// review: dicom-object keeps a UN value as bytes, so a PixelValueTransformationSequence
-/// written so was read as absent, every value 1024 off.
-fn mend_un_sequences(path: &Path, obj: &mut InMemDicomObject, depth: u32) -> Result<(), Error> {
+/// see [`UnBlob`]), read as the sequences they are; then the same in their items (the
+/// functional groups' items are the deepest read). Found by a review: dicom-object keeps a
+/// UN value as bytes, so a PixelValueTransformationSequence written so was read as absent,
+/// every value 1024 off.
+fn mend_un_sequences(path: &Path, obj: &mut InMemDicomObject) -> Result<(), Error> {
+    mend_un_sequences_here(path, obj)?;
+    for tag in READ_SEQUENCES {
+        let mut failed = None;
+        obj.update_value(tag, |v| {
+            for item in v.items_mut().into_iter().flatten() {
+                if failed.is_none() {
+                    failed = mend_un_sequences_here(path, item).err();
+                }
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e);
+        }
+    }
+    Ok(())
+}
+
+/// [`mend_un_sequences`] in `obj` itself.
+fn mend_un_sequences_here(path: &Path, obj: &mut InMemDicomObject) -> Result<(), Error> {
     use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
     for tag in READ_SEQUENCES {
         let Some(e) = obj.element_opt(tag).ok().flatten() else {
@@ -1317,19 +1337,6 @@ fn mend_un_sequences(path: &Path, obj: &mut InMemDicomObject, depth: u32) -> Res
                 )
             })?;
             obj.put(read);
-        }
-        if depth == 0 {
-            let mut failed = None;
-            obj.update_value(tag, |v| {
-                for item in v.items_mut().into_iter().flatten() {
-                    if failed.is_none() {
-                        failed = mend_un_sequences(path, item, depth + 1).err();
-                    }
-                }
-            });
-            if let Some(e) = failed {
-                return Err(e);
-            }
         }
     }
     Ok(())
@@ -1507,7 +1514,7 @@ fn image_slices(
                 && (bits == 8 || bits == 16)
                 && len >= frame_bytes * frames as usize
                 // A guessed transfer syntax grew the meta group: offsets are not the file's.
-                && checked.guessed.is_none() =>
+                && !checked.guessed =>
         {
             let stored = int(obj, tags::BITS_STORED).unwrap_or(bits as i64);
             Some(Native {
@@ -1615,14 +1622,6 @@ fn image_slices(
     for f in 0..frames as usize {
         let own = per_frame.map(|items| &items[f]);
         let mut notes = Vec::new();
-        if let Some(g) = checked.guessed {
-            notes.push((
-                TRANSFER_SYNTAX,
-                format!(
-                    "the file names no transfer syntax: read as {g}, as its first element reads"
-                ),
-            ));
-        }
         let unreadable = |field: &str, t: String| bad(field, format!("{t} is not numbers"));
         let iop = lookup(
             obj,
@@ -2678,12 +2677,15 @@ fn assemble(
     let files: std::collections::BTreeSet<&Path> =
         slices.iter().map(|s| s.path.as_path()).collect();
     let mut guesses: BTreeMap<&str, std::collections::BTreeSet<&Path>> = BTreeMap::new();
-    for s in &slices {
-        if let Some(g) = s.guessed {
-            guesses.entry(g).or_default().insert(&s.path);
-        }
+    for s in slices.iter().filter(|s| s.guessed) {
+        guesses.entry(&s.encoding).or_default().insert(&s.path);
     }
-    if files.len() > 1 && !guesses.is_empty() {
+    if files.len() == 1 && !guesses.is_empty() {
+        warnings.push(format!(
+            "the file names no transfer syntax: read as {}, as its first element reads",
+            first.encoding
+        ));
+    } else if !guesses.is_empty() {
         let n: usize = guesses.values().map(|f| f.len()).sum();
         let how = match guesses.iter().next() {
             Some((g, _)) if guesses.len() == 1 => {
@@ -2729,9 +2731,6 @@ fn assemble(
             (l.min(g), h.max(g))
         });
     for (field, note) in &first.notes {
-        if *field == TRANSFER_SYNTAX && files.len() > 1 {
-            continue; // counted above
-        }
         warnings.push(match &first.dose_scaling {
             Some((_, units)) if *field == DOSE_SCALING && lo < hi => format!(
                 "doses are the stored values times each slice's DoseGridScaling, {lo} .. {hi} \
@@ -2954,7 +2953,7 @@ fn assemble(
         .notes
         .iter()
         .map(|(f, _)| *f)
-        .filter(|f| ![TIME_FRAMES, DOSE_SCALING, TRANSFER_SYNTAX].contains(f))
+        .filter(|f| *f != TIME_FRAMES && *f != DOSE_SCALING)
         .collect();
     let given: Vec<&str> = [
         "ImageOrientationPatient",
