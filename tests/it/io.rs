@@ -11,10 +11,9 @@ use firsthit_io::{Endian, Error, Options, RawSpec, ScalarType, load};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The running test's scratch folder, its own and removed when the test ends.
 fn dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("firsthit-io-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    firsthit_tests::scratch_dir()
 }
 
 fn write(name: &str, bytes: &[u8]) -> PathBuf {
@@ -1426,9 +1425,9 @@ fn an_affine_beyond_f32_is_not_written_as_nifti() {
     let volume: AnyVolume = Volume::new([2, 2, 2], vec![0i16; 8], affine)
         .unwrap()
         .into();
-    let out = std::env::temp_dir().join(format!("firsthit-far-{}.nii", std::process::id()));
+    let out = dir().join("far.nii");
     assert_refused(
-        "firsthit-far-",
+        "far.nii",
         firsthit_io::write_nifti1(&volume, firsthit_io::Space::Scanner, &out, true),
         "affine",
     );

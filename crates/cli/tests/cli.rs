@@ -24,10 +24,20 @@ fn firsthit_ok(args: &[&str]) -> Output {
     out
 }
 
+thread_local! {
+    /// The running test's scratch folder (tests run one to a thread): its own, not named by
+    /// the process id (a later run given the same id met the files left in it: a symlink to
+    /// /dev/zero once failed `bench_replot_reads_only_a_small_regular_csv`), and removed when
+    /// the test's thread ends.
+    static SCRATCH: tempfile::TempDir = tempfile::Builder::new()
+        .prefix("firsthit-cli-")
+        .tempdir()
+        .unwrap();
+}
+
+/// The path `name` in the running test's scratch folder.
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("firsthit-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    SCRATCH.with(|d| d.path().join(name))
 }
 
 /// Runs `args`, expects exit code `code` (2: bad arguments, 1: a failure while working) and

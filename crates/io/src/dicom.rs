@@ -3153,8 +3153,8 @@ mod tests {
     /// read a 1 GB file whole, 20 GB ones until the system killed it).
     #[test]
     fn only_the_head_of_a_file_without_the_marker_is_read() {
-        let dir = std::env::temp_dir().join(format!("firsthit-dicm-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         let (big, dicom) = (dir.join("big.bin"), dir.join("real.dcm"));
         std::fs::write(&big, vec![7u8; 1 << 20]).unwrap();
         let mut bytes = Vec::new();
@@ -3177,8 +3177,8 @@ mod tests {
         let tag = [0x28, 0x00, 0x10, 0x00, b'U', b'S', 2, 0];
         let at = bytes.windows(8).position(|w| w == tag).expect("Rows");
         bytes[at + 8..at + 10].copy_from_slice(&200u16.to_le_bytes());
-        let dir = std::env::temp_dir().join(format!("firsthit-dicom-short-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path().to_path_buf();
         let path = dir.join("short.dcm");
         std::fs::write(&path, &bytes).expect("write");
         let Err(e) = scan(&path) else {
@@ -3203,8 +3203,8 @@ mod tests {
         // (5200,9229) as UN holding 32 bytes that are no items, after the last element.
         bytes.extend([0x00, 0x52, 0x29, 0x92, b'U', b'N', 0, 0, 32, 0, 0, 0]);
         bytes.extend([0x5Au8; 32]);
-        let dir = std::env::temp_dir().join(format!("firsthit-sr-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         let path = dir.join("sr.dcm");
         std::fs::write(&path, &bytes).unwrap();
         assert!(scan(&path).expect("read").is_empty());
@@ -3229,8 +3229,8 @@ mod tests {
     /// Found by a review: BitsStored 0 was read as 1, every value 0 or 1, without a word.
     #[test]
     fn bits_stored_beyond_bits_allocated_is_refused() {
-        let dir = std::env::temp_dir().join(format!("firsthit-bits-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         for stored in [0u16, 17] {
             let mut bytes = std::fs::read(data("pydicom/CT_small.dcm")).expect("fetched data");
             patch_us(&mut bytes, 0x01, stored); // BitsStored (0028,0101)
@@ -3268,8 +3268,8 @@ mod tests {
     #[test]
     fn fast_path_equals_general_path_on_patched_headers() {
         let original = std::fs::read(data("pydicom/CT_small.dcm")).expect("fetched data");
-        let dir = std::env::temp_dir().join(format!("firsthit-dicom-unit-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path().to_path_buf();
         let mut seed = 0x9E37_79B9_7F4A_7C15u64;
         let mut cases = 0;
         for (stored, signed) in [(12, 0), (12, 1), (11, 1), (16, 0), (9, 0)] {

@@ -373,8 +373,8 @@ mod tests {
 
     #[test]
     fn placing_without_force_keeps_a_file_that_is_there() {
-        let dir = std::env::temp_dir().join(format!("firsthit-place-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         let (tmp, out) = (dir.join("tmp"), dir.join("out.nii"));
         std::fs::write(&tmp, b"new").unwrap();
         std::fs::write(&out, b"old").unwrap();
