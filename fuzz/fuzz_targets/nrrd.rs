@@ -6,9 +6,13 @@ use libfuzzer_sys::fuzz_target;
 use std::path::Path;
 
 fuzz_target!(|data: &[u8]| {
-    if let Ok(loaded) = firsthit_io::load_nrrd_bytes(Path::new("fuzz.nrrd"), data) {
+    // The first byte picks the frame of a 4-D file.
+    let Some((&frame, data)) = data.split_first() else {
+        return;
+    };
+    if let Ok(loaded) = firsthit_io::load_nrrd_bytes(Path::new("fuzz.nrrd"), data, usize::from(frame % 4)) {
         let n: usize = loaded.volume.dims().iter().product();
-        // Raw and ascii data hold at least a byte per sample; gzip at most 1032 bytes per byte.
+        // Raw, ascii and hex data hold at least a byte per sample; gzip at most 1032 bytes per byte.
         assert!(n as u64 <= (data.len() as u64).saturating_mul(1032), "{n} samples from {} bytes", data.len());
     }
 });

@@ -85,7 +85,7 @@ fn run_oracle(script: &str, args: &[&std::ffi::OsStr]) -> (serde_json::Value, Ve
         .unwrap_or_else(|e| panic!("python3: {e}"));
     assert!(
         status.success(),
-        "{script} {args:?} failed (scripts/fetch-data.py installs nibabel and pydicom)"
+        "{script} {args:?} failed (scripts/fetch-data.py installs nibabel, pydicom and pynrrd)"
     );
     let json = serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
     let bytes = std::fs::read(out.with_extension("f64")).unwrap();
@@ -214,6 +214,88 @@ fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
     }
     // Every affine rule was exercised.
     assert_eq!(sources.len(), 3, "{sources:?}");
+}
+
+/// Frame `frame` (along `axis`, -1 for a 3-D file) of a NRRD file as pynrrd reads it
+/// (tests/oracle/nrrd_dump.py): dims, LPS affine, values.
+fn pynrrd(
+    path: &std::path::Path,
+    frame: usize,
+    axis: i64,
+) -> ([usize; 3], [[f64; 4]; 3], Vec<f64>) {
+    let (frame, axis) = (frame.to_string(), axis.to_string());
+    let (json, values) = run_oracle(
+        "nrrd_dump.py",
+        &[path.as_os_str(), frame.as_ref(), axis.as_ref()],
+    );
+    (json_dims(&json), json_affine(&json), values)
+}
+
+/// NRRD files pynrrd wrote (tests/oracle/nrrd_cases.py: every scalar type, raw, gzip and
+/// ascii, both byte orders, attached and detached, RAS, oblique; 4-D ones whose axis not in
+/// space is first, second or last and is told by a none direction, by kinds or by a nan
+/// spacing) load, every frame, as pynrrd reads them: dims, affine and every value; one frame
+/// past the last is refused by name.
+#[test]
+fn nrrd_written_by_pynrrd_in_every_layout_matches_pynrrd() {
+    let (dir, lines) = write_cases("nrrd_cases.py", "nrrd-cases");
+    assert!(lines.len() >= 27, "{lines:?}");
+    let mut four_d = std::collections::BTreeSet::new();
+    for line in &lines {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let [name, frames, axis] = words[..] else {
+            panic!("{line:?}")
+        };
+        let (frames, axis): (usize, i64) = (frames.parse().unwrap(), axis.parse().unwrap());
+        let path = dir.join(name);
+        let options = |frame| Options {
+            raw: None,
+            frame,
+            series: None,
+            crop: None,
+        };
+        for frame in 0..frames {
+            let loaded = load(&path, &options(frame)).unwrap_or_else(|e| panic!("{e}"));
+            let (dims, affine, want) = pynrrd(&path, frame, axis);
+            let what = format!("{name} frame {frame}");
+            assert_eq!(loaded.volume.dims(), dims, "{what}");
+            assert_affine(&what, loaded.volume.voxel_to_world(), &affine);
+            let got = values_f64(&loaded.volume);
+            // Integers and f32 exactly; f64 samples rounded to the f32 they are held in.
+            let first = got
+                .iter()
+                .zip(&want)
+                .position(|(&g, &w)| g != w && g != f64::from(w as f32));
+            assert!(
+                got.len() == want.len() && first.is_none(),
+                "{what}: {} values against pynrrd's {}, the first that differs {first:?}: {:?}",
+                got.len(),
+                want.len(),
+                first.map(|i| (got[i], want[i]))
+            );
+            if axis >= 0 {
+                four_d.insert(axis);
+                assert!(
+                    loaded.info.warnings.iter().any(
+                        |w| w.starts_with(&format!("frame {frame} of {frames} (axis {axis}, "))
+                    ),
+                    "{what}: {:?}",
+                    loaded.info.warnings
+                );
+            }
+        }
+        let Err(e) = load(&path, &options(frames)) else {
+            panic!("{name}: frame {frames} loaded")
+        };
+        let msg = e.to_string();
+        let says = if axis >= 0 {
+            format!("--frame {frames}: the file has {frames} frames (axis {axis}, ")
+        } else {
+            format!("--frame {frames}: the file is 3-D")
+        };
+        assert!(msg.contains(name) && msg.contains(&says), "{msg}");
+    }
+    assert_eq!(four_d.len(), 3, "frame axes {four_d:?}");
 }
 
 /// `convert`'s NIfTI-1, read back by nibabel, holds the same voxel values and affine as the

@@ -305,8 +305,9 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
             "is not a regular file or a folder (a pipe, socket or device): give a file",
         ));
     }
-    if options.frame > 0 && (options.raw.is_some() || !nifti) {
-        return only("--frame", options.frame.to_string(), "4-D NIfTI");
+    let nrrd = name.ends_with(".nrrd") || name.ends_with(".nhdr");
+    if options.frame > 0 && (options.raw.is_some() || !(nifti || nrrd)) {
+        return only("--frame", options.frame.to_string(), "4-D NIfTI and NRRD");
     }
     if let Some(series) = &options.series {
         if options.raw.is_some() || !(path.is_dir() || is_dicom(path, &name)) {
@@ -326,8 +327,8 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
     if path.is_dir() {
         return dicom::load_dicom_with(path, options.series.as_deref(), progress);
     }
-    if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
-        return load_nrrd(path);
+    if nrrd {
+        return load_nrrd(path, options.frame);
     }
     if nifti {
         return load_nifti(path, options.frame);

@@ -2,7 +2,10 @@
 //! of the subset scanners and 3D Slicer write. No crate reads NRRD, hence this one.
 //!
 //! Supported: NRRD0001-0005 magic, 3-D scalar volumes of any integer or float type up to 32
-//! bits (and doubles), `raw`, `gzip` and `ascii` encodings, `endian`, `space` (LPS, RAS,
+//! bits (and doubles), and 4-D ones with one axis not in space (a `list`, `vector` or `time`
+//! axis, or `none` among the space directions: diffusion MR, a cardiac sequence, a
+//! segmentation's layers), read one frame at a time, `raw`, `gzip`, `ascii` and `hex`
+//! encodings, `endian`, `space` (LPS, RAS,
 //! LAS, RPS; others taken as LPS with a warning), `space directions`, `space origin`,
 //! `spacings` (not both: the format gives an axis one or the other), `space units` and `units`
 //! (mm, cm, m, um: converted to mm; others taken as mm with a warning), `data file`,
@@ -30,6 +33,31 @@ pub enum Encoding {
     Gzip,
     /// Whitespace-separated numbers.
     Ascii,
+    /// Two hexadecimal digits per byte of the raw data, whitespace anywhere between them.
+    Hex,
+}
+
+impl Encoding {
+    /// The name the format gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Encoding::Raw => "raw",
+            Encoding::Gzip => "gzip",
+            Encoding::Ascii => "ascii",
+            Encoding::Hex => "hex",
+        }
+    }
+}
+
+/// The axis of a 4-D file that is not in space, whose samples are the frames.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FrameAxis {
+    /// Which axis (0 first, in the file's order; 0 is the fastest).
+    pub axis: usize,
+    /// How many frames it holds.
+    pub frames: usize,
+    /// What it is: its kind (`list`, `vector`, `time`, ...) or, without one, `not in space`.
+    pub kind: String,
 }
 
 /// What a NRRD header says, validated.
@@ -37,8 +65,10 @@ pub enum Encoding {
 pub struct NrrdHeader {
     /// Sample type.
     pub scalar: ScalarType,
-    /// Voxels per axis.
+    /// Voxels per axis in space (a 4-D file's frame axis left out).
     pub dims: [usize; 3],
+    /// A 4-D file's axis that is not in space.
+    pub frame_axis: Option<FrameAxis>,
     /// Byte order (needed for multi-byte raw and gzip data).
     pub endian: Option<Endian>,
     /// Data encoding.
@@ -116,6 +146,97 @@ fn to_lps(space: &str) -> Option<DVec3> {
         "right-posterior-superior" | "RPS" => DVec3::new(-1.0, 1.0, 1.0),
         _ => return None,
     })
+}
+
+/// A per-axis list without the frame axis's entry (when it has one per axis).
+fn without_frame_axis<T>(mut items: Vec<T>, frame: Option<&FrameAxis>, dimension: usize) -> Vec<T> {
+    if let Some(f) = frame {
+        if items.len() == dimension {
+            items.remove(f.axis);
+        }
+    }
+    items
+}
+
+/// Whether an axis of this kind lies in space (or may: `???` and `none` say nothing).
+fn spatial_kind(kind: &str) -> bool {
+    matches!(kind, "domain" | "space" | "???" | "none")
+}
+
+/// The axis of a 4-D file that is not in space: the one `none` among the space directions,
+/// else the one whose kind is not a space's (`list`, `vector`, `time`, `RGB-color`, ...),
+/// else the one `nan` among the spacings.
+fn find_frame_axis<'a>(
+    path: &Path,
+    get: &dyn Fn(&str) -> Option<&'a str>,
+    sizes: &[usize],
+) -> Result<FrameAxis, Error> {
+    let kinds: Option<Vec<&str>> =
+        get("kinds").map(|t| t.split_whitespace().map(|k| k.trim_matches('"')).collect());
+    let found = |axis: usize| {
+        let kind = kinds
+            .as_ref()
+            .and_then(|k| k.get(axis))
+            .filter(|k| !spatial_kind(k))
+            .map_or("not in space".to_string(), |k| (*k).to_string());
+        Ok(FrameAxis {
+            axis,
+            frames: sizes[axis],
+            kind,
+        })
+    };
+    if let Some(text) = get("space directions") {
+        let none: Option<Vec<usize>> = vectors(text).map(|vs| {
+            (0..vs.len())
+                .filter(|&a| vs[a].is_none())
+                .chain((vs.len() != 4).then_some(usize::MAX))
+                .collect()
+        });
+        return match none.as_deref() {
+            Some(&[axis]) => found(axis),
+            _ => Err(Error::invalid(
+                path,
+                "space directions",
+                format!(
+                    "{text:?}: a 4-D file needs three vectors and one none (its axis not in \
+                     space)"
+                ),
+            )),
+        };
+    }
+    if let Some(k) = &kinds {
+        let other: Vec<usize> = (0..k.len())
+            .filter(|&a| !spatial_kind(k[a]))
+            .chain((k.len() != 4).then_some(usize::MAX))
+            .collect();
+        return match other[..] {
+            [axis] => found(axis),
+            _ => Err(Error::invalid(
+                path,
+                "kinds",
+                format!(
+                    "{:?}: a 4-D file needs three domain or space axes and one other (list, \
+                     vector, time, ...)",
+                    k.join(" ")
+                ),
+            )),
+        };
+    }
+    if let Some(text) = get("spacings") {
+        let words: Vec<&str> = text.split_whitespace().collect();
+        let nan: Vec<usize> = (0..words.len())
+            .filter(|&a| words[a].trim_matches('"').eq_ignore_ascii_case("nan"))
+            .collect();
+        if let (4, [axis]) = (words.len(), &nan[..]) {
+            return found(*axis);
+        }
+    }
+    Err(Error::invalid(
+        path,
+        "dimension",
+        "4, but no field says which axis is not in space (kinds such as \"list domain domain \
+         domain\" do, or none among the space directions)",
+    ))
 }
 
 /// Parses and validates the header at the start of `bytes` (the whole file, or its first
@@ -204,11 +325,11 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     let dimension: usize = dim_text
         .parse()
         .map_err(|_| Error::invalid(path, "dimension", format!("{dim_text:?} is not a number")))?;
-    if dimension != 3 {
+    if dimension != 3 && dimension != 4 {
         return Err(Error::unsupported(
             path,
             "dimension",
-            format!("{dimension} (3-D scalar volumes only)"),
+            format!("{dimension} (3-D volumes are read, and 4-D ones a frame at a time)"),
         ));
     }
     let sizes_text = required("sizes")?;
@@ -216,22 +337,31 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         .split_whitespace()
         .map(|s| s.parse().ok().filter(|&n| n > 0))
         .collect::<Option<_>>()
-        .filter(|v: &Vec<usize>| v.len() == 3)
+        .filter(|v: &Vec<usize>| v.len() == dimension)
         .ok_or_else(|| {
             Error::invalid(
                 path,
                 "sizes",
-                format!("{sizes_text:?} is not 3 positive integers"),
+                format!("{sizes_text:?} is not {dimension} positive integers"),
             )
         })?;
-    let dims = [sizes[0], sizes[1], sizes[2]];
-    if dims.iter().any(|&d| d > 1 << 24) {
+    if sizes.iter().any(|&d| d > 1 << 24) {
         return Err(Error::invalid(
             path,
             "sizes",
-            format!("{dims:?} exceeds 2^24 along an axis"),
+            format!("{sizes:?} exceeds 2^24 along an axis"),
         ));
     }
+    let frame_axis = if dimension == 4 {
+        Some(find_frame_axis(path, &get, &sizes)?)
+    } else {
+        None
+    };
+    let in_space = |items| without_frame_axis(items, frame_axis.as_ref(), dimension);
+    let space_sizes = without_frame_axis(sizes.clone(), frame_axis.as_ref(), dimension);
+    let dims = [space_sizes[0], space_sizes[1], space_sizes[2]];
+    // The words of a per-axis field, the frame axis's left out.
+    let axis_words = |field: &str| get(field).map(|t| in_space(t.split_whitespace().collect()));
     let endian = match get("endian") {
         None => None,
         Some("little") => Some(Endian::Little),
@@ -249,6 +379,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         "raw" => Encoding::Raw,
         "gzip" | "gz" => Encoding::Gzip,
         "ascii" | "text" | "txt" => Encoding::Ascii,
+        "hex" => Encoding::Hex,
         other => return Err(Error::unsupported(path, "encoding", other)),
     };
     if encoding != Encoding::Ascii && scalar.size() > 1 && endian.is_none() {
@@ -283,14 +414,20 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     };
     // Millimetres per unit, per world axis (`space units`) or per index axis (`units`, for
     // `spacings`); units not known are taken as mm, aloud.
+    // `units` has a word per axis, the frame axis's left out; `space units` one per world axis.
     let scales = |field: &str, warnings: &mut Vec<String>| -> Result<DVec3, Error> {
         let Some(text) = get(field) else {
             return Ok(DVec3::ONE);
         };
-        let units: Vec<&str> = text
-            .split_whitespace()
-            .map(|u| u.trim_matches('"'))
-            .collect();
+        let words: Vec<&str> = text.split_whitespace().collect();
+        let units: Vec<&str> = if field == "units" {
+            in_space(words)
+        } else {
+            words
+        }
+        .into_iter()
+        .map(|u| u.trim_matches('"'))
+        .collect();
         if units.len() != 3 {
             return Err(Error::invalid(
                 path,
@@ -329,10 +466,14 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     // The axes, where they came from, and the field that gave them.
     let (columns, affine_source, field) = if let Some(text) = get("space directions") {
         // The format gives each axis its spacing by one field or the other, not both.
-        if let Some(spacings) = get("spacings").filter(|t| {
-            t.split_whitespace()
-                .any(|v| !v.trim_matches('"').eq_ignore_ascii_case("nan"))
-        }) {
+        // (A frame axis may have a spacing: its direction is none.)
+        if let Some(spacings) = axis_words("spacings")
+            .filter(|w| {
+                w.iter()
+                    .any(|v| !v.trim_matches('"').eq_ignore_ascii_case("nan"))
+            })
+            .and(get("spacings"))
+        {
             return Err(Error::invalid(
                 path,
                 "spacings",
@@ -349,7 +490,8 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             )
         })?;
         // One entry per axis, each a vector: `none` marks a non-spatial axis, which a 3-D
-        // scalar volume has not.
+        // volume has not (a 4-D one's is its frame axis, left out here).
+        let vs = without_frame_axis(vs, frame_axis.as_ref(), dimension);
         let cols: Vec<DVec3> = vs.iter().flatten().map(|&c| c * space_mm).collect();
         if vs.len() != 3 || cols.len() != 3 || cols.iter().any(|c| !c.is_finite()) {
             return Err(Error::invalid(
@@ -374,9 +516,9 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             "space directions + space origin",
             "space directions",
         )
-    } else if let Some(text) = get("spacings") {
-        let s: Vec<f64> = text
-            .split_whitespace()
+    } else if let (Some(text), Some(words)) = (get("spacings"), axis_words("spacings")) {
+        let s: Vec<f64> = words
+            .iter()
             .map(|v| v.parse().ok())
             .collect::<Option<_>>()
             .filter(|v: &Vec<f64>| v.len() == 3)
@@ -438,6 +580,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     Ok(NrrdHeader {
         scalar,
         dims,
+        frame_axis,
         endian,
         encoding,
         voxel_to_world,
@@ -449,6 +592,84 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         warnings,
         has_space: get("space").is_some(),
     })
+}
+
+/// The samples of frame `frame` along `f`'s axis of a 4-D array whose other axes hold `dims`
+/// (axis 0 fastest), `elem` bytes each, in the order of those axes. `all` holds the whole
+/// array.
+fn frame_samples(
+    all: &[u8],
+    dims: [usize; 3],
+    f: &FrameAxis,
+    frame: usize,
+    elem: usize,
+) -> Vec<u8> {
+    let mut sizes = dims.to_vec();
+    sizes.insert(f.axis, f.frames);
+    let mut stride = [0usize; 4];
+    let mut step = elem;
+    for a in 0..4 {
+        stride[a] = step;
+        step *= sizes[a];
+    }
+    let [i, j, k] = [0, 1, 2].map(|n| n + usize::from(n >= f.axis));
+    let base = frame * stride[f.axis];
+    let mut out = Vec::with_capacity(dims.iter().product::<usize>() * elem);
+    for z in 0..sizes[k] {
+        for y in 0..sizes[j] {
+            let row = base + y * stride[j] + z * stride[k];
+            if stride[i] == elem {
+                out.extend_from_slice(&all[row..row + sizes[i] * elem]);
+            } else {
+                for x in 0..sizes[i] {
+                    let at = row + x * stride[i];
+                    out.extend_from_slice(&all[at..at + elem]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The first `n` bytes that `text` spells in hexadecimal digits, two to a byte (either case),
+/// with whitespace anywhere between them; what follows them is not read.
+fn unhex(path: &Path, text: &[u8], n: usize) -> Result<Vec<u8>, Error> {
+    let mut out = Vec::with_capacity(n);
+    let mut high = None;
+    for (at, &c) in text.iter().enumerate() {
+        if out.len() == n {
+            break;
+        }
+        if c.is_ascii_whitespace() {
+            continue;
+        }
+        let digit = (c as char).to_digit(16).ok_or_else(|| {
+            Error::invalid(
+                path,
+                "data",
+                format!(
+                    "hex character {at} is {:?}, not a hexadecimal digit",
+                    c as char
+                ),
+            )
+        })? as u8;
+        match high.take() {
+            None => high = Some(digit),
+            Some(h) => out.push(h << 4 | digit),
+        }
+    }
+    if out.len() < n {
+        return Err(Error::invalid(
+            path,
+            "data",
+            format!(
+                "the hex digits spell {} bytes{}, sizes need {n}",
+                out.len(),
+                if high.is_some() { " and a half" } else { "" }
+            ),
+        ));
+    }
+    Ok(out)
 }
 
 /// Skips `lines` newline-terminated lines.
@@ -467,10 +688,10 @@ fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
     Ok(at)
 }
 
-/// Loads a NRRD file.
-pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
+/// Loads a NRRD file: frame `frame` of a 4-D one (0 first), a 3-D one with `frame` 0.
+pub fn load_nrrd(path: &Path, frame: usize) -> Result<Loaded, Error> {
     let bytes = crate::read_regular_file(path)?;
-    decode_nrrd(path, &bytes, |name, limit| {
+    decode_nrrd(path, &bytes, frame, |name, limit| {
         let p = path.parent().unwrap_or(Path::new(".")).join(name);
         let fail = |e: String| Error::invalid(path, "data file", format!("{}: {e}", p.display()));
         // A device or a pipe (`/dev/zero`) would be read without end.
@@ -488,8 +709,8 @@ pub fn load_nrrd(path: &Path) -> Result<Loaded, Error> {
 
 /// Decodes a NRRD held in memory; `path` only names it in errors. A detached data file is
 /// refused (the fuzz target's entry point).
-pub fn load_nrrd_bytes(path: &Path, bytes: &[u8]) -> Result<Loaded, Error> {
-    decode_nrrd(path, bytes, |name, _| {
+pub fn load_nrrd_bytes(path: &Path, bytes: &[u8], frame: usize) -> Result<Loaded, Error> {
+    decode_nrrd(path, bytes, frame, |name, _| {
         Err(Error::unsupported(
             path,
             "data file",
@@ -501,11 +722,36 @@ pub fn load_nrrd_bytes(path: &Path, bytes: &[u8]) -> Result<Loaded, Error> {
 fn decode_nrrd(
     path: &Path,
     bytes: &[u8],
+    frame: usize,
     read_detached: impl FnOnce(&str, Option<u64>) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
 ) -> Result<Loaded, Error> {
     let h = parse_nrrd_header(path, bytes)?;
-    let need = data_bytes(h.dims, h.scalar.size())
-        .ok_or_else(|| Error::invalid(path, "sizes", format!("{:?} overflows", h.dims)))?;
+    let frames = h.frame_axis.as_ref().map_or(1, |f| f.frames);
+    if frame >= frames {
+        return Err(Error::invalid(
+            path,
+            "--frame",
+            match &h.frame_axis {
+                Some(f) => format!(
+                    "{frame}: the file has {frames} frames (axis {}, {})",
+                    f.axis, f.kind
+                ),
+                None => format!("{frame}: the file is 3-D, a single frame"),
+            },
+        ));
+    }
+    let overflow = || Error::invalid(path, "sizes", format!("{:?} overflows", h.dims));
+    let frame_bytes = data_bytes(h.dims, h.scalar.size()).ok_or_else(overflow)?;
+    let need = frame_bytes
+        .checked_mul(frames as u64)
+        .ok_or_else(overflow)?;
+    // The samples of the frame among the data's (a 3-D file's are all of them).
+    let pick = |all: &[u8], elem: usize| -> Vec<u8> {
+        match &h.frame_axis {
+            Some(f) => frame_samples(all, h.dims, f, frame, elem),
+            None => all.to_vec(),
+        }
+    };
     let (data_path, file): (_, Cow<'_, [u8]>) = match &h.data_file {
         Some(name) => {
             // Raw samples at a known offset: no more of the file than they need is read.
@@ -519,15 +765,19 @@ fn decode_nrrd(
     let dp = data_path.as_path();
     let start = skip_lines(dp, &file, h.line_skip)?;
     let data = &file[start..];
+    let shape = match &h.frame_axis {
+        Some(f) => {
+            let mut s = h.dims.to_vec();
+            s.insert(f.axis, f.frames);
+            format!("{s:?}")
+        }
+        None => format!("{:?}", h.dims),
+    };
     let too_big = |what: &str| {
         Error::invalid(
             path,
             "sizes",
-            format!(
-                "{:?} of {} need {need} bytes; {what}",
-                h.dims,
-                h.scalar.name()
-            ),
+            format!("{shape} of {} need {need} bytes; {what}", h.scalar.name()),
         )
     };
     let endian = h.endian.unwrap_or_default();
@@ -548,7 +798,13 @@ fn decode_nrrd(
                     data.len().saturating_sub(skip)
                 ))
             })?;
-            samples::decode(dp, body, h.scalar, endian, h.dims, h.voxel_to_world)?
+            match h.frame_axis {
+                Some(_) => {
+                    let body = pick(body, h.scalar.size());
+                    samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
+                }
+                None => samples::decode(dp, body, h.scalar, endian, h.dims, h.voxel_to_world)?,
+            }
         }
         Encoding::Gzip => {
             let skip = h.byte_skip as u64;
@@ -577,21 +833,50 @@ fn decode_nrrd(
                 )
             };
             let mut inflate = crate::gz::Members::new(data);
-            let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
-            if skipped < skip {
+            // The frames before this one (a 3-D file's frame is its whole data; a 4-D one's
+            // frames lie one after the other when its frame axis is the last).
+            let (before, whole) = match &h.frame_axis {
+                None => (0, false),
+                Some(f) if f.axis == 3 => (frame as u64 * frame_bytes, false),
+                Some(_) => (0, true),
+            };
+            let skipped = crate::gz::skip(&mut inflate, skip + before).map_err(damaged)?;
+            if skipped < skip + before {
                 return Err(holds(skipped, false));
             }
-            let v = samples::decode_stream(
-                dp,
-                &mut (&mut inflate).take(need),
-                h.scalar,
-                endian,
-                h.dims,
-                h.voxel_to_world,
-                data.len().saturating_mul(4),
-                &damaged,
-            )?
-            .map_err(|got| holds(skip + got, false))?;
+            let v = if whole {
+                // Frames interleaved: the whole data inflated (as it arrives, never more than
+                // the stream holds), then the frame's samples gathered.
+                let mut all = Vec::new();
+                (&mut inflate)
+                    .take(need)
+                    .read_to_end(&mut all)
+                    .map_err(damaged)?;
+                if (all.len() as u64) < need {
+                    return Err(holds(skip + all.len() as u64, false));
+                }
+                let body = pick(&all, h.scalar.size());
+                samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
+            } else {
+                let v = samples::decode_stream(
+                    dp,
+                    &mut (&mut inflate).take(frame_bytes),
+                    h.scalar,
+                    endian,
+                    h.dims,
+                    h.voxel_to_world,
+                    data.len().saturating_mul(4),
+                    &damaged,
+                )?
+                .map_err(|got| holds(skip + before + got, false))?;
+                // The frames after it.
+                let after = need - before - frame_bytes;
+                let read = crate::gz::skip(&mut inflate, after).map_err(damaged)?;
+                if read < after {
+                    return Err(holds(skip + before + frame_bytes + read, false));
+                }
+                v
+            };
             let mut extra = [0u8; 1];
             if inflate.read(&mut extra).map_err(damaged)? > 0 {
                 return Err(holds(total + 1, true));
@@ -635,21 +920,46 @@ fn decode_nrrd(
                     ),
                 ));
             }
+            if h.frame_axis.is_some() {
+                let all: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
+                values = pick(&all, 8)
+                    .chunks_exact(8)
+                    .map(|b| f64::from_ne_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+                    .collect();
+            }
             samples::from_values(dp, &values, h.scalar, h.dims, h.voxel_to_world)?
+        }
+        Encoding::Hex => {
+            let skip = (h.byte_skip.max(0) as usize).min(data.len());
+            let text = &data[skip..];
+            // Two digits per byte.
+            if need > (text.len() as u64) / 2 {
+                return Err(too_big(&format!(
+                    "{} characters of hex cannot hold that",
+                    text.len()
+                )));
+            }
+            let all = unhex(dp, text, need as usize)?;
+            let body = pick(&all, h.scalar.size());
+            samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
         }
     };
     let mut warnings = h.warnings.clone();
     warnings.extend(samples::conversion_note(h.scalar));
-    let format = match h.encoding {
-        Encoding::Raw => "NRRD (raw)",
-        Encoding::Gzip => "NRRD (gzip)",
-        Encoding::Ascii => "NRRD (ascii)",
-    };
-    let format = if h.data_file.is_some() {
-        format!("{format}, detached data")
-    } else {
-        format.to_string()
-    };
+    let mut format = format!("NRRD ({})", h.encoding.name());
+    if h.data_file.is_some() {
+        format.push_str(", detached data");
+    }
+    if let Some(f) = &h.frame_axis {
+        format.push_str(&format!(
+            ", 4-D ({} frames along axis {})",
+            f.frames, f.axis
+        ));
+        warnings.push(format!(
+            "frame {frame} of {} (axis {}, {}): --frame reads another",
+            f.frames, f.axis, f.kind
+        ));
+    }
     Ok(Loaded {
         volume,
         info: Info {
