@@ -111,6 +111,19 @@ fn nrrd_raw_gzip_ascii_detached_big_endian_and_ras_all_load_the_same_volume() {
     ));
     check_ramp(&write("ascii.nrrd", ascii.as_bytes()), lps);
 
+    // Hex: two digits a byte, either case, whitespace anywhere between them.
+    let digits: String = le(&ramp()).iter().map(|b| format!("{b:02X}")).collect();
+    let spaced: Vec<String> = digits
+        .as_bytes()
+        .chunks(7)
+        .map(|c| String::from_utf8_lossy(c).to_lowercase())
+        .collect();
+    let hex = header(&format!(
+        "endian: little\nencoding: hex\nspace: LPS\n{DIRECTIONS}\n{}\n",
+        spaced.join("\n ")
+    ));
+    check_ramp(&write("hex.nrrd", hex.as_bytes()), lps);
+
     // Detached: a header with a data file, line skip and byte skip.
     let mut data = b"skip this line\n".to_vec();
     data.extend([0xAA; 3]);
@@ -612,6 +625,70 @@ fn malformed_inputs_give_one_clear_error_each() {
             "twice-spelt.nrrd",
             with_body(&header(&format!("{base}byte skip: 0\nbyteskip: 2\n\n"))),
             "byte skip is given twice",
+        ),
+        (
+            "5d.nrrd",
+            with_body(
+                "NRRD0004\ntype: short\ndimension: 5\nsizes: 4 3 2 1 1\nendian: little\nencoding: raw\n\n",
+            ),
+            "dimension",
+        ),
+        (
+            "4d-three-sizes.nrrd",
+            with_body(
+                "NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2\nkinds: list domain domain domain\nendian: little\nencoding: raw\n\n",
+            ),
+            "sizes",
+        ),
+        (
+            // Two axes that are not in space: which holds the frames?
+            "4d-two-lists.nrrd",
+            with_body(
+                "NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 1\nkinds: list list domain domain\nendian: little\nencoding: raw\n\n",
+            ),
+            "kinds",
+        ),
+        (
+            "4d-two-nones.nrrd",
+            with_body(
+                "NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 1\nspace: LPS\nspace directions: none none (1,0,0) (0,1,0)\nendian: little\nencoding: raw\n\n",
+            ),
+            "space directions",
+        ),
+        (
+            // The frames along the last axis, the stream cut in the second of two: the wanted
+            // first frame is whole, but the file is not.
+            "4d-gzip-cut.nrrd",
+            {
+                let mut v = "NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 2\nkinds: domain domain domain list\nendian: little\nencoding: gzip\n\n".as_bytes().to_vec();
+                let two = [body.clone(), body[..30].to_vec()].concat();
+                v.extend(gzip(&two));
+                v
+            },
+            "gzip stream holds 78 bytes, sizes need 96",
+        ),
+        (
+            "bzip2.nrrd",
+            with_body(&header("endian: little\nencoding: bzip2\nspace: LPS\n\n")),
+            "encoding",
+        ),
+        (
+            "hex-not-digits.nrrd",
+            header(&format!(
+                "endian: little\nencoding: hex\nspace: LPS\n\n00 01 0g{}",
+                "0".repeat(100)
+            ))
+            .into_bytes(),
+            "hex character 7 is 'g'",
+        ),
+        (
+            "hex-short.nrrd",
+            header(&format!(
+                "endian: little\nencoding: hex\nspace: LPS\n\n{}",
+                "0".repeat(95) + &" ".repeat(10)
+            ))
+            .into_bytes(),
+            "the hex digits spell 47 bytes and a half, sizes need 48",
         ),
         (
             "four-directions.nrrd",
