@@ -720,6 +720,43 @@ fn malformed_inputs_give_one_clear_error_each() {
     assert!(matches!(load(&absent, &series), Err(Error::Io { .. })));
 }
 
+/// Found by the nrrd fuzz target on the first 4-D reader (a bug in the code): a 4-D header
+/// whose space directions or kinds list other than four axes, none of them the frame axis,
+/// was read as naming axis `usize::MAX` and panicked indexing the sizes.
+#[test]
+fn regression_nrrd_fuzz_4d_directions_or_kinds_of_other_than_four_axes_are_an_error() {
+    let body = le(&ramp());
+    for (name, field, line) in [
+        (
+            "4d-two-directions.nrrd",
+            "space directions",
+            "space: LPS\nspace directions: (0.67,0.86,0) (0,0,2.5)",
+        ),
+        (
+            "4d-three-directions.nrrd",
+            "space directions",
+            "space: LPS\nspace directions: (1,0,0) (0,1,0) (0,0,1)",
+        ),
+        (
+            "4d-three-kinds.nrrd",
+            "kinds",
+            "kinds: domain domain domain",
+        ),
+        (
+            "4d-five-kinds.nrrd",
+            "kinds",
+            "kinds: list domain domain domain domain",
+        ),
+    ] {
+        let mut bytes = format!(
+            "NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 1\n{line}\nendian: little\nencoding: raw\n\n"
+        )
+        .into_bytes();
+        bytes.extend(&body);
+        assert_refused(name, load(&write(name, &bytes), &Options::default()), field);
+    }
+}
+
 /// `result` is an error of one line naming the file `name` and `field`.
 fn assert_refused<T>(name: &str, result: Result<T, Error>, field: &str) {
     let Err(e) = result else {

@@ -186,12 +186,10 @@ fn find_frame_axis<'a>(
         })
     };
     if let Some(text) = get("space directions") {
-        let none: Option<Vec<usize>> = vectors(text).map(|vs| {
-            (0..vs.len())
-                .filter(|&a| vs[a].is_none())
-                .chain((vs.len() != 4).then_some(usize::MAX))
-                .collect()
-        });
+        // (A list of another length than four is no 4-D file's: no axis is taken from it.)
+        let none: Option<Vec<usize>> = vectors(text)
+            .filter(|vs| vs.len() == 4)
+            .map(|vs| (0..4).filter(|&a| vs[a].is_none()).collect());
         return match none.as_deref() {
             Some(&[axis]) => found(axis),
             _ => Err(Error::invalid(
@@ -205,12 +203,9 @@ fn find_frame_axis<'a>(
         };
     }
     if let Some(k) = &kinds {
-        let other: Vec<usize> = (0..k.len())
-            .filter(|&a| !spatial_kind(k[a]))
-            .chain((k.len() != 4).then_some(usize::MAX))
-            .collect();
-        return match other[..] {
-            [axis] => found(axis),
+        let other: Vec<usize> = (0..k.len()).filter(|&a| !spatial_kind(k[a])).collect();
+        return match (k.len(), &other[..]) {
+            (4, &[axis]) => found(axis),
             _ => Err(Error::invalid(
                 path,
                 "kinds",
