@@ -276,9 +276,8 @@ fn nrrd_written_by_pynrrd_in_every_layout_matches_pynrrd() {
             if axis >= 0 {
                 four_d.insert(axis);
                 assert!(
-                    loaded.info.warnings.iter().any(
-                        |w| w.starts_with(&format!("frame {frame} of {frames} (axis {axis}, "))
-                    ),
+                    loaded.info.warnings.iter().any(|w| w
+                        .starts_with(&format!("frame {frame} of {frames} (along axis {axis}, "))),
                     "{what}: {:?}",
                     loaded.info.warnings
                 );

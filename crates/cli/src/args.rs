@@ -158,6 +158,8 @@ Commands:
   crop I0:I1,J0:J1,K0:K1 | crop off
                      a cut-away: only those voxels of the volume as loaded (as --crop), the
                      camera kept; off: the whole volume again
+  frame N            frame N (0 first) of a 4-D NIfTI or NRRD file (diffusion MR, a
+                     sequence), read from the file, the camera and crop kept
   save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
                      the name)
   show               the `firsthit render` command for the current picture

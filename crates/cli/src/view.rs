@@ -69,6 +69,8 @@ enum Command {
     Save(PathBuf),
     /// A crop of the volume as loaded, or none.
     Crop(Option<firsthit_io::Crop>),
+    /// A frame of a 4-D file.
+    Frame(usize),
     Show,
     Help,
     Quit,
@@ -88,6 +90,7 @@ renderer cell|reference   intersection fast[:K]|exact|trivial
 pick X Y             the surface point under pixel X Y (0 0: top left), and its distance
 center X Y           look at the surface point under pixel X Y (then orbit about it)
 crop I0:I1,J0:J1,K0:K1   crop off   a cut-away: only those voxels (as render --crop)
+frame N              frame N (0 first) of a 4-D file, the camera and crop kept
 save OUT.png   show (the render command)   help   quit      several per line: a; b
 (angles within -360..=360 degrees)";
 
@@ -183,6 +186,10 @@ fn parse_command(text: &str) -> Result<Command, String> {
             } else {
                 crate::args::parse_crop(w).map(Some)
             }
+        })?),
+        "frame" => Command::Frame(one(rest, "a frame number (0 first)", |w| {
+            w.parse::<usize>()
+                .map_err(|_| format!("{w:?} is not a frame number (0, 1, 2, ...)"))
         })?),
         "pick" => Command::Pick(pixel(rest)?),
         "center" | "centre" => Command::Center(pixel(rest)?),
@@ -283,6 +290,7 @@ impl State {
             | Command::Center(_)
             | Command::Save(_)
             | Command::Crop(_)
+            | Command::Frame(_)
             | Command::Show
             | Command::Help
             | Command::Quit => {}
@@ -363,8 +371,12 @@ pub(crate) fn path_word(path: &Path) -> Result<String, String> {
 }
 
 /// The `render` words naming the input: the demo, or the file with the options it was read
-/// with.
-fn input_words(args: &ViewArgs, crop: Option<&firsthit_io::Crop>) -> Result<Vec<String>, String> {
+/// with (`frame` the one drawn).
+fn input_words(
+    args: &ViewArgs,
+    frame: usize,
+    crop: Option<&firsthit_io::Crop>,
+) -> Result<Vec<String>, String> {
     let mut words = Vec::new();
     if let Some(d) = args.demo {
         words.push(format!("--demo={}", crate::render::demo_name(d)));
@@ -373,7 +385,7 @@ fn input_words(args: &ViewArgs, crop: Option<&firsthit_io::Crop>) -> Result<Vec<
         words.push(path_word(p)?);
     }
     let raw = &args.raw;
-    if let Some(frame) = raw.frame.filter(|&f| f != 0) {
+    if frame != 0 {
         words.push(format!("--frame={frame}"));
     }
     if let Some(uid) = &raw.series {
@@ -522,6 +534,9 @@ struct Drawn {
 /// The volume and what renders it.
 struct Viewer<'a> {
     args: &'a ViewArgs,
+    /// Where the volume comes from, and the options it was read with (uncropped).
+    source: Source<'a>,
+    options: firsthit_io::Options,
     /// The volume as loaded.
     full: AnyVolume,
     /// The crop rendered (`--crop`, or the last `crop` command) and the volume cut to it.
@@ -762,6 +777,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     let (full, name) = source.load(&whole)?;
     let mut viewer = Viewer {
         args,
+        source,
+        options: whole,
         full,
         crop: None,
         cropped: None,
@@ -896,7 +913,10 @@ fn run_command(
             // The command names the picture drawn: what the line changed so far first.
             viewer.catch_up(state, dirty)?;
             let mut words = vec!["firsthit".to_string(), "render".to_string()];
-            words.extend(input_words(viewer.args, viewer.crop.as_ref()).map_err(refused)?);
+            words.extend(
+                input_words(viewer.args, viewer.options.frame, viewer.crop.as_ref())
+                    .map_err(refused)?,
+            );
             words.extend(state.render_flags().iter().map(|f| shell_word(f)));
             words.push("-o".into());
             words.push(path_word(&viewer.args.output).map_err(refused)?);
@@ -935,6 +955,39 @@ fn run_command(
                     &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
                 )?;
                 viewer.commit(*crop, cut);
+                *dirty = true;
+            }
+        }
+        Command::Frame(frame) => {
+            // The volume, not the view, changes: read again from the file, cut to the crop
+            // in force, the camera where it is. The same frame again changes nothing.
+            if *frame != viewer.options.frame {
+                if viewer.demo.is_some() {
+                    return Err(refused("the demo volume has a single frame".into()));
+                }
+                let options = firsthit_io::Options {
+                    frame: *frame,
+                    ..viewer.options.clone()
+                };
+                let (full, _) = viewer
+                    .source
+                    .load(&options)
+                    .map_err(|e| refused(format!("{e:#}")))?;
+                let cut = viewer
+                    .crop
+                    .map(|c| c.cut(&full))
+                    .transpose()
+                    .map_err(refused)?;
+                let camera = state.camera().map_err(usage)?;
+                check_eyes(
+                    cut.as_ref().map_or(&full, |c| &c.0),
+                    &viewer.name,
+                    std::slice::from_ref(&camera),
+                    &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
+                )?;
+                viewer.full = full;
+                viewer.options = options;
+                viewer.commit(viewer.crop, cut);
                 *dirty = true;
             }
         }

@@ -2447,6 +2447,87 @@ fn render_shown(command: &str, name: &str) -> Vec<u8> {
     std::fs::read(&again).unwrap()
 }
 
+/// A 4-D NRRD of three spheres of radius 2, 3 and 4.5 voxels about one centre, the frame
+/// axis first (`kinds: list domain domain domain`: a value per frame interleaved in each
+/// voxel, as diffusion MR is written).
+fn spheres_4d_nrrd(test: &str) -> PathBuf {
+    let mut bytes = b"NRRD0004\ntype: short\ndimension: 4\nsizes: 3 12 12 12\nkinds: list domain domain domain\nendian: little\nencoding: raw\nspace: LPS\nspace directions: none (0.5,0,0) (0,0.5,0) (0,0,1)\nspace origin: (-3,-3,-6)\n\n".to_vec();
+    for k in 0..12 {
+        for j in 0..12 {
+            for i in 0..12 {
+                let d = ((i as f32 - 5.5).powi(2)
+                    + (j as f32 - 5.5).powi(2)
+                    + (k as f32 - 5.5).powi(2))
+                .sqrt();
+                for r in [2.0, 3.0, 4.5] {
+                    let v: i16 = if d < r { 1000 } else { 0 };
+                    bytes.extend(v.to_le_bytes());
+                }
+            }
+        }
+    }
+    let p = scratch(&format!("spheres-{test}.nrrd"));
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// `frame N` in `view` reads another frame of a 4-D file, the camera kept: the picture is
+/// the one `render --frame N` gives for the command `show` prints; a frame the file has not
+/// is refused by name, and the demo has a single one.
+#[test]
+fn view_steps_through_the_frames_of_a_4d_file() {
+    let path = spheres_4d_nrrd("view");
+    let (png, first) = (scratch("view-4d.png"), scratch("view-4d-first.png"));
+    let (p, o, f) = (
+        path.to_str().unwrap(),
+        png.to_str().unwrap(),
+        first.to_str().unwrap(),
+    );
+    let script = format!("save {f}\nframe 2\nshow\nframe 2\nframe 9\n");
+    let out = firsthit_with_input(
+        &["view", p, "--iso", "500", "--size", "40x30", "-o", o],
+        &script,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("line 5: frame 9:") && stderr.contains("--frame 9: the file has 3 frames"),
+        "{stderr}"
+    );
+    // The first picture, then frame 2's; the same frame again draws nothing.
+    let hits: Vec<u64> = stderr
+        .lines()
+        .filter(|l| l.contains(" -> "))
+        .map(|l| {
+            let (_, rest) = l.split_once(" (cell), ").unwrap();
+            rest.split(' ').next().unwrap().parse().unwrap()
+        })
+        .collect();
+    assert!(hits.len() == 2 && hits[0] < hits[1], "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains(" --frame=2 "), "{stdout}");
+    assert_eq!(
+        render_shown(stdout.trim(), "view-4d-again.png"),
+        std::fs::read(&png).unwrap()
+    );
+    // Frame 0 is what the view began with, as render draws it without --frame.
+    let again = scratch("view-4d-frame0.png");
+    let command = stdout.trim().replace(" --frame=2", "");
+    let command = command.replace(o, again.to_str().unwrap());
+    let words: Vec<&str> = command.split_whitespace().collect();
+    firsthit_ok(&words[1..]);
+    assert_eq!(
+        std::fs::read(&again).unwrap(),
+        std::fs::read(&first).unwrap()
+    );
+    let out = firsthit_with_input(
+        &["view", "--demo", "chest", "--size", "16x16", "-o", o],
+        "frame 1\n",
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the demo volume has a single frame"));
+}
+
 #[test]
 fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() {
     let path = sphere_nrrd("view");

@@ -951,7 +951,7 @@ fn decode_nrrd(
             f.frames, f.axis
         ));
         warnings.push(format!(
-            "frame {frame} of {} (axis {}, {}): --frame reads another",
+            "frame {frame} of {} (along axis {}, {})",
             f.frames, f.axis, f.kind
         ));
     }
