@@ -720,6 +720,120 @@ fn malformed_inputs_give_one_clear_error_each() {
     assert!(matches!(load(&absent, &series), Err(Error::Io { .. })));
 }
 
+/// 4-D headers as a review wrote them: kinds that say nothing (`???`) leave the choice to a
+/// nan spacing; kinds in capitals; quoted units holding a space; a frame axis of one frame
+/// (no note of frames); and, refused by name, kinds that disagree with the none direction,
+/// per-axis fields of three entries, a shape whose product overflows, hex digits beyond the
+/// data.
+#[test]
+fn nrrd_4d_headers_are_read_as_teem_reads_them() {
+    // 2 x 4 x 3 x 2 u8: 48 bytes, frames along axis 0 (byte i is frame i % 2).
+    let body: Vec<u8> = (0..48u8).collect();
+    let file = |name: &str, fields: &str| {
+        let mut b = format!(
+            "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 2 4 3 2\n{fields}encoding: raw\n\n"
+        )
+        .into_bytes();
+        b.extend(&body);
+        write(name, &b)
+    };
+    let frame1 = Options {
+        frame: 1,
+        ..Options::default()
+    };
+    let odd: Vec<f32> = (0..24).map(|i| (2 * i + 1) as f32).collect();
+    for (name, fields) in [
+        (
+            "4d-unknown-kinds.nrrd",
+            "kinds: ??? domain domain domain\nspacings: nan 0.5 0.5 2\n",
+        ),
+        (
+            "4d-capitals.nrrd",
+            "kinds: LIST DOMAIN DOMAIN DOMAIN\nspacings: nan 0.5 0.5 2\n",
+        ),
+        (
+            "4d-quoted-units.nrrd",
+            "kinds: time domain domain domain\nspacings: 40 0.5 0.5 2\nunits: \"milli seconds\" \"mm\" \"mm\" \"mm\"\n",
+        ),
+    ] {
+        let loaded = load(&file(name, fields), &frame1).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(loaded.volume.dims(), [4, 3, 2], "{name}");
+        assert_eq!(values(&loaded.volume), odd, "{name}");
+        let want = DAffine3::from_scale(DVec3::new(0.5, 0.5, 2.0));
+        assert!(
+            loaded.volume.voxel_to_world().abs_diff_eq(want, 1e-12),
+            "{name}"
+        );
+        assert!(
+            loaded
+                .info
+                .warnings
+                .iter()
+                .all(|w| !w.contains("taken as mm")),
+            "{name}: {:?}",
+            loaded.info.warnings
+        );
+    }
+    // One frame: no note of frames, and the count said as one.
+    let mut one = "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 4 3 2 1\nkinds: domain domain domain list\nencoding: raw\n\n".as_bytes().to_vec();
+    one.extend(&body[..24]);
+    let loaded = load(&write("4d-one-frame.nrrd", &one), &Options::default()).unwrap();
+    assert!(
+        loaded.info.format.ends_with("4-D (1 frame along axis 3)"),
+        "{}",
+        loaded.info.format
+    );
+    assert!(
+        loaded
+            .info
+            .warnings
+            .iter()
+            .all(|w| !w.starts_with("frame ")),
+        "{:?}",
+        loaded.info.warnings
+    );
+    for (name, fields, needle) in [
+        (
+            "4d-kinds-disagree.nrrd",
+            "kinds: domain domain domain list\nspace: LPS\nspace directions: none (1,0,0) (0,1,0) (0,0,1)\n",
+            "kinds \"domain domain domain list\": disagree with the space directions, whose none is axis 0's",
+        ),
+        (
+            "4d-three-spacings.nrrd",
+            "kinds: list domain domain domain\nspacings: 1 2 3\n",
+            "spacings \"1 2 3\" is not 4 numbers, one per axis",
+        ),
+        (
+            "4d-three-units.nrrd",
+            "kinds: list domain domain domain\nspacings: nan 1 2 3\nunits: cm cm cm\n",
+            "units \"cm cm cm\" is not 4 units, one per axis",
+        ),
+    ] {
+        assert_refused(name, load(&file(name, fields), &Options::default()), needle);
+    }
+    let huge = "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 16777216 16777216 16 16777216\nkinds: list domain domain domain\nencoding: raw\n\n";
+    assert_refused(
+        "4d-overflow.nrrd",
+        load(
+            &write("4d-overflow.nrrd", huge.as_bytes()),
+            &Options::default(),
+        ),
+        "sizes [16777216, 16777216, 16, 16777216] overflows",
+    );
+    let digits: String = body.iter().map(|b| format!("{b:02x}")).collect();
+    let hex = format!(
+        "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 2 4 3 2\nkinds: list domain domain domain\nencoding: hex\n\n{digits}\n00\n"
+    );
+    assert_refused(
+        "4d-hex-more.nrrd",
+        load(
+            &write("4d-hex-more.nrrd", hex.as_bytes()),
+            &Options::default(),
+        ),
+        "holds more than the 48 bytes sizes need: hex character 97 is '0'",
+    );
+}
+
 /// Found by the nrrd fuzz target on the first 4-D reader (a bug in the code): a 4-D header
 /// whose space directions or kinds list other than four axes, none of them the frame axis,
 /// was read as naming axis `usize::MAX` and panicked indexing the sizes.

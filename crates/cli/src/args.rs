@@ -27,7 +27,8 @@ pub struct Cli {
 /// dims and type).
 #[derive(Debug, Args, Default)]
 pub struct InputArgs {
-    /// Frame of a 4-D file to read (0 first) [default: 0].
+    /// Frame of a 4-D NIfTI or NRRD file to read (0 first; `firsthit info` says how many
+    /// frames a file holds) [default: 0].
     #[arg(long, value_name = "N")]
     pub frame: Option<usize>,
     /// DICOM series to read (SeriesInstanceUID) when a folder holds several [default: the largest].

@@ -148,31 +148,55 @@ fn to_lps(space: &str) -> Option<DVec3> {
     })
 }
 
-/// A per-axis list without the frame axis's entry (when it has one per axis).
-fn without_frame_axis<T>(mut items: Vec<T>, frame: Option<&FrameAxis>, dimension: usize) -> Vec<T> {
-    if let Some(f) = frame {
-        if items.len() == dimension {
-            items.remove(f.axis);
-        }
+/// A per-axis list (one entry per axis: `None` if it has another count) without the frame
+/// axis's entry.
+fn without_frame_axis<T>(
+    mut items: Vec<T>,
+    frame: Option<&FrameAxis>,
+    dimension: usize,
+) -> Option<Vec<T>> {
+    if items.len() != dimension {
+        return None;
     }
-    items
+    if let Some(f) = frame {
+        items.remove(f.axis);
+    }
+    Some(items)
 }
 
-/// Whether an axis of this kind lies in space (or may: `???` and `none` say nothing).
+/// The words of a field's value: each in double quotes (a quoted string may hold spaces, as
+/// `"milli seconds"`), or else up to the next whitespace.
+fn words(text: &str) -> Vec<&str> {
+    let mut out = Vec::new();
+    let mut rest = text.trim_start();
+    while !rest.is_empty() {
+        let (word, after) = match rest.strip_prefix('"') {
+            Some(quoted) => quoted.split_once('"').unwrap_or((quoted, "")),
+            None => rest.split_once(char::is_whitespace).unwrap_or((rest, "")),
+        };
+        out.push(word);
+        rest = after.trim_start();
+    }
+    out
+}
+
+/// Whether an axis of this kind lies in space (or may: `???` and `none` say nothing), in
+/// any case, as teem reads kinds.
 fn spatial_kind(kind: &str) -> bool {
-    matches!(kind, "domain" | "space" | "???" | "none")
+    ["domain", "space", "???", "none"]
+        .iter()
+        .any(|k| kind.eq_ignore_ascii_case(k))
 }
 
-/// The axis of a 4-D file that is not in space: the one `none` among the space directions,
-/// else the one whose kind is not a space's (`list`, `vector`, `time`, `RGB-color`, ...),
-/// else the one `nan` among the spacings.
+/// The axis of a 4-D file that is not in space: the one `none` among the space directions
+/// (the kinds, if given, must agree), else the one whose kind is not a space's (`list`,
+/// `vector`, `time`, `RGB-color`, ...), else the one `nan` among the spacings.
 fn find_frame_axis<'a>(
     path: &Path,
     get: &dyn Fn(&str) -> Option<&'a str>,
     sizes: &[usize],
 ) -> Result<FrameAxis, Error> {
-    let kinds: Option<Vec<&str>> =
-        get("kinds").map(|t| t.split_whitespace().map(|k| k.trim_matches('"')).collect());
+    let kinds: Option<Vec<&str>> = get("kinds").map(words);
     let found = |axis: usize| {
         let kind = kinds
             .as_ref()
@@ -185,42 +209,63 @@ fn find_frame_axis<'a>(
             kind,
         })
     };
+    let kinds_error = |k: &[&str], what: String| {
+        Error::invalid(path, "kinds", format!("{:?}: {what}", k.join(" ")))
+    };
+    // The axis the kinds name, if they name one.
+    let by_kinds = match &kinds {
+        None => None,
+        Some(k) => {
+            let other: Vec<usize> = (0..k.len()).filter(|&a| !spatial_kind(k[a])).collect();
+            match (k.len(), &other[..]) {
+                (4, []) => None,
+                (4, &[axis]) => Some(axis),
+                _ => {
+                    return Err(kinds_error(
+                        k,
+                        "a 4-D file needs four kinds, one of them not a space's (list, \
+                         vector, time, ...)"
+                            .into(),
+                    ));
+                }
+            }
+        }
+    };
     if let Some(text) = get("space directions") {
         // (A list of another length than four is no 4-D file's: no axis is taken from it.)
         let none: Option<Vec<usize>> = vectors(text)
             .filter(|vs| vs.len() == 4)
             .map(|vs| (0..4).filter(|&a| vs[a].is_none()).collect());
-        return match none.as_deref() {
-            Some(&[axis]) => found(axis),
-            _ => Err(Error::invalid(
+        let Some(&[axis]) = none.as_deref() else {
+            return Err(Error::invalid(
                 path,
                 "space directions",
                 format!(
                     "{text:?}: a 4-D file needs three vectors and one none (its axis not in \
                      space)"
                 ),
-            )),
+            ));
         };
+        if let Some(k) = &kinds {
+            let space = ["domain", "space"]
+                .iter()
+                .any(|s| k[axis].eq_ignore_ascii_case(s));
+            if by_kinds.is_some_and(|b| b != axis) || space {
+                return Err(kinds_error(
+                    k,
+                    format!("disagree with the space directions, whose none is axis {axis}'s"),
+                ));
+            }
+        }
+        return found(axis);
     }
-    if let Some(k) = &kinds {
-        let other: Vec<usize> = (0..k.len()).filter(|&a| !spatial_kind(k[a])).collect();
-        return match (k.len(), &other[..]) {
-            (4, &[axis]) => found(axis),
-            _ => Err(Error::invalid(
-                path,
-                "kinds",
-                format!(
-                    "{:?}: a 4-D file needs three domain or space axes and one other (list, \
-                     vector, time, ...)",
-                    k.join(" ")
-                ),
-            )),
-        };
+    if let Some(axis) = by_kinds {
+        return found(axis);
     }
     if let Some(text) = get("spacings") {
-        let words: Vec<&str> = text.split_whitespace().collect();
+        let words = words(text);
         let nan: Vec<usize> = (0..words.len())
-            .filter(|&a| words[a].trim_matches('"').eq_ignore_ascii_case("nan"))
+            .filter(|&a| words[a].eq_ignore_ascii_case("nan"))
             .collect();
         if let (4, [axis]) = (words.len(), &nan[..]) {
             return found(*axis);
@@ -352,11 +397,26 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     } else {
         None
     };
-    let in_space = |items| without_frame_axis(items, frame_axis.as_ref(), dimension);
-    let space_sizes = without_frame_axis(sizes.clone(), frame_axis.as_ref(), dimension);
+    let space_sizes: Vec<usize> = (0..dimension)
+        .filter(|&a| frame_axis.as_ref().is_none_or(|f| f.axis != a))
+        .map(|a| sizes[a])
+        .collect();
     let dims = [space_sizes[0], space_sizes[1], space_sizes[2]];
-    // The words of a per-axis field, the frame axis's left out.
-    let axis_words = |field: &str| get(field).map(|t| in_space(t.split_whitespace().collect()));
+    // The words of a per-axis field (one per axis, or it is refused), the frame axis's left
+    // out; `what` they are, for the error.
+    let axis_words = |field: &str, what: &str| -> Result<Option<Vec<&str>>, Error> {
+        get(field)
+            .map(|text| {
+                without_frame_axis(words(text), frame_axis.as_ref(), dimension).ok_or_else(|| {
+                    Error::invalid(
+                        path,
+                        field,
+                        format!("{text:?} is not {dimension} {what}, one per axis"),
+                    )
+                })
+            })
+            .transpose()
+    };
     let endian = match get("endian") {
         None => None,
         Some("little") => Some(Endian::Little),
@@ -414,15 +474,11 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         let Some(text) = get(field) else {
             return Ok(DVec3::ONE);
         };
-        let words: Vec<&str> = text.split_whitespace().collect();
         let units: Vec<&str> = if field == "units" {
-            in_space(words)
+            axis_words(field, "units")?.unwrap_or_default()
         } else {
-            words
-        }
-        .into_iter()
-        .map(|u| u.trim_matches('"'))
-        .collect();
+            words(text)
+        };
         if units.len() != 3 {
             return Err(Error::invalid(
                 path,
@@ -462,11 +518,8 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     let (columns, affine_source, field) = if let Some(text) = get("space directions") {
         // The format gives each axis its spacing by one field or the other, not both.
         // (A frame axis may have a spacing: its direction is none.)
-        if let Some(spacings) = axis_words("spacings")
-            .filter(|w| {
-                w.iter()
-                    .any(|v| !v.trim_matches('"').eq_ignore_ascii_case("nan"))
-            })
+        if let Some(spacings) = axis_words("spacings", "numbers")?
+            .filter(|w| w.iter().any(|v| !v.eq_ignore_ascii_case("nan")))
             .and(get("spacings"))
         {
             return Err(Error::invalid(
@@ -486,7 +539,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         })?;
         // One entry per axis, each a vector: `none` marks a non-spatial axis, which a 3-D
         // volume has not (a 4-D one's is its frame axis, left out here).
-        let vs = without_frame_axis(vs, frame_axis.as_ref(), dimension);
+        let vs = without_frame_axis(vs, frame_axis.as_ref(), dimension).unwrap_or_default();
         let cols: Vec<DVec3> = vs.iter().flatten().map(|&c| c * space_mm).collect();
         if vs.len() != 3 || cols.len() != 3 || cols.iter().any(|c| !c.is_finite()) {
             return Err(Error::invalid(
@@ -511,7 +564,8 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             "space directions + space origin",
             "space directions",
         )
-    } else if let (Some(text), Some(words)) = (get("spacings"), axis_words("spacings")) {
+    } else if let (Some(text), Some(words)) = (get("spacings"), axis_words("spacings", "numbers")?)
+    {
         let s: Vec<f64> = words
             .iter()
             .map(|v| v.parse().ok())
@@ -626,17 +680,25 @@ fn frame_samples(
     out
 }
 
-/// The first `n` bytes that `text` spells in hexadecimal digits, two to a byte (either case),
-/// with whitespace anywhere between them; what follows them is not read.
+/// The `n` bytes that `text` spells in hexadecimal digits, two to a byte (either case), with
+/// whitespace anywhere between them; anything but whitespace after them is refused (as more
+/// ascii values than the sizes need are).
 fn unhex(path: &Path, text: &[u8], n: usize) -> Result<Vec<u8>, Error> {
     let mut out = Vec::with_capacity(n);
     let mut high = None;
     for (at, &c) in text.iter().enumerate() {
-        if out.len() == n {
-            break;
-        }
         if c.is_ascii_whitespace() {
             continue;
+        }
+        if out.len() == n {
+            return Err(Error::invalid(
+                path,
+                "data",
+                format!(
+                    "holds more than the {n} bytes sizes need: hex character {at} is {:?}",
+                    c as char
+                ),
+            ));
         }
         let digit = (c as char).to_digit(16).ok_or_else(|| {
             Error::invalid(
@@ -735,7 +797,15 @@ fn decode_nrrd(
             },
         ));
     }
-    let overflow = || Error::invalid(path, "sizes", format!("{:?} overflows", h.dims));
+    let shape = match &h.frame_axis {
+        Some(f) => {
+            let mut s = h.dims.to_vec();
+            s.insert(f.axis, f.frames);
+            format!("{s:?}")
+        }
+        None => format!("{:?}", h.dims),
+    };
+    let overflow = || Error::invalid(path, "sizes", format!("{shape} overflows"));
     let frame_bytes = data_bytes(h.dims, h.scalar.size()).ok_or_else(overflow)?;
     let need = frame_bytes
         .checked_mul(frames as u64)
@@ -760,14 +830,6 @@ fn decode_nrrd(
     let dp = data_path.as_path();
     let start = skip_lines(dp, &file, h.line_skip)?;
     let data = &file[start..];
-    let shape = match &h.frame_axis {
-        Some(f) => {
-            let mut s = h.dims.to_vec();
-            s.insert(f.axis, f.frames);
-            format!("{s:?}")
-        }
-        None => format!("{:?}", h.dims),
-    };
     let too_big = |what: &str| {
         Error::invalid(
             path,
@@ -946,14 +1008,17 @@ fn decode_nrrd(
         format.push_str(", detached data");
     }
     if let Some(f) = &h.frame_axis {
-        format.push_str(&format!(
-            ", 4-D ({} frames along axis {})",
-            f.frames, f.axis
-        ));
-        warnings.push(format!(
-            "frame {frame} of {} (along axis {}, {})",
-            f.frames, f.axis, f.kind
-        ));
+        let frames = match f.frames {
+            1 => "1 frame".to_string(),
+            n => format!("{n} frames"),
+        };
+        format.push_str(&format!(", 4-D ({frames} along axis {})", f.axis));
+        if f.frames > 1 {
+            warnings.push(format!(
+                "frame {frame} of {} (along axis {}, {})",
+                f.frames, f.axis, f.kind
+            ));
+        }
     }
     Ok(Loaded {
         volume,
