@@ -179,7 +179,8 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             text.push('\n');
         }};
     }
-    let loaded = crate::load::load(&args.input, &args.raw.options()?)?;
+    let options = args.raw.options()?;
+    let loaded = crate::load::load(&args.input, &options)?;
     let v = &loaded.volume;
     let info = &loaded.info;
     let stats = with_volume!(v, vol => values(vol));
@@ -200,6 +201,8 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             "path": args.input.display().to_string(),
             "format": info.format,
             "dims": v.dims(),
+            "frames": info.frames,
+            "frame": options.frame,
             "spacing_mm": spacing.to_array(),
             "voxel_to_world_lps": rows,
             "affine_source": info.affine_source,
@@ -223,6 +226,13 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     say!("file          {}", args.input.display());
     say!("format        {}", info.format);
     say!("dimensions    {} x {} x {}", d[0], d[1], d[2]);
+    if info.frames > 1 {
+        say!(
+            "frames        {} (frame {} described; --frame N, 0 first, for another)",
+            info.frames,
+            options.frame
+        );
+    }
     say!(
         "spacing       {} x {} x {} mm",
         short(spacing.x),

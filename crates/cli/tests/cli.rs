@@ -2471,6 +2471,36 @@ fn spheres_4d_nrrd(test: &str) -> PathBuf {
     p
 }
 
+/// `info` says how many frames a 4-D file holds and which it describes, in text and JSON (a
+/// script can loop over them); a 3-D file holds one.
+#[test]
+fn info_says_how_many_frames_a_4d_file_holds() {
+    let path = spheres_4d_nrrd("info");
+    let p = path.to_str().unwrap();
+    let text =
+        String::from_utf8_lossy(&firsthit_ok(&["info", p, "--frame", "1"]).stdout).into_owned();
+    assert!(
+        text.contains("NRRD (raw), 4-D (3 frames along axis 0)")
+            && text.contains("frames        3 (frame 1 described;"),
+        "{text}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&firsthit_ok(&["info", p, "--json", "--frame", "2"]).stdout)
+            .unwrap();
+    assert_eq!(
+        (json["frames"].as_u64(), json["frame"].as_u64()),
+        (Some(3), Some(2))
+    );
+    let sphere = sphere_nrrd("info-frames");
+    let json: serde_json::Value =
+        serde_json::from_slice(&firsthit_ok(&["info", sphere.to_str().unwrap(), "--json"]).stdout)
+            .unwrap();
+    assert_eq!(json["frames"].as_u64(), Some(1));
+    let text = String::from_utf8_lossy(&firsthit_ok(&["info", sphere.to_str().unwrap()]).stdout)
+        .into_owned();
+    assert!(!text.contains("frames "), "{text}");
+}
+
 /// `frame N` in `view` reads another frame of a 4-D file, the camera kept: the picture is
 /// the one `render --frame N` gives for the command `show` prints; a frame the file has not
 /// is refused by name, and the demo has a single one.

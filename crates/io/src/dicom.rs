@@ -3008,6 +3008,7 @@ fn assemble(
             voxel_to_world: affine,
             warnings,
             space: crate::Space::Scanner,
+            frames: 1,
         },
     })
 }

@@ -63,6 +63,9 @@ pub struct Info {
     /// The space the affine maps to: the scanner's (every format but NIfTI, and NIfTI's
     /// code 1 or unknown codes) or a NIfTI file's aligned or template space.
     pub space: Space,
+    /// How many frames the file holds (4-D NIfTI and NRRD; 1 for a volume), of which one
+    /// was read.
+    pub frames: usize,
 }
 
 /// What a NIfTI affine's world coordinates are (its sform or qform code, 1 to 5): `convert`

@@ -702,6 +702,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             voxel_to_world: h.voxel_to_world,
             warnings,
             space: h.space,
+            frames: h.frames,
         },
     })
 }

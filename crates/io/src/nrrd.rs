@@ -1033,6 +1033,7 @@ fn decode_nrrd(
             } else {
                 crate::Space::Unknown
             },
+            frames,
         },
     })
 }

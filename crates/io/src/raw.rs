@@ -212,6 +212,7 @@ pub fn load_raw(path: &Path, spec: &RawSpec) -> Result<Loaded, Error> {
         voxel_to_world: affine,
         warnings,
         space: crate::Space::Scanner,
+        frames: 1,
     };
     Ok(Loaded { volume, info })
 }
