@@ -680,6 +680,95 @@ fn frame_samples(
     out
 }
 
+/// Of a stream of a 4-D array's bytes (a 3-D one's: all of them), the bytes of frame
+/// `frame`: of every run of the axes below the frame axis times the frames, the part of that
+/// frame, in the order of the other axes. The stream is read a block at a time (a frame axis
+/// first, as diffusion MR is written, makes runs of one sample); `read` counts its bytes.
+struct FrameBytes<'r> {
+    stream: &'r mut dyn Read,
+    /// The bytes of one run of the axes below the frame axis, and of one per frame.
+    run: u64,
+    period: u64,
+    /// Where the frame's run starts within each period.
+    offset: u64,
+    /// The bytes read from the stream, and the block they pass through.
+    read: u64,
+    block: Vec<u8>,
+    /// The block's bytes handed on or passed over, and those it holds.
+    at: usize,
+    filled: usize,
+}
+
+impl<'r> FrameBytes<'r> {
+    fn new(
+        stream: &'r mut dyn Read,
+        dims: [usize; 3],
+        axis: Option<&FrameAxis>,
+        frame: usize,
+        elem: usize,
+    ) -> Self {
+        // The header's sizes fit in u64 once multiplied (checked before): so do these.
+        let (run, frames) = match axis {
+            Some(f) => (
+                dims[..f.axis]
+                    .iter()
+                    .fold(elem as u64, |n, &d| n * d as u64),
+                f.frames as u64,
+            ),
+            None => (dims.iter().fold(elem as u64, |n, &d| n * d as u64), 1),
+        };
+        FrameBytes {
+            stream,
+            run,
+            period: run * frames,
+            offset: run * frame as u64,
+            read: 0,
+            block: vec![0; 1 << 16],
+            at: 0,
+            filled: 0,
+        }
+    }
+}
+
+impl Read for FrameBytes<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let mut out = 0;
+        while out < buf.len() {
+            if self.at == self.filled {
+                // Handed on what there was: said before waiting for more.
+                if out > 0 {
+                    break;
+                }
+                let k = match self.stream.read(&mut self.block) {
+                    Ok(k) => k,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                    Err(e) => return Err(e),
+                };
+                if k == 0 {
+                    break;
+                }
+                (self.at, self.filled) = (0, k);
+                self.read += k as u64;
+            }
+            // The stream position of the block's next byte, within its period.
+            let phase = (self.read - (self.filled - self.at) as u64) % self.period;
+            let here = (self.filled - self.at) as u64;
+            if phase < self.offset {
+                self.at += (self.offset - phase).min(here) as usize;
+            } else if phase < self.offset + self.run {
+                let n = (self.offset + self.run - phase)
+                    .min(here)
+                    .min((buf.len() - out) as u64) as usize;
+                buf[out..out + n].copy_from_slice(&self.block[self.at..self.at + n]);
+                (out, self.at) = (out + n, self.at + n);
+            } else {
+                self.at += (self.period - phase).min(here) as usize;
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// The `n` bytes that `text` spells in hexadecimal digits, two to a byte (either case), with
 /// whitespace anywhere between them; anything but whitespace after them is refused (as more
 /// ascii values than the sizes need are).
@@ -890,50 +979,37 @@ fn decode_nrrd(
                 )
             };
             let mut inflate = crate::gz::Members::new(data);
-            // The frames before this one (a 3-D file's frame is its whole data; a 4-D one's
-            // frames lie one after the other when its frame axis is the last).
-            let (before, whole) = match &h.frame_axis {
-                None => (0, false),
-                Some(f) if f.axis == 3 => (frame as u64 * frame_bytes, false),
-                Some(_) => (0, true),
-            };
-            let skipped = crate::gz::skip(&mut inflate, skip + before).map_err(damaged)?;
-            if skipped < skip + before {
+            let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
+            if skipped < skip {
                 return Err(holds(skipped, false));
             }
-            let v = if whole {
-                // Frames interleaved: the whole data inflated (as it arrives, never more than
-                // the stream holds), then the frame's samples gathered.
-                let mut all = Vec::new();
-                (&mut inflate)
-                    .take(need)
-                    .read_to_end(&mut all)
-                    .map_err(damaged)?;
-                if (all.len() as u64) < need {
-                    return Err(holds(skip + all.len() as u64, false));
-                }
-                let body = pick(&all, h.scalar.size());
-                samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
-            } else {
-                let v = samples::decode_stream(
-                    dp,
-                    &mut (&mut inflate).take(frame_bytes),
-                    h.scalar,
-                    endian,
-                    h.dims,
-                    h.voxel_to_world,
-                    data.len().saturating_mul(4),
-                    &damaged,
-                )?
-                .map_err(|got| holds(skip + before + got, false))?;
-                // The frames after it.
-                let after = need - before - frame_bytes;
-                let read = crate::gz::skip(&mut inflate, after).map_err(damaged)?;
-                if read < after {
-                    return Err(holds(skip + before + frame_bytes + read, false));
-                }
-                v
-            };
+            // The frame's bytes picked from the inflating stream as they pass (never the
+            // whole 4-D data in memory), then the rest of the data read into nothing.
+            let mut data_only = (&mut inflate).take(need);
+            let mut frame_only = FrameBytes::new(
+                &mut data_only,
+                h.dims,
+                h.frame_axis.as_ref(),
+                frame,
+                h.scalar.size(),
+            );
+            let v = samples::decode_stream(
+                dp,
+                &mut frame_only,
+                h.scalar,
+                endian,
+                h.dims,
+                h.voxel_to_world,
+                data.len().saturating_mul(4),
+                &damaged,
+            )?;
+            let read = frame_only.read;
+            let v = v.map_err(|_| holds(skip + read, false))?;
+            let after = need - read;
+            let rest = crate::gz::skip(&mut inflate, after).map_err(damaged)?;
+            if rest < after {
+                return Err(holds(skip + read + rest, false));
+            }
             let mut extra = [0u8; 1];
             if inflate.read(&mut extra).map_err(damaged)? > 0 {
                 return Err(holds(total + 1, true));
@@ -1036,4 +1112,93 @@ fn decode_nrrd(
             frames,
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reader that hands out at most `step` bytes a call.
+    struct Trickle<'a> {
+        data: &'a [u8],
+        step: usize,
+    }
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = buf.len().min(self.step).min(self.data.len());
+            buf[..n].copy_from_slice(&self.data[..n]);
+            self.data = &self.data[n..];
+            Ok(n)
+        }
+    }
+
+    /// A frame's bytes picked from a stream as it passes are those gathered from the whole
+    /// array, for every frame axis and frame, whatever sizes the stream's reads come in and
+    /// the reader asks for, and the bytes read from the stream are all of it; then on a
+    /// 300 KB array, whose runs and periods cross the 64 KiB blocks.
+    #[test]
+    fn frame_bytes_from_a_stream_are_the_frame_gathered_from_the_whole() {
+        let (dims, frames, elem) = ([13usize, 11, 7], 3usize, 2usize);
+        for axis in 0..4 {
+            let mut sizes = dims.to_vec();
+            sizes.insert(axis, frames);
+            let n: usize = sizes.iter().product::<usize>() * elem;
+            let all: Vec<u8> = (0..n).map(|i| (i * 7 + i / 251) as u8).collect();
+            let f = FrameAxis {
+                axis,
+                frames,
+                kind: "list".into(),
+            };
+            for frame in 0..frames {
+                let want = frame_samples(&all, dims, &f, frame, elem);
+                for (step, ask) in [
+                    (1, 3),
+                    (7, 5),
+                    (4096, 4096),
+                    (1 << 20, 1 << 20),
+                    (100_003, 777),
+                ] {
+                    let mut stream = Trickle { data: &all, step };
+                    let mut picked = FrameBytes::new(&mut stream, dims, Some(&f), frame, elem);
+                    let mut got = Vec::new();
+                    let mut chunk = vec![0u8; ask];
+                    loop {
+                        let k = picked.read(&mut chunk).unwrap();
+                        if k == 0 {
+                            break;
+                        }
+                        got.extend_from_slice(&chunk[..k]);
+                    }
+                    assert!(
+                        got == want,
+                        "axis {axis} frame {frame} step {step} ask {ask}"
+                    );
+                    assert_eq!(picked.read, n as u64);
+                }
+            }
+        }
+        // Large: 300 KB, so periods and runs cross the 64 KiB block.
+        let (dims, frames) = ([50usize, 60, 25], 2usize);
+        for axis in [0, 2, 3] {
+            let mut sizes = dims.to_vec();
+            sizes.insert(axis, frames);
+            let n: usize = sizes.iter().product::<usize>() * elem;
+            let all: Vec<u8> = (0..n).map(|i| (i % 253) as u8).collect();
+            let f = FrameAxis {
+                axis,
+                frames,
+                kind: "list".into(),
+            };
+            let want = frame_samples(&all, dims, &f, 1, elem);
+            let mut stream = Trickle {
+                data: &all,
+                step: 10_007,
+            };
+            let mut picked = FrameBytes::new(&mut stream, dims, Some(&f), 1, elem);
+            let mut got = Vec::new();
+            picked.read_to_end(&mut got).unwrap();
+            assert!(got == want, "axis {axis}");
+        }
+    }
 }
