@@ -352,6 +352,80 @@ fn macro_cells_that_are_no_grid_pass_the_checks_and_the_image() {
     .unwrap_or_else(|e| panic!("{e}"));
 }
 
+/// The octree built from volumes of each integer sample type passes the checks of a stage
+/// that takes that type (`*_of`), through the image too.
+#[test]
+fn the_octree_of_integer_samples_passes_the_checks_for_its_type() {
+    fn checks<T: firsthit_verify::TestSample>() {
+        let build = |v: &Volume<T>, edges| {
+            MinMaxOctree::build_with_edges(v, edges).map_err(|e| e.to_string())
+        };
+        let name = T::TYPE.name();
+        let order = firsthit_verify::macro_cells::order_of(build, 300)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let active = firsthit_verify::macro_cells::active_of(build, 1000)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let image = firsthit_verify::image::same_as_reference_of(
+            build,
+            firsthit_raster::Hull,
+            firsthit_traversal::AmanatidesWoo,
+            200,
+        )
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        eprintln!("{name}: order {order:?}, active {active:?}, image {image:?}");
+        assert!(active.exercised > 300 && image.exercised > 50, "{name}");
+    }
+    checks::<i16>();
+    checks::<u16>();
+    checks::<u8>();
+}
+
+/// Planted bug, one only a stage of integer samples can have: an octree of u16 samples that
+/// keeps its ranges in i16 (to halve its memory), so that values above 32767 wrap to negative
+/// ones. `active_of` on u16 volumes rejects it, and so does the image check.
+struct RangesInI16(MinMaxOctree);
+impl MacroCells for RangesInI16 {
+    fn macro_cell_edges(&self) -> [u32; 3] {
+        self.0.macro_cell_edges()
+    }
+    fn front_to_back(
+        &self,
+        eye: Vec3,
+        active: &mut dyn FnMut(Range, CellRange) -> bool,
+        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        let wrap = |r: Range| Range {
+            min: f32::from(r.min as u16 as i16),
+            max: f32::from(r.max as u16 as i16),
+        };
+        self.0
+            .front_to_back(eye, &mut |r, c| active(wrap(r), c), &mut |mut m| {
+                m.range = wrap(m.range);
+                visit(m)
+            })
+    }
+}
+
+#[test]
+fn the_checks_for_a_sample_type_reject_ranges_that_wrap_in_it() {
+    let build = |v: &Volume<u16>, edges| {
+        MinMaxOctree::build_with_edges(v, edges)
+            .map(RangesInI16)
+            .map_err(|e| e.to_string())
+    };
+    let e = firsthit_verify::macro_cells::active_of(build, 1000)
+        .expect_err("ranges wrapped in i16 went unnoticed");
+    assert!(e.to_string().contains("range"), "{e}");
+    let e = firsthit_verify::image::same_as_reference_of(
+        build,
+        firsthit_raster::Hull,
+        firsthit_traversal::AmanatidesWoo,
+        300,
+    )
+    .expect_err("ranges wrapped in i16 went unnoticed in the image");
+    assert_eq!(e.check, "image::same_as_reference_of");
+}
+
 #[test]
 fn view_order_property_rejects_storage_order() {
     let e = run_order(2000, true).expect_err("the planted bug went unnoticed");

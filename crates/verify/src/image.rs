@@ -12,8 +12,8 @@
 //! first-hit rule ([`crate::renderer::first_hits`]).
 
 use crate::scene::{Scene, camera, edges, scene, sized_in_world};
-use crate::{Failure, Report, fail, run};
-use firsthit_core::{Camera, Hit, Image, IsoSet, Volume};
+use crate::{Failure, Report, TestSample, fail, requantised, run, threshold_in};
+use firsthit_core::{Camera, Hit, Image, IsoSet, Sample, Volume};
 use firsthit_intersect::{Exact, Fast, Intersector, Trivial};
 use firsthit_octree::MacroCells;
 use firsthit_pipeline::{
@@ -137,7 +137,10 @@ pub fn first_difference(
 
 /// The reference's frame and the cell-based renderer's, built from the stages given, with
 /// the optimisations off and with the case's.
-fn frames<O, R, W, I>(
+#[allow(clippy::too_many_arguments)]
+fn frames<T, O, R, W, I>(
+    v: &Volume<T>,
+    iso: &[f32],
     case: &Case,
     macro_cells: &O,
     raster: R,
@@ -145,13 +148,13 @@ fn frames<O, R, W, I>(
     intersector: I,
 ) -> Result<[Frame; 3], TestCaseError>
 where
+    T: Sample,
     O: MacroCells,
     R: Raster + Sync + Clone,
     W: Traversal + Sync + Clone,
     I: Intersector + Sync + Copy,
 {
-    let iso = IsoSet::new(&case.scene.iso).map_err(fail)?;
-    let v = &case.scene.volume;
+    let iso = IsoSet::new(iso).map_err(fail)?;
     let reference = Reference::new(walk.clone(), intersector)
         .render(v, &iso, &case.camera, &NoProgress)
         .map_err(fail)?;
@@ -212,7 +215,78 @@ where
     W: Traversal + Sync + Clone,
     I: Intersector + Sync + Copy,
 {
-    let [r, c, o] = frames(case, macro_cells, raster, walk, intersector)?;
+    check_volume(
+        &case.scene.volume,
+        &case.scene.iso,
+        case,
+        macro_cells,
+        raster,
+        walk,
+        intersector,
+    )
+}
+
+/// A case's scene in `T` (see [`TestSample`]: i16 holds its values times 1000, u16 times
+/// 1000 plus 30000, u8 times 100 plus 128), and its thresholds turned alike (in an integer
+/// type to the nearest half: about half on a sample value). `macro_cells` of
+/// [`check_case_of`] are built from this volume.
+pub fn scene_in<T: TestSample>(case: &Case) -> (Volume<T>, Vec<f32>) {
+    let iso = case
+        .scene
+        .iso
+        .iter()
+        .map(|&t| threshold_in::<T>(t, T::SCENE))
+        .collect();
+    (requantised(&case.scene.volume, T::SCENE), iso)
+}
+
+/// One case of [`same_as_reference_of`], for pinning: the case's scene in `T`
+/// ([`scene_in`], from which `macro_cells` is built) and the case's own intersection method.
+pub fn check_case_of<T, O, R, W>(
+    case: &Case,
+    macro_cells: &O,
+    raster: R,
+    walk: W,
+) -> Result<bool, TestCaseError>
+where
+    T: TestSample,
+    O: MacroCells,
+    R: Raster + Sync + Clone,
+    W: Traversal + Sync + Clone,
+{
+    let (v, iso) = scene_in::<T>(case);
+    // Two thresholds a scene keeps apart may meet in a coarse type: such a case is not one.
+    if IsoSet::new(&iso).is_err() {
+        return Ok(false);
+    }
+    let (o, r, w) = (macro_cells, raster, walk);
+    match case.method {
+        Method::Trivial => check_volume(&v, &iso, case, o, r, w, Trivial),
+        Method::Fast(k) => check_volume(&v, &iso, case, o, r, w, Fast::new(k)),
+        Method::Exact => check_volume(&v, &iso, case, o, r, w, Exact),
+    }
+}
+
+/// [`check_case_with`] on the volume `v` and thresholds `iso` (the case's scene, or it in
+/// another sample type).
+#[allow(clippy::too_many_arguments)]
+fn check_volume<T, O, R, W, I>(
+    v: &Volume<T>,
+    iso: &[f32],
+    case: &Case,
+    macro_cells: &O,
+    raster: R,
+    walk: W,
+    intersector: I,
+) -> Result<bool, TestCaseError>
+where
+    T: Sample,
+    O: MacroCells,
+    R: Raster + Sync + Clone,
+    W: Traversal + Sync + Clone,
+    I: Intersector + Sync + Copy,
+{
+    let [r, c, o] = frames(v, iso, case, macro_cells, raster, walk, intersector)?;
     if let Some(d) = first_difference(&r.hits, &c.hits) {
         return Err(TestCaseError::fail(d));
     }
@@ -247,9 +321,9 @@ where
         from_first(&r.stats),
         from_first(&c.stats)
     );
-    let iso = IsoSet::new(&case.scene.iso).map_err(fail)?;
+    let iso = IsoSet::new(iso).map_err(fail)?;
     let hit = Reference::new(AmanatidesWoo, Fast::new(2))
-        .render(&case.scene.volume, &iso, &case.camera, &NoProgress)
+        .render(v, &iso, &case.camera, &NoProgress)
         .map_err(fail)?
         .stats
         .pixels_hit
@@ -311,5 +385,27 @@ where
     run("image::same_as_reference_with", cases, &case(), |case| {
         let o = build(&case.scene.volume, edges(case.n)).map_err(TestCaseError::fail)?;
         check_case_with(&case, &o, raster.clone(), walk.clone(), intersector)
+    })
+}
+
+/// [`same_as_reference`] for macro-cells built from volumes of sample type `T` (an octree of
+/// i16 CT samples, say): the same cases, each scene in `T` ([`scene_in`]), the reference
+/// rendering that volume too.
+pub fn same_as_reference_of<T, O, R, W>(
+    build: impl Fn(&Volume<T>, [u32; 3]) -> Result<O, String>,
+    raster: R,
+    walk: W,
+    cases: u32,
+) -> Result<Report, Failure>
+where
+    T: TestSample,
+    O: MacroCells,
+    R: Raster + Sync + Clone,
+    W: Traversal + Sync + Clone,
+{
+    run("image::same_as_reference_of", cases, &case(), |case| {
+        let (v, _) = scene_in::<T>(&case);
+        let o = build(&v, edges(case.n)).map_err(TestCaseError::fail)?;
+        check_case_of::<T, O, R, W>(&case, &o, raster.clone(), walk.clone())
     })
 }

@@ -15,7 +15,7 @@
 //! |---|---|---|
 //! | voxel walk | [`walk::cells`], [`walk::sub_box`] | the cells a slab test finds (within f32 rounding), in `t` order, contiguous; a sub-box's walk gives the same walk's spans of the whole box, bit for bit (a zero's sign aside) |
 //! | rasteriser | [`raster::coverage`] | every pixel whose ray meets the box or whose centre lies within the projection's margin of its outline, and (a bound on the work, stricter than the image needs) none more than a pixel away |
-//! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] | macro-cells that split the grid's cells (a uniform grid or any other split), each once, in the order every ray from the eye meets them; exactly the active ones, with their voxels' ranges, nothing asked about inside a node found inactive |
+//! | macro-cells | [`macro_cells::order`], [`macro_cells::active`] (and `_of`, for a stage of one [`TestSample`] type) | macro-cells that split the grid's cells (a uniform grid or any other split), each once, in the order every ray from the eye meets them; exactly the active ones, with their voxels' ranges, nothing asked about inside a node found inactive |
 //! | intersection | [`intersect::bracketed`], [`intersect::exact`], [`intersect::only_beyond`], [`intersect::nan_corners`] | a crossing within a tolerance of a true one when the ends are in different classes; the first root of the cubic, and its threshold; crossings only on segments that leave the class, if the method claims so (early termination relies on it); no panic and a crossing on the segment with NaN or infinite corners |
 //! | whole renderer | [`renderer::first_hits`] | every pixel hits in the first cell whose entry or exit value leaves the start class, on the threshold crossed there |
 //! | stages composed | [`image::same_as_reference`], [`image::same_as_reference_with`] | your macro-cells, raster and walk (and, with the second, your intersector) in the cell-based renderer give the image of the reference renderer (walking with the same walk) to the bit, with the optimisations off and with a random set of them on |
@@ -75,6 +75,89 @@ pub mod walk;
 use proptest::strategy::Strategy;
 use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
 use std::fmt;
+
+/// A sample type the checks build volumes of: firsthit's four (u8, i16, u16, f32), for a
+/// stage that takes one of them only (an octree of i16 CT samples, say). The checks draw
+/// their values in f32 and turn them into the type by a scale and an offset, then to the
+/// nearest sample (saturated at the type's ends; NaN is 0 in an integer type).
+pub trait TestSample: firsthit_core::Sample {
+    /// The sample nearest `v`.
+    fn nearest(v: f32) -> Self;
+    /// Scale and offset of the image checks' scenes (values about -1 to 1, labels 0 to 12).
+    const SCENE: (f32, f32);
+    /// Scale and offset of the macro-cell checks' fields (values -1000 to 5000).
+    const FIELD: (f32, f32);
+}
+
+impl TestSample for f32 {
+    fn nearest(v: f32) -> Self {
+        v
+    }
+    const SCENE: (f32, f32) = (1.0, 0.0);
+    const FIELD: (f32, f32) = (1.0, 0.0);
+}
+
+impl TestSample for i16 {
+    fn nearest(v: f32) -> Self {
+        // `as` rounds toward zero and saturates; NaN becomes 0.
+        v.round() as i16
+    }
+    const SCENE: (f32, f32) = (1000.0, 0.0);
+    const FIELD: (f32, f32) = (5.0, 0.0);
+}
+
+impl TestSample for u16 {
+    fn nearest(v: f32) -> Self {
+        v.round() as u16
+    }
+    const SCENE: (f32, f32) = (1000.0, 30000.0);
+    const FIELD: (f32, f32) = (10.0, 10000.0);
+}
+
+impl TestSample for u8 {
+    fn nearest(v: f32) -> Self {
+        v.round() as u8
+    }
+    const SCENE: (f32, f32) = (100.0, 128.0);
+    const FIELD: (f32, f32) = (255.0 / 6000.0, 42.5);
+}
+
+/// `v` scaled and offset by `map`; the identity map leaves it as it is, a zero's sign and
+/// all (so that the f32 checks see exactly the values they drew).
+fn mapped(v: f32, map: (f32, f32)) -> f32 {
+    if map == (1.0, 0.0) {
+        v
+    } else {
+        v * map.0 + map.1
+    }
+}
+
+/// `volume`'s values in `T`, by `T`'s scale and offset `map` (see [`TestSample`]), on the
+/// same grid.
+pub fn requantised<T: TestSample>(
+    volume: &firsthit_core::Volume<f32>,
+    map: (f32, f32),
+) -> firsthit_core::Volume<T> {
+    let samples = volume
+        .samples()
+        .iter()
+        .map(|&v| T::nearest(mapped(v, map)))
+        .collect();
+    firsthit_core::Volume::new(volume.dims(), samples, volume.voxel_to_world())
+        .unwrap_or_else(|e| unreachable!("the same dims and affine: {e}"))
+}
+
+/// A threshold `t` of values in f32 in `T`'s values, by `map`: in an integer type, to the
+/// nearest half, so that about half the thresholds fall on a sample value (where a range's
+/// ends and the classes meet) and half between two.
+pub fn threshold_in<T: TestSample>(t: f32, map: (f32, f32)) -> f32 {
+    let v = mapped(t, map);
+    if T::TYPE == firsthit_core::SampleType::F32 {
+        v
+    } else {
+        (v * 2.0).round() / 2.0
+    }
+}
 
 /// The seed every property runs with unless `FIRSTHIT_PROPTEST_SEED` says otherwise.
 pub const SEED: u64 = 0xF125_7A17;

@@ -11,8 +11,8 @@
 //! and `macro_cell_edges` are the structure's own business).
 
 use crate::oracle::slab;
-use crate::{Failure, Report, fail, run};
-use firsthit_core::{Ray, Volume, glam::DAffine3, glam::Vec3};
+use crate::{Failure, Report, TestSample, fail, requantised, run, threshold_in};
+use firsthit_core::{Ray, Sample, Volume, glam::DAffine3, glam::Vec3};
 use firsthit_octree::{CellRange, MacroCell, MacroCells, Range};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
@@ -62,9 +62,15 @@ pub fn volume() -> impl Strategy<Value = Volume<f32>> {
         })
 }
 
+/// [`volume`]'s volumes in `T` (see [`TestSample`]: -1000..5000 become -5000..25000 in
+/// i16, 0..60000 in u16, 0..255 in u8; integers have no NaN).
+pub fn volume_of<T: TestSample>() -> impl Strategy<Value = Volume<T>> {
+    volume().prop_map(|v| requantised(&v, T::FIELD))
+}
+
 /// The range of the voxels `lo..=hi` per axis (a macro-cell's cells and the voxel layer it
 /// shares with its upper neighbours), NaN as -inf, by looking at each.
-pub fn brute_range(v: &Volume<f32>, cells: CellRange) -> Range {
+pub fn brute_range<T: Sample>(v: &Volume<T>, cells: CellRange) -> Range {
     let mut r = Range {
         min: f32::INFINITY,
         max: f32::NEG_INFINITY,
@@ -72,7 +78,7 @@ pub fn brute_range(v: &Volume<f32>, cells: CellRange) -> Range {
     for k in cells.lo[2]..=cells.hi[2] {
         for j in cells.lo[1]..=cells.hi[1] {
             for i in cells.lo[0]..=cells.hi[0] {
-                let x = v.value(i as usize, j as usize, k as usize);
+                let x = v.value(i as usize, j as usize, k as usize).to_f32();
                 let x = if x.is_nan() { f32::NEG_INFINITY } else { x };
                 r.min = r.min.min(x);
                 r.max = r.max.max(x);
@@ -208,6 +214,23 @@ pub fn order<O: MacroCells>(
     build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
     cases: u32,
 ) -> Result<Report, Failure> {
+    order_check::<f32, O>("macro_cells::order", build, cases)
+}
+
+/// [`order`] for a stage built from volumes of sample type `T` (an octree of i16 samples,
+/// say): the same cases, the volumes in `T`.
+pub fn order_of<T: TestSample, O: MacroCells>(
+    build: impl Fn(&Volume<T>, [u32; 3]) -> Result<O, String>,
+    cases: u32,
+) -> Result<Report, Failure> {
+    order_check::<T, O>("macro_cells::order_of", build, cases)
+}
+
+fn order_check<T: TestSample, O: MacroCells>(
+    check: &'static str,
+    build: impl Fn(&Volume<T>, [u32; 3]) -> Result<O, String>,
+    cases: u32,
+) -> Result<Report, Failure> {
     let case = (prop::array::uniform3(1u32..=60), 4u32..=16, edge_shifts()).prop_flat_map(
         |(cells, n, shift)| {
             let edges = edges(n, shift);
@@ -219,38 +242,33 @@ pub fn order<O: MacroCells>(
             )
         },
     );
-    run(
-        "macro_cells::order",
-        cases,
-        &case,
-        |(cells, edges, eye, dirs)| {
-            let dims = cells.map(|c| c as usize + 1);
-            let v = Volume::new(
-                dims,
-                vec![0.0f32; dims.iter().product()],
-                DAffine3::IDENTITY,
-            )
-            .map_err(fail)?;
-            let tree = build(&v, edges).map_err(TestCaseError::fail)?;
-            // Half the rays aim at the grid's centre region, so that they pierce cells.
-            let centre = Vec3::from(cells.map(|c| c as f32)) * 0.5;
-            let dirs: Vec<Vec3> = dirs
-                .iter()
-                .enumerate()
-                .map(|(i, d)| {
-                    let d = Vec3::from(*d);
-                    if i % 2 == 0 {
-                        centre + d * centre - eye
-                    } else {
-                        d
-                    }
-                })
-                .filter(|d| d.length() > 1e-3)
-                .collect();
-            check_order(&tree, cells, eye, &dirs)?;
-            Ok(emitted(&tree, eye).len() > 1)
-        },
-    )
+    run(check, cases, &case, |(cells, edges, eye, dirs)| {
+        let dims = cells.map(|c| c as usize + 1);
+        let v = Volume::new(
+            dims,
+            vec![T::nearest(0.0); dims.iter().product()],
+            DAffine3::IDENTITY,
+        )
+        .map_err(fail)?;
+        let tree = build(&v, edges).map_err(TestCaseError::fail)?;
+        // Half the rays aim at the grid's centre region, so that they pierce cells.
+        let centre = Vec3::from(cells.map(|c| c as f32)) * 0.5;
+        let dirs: Vec<Vec3> = dirs
+            .iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let d = Vec3::from(*d);
+                if i % 2 == 0 {
+                    centre + d * centre - eye
+                } else {
+                    d
+                }
+            })
+            .filter(|d| d.length() > 1e-3)
+            .collect();
+        check_order(&tree, cells, eye, &dirs)?;
+        Ok(emitted(&tree, eye).len() > 1)
+    })
 }
 
 fn straddles(r: Range, iso: f32) -> bool {
@@ -269,8 +287,32 @@ pub fn active<O: MacroCells>(
     build: impl Fn(&Volume<f32>, [u32; 3]) -> Result<O, String>,
     cases: u32,
 ) -> Result<Report, Failure> {
-    let case = (volume(), 4u32..=16, edge_shifts(), -1000.0f32..5000.0);
-    run("macro_cells::active", cases, &case, |(v, n, shift, iso)| {
+    active_check::<f32, O>("macro_cells::active", build, cases)
+}
+
+/// [`active`] for a stage built from volumes of sample type `T` (an octree of i16 samples,
+/// say): [`volume_of`]'s volumes, the thresholds turned as their values are (in an integer
+/// type half of them on a sample value, where a range's ends and the classes meet).
+pub fn active_of<T: TestSample, O: MacroCells>(
+    build: impl Fn(&Volume<T>, [u32; 3]) -> Result<O, String>,
+    cases: u32,
+) -> Result<Report, Failure> {
+    active_check::<T, O>("macro_cells::active_of", build, cases)
+}
+
+fn active_check<T: TestSample, O: MacroCells>(
+    check: &'static str,
+    build: impl Fn(&Volume<T>, [u32; 3]) -> Result<O, String>,
+    cases: u32,
+) -> Result<Report, Failure> {
+    let case = (
+        volume_of::<T>(),
+        4u32..=16,
+        edge_shifts(),
+        -1000.0f32..5000.0,
+    );
+    run(check, cases, &case, |(v, n, shift, iso)| {
+        let iso = threshold_in::<T>(iso, T::FIELD);
         let edges = edges(n, shift);
         let tree = build(&v, edges).map_err(TestCaseError::fail)?;
         let d = v.dims();
