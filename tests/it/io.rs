@@ -604,10 +604,10 @@ fn malformed_inputs_give_one_clear_error_each() {
             "header",
         ),
         (
-            // The header's lines after it name the data files.
+            // The header's lines after it name the data files: the first is not there.
             "list.nrrd",
             header(&format!("{base}data file: LIST\na.raw\nb.raw\n")).into_bytes(),
-            "unsupported data file LIST",
+            "a.raw: No such file",
         ),
         (
             "endless-header.nrrd",
@@ -718,6 +718,150 @@ fn malformed_inputs_give_one_clear_error_each() {
     let absent = dir().join("absent.nrrd");
     assert!(matches!(load(&absent, &frame), Err(Error::Io { .. })));
     assert!(matches!(load(&absent, &series), Err(Error::Io { .. })));
+}
+
+/// Data in several files, as `data file: LIST [SUBDIM]` and `data file: FORMAT MIN MAX STEP
+/// [SUBDIM]` name them: the ramp's two slices a file each (by default, one axis fewer than
+/// the file's), in raw, gzip, ascii and hex, a step down, `%03d`; a 4-D file's two frames a
+/// file each; and, refused by name, a count of files that does not fit the sizes, a subdim
+/// beyond the dimension, a format without a number, a file missing, one too short.
+#[test]
+fn nrrd_data_in_several_files_is_read_in_their_order() {
+    let lps = DVec3::ONE;
+    let slices: Vec<Vec<i16>> = ramp().chunks(12).map(<[i16]>::to_vec).collect();
+    let geometry = format!("space: LPS\n{DIRECTIONS}");
+    write("multi-0.raw", &le(&slices[0]));
+    write("multi-1.raw", &le(&slices[1]));
+    check_ramp(
+        &write(
+            "multi.nhdr",
+            header(&format!(
+                "endian: little\nencoding: raw\n{geometry}data file: multi-%d.raw 0 1 1\n"
+            ))
+            .as_bytes(),
+        ),
+        lps,
+    );
+    // One file whose name holds spaces (and no number to print).
+    write("my ramp.raw", &le(&ramp()));
+    check_ramp(
+        &write(
+            "spaced.nhdr",
+            header(&format!(
+                "endian: little\nencoding: raw\n{geometry}data file: my ramp.raw\n"
+            ))
+            .as_bytes(),
+        ),
+        lps,
+    );
+    // Counting down, in files of three digits, gzipped.
+    let gz = |v: &[i16]| gzip(&le(v));
+    write("down-001.raw.gz", &gz(&slices[0]));
+    write("down-000.raw.gz", &gz(&slices[1]));
+    check_ramp(
+        &write(
+            "down.nhdr",
+            header(&format!(
+                "endian: little\nencoding: gzip\n{geometry}data file: down-%03d.raw.gz 1 0 -1 2\n"
+            ))
+            .as_bytes(),
+        ),
+        lps,
+    );
+    let text = |v: &[i16]| {
+        let words: Vec<String> = v.iter().map(i16::to_string).collect();
+        format!("# a line\n{}\n", words.join(" "))
+    };
+    write("text-a.txt", text(&slices[0]).as_bytes());
+    write("text-b.txt", text(&slices[1]).as_bytes());
+    check_ramp(
+        &write(
+            "list.nhdr",
+            header(&format!(
+                "encoding: ascii\nline skip: 1\n{geometry}data file: LIST\ntext-a.txt\ntext-b.txt\n"
+            ))
+            .as_bytes(),
+        ),
+        lps,
+    );
+    let hex = |v: &[i16]| {
+        le(v)
+            .iter()
+            .map(|b| format!("{b:02x} "))
+            .collect::<String>()
+    };
+    write("hex-a.txt", hex(&slices[0]).as_bytes());
+    write("hex-b.txt", hex(&slices[1]).as_bytes());
+    check_ramp(
+        &write(
+            "hex-list.nhdr",
+            header(&format!("endian: little\nencoding: hex\n{geometry}data file: LIST 2\nhex-a.txt\n\nhex-b.txt\n")).as_bytes(),
+        ),
+        lps,
+    );
+    // A 4-D file of two frames along its last axis, a file each (the default subdim, 3).
+    write("frame-a.raw", &le(&ramp()));
+    write(
+        "frame-b.raw",
+        &le(&ramp().iter().map(|v| v + 1000).collect::<Vec<_>>()),
+    );
+    let four = write(
+        "frames.nhdr",
+        format!("NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 2\nkinds: domain domain domain list\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.75,0) (0,0,2.5) none\nspace origin: (-10,20,30)\ndata file: LIST\nframe-a.raw\nframe-b.raw\n").as_bytes(),
+    );
+    let second = load(
+        &four,
+        &Options {
+            frame: 1,
+            ..Options::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let want: Vec<f32> = ramp().iter().map(|&v| f32::from(v + 1000)).collect();
+    assert_eq!(values(&second.volume), want);
+    for (name, file, needle) in [
+        (
+            "three.nhdr",
+            "multi-%d.raw 0 2 1",
+            "names 3 files; sizes [4, 3, 2] with 2 axes to a file need 2",
+        ),
+        (
+            "subdim.nhdr",
+            "multi-%d.raw 0 1 1 4",
+            "subdim 4 is not 1 to 3",
+        ),
+        (
+            "no-number.nhdr",
+            "multi-%s.raw 0 1 1",
+            "is not a name with one %d, %i or %u in it",
+        ),
+        (
+            "backwards.nhdr",
+            "multi-%d.raw 1 0 1",
+            "from 1 to 0 by 1 is not a run",
+        ),
+        ("missing.nhdr", "multi-%d.raw 1 2 1", "multi-2.raw"),
+        ("empty-list.nhdr", "LIST", "names 0 files"),
+    ] {
+        let nhdr = write(
+            name,
+            header(&format!(
+                "endian: little\nencoding: raw\n{geometry}data file: {file}\n"
+            ))
+            .as_bytes(),
+        );
+        assert_refused(name, load(&nhdr, &Options::default()), needle);
+    }
+    write("short-1.raw", &le(&slices[1][..11]));
+    write("short-0.raw", &le(&slices[0]));
+    let nhdr = write(
+        "short.nhdr",
+        header(&format!(
+            "endian: little\nencoding: raw\n{geometry}data file: short-%d.raw 0 1 1\n"
+        ))
+        .as_bytes(),
+    );
+    assert_refused("short-1.raw", load(&nhdr, &Options::default()), "holds 22");
 }
 
 /// 4-D headers as a review wrote them: kinds that say nothing (`???`) leave the choice to a

@@ -975,7 +975,10 @@ fn run_command(
                     .map_err(|e| refused(format!("{e:#}")))?;
                 let cut = viewer
                     .crop
-                    .map(|c| c.cut(&full))
+                    .map(|c| {
+                        c.cut(&full)
+                            .map_err(|e| format!("the crop {} {e}", c.text()))
+                    })
                     .transpose()
                     .map_err(refused)?;
                 let camera = state.camera().map_err(usage)?;

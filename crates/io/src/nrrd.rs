@@ -79,6 +79,12 @@ pub struct NrrdHeader {
     pub affine_source: String,
     /// The detached data file, as written in the header.
     pub data_file: Option<String>,
+    /// The detached data files' names, in order (one for a single file; none for attached
+    /// data): `data file: LIST` names them on the lines after it, `data file: FORMAT MIN MAX
+    /// STEP [SUBDIM]` by a number printed into FORMAT (`slice%03d.raw 1 48 1`).
+    pub data_files: Vec<String>,
+    /// How many of the fastest axes each data file holds (all of them in a single file).
+    pub subdim: usize,
     /// Lines to skip before the data.
     pub line_skip: u64,
     /// Bytes to skip before the data (-1: raw data ends the file).
@@ -279,6 +285,132 @@ fn find_frame_axis<'a>(
     ))
 }
 
+/// The most data files a header may name.
+const MAX_DATA_FILES: usize = 1 << 16;
+
+/// The data files `data file: TEXT` names (`listed`: the lines after `LIST`), and how many of
+/// the fastest axes each holds: `LIST [SUBDIM]`, `FORMAT MIN MAX STEP [SUBDIM]` (FORMAT holding
+/// one `%d`, `%i` or `%u`, with a width and a `0` flag or none), else one file of that name
+/// (spaces and all). SUBDIM is 1 to the dimension, by default one less (a file a slice, or a
+/// 4-D file's frame along its last axis); the files must hold the slower axes' every
+/// sample, one apiece.
+fn data_files(
+    path: &Path,
+    text: &str,
+    listed: Vec<String>,
+    sizes: &[usize],
+) -> Result<(Vec<String>, usize), Error> {
+    let dimension = sizes.len();
+    let invalid = |what: String| Error::invalid(path, "data file", format!("{text:?}: {what}"));
+    let words: Vec<&str> = text.split_whitespace().collect();
+    let subdim_of = |w: Option<&&str>| match w {
+        None => Ok(dimension - 1),
+        Some(t) => t
+            .parse::<usize>()
+            .ok()
+            .filter(|d| (1..=dimension).contains(d))
+            .ok_or_else(|| invalid(format!("subdim {t} is not 1 to {dimension}"))),
+    };
+    // One file per sample of the axes each file does not hold (each axis at most 2^24).
+    let wanted = |subdim: usize| {
+        sizes[subdim..]
+            .iter()
+            .try_fold(1usize, |n, &d| n.checked_mul(d))
+            .filter(|&n| n <= MAX_DATA_FILES)
+    };
+    let (names, subdim) = if words.first() == Some(&"LIST") {
+        if words.len() > 2 {
+            return Err(invalid("LIST takes one subdim at most".into()));
+        }
+        (listed, subdim_of(words.get(1))?)
+    } else if (4..=5).contains(&words.len()) && words[0].contains('%') {
+        let number = |w: &str, what: &str| {
+            w.parse::<i64>()
+                .map_err(|_| invalid(format!("{what} {w:?} is not an integer")))
+        };
+        let (min, max, step) = (
+            number(words[1], "min")?,
+            number(words[2], "max")?,
+            number(words[3], "step")?,
+        );
+        let subdim = subdim_of(words.get(4))?;
+        let count = match step {
+            0 => None,
+            s if (s > 0) == (max >= min) => max
+                .checked_sub(min)
+                .map(|span| span / s)
+                .and_then(|k| usize::try_from(k).ok())
+                .map(|k| k + 1),
+            _ => None,
+        }
+        .filter(|&n| n <= MAX_DATA_FILES)
+        .ok_or_else(|| {
+            invalid(format!(
+                "from {min} to {max} by {step} is not a run of at most {MAX_DATA_FILES} numbers"
+            ))
+        })?;
+        let names = (0..count as i64)
+            .map(|k| {
+                printed(words[0], min + k * step).ok_or_else(|| {
+                    invalid(format!(
+                        "{:?} is not a name with one %d, %i or %u in it",
+                        words[0]
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        (names, subdim)
+    } else {
+        return Ok((vec![text.to_string()], dimension));
+    };
+    match wanted(subdim) {
+        Some(n) if n == names.len() => Ok((names, subdim)),
+        n => Err(invalid(format!(
+            "names {} files; sizes {sizes:?} with {subdim} axes to a file need {}",
+            names.len(),
+            n.map_or_else(|| format!("more than {MAX_DATA_FILES}"), |n| n.to_string())
+        ))),
+    }
+}
+
+/// `format` with `n` printed into its one `%d` (`%i`, `%u`; a `0` flag and a width up to 20
+/// allowed, `%%` for a percent sign), or `None` if it has none or more.
+fn printed(format: &str, n: i64) -> Option<String> {
+    let mut out = String::new();
+    let mut done = false;
+    let mut chars = format.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c != '%' {
+            out.push(c);
+            continue;
+        }
+        if chars.peek() == Some(&'%') {
+            chars.next();
+            out.push('%');
+            continue;
+        }
+        let zero = chars.next_if_eq(&'0').is_some();
+        let mut width = 0usize;
+        while let Some(d) = chars.peek().and_then(|c| c.to_digit(10)) {
+            chars.next();
+            width = width * 10 + d as usize;
+            if width > 20 {
+                return None;
+            }
+        }
+        if done || !matches!(chars.next(), Some('d' | 'i' | 'u')) {
+            return None;
+        }
+        out.push_str(&if zero {
+            format!("{n:0width$}")
+        } else {
+            format!("{n:width$}")
+        });
+        done = true;
+    }
+    done.then_some(out)
+}
+
 /// Parses and validates the header at the start of `bytes` (the whole file, or its first
 /// part). Never panics; every problem names `path` and the field.
 pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error> {
@@ -296,6 +428,8 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     let mut pos = 0usize;
     let mut header_len = None;
     let mut first = true;
+    // The lines after `data file: LIST`: the data files' names.
+    let mut listed: Vec<String> = Vec::new();
     while pos < head.len() {
         let end = head[pos..]
             .iter()
@@ -327,9 +461,15 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             };
             let value = value.trim();
             fields.push((key.to_string(), value.to_string()));
-            // `data file: LIST`: the header's other lines name the data files (refused
-            // below as unsupported, not as lines that are not fields).
-            if key == "data file" && value.starts_with("LIST") {
+            // `data file: LIST`: the header's other lines name the data files, one a line.
+            if key == "data file" && value.split_whitespace().next() == Some("LIST") {
+                let rest = String::from_utf8_lossy(&head[pos.min(head.len())..]).into_owned();
+                listed = rest
+                    .lines()
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .map(str::to_string)
+                    .collect();
                 break;
             }
         } else if !text.contains(":=") {
@@ -597,11 +737,10 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     let voxel_to_world = DAffine3::from_mat3_translation(m, origin * flip);
 
     let data_file = get("data file").map(str::to_string);
-    if let Some(f) = &data_file {
-        if f.starts_with("LIST") || f.contains(' ') {
-            return Err(Error::unsupported(path, "data file", f.clone()));
-        }
-    }
+    let (data_files, subdim) = match &data_file {
+        Some(text) => data_files(path, text, listed, &sizes)?,
+        None => (Vec::new(), dimension),
+    };
     if data_file.is_none() && header_len.is_none() {
         return Err(Error::invalid(
             path,
@@ -635,6 +774,8 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         voxel_to_world,
         affine_source: affine_source.into(),
         data_file,
+        data_files,
+        subdim,
         line_skip,
         byte_skip,
         header_len: header_len.unwrap_or(bytes.len()),
@@ -769,6 +910,153 @@ impl Read for FrameBytes<'_> {
     }
 }
 
+/// The `n` raw bytes of `data` after `byte_skip` (-1: the data's last `n`); `short` says
+/// what is wrong.
+fn raw_body<'d>(
+    data: &'d [u8],
+    n: u64,
+    byte_skip: i64,
+    short: &dyn Fn(String) -> Error,
+) -> Result<&'d [u8], Error> {
+    let n = usize::try_from(n).map_err(|_| short("more than this machine can address".into()))?;
+    let skip = if byte_skip == -1 {
+        data.len()
+            .checked_sub(n)
+            .ok_or_else(|| short(format!("the data holds {}", data.len())))?
+    } else {
+        byte_skip as usize
+    };
+    data.get(skip..).and_then(|d| d.get(..n)).ok_or_else(|| {
+        short(format!(
+            "the data after byte skip {skip} holds {}",
+            data.len().saturating_sub(skip)
+        ))
+    })
+}
+
+/// The `n` bytes the gzip stream `data` holds after its first `skip`, appended to `out`; the
+/// stream must end there.
+fn inflate_into(
+    path: &Path,
+    data: &[u8],
+    n: u64,
+    skip: u64,
+    out: &mut Vec<u8>,
+    short: &dyn Fn(String) -> Error,
+) -> Result<(), Error> {
+    let total = n
+        .checked_add(skip)
+        .filter(|&t| t <= (data.len() as u64).saturating_mul(MAX_GZIP_RATIO))
+        .ok_or_else(|| {
+            short(format!(
+                "a gzip stream of {} bytes cannot hold {n} after byte skip {skip}",
+                data.len()
+            ))
+        })?;
+    let damaged =
+        |e: std::io::Error| Error::invalid(path, "data", format!("gzip stream is damaged: {e}"));
+    let mut inflate = crate::gz::Members::new(data);
+    let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
+    let before = out.len();
+    (&mut inflate).take(n).read_to_end(out).map_err(damaged)?;
+    let got = skipped + (out.len() - before) as u64;
+    let mut extra = [0u8; 1];
+    if got < total {
+        return Err(short(format!(
+            "its gzip stream holds {got} bytes, not {total}"
+        )));
+    }
+    if inflate.read(&mut extra).map_err(damaged)? > 0 {
+        return Err(short(format!(
+            "its gzip stream holds more than {total} bytes"
+        )));
+    }
+    Ok(())
+}
+
+/// The `n` bytes of hex text in `data` after `byte_skip`.
+fn hex_bytes(
+    path: &Path,
+    data: &[u8],
+    n: u64,
+    byte_skip: i64,
+    short: &dyn Fn(String) -> Error,
+) -> Result<Vec<u8>, Error> {
+    let skip = (byte_skip.max(0) as usize).min(data.len());
+    let text = &data[skip..];
+    // Two digits per byte.
+    if n > (text.len() as u64) / 2 {
+        return Err(short(format!(
+            "{} characters of hex cannot hold that",
+            text.len()
+        )));
+    }
+    unhex(path, text, n as usize)
+}
+
+/// The `count` numbers of ascii text in `data` after `byte_skip`.
+fn ascii_values(
+    path: &Path,
+    data: &[u8],
+    count: u64,
+    byte_skip: i64,
+    short: &dyn Fn(String) -> Error,
+) -> Result<Vec<f64>, Error> {
+    let skip = (byte_skip.max(0) as usize).min(data.len());
+    let text = std::str::from_utf8(&data[skip..])
+        .map_err(|_| Error::invalid(path, "data", "ascii data is not text"))?;
+    // Every value takes at least two bytes (a digit and a separator), the last one.
+    if count > (text.len() as u64).div_ceil(2) {
+        return Err(short(format!(
+            "the text of {} bytes cannot hold {count} values",
+            text.len()
+        )));
+    }
+    let mut values = Vec::with_capacity(count as usize);
+    for (i, word) in text.split_ascii_whitespace().enumerate() {
+        let v: f64 = word.parse().map_err(|_| {
+            Error::invalid(path, "data", format!("value {i} {word:?} is not a number"))
+        })?;
+        values.push(v);
+        if values.len() as u64 > count {
+            break;
+        }
+    }
+    if values.len() as u64 != count {
+        return Err(Error::invalid(
+            path,
+            "data",
+            format!(
+                "holds {} values{}, sizes need {count}",
+                values.len(),
+                if values.len() as u64 > count {
+                    " or more"
+                } else {
+                    ""
+                }
+            ),
+        ));
+    }
+    Ok(values)
+}
+
+/// A 4-D file's frame of `values` (all of them, `pick` gathering a frame's bytes); a 3-D
+/// file's values as they are.
+fn frame_values(
+    values: Vec<f64>,
+    pick: &dyn Fn(&[u8], usize) -> Vec<u8>,
+    four_d: bool,
+) -> Vec<f64> {
+    if !four_d {
+        return values;
+    }
+    let all: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
+    pick(&all, 8)
+        .chunks_exact(8)
+        .map(|b| f64::from_ne_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+        .collect()
+}
+
 /// The `n` bytes that `text` spells in hexadecimal digits, two to a byte (either case), with
 /// whitespace anywhere between them; anything but whitespace after them is refused (as more
 /// ascii values than the sizes need are).
@@ -869,7 +1157,7 @@ fn decode_nrrd(
     path: &Path,
     bytes: &[u8],
     frame: usize,
-    read_detached: impl FnOnce(&str, Option<u64>) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
+    read_detached: impl Fn(&str, Option<u64>) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
 ) -> Result<Loaded, Error> {
     let h = parse_nrrd_header(path, bytes)?;
     let frames = h.frame_axis.as_ref().map_or(1, |f| f.frames);
@@ -906,175 +1194,164 @@ fn decode_nrrd(
             None => all.to_vec(),
         }
     };
-    let (data_path, file): (_, Cow<'_, [u8]>) = match &h.data_file {
-        Some(name) => {
-            // Raw samples at a known offset: no more of the file than they need is read.
-            let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
-                .then(|| need.saturating_add(h.byte_skip as u64));
-            let (p, b) = read_detached(name, limit)?;
-            (p, Cow::Owned(b))
-        }
-        None => (path.to_path_buf(), Cow::Borrowed(&bytes[h.header_len..])),
-    };
-    let dp = data_path.as_path();
-    let start = skip_lines(dp, &file, h.line_skip)?;
-    let data = &file[start..];
-    let too_big = |what: &str| {
-        Error::invalid(
-            path,
-            "sizes",
-            format!("{shape} of {} need {need} bytes; {what}", h.scalar.name()),
-        )
-    };
     let endian = h.endian.unwrap_or_default();
-    let volume = match h.encoding {
-        Encoding::Raw => {
-            let n =
-                usize::try_from(need).map_err(|_| too_big("more than this machine can address"))?;
-            let skip = if h.byte_skip == -1 {
-                data.len()
-                    .checked_sub(n)
-                    .ok_or_else(|| too_big(&format!("the data holds {}", data.len())))?
-            } else {
-                h.byte_skip as usize
-            };
-            let body = data.get(skip..).and_then(|d| d.get(..n)).ok_or_else(|| {
-                too_big(&format!(
-                    "the data after byte skip {skip} holds {}",
-                    data.len().saturating_sub(skip)
-                ))
-            })?;
-            match h.frame_axis {
-                Some(_) => {
-                    let body = pick(body, h.scalar.size());
-                    samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
-                }
-                None => samples::decode(dp, body, h.scalar, endian, h.dims, h.voxel_to_world)?,
-            }
-        }
-        Encoding::Gzip => {
-            let skip = h.byte_skip as u64;
-            let total = need.checked_add(skip).ok_or_else(|| too_big("overflows"))?;
-            if total > (data.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
-                return Err(too_big(&format!(
-                    "a gzip stream of {} bytes cannot hold that",
-                    data.len()
-                )));
-            }
-            usize::try_from(total).map_err(|_| too_big("more than this machine can address"))?;
-            // Inflated a block at a time straight into the volume (the claim passed the ratio
-            // test, but a damaged stream may end long before it); then the stream must end,
-            // which checks its CRC.
-            let damaged = |e: std::io::Error| {
-                Error::invalid(dp, "data", format!("gzip stream is damaged: {e}"))
-            };
-            let holds = |got: u64, more: bool| {
+    let volume = if h.data_files.len() > 1 {
+        // Several data files, each holding its share: their bytes (or values) one after the
+        // other, then the frame's.
+        let files = h.data_files.len() as u64;
+        let part = need / files;
+        let mut all: Vec<u8> = Vec::new();
+        let mut values: Vec<f64> = Vec::new();
+        for name in &h.data_files {
+            let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
+                .then(|| part.saturating_add(h.byte_skip as u64));
+            let (p, file) = read_detached(name, limit)?;
+            let start = skip_lines(&p, &file, h.line_skip)?;
+            let data = &file[start..];
+            let short = |what: String| {
                 Error::invalid(
-                    dp,
+                    &p,
                     "data",
                     format!(
-                        "gzip stream holds {got} bytes{}, sizes need {total}",
-                        if more { " or more" } else { "" }
+                        "{what}; each of the {files} data files holds {part} bytes of {shape} {}",
+                        h.scalar.name()
                     ),
                 )
             };
-            let mut inflate = crate::gz::Members::new(data);
-            let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
-            if skipped < skip {
-                return Err(holds(skipped, false));
+            match h.encoding {
+                Encoding::Raw => all.extend_from_slice(raw_body(data, part, h.byte_skip, &short)?),
+                Encoding::Gzip => {
+                    inflate_into(&p, data, part, h.byte_skip as u64, &mut all, &short)?
+                }
+                Encoding::Hex => all.extend(hex_bytes(&p, data, part, h.byte_skip, &short)?),
+                Encoding::Ascii => values.extend(ascii_values(
+                    &p,
+                    data,
+                    part / h.scalar.size() as u64,
+                    h.byte_skip,
+                    &short,
+                )?),
             }
-            // The frame's bytes picked from the inflating stream as they pass (never the
-            // whole 4-D data in memory), then the rest of the data read into nothing.
-            let mut data_only = (&mut inflate).take(need);
-            let mut frame_only = FrameBytes::new(
-                &mut data_only,
-                h.dims,
-                h.frame_axis.as_ref(),
-                frame,
-                h.scalar.size(),
-            );
-            let v = samples::decode_stream(
-                dp,
-                &mut frame_only,
-                h.scalar,
-                endian,
-                h.dims,
-                h.voxel_to_world,
-                data.len().saturating_mul(4),
-                &damaged,
-            )?;
-            let read = frame_only.read;
-            let v = v.map_err(|_| holds(skip + read, false))?;
-            let after = need - read;
-            let rest = crate::gz::skip(&mut inflate, after).map_err(damaged)?;
-            if rest < after {
-                return Err(holds(skip + read + rest, false));
-            }
-            let mut extra = [0u8; 1];
-            if inflate.read(&mut extra).map_err(damaged)? > 0 {
-                return Err(holds(total + 1, true));
-            }
-            v
         }
-        Encoding::Ascii => {
-            let skip = (h.byte_skip.max(0) as usize).min(data.len());
-            let text = std::str::from_utf8(&data[skip..])
-                .map_err(|_| Error::invalid(dp, "data", "ascii data is not text"))?;
-            let count = need / h.scalar.size() as u64;
-            // Every value takes at least two bytes (a digit and a separator), the last one.
-            if count > (text.len() as u64).div_ceil(2) {
-                return Err(too_big(&format!(
-                    "the text of {} bytes cannot hold {count} values",
-                    text.len()
-                )));
+        match h.encoding {
+            Encoding::Ascii => {
+                let values = frame_values(values, &pick, h.frame_axis.is_some());
+                samples::from_values(path, &values, h.scalar, h.dims, h.voxel_to_world)?
             }
-            let mut values = Vec::with_capacity(count as usize);
-            for (i, word) in text.split_ascii_whitespace().enumerate() {
-                let v: f64 = word.parse().map_err(|_| {
-                    Error::invalid(dp, "data", format!("value {i} {word:?} is not a number"))
-                })?;
-                values.push(v);
-                if values.len() as u64 > count {
-                    break;
+            _ => {
+                let body = pick(&all, h.scalar.size());
+                samples::decode(path, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
+            }
+        }
+    } else {
+        let (data_path, file): (_, Cow<'_, [u8]>) = match &h.data_file {
+            Some(name) => {
+                // Raw samples at a known offset: no more of the file than they need is read.
+                let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
+                    .then(|| need.saturating_add(h.byte_skip as u64));
+                let (p, b) = read_detached(name, limit)?;
+                (p, Cow::Owned(b))
+            }
+            None => (path.to_path_buf(), Cow::Borrowed(&bytes[h.header_len..])),
+        };
+        let dp = data_path.as_path();
+        let start = skip_lines(dp, &file, h.line_skip)?;
+        let data = &file[start..];
+        let too_big = |what: &str| {
+            Error::invalid(
+                path,
+                "sizes",
+                format!("{shape} of {} need {need} bytes; {what}", h.scalar.name()),
+            )
+        };
+        match h.encoding {
+            Encoding::Raw => {
+                let body = raw_body(data, need, h.byte_skip, &|what: String| too_big(&what))?;
+                match h.frame_axis {
+                    Some(_) => {
+                        let body = pick(body, h.scalar.size());
+                        samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
+                    }
+                    None => samples::decode(dp, body, h.scalar, endian, h.dims, h.voxel_to_world)?,
                 }
             }
-            if values.len() as u64 != count {
-                return Err(Error::invalid(
+            Encoding::Gzip => {
+                let skip = h.byte_skip as u64;
+                let total = need.checked_add(skip).ok_or_else(|| too_big("overflows"))?;
+                if total > (data.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
+                    return Err(too_big(&format!(
+                        "a gzip stream of {} bytes cannot hold that",
+                        data.len()
+                    )));
+                }
+                usize::try_from(total)
+                    .map_err(|_| too_big("more than this machine can address"))?;
+                // Inflated a block at a time straight into the volume (the claim passed the ratio
+                // test, but a damaged stream may end long before it); then the stream must end,
+                // which checks its CRC.
+                let damaged = |e: std::io::Error| {
+                    Error::invalid(dp, "data", format!("gzip stream is damaged: {e}"))
+                };
+                let holds = |got: u64, more: bool| {
+                    Error::invalid(
+                        dp,
+                        "data",
+                        format!(
+                            "gzip stream holds {got} bytes{}, sizes need {total}",
+                            if more { " or more" } else { "" }
+                        ),
+                    )
+                };
+                let mut inflate = crate::gz::Members::new(data);
+                let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
+                if skipped < skip {
+                    return Err(holds(skipped, false));
+                }
+                // The frame's bytes picked from the inflating stream as they pass (never the
+                // whole 4-D data in memory), then the rest of the data read into nothing.
+                let mut data_only = (&mut inflate).take(need);
+                let mut frame_only = FrameBytes::new(
+                    &mut data_only,
+                    h.dims,
+                    h.frame_axis.as_ref(),
+                    frame,
+                    h.scalar.size(),
+                );
+                let v = samples::decode_stream(
                     dp,
-                    "data",
-                    format!(
-                        "holds {} values{}, sizes need {count}",
-                        values.len(),
-                        if values.len() as u64 > count {
-                            " or more"
-                        } else {
-                            ""
-                        }
-                    ),
-                ));
+                    &mut frame_only,
+                    h.scalar,
+                    endian,
+                    h.dims,
+                    h.voxel_to_world,
+                    data.len().saturating_mul(4),
+                    &damaged,
+                )?;
+                let read = frame_only.read;
+                let v = v.map_err(|_| holds(skip + read, false))?;
+                let after = need - read;
+                let rest = crate::gz::skip(&mut inflate, after).map_err(damaged)?;
+                if rest < after {
+                    return Err(holds(skip + read + rest, false));
+                }
+                let mut extra = [0u8; 1];
+                if inflate.read(&mut extra).map_err(damaged)? > 0 {
+                    return Err(holds(total + 1, true));
+                }
+                v
             }
-            if h.frame_axis.is_some() {
-                let all: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
-                values = pick(&all, 8)
-                    .chunks_exact(8)
-                    .map(|b| f64::from_ne_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
-                    .collect();
+            Encoding::Ascii => {
+                let count = need / h.scalar.size() as u64;
+                let values =
+                    ascii_values(dp, data, count, h.byte_skip, &|what: String| too_big(&what))?;
+                let values = frame_values(values, &pick, h.frame_axis.is_some());
+                samples::from_values(dp, &values, h.scalar, h.dims, h.voxel_to_world)?
             }
-            samples::from_values(dp, &values, h.scalar, h.dims, h.voxel_to_world)?
-        }
-        Encoding::Hex => {
-            let skip = (h.byte_skip.max(0) as usize).min(data.len());
-            let text = &data[skip..];
-            // Two digits per byte.
-            if need > (text.len() as u64) / 2 {
-                return Err(too_big(&format!(
-                    "{} characters of hex cannot hold that",
-                    text.len()
-                )));
+            Encoding::Hex => {
+                let all = hex_bytes(dp, data, need, h.byte_skip, &|what: String| too_big(&what))?;
+                let body = pick(&all, h.scalar.size());
+                samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
             }
-            let all = unhex(dp, text, need as usize)?;
-            let body = pick(&all, h.scalar.size());
-            samples::decode(dp, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
         }
     };
     let mut warnings = h.warnings.clone();

@@ -83,7 +83,8 @@ use std::fmt;
 pub trait TestSample: firsthit_core::Sample {
     /// The sample nearest `v`.
     fn nearest(v: f32) -> Self;
-    /// Scale and offset of the image checks' scenes (values about -1 to 1, labels 0 to 12).
+    /// Scale and offset of the image checks' scenes (shells, struts and noise about -1 to 1,
+    /// labels 0, 1 and 2, saddles up to about +-150 with thresholds from -3 to 3).
     const SCENE: (f32, f32);
     /// Scale and offset of the macro-cell checks' fields (values -1000 to 5000).
     const FIELD: (f32, f32);
@@ -118,7 +119,9 @@ impl TestSample for u8 {
     fn nearest(v: f32) -> Self {
         v.round() as u8
     }
-    const SCENE: (f32, f32) = (100.0, 128.0);
+    // Labels 128, 168, 208; saddle thresholds 8 to 248 (found by a review: at 100 a label
+    // of 2 and most saddle thresholds fell beyond 255, and those cases drew nothing).
+    const SCENE: (f32, f32) = (40.0, 128.0);
     const FIELD: (f32, f32) = (255.0 / 6000.0, 42.5);
 }
 
