@@ -807,7 +807,7 @@ fn nrrd_data_in_several_files_is_read_in_their_order() {
     );
     let four = write(
         "frames.nhdr",
-        format!("NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 2\nkinds: domain domain domain list\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.75,0) (0,0,2.5) none\nspace origin: (-10,20,30)\ndata file: LIST\nframe-a.raw\nframe-b.raw\n").as_bytes(),
+        "NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 2\nkinds: domain domain domain list\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.75,0) (0,0,2.5) none\nspace origin: (-10,20,30)\ndata file: LIST\nframe-a.raw\nframe-b.raw\n".as_bytes(),
     );
     let second = load(
         &four,
