@@ -433,6 +433,81 @@ fn the_catphan_series_matches_pydicom_voxel_for_voxel() {
     check_round_trip(&dir, 0);
 }
 
+/// A series holding two volumes at the same positions (as a 4-D CT's phases or a perfusion
+/// series' time points come, in one series), told apart by AcquisitionNumber: the CatPhan
+/// series twice, the second with AcquisitionNumber 2 and 100 HU added (RescaleIntercept).
+/// `--frame 0` and `1` load each, the other's slices left out; a third is refused by name;
+/// `info` counts two; the series of one volume refuses `--frame 1`. (Such a series was
+/// refused: "repeats the position of".)
+#[test]
+fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
+    let dir = firsthit_tests::fresh_dir("phases");
+    for e in std::fs::read_dir(data("catphan")).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("CT.") {
+            continue;
+        }
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(dir.join(format!("a-{name}")), &bytes).unwrap();
+        let second = patched(
+            bytes,
+            b"\x20\x00\x12\x00\x02\x00\x00\x001 ",
+            b"\x20\x00\x12\x00\x02\x00\x00\x002 ",
+        );
+        let second = patched(
+            second,
+            b"(\x00R\x10\x06\x00\x00\x00-1000 ",
+            b"(\x00R\x10\x06\x00\x00\x00-900  ",
+        );
+        std::fs::write(dir.join(format!("b-{name}")), second).unwrap();
+    }
+    let frame = |frame| Options {
+        frame,
+        ..Options::default()
+    };
+    let original = load(&data("catphan"), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    let want = values_f64(&original.volume);
+    for k in 0..2 {
+        let loaded = load(&dir, &frame(k)).unwrap_or_else(|e| panic!("frame {k}: {e}"));
+        assert_eq!(loaded.volume.dims(), original.volume.dims());
+        assert_eq!(
+            loaded.volume.voxel_to_world(),
+            original.volume.voxel_to_world()
+        );
+        assert_eq!(loaded.info.frames, 2);
+        let got = values_f64(&loaded.volume);
+        let shift = 100.0 * k as f64;
+        assert!(
+            got.iter().zip(&want).all(|(g, w)| *g == w + shift),
+            "frame {k}: not the original plus {shift}"
+        );
+        let note = format!("frame {k} of 2: the volume of AcquisitionNumber {}", k + 1);
+        assert!(
+            loaded.info.warnings.iter().any(|w| w.starts_with(&note)),
+            "{:?}",
+            loaded.info.warnings
+        );
+    }
+    let Err(e) = load(&dir, &frame(2)) else {
+        panic!("a third volume loaded")
+    };
+    assert!(
+        e.to_string().contains(
+            "--frame 2: the series holds 2 volumes at the same positions, told apart by AcquisitionNumber"
+        ),
+        "{e}"
+    );
+    let Err(e) = load(&data("catphan"), &frame(1)) else {
+        panic!("a second volume of the CatPhan series loaded")
+    };
+    assert!(
+        e.to_string()
+            .contains("--frame 1: the series is a single volume"),
+        "{e}"
+    );
+}
+
 /// A copy of the CatPhan series in a fresh folder named by `tag`, its middle slice (by
 /// position) passed through `middle` first: `None` leaves the slice out. Returns the folder
 /// and the middle slice's file name.

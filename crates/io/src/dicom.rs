@@ -64,7 +64,18 @@ struct Slice {
     dose_scaling: Option<(f64, String)>,
     /// The file names no transfer syntax: `encoding` was guessed.
     guessed: bool,
+    /// The file's values of the attributes that tell apart volumes of one series at the same
+    /// positions ([`PHASE_FIELDS`]: a 4-D CT's phases, a perfusion series' time points).
+    phase: [Option<f64>; 3],
 }
+
+/// The attributes that tell apart the volumes of a series that repeats its slice positions,
+/// in the order they are tried.
+const PHASE_FIELDS: [&str; 3] = [
+    "TemporalPositionIdentifier",
+    "TriggerTime",
+    "AcquisitionNumber",
+];
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
 #[derive(Debug, Clone)]
@@ -1555,6 +1566,16 @@ fn image_slices(
         (_, false) => ScalarType::U32,
         (_, true) => ScalarType::I32,
     };
+    let phase = [
+        tags::TEMPORAL_POSITION_IDENTIFIER,
+        tags::TRIGGER_TIME,
+        tags::ACQUISITION_NUMBER,
+    ]
+    .map(|t| {
+        floats(obj, t)
+            .and_then(|v| v.first().copied())
+            .filter(|v| v.is_finite())
+    });
     // How far apart slices of this file lie, as it says (a single slice's depth).
     let thickness = floats(obj, tags::SPACING_BETWEEN_SLICES)
         .or_else(|| floats(obj, tags::SLICE_THICKNESS))
@@ -1802,6 +1823,7 @@ fn image_slices(
             thickness,
             dose_scaling: dose_scaling.clone(),
             guessed: checked.guessed,
+            phase,
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -2477,7 +2499,7 @@ fn fill<T: Sample16>(
 
 /// Loads a DICOM file or a folder of DICOM files; `series` picks a SeriesInstanceUID.
 pub fn load_dicom(path: &Path, series: Option<&str>) -> Result<Loaded, Error> {
-    load_dicom_with(path, series, &crate::Silent)
+    load_dicom_with(path, series, 0, &crate::Silent)
 }
 
 /// `e`, of a slice of the series being loaded, with what to do about it.
@@ -2492,6 +2514,7 @@ fn in_series(e: Error) -> Error {
 pub(crate) fn load_dicom_with(
     path: &Path,
     series: Option<&str>,
+    frame: usize,
     progress: &dyn crate::Progress,
 ) -> Result<Loaded, Error> {
     let mut files = Vec::new();
@@ -2660,7 +2683,90 @@ pub(crate) fn load_dicom_with(
             others.join(", ")
         ),
     })?;
-    assemble(path, &chosen, slices, warnings, progress).map_err(|e| e.with_hint(&hint))
+    let (slices, frames) = volume_of(path, slices, frame, &mut warnings)?;
+    let mut loaded =
+        assemble(path, &chosen, slices, warnings, progress).map_err(|e| e.with_hint(&hint))?;
+    loaded.info.frames = frames;
+    Ok(loaded)
+}
+
+/// Of a series that repeats its slice positions (a 4-D CT's phases, a perfusion series'
+/// time points, in one series), the slices of volume `frame` (0 first) and how many volumes
+/// there are: told apart by the first of [`PHASE_FIELDS`] that every slice gives and that
+/// splits them into two or more volumes of as many slices (two or more) at distinct
+/// positions, in the order of its values.
+/// A series that repeats none is one volume; one that no attribute splits is left whole, for
+/// [`assemble`] to refuse the repeat by name.
+fn volume_of(
+    path: &Path,
+    slices: Vec<Slice>,
+    frame: usize,
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<Slice>, usize), Error> {
+    let normal = slices[0].row.cross(slices[0].col);
+    let repeats = |group: &[&Slice]| {
+        let mut depth: Vec<f64> = group.iter().map(|s| s.position.dot(normal)).collect();
+        depth.sort_by(f64::total_cmp);
+        depth.windows(2).any(|w| (w[1] - w[0]).abs() < 1e-6)
+    };
+    let refuse = |what: String| Err(Error::invalid(path, "--frame", format!("{frame}: {what}")));
+    if !repeats(&slices.iter().collect::<Vec<_>>()) {
+        if frame > 0 {
+            return refuse("the series is a single volume".into());
+        }
+        return Ok((slices, 1));
+    }
+    for (k, field) in PHASE_FIELDS.iter().enumerate() {
+        let Some(mut values) = slices
+            .iter()
+            .map(|s| s.phase[k])
+            .collect::<Option<Vec<f64>>>()
+        else {
+            continue;
+        };
+        values.sort_by(f64::total_cmp);
+        values.dedup();
+        let groups: Vec<Vec<&Slice>> = values
+            .iter()
+            .map(|&v| slices.iter().filter(|s| s.phase[k] == Some(v)).collect())
+            .collect();
+        // Volumes of two or more slices each, as many in each (an attribute that differs from
+        // slice to slice, as a trigger time may, splits the series into slices, not volumes).
+        if groups.len() < 2
+            || groups
+                .iter()
+                .any(|g| g.len() < 2 || g.len() != groups[0].len() || repeats(g))
+        {
+            continue;
+        }
+        if frame >= groups.len() {
+            return refuse(format!(
+                "the series holds {} volumes at the same positions, told apart by {field}",
+                groups.len()
+            ));
+        }
+        warnings.push(format!(
+            "frame {frame} of {}: the volume of {field} {} (the series holds {} volumes at the \
+             same positions)",
+            groups.len(),
+            values[frame],
+            groups.len()
+        ));
+        let n = groups.len();
+        let chosen = values[frame];
+        let slices = slices
+            .into_iter()
+            .filter(|s| s.phase[k] == Some(chosen))
+            .collect();
+        return Ok((slices, n));
+    }
+    if frame > 0 {
+        return refuse(format!(
+            "the series repeats slice positions, and none of {} tells its volumes apart",
+            PHASE_FIELDS.join(", ")
+        ));
+    }
+    Ok((slices, 1))
 }
 
 /// The volume of the chosen series' `slices`, ordered, checked and spaced.

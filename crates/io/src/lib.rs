@@ -309,8 +309,13 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
         ));
     }
     let nrrd = name.ends_with(".nrrd") || name.ends_with(".nhdr");
-    if options.frame > 0 && (options.raw.is_some() || !(nifti || nrrd)) {
-        return only("--frame", options.frame.to_string(), "4-D NIfTI and NRRD");
+    let dicom = meta.is_dir() || is_dicom(path, &name);
+    if options.frame > 0 && (options.raw.is_some() || !(nifti || nrrd || dicom)) {
+        return only(
+            "--frame",
+            options.frame.to_string(),
+            "4-D NIfTI and NRRD files and DICOM series of several volumes",
+        );
     }
     if let Some(series) = &options.series {
         if options.raw.is_some() || !(path.is_dir() || is_dicom(path, &name)) {
@@ -328,7 +333,7 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
         return load_raw(path, spec);
     }
     if path.is_dir() {
-        return dicom::load_dicom_with(path, options.series.as_deref(), progress);
+        return dicom::load_dicom_with(path, options.series.as_deref(), options.frame, progress);
     }
     if nrrd {
         return load_nrrd(path, options.frame);
@@ -337,7 +342,7 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
         return load_nifti(path, options.frame);
     }
     if is_dicom(path, &name) {
-        return dicom::load_dicom_with(path, options.series.as_deref(), progress);
+        return dicom::load_dicom_with(path, options.series.as_deref(), options.frame, progress);
     }
     if name.ends_with(".img") || name.ends_with(".img.gz") {
         let original = path.file_name().unwrap_or_default().to_string_lossy();
