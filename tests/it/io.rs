@@ -795,7 +795,7 @@ fn nrrd_data_in_several_files_is_read_in_their_order() {
     check_ramp(
         &write(
             "hex-list.nhdr",
-            header(&format!("endian: little\nencoding: hex\n{geometry}data file: LIST 2\nhex-a.txt\n\nhex-b.txt\n")).as_bytes(),
+            header(&format!("endian: little\nencoding: hex\n{geometry}data file: LIST 2\nhex-a.txt\nhex-b.txt\n")).as_bytes(),
         ),
         lps,
     );
@@ -819,6 +819,60 @@ fn nrrd_data_in_several_files_is_read_in_their_order() {
     .unwrap_or_else(|e| panic!("{e}"));
     let want: Vec<f32> = ramp().iter().map(|&v| f32::from(v + 1000)).collect();
     assert_eq!(values(&second.volume), want);
+    // Only the frame's file is read: frame 0's missing, frame 1 still loads.
+    let missing = write(
+        "frames-missing.nhdr",
+        "NRRD0004\ntype: short\ndimension: 4\nsizes: 4 3 2 2\nkinds: domain domain domain list\nendian: little\nencoding: raw\ndata file: LIST\nnot-there.raw\nframe-b.raw\n".as_bytes(),
+    );
+    let second = load(
+        &missing,
+        &Options {
+            frame: 1,
+            ..Options::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(values(&second.volume), want);
+    assert_refused(
+        "not-there.raw",
+        load(&missing, &Options::default()),
+        "No such file",
+    );
+    // Found by a review: a list or a format that names one file (a subdim of the dimension,
+    // or a run of one, counting down too) read the field's text as the name; every axis in
+    // each file, files that are slabs of the slowest axis; the list ends at an empty line.
+    write("whole-0.raw", &le(&ramp()));
+    for (name, file) in [
+        ("one-listed.nhdr", "LIST 3\nwhole-0.raw\n"),
+        ("one-printed.nhdr", "whole-%d.raw 0 0 1 3\n"),
+        ("one-down.nhdr", "whole-%d.raw 0 0 -1 3\n"),
+        (
+            "slabs.nhdr",
+            "LIST 3\nmulti-0.raw\nmulti-1.raw\n\n# a comment, not a file\n",
+        ),
+    ] {
+        check_ramp(
+            &write(
+                name,
+                header(&format!(
+                    "endian: little\nencoding: raw\n{geometry}data file: {file}"
+                ))
+                .as_bytes(),
+            ),
+            lps,
+        );
+    }
+    assert_refused(
+        "three-slabs.nhdr",
+        load(
+            &write(
+                "three-slabs.nhdr",
+                header(&format!("endian: little\nencoding: raw\n{geometry}data file: LIST 3\nmulti-0.raw\nmulti-1.raw\nwhole-0.raw\n")).as_bytes(),
+            ),
+            &Options::default(),
+        ),
+        "names 3 files; sizes [4, 3, 2] with 3 axes to a file need a number of files that divides 2",
+    );
     for (name, file, needle) in [
         (
             "three.nhdr",

@@ -435,13 +435,15 @@ fn the_catphan_series_matches_pydicom_voxel_for_voxel() {
 
 /// A series holding two volumes at the same positions (as a 4-D CT's phases or a perfusion
 /// series' time points come, in one series), told apart by AcquisitionNumber: the CatPhan
-/// series twice, the second with AcquisitionNumber 2 and 100 HU added (RescaleIntercept).
+/// series twice, the second with AcquisitionNumber 2, 100 HU added (RescaleIntercept) and its
+/// positions 0.01 mm deeper (found by a review: a shift of 1e-5 mm made it one volume).
 /// `--frame 0` and `1` load each, the other's slices left out; a third is refused by name;
 /// `info` counts two; the series of one volume refuses `--frame 1`. (Such a series was
 /// refused: "repeats the position of".)
 #[test]
 fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
     let dir = firsthit_tests::fresh_dir("phases");
+    let mut moved_slices = 0;
     for e in std::fs::read_dir(data("catphan")).unwrap() {
         let p = e.unwrap().path();
         let name = p.file_name().unwrap().to_string_lossy().into_owned();
@@ -460,8 +462,23 @@ fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
             b"(\x00R\x10\x06\x00\x00\x00-1000 ",
             b"(\x00R\x10\x06\x00\x00\x00-900  ",
         );
+        // Its positions rewritten 0.01 mm deeper (as at another precision: still the same).
+        let position = catphan_position(&second);
+        let text = String::from_utf8_lossy(&position).into_owned();
+        let (xy, z) = text.trim_end().rsplit_once('\\').unwrap();
+        let decimals = z.split_once('.').map_or(0, |(_, d)| d.len());
+        let z: f64 = z.parse().unwrap();
+        let moved = format!("{xy}\\{:.*}", decimals, z + 0.01f64.copysign(z));
+        let second = if moved.len() == text.trim_end().len() {
+            let moved = format!("{moved:<width$}", width = position.len());
+            moved_slices += 1;
+            patched(second, &position, moved.as_bytes())
+        } else {
+            second
+        };
         std::fs::write(dir.join(format!("b-{name}")), second).unwrap();
     }
+    assert!(moved_slices > 50, "{moved_slices} slices moved");
     let frame = |frame| Options {
         frame,
         ..Options::default()
@@ -471,9 +488,14 @@ fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
     for k in 0..2 {
         let loaded = load(&dir, &frame(k)).unwrap_or_else(|e| panic!("frame {k}: {e}"));
         assert_eq!(loaded.volume.dims(), original.volume.dims());
-        assert_eq!(
+        // (The second 0.01 mm deeper.)
+        let (a, b) = (
             loaded.volume.voxel_to_world(),
-            original.volume.voxel_to_world()
+            original.volume.voxel_to_world(),
+        );
+        assert!(
+            a.abs_diff_eq(b, 0.011 * k as f64),
+            "frame {k}: {a:?}, {b:?}"
         );
         assert_eq!(loaded.info.frames, 2);
         let got = values_f64(&loaded.volume);

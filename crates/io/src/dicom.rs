@@ -2690,13 +2690,14 @@ pub(crate) fn load_dicom_with(
     Ok(loaded)
 }
 
-/// Of a series that repeats its slice positions (a 4-D CT's phases, a perfusion series'
-/// time points, in one series), the slices of volume `frame` (0 first) and how many volumes
-/// there are: told apart by the first of [`PHASE_FIELDS`] that every slice gives and that
-/// splits them into two or more volumes of as many slices (two or more) at distinct
-/// positions, in the order of its values.
-/// A series that repeats none is one volume; one that no attribute splits is left whole, for
-/// [`assemble`] to refuse the repeat by name.
+/// Of a series that holds several volumes at the same positions (a 4-D CT's phases, a
+/// perfusion series' time points, in one series), the slices of volume `frame` (0 first) and
+/// how many volumes there are: told apart by the first of [`PHASE_FIELDS`] that every slice
+/// gives and that splits them into two or more volumes of two or more slices at distinct
+/// positions, each volume's positions those of the largest (within a tenth of its step: a
+/// position rewritten at another precision is the same), in the order of the attribute's
+/// values. Any other series is one volume (one that repeats positions is left whole, for
+/// [`assemble`] to refuse the repeat by name).
 fn volume_of(
     path: &Path,
     slices: Vec<Slice>,
@@ -2704,18 +2705,13 @@ fn volume_of(
     warnings: &mut Vec<String>,
 ) -> Result<(Vec<Slice>, usize), Error> {
     let normal = slices[0].row.cross(slices[0].col);
-    let repeats = |group: &[&Slice]| {
-        let mut depth: Vec<f64> = group.iter().map(|s| s.position.dot(normal)).collect();
-        depth.sort_by(f64::total_cmp);
-        depth.windows(2).any(|w| (w[1] - w[0]).abs() < 1e-6)
+    let depths = |group: &[&Slice]| {
+        let mut d: Vec<f64> = group.iter().map(|s| s.position.dot(normal)).collect();
+        d.sort_by(f64::total_cmp);
+        d
     };
+    let distinct = |d: &[f64]| d.windows(2).all(|w| w[1] - w[0] >= 1e-6);
     let refuse = |what: String| Err(Error::invalid(path, "--frame", format!("{frame}: {what}")));
-    if !repeats(&slices.iter().collect::<Vec<_>>()) {
-        if frame > 0 {
-            return refuse("the series is a single volume".into());
-        }
-        return Ok((slices, 1));
-    }
     for (k, field) in PHASE_FIELDS.iter().enumerate() {
         let Some(mut values) = slices
             .iter()
@@ -2726,33 +2722,58 @@ fn volume_of(
         };
         values.sort_by(f64::total_cmp);
         values.dedup();
-        let groups: Vec<Vec<&Slice>> = values
-            .iter()
-            .map(|&v| slices.iter().filter(|s| s.phase[k] == Some(v)).collect())
-            .collect();
-        // Volumes of two or more slices each, as many in each (an attribute that differs from
-        // slice to slice, as a trigger time may, splits the series into slices, not volumes).
-        if groups.len() < 2
-            || groups
-                .iter()
-                .any(|g| g.len() < 2 || g.len() != groups[0].len() || repeats(g))
-        {
+        if values.len() < 2 || values.len() > slices.len() / 2 {
             continue;
         }
-        if frame >= groups.len() {
+        let groups: Vec<Vec<f64>> = values
+            .iter()
+            .map(|&v| {
+                let g: Vec<&Slice> = slices.iter().filter(|s| s.phase[k] == Some(v)).collect();
+                depths(&g)
+            })
+            .collect();
+        // (An attribute that differs from slice to slice, as a trigger time may, splits the
+        // series into slices, not volumes.)
+        if groups.iter().any(|g| g.len() < 2 || !distinct(g)) {
+            continue;
+        }
+        let Some(largest) = groups.iter().max_by_key(|g| g.len()) else {
+            continue;
+        };
+        let mut steps: Vec<f64> = largest.windows(2).map(|w| w[1] - w[0]).collect();
+        steps.sort_by(f64::total_cmp);
+        let tolerance = (steps[steps.len() / 2] * 0.1).max(1e-6);
+        let near = |d: f64| {
+            let i = largest.partition_point(|&x| x < d);
+            [i.checked_sub(1), Some(i)]
+                .into_iter()
+                .flatten()
+                .filter_map(|j| largest.get(j))
+                .any(|&x| (x - d).abs() <= tolerance)
+        };
+        if !groups.iter().all(|g| g.iter().all(|&d| near(d))) {
+            continue;
+        }
+        let n = groups.len();
+        if frame >= n {
             return refuse(format!(
-                "the series holds {} volumes at the same positions, told apart by {field}",
-                groups.len()
+                "the series holds {n} volumes at the same positions, told apart by {field}"
             ));
         }
+        let counts: Vec<usize> = groups.iter().map(Vec::len).collect();
+        let uneven = match counts.iter().all(|&c| c == counts[0]) {
+            true => String::new(),
+            false => format!(
+                "; {} slices in this one, {} in the largest",
+                counts[frame],
+                largest.len()
+            ),
+        };
         warnings.push(format!(
-            "frame {frame} of {}: the volume of {field} {} (the series holds {} volumes at the \
-             same positions)",
-            groups.len(),
-            values[frame],
-            groups.len()
+            "frame {frame} of {n}: the volume of {field} {} (the series holds {n} volumes at the \
+             same positions{uneven})",
+            values[frame]
         ));
-        let n = groups.len();
         let chosen = values[frame];
         let slices = slices
             .into_iter()
@@ -2761,10 +2782,16 @@ fn volume_of(
         return Ok((slices, n));
     }
     if frame > 0 {
-        return refuse(format!(
-            "the series repeats slice positions, and none of {} tells its volumes apart",
-            PHASE_FIELDS.join(", ")
-        ));
+        let all = depths(&slices.iter().collect::<Vec<_>>());
+        return refuse(if distinct(&all) {
+            "the series is a single volume".into()
+        } else {
+            format!(
+                "the series repeats slice positions, and none of {} tells its volumes apart \
+                 (each giving volumes of two or more slices at the same positions)",
+                PHASE_FIELDS.join(", ")
+            )
+        });
     }
     Ok((slices, 1))
 }

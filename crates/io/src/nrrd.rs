@@ -311,12 +311,17 @@ fn data_files(
             .filter(|d| (1..=dimension).contains(d))
             .ok_or_else(|| invalid(format!("subdim {t} is not 1 to {dimension}"))),
     };
-    // One file per sample of the axes each file does not hold (each axis at most 2^24).
-    let wanted = |subdim: usize| {
-        sizes[subdim..]
-            .iter()
-            .try_fold(1usize, |n, &d| n.checked_mul(d))
-            .filter(|&n| n <= MAX_DATA_FILES)
+    // One file per sample of the axes each file does not hold (each axis at most 2^24); with
+    // every axis in each file, files that split the slowest axis into equal slabs.
+    let fits = |subdim: usize, n: usize| {
+        if subdim == dimension {
+            n >= 1 && sizes[dimension - 1] % n == 0
+        } else {
+            sizes[subdim..]
+                .iter()
+                .try_fold(1usize, |n, &d| n.checked_mul(d))
+                == Some(n)
+        }
     };
     let (names, subdim) = if words.first() == Some(&"LIST") {
         if words.len() > 2 {
@@ -336,7 +341,8 @@ fn data_files(
         let subdim = subdim_of(words.get(4))?;
         let count = match step {
             0 => None,
-            s if (s > 0) == (max >= min) => max
+            _ if max == min => Some(1),
+            s if (s > 0) == (max > min) => max
                 .checked_sub(min)
                 .map(|span| span / s)
                 .and_then(|k| usize::try_from(k).ok())
@@ -363,14 +369,22 @@ fn data_files(
     } else {
         return Ok((vec![text.to_string()], dimension));
     };
-    match wanted(subdim) {
-        Some(n) if n == names.len() => Ok((names, subdim)),
-        n => Err(invalid(format!(
-            "names {} files; sizes {sizes:?} with {subdim} axes to a file need {}",
-            names.len(),
-            n.map_or_else(|| format!("more than {MAX_DATA_FILES}"), |n| n.to_string())
-        ))),
+    if fits(subdim, names.len()) {
+        return Ok((names, subdim));
     }
+    let need = if subdim == dimension {
+        format!("a number of files that divides {}", sizes[dimension - 1])
+    } else {
+        sizes[subdim..]
+            .iter()
+            .try_fold(1usize, |n, &d| n.checked_mul(d))
+            .filter(|&n| n <= MAX_DATA_FILES)
+            .map_or_else(|| format!("more than {MAX_DATA_FILES}"), |n| n.to_string())
+    };
+    Err(invalid(format!(
+        "names {} files; sizes {sizes:?} with {subdim} axes to a file need {need}",
+        names.len()
+    )))
 }
 
 /// `format` with `n` printed into its one `%d` (`%i`, `%u`; a `0` flag and a width up to 20
@@ -428,8 +442,10 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     let mut pos = 0usize;
     let mut header_len = None;
     let mut first = true;
-    // The lines after `data file: LIST`: the data files' names.
+    // The lines after `data file: LIST`: the data files' names (and whether the header was
+    // cut before their end).
     let mut listed: Vec<String> = Vec::new();
+    let mut list_cut = false;
     while pos < head.len() {
         let end = head[pos..]
             .iter()
@@ -463,13 +479,16 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             fields.push((key.to_string(), value.to_string()));
             // `data file: LIST`: the header's other lines name the data files, one a line.
             if key == "data file" && value.split_whitespace().next() == Some("LIST") {
+                // The header's last field: its lines up to the first empty one (as teem reads
+                // them).
                 let rest = String::from_utf8_lossy(&head[pos.min(head.len())..]).into_owned();
                 listed = rest
                     .lines()
                     .map(str::trim)
-                    .filter(|l| !l.is_empty())
+                    .take_while(|l| !l.is_empty())
                     .map(str::to_string)
                     .collect();
+                list_cut = bytes.len() > MAX_HEADER;
                 break;
             }
         } else if !text.contains(":=") {
@@ -497,7 +516,22 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
             .find(|(k, _)| k == name)
             .map(|(_, v)| v.as_str())
     };
-    let required = |name: &str| get(name).ok_or_else(|| Error::invalid(path, name, "is missing"));
+    // (`data file: LIST` ends the header: a field after it is one of the names.)
+    let required = |name: &str| {
+        get(name).ok_or_else(|| {
+            Error::invalid(
+                path,
+                name,
+                match get("data file").is_some_and(|d| d.starts_with("LIST")) {
+                    true => {
+                        "is missing (data file: LIST must be the header's last field: the \
+                             lines after it name the data files)"
+                    }
+                    false => "is missing",
+                },
+            )
+        })
+    };
 
     let ty_text = required("type")?;
     let scalar = scalar_type(ty_text).ok_or_else(|| Error::unsupported(path, "type", ty_text))?;
@@ -738,7 +772,10 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
 
     let data_file = get("data file").map(str::to_string);
     let (data_files, subdim) = match &data_file {
-        Some(text) => data_files(path, text, listed, &sizes)?,
+        Some(text) => data_files(path, text, listed, &sizes).map_err(|e| match list_cut {
+            true => e.with_hint(&format!(" (the header is read up to {MAX_HEADER} bytes)")),
+            false => e,
+        })?,
         None => (Vec::new(), dimension),
     };
     if data_file.is_none() && header_len.is_none() {
@@ -1197,12 +1234,28 @@ fn decode_nrrd(
     let endian = h.endian.unwrap_or_default();
     let volume = if h.data_files.len() > 1 {
         // Several data files, each holding its share: their bytes (or values) one after the
-        // other, then the frame's.
+        // other, then the frame's. A frame along the slowest axis lies in a run of the files
+        // (each frame in a file of its own, as a sequence is often written): only those are
+        // read, and only the frame's bytes kept.
         let files = h.data_files.len() as u64;
         let part = need / files;
+        let elem = h.scalar.size() as u64;
+        let (lo, hi, gathered) = match &h.frame_axis {
+            Some(f) if f.axis == 3 => (
+                frame as u64 * frame_bytes,
+                (frame as u64 + 1) * frame_bytes,
+                true,
+            ),
+            Some(_) => (0, need, false),
+            None => (0, need, true),
+        };
         let mut all: Vec<u8> = Vec::new();
         let mut values: Vec<f64> = Vec::new();
-        for name in &h.data_files {
+        for (k, name) in h.data_files.iter().enumerate() {
+            let (from, to) = (k as u64 * part, (k as u64 + 1) * part);
+            if to <= lo || from >= hi {
+                continue;
+            }
             let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
                 .then(|| part.saturating_add(h.byte_skip as u64));
             let (p, file) = read_detached(name, limit)?;
@@ -1218,33 +1271,48 @@ fn decode_nrrd(
                     ),
                 )
             };
+            // The part of this file's share within lo..hi.
+            let keep = (lo.max(from) - from) as usize..(hi.min(to) - from) as usize;
             match h.encoding {
-                Encoding::Raw => all.extend_from_slice(raw_body(data, part, h.byte_skip, &short)?),
-                Encoding::Gzip => {
-                    inflate_into(&p, data, part, h.byte_skip as u64, &mut all, &short)?
+                Encoding::Raw => {
+                    all.extend_from_slice(&raw_body(data, part, h.byte_skip, &short)?[keep])
                 }
-                Encoding::Hex => all.extend(hex_bytes(&p, data, part, h.byte_skip, &short)?),
-                Encoding::Ascii => values.extend(ascii_values(
-                    &p,
-                    data,
-                    part / h.scalar.size() as u64,
-                    h.byte_skip,
-                    &short,
-                )?),
+                Encoding::Gzip => {
+                    let mut piece = Vec::new();
+                    inflate_into(&p, data, part, h.byte_skip as u64, &mut piece, &short)?;
+                    all.extend_from_slice(&piece[keep]);
+                }
+                Encoding::Hex => {
+                    all.extend_from_slice(&hex_bytes(&p, data, part, h.byte_skip, &short)?[keep])
+                }
+                Encoding::Ascii => {
+                    let piece = ascii_values(&p, data, part / elem, h.byte_skip, &short)?;
+                    let keep = keep.start / elem as usize..keep.end / elem as usize;
+                    values.extend_from_slice(&piece[keep]);
+                }
             }
         }
         match h.encoding {
             Encoding::Ascii => {
-                let values = frame_values(values, &pick, h.frame_axis.is_some());
+                let values = if gathered {
+                    values
+                } else {
+                    frame_values(values, &pick, true)
+                };
                 samples::from_values(path, &values, h.scalar, h.dims, h.voxel_to_world)?
             }
             _ => {
-                let body = pick(&all, h.scalar.size());
+                let body = if gathered {
+                    all
+                } else {
+                    pick(&all, h.scalar.size())
+                };
                 samples::decode(path, &body, h.scalar, endian, h.dims, h.voxel_to_world)?
             }
         }
     } else {
-        let (data_path, file): (_, Cow<'_, [u8]>) = match &h.data_file {
+        // (A list or a format may name one file: the name it gives.)
+        let (data_path, file): (_, Cow<'_, [u8]>) = match h.data_files.first() {
             Some(name) => {
                 // Raw samples at a known offset: no more of the file than they need is read.
                 let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
