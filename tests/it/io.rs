@@ -795,7 +795,10 @@ fn nrrd_data_in_several_files_is_read_in_their_order() {
     check_ramp(
         &write(
             "hex-list.nhdr",
-            header(&format!("endian: little\nencoding: hex\n{geometry}data file: LIST 2\nhex-a.txt\nhex-b.txt\n")).as_bytes(),
+            header(&format!(
+                "endian: little\nencoding: hex\n{geometry}data file: LIST 2\nhex-a.txt\nhex-b.txt\n"
+            ))
+            .as_bytes(),
         ),
         lps,
     );

@@ -653,7 +653,7 @@ fn fly_path(
                 )))
             }
             (Some(_), _, _) => Err(usage(
-                "--frames renders a fly-through: give its path with --eye and --fly-through X,Y,Z (or use --demo angioscopy alone)",
+                "--frames renders a fly-through: give its path with --eye and --fly-through X,Y,Z (or use --demo angioscopy alone); --frame N, without the s, reads frame N of a 4-D file",
             )),
         };
     }

@@ -2499,6 +2499,25 @@ fn info_says_how_many_frames_a_4d_file_holds() {
     let text = String::from_utf8_lossy(&firsthit_ok(&["info", sphere.to_str().unwrap()]).stdout)
         .into_owned();
     assert!(!text.contains("frames "), "{text}");
+    // `--frames` (a fly-through's) for `--frame` is told apart.
+    let out = scratch("frames-typo.png");
+    check_exit(
+        2,
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--frames",
+            "2",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        &[
+            "--frames renders a fly-through",
+            "--frame N, without the s, reads frame N",
+        ],
+    );
 }
 
 /// `frame N` in `view` reads another frame of a 4-D file, the camera kept: the picture is
