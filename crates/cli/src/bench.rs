@@ -166,12 +166,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 note!("warning: {}: {w}", path.display());
             }
             let hint = crate::render::thin_hint(path, &loaded.info);
-            // A crop is part of what was measured: named in the report, the CSV rows and
-            // the plot (found by a review: the report gave the cropped size as the file's).
-            let source = match &options.crop {
-                Some(crop) => format!("{} (--crop {})", path.display(), crop.text()),
-                None => path.display().to_string(),
-            };
+            // A crop is part of what was measured, and so is a 4-D file's frame: named in
+            // the report, the CSV rows and the plot (found by reviews: the report gave the
+            // cropped size as the file's, and named no frame).
+            let mut source = path.display().to_string();
+            if loaded.info.frames > 1 {
+                source.push_str(&format!(
+                    " (frame {} of {})",
+                    options.frame, loaded.info.frames
+                ));
+            }
+            if let Some(crop) = &options.crop {
+                source.push_str(&format!(" (--crop {})", crop.text()));
+            }
             (loaded.volume, source, hint)
         }
     };

@@ -2499,6 +2499,35 @@ fn info_says_how_many_frames_a_4d_file_holds() {
     let text = String::from_utf8_lossy(&firsthit_ok(&["info", sphere.to_str().unwrap()]).stdout)
         .into_owned();
     assert!(!text.contains("frames "), "{text}");
+    // `bench` names the frame it measured, in the report and every CSV row.
+    let measured = scratch("bench-frame-out");
+    firsthit_ok(&[
+        "--threads",
+        "1",
+        "bench",
+        p,
+        "--frame",
+        "2",
+        "--size",
+        "8x8",
+        "--sweep",
+        "0:1000:1000",
+        "-o",
+        measured.to_str().unwrap(),
+    ]);
+    let report = std::fs::read_to_string(measured.join("report.txt")).unwrap();
+    assert!(
+        report.contains(&format!("volume       {p} (frame 2 of 3): 12x12x12 i16")),
+        "{report}"
+    );
+    let sweep = std::fs::read_to_string(measured.join("figure9.csv")).unwrap();
+    assert!(
+        sweep
+            .lines()
+            .skip(1)
+            .all(|r| r.contains(&format!("\"{p} (frame 2 of 3)\""))),
+        "{sweep}"
+    );
     // `--frames` (a fly-through's) for `--frame` is told apart.
     let out = scratch("frames-typo.png");
     check_exit(
