@@ -380,29 +380,25 @@ fn the_octree_of_integer_samples_passes_the_checks_for_its_type() {
     checks::<u8>();
 }
 
-/// Planted bug, one only a stage of integer samples can have: an octree of u16 samples that
-/// keeps its ranges in i16 (to halve its memory), so that values above 32767 wrap to negative
-/// ones. `active_of` on u16 volumes rejects it, and so does the image check.
-struct RangesInI16(MinMaxOctree);
-impl MacroCells for RangesInI16 {
-    fn macro_cell_edges(&self) -> [u32; 3] {
-        self.0.macro_cell_edges()
+/// A range of u16 samples kept in i16: values above 32767 wrap to negative ones.
+fn wrapped_in_i16(r: Range) -> Range {
+    Range {
+        min: f32::from(r.min as u16 as i16),
+        max: f32::from(r.max as u16 as i16),
     }
-    fn front_to_back(
-        &self,
-        eye: Vec3,
-        active: &mut dyn FnMut(Range, CellRange) -> bool,
-        visit: &mut dyn FnMut(MacroCell) -> ControlFlow<()>,
-    ) -> ControlFlow<()> {
-        let wrap = |r: Range| Range {
-            min: f32::from(r.min as u16 as i16),
-            max: f32::from(r.max as u16 as i16),
-        };
-        self.0
-            .front_to_back(eye, &mut |r, c| active(wrap(r), c), &mut |mut m| {
-                m.range = wrap(m.range);
-                visit(m)
-            })
+}
+
+/// Planted bug, one only a stage of integer samples can have: an octree of u16 samples that
+/// keeps its ranges in i16 (to halve its memory). `active_of` on u16 volumes rejects it, and
+/// so does the image check.
+fn ranges_in_i16(tree: MinMaxOctree) -> Tweaked {
+    Tweaked {
+        tree,
+        handed: |mut m| {
+            m.range = wrapped_in_i16(m.range);
+            m
+        },
+        asked: wrapped_in_i16,
     }
 }
 
@@ -410,7 +406,7 @@ impl MacroCells for RangesInI16 {
 fn the_checks_for_a_sample_type_reject_ranges_that_wrap_in_it() {
     let build = |v: &Volume<u16>, edges| {
         MinMaxOctree::build_with_edges(v, edges)
-            .map(RangesInI16)
+            .map(ranges_in_i16)
             .map_err(|e| e.to_string())
     };
     let e = firsthit_verify::macro_cells::active_of(build, 1000)

@@ -947,12 +947,11 @@ fn run_command(
                 // The eye checked against what will be drawn before the crop is taken (found
                 // by a review: a crop refused at drawing stayed in force, and `show` named
                 // it).
-                let camera = state.camera().map_err(usage)?;
-                check_eyes(
+                eye_sees(
+                    state,
                     cut.as_ref().map_or(&viewer.full, |c| &c.0),
                     &viewer.name,
-                    std::slice::from_ref(&camera),
-                    &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
+                    text,
                 )?;
                 viewer.commit(*crop, cut);
                 *dirty = true;
@@ -981,12 +980,11 @@ fn run_command(
                     })
                     .transpose()
                     .map_err(refused)?;
-                let camera = state.camera().map_err(usage)?;
-                check_eyes(
+                eye_sees(
+                    state,
                     cut.as_ref().map_or(&full, |c| &c.0),
                     &viewer.name,
-                    std::slice::from_ref(&camera),
-                    &|_, e| format!("{}: the eye {e:?} mm", shown(text)),
+                    text,
                 )?;
                 viewer.full = full;
                 viewer.options = options;
@@ -998,6 +996,15 @@ fn run_command(
         _ => change(&cmd, text, state, viewer, dirty)?,
     }
     Ok(Next::Go)
+}
+
+/// Whether the current camera's eye is within reach of `volume` (named `name`), the volume a
+/// command typed as `text` would have drawn from now on.
+fn eye_sees(state: &State, volume: &AnyVolume, name: &str, text: &str) -> Result<()> {
+    let camera = state.camera().map_err(usage)?;
+    check_eyes(volume, name, std::slice::from_ref(&camera), &|_, e| {
+        format!("{}: the eye {e:?} mm", shown(text))
+    })
 }
 
 /// Applies `cmd` (typed as `text`), a change of the picture, to `state` once its camera is

@@ -663,8 +663,10 @@ fn a_demo_render_writes_png_depth_and_stats() {
 
 /// A small NRRD: a 12^3 sphere of 1000 in 0 at 0.5 x 0.5 x 1 mm, written under a name of the
 /// caller's own (tests run in parallel: a shared file would be rewritten while another reads it).
-fn sphere_nrrd(test: &str) -> PathBuf {
-    let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 12 12 12\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,1)\nspace origin: (-3,-3,-6)\n\n".to_vec();
+/// 12^3 voxels, x fastest, of spheres about the grid's centre: for each voxel, one i16 per
+/// radius in `radii` (1000 inside, 0 outside), little-endian.
+fn sphere_samples(radii: &[f32]) -> Vec<u8> {
+    let mut bytes = Vec::new();
     for k in 0..12 {
         for j in 0..12 {
             for i in 0..12 {
@@ -672,11 +674,19 @@ fn sphere_nrrd(test: &str) -> PathBuf {
                     + (j as f32 - 5.5).powi(2)
                     + (k as f32 - 5.5).powi(2))
                 .sqrt();
-                let v: i16 = if d < 4.0 { 1000 } else { 0 };
-                bytes.extend(v.to_le_bytes());
+                for &r in radii {
+                    let v: i16 = if d < r { 1000 } else { 0 };
+                    bytes.extend(v.to_le_bytes());
+                }
             }
         }
     }
+    bytes
+}
+
+fn sphere_nrrd(test: &str) -> PathBuf {
+    let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 12 12 12\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,1)\nspace origin: (-3,-3,-6)\n\n".to_vec();
+    bytes.extend(sphere_samples(&[4.0]));
     let p = scratch(&format!("sphere-{test}.nrrd"));
     std::fs::write(&p, bytes).unwrap();
     p
@@ -2452,20 +2462,7 @@ fn render_shown(command: &str, name: &str) -> Vec<u8> {
 /// voxel, as diffusion MR is written).
 fn spheres_4d_nrrd(test: &str) -> PathBuf {
     let mut bytes = b"NRRD0004\ntype: short\ndimension: 4\nsizes: 3 12 12 12\nkinds: list domain domain domain\nendian: little\nencoding: raw\nspace: LPS\nspace directions: none (0.5,0,0) (0,0.5,0) (0,0,1)\nspace origin: (-3,-3,-6)\n\n".to_vec();
-    for k in 0..12 {
-        for j in 0..12 {
-            for i in 0..12 {
-                let d = ((i as f32 - 5.5).powi(2)
-                    + (j as f32 - 5.5).powi(2)
-                    + (k as f32 - 5.5).powi(2))
-                .sqrt();
-                for r in [2.0, 3.0, 4.5] {
-                    let v: i16 = if d < r { 1000 } else { 0 };
-                    bytes.extend(v.to_le_bytes());
-                }
-            }
-        }
-    }
+    bytes.extend(sphere_samples(&[2.0, 3.0, 4.5]));
     let p = scratch(&format!("spheres-{test}.nrrd"));
     std::fs::write(&p, bytes).unwrap();
     p

@@ -1087,8 +1087,7 @@ fn frame_values(
     if !four_d {
         return values;
     }
-    let all: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
-    pick(&all, 8)
+    pick(bytemuck::cast_slice(&values), 8)
         .chunks_exact(8)
         .map(|b| f64::from_ne_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
         .collect()
