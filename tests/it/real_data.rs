@@ -43,9 +43,10 @@ fn the_pyradiomics_chest_ct_loads_with_its_geometry_and_hounsfield_units() {
     assert_eq!(loaded.info.format, "NRRD (gzip)");
 }
 
-/// Runs the case writer `tests/oracle/SCRIPT` into a fresh folder named after `tag`; returns
-/// the folder and the file names the script printed, one per line.
-fn write_cases(script: &str, tag: &str) -> (PathBuf, Vec<String>) {
+/// Runs the case writer `tests/oracle/SCRIPT` into a fresh folder named after `tag`
+/// (`SCRIPT FOLDER ARGS..`); returns the folder and the lines the script printed (the file
+/// names).
+fn write_cases(script: &str, tag: &str, args: &[&std::ffi::OsStr]) -> (PathBuf, Vec<String>) {
     let dir = firsthit_tests::fresh_dir(tag);
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("oracle")
@@ -53,6 +54,7 @@ fn write_cases(script: &str, tag: &str) -> (PathBuf, Vec<String>) {
     let out = std::process::Command::new("python3")
         .arg(&path)
         .arg(&dir)
+        .args(args)
         .output()
         .unwrap_or_else(|e| panic!("python3: {e}"));
     assert!(
@@ -201,7 +203,7 @@ fn check_against_nibabel(path: &std::path::Path, frame: usize) -> String {
 #[test]
 fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
     // qform and pixdim affines, big-endian, pairs, every scalar type, scaling, NIfTI-2, 4-D.
-    let (dir, names) = write_cases("nifti_cases.py", "nifti-cases");
+    let (dir, names) = write_cases("nifti_cases.py", "nifti-cases", &[]);
     assert!(names.len() >= 19, "{names:?}");
     let mut sources = std::collections::BTreeSet::new();
     for name in &names {
@@ -238,7 +240,7 @@ fn pynrrd(
 /// past the last is refused by name.
 #[test]
 fn nrrd_written_by_pynrrd_in_every_layout_matches_pynrrd() {
-    let (dir, lines) = write_cases("nrrd_cases.py", "nrrd-cases");
+    let (dir, lines) = write_cases("nrrd_cases.py", "nrrd-cases", &[]);
     assert!(lines.len() >= 27, "{lines:?}");
     let mut four_d = std::collections::BTreeSet::new();
     for line in &lines {
@@ -349,7 +351,7 @@ fn converted_files_read_back_by_nibabel_equal_what_was_loaded() {
         check_round_trip(&data(rel), frame);
     }
     // Rotated, left-handed, scaled and pixdim-only grids, written by nibabel.
-    let (dir, _) = write_cases("nifti_cases.py", "convert-cases");
+    let (dir, _) = write_cases("nifti_cases.py", "convert-cases", &[]);
     for name in [
         "qform-only.nii",
         "qform-qfac-negative.nii",
@@ -528,6 +530,86 @@ fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
             .contains("--frame 1: the series is a single volume"),
         "{e}"
     );
+}
+
+/// Enhanced multi-frame files holding several volumes at the same positions (as a cine or
+/// 4-D MR or CT is stored in one file), written by tests/oracle/enhanced_cases.py from
+/// emri_small.dcm. Their volumes are told apart per frame by the frame content's
+/// TemporalPositionIndex (two volumes, their frames interleaved), by the cardiac trigger delay
+/// alone (five, stored the last first and each deepest first) and by TemporalPositionTimeOffset
+/// (two, each with its own rescale). Each volume is pydicom's frames of it in depth order,
+/// the volumes in the order of the attribute; one past the last is refused; frames that
+/// repeat positions under one TemporalPositionIndex are refused naming both frames. (All
+/// were refused as repeating "the position of" the file itself.)
+#[test]
+fn an_enhanced_multi_frame_file_of_several_volumes_is_read_a_volume_at_a_time() {
+    let source = data("pydicom-data/emri_small.dcm");
+    let (dir, lines) = write_cases("enhanced_cases.py", "enhanced-cases", &[source.as_os_str()]);
+    assert_eq!(lines.len(), 4, "{lines:?}");
+    for line in &lines {
+        let (name, n) = line.split_once(' ').unwrap();
+        let n: usize = n.parse().unwrap();
+        let path = dir.join(format!("{name}.dcm"));
+        let at = |frame| {
+            load(
+                &path,
+                &Options {
+                    frame,
+                    ..Options::default()
+                },
+            )
+        };
+        if n == 0 {
+            let Err(e) = at(0) else {
+                panic!("{name} loaded")
+            };
+            assert!(
+                e.to_string()
+                    .contains("ImagePositionPatient of frame 2 repeats that of frame 1"),
+                "{name}: {e}"
+            );
+            continue;
+        }
+        for k in 0..n {
+            let what = format!("{name} frame {k}");
+            let loaded = at(k).unwrap_or_else(|e| panic!("{what}: {e}"));
+            let json: serde_json::Value = serde_json::from_slice(
+                &std::fs::read(dir.join(format!("{name}.{k}.json"))).unwrap(),
+            )
+            .unwrap();
+            let want: Vec<f64> = std::fs::read(dir.join(format!("{name}.{k}.f64")))
+                .unwrap()
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect();
+            assert_eq!(loaded.volume.dims(), json_dims(&json), "{what}");
+            assert_affine(&what, loaded.volume.voxel_to_world(), &json_affine(&json));
+            assert!(
+                values_f64(&loaded.volume) == want,
+                "{what}: voxels differ from pydicom's"
+            );
+            assert_eq!(loaded.info.frames, n, "{what}");
+            let note = format!(
+                "frame {k} of {n}: the volume of {} {}",
+                json["field"].as_str().unwrap(),
+                json["value"].as_f64().unwrap()
+            );
+            assert!(
+                loaded.info.warnings.iter().any(|w| w.starts_with(&note)),
+                "{what}: {:?}",
+                loaded.info.warnings
+            );
+        }
+        let Err(e) = at(n) else {
+            panic!("{name}: volume {n} loaded")
+        };
+        assert!(
+            e.to_string().contains(&format!(
+                "--frame {n}: the series holds {n} volumes at the same positions"
+            )),
+            "{name}: {e}"
+        );
+    }
 }
 
 /// A copy of the CatPhan series in a fresh folder named by `tag`, its middle slice (by
@@ -1587,7 +1669,7 @@ fn a_cine_loop_is_stacked_aloud() {
 /// different, so that any byte-order slip shows. Read back by pydicom as the oracle.
 #[test]
 fn byte_orders_and_pixel_data_vrs_match_pydicom() {
-    let (dir, names) = write_cases("endian_cases.py", "endian-cases");
+    let (dir, names) = write_cases("endian_cases.py", "endian-cases", &[]);
     assert_eq!(names.len(), 22, "{names:?}");
     for name in &names {
         let path = dir.join(name);
@@ -1799,7 +1881,7 @@ fn un_sequence(tag: (u16, u16), big: bool) -> Vec<u8> {
 /// without them, and as pydicom reads it.
 #[test]
 fn needed_sequences_written_as_un_are_read_as_the_sequences_they_are() {
-    let (dir, names) = write_cases("un_cases.py", "un-cases");
+    let (dir, names) = write_cases("un_cases.py", "un-cases", &[]);
     // Ten in implicit VR, one with the items' explicit VRs kept (against the standard; as
     // pydicom does, read when the implicit reading fails).
     assert_eq!(names.len(), 11, "{names:?}");

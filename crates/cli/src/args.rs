@@ -27,9 +27,13 @@ pub struct Cli {
 /// dims and type).
 #[derive(Debug, Args, Default)]
 pub struct InputArgs {
-    /// Frame of a 4-D NIfTI or NRRD file, or volume of a DICOM series of several at the same
-    /// positions (a 4-D CT's phases), to read (0 first; `firsthit info` says how many a file
-    /// holds) [default: 0].
+    /// Frame of a 4-D NIfTI or NRRD file, or volume of a DICOM series or enhanced multi-frame
+    /// file that holds several at the same positions (a 4-D CT's phases, a cine MR's time
+    /// points), to read: 0 first; `firsthit info` says how many a file holds. DICOM volumes
+    /// are told apart by the first of TemporalPositionIndex, TemporalPositionTimeOffset,
+    /// TemporalPositionIdentifier, NominalCardiacTriggerDelayTime, TriggerTime and
+    /// AcquisitionNumber that splits the slices into volumes of two or more at the same
+    /// positions, in the order of its values [default: 0].
     #[arg(long, value_name = "N")]
     pub frame: Option<usize>,
     /// DICOM series to read (SeriesInstanceUID) when a folder holds several [default: the largest].
@@ -161,8 +165,9 @@ Commands:
                      a cut-away: only those voxels of the volume as loaded (as --crop), the
                      camera kept; off: the whole volume again
   frame N            frame N (0 first) of a 4-D NIfTI or NRRD file (diffusion MR, a
-                     sequence) or of a DICOM series of several volumes (a 4-D CT's
-                     phases), read from the file, the camera and crop kept
+                     sequence) or of a DICOM series or multi-frame file of several
+                     volumes (a 4-D CT's phases), read from the file, the camera and
+                     crop kept
   save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
                      the name)
   show               the `firsthit render` command for the current picture

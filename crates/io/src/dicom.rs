@@ -66,15 +66,36 @@ struct Slice {
     guessed: bool,
     /// The file's values of the attributes that tell apart volumes of one series at the same
     /// positions ([`PHASE_FIELDS`]: a 4-D CT's phases, a perfusion series' time points).
-    phase: [Option<f64>; 3],
+    phase: [Option<f64>; PHASE_FIELDS.len()],
 }
 
-/// The attributes that tell apart the volumes of a series that repeats its slice positions,
-/// in the order they are tried.
-const PHASE_FIELDS: [&str; 3] = [
-    "TemporalPositionIdentifier",
-    "TriggerTime",
-    "AcquisitionNumber",
+/// The attributes that tell apart the volumes of a series (or of an enhanced multi-frame
+/// file) that repeats its slice positions, in the order they are tried: each a name, and the
+/// functional-group sequence that holds it in a frame's own item or the shared item (before
+/// the top level), if any.
+const PHASE_FIELDS: [(&str, Option<Tag>, Tag); 6] = [
+    (
+        "TemporalPositionIndex",
+        Some(tags::FRAME_CONTENT_SEQUENCE),
+        tags::TEMPORAL_POSITION_INDEX,
+    ),
+    (
+        "TemporalPositionTimeOffset",
+        Some(tags::TEMPORAL_POSITION_SEQUENCE),
+        tags::TEMPORAL_POSITION_TIME_OFFSET,
+    ),
+    (
+        "TemporalPositionIdentifier",
+        None,
+        tags::TEMPORAL_POSITION_IDENTIFIER,
+    ),
+    (
+        "NominalCardiacTriggerDelayTime",
+        Some(tags::CARDIAC_SYNCHRONIZATION_SEQUENCE),
+        tags::NOMINAL_CARDIAC_TRIGGER_DELAY_TIME,
+    ),
+    ("TriggerTime", None, tags::TRIGGER_TIME),
+    ("AcquisitionNumber", None, tags::ACQUISITION_NUMBER),
 ];
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -1566,16 +1587,6 @@ fn image_slices(
         (_, false) => ScalarType::U32,
         (_, true) => ScalarType::I32,
     };
-    let phase = [
-        tags::TEMPORAL_POSITION_IDENTIFIER,
-        tags::TRIGGER_TIME,
-        tags::ACQUISITION_NUMBER,
-    ]
-    .map(|t| {
-        floats(obj, t)
-            .and_then(|v| v.first().copied())
-            .filter(|v| v.is_finite())
-    });
     // How far apart slices of this file lie, as it says (a single slice's depth).
     let thickness = floats(obj, tags::SPACING_BETWEEN_SLICES)
         .or_else(|| floats(obj, tags::SLICE_THICKNESS))
@@ -1802,6 +1813,15 @@ fn image_slices(
                 ));
             }
         };
+        // (Unreadable values tell no volumes apart: the attribute is passed over.)
+        let phase = PHASE_FIELDS.map(|(_, group, tag)| {
+            match group {
+                Some(group) => lookup(obj, own, shared, group, tag).ok().flatten(),
+                None => floats(obj, tag),
+            }
+            .and_then(|v| v.first().copied())
+            .filter(|v| v.is_finite())
+        });
         out.push(Slice {
             path: path.to_path_buf(),
             series: series.clone(),
@@ -2712,7 +2732,7 @@ fn volume_of(
     };
     let distinct = |d: &[f64]| d.windows(2).all(|w| w[1] - w[0] >= 1e-6);
     let refuse = |what: String| Err(Error::invalid(path, "--frame", format!("{frame}: {what}")));
-    for (k, field) in PHASE_FIELDS.iter().enumerate() {
+    for (k, (field, ..)) in PHASE_FIELDS.iter().enumerate() {
         let Some(mut values) = slices
             .iter()
             .map(|s| s.phase[k])
@@ -2786,11 +2806,9 @@ fn volume_of(
         return refuse(if distinct(&all) {
             "the series is a single volume".into()
         } else {
-            format!(
-                "the series repeats slice positions, and none of {} tells its volumes apart \
-                 (each giving volumes of two or more slices at the same positions)",
-                PHASE_FIELDS.join(", ")
-            )
+            "the series repeats slice positions, and none of the attributes --frame reads \
+             (see --help) tells its volumes apart"
+                .to_string()
         });
     }
     Ok((slices, 1))
@@ -2924,11 +2942,23 @@ fn assemble(
     let depth: Vec<f64> = slices.iter().map(|s| s.position.dot(normal)).collect();
     let steps: Vec<f64> = depth.windows(2).map(|w| w[1] - w[0]).collect();
     if let Some(i) = steps.iter().position(|&d| d.abs() < 1e-6) {
-        // Both files named (found by a review: only one was).
+        // Both files named (found by a review: only one was), or both frames of one.
+        let (a, b) = (&slices[i], &slices[i + 1]);
+        let (first, second) = (a.frame.min(b.frame) + 1, a.frame.max(b.frame) + 1);
         return Err(Error::invalid(
-            &slices[i + 1].path,
+            &b.path,
             "ImagePositionPatient",
-            format!("repeats the position of {}", slices[i].path.display()),
+            match a.path == b.path {
+                true => format!(
+                    "of frame {second} repeats that of frame {first} (frames counted from 1), \
+                     and nothing tells apart volumes at one position (see --frame in --help)"
+                ),
+                false => format!(
+                    "repeats the position of {}, and nothing tells apart volumes at one position \
+                     (see --frame in --help)",
+                    a.path.display()
+                ),
+            },
         ));
     }
     let n_in = slices.len();
