@@ -537,7 +537,9 @@ fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
 /// emri_small.dcm. Their volumes are told apart per frame by the frame content's
 /// TemporalPositionIndex (two volumes, their frames interleaved), by the cardiac trigger delay
 /// alone (five, stored the last first and each deepest first) and by TemporalPositionTimeOffset
-/// (two, each with its own rescale). Each volume is pydicom's frames of it in depth order,
+/// (two, each with its own rescale), and an enhanced diffusion MR's by its dimensions
+/// other than the place in the stack (five: b = 0, then b = 1000 in four directions, as
+/// DimensionIndexValues). Each volume is pydicom's frames of it in depth order,
 /// the volumes in the order of the attribute; one past the last is refused; frames that
 /// repeat positions under one TemporalPositionIndex are refused naming both frames. (All
 /// were refused as repeating "the position of" the file itself.)
@@ -545,7 +547,7 @@ fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
 fn an_enhanced_multi_frame_file_of_several_volumes_is_read_a_volume_at_a_time() {
     let source = data("pydicom-data/emri_small.dcm");
     let (dir, lines) = write_cases("enhanced_cases.py", "enhanced-cases", &[source.as_os_str()]);
-    assert_eq!(lines.len(), 4, "{lines:?}");
+    assert_eq!(lines.len(), 5, "{lines:?}");
     for line in &lines {
         let (name, n) = line.split_once(' ').unwrap();
         let n: usize = n.parse().unwrap();
@@ -589,10 +591,13 @@ fn an_enhanced_multi_frame_file_of_several_volumes_is_read_a_volume_at_a_time() 
                 "{what}: voxels differ from pydicom's"
             );
             assert_eq!(loaded.info.frames, n, "{what}");
+            let value = match &json["value"] {
+                serde_json::Value::String(s) => s.clone(),
+                v => v.as_f64().unwrap().to_string(),
+            };
             let note = format!(
-                "frame {k} of {n}: the volume of {} {}",
+                "frame {k} of {n}: the volume of {} {value}",
                 json["field"].as_str().unwrap(),
-                json["value"].as_f64().unwrap()
             );
             assert!(
                 loaded.info.warnings.iter().any(|w| w.starts_with(&note)),

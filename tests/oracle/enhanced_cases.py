@@ -40,11 +40,13 @@ def item(**fields):
     return d
 
 
-def case(name, volumes, frame_of, group_of, describe, rescale_of=None):
+def case(name, volumes, frame_of, group_of, describe, rescale_of=None, dimensions=None):
     """`volumes` volumes of 10 / volumes slices each (0: write no expectations). Frame f
     holds slice `frame_of(f)[0]` of volume `frame_of(f)[1]`; `group_of(v)` gives the
     functional groups that tell volume v apart, `describe(v)` the attribute and its value,
-    `rescale_of(v)` its (slope, intercept), if any."""
+    `rescale_of(v)` its (slope, intercept), if any; `dimensions` the DimensionIndexSequence's
+    (pointer, functional group) pairs, if any, and then `group_of(v, s)` is given the slice
+    too."""
     ds = pydicom.dcmread(source)
     n = int(ds.NumberOfFrames)
     shared = item(
@@ -56,6 +58,10 @@ def case(name, volumes, frame_of, group_of, describe, rescale_of=None):
         ),
     )
     ds.SharedFunctionalGroupsSequence = Sequence([shared])
+    if dimensions:
+        ds.DimensionIndexSequence = Sequence(
+            [item(DimensionIndexPointer=p, FunctionalGroupPointer=g) for p, g in dimensions]
+        )
     per_frame = []
     placed = []  # (volume, depth, position, frame)
     for f in range(n):
@@ -63,7 +69,7 @@ def case(name, volumes, frame_of, group_of, describe, rescale_of=None):
         position = ORIGIN + NORMAL * STEP * s
         groups = item(
             PlanePositionSequence=Sequence([item(ImagePositionPatient=list(position))]),
-            **group_of(v),
+            **(group_of(v, s) if dimensions else group_of(v)),
         )
         if rescale_of:
             slope, intercept = rescale_of(v)
@@ -131,11 +137,44 @@ case(
     rescale_of=lambda v: (2.0, -100.0) if v else (1.0, 0.0),
 )
 
-# Positions repeated in pairs and one TemporalPositionIndex: nothing tells the volumes apart.
+# An enhanced diffusion MR: five volumes of two slices (b = 0, then b = 1000 in four
+# directions), told apart only by the dimensions (StackID, InStackPositionNumber,
+# DiffusionBValue, DiffusionGradientOrientation) other than the place in the stack.
+FRAME_CONTENT = 0x00209111
+DIFFUSION = 0x00189117
+case(
+    "dimensions",
+    5,
+    lambda f: (f % 2, f // 2),
+    lambda v, s: {
+        "FrameContentSequence": Sequence(
+            [item(StackID="1", InStackPositionNumber=s + 1, DimensionIndexValues=[1, s + 1, 1 if v == 0 else 2, max(v, 1)])]
+        ),
+        "MRDiffusionSequence": Sequence([item(DiffusionBValue=0.0 if v == 0 else 1000.0)]),
+    },
+    lambda v: (
+        "DimensionIndexValues",
+        f"1\\{1 if v == 0 else 2}\\{max(v, 1)} (of StackID, DiffusionBValue, DiffusionGradientOrientation)",
+    ),
+    dimensions=[
+        (0x00209056, FRAME_CONTENT),
+        (0x00209057, FRAME_CONTENT),
+        (0x00189087, DIFFUSION),
+        (0x00189089, DIFFUSION),
+    ],
+)
+
+# Positions repeated in pairs, one TemporalPositionIndex and dimensions that tell only the
+# place in the stack: nothing tells the volumes apart.
 case(
     "repeat",
     0,
     lambda f: (f // 2, 0),
-    lambda v: {"FrameContentSequence": Sequence([item(TemporalPositionIndex=1)])},
+    lambda v, s: {
+        "FrameContentSequence": Sequence(
+            [item(TemporalPositionIndex=1, StackID="1", InStackPositionNumber=s + 1, DimensionIndexValues=[1, s + 1])]
+        )
+    },
     lambda v: ("TemporalPositionIndex", 1),
+    dimensions=[(0x00209056, FRAME_CONTENT), (0x00209057, FRAME_CONTENT)],
 )

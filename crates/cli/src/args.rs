@@ -31,9 +31,11 @@ pub struct InputArgs {
     /// file that holds several at the same positions (a 4-D CT's phases, a cine MR's time
     /// points), to read: 0 first; `firsthit info` says how many a file holds. DICOM volumes
     /// are told apart by the first of TemporalPositionIndex, TemporalPositionTimeOffset,
-    /// TemporalPositionIdentifier, NominalCardiacTriggerDelayTime, TriggerTime and
-    /// AcquisitionNumber that splits the slices into volumes of two or more at the same
-    /// positions, in the order of its values [default: 0].
+    /// TemporalPositionIdentifier, NominalCardiacTriggerDelayTime, TriggerTime,
+    /// AcquisitionNumber and an enhanced file's DimensionIndexValues other than the place in
+    /// space (an enhanced diffusion MR's b-value and direction) that splits the slices into
+    /// volumes of two or more at the same positions, in the order of its values
+    /// [default: 0].
     #[arg(long, value_name = "N")]
     pub frame: Option<usize>,
     /// DICOM series to read (SeriesInstanceUID) when a folder holds several [default: the largest].

@@ -67,13 +67,16 @@ struct Slice {
     /// The file's values of the attributes that tell apart volumes of one series at the same
     /// positions ([`PHASE_FIELDS`]: a 4-D CT's phases, a perfusion series' time points).
     phase: [Option<f64>; PHASE_FIELDS.len()],
+    /// The dimensions an enhanced file's DimensionIndexValues key stands for (see
+    /// [`volume_dimensions`]), by name; empty if none.
+    dimensions: String,
 }
 
 /// The attributes that tell apart the volumes of a series (or of an enhanced multi-frame
 /// file) that repeats its slice positions, in the order they are tried: each a name, and the
 /// functional-group sequence that holds it in a frame's own item or the shared item (before
 /// the top level), if any.
-const PHASE_FIELDS: [(&str, Option<Tag>, Tag); 6] = [
+const PHASE_FIELDS: [(&str, Option<Tag>, Tag); 7] = [
     (
         "TemporalPositionIndex",
         Some(tags::FRAME_CONTENT_SEQUENCE),
@@ -96,7 +99,93 @@ const PHASE_FIELDS: [(&str, Option<Tag>, Tag); 6] = [
     ),
     ("TriggerTime", None, tags::TRIGGER_TIME),
     ("AcquisitionNumber", None, tags::ACQUISITION_NUMBER),
+    // Last, the most general: an enhanced file's dimensions other than a frame's place in
+    // space (an enhanced diffusion MR's b-values and gradient directions), as one key (see
+    // [`dimension_key`]).
+    (
+        DIMENSION_INDEX_VALUES,
+        Some(tags::FRAME_CONTENT_SEQUENCE),
+        tags::DIMENSION_INDEX_VALUES,
+    ),
 ];
+
+const DIMENSION_INDEX_VALUES: &str = "DimensionIndexValues";
+
+/// An enhanced file's dimensions (DimensionIndexSequence) that are no place in space (not
+/// InStackPositionNumber, ImagePositionPatient or SliceLocation): their index among the
+/// frames' DimensionIndexValues, and how many values each frame gives. `None` without
+/// dimensions, or with none or over three of them (see [`dimension_key`]).
+fn volume_dimensions(obj: &InMemDicomObject) -> Option<(Vec<usize>, usize, String)> {
+    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
+    let items = obj
+        .element_opt(tags::DIMENSION_INDEX_SEQUENCE)
+        .ok()
+        .flatten()?
+        .items()?;
+    let pointers: Vec<Option<Tag>> = items
+        .iter()
+        .map(|i| {
+            i.element_opt(tags::DIMENSION_INDEX_POINTER)
+                .ok()
+                .flatten()
+                .and_then(|e| e.value().to_tag().ok())
+        })
+        .collect();
+    let spatial = [
+        tags::IN_STACK_POSITION_NUMBER,
+        tags::IMAGE_POSITION_PATIENT,
+        tags::SLICE_LOCATION,
+    ];
+    let kept: Vec<(usize, Tag)> = pointers
+        .iter()
+        .enumerate()
+        .filter_map(|(i, t)| Some((i, (*t)?)))
+        .filter(|(_, t)| !spatial.contains(t))
+        .collect();
+    if kept.is_empty() || kept.len() > 3 || pointers.iter().any(Option::is_none) {
+        return None;
+    }
+    let names = kept
+        .iter()
+        .map(
+            |&(_, t)| match dicom_dictionary_std::StandardDataDictionary.by_tag(t) {
+                Some(e) => e.alias().to_string(),
+                None => format!("({:04X},{:04X})", t.group(), t.element()),
+            },
+        )
+        .collect::<Vec<_>>()
+        .join(", ");
+    Some((
+        kept.into_iter().map(|(i, _)| i).collect(),
+        pointers.len(),
+        names,
+    ))
+}
+
+/// A frame's `values` (DimensionIndexValues) at the indices `kept` as one number, in their
+/// order: 1, then each index in base 65536 (exact in an f64 for up to three, each under
+/// 65536; else `None`). [`dimension_text`] reads it back.
+fn dimension_key(values: &[f64], kept: &[usize], count: usize) -> Option<f64> {
+    if values.len() != count {
+        return None;
+    }
+    kept.iter().try_fold(1.0, |key, &i| {
+        let v = values[i];
+        (v.fract() == 0.0 && (0.0..65536.0).contains(&v)).then_some(key * 65536.0 + v)
+    })
+}
+
+/// The indices a [`dimension_key`] holds, as DICOM writes several values: `2\1`.
+fn dimension_text(key: f64) -> String {
+    let mut key = key as u64;
+    let mut values = Vec::new();
+    while key > 1 {
+        values.push((key % 65536).to_string());
+        key /= 65536;
+    }
+    values.reverse();
+    values.join("\\")
+}
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
 #[derive(Debug, Clone)]
@@ -1650,6 +1739,7 @@ fn image_slices(
     } else {
         None
     };
+    let dimensions = per_frame.and(volume_dimensions(obj));
     let mut out = Vec::with_capacity(frames as usize);
     for f in 0..frames as usize {
         let own = per_frame.map(|items| &items[f]);
@@ -1814,13 +1904,18 @@ fn image_slices(
             }
         };
         // (Unreadable values tell no volumes apart: the attribute is passed over.)
-        let phase = PHASE_FIELDS.map(|(_, group, tag)| {
-            match group {
+        let phase = PHASE_FIELDS.map(|(name, group, tag)| {
+            let values = match group {
                 Some(group) => lookup(obj, own, shared, group, tag).ok().flatten(),
                 None => floats(obj, tag),
+            }?;
+            match (name, &dimensions) {
+                (DIMENSION_INDEX_VALUES, Some((kept, count, _))) => {
+                    dimension_key(&values, kept, *count)
+                }
+                (DIMENSION_INDEX_VALUES, None) => None,
+                _ => values.first().copied().filter(|v| v.is_finite()),
             }
-            .and_then(|v| v.first().copied())
-            .filter(|v| v.is_finite())
         });
         out.push(Slice {
             path: path.to_path_buf(),
@@ -1844,6 +1939,7 @@ fn image_slices(
             dose_scaling: dose_scaling.clone(),
             guessed: checked.guessed,
             phase,
+            dimensions: dimensions.as_ref().map(|d| d.2.clone()).unwrap_or_default(),
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -2789,10 +2885,17 @@ fn volume_of(
                 largest.len()
             ),
         };
+        let value = match *field {
+            DIMENSION_INDEX_VALUES => format!(
+                "{} (of {})",
+                dimension_text(values[frame]),
+                slices[0].dimensions
+            ),
+            _ => values[frame].to_string(),
+        };
         warnings.push(format!(
-            "frame {frame} of {n}: the volume of {field} {} (the series holds {n} volumes at the \
-             same positions{uneven})",
-            values[frame]
+            "frame {frame} of {n}: the volume of {field} {value} (the series holds {n} volumes \
+             at the same positions{uneven})"
         ));
         let chosen = values[frame];
         let slices = slices
@@ -3388,6 +3491,34 @@ mod tests {
         ]);
         assert_eq!(series_label(&obj), r#"C\nT\u{1b} #3 "say \"hi\"""#);
         assert_eq!(series_label(&InMemDicomObject::new_empty()), "");
+    }
+
+    /// A frame's dimension indices (those kept) are one key that reads back as they were, and
+    /// orders as they do, first index first; an index that does not fit, or a frame that
+    /// gives another count of them, makes none.
+    #[test]
+    fn dimension_keys_read_back_and_order_as_their_indices() {
+        let key = |v: &[f64]| dimension_key(v, &[0, 2, 3], 4);
+        let k = key(&[1.0, 7.0, 65535.0, 0.0]).unwrap();
+        assert_eq!(dimension_text(k), "1\\65535\\0");
+        assert_eq!(
+            dimension_text(key(&[3.0, 1.0, 2.0, 9.0]).unwrap()),
+            "3\\2\\9"
+        );
+        // In order of the first index, then the next, whatever the position's (index 1).
+        let keys: Vec<f64> = [
+            [1.0, 9.0, 2.0, 5.0],
+            [2.0, 1.0, 1.0, 1.0],
+            [2.0, 5.0, 1.0, 2.0],
+        ]
+        .iter()
+        .map(|v| key(v).unwrap())
+        .collect();
+        assert!(keys.windows(2).all(|w| w[0] < w[1]), "{keys:?}");
+        assert_eq!(key(&[1.0, 1.0, 65536.0, 1.0]), None);
+        assert_eq!(key(&[1.0, 1.0, 1.5, 1.0]), None);
+        assert_eq!(key(&[1.0, 1.0, -1.0, 1.0]), None);
+        assert_eq!(key(&[1.0, 1.0, 1.0]), None);
     }
 
     /// Found by a review: BitsStored 0 was read as 1, every value 0 or 1, without a word.
