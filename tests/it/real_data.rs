@@ -537,21 +537,29 @@ fn a_series_of_two_volumes_at_the_same_positions_is_read_a_volume_at_a_time() {
 /// emri_small.dcm. Their volumes are told apart per frame by the frame content's
 /// TemporalPositionIndex (two volumes, their frames interleaved), by the cardiac trigger delay
 /// alone (five, stored the last first and each deepest first) and by TemporalPositionTimeOffset
-/// (two, each with its own rescale), and an enhanced diffusion MR's by its dimensions
-/// other than the place in the stack (five: b = 0, then b = 1000 in four directions, as
-/// DimensionIndexValues). Each volume is pydicom's frames of it in depth order,
-/// the volumes in the order of the attribute; one past the last is refused; frames that
-/// repeat positions under one TemporalPositionIndex are refused naming both frames. (All
-/// were refused as repeating "the position of" the file itself.)
+/// (two, each with its own rescale), an enhanced diffusion MR's by its dimensions other
+/// than the place in the stack (five: b = 0, then b = 1000 in four directions, as
+/// DimensionIndexValues), and two by TemporalPositionIndex whose slices moved 0.5 mm between
+/// them. Each volume is pydicom's frames of it in depth order, the volumes in the order of
+/// the attribute; one past the last is refused. Refused, with what is wrong: frames that
+/// repeat positions under one TemporalPositionIndex (naming both frames), a volume that
+/// repeats a slice (naming it in its volume), a single slice's time points, and two files'
+/// dimension indices (which mean something within their own file only). (Before, all were
+/// refused as repeating "the position of" the file itself; from a review: the moved volumes
+/// were resampled into one, the two files' indices made volumes of slices of different
+/// b-values.)
 #[test]
 fn an_enhanced_multi_frame_file_of_several_volumes_is_read_a_volume_at_a_time() {
     let source = data("pydicom-data/emri_small.dcm");
     let (dir, lines) = write_cases("enhanced_cases.py", "enhanced-cases", &[source.as_os_str()]);
-    assert_eq!(lines.len(), 5, "{lines:?}");
+    assert_eq!(lines.len(), 9, "{lines:?}");
     for line in &lines {
         let (name, n) = line.split_once(' ').unwrap();
         let n: usize = n.parse().unwrap();
-        let path = dir.join(format!("{name}.dcm"));
+        let path = match dir.join(name) {
+            folder if folder.is_dir() => folder,
+            _ => dir.join(format!("{name}.dcm")),
+        };
         let at = |frame| {
             load(
                 &path,
@@ -562,14 +570,17 @@ fn an_enhanced_multi_frame_file_of_several_volumes_is_read_a_volume_at_a_time() 
             )
         };
         if n == 0 {
-            let Err(e) = at(0) else {
-                panic!("{name} loaded")
-            };
-            assert!(
-                e.to_string()
-                    .contains("ImagePositionPatient of frame 2 repeats that of frame 1"),
-                "{name}: {e}"
-            );
+            let errors: Vec<(usize, String)> = serde_json::from_slice(
+                &std::fs::read(dir.join(format!("{name}.errors.json"))).unwrap(),
+            )
+            .unwrap();
+            assert!(!errors.is_empty(), "{name}");
+            for (frame, words) in errors {
+                let Err(e) = at(frame) else {
+                    panic!("{name} frame {frame} loaded")
+                };
+                assert!(e.to_string().contains(&words), "{name} frame {frame}: {e}");
+            }
             continue;
         }
         for k in 0..n {
@@ -608,10 +619,17 @@ fn an_enhanced_multi_frame_file_of_several_volumes_is_read_a_volume_at_a_time() 
         let Err(e) = at(n) else {
             panic!("{name}: volume {n} loaded")
         };
+        let field = serde_json::from_slice::<serde_json::Value>(
+            &std::fs::read(dir.join(format!("{name}.0.json"))).unwrap(),
+        )
+        .unwrap()["field"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        let e = e.to_string();
         assert!(
-            e.to_string().contains(&format!(
-                "--frame {n}: the series holds {n} volumes at the same positions"
-            )),
+            e.contains(&format!("--frame {n}: the series holds {n} volumes"))
+                && e.ends_with(&format!("told apart by {field}")),
             "{name}: {e}"
         );
     }

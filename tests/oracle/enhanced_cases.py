@@ -10,9 +10,9 @@ tells the volumes apart), OUT_DIR/NAME.k.json ({"dims": [columns, rows, slices],
 "affine_lps": 3 rows of 4, "field": the attribute, "value": its value}) and OUT_DIR/NAME.k.f64
 (RescaleSlope * pixel_array + RescaleIntercept of the volume's frames ordered by the
 projection of their position on the slice normal, little-endian float64, x fastest).
-Prints "NAME VOLUMES" per case, one per line. "repeat" has no volumes to find: its frames
-repeat positions with one TemporalPositionIndex (it prints "repeat 0"), and loading it
-must fail.
+Prints "NAME VOLUMES" per case, one per line. A case of no volumes must fail to load: its
+OUT_DIR/NAME.errors.json lists [frame, words the error holds] pairs. A NAME that is a
+folder in OUT_DIR (a series of files) is loaded as the folder.
 """
 import json
 import sys
@@ -40,13 +40,25 @@ def item(**fields):
     return d
 
 
-def case(name, volumes, frame_of, group_of, describe, rescale_of=None, dimensions=None):
+def case(
+    name,
+    volumes,
+    frame_of,
+    group_of,
+    describe=None,
+    rescale_of=None,
+    dimensions=None,
+    errors=None,
+    report=True,
+):
     """`volumes` volumes of 10 / volumes slices each (0: write no expectations). Frame f
-    holds slice `frame_of(f)[0]` of volume `frame_of(f)[1]`; `group_of(v)` gives the
-    functional groups that tell volume v apart, `describe(v)` the attribute and its value,
-    `rescale_of(v)` its (slope, intercept), if any; `dimensions` the DimensionIndexSequence's
-    (pointer, functional group) pairs, if any, and then `group_of(v, s)` is given the slice
-    too."""
+    holds slice `frame_of(f)[0]` (a step count from the origin) of volume `frame_of(f)[1]`;
+    `group_of(v)` gives the functional groups that tell volume v apart, `describe(v)` the
+    attribute and its value, `rescale_of(v)` its (slope, intercept), if any; `dimensions`
+    the DimensionIndexSequence's (pointer, functional group) pairs, if any, and then
+    `group_of(v, s)` is given the slice too. `errors`: (frame, words its error must hold)
+    pairs, written to NAME.errors.json. `report`: print the case (not for a file of a
+    folder case)."""
     ds = pydicom.dcmread(source)
     n = int(ds.NumberOfFrames)
     shared = item(
@@ -79,7 +91,10 @@ def case(name, volumes, frame_of, group_of, describe, rescale_of=None, dimension
         per_frame.append(groups)
         placed.append((v, float(np.dot(position, NORMAL)), position, f))
     ds.PerFrameFunctionalGroupsSequence = Sequence(per_frame)
+    (out / f"{name}.dcm").parent.mkdir(exist_ok=True)
     ds.save_as(out / f"{name}.dcm", enforce_file_format=True)
+    if errors:
+        (out / f"{name}.errors.json").write_text(json.dumps(errors))
     # What each volume should be, from pydicom's reading of the file just written.
     back = pydicom.dcmread(out / f"{name}.dcm")
     pixels = back.pixel_array.astype(np.float64)
@@ -103,7 +118,8 @@ def case(name, volumes, frame_of, group_of, describe, rescale_of=None, dimension
             )
         )
         values.astype("<f8").tofile(out / f"{name}.{v}.f64")
-    print(name, volumes)
+    if report:
+        print(name, volumes)
 
 
 # Two volumes of five slices, their frames interleaved (slice 0 of both, then slice 1, ...),
@@ -139,8 +155,12 @@ case(
 
 # An enhanced diffusion MR: five volumes of two slices (b = 0, then b = 1000 in four
 # directions), told apart only by the dimensions (StackID, InStackPositionNumber,
-# DiffusionBValue, DiffusionGradientOrientation) other than the place in the stack.
+# DiffusionBValue, DiffusionGradientOrientation, TemporalPositionIndex) other than the place
+# in the stack; StackID and TemporalPositionIndex, the same in every frame, are left out
+# (found by a review: they counted among the three a key holds).
 FRAME_CONTENT = 0x00209111
+DIRECTIONS = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.6, 0.8, 0.0]]
+DIRECTION_TEXT = ["1\\0\\0", "0\\1\\0", "0\\0\\1", "0.6\\0.8\\0"]
 DIFFUSION = 0x00189117
 case(
     "dimensions",
@@ -148,21 +168,90 @@ case(
     lambda f: (f % 2, f // 2),
     lambda v, s: {
         "FrameContentSequence": Sequence(
-            [item(StackID="1", InStackPositionNumber=s + 1, DimensionIndexValues=[1, s + 1, 1 if v == 0 else 2, max(v, 1)])]
+            [item(StackID="1", InStackPositionNumber=s + 1, TemporalPositionIndex=1, DimensionIndexValues=[1, s + 1, 1 if v == 0 else 2, max(v, 1), 1])]
         ),
-        "MRDiffusionSequence": Sequence([item(DiffusionBValue=0.0 if v == 0 else 1000.0)]),
+        "MRDiffusionSequence": Sequence(
+            [item(DiffusionBValue=0.0)]
+            if v == 0
+            else [
+                item(
+                    DiffusionBValue=1000.0,
+                    DiffusionGradientDirectionSequence=Sequence(
+                        [item(DiffusionGradientOrientation=DIRECTIONS[v - 1])]
+                    ),
+                )
+            ]
+        ),
     },
     lambda v: (
         "DimensionIndexValues",
-        f"1\\{1 if v == 0 else 2}\\{max(v, 1)} (of StackID, DiffusionBValue, DiffusionGradientOrientation)",
+        "1\\1 (DiffusionBValue 0)"
+        if v == 0
+        else f"2\\{v} (DiffusionBValue 1000, DiffusionGradientOrientation {DIRECTION_TEXT[v - 1]})",
     ),
     dimensions=[
         (0x00209056, FRAME_CONTENT),
         (0x00209057, FRAME_CONTENT),
         (0x00189087, DIFFUSION),
         (0x00189089, DIFFUSION),
+        (0x00209128, FRAME_CONTENT),
     ],
 )
+
+# Two volumes of five slices by TemporalPositionIndex, the second's slices 0.5 mm deeper
+# (they moved between the time points): two volumes, not one of ten slices resampled.
+case(
+    "moved",
+    2,
+    lambda f: (f % 5 + 0.2 * (f // 5), f // 5),
+    lambda v: {"FrameContentSequence": Sequence([item(TemporalPositionIndex=v + 1)])},
+    lambda v: ("TemporalPositionIndex", v + 1),
+)
+
+# Two volumes by TemporalPositionIndex, the second repeating its fourth slice in place of a
+# fifth (frames 9 and 10, counted from 1): that repeat is named, within its volume.
+case(
+    "repeat-in-one",
+    0,
+    lambda f: (min(f % 5, 3 if f >= 5 else 4), f // 5),
+    lambda v: {"FrameContentSequence": Sequence([item(TemporalPositionIndex=v + 1)])},
+    errors=[
+        [0, "ImagePositionPatient of frame 10 repeats that of frame 9 (frames counted from 1), within the volume of TemporalPositionIndex 2"],
+        [1, "ImagePositionPatient of frame 10 repeats that of frame 9"],
+    ],
+)
+
+# One slice's ten time points (a cine of one slice): no volume, said so.
+case(
+    "cine",
+    0,
+    lambda f: (0, f),
+    lambda v: {"FrameContentSequence": Sequence([item(TemporalPositionIndex=v + 1)])},
+    errors=[
+        [0, "(frames counted from 1); all 10 frames lie at one position: a single slice's time points or copies, not a volume"],
+        [1, "--frame 1: all 10 slices lie at one position"],
+    ],
+)
+
+# Two files of one series, each with dimensions of its own (b = 0 and 1000 in the first,
+# 500 and 1000 in the second, both indexed 1 and 2), the second's slices beyond the first's:
+# indices of different files are not compared (found by a review: b = 0 and b = 500 made one
+# volume), so nothing tells volumes apart.
+for part, first in (("a", 0), ("b", 5)):
+    case(
+        f"twofiles/{part}",
+        0,
+        lambda f, first=first: (first + f // 2, f % 2),
+        lambda v, s: {
+            "FrameContentSequence": Sequence([item(DimensionIndexValues=[s + 1, v + 1])]),
+        },
+        dimensions=[(0x00209057, FRAME_CONTENT), (0x00189087, DIFFUSION)],
+        report=False,
+    )
+(out / "twofiles.errors.json").write_text(
+    json.dumps([[0, "(frames counted from 1); nothing tells apart volumes at one position (see --frame in --help)"], [1, "none of the attributes --frame reads"]])
+)
+print("twofiles 0")
 
 # Positions repeated in pairs, one TemporalPositionIndex and dimensions that tell only the
 # place in the stack: nothing tells the volumes apart.
@@ -175,6 +264,6 @@ case(
             [item(TemporalPositionIndex=1, StackID="1", InStackPositionNumber=s + 1, DimensionIndexValues=[1, s + 1])]
         )
     },
-    lambda v: ("TemporalPositionIndex", 1),
     dimensions=[(0x00209056, FRAME_CONTENT), (0x00209057, FRAME_CONTENT)],
+    errors=[[0, "ImagePositionPatient of frame 2 repeats that of frame 1"]],
 )

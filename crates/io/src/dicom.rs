@@ -67,8 +67,8 @@ struct Slice {
     /// The file's values of the attributes that tell apart volumes of one series at the same
     /// positions ([`PHASE_FIELDS`]: a 4-D CT's phases, a perfusion series' time points).
     phase: [Option<f64>; PHASE_FIELDS.len()],
-    /// The dimensions an enhanced file's DimensionIndexValues key stands for (see
-    /// [`volume_dimensions`]), by name; empty if none.
+    /// What an enhanced file's DimensionIndexValues key stands for (see
+    /// [`dimension_keys`]): the attributes by name and this frame's values; empty if none.
     dimensions: String,
 }
 
@@ -111,71 +111,85 @@ const PHASE_FIELDS: [(&str, Option<Tag>, Tag); 7] = [
 
 const DIMENSION_INDEX_VALUES: &str = "DimensionIndexValues";
 
+/// A dimension of an enhanced file (DimensionIndexSequence): its index among a frame's
+/// DimensionIndexValues, the attribute it indexes, and the functional group that holds it.
+type Dimension = (usize, Tag, Option<Tag>);
+
 /// An enhanced file's dimensions (DimensionIndexSequence) that are no place in space (not
-/// InStackPositionNumber, ImagePositionPatient or SliceLocation): their index among the
-/// frames' DimensionIndexValues, and how many values each frame gives. `None` without
-/// dimensions, or with none or over three of them (see [`dimension_key`]).
-fn volume_dimensions(obj: &InMemDicomObject) -> Option<(Vec<usize>, usize, String)> {
-    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
+/// InStackPositionNumber, ImagePositionPatient or SliceLocation): for each, its index among
+/// a frame's DimensionIndexValues, the attribute it indexes and the functional group that
+/// holds that (if any); and how many values each frame gives. `None` without dimensions, with
+/// one not pointing at an attribute, or with only spatial ones.
+fn volume_dimensions(obj: &InMemDicomObject) -> Option<(Vec<Dimension>, usize)> {
     let items = obj
         .element_opt(tags::DIMENSION_INDEX_SEQUENCE)
         .ok()
         .flatten()?
         .items()?;
-    let pointers: Vec<Option<Tag>> = items
-        .iter()
-        .map(|i| {
-            i.element_opt(tags::DIMENSION_INDEX_POINTER)
-                .ok()
-                .flatten()
-                .and_then(|e| e.value().to_tag().ok())
-        })
-        .collect();
+    let tag_of = |i: &InMemDicomObject, t: Tag| {
+        i.element_opt(t)
+            .ok()
+            .flatten()
+            .and_then(|e| e.value().to_tag().ok())
+    };
     let spatial = [
         tags::IN_STACK_POSITION_NUMBER,
         tags::IMAGE_POSITION_PATIENT,
         tags::SLICE_LOCATION,
     ];
-    let kept: Vec<(usize, Tag)> = pointers
+    let mut kept = Vec::new();
+    for (i, item) in items.iter().enumerate() {
+        let pointer = tag_of(item, tags::DIMENSION_INDEX_POINTER)?;
+        if !spatial.contains(&pointer) {
+            kept.push((i, pointer, tag_of(item, tags::FUNCTIONAL_GROUP_POINTER)));
+        }
+    }
+    (!kept.is_empty()).then_some((kept, items.len()))
+}
+
+/// Frames' DimensionIndexValues (`values`, each `count` long) as one key per frame (in
+/// [`Slice::phase`]) and a text of what the frame's key stands for (the attributes' names
+/// and this frame's values of them), over those of the `dimensions` (see
+/// [`volume_dimensions`]) whose index is not the same in every frame. The key is 1 and then
+/// each index in base 65536, in the dimensions' order (exact in an f64 for up to three
+/// indices under 65536; else no keys), so that keys order as their indices do.
+fn dimension_keys(
+    values: &[Option<Vec<f64>>],
+    dimensions: &[Dimension],
+    count: usize,
+    text_of: impl Fn(usize, Tag, Option<Tag>) -> String,
+) -> Option<Vec<(f64, String)>> {
+    let values: Vec<&Vec<f64>> = values
+        .iter()
+        .map(|v| v.as_ref().filter(|v| v.len() == count))
+        .collect::<Option<_>>()?;
+    let varying: Vec<&Dimension> = dimensions
+        .iter()
+        .filter(|(i, ..)| values.iter().any(|v| v[*i] != values[0][*i]))
+        .collect();
+    if varying.is_empty() || varying.len() > 3 {
+        return None;
+    }
+    values
         .iter()
         .enumerate()
-        .filter_map(|(i, t)| Some((i, (*t)?)))
-        .filter(|(_, t)| !spatial.contains(t))
-        .collect();
-    if kept.is_empty() || kept.len() > 3 || pointers.iter().any(Option::is_none) {
-        return None;
-    }
-    let names = kept
-        .iter()
-        .map(
-            |&(_, t)| match dicom_dictionary_std::StandardDataDictionary.by_tag(t) {
-                Some(e) => e.alias().to_string(),
-                None => format!("({:04X},{:04X})", t.group(), t.element()),
-            },
-        )
-        .collect::<Vec<_>>()
-        .join(", ");
-    Some((
-        kept.into_iter().map(|(i, _)| i).collect(),
-        pointers.len(),
-        names,
-    ))
+        .map(|(f, v)| {
+            let key = varying.iter().try_fold(1.0, |key, &&(i, ..)| {
+                (v[i].fract() == 0.0 && (0.0..65536.0).contains(&v[i]))
+                    .then_some(key * 65536.0 + v[i])
+            })?;
+            let text = varying
+                .iter()
+                .map(|&&(_, tag, group)| text_of(f, tag, group))
+                .filter(|t| !t.is_empty())
+                .collect::<Vec<_>>()
+                .join(", ");
+            Some((key, text))
+        })
+        .collect()
 }
 
-/// A frame's `values` (DimensionIndexValues) at the indices `kept` as one number, in their
-/// order: 1, then each index in base 65536 (exact in an f64 for up to three, each under
-/// 65536; else `None`). [`dimension_text`] reads it back.
-fn dimension_key(values: &[f64], kept: &[usize], count: usize) -> Option<f64> {
-    if values.len() != count {
-        return None;
-    }
-    kept.iter().try_fold(1.0, |key, &i| {
-        let v = values[i];
-        (v.fract() == 0.0 && (0.0..65536.0).contains(&v)).then_some(key * 65536.0 + v)
-    })
-}
-
-/// The indices a [`dimension_key`] holds, as DICOM writes several values: `2\1`.
+/// The indices a key of [`dimension_keys`] holds, as DICOM writes several values: `2\1`.
 fn dimension_text(key: f64) -> String {
     let mut key = key as u64;
     let mut values = Vec::new();
@@ -185,6 +199,57 @@ fn dimension_text(key: f64) -> String {
     }
     values.reverse();
     values.join("\\")
+}
+
+/// Attribute `tag` of a frame (in group `group` of its own item or the shared one, or in a
+/// sequence inside that, else at the top level) by name, with its text: `DiffusionBValue
+/// 1000`; empty if the frame has none.
+fn named_value(
+    top: &InMemDicomObject,
+    frame: Option<&InMemDicomObject>,
+    shared: Option<&InMemDicomObject>,
+    group: Option<Tag>,
+    tag: Tag,
+) -> String {
+    use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
+    let name = match dicom_dictionary_std::StandardDataDictionary.by_tag(tag) {
+        Some(e) => e.alias().to_string(),
+        None => format!("({:04X},{:04X})", tag.group(), tag.element()),
+    };
+    // (An enhanced diffusion MR's gradient direction lies a sequence deeper than its group.)
+    fn within(i: &InMemDicomObject, tag: Tag) -> Option<&dicom_object::mem::InMemElement> {
+        i.element_opt(tag).ok().flatten().or_else(|| {
+            i.iter()
+                .filter_map(|e| e.items()?.first())
+                .find_map(|i| i.element_opt(tag).ok().flatten())
+        })
+    }
+    let element = group
+        .and_then(|g| {
+            [frame, shared]
+                .into_iter()
+                .flatten()
+                .find_map(|i| item(i, g).and_then(|i| within(i, tag)))
+        })
+        .or_else(|| top.element_opt(tag).ok().flatten());
+    let text = match element.map(|e| e.to_str()) {
+        Some(Ok(t)) => printable(t.trim_matches(['\0', ' '])),
+        Some(Err(_)) => "?".into(),
+        None => return String::new(),
+    };
+    let text = match text.char_indices().nth(40) {
+        Some((at, _)) => format!("{}...", &text[..at]),
+        None => text,
+    };
+    format!("{name} {text}")
+}
+
+/// A value as a note shows it: in full, or in exponent form when that would be long.
+fn shown(v: f64) -> String {
+    match v != 0.0 && !(1e-4..1e15).contains(&v.abs()) {
+        true => format!("{v:e}"),
+        false => v.to_string(),
+    }
 }
 
 /// Uncompressed little-endian samples of one frame: where and how they are stored.
@@ -1740,6 +1805,8 @@ fn image_slices(
         None
     };
     let dimensions = per_frame.and(volume_dimensions(obj));
+    // Each frame's DimensionIndexValues, when the file has dimensions to key volumes by.
+    let mut dimension_values = Vec::new();
     let mut out = Vec::with_capacity(frames as usize);
     for f in 0..frames as usize {
         let own = per_frame.map(|items| &items[f]);
@@ -1909,14 +1976,20 @@ fn image_slices(
                 Some(group) => lookup(obj, own, shared, group, tag).ok().flatten(),
                 None => floats(obj, tag),
             }?;
-            match (name, &dimensions) {
-                (DIMENSION_INDEX_VALUES, Some((kept, count, _))) => {
-                    dimension_key(&values, kept, *count)
+            match name {
+                // (Keyed once all frames are read: see below.)
+                DIMENSION_INDEX_VALUES => {
+                    if dimensions.is_some() {
+                        dimension_values.push(Some(values));
+                    }
+                    None
                 }
-                (DIMENSION_INDEX_VALUES, None) => None,
                 _ => values.first().copied().filter(|v| v.is_finite()),
             }
         });
+        if dimensions.is_some() && dimension_values.len() == f {
+            dimension_values.push(None);
+        }
         out.push(Slice {
             path: path.to_path_buf(),
             series: series.clone(),
@@ -1939,7 +2012,7 @@ fn image_slices(
             dose_scaling: dose_scaling.clone(),
             guessed: checked.guessed,
             phase,
-            dimensions: dimensions.as_ref().map(|d| d.2.clone()).unwrap_or_default(),
+            dimensions: String::new(),
             native: native.as_ref().map(|n| {
                 let offset = n.offset + f * frame_bytes;
                 Native {
@@ -1949,6 +2022,22 @@ fn image_slices(
                 }
             }),
         });
+    }
+    if let Some((dims, count)) = &dimensions {
+        let text_of = |f: usize, tag, group| {
+            named_value(obj, per_frame.map(|items| &items[f]), shared, group, tag)
+        };
+        let k = PHASE_FIELDS
+            .iter()
+            .position(|(name, ..)| *name == DIMENSION_INDEX_VALUES)
+            .expect("listed");
+        for (slice, (key, text)) in out
+            .iter_mut()
+            .zip(dimension_keys(&dimension_values, dims, *count, text_of).unwrap_or_default())
+        {
+            slice.phase[k] = Some(key);
+            slice.dimensions = text;
+        }
     }
     Ok(out)
 }
@@ -2828,7 +2917,15 @@ fn volume_of(
     };
     let distinct = |d: &[f64]| d.windows(2).all(|w| w[1] - w[0] >= 1e-6);
     let refuse = |what: String| Err(Error::invalid(path, "--frame", format!("{frame}: {what}")));
+    // The first attribute that would tell the volumes apart but for a position repeated
+    // within one: said, rather than some repeat among all the slices.
+    let mut repeat: Option<(usize, f64)> = None;
+    let one_file = slices.iter().all(|s| s.path == slices[0].path);
     for (k, (field, ..)) in PHASE_FIELDS.iter().enumerate() {
+        // (Dimension indices mean something within their file only.)
+        if *field == DIMENSION_INDEX_VALUES && !one_file {
+            continue;
+        }
         let Some(mut values) = slices
             .iter()
             .map(|s| s.phase[k])
@@ -2850,7 +2947,11 @@ fn volume_of(
             .collect();
         // (An attribute that differs from slice to slice, as a trigger time may, splits the
         // series into slices, not volumes.)
-        if groups.iter().any(|g| g.len() < 2 || !distinct(g)) {
+        if groups.iter().any(|g| g.len() < 2) {
+            continue;
+        }
+        if let Some(g) = groups.iter().position(|g| !distinct(g)) {
+            repeat.get_or_insert((k, values[g]));
             continue;
         }
         let Some(largest) = groups.iter().max_by_key(|g| g.len()) else {
@@ -2867,13 +2968,28 @@ fn volume_of(
                 .filter_map(|j| largest.get(j))
                 .any(|&x| (x - d).abs() <= tolerance)
         };
-        if !groups.iter().all(|g| g.iter().all(|&d| near(d))) {
+        // Time points whose slices moved between them (a temporal attribute's volumes over
+        // one stretch, at positions that differ) are volumes too, not one to merge (found
+        // by a review: two were resampled into one of twice the slices). Blocks of slices
+        // one after the other are parts of one volume.
+        let aligned = groups.iter().all(|g| g.iter().all(|&d| near(d)));
+        let temporal = field.starts_with("TemporalPosition");
+        let overlap = groups.iter().map(|g| g[0]).fold(f64::MIN, f64::max)
+            < groups
+                .iter()
+                .map(|g| g[g.len() - 1])
+                .fold(f64::MAX, f64::min);
+        if !(aligned || temporal && overlap) {
             continue;
         }
+        let at = match aligned {
+            true => "at the same positions",
+            false => "over one stretch, at positions that differ",
+        };
         let n = groups.len();
         if frame >= n {
             return refuse(format!(
-                "the series holds {n} volumes at the same positions, told apart by {field}"
+                "the series holds {n} volumes {at}, told apart by {field}"
             ));
         }
         let counts: Vec<usize> = groups.iter().map(Vec::len).collect();
@@ -2885,29 +3001,47 @@ fn volume_of(
                 largest.len()
             ),
         };
-        let value = match *field {
-            DIMENSION_INDEX_VALUES => format!(
-                "{} (of {})",
-                dimension_text(values[frame]),
-                slices[0].dimensions
-            ),
-            _ => values[frame].to_string(),
-        };
-        warnings.push(format!(
-            "frame {frame} of {n}: the volume of {field} {value} (the series holds {n} volumes \
-             at the same positions{uneven})"
-        ));
         let chosen = values[frame];
-        let slices = slices
+        let slices: Vec<Slice> = slices
             .into_iter()
             .filter(|s| s.phase[k] == Some(chosen))
             .collect();
+        let value = match *field {
+            DIMENSION_INDEX_VALUES => {
+                format!("{} ({})", dimension_text(chosen), slices[0].dimensions)
+            }
+            _ => shown(chosen),
+        };
+        warnings.push(format!(
+            "frame {frame} of {n}: the volume of {field} {value} (the series holds {n} volumes \
+             {at}{uneven})"
+        ));
         return Ok((slices, n));
+    }
+    if let Some((k, v)) = repeat {
+        let mut volume: Vec<&Slice> = slices.iter().filter(|s| s.phase[k] == Some(v)).collect();
+        volume.sort_by(|a, b| a.position.dot(normal).total_cmp(&b.position.dot(normal)));
+        if let Some(w) = volume
+            .windows(2)
+            .find(|w| (w[1].position - w[0].position).dot(normal) < 1e-6)
+        {
+            return Err(repeated(w[0], w[1]).with_hint(&format!(
+                ", within the volume of {} {}",
+                PHASE_FIELDS[k].0,
+                shown(v)
+            )));
+        }
     }
     if frame > 0 {
         let all = depths(&slices.iter().collect::<Vec<_>>());
         return refuse(if distinct(&all) {
             "the series is a single volume".into()
+        } else if all[all.len() - 1] - all[0] < 1e-6 {
+            format!(
+                "all {} slices lie at one position (a single slice's time points or copies): \
+                 no volume",
+                all.len()
+            )
         } else {
             "the series repeats slice positions, and none of the attributes --frame reads \
              (see --help) tells its volumes apart"
@@ -2915,6 +3049,27 @@ fn volume_of(
         });
     }
     Ok((slices, 1))
+}
+
+/// Slices `a` and `b` at one position, refused: both files named (found by a review: only
+/// one was), or both frames of one file.
+fn repeated(a: &Slice, b: &Slice) -> Error {
+    let (a, b) = match a.path == b.path && a.frame > b.frame {
+        true => (b, a),
+        false => (a, b),
+    };
+    Error::invalid(
+        &b.path,
+        "ImagePositionPatient",
+        match a.path == b.path {
+            true => format!(
+                "of frame {} repeats that of frame {} (frames counted from 1)",
+                b.frame + 1,
+                a.frame + 1
+            ),
+            false => format!("repeats the position of {}", a.path.display()),
+        },
+    )
 }
 
 /// The volume of the chosen series' `slices`, ordered, checked and spaced.
@@ -3045,24 +3200,21 @@ fn assemble(
     let depth: Vec<f64> = slices.iter().map(|s| s.position.dot(normal)).collect();
     let steps: Vec<f64> = depth.windows(2).map(|w| w[1] - w[0]).collect();
     if let Some(i) = steps.iter().position(|&d| d.abs() < 1e-6) {
-        // Both files named (found by a review: only one was), or both frames of one.
-        let (a, b) = (&slices[i], &slices[i + 1]);
-        let (first, second) = (a.frame.min(b.frame) + 1, a.frame.max(b.frame) + 1);
-        return Err(Error::invalid(
-            &b.path,
-            "ImagePositionPatient",
-            match a.path == b.path {
-                true => format!(
-                    "of frame {second} repeats that of frame {first} (frames counted from 1), \
-                     and nothing tells apart volumes at one position (see --frame in --help)"
-                ),
-                false => format!(
-                    "repeats the position of {}, and nothing tells apart volumes at one position \
-                     (see --frame in --help)",
-                    a.path.display()
-                ),
-            },
-        ));
+        let n = slices.len();
+        let hint = match depth[n - 1] - depth[0] < 1e-6 {
+            true => format!(
+                "; all {n} {} lie at one position: a single slice's time points or copies, \
+                 not a volume",
+                match slices.iter().all(|s| s.path == slices[0].path) {
+                    true => "frames",
+                    false => "slices",
+                }
+            ),
+            false => {
+                "; nothing tells apart volumes at one position (see --frame in --help)".to_string()
+            }
+        };
+        return Err(repeated(&slices[i], &slices[i + 1]).with_hint(&hint));
     }
     let n_in = slices.len();
     let (step_vec, uneven, nz) = if n_in > 1 {
@@ -3493,32 +3645,73 @@ mod tests {
         assert_eq!(series_label(&InMemDicomObject::new_empty()), "");
     }
 
-    /// A frame's dimension indices (those kept) are one key that reads back as they were, and
-    /// orders as they do, first index first; an index that does not fit, or a frame that
-    /// gives another count of them, makes none.
+    /// Frames' dimension indices (of the dimensions listed, those that vary) are one key
+    /// each that reads back as they were and orders as they do, first index first; an index
+    /// that does not fit, a frame that gives another count of them or none, or nothing that
+    /// varies, makes no keys.
     #[test]
     fn dimension_keys_read_back_and_order_as_their_indices() {
-        let key = |v: &[f64]| dimension_key(v, &[0, 2, 3], 4);
-        let k = key(&[1.0, 7.0, 65535.0, 0.0]).unwrap();
-        assert_eq!(dimension_text(k), "1\\65535\\0");
+        // Index 1 is a spatial dimension: not listed.
+        let dims = [
+            (0, Tag(1, 1), None),
+            (2, Tag(1, 2), None),
+            (3, Tag(1, 3), None),
+        ];
+        let keys = |frames: &[&[f64]]| {
+            let values: Vec<Option<Vec<f64>>> = frames
+                .iter()
+                .map(|f| (!f.is_empty()).then(|| f.to_vec()))
+                .collect();
+            dimension_keys(&values, &dims, 4, |f, t: Tag, _| {
+                format!("{f}:{}", t.element())
+            })
+        };
+        let k = keys(&[&[1.0, 7.0, 65535.0, 0.0], &[3.0, 1.0, 2.0, 9.0]]).unwrap();
+        assert_eq!(dimension_text(k[0].0), "1\\65535\\0");
+        assert_eq!(dimension_text(k[1].0), "3\\2\\9");
         assert_eq!(
-            dimension_text(key(&[3.0, 1.0, 2.0, 9.0]).unwrap()),
-            "3\\2\\9"
+            (k[0].1.as_str(), k[1].1.as_str()),
+            ("0:1, 0:2, 0:3", "1:1, 1:2, 1:3")
         );
         // In order of the first index, then the next, whatever the position's (index 1).
-        let keys: Vec<f64> = [
-            [1.0, 9.0, 2.0, 5.0],
-            [2.0, 1.0, 1.0, 1.0],
-            [2.0, 5.0, 1.0, 2.0],
-        ]
-        .iter()
-        .map(|v| key(v).unwrap())
-        .collect();
-        assert!(keys.windows(2).all(|w| w[0] < w[1]), "{keys:?}");
-        assert_eq!(key(&[1.0, 1.0, 65536.0, 1.0]), None);
-        assert_eq!(key(&[1.0, 1.0, 1.5, 1.0]), None);
-        assert_eq!(key(&[1.0, 1.0, -1.0, 1.0]), None);
-        assert_eq!(key(&[1.0, 1.0, 1.0]), None);
+        let k = keys(&[
+            &[1.0, 9.0, 2.0, 5.0],
+            &[2.0, 1.0, 1.0, 1.0],
+            &[2.0, 5.0, 1.0, 2.0],
+        ])
+        .unwrap();
+        assert!(k.windows(2).all(|w| w[0].0 < w[1].0), "{k:?}");
+        // Dimensions the same in every frame are left out (found by a review: a constant
+        // StackID took one of the three places).
+        let k = keys(&[&[1.0, 1.0, 4.0, 1.0], &[1.0, 2.0, 4.0, 2.0]]).unwrap();
+        assert_eq!(dimension_text(k[1].0), "2");
+        assert_eq!(k[1].1, "1:3");
+        assert!(keys(&[&[1.0, 1.0, 4.0, 1.0], &[1.0, 2.0, 4.0, 1.0]]).is_none());
+        let two = |second: &[f64]| keys(&[&[1.0, 1.0, 1.0, 1.0], second]);
+        assert!(two(&[1.0, 1.0, 65536.0, 1.0]).is_none());
+        assert!(two(&[1.0, 1.0, 1.5, 1.0]).is_none());
+        assert!(two(&[1.0, 1.0, -1.0, 1.0]).is_none());
+        assert!(two(&[1.0, 1.0, 2.0]).is_none());
+        assert!(two(&[]).is_none());
+        assert!(two(&[1.0, 1.0, 2.0, 1.0]).is_some());
+    }
+
+    /// Values in a note: in full, or with an exponent where that would be long (found by a
+    /// review: a time offset of 1e300 printed 301 digits).
+    #[test]
+    fn values_are_shown_short() {
+        let cases = [
+            (1e300, "1e300"),
+            (-1e300, "-1e300"),
+            (1.5, "1.5"),
+            (0.0, "0"),
+            (400.0, "400"),
+            (-2e-7, "-2e-7"),
+            (123456789.0, "123456789"),
+        ];
+        for (v, want) in cases {
+            assert_eq!(shown(v), want);
+        }
     }
 
     /// Found by a review: BitsStored 0 was read as 1, every value 0 or 1, without a word.
