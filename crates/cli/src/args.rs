@@ -467,7 +467,8 @@ volume's centre is the world origin; it spans +-179 mm in x and y and +-132.5 mm
 its stented aorta runs along z through x = 30, y = 38 (stent from z = -40 to 40).
 
 With --fly-through (virtual angioscopy) the eye flies from --eye through the given points,
-and --frames frames are written as OUT-000.png, OUT-001.png, ... With --iso-sweep one
+and --frames frames are written as OUT-000.png, OUT-001.png, ...; with --follow-lumen it
+keeps to the middle of the vessel between them. With --iso-sweep one
 frame per threshold goes into a contact sheet, to choose a threshold by eye.
 
 Examples:
@@ -478,7 +479,9 @@ Examples:
   firsthit render --demo chest --iso-sweep 100:1100:100 --size 256x256 -o sheet.png
   firsthit render --demo angioscopy --frames 50 -o fly.png   (fly-000.png ... fly-049.png)
   firsthit render ct.nrrd --iso 150 --eye 30,38,36 --fly-through 30,38,0 \\
-      --fly-through 36,30,-40 --frames 80 -o fly.png";
+      --fly-through 36,30,-40 --frames 80 -o fly.png
+  firsthit render --demo angioscopy --eye 6,-26,40 --fly-through 30,38,-30 \\
+      --follow-lumen --frames 100 -o arch.png   (up the aorta, over its arch, down)";
 
 /// Built-in volumes and views.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -543,6 +546,14 @@ pub struct RenderArgs {
     /// How far ahead along the path a fly-through frame looks, in mm [default: 10].
     #[arg(long, value_name = "MM", value_parser = parse_look_ahead, allow_hyphen_values = true)]
     pub look_ahead: Option<f64>,
+    /// Fly-through along the vessel the eye is in: from --eye through each --fly-through
+    /// point in turn along the lumen's centre line (the way farthest from its wall) instead
+    /// of straight legs. The lumen is the region a ray from the eye starts in: the voxels in
+    /// the eye's gap between thresholds (contrast-filled blood between the wall's and a
+    /// stent's threshold) connected to it through their faces. A point within 3 voxels of it
+    /// is moved into it; one in another region is refused, naming it.
+    #[arg(long)]
+    pub follow_lumen: bool,
     /// Output PNG.
     #[arg(short, long, value_name = "OUT.png")]
     pub output: PathBuf,

@@ -224,36 +224,57 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (None, Some(_)) => return Err(usage("--look-at needs --eye")),
         (None, None) => None,
     };
+    if fly.is_none() && args.follow_lumen {
+        return Err(usage(
+            "--follow-lumen follows a vessel in a fly-through: it needs --eye and --fly-through (or --frames with --demo angioscopy)",
+        ));
+    }
     if fly.is_none() && args.look_ahead.is_some() {
         return Err(usage(
             "--look-ahead sets where a fly-through looks: it needs --fly-through (or --frames with --demo angioscopy)",
         ));
     }
-    let fly_cameras = match &fly {
-        Some((points, up)) => Some(crate::fly::flight(
+    let fly_label = if args.fly_through.is_empty() {
+        "the demo's fly-through (--demo angioscopy --frames)"
+    } else {
+        "--fly-through"
+    };
+    let fly_along = |points: &[DVec3], up: Option<DVec3>| {
+        crate::fly::flight(
             points,
             args.frames.unwrap_or(DEFAULT_FRAMES),
             args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD),
-            *up,
+            up,
             args.fov.unwrap_or(FOV_ANGIOSCOPY),
             args.size,
-            if args.fly_through.is_empty() {
-                "the demo's fly-through (--demo angioscopy --frames)"
-            } else {
-                "--fly-through"
-            },
-        )?),
+            fly_label,
+        )
+    };
+    // With --follow-lumen, flown straight first all the same: what the path's arguments
+    // get wrong is said before the volume is loaded.
+    let fly_cameras = match &fly {
+        Some((points, up)) => Some(fly_along(points, *up)?),
         None => None,
     };
-    let chosen_up = fly_cameras.as_ref().and_then(|f| f.1);
-    let fly_cameras = fly_cameras.map(|(path, _)| path);
-    if let Some(path) = &fly_cameras {
+    if let Some((path, _)) = &fly_cameras {
         check_numbered_outputs(args, path.len())?;
     }
 
     let load_start = Instant::now();
     let (volume, source_name) = source.load(&options)?;
     let load_seconds = load_start.elapsed().as_secs_f64();
+
+    let fly_cameras = match (&fly, fly_cameras) {
+        (Some((points, up)), Some(_)) if args.follow_lumen => {
+            let way = follow_lumen(&volume, &source_name, &iso, points)?;
+            let flown = fly_along(&way.points, *up).context("--follow-lumen: along the lumen")?;
+            lumen_eyes(&volume, &iso, way.class, &flown.0);
+            Some(flown)
+        }
+        (_, flown) => flown,
+    };
+    let chosen_up = fly_cameras.as_ref().and_then(|f| f.1);
+    let fly_cameras = fly_cameras.map(|(path, _)| path);
 
     let cameras = match (fly_cameras, explicit) {
         (Some(path), _) => path,
@@ -670,6 +691,79 @@ fn fly_path(
     let mut points = vec![eye];
     points.extend(&args.fly_through);
     Ok(Some((points, args.up)))
+}
+
+/// `--follow-lumen`: the centre line from the eye through the fly-through's points, said in a
+/// note.
+fn follow_lumen(
+    volume: &AnyVolume,
+    name: &str,
+    iso: &IsoSet,
+    points: &[DVec3],
+) -> Result<firsthit_lumen::Centreline> {
+    let start = Instant::now();
+    let spinner = ProgressBar::new_spinner().with_message("following the lumen");
+    spinner.enable_steady_tick(std::time::Duration::from_millis(100));
+    let way = firsthit_core::with_volume!(volume, v => firsthit_lumen::centreline(v, iso, points));
+    spinner.finish_and_clear();
+    let way = way.map_err(|e| usage(format!("--follow-lumen: {name}: {e}")))?;
+    let moved: Vec<String> = way
+        .moved
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| **d > 0.0)
+        .map(|(i, d)| {
+            let which = if i == 0 {
+                "the eye".to_string()
+            } else {
+                format!("waypoint {i}")
+            };
+            format!("{which} {} mm", firsthit_core::number(round2(*d)))
+        })
+        .collect();
+    let (narrow, at) = way.narrowest;
+    note!(
+        "note: --follow-lumen: {} mm along the lumen of values {} ({} voxels), at least {} mm from its wall (at {} mm){}; found in {:.2} s",
+        firsthit_core::number(round2(way.length())),
+        firsthit_lumen::class_range(iso, way.class),
+        way.lumen_voxels,
+        firsthit_core::number(round2(narrow)),
+        firsthit_core::xyz(at.map(round2)),
+        if moved.is_empty() {
+            String::new()
+        } else {
+            format!("; moved into it: {}", moved.join(", "))
+        },
+        start.elapsed().as_secs_f64()
+    );
+    Ok(way)
+}
+
+/// `v` to two decimals, for notes.
+fn round2(v: f64) -> f64 {
+    (v * 100.0).round() / 100.0
+}
+
+/// Said when a frame's eye on the centre line is out of its lumen (between voxels where the
+/// vessel is thinner than one): such a frame starts its rays in the wall.
+fn lumen_eyes(volume: &AnyVolume, iso: &IsoSet, class: firsthit_core::Class, cameras: &[Camera]) {
+    let out: Vec<usize> = firsthit_core::with_volume!(volume, v => {
+        let to_index = v.world_to_voxel();
+        cameras
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| {
+                let eye = to_index.transform_point3(c.eye()).as_vec3();
+                firsthit_pipeline::start_class(v, iso, eye) != class
+            })
+            .map(|(i, _)| i)
+            .collect()
+    });
+    if let (Some(first), n) = (out.first(), out.len()) {
+        note!(
+            "note: --follow-lumen: {n} frame(s)' eye (the first frame {first}) lie outside the lumen, where it is thinner than a voxel: their rays start in the wall"
+        );
+    }
 }
 
 /// The fields of one frame in `--stats`.

@@ -3338,3 +3338,165 @@ fn view_refuses_a_crop_the_eye_cannot_be_rendered_from() {
     // `crop OFF` (any case) with nothing cropped changes nothing: no frame drawn again.
     assert_eq!(stderr.matches(" -> ").count(), 1, "{stderr}");
 }
+
+/// A 40 x 40 x 13 NRRD at 1 mm (origin at voxel 0): a tube of radius 4 of 200 in 0, bent
+/// through a quarter circle of radius 25 mm about (4, 4) in the plane z = 6, and a second,
+/// separate tube along z at (34, 34).
+fn bent_tube_nrrd(test: &str) -> PathBuf {
+    let mut bytes = b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 40 40 13\nencoding: raw\nspace: LPS\nspace directions: (1,0,0) (0,1,0) (0,0,1)\nspace origin: (0,0,0)\n\n".to_vec();
+    for k in 0..13 {
+        for j in 0..40 {
+            for i in 0..40 {
+                let (x, y, z) = (i as f64 - 4.0, j as f64 - 4.0, k as f64 - 6.0);
+                let bend = x >= 0.0 && y >= 0.0 && (x.hypot(y) - 25.0).hypot(z) < 4.0;
+                let other = (i as f64 - 34.0).hypot(j as f64 - 34.0) < 3.0;
+                bytes.push(if bend || other { 200 } else { 0 });
+            }
+        }
+    }
+    let p = scratch(&format!("bent-{test}.nrrd"));
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+#[test]
+fn a_fly_through_follows_the_lumen_round_a_bend() {
+    let path = bent_tube_nrrd("follow");
+    let p = path.to_str().unwrap();
+    let json = scratch("follow.json");
+    let o = scratch("follow.png");
+    let fly = |extra: &[&str]| {
+        let mut args = vec![
+            "render",
+            p,
+            "--iso",
+            "100",
+            "--eye",
+            "29,5,6",
+            "--fly-through",
+            "5,29,6",
+            "--frames",
+            "7",
+            "--look-ahead",
+            "3",
+            "--up",
+            "0,0,1",
+            "--size",
+            "16x16",
+            "-o",
+            o.to_str().unwrap(),
+            "--stats",
+            json.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let out = firsthit_ok(&args);
+        let stats: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        let eyes: Vec<[f64; 3]> = stats["frames"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| serde_json::from_value(f["camera"]["eye"].clone()).unwrap())
+            .collect();
+        (String::from_utf8_lossy(&out.stderr).into_owned(), eyes)
+    };
+    // How far an eye is from the bend's centre line.
+    let off = |e: [f64; 3]| ((e[0] - 4.0).hypot(e[1] - 4.0) - 25.0).hypot(e[2] - 6.0);
+    // Straight: the middle frames cut the corner, out of the tube (6.6 mm off the centre
+    // line at the middle, the radius 4 mm).
+    let (_, straight) = fly(&[]);
+    assert!(off(straight[3]) > 6.0, "{:?}", straight[3]);
+    let (stderr, eyes) = fly(&["--follow-lumen"]);
+    assert_eq!(eyes.len(), 7);
+    assert_eq!(eyes[0], [29.0, 5.0, 6.0]);
+    // The last frame at the path's end, to rounding of its arc length.
+    assert!(
+        eyes[6]
+            .iter()
+            .zip([5.0, 29.0, 6.0])
+            .all(|(a, b)| (a - b).abs() < 1e-9),
+        "{:?}",
+        eyes[6]
+    );
+    for e in &eyes[1..6] {
+        assert!(off(*e) < 1.0, "{e:?} is {} mm off the bend", off(*e));
+    }
+    // Evenly spaced along a way of about the arc's length (39.3 mm, ends 1 mm short of it).
+    for w in eyes.windows(2) {
+        let step = w[0]
+            .iter()
+            .zip(w[1])
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!((5.5..6.6).contains(&step), "{w:?}: {step} mm apart");
+    }
+    assert!(
+        stderr.contains("note: --follow-lumen: ")
+            && stderr.contains("mm along the lumen of values 100 and above"),
+        "{stderr}"
+    );
+
+    // What cannot be followed.
+    let base = [
+        "render", p, "--iso", "100", "--frames", "3", "--size", "8x8", "-o",
+    ];
+    let args = |rest: &[&'static str]| {
+        let mut a = base.to_vec();
+        a.push(o.to_str().unwrap());
+        a.extend(rest);
+        a
+    };
+    check_error(
+        &args(&[
+            "--eye",
+            "29,5,6",
+            "--fly-through",
+            "34,34,6",
+            "--follow-lumen",
+        ]),
+        &[
+            "--follow-lumen: ",
+            "waypoint 1 34,34,6 mm (value 200) is not in the eye's lumen",
+            "cut off from the eye's",
+        ],
+    );
+    check_error(
+        &args(&[
+            "--eye",
+            "29,5,6",
+            "--fly-through",
+            "12,12,6",
+            "--follow-lumen",
+        ]),
+        &[
+            "waypoint 1 12,12,6 mm (value 0) is not in the eye's lumen (the voxels of values 100 and above connected to the eye's)",
+        ],
+    );
+    check_error(
+        &args(&[
+            "--eye",
+            "29,5,6",
+            "--fly-through",
+            "29,5,60",
+            "--follow-lumen",
+        ]),
+        &["waypoint 1 29,5,60 mm is outside the volume (voxel index 29,5,60)"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "100",
+            "--eye",
+            "29,5,6",
+            "--look-at",
+            "5,29,6",
+            "-o",
+            o.to_str().unwrap(),
+            "--follow-lumen",
+        ],
+        &["--follow-lumen follows a vessel in a fly-through: it needs --eye and --fly-through"],
+    );
+}

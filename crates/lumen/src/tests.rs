@@ -1,0 +1,294 @@
+use super::*;
+use proptest::prelude::*;
+
+/// A volume of `dims` voxels at `spacing` (origin at voxel 0), 300 where `inside(world)`
+/// holds and 0 elsewhere, thresholded at 150 (so the lumen is class 1).
+fn tube(dims: [usize; 3], spacing: DVec3, inside: impl Fn(DVec3) -> bool) -> (Volume<i16>, IsoSet) {
+    let mut data = Vec::with_capacity(dims.iter().product());
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let p = as_dvec([i, j, k]) * spacing;
+                data.push(if inside(p) { 300 } else { 0 });
+            }
+        }
+    }
+    let volume = Volume::with_spacing(dims, data, spacing, DVec3::ZERO).unwrap();
+    (volume, IsoSet::new(&[150.0]).unwrap())
+}
+
+/// The squared distance transform by brute force: to the nearest voxel outside the mask.
+fn brute_distances(dims: [usize; 3], mask: &[bool], spacing: DVec3) -> Vec<f64> {
+    let at = |l: usize| as_dvec([l % dims[0], l / dims[0] % dims[1], l / (dims[0] * dims[1])]);
+    (0..mask.len())
+        .map(|l| {
+            (0..mask.len())
+                .filter(|&o| !mask[o])
+                .map(|o| ((at(l) - at(o)) * spacing).length_squared())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect()
+}
+
+fn fill_of(dims: [usize; 3], mask: &[bool], start: [usize; 3]) -> Fill {
+    let idx = |v: [usize; 3]| v[0] + dims[0] * (v[1] + dims[1] * v[2]);
+    Fill::from(dims, start, &|v| mask[idx(v)])
+}
+
+/// The voxels face-connected to `start` in `mask`, by a plain breadth-first search.
+fn brute_component(dims: [usize; 3], mask: &[bool], start: [usize; 3]) -> Vec<bool> {
+    let idx = |v: [usize; 3]| v[0] + dims[0] * (v[1] + dims[1] * v[2]);
+    let mut seen = vec![false; mask.len()];
+    let mut queue = std::collections::VecDeque::new();
+    if mask[idx(start)] {
+        seen[idx(start)] = true;
+        queue.push_back(start);
+    }
+    while let Some(v) = queue.pop_front() {
+        for a in 0..3 {
+            for step in [-1i64, 1] {
+                let c = v[a] as i64 + step;
+                if c < 0 || c >= dims[a] as i64 {
+                    continue;
+                }
+                let mut n = v;
+                n[a] = c as usize;
+                if mask[idx(n)] && !seen[idx(n)] {
+                    seen[idx(n)] = true;
+                    queue.push_back(n);
+                }
+            }
+        }
+    }
+    seen
+}
+
+fn grid() -> impl Strategy<Value = ([usize; 3], Vec<bool>, [usize; 3])> {
+    (1usize..7, 1usize..7, 1usize..7).prop_flat_map(|(x, y, z)| {
+        (
+            Just([x, y, z]),
+            proptest::collection::vec(proptest::bool::weighted(0.7), x * y * z),
+            (0..x, 0..y, 0..z).prop_map(|(i, j, k)| [i, j, k]),
+        )
+    })
+}
+
+proptest! {
+    /// The separable transform is the brute-force one, on any mask and spacings, the
+    /// volume's border no wall; the margin beyond the volume is no lumen (0).
+    #[test]
+    fn distances_are_those_of_brute_force(
+        (dims, mask, start) in grid(),
+        spacing in (0.2f64..3.0, 0.2f64..3.0, 0.2f64..3.0),
+    ) {
+        let spacing = DVec3::new(spacing.0, spacing.1, spacing.2);
+        // The whole grid as the box: every voxel outside the mask is wall.
+        let mut fill = fill_of(dims, &vec![false; mask.len()], start);
+        for (l, &m) in mask.iter().enumerate() {
+            if m {
+                fill.bits[l / 64] |= 1 << (l % 64);
+            }
+        }
+        let boxed = Boxed { volume: dims, lo: [-1; 3], dims: dims.map(|n| n + 2) };
+        let got = boxed.distances(&fill, spacing);
+        let want = brute_distances(dims, &mask, spacing);
+        for (l, &w) in want.iter().enumerate() {
+            let v = [l % dims[0], l / dims[0] % dims[1], l / (dims[0] * dims[1])];
+            let g = got[boxed.local(v)];
+            if !mask[l] {
+                prop_assert_eq!(g, 0.0);
+            } else if w.is_infinite() {
+                prop_assert!(g.is_infinite(), "voxel {l}: {g} for no wall");
+            } else {
+                prop_assert!((f64::from(g) - w).abs() <= 1e-5 * w.max(1.0), "voxel {l}: {g} against {w}");
+            }
+        }
+        for (l, &g) in got.iter().enumerate() {
+            if boxed.global(l).is_none() {
+                prop_assert_eq!(g, 0.0, "margin voxel {}", l);
+            }
+        }
+    }
+
+    /// The run-by-run fill finds the face-connected component a breadth-first search does,
+    /// and its box.
+    #[test]
+    fn the_fill_is_the_connected_component((dims, mask, start) in grid()) {
+        let fill = fill_of(dims, &mask, start);
+        let want = brute_component(dims, &mask, start);
+        let mut count = 0;
+        for (l, &w) in want.iter().enumerate() {
+            let v = [l % dims[0], l / dims[0] % dims[1], l / (dims[0] * dims[1])];
+            prop_assert_eq!(fill.contains(v), w, "voxel {:?}", v);
+            if w {
+                count += 1;
+                for (a, &c) in v.iter().enumerate() {
+                    prop_assert!(fill.lo[a] <= c && c <= fill.hi[a]);
+                }
+            }
+        }
+        prop_assert_eq!(fill.count, count);
+    }
+}
+
+/// In a straight tube at anisotropic spacing, from an eye near the wall: the way keeps to
+/// the axis (within half the coarsest spacing) once a radius from its ends.
+#[test]
+fn a_straight_tube_is_followed_along_its_axis() {
+    let spacing = DVec3::new(0.7, 0.9, 1.6);
+    let axis = |z: f64| DVec3::new(12.0, 13.0, z);
+    let (volume, iso) = tube([36, 30, 40], spacing, |p| {
+        (p - axis(p.z)).truncate().length() < 6.0
+    });
+    let eye = DVec3::new(16.0, 15.0, 4.0);
+    let end = DVec3::new(9.0, 11.0, 58.0);
+    let c = centreline(&volume, &iso, &[eye, end]).unwrap();
+    assert_eq!(c.class, 1);
+    assert_eq!(c.points[0], eye);
+    assert_eq!(*c.points.last().unwrap(), end);
+    let mut checked = 0;
+    for p in &c.points {
+        if p.z > 14.0 && p.z < 48.0 {
+            let off = (*p - axis(p.z)).truncate().length();
+            assert!(off < 0.8, "{p:?} is {off} mm off the axis");
+            checked += 1;
+        }
+    }
+    assert!(checked > 15, "{checked} points checked");
+    // Narrowest where it starts, near the wall: the eye's voxel is 1.66 mm from the nearest
+    // voxel outside (16.1, 15.3 against the axis at 12, 13 and a radius of 6).
+    assert!((c.narrowest.0 - 1.664).abs() < 1e-3, "{:?}", c.narrowest);
+    assert!(c.narrowest.1.distance(eye) < 1.0, "{:?}", c.narrowest);
+}
+
+/// A tube bent through a quarter circle of radius 30 mm: the way stays within a voxel of its
+/// centre line away from the ends, and its length is the centre line's within 3 %.
+#[test]
+fn a_bent_tube_is_followed_round_its_bend() {
+    let centre = DVec3::new(4.0, 4.0, 10.0);
+    let radius = 30.0;
+    let on_arc = |p: DVec3| {
+        let d = (p - centre).truncate();
+        d.x >= 0.0 && d.y >= 0.0
+    };
+    let off_arc = |p: DVec3| {
+        let d = (p - centre).truncate();
+        ((d.length() - radius).powi(2) + (p.z - centre.z).powi(2)).sqrt()
+    };
+    let (volume, iso) = tube([44, 44, 21], DVec3::ONE, |p| on_arc(p) && off_arc(p) < 5.0);
+    let eye = centre + DVec3::new(radius, 1.0, 0.0);
+    let end = centre + DVec3::new(1.0, radius, 0.0);
+    let c = centreline(&volume, &iso, &[eye, end]).unwrap();
+    let mut checked = 0;
+    for p in &c.points {
+        let d = (*p - centre).truncate();
+        // Away from the ends (the arc's first and last 6 mm).
+        if d.x > 6.0 && d.y > 6.0 {
+            assert!(off_arc(*p) < 1.0, "{p:?} is {} mm off the arc", off_arc(*p));
+            checked += 1;
+        }
+    }
+    assert!(checked > 20, "{checked} points checked");
+    let arc = std::f64::consts::FRAC_PI_2 * radius;
+    // The ends lie 1 mm short of the arc's ends: the way is about 2 mm shorter.
+    let want = arc - 2.0;
+    assert!(
+        (c.length() - want).abs() < 0.03 * want,
+        "{} mm against {want} mm",
+        c.length()
+    );
+}
+
+/// A waypoint in the lumen passes through it: a U of two legs and a bridge, from one leg to
+/// the other through a waypoint on the bridge, not the direct way.
+#[test]
+fn waypoints_are_passed_in_turn() {
+    let (volume, iso) = tube([40, 16, 40], DVec3::ONE, |p| {
+        let legs = (p.x - 8.0).abs() < 3.0 || (p.x - 30.0).abs() < 3.0;
+        let bridge = (p.z - 34.0).abs() < 3.0 && (8.0..=30.0).contains(&p.x);
+        let base = (p.z - 6.0).abs() < 3.0 && (8.0..=30.0).contains(&p.x);
+        (p.y - 8.0).abs() < 3.0 && p.z > 2.0 && p.z < 38.0 && (legs || bridge || base)
+    });
+    let eye = DVec3::new(8.0, 8.0, 20.0);
+    let end = DVec3::new(30.0, 8.0, 20.0);
+    let over = DVec3::new(19.0, 8.0, 34.0);
+    let direct = centreline(&volume, &iso, &[eye, end]).unwrap();
+    let via = centreline(&volume, &iso, &[eye, over, end]).unwrap();
+    let top = |c: &Centreline| c.points.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+    let bottom = |c: &Centreline| c.points.iter().map(|p| p.z).fold(f64::MAX, f64::min);
+    // Both ways are the same length by symmetry; the waypoint chooses the bridge.
+    assert!(
+        top(&via) > 33.0 && bottom(&via) > 15.0,
+        "{}..{}",
+        bottom(&via),
+        top(&via)
+    );
+    assert!(
+        (bottom(&direct) < 7.0) != (top(&direct) > 33.0),
+        "one way or the other"
+    );
+    assert!(via.points.iter().any(|p| p.distance(over) < 1.0));
+    assert_eq!(via.moved, vec![0.0, 0.0, 0.0]);
+}
+
+/// What cannot be followed is refused, naming the point and why.
+#[test]
+fn points_outside_the_lumen_are_refused() {
+    let (volume, iso) = tube([30, 30, 20], DVec3::ONE, |p| {
+        (p.truncate() - DVec3::new(8.0, 8.0, 0.0).truncate()).length() < 4.0
+            || (p.truncate() - DVec3::new(22.0, 22.0, 0.0).truncate()).length() < 4.0
+    });
+    let eye = DVec3::new(8.0, 8.0, 2.0);
+    let e = centreline(&volume, &iso, &[eye, DVec3::new(22.0, 22.0, 16.0)]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            LumenError::NotConnected {
+                point: 1,
+                separate: true,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "waypoint 1 22,22,16 mm (value 300) is not in the eye's lumen (the voxels of values 150 and above connected to the eye's): the voxels of such values near it are cut off from the eye's"
+    );
+    let e = centreline(&volume, &iso, &[eye, DVec3::new(15.0, 15.0, 10.0)]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            LumenError::NotConnected {
+                separate: false,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    // Within three voxels of the lumen is near enough.
+    let c = centreline(&volume, &iso, &[eye, DVec3::new(8.0, 14.0, 16.0)]).unwrap();
+    assert_eq!(c.moved.len(), 2);
+    assert!((c.moved[1] - 3.0).abs() < 1e-9, "{:?}", c.moved);
+    let e = centreline(&volume, &iso, &[eye, DVec3::new(8.0, 8.0, 19.5)]).unwrap_err();
+    assert!(matches!(e, LumenError::Outside { point: 1, .. }), "{e:?}");
+    let e = centreline(&volume, &iso, &[DVec3::new(f64::NAN, 0.0, 0.0)]).unwrap_err();
+    assert!(matches!(e, LumenError::Outside { point: 0, .. }), "{e:?}");
+    // The outside of the tubes is a lumen too (class 0), cut in two by nothing.
+    let c = centreline(
+        &volume,
+        &iso,
+        &[DVec3::new(1.0, 28.0, 10.0), DVec3::new(28.0, 1.0, 10.0)],
+    )
+    .unwrap();
+    assert_eq!(c.class, 0);
+    assert_eq!(class_range(&iso, 0), "below 150");
+}
+
+#[test]
+fn class_ranges_are_named() {
+    let iso = IsoSet::new(&[150.0, 1100.5]).unwrap();
+    assert_eq!(class_range(&iso, 0), "below 150");
+    assert_eq!(class_range(&iso, 1), "150 to 1100.5");
+    assert_eq!(class_range(&iso, 2), "1100.5 and above");
+}
