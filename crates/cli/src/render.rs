@@ -264,9 +264,20 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let (volume, source_name) = source.load(&options)?;
     let load_seconds = load_start.elapsed().as_secs_f64();
 
+    let mut lumen_json = None;
     let fly_cameras = match (&fly, fly_cameras) {
         (Some((points, up)), Some(_)) if args.follow_lumen => {
             let way = follow_lumen(&volume, &source_name, &iso, points)?;
+            lumen_json = Some(serde_json::json!({
+                "length_mm": way.length(),
+                "class": way.class,
+                "values": firsthit_lumen::class_range(&iso, way.class),
+                "lumen_voxels": way.lumen_voxels,
+                "narrowest_mm": way.narrowest.0,
+                "narrowest_at": way.narrowest.1.to_array(),
+                "moved_mm": way.moved,
+                "points": way.points.len(),
+            }));
             let flown = fly_along(&way.points, *up).context("--follow-lumen: along the lumen")?;
             lumen_eyes(&volume, &iso, way.class, &flown.0);
             Some(flown)
@@ -498,6 +509,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         if flying {
             json["look_ahead_mm"] =
                 serde_json::json!(args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD));
+        }
+        if let Some(lumen) = lumen_json.take() {
+            json["follow_lumen"] = lumen;
         }
         if let Some(sets) = &sweep {
             // Each frame has its own threshold.

@@ -3392,6 +3392,18 @@ fn a_fly_through_follows_the_lumen_round_a_bend() {
         let out = firsthit_ok(&args);
         let stats: serde_json::Value =
             serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        if extra.is_empty() {
+            assert!(stats.get("follow_lumen").is_none(), "{stats}");
+        } else {
+            let lumen = &stats["follow_lumen"];
+            assert_eq!(lumen["values"], "100 and above");
+            let length = lumen["length_mm"].as_f64().unwrap();
+            assert!((37.0..39.5).contains(&length), "{lumen}");
+            // Narrowest at the eye: 2 mm from the tube's cut end (y = 3 is out, y >= 4 in).
+            assert_eq!(lumen["narrowest_mm"], 2.0, "{lumen}");
+            assert_eq!(lumen["narrowest_at"], serde_json::json!([29.0, 5.0, 6.0]));
+            assert_eq!(lumen["moved_mm"], serde_json::json!([0.0, 0.0]));
+        }
         let eyes: Vec<[f64; 3]> = stats["frames"]
             .as_array()
             .unwrap()
