@@ -292,3 +292,61 @@ fn class_ranges_are_named() {
     assert_eq!(class_range(&iso, 1), "150 to 1100.5");
     assert_eq!(class_range(&iso, 2), "1100.5 and above");
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// Any small volume, spacing, shear and points within it: an error, or a way from the eye
+    /// whose every point lies in the eye's class and whose steps are short, ending on the last
+    /// point or its voxel.
+    #[test]
+    fn any_way_found_stays_in_the_lumen(
+        (dims, mask, _) in grid(),
+        spacing in (0.3f64..3.0, 0.3f64..3.0, 0.3f64..3.0),
+        shear in -0.4f64..0.4,
+        picks in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0.0f64..1.0), 1..4),
+    ) {
+        let data: Vec<i16> = mask.iter().map(|&m| if m { 300 } else { 0 }).collect();
+        let mut affine = firsthit_core::glam::DAffine3::from_scale(
+            DVec3::new(spacing.0, spacing.1, spacing.2),
+        );
+        affine.matrix3.z_axis.x = shear * spacing.2;
+        affine.translation = DVec3::new(-3.0, 7.0, 1.5);
+        let Ok(volume) = Volume::new(dims, data, affine) else {
+            return Ok(());
+        };
+        let iso = IsoSet::new(&[150.0]).unwrap();
+        let hi = as_dvec(dims) - DVec3::ONE;
+        let points: Vec<DVec3> = picks
+            .iter()
+            .map(|&(a, b, c)| affine.transform_point3(DVec3::new(a, b, c) * hi))
+            .collect();
+        match centreline(&volume, &iso, &points) {
+            Err(e) => {
+                let text = e.to_string();
+                prop_assert!(!text.is_empty());
+                if !volume.has_cells() {
+                    prop_assert!(matches!(e, LumenError::Outside { .. }), "{e:?}");
+                }
+            }
+            Ok(way) => {
+                prop_assert_eq!(way.points[0], points[0]);
+                prop_assert_eq!(way.moved.len(), points.len());
+                let to_index = volume.world_to_voxel();
+                for p in &way.points {
+                    let q = to_index.transform_point3(*p);
+                    prop_assert_eq!(iso.class(volume.sample(q.as_vec3())), way.class, "{:?}", q);
+                }
+                // A step of the way is at most a few voxel diagonals (smoothing moves a
+                // point by less than that from its voxel).
+                let diagonal = (affine.matrix3 * DVec3::ONE).length()
+                    .max((affine.matrix3 * DVec3::new(1.0, 1.0, -1.0)).length());
+                for w in way.points.windows(2) {
+                    prop_assert!(w[0].distance(w[1]) <= 4.0 * diagonal, "{:?}", w);
+                }
+                prop_assert!(way.length().is_finite());
+                prop_assert!(way.narrowest.0 > 0.0, "{:?}", way.narrowest);
+            }
+        }
+    }
+}
