@@ -3,7 +3,10 @@
 
 use crate::args::usage;
 use anyhow::Result;
-use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
+use firsthit_core::{
+    Camera, MAX_CAMERA_DISTANCE,
+    glam::{DQuat, DVec3},
+};
 
 /// `frames` cameras along the polyline `points` (at least two; the first and last frames sit
 /// on its ends, the others evenly spaced by arc length), each looking towards the point
@@ -12,6 +15,12 @@ use firsthit_core::{Camera, MAX_CAMERA_DISTANCE, glam::DVec3};
 /// along the leg the eye is on), with image `up`, `fov` and size `w` x `h`. Legs of zero
 /// length are skipped; a path of zero length, or a point beyond the cameras' reach, is
 /// refused. Without an `up`, [`default_up`]'s, which is returned beside them.
+///
+/// `carried`: the image up is `up` at the first frame only and is carried along the path
+/// after that (each frame's the last one's turned as the view turned: a rotation-minimising
+/// frame, as for a centre line that turns every way, where no one up clears every view);
+/// without an `up`, [`default_up`]'s for the first leg and view alone.
+#[allow(clippy::too_many_arguments)]
 pub fn flight(
     points: &[DVec3],
     frames: u32,
@@ -20,6 +29,7 @@ pub fn flight(
     fov: f64,
     (w, h): (u32, u32),
     label: &str,
+    carried: bool,
 ) -> Result<(Vec<Camera>, Option<DVec3>)> {
     if let Some(p) = points
         .iter()
@@ -95,11 +105,16 @@ pub fn flight(
         })
         .collect();
     let given = up.is_some();
+    let judged = if carried { 1 } else { usize::MAX };
     let up = match up {
         Some(up) => up,
         None => default_up(
-            &legs.iter().map(|(a, b)| *b - *a).collect::<Vec<_>>(),
-            &views.iter().map(|v| v.1).collect::<Vec<_>>(),
+            &legs
+                .iter()
+                .take(judged)
+                .map(|(a, b)| *b - *a)
+                .collect::<Vec<_>>(),
+            &views.iter().take(judged).map(|v| v.1).collect::<Vec<_>>(),
         )
         .ok_or_else(|| {
             usage(format!(
@@ -110,26 +125,29 @@ pub fn flight(
         })?,
     };
     let chosen = (!given).then_some(up);
-    views
-        .iter()
-        .enumerate()
-        .map(|(i, &(eye, forward))| {
-            Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
-                let e = match e {
-                    // --up is what to change.
-                    firsthit_core::Error::Camera { field: "up", value } if given => {
-                        format!("--up {value} (give an --up across the path)")
-                    }
-                    e => e.to_string(),
-                };
-                usage(format!(
-                    "{label}: frame {i} (eye {:?} mm): {e}",
-                    eye.to_array()
-                ))
-            })
-        })
-        .collect::<Result<Vec<_>>>()
-        .map(|c| (c, chosen))
+    let mut cameras: Vec<Camera> = Vec::with_capacity(views.len());
+    for (i, &(eye, forward)) in views.iter().enumerate() {
+        let up = match cameras.last() {
+            // The last frame's up turned as the view turned (the camera squares it).
+            Some(last) if carried => DQuat::from_rotation_arc(views[i - 1].1, forward) * last.up(),
+            _ => up,
+        };
+        let camera = Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
+            let e = match e {
+                // --up is what to change.
+                firsthit_core::Error::Camera { field: "up", value } if given => {
+                    format!("--up {value} (give an --up across the path)")
+                }
+                e => e.to_string(),
+            };
+            usage(format!(
+                "{label}: frame {i} (eye {:?} mm): {e}",
+                eye.to_array()
+            ))
+        })?;
+        cameras.push(camera);
+    }
+    Ok((cameras, chosen))
 }
 
 /// The least angle at which a fly-through may look past its default up (15 degrees): nearer,
@@ -194,7 +212,17 @@ mod tests {
         ahead: f64,
         up: Option<DVec3>,
     ) -> Result<Vec<Camera>> {
-        flight(points, frames, ahead, up, 60.0, (8, 8), "--fly-through").map(|(c, _)| c)
+        flight(
+            points,
+            frames,
+            ahead,
+            up,
+            60.0,
+            (8, 8),
+            "--fly-through",
+            false,
+        )
+        .map(|(c, _)| c)
     }
 
     fn path(points: &[[f64; 3]], frames: u32) -> Vec<Camera> {
@@ -398,5 +426,57 @@ mod tests {
             numbered(std::path::Path::new("d"), 12, 2),
             std::path::PathBuf::from("d-12")
         );
+    }
+
+    /// A carried up turns with the view and never about it: on a path up, back, left and
+    /// down (legs along every axis, so that no one up clears them), each frame's up is
+    /// square to its view and turns by no more than the view does; on a bend in one plane it
+    /// stays the plane's normal.
+    #[test]
+    fn a_carried_up_turns_with_the_view() {
+        let arch = [
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 40.0],
+            [0.0, 30.0, 40.0],
+            [30.0, 30.0, 40.0],
+            [30.0, 30.0, 0.0],
+        ]
+        .map(DVec3::from);
+        assert!(
+            cameras(&arch, 40, 10.0, None).is_err(),
+            "no one up clears the arch"
+        );
+        let (path, chosen) =
+            flight(&arch, 40, 10.0, None, 60.0, (8, 8), "--fly-through", true).unwrap();
+        assert!(chosen.is_some());
+        for w in path.windows(2) {
+            let turn = w[0].forward().angle_between(w[1].forward());
+            let roll = w[0].up().angle_between(w[1].up());
+            assert!(
+                roll <= turn + 1e-9,
+                "up turned {roll} for a view turned {turn}"
+            );
+            assert!(w[1].up().dot(w[1].forward()).abs() < 1e-12);
+        }
+        let bend: Vec<DVec3> = (0..=20)
+            .map(|i| {
+                let a = std::f64::consts::FRAC_PI_2 * f64::from(i) / 20.0;
+                DVec3::new(25.0 * a.cos(), 25.0 * a.sin(), 6.0)
+            })
+            .collect();
+        let (path, _) = flight(
+            &bend,
+            9,
+            3.0,
+            Some(DVec3::Z),
+            60.0,
+            (8, 8),
+            "--fly-through",
+            true,
+        )
+        .unwrap();
+        for c in &path {
+            assert!(c.up().distance(DVec3::Z) < 1e-12, "{:?}", c.up());
+        }
     }
 }

@@ -248,6 +248,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.fov.unwrap_or(FOV_ANGIOSCOPY),
             args.size,
             fly_label,
+            args.follow_lumen,
         )
     };
     // With --follow-lumen, flown straight first all the same: what the path's arguments
@@ -273,8 +274,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 "class": way.class,
                 "values": firsthit_lumen::class_range(&iso, way.class),
                 "lumen_voxels": way.lumen_voxels,
-                "narrowest_mm": way.narrowest.0,
-                "narrowest_at": way.narrowest.1.to_array(),
+                "narrowest_mm": way.narrowest.map(|n| n.0),
+                "narrowest_at": way.narrowest.map(|n| n.1.to_array()),
                 "moved_mm": way.moved,
                 "points": way.points.len(),
             }));
@@ -352,10 +353,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             [0.0, 0.0, 1.0] => "superior",
             _ => "left",
         };
-        note!(
-            "note: the fly-through's image up: {name} ({}; --up chooses another)",
-            firsthit_core::xyz(up)
-        );
+        if args.follow_lumen {
+            note!(
+                "note: the fly-through's image up at its first frame: {name} ({}; --up chooses another), then turned with the view along the lumen",
+                firsthit_core::xyz(up)
+            );
+        } else {
+            note!(
+                "note: the fly-through's image up: {name} ({}; --up chooses another)",
+                firsthit_core::xyz(up)
+            );
+        }
     }
 
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
@@ -715,6 +723,17 @@ fn follow_lumen(
     iso: &IsoSet,
     points: &[DVec3],
 ) -> Result<firsthit_lumen::Centreline> {
+    // The renderer's refusal of the volume first, not after a search in it.
+    let spacing = volume_spacing(volume);
+    if !spacing
+        .iter()
+        .all(|s| firsthit_pipeline::SPACING_RANGE.contains(s))
+    {
+        bail!(
+            "{name}: {}",
+            firsthit_pipeline::RenderError::Spacing { spacing }
+        );
+    }
     let start = Instant::now();
     let spinner = ProgressBar::new_spinner().with_message("following the lumen");
     spinner.enable_steady_tick(std::time::Duration::from_millis(100));
@@ -725,7 +744,7 @@ fn follow_lumen(
         .moved
         .iter()
         .enumerate()
-        .filter(|(_, d)| **d > 0.0)
+        .filter(|(_, d)| round2(**d) > 0.0)
         .map(|(i, d)| {
             let which = if i == 0 {
                 "the eye".to_string()
@@ -735,14 +754,19 @@ fn follow_lumen(
             format!("{which} {} mm", firsthit_core::number(round2(*d)))
         })
         .collect();
-    let (narrow, at) = way.narrowest;
+    let clearance = match way.narrowest {
+        Some((narrow, at)) => format!(
+            "at least {} mm from its wall (at {} mm)",
+            firsthit_core::number(round2(narrow)),
+            firsthit_core::xyz(at.map(round2))
+        ),
+        None => "no wall in the volume".to_string(),
+    };
     note!(
-        "note: --follow-lumen: {} mm along the lumen of values {} ({} voxels), at least {} mm from its wall (at {} mm){}; found in {:.2} s",
+        "note: --follow-lumen: {} mm along the lumen of values {} ({} voxels), {clearance}{}; found in {:.2} s",
         firsthit_core::number(round2(way.length())),
         firsthit_lumen::class_range(iso, way.class),
         way.lumen_voxels,
-        firsthit_core::number(round2(narrow)),
-        firsthit_core::xyz(at.map(round2)),
         if moved.is_empty() {
             String::new()
         } else {
@@ -753,13 +777,19 @@ fn follow_lumen(
     Ok(way)
 }
 
+/// The voxel spacing of `volume` along each index axis, mm.
+fn volume_spacing(volume: &AnyVolume) -> [f64; 3] {
+    firsthit_core::with_volume!(volume, v => v.spacing().to_array())
+}
+
 /// `v` to two decimals, for notes.
 fn round2(v: f64) -> f64 {
     (v * 100.0).round() / 100.0
 }
 
-/// Said when a frame's eye on the centre line is out of its lumen (between voxels where the
-/// vessel is thinner than one): such a frame starts its rays in the wall.
+/// Said when a frame's eye on the centre line is out of its lumen's values (on the way from
+/// an eye, or to a last point, that lies out of the lumen): such a frame starts its rays
+/// outside it. The rest of the way lies in cells wholly of its class.
 fn lumen_eyes(volume: &AnyVolume, iso: &IsoSet, class: firsthit_core::Class, cameras: &[Camera]) {
     let out: Vec<usize> = firsthit_core::with_volume!(volume, v => {
         let to_index = v.world_to_voxel();
@@ -775,7 +805,7 @@ fn lumen_eyes(volume: &AnyVolume, iso: &IsoSet, class: firsthit_core::Class, cam
     });
     if let (Some(first), n) = (out.first(), out.len()) {
         note!(
-            "note: --follow-lumen: {n} frame(s)' eye (the first frame {first}) lie outside the lumen, where it is thinner than a voxel: their rays start in the wall"
+            "note: --follow-lumen: {n} frame(s)' eye (the first frame {first}) lie out of the lumen's values, between the eye or the last point and the lumen: their rays start outside it"
         );
     }
 }

@@ -3448,6 +3448,39 @@ fn a_fly_through_follows_the_lumen_round_a_bend() {
             && stderr.contains("mm along the lumen of values 100 and above"),
         "{stderr}"
     );
+    // Without --up: chosen for the first frame, then turned with the view; every frame's up
+    // square to its view (here the bend's plane normal, the first view lying in the plane).
+    let out = firsthit_ok(&[
+        "render",
+        p,
+        "--iso",
+        "100",
+        "--eye",
+        "29,5,6",
+        "--fly-through",
+        "5,29,6",
+        "--follow-lumen",
+        "--frames",
+        "5",
+        "--size",
+        "8x8",
+        "-o",
+        o.to_str().unwrap(),
+        "--stats",
+        json.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        text.contains("then turned with the view along the lumen"),
+        "{text}"
+    );
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    for f in s["frames"].as_array().unwrap() {
+        let v = |k: &str| -> Vec<f64> { serde_json::from_value(f["camera"][k].clone()).unwrap() };
+        let (up, forward) = (v("up"), v("forward"));
+        assert!((up[2].abs() - 1.0).abs() < 1e-9, "{up:?}");
+        assert!(forward[2].abs() < 1e-9, "{forward:?}");
+    }
 
     // What cannot be followed.
     let base = [
@@ -3482,7 +3515,7 @@ fn a_fly_through_follows_the_lumen_round_a_bend() {
             "--follow-lumen",
         ]),
         &[
-            "waypoint 1 12,12,6 mm (value 0) is not in the eye's lumen (the voxels of values 100 and above connected to the eye's)",
+            "waypoint 1 12,12,6 mm (value 0) is not in the eye's lumen (the voxels of values 100 and above connected to the eye's), nor within 3 mm of it",
         ],
     );
     check_error(

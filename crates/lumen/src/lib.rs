@@ -3,23 +3,28 @@
 //!
 //! The lumen is the region a ray cast from the eye starts in: the voxels of the eye's class
 //! (the gap between thresholds its value falls in, as the renderer has it) connected to it
-//! through their faces. [`centreline`] finds the way from the eye through the waypoints that
-//! keeps farthest from the lumen's wall:
+//! through their faces. [`centreline`] finds a way from the eye through the waypoints that
+//! keeps to the middle of the lumen:
 //!
-//! 1. each point is moved to the nearest lumen voxel within [`SNAP_VOXELS`] voxels;
-//! 2. the lumen is filled from the eye's voxel (runs of voxels along x, so the stack holds
-//!    runs, not voxels);
-//! 3. the distance of every lumen voxel from the nearest voxel outside it is computed over
-//!    the lumen's box (the exact squared Euclidean distance transform of Felzenszwalb and
-//!    Huttenlocher, three separable passes with each axis' spacing; the volume's own border
-//!    is not a wall);
-//! 4. a shortest path between consecutive points through the 26 neighbours of each voxel,
-//!    each step costing its length in mm over the squared distance from the wall (Dijkstra),
-//!    so the way keeps to the middle and cuts no corner;
-//! 5. the voxel path is smoothed (eight passes of a 1-2-1 average, ends fixed); a smoothed
-//!    point that leaves the lumen's class falls back to its voxel.
+//! 1. the lumen is filled from the eye's nearest voxel of its class (runs of voxels along x,
+//!    so the stack holds runs, not voxels); each waypoint in it stays where it is, one near
+//!    it ([`SNAP_SPACINGS`]) is moved to its nearest lumen voxel, and one whose own cell
+//!    holds voxels of the class none of which are the lumen's (another vessel behind a thin
+//!    wall) is refused;
+//! 2. the distance of every lumen voxel from the nearest volume voxel outside it is computed
+//!    over the lumen's box (the exact squared Euclidean distance transform of Felzenszwalb
+//!    and Huttenlocher, three separable passes with each axis' spacing; the volume's own
+//!    border is not a wall: beyond it lies what the scan did not reach);
+//! 3. between consecutive points, the cheapest way through the lumen's voxels (A* over the
+//!    26 neighbours, steps costing their length over the squared distance from the wall, so
+//!    that clearance is bought with length; a step along an edge or a diagonal only where
+//!    every voxel of the 2x2 or 2x2x2 block it crosses is in the lumen, so that no wall is
+//!    jumped and every segment of the voxel path lies in cells wholly of the class);
+//! 4. the path is smoothed (eight passes of a 1-2-1 average, ends fixed); a smoothed point
+//!    falls back to its voxel unless its segments to its neighbours lie in cells wholly of
+//!    the lumen's class (every cell of their boxes), so that no segment leaves the class.
 //!
-//! Memory is about 9 bytes per voxel of the lumen's box (distance, path cost, step), at
+//! Memory is about 9 bytes per voxel of the lumen's box (cost of a mm, path cost, step), at
 //! most [`MAX_BOX_VOXELS`] voxels. In a sheared grid (a tilted gantry) the distances are
 //! those of the unsheared grid with the same spacings, close for the small tilts of CT.
 
@@ -30,11 +35,12 @@ use firsthit_core::{Class, IsoSet, Sample, Volume, number};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-/// How far (in voxels along each axis) a point may be moved to reach the lumen.
-pub const SNAP_VOXELS: usize = 3;
+/// How far a point may be moved into the lumen, in the volume's finest voxel spacings (the
+/// corners of its own cell are always near enough).
+pub const SNAP_SPACINGS: f64 = 3.0;
 
-/// The most voxels the lumen's box may hold (about 2.4 GB of working memory).
-pub const MAX_BOX_VOXELS: usize = 1 << 28;
+/// The most voxels the lumen's box may hold (about 1.2 GB of working memory).
+pub const MAX_BOX_VOXELS: usize = 1 << 27;
 
 /// Passes of the 1-2-1 average that smooth the voxel path.
 const SMOOTHING_PASSES: usize = 8;
@@ -52,22 +58,33 @@ pub enum LumenError {
         /// Where it is, voxel index.
         index: DVec3,
     },
+    /// The value at the eye is NaN: it is in no vessel.
+    #[error("the value at the eye {} mm is not a number: no lumen to follow", xyz(*.at))]
+    NotANumber {
+        /// The eye, world mm.
+        at: DVec3,
+    },
     /// No voxel near the eye is in the eye's class.
     #[error(
-        "the eye {} mm is in a region of values {} thinner than a voxel: no voxel within {SNAP_VOXELS} voxels has such a value",
-        xyz(*.at), .range
+        "the eye {} mm is in a region of values {} thinner than a voxel: no voxel of its cell or within {} mm has such a value",
+        xyz(*.at), .range, number(*.reach)
     )]
     NoLumen {
         /// The eye, world mm.
         at: DVec3,
         /// The values of the eye's class.
         range: String,
+        /// How far a point may be moved, mm.
+        reach: f64,
     },
     /// A waypoint is not in the lumen the eye is in.
     #[error(
         "{} {} mm (value {}) is not in the eye's lumen (the voxels of values {} connected to the eye's){}",
         which(*.point), xyz(*.at), number(f64::from(*.value)), .range,
-        if *.separate { ": the voxels of such values near it are cut off from the eye's" } else { "" }
+        match (*.separate, *.reach) {
+            (true, _) => ": it is in another region of such values, cut off from the eye's".to_string(),
+            (false, r) => format!(", nor within {} mm of it", number(r)),
+        }
     )]
     NotConnected {
         /// The waypoint's number, from 1.
@@ -78,8 +95,19 @@ pub enum LumenError {
         value: f32,
         /// The values of the eye's class.
         range: String,
-        /// Whether there are voxels of the class near it, in another region.
+        /// Whether it is in (or near) another region of the class.
         separate: bool,
+        /// How far a point may be moved, mm.
+        reach: f64,
+    },
+    /// Every point lies at one place of the lumen.
+    #[error(
+        "every waypoint lies at the eye's voxel of the lumen, {} mm: the way has no length",
+        xyz(*.at)
+    )]
+    NoLength {
+        /// The voxel, world mm.
+        at: DVec3,
     },
     /// The lumen's box is too large to search.
     #[error(
@@ -122,28 +150,33 @@ pub fn class_range(iso: &IsoSet, c: Class) -> String {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Centreline {
     /// The way, world mm: from the eye (exactly) to the last waypoint (exactly where it is
-    /// in the lumen, else its nearest lumen voxel), through the lumen near each waypoint.
+    /// in the lumen, else its nearest lumen voxel), through the lumen at or near each
+    /// waypoint.
     pub points: Vec<DVec3>,
     /// The lumen's class.
     pub class: Class,
     /// The voxels of the lumen.
     pub lumen_voxels: usize,
-    /// The least distance from the wall of the voxels the way passes, mm, and where.
-    pub narrowest: (f64, DVec3),
-    /// How far each point (the eye, then the waypoints) was moved to its lumen voxel, mm.
+    /// The least distance from the wall of the voxels the way passes, mm, and where; `None`
+    /// if the lumen has no wall in the volume.
+    pub narrowest: Option<(f64, DVec3)>,
+    /// How far each point (the eye, then the waypoints) was moved into the lumen, mm: 0 for
+    /// one in it.
     pub moved: Vec<f64>,
 }
 
 impl Centreline {
     /// The way's length, mm.
     pub fn length(&self) -> f64 {
-        self.points.windows(2).map(|p| p[0].distance(p[1])).sum()
+        self.points
+            .windows(2)
+            .fold(0.0, |sum, p| sum + p[0].distance(p[1]))
     }
 }
 
 /// The centre line from `points[0]` (the eye) through the other points in turn, through the
 /// lumen the eye is in: the voxels of the eye's class under `iso` (that of the trilinear
-/// value there) connected to it. Needs at least one cell; `points` non-empty.
+/// value there) connected to it. `points` non-empty.
 pub fn centreline<T: Sample>(
     volume: &Volume<T>,
     iso: &IsoSet,
@@ -167,31 +200,65 @@ pub fn centreline<T: Sample>(
             });
         }
     }
+    let spacing = volume.spacing();
+    let finest = spacing.min_element();
+    let reach = SNAP_SPACINGS * finest;
+    let sample = |q: DVec3| volume.sample(q.as_vec3());
     let eye = index[0];
-    let class = iso.class(volume.sample(eye.as_vec3()));
+    if sample(eye).is_nan() {
+        return Err(LumenError::NotANumber { at: points[0] });
+    }
+    let class = iso.class(sample(eye));
     let range = class_range(iso, class);
     let in_class = |v: [usize; 3]| iso.class(volume.value(v[0], v[1], v[2])) == class;
-    let Some(start) = nearest(dims, m, eye, &in_class) else {
+    let Some(start) = nearest(dims, m, eye, reach, &in_class) else {
         return Err(LumenError::NoLumen {
             at: points[0],
             range,
+            reach,
         });
     };
     let lumen = Fill::from(dims, start, &in_class);
-    let mut snapped = vec![start];
-    for (point, &q) in index.iter().enumerate().skip(1) {
-        match nearest(dims, m, q, &|v| lumen.contains(v)) {
-            Some(v) => snapped.push(v),
-            None => {
-                return Err(LumenError::NotConnected {
-                    point,
-                    at: points[point],
-                    value: volume.sample(q.as_vec3()),
-                    range,
-                    separate: nearest(dims, m, q, &in_class).is_some(),
-                });
-            }
+    // Whether a point is in the lumen: of its class, and the voxels of its class at its
+    // cell's corners all the lumen's (a cell astride a thin wall between two vessels is in
+    // neither); `None` for a point in another region of the class.
+    let status = |q: DVec3| -> Option<bool> {
+        let ours: Vec<bool> = corners(dims, q)
+            .filter(|&v| in_class(v))
+            .map(|v| lumen.contains(v))
+            .collect();
+        if !ours.is_empty() && ours.iter().all(|&o| !o) {
+            return None;
         }
+        Some(iso.class(sample(q)) == class && !ours.is_empty() && ours.iter().all(|&o| o))
+    };
+    let mut snapped = vec![start];
+    let mut moved = vec![if status(eye) == Some(true) {
+        0.0
+    } else {
+        (m * (as_dvec(start) - eye)).length()
+    }];
+    for (point, &q) in index.iter().enumerate().skip(1) {
+        let found = match status(q) {
+            None => None,
+            Some(_) => nearest(dims, m, q, reach, &|v| lumen.contains(v)),
+        };
+        let Some(v) = found else {
+            return Err(LumenError::NotConnected {
+                point,
+                at: points[point],
+                value: sample(q),
+                range,
+                separate: status(q).is_none() || nearest(dims, m, q, reach, &in_class).is_some(),
+                reach,
+            });
+        };
+        snapped.push(v);
+        moved.push(if status(q) == Some(true) {
+            0.0
+        } else {
+            (m * (as_dvec(v) - q)).length()
+        });
     }
     let boxed = Boxed::new(dims, &lumen);
     if boxed.len() > MAX_BOX_VOXELS {
@@ -200,66 +267,84 @@ pub fn centreline<T: Sample>(
             range,
         });
     }
-    let spacing = volume.spacing();
-    let wall = boxed.distances(&lumen, spacing);
-    let mut search = Search::new(&boxed, m, &wall);
+    // In units of the finest spacing, so that squared distances stay well within f32.
+    let wall = boxed.distances(&lumen, spacing / finest);
+    let mut search = Search::new(&boxed, m / finest, wall);
     let mut voxels = vec![start];
     for pair in snapped.windows(2) {
         let leg = search.path(boxed.local(pair[0]), boxed.local(pair[1]));
         // Lumen voxels, all in the volume.
         voxels.extend(leg.into_iter().skip(1).filter_map(|l| boxed.global(l)));
     }
+    let to_world = volume.voxel_to_world();
     let narrowest = voxels
         .iter()
-        .map(|&v| (f64::from(wall[boxed.local(v)]).sqrt(), v))
+        .filter_map(|&v| search.clearance(boxed.local(v)).map(|d| (d * finest, v)))
         .min_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(d, v)| (d, volume.voxel_to_world().transform_point3(as_dvec(v))))
-        .unwrap_or((0.0, points[0]));
+        .map(|(d, v)| (d, to_world.transform_point3(as_dvec(v))));
 
-    // Smoothed in index space (an affine map commutes with averaging), then checked.
-    let raw: Vec<DVec3> = voxels.iter().map(|&v| as_dvec(v)).collect();
-    let mut smooth = raw.clone();
-    if let Some(first) = smooth.first_mut() {
-        *first = eye;
-    }
+    // The eye, the voxels, the last point if it is in the lumen; each with where it falls
+    // back to (itself for the ends). Smoothed in index space (an affine map commutes with
+    // averaging), then checked.
     let last = index[index.len() - 1];
-    let last_in = iso.class(volume.sample(last.as_vec3())) == class;
-    let ends = smooth.len();
-    if last_in && ends > 1 {
-        smooth[ends - 1] = last;
+    let mut way: Vec<(DVec3, DVec3)> = std::iter::once((eye, eye))
+        .chain(voxels.iter().map(|&v| (as_dvec(v), as_dvec(v))))
+        .chain((index.len() > 1 && status(last) == Some(true)).then_some((last, last)))
+        .collect();
+    way.dedup_by(|b, a| b.0 == a.0);
+    if way.len() < 2 {
+        return Err(LumenError::NoLength {
+            at: to_world.transform_point3(as_dvec(start)),
+        });
     }
+    let n = way.len();
+    let mut smooth: Vec<DVec3> = way.iter().map(|w| w.0).collect();
     for _ in 0..SMOOTHING_PASSES {
         let prev = smooth.clone();
-        for i in 1..ends.saturating_sub(1) {
+        for i in 1..n - 1 {
             smooth[i] = (prev[i - 1] + prev[i] * 2.0 + prev[i + 1]) * 0.25;
         }
     }
-    for (s, r) in smooth.iter_mut().zip(&raw).skip(1) {
-        if iso.class(volume.sample(s.as_vec3())) != class {
-            *s = *r;
+    // Whether a segment surely stays in the class: every cell of its box has all its
+    // corners in the class (the trilinear value within such a cell cannot leave it).
+    let segment_in = |a: DVec3, b: DVec3| {
+        let cell = |v: f64, a: usize| (v.floor().max(0.0) as usize).min(dims[a] - 2);
+        let (lo, hi) = (a.min(b), a.max(b));
+        let range = |a: usize| cell(lo[a], a)..=cell(hi[a], a);
+        range(2).all(|k| {
+            range(1).all(|j| {
+                range(0).all(|i| {
+                    (0..8).all(|n| in_class([i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)]))
+                })
+            })
+        })
+    };
+    loop {
+        let mut changed = false;
+        for i in 1..n - 1 {
+            let fallback = way[i].1;
+            if smooth[i] != fallback
+                && !(segment_in(smooth[i - 1], smooth[i]) && segment_in(smooth[i], smooth[i + 1]))
+            {
+                smooth[i] = fallback;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
         }
     }
-    if ends == 1 && last_in && last != eye {
-        smooth.push(last);
-    }
-    let to_world = volume.voxel_to_world();
-    let moved = index
-        .iter()
-        .zip(&snapped)
-        .map(|(&q, &v)| (m * (as_dvec(v) - q)).length())
-        .collect();
-    let mut way: Vec<DVec3> = smooth
+    let mut world: Vec<DVec3> = smooth
         .iter()
         .map(|&p| to_world.transform_point3(p))
         .collect();
     // The given ends exactly, not through the affine and back.
-    way[0] = points[0];
-    if last_in && way.len() > 1 {
-        let n = way.len();
-        way[n - 1] = points[points.len() - 1];
+    world[0] = points[0];
+    if way[n - 1].0 == last && index.len() > 1 {
+        world[n - 1] = points[points.len() - 1];
     }
     Ok(Centreline {
-        points: way,
+        points: world,
         class,
         lumen_voxels: lumen.count,
         narrowest,
@@ -271,30 +356,42 @@ fn as_dvec(v: [usize; 3]) -> DVec3 {
     DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
 }
 
-/// The voxel nearest (in mm) to index point `q` within [`SNAP_VOXELS`] along each axis for
-/// which `keep` holds.
+/// The corners of the cell index point `q` lies in (within the volume, which has cells).
+fn corners(dims: [usize; 3], q: DVec3) -> impl Iterator<Item = [usize; 3]> {
+    let c: [usize; 3] = std::array::from_fn(|a| (q[a].floor().max(0.0) as usize).min(dims[a] - 2));
+    (0..8).map(move |n| [c[0] + (n & 1), c[1] + (n >> 1 & 1), c[2] + (n >> 2 & 1)])
+}
+
+/// The voxel nearest (in mm) to index point `q` for which `keep` holds, among the corners of
+/// its cell and the voxels within `reach` mm.
 fn nearest(
     dims: [usize; 3],
     m: DMat3,
     q: DVec3,
+    reach: f64,
     keep: &dyn Fn([usize; 3]) -> bool,
 ) -> Option<[usize; 3]> {
-    let r = SNAP_VOXELS as f64;
+    let own: Vec<[usize; 3]> = corners(dims, q).collect();
+    // A ball of `reach` mm lies within reach / (the least singular value of `m`) voxels
+    // along each axis, and that value is at least |det| / (the sum of the squared column
+    // lengths), the product of the two larger ones being at most that sum.
+    let columns = [m.x_axis, m.y_axis, m.z_axis];
+    let squares: f64 = columns.iter().map(|c| c.length_squared()).sum();
+    let r = (reach * squares / m.determinant().abs()).min(1e6);
     let span = |a: usize| {
         let lo = (q[a] - r).ceil().max(0.0) as usize;
-        let hi = ((q[a] + r).floor() as usize).min(dims[a] - 1);
+        let hi = ((q[a] + r).floor().max(0.0) as usize).min(dims[a] - 1);
         lo..=hi
     };
     let mut best: Option<(f64, [usize; 3])> = None;
-    for k in span(2) {
-        for j in span(1) {
-            for i in span(0) {
-                let v = [i, j, k];
-                let d = (m * (as_dvec(v) - q)).length_squared();
-                if best.is_none_or(|b| d < b.0) && keep(v) {
-                    best = Some((d, v));
-                }
-            }
+    let candidates = own.iter().copied().chain(
+        span(2).flat_map(move |k| span(1).flat_map(move |j| span(0).map(move |i| [i, j, k]))),
+    );
+    for v in candidates {
+        let d = (m * (as_dvec(v) - q)).length_squared();
+        let near = d <= reach * reach || own.contains(&v);
+        if near && best.is_none_or(|b| d < b.0) && keep(v) {
+            best = Some((d, v));
         }
     }
     best.map(|b| b.1)
@@ -505,90 +602,169 @@ fn distance_1d(f: &[f64], s: f64, out: &mut [f64]) {
     }
 }
 
-/// Shortest ways through the lumen's box, each step into a voxel costing its length over
-/// the voxel's squared distance from the wall.
-struct Search<'a> {
-    /// Per box voxel: its squared distance from the wall (0 outside the lumen: not entered).
-    wall: &'a [f32],
-    /// The squared distance taken for a lumen with no wall in its box (the whole volume): a
-    /// box's diagonal, so that the way is the shortest.
-    far: f32,
-    /// The 26 steps: the offset in the box, and their length in mm.
-    steps: Vec<(isize, f32)>,
+/// Cheapest ways through the lumen's box, each step costing its length over the squared
+/// distance from the wall (the mean of its ends').
+struct Search {
+    /// Per box voxel: the cost of a unit of length there (0 outside the lumen: not entered).
+    weight: Vec<f32>,
+    /// The least weight of the lumen, for the A* estimate.
+    least: f32,
+    /// Whether the lumen has no wall in its box (every weight that of `far`).
+    open: bool,
+    /// The box's voxels per axis.
+    dims: [usize; 3],
+    /// Voxel index to the units of length (the finest spacing).
+    m: DMat3,
+    /// The 26 steps: the offset in the box, their length, and the offsets of the other
+    /// voxels of the block an edge or diagonal step crosses.
+    steps: Vec<(isize, f32, Vec<isize>)>,
     cost: Vec<f32>,
+    /// The step that reached each voxel; `CLOSED` added once it is done.
     from: Vec<u8>,
+    /// The voxels whose cost or step a search set, to reset.
+    touched: Vec<u32>,
 }
 
-impl<'a> Search<'a> {
-    fn new(boxed: &Boxed, m: DMat3, wall: &'a [f32]) -> Search<'a> {
+const UNSEEN: u8 = 0x7f;
+const START: u8 = 26;
+const CLOSED: u8 = 0x80;
+
+impl Search {
+    /// From the squared distances `wall` (in units of length; 0 outside the lumen).
+    fn new(boxed: &Boxed, m: DMat3, wall: Vec<f32>) -> Search {
         let [nx, ny, _] = boxed.dims.map(|n| n as isize);
         let mut steps = Vec::new();
         for dz in -1isize..=1 {
             for dy in -1isize..=1 {
                 for dx in -1isize..=1 {
-                    if (dx, dy, dz) != (0, 0, 0) {
-                        let mm = (m * DVec3::new(dx as f64, dy as f64, dz as f64)).length();
-                        steps.push((dx + nx * (dy + ny * dz), mm as f32));
+                    if (dx, dy, dz) == (0, 0, 0) {
+                        continue;
                     }
+                    let length = (m * DVec3::new(dx as f64, dy as f64, dz as f64)).length();
+                    let offset = |x: isize, y: isize, z: isize| x + nx * (y + ny * z);
+                    let mut block = Vec::new();
+                    for n in 1..7 {
+                        let (x, y, z) = (dx * (n & 1), dy * (n >> 1 & 1), dz * (n >> 2 & 1));
+                        let o = offset(x, y, z);
+                        if o != 0 && o != offset(dx, dy, dz) && !block.contains(&o) {
+                            block.push(o);
+                        }
+                    }
+                    steps.push((offset(dx, dy, dz), length as f32, block));
                 }
             }
         }
+        // A lumen with no wall in its box (the whole volume): as if the wall were a box's
+        // diagonal away.
+        let far = (m * as_dvec(boxed.dims)).length_squared().max(1.0) as f32;
+        let open = wall.iter().all(|&d| d == 0.0 || d >= far);
+        let weight: Vec<f32> = wall
+            .into_iter()
+            .map(|d2| if d2 > 0.0 { 1.0 / d2.min(far) } else { 0.0 })
+            .collect();
+        let least = 1.0 / far;
+        let least = weight
+            .iter()
+            .copied()
+            .filter(|&w| w > 0.0)
+            .fold(f32::INFINITY, f32::min)
+            .max(least);
+        let n = weight.len();
         Search {
-            wall,
-            far: (m * as_dvec(boxed.dims)).length_squared().max(1e-12) as f32,
+            weight,
+            least,
+            open,
+            dims: boxed.dims,
+            m,
             steps,
-            cost: vec![f32::INFINITY; wall.len()],
-            from: vec![u8::MAX; wall.len()],
+            cost: vec![f32::INFINITY; n],
+            from: vec![UNSEEN; n],
+            touched: Vec::new(),
         }
     }
 
-    /// The cost of a mm in box voxel `l` of the lumen.
-    fn weight(&self, l: usize) -> f32 {
-        1.0 / self.wall[l].min(self.far)
+    /// The distance from the wall of lumen voxel `l`, in units of length; `None` if the
+    /// lumen has no wall.
+    fn clearance(&self, l: usize) -> Option<f64> {
+        (!self.open && self.weight[l] > 0.0).then(|| 1.0 / f64::from(self.weight[l]).sqrt())
     }
 
-    /// The cheapest way from box voxel `a` to `b` (both in the lumen), `a` first.
+    fn position(&self, l: usize) -> DVec3 {
+        let d = self.dims;
+        self.m * as_dvec([l % d[0], l / d[0] % d[1], l / (d[0] * d[1])])
+    }
+
+    /// The cheapest way from box voxel `a` to `b` (both in the lumen), `a` first; in a lumen
+    /// with no wall, straight.
     fn path(&mut self, a: usize, b: usize) -> Vec<usize> {
-        self.cost.fill(f32::INFINITY);
-        self.from.fill(u8::MAX);
+        if self.open || a == b {
+            return if a == b { vec![a] } else { vec![a, b] };
+        }
+        for &t in &self.touched {
+            self.cost[t as usize] = f32::INFINITY;
+            self.from[t as usize] = UNSEEN;
+        }
+        self.touched.clear();
+        // A*: the estimate, the length left at the least weight, is never more than the cost
+        // left (a step costs at least its length times the least weight), and changes along
+        // a step by at most the step's cost, so a voxel is done when first taken.
+        let goal = self.position(b);
+        let estimate = |s: &Search, l: usize| (s.position(l).distance(goal) as f32) * s.least;
         let mut heap = BinaryHeap::new();
         self.cost[a] = 0.0;
-        // Box indices fit in a u32 (at most MAX_BOX_VOXELS).
-        heap.push(Reverse((0u32, a as u32)));
-        while let Some(Reverse((bits, l))) = heap.pop() {
-            let (c, l) = (f32::from_bits(bits), l as usize);
-            if c > self.cost[l] {
+        self.from[a] = START;
+        self.touched.push(a as u32);
+        // Box indices fit in a u32 (at most MAX_BOX_VOXELS); non-negative floats order as
+        // their bits.
+        heap.push(Reverse((estimate(self, a).to_bits(), a as u32)));
+        let mut reached = false;
+        while let Some(Reverse((_, l))) = heap.pop() {
+            let l = l as usize;
+            if self.from[l] & CLOSED != 0 {
                 continue;
             }
+            self.from[l] |= CLOSED;
             if l == b {
+                reached = true;
                 break;
             }
-            let here = self.weight(l);
-            for (s, &(off, mm)) in self.steps.iter().enumerate() {
+            let (c, here) = (self.cost[l], self.weight[l]);
+            for s in 0..self.steps.len() {
+                let (off, length) = (self.steps[s].0, self.steps[s].1);
                 // A lumen voxel's neighbours are all in the box (it has a margin).
                 let n = l.wrapping_add_signed(off);
-                if self.wall[n] == 0.0 {
+                let w = self.weight[n];
+                if w == 0.0
+                    || self.from[n] & CLOSED != 0
+                    || self.steps[s]
+                        .2
+                        .iter()
+                        .any(|&o| self.weight[l.wrapping_add_signed(o)] == 0.0)
+                {
                     continue;
                 }
-                let step = c + mm * 0.5 * (here + self.weight(n));
+                let step = c + length * 0.5 * (here + w);
                 if step < self.cost[n] {
+                    if self.from[n] == UNSEEN {
+                        self.touched.push(n as u32);
+                    }
                     self.cost[n] = step;
                     self.from[n] = s as u8;
-                    // Non-negative floats order as their bits.
-                    heap.push(Reverse((step.to_bits(), n as u32)));
+                    heap.push(Reverse(((step + estimate(self, n)).to_bits(), n as u32)));
                 }
             }
         }
+        // The lumen is face-connected and face steps cross no block: `b` is reached.
+        debug_assert!(reached, "the lumen is connected");
         let mut way = vec![b];
         let mut l = b;
-        while l != a {
-            let s = self.from[l];
-            debug_assert_ne!(s, u8::MAX, "the lumen is connected");
-            if s == u8::MAX {
-                break;
-            }
-            l = l.wrapping_add_signed(-self.steps[usize::from(s)].0);
+        while reached && l != a {
+            let s = usize::from(self.from[l] & !CLOSED);
+            l = l.wrapping_add_signed(-self.steps[s].0);
             way.push(l);
+        }
+        if !reached {
+            way.push(a);
         }
         way.reverse();
         way

@@ -74,28 +74,32 @@ fn grid() -> impl Strategy<Value = ([usize; 3], Vec<bool>, [usize; 3])> {
 }
 
 proptest! {
-    /// The separable transform is the brute-force one, on any mask and spacings, the
-    /// volume's border no wall; the margin beyond the volume is no lumen (0).
+    /// The separable transform over a component's box is the brute-force one over the whole
+    /// volume, on any mask and spacings, the volume's border no wall; the margin beyond the
+    /// volume is no lumen (0).
     #[test]
     fn distances_are_those_of_brute_force(
         (dims, mask, start) in grid(),
         spacing in (0.2f64..3.0, 0.2f64..3.0, 0.2f64..3.0),
     ) {
         let spacing = DVec3::new(spacing.0, spacing.1, spacing.2);
-        // The whole grid as the box: every voxel outside the mask is wall.
-        let mut fill = fill_of(dims, &vec![false; mask.len()], start);
-        for (l, &m) in mask.iter().enumerate() {
-            if m {
-                fill.bits[l / 64] |= 1 << (l % 64);
-            }
-        }
-        let boxed = Boxed { volume: dims, lo: [-1; 3], dims: dims.map(|n| n + 2) };
+        // The component of `start` (if it is in the mask) in its own box; every other voxel
+        // of the volume is wall.
+        let fill = fill_of(dims, &mask, start);
+        prop_assume!(fill.count > 0);
+        let component = brute_component(dims, &mask, start);
+        let boxed = Boxed::new(dims, &fill);
         let got = boxed.distances(&fill, spacing);
-        let want = brute_distances(dims, &mask, spacing);
+        let want = brute_distances(dims, &component, spacing);
         for (l, &w) in want.iter().enumerate() {
             let v = [l % dims[0], l / dims[0] % dims[1], l / (dims[0] * dims[1])];
+            if !(0..3).all(|a| boxed.lo[a] <= v[a] as i64 && (v[a] as i64) < boxed.lo[a] + boxed.dims[a] as i64) {
+                prop_assert!(!component[l], "lumen voxel {:?} out of the box", v);
+                continue;
+            }
             let g = got[boxed.local(v)];
-            if !mask[l] {
+            prop_assert_eq!(boxed.global(boxed.local(v)), Some(v));
+            if !component[l] {
                 prop_assert_eq!(g, 0.0);
             } else if w.is_infinite() {
                 prop_assert!(g.is_infinite(), "voxel {l}: {g} for no wall");
@@ -157,8 +161,9 @@ fn a_straight_tube_is_followed_along_its_axis() {
     assert!(checked > 15, "{checked} points checked");
     // Narrowest where it starts, near the wall: the eye's voxel is 1.66 mm from the nearest
     // voxel outside (16.1, 15.3 against the axis at 12, 13 and a radius of 6).
-    assert!((c.narrowest.0 - 1.664).abs() < 1e-3, "{:?}", c.narrowest);
-    assert!(c.narrowest.1.distance(eye) < 1.0, "{:?}", c.narrowest);
+    let (narrow, at) = c.narrowest.unwrap();
+    assert!((narrow - 1.664).abs() < 1e-3, "{:?}", c.narrowest);
+    assert!(at.distance(eye) < 1.0, "{:?}", c.narrowest);
 }
 
 /// A tube bent through a quarter circle of radius 30 mm: the way stays within a voxel of its
@@ -253,7 +258,7 @@ fn points_outside_the_lumen_are_refused() {
     );
     assert_eq!(
         e.to_string(),
-        "waypoint 1 22,22,16 mm (value 300) is not in the eye's lumen (the voxels of values 150 and above connected to the eye's): the voxels of such values near it are cut off from the eye's"
+        "waypoint 1 22,22,16 mm (value 300) is not in the eye's lumen (the voxels of values 150 and above connected to the eye's): it is in another region of such values, cut off from the eye's"
     );
     let e = centreline(&volume, &iso, &[eye, DVec3::new(15.0, 15.0, 10.0)]).unwrap_err();
     assert!(
@@ -293,12 +298,92 @@ fn class_ranges_are_named() {
     assert_eq!(class_range(&iso, 2), "1100.5 and above");
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+/// Checks the way from the first of `picks` (fractions of the grid) through the others on
+/// a volume of 300 where `mask` holds, 0 elsewhere, at `spacing` with x sheared along z: an
+/// error, or a way from the eye whose every point lies in the eye's class, whose segments
+/// (but the first and last, from and to a given point) stay in it, and whose steps are short.
+fn check_way(
+    dims: [usize; 3],
+    mask: &[bool],
+    spacing: (f64, f64, f64),
+    shear: f64,
+    picks: &[(f64, f64, f64)],
+) -> Result<(), TestCaseError> {
+    let data: Vec<i16> = mask.iter().map(|&m| if m { 300 } else { 0 }).collect();
+    let mut affine =
+        firsthit_core::glam::DAffine3::from_scale(DVec3::new(spacing.0, spacing.1, spacing.2));
+    affine.matrix3.z_axis.x = shear * spacing.2;
+    affine.translation = DVec3::new(-3.0, 7.0, 1.5);
+    let Ok(volume) = Volume::new(dims, data, affine) else {
+        return Ok(());
+    };
+    let iso = IsoSet::new(&[150.0]).unwrap();
+    let hi = as_dvec(dims) - DVec3::ONE;
+    let points: Vec<DVec3> = picks
+        .iter()
+        .map(|&(a, b, c)| affine.transform_point3(DVec3::new(a, b, c) * hi))
+        .collect();
+    match centreline(&volume, &iso, &points) {
+        Err(e) => {
+            let text = e.to_string();
+            prop_assert!(!text.is_empty());
+            if !volume.has_cells() {
+                prop_assert!(matches!(e, LumenError::Outside { .. }), "{e:?}");
+            }
+        }
+        Ok(way) => {
+            prop_assert_eq!(way.points[0], points[0]);
+            prop_assert_eq!(way.moved.len(), points.len());
+            let to_index = volume.world_to_voxel();
+            for p in &way.points {
+                let q = to_index.transform_point3(*p);
+                prop_assert_eq!(iso.class(volume.sample(q.as_vec3())), way.class, "{:?}", q);
+            }
+            // A step of the way is at most a few voxel diagonals (smoothing moves a
+            // point by less than that from its voxel).
+            let diagonal = (affine.matrix3 * DVec3::ONE)
+                .length()
+                .max((affine.matrix3 * DVec3::new(1.0, 1.0, -1.0)).length());
+            for w in way.points.windows(2) {
+                prop_assert!(w[0].distance(w[1]) <= 4.0 * diagonal, "{:?}", w);
+            }
+            prop_assert!(way.length().is_finite());
+            prop_assert!(
+                way.narrowest.is_none_or(|n| n.0 > 0.0),
+                "{:?}",
+                way.narrowest
+            );
+            // Every segment but the first and last (from and to a given point) in the
+            // lumen's class, sampled finely.
+            let n = way.points.len();
+            for (i, w) in way.points.windows(2).enumerate() {
+                if i == 0 || i + 2 == n {
+                    continue;
+                }
+                let (a, b) = (
+                    to_index.transform_point3(w[0]),
+                    to_index.transform_point3(w[1]),
+                );
+                for t in 0..=16 {
+                    let q = a + (b - a) * (f64::from(t) / 16.0);
+                    prop_assert_eq!(
+                        iso.class(volume.sample(q.as_vec3())),
+                        way.class,
+                        "segment {} at {:?}",
+                        i,
+                        q
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
 
-    /// Any small volume, spacing, shear and points within it: an error, or a way from the eye
-    /// whose every point lies in the eye's class and whose steps are short, ending on the last
-    /// point or its voxel.
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    /// Any small volume, spacing, shear and points within it: [`check_way`].
     #[test]
     fn any_way_found_stays_in_the_lumen(
         (dims, mask, _) in grid(),
@@ -306,47 +391,185 @@ proptest! {
         shear in -0.4f64..0.4,
         picks in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0.0f64..1.0), 1..4),
     ) {
-        let data: Vec<i16> = mask.iter().map(|&m| if m { 300 } else { 0 }).collect();
-        let mut affine = firsthit_core::glam::DAffine3::from_scale(
-            DVec3::new(spacing.0, spacing.1, spacing.2),
+        check_way(dims, &mask, spacing, shear, &picks)?;
+    }
+}
+
+/// Found by `any_way_found_stays_in_the_lumen` (a bug in the code): a smoothed point was
+/// kept when its segments' samples, a quarter voxel apart, were in the class, but the
+/// segment dipped out between two of them, across a face of two lumen corners and two
+/// others. Now a smoothed point's segments must lie in cells wholly of the class.
+#[test]
+fn regression_a_smoothed_segment_dipping_out_between_samples() {
+    let mask = [
+        false, false, false, false, false, false, false, false, true, true, true, true, true,
+        false, false, true, false, true, true, true,
+    ];
+    check_way(
+        [2, 2, 5],
+        &mask,
+        (2.523903771777977, 2.6939003814128593, 1.7755834204586092),
+        -0.13303123945091366,
+        &[
+            (0.11340866568282455, 0.519494394214672, 0.8506026070193816),
+            (0.6908910935303814, 0.2494422100124115, 0.9629615304499518),
+        ],
+    )
+    .unwrap();
+}
+
+/// A wall one voxel thick along a diagonal (a dissection's flap) is not jumped: the way from
+/// one side to the other goes round its end, where the two sides join (found by a review:
+/// edge steps crossed it).
+#[test]
+fn a_thin_diagonal_wall_is_not_crossed() {
+    let (volume, iso) = tube([40, 40, 5], DVec3::ONE, |p| {
+        let (i, j, k) = (p.x as i64, p.y as i64, p.z as i64);
+        let band = (1..=3).contains(&k) && (i - j).abs() <= 3 && (4..=66).contains(&(i + j));
+        band && !(i == j && i + j <= 60)
+    });
+    let (eye, end) = (DVec3::new(17.0, 15.0, 2.0), DVec3::new(15.0, 17.0, 2.0));
+    let c = centreline(&volume, &iso, &[eye, end]).unwrap();
+    // Round the flap's end at i + j = 60 and back: at least 2 x 28 / sqrt(2) = 39.6 mm (the
+    // way across is 2.8 mm).
+    assert!(c.length() > 39.6, "{} mm", c.length());
+    let to_index = volume.world_to_voxel();
+    for w in c.points.windows(2) {
+        for t in 0..=16 {
+            let q = to_index.transform_point3(w[0] + (w[1] - w[0]) * (f64::from(t) / 16.0));
+            assert_eq!(iso.class(volume.sample(q.as_vec3())), 1, "{w:?} at {q:?}");
+        }
+    }
+}
+
+/// Two tubes side by side with a one-voxel wall between: a waypoint in the other is refused
+/// although lumen voxels of the eye's lie within reach of it (found by a review: it was
+/// accepted, the way ending across the wall).
+#[test]
+fn a_waypoint_behind_a_thin_wall_is_refused() {
+    let (volume, iso) = tube([30, 20, 10], DVec3::ONE, |p| {
+        let (j, k) = (p.y as i64, p.z as i64);
+        (3..=7).contains(&k) && ((3..=7).contains(&j) || (9..=13).contains(&j))
+    });
+    let eye = DVec3::new(5.0, 5.0, 5.0);
+    for (at, separate) in [((25.0, 10.0, 5.0), true), ((25.0, 9.5, 5.0), true)] {
+        let e = centreline(&volume, &iso, &[eye, DVec3::from(at)]).unwrap_err();
+        assert!(
+            matches!(e, LumenError::NotConnected { separate: s, .. } if s == separate),
+            "{at:?}: {e:?}"
         );
-        affine.matrix3.z_axis.x = shear * spacing.2;
-        affine.translation = DVec3::new(-3.0, 7.0, 1.5);
-        let Ok(volume) = Volume::new(dims, data, affine) else {
-            return Ok(());
-        };
-        let iso = IsoSet::new(&[150.0]).unwrap();
-        let hi = as_dvec(dims) - DVec3::ONE;
-        let points: Vec<DVec3> = picks
-            .iter()
-            .map(|&(a, b, c)| affine.transform_point3(DVec3::new(a, b, c) * hi))
-            .collect();
-        match centreline(&volume, &iso, &points) {
-            Err(e) => {
-                let text = e.to_string();
-                prop_assert!(!text.is_empty());
-                if !volume.has_cells() {
-                    prop_assert!(matches!(e, LumenError::Outside { .. }), "{e:?}");
-                }
+    }
+    // In the wall, next to the eye's tube only: moved into it (1 mm), not across.
+    let (volume, iso) = tube([30, 20, 10], DVec3::ONE, |p| {
+        let (j, k) = (p.y as i64, p.z as i64);
+        (3..=7).contains(&k) && ((3..=7).contains(&j) || (10..=14).contains(&j))
+    });
+    let c = centreline(&volume, &iso, &[eye, DVec3::new(25.0, 8.0, 5.0)]).unwrap();
+    assert_eq!(c.moved, vec![0.0, 1.0]);
+    assert_eq!(*c.points.last().unwrap(), DVec3::new(25.0, 7.0, 5.0));
+}
+
+/// A waypoint out of the lumen whose nearest lumen voxel is the one the eye sits on makes a
+/// way of no length: refused as such (found by a review: the fly-through said its points
+/// were all the eye).
+#[test]
+fn a_waypoint_moved_onto_the_eye_is_refused() {
+    let (volume, iso) = tube([16, 16, 5], DVec3::ONE, |p| {
+        (p.truncate() - DVec3::new(8.0, 8.0, 0.0).truncate()).length() < 4.0
+    });
+    let eye = DVec3::new(11.0, 8.0, 2.0);
+    let e = centreline(&volume, &iso, &[eye, DVec3::new(12.4, 8.0, 2.0)]).unwrap_err();
+    assert_eq!(
+        e,
+        LumenError::NoLength {
+            at: DVec3::new(11.0, 8.0, 2.0)
+        }
+    );
+    // A waypoint on the eye, in the lumen: no way either.
+    let e = centreline(&volume, &iso, &[eye, eye]).unwrap_err();
+    assert!(matches!(e, LumenError::NoLength { .. }), "{e:?}");
+    // NaN at the eye is no lumen.
+    let mut data = vec![300f32; 16 * 16 * 5];
+    data[8 + 16 * (8 + 16 * 2)] = f32::NAN;
+    let volume = Volume::with_spacing([16, 16, 5], data, DVec3::ONE, DVec3::ZERO).unwrap();
+    let e = centreline(&volume, &iso, &[DVec3::new(8.0, 8.0, 2.0), eye]).unwrap_err();
+    assert!(matches!(e, LumenError::NotANumber { .. }), "{e:?}");
+}
+
+/// The cheapest way by Bellman-Ford: costs relaxed over every allowed step until none
+/// changes.
+fn brute_costs(search: &Search, a: usize) -> Vec<f32> {
+    let mut cost = vec![f32::INFINITY; search.weight.len()];
+    cost[a] = 0.0;
+    loop {
+        let mut changed = false;
+        for l in 0..cost.len() {
+            if search.weight[l] == 0.0 || cost[l].is_infinite() {
+                continue;
             }
-            Ok(way) => {
-                prop_assert_eq!(way.points[0], points[0]);
-                prop_assert_eq!(way.moved.len(), points.len());
-                let to_index = volume.world_to_voxel();
-                for p in &way.points {
-                    let q = to_index.transform_point3(*p);
-                    prop_assert_eq!(iso.class(volume.sample(q.as_vec3())), way.class, "{:?}", q);
+            for (off, length, block) in &search.steps {
+                let Some(n) = l.checked_add_signed(*off).filter(|&n| n < cost.len()) else {
+                    continue;
+                };
+                let blocked = block.iter().any(|&o| {
+                    l.checked_add_signed(o)
+                        .is_none_or(|b| b >= cost.len() || search.weight[b] == 0.0)
+                });
+                if search.weight[n] == 0.0 || blocked {
+                    continue;
                 }
-                // A step of the way is at most a few voxel diagonals (smoothing moves a
-                // point by less than that from its voxel).
-                let diagonal = (affine.matrix3 * DVec3::ONE).length()
-                    .max((affine.matrix3 * DVec3::new(1.0, 1.0, -1.0)).length());
-                for w in way.points.windows(2) {
-                    prop_assert!(w[0].distance(w[1]) <= 4.0 * diagonal, "{:?}", w);
+                let c = cost[l] + length * 0.5 * (search.weight[l] + search.weight[n]);
+                if c < cost[n] * (1.0 - 1e-6) {
+                    cost[n] = c;
+                    changed = true;
                 }
-                prop_assert!(way.length().is_finite());
-                prop_assert!(way.narrowest.0 > 0.0, "{:?}", way.narrowest);
             }
         }
+        if !changed {
+            return cost;
+        }
+    }
+}
+
+proptest! {
+    /// The A* way's cost is the least any way of allowed steps has (Bellman-Ford), and every
+    /// step of it is allowed.
+    #[test]
+    fn the_search_finds_the_cheapest_way(
+        (dims, mask, start) in grid(),
+        spacing in (0.3f64..3.0, 0.3f64..3.0, 0.3f64..3.0),
+        pick in any::<prop::sample::Index>(),
+    ) {
+        let fill = fill_of(dims, &mask, start);
+        prop_assume!(fill.count > 1);
+        let members: Vec<[usize; 3]> = (0..mask.len())
+            .map(|l| [l % dims[0], l / dims[0] % dims[1], l / (dims[0] * dims[1])])
+            .filter(|&v| fill.contains(v))
+            .collect();
+        let goal = members[pick.index(members.len())];
+        let spacing = DVec3::new(spacing.0, spacing.1, spacing.2);
+        let boxed = Boxed::new(dims, &fill);
+        let wall = boxed.distances(&fill, spacing);
+        let mut search = Search::new(&boxed, DMat3::from_diagonal(spacing), wall);
+        let (a, b) = (boxed.local(start), boxed.local(goal));
+        let way = search.path(a, b);
+        prop_assert_eq!(way[0], a);
+        prop_assert_eq!(*way.last().unwrap(), b);
+        if search.open {
+            // No wall: straight from one to the other.
+            prop_assert_eq!(way.len(), if a == b { 1 } else { 2 });
+            return Ok(());
+        }
+        let mut cost = 0.0f32;
+        for w in way.windows(2) {
+            let step = search.steps.iter().find(|s| w[0].checked_add_signed(s.0) == Some(w[1]));
+            let Some((_, length, block)) = step else {
+                return Err(TestCaseError::fail(format!("{w:?} is no step")));
+            };
+            prop_assert!(block.iter().all(|&o| search.weight[w[0].wrapping_add_signed(o)] > 0.0));
+            cost += length * 0.5 * (search.weight[w[0]] + search.weight[w[1]]);
+        }
+        let best = brute_costs(&search, a)[b];
+        prop_assert!((cost - best).abs() <= 1e-4 * best.max(1e-6), "{} against {}", cost, best);
     }
 }
