@@ -84,26 +84,28 @@ pub fn flight(
             end + beyond * (s - total)
         }
     };
-    let views: Vec<(DVec3, DVec3)> = (0..frames)
-        .map(|i| {
-            let s = if frames == 1 {
-                0.0
-            } else {
-                total * f64::from(i) / f64::from(frames - 1)
-            };
-            let eye = at(s);
-            // Scaled by its largest component first: a look-ahead of 1e300 mm must not
-            // overflow the length.
-            let towards = at(s + ahead) - eye;
-            let scale = towards.abs().max_element();
-            let forward = if scale.is_finite() && scale > 1e-9 * ahead.clamp(1.0, 1e9) {
-                (towards / scale).normalize()
-            } else {
-                on_path(s).1
-            };
-            (eye, forward)
-        })
-        .collect();
+    let arc = |i: u32| {
+        if frames == 1 {
+            0.0
+        } else {
+            total * f64::from(i) / f64::from(frames - 1)
+        }
+    };
+    // The eye and view at arc length `s`.
+    let look = |s: f64| {
+        let eye = at(s);
+        // Scaled by its largest component first: a look-ahead of 1e300 mm must not
+        // overflow the length.
+        let towards = at(s + ahead) - eye;
+        let scale = towards.abs().max_element();
+        let forward = if scale.is_finite() && scale > 1e-9 * ahead.clamp(1.0, 1e9) {
+            (towards / scale).normalize()
+        } else {
+            on_path(s).1
+        };
+        (eye, forward)
+    };
+    let views: Vec<(DVec3, DVec3)> = (0..frames).map(|i| look(arc(i))).collect();
     let given = up.is_some();
     let judged = if carried { 1 } else { usize::MAX };
     let up = match up {
@@ -125,12 +127,24 @@ pub fn flight(
         })?,
     };
     let chosen = (!given).then_some(up);
+    // Carried: along views every CARRY_STEP mm of the path (at most CARRY_STEPS of them,
+    // whatever the frames), each turning the last one's up as the view turned; a frame's up
+    // is that of the view before it, turned to the frame's.
+    let steps = ((total / CARRY_STEP).ceil() as usize).clamp(1, CARRY_STEPS);
+    let step = total / steps as f64;
+    let (mut carry, mut last_view, mut done) = (up, views[0].1, 0usize);
     let mut cameras: Vec<Camera> = Vec::with_capacity(views.len());
     for (i, &(eye, forward)) in views.iter().enumerate() {
-        let up = match cameras.last() {
-            // The last frame's up turned as the view turned (the camera squares it).
-            Some(last) if carried => DQuat::from_rotation_arc(views[i - 1].1, forward) * last.up(),
-            _ => up,
+        let up = if carried && i > 0 {
+            while done < steps && (done + 1) as f64 * step <= arc(i as u32) {
+                done += 1;
+                let view = look(done as f64 * step).1;
+                carry = DQuat::from_rotation_arc(last_view, view) * carry;
+                last_view = view;
+            }
+            DQuat::from_rotation_arc(last_view, forward) * carry
+        } else {
+            up
         };
         let camera = Camera::new(eye, eye + forward, up, fov, w, h).map_err(|e| {
             let e = match e {
@@ -145,10 +159,19 @@ pub fn flight(
                 eye.to_array()
             ))
         })?;
+        if carried && i == 0 {
+            // Squared to the first view by the camera.
+            carry = camera.up();
+        }
         cameras.push(camera);
     }
     Ok((cameras, chosen))
 }
+
+/// How far apart along the path a carried up is turned with the view, mm.
+const CARRY_STEP: f64 = 0.25;
+/// The most turns a carried up makes along a path (a longer path turns it further apart).
+const CARRY_STEPS: usize = 20_000;
 
 /// The least angle at which a fly-through may look past its default up (15 degrees): nearer,
 /// the image turns fast about the view as the path bends past it.
@@ -477,6 +500,30 @@ mod tests {
         .unwrap();
         for c in &path {
             assert!(c.up().distance(DVec3::Z) < 1e-12, "{:?}", c.up());
+        }
+        // Carried along the path, not from frame to frame: the last frame's up hardly
+        // depends on how many frames there are (found by a review: 4 to 5 degrees apart).
+        let last_up = |frames: u32| {
+            let (path, _) = flight(
+                &arch,
+                frames,
+                10.0,
+                None,
+                60.0,
+                (8, 8),
+                "--fly-through",
+                true,
+            )
+            .unwrap();
+            path.last().unwrap().up()
+        };
+        let few = last_up(4);
+        for frames in [7, 40, 256] {
+            let degrees = few.angle_between(last_up(frames)).to_degrees();
+            assert!(
+                degrees < 0.2,
+                "{frames} frames: {degrees} degrees from 4 frames'"
+            );
         }
     }
 }

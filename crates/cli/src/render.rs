@@ -784,7 +784,8 @@ fn volume_spacing(volume: &AnyVolume) -> [f64; 3] {
 
 /// `v` to two decimals, for notes.
 fn round2(v: f64) -> f64 {
-    (v * 100.0).round() / 100.0
+    // + 0.0: no "-0".
+    (v * 100.0).round() / 100.0 + 0.0
 }
 
 /// Said when a frame's eye on the centre line is out of its lumen's values (on the way from

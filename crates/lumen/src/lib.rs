@@ -16,16 +16,19 @@
 //!    and Huttenlocher, three separable passes with each axis' spacing; the volume's own
 //!    border is not a wall: beyond it lies what the scan did not reach);
 //! 3. between consecutive points, the cheapest way through the lumen's voxels (A* over the
-//!    26 neighbours, steps costing their length over the squared distance from the wall, so
-//!    that clearance is bought with length; a step along an edge or a diagonal only where
-//!    every voxel of the 2x2 or 2x2x2 block it crosses is in the lumen, so that no wall is
-//!    jumped and every segment of the voxel path lies in cells wholly of the class);
-//! 4. the path is smoothed (eight passes of a 1-2-1 average, ends fixed); a smoothed point
-//!    falls back to its voxel unless its segments to its neighbours lie in cells wholly of
-//!    the lumen's class (every cell of their boxes), so that no segment leaves the class.
+//!    26 neighbours, steps costing their length over the squared distance from the wall, at
+//!    most [`CLEARANCE_CAP`], so that clearance is bought with length; a step along an edge
+//!    or a diagonal only where every voxel of the 2x2 or 2x2x2 block it crosses is in the
+//!    lumen, so that no wall is jumped and every segment of the voxel path lies in cells
+//!    wholly of the class);
+//! 4. the path is smoothed (eight passes of a 1-2-1 average, the ends and the waypoints
+//!    fixed: the way passes through each waypoint, or its voxel); a point falls back to its
+//!    voxel unless its segments to its neighbours lie in cells wholly of the lumen's class
+//!    (every cell of their boxes), so that no segment leaves the class.
 //!
-//! Memory is about 9 bytes per voxel of the lumen's box (cost of a mm, path cost, step), at
-//! most [`MAX_BOX_VOXELS`] voxels. In a sheared grid (a tilted gantry) the distances are
+//! Memory is about 9 bytes per voxel of the lumen's box (cost of a mm, path cost, step),
+//! at most [`MAX_BOX_VOXELS`] voxels, and up to 12 more per voxel a search reaches (the
+//! list of what it touched, its heap). In a sheared grid (a tilted gantry) the distances are
 //! those of the unsheared grid with the same spacings, close for the small tilts of CT.
 
 #![deny(missing_docs)]
@@ -41,6 +44,11 @@ pub const SNAP_SPACINGS: f64 = 3.0;
 
 /// The most voxels the lumen's box may hold (about 1.2 GB of working memory).
 pub const MAX_BOX_VOXELS: usize = 1 << 27;
+
+/// The clearance beyond which a way gains nothing by keeping farther from the wall, mm: a
+/// vessel's middle is nearer its wall than this (an aorta's radius is 12 to 20 mm), and in
+/// wide open space (air outside the body) the way goes straight, not out to the corners.
+pub const CLEARANCE_CAP: f64 = 25.0;
 
 /// Passes of the 1-2-1 average that smooth the voxel path.
 const SMOOTHING_PASSES: usize = 8;
@@ -269,12 +277,16 @@ pub fn centreline<T: Sample>(
     }
     // In units of the finest spacing, so that squared distances stay well within f32.
     let wall = boxed.distances(&lumen, spacing / finest);
-    let mut search = Search::new(&boxed, m / finest, wall);
+    let cap = (CLEARANCE_CAP / finest).powi(2) as f32;
+    let mut search = Search::new(&boxed, m / finest, wall, cap);
     let mut voxels = vec![start];
+    // Where in `voxels` each waypoint's voxel is.
+    let mut stops = Vec::new();
     for pair in snapped.windows(2) {
         let leg = search.path(boxed.local(pair[0]), boxed.local(pair[1]));
         // Lumen voxels, all in the volume.
         voxels.extend(leg.into_iter().skip(1).filter_map(|l| boxed.global(l)));
+        stops.push(voxels.len() - 1);
     }
     let to_world = volume.voxel_to_world();
     let narrowest = voxels
@@ -283,15 +295,35 @@ pub fn centreline<T: Sample>(
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(d, v)| (d, to_world.transform_point3(as_dvec(v))));
 
-    // The eye, the voxels, the last point if it is in the lumen; each with where it falls
-    // back to (itself for the ends). Smoothed in index space (an affine map commutes with
-    // averaging), then checked.
+    // The eye, the voxels, the last point if it is in the lumen: each where it is, where it
+    // falls back to, and whether smoothing leaves it (the ends, and the waypoints: a
+    // waypoint in the lumen where it is, else at its voxel). Smoothed in index space (an
+    // affine map commutes with averaging), then checked.
     let last = index[index.len() - 1];
-    let mut way: Vec<(DVec3, DVec3)> = std::iter::once((eye, eye))
-        .chain(voxels.iter().map(|&v| (as_dvec(v), as_dvec(v))))
-        .chain((index.len() > 1 && status(last) == Some(true)).then_some((last, last)))
-        .collect();
-    way.dedup_by(|b, a| b.0 == a.0);
+    let last_in = index.len() > 1 && status(last) == Some(true);
+    let mut way: Vec<(DVec3, DVec3, bool)> = vec![(eye, eye, true)];
+    for (i, &v) in voxels.iter().enumerate() {
+        let voxel = as_dvec(v);
+        let stop = stops.iter().position(|&s| s == i);
+        let entry = match stop {
+            Some(k) if k + 1 < stops.len() && status(index[k + 1]) == Some(true) => {
+                (index[k + 1], voxel, true)
+            }
+            Some(_) => (voxel, voxel, true),
+            None => (voxel, voxel, false),
+        };
+        match way.last_mut() {
+            // The same place twice (a voxel under the eye, a waypoint on the last): one.
+            Some(prev) if prev.0 == entry.0 => prev.2 |= entry.2,
+            _ => way.push(entry),
+        }
+    }
+    if last_in {
+        match way.last_mut() {
+            Some(prev) if prev.0 == last => {}
+            _ => way.push((last, last, true)),
+        }
+    }
     if way.len() < 2 {
         return Err(LumenError::NoLength {
             at: to_world.transform_point3(as_dvec(start)),
@@ -302,7 +334,9 @@ pub fn centreline<T: Sample>(
     for _ in 0..SMOOTHING_PASSES {
         let prev = smooth.clone();
         for i in 1..n - 1 {
-            smooth[i] = (prev[i - 1] + prev[i] * 2.0 + prev[i + 1]) * 0.25;
+            if !way[i].2 {
+                smooth[i] = (prev[i - 1] + prev[i] * 2.0 + prev[i + 1]) * 0.25;
+            }
         }
     }
     // Whether a segment surely stays in the class: every cell of its box has all its
@@ -338,10 +372,12 @@ pub fn centreline<T: Sample>(
         .iter()
         .map(|&p| to_world.transform_point3(p))
         .collect();
-    // The given ends exactly, not through the affine and back.
+    // The given points exactly, not through the affine and back.
     world[0] = points[0];
-    if way[n - 1].0 == last && index.len() > 1 {
-        world[n - 1] = points[points.len() - 1];
+    for (w, p) in world.iter_mut().zip(&smooth).skip(1) {
+        if let Some(k) = index.iter().position(|q| q == p) {
+            *w = points[k];
+        }
     }
     Ok(Centreline {
         points: world,
@@ -356,10 +392,21 @@ fn as_dvec(v: [usize; 3]) -> DVec3 {
     DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
 }
 
-/// The corners of the cell index point `q` lies in (within the volume, which has cells).
+/// The voxels around index point `q` (within the volume): the corners of its cell, those
+/// of the face, edge or voxel it lies on where a coordinate is whole (so that a point on a
+/// voxel plane looks to neither side of it).
 fn corners(dims: [usize; 3], q: DVec3) -> impl Iterator<Item = [usize; 3]> {
-    let c: [usize; 3] = std::array::from_fn(|a| (q[a].floor().max(0.0) as usize).min(dims[a] - 2));
-    (0..8).map(move |n| [c[0] + (n & 1), c[1] + (n >> 1 & 1), c[2] + (n >> 2 & 1)])
+    let side = |a: usize| {
+        let lo = (q[a].floor().max(0.0) as usize).min(dims[a] - 1);
+        let hi = (q[a].ceil().max(0.0) as usize).min(dims[a] - 1);
+        lo..=hi
+    };
+    let (xs, ys, zs) = (side(0), side(1), side(2));
+    zs.flat_map(move |k| {
+        let xs = xs.clone();
+        ys.clone()
+            .flat_map(move |j| xs.clone().map(move |i| [i, j, k]))
+    })
 }
 
 /// The voxel nearest (in mm) to index point `q` for which `keep` holds, among the corners of
@@ -630,8 +677,9 @@ const START: u8 = 26;
 const CLOSED: u8 = 0x80;
 
 impl Search {
-    /// From the squared distances `wall` (in units of length; 0 outside the lumen).
-    fn new(boxed: &Boxed, m: DMat3, wall: Vec<f32>) -> Search {
+    /// From the squared distances `wall` (in units of length; 0 outside the lumen), those
+    /// beyond `cap` counting as `cap`.
+    fn new(boxed: &Boxed, m: DMat3, wall: Vec<f32>, cap: f32) -> Search {
         let [nx, ny, _] = boxed.dims.map(|n| n as isize);
         let mut steps = Vec::new();
         for dz in -1isize..=1 {
@@ -654,15 +702,14 @@ impl Search {
                 }
             }
         }
-        // A lumen with no wall in its box (the whole volume): as if the wall were a box's
-        // diagonal away.
-        let far = (m * as_dvec(boxed.dims)).length_squared().max(1.0) as f32;
-        let open = wall.iter().all(|&d| d == 0.0 || d >= far);
+        // No wall in the box (the lumen is the whole volume): every distance infinite.
+        let open = wall.iter().all(|&d| d == 0.0 || d.is_infinite());
+        let cap = cap.max(1.0);
         let weight: Vec<f32> = wall
             .into_iter()
-            .map(|d2| if d2 > 0.0 { 1.0 / d2.min(far) } else { 0.0 })
+            .map(|d2| if d2 > 0.0 { 1.0 / d2.min(cap) } else { 0.0 })
             .collect();
-        let least = 1.0 / far;
+        let least = 1.0 / cap;
         let least = weight
             .iter()
             .copied()
@@ -683,8 +730,8 @@ impl Search {
         }
     }
 
-    /// The distance from the wall of lumen voxel `l`, in units of length; `None` if the
-    /// lumen has no wall.
+    /// The distance from the wall of lumen voxel `l`, in units of length, at most the cap's;
+    /// `None` if the lumen has no wall.
     fn clearance(&self, l: usize) -> Option<f64> {
         (!self.open && self.weight[l] > 0.0).then(|| 1.0 / f64::from(self.weight[l]).sqrt())
     }

@@ -539,6 +539,7 @@ proptest! {
         (dims, mask, start) in grid(),
         spacing in (0.3f64..3.0, 0.3f64..3.0, 0.3f64..3.0),
         pick in any::<prop::sample::Index>(),
+        cap in 1.0f32..30.0,
     ) {
         let fill = fill_of(dims, &mask, start);
         prop_assume!(fill.count > 1);
@@ -550,7 +551,7 @@ proptest! {
         let spacing = DVec3::new(spacing.0, spacing.1, spacing.2);
         let boxed = Boxed::new(dims, &fill);
         let wall = boxed.distances(&fill, spacing);
-        let mut search = Search::new(&boxed, DMat3::from_diagonal(spacing), wall);
+        let mut search = Search::new(&boxed, DMat3::from_diagonal(spacing), wall, cap);
         let (a, b) = (boxed.local(start), boxed.local(goal));
         let way = search.path(a, b);
         prop_assert_eq!(way[0], a);
@@ -571,5 +572,94 @@ proptest! {
         }
         let best = brute_costs(&search, a)[b];
         prop_assert!((cost - best).abs() <= 1e-4 * best.max(1e-6), "{} against {}", cost, best);
+    }
+}
+
+/// With no wall in the volume the way is straight from point to point, through each
+/// waypoint (found by a review: smoothing pulled a lone waypoint onto the line past it).
+#[test]
+fn a_lumen_without_a_wall_is_flown_straight_through_the_waypoints() {
+    let (volume, iso) = tube([3, 3, 3], DVec3::ONE, |_| true);
+    let points = [
+        DVec3::ZERO,
+        DVec3::new(2.0, 0.0, 0.0),
+        DVec3::new(2.0, 2.0, 2.0),
+    ];
+    let c = centreline(&volume, &iso, &points).unwrap();
+    assert_eq!(c.points, points.to_vec());
+    assert_eq!(c.narrowest, None);
+    // And in a walled lumen the waypoint is passed exactly too.
+    let (volume, iso) = tube([30, 30, 9], DVec3::ONE, |p| (p.z - 4.0).abs() < 3.5);
+    let via = DVec3::new(25.0, 5.0, 4.0);
+    let c = centreline(
+        &volume,
+        &iso,
+        &[DVec3::new(5.0, 5.0, 4.0), via, DVec3::new(25.0, 25.0, 4.0)],
+    )
+    .unwrap();
+    assert!(c.points.contains(&via), "{:?}", c.points);
+}
+
+/// A sheared grid whose columns nearly cancel still has its wall (found by a review: the
+/// lumen was taken to have none, and the way went straight through it).
+#[test]
+fn a_sheared_lumen_keeps_its_wall() {
+    let dims = [12, 12, 12];
+    let mut data = Vec::new();
+    for k in 0..12 {
+        for j in 0..12 {
+            for i in 0..12 {
+                let d = as_dvec([i, j, k]) - DVec3::splat(5.5);
+                data.push(if d.length() < 4.5 { 300i16 } else { 0 });
+            }
+        }
+    }
+    let affine = firsthit_core::glam::DAffine3::from_cols(
+        DVec3::X,
+        DVec3::Y,
+        DVec3::new(-1.0, -1.0, 0.05),
+        DVec3::ZERO,
+    );
+    let volume = Volume::new(dims, data, affine).unwrap();
+    let iso = IsoSet::new(&[150.0]).unwrap();
+    let (a, b) = (DVec3::new(3.5, 5.5, 5.5), DVec3::new(7.5, 5.5, 5.5));
+    let c = centreline(
+        &volume,
+        &iso,
+        &[affine.transform_point3(a), affine.transform_point3(b)],
+    )
+    .unwrap();
+    assert!(c.narrowest.is_some(), "{c:?}");
+}
+
+/// Points exactly on a voxel plane, as far above a tube as below it, fare alike (found by a
+/// review: the cell above was looked into from a point on its bottom face, not the one
+/// below from a point on its top).
+#[test]
+fn points_on_a_voxel_plane_look_to_neither_side() {
+    // Spacing 0.5 x 0.5 x 3: a point may be moved 1.5 mm; the tube fills slice 3 alone.
+    let spacing = DVec3::new(0.5, 0.5, 3.0);
+    let (volume, iso) = tube([40, 20, 7], spacing, |p| {
+        (p.y - 5.0).abs() < 1.6 && (p.z - 9.0).abs() < 1.0
+    });
+    let eye = DVec3::new(2.0, 5.0, 9.0);
+    for z in [6.0, 12.0] {
+        let e = centreline(&volume, &iso, &[eye, DVec3::new(15.0, 5.0, z)]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                LumenError::NotConnected {
+                    separate: false,
+                    ..
+                }
+            ),
+            "z {z}: {e:?}"
+        );
+    }
+    // Between the planes (value 100), the tube's voxel a corner of the point's cell: moved
+    // into it, 2 mm, beyond the 1.5 mm but from its own cell.
+    for z in [7.0, 11.0] {
+        let c = centreline(&volume, &iso, &[eye, DVec3::new(15.0, 5.0, z)]).unwrap();
+        assert!((c.moved[1] - 2.0).abs() < 1e-12, "z {z}: {:?}", c.moved);
     }
 }
