@@ -549,14 +549,15 @@ pub struct RenderArgs {
     /// Fly-through along the vessel the eye is in: from --eye through each --fly-through
     /// point in turn along a centre line of the lumen instead of straight legs (the cheapest
     /// way through its voxels, each mm costing one over the squared distance from the wall,
-    /// smoothed; it never leaves the lumen's values). The lumen is the region a ray from the
+    /// smoothed; but for its first and last step it never leaves the lumen's values; it
+    /// passes through each waypoint, or its voxel). The lumen is the region a ray from the
     /// eye starts in: the voxels in the eye's gap between thresholds (contrast-filled blood
     /// between the wall's and a stent's threshold) connected to it through their faces. A
     /// point out of the lumen but within 3 of the finest voxel spacing of it (or of a lumen
     /// voxel of its own cell) is moved to its nearest lumen voxel, where a last point then
     /// ends the path; a point in another region of those values, or farther, is refused,
-    /// naming it. The image up (--up, or chosen for the first frame) turns with the view from
-    /// frame to frame, never rolling about it.
+    /// naming it. The image up (--up, or chosen for the first frame) turns with the view along
+    /// the path, never rolling about it.
     #[arg(long)]
     pub follow_lumen: bool,
     /// Output PNG.
