@@ -16,7 +16,7 @@
 //!    and Huttenlocher, three separable passes with each axis' spacing; the volume's own
 //!    border is not a wall: beyond it lies what the scan did not reach);
 //! 3. between consecutive points, the cheapest way through the lumen's voxels (A* over the
-//!    26 neighbours, steps costing their length over the squared distance from the wall, at
+//!    26 neighbours, its queue a radix heap, steps costing their length over the squared distance from the wall, at
 //!    most [`CLEARANCE_CAP`], so that clearance is bought with length; a step along an edge
 //!    or a diagonal only where every voxel of the 2x2 or 2x2x2 block it crosses is in the
 //!    lumen, so that no wall is jumped and every segment of the voxel path lies in cells
@@ -35,8 +35,6 @@
 
 use firsthit_core::glam::{DMat3, DVec3};
 use firsthit_core::{Class, IsoSet, Sample, Volume, number};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// How far a point may be moved into the lumen, in the volume's finest voxel spacings (the
 /// corners of its own cell are always near enough).
@@ -757,15 +755,15 @@ impl Search {
         // a step by at most the step's cost, so a voxel is done when first taken.
         let goal = self.position(b);
         let estimate = |s: &Search, l: usize| (s.position(l).distance(goal) as f32) * s.least;
-        let mut heap = BinaryHeap::new();
+        let mut heap = RadixHeap::default();
         self.cost[a] = 0.0;
         self.from[a] = START;
         self.touched.push(a as u32);
         // Box indices fit in a u32 (at most MAX_BOX_VOXELS); non-negative floats order as
         // their bits.
-        heap.push(Reverse((estimate(self, a).to_bits(), a as u32)));
+        heap.push(estimate(self, a).to_bits(), a as u32);
         let mut reached = false;
-        while let Some(Reverse((_, l))) = heap.pop() {
+        while let Some(l) = heap.pop() {
             let l = l as usize;
             if self.from[l] & CLOSED != 0 {
                 continue;
@@ -797,7 +795,7 @@ impl Search {
                     }
                     self.cost[n] = step;
                     self.from[n] = s as u8;
-                    heap.push(Reverse(((step + estimate(self, n)).to_bits(), n as u32)));
+                    heap.push((step + estimate(self, n)).to_bits(), n as u32);
                 }
             }
         }
@@ -815,6 +813,60 @@ impl Search {
         }
         way.reverse();
         way
+    }
+}
+
+/// A monotone priority queue of `u32` keys (a radix heap): each key pushed must be at least
+/// the last popped (a push below it counts as it); a pop costs at most the key's bits in
+/// moves, amortised. Keys are A* estimates as f32 bits (non-negative floats order as their
+/// bits), monotone but for rounding.
+struct RadixHeap {
+    /// Bucket `i` holds the keys whose highest bit differing from `last` is bit `i - 1`
+    /// (bucket 0: equal to it).
+    buckets: [Vec<(u32, u32)>; 33],
+    last: u32,
+    len: usize,
+}
+
+impl Default for RadixHeap {
+    fn default() -> RadixHeap {
+        RadixHeap {
+            buckets: std::array::from_fn(|_| Vec::new()),
+            last: 0,
+            len: 0,
+        }
+    }
+}
+
+impl RadixHeap {
+    fn bucket(&self, key: u32) -> usize {
+        (32 - (key ^ self.last).leading_zeros()) as usize
+    }
+
+    fn push(&mut self, key: u32, value: u32) {
+        let key = key.max(self.last);
+        let b = self.bucket(key);
+        self.buckets[b].push((key, value));
+        self.len += 1;
+    }
+
+    fn pop(&mut self) -> Option<u32> {
+        if self.len == 0 {
+            return None;
+        }
+        if self.buckets[0].is_empty() {
+            // The first bucket with keys: its least key is the next `last`, and its keys
+            // all go to lower buckets.
+            let i = self.buckets.iter().position(|b| !b.is_empty())?;
+            let items = std::mem::take(&mut self.buckets[i]);
+            self.last = items.iter().map(|e| e.0).min()?;
+            for (key, value) in items {
+                let b = self.bucket(key);
+                self.buckets[b].push((key, value));
+            }
+        }
+        self.len -= 1;
+        self.buckets[0].pop().map(|e| e.1)
     }
 }
 

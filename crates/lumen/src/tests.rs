@@ -663,3 +663,41 @@ fn points_on_a_voxel_plane_look_to_neither_side() {
         assert!((c.moved[1] - 2.0).abs() < 1e-12, "z {z}: {:?}", c.moved);
     }
 }
+
+proptest! {
+    /// The radix heap pops what a binary heap pops, keys in the same order, for any pushes
+    /// of keys at least the last popped, interleaved with pops; a key below it counts as it.
+    #[test]
+    fn the_radix_heap_pops_in_key_order(
+        ops in proptest::collection::vec((any::<bool>(), 0u32..2000, any::<u32>()), 1..300),
+    ) {
+        let mut heap = RadixHeap::default();
+        let mut reference = std::collections::BinaryHeap::new();
+        let mut last = 0u32;
+        for (i, &(pop, step, value)) in ops.iter().enumerate() {
+            if pop {
+                let want = reference.pop().map(|std::cmp::Reverse((k, _, _)): std::cmp::Reverse<(u32, usize, u32)>| k);
+                let got = heap.pop();
+                prop_assert_eq!(got.is_some(), want.is_some());
+                if let Some(k) = want {
+                    prop_assert_eq!(heap.last, k);
+                    last = k;
+                }
+            } else {
+                // Now and then a key below the last popped, as rounding may give.
+                let key = if step % 7 == 0 { last.saturating_sub(step) } else { last + step };
+                heap.push(key, value);
+                reference.push(std::cmp::Reverse((key.max(last), i, value)));
+            }
+        }
+        let mut keys = Vec::new();
+        while heap.pop().is_some() {
+            keys.push(heap.last);
+        }
+        let mut want = Vec::new();
+        while let Some(std::cmp::Reverse((k, _, _))) = reference.pop() {
+            want.push(k);
+        }
+        prop_assert_eq!(keys, want);
+    }
+}
