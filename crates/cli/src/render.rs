@@ -353,17 +353,18 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             [0.0, 0.0, 1.0] => "superior",
             _ => "left",
         };
-        if args.follow_lumen {
-            note!(
-                "note: the fly-through's image up at its first frame: {name} ({}; --up chooses another), then turned with the view along the lumen",
-                firsthit_core::xyz(up)
-            );
+        let (when, then) = if args.follow_lumen {
+            (
+                " at its first frame",
+                ", then turned with the view along the lumen",
+            )
         } else {
-            note!(
-                "note: the fly-through's image up: {name} ({}; --up chooses another)",
-                firsthit_core::xyz(up)
-            );
-        }
+            ("", "")
+        };
+        note!(
+            "note: the fly-through's image up{when}: {name} ({}; --up chooses another){then}",
+            firsthit_core::xyz(up)
+        );
     }
 
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
@@ -746,12 +747,11 @@ fn follow_lumen(
         .enumerate()
         .filter(|(_, d)| round2(**d) > 0.0)
         .map(|(i, d)| {
-            let which = if i == 0 {
-                "the eye".to_string()
-            } else {
-                format!("waypoint {i}")
-            };
-            format!("{which} {} mm", firsthit_core::number(round2(*d)))
+            format!(
+                "{} {} mm",
+                firsthit_lumen::point_name(i),
+                firsthit_core::number(round2(*d))
+            )
         })
         .collect();
     let clearance = match way.narrowest {

@@ -34,7 +34,7 @@
 #![deny(missing_docs)]
 
 use firsthit_core::glam::{DMat3, DVec3};
-use firsthit_core::{Class, IsoSet, Sample, Volume, number};
+use firsthit_core::{Class, IsoSet, Sample, Volume, number, xyz};
 
 /// How far a point may be moved into the lumen, in the volume's finest voxel spacings (the
 /// corners of its own cell are always near enough).
@@ -55,7 +55,7 @@ const SMOOTHING_PASSES: usize = 8;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LumenError {
     /// A point lies outside the volume's cells.
-    #[error("{} {} mm is outside the volume (voxel index {})", which(*.point), xyz(*.at), xyz(*.index))]
+    #[error("{} {} mm is outside the volume (voxel index {})", point_name(*.point), xyz(*.at), xyz(*.index))]
     Outside {
         /// 0 for the eye, then the waypoints from 1.
         point: usize,
@@ -86,7 +86,7 @@ pub enum LumenError {
     /// A waypoint is not in the lumen the eye is in.
     #[error(
         "{} {} mm (value {}) is not in the eye's lumen (the voxels of values {} connected to the eye's){}",
-        which(*.point), xyz(*.at), number(f64::from(*.value)), .range,
+        point_name(*.point), xyz(*.at), number(f64::from(*.value)), .range,
         match (*.separate, *.reach) {
             (true, _) => ": it is in another region of such values, cut off from the eye's".to_string(),
             (false, r) => format!(", nor within {} mm of it", number(r)),
@@ -127,16 +127,13 @@ pub enum LumenError {
     },
 }
 
-fn which(point: usize) -> String {
+/// How errors and notes name point `point` of [`centreline`]'s: "the eye" (0), "waypoint 2".
+pub fn point_name(point: usize) -> String {
     if point == 0 {
         "the eye".to_string()
     } else {
         format!("waypoint {point}")
     }
-}
-
-fn xyz(v: DVec3) -> String {
-    firsthit_core::xyz(v)
 }
 
 /// The values of class `c` of `iso`, in words: "below 150", "150 to 1100", "1100 and above".
