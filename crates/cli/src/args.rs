@@ -228,9 +228,17 @@ pub struct ViewArgs {
     /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.
     #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_hex_color)]
     pub colors: Vec<String>,
-    /// The PNG, rewritten after every command that changes the picture.
-    #[arg(short, long, value_name = "OUT.png")]
-    pub output: PathBuf,
+    /// The PNG, rewritten after every command that changes the picture (optional with
+    /// --serve).
+    #[arg(short, long, value_name = "OUT.png", required_unless_present = "serve")]
+    pub output: Option<PathBuf>,
+    /// Serve the view to a web browser instead of reading commands from standard input: a
+    /// page at http://ADDR/ with the picture, a slider per threshold, the mouse to turn and
+    /// zoom, keys to fly, and a command line [default address: 127.0.0.1:8080; port 0:
+    /// any free port].
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, require_equals = true,
+          default_missing_value = "127.0.0.1:8080")]
+    pub serve: Option<String>,
     /// Report a bad command and read on, as at a terminal (from a pipe or a file the first
     /// bad command otherwise ends the session).
     #[arg(long)]

@@ -22,6 +22,8 @@ use firsthit_pipeline::{MinMaxOctree, prepare};
 use std::io::{BufRead, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 
+mod serve;
+
 /// The longest command line read; a longer one is refused (a stream without newlines is not
 /// read into memory whole).
 const MAX_LINE: usize = 4096;
@@ -529,6 +531,16 @@ struct Drawn {
     hits: firsthit_pipeline::Image<Option<firsthit_pipeline::Hit>>,
     camera: Camera,
     iso: IsoSet,
+    seconds: f64,
+    pixels_hit: u64,
+}
+
+/// What a command tells: a line of its output (standard output at a terminal), or a note
+/// (standard error).
+#[derive(Debug, Clone, PartialEq)]
+enum Told {
+    Out(String),
+    Note(String),
 }
 
 /// The volume and what renders it.
@@ -553,9 +565,36 @@ struct Viewer<'a> {
     /// Whether that view was the framing from the front, to be worked out again for the
     /// current field of view and size (not given, nor the demo's own view from inside).
     framed: bool,
+    /// Serving (`--serve`): what the commands tell, kept for the reply, not printed.
+    told: Option<Vec<Told>>,
+    /// How many pictures have been drawn.
+    frames: u64,
+    /// The least and greatest value of the volume rendered, once asked for (by the served
+    /// page's sliders).
+    range: Option<(f32, f32)>,
 }
 
 impl Viewer<'_> {
+    /// Prints `text` (a line of the session's output, with its line end), or keeps it for
+    /// the reply when serving.
+    fn say(&mut self, text: String) -> Result<()> {
+        match &mut self.told {
+            Some(told) => {
+                told.push(Told::Out(text));
+                Ok(())
+            }
+            None => crate::print_out(&text),
+        }
+    }
+
+    /// Writes the note `text` on standard error, or keeps it for the reply when serving.
+    fn tell(&mut self, text: String) {
+        match &mut self.told {
+            Some(told) => told.push(Told::Note(text)),
+            None => note!("{text}"),
+        }
+    }
+
     /// The volume rendered: the one loaded, or its crop.
     fn volume(&self) -> &AnyVolume {
         self.cropped.as_ref().unwrap_or(&self.full)
@@ -580,10 +619,14 @@ impl Viewer<'_> {
     /// Renders `cut` (of `crop`) from now on, said in a note; its octree is built when next
     /// drawn.
     fn commit(&mut self, crop: Option<firsthit_io::Crop>, cut: Option<(AnyVolume, String)>) {
-        self.cropped = cut.map(|(volume, kept)| {
-            note!("note: {}: {kept}", self.name);
-            volume
-        });
+        self.cropped = match cut {
+            Some((volume, kept)) => {
+                self.tell(format!("note: {}: {kept}", self.name));
+                Some(volume)
+            }
+            None => None,
+        };
+        self.range = None;
         self.crop = crop;
         self.octree = None;
     }
@@ -674,22 +717,30 @@ impl Viewer<'_> {
         let image = shade(&frame.hits, &camera, &palette);
         let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
         let (w, h) = state.size;
-        write_png(&self.args.output, &bytes, w, h)?;
+        if let Some(output) = &self.args.output {
+            write_png(output, &bytes, w, h)?;
+        }
         let values: Vec<String> = iso.values().iter().map(|v| v.to_string()).collect();
-        note!(
-            "iso {}: {w}x{h} in {:.3} s ({}), {} pixels hit -> {}",
+        let written = match &self.args.output {
+            Some(output) => format!(" -> {}", output.display()),
+            None => String::new(),
+        };
+        self.tell(format!(
+            "iso {}: {w}x{h} in {:.3} s ({}), {} pixels hit{written}",
             values.join(" "),
             frame.stats.seconds,
             state.renderer,
             frame.stats.pixels_hit,
-            self.args.output.display()
-        );
+        ));
         self.drawn = Some(Drawn {
             rgb: bytes,
             hits: frame.hits,
             camera,
             iso,
+            seconds: frame.stats.seconds,
+            pixels_hit: frame.stats.pixels_hit,
         });
+        self.frames += 1;
         Ok(())
     }
 
@@ -712,7 +763,11 @@ enum Next {
 pub fn run(args: &ViewArgs) -> Result<()> {
     let (source, options) = Source::of(&args.input, args.demo, &args.raw, "view")?;
     let demo = source.demo();
-    check_output("-o", &args.output, Written::Png)?;
+    if let Some(output) = &args.output {
+        check_output("-o", output, Written::Png)?;
+    }
+    // The address read before the volume is (a mistake in it costs no loading).
+    let serving = args.serve.as_deref().map(serve::address).transpose()?;
     let layout = firsthit_phantom::chest_layout();
     let (iso, iso_given) = match (args.iso.is_empty(), demo) {
         (false, _) => (args.iso.clone(), true),
@@ -788,6 +843,9 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         drawn: None,
         start: (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO),
         framed: explicit.is_none() && !inside,
+        told: None,
+        frames: 0,
+        range: None,
     };
     viewer
         .set_crop(crop)
@@ -820,6 +878,9 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     check_eyes(volume, &name, std::slice::from_ref(&first), &label)?;
     viewer.start = (state.eye, state.look_at, state.up);
     viewer.draw(&state)?;
+    if let Some(address) = serving {
+        return serve::run(address, &mut state, &mut viewer);
+    }
 
     let stdin = std::io::stdin();
     let interactive = stdin.is_terminal();
@@ -898,6 +959,12 @@ fn run_command(
     let refused = |e: String| usage(format!("{}: {e}", shown(text)));
     let cmd = parse_command(text).map_err(refused)?;
     match &cmd {
+        Command::Save(_) if viewer.told.is_some() => {
+            // Served, the browser keeps the picture; no page may write the server's files.
+            return Err(refused(
+                "not taken from the browser: save the picture from the page".into(),
+            ));
+        }
         Command::Save(path) => {
             viewer.catch_up(state, dirty)?;
             check_output("save", path, Written::Png)?;
@@ -907,7 +974,7 @@ fn run_command(
             let (w, h) = (drawn.hits.width(), drawn.hits.height());
             // A name that cannot be written is the user's to change: refused, not fatal.
             write_png(path, &drawn.rgb, w, h).map_err(|e| usage(format!("save: {e:#}")))?;
-            note!("saved {}", shown(&path.display().to_string()));
+            viewer.tell(format!("saved {}", shown(&path.display().to_string())));
         }
         Command::Show => {
             // The command names the picture drawn: what the line changed so far first.
@@ -919,21 +986,22 @@ fn run_command(
             );
             words.extend(state.render_flags().iter().map(|f| shell_word(f)));
             words.push("-o".into());
-            words.push(path_word(&viewer.args.output).map_err(refused)?);
-            crate::print_out(&(words.join(" ") + "\n"))?;
+            let output = viewer.args.output.as_deref();
+            words.push(path_word(output.unwrap_or(Path::new("view.png"))).map_err(refused)?);
+            viewer.say(words.join(" ") + "\n")?;
         }
-        Command::Help => crate::print_out(&format!("{HELP}\n"))?,
+        Command::Help => viewer.say(format!("{HELP}\n"))?,
         Command::Pick(px) | Command::Center(px) => {
             // The picture asked about is the one drawn: what the line changed so far first.
             viewer.catch_up(state, dirty)?;
             let found = viewer.surface_at(*px).map_err(refused)?;
             match (&cmd, found) {
-                (Command::Pick(_), Some((p, t, iso))) => crate::print_out(&format!(
+                (Command::Pick(_), Some((p, t, iso))) => viewer.say(format!(
                     "pick {} {}: surface of {iso} at {:.3},{:.3},{:.3} mm, {t:.3} mm from the eye\n",
                     px.0, px.1, p.x, p.y, p.z
                 ))?,
                 (Command::Pick(_), None) => {
-                    crate::print_out(&format!("pick {} {}: no surface\n", px.0, px.1))?
+                    viewer.say(format!("pick {} {}: no surface\n", px.0, px.1))?
                 }
                 (_, Some((p, _, _))) => change(&Command::LookAt(p), text, state, viewer, dirty)?,
                 (_, None) => return Err(refused("no surface at that pixel to look at".into())),
@@ -1013,7 +1081,7 @@ fn change(
     cmd: &Command,
     text: &str,
     state: &mut State,
-    viewer: &Viewer,
+    viewer: &mut Viewer,
     dirty: &mut bool,
 ) -> Result<()> {
     let changed = state
@@ -1029,12 +1097,12 @@ fn change(
     // Told once, when a change brings the up within a degree of the view (as render tells).
     let steep = |s: &State| crate::render::steep_up_degrees(s.up, s.look_at - s.eye);
     if let (Some(degrees), None) = (steep(&changed), steep(state)) {
-        note!(
+        viewer.tell(format!(
             "note: {}: the up {} lies {degrees:.2} degrees from the view direction: the \
              picture's roll hangs on that (give an 'up' across the view)",
             shown(text),
             firsthit_core::xyz(changed.up)
-        );
+        ));
     }
     *dirty |= changed != *state;
     *state = changed;

@@ -3545,3 +3545,265 @@ fn a_fly_through_follows_the_lumen_round_a_bend() {
         &["--follow-lumen follows a vessel in a fly-through: it needs --eye and --fly-through"],
     );
 }
+
+/// A served view (`view --serve`), its process and address; killed if a test fails.
+struct Served {
+    child: std::process::Child,
+    address: String,
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts `firsthit view ... --serve=127.0.0.1:0` with `args` and waits for the address it
+/// serves at (its stderr's "serving ... at http://ADDR/").
+fn serve(args: &[&str]) -> Served {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_firsthit"))
+        .args(args)
+        .arg("--serve=127.0.0.1:0")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut said = String::new();
+    loop {
+        let mut line = String::new();
+        assert!(stderr.read_line(&mut line).unwrap() > 0, "ended: {said}");
+        said += &line;
+        if let Some(at) = line.split("at http://").nth(1) {
+            let address = at.split('/').next().unwrap().to_string();
+            // The rest of stderr read on, so that the server never blocks writing to it.
+            std::thread::spawn(move || std::io::copy(&mut stderr, &mut std::io::sink()));
+            return Served { child, address };
+        }
+    }
+}
+
+/// One HTTP/1.1 request to `address` (`Connection: close`), with `headers` besides Host
+/// (`host` if given, else the address); the status, the headers (names lowercased) and
+/// the body.
+fn http(
+    address: &str,
+    request: (&str, &str),
+    host: Option<&str>,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> (u16, Vec<(String, String)>, Vec<u8>) {
+    use std::io::{Read, Write};
+    let (method, path) = request;
+    let mut stream = std::net::TcpStream::connect(address).unwrap();
+    let mut head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        host.unwrap_or(address),
+        body.len()
+    );
+    for (name, value) in headers {
+        head += &format!("{name}: {value}\r\n");
+    }
+    head += "\r\n";
+    stream.write_all(head.as_bytes()).unwrap();
+    stream.write_all(body).unwrap();
+    let mut reply = Vec::new();
+    stream.read_to_end(&mut reply).unwrap();
+    let end = reply.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+    let head = String::from_utf8(reply[..end].to_vec()).unwrap();
+    let mut lines = head.lines();
+    let status = lines
+        .next()
+        .unwrap()
+        .split(' ')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let headers = lines
+        .filter_map(|l| l.split_once(':'))
+        .map(|(n, v)| (n.trim().to_ascii_lowercase(), v.trim().to_string()))
+        .collect();
+    (status, headers, reply[end + 4..].to_vec())
+}
+
+/// A command line posted as the page posts it; the JSON reply.
+fn post(served: &Served, line: &str) -> serde_json::Value {
+    let (status, _, body) = http(
+        &served.address,
+        ("POST", "/command"),
+        None,
+        &[("X-Firsthit", "view")],
+        line.as_bytes(),
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
+    serde_json::from_slice(&body).unwrap()
+}
+
+/// The RGB pixels of a PNG (two encoders may write the same picture in different bytes).
+fn pixels(png: &[u8]) -> Vec<u8> {
+    image::load_from_memory(png).unwrap().to_rgb8().into_raw()
+}
+
+/// `view --serve`: the page, the picture and the view as JSON are served; a command line
+/// posted as the page posts it changes the view as typed at a terminal, the picture served
+/// is the one `render` draws for the command `show` gives, a refused command leaves the
+/// view as it was, and `quit` ends the session with exit code 0.
+#[test]
+fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
+    let path = sphere_nrrd("view-serve");
+    let p = path.to_str().unwrap();
+    let served = serve(&["view", p, "--iso", "500", "--size", "40x30"]);
+    let a = served.address.as_str();
+
+    let (status, headers, page) = http(a, ("GET", "/"), None, &[], b"");
+    assert_eq!(status, 200);
+    assert!(headers.contains(&("content-type".into(), "text/html; charset=utf-8".into())));
+    let page = String::from_utf8(page).unwrap();
+    assert!(
+        page.contains("/command") && page.contains("X-Firsthit"),
+        "{page}"
+    );
+
+    let (status, _, state) = http(a, ("GET", "/state"), None, &[], b"");
+    assert_eq!(status, 200);
+    let state: serde_json::Value = serde_json::from_slice(&state).unwrap();
+    assert_eq!(state["iso"], serde_json::json!([500.0]));
+    assert_eq!(state["size"], serde_json::json!([40, 30]));
+    assert_eq!(state["range"], serde_json::json!([0.0, 1000.0]));
+    assert_eq!(state["dims"], serde_json::json!([12, 12, 12]));
+    assert_eq!(state["inside"], false);
+    assert_eq!(state["frame"], 1);
+
+    let reply = post(&served, "iso 400 ; orbit 30; tilt -20; pick 20 15");
+    assert_eq!(reply["ok"], true, "{reply}");
+    assert_eq!(reply["state"]["frame"], 2, "{reply}");
+    assert_eq!(reply["state"]["iso"], serde_json::json!([400.0]));
+    let picked = reply["out"][0].as_str().unwrap();
+    assert!(
+        picked.starts_with("pick 20 15: surface of 400 at "),
+        "{reply}"
+    );
+    assert!(
+        reply["notes"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("iso 400: 40x30")
+    );
+    let reply = post(&served, "show");
+    let command = reply["out"][0].as_str().unwrap();
+    assert!(command.starts_with(&format!("firsthit render {p} --iso=400 ")));
+    assert!(command.ends_with(" -o view.png"), "{command}");
+    let (status, headers, png) = http(a, ("GET", "/frame.png?n=2"), None, &[], b"");
+    assert_eq!(status, 200);
+    assert!(headers.contains(&("content-type".into(), "image/png".into())));
+    assert_eq!(
+        pixels(&png),
+        pixels(&render_shown(command, "view-serve-again.png"))
+    );
+
+    // Refused: the view and its picture stay as they were, and the session goes on.
+    for (line, needle) in [
+        (
+            "orbit 400",
+            "orbit 400: 400 is not within -360..=360 degrees",
+        ),
+        ("zoom 2; iso x", "iso x:"),
+        ("save stolen.png", "save the picture from the page"),
+        ("fly", "\"fly\" is not a command"),
+    ] {
+        let reply = post(&served, line);
+        assert_eq!(reply["ok"], false, "{reply}");
+        assert!(reply["error"].as_str().unwrap().contains(needle), "{reply}");
+        assert_eq!(reply["quit"], false);
+    }
+    assert!(!scratch("stolen.png").exists() && !Path::new("stolen.png").exists());
+    // What `zoom 2` changed before the refusal is drawn, as at a terminal.
+    let reply = post(&served, "show");
+    assert!(reply["out"][0].as_str().unwrap() != command);
+    assert_eq!(reply["state"]["frame"], 3);
+
+    // Only the page drives the view: not another site's page, nor one whose name was made
+    // to point here, nor a request without the page's header; nor a line past the limit.
+    let iso = b"iso 900".as_slice();
+    let refusals: [(Option<&str>, &[(&str, &str)], &[u8], u16, &str); 6] = [
+        (None, &[], iso, 403, "needs the X-Firsthit header"),
+        (
+            Some("evil.example:80"),
+            &[("X-Firsthit", "view")],
+            iso,
+            403,
+            "is not this server",
+        ),
+        (
+            None,
+            &[("X-Firsthit", "view"), ("Origin", "http://evil.example")],
+            iso,
+            403,
+            "Origin \"http://evil.example\" is not this server",
+        ),
+        (
+            None,
+            &[("X-Firsthit", "view")],
+            &[b'x'; 5000],
+            413,
+            "longer than 4096 bytes",
+        ),
+        (
+            None,
+            &[("X-Firsthit", "view")],
+            b"iso 900\niso 800",
+            400,
+            "one command line",
+        ),
+        (
+            None,
+            &[("X-Firsthit", "view")],
+            &[0xff, 0xfe],
+            400,
+            "not UTF-8",
+        ),
+    ];
+    for (host, headers, body, code, needle) in refusals {
+        let (status, _, text) = http(a, ("POST", "/command"), host, headers, body);
+        let text = String::from_utf8(text).unwrap();
+        assert_eq!((status, text.contains(needle)), (code, true), "{text}");
+    }
+    let (status, _, _) = http(a, ("GET", "/command"), None, &[], b"");
+    assert_eq!(status, 405);
+    let (status, _, _) = http(a, ("GET", "/etc/passwd"), None, &[], b"");
+    assert_eq!(status, 404);
+    // The page's own origin is welcome.
+    let origin = format!("http://{a}");
+    let (status, _, _) = http(
+        a,
+        ("POST", "/command"),
+        None,
+        &[("X-Firsthit", "view"), ("Origin", &origin)],
+        b"iso 500",
+    );
+    assert_eq!(status, 200);
+    let reply = post(&served, "help");
+    assert!(reply["out"][0].as_str().unwrap().contains("orbit DEG"));
+    assert_eq!(reply["state"]["iso"], serde_json::json!([500.0]));
+
+    let reply = post(&served, "quit");
+    assert_eq!(reply["quit"], true);
+    let mut served = served;
+    let status = served.child.wait().unwrap();
+    assert_eq!(status.code(), Some(0));
+}
+
+#[test]
+fn view_serve_refuses_a_bad_address_before_reading_the_volume() {
+    let missing = scratch("no-such-volume-serve.nrrd");
+    let m = missing.to_str().unwrap();
+    check_error(
+        &["view", m, "--iso", "1", "--serve=nowhere"],
+        &["--serve=\"nowhere\"", "HOST:PORT"],
+    );
+    check_error(&["view", m, "--iso", "1"], &["--output <OUT.png>"]);
+}
