@@ -183,8 +183,13 @@ the first bad command ends it with its line number (exit code 2). With --keep-go
 exit code is 0 at the end of the input whatever was refused; a failure while working (the
 PNG cannot be written) ends the session with exit code 1.
 
+With --serve the commands come from a web page instead (open the address the note gives):
+the picture, a slider per threshold, drag to orbit (or, from inside, to look about), the
+wheel to zoom (or fly), a click to pick, keys W/S to fly, and a command line for the rest.
+
 Examples:
   firsthit view lung1_image.nrrd --iso 250 -o view.png
+  firsthit view lung1_image.nrrd --iso 250 --serve
   firsthit view --demo angioscopy -o inside.png
   printf 'iso 450\\norbit 30; zoom 1.5\\nsave turned.png\\n' | firsthit view --demo chest -o view.png";
 

@@ -3563,7 +3563,7 @@ impl Drop for Served {
 /// serves at (its stderr's "serving ... at http://ADDR/").
 fn serve(args: &[&str]) -> Served {
     use std::io::BufRead;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_firsthit"))
+    let child = Command::new(env!("CARGO_BIN_EXE_firsthit"))
         .args(args)
         .arg("--serve=127.0.0.1:0")
         .stdin(std::process::Stdio::null())
@@ -3571,17 +3571,22 @@ fn serve(args: &[&str]) -> Served {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    // Killed and waited for (on drop) however this ends.
+    let mut served = Served {
+        child,
+        address: String::new(),
+    };
+    let mut stderr = std::io::BufReader::new(served.child.stderr.take().unwrap());
     let mut said = String::new();
     loop {
         let mut line = String::new();
         assert!(stderr.read_line(&mut line).unwrap() > 0, "ended: {said}");
         said += &line;
         if let Some(at) = line.split("at http://").nth(1) {
-            let address = at.split('/').next().unwrap().to_string();
+            served.address = at.split('/').next().unwrap().to_string();
             // The rest of stderr read on, so that the server never blocks writing to it.
             std::thread::spawn(move || std::io::copy(&mut stderr, &mut std::io::sink()));
-            return Served { child, address };
+            return served;
         }
     }
 }
@@ -3729,7 +3734,15 @@ fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
     // Only the page drives the view: not another site's page, nor one whose name was made
     // to point here, nor a request without the page's header; nor a line past the limit.
     let iso = b"iso 900".as_slice();
-    let refusals: [(Option<&str>, &[(&str, &str)], &[u8], u16, &str); 6] = [
+    // Host (None: the address), headers, body; the status and what the refusal says.
+    type Refusal<'a> = (
+        Option<&'a str>,
+        &'a [(&'a str, &'a str)],
+        &'a [u8],
+        u16,
+        &'a str,
+    );
+    let refusals: [Refusal; 6] = [
         (None, &[], iso, 403, "needs the X-Firsthit header"),
         (
             Some("evil.example:80"),

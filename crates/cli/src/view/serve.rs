@@ -177,6 +177,8 @@ fn answer(
         (Get, "/" | "/index.html") => Reply::new(200, "text/html; charset=utf-8", PAGE),
         (Get, "/frame.png") => frame_png(viewer, png),
         (Get, "/state") => Reply::json(&state_json(state, viewer)),
+        // Asked for by every browser; there is none.
+        (Get, "/favicon.ico") => Reply::new(204, "image/x-icon", Vec::new()),
         (Post, "/command") => return command(request, &host, state, viewer),
         (_, "/" | "/index.html" | "/frame.png" | "/state" | "/command") => {
             Reply::refused(405, format!("{method} is not taken at {}", shown(path)))
