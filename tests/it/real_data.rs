@@ -2002,3 +2002,132 @@ fn a_private_sequence_written_as_un_of_undefined_length_is_read_past() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The volume's samples as f32, for comparing two loads of one series.
+fn samples_of(v: &firsthit_core::AnyVolume) -> Vec<f32> {
+    with_volume!(v, vol => vol.samples().iter().map(|s| firsthit_core::Sample::to_f32(*s)).collect())
+}
+
+/// A DICOMDIR given itself loads the files it lists as their folder loads them: pydicom's
+/// `dicomdirtests` (DCMTK's DICOMDIR of 31 images in 13 series of three patients, and its
+/// implicit-VR, big-endian, reordered and invalid-patient-record variants). Copied with
+/// lowercased names (as a CD often is), its files are found case-blind; a listed file that
+/// is missing and a File ID climbing out of its folder (`..`) are warned about by name.
+#[test]
+fn a_dicomdir_loads_the_series_it_lists_as_their_folder_does() {
+    let dir = data("pydicom/dicomdirtests");
+    let ct = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.6";
+    let options = Options {
+        series: Some(ct.into()),
+        ..Options::default()
+    };
+    let folder = load(&dir, &options).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(folder.volume.dims(), [16, 16, 5]);
+    let others = |w: &[String]| -> String {
+        w.iter()
+            .find(|w| w.starts_with("other series"))
+            .cloned()
+            .unwrap_or_default()
+    };
+    assert!(others(&folder.info.warnings).contains("(7 images: MR #700"));
+    for name in [
+        "DICOMDIR",
+        "DICOMDIR-implicit",
+        "DICOMDIR-bigEnd",
+        "DICOMDIR-reordered",
+        "DICOMDIR-nopatient",
+    ] {
+        let listed = load(&dir.join(name), &options).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(listed.volume.dims(), folder.volume.dims(), "{name}");
+        assert_eq!(
+            listed.volume.voxel_to_world(),
+            folder.volume.voxel_to_world(),
+            "{name}"
+        );
+        assert_eq!(
+            samples_of(&listed.volume),
+            samples_of(&folder.volume),
+            "{name}"
+        );
+        assert_eq!(listed.info.format, folder.info.format, "{name}");
+        // The same twelve other series; none of the folder's other files (the DICOMDIRs
+        // and the README) read.
+        assert_eq!(others(&listed.info.warnings), others(&folder.info.warnings));
+        assert!(
+            !listed
+                .info
+                .warnings
+                .iter()
+                .any(|w| w.contains("not readable")),
+            "{name}: {:?}",
+            listed.info.warnings
+        );
+    }
+
+    // Copied with lowercase names, the first CR missing, the second's File ID made to climb
+    // out of the folder.
+    let copy = firsthit_tests::fresh_dir("dicomdir-lowercase");
+    let mut bytes = std::fs::read(dir.join("DICOMDIR")).unwrap();
+    let id = b"77654033\\CR2\\6247";
+    let at = bytes.windows(id.len()).position(|w| w == id).unwrap();
+    bytes[at..at + 3].copy_from_slice(b"..\\");
+    std::fs::write(copy.join("DICOMDIR"), bytes).unwrap();
+    for sub in ["77654033", "98892001", "98892003"] {
+        for series in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let series = series.unwrap().path();
+            let to = copy
+                .join(sub)
+                .join(series.file_name().unwrap().to_str().unwrap().to_lowercase());
+            std::fs::create_dir_all(&to).unwrap();
+            for file in std::fs::read_dir(&series).unwrap() {
+                let file = file.unwrap().path();
+                if file.ends_with("77654033/CR1/6154") {
+                    continue;
+                }
+                let name = file.file_name().unwrap().to_str().unwrap().to_lowercase();
+                std::fs::copy(&file, to.join(name)).unwrap();
+            }
+        }
+    }
+    let listed = load(&copy.join("DICOMDIR"), &options).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(samples_of(&listed.volume), samples_of(&folder.volume));
+    let w = &listed.info.warnings;
+    assert!(
+        w.iter().any(
+            |w| w.starts_with("DICOMDIR: 1 of the files it lists are missing from ")
+                && w.ends_with(": 77654033\\CR1\\6154")
+        ),
+        "{w:?}"
+    );
+    assert!(
+        w.iter().any(|w| w.contains(
+            "1 Referenced File IDs are no file names in its folder and were skipped, the first: ..\\54033\\CR2\\6247"
+        )),
+        "{w:?}"
+    );
+    // Ten other series now: the two CRs' are not read.
+    assert!(
+        !others(w).contains("CR #1") && !others(w).contains("CR #2") && others(w).contains("CR #3")
+    );
+
+    // A DICOMDIR whose files are all non-image objects, and one that lists none.
+    let tiny = load(
+        &data("pydicom/dicomdirtests/TINY_ALPHA/DICOMDIR"),
+        &Options::default(),
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(
+        tiny.contains("lists 50 files and no image series among them (50 non-image objects"),
+        "{tiny}"
+    );
+    let empty = load(
+        &data("pydicom/dicomdirtests/DICOMDIR-empty.dcm"),
+        &Options::default(),
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(empty.contains("DICOMDIR lists no files"), "{empty}");
+}

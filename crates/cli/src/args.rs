@@ -508,7 +508,7 @@ pub enum Demo {
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     /// Volume to render: a DICOM file or folder (searched recursively; the largest series,
-    /// or --series), NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or raw voxels
+    /// or --series), a DICOMDIR (the files it lists), NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or raw voxels
     /// (with --raw-dims and --raw-type).
     pub input: Option<PathBuf>,
     #[command(flatten)]

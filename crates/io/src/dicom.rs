@@ -2042,6 +2042,150 @@ fn image_slices(
     Ok(out)
 }
 
+/// The Media Storage SOP Class UID of a DICOMDIR (PS3.10's Media Storage Directory).
+const MEDIA_STORAGE_DIRECTORY: &str = "1.2.840.10008.1.3.10";
+
+/// The files a DICOMDIR lists that are there, and the warnings about the others.
+type Listed = (Vec<PathBuf>, Vec<String>);
+
+/// The most warnings' examples a DICOMDIR's missing files are named by.
+const NAMED_MISSING: usize = 3;
+
+/// The files the DICOMDIR `path` lists: the Referenced File IDs of its directory records,
+/// relative to its folder, once each in the order listed, with warnings for the names that
+/// are missing or are no file names; `None` if `path` is no DICOMDIR. A name not found as
+/// written is looked up case-blind (a CD's names, uppercase by the standard, are often
+/// lowercased when copied).
+fn dicomdir_files(path: &Path) -> Result<Option<Listed>, Error> {
+    let checked = check_lengths(path, Vec::new())?;
+    let obj = OpenFileOptions::new()
+        .from_reader(&checked.bytes[128..checked.end])
+        .map_err(|e| Error::invalid(path, "DICOM", format!("cannot be read: {e}")))?;
+    if obj.meta().media_storage_sop_class_uid() != MEDIA_STORAGE_DIRECTORY {
+        return Ok(None);
+    }
+    // Empty for a DICOMDIR in the working folder: its files are named as the IDs give them.
+    let folder = path.parent().unwrap_or(Path::new(""));
+    let records = obj
+        .element_opt(tags::DIRECTORY_RECORD_SEQUENCE)
+        .ok()
+        .flatten()
+        .and_then(|e| e.items())
+        .unwrap_or_default();
+    let mut files = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    let (mut missing, mut unusable) = (Vec::new(), Vec::new());
+    let mut listings = std::collections::HashMap::new();
+    for record in records {
+        let Some(id) = record.element_opt(tags::REFERENCED_FILE_ID).ok().flatten() else {
+            continue;
+        };
+        let Ok(parts) = id.to_multi_str() else {
+            unusable.push("(not text)".to_string());
+            continue;
+        };
+        let parts: Vec<&str> = parts.iter().map(|p| p.trim_matches([' ', '\0'])).collect();
+        let shown = printable(&parts.join("\\"));
+        // A component is a name in its folder: none may climb out of the DICOMDIR's.
+        let name_like =
+            |p: &&str| !p.is_empty() && *p != "." && *p != ".." && !p.contains(['/', '\\', ':']);
+        if parts.is_empty() || !parts.iter().all(name_like) {
+            unusable.push(shown);
+            continue;
+        }
+        match find_case_blind(folder, &parts, &mut listings) {
+            Some(f) => {
+                if seen.insert(f.clone()) {
+                    files.push(f);
+                }
+            }
+            None => missing.push(shown),
+        }
+    }
+    let mut warnings = Vec::new();
+    if !unusable.is_empty() {
+        warnings.push(format!(
+            "DICOMDIR: {} Referenced File IDs are no file names in its folder and were skipped, the first: {}",
+            unusable.len(),
+            unusable[0]
+        ));
+    }
+    if !missing.is_empty() {
+        warnings.push(format!(
+            "DICOMDIR: {} of the files it lists are missing from {}: {}{}",
+            missing.len(),
+            shown_folder(folder),
+            missing[..missing.len().min(NAMED_MISSING)].join(", "),
+            if missing.len() > NAMED_MISSING {
+                ", ..."
+            } else {
+                ""
+            }
+        ));
+    }
+    if files.is_empty() {
+        let why = match (missing.len(), unusable.len()) {
+            (0, 0) => "lists no files (no directory record has a Referenced File ID)".to_string(),
+            (m, u) => format!(
+                "lists no file that is there: {m} missing from {}, {u} no file names{}",
+                shown_folder(folder),
+                missing
+                    .first()
+                    .map(|f| format!(" (the first missing: {f})"))
+                    .unwrap_or_default()
+            ),
+        };
+        return Err(Error::invalid(path, "DICOMDIR", why));
+    }
+    Ok(Some((files, warnings)))
+}
+
+/// `folder` as a message names it: `.` for the working folder.
+fn shown_folder(folder: &Path) -> String {
+    match folder.as_os_str().is_empty() {
+        true => ".".into(),
+        false => folder.display().to_string(),
+    }
+}
+
+/// The file `parts` names below `folder`, each part matched as written or else case-blind
+/// (`listings` caching each folder's names); `None` if there is none.
+fn find_case_blind(
+    folder: &Path,
+    parts: &[&str],
+    listings: &mut std::collections::HashMap<PathBuf, Vec<std::ffi::OsString>>,
+) -> Option<PathBuf> {
+    let mut at = folder.to_path_buf();
+    for (i, part) in parts.iter().enumerate() {
+        let last = i + 1 == parts.len();
+        let fits = |p: &Path| if last { p.is_file() } else { p.is_dir() };
+        let exact = at.join(part);
+        if fits(&exact) {
+            at = exact;
+            continue;
+        }
+        let names = listings.entry(at.clone()).or_insert_with(|| {
+            let here = if at.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                at.as_path()
+            };
+            std::fs::read_dir(here)
+                .map(|r| r.flatten().map(|e| e.file_name()).collect())
+                .unwrap_or_default()
+        });
+        let found = names
+            .iter()
+            .find(|n| n.to_str().is_some_and(|n| n.eq_ignore_ascii_case(part)))?
+            .clone();
+        at = at.join(found);
+        if !fits(&at) {
+            return None;
+        }
+    }
+    Some(at)
+}
+
 /// The files in `dir` and its subfolders, in name order. Links are followed, but no folder
 /// is walked twice (a link to a parent would walk without end).
 fn files_below(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
@@ -2729,7 +2873,38 @@ pub(crate) fn load_dicom_with(
         crate::regular_file(path)?;
         files.push(path.to_path_buf());
     }
+    let given = if path.is_dir() {
+        Given::Folder
+    } else {
+        Given::File
+    };
+    load_files(path, given, files, Vec::new(), series, frame, progress)
+}
+
+/// What the path loaded names.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Given {
+    /// A folder: the files below it.
+    Folder,
+    /// One file.
+    File,
+    /// A DICOMDIR: the files it lists.
+    Dicomdir,
+}
+
+/// Loads the series `series` (or the largest) of `files`, which `path` names as `given`
+/// (`warnings` so far: a DICOMDIR's).
+fn load_files(
+    path: &Path,
+    given: Given,
+    files: Vec<PathBuf>,
+    mut warnings: Vec<String>,
+    series: Option<&str>,
+    frame: usize,
+    progress: &dyn crate::Progress,
+) -> Result<Loaded, Error> {
     progress.begin("reading DICOM headers", files.len() as u64);
+    let files_count = files.len();
     let scanned: Vec<(PathBuf, Result<Vec<Slice>, Unusable>)> = files
         .par_iter()
         .map_init(Vec::new, |buf, f| {
@@ -2738,7 +2913,6 @@ pub(crate) fn load_dicom_with(
             r
         })
         .collect();
-    let mut warnings = Vec::new();
     let (mut skipped_objects, mut unreadable) = (0usize, Vec::new());
     let mut by_series: BTreeMap<String, Vec<Slice>> = BTreeMap::new();
     // DICOM images that cannot be used, by series, with their rows and columns: each
@@ -2760,10 +2934,36 @@ pub(crate) fn load_dicom_with(
         if let Some(b) = broken.into_values().flatten().next() {
             return Err(b.error);
         }
-        if !path.is_dir() && !unreadable.is_empty() {
+        if given == Given::File && !unreadable.is_empty() {
             return Err(unreadable.swap_remove(0).1);
         }
-        if path.is_dir() && skipped_objects == 0 {
+        // A DICOMDIR given itself: the files it lists, read as a folder's.
+        if given == Given::File
+            && skipped_objects == 1
+            && let Some((listed, notes)) = dicomdir_files(path)?
+        {
+            return load_files(
+                path,
+                Given::Dicomdir,
+                listed,
+                notes,
+                series,
+                frame,
+                progress,
+            );
+        }
+        if given == Given::Dicomdir {
+            return Err(Error::invalid(
+                path,
+                "DICOMDIR",
+                format!(
+                    "lists {} files and no image series among them ({skipped_objects} non-image objects, {} not readable DICOM)",
+                    files_count,
+                    unreadable.len()
+                ),
+            ));
+        }
+        if given == Given::Folder && skipped_objects == 0 {
             return Err(Error::invalid(
                 path,
                 "folder",
