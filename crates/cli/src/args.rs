@@ -133,9 +133,10 @@ pub enum Command {
 
 const VIEW_ABOUT: &str = "\
 Load a volume once (and build its octree once), render it, then read commands from standard
-input, one per line (several joined by ';'), and render again after each one that changes
-the picture. The PNG (-o) is rewritten in place each time, whole (written beside it and
-renamed over it): keep it open in an image viewer that reloads a changed file. Every frame
+input (or, with --serve, from a web page), one per line (several joined by ';'), and render
+again after each one that changes the picture. The PNG (-o) is rewritten in place each
+time, whole (written beside it and renamed over it): keep it open in an image viewer that
+reloads a changed file. Every frame
 is the one `firsthit render` gives for the same thresholds and camera; `show` prints that
 command.
 
@@ -246,7 +247,7 @@ pub struct ViewArgs {
     pub serve: Option<String>,
     /// Report a bad command and read on, as at a terminal (from a pipe or a file the first
     /// bad command otherwise ends the session).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "serve")]
     pub keep_going: bool,
 }
 

@@ -93,7 +93,8 @@ pick X Y             the surface point under pixel X Y (0 0: top left), and its 
 center X Y           look at the surface point under pixel X Y (then orbit about it)
 crop I0:I1,J0:J1,K0:K1   crop off   a cut-away: only those voxels (as render --crop)
 frame N              frame N (0 first) of a 4-D file, the camera and crop kept
-save OUT.png   show (the render command)   help   quit      several per line: a; b
+save OUT.png (not from a browser)   show (the render command)   help   quit
+several commands per line: a; b
 (angles within -360..=360 degrees)";
 
 /// A finite number of degrees, millimetres or a factor, named `what` in errors.
@@ -666,7 +667,7 @@ impl Viewer<'_> {
         (eye, centre, self.start.2)
     }
 
-    /// Renders `state` into `-o`, and says so on stderr.
+    /// Renders `state` (into `-o`, if given), and tells so.
     fn draw(&mut self, state: &State) -> Result<()> {
         let camera = state.camera().map_err(usage)?;
         check_eyes(
@@ -761,6 +762,19 @@ enum Next {
 }
 
 pub fn run(args: &ViewArgs) -> Result<()> {
+    // `--serve 127.0.0.1:0`, with a space, gives the address as the volume.
+    if let (Some(_), Some(input)) = (&args.serve, &args.input)
+        && !input.exists()
+        && input
+            .to_str()
+            .is_some_and(|t| t.contains(':') && serve::address(t).is_ok())
+    {
+        return Err(usage(format!(
+            "{}: no such volume; an address for --serve follows an '=': --serve={}",
+            input.display(),
+            input.display()
+        )));
+    }
     let (source, options) = Source::of(&args.input, args.demo, &args.raw, "view")?;
     let demo = source.demo();
     if let Some(output) = &args.output {

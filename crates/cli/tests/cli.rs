@@ -3546,10 +3546,11 @@ fn a_fly_through_follows_the_lumen_round_a_bend() {
     );
 }
 
-/// A served view (`view --serve`), its process and address; killed if a test fails.
+/// A served view (`view --serve`): its process, address and token; killed if a test fails.
 struct Served {
     child: std::process::Child,
     address: String,
+    token: String,
 }
 
 impl Drop for Served {
@@ -3559,8 +3560,16 @@ impl Drop for Served {
     }
 }
 
+impl Served {
+    /// `path` with the session's token added to its query.
+    fn at(&self, path: &str) -> String {
+        let join = if path.contains('?') { '&' } else { '?' };
+        format!("{path}{join}token={}", self.token)
+    }
+}
+
 /// Starts `firsthit view ... --serve=127.0.0.1:0` with `args` and waits for the address it
-/// serves at (its stderr's "serving ... at http://ADDR/").
+/// serves at (its stderr's "serving ... at http://ADDR/?token=TOKEN").
 fn serve(args: &[&str]) -> Served {
     use std::io::BufRead;
     let child = Command::new(env!("CARGO_BIN_EXE_firsthit"))
@@ -3575,6 +3584,7 @@ fn serve(args: &[&str]) -> Served {
     let mut served = Served {
         child,
         address: String::new(),
+        token: String::new(),
     };
     let mut stderr = std::io::BufReader::new(served.child.stderr.take().unwrap());
     let mut said = String::new();
@@ -3583,7 +3593,10 @@ fn serve(args: &[&str]) -> Served {
         assert!(stderr.read_line(&mut line).unwrap() > 0, "ended: {said}");
         said += &line;
         if let Some(at) = line.split("at http://").nth(1) {
-            served.address = at.split('/').next().unwrap().to_string();
+            let (address, rest) = at.split_once("/?token=").unwrap();
+            served.address = address.to_string();
+            served.token = rest.split(' ').next().unwrap().to_string();
+            assert_eq!(served.token.len(), 32, "{line}");
             // The rest of stderr read on, so that the server never blocks writing to it.
             std::thread::spawn(move || std::io::copy(&mut stderr, &mut std::io::sink()));
             return served;
@@ -3591,9 +3604,8 @@ fn serve(args: &[&str]) -> Served {
     }
 }
 
-/// One HTTP/1.1 request to `address` (`Connection: close`), with `headers` besides Host
-/// (`host` if given, else the address); the status, the headers (names lowercased) and
-/// the body.
+/// One HTTP/1.1 request to `address`, with `headers` besides Host (`host` if given, else
+/// the address) and Content-Length; the status, the headers (names lowercased) and the body.
 fn http(
     address: &str,
     request: (&str, &str),
@@ -3605,7 +3617,7 @@ fn http(
     let (method, path) = request;
     let mut stream = std::net::TcpStream::connect(address).unwrap();
     let mut head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        "{method} {path} HTTP/1.1\r\nHost: {}\r\nContent-Length: {}\r\n",
         host.unwrap_or(address),
         body.len()
     );
@@ -3614,7 +3626,8 @@ fn http(
     }
     head += "\r\n";
     stream.write_all(head.as_bytes()).unwrap();
-    stream.write_all(body).unwrap();
+    // A refusal may close the connection before the whole body is sent.
+    let _ = stream.write_all(body);
     let mut reply = Vec::new();
     stream.read_to_end(&mut reply).unwrap();
     let end = reply.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
@@ -3628,10 +3641,14 @@ fn http(
         .unwrap()
         .parse()
         .unwrap();
-    let headers = lines
+    let headers: Vec<(String, String)> = lines
         .filter_map(|l| l.split_once(':'))
         .map(|(n, v)| (n.trim().to_ascii_lowercase(), v.trim().to_string()))
         .collect();
+    // Every answer says how long it is and closes its connection.
+    let length = headers.iter().find(|(n, _)| n == "content-length").unwrap();
+    assert_eq!(length.1, (reply.len() - end - 4).to_string());
+    assert!(headers.contains(&("connection".into(), "close".into())));
     (status, headers, reply[end + 4..].to_vec())
 }
 
@@ -3639,9 +3656,9 @@ fn http(
 fn post(served: &Served, line: &str) -> serde_json::Value {
     let (status, _, body) = http(
         &served.address,
-        ("POST", "/command"),
+        ("POST", &served.at("/command")),
         None,
-        &[("X-Firsthit", "view")],
+        &[("X-Firsthit", &served.token)],
         line.as_bytes(),
     );
     assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
@@ -3656,7 +3673,9 @@ fn pixels(png: &[u8]) -> Vec<u8> {
 /// `view --serve`: the page, the picture and the view as JSON are served; a command line
 /// posted as the page posts it changes the view as typed at a terminal, the picture served
 /// is the one `render` draws for the command `show` gives, a refused command leaves the
-/// view as it was, and `quit` ends the session with exit code 0.
+/// view as it was, only requests with the session's token (and, for commands, its header
+/// and no other origin) from a host named by address are answered, and `quit` ends the
+/// session with exit code 0.
 #[test]
 fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
     let path = sphere_nrrd("view-serve");
@@ -3664,7 +3683,7 @@ fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
     let served = serve(&["view", p, "--iso", "500", "--size", "40x30"]);
     let a = served.address.as_str();
 
-    let (status, headers, page) = http(a, ("GET", "/"), None, &[], b"");
+    let (status, headers, page) = http(a, ("GET", &served.at("/")), None, &[], b"");
     assert_eq!(status, 200);
     assert!(headers.contains(&("content-type".into(), "text/html; charset=utf-8".into())));
     let page = String::from_utf8(page).unwrap();
@@ -3673,36 +3692,36 @@ fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
         "{page}"
     );
 
-    let (status, _, state) = http(a, ("GET", "/state"), None, &[], b"");
+    let (status, _, state) = http(a, ("GET", &served.at("/state")), None, &[], b"");
     assert_eq!(status, 200);
     let state: serde_json::Value = serde_json::from_slice(&state).unwrap();
-    assert_eq!(state["iso"], serde_json::json!([500.0]));
+    assert_eq!(state["iso"], serde_json::json!(["500"]));
     assert_eq!(state["size"], serde_json::json!([40, 30]));
-    assert_eq!(state["range"], serde_json::json!([0.0, 1000.0]));
+    assert_eq!(state["range"], serde_json::json!(["0", "1000"]));
     assert_eq!(state["dims"], serde_json::json!([12, 12, 12]));
     assert_eq!(state["inside"], false);
     assert_eq!(state["frame"], 1);
 
-    let reply = post(&served, "iso 400 ; orbit 30; tilt -20; pick 20 15");
+    let reply = post(&served, "iso 400.25 ; orbit 30; tilt -20; pick 20 15");
     assert_eq!(reply["ok"], true, "{reply}");
     assert_eq!(reply["state"]["frame"], 2, "{reply}");
-    assert_eq!(reply["state"]["iso"], serde_json::json!([400.0]));
+    assert_eq!(reply["state"]["iso"], serde_json::json!(["400.25"]));
     let picked = reply["out"][0].as_str().unwrap();
     assert!(
-        picked.starts_with("pick 20 15: surface of 400 at "),
+        picked.starts_with("pick 20 15: surface of 400.25 at "),
         "{reply}"
     );
     assert!(
         reply["notes"][0]
             .as_str()
             .unwrap()
-            .starts_with("iso 400: 40x30")
+            .starts_with("iso 400.25: 40x30")
     );
     let reply = post(&served, "show");
     let command = reply["out"][0].as_str().unwrap();
-    assert!(command.starts_with(&format!("firsthit render {p} --iso=400 ")));
+    assert!(command.starts_with(&format!("firsthit render {p} --iso=400.25 ")));
     assert!(command.ends_with(" -o view.png"), "{command}");
-    let (status, headers, png) = http(a, ("GET", "/frame.png?n=2"), None, &[], b"");
+    let (status, headers, png) = http(a, ("GET", &served.at("/frame.png?n=2")), None, &[], b"");
     assert_eq!(status, 200);
     assert!(headers.contains(&("content-type".into(), "image/png".into())));
     assert_eq!(
@@ -3717,7 +3736,7 @@ fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
             "orbit 400: 400 is not within -360..=360 degrees",
         ),
         ("zoom 2; iso x", "iso x:"),
-        ("save stolen.png", "save the picture from the page"),
+        ("save stolen.png", "not taken from the browser"),
         ("fly", "\"fly\" is not a command"),
     ] {
         let reply = post(&served, line);
@@ -3731,83 +3750,202 @@ fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
     assert!(reply["out"][0].as_str().unwrap() != command);
     assert_eq!(reply["state"]["frame"], 3);
 
-    // Only the page drives the view: not another site's page, nor one whose name was made
-    // to point here, nor a request without the page's header; nor a line past the limit.
+    // Only the page drives or sees the view: not without the session's token, nor another
+    // site's page, nor one whose name was made to point here; nor a line past the limit.
+    let command_at = served.at("/command");
+    let port = a.rsplit(':').next().unwrap();
+    let rebound = format!("evil.example:{port}");
+    let t = served.token.as_str();
     let iso = b"iso 900".as_slice();
-    // Host (None: the address), headers, body; the status and what the refusal says.
+    // Request, Host (None: the address), headers, body; the status and what it says.
     type Refusal<'a> = (
+        (&'a str, &'a str),
         Option<&'a str>,
         &'a [(&'a str, &'a str)],
         &'a [u8],
         u16,
         &'a str,
     );
-    let refusals: [Refusal; 6] = [
-        (None, &[], iso, 403, "needs the X-Firsthit header"),
+    let post_at = ("POST", command_at.as_str());
+    let refusals: [Refusal; 13] = [
         (
-            Some("evil.example:80"),
+            ("GET", "/"),
+            None,
+            &[],
+            b"",
+            403,
+            "needs the session's token",
+        ),
+        (
+            ("GET", "/state"),
+            None,
+            &[],
+            b"",
+            403,
+            "needs the session's token",
+        ),
+        (
+            ("GET", "/frame.png?token=0"),
+            None,
+            &[],
+            b"",
+            403,
+            "needs the session's token",
+        ),
+        (
+            ("POST", "/command"),
+            None,
+            &[("X-Firsthit", t)],
+            iso,
+            403,
+            "needs the session's token",
+        ),
+        (post_at, None, &[], iso, 403, "needs the X-Firsthit header"),
+        (
+            post_at,
+            None,
             &[("X-Firsthit", "view")],
+            iso,
+            403,
+            "needs the X-Firsthit header",
+        ),
+        (
+            post_at,
+            Some(&rebound),
+            &[("X-Firsthit", t)],
             iso,
             403,
             "is not this server",
         ),
         (
+            post_at,
             None,
-            &[("X-Firsthit", "view"), ("Origin", "http://evil.example")],
+            &[("X-Firsthit", t), ("Origin", "http://evil.example")],
             iso,
             403,
             "Origin \"http://evil.example\" is not this server",
         ),
         (
+            post_at,
             None,
-            &[("X-Firsthit", "view")],
+            &[("X-Firsthit", t)],
             &[b'x'; 5000],
             413,
             "longer than 4096 bytes",
         ),
         (
+            post_at,
             None,
-            &[("X-Firsthit", "view")],
+            &[("X-Firsthit", t)],
             b"iso 900\niso 800",
             400,
             "one command line",
         ),
         (
+            post_at,
             None,
-            &[("X-Firsthit", "view")],
+            &[("X-Firsthit", t)],
             &[0xff, 0xfe],
             400,
             "not UTF-8",
         ),
+        (
+            ("GET", &served.at("/command")),
+            None,
+            &[],
+            b"",
+            405,
+            "GET is not taken at /command",
+        ),
+        (
+            ("GET", &served.at("/etc/passwd")),
+            None,
+            &[],
+            b"",
+            404,
+            "no /etc/passwd",
+        ),
     ];
-    for (host, headers, body, code, needle) in refusals {
-        let (status, _, text) = http(a, ("POST", "/command"), host, headers, body);
+    for (request, host, headers, body, code, needle) in refusals {
+        let (status, _, text) = http(a, request, host, headers, body);
         let text = String::from_utf8(text).unwrap();
-        assert_eq!((status, text.contains(needle)), (code, true), "{text}");
+        assert_eq!(
+            (status, text.contains(needle)),
+            (code, true),
+            "{request:?}: {text}"
+        );
     }
-    let (status, _, _) = http(a, ("GET", "/command"), None, &[], b"");
-    assert_eq!(status, 405);
-    let (status, _, _) = http(a, ("GET", "/etc/passwd"), None, &[], b"");
-    assert_eq!(status, 404);
-    // The page's own origin is welcome.
-    let origin = format!("http://{a}");
-    let (status, _, _) = http(
-        a,
-        ("POST", "/command"),
-        None,
-        &[("X-Firsthit", "view"), ("Origin", &origin)],
-        b"iso 500",
-    );
-    assert_eq!(status, 200);
+    let (status, _, _) = http(a, ("GET", &served.at("/state")), Some(&rebound), &[], b"");
+    assert_eq!(status, 403);
+    // The page's own origin is welcome, on a forwarded port too, as is `localhost`.
+    for host in [a.to_string(), "localhost:9000".to_string()] {
+        let origin = format!("http://{host}");
+        let (status, _, text) = http(
+            a,
+            ("POST", &command_at),
+            Some(&host),
+            &[("X-Firsthit", t), ("Origin", &origin)],
+            b"iso 500",
+        );
+        assert_eq!(status, 200, "{}", String::from_utf8_lossy(&text));
+    }
     let reply = post(&served, "help");
     assert!(reply["out"][0].as_str().unwrap().contains("orbit DEG"));
-    assert_eq!(reply["state"]["iso"], serde_json::json!([500.0]));
+    assert_eq!(reply["state"]["iso"], serde_json::json!(["500"]));
 
     let reply = post(&served, "quit");
     assert_eq!(reply["quit"], true);
     let mut served = served;
     let status = served.child.wait().unwrap();
     assert_eq!(status.code(), Some(0));
+}
+
+/// A served view is not stalled nor made to allocate by what a client declares: a body
+/// longer than the limit is refused unread, clients that send part of a request or nothing
+/// hold up no one else, and a head without end is refused at its limit.
+#[test]
+fn view_serve_is_not_stalled_by_a_slow_or_lying_client() {
+    use std::io::{Read, Write};
+    let path = sphere_nrrd("view-serve-slow");
+    let served = serve(&[
+        "view",
+        path.to_str().unwrap(),
+        "--iso",
+        "500",
+        "--size",
+        "8x8",
+    ]);
+    let a = served.address.as_str();
+    // Declares 100 GB and sends a byte.
+    let mut liar = std::net::TcpStream::connect(a).unwrap();
+    let head = format!(
+        "GET {} HTTP/1.1\r\nHost: {a}\r\nContent-Length: 100000000000\r\n\r\nx",
+        served.at("/state")
+    );
+    liar.write_all(head.as_bytes()).unwrap();
+    let mut reply = String::new();
+    liar.read_to_string(&mut reply).unwrap();
+    assert!(reply.starts_with("HTTP/1.1 413 "), "{reply}");
+    // Sends half a head, and then nothing; meanwhile the view is served.
+    let mut slow = std::net::TcpStream::connect(a).unwrap();
+    slow.write_all(b"POST /command HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Le")
+        .unwrap();
+    let mut idle = Vec::new();
+    for _ in 0..20 {
+        idle.push(std::net::TcpStream::connect(a).unwrap());
+    }
+    let started = std::time::Instant::now();
+    let reply = post(&served, "orbit 10");
+    assert_eq!(reply["ok"], true);
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    drop(idle);
+    // A head of 20 kB (over the limit of 16) without its end.
+    let mut long = std::net::TcpStream::connect(a).unwrap();
+    long.write_all(&[b'a'; 20 * 1024]).unwrap();
+    let mut reply = String::new();
+    long.read_to_string(&mut reply).unwrap();
+    assert!(reply.starts_with("HTTP/1.1 431 "), "{reply}");
+    assert!(post(&served, "quit")["quit"] == true);
 }
 
 #[test]
@@ -3819,4 +3957,15 @@ fn view_serve_refuses_a_bad_address_before_reading_the_volume() {
         &["--serve=\"nowhere\"", "HOST:PORT"],
     );
     check_error(&["view", m, "--iso", "1"], &["--output <OUT.png>"]);
+    // With a space, the address reads as the volume.
+    check_error(
+        &["view", "--iso", "1", "--serve", "127.0.0.1:0"],
+        &[
+            "127.0.0.1:0: no such volume; an address for --serve follows an '=': --serve=127.0.0.1:0",
+        ],
+    );
+    check_error(
+        &["view", m, "--iso", "1", "--serve", "--keep-going"],
+        &["'--serve[=<ADDR>]' cannot be used with '--keep-going'"],
+    );
 }

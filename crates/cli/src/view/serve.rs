@@ -1,30 +1,49 @@
 //! `firsthit view --serve`: the view driven from a web browser. The page (`view.html`, in
 //! the binary) shows the picture, a slider per threshold and a command line; the mouse and
-//! keys send the same commands a terminal session types. One request is handled at a time,
-//! on this thread, against the one [`State`] and [`Viewer`] of the session.
+//! keys send the same commands a terminal session types. The commands run one at a time,
+//! on the session's thread, against the one [`State`] and [`Viewer`] of the session.
 //!
 //! Routes: `GET /` the page, `GET /frame.png` the last picture, `GET /state` the view as
 //! JSON, `POST /command` a command line (the body, at most [`MAX_LINE`] bytes), answered
 //! with what it told and the view after it.
 //!
-//! Only the page itself may drive the view. A request whose `Host` is a name other than
-//! `localhost` is refused (a DNS-rebinding page names its own host), as is a `POST` without
-//! the `X-Firsthit` header (a page of another origin cannot send one without a CORS
-//! preflight, which is never granted) or from another `Origin`. `save` is refused: no page
-//! writes the server's files.
+//! Only the page the session printed the address of may see or drive the view: every route
+//! needs the session's random token (in the query; for a command also as the `X-Firsthit`
+//! header, which a page of another site cannot send without a CORS preflight, never
+//! granted). A `Host` that is a name other than `localhost` (DNS rebinding) and a command
+//! from another `Origin` are refused too, and `save` is: no page writes the server's files.
+//!
+//! Connections are read by a thread each, at most [`MAX_CONNECTIONS`] at once (more are
+//! answered 503), with a time limit and bounded heads and bodies, so that no client can stall
+//! the session or make it allocate what it declares; every answer closes its connection.
 
 use super::{MAX_LINE, Next, State, Told, Viewer, run_line, shown};
 use crate::args::usage;
 use anyhow::{Result, anyhow};
 use firsthit_core::glam::DVec3;
-use std::io::Read;
-use std::net::{IpAddr, SocketAddr, ToSocketAddrs};
+use std::io::{Read, Write};
+use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
 
 /// The page, with its script and style.
 const PAGE: &str = include_str!("view.html");
 
-/// The header every command must carry.
+/// The header every command must carry, holding the session's token.
 const HEADER: &str = "X-Firsthit";
+
+/// The most connections read at once; more are answered 503 at once.
+const MAX_CONNECTIONS: usize = 64;
+
+/// The longest request head (request line and header fields) read.
+const MAX_HEAD: usize = 16 * 1024;
+
+/// The most header fields a request may have.
+const MAX_FIELDS: usize = 64;
+
+/// How long a client may take to send its request, or to take its answer.
+const TIMEOUT: Duration = Duration::from_secs(10);
 
 /// The address `--serve` names: `HOST:PORT` (a name is looked up; the first address it
 /// has is taken).
@@ -40,11 +59,43 @@ pub(super) fn address(text: &str) -> Result<SocketAddr> {
         .ok_or_else(|| bad("the name has no address".into()))
 }
 
+/// A request as read off its connection.
+#[derive(Debug)]
+struct Request {
+    method: String,
+    /// The path, without the query.
+    path: String,
+    query: String,
+    /// Names lowercased.
+    headers: Vec<(String, String)>,
+    body: Vec<u8>,
+}
+
+impl Request {
+    /// The value of the header `name` (lowercase), if the request has it.
+    fn header(&self, name: &str) -> Option<&str> {
+        self.headers
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// The value of the query's parameter `name`, if it has one.
+    fn param(&self, name: &str) -> Option<&str> {
+        self.query
+            .split('&')
+            .filter_map(|kv| kv.split_once('='))
+            .find(|(k, _)| *k == name)
+            .map(|(_, v)| v)
+    }
+}
+
 /// What a request is answered with.
+#[derive(Debug)]
 struct Reply {
     status: u16,
     kind: &'static str,
-    body: Vec<u8>,
+    body: Arc<Vec<u8>>,
 }
 
 impl Reply {
@@ -52,7 +103,7 @@ impl Reply {
         Reply {
             status,
             kind,
-            body: body.into(),
+            body: Arc::new(body.into()),
         }
     }
 
@@ -73,123 +124,326 @@ enum Flow {
     Fail(anyhow::Error),
 }
 
+/// A connection with its request read, or the refusal of what it sent.
+struct Incoming {
+    stream: TcpStream,
+    request: Result<Request, Reply>,
+}
+
+/// A token no one can guess: 128 bits of the process's random hash keys, mixed with the
+/// time and the process id.
+fn token() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    let part = |salt: u64| {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        h.write_u128(now);
+        h.write_u32(std::process::id());
+        h.write_u64(salt);
+        h.finish()
+    };
+    format!("{:016x}{:016x}", part(1), part(2))
+}
+
 /// Serves the view at `address` until a `quit` command, or a failure while working (the
 /// picture cannot be rendered), which ends the session with its error.
 pub(super) fn run(address: SocketAddr, state: &mut State, viewer: &mut Viewer) -> Result<()> {
-    let server = tiny_http::Server::http(address)
+    let listener = TcpListener::bind(address)
         .map_err(|e| anyhow!("--serve={address}: cannot listen there: {e}"))?;
-    let bound = server
-        .server_addr()
-        .to_ip()
-        .ok_or_else(|| anyhow!("--serve={address}: not an IP address"))?;
+    let bound = listener
+        .local_addr()
+        .map_err(|e| anyhow!("--serve={address}: {e}"))?;
     let shown_at = match bound.ip() {
-        ip if ip.is_unspecified() => SocketAddr::new(IpAddr::from([127, 0, 0, 1]), bound.port()),
+        IpAddr::V4(ip) if ip.is_unspecified() => SocketAddr::from(([127, 0, 0, 1], bound.port())),
+        IpAddr::V6(ip) if ip.is_unspecified() => {
+            SocketAddr::from(([0, 0, 0, 0, 0, 0, 0, 1], bound.port()))
+        }
         _ => bound,
     };
+    let token = token();
     note!(
-        "serving {} at http://{shown_at}/ : open it in a web browser (quit, or Ctrl-C, ends it)",
+        "serving {} at http://{shown_at}/?token={token} : open it in a web browser (quit, or Ctrl-C, ends it)",
         viewer.name
     );
     if !bound.ip().is_loopback() {
         note!(
-            "warning: --serve={address} is reachable from other machines: whoever reaches it can drive this view and see the volume"
+            "warning: --serve={address} is reachable from other machines: whoever has the address above can drive this view and see the volume"
         );
     }
+    let (send, incoming) = std::sync::mpsc::sync_channel(MAX_CONNECTIONS);
+    std::thread::Builder::new()
+        .name("firsthit-accept".into())
+        .spawn(move || accept(&listener, &send))
+        .map_err(|e| anyhow!("--serve: cannot start the server's thread: {e}"))?;
     viewer.told = Some(Vec::new());
-    let mut png: Option<(u64, Vec<u8>)> = None;
-    for mut request in server.incoming_requests() {
-        let (reply, flow) = answer(&mut request, bound.port(), state, viewer, &mut png);
-        let response = tiny_http::Response::from_data(reply.body)
-            .with_status_code(reply.status)
-            .with_header(header("Content-Type", reply.kind))
-            .with_header(header("Cache-Control", "no-store"))
-            .with_header(header("X-Content-Type-Options", "nosniff"))
-            .with_header(header("X-Frame-Options", "DENY"));
+    let mut png: Option<(u64, Arc<Vec<u8>>)> = None;
+    for Incoming {
+        mut stream,
+        request,
+    } in incoming
+    {
+        let (reply, flow) = match request {
+            Ok(request) => answer(&request, &token, state, viewer, &mut png),
+            Err(refusal) => (refusal, Flow::Go),
+        };
         // A browser gone away before its answer is no failure of the session.
-        let _ = request.respond(response);
+        write_reply(&mut stream, &reply);
         match flow {
             Flow::Go => {}
             Flow::Quit => return Ok(()),
             Flow::Fail(e) => return Err(e),
         }
     }
-    Ok(())
+    Err(anyhow!("--serve: the server's thread has stopped"))
 }
 
-/// A header of fixed, valid text.
-fn header(name: &str, value: &str) -> tiny_http::Header {
-    tiny_http::Header::from_bytes(name.as_bytes(), value.as_bytes())
-        .unwrap_or_else(|()| unreachable!("a fixed header is valid"))
+/// Accepts connections and reads each on a thread of its own, at most [`MAX_CONNECTIONS`]
+/// at once, handing the requests to the session in turn.
+fn accept(listener: &TcpListener, send: &std::sync::mpsc::SyncSender<Incoming>) {
+    let open = Arc::new(AtomicUsize::new(0));
+    for stream in listener.incoming() {
+        let Ok(mut stream) = stream else {
+            // Out of file descriptors, say: wait for connections to close.
+            std::thread::sleep(Duration::from_millis(50));
+            continue;
+        };
+        if open.load(Ordering::SeqCst) >= MAX_CONNECTIONS {
+            let _ = stream.set_write_timeout(Some(Duration::from_secs(1)));
+            write_reply(
+                &mut stream,
+                &Reply::refused(503, "too many connections at once"),
+            );
+            continue;
+        }
+        open.fetch_add(1, Ordering::SeqCst);
+        let (send, count) = (send.clone(), Arc::clone(&open));
+        // A thread that cannot be started drops its connection, and the count with it.
+        let _ = std::thread::Builder::new()
+            .name("firsthit-read".into())
+            .spawn(move || {
+                let request = read_request(&mut stream);
+                // Waits while the session has MAX_CONNECTIONS requests queued.
+                let _ = send.send(Incoming { stream, request });
+                count.fetch_sub(1, Ordering::SeqCst);
+            })
+            .map_err(|_| open.fetch_sub(1, Ordering::SeqCst));
+    }
 }
 
-/// The value of the request's header `name`, if it has one.
-fn header_of<'r>(request: &'r tiny_http::Request, name: &'static str) -> Option<&'r str> {
-    request
-        .headers()
-        .iter()
-        .find(|h| h.field.equiv(name))
-        .map(|h| h.value.as_str())
-}
-
-/// Whether `host` (a `Host` header) names this server by address or as `localhost` on
-/// `port`: no other name, so that a page of another site whose name was made to point
-/// here (DNS rebinding) is refused.
-fn host_allowed(host: &str, port: u16) -> bool {
-    let (name, given) = match host.rsplit_once(':') {
-        // An IPv6 address without a port: its colons are inside the brackets.
-        Some((_, p)) if p.ends_with(']') => (host, None),
-        Some((name, p)) => (name, Some(p)),
-        None => (host, None),
+/// Reads one request off `stream`: a head of at most [`MAX_HEAD`] bytes and a body of at
+/// most [`MAX_LINE`] (by its Content-Length; a chunked body is refused), within [`TIMEOUT`].
+fn read_request(stream: &mut TcpStream) -> Result<Request, Reply> {
+    let timed = stream
+        .set_read_timeout(Some(TIMEOUT))
+        .and_then(|()| stream.set_write_timeout(Some(TIMEOUT)));
+    if let Err(e) = timed {
+        return Err(Reply::refused(500, format!("the connection: {e}")));
+    }
+    let slow = |e: std::io::Error| match e.kind() {
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => {
+            Reply::refused(408, "the request came too slowly")
+        }
+        _ => Reply::refused(400, format!("reading the request: {e}")),
     };
-    let port_ok = match given {
-        Some(p) => p.parse::<u16>() == Ok(port),
-        None => port == 80,
+    let mut buf = Vec::with_capacity(2048);
+    let mut chunk = [0u8; 4096];
+    let (mut request, start) = loop {
+        let mut fields = [httparse::EMPTY_HEADER; MAX_FIELDS];
+        let mut head = httparse::Request::new(&mut fields);
+        match head.parse(&buf) {
+            Ok(httparse::Status::Complete(n)) => {
+                let target = head.path.unwrap_or("/");
+                let (path, query) = target.split_once('?').unwrap_or((target, ""));
+                let headers = head
+                    .headers
+                    .iter()
+                    .map(|h| {
+                        let value = String::from_utf8_lossy(h.value).into_owned();
+                        (h.name.to_ascii_lowercase(), value)
+                    })
+                    .collect();
+                let request = Request {
+                    method: head.method.unwrap_or_default().to_string(),
+                    path: path.to_string(),
+                    query: query.to_string(),
+                    headers,
+                    body: Vec::new(),
+                };
+                break (request, n);
+            }
+            Ok(httparse::Status::Partial) => {}
+            Err(httparse::Error::TooManyHeaders) => {
+                return Err(Reply::refused(
+                    431,
+                    format!("more than {MAX_FIELDS} header fields"),
+                ));
+            }
+            Err(e) => return Err(Reply::refused(400, format!("not an HTTP request: {e}"))),
+        }
+        if buf.len() >= MAX_HEAD {
+            return Err(Reply::refused(
+                431,
+                format!("the request's head is longer than {MAX_HEAD} bytes"),
+            ));
+        }
+        let n = stream.read(&mut chunk).map_err(slow)?;
+        if n == 0 {
+            return Err(Reply::refused(400, "the request ended before its head did"));
+        }
+        buf.extend_from_slice(&chunk[..n]);
     };
-    let bare = name
-        .strip_prefix('[')
-        .and_then(|n| n.strip_suffix(']'))
-        .unwrap_or(name);
-    port_ok && (bare.eq_ignore_ascii_case("localhost") || bare.parse::<IpAddr>().is_ok())
+    if request.header("transfer-encoding").is_some() {
+        return Err(Reply::refused(
+            411,
+            "a body needs a Content-Length (no Transfer-Encoding)",
+        ));
+    }
+    let length = match request.header("content-length") {
+        None => 0,
+        Some(v) => v
+            .trim()
+            .parse::<usize>()
+            .map_err(|_| Reply::refused(400, format!("Content-Length {v:?} is not a length")))?,
+    };
+    if length > MAX_LINE {
+        return Err(Reply::refused(
+            413,
+            format!("the command line is longer than {MAX_LINE} bytes"),
+        ));
+    }
+    let mut body = buf[start..].to_vec();
+    if body.len() < length {
+        let mut rest = vec![0u8; length - body.len()];
+        stream.read_exact(&mut rest).map_err(slow)?;
+        body.extend(rest);
+    }
+    body.truncate(length);
+    request.body = body;
+    Ok(request)
+}
+
+/// Writes `reply` to `stream` and closes the connection (what the client sent beyond its
+/// request read off first, within a moment, so that closing does not reset the connection
+/// before the reply is read).
+fn write_reply(stream: &mut TcpStream, reply: &Reply) {
+    let reason = match reply.status {
+        200 => "OK",
+        204 => "No Content",
+        400 => "Bad Request",
+        403 => "Forbidden",
+        404 => "Not Found",
+        405 => "Method Not Allowed",
+        408 => "Request Timeout",
+        411 => "Length Required",
+        413 => "Content Too Large",
+        431 => "Request Header Fields Too Large",
+        503 => "Service Unavailable",
+        _ => "Error",
+    };
+    let head = format!(
+        "HTTP/1.1 {} {reason}\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\
+         Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\n\
+         Cross-Origin-Resource-Policy: same-origin\r\nReferrer-Policy: no-referrer\r\n\r\n",
+        reply.status,
+        reply.kind,
+        reply.body.len()
+    );
+    let written = stream
+        .write_all(head.as_bytes())
+        .and_then(|()| stream.write_all(&reply.body))
+        .and_then(|()| stream.flush());
+    if written.is_ok() && stream.shutdown(Shutdown::Write).is_ok() {
+        let _ = stream.set_read_timeout(Some(Duration::from_millis(100)));
+        let mut sink = [0u8; 4096];
+        let mut left: usize = 64 * 1024;
+        while left > 0 {
+            match stream.read(&mut sink) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => left = left.saturating_sub(n),
+            }
+        }
+    }
+}
+
+/// Whether `host` (a `Host` header) names this server by an IP address or as `localhost`,
+/// on any port (a forwarded port is another): no other name, so that a page of another site
+/// whose name was made to point here (DNS rebinding) is refused.
+fn host_allowed(host: &str) -> bool {
+    // `[v6]:port`, `[v6]`, `name:port` or `name`.
+    let name = match host.strip_prefix('[') {
+        Some(rest) => match rest.split_once(']') {
+            Some((v6, tail)) if tail.is_empty() || tail.starts_with(':') => {
+                return v6.parse::<std::net::Ipv6Addr>().is_ok() && port_ok(tail);
+            }
+            _ => return false,
+        },
+        None => match host.split_once(':') {
+            Some((name, port)) if port_ok(&format!(":{port}")) => name,
+            Some(_) => return false,
+            None => host,
+        },
+    };
+    name.eq_ignore_ascii_case("localhost") || name.parse::<std::net::Ipv4Addr>().is_ok()
+}
+
+/// Whether `tail` is empty or `:` and a port number.
+fn port_ok(tail: &str) -> bool {
+    match tail.strip_prefix(':') {
+        None => tail.is_empty(),
+        Some(p) => {
+            !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()) && p.parse::<u16>().is_ok()
+        }
+    }
 }
 
 /// The reply to `request`, and what the session does next.
 fn answer(
-    request: &mut tiny_http::Request,
-    port: u16,
+    request: &Request,
+    token: &str,
     state: &mut State,
     viewer: &mut Viewer,
-    png: &mut Option<(u64, Vec<u8>)>,
+    png: &mut Option<(u64, Arc<Vec<u8>>)>,
 ) -> (Reply, Flow) {
-    let Some(host) = header_of(request, "Host").map(str::to_owned) else {
-        return (Reply::refused(400, "no Host header"), Flow::Go);
+    let go = |reply| (reply, Flow::Go);
+    let Some(host) = request.header("host") else {
+        return go(Reply::refused(400, "no Host header"));
     };
-    if !host_allowed(&host, port) {
-        return (
-            Reply::refused(403, format!("Host {host:?} is not this server")),
-            Flow::Go,
-        );
+    if !host_allowed(host) {
+        return go(Reply::refused(
+            403,
+            format!("Host {:?} is not this server", shown(host)),
+        ));
     }
-    let url = request.url().to_owned();
-    let path = url.split(['?', '#']).next().unwrap_or_default();
-    let method = request.method().clone();
-    use tiny_http::Method::{Get, Post};
-    let reply = match (&method, path) {
-        (Get, "/" | "/index.html") => Reply::new(200, "text/html; charset=utf-8", PAGE),
-        (Get, "/frame.png") => frame_png(viewer, png),
-        (Get, "/state") => Reply::json(&state_json(state, viewer)),
-        // Asked for by every browser; there is none.
-        (Get, "/favicon.ico") => Reply::new(204, "image/x-icon", Vec::new()),
-        (Post, "/command") => return command(request, &host, state, viewer),
-        (_, "/" | "/index.html" | "/frame.png" | "/state" | "/command") => {
-            Reply::refused(405, format!("{method} is not taken at {}", shown(path)))
-        }
+    let path = request.path.as_str();
+    let method = request.method.as_str();
+    // Asked for by every browser; there is none.
+    if (method, path) == ("GET", "/favicon.ico") {
+        return go(Reply::new(204, "image/x-icon", Vec::new()));
+    }
+    if request.param("token") != Some(token) {
+        return go(Reply::refused(
+            403,
+            "this needs the session's token: open the address firsthit printed (.../?token=...)",
+        ));
+    }
+    let reply = match (method, path) {
+        ("GET", "/" | "/index.html") => Reply::new(200, "text/html; charset=utf-8", PAGE),
+        ("GET", "/frame.png") => frame_png(viewer, png),
+        ("GET", "/state") => Reply::json(&state_json(state, viewer)),
+        ("POST", "/command") => return command(request, host, token, state, viewer),
+        (_, "/" | "/index.html" | "/frame.png" | "/state" | "/command") => Reply::refused(
+            405,
+            format!("{} is not taken at {}", shown(method), shown(path)),
+        ),
         _ => Reply::refused(404, format!("no {}", shown(path))),
     };
-    (reply, Flow::Go)
+    go(reply)
 }
 
 /// The last picture as a PNG, encoded once per picture.
-fn frame_png(viewer: &Viewer, png: &mut Option<(u64, Vec<u8>)>) -> Reply {
+fn frame_png(viewer: &Viewer, png: &mut Option<(u64, Arc<Vec<u8>>)>) -> Reply {
     let Some(drawn) = &viewer.drawn else {
         return Reply::refused(503, "no picture yet");
     };
@@ -205,73 +459,49 @@ fn frame_png(viewer: &Viewer, png: &mut Option<(u64, Vec<u8>)>) -> Reply {
         if let Err(e) = encoder.write_image(&drawn.rgb, w, h, image::ExtendedColorType::Rgb8) {
             return Reply::refused(500, format!("encoding the picture: {e}"));
         }
-        *png = Some((viewer.frames, bytes));
+        *png = Some((viewer.frames, Arc::new(bytes)));
     }
-    let bytes = png.as_ref().map(|(_, b)| b.clone()).unwrap_or_default();
-    Reply::new(200, "image/png", bytes)
+    Reply {
+        status: 200,
+        kind: "image/png",
+        body: png.as_ref().map(|(_, b)| Arc::clone(b)).unwrap_or_default(),
+    }
 }
 
 /// Runs the command line in `request`'s body and answers with what it told and the view
 /// after it. A refused command leaves the view as it was and the session going; a failure
 /// while working ends the session, as it does at a terminal.
 fn command(
-    request: &mut tiny_http::Request,
+    request: &Request,
     host: &str,
+    token: &str,
     state: &mut State,
     viewer: &mut Viewer,
 ) -> (Reply, Flow) {
-    if header_of(request, HEADER).is_none() {
-        return (
-            Reply::refused(403, format!("a command needs the {HEADER} header")),
-            Flow::Go,
-        );
+    let go = |reply| (reply, Flow::Go);
+    if request.header(&HEADER.to_ascii_lowercase()) != Some(token) {
+        return go(Reply::refused(
+            403,
+            format!("a command needs the {HEADER} header, holding the session's token"),
+        ));
     }
-    if let Some(origin) = header_of(request, "Origin")
+    if let Some(origin) = request.header("origin")
         && origin != format!("http://{host}")
     {
-        return (
-            Reply::refused(403, format!("Origin {origin:?} is not this server")),
-            Flow::Go,
-        );
+        return go(Reply::refused(
+            403,
+            format!("Origin {:?} is not this server", shown(origin)),
+        ));
     }
-    let too_long = || {
-        (
-            Reply::refused(
-                413,
-                format!("the command line is longer than {MAX_LINE} bytes"),
-            ),
-            Flow::Go,
-        )
-    };
-    if request.body_length().is_some_and(|n| n > MAX_LINE) {
-        return too_long();
-    }
-    let mut body = Vec::new();
-    let read = request
-        .as_reader()
-        .take(MAX_LINE as u64 + 1)
-        .read_to_end(&mut body);
-    if let Err(e) = read {
-        return (
-            Reply::refused(400, format!("reading the command: {e}")),
-            Flow::Go,
-        );
-    }
-    if body.len() > MAX_LINE {
-        return too_long();
-    }
-    let Ok(text) = String::from_utf8(body) else {
-        return (
-            Reply::refused(400, "the command line is not UTF-8 text"),
-            Flow::Go,
-        );
+    let Ok(text) = std::str::from_utf8(&request.body) else {
+        return go(Reply::refused(400, "the command line is not UTF-8 text"));
     };
     let line = text.trim_end_matches(['\r', '\n']);
     if line.contains(['\r', '\n']) {
-        return (
-            Reply::refused(400, "one command line at a time (join commands with ';')"),
-            Flow::Go,
-        );
+        return go(Reply::refused(
+            400,
+            "one command line at a time (join commands with ';')",
+        ));
     }
     viewer.told = Some(Vec::new());
     let outcome = run_line(line, state, viewer);
@@ -281,15 +511,16 @@ fn command(
         Ok(Next::Quit) => (None, Flow::Quit),
         Err(e) => {
             let message = shown(&format!("{e:#}"));
-            match e.downcast_ref::<crate::args::Usage>() {
-                Some(_) => (Some(message), Flow::Go),
-                None => {
-                    let fail = anyhow!("{message}");
-                    (Some(message), Flow::Fail(fail))
-                }
+            if e.downcast_ref::<crate::args::Usage>().is_some() {
+                (Some(message), Flow::Go)
+            } else {
+                (Some(message), Flow::Fail(e))
             }
         }
     };
+    if let Some(e) = &error {
+        note!("error: {e}");
+    }
     let said = |out: bool| -> Vec<&str> {
         told.iter()
             .filter_map(|t| match (t, out) {
@@ -325,14 +556,15 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
         .inverse()
         .transform_point3(state.eye);
     let inside = (0..3).all(|a| index[a] >= 0.0 && index[a] <= (dims[a] as f64 - 1.0));
-    let spacing = volume.voxel_to_world().matrix3;
-    let finest = [spacing.x_axis, spacing.y_axis, spacing.z_axis]
+    let axes = volume.voxel_to_world().matrix3;
+    let finest = [axes.x_axis, axes.y_axis, axes.z_axis]
         .iter()
         .map(|c| c.length())
         .fold(f64::INFINITY, f64::min);
     let float = volume.sample_type() == firsthit_core::SampleType::F32;
     viewer.range = Some((lo, hi));
-    // The colour each threshold is drawn in: the palette's, by the threshold's rank.
+    // The colour each threshold is drawn in: the palette's, by the threshold's rank (the
+    // colours were checked when given).
     let colors: Vec<[f32; 3]> = state
         .colors
         .iter()
@@ -344,7 +576,7 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
         .iter()
         .map(|t| {
             let rank = state.iso.iter().filter(|u| *u < t).count();
-            let rgb = palette.surfaces[rank % palette.surfaces.len().max(1)];
+            let rgb = palette.surface(u8::try_from(rank).unwrap_or(u8::MAX));
             let byte = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
             format!(
                 "#{:02x}{:02x}{:02x}",
@@ -354,12 +586,14 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
             )
         })
         .collect();
+    // Thresholds as typed (an f32's shortest text), not as the f64 the f32 widens to.
+    let iso: Vec<String> = state.iso.iter().map(|t| t.to_string()).collect();
     let v = |p: DVec3| [p.x, p.y, p.z];
     let drawn = viewer.drawn.as_ref();
     serde_json::json!({
         "name": viewer.name,
         "frame": viewer.frames,
-        "iso": state.iso,
+        "iso": iso,
         "colors": state.colors,
         "swatches": swatches,
         "eye": v(state.eye),
@@ -374,7 +608,7 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
         "dims": dims,
         "finest_spacing": finest,
         "float": float,
-        "range": [lo, hi],
+        "range": [lo.to_string(), hi.to_string()],
         "inside": inside,
         "seconds": drawn.map(|d| d.seconds),
         "pixels_hit": drawn.map(|d| d.pixels_hit),
@@ -386,29 +620,34 @@ mod tests {
     use super::*;
 
     #[test]
-    fn only_this_server_s_addresses_and_localhost_are_hosts() {
+    fn only_ip_addresses_and_localhost_are_hosts() {
         for host in [
             "127.0.0.1:8080",
+            "127.0.0.1:9000",
+            "127.0.0.1",
             "localhost:8080",
-            "LocalHost:8080",
+            "LocalHost",
             "[::1]:8080",
+            "[::1]",
             "192.168.1.20:8080",
         ] {
-            assert!(host_allowed(host, 8080), "{host}");
+            assert!(host_allowed(host), "{host}");
         }
-        assert!(host_allowed("localhost", 80));
-        assert!(host_allowed("[::1]", 80));
         for host in [
             "evil.example:8080",
-            "127.0.0.1:8081",
-            "127.0.0.1",
+            "evil.example",
             "localhost.evil.example:8080",
             "127.0.0.1.nip.io:8080",
-            "[::1]",
+            "::1:8080",
+            "[::1]x",
+            "[evil]:80",
+            "127.0.0.1:+80",
+            "127.0.0.1:",
+            "127.0.0.1:99999",
             ":8080",
             "",
         ] {
-            assert!(!host_allowed(host, 8080), "{host}");
+            assert!(!host_allowed(host), "{host}");
         }
     }
 
@@ -421,5 +660,12 @@ mod tests {
             address("127.0.0.1:0").ok(),
             Some(SocketAddr::from(([127, 0, 0, 1], 0)))
         );
+    }
+
+    #[test]
+    fn tokens_differ() {
+        let (a, b) = (token(), token());
+        assert_eq!(a.len(), 32);
+        assert_ne!(a, b);
     }
 }
