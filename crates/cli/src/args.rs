@@ -162,6 +162,9 @@ Commands:
   renderer cell|reference | intersection fast[:K]|exact|trivial
   pick X Y           the surface point under pixel X Y (column, row; 0 0 is the top left):
                      where it is (LPS mm), its threshold and its distance from the eye
+  measure X1 Y1 X2 Y2
+                     the straight distance (mm) between the surface points under two
+                     pixels, e.g. a vessel's width from wall to wall
   center X Y         look at the surface point under pixel X Y (the eye stays), so that
                      orbit, tilt and zoom then go about it
   crop I0:I1,J0:J1,K0:K1 | crop off

@@ -67,6 +67,8 @@ enum Command {
     Renderer(RendererKind),
     Intersection(IntersectionKind),
     Pick((u32, u32)),
+    /// The distance between the surface points under two pixels.
+    Measure((u32, u32), (u32, u32)),
     Center((u32, u32)),
     Save(PathBuf),
     /// A crop of the volume as loaded, or none.
@@ -90,6 +92,7 @@ forward MM           eye and look-at along the view direction (negative: back)
 eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the first view)
 renderer cell|reference   intersection fast[:K]|exact|trivial
 pick X Y             the surface point under pixel X Y (0 0: top left), and its distance
+measure X1 Y1 X2 Y2  the distance between the surface points under two pixels
 center X Y           look at the surface point under pixel X Y (then orbit about it)
 crop I0:I1,J0:J1,K0:K1   crop off   a cut-away: only those voxels (as render --crop)
 frame N              frame N (0 first) of a 4-D file, the camera and crop kept
@@ -195,6 +198,13 @@ fn parse_command(text: &str) -> Result<Command, String> {
                 .map_err(|_| format!("{w:?} is not a frame number (0, 1, 2, ...)"))
         })?),
         "pick" => Command::Pick(pixel(rest)?),
+        "measure" => match rest {
+            [x1, y1, x2, y2] => Command::Measure(pixel(&[x1, y1])?, pixel(&[x2, y2])?),
+            [_, _, _, _, extra, ..] => {
+                return Err(format!("takes X1 Y1 X2 Y2; {extra:?} is one too many"));
+            }
+            _ => return Err("needs two pixels' columns and rows, X1 Y1 X2 Y2".into()),
+        },
         "center" | "centre" => Command::Center(pixel(rest)?),
         // The rest of the command is the name, spaces and all.
         "save" if rest.is_empty() => return Err("needs a file name".into()),
@@ -290,6 +300,7 @@ impl State {
             Command::Renderer(r) => s.renderer = *r,
             Command::Intersection(i) => s.intersection = *i,
             Command::Pick(_)
+            | Command::Measure(..)
             | Command::Center(_)
             | Command::Save(_)
             | Command::Crop(_)
@@ -1005,6 +1016,30 @@ fn run_command(
             viewer.say(words.join(" ") + "\n")?;
         }
         Command::Help => viewer.say(format!("{HELP}\n"))?,
+        Command::Measure(a, b) => {
+            // The picture asked about is the one drawn: what the line changed so far first.
+            viewer.catch_up(state, dirty)?;
+            let at = |px: (u32, u32)| match viewer.surface_at(px) {
+                Ok(Some(found)) => Ok(found),
+                Ok(None) => Err(refused(format!("no surface under pixel {} {}", px.0, px.1))),
+                Err(e) => Err(refused(e)),
+            };
+            let ((p, _, iso_p), (q, _, iso_q)) = (at(*a)?, at(*b)?);
+            viewer.say(format!(
+                "measure {} {} {} {}: {:.3} mm from {:.3},{:.3},{:.3} (surface of {iso_p}) to {:.3},{:.3},{:.3} mm (surface of {iso_q})\n",
+                a.0,
+                a.1,
+                b.0,
+                b.1,
+                p.distance(q),
+                p.x,
+                p.y,
+                p.z,
+                q.x,
+                q.y,
+                q.z
+            ))?;
+        }
         Command::Pick(px) | Command::Center(px) => {
             // The picture asked about is the one drawn: what the line changed so far first.
             viewer.catch_up(state, dirty)?;

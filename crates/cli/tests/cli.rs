@@ -3969,3 +3969,80 @@ fn view_serve_refuses_a_bad_address_before_reading_the_volume() {
         &["'--serve[=<ADDR>]' cannot be used with '--keep-going'"],
     );
 }
+
+/// `measure` gives the distance between the very points `pick` finds under two pixels; a
+/// pixel without a surface, or outside the picture, is refused by name.
+#[test]
+fn view_measures_between_the_points_pick_finds() {
+    let path = sphere_nrrd("view-measure");
+    let png = scratch("view-measure.png");
+    let (p, o) = (path.to_str().unwrap(), png.to_str().unwrap());
+    let out = firsthit_with_input(
+        &[
+            "view",
+            p,
+            "--iso",
+            "500",
+            "--size",
+            "32x32",
+            "-o",
+            o,
+            "--keep-going",
+        ],
+        "pick 12 16\npick 20 14\nmeasure 12 16 20 14\nmeasure 12 16 0 0\nmeasure 12 16 40 0\nmeasure 1 2 3\n",
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 3, "{stdout}");
+    let point =
+        |text: &str| -> Vec<f64> { text.split(',').map(|v| v.trim().parse().unwrap()).collect() };
+    let picked: Vec<Vec<f64>> = lines[..2]
+        .iter()
+        .map(|l| point(l.split(" at ").nth(1).unwrap().split(" mm").next().unwrap()))
+        .collect();
+    let measure = lines[2];
+    assert!(measure.starts_with("measure 12 16 20 14: "), "{measure}");
+    let mm: f64 = measure["measure 12 16 20 14: ".len()..]
+        .split(" mm")
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let from = point(
+        measure
+            .split(" from ")
+            .nth(1)
+            .unwrap()
+            .split(" (")
+            .next()
+            .unwrap(),
+    );
+    let to = point(
+        measure
+            .split(") to ")
+            .nth(1)
+            .unwrap()
+            .split(" mm")
+            .next()
+            .unwrap(),
+    );
+    assert_eq!((&from, &to), (&picked[0], &picked[1]), "{stdout}");
+    let d = (0..3)
+        .map(|a| (from[a] - to[a]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!((mm - d).abs() < 0.005, "{mm} against {d}: {stdout}");
+    // Two points on the front of a sphere 4 mm across (x) and 8 mm high (z).
+    assert!(mm > 0.5 && mm < 4.0, "{stdout}");
+    assert!(measure.contains("(surface of 500) to ") && measure.ends_with("mm (surface of 500)"));
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .collect();
+    assert_eq!(errors.len(), 3, "{stderr}");
+    assert!(errors[0].contains("measure 12 16 0 0: no surface under pixel 0 0"));
+    assert!(errors[1].contains("pixel 40 0 is outside the 32x32 picture"));
+    assert!(errors[2].contains("measure 1 2 3: needs two pixels' columns and rows"));
+}
