@@ -242,9 +242,9 @@ pub struct ViewArgs {
     #[arg(short, long, value_name = "OUT.png", required_unless_present = "serve")]
     pub output: Option<PathBuf>,
     /// Serve the view to a web browser instead of reading commands from standard input: a
-    /// page at http://ADDR/ with the picture, a slider per threshold, the mouse to turn and
-    /// zoom, keys to fly, and a command line [default address: 127.0.0.1:8080; port 0:
-    /// any free port].
+    /// page at the address printed, http://ADDR/?token=... (the token new each session),
+    /// with the picture, a slider per threshold, the mouse to turn and zoom, keys to fly,
+    /// and a command line [default address: 127.0.0.1:8080; port 0: any free port].
     #[arg(long, value_name = "ADDR", num_args = 0..=1, require_equals = true,
           default_missing_value = "127.0.0.1:8080")]
     pub serve: Option<String>,

@@ -3939,6 +3939,53 @@ fn view_serve_is_not_stalled_by_a_slow_or_lying_client() {
     assert_eq!(reply["ok"], true);
     assert!(started.elapsed() < std::time::Duration::from_secs(5));
     drop(idle);
+    // Sends a byte now and then, as if its head would never end: cut off when the whole
+    // request's 10 s are up, not at 10 s without a byte; and one that trickles bytes after
+    // its answer holds up no one else.
+    let trickle = |head: &'static [u8]| {
+        let mut stream = std::net::TcpStream::connect(a).unwrap();
+        std::thread::spawn(move || {
+            let started = std::time::Instant::now();
+            stream.write_all(head).unwrap();
+            while started.elapsed() < std::time::Duration::from_secs(15) {
+                std::thread::sleep(std::time::Duration::from_millis(200));
+                if stream.write_all(b"a").is_err() {
+                    break;
+                }
+            }
+            let mut reply = String::new();
+            let _ = stream.read_to_string(&mut reply);
+            (started.elapsed(), reply)
+        })
+    };
+    let slowloris = trickle(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Long: ");
+    let after = trickle(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    for _ in 0..5 {
+        let started = std::time::Instant::now();
+        assert_eq!(post(&served, "orbit 10")["ok"], true);
+        assert!(started.elapsed() < std::time::Duration::from_secs(2));
+        std::thread::sleep(std::time::Duration::from_millis(300));
+    }
+    let (took, reply) = slowloris.join().unwrap();
+    assert!(reply.starts_with("HTTP/1.1 408 "), "{reply}");
+    assert!(took < std::time::Duration::from_secs(14), "{took:?}");
+    let (_, reply) = after.join().unwrap();
+    assert!(reply.starts_with("HTTP/1.1 403 "), "{reply}");
+    // 64 connections at once, silent: the 65th is refused at once.
+    let silent: Vec<_> = (0..64)
+        .map(|_| std::net::TcpStream::connect(a).unwrap())
+        .collect();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let started = std::time::Instant::now();
+    let mut extra = std::net::TcpStream::connect(a).unwrap();
+    let mut reply = String::new();
+    let _ = extra.read_to_string(&mut reply);
+    assert!(reply.starts_with("HTTP/1.1 503 "), "{reply}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(2));
+    drop(silent);
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert_eq!(post(&served, "orbit 10")["ok"], true);
     // A head of 20 kB (over the limit of 16) without its end.
     let mut long = std::net::TcpStream::connect(a).unwrap();
     long.write_all(&[b'a'; 20 * 1024]).unwrap();

@@ -13,9 +13,12 @@
 //! granted). A `Host` that is a name other than `localhost` (DNS rebinding) and a command
 //! from another `Origin` are refused too, and `save` is: no page writes the server's files.
 //!
-//! Connections are read by a thread each, at most [`MAX_CONNECTIONS`] at once (more are
-//! answered 503), with a time limit and bounded heads and bodies, so that no client can stall
-//! the session or make it allocate what it declares; every answer closes its connection.
+//! Each connection has a thread of its own, at most [`MAX_CONNECTIONS`] at once (more are
+//! refused at once, without waiting on them), which reads its request within [`READ_TIME`]
+//! in all, a head of at most [`MAX_HEAD`] bytes and a body of at most [`MAX_LINE`], hands
+//! it to the session over a bounded channel, and writes the answer within [`WRITE_TIME`] in
+//! all; every answer closes its connection. The session's thread only runs commands: no
+//! client's reading, writing or silence can hold it up.
 
 use super::{MAX_LINE, Next, State, Told, Viewer, run_line, shown};
 use crate::args::usage;
@@ -25,7 +28,8 @@ use std::io::{Read, Write};
 use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Duration;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
 
 /// The page, with its script and style.
 const PAGE: &str = include_str!("view.html");
@@ -33,7 +37,7 @@ const PAGE: &str = include_str!("view.html");
 /// The header every command must carry, holding the session's token.
 const HEADER: &str = "X-Firsthit";
 
-/// The most connections read at once; more are answered 503 at once.
+/// The most connections open at once; more are refused at once.
 const MAX_CONNECTIONS: usize = 64;
 
 /// The longest request head (request line and header fields) read.
@@ -42,8 +46,17 @@ const MAX_HEAD: usize = 16 * 1024;
 /// The most header fields a request may have.
 const MAX_FIELDS: usize = 64;
 
-/// How long a client may take to send its request, or to take its answer.
-const TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a client may take to send its whole request.
+const READ_TIME: Duration = Duration::from_secs(10);
+
+/// How long a client may take to take its whole answer.
+const WRITE_TIME: Duration = Duration::from_secs(30);
+
+/// How long, and how much, is read of what a client sends after its request, before the
+/// connection is closed (closing on unread bytes resets the connection, and the client may
+/// lose the answer).
+const DRAIN_TIME: Duration = Duration::from_millis(100);
+const DRAIN_BYTES: usize = 16 * 1024;
 
 /// The address `--serve` names: `HOST:PORT` (a name is looked up; the first address it
 /// has is taken).
@@ -115,6 +128,35 @@ impl Reply {
     fn json(value: &serde_json::Value) -> Self {
         Reply::new(200, "application/json", value.to_string())
     }
+
+    /// The answer as sent: status line, header fields and body.
+    fn bytes(&self) -> Vec<u8> {
+        let reason = match self.status {
+            200 => "OK",
+            204 => "No Content",
+            400 => "Bad Request",
+            403 => "Forbidden",
+            404 => "Not Found",
+            405 => "Method Not Allowed",
+            408 => "Request Timeout",
+            411 => "Length Required",
+            413 => "Content Too Large",
+            431 => "Request Header Fields Too Large",
+            503 => "Service Unavailable",
+            _ => "Error",
+        };
+        let mut bytes = format!(
+            "HTTP/1.1 {} {reason}\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\
+             Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\n\
+             Cross-Origin-Resource-Policy: same-origin\r\nReferrer-Policy: no-referrer\r\n\r\n",
+            self.status,
+            self.kind,
+            self.body.len()
+        )
+        .into_bytes();
+        bytes.extend_from_slice(&self.body);
+        bytes
+    }
 }
 
 /// What the session does after a request.
@@ -124,27 +166,30 @@ enum Flow {
     Fail(anyhow::Error),
 }
 
-/// A connection with its request read, or the refusal of what it sent.
+/// A request for the session, and where its answer goes: to the connection's thread, which
+/// writes it, then says so on the second channel (which the session waits on before it
+/// ends, so that the last answer is not lost).
 struct Incoming {
-    stream: TcpStream,
-    request: Result<Request, Reply>,
+    request: Request,
+    answer: mpsc::Sender<(Reply, mpsc::Sender<()>)>,
 }
 
-/// A token no one can guess: 128 bits of the process's random hash keys, mixed with the
-/// time and the process id.
-fn token() -> String {
-    use std::hash::{BuildHasher, Hasher};
-    let part = |salt: u64| {
-        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos());
-        h.write_u128(now);
-        h.write_u32(std::process::id());
-        h.write_u64(salt);
-        h.finish()
-    };
-    format!("{:016x}{:016x}", part(1), part(2))
+/// A token no one can guess: 128 bits from the operating system's random source.
+fn token() -> Result<String> {
+    let mut bytes = [0u8; 16];
+    getrandom::fill(&mut bytes).map_err(|e| anyhow!("--serve: no random token: {e}"))?;
+    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Whether `given` is `token`, compared in a time that does not depend on where they differ.
+fn same_token(given: Option<&str>, token: &str) -> bool {
+    given.is_some_and(|g| {
+        g.len() == token.len()
+            && g.bytes()
+                .zip(token.bytes())
+                .fold(0u8, |acc, (a, b)| acc | (a ^ b))
+                == 0
+    })
 }
 
 /// Serves the view at `address` until a `quit` command, or a failure while working (the
@@ -162,7 +207,7 @@ pub(super) fn run(address: SocketAddr, state: &mut State, viewer: &mut Viewer) -
         }
         _ => bound,
     };
-    let token = token();
+    let token = token()?;
     note!(
         "serving {} at http://{shown_at}/?token={token} : open it in a web browser (quit, or Ctrl-C, ends it)",
         viewer.name
@@ -172,7 +217,7 @@ pub(super) fn run(address: SocketAddr, state: &mut State, viewer: &mut Viewer) -
             "warning: --serve={address} is reachable from other machines: whoever has the address above can drive this view and see the volume"
         );
     }
-    let (send, incoming) = std::sync::mpsc::sync_channel(MAX_CONNECTIONS);
+    let (send, incoming) = mpsc::sync_channel(MAX_CONNECTIONS);
     std::thread::Builder::new()
         .name("firsthit-accept".into())
         .spawn(move || accept(&listener, &send))
@@ -180,16 +225,22 @@ pub(super) fn run(address: SocketAddr, state: &mut State, viewer: &mut Viewer) -
     viewer.told = Some(Vec::new());
     let mut png: Option<(u64, Arc<Vec<u8>>)> = None;
     for Incoming {
-        mut stream,
         request,
+        answer: to,
     } in incoming
     {
-        let (reply, flow) = match request {
-            Ok(request) => answer(&request, &token, state, viewer, &mut png),
-            Err(refusal) => (refusal, Flow::Go),
-        };
-        // A browser gone away before its answer is no failure of the session.
-        write_reply(&mut stream, &reply);
+        let (reply, flow) = answer(&request, &token, state, viewer, &mut png);
+        let (written, done) = mpsc::channel();
+        // A connection gone before its answer is no failure of the session.
+        let sent = to.send((reply, written)).is_ok();
+        match flow {
+            Flow::Go => {}
+            // The last answer written (or given up) before the process ends.
+            Flow::Quit | Flow::Fail(_) if sent => {
+                let _ = done.recv_timeout(WRITE_TIME);
+            }
+            Flow::Quit | Flow::Fail(_) => {}
+        }
         match flow {
             Flow::Go => {}
             Flow::Quit => return Ok(()),
@@ -199,52 +250,85 @@ pub(super) fn run(address: SocketAddr, state: &mut State, viewer: &mut Viewer) -
     Err(anyhow!("--serve: the server's thread has stopped"))
 }
 
-/// Accepts connections and reads each on a thread of its own, at most [`MAX_CONNECTIONS`]
-/// at once, handing the requests to the session in turn.
-fn accept(listener: &TcpListener, send: &std::sync::mpsc::SyncSender<Incoming>) {
+/// Accepts connections, each served on a thread of its own, at most [`MAX_CONNECTIONS`]
+/// at once. Nothing here waits on a client.
+fn accept(listener: &TcpListener, send: &mpsc::SyncSender<Incoming>) {
     let open = Arc::new(AtomicUsize::new(0));
     for stream in listener.incoming() {
-        let Ok(mut stream) = stream else {
+        let Ok(stream) = stream else {
             // Out of file descriptors, say: wait for connections to close.
             std::thread::sleep(Duration::from_millis(50));
             continue;
         };
         if open.load(Ordering::SeqCst) >= MAX_CONNECTIONS {
-            let _ = stream.set_write_timeout(Some(Duration::from_secs(1)));
-            write_reply(
-                &mut stream,
-                &Reply::refused(503, "too many connections at once"),
-            );
+            // Told in one write that does not wait, then closed.
+            let busy = Reply::refused(503, "too many connections at once").bytes();
+            if stream.set_nonblocking(true).is_ok() {
+                let _ = (&stream).write(&busy);
+            }
             continue;
         }
         open.fetch_add(1, Ordering::SeqCst);
         let (send, count) = (send.clone(), Arc::clone(&open));
         // A thread that cannot be started drops its connection, and the count with it.
         let _ = std::thread::Builder::new()
-            .name("firsthit-read".into())
+            .name("firsthit-conn".into())
             .spawn(move || {
-                let request = read_request(&mut stream);
-                // Waits while the session has MAX_CONNECTIONS requests queued.
-                let _ = send.send(Incoming { stream, request });
+                connection(stream, &send);
                 count.fetch_sub(1, Ordering::SeqCst);
             })
             .map_err(|_| open.fetch_sub(1, Ordering::SeqCst));
     }
 }
 
-/// Reads one request off `stream`: a head of at most [`MAX_HEAD`] bytes and a body of at
-/// most [`MAX_LINE`] (by its Content-Length; a chunked body is refused), within [`TIMEOUT`].
-fn read_request(stream: &mut TcpStream) -> Result<Request, Reply> {
-    let timed = stream
-        .set_read_timeout(Some(TIMEOUT))
-        .and_then(|()| stream.set_write_timeout(Some(TIMEOUT)));
-    if let Err(e) = timed {
-        return Err(Reply::refused(500, format!("the connection: {e}")));
-    }
-    let slow = |e: std::io::Error| match e.kind() {
-        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => {
-            Reply::refused(408, "the request came too slowly")
+/// Serves one connection: its request read, answered by the session (or refused here), the
+/// answer written.
+fn connection(mut stream: TcpStream, send: &mpsc::SyncSender<Incoming>) {
+    let reply = match read_request(&mut stream, Instant::now() + READ_TIME) {
+        Err(refusal) => refusal,
+        Ok(request) => {
+            let (answer, answered) = mpsc::channel();
+            // Waits while the session has MAX_CONNECTIONS requests queued.
+            if send.send(Incoming { request, answer }).is_err() {
+                return;
+            }
+            match answered.recv() {
+                Ok((reply, written)) => {
+                    write_reply(&mut stream, &reply, Instant::now() + WRITE_TIME);
+                    let _ = written.send(());
+                    return;
+                }
+                Err(_) => return,
+            }
         }
+    };
+    write_reply(&mut stream, &reply, Instant::now() + WRITE_TIME);
+}
+
+/// The time left until `deadline` as a socket timeout (none left: refused as timed out).
+fn left(deadline: Instant) -> std::io::Result<Duration> {
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() {
+        return Err(std::io::ErrorKind::TimedOut.into());
+    }
+    Ok(left)
+}
+
+/// Reads into `buf` what `stream` has, waiting no later than `deadline`.
+fn read_until(stream: &mut TcpStream, buf: &mut [u8], deadline: Instant) -> std::io::Result<usize> {
+    stream.set_read_timeout(Some(left(deadline)?))?;
+    stream.read(buf)
+}
+
+/// Reads one request off `stream` by `deadline`: a head of at most [`MAX_HEAD`] bytes and a
+/// body of at most [`MAX_LINE`] (by its Content-Length; a chunked body is refused, as are a
+/// second Content-Length or Host).
+fn read_request(stream: &mut TcpStream, deadline: Instant) -> Result<Request, Reply> {
+    let slow = |e: std::io::Error| match e.kind() {
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => Reply::refused(
+            408,
+            format!("the request took longer than {} s", READ_TIME.as_secs()),
+        ),
         _ => Reply::refused(400, format!("reading the request: {e}")),
     };
     let mut buf = Vec::with_capacity(2048);
@@ -260,7 +344,7 @@ fn read_request(stream: &mut TcpStream) -> Result<Request, Reply> {
                     .headers
                     .iter()
                     .map(|h| {
-                        let value = String::from_utf8_lossy(h.value).into_owned();
+                        let value = String::from_utf8_lossy(h.value).trim().to_string();
                         (h.name.to_ascii_lowercase(), value)
                     })
                     .collect();
@@ -288,12 +372,17 @@ fn read_request(stream: &mut TcpStream) -> Result<Request, Reply> {
                 format!("the request's head is longer than {MAX_HEAD} bytes"),
             ));
         }
-        let n = stream.read(&mut chunk).map_err(slow)?;
+        let n = read_until(stream, &mut chunk, deadline).map_err(slow)?;
         if n == 0 {
             return Err(Reply::refused(400, "the request ended before its head did"));
         }
         buf.extend_from_slice(&chunk[..n]);
     };
+    for once in ["host", "content-length"] {
+        if request.headers.iter().filter(|(n, _)| n == once).count() > 1 {
+            return Err(Reply::refused(400, format!("{once} given twice")));
+        }
+    }
     if request.header("transfer-encoding").is_some() {
         return Err(Reply::refused(
             411,
@@ -302,10 +391,15 @@ fn read_request(stream: &mut TcpStream) -> Result<Request, Reply> {
     }
     let length = match request.header("content-length") {
         None => 0,
-        Some(v) => v
-            .trim()
-            .parse::<usize>()
-            .map_err(|_| Reply::refused(400, format!("Content-Length {v:?} is not a length")))?,
+        Some(v) if !v.is_empty() && v.bytes().all(|b| b.is_ascii_digit()) => {
+            v.parse::<usize>().unwrap_or(usize::MAX)
+        }
+        Some(v) => {
+            return Err(Reply::refused(
+                400,
+                format!("Content-Length {:?} is not a length", shown(v)),
+            ));
+        }
     };
     if length > MAX_LINE {
         return Err(Reply::refused(
@@ -314,55 +408,40 @@ fn read_request(stream: &mut TcpStream) -> Result<Request, Reply> {
         ));
     }
     let mut body = buf[start..].to_vec();
-    if body.len() < length {
-        let mut rest = vec![0u8; length - body.len()];
-        stream.read_exact(&mut rest).map_err(slow)?;
-        body.extend(rest);
+    while body.len() < length {
+        let n = read_until(stream, &mut chunk, deadline).map_err(slow)?;
+        if n == 0 {
+            return Err(Reply::refused(400, "the request ended before its body did"));
+        }
+        body.extend_from_slice(&chunk[..n]);
     }
     body.truncate(length);
     request.body = body;
     Ok(request)
 }
 
-/// Writes `reply` to `stream` and closes the connection (what the client sent beyond its
-/// request read off first, within a moment, so that closing does not reset the connection
-/// before the reply is read).
-fn write_reply(stream: &mut TcpStream, reply: &Reply) {
-    let reason = match reply.status {
-        200 => "OK",
-        204 => "No Content",
-        400 => "Bad Request",
-        403 => "Forbidden",
-        404 => "Not Found",
-        405 => "Method Not Allowed",
-        408 => "Request Timeout",
-        411 => "Length Required",
-        413 => "Content Too Large",
-        431 => "Request Header Fields Too Large",
-        503 => "Service Unavailable",
-        _ => "Error",
-    };
-    let head = format!(
-        "HTTP/1.1 {} {reason}\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\
-         Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\n\
-         Cross-Origin-Resource-Policy: same-origin\r\nReferrer-Policy: no-referrer\r\n\r\n",
-        reply.status,
-        reply.kind,
-        reply.body.len()
-    );
-    let written = stream
-        .write_all(head.as_bytes())
-        .and_then(|()| stream.write_all(&reply.body))
-        .and_then(|()| stream.flush());
-    if written.is_ok() && stream.shutdown(Shutdown::Write).is_ok() {
-        let _ = stream.set_read_timeout(Some(Duration::from_millis(100)));
-        let mut sink = [0u8; 4096];
-        let mut left: usize = 64 * 1024;
-        while left > 0 {
-            match stream.read(&mut sink) {
-                Ok(0) | Err(_) => break,
-                Ok(n) => left = left.saturating_sub(n),
-            }
+/// Writes `reply` to `stream` by `deadline` and closes the connection (what the client sent
+/// beyond its request read off first, within [`DRAIN_TIME`] and [`DRAIN_BYTES`], so that
+/// closing does not reset the connection before the reply is read).
+fn write_reply(stream: &mut TcpStream, reply: &Reply, deadline: Instant) {
+    let bytes = reply.bytes();
+    for piece in bytes.chunks(64 * 1024) {
+        let written = left(deadline)
+            .and_then(|t| stream.set_write_timeout(Some(t)))
+            .and_then(|()| stream.write_all(piece));
+        if written.is_err() {
+            return;
+        }
+    }
+    if stream.flush().is_err() || stream.shutdown(Shutdown::Write).is_err() {
+        return;
+    }
+    let drain = Instant::now() + DRAIN_TIME;
+    let (mut sink, mut read) = ([0u8; 4096], 0);
+    while read < DRAIN_BYTES {
+        match read_until(stream, &mut sink, drain) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => read += n,
         }
     }
 }
@@ -422,7 +501,7 @@ fn answer(
     if (method, path) == ("GET", "/favicon.ico") {
         return go(Reply::new(204, "image/x-icon", Vec::new()));
     }
-    if request.param("token") != Some(token) {
+    if !same_token(request.param("token"), token) {
         return go(Reply::refused(
             403,
             "this needs the session's token: open the address firsthit printed (.../?token=...)",
@@ -479,7 +558,7 @@ fn command(
     viewer: &mut Viewer,
 ) -> (Reply, Flow) {
     let go = |reply| (reply, Flow::Go);
-    if request.header(&HEADER.to_ascii_lowercase()) != Some(token) {
+    if !same_token(request.header(&HEADER.to_ascii_lowercase()), token) {
         return go(Reply::refused(
             403,
             format!("a command needs the {HEADER} header, holding the session's token"),
@@ -663,9 +742,15 @@ mod tests {
     }
 
     #[test]
-    fn tokens_differ() {
-        let (a, b) = (token(), token());
+    fn tokens_differ_and_are_compared_whole() {
+        let (a, b) = (token().unwrap(), token().unwrap());
         assert_eq!(a.len(), 32);
+        assert!(a.bytes().all(|c| c.is_ascii_hexdigit()));
         assert_ne!(a, b);
+        assert!(same_token(Some(&a), &a));
+        for other in [&b, &a[..31], &format!("{a}0"), "", &a.to_uppercase()] {
+            assert!(!same_token(Some(other), &a) || *other == a, "{other}");
+        }
+        assert!(!same_token(None, &a));
     }
 }
