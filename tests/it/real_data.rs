@@ -2010,9 +2010,12 @@ fn samples_of(v: &firsthit_core::AnyVolume) -> Vec<f32> {
 
 /// A DICOMDIR given itself loads the files it lists as their folder loads them: pydicom's
 /// `dicomdirtests` (DCMTK's DICOMDIR of 31 images in 13 series of three patients, and its
-/// implicit-VR, big-endian, reordered and invalid-patient-record variants). Copied with
-/// lowercased names (as a CD often is), its files are found case-blind; a listed file that
-/// is missing and a File ID climbing out of its folder (`..`) are warned about by name.
+/// implicit-VR, big-endian, reordered and invalid-patient-record variants; its
+/// `DICOMDIR-nooffset` is left out: its last item claims 24 bytes more than the file holds,
+/// which is refused as in any DICOM file). Copied with lowercased names (as a CD often is),
+/// its files are found case-blind; a listed file that is missing, a File ID climbing out of
+/// its folder (`..`), a folder where a file should be and files reached through a link to
+/// another folder are warned about by name, and a record not in use is passed over.
 #[test]
 fn a_dicomdir_loads_the_series_it_lists_as_their_folder_does() {
     let dir = data("pydicom/dicomdirtests");
@@ -2065,12 +2068,22 @@ fn a_dicomdir_loads_the_series_it_lists_as_their_folder_does() {
     }
 
     // Copied with lowercase names, the first CR missing, the second's File ID made to climb
-    // out of the folder.
+    // out of the folder, the third's record marked not in use (RecordInUseFlag 0000H: the
+    // nearest before its File ID is its own).
     let copy = firsthit_tests::fresh_dir("dicomdir-lowercase");
     let mut bytes = std::fs::read(dir.join("DICOMDIR")).unwrap();
-    let id = b"77654033\\CR2\\6247";
-    let at = bytes.windows(id.len()).position(|w| w == id).unwrap();
+    let find = |bytes: &[u8], id: &[u8]| bytes.windows(id.len()).position(|w| w == id).unwrap();
+    let at = find(&bytes, b"77654033\\CR2\\6247");
     bytes[at..at + 3].copy_from_slice(b"..\\");
+    let at = find(&bytes, b"77654033\\CR3\\6278");
+    let flag = b"\x04\x00\x10\x14US\x02\x00";
+    let own = bytes[..at]
+        .windows(flag.len())
+        .rposition(|w| w == flag)
+        .unwrap()
+        + flag.len();
+    assert_eq!(bytes[own..own + 2], [0xff, 0xff]);
+    bytes[own..own + 2].copy_from_slice(&[0, 0]);
     std::fs::write(copy.join("DICOMDIR"), bytes).unwrap();
     for sub in ["77654033", "98892001", "98892003"] {
         for series in std::fs::read_dir(dir.join(sub)).unwrap() {
@@ -2089,25 +2102,56 @@ fn a_dicomdir_loads_the_series_it_lists_as_their_folder_does() {
             }
         }
     }
+    // A folder where a listed file should be; a series' folder a link to a copy elsewhere.
+    let ct2n = copy.join("98892001/ct2n/6293");
+    std::fs::remove_file(&ct2n).unwrap();
+    std::fs::create_dir(&ct2n).unwrap();
+    #[cfg(unix)]
+    let elsewhere = {
+        let elsewhere = firsthit_tests::fresh_dir("dicomdir-elsewhere");
+        let ct2 = copy.join("77654033/ct2");
+        std::fs::rename(&ct2, elsewhere.join("ct2")).unwrap();
+        std::os::unix::fs::symlink(elsewhere.join("ct2"), &ct2).unwrap();
+        elsewhere
+    };
     let listed = load(&copy.join("DICOMDIR"), &options).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(samples_of(&listed.volume), samples_of(&folder.volume));
     let w = &listed.info.warnings;
     assert!(
+        w.contains(
+            &"1 file the DICOMDIR lists is no regular file: 98892001\\CT2N\\6293 (skipped)"
+                .to_string()
+        ),
+        "{w:?}"
+    );
+    #[cfg(unix)]
+    {
+        assert!(
+            w.iter().any(|w| w.starts_with("4 files the DICOMDIR lists lie outside ")
+                && w.ends_with(", through a link: 77654033\\CT2\\17106, 77654033\\CT2\\17136, 77654033\\CT2\\17166, ... (skipped)")),
+            "{w:?}"
+        );
+        assert!(!others(w).contains("Routine Brain"), "{w:?}");
+        let _ = std::fs::remove_dir_all(elsewhere);
+    }
+    assert!(
         w.iter().any(
-            |w| w.starts_with("DICOMDIR: 1 of the files it lists are missing from ")
-                && w.ends_with(": 77654033\\CR1\\6154")
+            |w| w.starts_with("1 file the DICOMDIR lists is missing from ")
+                && w.ends_with(": 77654033\\CR1\\6154 (skipped)")
         ),
         "{w:?}"
     );
     assert!(
-        w.iter().any(|w| w.contains(
-            "1 Referenced File IDs are no file names in its folder and were skipped, the first: ..\\54033\\CR2\\6247"
-        )),
+        w.iter().any(|w| w
+            == "1 ReferencedFileID of the DICOMDIR is no file name in its folder: ..\\54033\\CR2\\6247 (skipped)"),
         "{w:?}"
     );
-    // Ten other series now: the two CRs' are not read.
+    // The three CRs' series are not read, the third's silently (its record is not in use).
+    assert!(!w.iter().any(|w| w.contains("CR3")), "{w:?}");
     assert!(
-        !others(w).contains("CR #1") && !others(w).contains("CR #2") && others(w).contains("CR #3")
+        !others(w).contains("CR #1")
+            && !others(w).contains("CR #2")
+            && !others(w).contains("CR #3")
     );
 
     // A DICOMDIR whose files are all non-image objects, and one that lists none.

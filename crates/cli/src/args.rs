@@ -38,7 +38,8 @@ pub struct InputArgs {
     /// [default: 0].
     #[arg(long, value_name = "N")]
     pub frame: Option<usize>,
-    /// DICOM series to read (SeriesInstanceUID) when a folder holds several [default: the largest].
+    /// DICOM series to read (SeriesInstanceUID) when a folder or a DICOMDIR holds several
+    /// [default: the largest].
     #[arg(long, value_name = "UID")]
     pub series: Option<String>,
     /// Keep only these voxels, I0:I1,J0:J1,K0:K1 (from the first index up to the second,
@@ -200,8 +201,8 @@ Examples:
 /// `firsthit view`: the volume and the first frame's camera and thresholds.
 #[derive(Debug, Args)]
 pub struct ViewArgs {
-    /// Volume to view: a DICOM file or folder, NRRD, NIfTI-1/2 or raw voxels, as for
-    /// `render`.
+    /// Volume to view: a DICOM file, folder or DICOMDIR, NRRD, NIfTI-1/2 or raw voxels, as
+    /// for `render`.
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub raw: InputArgs,
@@ -441,8 +442,8 @@ is kept unless --force.";
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
-    /// Volume: a DICOM file or folder, NRRD (.nrrd, .nhdr), NIfTI-1/2 or raw voxels (with
-    /// --raw-dims and --raw-type).
+    /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), NIfTI-1/2 or raw
+    /// voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
     /// Output NIfTI-1 file: OUT.nii or OUT.nii.gz.
     #[arg(short, long, value_name = "OUT.nii[.gz]")]
@@ -460,8 +461,8 @@ pub struct ConvertArgs {
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// Volume: a DICOM file or folder, NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz,
-    /// .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
+    /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii,
+    /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
     #[command(flatten)]
     pub raw: InputArgs,
@@ -512,8 +513,8 @@ pub enum Demo {
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     /// Volume to render: a DICOM file or folder (searched recursively; the largest series,
-    /// or --series), a DICOMDIR (the files it lists), NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) or raw voxels
-    /// (with --raw-dims and --raw-type).
+    /// or --series), a DICOMDIR (the files it lists), NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii,
+    /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub raw: InputArgs,

@@ -2048,14 +2048,21 @@ const MEDIA_STORAGE_DIRECTORY: &str = "1.2.840.10008.1.3.10";
 /// The files a DICOMDIR lists that are there, and the warnings about the others.
 type Listed = (Vec<PathBuf>, Vec<String>);
 
-/// The most warnings' examples a DICOMDIR's missing files are named by.
+/// The most names a warning about a DICOMDIR's files gives, and the longest shown.
 const NAMED_MISSING: usize = 3;
+const SHOWN_ID: usize = 120;
 
-/// The files the DICOMDIR `path` lists: the Referenced File IDs of its directory records,
-/// relative to its folder, once each in the order listed, with warnings for the names that
-/// are missing or are no file names; `None` if `path` is no DICOMDIR. A name not found as
-/// written is looked up case-blind (a CD's names, uppercase by the standard, are often
-/// lowercased when copied).
+/// `n` and `one` or `many`, as in "1 file", "2 files".
+fn count(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// The files the DICOMDIR `path` lists: the Referenced File IDs of its directory records in
+/// use, relative to its folder (a linked DICOMDIR's: the folder of the file it links to), once
+/// each in the order listed, with warnings for those that are missing, are no file names, are
+/// not regular files or lie outside the folder (through a link); `None` if `path` is no
+/// DICOMDIR. A name not found as written is looked up case-blind (a CD's names, uppercase by
+/// the standard, are often lowercased when copied).
 fn dicomdir_files(path: &Path) -> Result<Option<Listed>, Error> {
     let checked = check_lengths(path, Vec::new())?;
     let obj = OpenFileOptions::new()
@@ -2065,78 +2072,137 @@ fn dicomdir_files(path: &Path) -> Result<Option<Listed>, Error> {
         return Ok(None);
     }
     // Empty for a DICOMDIR in the working folder: its files are named as the IDs give them.
-    let folder = path.parent().unwrap_or(Path::new(""));
-    let records = obj
-        .element_opt(tags::DIRECTORY_RECORD_SEQUENCE)
-        .ok()
-        .flatten()
-        .and_then(|e| e.items())
-        .unwrap_or_default();
+    let folder = if path.is_symlink() {
+        std::fs::canonicalize(path)
+            .map_err(|e| Error::io(path, e))?
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default()
+    } else {
+        path.parent().map(Path::to_path_buf).unwrap_or_default()
+    };
+    let here = if folder.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        folder.as_path()
+    };
+    let real_folder = std::fs::canonicalize(here).map_err(|e| Error::io(here, e))?;
+    let records = match obj.element_opt(tags::DIRECTORY_RECORD_SEQUENCE) {
+        Ok(Some(e)) => e.items().ok_or_else(|| {
+            Error::invalid(
+                path,
+                "DirectoryRecordSequence",
+                "is not a sequence of records",
+            )
+        })?,
+        _ => {
+            return Err(Error::invalid(
+                path,
+                "DirectoryRecordSequence",
+                "is missing: the DICOMDIR lists no files",
+            ));
+        }
+    };
     let mut files = Vec::new();
     let mut seen = std::collections::HashSet::new();
-    let (mut missing, mut unusable) = (Vec::new(), Vec::new());
-    let mut listings = std::collections::HashMap::new();
+    // The IDs of each kind of trouble, once each, as shown: missing, no file names, not
+    // regular files, outside the folder.
+    let mut trouble: [Vec<String>; 4] = Default::default();
+    let mut listings = Listings::new();
+    let note = |list: &mut Vec<String>, id: String| {
+        if !list.contains(&id) {
+            list.push(id);
+        }
+    };
     for record in records {
+        // A record not in use (RecordInUseFlag 0000H) names what is gone.
+        let in_use = record
+            .element_opt(tags::RECORD_IN_USE_FLAG)
+            .ok()
+            .flatten()
+            .and_then(|e| e.to_int::<u16>().ok());
+        if in_use == Some(0) {
+            continue;
+        }
         let Some(id) = record.element_opt(tags::REFERENCED_FILE_ID).ok().flatten() else {
             continue;
         };
-        let Ok(parts) = id.to_multi_str() else {
-            unusable.push("(not text)".to_string());
-            continue;
-        };
-        let parts: Vec<&str> = parts.iter().map(|p| p.trim_matches([' ', '\0'])).collect();
-        let shown = printable(&parts.join("\\"));
+        // As text however it was written (CS, or UN bytes), its parts split at `\`.
+        let bytes = id.value().to_bytes().unwrap_or_default();
+        let text = String::from_utf8_lossy(&bytes);
+        let parts: Vec<&str> = text
+            .split('\\')
+            .map(|p| p.trim_matches([' ', '\0']))
+            .collect();
+        let mut shown = printable(&parts.join("\\"));
+        if shown.chars().count() > SHOWN_ID {
+            shown = shown.chars().take(SHOWN_ID).collect::<String>() + "...";
+        }
         // A component is a name in its folder: none may climb out of the DICOMDIR's.
-        let name_like =
-            |p: &&str| !p.is_empty() && *p != "." && *p != ".." && !p.contains(['/', '\\', ':']);
+        let name_like = |p: &&str| {
+            !p.is_empty()
+                && *p != "."
+                && *p != ".."
+                && p.bytes().all(|b| b.is_ascii_graphic() || b == b' ')
+                && !p.contains(['/', '\\', ':'])
+        };
         if parts.is_empty() || !parts.iter().all(name_like) {
-            unusable.push(shown);
+            note(&mut trouble[1], shown);
             continue;
         }
-        match find_case_blind(folder, &parts, &mut listings) {
-            Some(f) => {
-                if seen.insert(f.clone()) {
-                    files.push(f);
+        match find_case_blind(&folder, &parts, &mut listings) {
+            Found::File(f) => match std::fs::canonicalize(&f) {
+                // Through a link to elsewhere: not the DICOMDIR's.
+                Ok(real) if !real.starts_with(&real_folder) => note(&mut trouble[3], shown),
+                Ok(real) => {
+                    if seen.insert(real) {
+                        files.push(f);
+                    }
                 }
-            }
-            None => missing.push(shown),
+                Err(_) => note(&mut trouble[0], shown),
+            },
+            Found::NotAFile => note(&mut trouble[2], shown),
+            Found::Nothing => note(&mut trouble[0], shown),
         }
     }
-    let mut warnings = Vec::new();
-    if !unusable.is_empty() {
-        warnings.push(format!(
-            "DICOMDIR: {} Referenced File IDs are no file names in its folder and were skipped, the first: {}",
-            unusable.len(),
-            unusable[0]
-        ));
-    }
-    if !missing.is_empty() {
-        warnings.push(format!(
-            "DICOMDIR: {} of the files it lists are missing from {}: {}{}",
-            missing.len(),
-            shown_folder(folder),
-            missing[..missing.len().min(NAMED_MISSING)].join(", "),
-            if missing.len() > NAMED_MISSING {
-                ", ..."
-            } else {
-                ""
-            }
-        ));
-    }
-    if files.is_empty() {
-        let why = match (missing.len(), unusable.len()) {
-            (0, 0) => "lists no files (no directory record has a Referenced File ID)".to_string(),
-            (m, u) => format!(
-                "lists no file that is there: {m} missing from {}, {u} no file names{}",
-                shown_folder(folder),
-                missing
-                    .first()
-                    .map(|f| format!(" (the first missing: {f})"))
-                    .unwrap_or_default()
+    let where_ = shown_folder(&folder);
+    // Each kind of trouble in a sentence, singular or plural.
+    let said = |kind: usize, list: &[String]| {
+        let n = list.len();
+        let (one, what) = (n == 1, list.len().to_string());
+        let more = if n > NAMED_MISSING { ", ..." } else { "" };
+        let names = format!("{}{more}", list[..n.min(NAMED_MISSING)].join(", "));
+        let is = if one { "is" } else { "are" };
+        let files = if one { "file" } else { "files" };
+        match kind {
+            0 => format!("{what} {files} the DICOMDIR lists {is} missing from {where_}: {names}"),
+            1 => format!(
+                "{what} ReferencedFileID{} of the DICOMDIR {is} no file name{} in its folder: {names}",
+                if one { "" } else { "s" },
+                if one { "" } else { "s" }
             ),
+            2 => format!("{what} {files} the DICOMDIR lists {is} no regular {files}: {names}"),
+            _ => format!(
+                "{what} {files} the DICOMDIR lists {} outside {where_}, through a link: {names}",
+                if one { "lies" } else { "lie" }
+            ),
+        }
+    };
+    let troubles: Vec<String> = trouble
+        .iter()
+        .enumerate()
+        .filter(|(_, list)| !list.is_empty())
+        .map(|(kind, list)| said(kind, list))
+        .collect();
+    if files.is_empty() {
+        let why = if troubles.is_empty() {
+            "lists no files (no directory record in use has a ReferencedFileID)".to_string()
+        } else {
+            format!("lists no file that can be read: {}", troubles.join("; "))
         };
         return Err(Error::invalid(path, "DICOMDIR", why));
     }
+    let warnings = troubles.into_iter().map(|t| t + " (skipped)").collect();
     Ok(Some((files, warnings)))
 }
 
@@ -2148,13 +2214,24 @@ fn shown_folder(folder: &Path) -> String {
     }
 }
 
+/// What a DICOMDIR's File ID names.
+#[derive(Debug, PartialEq)]
+enum Found {
+    /// A regular file, at this path.
+    File(PathBuf),
+    /// Something that is no regular file (a folder, a pipe, a device).
+    NotAFile,
+    Nothing,
+}
+
+/// The entries of each folder looked in, by their names lowercased.
+type Listings =
+    std::collections::HashMap<PathBuf, std::collections::HashMap<String, Vec<std::ffi::OsString>>>;
+
 /// The file `parts` names below `folder`, each part matched as written or else case-blind
-/// (`listings` caching each folder's names); `None` if there is none.
-fn find_case_blind(
-    folder: &Path,
-    parts: &[&str],
-    listings: &mut std::collections::HashMap<PathBuf, Vec<std::ffi::OsString>>,
-) -> Option<PathBuf> {
+/// (among several names that differ only in case, the first in name order that fits);
+/// `listings` caches each folder's names.
+fn find_case_blind(folder: &Path, parts: &[&str], listings: &mut Listings) -> Found {
     let mut at = folder.to_path_buf();
     for (i, part) in parts.iter().enumerate() {
         let last = i + 1 == parts.len();
@@ -2170,20 +2247,33 @@ fn find_case_blind(
             } else {
                 at.as_path()
             };
-            std::fs::read_dir(here)
-                .map(|r| r.flatten().map(|e| e.file_name()).collect())
-                .unwrap_or_default()
+            let mut names: std::collections::HashMap<String, Vec<std::ffi::OsString>> =
+                std::collections::HashMap::new();
+            if let Ok(entries) = std::fs::read_dir(here) {
+                for name in entries.flatten().map(|e| e.file_name()) {
+                    if let Some(text) = name.to_str() {
+                        names
+                            .entry(text.to_ascii_lowercase())
+                            .or_default()
+                            .push(name);
+                    }
+                }
+            }
+            names.values_mut().for_each(|v| v.sort());
+            names
         });
-        let found = names
-            .iter()
-            .find(|n| n.to_str().is_some_and(|n| n.eq_ignore_ascii_case(part)))?
-            .clone();
-        at = at.join(found);
-        if !fits(&at) {
-            return None;
+        let candidates = names
+            .get(&part.to_ascii_lowercase())
+            .map(Vec::as_slice)
+            .unwrap_or_default();
+        match candidates.iter().map(|n| at.join(n)).find(|p| fits(p)) {
+            Some(p) => at = p,
+            // There, but a folder or a pipe where a file should be.
+            None if last && (exact.exists() || !candidates.is_empty()) => return Found::NotAFile,
+            None => return Found::Nothing,
         }
     }
-    Some(at)
+    Found::File(at)
 }
 
 /// The files in `dir` and its subfolders, in name order. Links are followed, but no folder
@@ -2953,12 +3043,17 @@ fn load_files(
             );
         }
         if given == Given::Dicomdir {
+            let first = unreadable
+                .first()
+                .map(|(_, e)| format!("; the first not readable: {e}"))
+                .unwrap_or_default();
             return Err(Error::invalid(
                 path,
                 "DICOMDIR",
                 format!(
-                    "lists {} files and no image series among them ({skipped_objects} non-image objects, {} not readable DICOM)",
-                    files_count,
+                    "lists {} and no image series among them ({}, {} not readable DICOM{first})",
+                    count(files_count, "file", "files"),
+                    count(skipped_objects, "non-image object", "non-image objects"),
                     unreadable.len()
                 ),
             ));
