@@ -2138,6 +2138,9 @@ fn dicomdir_files(path: &Path) -> Result<Option<Listed>, Error> {
         if shown.chars().count() > SHOWN_ID {
             shown = shown.chars().take(SHOWN_ID).collect::<String>() + "...";
         }
+        if shown.is_empty() {
+            shown = "(empty)".into();
+        }
         // A component is a name in its folder: none may climb out of the DICOMDIR's.
         let name_like = |p: &&str| {
             !p.is_empty()
