@@ -175,6 +175,9 @@ Commands:
                      sequence) or of a DICOM series or multi-frame file of several
                      volumes (a 4-D CT's phases), read from the file, the camera and
                      crop kept
+  series UID         another DICOM series of the folder or DICOMDIR (SeriesInstanceUID; the
+                     warning at the start names the others), read from its first frame, the
+                     camera and crop kept
   save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
                      the name)
   show               the `firsthit render` command for the current picture

@@ -84,6 +84,16 @@ impl<'a> Source<'a> {
     /// The volume (the phantom built, or the file read, its warnings printed) and the name
     /// messages call it by; refused if it has no cells to cast through.
     pub(crate) fn load(self, options: &firsthit_io::Options) -> Result<(AnyVolume, String)> {
+        self.load_telling(options, &mut |text| note!("{text}"))
+    }
+
+    /// [`Source::load`], the file's warnings handed to `tell` (a served view's reply) rather
+    /// than printed.
+    pub(crate) fn load_telling(
+        self,
+        options: &firsthit_io::Options,
+        tell: &mut dyn FnMut(String),
+    ) -> Result<(AnyVolume, String)> {
         let (volume, name, hint): (AnyVolume, String, String) = match self {
             Source::Demo(d) => {
                 let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
@@ -96,7 +106,7 @@ impl<'a> Source<'a> {
             Source::File(path) => {
                 let loaded = crate::load::load(path, options)?;
                 for w in &loaded.info.warnings {
-                    note!("warning: {}: {w}", path.display());
+                    tell(format!("warning: {}: {w}", path.display()));
                 }
                 let hint = thin_hint(path, &loaded.info);
                 (loaded.volume, path.display().to_string(), hint)

@@ -75,6 +75,8 @@ enum Command {
     Crop(Option<firsthit_io::Crop>),
     /// A frame of a 4-D file.
     Frame(usize),
+    /// Another DICOM series of the folder or DICOMDIR.
+    Series(String),
     Show,
     Help,
     Quit,
@@ -96,6 +98,7 @@ measure X1 Y1 X2 Y2  the distance between the surface points under two pixels
 center X Y           look at the surface point under pixel X Y (then orbit about it)
 crop I0:I1,J0:J1,K0:K1   crop off   a cut-away: only those voxels (as render --crop)
 frame N              frame N (0 first) of a 4-D file, the camera and crop kept
+series UID           another DICOM series of the folder or DICOMDIR (its first frame)
 save OUT.png (not from a browser)   show (the render command)   help   quit
 several commands per line: a; b
 (angles within -360..=360 degrees)";
@@ -193,6 +196,7 @@ fn parse_command(text: &str) -> Result<Command, String> {
                 crate::args::parse_crop(w).map(Some)
             }
         })?),
+        "series" => Command::Series(one(rest, "a SeriesInstanceUID", |w| Ok(w.to_string()))?),
         "frame" => Command::Frame(one(rest, "a frame number (0 first)", |w| {
             w.parse::<usize>()
                 .map_err(|_| format!("{w:?} is not a frame number (0, 1, 2, ...)"))
@@ -305,6 +309,7 @@ impl State {
             | Command::Save(_)
             | Command::Crop(_)
             | Command::Frame(_)
+            | Command::Series(_)
             | Command::Show
             | Command::Help
             | Command::Quit => {}
@@ -388,9 +393,10 @@ pub(crate) fn path_word(path: &Path) -> Result<String, String> {
 /// with (`frame` the one drawn).
 fn input_words(
     args: &ViewArgs,
-    frame: usize,
+    options: &firsthit_io::Options,
     crop: Option<&firsthit_io::Crop>,
 ) -> Result<Vec<String>, String> {
+    let frame = options.frame;
     let mut words = Vec::new();
     if let Some(d) = args.demo {
         words.push(format!("--demo={}", crate::render::demo_name(d)));
@@ -402,7 +408,7 @@ fn input_words(
     if frame != 0 {
         words.push(format!("--frame={frame}"));
     }
-    if let Some(uid) = &raw.series {
+    if let Some(uid) = &options.series {
         words.push(shell_word(&format!("--series={uid}")));
     }
     if let Some(crop) = crop {
@@ -1006,8 +1012,7 @@ fn run_command(
             viewer.catch_up(state, dirty)?;
             let mut words = vec!["firsthit".to_string(), "render".to_string()];
             words.extend(
-                input_words(viewer.args, viewer.options.frame, viewer.crop.as_ref())
-                    .map_err(refused)?,
+                input_words(viewer.args, &viewer.options, viewer.crop.as_ref()).map_err(refused)?,
             );
             words.extend(state.render_flags().iter().map(|f| shell_word(f)));
             words.push("-o".into());
@@ -1074,21 +1079,44 @@ fn run_command(
                 *dirty = true;
             }
         }
-        Command::Frame(frame) => {
+        Command::Frame(_) | Command::Series(_) => {
             // The volume, not the view, changes: read again from the file, cut to the crop
-            // in force, the camera where it is. The same frame again changes nothing.
-            if *frame != viewer.options.frame {
-                if viewer.demo.is_some() {
-                    return Err(refused("the demo volume has a single frame".into()));
-                }
-                let options = firsthit_io::Options {
+            // in force, the camera where it is. The same frame or series again changes
+            // nothing; another series is read from its first frame.
+            let options = match &cmd {
+                Command::Frame(frame) => firsthit_io::Options {
                     frame: *frame,
                     ..viewer.options.clone()
-                };
-                let (full, _) = viewer
+                },
+                Command::Series(uid) => firsthit_io::Options {
+                    series: Some(uid.clone()),
+                    frame: 0,
+                    ..viewer.options.clone()
+                },
+                _ => unreachable!("matched above"),
+            };
+            let same = match &cmd {
+                Command::Series(uid) => viewer.options.series.as_ref() == Some(uid),
+                _ => options.frame == viewer.options.frame,
+            };
+            if !same {
+                match (&cmd, viewer.demo) {
+                    (Command::Frame(_), Some(_)) => {
+                        return Err(refused("the demo volume has a single frame".into()));
+                    }
+                    (_, Some(_)) => {
+                        return Err(refused("the demo volume is no DICOM series".into()));
+                    }
+                    _ => {}
+                }
+                let mut warnings = Vec::new();
+                let loaded = viewer
                     .source
-                    .load(&options)
-                    .map_err(|e| refused(format!("{e:#}")))?;
+                    .load_telling(&options, &mut |w| warnings.push(w));
+                for w in warnings {
+                    viewer.tell(w);
+                }
+                let (full, _) = loaded.map_err(|e| refused(format!("{e:#}")))?;
                 let cut = viewer
                     .crop
                     .map(|c| {
