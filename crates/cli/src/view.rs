@@ -337,6 +337,16 @@ impl State {
         Ok(s)
     }
 
+    /// The colours the surfaces are drawn in: `colors`, else the demo's or the default ones.
+    fn palette(&self, demo: Option<Demo>) -> Result<firsthit_pipeline::Palette> {
+        let colors: Vec<[f32; 3]> = self
+            .colors
+            .iter()
+            .map(|c| crate::args::parse_color(c).map_err(usage))
+            .collect::<Result<_>>()?;
+        Ok(palette(demo, self.iso_given, &colors))
+    }
+
     /// The `firsthit render` arguments (after `render INPUT`) that give this picture.
     fn render_flags(&self) -> Vec<String> {
         let v = |p: DVec3| format!("{},{},{}", p.x, p.y, p.z);
@@ -649,6 +659,39 @@ impl Viewer<'_> {
         self.octree = None;
     }
 
+    /// Reads the volume again with `options` (another frame or series; the command typed as
+    /// `text`), its warnings told, cut to the crop in force, the camera where it is: refused
+    /// (and nothing changed) if it cannot be read or cut, or the eye cannot see it.
+    fn reload(&mut self, state: &State, options: firsthit_io::Options, text: &str) -> Result<()> {
+        let refused = |e: String| usage(format!("{}: {e}", shown(text)));
+        let mut warnings = Vec::new();
+        let loaded = self
+            .source
+            .load_telling(&options, &mut |w| warnings.push(w));
+        for w in warnings {
+            self.tell(w);
+        }
+        let (full, _) = loaded.map_err(|e| refused(format!("{e:#}")))?;
+        let cut = self
+            .crop
+            .map(|c| {
+                c.cut(&full)
+                    .map_err(|e| format!("the crop {} {e}", c.text()))
+            })
+            .transpose()
+            .map_err(refused)?;
+        eye_sees(
+            state,
+            cut.as_ref().map_or(&full, |c| &c.0),
+            &self.name,
+            text,
+        )?;
+        self.full = full;
+        self.options = options;
+        self.commit(self.crop, cut);
+        Ok(())
+    }
+
     /// The surface point under pixel `(x, y)` of the last picture (world mm), its distance
     /// from the eye and its threshold; `None` where the pixel sees no surface.
     fn surface_at(&self, (x, y): (u32, u32)) -> Result<Option<(DVec3, f32, f32)>, String> {
@@ -726,13 +769,7 @@ impl Viewer<'_> {
         );
         bar.finish_and_clear();
         let frame = frame?;
-        let colors: Vec<[f32; 3]> = state
-            .colors
-            .iter()
-            .map(|c| crate::args::parse_color(c).map_err(usage))
-            .collect::<Result<_>>()?;
-        let palette = palette(self.demo, state.iso_given, &colors);
-        let image = shade(&frame.hits, &camera, &palette);
+        let image = shade(&frame.hits, &camera, &state.palette(self.demo)?);
         let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
         let (w, h) = state.size;
         if let Some(output) = &self.args.output {
@@ -1079,64 +1116,32 @@ fn run_command(
                 *dirty = true;
             }
         }
-        Command::Frame(_) | Command::Series(_) => {
-            // The volume, not the view, changes: read again from the file, cut to the crop
-            // in force, the camera where it is. The same frame or series again changes
-            // nothing; another series is read from its first frame.
-            let options = match &cmd {
-                Command::Frame(frame) => firsthit_io::Options {
-                    frame: *frame,
-                    ..viewer.options.clone()
-                },
-                Command::Series(uid) => firsthit_io::Options {
-                    series: Some(uid.clone()),
-                    frame: 0,
-                    ..viewer.options.clone()
-                },
-                _ => unreachable!("matched above"),
-            };
-            let same = match &cmd {
-                Command::Series(uid) => viewer.options.series.as_ref() == Some(uid),
-                _ => options.frame == viewer.options.frame,
-            };
-            if !same {
-                match (&cmd, viewer.demo) {
-                    (Command::Frame(_), Some(_)) => {
-                        return Err(refused("the demo volume has a single frame".into()));
-                    }
-                    (_, Some(_)) => {
-                        return Err(refused("the demo volume is no DICOM series".into()));
-                    }
-                    _ => {}
-                }
-                let mut warnings = Vec::new();
-                let loaded = viewer
-                    .source
-                    .load_telling(&options, &mut |w| warnings.push(w));
-                for w in warnings {
-                    viewer.tell(w);
-                }
-                let (full, _) = loaded.map_err(|e| refused(format!("{e:#}")))?;
-                let cut = viewer
-                    .crop
-                    .map(|c| {
-                        c.cut(&full)
-                            .map_err(|e| format!("the crop {} {e}", c.text()))
-                    })
-                    .transpose()
-                    .map_err(refused)?;
-                eye_sees(
-                    state,
-                    cut.as_ref().map_or(&full, |c| &c.0),
-                    &viewer.name,
-                    text,
-                )?;
-                viewer.full = full;
-                viewer.options = options;
-                viewer.commit(viewer.crop, cut);
-                *dirty = true;
+        // The volume, not the view, changes: read again from the file. The same frame or
+        // series again changes nothing; another series is read from its first frame.
+        Command::Frame(frame) if *frame != viewer.options.frame => {
+            if viewer.demo.is_some() {
+                return Err(refused("the demo volume has a single frame".into()));
             }
+            let options = firsthit_io::Options {
+                frame: *frame,
+                ..viewer.options.clone()
+            };
+            viewer.reload(state, options, text)?;
+            *dirty = true;
         }
+        Command::Series(uid) if viewer.options.series.as_ref() != Some(uid) => {
+            if viewer.demo.is_some() {
+                return Err(refused("the demo volume is no DICOM series".into()));
+            }
+            let options = firsthit_io::Options {
+                series: Some(uid.clone()),
+                frame: 0,
+                ..viewer.options.clone()
+            };
+            viewer.reload(state, options, text)?;
+            *dirty = true;
+        }
+        Command::Frame(_) | Command::Series(_) => {}
         Command::Quit => return Ok(Next::Quit),
         _ => change(&cmd, text, state, viewer, dirty)?,
     }

@@ -2081,11 +2081,7 @@ fn dicomdir_files(path: &Path) -> Result<Option<Listed>, Error> {
     } else {
         path.parent().map(Path::to_path_buf).unwrap_or_default()
     };
-    let here = if folder.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        folder.as_path()
-    };
+    let here = or_here(&folder);
     let real_folder = std::fs::canonicalize(here).map_err(|e| Error::io(here, e))?;
     let records = match obj.element_opt(tags::DIRECTORY_RECORD_SEQUENCE) {
         Ok(Some(e)) => e.items().ok_or_else(|| {
@@ -2168,7 +2164,7 @@ fn dicomdir_files(path: &Path) -> Result<Option<Listed>, Error> {
             Found::Nothing => note(&mut trouble[0], shown),
         }
     }
-    let where_ = shown_folder(&folder);
+    let where_ = or_here(&folder).display();
     // Each kind of trouble in a sentence, singular or plural.
     let said = |kind: usize, list: &[String]| {
         let n = list.len();
@@ -2209,11 +2205,12 @@ fn dicomdir_files(path: &Path) -> Result<Option<Listed>, Error> {
     Ok(Some((files, warnings)))
 }
 
-/// `folder` as a message names it: `.` for the working folder.
-fn shown_folder(folder: &Path) -> String {
-    match folder.as_os_str().is_empty() {
-        true => ".".into(),
-        false => folder.display().to_string(),
+/// `folder`, or `.` for the working folder (an empty path), to be read or named.
+fn or_here(folder: &Path) -> &Path {
+    if folder.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        folder
     }
 }
 
@@ -2245,11 +2242,7 @@ fn find_case_blind(folder: &Path, parts: &[&str], listings: &mut Listings) -> Fo
             continue;
         }
         let names = listings.entry(at.clone()).or_insert_with(|| {
-            let here = if at.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                at.as_path()
-            };
+            let here = or_here(&at);
             let mut names: std::collections::HashMap<String, Vec<std::ffi::OsString>> =
                 std::collections::HashMap::new();
             if let Ok(entries) = std::fs::read_dir(here) {

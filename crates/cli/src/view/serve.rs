@@ -129,8 +129,8 @@ impl Reply {
         Reply::new(200, "application/json", value.to_string())
     }
 
-    /// The answer as sent: status line, header fields and body.
-    fn bytes(&self) -> Vec<u8> {
+    /// The answer's status line and header fields, as sent before its body.
+    fn head(&self) -> String {
         let reason = match self.status {
             200 => "OK",
             204 => "No Content",
@@ -145,7 +145,7 @@ impl Reply {
             503 => "Service Unavailable",
             _ => "Error",
         };
-        let mut bytes = format!(
+        format!(
             "HTTP/1.1 {} {reason}\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\
              Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\n\
              Cross-Origin-Resource-Policy: same-origin\r\nReferrer-Policy: no-referrer\r\n\r\n",
@@ -153,9 +153,6 @@ impl Reply {
             self.kind,
             self.body.len()
         )
-        .into_bytes();
-        bytes.extend_from_slice(&self.body);
-        bytes
     }
 }
 
@@ -233,18 +230,16 @@ pub(super) fn run(address: SocketAddr, state: &mut State, viewer: &mut Viewer) -
         let (written, done) = mpsc::channel();
         // A connection gone before its answer is no failure of the session.
         let sent = to.send((reply, written)).is_ok();
-        match flow {
-            Flow::Go => {}
-            // The last answer written (or given up) before the process ends.
-            Flow::Quit | Flow::Fail(_) if sent => {
-                let _ = done.recv_timeout(WRITE_TIME);
-            }
-            Flow::Quit | Flow::Fail(_) => {}
+        if matches!(flow, Flow::Go) {
+            continue;
+        }
+        // The last answer written (or given up) before the process ends.
+        if sent {
+            let _ = done.recv_timeout(WRITE_TIME);
         }
         match flow {
-            Flow::Go => {}
-            Flow::Quit => return Ok(()),
             Flow::Fail(e) => return Err(e),
+            _ => return Ok(()),
         }
     }
     Err(anyhow!("--serve: the server's thread has stopped"))
@@ -262,7 +257,8 @@ fn accept(listener: &TcpListener, send: &mpsc::SyncSender<Incoming>) {
         };
         if open.load(Ordering::SeqCst) >= MAX_CONNECTIONS {
             // Told in one write that does not wait, then closed.
-            let busy = Reply::refused(503, "too many connections at once").bytes();
+            let busy = Reply::refused(503, "too many connections at once");
+            let busy = [busy.head().as_bytes(), &busy.body].concat();
             if stream.set_nonblocking(true).is_ok() {
                 let _ = (&stream).write(&busy);
             }
@@ -424,8 +420,9 @@ fn read_request(stream: &mut TcpStream, deadline: Instant) -> Result<Request, Re
 /// beyond its request read off first, within [`DRAIN_TIME`] and [`DRAIN_BYTES`], so that
 /// closing does not reset the connection before the reply is read).
 fn write_reply(stream: &mut TcpStream, reply: &Reply, deadline: Instant) {
-    let bytes = reply.bytes();
-    for piece in bytes.chunks(64 * 1024) {
+    let head = reply.head();
+    let pieces = std::iter::once(head.as_bytes()).chain(reply.body.chunks(64 * 1024));
+    for piece in pieces {
         let written = left(deadline)
             .and_then(|t| stream.set_write_timeout(Some(t)))
             .and_then(|()| stream.write_all(piece));
@@ -630,26 +627,13 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
         None => firsthit_core::with_volume!(volume, v => v.value_range()),
     };
     let dims = volume.dims();
-    let index = volume
-        .voxel_to_world()
-        .inverse()
-        .transform_point3(state.eye);
-    let inside = (0..3).all(|a| index[a] >= 0.0 && index[a] <= (dims[a] as f64 - 1.0));
-    let axes = volume.voxel_to_world().matrix3;
-    let finest = [axes.x_axis, axes.y_axis, axes.z_axis]
-        .iter()
-        .map(|c| c.length())
-        .fold(f64::INFINITY, f64::min);
+    let inside = crate::render::value_at(volume, state.eye).is_some();
+    let finest = firsthit_core::with_volume!(volume, v => v.spacing().min_element());
     let float = volume.sample_type() == firsthit_core::SampleType::F32;
     viewer.range = Some((lo, hi));
     // The colour each threshold is drawn in: the palette's, by the threshold's rank (the
     // colours were checked when given).
-    let colors: Vec<[f32; 3]> = state
-        .colors
-        .iter()
-        .filter_map(|c| crate::args::parse_color(c).ok())
-        .collect();
-    let palette = crate::render::palette(viewer.demo, state.iso_given, &colors);
+    let palette = state.palette(viewer.demo).unwrap_or_default();
     let swatches: Vec<String> = state
         .iso
         .iter()
