@@ -299,6 +299,121 @@ fn nrrd_written_by_pynrrd_in_every_layout_matches_pynrrd() {
     assert_eq!(four_d.len(), 3, "frame axes {four_d:?}");
 }
 
+/// Frame `frame` (along the fourth axis, or a channel) of a MetaImage as ITK's own reader,
+/// SimpleITK's, reads it (tests/oracle/sitk_dump.py): dims, LPS affine, values.
+fn itk(path: &std::path::Path, frame: usize) -> ([usize; 3], [[f64; 4]; 3], Vec<f64>) {
+    let frame = frame.to_string();
+    let (json, values) = run_oracle("sitk_dump.py", &[path.as_os_str(), frame.as_ref()]);
+    (json_dims(&json), json_affine(&json), values)
+}
+
+/// Every frame of the MetaImage at `path` (`frames` of them) loads as ITK reads it: dims,
+/// affine, every value (f64 samples rounded to the f32 they are held in); one past the last
+/// is refused by name.
+fn check_against_itk(path: &std::path::Path, frames: usize) {
+    let name = path.file_name().unwrap().to_string_lossy().into_owned();
+    let options = |frame| Options {
+        frame,
+        ..Options::default()
+    };
+    for frame in 0..frames {
+        let loaded = load(path, &options(frame)).unwrap_or_else(|e| panic!("{e}"));
+        let (dims, affine, want) = itk(path, frame);
+        let what = format!("{name} frame {frame}");
+        assert_eq!(loaded.volume.dims(), dims, "{what}");
+        assert_affine(&what, loaded.volume.voxel_to_world(), &affine);
+        let got = values_f64(&loaded.volume);
+        let first = got
+            .iter()
+            .zip(&want)
+            .position(|(&g, &w)| g != w && g != f64::from(w as f32));
+        assert!(
+            got.len() == want.len() && first.is_none(),
+            "{what}: {} values against ITK's {}, the first that differs {first:?}: {:?}",
+            got.len(),
+            want.len(),
+            first.map(|i| (got[i], want[i]))
+        );
+        assert!(
+            loaded.info.format.starts_with("MetaImage ("),
+            "{what}: {}",
+            loaded.info.format
+        );
+        if frames > 1 {
+            assert!(
+                loaded
+                    .info
+                    .warnings
+                    .iter()
+                    .any(|w| w.starts_with(&format!("frame {frame} of {frames} (along axis "))),
+                "{what}: {:?}",
+                loaded.info.warnings
+            );
+        }
+    }
+    let Err(e) = load(path, &options(frames)) else {
+        panic!("{name}: frame {frames} loaded")
+    };
+    let msg = e.to_string();
+    let says = if frames > 1 {
+        format!("--frame {frames}: the file has {frames} frames (axis ")
+    } else {
+        format!("--frame {frames}: the file is 3-D")
+    };
+    assert!(msg.contains(&name) && msg.contains(&says), "{msg}");
+}
+
+/// MetaImage files ITK wrote (tests/oracle/metaimage_cases.py: every sample type, attached
+/// and compressed or detached and raw, oblique, 4-D, two channels, and ITK's copies of the
+/// chest CT's NRRD and of a 4-D oblique NIfTI), and headers written by hand that ITK reads
+/// (byte orders, HeaderSize, LIST and pattern data files, the other names of keys, gzip
+/// data, ascii, CRLF, colons), load, every frame, as ITK reads them. ITK's copy of the chest
+/// CT holds what firsthit reads from the NRRD it came from.
+#[test]
+fn metaimage_written_by_itk_and_by_hand_matches_itk() {
+    let (chest, four_d) = (
+        data("chest-ct/lung1_image.nrrd"),
+        data("nibabel/example4d.nii.gz"),
+    );
+    let (dir, lines) = write_cases(
+        "metaimage_cases.py",
+        "metaimage-cases",
+        &[chest.as_os_str(), four_d.as_os_str()],
+    );
+    assert!(lines.len() >= 40, "{lines:?}");
+    for line in &lines {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let [name, frames] = words[..] else {
+            panic!("{line:?}")
+        };
+        check_against_itk(&dir.join(name), frames.parse().unwrap());
+    }
+    let nrrd = load(&chest, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    for copy in ["real-0.mha", "real-0.mhd"] {
+        let mha = load(&dir.join(copy), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            values_f64(&mha.volume) == values_f64(&nrrd.volume),
+            "{copy}"
+        );
+        let (a, b) = (mha.volume.voxel_to_world(), nrrd.volume.voxel_to_world());
+        assert!(
+            a.abs_diff_eq(b, 1e-9),
+            "{copy}: {a:?} against the NRRD's {b:?}"
+        );
+    }
+}
+
+/// ITK's own example volume (its examples' BrainProtonDensity3Slices.mha, a header beside its
+/// raw data) loads as ITK reads it.
+#[test]
+fn the_itk_example_volume_matches_itk() {
+    let path = data("itk-examples/BrainProtonDensity3Slices.mha");
+    check_against_itk(&path, 1);
+    let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.volume.dims(), [181, 217, 3]);
+    assert_eq!(loaded.info.format, "MetaImage (raw), detached data");
+}
+
 /// `convert`'s NIfTI-1, read back by nibabel, holds the same voxel values and affine as the
 /// volume firsthit loaded (itself checked against nibabel above, or against the geometry its
 /// source lists).

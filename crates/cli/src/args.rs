@@ -27,7 +27,8 @@ pub struct Cli {
 /// dims and type).
 #[derive(Debug, Args, Default)]
 pub struct InputArgs {
-    /// Frame of a 4-D NIfTI or NRRD file, or volume of a DICOM series or enhanced multi-frame
+    /// Frame of a 4-D NIfTI, NRRD or MetaImage file (a MetaImage's channel, if it has
+    /// several), or volume of a DICOM series or enhanced multi-frame
     /// file that holds several at the same positions (a 4-D CT's phases, a cine MR's time
     /// points), to read: 0 first; `firsthit info` says how many a file holds. DICOM volumes
     /// are told apart by the first of TemporalPositionIndex, TemporalPositionTimeOffset,
@@ -171,8 +172,8 @@ Commands:
   crop I0:I1,J0:J1,K0:K1 | crop off
                      a cut-away: only those voxels of the volume as loaded (as --crop), the
                      camera kept; off: the whole volume again
-  frame N            frame N (0 first) of a 4-D NIfTI or NRRD file (diffusion MR, a
-                     sequence) or of a DICOM series or multi-frame file of several
+  frame N            frame N (0 first) of a 4-D NIfTI, NRRD or MetaImage file (diffusion
+                     MR, a sequence) or of a DICOM series or multi-frame file of several
                      volumes (a 4-D CT's phases), read from the file, the camera and
                      crop kept
   series UID         another DICOM series of the folder or DICOMDIR (SeriesInstanceUID; the
@@ -204,7 +205,7 @@ Examples:
 /// `firsthit view`: the volume and the first frame's camera and thresholds.
 #[derive(Debug, Args)]
 pub struct ViewArgs {
-    /// Volume to view: a DICOM file, folder or DICOMDIR, NRRD, NIfTI-1/2 or raw voxels, as
+    /// Volume to view: a DICOM file, folder or DICOMDIR, NRRD, MetaImage, NIfTI-1/2 or raw voxels, as
     /// for `render`.
     pub input: Option<PathBuf>,
     #[command(flatten)]
@@ -445,7 +446,8 @@ is kept unless --force.";
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
-    /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), NIfTI-1/2 or raw
+    /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), MetaImage (.mha,
+    /// .mhd), NIfTI-1/2 or raw
     /// voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
     /// Output NIfTI-1 file: OUT.nii or OUT.nii.gz.
@@ -464,7 +466,8 @@ pub struct ConvertArgs {
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii,
+    /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), MetaImage (.mha,
+    /// .mhd), NIfTI-1/2 (.nii,
     /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
     #[command(flatten)]
@@ -516,7 +519,8 @@ pub enum Demo {
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     /// Volume to render: a DICOM file or folder (searched recursively; the largest series,
-    /// or --series), a DICOMDIR (the files it lists), NRRD (.nrrd, .nhdr), NIfTI-1/2 (.nii,
+    /// or --series), a DICOMDIR (the files it lists), NRRD (.nrrd, .nhdr), MetaImage (.mha,
+    /// .mhd), NIfTI-1/2 (.nii,
     /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
     pub input: Option<PathBuf>,
     #[command(flatten)]

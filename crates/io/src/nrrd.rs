@@ -35,6 +35,9 @@ pub enum Encoding {
     Ascii,
     /// Two hexadecimal digits per byte of the raw data, whitespace anywhere between them.
     Hex,
+    /// zlib-compressed raw bytes (a MetaImage's `CompressedData`; a gzip stream is taken too,
+    /// as zlib's own reader takes it).
+    Zlib,
 }
 
 impl Encoding {
@@ -45,6 +48,7 @@ impl Encoding {
             Encoding::Gzip => "gzip",
             Encoding::Ascii => "ascii",
             Encoding::Hex => "hex",
+            Encoding::Zlib => "zlib",
         }
     }
 }
@@ -294,14 +298,15 @@ const MAX_DATA_FILES: usize = 1 << 16;
 /// (spaces and all). SUBDIM is 1 to the dimension, by default one less (a file a slice, or a
 /// 4-D file's frame along its last axis); the files must hold the slower axes' every
 /// sample, one apiece.
-fn data_files(
+pub(crate) fn data_files(
     path: &Path,
+    field: &str,
     text: &str,
     listed: Vec<String>,
     sizes: &[usize],
 ) -> Result<(Vec<String>, usize), Error> {
     let dimension = sizes.len();
-    let invalid = |what: String| Error::invalid(path, "data file", format!("{text:?}: {what}"));
+    let invalid = |what: String| Error::invalid(path, field, format!("{text:?}: {what}"));
     let words: Vec<&str> = text.split_whitespace().collect();
     let subdim_of = |w: Option<&&str>| match w {
         None => Ok(dimension - 1),
@@ -772,10 +777,12 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
 
     let data_file = get("data file").map(str::to_string);
     let (data_files, subdim) = match &data_file {
-        Some(text) => data_files(path, text, listed, &sizes).map_err(|e| match list_cut {
-            true => e.with_hint(&format!(" (the header is read up to {MAX_HEADER} bytes)")),
-            false => e,
-        })?,
+        Some(text) => {
+            data_files(path, "data file", text, listed, &sizes).map_err(|e| match list_cut {
+                true => e.with_hint(&format!(" (the header is read up to {MAX_HEADER} bytes)")),
+                false => e,
+            })?
+        }
         None => (Vec::new(), dimension),
     };
     if data_file.is_none() && header_len.is_none() {
@@ -952,7 +959,7 @@ impl Read for FrameBytes<'_> {
 fn raw_body<'d>(
     data: &'d [u8],
     n: u64,
-    byte_skip: i64,
+    (byte_skip, skip_field): (i64, &str),
     short: &dyn Fn(String) -> Error,
 ) -> Result<&'d [u8], Error> {
     let n = usize::try_from(n).map_err(|_| short("more than this machine can address".into()))?;
@@ -965,34 +972,46 @@ fn raw_body<'d>(
     };
     data.get(skip..).and_then(|d| d.get(..n)).ok_or_else(|| {
         short(format!(
-            "the data after byte skip {skip} holds {}",
+            "the data after {skip_field} {skip} holds {}",
             data.len().saturating_sub(skip)
         ))
     })
 }
 
-/// The `n` bytes the gzip stream `data` holds after its first `skip`, appended to `out`; the
-/// stream must end there.
+/// The inflated bytes of `data`, compressed as `encoding` says (gzip or zlib).
+fn inflater<'a>(encoding: Encoding, data: &'a [u8]) -> Box<dyn Read + 'a> {
+    if encoding == Encoding::Zlib && !crate::gz::gzipped(data) {
+        Box::new(flate2::bufread::ZlibDecoder::new(data))
+    } else {
+        Box::new(crate::gz::Members::new(data))
+    }
+}
+
+/// The `n` bytes the `encoding` (gzip or zlib) stream `data` holds after its first `skip`,
+/// appended to `out`; the stream must end there.
+#[allow(clippy::too_many_arguments)]
 fn inflate_into(
     path: &Path,
+    encoding: Encoding,
     data: &[u8],
     n: u64,
-    skip: u64,
+    (skip, skip_field): (u64, &str),
     out: &mut Vec<u8>,
     short: &dyn Fn(String) -> Error,
 ) -> Result<(), Error> {
+    let name = encoding.name();
     let total = n
         .checked_add(skip)
         .filter(|&t| t <= (data.len() as u64).saturating_mul(MAX_GZIP_RATIO))
         .ok_or_else(|| {
             short(format!(
-                "a gzip stream of {} bytes cannot hold {n} after byte skip {skip}",
+                "a {name} stream of {} bytes cannot hold {n} after {skip_field} {skip}",
                 data.len()
             ))
         })?;
     let damaged =
-        |e: std::io::Error| Error::invalid(path, "data", format!("gzip stream is damaged: {e}"));
-    let mut inflate = crate::gz::Members::new(data);
+        |e: std::io::Error| Error::invalid(path, "data", format!("{name} stream is damaged: {e}"));
+    let mut inflate = inflater(encoding, data);
     let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
     let before = out.len();
     (&mut inflate).take(n).read_to_end(out).map_err(damaged)?;
@@ -1000,12 +1019,12 @@ fn inflate_into(
     let mut extra = [0u8; 1];
     if got < total {
         return Err(short(format!(
-            "its gzip stream holds {got} bytes, not {total}"
+            "its {name} stream holds {got} bytes, not {total}"
         )));
     }
     if inflate.read(&mut extra).map_err(damaged)? > 0 {
         return Err(short(format!(
-            "its gzip stream holds more than {total} bytes"
+            "its {name} stream holds more than {total} bytes"
         )));
     }
     Ok(())
@@ -1158,44 +1177,80 @@ fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
     Ok(at)
 }
 
+/// What a header format calls the fields the shared decoder names in its errors, and the
+/// format's name in `Info::format`: NRRD's, or a MetaImage's translated to NRRD's terms.
+pub(crate) struct Dialect {
+    /// The format, as `info` names it (`NRRD`, `MetaImage`).
+    pub format: &'static str,
+    /// The field giving the sizes (`sizes`, `DimSize`).
+    pub sizes: &'static str,
+    /// The field giving the bytes before the data (`byte skip`, `HeaderSize`).
+    pub skip: &'static str,
+    /// The field naming the data files (`data file`, `ElementDataFile`).
+    pub data_file: &'static str,
+}
+
+const NRRD: Dialect = Dialect {
+    format: "NRRD",
+    sizes: "sizes",
+    skip: "byte skip",
+    data_file: "data file",
+};
+
+/// Reads a header's data file `name`, found beside `path` (at most `limit` bytes of it, if
+/// given); `field` names the header's field in errors.
+pub(crate) fn read_beside(
+    path: &Path,
+    field: &str,
+    name: &str,
+    limit: Option<u64>,
+) -> Result<(std::path::PathBuf, Vec<u8>), Error> {
+    let p = path.parent().unwrap_or(Path::new(".")).join(name);
+    let fail = |e: String| Error::invalid(path, field, format!("{}: {e}", p.display()));
+    // A device or a pipe (`/dev/zero`) would be read without end.
+    let meta = std::fs::metadata(&p).map_err(|e| fail(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(fail("is not a regular file".into()));
+    }
+    let mut b = Vec::new();
+    std::fs::File::open(&p)
+        .and_then(|f| f.take(limit.unwrap_or(u64::MAX)).read_to_end(&mut b))
+        .map_err(|e| fail(e.to_string()))?;
+    Ok((p, b))
+}
+
 /// Loads a NRRD file: frame `frame` of a 4-D one (0 first), a 3-D one with `frame` 0.
 pub fn load_nrrd(path: &Path, frame: usize) -> Result<Loaded, Error> {
     let bytes = crate::read_regular_file(path)?;
-    decode_nrrd(path, &bytes, frame, |name, limit| {
-        let p = path.parent().unwrap_or(Path::new(".")).join(name);
-        let fail = |e: String| Error::invalid(path, "data file", format!("{}: {e}", p.display()));
-        // A device or a pipe (`/dev/zero`) would be read without end.
-        let meta = std::fs::metadata(&p).map_err(|e| fail(e.to_string()))?;
-        if !meta.is_file() {
-            return Err(fail("is not a regular file".into()));
-        }
-        let mut b = Vec::new();
-        std::fs::File::open(&p)
-            .and_then(|f| f.take(limit.unwrap_or(u64::MAX)).read_to_end(&mut b))
-            .map_err(|e| fail(e.to_string()))?;
-        Ok((p, b))
+    let h = parse_nrrd_header(path, &bytes)?;
+    decode(path, &bytes, h, frame, &NRRD, |name, limit| {
+        read_beside(path, NRRD.data_file, name, limit)
     })
 }
 
 /// Decodes a NRRD held in memory; `path` only names it in errors. A detached data file is
 /// refused (the fuzz target's entry point).
 pub fn load_nrrd_bytes(path: &Path, bytes: &[u8], frame: usize) -> Result<Loaded, Error> {
-    decode_nrrd(path, bytes, frame, |name, _| {
+    let h = parse_nrrd_header(path, bytes)?;
+    decode(path, bytes, h, frame, &NRRD, |name, _| {
         Err(Error::unsupported(
             path,
-            "data file",
-            format!("{name} (in-memory NRRD)"),
+            NRRD.data_file,
+            format!("{name} (in-memory {})", NRRD.format),
         ))
     })
 }
 
-fn decode_nrrd(
+/// Frame `frame` of the data `h` describes (attached to `bytes`, the whole file, or in the
+/// files `read_detached` reads), and what was learnt on the way; `dialect` names the fields.
+pub(crate) fn decode(
     path: &Path,
     bytes: &[u8],
+    h: NrrdHeader,
     frame: usize,
+    dialect: &Dialect,
     read_detached: impl Fn(&str, Option<u64>) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
 ) -> Result<Loaded, Error> {
-    let h = parse_nrrd_header(path, bytes)?;
     let frames = h.frame_axis.as_ref().map_or(1, |f| f.frames);
     if frame >= frames {
         return Err(Error::invalid(
@@ -1218,7 +1273,7 @@ fn decode_nrrd(
         }
         None => format!("{:?}", h.dims),
     };
-    let overflow = || Error::invalid(path, "sizes", format!("{shape} overflows"));
+    let overflow = || Error::invalid(path, dialect.sizes, format!("{shape} overflows"));
     let frame_bytes = data_bytes(h.dims, h.scalar.size()).ok_or_else(overflow)?;
     let need = frame_bytes
         .checked_mul(frames as u64)
@@ -1273,12 +1328,13 @@ fn decode_nrrd(
             // The part of this file's share within lo..hi.
             let keep = (lo.max(from) - from) as usize..(hi.min(to) - from) as usize;
             match h.encoding {
-                Encoding::Raw => {
-                    all.extend_from_slice(&raw_body(data, part, h.byte_skip, &short)?[keep])
-                }
-                Encoding::Gzip => {
+                Encoding::Raw => all.extend_from_slice(
+                    &raw_body(data, part, (h.byte_skip, dialect.skip), &short)?[keep],
+                ),
+                Encoding::Gzip | Encoding::Zlib => {
                     let mut piece = Vec::new();
-                    inflate_into(&p, data, part, h.byte_skip as u64, &mut piece, &short)?;
+                    let skip = (h.byte_skip as u64, dialect.skip);
+                    inflate_into(&p, h.encoding, data, part, skip, &mut piece, &short)?;
                     all.extend_from_slice(&piece[keep]);
                 }
                 Encoding::Hex => {
@@ -1327,13 +1383,14 @@ fn decode_nrrd(
         let too_big = |what: &str| {
             Error::invalid(
                 path,
-                "sizes",
+                dialect.sizes,
                 format!("{shape} of {} need {need} bytes; {what}", h.scalar.name()),
             )
         };
         match h.encoding {
             Encoding::Raw => {
-                let body = raw_body(data, need, h.byte_skip, &|what: String| too_big(&what))?;
+                let skip = (h.byte_skip, dialect.skip);
+                let body = raw_body(data, need, skip, &|what: String| too_big(&what))?;
                 match h.frame_axis {
                     Some(_) => {
                         let body = pick(body, h.scalar.size());
@@ -1342,12 +1399,13 @@ fn decode_nrrd(
                     None => samples::decode(dp, body, h.scalar, endian, h.dims, h.voxel_to_world)?,
                 }
             }
-            Encoding::Gzip => {
+            Encoding::Gzip | Encoding::Zlib => {
+                let name = h.encoding.name();
                 let skip = h.byte_skip as u64;
                 let total = need.checked_add(skip).ok_or_else(|| too_big("overflows"))?;
                 if total > (data.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
                     return Err(too_big(&format!(
-                        "a gzip stream of {} bytes cannot hold that",
+                        "a {name} stream of {} bytes cannot hold that",
                         data.len()
                     )));
                 }
@@ -1357,19 +1415,20 @@ fn decode_nrrd(
                 // test, but a damaged stream may end long before it); then the stream must end,
                 // which checks its CRC.
                 let damaged = |e: std::io::Error| {
-                    Error::invalid(dp, "data", format!("gzip stream is damaged: {e}"))
+                    Error::invalid(dp, "data", format!("{name} stream is damaged: {e}"))
                 };
                 let holds = |got: u64, more: bool| {
                     Error::invalid(
                         dp,
                         "data",
                         format!(
-                            "gzip stream holds {got} bytes{}, sizes need {total}",
-                            if more { " or more" } else { "" }
+                            "{name} stream holds {got} bytes{}, {} need {total}",
+                            if more { " or more" } else { "" },
+                            dialect.sizes
                         ),
                     )
                 };
-                let mut inflate = crate::gz::Members::new(data);
+                let mut inflate = inflater(h.encoding, data);
                 let skipped = crate::gz::skip(&mut inflate, skip).map_err(damaged)?;
                 if skipped < skip {
                     return Err(holds(skipped, false));
@@ -1423,7 +1482,7 @@ fn decode_nrrd(
     };
     let mut warnings = h.warnings.clone();
     warnings.extend(samples::conversion_note(h.scalar));
-    let mut format = format!("NRRD ({})", h.encoding.name());
+    let mut format = format!("{} ({})", dialect.format, h.encoding.name());
     if h.data_file.is_some() {
         format.push_str(", detached data");
     }
