@@ -16,7 +16,7 @@ fn dir() -> PathBuf {
     firsthit_tests::scratch_dir()
 }
 
-fn write(name: &str, bytes: &[u8]) -> PathBuf {
+pub(crate) fn write(name: &str, bytes: &[u8]) -> PathBuf {
     let p = dir().join(name);
     std::fs::write(&p, bytes).unwrap();
     p
@@ -35,7 +35,7 @@ fn ramp() -> Vec<i16> {
     v
 }
 
-fn values(v: &AnyVolume) -> Vec<f32> {
+pub(crate) fn values(v: &AnyVolume) -> Vec<f32> {
     with_volume!(v, vol => vol.samples().iter().map(|s| firsthit_core::Sample::to_f32(*s)).collect())
 }
 
@@ -1073,7 +1073,7 @@ fn regression_nrrd_fuzz_4d_directions_or_kinds_of_other_than_four_axes_are_an_er
 }
 
 /// `result` is an error of one line naming the file `name` and `field`.
-fn assert_refused<T>(name: &str, result: Result<T, Error>, field: &str) {
+pub(crate) fn assert_refused<T>(name: &str, result: Result<T, Error>, field: &str) {
     let Err(e) = result else {
         panic!("{name} loaded")
     };

@@ -6,7 +6,7 @@
 //! running it against a deliberately broken implementation that it must reject. `cell_based` and `est` hold the cell-based renderer,
 //! each optimisation on and off, to the reference's image (itself checked in `reference` and
 //! `first_cell`), with the paper's unsound rule as the implementation that must fail. `io`
-//! loads files written here, good and malformed; `real_data` compares the loaders with
+//! and `metaimage` load files written here, good and malformed; `real_data` compares the loaders with
 //! nibabel and pydicom on the fetched files.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -22,6 +22,7 @@ fn first_cell_config(cases: u32) -> proptest::test_runner::Config {
 
 mod intersect;
 mod io;
+mod metaimage;
 mod octree;
 mod raster;
 mod real_data;

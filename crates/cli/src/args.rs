@@ -117,7 +117,7 @@ pub enum Command {
     Render(Box<RenderArgs>),
     /// Describe a volume file: format, dimensions, spacing, affine, sample type, values.
     Info(InfoArgs),
-    /// Convert a volume file to NIfTI-1 (sform and qform set, values as stored).
+    /// Convert a volume file to NIfTI-1 (sform and qform set) or MetaImage, values as stored.
     #[command(long_about = CONVERT_ABOUT)]
     Convert(ConvertArgs),
     /// Compare two depth maps (render --depth): an error map PNG and a summary.
@@ -427,9 +427,11 @@ pub struct DiffArgs {
 }
 
 const CONVERT_ABOUT: &str = "\
-Convert a volume file to NIfTI-1 (.nii, or .nii.gz compressed).
+Convert a volume file to NIfTI-1 (.nii, or .nii.gz compressed) or MetaImage (.mha, its data
+attached and zlib-compressed, or .mhd, its data raw in NAME.raw beside it), as the output's
+name says.
 
-The output has sform and qform set from the volume's affine, turned from firsthit's LPS to
+A NIfTI output has sform and qform set from the volume's affine, turned from firsthit's LPS to
 NIfTI's RAS, with the code of the input's space: 1 (scanner) but for a NIfTI input in an
 aligned (2), Talairach (3), MNI-152 (4) or template (5) space; an input that does not say
 how it lies is written as scanner coordinates, aloud. Voxel values are written as firsthit holds them: integer
@@ -441,8 +443,11 @@ that need orthogonal axes (ITK, 3D Slicer) refuse such a file. --deshear resampl
 (trilinear) onto an orthogonal grid that reaches over the whole scan: rows and slices kept,
 the slice axis turned onto the slices' normal, voxels beyond the scan set to its smallest
 value. A volume without such a shear is written as it is.
+MetaImage, ITK's format (3D Slicer, elastix), has the LPS affine as ITK's direction, spacing
+and origin; it has no field for the space the coordinates are in, and keeps a shear as it is
+(ITK reads it; --deshear for tools that assume orthogonal axes).
 The file is written to a temporary name beside OUT and renamed into place; an existing OUT
-is kept unless --force.";
+(or a .mhd's .raw) is kept unless --force.";
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
@@ -450,8 +455,8 @@ pub struct ConvertArgs {
     /// .mhd), NIfTI-1/2 or raw
     /// voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
-    /// Output NIfTI-1 file: OUT.nii or OUT.nii.gz.
-    #[arg(short, long, value_name = "OUT.nii[.gz]")]
+    /// Output file: NIfTI-1 (OUT.nii, OUT.nii.gz) or MetaImage (OUT.mha, OUT.mhd).
+    #[arg(short, long, value_name = "OUT.nii[.gz]|OUT.mha|OUT.mhd")]
     pub output: PathBuf,
     /// Replace OUT if it exists.
     #[arg(long)]

@@ -78,11 +78,24 @@ fn broken_pipe(e: &anyhow::Error) -> bool {
 
 fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
     // What would fail only after the whole series is read.
-    render::check_output("-o", &args.output, render::Written::Nifti)?;
+    render::check_output("-o", &args.output, render::Written::Volume)?;
+    let name = args.output.to_string_lossy().to_lowercase();
+    let meta_image = name.ends_with(".mha") || name.ends_with(".mhd");
+    // A `.mhd`'s data goes into the `.raw` beside it.
+    let raw = name
+        .ends_with(".mhd")
+        .then(|| args.output.with_extension("raw"));
     if args.output.exists() && !args.force {
         return Err(args::usage(format!(
             "-o {}: exists (give --force to replace it)",
             args.output.display()
+        )));
+    }
+    if let Some(raw) = raw.filter(|r| r.exists() && !args.force) {
+        return Err(args::usage(format!(
+            "-o {}: its data file {} exists (give --force to replace it)",
+            args.output.display(),
+            raw.display()
         )));
     }
     let mut loaded = load::load(&args.input, &args.raw.options()?)?;
@@ -103,14 +116,25 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
             );
         }
     }
-    if let Some(n) =
+    let hint = if args.deshear {
+        ""
+    } else {
+        " (--deshear resamples it onto a grid they read)"
+    };
+    if meta_image {
+        let notes = firsthit_io::write_metaimage(
+            &loaded.volume,
+            loaded.info.space,
+            &args.output,
+            args.force,
+        )?;
+        for n in notes {
+            let hint = if n.contains("orthogonal") { hint } else { "" };
+            note!("note: {}: {n}{hint}", args.output.display());
+        }
+    } else if let Some(n) =
         firsthit_io::write_nifti1(&loaded.volume, loaded.info.space, &args.output, args.force)?
     {
-        let hint = if args.deshear {
-            ""
-        } else {
-            " (--deshear resamples it onto a grid they read)"
-        };
         note!("note: {}: {n}{hint}", args.output.display());
     }
     let d = loaded.volume.dims();

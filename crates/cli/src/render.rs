@@ -970,8 +970,8 @@ pub(crate) enum Written {
     Png,
     /// A NumPy array: `.npy` (found by a review: `--depth d.txt` was taken).
     Npy,
-    /// A NIfTI-1 file: `.nii` or `.nii.gz`.
-    Nifti,
+    /// A volume: NIfTI-1 (`.nii`, `.nii.gz`) or MetaImage (`.mha`, `.mhd`).
+    Volume,
     /// Anything (JSON statistics).
     Any,
 }
@@ -995,8 +995,13 @@ pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()>
         }
         Written::Npy => (!name.ends_with(".npy"))
             .then_some("the depth map is written as a NumPy array: name it .npy"),
-        Written::Nifti => (!(name.ends_with(".nii") || name.ends_with(".nii.gz")))
-            .then_some("the volume is written as NIfTI-1: name it .nii or .nii.gz"),
+        Written::Volume => (![".nii", ".nii.gz", ".mha", ".mhd"]
+            .iter()
+            .any(|e| name.ends_with(e)))
+        .then_some(
+            "the volume is written as NIfTI-1 or MetaImage: name it .nii or .nii.gz, or .mha \
+             or .mhd",
+        ),
         Written::Any => None,
     };
     if let Some(wrong) = wrong {

@@ -896,6 +896,83 @@ fn convert_writes_nifti_once_and_refuses_to_overwrite() {
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }
 
+/// `convert -o X.mha` and `-o X.mhd` write MetaImage (attached and compressed; raw beside
+/// it), read back as the input; a `.mhd`'s `.raw` is not replaced unless --force, and a
+/// shear is kept and said.
+#[test]
+fn convert_writes_metaimage_attached_or_beside_its_raw() {
+    let path = sphere_nrrd("convert-mha");
+    let p = path.to_str().unwrap();
+    let json_of = |f: &str| -> serde_json::Value {
+        serde_json::from_slice(&firsthit_ok(&["info", "--json", f]).stdout).unwrap()
+    };
+    let source = json_of(p);
+    for (name, format) in [
+        ("sphere.mha", "MetaImage (zlib)"),
+        ("sphere.mhd", "MetaImage (raw), detached data"),
+    ] {
+        let out = scratch(name);
+        let _ = std::fs::remove_file(&out);
+        let _ = std::fs::remove_file(out.with_extension("raw"));
+        let o = out.to_str().unwrap();
+        let done = firsthit_ok(&["convert", p, "-o", o]);
+        assert!(
+            String::from_utf8_lossy(&done.stderr).contains(&format!("-> {o}")),
+            "{}",
+            String::from_utf8_lossy(&done.stderr)
+        );
+        let json = json_of(o);
+        assert_eq!(json["format"], format);
+        for key in ["dims", "voxel_to_world_lps", "sample_type", "values"] {
+            assert!(!source[key].is_null(), "info --json has no {key}");
+            assert_eq!(json[key], source[key], "{name}: {key}");
+        }
+        check_exit(2, &["convert", p, "-o", o], &[name, "exists", "--force"]);
+    }
+    // The .mhd's data file is kept too, without --force.
+    let (mhd, raw) = (scratch("sphere.mhd"), scratch("sphere.raw"));
+    std::fs::remove_file(&mhd).unwrap();
+    check_exit(
+        2,
+        &["convert", p, "-o", mhd.to_str().unwrap()],
+        &[
+            "sphere.mhd",
+            "its data file",
+            "sphere.raw",
+            "exists",
+            "--force",
+        ],
+    );
+    assert!(raw.exists());
+    firsthit_ok(&["convert", p, "-o", mhd.to_str().unwrap(), "--force"]);
+    // A gantry tilt is written as it is, aloud.
+    let sphere = std::fs::read(&path).unwrap();
+    let at = sphere.windows(7).position(|w| w == b"(0,0,1)").unwrap();
+    let tilted = scratch("tilted-sphere-mha.nrrd");
+    std::fs::write(
+        &tilted,
+        [&sphere[..at], b"(0,0.4,1)", &sphere[at + 7..]].concat(),
+    )
+    .unwrap();
+    let out = scratch("tilted.mha");
+    let t = tilted.to_str().unwrap();
+    let done = firsthit_ok(&["convert", t, "-o", out.to_str().unwrap(), "--force"]);
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(
+        err.contains("the axes are not orthogonal") && err.contains("--deshear resamples it"),
+        "{err}"
+    );
+    assert_eq!(
+        json_of(out.to_str().unwrap())["voxel_to_world_lps"],
+        json_of(t)["voxel_to_world_lps"]
+    );
+    check_exit(
+        2,
+        &["convert", p, "-o", "sphere.vtk"],
+        &["sphere.vtk", ".mha"],
+    );
+}
+
 #[test]
 fn convert_deshears_a_gantry_tilt_on_request() {
     // The sphere's slices stepped along z with a shift of 0.4 mm along y: a tilt of 21.8°.

@@ -10,6 +10,7 @@
 //! (`.mha`, `.mhd`: its header put in NRRD's terms, the data decoded as NRRD's), NIfTI-1
 //! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
 //! ([`RawSpec`]), and DICOM files and folders of series (JPEG-LS decoded by [`jpegls`]). Out: NIfTI-1 ([`write_nifti1`]),
+//! MetaImage ([`write_metaimage`]),
 //! a sheared grid resampled first onto an orthogonal one if asked ([`deshear`]).
 
 #![deny(missing_docs)]
@@ -36,7 +37,7 @@ pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
 pub use resample::{Desheared, Grid, MAX_GROWTH, deshear, orthogonal_grid};
 pub use samples::ScalarType;
-pub use write::{needs_deshear, nifti1_header, write_nifti1};
+pub use write::{metaimage_header, needs_deshear, nifti1_header, write_metaimage, write_nifti1};
 
 use firsthit_core::{AnyVolume, glam::DAffine3};
 use std::path::Path;

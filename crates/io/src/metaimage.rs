@@ -163,6 +163,17 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             ));
         };
         let (key, value) = (text[..at].trim(), text[at + 1..].trim());
+        // The key that ends the header, spelt otherwise, would have the data read as header.
+        if key != "ElementDataFile" && key.eq_ignore_ascii_case("ElementDataFile") {
+            return Err(Error::invalid(
+                path,
+                "ElementDataFile",
+                format!(
+                    "is spelt {key:?} on line {line_no}: MetaIO reads ElementDataFile only, \
+                     spelt so, and it ends the header"
+                ),
+            ));
+        }
         fields.push((key.to_string(), value.to_string()));
         if key == "ElementDataFile" {
             data_at = Some(pos.min(bytes.len()));
@@ -203,7 +214,18 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             .find(|(k, _)| k == name)
             .map(|(_, v)| v.as_str())
     };
-    let required = |name: &str| get(name).ok_or_else(|| Error::invalid(path, name, "is missing"));
+    // A key missing but for its case is named: MetaIO passes it over, and so does firsthit.
+    let required = |name: &str| {
+        get(name).ok_or_else(|| {
+            let problem = match fields.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)) {
+                Some((k, _)) => {
+                    format!("is missing (the header has {k:?}: MetaIO spells it {name})")
+                }
+                None => "is missing".to_string(),
+            };
+            Error::invalid(path, name, problem)
+        })
+    };
     let mut warnings = Vec::new();
     for (key, _) in &fields {
         if let Some(known) = KEYS

@@ -1380,11 +1380,19 @@ pub(crate) fn decode(
         let dp = data_path.as_path();
         let start = skip_lines(dp, &file, h.line_skip)?;
         let data = &file[start..];
+        // A data file of its own is named too: the header's path alone would not say which.
+        let within = match h.data_files.is_empty() {
+            true => String::new(),
+            false => format!(" (in {})", dp.display()),
+        };
         let too_big = |what: &str| {
             Error::invalid(
                 path,
                 dialect.sizes,
-                format!("{shape} of {} need {need} bytes; {what}", h.scalar.name()),
+                format!(
+                    "{shape} of {} need {need} bytes; {what}{within}",
+                    h.scalar.name()
+                ),
             )
         };
         match h.encoding {

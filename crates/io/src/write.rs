@@ -1,4 +1,5 @@
-//! Writing NIfTI-1: what `firsthit convert` produces, readable by any NIfTI reader.
+//! Writing NIfTI-1 and MetaImage: what `firsthit convert` produces, readable by any NIfTI
+//! reader and by ITK (and so 3D Slicer, elastix).
 
 use crate::{Error, Space};
 use firsthit_core::{
@@ -394,4 +395,145 @@ mod tests {
         assert!(!tmp.exists());
         std::fs::remove_dir_all(&dir).unwrap();
     }
+}
+
+/// MetaIO's name of a sample type.
+fn met_type(t: SampleType) -> &'static str {
+    match t {
+        SampleType::U8 => "MET_UCHAR",
+        SampleType::I16 => "MET_SHORT",
+        SampleType::U16 => "MET_USHORT",
+        SampleType::F32 => "MET_FLOAT",
+    }
+}
+
+/// The MetaImage header ITK writes for a `dims` grid of `t` samples placed by `lps`: its
+/// axes' directions (unit vectors, axis by axis) and spacings, its origin; the data
+/// attached (`compressed`: its zlib stream's length) or in the file `data_file`. Numbers
+/// are written as the shortest text that reads back to the same f64.
+pub fn metaimage_header(
+    dims: [usize; 3],
+    t: SampleType,
+    lps: DAffine3,
+    compressed: Option<usize>,
+    data_file: &str,
+) -> String {
+    let m = lps.matrix3;
+    let cols = [m.x_axis, m.y_axis, m.z_axis];
+    let spacing = cols.map(|c| c.length());
+    let list =
+        |v: &mut dyn Iterator<Item = f64>| v.map(|x| x.to_string()).collect::<Vec<_>>().join(" ");
+    let mut h = String::from(
+        "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\n",
+    );
+    match compressed {
+        Some(n) => h.push_str(&format!(
+            "CompressedData = True\nCompressedDataSize = {n}\n"
+        )),
+        None => h.push_str("CompressedData = False\n"),
+    }
+    let directions = &mut cols
+        .iter()
+        .zip(spacing)
+        .flat_map(|(c, s)| (*c / s).to_array());
+    h.push_str(&format!("TransformMatrix = {}\n", list(directions)));
+    h.push_str(&format!(
+        "Offset = {}\n",
+        list(&mut lps.translation.to_array().into_iter())
+    ));
+    h.push_str("CenterOfRotation = 0 0 0\n");
+    h.push_str(&format!(
+        "ElementSpacing = {}\n",
+        list(&mut spacing.into_iter())
+    ));
+    h.push_str(&format!("DimSize = {} {} {}\n", dims[0], dims[1], dims[2]));
+    h.push_str(&format!("ElementType = {}\n", met_type(t)));
+    h.push_str(&format!("ElementDataFile = {data_file}\n"));
+    h
+}
+
+/// Writes `volume` as MetaImage to `out`: `.mha` with the data attached and zlib-compressed,
+/// `.mhd` with it raw in `NAME.raw` beside it (named in the header). Each file is written to
+/// a temporary name and put in place as [`write_nifti1`]'s is; neither is replaced unless
+/// `force`. MetaImage has no field for what space the coordinates are in (ITK takes them
+/// as the scanner's, LPS): what they are is returned as a note if not the scanner's, as is
+/// a shear, written as it is (ITK reads it; tools that assume orthogonal axes do not).
+pub fn write_metaimage(
+    volume: &AnyVolume,
+    space: Space,
+    out: &Path,
+    force: bool,
+) -> Result<Vec<String>, Error> {
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let lower = name.to_lowercase();
+    let attached = lower.ends_with(".mha");
+    if !attached && !lower.ends_with(".mhd") {
+        return Err(Error::invalid(out, "output", "is not named .mha or .mhd"));
+    }
+    // `NAME.mhd`'s data: `NAME.raw`.
+    let raw_name = format!("{}.raw", &name[..name.len() - 4]);
+    let raw = out.with_file_name(&raw_name);
+    for p in [Some(out), (!attached).then_some(raw.as_path())]
+        .into_iter()
+        .flatten()
+    {
+        if p.exists() && !force {
+            return Err(Error::invalid(
+                p,
+                "output",
+                "exists (give --force to replace it)",
+            ));
+        }
+    }
+    let (dims, t, lps) = (volume.dims(), volume.sample_type(), volume.voxel_to_world());
+    let tmp = |n: &str| out.with_file_name(format!(".{n}.{}.tmp", std::process::id()));
+    let (tmp_out, tmp_raw) = (tmp(&name), tmp(&raw_name));
+    let result = (|| -> std::io::Result<()> {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&tmp_out)?);
+        if attached {
+            // ITK needs the stream's length in the header to read attached compressed data.
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::new(6));
+            with_volume!(volume, v => write_body(v, &mut z))?;
+            let data = z.finish()?;
+            w.write_all(metaimage_header(dims, t, lps, Some(data.len()), "LOCAL").as_bytes())?;
+            w.write_all(&data)?;
+            w.flush()?;
+        } else {
+            let mut r = std::io::BufWriter::new(std::fs::File::create(&tmp_raw)?);
+            with_volume!(volume, v => write_body(v, &mut r))?;
+            r.flush()?;
+            w.write_all(metaimage_header(dims, t, lps, None, &raw_name).as_bytes())?;
+            w.flush()?;
+            place(&tmp_raw, &raw, force)?;
+        }
+        place(&tmp_out, out, force).inspect_err(|_| {
+            if !attached {
+                let _ = std::fs::remove_file(&raw);
+            }
+        })
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp_out);
+        let _ = std::fs::remove_file(&tmp_raw);
+        Error::io(out, e)
+    })?;
+    let mut notes = Vec::new();
+    if space != Space::Scanner {
+        notes.push(format!(
+            "MetaImage has no field for the space the coordinates are in (ITK takes them as \
+             the scanner's): they are the input's, in its {} space",
+            space.name()
+        ));
+    }
+    if needs_deshear(dims, lps) {
+        notes.push(
+            "the axes are not orthogonal (a shear, as a gantry tilt gives): written as they \
+             are, which ITK reads; tools that assume orthogonal axes misplace such a file"
+                .into(),
+        );
+    }
+    Ok(notes)
 }
