@@ -300,103 +300,6 @@ pub fn write_nifti1(
     Ok(note)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Found by a review against SimpleITK (a bug in the code): a sheared affine (a gantry
-    /// tilt) was written with a shear-free qform and code 1 beside the exact sform, two
-    /// "scanner" transforms 15.5 mm apart at the corners on a 15 degree tilt, and a reader
-    /// preferring the qform placed the volume wrong. Such a qform is now left unset; a
-    /// rotated, anisotropic, mirrored grid keeps its qform.
-    #[test]
-    fn a_qform_is_written_only_where_it_holds_the_affine() {
-        let code = |h: &[u8]| i16::from_le_bytes([h[252], h[253]]);
-        let dims = [64, 64, 40];
-        let r = DMat3::from_axis_angle(DVec3::new(0.3, -0.5, 0.8).normalize(), 0.7);
-        let rotated = DAffine3::from_mat3_translation(
-            r * DMat3::from_diagonal(DVec3::new(0.7, 0.7, -2.5)),
-            DVec3::new(-100.0, 50.0, 20.0),
-        );
-        assert_eq!(
-            header(dims, SampleType::I16, rotated, Space::Scanner).1,
-            None
-        );
-        assert_eq!(
-            code(&nifti1_header(
-                dims,
-                SampleType::I16,
-                rotated,
-                Space::Scanner
-            )),
-            1
-        );
-        // A fiftieth of a degree of tilt (the drift of an MR series' positions) keeps it too.
-        let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
-        m.z_axis.y = 2.0 * 0.02f64.to_radians().tan();
-        let drift = DAffine3::from_mat3_translation(m, DVec3::ZERO);
-        assert_eq!(header(dims, SampleType::I16, drift, Space::Scanner).1, None);
-        let tilt = 15f64.to_radians();
-        let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
-        m.z_axis.y = 2.0 * tilt.tan();
-        let sheared = DAffine3::from_mat3_translation(m, DVec3::ZERO);
-        let note = header(dims, SampleType::I16, sheared, Space::Scanner)
-            .1
-            .expect("a sheared affine kept its qform");
-        assert!(
-            note.contains("qform_code 0") && note.contains("shear"),
-            "{note}"
-        );
-        assert_eq!(
-            code(&nifti1_header(
-                dims,
-                SampleType::I16,
-                sheared,
-                Space::Scanner
-            )),
-            0
-        );
-        // The sform is the affine, code 1, either way.
-        let h = nifti1_header(dims, SampleType::I16, sheared, Space::Scanner);
-        assert_eq!(i16::from_le_bytes([h[254], h[255]]), 1);
-        let srow_y_z = f32::from_le_bytes([
-            h[280 + 16 + 8],
-            h[281 + 16 + 8],
-            h[282 + 16 + 8],
-            h[283 + 16 + 8],
-        ]);
-        // RAS: y is negated.
-        assert!(
-            (f64::from(srow_y_z) + 2.0 * tilt.tan()).abs() < 1e-6,
-            "{srow_y_z}"
-        );
-    }
-
-    #[test]
-    fn placing_without_force_keeps_a_file_that_is_there() {
-        let tmp = tempfile::tempdir().unwrap();
-        let dir = tmp.path().to_path_buf();
-        let (tmp, out) = (dir.join("tmp"), dir.join("out.nii"));
-        std::fs::write(&tmp, b"new").unwrap();
-        std::fs::write(&out, b"old").unwrap();
-        let e = place(&tmp, &out, false).expect_err("replaced a file without force");
-        assert_eq!(e.kind(), std::io::ErrorKind::AlreadyExists);
-        assert!(e.to_string().contains("--force"), "{e}");
-        assert_eq!(std::fs::read(&out).unwrap(), b"old");
-        // Without a file there it is put in place, and the temporary is gone.
-        std::fs::remove_file(&out).unwrap();
-        place(&tmp, &out, false).unwrap();
-        assert_eq!(std::fs::read(&out).unwrap(), b"new");
-        assert!(!tmp.exists());
-        // With force, what is there is replaced.
-        std::fs::write(&tmp, b"newer").unwrap();
-        place(&tmp, &out, true).unwrap();
-        assert_eq!(std::fs::read(&out).unwrap(), b"newer");
-        assert!(!tmp.exists());
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
 /// MetaIO's name of a sample type.
 fn met_type(t: SampleType) -> &'static str {
     match t {
@@ -536,4 +439,101 @@ pub fn write_metaimage(
         );
     }
     Ok(notes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Found by a review against SimpleITK (a bug in the code): a sheared affine (a gantry
+    /// tilt) was written with a shear-free qform and code 1 beside the exact sform, two
+    /// "scanner" transforms 15.5 mm apart at the corners on a 15 degree tilt, and a reader
+    /// preferring the qform placed the volume wrong. Such a qform is now left unset; a
+    /// rotated, anisotropic, mirrored grid keeps its qform.
+    #[test]
+    fn a_qform_is_written_only_where_it_holds_the_affine() {
+        let code = |h: &[u8]| i16::from_le_bytes([h[252], h[253]]);
+        let dims = [64, 64, 40];
+        let r = DMat3::from_axis_angle(DVec3::new(0.3, -0.5, 0.8).normalize(), 0.7);
+        let rotated = DAffine3::from_mat3_translation(
+            r * DMat3::from_diagonal(DVec3::new(0.7, 0.7, -2.5)),
+            DVec3::new(-100.0, 50.0, 20.0),
+        );
+        assert_eq!(
+            header(dims, SampleType::I16, rotated, Space::Scanner).1,
+            None
+        );
+        assert_eq!(
+            code(&nifti1_header(
+                dims,
+                SampleType::I16,
+                rotated,
+                Space::Scanner
+            )),
+            1
+        );
+        // A fiftieth of a degree of tilt (the drift of an MR series' positions) keeps it too.
+        let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
+        m.z_axis.y = 2.0 * 0.02f64.to_radians().tan();
+        let drift = DAffine3::from_mat3_translation(m, DVec3::ZERO);
+        assert_eq!(header(dims, SampleType::I16, drift, Space::Scanner).1, None);
+        let tilt = 15f64.to_radians();
+        let mut m = DMat3::from_diagonal(DVec3::new(0.5, 0.5, 2.0));
+        m.z_axis.y = 2.0 * tilt.tan();
+        let sheared = DAffine3::from_mat3_translation(m, DVec3::ZERO);
+        let note = header(dims, SampleType::I16, sheared, Space::Scanner)
+            .1
+            .expect("a sheared affine kept its qform");
+        assert!(
+            note.contains("qform_code 0") && note.contains("shear"),
+            "{note}"
+        );
+        assert_eq!(
+            code(&nifti1_header(
+                dims,
+                SampleType::I16,
+                sheared,
+                Space::Scanner
+            )),
+            0
+        );
+        // The sform is the affine, code 1, either way.
+        let h = nifti1_header(dims, SampleType::I16, sheared, Space::Scanner);
+        assert_eq!(i16::from_le_bytes([h[254], h[255]]), 1);
+        let srow_y_z = f32::from_le_bytes([
+            h[280 + 16 + 8],
+            h[281 + 16 + 8],
+            h[282 + 16 + 8],
+            h[283 + 16 + 8],
+        ]);
+        // RAS: y is negated.
+        assert!(
+            (f64::from(srow_y_z) + 2.0 * tilt.tan()).abs() < 1e-6,
+            "{srow_y_z}"
+        );
+    }
+
+    #[test]
+    fn placing_without_force_keeps_a_file_that_is_there() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
+        let (tmp, out) = (dir.join("tmp"), dir.join("out.nii"));
+        std::fs::write(&tmp, b"new").unwrap();
+        std::fs::write(&out, b"old").unwrap();
+        let e = place(&tmp, &out, false).expect_err("replaced a file without force");
+        assert_eq!(e.kind(), std::io::ErrorKind::AlreadyExists);
+        assert!(e.to_string().contains("--force"), "{e}");
+        assert_eq!(std::fs::read(&out).unwrap(), b"old");
+        // Without a file there it is put in place, and the temporary is gone.
+        std::fs::remove_file(&out).unwrap();
+        place(&tmp, &out, false).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"new");
+        assert!(!tmp.exists());
+        // With force, what is there is replaced.
+        std::fs::write(&tmp, b"newer").unwrap();
+        place(&tmp, &out, true).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"newer");
+        assert!(!tmp.exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
