@@ -158,6 +158,11 @@ fn malformed_metaimage_headers_give_one_clear_error_each() {
             "Position \"1 2 4\" differs from Offset \"1 2 3\"",
         ),
         (
+            "byte-orders.mha",
+            local("ElementByteOrderMSB = True\n"),
+            "ElementByteOrderMSB \"True\" differs from BinaryDataByteOrderMSB \"False\"",
+        ),
+        (
             "singular.mha",
             local("TransformMatrix = 1 0 0 1 0 0 0 0 1\n"),
             "TransformMatrix makes an affine that",
@@ -358,4 +363,17 @@ fn odd_metaimage_headers_are_read_as_itk_reads_them_aloud() {
     assert_eq!(v, (0..24).map(|x| x as f32).collect::<Vec<_>>());
     assert_eq!(loaded.info.format, "MetaImage (raw)");
     assert_eq!(loaded.info.affine_source, "TransformMatrix");
+    // Keys that say one thing, said alike in other words, are taken.
+    let path = write(
+        "alike.mha",
+        &file(
+            "NDims = 3\nDimSize = 4 3 2\nElementType = MET_SHORT\nBinaryDataByteOrderMSB = 1\n\
+             ElementByteOrderMSB = True\nOffset = 0.5 1 2\nPosition = 0.50 1.0 2e0\n\
+             ElementDataFile = LOCAL\n",
+            &(0..24i16).flat_map(|v| v.to_be_bytes()).collect::<Vec<_>>(),
+        ),
+    );
+    let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(crate::io::values(&loaded.volume)[5], 5.0, "big-endian");
+    assert_eq!(loaded.volume.voxel_to_world().translation.x, 0.5);
 }

@@ -243,7 +243,8 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             .iter()
             .filter_map(|&k| get(k).map(|v| (k, v)))
             .collect();
-        if let Some((k, v)) = given.iter().find(|(_, v)| !same(v, given[0].1)) {
+        let truth = group == SAME[2];
+        if let Some((k, v)) = given.iter().find(|(_, v)| !same(v, given[0].1, truth)) {
             return Err(Error::invalid(
                 path,
                 *k,
@@ -535,15 +536,18 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
     })
 }
 
-/// Whether two values say the same: the same words, numbers equal as numbers (`0` and
-/// `0.0`), truths as truths (`True` and `T`).
-fn same(a: &str, b: &str) -> bool {
-    let word = |w: &str| match (w.parse::<f64>(), boolean(w)) {
-        (Ok(v), _) => format!("{v:e}"),
-        (_, Some(t)) => t.to_string(),
-        _ => w.to_string(),
+/// Whether two values say the same: the same words, or (`truth`) the same truths (`True`,
+/// `T` and `1`), or else the same numbers (`0` and `0.0`).
+fn same(a: &str, b: &str, truth: bool) -> bool {
+    let word = |w: &str| match truth {
+        true => boolean(w).map(|t| t.to_string()),
+        false => w.parse::<f64>().ok().map(|v| format!("{v:e}")),
     };
-    let said = |t: &str| t.split_whitespace().map(word).collect::<Vec<_>>();
+    let said = |t: &str| {
+        t.split_whitespace()
+            .map(|w| word(w).unwrap_or_else(|| w.to_string()))
+            .collect::<Vec<_>>()
+    };
     said(a) == said(b)
 }
 
