@@ -148,19 +148,27 @@ fn malformed_metaimage_headers_give_one_clear_error_each() {
             "unsupported ElementType MET_LONG_LONG (64-bit integers",
         ),
         (
-            "twice.mha",
-            local("ElementSpacing = 1 1 1\nElementSpacing = 2 2 2\n"),
-            "ElementSpacing is given twice",
+            "header-size-beyond.mha",
+            local("HeaderSize = 1000\n"),
+            "HeaderSize 1000 is beyond the",
         ),
         (
-            "offset-position.mha",
-            local("Offset = 1 2 3\nPosition = 1 2 4\n"),
-            "Position \"1 2 4\" differs from Offset \"1 2 3\"",
+            "data-file-latin1.mhd",
+            [
+                format!("{BASE}ElementDataFile = ").as_bytes(),
+                b"M\xfcller.raw\n",
+            ]
+            .concat(),
+            "ElementDataFile \"M\u{fffd}ller.raw\" on line 5 is not UTF-8 text",
         ),
         (
-            "byte-orders.mha",
-            local("ElementByteOrderMSB = True\n"),
-            "ElementByteOrderMSB \"True\" differs from BinaryDataByteOrderMSB \"False\"",
+            "header-too-long.mha",
+            format!(
+                "{BASE}Comment = {}\nElementDataFile = LOCAL\n",
+                "x".repeat(1 << 20)
+            )
+            .into_bytes(),
+            "ElementDataFile is missing within the first 1048576 bytes",
         ),
         (
             "singular.mha",
@@ -186,16 +194,6 @@ fn malformed_metaimage_headers_give_one_clear_error_each() {
             "offset-inf.mha",
             local("Offset = 0 inf 0\n"),
             "Offset \"0 inf 0\" is not 3 finite numbers",
-        ),
-        (
-            "binary-maybe.mha",
-            local("BinaryData = maybe\n"),
-            "BinaryData \"maybe\" is not True or False",
-        ),
-        (
-            "ascii-compressed.mha",
-            local("BinaryData = False\nCompressedData = True\n"),
-            "CompressedData True with BinaryData False",
         ),
         (
             "header-size.mha",
@@ -280,7 +278,7 @@ fn malformed_metaimage_headers_give_one_clear_error_each() {
         (
             "not-text.mha",
             file("\u{1}", &[0xff, 0xfe, b'\n']),
-            "header line 1 is not text",
+            "header line 1 \"\\u{1}\u{fffd}\u{fffd}\" is not 'Key = Value'",
         ),
         (
             "no-separator.mha",
@@ -363,6 +361,55 @@ fn odd_metaimage_headers_are_read_as_itk_reads_them_aloud() {
     assert_eq!(v, (0..24).map(|x| x as f32).collect::<Vec<_>>());
     assert_eq!(loaded.info.format, "MetaImage (raw)");
     assert_eq!(loaded.info.affine_source, "TransformMatrix");
+    // What ITK reads oddly, read as ITK reads it, aloud (ITK's reading of each is checked in
+    // real_data).
+    let path = write(
+        "odder.mha",
+        &local(
+            "ElementSpacing = 1 1 1\nElementSpacing = 2 2 2 7\nOffset = 1 2 3\nOrigin = 4 5 6\n\
+             ElementByteOrderMSB = True\nBinaryData = Tak\n",
+        ),
+    );
+    let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    let w = loaded.info.warnings.join("\n");
+    for says in [
+        "ElementSpacing is given more than once: the last, \"2 2 2 7\", taken, as ITK takes it",
+        "ElementSpacing \"2 2 2 7\" holds 4 numbers: the first 3 taken",
+        "Offset \"1 2 3\" differs from Origin \"4 5 6\": Origin taken, as ITK takes it",
+        "ElementByteOrderMSB \"True\" differs from BinaryDataByteOrderMSB \"False\": \
+         BinaryDataByteOrderMSB taken",
+        "BinaryData \"Tak\" taken as True, as MetaIO takes what starts with T or 1 as true",
+    ] {
+        assert!(w.contains(says), "{says:?} not in {w}");
+    }
+    assert_eq!(loaded.info.format, "MetaImage (raw)");
+    assert_eq!(
+        loaded.volume.voxel_to_world().translation.x,
+        4.0,
+        "Origin's"
+    );
+    assert_eq!(
+        loaded.volume.voxel_to_world().matrix3.x_axis.x,
+        2.0,
+        "the last spacing"
+    );
+    assert_eq!(crate::io::values(&loaded.volume)[5], 5.0, "little-endian");
+    // A data file of its own, compressed, after HeaderSize bytes of its own header (ITK 5.4
+    // misreads it: "Uncompress failed").
+    write(
+        "skipped.zraw",
+        &[b"0123456789".as_slice(), &zlib(&body())].concat(),
+    );
+    let path = write(
+        "skipped.mhd",
+        format!("{BASE}CompressedData = True\nHeaderSize = 10\nElementDataFile = skipped.zraw\n")
+            .as_bytes(),
+    );
+    let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        crate::io::values(&loaded.volume),
+        (0..24).map(|x| x as f32).collect::<Vec<_>>()
+    );
     // Keys that say one thing, said alike in other words, are taken.
     let path = write(
         "alike.mha",

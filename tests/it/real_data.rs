@@ -380,7 +380,7 @@ fn metaimage_written_by_itk_and_by_hand_matches_itk() {
         "metaimage-cases",
         &[chest.as_os_str(), four_d.as_os_str()],
     );
-    assert!(lines.len() >= 40, "{lines:?}");
+    assert!(lines.len() >= 49, "{lines:?}");
     for line in &lines {
         let words: Vec<&str> = line.split_whitespace().collect();
         let [name, frames] = words[..] else {
@@ -541,6 +541,21 @@ fn converted_metaimage_read_back_by_itk_equals_what_was_loaded() {
     ] {
         check_itk_round_trip(&dir.join(name), 0);
     }
+    // A gantry tilt of 21.8 degrees: a shear, written as it is, which ITK reads.
+    let tilted = dir.join("tilted.nrrd");
+    let body: Vec<u8> = (0..6 * 5 * 4i16)
+        .flat_map(|v| (v * 7 - 50).to_le_bytes())
+        .collect();
+    let header = "NRRD0004\ntype: short\ndimension: 3\nsizes: 6 5 4\nendian: little\n\
+                  encoding: raw\nspace: left-posterior-superior\n\
+                  space directions: (0.5,0,0) (0,0.5,0) (0,0.4,1)\nspace origin: (-3,-3,-6)\n\n";
+    std::fs::write(&tilted, [header.as_bytes(), &body].concat()).unwrap();
+    let v = load(&tilted, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert!(firsthit_io::needs_deshear(
+        v.volume.dims(),
+        v.volume.voxel_to_world()
+    ));
+    check_itk_round_trip(&tilted, 0);
 }
 
 /// DICOM converted to NIfTI and read back by nibabel equals what was loaded, which the tests

@@ -115,3 +115,25 @@ header("ulong.mhd", base + "ElementType = MET_ULONG\nElementDataFile = ulong.raw
        files=[("ulong.raw", volume(np.uint32).astype("<u4").tobytes())])
 header("ascii.mha", base + "ElementType = MET_SHORT\nBinaryData = False\nElementDataFile = LOCAL\n",
        (" ".join(str(v) for v in samples.ravel()) + "\n").encode())
+# What ITK reads oddly, read as it reads it (found by a review of firsthit's first reading).
+header("header-size-zero.mha", base + "ElementType = MET_SHORT\nHeaderSize = 0\nElementDataFile = LOCAL\n", raw)
+packed = zlib.compress(raw)
+head = base + f"ElementType = MET_SHORT\nCompressedData = True\nCompressedDataSize = {len(packed)}\nHeaderSize = 300\nElementDataFile = LOCAL\n"
+header("header-size-compressed.mha", head, b"\0" * (300 - len(head)) + packed)
+# (A data file of its own, compressed, after HeaderSize bytes, ITK misreads: "Uncompress
+# failed", and other values. tests/it/metaimage.rs reads one.)
+with open(out / "latin1.mha", "wb") as f:
+    f.write(b"Name = M\xfcller^J\xfcrgen\n0010|0010 = M\xfcller\n" + (base + "ElementType = MET_SHORT\nElementDataFile = LOCAL\n").encode() + raw)
+print("latin1.mha", 1)
+two = volume(np.int16, (3, 4, 5, 2))
+header("channels-list.mhd", base + "ElementNumberOfChannels = 2\nElementType = MET_SHORT\nElementDataFile = LIST 2D\ncl-0.raw\ncl-1.raw\ncl-2.raw\n",
+       files=[(f"cl-{k}.raw", two[k].astype("<i2").tobytes()) for k in range(3)], frames=2)
+header("pattern-space.mhd", base + "ElementType = MET_SHORT\nElementDataFile = a slice %d.raw 0 2 1\n",
+       files=[(f"a slice {k}.raw", slices[k]) for k in range(3)])
+header("precedence.mha", base + "ElementType = MET_SHORT\nPosition = 7 8 9\nOffset = 1 2 3\nOrigin = 4 5 6\n"
+       "TransformMatrix = 0 1 0 1 0 0 0 0 1\nRotation = 1 0 0 0 1 0 0 0 1\nElementSpacing = 1 1 1\nElementSpacing = 0.5 0.75 2\n"
+       "ElementByteOrderMSB = True\nBinaryDataByteOrderMSB = False\nElementDataFile = LOCAL\n", raw)
+header("truths.mha", base + "ElementType = MET_SHORT\nBinaryDataByteOrderMSB = no\nCompressedData = off\nElementDataFile = LOCAL\n", raw)
+header("surplus.mha", "NDims = 3\nDimSize = 5 4 3 1\nElementType = MET_SHORT\nElementSpacing = 0.5 0.5 2 9\nOffset = 1 2 3 4\nElementDataFile = LOCAL\n", raw)
+header("ascii-compressed.mha", base + "ElementType = MET_SHORT\nBinaryData = False\nCompressedData = True\nElementDataFile = LOCAL\n",
+       (" ".join(str(v) for v in samples.ravel()) + "\n").encode())

@@ -82,9 +82,11 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
     let name = args.output.to_string_lossy().to_lowercase();
     let meta_image = name.ends_with(".mha") || name.ends_with(".mhd");
     // A `.mhd`'s data goes into the `.raw` beside it.
-    let raw = name
-        .ends_with(".mhd")
-        .then(|| args.output.with_extension("raw"));
+    let raw = match meta_image {
+        true => firsthit_io::metaimage_data_file(&args.output)
+            .map_err(|e| args::usage(e.to_string()))?,
+        false => None,
+    };
     if args.output.exists() && !args.force {
         return Err(args::usage(format!(
             "-o {}: exists (give --force to replace it)",

@@ -932,6 +932,7 @@ fn convert_writes_metaimage_attached_or_beside_its_raw() {
     // The .mhd's data file is kept too, without --force.
     let (mhd, raw) = (scratch("sphere.mhd"), scratch("sphere.raw"));
     std::fs::remove_file(&mhd).unwrap();
+    std::fs::write(&raw, b"someone else's").unwrap();
     check_exit(
         2,
         &["convert", p, "-o", mhd.to_str().unwrap()],
@@ -943,7 +944,24 @@ fn convert_writes_metaimage_attached_or_beside_its_raw() {
             "--force",
         ],
     );
-    assert!(raw.exists());
+    assert_eq!(std::fs::read(&raw).unwrap(), b"someone else's");
+    assert!(!mhd.exists());
+    // Names whose data file ITK would read as a pattern or a list are refused up front.
+    for (name, says) in [
+        ("dose50%.mhd", "as a pattern"),
+        ("LISTmode.mhd", "as a list"),
+    ] {
+        let out = scratch(name);
+        check_exit(
+            2,
+            &["convert", p, "-o", out.to_str().unwrap()],
+            &[name, says, "or .mha"],
+        );
+        assert!(
+            !out.exists() && !out.with_extension("raw").exists(),
+            "{name}"
+        );
+    }
     firsthit_ok(&["convert", p, "-o", mhd.to_str().unwrap(), "--force"]);
     // A gantry tilt is written as it is, aloud.
     let sphere = std::fs::read(&path).unwrap();

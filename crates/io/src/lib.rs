@@ -37,7 +37,10 @@ pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
 pub use resample::{Desheared, Grid, MAX_GROWTH, deshear, orthogonal_grid};
 pub use samples::ScalarType;
-pub use write::{metaimage_header, needs_deshear, nifti1_header, write_metaimage, write_nifti1};
+pub use write::{
+    metaimage_data_file, metaimage_header, needs_deshear, nifti1_header, write_metaimage,
+    write_nifti1,
+};
 
 use firsthit_core::{AnyVolume, glam::DAffine3};
 use std::path::Path;

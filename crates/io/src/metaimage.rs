@@ -15,9 +15,20 @@
 //! cosines: the first `NDims` numbers are the first axis's direction), in ITK's world
 //! coordinates, which are LPS; `HeaderSize` (-1: the data ends the file); `ElementDataFile`
 //! `LOCAL`, a file's name, `LIST [ND]` with the names on the lines after it, or a printed
-//! pattern `slice%03d.raw 1 48 1`. Passed over as ITK passes them over:
-//! `AnatomicalOrientation`, `CenterOfRotation`, `ElementToIntensityFunction*` (aloud),
-//! `CompressedDataSize`, and keys MetaIO does not know.
+//! pattern `slice%03d.raw 1 48 1` (its name may hold spaces). Passed over as ITK passes them
+//! over: `AnatomicalOrientation`, `CenterOfRotation`, `ElementToIntensityFunction*` (aloud),
+//! `CompressedDataSize`, and keys MetaIO does not know (in any encoding: ITK copies a DICOM
+//! file's Latin-1 names into them).
+//!
+//! Where a header says something twice or oddly, it is read as MetaIO reads it, with a
+//! warning: a key given twice, its last value; keys that say one thing, the one ITK prefers
+//! (`Origin` over `Offset` over `Position`, `TransformMatrix` over `Rotation` over
+//! `Orientation`, `BinaryDataByteOrderMSB` over `ElementByteOrderMSB`); a truth, true if it
+//! starts with `T`, `t` or `1`; numbers beyond those needed, passed over; `CompressedData`
+//! of ascii values, passed over; `HeaderSize` 0, no skip, and any other a skip of the data
+//! file's bytes (an attached one's from the start of the file) before the data, compressed
+//! or not. (A data file of its own, compressed, after `HeaderSize` bytes, ITK 5.4 itself
+//! misreads.)
 
 use crate::nrrd::{self, Dialect, Encoding, FrameAxis, NrrdHeader};
 use crate::{Endian, Error, Loaded, ScalarType};
@@ -79,13 +90,6 @@ const KEYS: &[&str] = &[
     "ElementDataFile",
 ];
 
-/// Keys that say one thing: a header may give more than one of a group only if they agree.
-const SAME: &[&[&str]] = &[
-    &["Offset", "Position", "Origin"],
-    &["TransformMatrix", "Rotation", "Orientation"],
-    &["BinaryDataByteOrderMSB", "ElementByteOrderMSB"],
-];
-
 /// The sample type MetaIO's `ElementType` names (a `_ARRAY` type's element, its channels
 /// counted by `ElementNumberOfChannels`), or why it is not read.
 fn element_type(text: &str) -> Result<ScalarType, &'static str> {
@@ -112,17 +116,25 @@ fn element_type(text: &str) -> Result<ScalarType, &'static str> {
     })
 }
 
-/// MetaIO's truth: `True`, `T`, `1` and the like, or `False`, `F`, `0`.
-fn boolean(text: &str) -> Option<bool> {
-    match text.chars().next()? {
-        'T' | 't' | '1' => Some(true),
-        'F' | 'f' | '0' => Some(false),
-        _ => None,
-    }
+/// MetaIO's truth: what starts with `T`, `t` or `1` is true, anything else false; and
+/// whether it is said plainly (`True`, `F`, `0`, `yes`, ...).
+fn boolean(text: &str) -> (bool, bool) {
+    let plain = ["true", "false", "t", "f", "1", "0", "yes", "no"]
+        .contains(&text.to_ascii_lowercase().as_str());
+    (matches!(text.chars().next(), Some('T' | 't' | '1')), plain)
 }
 
+/// Keys that say one thing, each group in the order ITK prefers them, whatever their order in
+/// the header.
+const SAME: [&[&str]; 3] = [
+    &["Origin", "Offset", "Position"],
+    &["TransformMatrix", "Rotation", "Orientation"],
+    &["BinaryDataByteOrderMSB", "ElementByteOrderMSB"],
+];
+
 /// Parses a MetaImage header at the start of `bytes` (the whole file, or its first part) into
-/// NRRD's terms. Never panics; every problem names `path` and the key.
+/// NRRD's terms. Never panics; every problem names `path` and the key. Where MetaIO reads a
+/// header that says something twice or oddly, this reads it as MetaIO does, aloud.
 pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error> {
     let head = &bytes[..bytes.len().min(MAX_HEADER)];
     let mut fields: Vec<(String, String)> = Vec::new();
@@ -137,6 +149,11 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             .iter()
             .position(|&b| b == b'\n')
             .map_or(head.len(), |i| pos + i);
+        // A line the header's limit cuts is not read: ElementDataFile is then missing, which
+        // says so.
+        if end == head.len() && bytes.len() > MAX_HEADER {
+            break;
+        }
         let line = &head[pos..end];
         let line = line.strip_suffix(b"\r").unwrap_or(line);
         pos = end + 1;
@@ -144,16 +161,9 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
         if line.iter().all(u8::is_ascii_whitespace) {
             continue;
         }
-        let text = std::str::from_utf8(line).map_err(|_| {
-            Error::invalid(
-                path,
-                "header",
-                format!(
-                    "line {line_no} is not text (a MetaImage header is 'Key = Value' lines up \
-                     to ElementDataFile)"
-                ),
-            )
-        })?;
+        // Values of keys MetaIO passes over may be in any encoding (ITK copies a DICOM
+        // file's Latin-1 names into the header).
+        let text = String::from_utf8_lossy(line);
         // MetaIO takes the key up to the first `=` or `:`.
         let Some(at) = text.find(['=', ':']) else {
             return Err(Error::invalid(
@@ -172,6 +182,13 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
                     "is spelt {key:?} on line {line_no}: MetaIO reads ElementDataFile only, \
                      spelt so, and it ends the header"
                 ),
+            ));
+        }
+        if key == "ElementDataFile" && std::str::from_utf8(line).is_err() {
+            return Err(Error::invalid(
+                path,
+                "ElementDataFile",
+                format!("{value:?} on line {line_no} is not UTF-8 text: name the data file so"),
             ));
         }
         fields.push((key.to_string(), value.to_string()));
@@ -200,20 +217,30 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             },
         ));
     };
-    let mut seen = std::collections::HashSet::new();
-    if let Some((key, _)) = fields.iter().find(|(k, _)| !seen.insert(k.as_str())) {
-        return Err(Error::invalid(
-            path,
-            key.as_str(),
-            "is given twice in the header",
-        ));
-    }
+    // Warnings are pushed from the closures below too.
+    let warnings = std::cell::RefCell::new(Vec::new());
+    let warn = |w: String| warnings.borrow_mut().push(w);
+    // A key given twice: MetaIO takes the last.
     let get = |name: &str| {
         fields
             .iter()
+            .rev()
             .find(|(k, _)| k == name)
             .map(|(_, v)| v.as_str())
     };
+    let mut seen = std::collections::HashSet::new();
+    let mut twice = Vec::new();
+    for (k, _) in &fields {
+        if !seen.insert(k.as_str()) && !twice.contains(&k.as_str()) {
+            twice.push(k.as_str());
+        }
+    }
+    for k in twice {
+        warn(format!(
+            "{k} is given more than once: the last, {:?}, taken, as ITK takes it",
+            get(k).unwrap_or_default()
+        ));
+    }
     // A key missing but for its case is named: MetaIO passes it over, and so does firsthit.
     let required = |name: &str| {
         get(name).ok_or_else(|| {
@@ -226,37 +253,54 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             Error::invalid(path, name, problem)
         })
     };
-    let mut warnings = Vec::new();
     for (key, _) in &fields {
         if let Some(known) = KEYS
             .iter()
             .find(|k| k.eq_ignore_ascii_case(key) && *k != key)
         {
-            warnings.push(format!(
+            warn(format!(
                 "key {key:?} passed over, as MetaIO passes it over: it spells it {known}"
             ));
         }
     }
-    // One key of a group, the first given; the others must say the same.
-    let one_of = |group: &[&'static str]| -> Result<Option<(&'static str, String)>, Error> {
+    // Of a group's keys, the one ITK prefers; the others said aloud where they differ.
+    let one_of = |group: &[&'static str]| -> Option<(&'static str, String)> {
         let given: Vec<(&'static str, &str)> = group
             .iter()
             .filter_map(|&k| get(k).map(|v| (k, v)))
             .collect();
+        let &(first, said) = given.first()?;
         let truth = group == SAME[2];
-        if let Some((k, v)) = given.iter().find(|(_, v)| !same(v, given[0].1, truth)) {
-            return Err(Error::invalid(
-                path,
-                *k,
-                format!(
-                    "{v:?} differs from {} {:?}, which says the same thing",
-                    given[0].0, given[0].1
-                ),
+        for (k, v) in &given[1..] {
+            if !same(v, said, truth) {
+                warn(format!(
+                    "{k} {v:?} differs from {first} {said:?}: {first} taken, as ITK takes it"
+                ));
+            }
+        }
+        Some((first, said.to_string()))
+    };
+    let [offset_key, matrix_key, msb_key] = SAME;
+    // `count` numbers of `text` (ITK reads as many as it needs, passing over the rest).
+    let numbers = |key: &str, text: &str, count: usize| -> Result<Vec<f64>, Error> {
+        let all: Vec<&str> = text.split_whitespace().collect();
+        let v = all
+            .iter()
+            .take(count)
+            .map(|w| w.parse::<f64>().ok().filter(|v| v.is_finite()))
+            .collect::<Option<Vec<f64>>>()
+            .filter(|v| v.len() == count)
+            .ok_or_else(|| {
+                Error::invalid(path, key, format!("{text:?} is not {count} finite numbers"))
+            })?;
+        if all.len() > count {
+            warn(format!(
+                "{key} {text:?} holds {} numbers: the first {count} taken, as ITK takes them",
+                all.len()
             ));
         }
-        Ok(given.first().map(|&(k, v)| (k, v.to_string())))
+        Ok(v)
     };
-    let [offset_key, matrix_key, msb_key] = [SAME[0], SAME[1], SAME[2]];
 
     let nd_text = required("NDims")?;
     let ndims: usize = nd_text
@@ -270,8 +314,10 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
         ));
     }
     let dim_text = required("DimSize")?;
-    let dim_size: Vec<usize> = dim_text
-        .split_whitespace()
+    let dim_words: Vec<&str> = dim_text.split_whitespace().collect();
+    let dim_size: Vec<usize> = dim_words
+        .iter()
+        .take(ndims)
         .map(|s| s.parse().ok().filter(|&n| n > 0))
         .collect::<Option<_>>()
         .filter(|v: &Vec<usize>| v.len() == ndims)
@@ -282,6 +328,12 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
                 format!("{dim_text:?} is not {ndims} positive integers"),
             )
         })?;
+    if dim_words.len() > ndims {
+        warn(format!(
+            "DimSize {dim_text:?} holds {} sizes: the first {ndims} taken, as ITK takes them",
+            dim_words.len()
+        ));
+    }
     if dim_size.iter().any(|&d| d > MAX_SIZE) {
         return Err(Error::invalid(
             path,
@@ -339,32 +391,40 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
     let dims = [dim_size[0], dim_size[1], dim_size[2]];
 
     let flag = |key: &str, text: &str| {
-        boolean(text)
-            .ok_or_else(|| Error::invalid(path, key, format!("{text:?} is not True or False")))
+        let (truth, plain) = boolean(text);
+        if !plain {
+            warn(format!(
+                "{key} {text:?} taken as {}, as MetaIO takes what starts with T or 1 as true",
+                if truth { "True" } else { "False" }
+            ));
+        }
+        truth
     };
-    let binary = get("BinaryData").map_or(Ok(true), |t| flag("BinaryData", t))?;
-    let compressed = get("CompressedData").map_or(Ok(false), |t| flag("CompressedData", t))?;
+    let binary = get("BinaryData").is_none_or(|t| flag("BinaryData", t));
+    let compressed = get("CompressedData").is_some_and(|t| flag("CompressedData", t));
     let encoding = match (binary, compressed) {
         (true, false) => Encoding::Raw,
         (true, true) => Encoding::Zlib,
-        (false, false) => Encoding::Ascii,
-        (false, true) => {
-            return Err(Error::invalid(
-                path,
-                "CompressedData",
-                "True with BinaryData False: ascii values are not compressed",
-            ));
+        (false, c) => {
+            if c {
+                warn(
+                    "CompressedData True passed over for ascii values (BinaryData False), as \
+                     ITK passes it over"
+                        .into(),
+                );
+            }
+            Encoding::Ascii
         }
     };
-    let endian = match one_of(msb_key)? {
-        Some((key, text)) => Some(if flag(key, &text)? {
+    let endian = match one_of(msb_key) {
+        Some((key, text)) => Some(if flag(key, &text) {
             Endian::Big
         } else {
             Endian::Little
         }),
         None => {
             if binary && scalar.size() > 1 {
-                warnings.push(format!(
+                warn(format!(
                     "no BinaryDataByteOrderMSB for {} data: little-endian taken (MetaIO \
                      takes the machine's order)",
                     scalar.name()
@@ -375,15 +435,6 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
     };
 
     // The geometry: numbers per axis, the fourth axis's left out of space.
-    let numbers = |key: &str, text: &str, count: usize| -> Result<Vec<f64>, Error> {
-        text.split_whitespace()
-            .map(|w| w.parse::<f64>().ok().filter(|v| v.is_finite()))
-            .collect::<Option<Vec<f64>>>()
-            .filter(|v| v.len() == count)
-            .ok_or_else(|| {
-                Error::invalid(path, key, format!("{text:?} is not {count} finite numbers"))
-            })
-    };
     let mut used = Vec::new();
     let spacing = match ["ElementSpacing", "ElementSize"]
         .iter()
@@ -403,11 +454,11 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             [s[0], s[1], s[2]]
         }
         None => {
-            warnings.push("no ElementSpacing: 1 mm along every axis, as ITK takes it".into());
+            warn("no ElementSpacing: 1 mm along every axis, as ITK takes it".into());
             [1.0; 3]
         }
     };
-    let origin = match one_of(offset_key)? {
+    let origin = match one_of(offset_key) {
         Some((key, text)) => {
             let o = numbers(key, &text, ndims)?;
             used.push(key);
@@ -415,7 +466,7 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
         }
         None => DVec3::ZERO,
     };
-    let axes = match one_of(matrix_key)? {
+    let axes = match one_of(matrix_key) {
         Some((key, text)) => {
             let m = numbers(key, &text, ndims * ndims)?;
             let axis = |a: usize| &m[a * ndims..(a + 1) * ndims];
@@ -429,7 +480,7 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
             let cols = [0, 1, 2].map(|a| DVec3::new(axis(a)[0], axis(a)[1], axis(a)[2]));
             for (a, c) in cols.iter().enumerate() {
                 if (c.length() - 1.0).abs() > 1e-3 {
-                    warnings.push(format!(
+                    warn(format!(
                         "{key} gives axis {a} a direction {:.6} long, not 1: taken as written, \
                          as ITK takes it",
                         c.length()
@@ -464,13 +515,13 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
     };
 
     if let Some(t) = get("ObjectType").filter(|t| *t != "Image") {
-        warnings.push(format!("ObjectType {t} read as an image, as ITK reads it"));
+        warn(format!("ObjectType {t} read as an image, as ITK reads it"));
     }
     let slope = get("ElementToIntensityFunctionSlope");
     let intercept = get("ElementToIntensityFunctionOffset");
     let given = |t: Option<&str>, unit: f64| t.is_some_and(|t| t.parse::<f64>() != Ok(unit));
     if given(slope, 1.0) || given(intercept, 0.0) {
-        warnings.push(format!(
+        warn(format!(
             "ElementToIntensityFunctionSlope {} and Offset {} not applied, as ITK does not \
              apply them: the values are the file's",
             slope.unwrap_or("1"),
@@ -489,32 +540,56 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
     let (data_file, data_files, subdim) = if file_text.eq_ignore_ascii_case("LOCAL") {
         (None, Vec::new(), sizes.len())
     } else {
-        // MetaIO's `LIST 2D` is NRRD's `LIST 2`: each file holds that many axes.
-        let words: Vec<&str> = file_text.split_whitespace().collect();
-        let text = match words[..] {
-            ["LIST", d] => format!("LIST {}", d.strip_suffix(['D', 'd']).unwrap_or(d)),
-            _ => file_text.to_string(),
+        let mut words: Vec<&str> = file_text.split_whitespace().collect();
+        let n = words.len();
+        // MetaIO's `LIST 2D` is NRRD's `LIST 2`: each file holds that many axes, the
+        // channels (the fastest, in NRRD's terms) besides.
+        let list_axes = match words[..] {
+            ["LIST", d] => d
+                .strip_suffix(['D', 'd'])
+                .unwrap_or(d)
+                .parse::<usize>()
+                .ok()
+                .map(|k| (k + usize::from(channels > 1)).to_string()),
+            _ => None,
         };
-        let (names, subdim) = nrrd::data_files(path, META.data_file, &text, listed, &sizes)?;
+        if let Some(k) = &list_axes {
+            words[1] = k;
+        }
+        // A pattern's name may hold spaces: MetaIO reads min, max and step from its end.
+        if n > 4
+            && file_text.contains('%')
+            && words[n - 3..].iter().all(|w| w.parse::<i64>().is_ok())
+        {
+            let at = words[n - 3].as_ptr() as usize - file_text.as_ptr() as usize;
+            let name = file_text[..at].trim_end();
+            words = std::iter::once(name)
+                .chain(words[n - 3..].iter().copied())
+                .collect();
+        }
+        let (names, subdim) =
+            nrrd::data_files(path, META.data_file, file_text, &words, listed, &sizes)?;
         (Some(file_text.to_string()), names, subdim)
     };
-    let byte_skip = match get("HeaderSize") {
+    // ITK skips `HeaderSize` bytes of the data's file (of a `LOCAL` one, from its start, not
+    // the header's end) before its data, compressed or not; 0 is no skip; -1: the data ends
+    // the file.
+    let header_size = match get("HeaderSize") {
         None => 0,
         Some(t) => t.parse::<i64>().ok().filter(|&v| v >= -1).ok_or_else(|| {
             Error::invalid(path, "HeaderSize", format!("{t:?} is not an integer >= -1"))
         })?,
     };
-    if byte_skip == -1 && encoding != Encoding::Raw {
+    if header_size == -1 && encoding != Encoding::Raw {
         return Err(Error::invalid(
             path,
             "HeaderSize",
             "-1 (the data ends the file) needs uncompressed binary data",
         ));
     }
-    // ITK reads a `LOCAL` file's data `HeaderSize` bytes from the file's start, not from
-    // the header's end.
-    let header_len = match (&data_file, get("HeaderSize")) {
-        (None, Some(_)) if byte_skip >= 0 => 0,
+    let file_skip = header_size.max(0) as u64;
+    let header_len = match (&data_file, file_skip) {
+        (None, 1..) => 0,
         _ => data_at,
     };
     Ok(NrrdHeader {
@@ -529,9 +604,10 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
         data_files,
         subdim,
         line_skip: 0,
-        byte_skip,
+        byte_skip: header_size.min(0),
+        file_skip,
         header_len,
-        warnings,
+        warnings: warnings.into_inner(),
         has_space: true,
     })
 }
@@ -540,7 +616,7 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
 /// `T` and `1`), or else the same numbers (`0` and `0.0`).
 fn same(a: &str, b: &str, truth: bool) -> bool {
     let word = |w: &str| match truth {
-        true => boolean(w).map(|t| t.to_string()),
+        true => Some(boolean(w).0.to_string()),
         false => w.parse::<f64>().ok().map(|v| format!("{v:e}")),
     };
     let said = |t: &str| {

@@ -91,8 +91,12 @@ pub struct NrrdHeader {
     pub subdim: usize,
     /// Lines to skip before the data.
     pub line_skip: u64,
-    /// Bytes to skip before the data (-1: raw data ends the file).
+    /// Bytes to skip before the data (-1: raw data ends the file), of the decoded data (a
+    /// gzip stream's inflated bytes), as NRRD counts them.
     pub byte_skip: i64,
+    /// Bytes of the file (each data file) to skip before its data is decoded, compressed or
+    /// not: a MetaImage's `HeaderSize` (NRRD's is 0).
+    pub file_skip: u64,
     /// Length of the header including its terminating blank line (attached data starts here).
     pub header_len: usize,
     /// Assumptions made while reading.
@@ -297,17 +301,18 @@ const MAX_DATA_FILES: usize = 1 << 16;
 /// one `%d`, `%i` or `%u`, with a width and a `0` flag or none), else one file of that name
 /// (spaces and all). SUBDIM is 1 to the dimension, by default one less (a file a slice, or a
 /// 4-D file's frame along its last axis); the files must hold the slower axes' every
-/// sample, one apiece.
+/// sample, one apiece. `words` are the text's (a caller may keep the spaces in a
+/// pattern's name, as MetaIO does).
 pub(crate) fn data_files(
     path: &Path,
     field: &str,
     text: &str,
+    words: &[&str],
     listed: Vec<String>,
     sizes: &[usize],
 ) -> Result<(Vec<String>, usize), Error> {
     let dimension = sizes.len();
     let invalid = |what: String| Error::invalid(path, field, format!("{text:?}: {what}"));
-    let words: Vec<&str> = text.split_whitespace().collect();
     let subdim_of = |w: Option<&&str>| match w {
         None => Ok(dimension - 1),
         Some(t) => t
@@ -778,10 +783,13 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
     let data_file = get("data file").map(str::to_string);
     let (data_files, subdim) = match &data_file {
         Some(text) => {
-            data_files(path, "data file", text, listed, &sizes).map_err(|e| match list_cut {
-                true => e.with_hint(&format!(" (the header is read up to {MAX_HEADER} bytes)")),
-                false => e,
-            })?
+            let words: Vec<&str> = text.split_whitespace().collect();
+            data_files(path, "data file", text, &words, listed, &sizes).map_err(
+                |e| match list_cut {
+                    true => e.with_hint(&format!(" (the header is read up to {MAX_HEADER} bytes)")),
+                    false => e,
+                },
+            )?
         }
         None => (Vec::new(), dimension),
     };
@@ -822,6 +830,7 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
         subdim,
         line_skip,
         byte_skip,
+        file_skip: 0,
         header_len: header_len.unwrap_or(bytes.len()),
         warnings,
         has_space: get("space").is_some(),
@@ -1161,6 +1170,25 @@ fn unhex(path: &Path, text: &[u8], n: usize) -> Result<Vec<u8>, Error> {
     Ok(out)
 }
 
+/// `data` after its first `skip` bytes (a MetaImage's `HeaderSize`), which it must hold.
+fn skip_file_bytes<'d>(
+    path: &Path,
+    data: &'d [u8],
+    skip: u64,
+    dialect: &Dialect,
+) -> Result<&'d [u8], Error> {
+    usize::try_from(skip)
+        .ok()
+        .and_then(|s| data.get(s..))
+        .ok_or_else(|| {
+            Error::invalid(
+                path,
+                dialect.skip,
+                format!("{skip} is beyond the {} bytes of the file", data.len()),
+            )
+        })
+}
+
 /// Skips `lines` newline-terminated lines.
 fn skip_lines(path: &Path, data: &[u8], lines: u64) -> Result<usize, Error> {
     let mut at = 0usize;
@@ -1310,11 +1338,14 @@ pub(crate) fn decode(
             if to <= lo || from >= hi {
                 continue;
             }
-            let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
-                .then(|| part.saturating_add(h.byte_skip as u64));
+            let limit =
+                (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0).then(|| {
+                    part.saturating_add(h.byte_skip as u64)
+                        .saturating_add(h.file_skip)
+                });
             let (p, file) = read_detached(name, limit)?;
             let start = skip_lines(&p, &file, h.line_skip)?;
-            let data = &file[start..];
+            let data = skip_file_bytes(&p, &file[start..], h.file_skip, dialect)?;
             let short = |what: String| {
                 Error::invalid(
                     &p,
@@ -1371,7 +1402,10 @@ pub(crate) fn decode(
             Some(name) => {
                 // Raw samples at a known offset: no more of the file than they need is read.
                 let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
-                    .then(|| need.saturating_add(h.byte_skip as u64));
+                    .then(|| {
+                        need.saturating_add(h.byte_skip as u64)
+                            .saturating_add(h.file_skip)
+                    });
                 let (p, b) = read_detached(name, limit)?;
                 (p, Cow::Owned(b))
             }
@@ -1379,7 +1413,7 @@ pub(crate) fn decode(
         };
         let dp = data_path.as_path();
         let start = skip_lines(dp, &file, h.line_skip)?;
-        let data = &file[start..];
+        let data = skip_file_bytes(dp, &file[start..], h.file_skip, dialect)?;
         // A data file of its own is named too: the header's path alone would not say which.
         let within = match h.data_files.is_empty() {
             true => String::new(),

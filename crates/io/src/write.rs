@@ -355,6 +355,42 @@ pub fn metaimage_header(
     h
 }
 
+/// The data file of the MetaImage `out`: `None` for `.mha` (its data attached), `NAME.raw`
+/// beside a `NAME.mhd`; refused for a name ITK would not read as one file (with a `%`, as a
+/// pattern; starting with `LIST`, as a list) or that is neither.
+pub fn metaimage_data_file(out: &Path) -> Result<Option<std::path::PathBuf>, Error> {
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let lower = name.to_lowercase();
+    if lower.ends_with(".mha") {
+        return Ok(None);
+    }
+    if !lower.ends_with(".mhd") {
+        return Err(Error::invalid(out, "output", "is not named .mha or .mhd"));
+    }
+    let raw = format!("{}.raw", &name[..name.len() - 4]);
+    let misread = if raw.contains('%') {
+        Some("a pattern of file names, for its %")
+    } else if raw.starts_with("LIST") {
+        Some("a list of file names, for its LIST")
+    } else {
+        None
+    };
+    match misread {
+        Some(why) => Err(Error::unsupported(
+            out,
+            "output",
+            format!(
+                "{name}: ITK would read its data file's name, {raw}, as {why}: name it \
+                 otherwise, or .mha (the data attached)"
+            ),
+        )),
+        None => Ok(Some(out.with_file_name(raw))),
+    }
+}
+
 /// Writes `volume` as MetaImage to `out`: `.mha` with the data attached and zlib-compressed,
 /// `.mhd` with it raw in `NAME.raw` beside it (named in the header). Each file is written to
 /// a temporary name and put in place as [`write_nifti1`]'s is; neither is replaced unless
@@ -371,14 +407,13 @@ pub fn write_metaimage(
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
-    let lower = name.to_lowercase();
-    let attached = lower.ends_with(".mha");
-    if !attached && !lower.ends_with(".mhd") {
-        return Err(Error::invalid(out, "output", "is not named .mha or .mhd"));
-    }
-    // `NAME.mhd`'s data: `NAME.raw`.
-    let raw_name = format!("{}.raw", &name[..name.len() - 4]);
-    let raw = out.with_file_name(&raw_name);
+    let data_file = metaimage_data_file(out)?;
+    let attached = data_file.is_none();
+    let raw = data_file.unwrap_or_default();
+    let raw_name = raw
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
     for p in [Some(out), (!attached).then_some(raw.as_path())]
         .into_iter()
         .flatten()
