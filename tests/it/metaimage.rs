@@ -153,6 +153,14 @@ fn malformed_metaimage_headers_give_one_clear_error_each() {
             "HeaderSize 1000 is beyond the",
         ),
         (
+            "header-size-short.mha",
+            file(
+                &format!("{BASE}HeaderSize = 200\nElementDataFile = LOCAL\n"),
+                &[0; 120],
+            ),
+            "DimSize [4, 3, 2] of i16 need 48 bytes; the data after HeaderSize 200 holds 42",
+        ),
+        (
             "data-file-latin1.mhd",
             [
                 format!("{BASE}ElementDataFile = ").as_bytes(),

@@ -380,7 +380,7 @@ fn metaimage_written_by_itk_and_by_hand_matches_itk() {
         "metaimage-cases",
         &[chest.as_os_str(), four_d.as_os_str()],
     );
-    assert!(lines.len() >= 49, "{lines:?}");
+    assert!(lines.len() >= 50, "{lines:?}");
     for line in &lines {
         let words: Vec<&str> = line.split_whitespace().collect();
         let [name, frames] = words[..] else {

@@ -137,3 +137,7 @@ header("truths.mha", base + "ElementType = MET_SHORT\nBinaryDataByteOrderMSB = n
 header("surplus.mha", "NDims = 3\nDimSize = 5 4 3 1\nElementType = MET_SHORT\nElementSpacing = 0.5 0.5 2 9\nOffset = 1 2 3 4\nElementDataFile = LOCAL\n", raw)
 header("ascii-compressed.mha", base + "ElementType = MET_SHORT\nBinaryData = False\nCompressedData = True\nElementDataFile = LOCAL\n",
        (" ".join(str(v) for v in samples.ravel()) + "\n").encode())
+# Runs of separators before a value, which MetaIO passes over.
+big = zlib.compress(samples.astype(">i2").tobytes())
+header("separators.mha", base + f"ElementType = MET_SHORT\nCompressedData = : True\nCompressedDataSize = {len(big)}\n"
+       "BinaryDataByteOrderMSB := True\nElementSpacing =: 0.5 1 2\nElementDataFile := LOCAL\n", big)

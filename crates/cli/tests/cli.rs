@@ -950,6 +950,7 @@ fn convert_writes_metaimage_attached_or_beside_its_raw() {
     for (name, says) in [
         ("dose50%.mhd", "as a pattern"),
         ("LISTmode.mhd", "as a list"),
+        (" lead.mhd", "for the blanks at its ends"),
     ] {
         let out = scratch(name);
         check_exit(

@@ -164,7 +164,8 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
         // Values of keys MetaIO passes over may be in any encoding (ITK copies a DICOM
         // file's Latin-1 names into the header).
         let text = String::from_utf8_lossy(line);
-        // MetaIO takes the key up to the first `=` or `:`.
+        // MetaIO takes the key up to the first `=` or `:`, and the value after every `=`, `:`
+        // and blank that follow.
         let Some(at) = text.find(['=', ':']) else {
             return Err(Error::invalid(
                 path,
@@ -172,7 +173,9 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
                 format!("line {line_no} {text:?} is not 'Key = Value'"),
             ));
         };
-        let (key, value) = (text[..at].trim(), text[at + 1..].trim());
+        let value =
+            text[at..].trim_start_matches(|c: char| c == '=' || c == ':' || c.is_whitespace());
+        let (key, value) = (text[..at].trim(), value.trim_end());
         // The key that ends the header, spelt otherwise, would have the data read as header.
         if key != "ElementDataFile" && key.eq_ignore_ascii_case("ElementDataFile") {
             return Err(Error::invalid(

@@ -968,7 +968,7 @@ impl Read for FrameBytes<'_> {
 fn raw_body<'d>(
     data: &'d [u8],
     n: u64,
-    (byte_skip, skip_field): (i64, &str),
+    (byte_skip, skip_field, file_skip): (i64, &str, u64),
     short: &dyn Fn(String) -> Error,
 ) -> Result<&'d [u8], Error> {
     let n = usize::try_from(n).map_err(|_| short("more than this machine can address".into()))?;
@@ -981,7 +981,12 @@ fn raw_body<'d>(
     };
     data.get(skip..).and_then(|d| d.get(..n)).ok_or_else(|| {
         short(format!(
-            "the data after {skip_field} {skip} holds {}",
+            "the data after {skip_field} {} holds {}",
+            if file_skip > 0 {
+                file_skip as i64
+            } else {
+                byte_skip
+            },
             data.len().saturating_sub(skip)
         ))
     })
@@ -1360,7 +1365,7 @@ pub(crate) fn decode(
             let keep = (lo.max(from) - from) as usize..(hi.min(to) - from) as usize;
             match h.encoding {
                 Encoding::Raw => all.extend_from_slice(
-                    &raw_body(data, part, (h.byte_skip, dialect.skip), &short)?[keep],
+                    &raw_body(data, part, (h.byte_skip, dialect.skip, h.file_skip), &short)?[keep],
                 ),
                 Encoding::Gzip | Encoding::Zlib => {
                     let mut piece = Vec::new();
@@ -1431,7 +1436,7 @@ pub(crate) fn decode(
         };
         match h.encoding {
             Encoding::Raw => {
-                let skip = (h.byte_skip, dialect.skip);
+                let skip = (h.byte_skip, dialect.skip, h.file_skip);
                 let body = raw_body(data, need, skip, &|what: String| too_big(&what))?;
                 match h.frame_axis {
                     Some(_) => {

@@ -371,7 +371,9 @@ pub fn metaimage_data_file(out: &Path) -> Result<Option<std::path::PathBuf>, Err
         return Err(Error::invalid(out, "output", "is not named .mha or .mhd"));
     }
     let raw = format!("{}.raw", &name[..name.len() - 4]);
-    let misread = if raw.contains('%') {
+    let misread = if raw.trim() != raw || raw.chars().any(char::is_control) {
+        Some("another name, for the blanks at its ends or its control characters")
+    } else if raw.contains('%') {
         Some("a pattern of file names, for its %")
     } else if raw.starts_with("LIST") {
         Some("a list of file names, for its LIST")
