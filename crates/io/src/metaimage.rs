@@ -635,8 +635,8 @@ fn same(a: &str, b: &str, truth: bool) -> bool {
 pub fn load_metaimage(path: &Path, frame: usize) -> Result<Loaded, Error> {
     let bytes = crate::read_regular_file(path)?;
     let h = parse_metaimage_header(path, &bytes)?;
-    nrrd::decode(path, &bytes, h, frame, &META, |name, limit| {
-        nrrd::read_beside(path, META.data_file, name, limit)
+    nrrd::decode(path, &bytes, h, frame, &META, |name, part| {
+        nrrd::read_beside(path, META.data_file, name, part)
     })
 }
 

@@ -1230,13 +1230,36 @@ const NRRD: Dialect = Dialect {
     data_file: "data file",
 };
 
-/// Reads a header's data file `name`, found beside `path` (at most `limit` bytes of it, if
-/// given); `field` names the header's field in errors.
+/// How much of a data file is read: all of it, or as much of its start or its end as raw
+/// samples at a known place need.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Part {
+    /// The whole file (compressed or text data, or lines to skip).
+    All,
+    /// Its first bytes.
+    Head(u64),
+    /// Its last bytes (`byte skip: -1`, a MetaImage's `HeaderSize = -1`).
+    Tail(u64),
+}
+
+/// The part of a data file that `n` bytes of `h`'s data need.
+fn part_to_read(h: &NrrdHeader, n: u64) -> Part {
+    if h.encoding != Encoding::Raw || h.line_skip != 0 {
+        return Part::All;
+    }
+    match h.byte_skip {
+        -1 => Part::Tail(n),
+        skip => Part::Head(n.saturating_add(skip as u64).saturating_add(h.file_skip)),
+    }
+}
+
+/// Reads `part` of a header's data file `name`, found beside `path`; `field` names the
+/// header's field in errors.
 pub(crate) fn read_beside(
     path: &Path,
     field: &str,
     name: &str,
-    limit: Option<u64>,
+    part: Part,
 ) -> Result<(std::path::PathBuf, Vec<u8>), Error> {
     let p = path.parent().unwrap_or(Path::new(".")).join(name);
     let fail = |e: String| Error::invalid(path, field, format!("{}: {e}", p.display()));
@@ -1247,7 +1270,18 @@ pub(crate) fn read_beside(
     }
     let mut b = Vec::new();
     std::fs::File::open(&p)
-        .and_then(|f| f.take(limit.unwrap_or(u64::MAX)).read_to_end(&mut b))
+        .and_then(|mut f| {
+            let n = match part {
+                Part::All => u64::MAX,
+                Part::Head(n) => n,
+                Part::Tail(n) => {
+                    use std::io::Seek;
+                    f.seek(std::io::SeekFrom::Start(meta.len().saturating_sub(n)))?;
+                    n
+                }
+            };
+            f.take(n).read_to_end(&mut b)
+        })
         .map_err(|e| fail(e.to_string()))?;
     Ok((p, b))
 }
@@ -1256,8 +1290,8 @@ pub(crate) fn read_beside(
 pub fn load_nrrd(path: &Path, frame: usize) -> Result<Loaded, Error> {
     let bytes = crate::read_regular_file(path)?;
     let h = parse_nrrd_header(path, &bytes)?;
-    decode(path, &bytes, h, frame, &NRRD, |name, limit| {
-        read_beside(path, NRRD.data_file, name, limit)
+    decode(path, &bytes, h, frame, &NRRD, |name, part| {
+        read_beside(path, NRRD.data_file, name, part)
     })
 }
 
@@ -1282,7 +1316,7 @@ pub(crate) fn decode(
     h: NrrdHeader,
     frame: usize,
     dialect: &Dialect,
-    read_detached: impl Fn(&str, Option<u64>) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
+    read_detached: impl Fn(&str, Part) -> Result<(std::path::PathBuf, Vec<u8>), Error>,
 ) -> Result<Loaded, Error> {
     let frames = h.frame_axis.as_ref().map_or(1, |f| f.frames);
     if frame >= frames {
@@ -1343,12 +1377,7 @@ pub(crate) fn decode(
             if to <= lo || from >= hi {
                 continue;
             }
-            let limit =
-                (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0).then(|| {
-                    part.saturating_add(h.byte_skip as u64)
-                        .saturating_add(h.file_skip)
-                });
-            let (p, file) = read_detached(name, limit)?;
+            let (p, file) = read_detached(name, part_to_read(&h, part))?;
             let start = skip_lines(&p, &file, h.line_skip)?;
             let data = skip_file_bytes(&p, &file[start..], h.file_skip, dialect)?;
             let short = |what: String| {
@@ -1405,13 +1434,8 @@ pub(crate) fn decode(
         // (A list or a format may name one file: the name it gives.)
         let (data_path, file): (_, Cow<'_, [u8]>) = match h.data_files.first() {
             Some(name) => {
-                // Raw samples at a known offset: no more of the file than they need is read.
-                let limit = (h.encoding == Encoding::Raw && h.line_skip == 0 && h.byte_skip >= 0)
-                    .then(|| {
-                        need.saturating_add(h.byte_skip as u64)
-                            .saturating_add(h.file_skip)
-                    });
-                let (p, b) = read_detached(name, limit)?;
+                // Raw samples at a known place: no more of the file than they need is read.
+                let (p, b) = read_detached(name, part_to_read(&h, need))?;
                 (p, Cow::Owned(b))
             }
             None => (path.to_path_buf(), Cow::Borrowed(&bytes[h.header_len..])),
@@ -1567,6 +1591,39 @@ pub(crate) fn decode(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Raw samples at the end of a data file (`byte skip: -1`) are read from its end: only
+    /// they, not the file before them, which may be gigabytes of another header or data.
+    #[test]
+    fn a_data_file_is_read_only_where_its_samples_are() {
+        let dir = tempfile::tempdir().unwrap();
+        let header = dir.path().join("h.nhdr");
+        let data: Vec<u8> = (0..1000u32).map(|i| (i % 251) as u8).collect();
+        std::fs::write(dir.path().join("d.raw"), &data).unwrap();
+        for (part, want) in [
+            (Part::All, &data[..]),
+            (Part::Head(10), &data[..10]),
+            (Part::Tail(10), &data[990..]),
+            (Part::Tail(5000), &data[..]),
+        ] {
+            let (_, got) = read_beside(&header, "data file", "d.raw", part).unwrap();
+            assert!(got == want, "{part:?}: {} bytes", got.len());
+        }
+        let h = |encoding, byte_skip, line_skip| NrrdHeader {
+            encoding,
+            byte_skip,
+            line_skip,
+            ..parse_nrrd_header(
+                &header,
+                b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n",
+            )
+            .unwrap()
+        };
+        assert_eq!(part_to_read(&h(Encoding::Raw, -1, 0), 8), Part::Tail(8));
+        assert_eq!(part_to_read(&h(Encoding::Raw, 4, 0), 8), Part::Head(12));
+        assert_eq!(part_to_read(&h(Encoding::Raw, 0, 1), 8), Part::All);
+        assert_eq!(part_to_read(&h(Encoding::Gzip, 0, 0), 8), Part::All);
+    }
 
     /// A reader that hands out at most `step` bytes a call.
     struct Trickle<'a> {
