@@ -135,7 +135,7 @@ fn values_f64(v: &firsthit_core::AnyVolume) -> Vec<f64> {
 }
 
 /// What nibabel (tests/oracle/nibabel_dump.py) reads from a file: dims, LPS affine, values.
-fn nibabel(path: &std::path::Path, frame: usize) -> ([usize; 3], [[f64; 4]; 3], Vec<f64>) {
+fn nibabel(path: &std::path::Path, frame: usize) -> Frame {
     let frame = frame.to_string();
     let (json, values) = run_oracle("nibabel_dump.py", &[path.as_os_str(), frame.as_ref()]);
     (json_dims(&json), json_affine(&json), values)
@@ -220,11 +220,7 @@ fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
 
 /// Frame `frame` (along `axis`, -1 for a 3-D file) of a NRRD file as pynrrd reads it
 /// (tests/oracle/nrrd_dump.py): dims, LPS affine, values.
-fn pynrrd(
-    path: &std::path::Path,
-    frame: usize,
-    axis: i64,
-) -> ([usize; 3], [[f64; 4]; 3], Vec<f64>) {
+fn pynrrd(path: &std::path::Path, frame: usize, axis: i64) -> Frame {
     let (frame, axis) = (frame.to_string(), axis.to_string());
     let (json, values) = run_oracle(
         "nrrd_dump.py",
@@ -249,76 +245,40 @@ fn nrrd_written_by_pynrrd_in_every_layout_matches_pynrrd() {
             panic!("{line:?}")
         };
         let (frames, axis): (usize, i64) = (frames.parse().unwrap(), axis.parse().unwrap());
-        let path = dir.join(name);
-        let options = |frame| Options {
-            raw: None,
-            frame,
-            series: None,
-            crop: None,
-        };
-        for frame in 0..frames {
-            let loaded = load(&path, &options(frame)).unwrap_or_else(|e| panic!("{e}"));
-            let (dims, affine, want) = pynrrd(&path, frame, axis);
-            let what = format!("{name} frame {frame}");
-            assert_eq!(loaded.volume.dims(), dims, "{what}");
-            assert_affine(&what, loaded.volume.voxel_to_world(), &affine);
-            let got = values_f64(&loaded.volume);
-            // Integers and f32 exactly; f64 samples rounded to the f32 they are held in.
-            let first = got
-                .iter()
-                .zip(&want)
-                .position(|(&g, &w)| g != w && g != f64::from(w as f32));
-            assert!(
-                got.len() == want.len() && first.is_none(),
-                "{what}: {} values against pynrrd's {}, the first that differs {first:?}: {:?}",
-                got.len(),
-                want.len(),
-                first.map(|i| (got[i], want[i]))
-            );
-            if axis >= 0 {
-                four_d.insert(axis);
-                assert!(
-                    loaded.info.warnings.iter().any(|w| w
-                        .starts_with(&format!("frame {frame} of {frames} (along axis {axis}, "))),
-                    "{what}: {:?}",
-                    loaded.info.warnings
-                );
-            }
-        }
-        let Err(e) = load(&path, &options(frames)) else {
-            panic!("{name}: frame {frames} loaded")
-        };
-        let msg = e.to_string();
-        let says = if axis >= 0 {
-            format!("--frame {frames}: the file has {frames} frames (axis {axis}, ")
-        } else {
-            format!("--frame {frames}: the file is 3-D")
-        };
-        assert!(msg.contains(name) && msg.contains(&says), "{msg}");
+        let axis = usize::try_from(axis).ok();
+        four_d.extend(axis);
+        let oracle =
+            |path: &std::path::Path, frame| pynrrd(path, frame, axis.map_or(-1, |a| a as i64));
+        check_frames(&dir.join(name), frames, axis, "pynrrd", &oracle, &|_, _| ());
     }
     assert_eq!(four_d.len(), 3, "frame axes {four_d:?}");
 }
 
-/// Frame `frame` (along the fourth axis, or a channel) of a MetaImage as ITK's own reader,
-/// SimpleITK's, reads it (tests/oracle/sitk_dump.py): dims, LPS affine, values.
-fn itk(path: &std::path::Path, frame: usize) -> ([usize; 3], [[f64; 4]; 3], Vec<f64>) {
-    let frame = frame.to_string();
-    let (json, values) = run_oracle("sitk_dump.py", &[path.as_os_str(), frame.as_ref()]);
-    (json_dims(&json), json_affine(&json), values)
-}
+/// A reader's frame of a volume file: dims, LPS affine, values.
+type Frame = ([usize; 3], [[f64; 4]; 3], Vec<f64>);
 
-/// Every frame of the MetaImage at `path` (`frames` of them) loads as ITK reads it: dims,
-/// affine, every value (f64 samples rounded to the f32 they are held in); one past the last
-/// is refused by name.
-fn check_against_itk(path: &std::path::Path, frames: usize) {
+/// Every frame of the file at `path` (`frames` of them, along `axis` where known) loads as
+/// `oracle` (named `who`) reads it: dims, affine and every value (integers and f32 exactly,
+/// f64 samples rounded to the f32 they are held in), and passes `also`; a frame of several is
+/// said in a warning; one past the last is refused by name.
+fn check_frames(
+    path: &std::path::Path,
+    frames: usize,
+    axis: Option<usize>,
+    who: &str,
+    oracle: &dyn Fn(&std::path::Path, usize) -> Frame,
+    also: &dyn Fn(&str, &firsthit_io::Loaded),
+) {
     let name = path.file_name().unwrap().to_string_lossy().into_owned();
     let options = |frame| Options {
         frame,
         ..Options::default()
     };
+    // The frame axis as the messages give it: its number and kind, or only where it starts.
+    let along = axis.map_or(String::new(), |a| format!("{a}, "));
     for frame in 0..frames {
         let loaded = load(path, &options(frame)).unwrap_or_else(|e| panic!("{e}"));
-        let (dims, affine, want) = itk(path, frame);
+        let (dims, affine, want) = oracle(path, frame);
         let what = format!("{name} frame {frame}");
         assert_eq!(loaded.volume.dims(), dims, "{what}");
         assert_affine(&what, loaded.volume.voxel_to_world(), &affine);
@@ -329,38 +289,49 @@ fn check_against_itk(path: &std::path::Path, frames: usize) {
             .position(|(&g, &w)| g != w && g != f64::from(w as f32));
         assert!(
             got.len() == want.len() && first.is_none(),
-            "{what}: {} values against ITK's {}, the first that differs {first:?}: {:?}",
+            "{what}: {} values against {who}'s {}, the first that differs {first:?}: {:?}",
             got.len(),
             want.len(),
             first.map(|i| (got[i], want[i]))
         );
-        assert!(
-            loaded.info.format.starts_with("MetaImage ("),
-            "{what}: {}",
-            loaded.info.format
-        );
-        if frames > 1 {
+        if axis.is_some() || frames > 1 {
+            let says = format!("frame {frame} of {frames} (along axis {along}");
             assert!(
-                loaded
-                    .info
-                    .warnings
-                    .iter()
-                    .any(|w| w.starts_with(&format!("frame {frame} of {frames} (along axis "))),
+                loaded.info.warnings.iter().any(|w| w.starts_with(&says)),
                 "{what}: {:?}",
                 loaded.info.warnings
             );
         }
+        also(&what, &loaded);
     }
     let Err(e) = load(path, &options(frames)) else {
         panic!("{name}: frame {frames} loaded")
     };
     let msg = e.to_string();
-    let says = if frames > 1 {
-        format!("--frame {frames}: the file has {frames} frames (axis ")
+    let says = if axis.is_some() || frames > 1 {
+        format!("--frame {frames}: the file has {frames} frames (axis {along}")
     } else {
         format!("--frame {frames}: the file is 3-D")
     };
     assert!(msg.contains(&name) && msg.contains(&says), "{msg}");
+}
+
+/// Frame `frame` (along the fourth axis, or a channel) of a MetaImage as ITK's own reader,
+/// SimpleITK's, reads it (tests/oracle/sitk_dump.py): dims, LPS affine, values.
+fn itk(path: &std::path::Path, frame: usize) -> Frame {
+    let frame = frame.to_string();
+    let (json, values) = run_oracle("sitk_dump.py", &[path.as_os_str(), frame.as_ref()]);
+    (json_dims(&json), json_affine(&json), values)
+}
+
+/// Every frame of the MetaImage at `path` (`frames` of them) loads as ITK reads it, as
+/// [`check_frames`] says, and is called MetaImage.
+fn check_against_itk(path: &std::path::Path, frames: usize) {
+    let format = |what: &str, loaded: &firsthit_io::Loaded| {
+        let f = &loaded.info.format;
+        assert!(f.starts_with("MetaImage ("), "{what}: {f}");
+    };
+    check_frames(path, frames, None, "ITK", &itk, &format);
 }
 
 /// MetaImage files ITK wrote (tests/oracle/metaimage_cases.py: every sample type, attached

@@ -30,16 +30,13 @@
 //! or not. (A data file of its own, compressed, after `HeaderSize` bytes, ITK 5.4 itself
 //! misreads.)
 
-use crate::nrrd::{self, Dialect, Encoding, FrameAxis, NrrdHeader};
+use crate::nrrd::{self, Dialect, Encoding, FrameAxis, MAX_SIZE, NrrdHeader};
 use crate::{Endian, Error, Loaded, ScalarType};
 use firsthit_core::glam::{DAffine3, DMat3, DVec3};
 use std::path::Path;
 
 /// The largest header read, in bytes.
 const MAX_HEADER: usize = 1 << 20;
-
-/// The most voxels along an axis (as for NRRD).
-const MAX_SIZE: usize = 1 << 24;
 
 const META: Dialect = Dialect {
     format: "MetaImage",
@@ -305,43 +302,15 @@ pub(crate) fn parse_metaimage_header(path: &Path, bytes: &[u8]) -> Result<NrrdHe
         Ok(v)
     };
 
-    let nd_text = required("NDims")?;
-    let ndims: usize = nd_text
-        .parse()
-        .map_err(|_| Error::invalid(path, "NDims", format!("{nd_text:?} is not a number")))?;
-    if ndims != 3 && ndims != 4 {
-        return Err(Error::unsupported(
-            path,
-            "NDims",
-            format!("{ndims} (3-D volumes are read, and 4-D ones a frame at a time)"),
-        ));
-    }
+    let ndims = nrrd::dimension_of(path, "NDims", required("NDims")?)?;
     let dim_text = required("DimSize")?;
     let dim_words: Vec<&str> = dim_text.split_whitespace().collect();
-    let dim_size: Vec<usize> = dim_words
-        .iter()
-        .take(ndims)
-        .map(|s| s.parse().ok().filter(|&n| n > 0))
-        .collect::<Option<_>>()
-        .filter(|v: &Vec<usize>| v.len() == ndims)
-        .ok_or_else(|| {
-            Error::invalid(
-                path,
-                "DimSize",
-                format!("{dim_text:?} is not {ndims} positive integers"),
-            )
-        })?;
+    let first = &dim_words[..dim_words.len().min(ndims)];
+    let dim_size = nrrd::sizes_of(path, "DimSize", dim_text, first, ndims)?;
     if dim_words.len() > ndims {
         warn(format!(
             "DimSize {dim_text:?} holds {} sizes: the first {ndims} taken, as ITK takes them",
             dim_words.len()
-        ));
-    }
-    if dim_size.iter().any(|&d| d > MAX_SIZE) {
-        return Err(Error::invalid(
-            path,
-            "DimSize",
-            format!("{dim_size:?} exceeds 2^24 along an axis"),
         ));
     }
     let ty_text = required("ElementType")?;

@@ -293,6 +293,55 @@ fn find_frame_axis<'a>(
     ))
 }
 
+/// The most samples along an axis.
+pub(crate) const MAX_SIZE: usize = 1 << 24;
+
+/// The dimension `text` gives in `field`: 3, or 4 (read a frame at a time).
+pub(crate) fn dimension_of(path: &Path, field: &str, text: &str) -> Result<usize, Error> {
+    let dimension: usize = text
+        .parse()
+        .map_err(|_| Error::invalid(path, field, format!("{text:?} is not a number")))?;
+    if dimension != 3 && dimension != 4 {
+        return Err(Error::unsupported(
+            path,
+            field,
+            format!("{dimension} (3-D volumes are read, and 4-D ones a frame at a time)"),
+        ));
+    }
+    Ok(dimension)
+}
+
+/// The `count` sizes that `words` (of `text`, `field`'s value) give: positive integers, none
+/// above [`MAX_SIZE`].
+pub(crate) fn sizes_of(
+    path: &Path,
+    field: &str,
+    text: &str,
+    words: &[&str],
+    count: usize,
+) -> Result<Vec<usize>, Error> {
+    let sizes: Vec<usize> = words
+        .iter()
+        .map(|s| s.parse().ok().filter(|&n| n > 0))
+        .collect::<Option<_>>()
+        .filter(|v: &Vec<usize>| v.len() == count)
+        .ok_or_else(|| {
+            Error::invalid(
+                path,
+                field,
+                format!("{text:?} is not {count} positive integers"),
+            )
+        })?;
+    if sizes.iter().any(|&d| d > MAX_SIZE) {
+        return Err(Error::invalid(
+            path,
+            field,
+            format!("{sizes:?} exceeds 2^24 along an axis"),
+        ));
+    }
+    Ok(sizes)
+}
+
 /// The most data files a header may name.
 const MAX_DATA_FILES: usize = 1 << 16;
 
@@ -545,37 +594,10 @@ pub fn parse_nrrd_header(path: &Path, bytes: &[u8]) -> Result<NrrdHeader, Error>
 
     let ty_text = required("type")?;
     let scalar = scalar_type(ty_text).ok_or_else(|| Error::unsupported(path, "type", ty_text))?;
-    let dim_text = required("dimension")?;
-    let dimension: usize = dim_text
-        .parse()
-        .map_err(|_| Error::invalid(path, "dimension", format!("{dim_text:?} is not a number")))?;
-    if dimension != 3 && dimension != 4 {
-        return Err(Error::unsupported(
-            path,
-            "dimension",
-            format!("{dimension} (3-D volumes are read, and 4-D ones a frame at a time)"),
-        ));
-    }
+    let dimension = dimension_of(path, "dimension", required("dimension")?)?;
     let sizes_text = required("sizes")?;
-    let sizes: Vec<usize> = sizes_text
-        .split_whitespace()
-        .map(|s| s.parse().ok().filter(|&n| n > 0))
-        .collect::<Option<_>>()
-        .filter(|v: &Vec<usize>| v.len() == dimension)
-        .ok_or_else(|| {
-            Error::invalid(
-                path,
-                "sizes",
-                format!("{sizes_text:?} is not {dimension} positive integers"),
-            )
-        })?;
-    if sizes.iter().any(|&d| d > 1 << 24) {
-        return Err(Error::invalid(
-            path,
-            "sizes",
-            format!("{sizes:?} exceeds 2^24 along an axis"),
-        ));
-    }
+    let size_words: Vec<&str> = sizes_text.split_whitespace().collect();
+    let sizes = sizes_of(path, "sizes", sizes_text, &size_words, dimension)?;
     let frame_axis = if dimension == 4 {
         Some(find_frame_axis(path, &get, &sizes)?)
     } else {

@@ -204,6 +204,31 @@ impl ToLe for f32 {
     }
 }
 
+/// The file name of `path`, as text.
+fn name_of(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default()
+}
+
+/// Where `out` is written before [`place`] puts it there: a hidden name of this process's
+/// beside it.
+fn temporary(out: &Path) -> std::path::PathBuf {
+    out.with_file_name(format!(".{}.{}.tmp", name_of(out), std::process::id()))
+}
+
+/// Refuses to replace `out` unless `force`.
+fn refuse_existing(out: &Path, force: bool) -> Result<(), Error> {
+    if out.exists() && !force {
+        return Err(Error::invalid(
+            out,
+            "output",
+            "exists (give --force to replace it)",
+        ));
+    }
+    Ok(())
+}
+
 /// Puts the finished file `tmp` at `out`. With `force` a rename, which replaces any file
 /// there; without, a hard link, which fails if `out` exists, so that a file that appeared
 /// there since the caller looked is not replaced either (on a file system without hard
@@ -235,13 +260,7 @@ pub fn write_nifti1(
     out: &Path,
     force: bool,
 ) -> Result<Option<String>, Error> {
-    if out.exists() && !force {
-        return Err(Error::invalid(
-            out,
-            "output",
-            "exists (give --force to replace it)",
-        ));
-    }
+    refuse_existing(out, force)?;
     if volume.dims().iter().any(|&d| d > i16::MAX as usize) {
         return Err(Error::unsupported(
             out,
@@ -270,14 +289,10 @@ pub fn write_nifti1(
         volume.voxel_to_world(),
         space,
     );
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let tmp = out.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let tmp = temporary(out);
     let result = (|| -> std::io::Result<()> {
         let file = std::fs::File::create(&tmp)?;
-        if name.to_lowercase().ends_with(".gz") {
+        if name_of(out).to_lowercase().ends_with(".gz") {
             let mut gz = flate2::write::GzEncoder::new(
                 std::io::BufWriter::new(file),
                 flate2::Compression::new(6),
@@ -359,10 +374,7 @@ pub fn metaimage_header(
 /// beside a `NAME.mhd`; refused for a name ITK would not read as one file (with a `%`, as a
 /// pattern; starting with `LIST`, as a list) or that is neither.
 pub fn metaimage_data_file(out: &Path) -> Result<Option<std::path::PathBuf>, Error> {
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
+    let name = name_of(out);
     let lower = name.to_lowercase();
     if lower.ends_with(".mha") {
         return Ok(None);
@@ -405,35 +417,27 @@ pub fn write_metaimage(
     out: &Path,
     force: bool,
 ) -> Result<Vec<String>, Error> {
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let data_file = metaimage_data_file(out)?;
-    let attached = data_file.is_none();
-    let raw = data_file.unwrap_or_default();
-    let raw_name = raw
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    for p in [Some(out), (!attached).then_some(raw.as_path())]
-        .into_iter()
-        .flatten()
-    {
-        if p.exists() && !force {
-            return Err(Error::invalid(
-                p,
-                "output",
-                "exists (give --force to replace it)",
-            ));
-        }
+    // A `.mhd`'s data file, and the temporary name it is written to first.
+    let raw = metaimage_data_file(out)?.map(|r| {
+        let tmp = temporary(&r);
+        (r, tmp)
+    });
+    refuse_existing(out, force)?;
+    if let Some((r, _)) = &raw {
+        refuse_existing(r, force)?;
     }
     let (dims, t, lps) = (volume.dims(), volume.sample_type(), volume.voxel_to_world());
-    let tmp = |n: &str| out.with_file_name(format!(".{n}.{}.tmp", std::process::id()));
-    let (tmp_out, tmp_raw) = (tmp(&name), tmp(&raw_name));
+    let tmp_out = temporary(out);
     let result = (|| -> std::io::Result<()> {
         let mut w = std::io::BufWriter::new(std::fs::File::create(&tmp_out)?);
-        if attached {
+        if let Some((raw, tmp_raw)) = &raw {
+            let mut r = std::io::BufWriter::new(std::fs::File::create(tmp_raw)?);
+            with_volume!(volume, v => write_body(v, &mut r))?;
+            r.flush()?;
+            w.write_all(metaimage_header(dims, t, lps, None, &name_of(raw)).as_bytes())?;
+            w.flush()?;
+            place(tmp_raw, raw, force)?;
+        } else {
             // ITK needs the stream's length in the header to read attached compressed data.
             let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::new(6));
             with_volume!(volume, v => write_body(v, &mut z))?;
@@ -441,23 +445,18 @@ pub fn write_metaimage(
             w.write_all(metaimage_header(dims, t, lps, Some(data.len()), "LOCAL").as_bytes())?;
             w.write_all(&data)?;
             w.flush()?;
-        } else {
-            let mut r = std::io::BufWriter::new(std::fs::File::create(&tmp_raw)?);
-            with_volume!(volume, v => write_body(v, &mut r))?;
-            r.flush()?;
-            w.write_all(metaimage_header(dims, t, lps, None, &raw_name).as_bytes())?;
-            w.flush()?;
-            place(&tmp_raw, &raw, force)?;
         }
         place(&tmp_out, out, force).inspect_err(|_| {
-            if !attached {
-                let _ = std::fs::remove_file(&raw);
+            if let Some((raw, _)) = &raw {
+                let _ = std::fs::remove_file(raw);
             }
         })
     })();
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp_out);
-        let _ = std::fs::remove_file(&tmp_raw);
+        if let Some((_, tmp_raw)) = &raw {
+            let _ = std::fs::remove_file(tmp_raw);
+        }
         Error::io(out, e)
     })?;
     let mut notes = Vec::new();
