@@ -385,6 +385,101 @@ fn the_itk_example_volume_matches_itk() {
     assert_eq!(loaded.info.format, "MetaImage (raw), detached data");
 }
 
+/// Every frame of the MGH file at `path` (`frames` of them) loads as nibabel reads it, as
+/// [`check_frames`] says, and is called MGH.
+fn check_against_nibabel_mgh(path: &std::path::Path, frames: usize) {
+    let format = |what: &str, loaded: &firsthit_io::Loaded| {
+        let f = &loaded.info.format;
+        assert!(f == "MGH" || f == "MGH (gzip)", "{what}: {f}");
+    };
+    let axis = (frames > 1).then_some(3);
+    check_frames(path, frames, axis, "nibabel", &nibabel, &format);
+}
+
+/// A file without geometry (goodRASFlag 0 or below) as FreeSurfer's mghRead places it: its
+/// values as nibabel reads them, its grid coronal (LIA: i to the right, j inferior, k
+/// anterior; `setDirectionCosine(MRI_CORONAL)`), 1 mm, centred at 0. nibabel's affine there
+/// is another (the flag -1 read as set; for 0 the transpose of FreeSurfer's directions).
+fn coronal(path: &std::path::Path, frame: usize) -> Frame {
+    let (dims, nibabel_affine, values) = nibabel(path, frame);
+    let half = dims.map(|d| d as f64 / 2.0);
+    // LPS: i (RAS -1, 0, 0) is +L, j (0, 0, -1) inferior, k (0, 1, 0) anterior, -P.
+    let affine = [
+        [1.0, 0.0, 0.0, -half[0]],
+        [0.0, 0.0, -1.0, half[2]],
+        [0.0, -1.0, 0.0, half[1]],
+    ];
+    assert!(
+        affine != nibabel_affine,
+        "{}: nibabel now places it as FreeSurfer does",
+        path.display()
+    );
+    (dims, affine, values)
+}
+
+/// FreeSurfer MGH files nibabel wrote (tests/oracle/mgh_cases.py: every sample type MGH
+/// holds, plain and gzipped, oblique, 4-D, odd dims, copies of real NIfTI volumes) and
+/// headers written by hand (Mdc directions that are not unit vectors, no footer) load, every
+/// frame, as nibabel reads them; so does nibabel's own test.mgz. Those without geometry
+/// (goodRASFlag 0 or -1 over stale numbers) are placed as FreeSurfer places them
+/// ([`coronal`]). Each copy of a real volume holds what firsthit reads from the NIfTI it came
+/// from.
+#[test]
+fn mgh_written_by_nibabel_and_by_hand_matches_nibabel() {
+    let sources = [
+        data("nibabel/example4d.nii.gz"),
+        data("colin27/ch2.nii.gz"),
+        data("nibabel/anatomical.nii"),
+        data("mni/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz"),
+    ];
+    let args: Vec<&std::ffi::OsStr> = sources.iter().map(|s| s.as_os_str()).collect();
+    let (dir, lines) = write_cases("mgh_cases.py", "mgh-cases", &args);
+    assert!(lines.len() >= 20, "{lines:?}");
+    let mut freesurfer = 0;
+    for line in &lines {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match words[..] {
+            [name, frames] => check_against_nibabel_mgh(&dir.join(name), frames.parse().unwrap()),
+            [name, "1", "freesurfer"] => {
+                check_frames(
+                    &dir.join(name),
+                    1,
+                    None,
+                    "nibabel and FreeSurfer",
+                    &coronal,
+                    &|_, _| (),
+                );
+                freesurfer += 1;
+            }
+            _ => panic!("{line:?}"),
+        }
+    }
+    assert_eq!(freesurfer, 2);
+    for (i, source) in sources.iter().enumerate() {
+        let copy = dir.join(format!("real-{i}.{}", ["mgz", "mgh"][i % 2]));
+        for frame in 0..[2, 1, 1, 1][i] {
+            let options = Options {
+                frame,
+                ..Options::default()
+            };
+            let nifti = load(source, &options).unwrap_or_else(|e| panic!("{e}"));
+            let mgh = load(&copy, &options).unwrap_or_else(|e| panic!("{e}"));
+            let what = format!("{} frame {frame}", copy.display());
+            assert!(
+                values_f64(&mgh.volume) == values_f64(&nifti.volume),
+                "{what}"
+            );
+            let (a, b) = (mgh.volume.voxel_to_world(), nifti.volume.voxel_to_world());
+            // MGH holds its geometry in f32, as delta, directions and centre.
+            assert!(
+                a.abs_diff_eq(b, 1e-4),
+                "{what}: {a:?} against the NIfTI's {b:?}"
+            );
+        }
+    }
+    check_against_nibabel_mgh(&data("nibabel/test.mgz"), 2);
+}
+
 /// `convert`'s NIfTI-1, read back by nibabel, holds the same voxel values and affine as the
 /// volume firsthit loaded (itself checked against nibabel above, or against the geometry its
 /// source lists).

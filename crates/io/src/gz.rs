@@ -3,7 +3,10 @@
 //! that is not another member) ignored. flate2's `MultiGzDecoder` instead reads any trailing
 //! bytes as the header of a further member and fails on the padding some writers add.
 
+use crate::{Endian, Error, ScalarType, samples};
+use firsthit_core::{AnyVolume, glam::DAffine3};
 use std::io::Read;
+use std::path::Path;
 
 /// The gzip magic, which starts every member.
 const MAGIC: [u8; 2] = [0x1f, 0x8b];
@@ -54,6 +57,133 @@ pub(crate) fn skip(r: &mut dyn Read, n: u64) -> std::io::Result<u64> {
 /// length are checked.
 pub(crate) fn drain(r: &mut dyn Read) -> std::io::Result<u64> {
     std::io::copy(r, &mut std::io::sink())
+}
+
+/// At most this many bytes are taken to inflate from one byte of a gzip stream (deflate's
+/// limit is about 1032): a header claiming more than its stream can hold is refused before
+/// anything is allocated.
+const MAX_GZIP_RATIO: u64 = 1032;
+
+/// Decompresses at most `limit` bytes of a gzip stream (a header's worth).
+fn gunzip(path: &Path, b: &[u8], limit: u64) -> Result<Vec<u8>, Error> {
+    let mut out = Vec::new();
+    Members::new(b)
+        .take(limit)
+        .read_to_end(&mut out)
+        .map_err(|e| damaged(path, e))?;
+    Ok(out)
+}
+
+/// The error of a gzip stream that cannot be read to its end.
+pub(crate) fn damaged(path: &Path, e: std::io::Error) -> Error {
+    Error::invalid(path, "data", format!("gzip stream is damaged: {e}"))
+}
+
+/// A file's bytes as read, for formats that gzip a whole file, header and all (NIfTI, MGH):
+/// plain, or a gzip stream, kept compressed (its samples are inflated straight into the
+/// volume), with the first bytes it inflates to (the header).
+pub(crate) enum FileBytes {
+    Plain(Vec<u8>),
+    Gzip { stream: Vec<u8>, head: Vec<u8> },
+}
+
+impl FileBytes {
+    /// The header's bytes (of a plain file, all of them).
+    pub(crate) fn head(&self) -> &[u8] {
+        match self {
+            FileBytes::Plain(b) => b,
+            FileBytes::Gzip { head, .. } => head,
+        }
+    }
+
+    /// Decodes the `n` bytes from `start` (a frame of `layout`: type, byte order, dims,
+    /// affine) of the file at `data_path` (a volume named `path` in errors); `short` is the
+    /// error of a file that ends after the given number of bytes. A gzip stream is inflated
+    /// a block at a time into the volume, then read to its end into nothing, so that its
+    /// CRC and length are checked (a damaged member is refused, not loaded with wrong
+    /// voxels).
+    pub(crate) fn decode(
+        &self,
+        path: &Path,
+        data_path: &Path,
+        (start, n): (u64, u64),
+        (ty, endian, dims, affine): (ScalarType, Endian, [usize; 3], DAffine3),
+        short: &dyn Fn(u64) -> Error,
+    ) -> Result<AnyVolume, Error> {
+        let end = start.saturating_add(n);
+        match self {
+            FileBytes::Plain(bytes) => {
+                if (bytes.len() as u64) < end {
+                    return Err(short(bytes.len() as u64));
+                }
+                let body = &bytes[start as usize..end as usize];
+                samples::decode(path, body, ty, endian, dims, affine)
+            }
+            FileBytes::Gzip { stream, .. } => {
+                let damaged = |e| damaged(data_path, e);
+                let mut inflate = Members::new(stream);
+                let skipped = skip(&mut inflate, start).map_err(damaged)?;
+                if skipped < start {
+                    return Err(short(skipped));
+                }
+                let mut body = (&mut inflate).take(n);
+                let v = samples::decode_stream(
+                    path,
+                    &mut body,
+                    ty,
+                    endian,
+                    dims,
+                    affine,
+                    stream.len().saturating_mul(4),
+                    &damaged,
+                )?
+                .map_err(|got| short(start + got))?;
+                drain(&mut inflate).map_err(damaged)?;
+                Ok(v)
+            }
+        }
+    }
+}
+
+/// The file's bytes; when gzipped, with the stream checked to be able to hold what its header
+/// says is needed ([`maybe_gunzip`]).
+pub(crate) fn read_maybe_gz(
+    path: &Path,
+    head: u64,
+    field: &str,
+    need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
+) -> Result<FileBytes, Error> {
+    let raw = crate::read_regular_file(path)?;
+    maybe_gunzip(path, raw, head, field, need_from_header)
+}
+
+/// `raw` as it is, or, if it is a gzip stream, with its first `head` inflated bytes at hand;
+/// then `need_from_header` of them, the bytes the header says the file holds, must not be
+/// more than the stream can inflate to (else an error naming `field`, the header's size
+/// field).
+pub(crate) fn maybe_gunzip(
+    path: &Path,
+    raw: Vec<u8>,
+    head: u64,
+    field: &str,
+    need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
+) -> Result<FileBytes, Error> {
+    if !gzipped(&raw) {
+        return Ok(FileBytes::Plain(raw));
+    }
+    let head = gunzip(path, &raw, head)?;
+    let need = need_from_header(&head)?;
+    if need > (raw.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
+        return Err(Error::invalid(
+            path,
+            field,
+            format!(
+                "the header needs {need} bytes; a gzip stream of {} bytes cannot hold that",
+                raw.len()
+            ),
+        ));
+    }
+    Ok(FileBytes::Gzip { stream: raw, head })
 }
 
 #[cfg(test)]

@@ -7,7 +7,8 @@
 //! panics on a file's content.
 //!
 //! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings), MetaImage
-//! (`.mha`, `.mhd`: its header put in NRRD's terms, the data decoded as NRRD's), NIfTI-1
+//! (`.mha`, `.mhd`: its header put in NRRD's terms, the data decoded as NRRD's), FreeSurfer's
+//! MGH (`.mgh`, `.mgz`), NIfTI-1
 //! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
 //! ([`RawSpec`]), and DICOM files and folders of series (JPEG-LS decoded by [`jpegls`]). Out: NIfTI-1 ([`write_nifti1`]),
 //! MetaImage ([`write_metaimage`]),
@@ -21,6 +22,7 @@ mod gz;
 pub mod jpeg12;
 pub mod jpegls;
 mod metaimage;
+mod mgh;
 mod nifti;
 mod nrrd;
 mod raw;
@@ -32,6 +34,7 @@ mod write;
 pub use dicom::{load_dicom, quiet_decoder_panics};
 pub use error::Error;
 pub use metaimage::{load_metaimage, load_metaimage_bytes};
+pub use mgh::{MghHeader, load_mgh, load_mgh_bytes, parse_mgh_header};
 pub use nifti::{NiftiHeader, load_nifti, load_nifti_bytes, parse_nifti_header};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
@@ -317,13 +320,18 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
     }
     let nrrd = name.ends_with(".nrrd") || name.ends_with(".nhdr");
     let meta_image = name.ends_with(".mha") || name.ends_with(".mhd");
+    let mgh = [".mgh", ".mgz", ".mgh.gz"]
+        .iter()
+        .any(|e| name.ends_with(e));
     let dicom = meta.is_dir() || is_dicom(path, &name);
-    if options.frame > 0 && (options.raw.is_some() || !(nifti || nrrd || meta_image || dicom)) {
+    if options.frame > 0
+        && (options.raw.is_some() || !(nifti || nrrd || meta_image || mgh || dicom))
+    {
         return only(
             "--frame",
             options.frame.to_string(),
-            "4-D NIfTI, NRRD and MetaImage files (and MetaImages of several channels) and \
-             DICOM series of several volumes",
+            "4-D NIfTI, NRRD, MetaImage and MGH files (and MetaImages of several channels) \
+             and DICOM series of several volumes",
         );
     }
     if let Some(series) = &options.series {
@@ -349,6 +357,9 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
     }
     if meta_image {
         return load_metaimage(path, options.frame);
+    }
+    if mgh {
+        return load_mgh(path, options.frame);
     }
     if nifti {
         return load_nifti(path, options.frame);
@@ -379,7 +390,7 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
         path,
         "format",
         format!(
-            "{original:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .mha, .mhd, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
+            "{original:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .mha, .mhd, .mgh, .mgz, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
         ),
     ))
 }

@@ -9,13 +9,11 @@
 //! `qform_code > 0`, else pixdim scaling with the grid centred and x flipped (nibabel's
 //! `shape_zoom_affine`). NIfTI's world is RAS; it is turned into LPS by negating x and y.
 
+use crate::gz::{FileBytes, maybe_gunzip, read_maybe_gz};
 use crate::raw::data_bytes;
 use crate::{Endian, Error, Info, Loaded, ScalarType, samples};
 use firsthit_core::glam::{DAffine3, DMat3, DVec3};
-use std::io::Read;
 use std::path::{Path, PathBuf};
-
-const MAX_GZIP_RATIO: u64 = 1032;
 
 /// What a NIfTI header says, validated.
 #[derive(Debug, Clone, PartialEq)]
@@ -435,69 +433,6 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
     })
 }
 
-/// Decompresses at most `limit` bytes of a gzip stream (a header's worth).
-fn gunzip(path: &Path, b: &[u8], limit: u64) -> Result<Vec<u8>, Error> {
-    let mut out = Vec::new();
-    crate::gz::Members::new(b)
-        .take(limit)
-        .read_to_end(&mut out)
-        .map_err(|e| damaged(path, e))?;
-    Ok(out)
-}
-
-fn damaged(path: &Path, e: std::io::Error) -> Error {
-    Error::invalid(path, "data", format!("gzip stream is damaged: {e}"))
-}
-
-/// A file's bytes as read: plain, or a gzip stream, kept compressed (its samples are inflated
-/// straight into the volume), with the first bytes it inflates to (the header).
-enum FileBytes {
-    Plain(Vec<u8>),
-    Gzip { stream: Vec<u8>, head: Vec<u8> },
-}
-
-impl FileBytes {
-    fn head(&self) -> &[u8] {
-        match self {
-            FileBytes::Plain(b) => b,
-            FileBytes::Gzip { head, .. } => head,
-        }
-    }
-}
-
-/// The file's bytes; when gzipped, with the stream checked to be able to hold what its header
-/// says is needed.
-fn read_maybe_gz(
-    path: &Path,
-    need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
-) -> Result<FileBytes, Error> {
-    let raw = crate::read_regular_file(path)?;
-    maybe_gunzip(path, raw, need_from_header)
-}
-
-fn maybe_gunzip(
-    path: &Path,
-    raw: Vec<u8>,
-    need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
-) -> Result<FileBytes, Error> {
-    if !crate::gz::gzipped(&raw) {
-        return Ok(FileBytes::Plain(raw));
-    }
-    let head = gunzip(path, &raw, 540)?;
-    let need = need_from_header(&head)?;
-    if need > (raw.len() as u64).saturating_mul(MAX_GZIP_RATIO) {
-        return Err(Error::invalid(
-            path,
-            "dim",
-            format!(
-                "the header needs {need} bytes; a gzip stream of {} bytes cannot hold that",
-                raw.len()
-            ),
-        ));
-    }
-    Ok(FileBytes::Gzip { stream: raw, head })
-}
-
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
 pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
     let raw = crate::read_regular_file(path)?;
@@ -552,7 +487,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             ))
         }
     };
-    let file = maybe_gunzip(path, raw, |head| {
+    let file = maybe_gunzip(path, raw, 540, "dim", |head| {
         let h = parse_nifti_header(path, head)?;
         // Before the frame's offset is worked out: a huge --frame would overflow it.
         in_file(&h)?;
@@ -587,7 +522,8 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
     // A gzipped header of a pair is read to its end too, so that its CRC is checked (540
     // bytes of a NIfTI-2 header end exactly where the peek stopped).
     if let (true, FileBytes::Gzip { stream, .. }) = (h.pair, &file) {
-        crate::gz::drain(&mut crate::gz::Members::new(stream)).map_err(|e| damaged(path, e))?;
+        crate::gz::drain(&mut crate::gz::Members::new(stream))
+            .map_err(|e| crate::gz::damaged(path, e))?;
     }
     let (data_path, data): (PathBuf, FileBytes) = if h.pair {
         let stem = name
@@ -607,7 +543,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
                     format!("neither {} nor {} exists", candidates[0], candidates[1]),
                 )
             })?;
-        (img.clone(), read_maybe_gz(&img, |_| Ok(end))?)
+        (img.clone(), read_maybe_gz(&img, 540, "dim", |_| Ok(end))?)
     } else {
         (path.to_path_buf(), file)
     };
@@ -623,40 +559,13 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             ),
         )
     };
-    let decoded = match &data {
-        FileBytes::Plain(bytes) => {
-            if (bytes.len() as u64) < end {
-                return Err(short(bytes.len() as u64));
-            }
-            let body = &bytes[start as usize..end as usize];
-            samples::decode(path, body, h.scalar, h.endian, h.dims, h.voxel_to_world)?
-        }
-        FileBytes::Gzip { stream, .. } => {
-            // Inflated a block at a time into the volume; then the rest of the stream, into
-            // nothing, so that its CRC and length are checked (a damaged member is refused,
-            // not loaded with wrong voxels).
-            let damaged = |e| damaged(&data_path, e);
-            let mut inflate = crate::gz::Members::new(stream);
-            let skipped = crate::gz::skip(&mut inflate, start).map_err(damaged)?;
-            if skipped < start {
-                return Err(short(skipped));
-            }
-            let mut body = (&mut inflate).take(n);
-            let v = samples::decode_stream(
-                path,
-                &mut body,
-                h.scalar,
-                h.endian,
-                h.dims,
-                h.voxel_to_world,
-                stream.len().saturating_mul(4),
-                &damaged,
-            )?
-            .map_err(|got| short(start + got))?;
-            crate::gz::drain(&mut inflate).map_err(damaged)?;
-            v
-        }
-    };
+    let decoded = data.decode(
+        path,
+        &data_path,
+        (start, n),
+        (h.scalar, h.endian, h.dims, h.voxel_to_world),
+        &short,
+    )?;
     // The file's bytes are not needed past here (nor held while a scaled copy is made).
     drop(data);
     let mut warnings: Vec<String> = Vec::new();
