@@ -27,7 +27,7 @@ pub struct Cli {
 /// dims and type).
 #[derive(Debug, Args, Default)]
 pub struct InputArgs {
-    /// Frame of a 4-D NIfTI, NRRD or MetaImage file (a MetaImage's channel, if it has
+    /// Frame of a 4-D NIfTI, NRRD, MetaImage or MGH file (a MetaImage's channel, if it has
     /// several), or volume of a DICOM series or enhanced multi-frame
     /// file that holds several at the same positions (a 4-D CT's phases, a cine MR's time
     /// points), to read: 0 first; `firsthit info` says how many a file holds. DICOM volumes
@@ -117,7 +117,8 @@ pub enum Command {
     Render(Box<RenderArgs>),
     /// Describe a volume file: format, dimensions, spacing, affine, sample type, values.
     Info(InfoArgs),
-    /// Convert a volume file to NIfTI-1 (sform and qform set) or MetaImage, values as stored.
+    /// Convert a volume file to NIfTI-1 (sform and qform set), MetaImage or MGH, values as
+    /// stored.
     #[command(long_about = CONVERT_ABOUT)]
     Convert(ConvertArgs),
     /// Compare two depth maps (render --depth): an error map PNG and a summary.
@@ -172,7 +173,7 @@ Commands:
   crop I0:I1,J0:J1,K0:K1 | crop off
                      a cut-away: only those voxels of the volume as loaded (as --crop), the
                      camera kept; off: the whole volume again
-  frame N            frame N (0 first) of a 4-D NIfTI, NRRD or MetaImage file (diffusion
+  frame N            frame N (0 first) of a 4-D NIfTI, NRRD, MetaImage or MGH file (diffusion
                      MR, a sequence) or of a DICOM series or multi-frame file of several
                      volumes (a 4-D CT's phases), read from the file, the camera and
                      crop kept
@@ -205,7 +206,7 @@ Examples:
 /// `firsthit view`: the volume and the first frame's camera and thresholds.
 #[derive(Debug, Args)]
 pub struct ViewArgs {
-    /// Volume to view: a DICOM file, folder or DICOMDIR, NRRD, MetaImage, NIfTI-1/2 or raw voxels, as
+    /// Volume to view: a DICOM file, folder or DICOMDIR, NRRD, MetaImage, MGH, NIfTI-1/2 or raw voxels, as
     /// for `render`.
     pub input: Option<PathBuf>,
     #[command(flatten)]
@@ -427,9 +428,9 @@ pub struct DiffArgs {
 }
 
 const CONVERT_ABOUT: &str = "\
-Convert a volume file to NIfTI-1 (.nii, or .nii.gz compressed) or MetaImage (.mha, its data
-attached and zlib-compressed, or .mhd, its data raw in NAME.raw beside it), as the output's
-name says.
+Convert a volume file to NIfTI-1 (.nii, or .nii.gz compressed), MetaImage (.mha, its data
+attached and zlib-compressed, or .mhd, its data raw in NAME.raw beside it) or FreeSurfer's
+MGH (.mgz gzipped, or .mgh), as the output's name says.
 
 A NIfTI output has sform and qform set from the volume's affine, turned from firsthit's LPS to
 NIfTI's RAS, with the code of the input's space: 1 (scanner) but for a NIfTI input in an
@@ -446,17 +447,24 @@ value. A volume without such a shear is written as it is.
 MetaImage, ITK's format (3D Slicer, elastix), has the LPS affine as ITK's direction, spacing
 and origin; it has no field for the space the coordinates are in, and keeps a shear as it is
 (ITK reads it; --deshear for tools that assume orthogonal axes).
+MGH has the affine as FreeSurfer's voxel sizes, unit directions and centre (RAS, in f32), the
+scan parameters unknown (0); like MetaImage, it has no field for the space and keeps a shear.
 The file is written to a temporary name beside OUT and renamed into place; an existing OUT
 (or a .mhd's .raw) is kept unless --force.";
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
     /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), MetaImage (.mha,
-    /// .mhd), NIfTI-1/2 or raw
+    /// .mhd), FreeSurfer MGH (.mgh, .mgz), NIfTI-1/2 or raw
     /// voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
-    /// Output file: NIfTI-1 (OUT.nii, OUT.nii.gz) or MetaImage (OUT.mha, OUT.mhd).
-    #[arg(short, long, value_name = "OUT.nii[.gz]|OUT.mha|OUT.mhd")]
+    /// Output file: NIfTI-1 (OUT.nii, OUT.nii.gz), MetaImage (OUT.mha, OUT.mhd) or MGH
+    /// (OUT.mgz, OUT.mgh).
+    #[arg(
+        short,
+        long,
+        value_name = "OUT.nii[.gz]|OUT.mha|OUT.mhd|OUT.mgz|OUT.mgh"
+    )]
     pub output: PathBuf,
     /// Replace OUT if it exists.
     #[arg(long)]
@@ -472,7 +480,7 @@ pub struct ConvertArgs {
 #[derive(Debug, Args)]
 pub struct InfoArgs {
     /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), MetaImage (.mha,
-    /// .mhd), NIfTI-1/2 (.nii,
+    /// .mhd), FreeSurfer MGH (.mgh, .mgz), NIfTI-1/2 (.nii,
     /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
     #[command(flatten)]
@@ -525,7 +533,7 @@ pub enum Demo {
 pub struct RenderArgs {
     /// Volume to render: a DICOM file or folder (searched recursively; the largest series,
     /// or --series), a DICOMDIR (the files it lists), NRRD (.nrrd, .nhdr), MetaImage (.mha,
-    /// .mhd), NIfTI-1/2 (.nii,
+    /// .mhd), FreeSurfer MGH (.mgh, .mgz), NIfTI-1/2 (.nii,
     /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
     pub input: Option<PathBuf>,
     #[command(flatten)]

@@ -123,13 +123,16 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
     } else {
         " (--deshear resamples it onto a grid they read)"
     };
-    if meta_image {
-        let notes = firsthit_io::write_metaimage(
-            &loaded.volume,
-            loaded.info.space,
-            &args.output,
-            args.force,
-        )?;
+    let mgh = [".mgz", ".mgh", ".mgh.gz"]
+        .iter()
+        .any(|e| name.ends_with(e));
+    if meta_image || mgh {
+        let write = if mgh {
+            firsthit_io::write_mgh
+        } else {
+            firsthit_io::write_metaimage
+        };
+        let notes = write(&loaded.volume, loaded.info.space, &args.output, args.force)?;
         for n in notes {
             let hint = if n.contains("orthogonal") { hint } else { "" };
             note!("note: {}: {n}{hint}", args.output.display());

@@ -970,7 +970,8 @@ pub(crate) enum Written {
     Png,
     /// A NumPy array: `.npy` (found by a review: `--depth d.txt` was taken).
     Npy,
-    /// A volume: NIfTI-1 (`.nii`, `.nii.gz`) or MetaImage (`.mha`, `.mhd`).
+    /// A volume: NIfTI-1 (`.nii`, `.nii.gz`), MetaImage (`.mha`, `.mhd`) or MGH (`.mgz`,
+    /// `.mgh`, `.mgh.gz`).
     Volume,
     /// Anything (JSON statistics).
     Any,
@@ -995,12 +996,12 @@ pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()>
         }
         Written::Npy => (!name.ends_with(".npy"))
             .then_some("the depth map is written as a NumPy array: name it .npy"),
-        Written::Volume => (![".nii", ".nii.gz", ".mha", ".mhd"]
+        Written::Volume => (![".nii", ".nii.gz", ".mha", ".mhd", ".mgz", ".mgh", ".mgh.gz"]
             .iter()
             .any(|e| name.ends_with(e)))
         .then_some(
-            "the volume is written as NIfTI-1 or MetaImage: name it .nii or .nii.gz, or .mha \
-             or .mhd",
+            "the volume is written as NIfTI-1, MetaImage or MGH: name it .nii or .nii.gz, .mha \
+             or .mhd, or .mgz or .mgh",
         ),
         Written::Any => None,
     };

@@ -992,6 +992,61 @@ fn convert_writes_metaimage_attached_or_beside_its_raw() {
     );
 }
 
+/// `convert` to FreeSurfer's MGH, gzipped or not: `info` reads back what was written, a
+/// render of it is the render of its source to the byte, and an existing file is kept.
+#[test]
+fn convert_writes_mgh_that_reads_and_renders_as_its_source() {
+    let path = scratch("convert-mgh").join("sphere.nrrd");
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::copy(sphere_nrrd("convert-mgh-source"), &path).unwrap();
+    let p = path.to_str().unwrap();
+    let json_of = |f: &str| -> serde_json::Value {
+        serde_json::from_slice(&firsthit_ok(&["info", "--json", f]).stdout).unwrap()
+    };
+    let source = json_of(p);
+    let png = |input: &str, name: &str| {
+        let out = scratch(name);
+        firsthit_ok(&[
+            "render",
+            input,
+            "--iso",
+            "500",
+            "--size",
+            "64x64",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        std::fs::read(out).unwrap()
+    };
+    let want = png(p, "convert-mgh-source.png");
+    for (name, format) in [
+        ("sphere.mgz", "MGH (gzip)"),
+        ("sphere.mgh", "MGH"),
+        ("sphere.mgh.gz", "MGH (gzip)"),
+    ] {
+        let out = scratch(name);
+        let _ = std::fs::remove_file(&out);
+        let o = out.to_str().unwrap();
+        let done = firsthit_ok(&["convert", p, "-o", o]);
+        assert!(
+            String::from_utf8_lossy(&done.stderr).contains(&format!("-> {o}")),
+            "{}",
+            String::from_utf8_lossy(&done.stderr)
+        );
+        let json = json_of(o);
+        assert_eq!(json["format"], format);
+        for key in ["dims", "voxel_to_world_lps", "sample_type", "values"] {
+            assert!(!source[key].is_null(), "info --json has no {key}");
+            assert_eq!(json[key], source[key], "{name}: {key}");
+        }
+        assert!(
+            png(o, &format!("{name}.png")) == want,
+            "{name}: renders otherwise"
+        );
+        check_exit(2, &["convert", p, "-o", o], &[name, "exists", "--force"]);
+    }
+}
+
 #[test]
 fn convert_deshears_a_gantry_tilt_on_request() {
     // The sphere's slices stepped along z with a shift of 0.4 mm along y: a tilt of 21.8°.

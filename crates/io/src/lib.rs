@@ -11,7 +11,7 @@
 //! MGH (`.mgh`, `.mgz`), NIfTI-1
 //! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
 //! ([`RawSpec`]), and DICOM files and folders of series (JPEG-LS decoded by [`jpegls`]). Out: NIfTI-1 ([`write_nifti1`]),
-//! MetaImage ([`write_metaimage`]),
+//! MetaImage ([`write_metaimage`]), MGH ([`write_mgh`]),
 //! a sheared grid resampled first onto an orthogonal one if asked ([`deshear`]).
 
 #![deny(missing_docs)]
@@ -41,8 +41,8 @@ pub use raw::{Endian, RawSpec, load_raw};
 pub use resample::{Desheared, Grid, MAX_GROWTH, deshear, orthogonal_grid};
 pub use samples::ScalarType;
 pub use write::{
-    metaimage_data_file, metaimage_header, needs_deshear, nifti1_header, write_metaimage,
-    write_nifti1,
+    metaimage_data_file, metaimage_header, mgh_header, needs_deshear, nifti1_header,
+    write_metaimage, write_mgh, write_nifti1,
 };
 
 use firsthit_core::{AnyVolume, glam::DAffine3};

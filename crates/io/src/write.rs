@@ -1,5 +1,5 @@
-//! Writing NIfTI-1 and MetaImage: what `firsthit convert` produces, readable by any NIfTI
-//! reader and by ITK (and so 3D Slicer, elastix).
+//! Writing NIfTI-1, MetaImage and MGH: what `firsthit convert` produces, readable by any
+//! NIfTI reader, by ITK (and so 3D Slicer, elastix) and by FreeSurfer.
 
 use crate::{Error, Space};
 use firsthit_core::{
@@ -179,30 +179,37 @@ fn write_body<T: Sample + ToLe + bytemuck::NoUninit>(
     Ok(())
 }
 
-/// Little-endian bytes of a sample.
+/// Writes the samples big-endian (MGH's order), a block at a time.
+fn write_body_be<T: Sample + ToLe>(v: &Volume<T>, w: &mut dyn Write) -> std::io::Result<()> {
+    let mut buf = Vec::with_capacity(1 << 20);
+    for block in v.samples().chunks((1 << 20) / size_of::<T>()) {
+        buf.clear();
+        for s in block {
+            s.put_be(&mut buf);
+        }
+        w.write_all(&buf)?;
+    }
+    Ok(())
+}
+
+/// Little-endian (and big-endian) bytes of a sample.
 trait ToLe {
     fn put_le(&self, out: &mut Vec<u8>);
+    fn put_be(&self, out: &mut Vec<u8>);
 }
-impl ToLe for u8 {
-    fn put_le(&self, out: &mut Vec<u8>) {
-        out.push(*self);
-    }
+macro_rules! to_bytes {
+    ($($t:ty),*) => {$(
+        impl ToLe for $t {
+            fn put_le(&self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+            fn put_be(&self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_be_bytes());
+            }
+        }
+    )*};
 }
-impl ToLe for i16 {
-    fn put_le(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-}
-impl ToLe for u16 {
-    fn put_le(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-}
-impl ToLe for f32 {
-    fn put_le(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-}
+to_bytes!(u8, i16, u16, f32);
 
 /// The file name of `path`, as text.
 fn name_of(path: &Path) -> String {
@@ -471,6 +478,126 @@ pub fn write_metaimage(
         notes.push(
             "the axes are not orthogonal (a shear, as a gantry tilt gives): written as they \
              are, which ITK reads; tools that assume orthogonal axes misplace such a file"
+                .into(),
+        );
+    }
+    Ok(notes)
+}
+
+/// FreeSurfer's code of a sample type.
+fn mgh_type(t: SampleType) -> i32 {
+    match t {
+        SampleType::U8 => 0,
+        SampleType::I16 => 4,
+        SampleType::U16 => 10,
+        SampleType::F32 => 3,
+    }
+}
+
+/// The 284-byte MGH header FreeSurfer writes for a `dims` grid of `t` samples placed by
+/// `lps`: delta the axes' lengths, Mdc their directions (RAS, unit vectors, x's first), and
+/// Pxyz_c the RAS point at voxel dims / 2, all in f32; goodRASFlag 1. `None` if a value is
+/// beyond f32 (or an axis has no length).
+pub fn mgh_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Option<Vec<u8>> {
+    let flip = DAffine3::from_mat3(DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0)));
+    let ras = flip * lps;
+    let m = ras.matrix3;
+    let axes = [m.x_axis, m.y_axis, m.z_axis];
+    let delta = axes.map(|a| a.length());
+    let half = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) / 2.0;
+    let centre = ras.transform_point3(half);
+    let mut floats = delta.to_vec();
+    for (a, d) in axes.iter().zip(delta) {
+        floats.extend((*a / d).to_array());
+    }
+    floats.extend(centre.to_array());
+    if floats.iter().any(|v| !(*v as f32).is_finite()) || delta.contains(&0.0) {
+        return None;
+    }
+    let mut b = Vec::with_capacity(super::mgh::HEADER);
+    b.extend(1i32.to_be_bytes());
+    for d in dims {
+        b.extend((d as i32).to_be_bytes());
+    }
+    b.extend(1i32.to_be_bytes()); // nframes
+    b.extend(mgh_type(t).to_be_bytes());
+    b.extend(0i32.to_be_bytes()); // dof
+    b.extend(1i16.to_be_bytes()); // goodRASFlag
+    for v in floats {
+        b.extend((v as f32).to_be_bytes());
+    }
+    b.resize(super::mgh::HEADER, 0);
+    Some(b)
+}
+
+/// Writes `volume` as FreeSurfer MGH to `out`, gzipped when it is named `.mgz` or `.gz`,
+/// atomically as [`write_nifti1`] writes. The footer's scan parameters (TR, flip angle, TE,
+/// TI, FoV) are written as 0, unknown. MGH has no field for what space the coordinates are
+/// in (FreeSurfer takes them as the scanner's): what they are is returned as a note if not
+/// the scanner's, as is a shear, written as it is (nibabel and FreeSurfer's vox2ras read
+/// it; tools that assume orthogonal axes do not).
+pub fn write_mgh(
+    volume: &AnyVolume,
+    space: Space,
+    out: &Path,
+    force: bool,
+) -> Result<Vec<String>, Error> {
+    refuse_existing(out, force)?;
+    let (dims, t, lps) = (volume.dims(), volume.sample_type(), volume.voxel_to_world());
+    if dims.iter().any(|&d| d > i32::MAX as usize) {
+        return Err(Error::unsupported(
+            out,
+            "dims",
+            format!("{dims:?} (MGH holds at most 2147483647 per axis)"),
+        ));
+    }
+    let header = mgh_header(dims, t, lps).ok_or_else(|| {
+        Error::unsupported(
+            out,
+            "affine",
+            format!(
+                "{}: beyond the f32 an MGH header stores it in",
+                firsthit_core::affine_rows(&lps)
+            ),
+        )
+    })?;
+    let name = name_of(out).to_lowercase();
+    let gz = name.ends_with(".mgz") || name.ends_with(".gz");
+    let tmp = temporary(out);
+    let result = (|| -> std::io::Result<()> {
+        let body = |w: &mut dyn Write| -> std::io::Result<()> {
+            w.write_all(&header)?;
+            with_volume!(volume, v => write_body_be(v, w))?;
+            w.write_all(&[0u8; 20])
+        };
+        let mut file = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        if gz {
+            let mut z = flate2::write::GzEncoder::new(file, flate2::Compression::new(6));
+            body(&mut z)?;
+            z.finish()?.flush()?;
+        } else {
+            body(&mut file)?;
+            file.flush()?;
+        }
+        place(&tmp, out, force)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(out, e)
+    })?;
+    let mut notes = Vec::new();
+    if space != Space::Scanner {
+        notes.push(format!(
+            "MGH has no field for the space the coordinates are in (FreeSurfer takes them as \
+             the scanner's): they are the input's, in its {} space",
+            space.name()
+        ));
+    }
+    if needs_deshear(dims, lps) {
+        notes.push(
+            "the axes are not orthogonal (a shear, as a gantry tilt gives): written as they \
+             are, which nibabel and FreeSurfer's vox2ras read; tools that assume orthogonal \
+             axes misplace such a file"
                 .into(),
         );
     }
