@@ -98,12 +98,33 @@ fn malformed_mgh_files_give_one_clear_error_each() {
         (
             "dims-overflow.mgh",
             header([i32::MAX, i32::MAX, i32::MAX, 1], 3, 1, RAS),
-            "dims [2147483647, 2147483647, 2147483647] overflow",
+            "dims [2147483647, 2147483647, 2147483647] of 1 frames overflow",
         ),
         (
             "data-short.mgh",
             file(1)[..284 + 40].to_vec(),
-            "data holds 324 bytes; frame 0 of 1 frames of 4x3x2 i16 needs 332",
+            "data holds 324 bytes; nframes 1 of 4x3x2 i16 need 332",
+        ),
+        // Fewer frames than it says (found by a review: read for the frames it held).
+        (
+            "frames-short.mgh",
+            with(file(1), 16, &3i32.to_be_bytes()),
+            "data holds 352 bytes; nframes 3 of 4x3x2 i16 need 428",
+        ),
+        (
+            "frames-short.mgz",
+            gzip(&with(file(1), 16, &3i32.to_be_bytes())),
+            "data holds 352 bytes; nframes 3 of 4x3x2 i16 need 428",
+        ),
+        (
+            "frames-absurd.mgh",
+            with(file(1), 16, &i32::MAX.to_be_bytes()),
+            "data holds 352 bytes; nframes 2147483647 of 4x3x2 i16 need 103079215340",
+        ),
+        (
+            "frames-absurd.mgz",
+            gzip(&with(file(1), 16, &i32::MAX.to_be_bytes())),
+            "dims the header needs 103079215340 bytes; a gzip stream of",
         ),
         (
             "claims-too-much.mgz",

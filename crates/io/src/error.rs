@@ -68,6 +68,16 @@ impl Error {
             e => e,
         }
     }
+    /// The message without the file's name: what is wrong, for an error about another file
+    /// that this one's reading shows.
+    pub(crate) fn problem(&self) -> String {
+        match self {
+            Error::Io { cause, .. } => cause.to_string(),
+            Error::Invalid { field, problem, .. } => format!("{field} {problem}"),
+            Error::Unsupported { field, value, .. } => format!("unsupported {field} {value}"),
+        }
+    }
+
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         Error::Io {
             path: path.to_path_buf(),

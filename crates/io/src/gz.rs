@@ -101,7 +101,7 @@ impl FileBytes {
     /// error of a file that ends after the given number of bytes. A gzip stream is inflated
     /// a block at a time into the volume, then read to its end into nothing, so that its
     /// CRC and length are checked (a damaged member is refused, not loaded with wrong
-    /// voxels).
+    /// voxels). Returns the volume and how many bytes the file holds (inflated).
     pub(crate) fn decode(
         &self,
         path: &Path,
@@ -109,7 +109,7 @@ impl FileBytes {
         (start, n): (u64, u64),
         (ty, endian, dims, affine): (ScalarType, Endian, [usize; 3], DAffine3),
         short: &dyn Fn(u64) -> Error,
-    ) -> Result<AnyVolume, Error> {
+    ) -> Result<(AnyVolume, u64), Error> {
         let end = start.saturating_add(n);
         match self {
             FileBytes::Plain(bytes) => {
@@ -117,7 +117,8 @@ impl FileBytes {
                     return Err(short(bytes.len() as u64));
                 }
                 let body = &bytes[start as usize..end as usize];
-                samples::decode(path, body, ty, endian, dims, affine)
+                let v = samples::decode(path, body, ty, endian, dims, affine)?;
+                Ok((v, bytes.len() as u64))
             }
             FileBytes::Gzip { stream, .. } => {
                 let damaged = |e| damaged(data_path, e);
@@ -138,8 +139,8 @@ impl FileBytes {
                     &damaged,
                 )?
                 .map_err(|got| short(start + got))?;
-                drain(&mut inflate).map_err(damaged)?;
-                Ok(v)
+                let rest = drain(&mut inflate).map_err(damaged)?;
+                Ok((v, end + rest))
             }
         }
     }
@@ -178,7 +179,8 @@ pub(crate) fn maybe_gunzip(
             path,
             field,
             format!(
-                "the header needs {need} bytes; a gzip stream of {} bytes cannot hold that",
+                "the header needs {need} bytes; a gzip stream of {} bytes cannot hold that \
+                 (the header is wrong, or the file cut short)",
                 raw.len()
             ),
         ));

@@ -264,49 +264,64 @@ fn load(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loaded, Error> {
             ))
         }
     };
-    // The frame's bytes: where they start, and how many.
+    // A frame's bytes, and the file's from its start to the last frame's end (the frame
+    // asked for is before it).
     let span = |h: &MghHeader| -> Result<(u64, u64), Error> {
-        let overflows = || Error::invalid(path, "dims", format!("{:?} overflow", h.dims));
+        let overflows = || {
+            Error::invalid(
+                path,
+                "dims",
+                format!("{:?} of {} frames overflow", h.dims, h.frames),
+            )
+        };
         let n = data_bytes(h.dims, h.scalar.size()).ok_or_else(overflows)?;
-        let start = (frame as u64)
+        let all = (h.frames as u64)
             .checked_mul(n)
             .and_then(|s| s.checked_add(HEADER as u64))
             .ok_or_else(overflows)?;
-        start.checked_add(n).ok_or_else(overflows)?;
-        Ok((start, n))
+        Ok((n, all))
     };
     let file = maybe_gunzip(path, raw, HEADER as u64, "dims", |head| {
         let h = parse_mgh_header(path, head)?;
-        // Before the frame's offset is worked out: a huge --frame would overflow it.
         in_file(&h)?;
-        let (start, n) = span(&h)?;
-        Ok(start + n)
+        Ok(span(&h)?.1)
     })?;
     let h = parse_mgh_header(path, file.head())?;
     in_file(&h)?;
-    let (start, n) = span(&h)?;
+    let (n, all) = span(&h)?;
+    // Found by a review: a file holding fewer frames than it says was read for those it has;
+    // FreeSurfer and nibabel refuse it.
     let short = |holds: u64| {
         Error::invalid(
             path,
             "data",
             format!(
-                "holds {holds} bytes; frame {frame} of {} frames of {}x{}x{} {} needs {}",
+                "holds {holds} bytes; nframes {} of {}x{}x{} {} need {all}",
                 h.frames,
                 h.dims[0],
                 h.dims[1],
                 h.dims[2],
                 h.scalar.name(),
-                start + n
             ),
         )
     };
-    let volume = file.decode(
+    if let FileBytes::Plain(bytes) = &file {
+        if (bytes.len() as u64) < all {
+            return Err(short(bytes.len() as u64));
+        }
+    }
+    // `all` holds without overflow, and the frame is one of them.
+    let start = HEADER as u64 + frame as u64 * n;
+    let (volume, holds) = file.decode(
         path,
         path,
         (start, n),
         (h.scalar, Endian::Big, h.dims, h.voxel_to_world),
         &short,
     )?;
+    if holds < all {
+        return Err(short(holds));
+    }
     let mut warnings = h.warnings.clone();
     warnings.extend(crate::samples::conversion_note(h.scalar));
     if h.frames > 1 {

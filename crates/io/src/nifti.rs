@@ -559,7 +559,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             ),
         )
     };
-    let decoded = data.decode(
+    let (decoded, _) = data.decode(
         path,
         &data_path,
         (start, n),

@@ -221,7 +221,14 @@ fn name_of(path: &Path) -> String {
 /// Where `out` is written before [`place`] puts it there: a hidden name of this process's
 /// beside it.
 fn temporary(out: &Path) -> std::path::PathBuf {
-    out.with_file_name(format!(".{}.{}.tmp", name_of(out), std::process::id()))
+    // Found by a review: a name near the file system's 255 bytes, with the dot, the process
+    // id and `.tmp` added, was too long to create. The temporary one keeps 200 bytes of it.
+    let name = name_of(out);
+    let mut cut = name.len().min(200);
+    while !name.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    out.with_file_name(format!(".{}.{}.tmp", &name[..cut], std::process::id()))
 }
 
 /// Refuses to replace `out` unless `force`.
@@ -296,6 +303,19 @@ pub fn write_nifti1(
         volume.voxel_to_world(),
         space,
     );
+    // What is written is what firsthit reads back (found by a review: a spacing of 1e-50,
+    // 0 in f32, gave a file no reader takes).
+    if let Err(e) = crate::parse_nifti_header(out, &header) {
+        return Err(Error::unsupported(
+            out,
+            "affine",
+            format!(
+                "{}: as NIfTI-1's f32 header holds it, {}",
+                firsthit_core::affine_rows(&a),
+                e.problem()
+            ),
+        ));
+    }
     let tmp = temporary(out);
     let result = (|| -> std::io::Result<()> {
         let file = std::fs::File::create(&tmp)?;
@@ -496,9 +516,9 @@ fn mgh_type(t: SampleType) -> i32 {
 
 /// The 284-byte MGH header FreeSurfer writes for a `dims` grid of `t` samples placed by
 /// `lps`: delta the axes' lengths, Mdc their directions (RAS, unit vectors, x's first), and
-/// Pxyz_c the RAS point at voxel dims / 2, all in f32; goodRASFlag 1. `None` if a value is
-/// beyond f32 (or an axis has no length).
-pub fn mgh_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Option<Vec<u8>> {
+/// Pxyz_c the RAS point at voxel dims / 2, all in f32; goodRASFlag 1. An error names the
+/// field and the value that f32 cannot hold.
+pub fn mgh_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Result<Vec<u8>, String> {
     let flip = DAffine3::from_mat3(DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0)));
     let ras = flip * lps;
     let m = ras.matrix3;
@@ -506,13 +526,26 @@ pub fn mgh_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Option<Vec<
     let delta = axes.map(|a| a.length());
     let half = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) / 2.0;
     let centre = ras.transform_point3(half);
-    let mut floats = delta.to_vec();
-    for (a, d) in axes.iter().zip(delta) {
-        floats.extend((*a / d).to_array());
-    }
-    floats.extend(centre.to_array());
-    if floats.iter().any(|v| !(*v as f32).is_finite()) || delta.contains(&0.0) {
-        return None;
+    let directions = axes
+        .iter()
+        .zip(delta)
+        .flat_map(|(a, d)| (*a / d).to_array());
+    let mut floats = Vec::new();
+    for (name, values) in [
+        ("delta (the voxel's size)", delta.to_vec()),
+        ("Mdc (the axes' directions)", directions.collect()),
+        ("Pxyz_c (the centre, RAS)", centre.to_array().to_vec()),
+    ] {
+        // Found by a review: a spacing of 1e-50 was written as 0, a file no reader takes.
+        if let Some(v) = values
+            .iter()
+            .find(|v| !(**v as f32).is_finite() || (**v != 0.0 && **v as f32 == 0.0))
+        {
+            return Err(format!(
+                "{name} holds {v:e}, which the f32 MGH keeps it in cannot hold"
+            ));
+        }
+        floats.extend(values);
     }
     let mut b = Vec::with_capacity(super::mgh::HEADER);
     b.extend(1i32.to_be_bytes());
@@ -527,7 +560,34 @@ pub fn mgh_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Option<Vec<
         b.extend((v as f32).to_be_bytes());
     }
     b.resize(super::mgh::HEADER, 0);
-    Some(b)
+    Ok(b)
+}
+
+/// How far (mm) the grid `lps` of `dims` moves at its farthest corner when read back as
+/// `back`.
+fn moved(dims: [usize; 3], lps: DAffine3, back: DAffine3) -> f64 {
+    let mut far: f64 = 0.0;
+    for corner in 0..8 {
+        let p = DVec3::new(
+            if corner & 1 == 0 {
+                0.0
+            } else {
+                dims[0] as f64 - 1.0
+            },
+            if corner & 2 == 0 {
+                0.0
+            } else {
+                dims[1] as f64 - 1.0
+            },
+            if corner & 4 == 0 {
+                0.0
+            } else {
+                dims[2] as f64 - 1.0
+            },
+        );
+        far = far.max(lps.transform_point3(p).distance(back.transform_point3(p)));
+    }
+    far
 }
 
 /// Writes `volume` as FreeSurfer MGH to `out`, gzipped when it is named `.mgz` or `.gz`,
@@ -551,16 +611,21 @@ pub fn write_mgh(
             format!("{dims:?} (MGH holds at most 2147483647 per axis)"),
         ));
     }
-    let header = mgh_header(dims, t, lps).ok_or_else(|| {
+    let header = mgh_header(dims, t, lps).map_err(|e| Error::unsupported(out, "affine", e))?;
+    // What is written is what firsthit reads back: a grid that f32 flattens is refused, and
+    // one it moves is said.
+    let back = super::mgh::parse_mgh_header(out, &header).map_err(|e| {
         Error::unsupported(
             out,
             "affine",
             format!(
-                "{}: beyond the f32 an MGH header stores it in",
-                firsthit_core::affine_rows(&lps)
+                "{}: as MGH's f32 header holds it, {}",
+                firsthit_core::affine_rows(&lps),
+                e.problem()
             ),
         )
     })?;
+    let drift = moved(dims, lps, back.voxel_to_world);
     let name = name_of(out).to_lowercase();
     let gz = name.ends_with(".mgz") || name.ends_with(".gz");
     let tmp = temporary(out);
@@ -591,6 +656,17 @@ pub fn write_mgh(
             "MGH has no field for the space the coordinates are in (FreeSurfer takes them as \
              the scanner's): they are the input's, in its {} space",
             space.name()
+        ));
+    }
+    let voxel = back.voxel_to_world.matrix3;
+    let smallest = [voxel.x_axis, voxel.y_axis, voxel.z_axis]
+        .iter()
+        .map(|a| a.length())
+        .fold(f64::INFINITY, f64::min);
+    if drift > 0.01 * smallest {
+        notes.push(format!(
+            "MGH keeps the geometry in f32: the grid, so far from the origin, is written up \
+             to {drift:.3} mm from where it was"
         ));
     }
     if needs_deshear(dims, lps) {
@@ -698,5 +774,74 @@ mod tests {
         assert_eq!(std::fs::read(&out).unwrap(), b"newer");
         assert!(!tmp.exists());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A volume of `dims` zeros placed by `lps`.
+    fn zeros(dims: [usize; 3], lps: DAffine3) -> AnyVolume {
+        let n = dims.iter().product();
+        AnyVolume::from(Volume::new(dims, vec![0i16; n], lps).unwrap())
+    }
+
+    /// Found by a review: what f32 flattens (a spacing of 1e-50) was written, by the MGH and
+    /// the NIfTI writer, as a file firsthit itself refuses; a centre beyond f32 was blamed
+    /// on the affine's values, which all fit. Each is refused naming what does not fit, and
+    /// a grid that f32 moves is written, aloud.
+    #[test]
+    fn what_an_f32_header_cannot_hold_is_refused_or_said() {
+        let tmp = tempfile::tempdir().unwrap();
+        let tiny = DAffine3::from_mat3(DMat3::from_diagonal(DVec3::new(1e-50, 1.0, 1.0)));
+        for name in ["tiny.mgz", "tiny.nii"] {
+            let out = tmp.path().join(name);
+            let e = match name.ends_with(".mgz") {
+                true => write_mgh(&zeros([2, 2, 2], tiny), Space::Scanner, &out, false).err(),
+                false => write_nifti1(&zeros([2, 2, 2], tiny), Space::Scanner, &out, false).err(),
+            };
+            let e = e.unwrap_or_else(|| panic!("{name} written")).to_string();
+            assert!(e.contains(name) && e.contains("1e-50"), "{e}");
+            assert!(!out.exists(), "{name}");
+        }
+        let wide = DAffine3::from_mat3(DMat3::from_diagonal(DVec3::new(1e38, 1.0, 1.0)));
+        let e = mgh_header([8, 1, 1], SampleType::I16, wide).unwrap_err();
+        assert!(e.starts_with("Pxyz_c (the centre, RAS) holds -4e38"), "{e}");
+        let far = DAffine3::from_mat3_translation(
+            DMat3::from_diagonal(DVec3::splat(0.5)),
+            DVec3::new(1.2e7, -2.3e7, 3.4e7),
+        );
+        let out = tmp.path().join("far.mgh");
+        let notes = write_mgh(&zeros([2, 2, 2], far), Space::Scanner, &out, false).unwrap();
+        assert!(
+            notes
+                .iter()
+                .any(|n| n.starts_with("MGH keeps the geometry in f32")),
+            "{notes:?}"
+        );
+        let near = DAffine3::from_mat3_translation(
+            DMat3::from_diagonal(DVec3::splat(0.5)),
+            DVec3::new(-120.0, 80.0, -600.0),
+        );
+        let out = tmp.path().join("near.mgh");
+        let notes = write_mgh(&zeros([64, 64, 64], near), Space::Scanner, &out, false).unwrap();
+        assert!(notes.is_empty(), "{notes:?}");
+    }
+
+    /// Found by a review: a name near the file system's 255 bytes could not be written, its
+    /// temporary name (the name with a dot, the process id and `.tmp`) too long.
+    #[test]
+    fn a_long_name_has_a_temporary_name_that_fits() {
+        let tmp = tempfile::tempdir().unwrap();
+        // A two-byte character across the 200th byte, where the temporary name is cut.
+        let name = format!("{}é{}.mgz", "a".repeat(199), "a".repeat(49));
+        assert_eq!(name.len(), 254);
+        let out = tmp.path().join(&name);
+        let dims = [2, 2, 2];
+        write_mgh(
+            &zeros(dims, DAffine3::IDENTITY),
+            Space::Scanner,
+            &out,
+            false,
+        )
+        .unwrap();
+        assert!(out.exists());
+        assert!(name_of(&temporary(&out)).len() <= 255);
     }
 }
