@@ -1385,6 +1385,24 @@ fn malformed_nifti_gives_one_clear_error_each() {
             },
             "data",
         ),
+        // Fewer frames than dim[4] says (found by a review: read for the frames it held,
+        // where nibabel refuses it), plain and gzipped.
+        (
+            "frames-short.nii",
+            nifti1(|h| {
+                set_i16(h, 40, 4);
+                set_i16(h, 48, 3);
+            }),
+            "data holds 400 bytes; vox_offset 352 + 3 frames of [4, 3, 2] i16 need 496",
+        ),
+        (
+            "frames-short.nii.gz",
+            gzip(&nifti1(|h| {
+                set_i16(h, 40, 4);
+                set_i16(h, 48, 3);
+            })),
+            "data holds 400 bytes; vox_offset 352 + 3 frames of [4, 3, 2] i16 need 496",
+        ),
         (
             "sizeof-hdr.nii",
             nifti1(|h| h[0..4].copy_from_slice(&349i32.to_le_bytes())),

@@ -467,14 +467,18 @@ pub fn load_nifti_bytes(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loade
 /// [`load_nifti_bytes`], the file's name given in lower case.
 fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Result<Loaded, Error> {
     let is_hdr = name.ends_with(".hdr") || name.ends_with(".hdr.gz");
-    let sizes = |h: &NiftiHeader| -> Result<(u64, u64), Error> {
+    // The frame's start and bytes, and the bytes from the file's start to the last frame's
+    // end: a file must hold every frame it says it has (found by a review: one holding
+    // fewer was read for the frames it held; nibabel refuses it).
+    let sizes = |h: &NiftiHeader| -> Result<(u64, u64, u64), Error> {
         let frame_bytes = data_bytes(h.dims, h.scalar.size())
             .ok_or_else(|| Error::invalid(path, "dim", format!("{:?} overflows", h.dims)))?;
-        let start = (frame as u64)
+        let all = (h.frames as u64)
             .checked_mul(frame_bytes)
             .and_then(|s| s.checked_add(h.vox_offset))
             .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
-        Ok((start, frame_bytes))
+        // The frame is one of them: no overflow.
+        Ok((h.vox_offset + frame as u64 * frame_bytes, frame_bytes, all))
     };
     let in_file = |h: &NiftiHeader| {
         if frame < h.frames {
@@ -494,10 +498,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
         if h.pair {
             Ok(if h.version == 1 { 348 } else { 540 })
         } else {
-            let (start, n) = sizes(&h)?;
-            start
-                .checked_add(n)
-                .ok_or_else(|| Error::invalid(path, "dim", "overflows"))
+            Ok(sizes(&h)?.2)
         }
     })?;
     let gz = matches!(file, FileBytes::Gzip { .. });
@@ -515,10 +516,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             format!("says {what}, but the file is named {name:?}"),
         ));
     }
-    let (start, n) = sizes(&h)?;
-    let end = start
-        .checked_add(n)
-        .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
+    let (start, n, all) = sizes(&h)?;
     // A gzipped header of a pair is read to its end too, so that its CRC is checked (540
     // bytes of a NIfTI-2 header end exactly where the peek stopped).
     if let (true, FileBytes::Gzip { stream, .. }) = (h.pair, &file) {
@@ -543,7 +541,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
                     format!("neither {} nor {} exists", candidates[0], candidates[1]),
                 )
             })?;
-        (img.clone(), read_maybe_gz(&img, 540, "dim", |_| Ok(end))?)
+        (img.clone(), read_maybe_gz(&img, 540, "dim", |_| Ok(all))?)
     } else {
         (path.to_path_buf(), file)
     };
@@ -552,20 +550,33 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             &data_path,
             "data",
             format!(
-                "holds {holds} bytes; vox_offset {} + frame {frame} of {:?} {} needs {end}",
+                "holds {holds} bytes; vox_offset {} + {} of {:?} {} {} {all}",
                 h.vox_offset,
+                match h.frames {
+                    1 => "1 frame".to_string(),
+                    f => format!("{f} frames"),
+                },
                 h.dims,
-                h.scalar.name()
+                h.scalar.name(),
+                if h.frames == 1 { "needs" } else { "need" },
             ),
         )
     };
-    let (decoded, _) = data.decode(
+    if let FileBytes::Plain(bytes) = &data {
+        if (bytes.len() as u64) < all {
+            return Err(short(bytes.len() as u64));
+        }
+    }
+    let (decoded, holds) = data.decode(
         path,
         &data_path,
         (start, n),
         (h.scalar, h.endian, h.dims, h.voxel_to_world),
         &short,
     )?;
+    if holds < all {
+        return Err(short(holds));
+    }
     // The file's bytes are not needed past here (nor held while a scaled copy is made).
     drop(data);
     let mut warnings: Vec<String> = Vec::new();
