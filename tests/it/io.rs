@@ -1716,6 +1716,85 @@ fn a_nifti_pair_frame_ending_beyond_u64_is_refused() {
     assert_refused("huge-pair.hdr", load(&hdr, &options), "dim");
 }
 
+/// A 4 x 3 x 2 i16 Analyze 7.5 header (no magic), pixdim 1, `edit`ed, with the ramp in
+/// NAME.img beside it; returns the header's path.
+fn analyze(name: &str, edit: impl FnOnce(&mut [u8])) -> PathBuf {
+    let mut h = vec![0u8; 348];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    for (i, d) in [4i16, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
+        set_i16(&mut h, 40 + 2 * i, *d);
+    }
+    set_i16(&mut h, 70, 4); // int16
+    set_i16(&mut h, 72, 16);
+    for i in 0..4 {
+        set_f32(&mut h, 76 + 4 * i, 1.0);
+    }
+    edit(&mut h);
+    write(&format!("{name}.img"), &le(&ramp()));
+    write(&format!("{name}.hdr"), &h)
+}
+
+/// An Analyze 7.5 header is read where a NIfTI magic is missing from a `.hdr` (only there:
+/// a `.nii` without its magic is still refused), its assumptions aloud, its bad fields
+/// refused by name.
+#[test]
+fn analyze_headers_are_read_aloud_and_bad_ones_refused() {
+    let path = analyze("plain", |_| {});
+    let loaded = load(&path, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.info.format, "Analyze 7.5 (header and image pair)");
+    assert_eq!(
+        values(&loaded.volume),
+        ramp().iter().map(|&v| f32::from(v)).collect::<Vec<_>>()
+    );
+    assert_eq!(loaded.info.space, firsthit_io::Space::Unknown);
+    let w = loaded.info.warnings.join("\n");
+    assert!(w.contains("Analyze 7.5 holds no orientation"), "{w}");
+    // Centred, x flipped (RAS), so LPS +x along i: voxel (1.5, 1, 0.5) at the origin.
+    let a = loaded.volume.voxel_to_world();
+    assert_eq!(a.transform_point3(DVec3::new(1.5, 1.0, 0.5)), DVec3::ZERO);
+    assert_eq!(a.matrix3.x_axis, DVec3::X);
+    // SPM's affine file beside it is not read, aloud.
+    write("plain.mat", b"MATLAB 5.0 MAT-file");
+    let loaded = load(&path, &Options::default()).unwrap();
+    let w = loaded.info.warnings.join("\n");
+    assert!(
+        w.contains("plain.mat beside it (SPM's affine, a MATLAB file) is not read"),
+        "{w}"
+    );
+    for (name, field, edit) in [
+        (
+            "zero-pixdim",
+            "pixdim[2] 0 is not a positive voxel size",
+            (|h: &mut [u8]| set_f32(h, 84, 0.0)) as fn(&mut [u8]),
+        ),
+        ("nan-pixdim", "pixdim[3] NaN", |h| set_f32(h, 88, f32::NAN)),
+        (
+            "negative-offset",
+            "vox_offset -4 is not a whole number",
+            |h| set_f32(h, 108, -4.0),
+        ),
+        ("type", "datatype", |h| set_i16(h, 70, 3)),
+        ("dims", "dim[2] 0 is not positive", |h| set_i16(h, 44, 0)),
+        ("short-image", "data holds 48 bytes", |h| set_i16(h, 46, 4)),
+    ] {
+        let path = analyze(name, edit);
+        let result = load(&path, &Options::default());
+        if let Err(e) = &result {
+            assert!(e.to_string().contains(field), "{name}: {e}");
+        }
+        assert_refused(
+            &format!("{name}."),
+            result,
+            field.split(' ').next().unwrap(),
+        );
+    }
+    // A .nii without a magic is no Analyze file.
+    let mut nii = nifti1(|h| h[344..348].copy_from_slice(b"\0\0\0\0"));
+    nii.truncate(352 + 48);
+    let path = write("no-magic.nii", &nii);
+    assert_refused("no-magic.nii", load(&path, &Options::default()), "magic");
+}
+
 /// A detached NRRD data file must be a regular file: `/dev/zero` would be read without end.
 #[cfg(unix)]
 #[test]

@@ -218,6 +218,45 @@ fn nifti_written_by_nibabel_in_every_layout_matches_nibabel() {
     assert_eq!(sources.len(), 3, "{sources:?}");
 }
 
+/// Analyze 7.5 pairs nibabel wrote, with the fields SPM writes set by hand
+/// (tests/oracle/analyze_cases.py: every sample type Analyze holds, both byte orders, SPM's
+/// origin inside and beyond the volume's reach, SPM's scale with and without an intercept,
+/// the cal/gl ranges, 4-D, a gzipped pair), load, every frame, as nibabel's default reader
+/// of a `.hdr` (its SPM2 Analyze) reads them; one frame past the last is refused by name.
+#[test]
+fn analyze_written_by_nibabel_matches_nibabel() {
+    let (dir, lines) = write_cases("analyze_cases.py", "analyze-cases", &[]);
+    assert!(lines.len() >= 16, "{lines:?}");
+    let mut sources = std::collections::BTreeSet::new();
+    for line in &lines {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let [name, frames] = words[..] else {
+            panic!("{line:?}")
+        };
+        let frames: usize = frames.parse().unwrap();
+        for frame in 0..frames {
+            let what = check_against_nibabel(&dir.join(name), frame);
+            eprintln!("{name} frame {frame}: {what}, matches nibabel");
+            assert!(
+                what.starts_with("Analyze 7.5 (header and image pair)"),
+                "{what}"
+            );
+            sources.insert(what.rsplit(" from ").next().unwrap_or_default().to_string());
+        }
+        let options = Options {
+            frame: frames,
+            ..Options::default()
+        };
+        let e = load(&dir.join(name), &options).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("--frame {frames}: the file has {frames} frames")),
+            "{e}"
+        );
+    }
+    // Both origins: SPM's, and the centre.
+    assert_eq!(sources.len(), 2, "{sources:?}");
+}
+
 /// Frame `frame` (along `axis`, -1 for a 3-D file) of a NRRD file as pynrrd reads it
 /// (tests/oracle/nrrd_dump.py): dims, LPS affine, values.
 fn pynrrd(path: &std::path::Path, frame: usize, axis: i64) -> Frame {

@@ -481,7 +481,8 @@ pub struct ConvertArgs {
 pub struct InfoArgs {
     /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), MetaImage (.mha,
     /// .mhd), FreeSurfer MGH (.mgh, .mgz), NIfTI-1/2 (.nii,
-    /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
+    /// .nii.gz, .hdr/.img), Analyze 7.5 (.hdr/.img) or raw voxels (with --raw-dims and
+    /// --raw-type).
     pub input: PathBuf,
     #[command(flatten)]
     pub raw: InputArgs,
@@ -534,7 +535,8 @@ pub struct RenderArgs {
     /// Volume to render: a DICOM file or folder (searched recursively; the largest series,
     /// or --series), a DICOMDIR (the files it lists), NRRD (.nrrd, .nhdr), MetaImage (.mha,
     /// .mhd), FreeSurfer MGH (.mgh, .mgz), NIfTI-1/2 (.nii,
-    /// .nii.gz, .hdr/.img) or raw voxels (with --raw-dims and --raw-type).
+    /// .nii.gz, .hdr/.img), Analyze 7.5 (.hdr/.img) or raw voxels (with --raw-dims and
+    /// --raw-type).
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub raw: InputArgs,

@@ -9,7 +9,8 @@
 //! Formats so far: NRRD (`.nrrd`, detached `.nhdr`; raw, gzip and ascii encodings), MetaImage
 //! (`.mha`, `.mhd`: its header put in NRRD's terms, the data decoded as NRRD's), FreeSurfer's
 //! MGH (`.mgh`, `.mgz`), NIfTI-1
-//! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs) and raw blocks of voxels
+//! and NIfTI-2 (`.nii`, `.nii.gz`, `.hdr`/`.img` pairs; a `.hdr` without NIfTI's magic as
+//! Analyze 7.5) and raw blocks of voxels
 //! ([`RawSpec`]), and DICOM files and folders of series (JPEG-LS decoded by [`jpegls`]). Out: NIfTI-1 ([`write_nifti1`]),
 //! MetaImage ([`write_metaimage`]), MGH ([`write_mgh`]),
 //! a sheared grid resampled first onto an orthogonal one if asked ([`deshear`]).
@@ -35,7 +36,9 @@ pub use dicom::{load_dicom, quiet_decoder_panics};
 pub use error::Error;
 pub use metaimage::{load_metaimage, load_metaimage_bytes};
 pub use mgh::{MghHeader, load_mgh, load_mgh_bytes, parse_mgh_header};
-pub use nifti::{NiftiHeader, load_nifti, load_nifti_bytes, parse_nifti_header};
+pub use nifti::{
+    NiftiHeader, load_nifti, load_nifti_bytes, parse_analyze_header, parse_nifti_header,
+};
 pub use nrrd::{load_nrrd, load_nrrd_bytes, parse_nrrd_header};
 pub use raw::{Endian, RawSpec, load_raw};
 pub use resample::{Desheared, Grid, MAX_GROWTH, deshear, orthogonal_grid};
@@ -390,7 +393,7 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
         path,
         "format",
         format!(
-            "{original:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .mha, .mhd, .mgh, .mgz, .nii, .nii.gz, .hdr, or raw voxels with --raw-dims and --raw-type)"
+            "{original:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .mha, .mhd, .mgh, .mgz, .nii, .nii.gz, .hdr (NIfTI-1 or Analyze 7.5), or raw voxels with --raw-dims and --raw-type)"
         ),
     ))
 }

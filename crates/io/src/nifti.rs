@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 /// What a NIfTI header says, validated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NiftiHeader {
-    /// 1 or 2.
+    /// 1 or 2; 0 for an Analyze 7.5 header (NIfTI-1's ancestor: no magic, no orientation).
     pub version: u8,
     /// Byte order of header and data.
     pub endian: Endian,
@@ -43,6 +43,8 @@ pub struct NiftiHeader {
     /// What `xyzt_units` made of the affine, when not millimetres as they stand: metres or
     /// microns converted, or a code that is no spatial unit.
     pub units_note: Option<String>,
+    /// How an Analyze header was read where it leaves things open (its origin, its scaling).
+    pub notes: Vec<String>,
 }
 
 struct Fields<'a> {
@@ -158,8 +160,164 @@ fn quaternion(b: f64, c: f64, d: f64) -> DMat3 {
     )
 }
 
+/// The spatial dims and the frames (the product of dims 4 to 7) of the header whose `dim[i]`
+/// is `int(i)`.
+fn extents(path: &Path, int: &dyn Fn(usize) -> i64) -> Result<([usize; 3], usize), Error> {
+    let ndim = int(0);
+    if !(1..=7).contains(&ndim) {
+        return Err(Error::invalid(
+            path,
+            "dim[0]",
+            format!("{ndim} is not 1..7"),
+        ));
+    }
+    let mut extent = [1i64; 7];
+    for (i, slot) in extent.iter_mut().enumerate().take(ndim as usize) {
+        *slot = int(i + 1);
+        if *slot < 1 {
+            return Err(Error::invalid(
+                path,
+                format!("dim[{}]", i + 1),
+                format!("{} is not positive", *slot),
+            ));
+        }
+        if *slot > 1 << 24 {
+            return Err(Error::invalid(
+                path,
+                format!("dim[{}]", i + 1),
+                format!("{} exceeds 2^24", *slot),
+            ));
+        }
+    }
+    let dims = [extent[0] as usize, extent[1] as usize, extent[2] as usize];
+    let frames = extent[3..]
+        .iter()
+        .try_fold(1usize, |n, &e| n.checked_mul(e as usize))
+        .ok_or_else(|| Error::invalid(path, "dim", "frames overflow"))?;
+    Ok((dims, frames))
+}
+
+/// Parses and validates an Analyze 7.5 header (the first 348 bytes of a `.hdr`, decompressed)
+/// as the loader reads a `.hdr` without NIfTI's magic; one with it is read as NIfTI. The fuzz
+/// target's entry point.
+pub fn parse_analyze_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
+    parse_header(path, b, true)
+}
+
+/// An Analyze 7.5 header (`.hdr`, its samples in the `.img` beside it), read as nibabel reads
+/// one by default (its SPM2 variant, which SPM writes): the NIfTI-1 layout's ancestor, with
+/// no magic and no orientation.
+/// - The grid is placed by pixdim with x flipped (i to the patient's left, j anterior, k
+///   superior: the radiological storage SPM assumes), its origin the voxel SPM's
+///   `originator` names (three i16 at byte 253, 1-based) if set and within the volume's
+///   reach (above -dims, below 2 dims, nibabel's test), else the grid's centre.
+/// - The samples are scaled by `funused1` (SPM's scale) and `funused2` (SPM2's intercept, 0
+///   if not finite) when the scale is finite and not 0; else, where both ranges are set, by
+///   `cal_max - cal_min` over `glmax - glmin`.
+fn analyze_header(path: &Path, b: &[u8], endian: Endian) -> Result<NiftiHeader, Error> {
+    let f = Fields { b, endian };
+    let scalar = scalar(path, f.i16(70))?;
+    let (dims, frames) = extents(path, &|i| i64::from(f.i16(40 + 2 * i)))?;
+    let vox = f.f32(108);
+    if !vox.is_finite() || vox < 0.0 || vox.fract() != 0.0 || vox > 1e15 {
+        return Err(Error::invalid(
+            path,
+            "vox_offset",
+            format!("{vox} is not a whole number of bytes >= 0"),
+        ));
+    }
+    let pixdim = DVec3::new(f.f32(80), f.f32(84), f.f32(88));
+    if let Some(i) = (0..3).find(|&i| !(pixdim[i].is_finite() && pixdim[i] > 0.0)) {
+        return Err(Error::invalid(
+            path,
+            format!("pixdim[{}]", i + 1),
+            format!("{} is not a positive voxel size", pixdim[i]),
+        ));
+    }
+    let mut notes = Vec::new();
+    let (scale, intercept) = (f.f32(112), f.f32(116));
+    let (cal_max, cal_min) = (f.f32(124), f.f32(128));
+    let (glmax, glmin) = (f64::from(f.i32(140)), f64::from(f.i32(144)));
+    let scaling = if scale.is_finite() && scale != 0.0 {
+        let inter = if intercept.is_finite() {
+            intercept
+        } else {
+            0.0
+        };
+        (!(scale == 1.0 && inter == 0.0)).then(|| {
+            notes.push(format!(
+                "funused1 (SPM's scale) {scale} and funused2 (SPM2's intercept) {inter} \
+                 applied"
+            ));
+            (scale, inter)
+        })
+    } else if glmax != glmin && (cal_max - cal_min).is_finite() && cal_max != cal_min {
+        let slope = (cal_max - cal_min) / (glmax - glmin);
+        let inter = cal_min - slope * glmin;
+        notes.push(format!(
+            "no SPM scale (funused1 {scale}): scaled by cal_max - cal_min over glmax - glmin, \
+             {slope} and {inter}, as SPM2 and nibabel scale it"
+        ));
+        Some((slope, inter))
+    } else {
+        None
+    };
+    let origin = [f.i16(253), f.i16(255), f.i16(257)].map(f64::from);
+    let extent = dims.map(|d| d as f64);
+    let within = (0..3).all(|i| origin[i] > -extent[i] && origin[i] < 2.0 * extent[i]);
+    let (centre, source) = if origin.iter().any(|&o| o != 0.0) && within {
+        (
+            DVec3::from_array(origin) - 1.0,
+            "Analyze pixdim and originator (SPM's origin)",
+        )
+    } else {
+        if origin.iter().any(|&o| o != 0.0) {
+            notes.push(format!(
+                "originator {origin:?} lies beyond the volume's reach: the grid centred, as \
+                 nibabel centres it"
+            ));
+        }
+        (
+            (DVec3::from_array(extent) - 1.0) * 0.5,
+            "Analyze pixdim, centred",
+        )
+    };
+    let zooms = DVec3::new(-pixdim.x, pixdim.y, pixdim.z);
+    let ras = DAffine3::from_mat3_translation(DMat3::from_diagonal(zooms), -centre * zooms);
+    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
+    let lps = DAffine3::from_mat3_translation(flip * ras.matrix3, flip * ras.translation);
+    if let Some(problem) = firsthit_core::affine_problem(&lps) {
+        return Err(Error::invalid(
+            path,
+            "pixdim",
+            format!("gives an affine that {problem}"),
+        ));
+    }
+    Ok(NiftiHeader {
+        version: 0,
+        endian,
+        scalar,
+        dims,
+        frames,
+        vox_offset: vox as u64,
+        scaling,
+        voxel_to_world: lps,
+        affine_source: source.into(),
+        space: crate::Space::Unknown,
+        pair: true,
+        units_note: None,
+        notes,
+    })
+}
+
 /// Parses and validates a NIfTI-1 or -2 header from the first bytes of a file (decompressed).
 pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
+    parse_header(path, b, false)
+}
+
+/// [`parse_nifti_header`], or with `analyze` a header of NIfTI-1's size without its magic as
+/// Analyze 7.5 ([`analyze_header`]), as nibabel reads a `.hdr`.
+fn parse_header(path: &Path, b: &[u8], analyze: bool) -> Result<NiftiHeader, Error> {
     if b.len() < 348 {
         return Err(Error::invalid(
             path,
@@ -193,6 +351,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
         match m {
             b"n+1\0" => (m, false),
             b"ni1\0" => (m, true),
+            _ if analyze => return analyze_header(path, b, endian),
             _ => {
                 return Err(Error::invalid(
                     path,
@@ -239,37 +398,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
     };
 
     let scalar = scalar(path, f.i16(datatype))?;
-    let ndim = int(0);
-    if !(1..=7).contains(&ndim) {
-        return Err(Error::invalid(
-            path,
-            "dim[0]",
-            format!("{ndim} is not 1..7"),
-        ));
-    }
-    let mut extent = [1i64; 7];
-    for (i, slot) in extent.iter_mut().enumerate().take(ndim as usize) {
-        *slot = int(i + 1);
-        if *slot < 1 {
-            return Err(Error::invalid(
-                path,
-                format!("dim[{}]", i + 1),
-                format!("{} is not positive", *slot),
-            ));
-        }
-        if *slot > 1 << 24 {
-            return Err(Error::invalid(
-                path,
-                format!("dim[{}]", i + 1),
-                format!("{} exceeds 2^24", *slot),
-            ));
-        }
-    }
-    let dims = [extent[0] as usize, extent[1] as usize, extent[2] as usize];
-    let frames = extent[3..]
-        .iter()
-        .try_fold(1usize, |n, &e| n.checked_mul(e as usize))
-        .ok_or_else(|| Error::invalid(path, "dim", "frames overflow"))?;
+    let (dims, frames) = extents(path, &int)?;
 
     let vox = if version == 1 {
         f.f32(vox_at)
@@ -430,6 +559,7 @@ pub fn parse_nifti_header(path: &Path, b: &[u8]) -> Result<NiftiHeader, Error> {
         space,
         pair,
         units_note,
+        notes: Vec::new(),
     })
 }
 
@@ -492,17 +622,17 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
         }
     };
     let file = maybe_gunzip(path, raw, 540, "dim", |head| {
-        let h = parse_nifti_header(path, head)?;
+        let h = parse_header(path, head, is_hdr)?;
         // Before the frame's offset is worked out: a huge --frame would overflow it.
         in_file(&h)?;
         if h.pair {
-            Ok(if h.version == 1 { 348 } else { 540 })
+            Ok(if h.version == 2 { 540 } else { 348 })
         } else {
             Ok(sizes(&h)?.2)
         }
     })?;
     let gz = matches!(file, FileBytes::Gzip { .. });
-    let h = parse_nifti_header(path, file.head())?;
+    let h = parse_header(path, file.head(), is_hdr)?;
     in_file(&h)?;
     if h.pair != is_hdr {
         let what = if h.pair {
@@ -586,7 +716,10 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             decoded
         }
         Some((slope, inter)) => {
-            warnings.push(format!("scl_slope {slope} and scl_inter {inter} applied"));
+            // An Analyze header's scaling is said in its notes, with where it came from.
+            if h.version > 0 {
+                warnings.push(format!("scl_slope {slope} and scl_inter {inter} applied"));
+            }
             samples::rescale(path, &decoded, slope, inter)?
         }
     };
@@ -594,6 +727,25 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
         warnings.push(format!("frame {frame} of {}", h.frames));
     }
     warnings.extend(h.units_note.clone());
+    if h.version == 0 {
+        warnings.push(
+            "Analyze 7.5 holds no orientation: placed as SPM and nibabel place it (i to the \
+             patient's left, j anterior, k superior), so left and right may be swapped"
+                .into(),
+        );
+        // SPM may keep the affine in NAME.mat, a MATLAB file, which nibabel reads.
+        let header = path.to_string_lossy();
+        let stem = header.strip_suffix(".gz").unwrap_or(&header);
+        let mat = Path::new(stem).with_extension("mat");
+        if mat.exists() {
+            warnings.push(format!(
+                "{} beside it (SPM's affine, a MATLAB file) is not read: placed by the header \
+                 alone",
+                mat.display()
+            ));
+        }
+    }
+    warnings.extend(h.notes.iter().cloned());
     if h.affine_source.starts_with("pixdim") {
         // Found by a review: such a file was oriented without a word (DICOM says so).
         warnings.push(
@@ -604,8 +756,11 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
         );
     }
     let format = format!(
-        "NIfTI-{}{}{}",
-        h.version,
+        "{}{}{}",
+        match h.version {
+            0 => "Analyze 7.5".to_string(),
+            v => format!("NIfTI-{v}"),
+        },
         if h.pair {
             " (header and image pair)"
         } else {
