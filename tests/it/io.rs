@@ -1758,16 +1758,60 @@ fn analyze_headers_are_read_aloud_and_bad_ones_refused() {
     let loaded = load(&path, &Options::default()).unwrap();
     let w = loaded.info.warnings.join("\n");
     assert!(
-        w.contains("plain.mat beside it (SPM's affine, a MATLAB file) is not read"),
+        w.contains("plain.mat beside it (a MATLAB file), is not read: placed by the header alone")
+            && !w.contains("placed as SPM and nibabel place it"),
         "{w}"
     );
+    // Names in any case (found by a review: `Brain.hdr` looked for `brain.img`), NIfTI
+    // pairs too.
+    for (header, image) in [
+        ("Brain.hdr", "Brain.img"),
+        ("UP.HDR", "UP.IMG"),
+        ("a.hdr.hdr", "a.hdr.img"),
+    ] {
+        let h = std::fs::read(&path).unwrap();
+        write(image, &le(&ramp()));
+        let loaded =
+            load(&write(header, &h), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(loaded.volume.dims(), [4, 3, 2], "{header}");
+    }
+    let mut pair = nifti1(|h| h[344..348].copy_from_slice(b"ni1\0"));
+    pair.truncate(348);
+    set_f32(&mut pair, 108, 0.0);
+    write("P1.img", &le(&ramp()));
+    let loaded =
+        load(&write("P1.hdr", &pair), &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.info.format, "NIfTI-1 (header and image pair)");
+    // Read as nibabel reads them, aloud: a negative voxel size as its length, 0 as 1 mm
+    // (found by a review: refused), a NIfTI datatype.
+    let odd = analyze("odd", |h| {
+        set_f32(h, 80, -2.0);
+        set_f32(h, 84, 0.0);
+        set_i16(h, 70, 512);
+    });
+    let loaded = load(&odd, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    let w = loaded.info.warnings.join("\n");
+    for says in [
+        "pixdim[1] -2 read as 2, as nibabel reads it",
+        "pixdim[2] 0 read as 1, as nibabel reads it",
+        "datatype 512 (u16) is NIfTI's, not Analyze's",
+    ] {
+        assert!(w.contains(says), "{says:?} not in {w}");
+    }
+    let m = loaded.volume.voxel_to_world().matrix3;
+    assert_eq!([m.x_axis.x, m.y_axis.y], [2.0, -1.0]);
     for (name, field, edit) in [
         (
-            "zero-pixdim",
-            "pixdim[2] 0 is not a positive voxel size",
-            (|h: &mut [u8]| set_f32(h, 84, 0.0)) as fn(&mut [u8]),
+            "nan-pixdim",
+            "pixdim[3] NaN is not a voxel size",
+            (|h: &mut [u8]| set_f32(h, 88, f32::NAN)) as fn(&mut [u8]),
         ),
-        ("nan-pixdim", "pixdim[3] NaN", |h| set_f32(h, 88, f32::NAN)),
+        // Found by a review: passed over; nibabel refuses it.
+        ("nan-cal", "cal_max and cal_min NaN and -1000", |h| {
+            set_f32(h, 124, f32::NAN);
+            set_f32(h, 128, -1000.0);
+            h[140..144].copy_from_slice(&4000i32.to_le_bytes());
+        }),
         (
             "negative-offset",
             "vox_offset -4 is not a whole number",

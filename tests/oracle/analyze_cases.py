@@ -60,6 +60,8 @@ save(samples(np.int16, (5, 4, 3)), "scaled", patch=[(SCALE, "2f", (0.25, -100.0)
 save(samples(np.int16, (5, 4, 3)), "scaled-no-intercept", patch=[(SCALE, "2f", (2.0, float("nan")))])
 save(samples(np.int16, (5, 4, 3)), "cal-gl", patch=[(CAL, "2f", (1000.0, -1000.0)), (GL, "2i", (4000, -4000))])
 save(samples(np.int16, (5, 4, 3)), "cal-without-gl", patch=[(CAL, "2f", (1000.0, -1000.0))])
+# nibabel reads a negative voxel size as its length and 0 as 1 mm.
+save(samples(np.int16, (5, 4, 3)), "pixdim-odd", patch=[(80, "2f", (-0.9, 0.0))])
 save(samples(np.int16, (5, 4, 3, 3)), "four-d")
 save(samples(np.float32, (5, 4, 3)), "gzipped", gz=True, patch=[(ORIGIN, "3h", (2, 2, 2))])
 

@@ -27,7 +27,7 @@ pub struct Cli {
 /// dims and type).
 #[derive(Debug, Args, Default)]
 pub struct InputArgs {
-    /// Frame of a 4-D NIfTI, NRRD, MetaImage or MGH file (a MetaImage's channel, if it has
+    /// Frame of a 4-D NIfTI, Analyze, NRRD, MetaImage or MGH file (a MetaImage's channel, if it has
     /// several), or volume of a DICOM series or enhanced multi-frame
     /// file that holds several at the same positions (a 4-D CT's phases, a cine MR's time
     /// points), to read: 0 first; `firsthit info` says how many a file holds. DICOM volumes
@@ -455,7 +455,7 @@ The file is written to a temporary name beside OUT and renamed into place; an ex
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
     /// Volume: a DICOM file, folder or DICOMDIR, NRRD (.nrrd, .nhdr), MetaImage (.mha,
-    /// .mhd), FreeSurfer MGH (.mgh, .mgz), NIfTI-1/2 or raw
+    /// .mhd), FreeSurfer MGH (.mgh, .mgz), NIfTI-1/2, Analyze 7.5 or raw
     /// voxels (with --raw-dims and --raw-type).
     pub input: PathBuf,
     /// Output file: NIfTI-1 (OUT.nii, OUT.nii.gz), MetaImage (OUT.mha, OUT.mhd) or MGH

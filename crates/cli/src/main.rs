@@ -137,10 +137,22 @@ fn convert(args: &args::ConvertArgs) -> anyhow::Result<()> {
             let hint = if n.contains("orthogonal") { hint } else { "" };
             note!("note: {}: {n}{hint}", args.output.display());
         }
-    } else if let Some(n) =
-        firsthit_io::write_nifti1(&loaded.volume, loaded.info.space, &args.output, args.force)?
-    {
-        note!("note: {}: {n}{hint}", args.output.display());
+    } else {
+        let note =
+            firsthit_io::write_nifti1(&loaded.volume, loaded.info.space, &args.output, args.force)?;
+        if let Some(n) = note {
+            note!("note: {}: {n}{hint}", args.output.display());
+        }
+        // Found by a review: an Analyze file's guessed orientation came out as sform and
+        // qform code 1 without a word, and `info` on the output no longer says it is a guess.
+        if loaded.info.space == firsthit_io::Space::Unknown {
+            note!(
+                "note: {}: the input does not say how it lies ({}): written as scanner \
+                 coordinates (sform and qform code 1), which readers will take as known",
+                args.output.display(),
+                loaded.info.affine_source
+            );
+        }
     }
     let d = loaded.volume.dims();
     note!(

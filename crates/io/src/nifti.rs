@@ -226,15 +226,40 @@ fn analyze_header(path: &Path, b: &[u8], endian: Endian) -> Result<NiftiHeader, 
             format!("{vox} is not a whole number of bytes >= 0"),
         ));
     }
-    let pixdim = DVec3::new(f.f32(80), f.f32(84), f.f32(88));
-    if let Some(i) = (0..3).find(|&i| !(pixdim[i].is_finite() && pixdim[i] > 0.0)) {
+    let mut pixdim = DVec3::new(f.f32(80), f.f32(84), f.f32(88));
+    if let Some(i) = (0..3).find(|&i| !pixdim[i].is_finite()) {
         return Err(Error::invalid(
             path,
             format!("pixdim[{}]", i + 1),
-            format!("{} is not a positive voxel size", pixdim[i]),
+            format!("{} is not a voxel size", pixdim[i]),
         ));
     }
     let mut notes = Vec::new();
+    // As nibabel reads them (found by a review: they were refused): a negative size as its
+    // length (an old way to say the axis is flipped, which nibabel does not follow either),
+    // 0 as 1 mm; aloud.
+    for i in 0..3 {
+        let fixed = if pixdim[i] == 0.0 {
+            1.0
+        } else {
+            pixdim[i].abs()
+        };
+        if fixed != pixdim[i] {
+            notes.push(format!(
+                "pixdim[{}] {} read as {fixed}, as nibabel reads it",
+                i + 1,
+                pixdim[i]
+            ));
+            pixdim[i] = fixed;
+        }
+    }
+    let code = f.i16(70);
+    if ![2, 4, 8, 16, 64].contains(&code) {
+        notes.push(format!(
+            "datatype {code} ({}) is NIfTI's, not Analyze's: read as NIfTI defines it",
+            scalar.name()
+        ));
+    }
     let (scale, intercept) = (f.f32(112), f.f32(116));
     let (cal_max, cal_min) = (f.f32(124), f.f32(128));
     let (glmax, glmin) = (f64::from(f.i32(140)), f64::from(f.i32(144)));
@@ -247,16 +272,28 @@ fn analyze_header(path: &Path, b: &[u8], endian: Endian) -> Result<NiftiHeader, 
         (!(scale == 1.0 && inter == 0.0)).then(|| {
             notes.push(format!(
                 "funused1 (SPM's scale) {scale} and funused2 (SPM2's intercept) {inter} \
-                 applied"
+                 applied, as SPM2 and nibabel apply them"
             ));
             (scale, inter)
         })
-    } else if glmax != glmin && (cal_max - cal_min).is_finite() && cal_max != cal_min {
+    } else if glmax != glmin && cal_max != cal_min {
+        // Found by a review: a calibration that is not finite was passed over; nibabel
+        // refuses it.
+        if !(cal_max - cal_min).is_finite() {
+            return Err(Error::invalid(
+                path,
+                "cal_max and cal_min",
+                format!(
+                    "{cal_max} and {cal_min} (with glmax {glmax}, glmin {glmin}, no SPM scale): \
+                     a calibration that cannot be applied"
+                ),
+            ));
+        }
         let slope = (cal_max - cal_min) / (glmax - glmin);
         let inter = cal_min - slope * glmin;
         notes.push(format!(
             "no SPM scale (funused1 {scale}): scaled by cal_max - cal_min over glmax - glmin, \
-             {slope} and {inter}, as SPM2 and nibabel scale it"
+             slope {slope} and intercept {inter}, as SPM2 and nibabel scale it"
         ));
         Some((slope, inter))
     } else {
@@ -563,6 +600,22 @@ fn parse_header(path: &Path, b: &[u8], analyze: bool) -> Result<NiftiHeader, Err
     })
 }
 
+/// A header's file name without its `.hdr` or `.hdr.gz` (in any case), once, in its own case.
+fn pair_stem(path: &Path) -> String {
+    let name = path
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    let lower = name.to_lowercase();
+    let cut = [".hdr.gz", ".hdr"]
+        .iter()
+        .find(|e| lower.ends_with(*e))
+        .map_or(0, |e| e.len());
+    // Lower-casing keeps an ASCII suffix's length, so the cut falls where it begins.
+    name.get(..name.len() - cut).unwrap_or(&name).to_string()
+}
+
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
 pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
     let raw = crate::read_regular_file(path)?;
@@ -653,13 +706,27 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
         crate::gz::drain(&mut crate::gz::Members::new(stream))
             .map_err(|e| crate::gz::damaged(path, e))?;
     }
+    let stem = pair_stem(path);
     let (data_path, data): (PathBuf, FileBytes) = if h.pair {
-        let stem = name
-            .trim_end_matches(".gz")
-            .trim_end_matches(".hdr")
-            .to_string();
         let dir = path.parent().unwrap_or(Path::new("."));
-        let candidates = [format!("{stem}.img"), format!("{stem}.img.gz")];
+        // The image's name is the header's, in its case (found by a review: `Brain.hdr`
+        // looked for `brain.img`); an upper-case header's image is looked for in upper case
+        // first, as nibabel looks for it.
+        let upper = path
+            .extension()
+            .is_some_and(|e| e.to_string_lossy().chars().all(|c| c.is_ascii_uppercase()));
+        let (first, second) = if upper {
+            ("IMG", "img")
+        } else {
+            ("img", "IMG")
+        };
+        let candidates = [
+            format!("{stem}.{first}"),
+            format!("{stem}.{first}.gz"),
+            format!("{stem}.{first}.GZ"),
+            format!("{stem}.{second}"),
+            format!("{stem}.{second}.gz"),
+        ];
         let img = candidates
             .iter()
             .map(|c| dir.join(c))
@@ -728,22 +795,24 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
     }
     warnings.extend(h.units_note.clone());
     if h.version == 0 {
-        warnings.push(
-            "Analyze 7.5 holds no orientation: placed as SPM and nibabel place it (i to the \
-             patient's left, j anterior, k superior), so left and right may be swapped"
+        // SPM may keep the affine in NAME.mat, a MATLAB file, which nibabel reads too.
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mat = ["mat", "mat.gz", "MAT"]
+            .iter()
+            .map(|e| dir.join(format!("{stem}.{e}")))
+            .find(|m| m.exists());
+        warnings.push(match mat {
+            None => "Analyze 7.5 holds no orientation: placed as SPM and nibabel place it (i \
+                     to the patient's left, j anterior, k superior), so left and right may be \
+                     swapped"
                 .into(),
-        );
-        // SPM may keep the affine in NAME.mat, a MATLAB file, which nibabel reads.
-        let header = path.to_string_lossy();
-        let stem = header.strip_suffix(".gz").unwrap_or(&header);
-        let mat = Path::new(stem).with_extension("mat");
-        if mat.exists() {
-            warnings.push(format!(
-                "{} beside it (SPM's affine, a MATLAB file) is not read: placed by the header \
-                 alone",
+            Some(mat) => format!(
+                "Analyze 7.5 holds no orientation, and SPM's affine for it, {} beside it (a \
+                 MATLAB file), is not read: placed by the header alone (i to the patient's \
+                 left, j anterior, k superior), so likely not where SPM and nibabel place it",
                 mat.display()
-            ));
-        }
+            ),
+        });
     }
     warnings.extend(h.notes.iter().cloned());
     if h.affine_source.starts_with("pixdim") {
