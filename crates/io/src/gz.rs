@@ -146,15 +146,15 @@ impl FileBytes {
     }
 }
 
-/// The file's bytes; when gzipped, with the stream checked to be able to hold what its header
-/// says is needed ([`maybe_gunzip`]).
+/// The file's bytes (of a plain file, at most its first `plain`); when gzipped, with the
+/// stream checked to be able to hold what its header says is needed ([`maybe_gunzip`]).
 pub(crate) fn read_maybe_gz(
     path: &Path,
-    head: u64,
+    (head, plain): (u64, u64),
     field: &str,
     need_from_header: impl Fn(&[u8]) -> Result<u64, Error>,
 ) -> Result<FileBytes, Error> {
-    let raw = crate::read_regular_file(path)?;
+    let raw = crate::read_needed(path, 2, &|_| Some(plain))?;
     maybe_gunzip(path, raw, head, field, need_from_header)
 }
 

@@ -230,6 +230,33 @@ pub struct Options {
 }
 
 /// The bytes of the regular file at `path` (after links), read whole.
+/// The bytes of the file at `path` that a loader needs: all of a gzip stream; of a plain file
+/// its first `head` bytes, then, where `need` says from them how many the file must hold
+/// (its header's size and data), no more than that: a file far longer than its header says
+/// is not read whole (found by a review: a 2 GB image beside a header of 60 voxels took
+/// 2.1 GB and 4.5 s).
+pub(crate) fn read_needed(
+    path: &Path,
+    head: u64,
+    need: &dyn Fn(&[u8]) -> Option<u64>,
+) -> Result<Vec<u8>, Error> {
+    use std::io::Read;
+    regular_file(path)?;
+    let io = |e| Error::io(path, e);
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut b = Vec::new();
+    (&mut f).take(head).read_to_end(&mut b).map_err(io)?;
+    let limit = if gz::gzipped(&b) { None } else { need(&b) };
+    match limit {
+        None => f.read_to_end(&mut b),
+        Some(n) => (&mut f)
+            .take(n.saturating_sub(b.len() as u64))
+            .read_to_end(&mut b),
+    }
+    .map_err(io)?;
+    Ok(b)
+}
+
 pub(crate) fn read_regular_file(path: &Path) -> Result<Vec<u8>, Error> {
     regular_file(path)?;
     std::fs::read(path).map_err(|e| Error::io(path, e))
@@ -396,4 +423,37 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
             "{original:?} (readable: a DICOM file (.dcm, or DICM at byte 128) or folder, .nrrd, .nhdr, .mha, .mhd, .mgh, .mgz, .nii, .nii.gz, .hdr (NIfTI-1 or Analyze 7.5), or raw voxels with --raw-dims and --raw-type)"
         ),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A plain file is read as far as its header says it needs, not to its end (a sparse
+    /// GiB here); a gzip stream is read whole, whatever the header says; without a word from
+    /// the header, the whole file.
+    #[test]
+    fn a_plain_file_is_read_only_as_far_as_its_header_needs() {
+        let dir = tempfile::tempdir().unwrap();
+        let long = dir.path().join("long.img");
+        std::fs::File::create(&long)
+            .unwrap()
+            .set_len(1 << 30)
+            .unwrap();
+        let b = read_needed(&long, 16, &|head| {
+            assert_eq!(head.len(), 16);
+            Some(100)
+        })
+        .unwrap();
+        assert_eq!(b.len(), 100);
+        let short = dir.path().join("short.img");
+        std::fs::write(&short, [7u8; 40]).unwrap();
+        assert_eq!(read_needed(&short, 16, &|_| Some(100)).unwrap().len(), 40);
+        assert_eq!(read_needed(&short, 16, &|_| None).unwrap().len(), 40);
+        let zipped = dir.path().join("zipped.img.gz");
+        let mut stream = vec![0x1f, 0x8b];
+        stream.extend([1u8; 300]);
+        std::fs::write(&zipped, &stream).unwrap();
+        assert_eq!(read_needed(&zipped, 16, &|_| Some(20)).unwrap().len(), 302);
+    }
 }

@@ -213,7 +213,18 @@ pub fn parse_mgh_header(path: &Path, b: &[u8]) -> Result<MghHeader, Error> {
 
 /// Loads frame `frame` of an MGH file (`.mgh`, `.mgz`, `.mgh.gz`).
 pub fn load_mgh(path: &Path, frame: usize) -> Result<Loaded, Error> {
-    let raw = crate::read_regular_file(path)?;
+    // Of a plain file, the header and the frames it says it has (a header that cannot be
+    // read needs only itself, to say why); the footer is not needed.
+    let need = |head: &[u8]| -> Option<u64> {
+        let Ok(h) = parse_mgh_header(path, head) else {
+            return Some(head.len() as u64);
+        };
+        data_bytes(h.dims, h.scalar.size())
+            .and_then(|n| n.checked_mul(h.frames as u64))
+            .and_then(|n| n.checked_add(HEADER as u64))
+            .or(Some(head.len() as u64))
+    };
+    let raw = crate::read_needed(path, HEADER as u64, &need)?;
     load_mgh_bytes(path, raw, frame)
 }
 

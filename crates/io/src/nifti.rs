@@ -618,7 +618,27 @@ fn pair_stem(path: &Path) -> String {
 
 /// Loads frame `frame` of a NIfTI file (`.nii`, `.nii.gz`, `.hdr`/`.img`, gzipped or not).
 pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
-    let raw = crate::read_regular_file(path)?;
+    let name = path
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .to_lowercase();
+    let is_hdr = name.ends_with(".hdr") || name.ends_with(".hdr.gz");
+    // Of a plain file, its header, and for a single file its frames: what the header needs
+    // (a header that cannot be read needs only itself, to say why).
+    let need = |head: &[u8]| -> Option<u64> {
+        let Ok(h) = parse_header(path, head, is_hdr) else {
+            return Some(head.len() as u64);
+        };
+        if h.pair {
+            return Some(if h.version == 2 { 540 } else { 348 });
+        }
+        data_bytes(h.dims, h.scalar.size())
+            .and_then(|n| n.checked_mul(h.frames as u64))
+            .and_then(|n| n.checked_add(h.vox_offset))
+            .or(Some(head.len() as u64))
+    };
+    let raw = crate::read_needed(path, 540, &need)?;
     load_nifti_bytes(path, raw, frame)
 }
 
@@ -738,7 +758,10 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
                     format!("neither {} nor {} exists", candidates[0], candidates[1]),
                 )
             })?;
-        (img.clone(), read_maybe_gz(&img, 540, "dim", |_| Ok(all))?)
+        (
+            img.clone(),
+            read_maybe_gz(&img, (540, all), "dim", |_| Ok(all))?,
+        )
     } else {
         (path.to_path_buf(), file)
     };
