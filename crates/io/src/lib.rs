@@ -411,7 +411,7 @@ fn load_whole(path: &Path, options: &Options, progress: &dyn Progress) -> Result
             path,
             "format",
             format!(
-                "{original:?}: a NIfTI-1 pair is read from its header: give {stem}.{header} (the image beside it is found by its name)"
+                "{original:?}: a NIfTI-1 or Analyze 7.5 pair is read from its header: give {stem}.{header} (the image beside it is found by its name)"
             ),
         ));
     }

@@ -123,7 +123,7 @@ fn scalar(path: &Path, code: i16) -> Result<ScalarType, Error> {
             return Err(Error::invalid(
                 path,
                 "datatype",
-                format!("{code} is not a NIfTI datatype"),
+                format!("{code} is not a NIfTI (or Analyze) datatype"),
             ));
         }
     })
