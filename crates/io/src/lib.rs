@@ -257,6 +257,14 @@ pub(crate) fn read_needed(
     Ok(b)
 }
 
+/// `a` with its world's x and y negated: RAS (NIfTI's, FreeSurfer's) to LPS (firsthit's),
+/// and back.
+pub(crate) fn ras_lps(a: DAffine3) -> DAffine3 {
+    let flip =
+        firsthit_core::glam::DMat3::from_diagonal(firsthit_core::glam::DVec3::new(-1.0, -1.0, 1.0));
+    DAffine3::from_mat3_translation(flip * a.matrix3, flip * a.translation)
+}
+
 pub(crate) fn read_regular_file(path: &Path) -> Result<Vec<u8>, Error> {
     regular_file(path)?;
     std::fs::read(path).map_err(|e| Error::io(path, e))

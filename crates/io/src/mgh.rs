@@ -49,6 +49,15 @@ pub struct MghHeader {
     pub warnings: Vec<String>,
 }
 
+impl MghHeader {
+    /// Where the last frame's samples end (the footer's start); `None` if that overflows.
+    fn data_end(&self) -> Option<u64> {
+        data_bytes(self.dims, self.scalar.size())
+            .and_then(|n| n.checked_mul(self.frames as u64))
+            .and_then(|n| n.checked_add(HEADER as u64))
+    }
+}
+
 fn be_i32(b: &[u8], at: usize) -> i32 {
     i32::from_be_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
@@ -199,13 +208,12 @@ pub fn parse_mgh_header(path: &Path, b: &[u8]) -> Result<MghHeader, Error> {
             ),
         ));
     }
-    let flip = DAffine3::from_mat3(DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0)));
     Ok(MghHeader {
         dims: [dims[0], dims[1], dims[2]],
         frames: dims[3],
         scalar,
         intent,
-        voxel_to_world: flip * ras,
+        voxel_to_world: crate::ras_lps(ras),
         affine_source,
         warnings,
     })
@@ -219,10 +227,7 @@ pub fn load_mgh(path: &Path, frame: usize) -> Result<Loaded, Error> {
         let Ok(h) = parse_mgh_header(path, head) else {
             return Some(head.len() as u64);
         };
-        data_bytes(h.dims, h.scalar.size())
-            .and_then(|n| n.checked_mul(h.frames as u64))
-            .and_then(|n| n.checked_add(HEADER as u64))
-            .or(Some(head.len() as u64))
+        h.data_end().or(Some(head.len() as u64))
     };
     let raw = crate::read_needed(path, HEADER as u64, &need)?;
     load_mgh_bytes(path, raw, frame)
@@ -286,11 +291,7 @@ fn load(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loaded, Error> {
             )
         };
         let n = data_bytes(h.dims, h.scalar.size()).ok_or_else(overflows)?;
-        let all = (h.frames as u64)
-            .checked_mul(n)
-            .and_then(|s| s.checked_add(HEADER as u64))
-            .ok_or_else(overflows)?;
-        Ok((n, all))
+        Ok((n, h.data_end().ok_or_else(overflows)?))
     };
     let file = maybe_gunzip(path, raw, HEADER as u64, "dims", |head| {
         let h = parse_mgh_header(path, head)?;

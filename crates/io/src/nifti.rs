@@ -47,6 +47,16 @@ pub struct NiftiHeader {
     pub notes: Vec<String>,
 }
 
+impl NiftiHeader {
+    /// Where the last frame's samples end, counted from the data file's start; `None` if that
+    /// overflows.
+    fn data_end(&self) -> Option<u64> {
+        data_bytes(self.dims, self.scalar.size())
+            .and_then(|n| n.checked_mul(self.frames as u64))
+            .and_then(|n| n.checked_add(self.vox_offset))
+    }
+}
+
 struct Fields<'a> {
     b: &'a [u8],
     endian: Endian,
@@ -321,8 +331,7 @@ fn analyze_header(path: &Path, b: &[u8], endian: Endian) -> Result<NiftiHeader, 
     };
     let zooms = DVec3::new(-pixdim.x, pixdim.y, pixdim.z);
     let ras = DAffine3::from_mat3_translation(DMat3::from_diagonal(zooms), -centre * zooms);
-    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
-    let lps = DAffine3::from_mat3_translation(flip * ras.matrix3, flip * ras.translation);
+    let lps = crate::ras_lps(ras);
     if let Some(problem) = firsthit_core::affine_problem(&lps) {
         return Err(Error::invalid(
             path,
@@ -566,8 +575,7 @@ fn parse_header(path: &Path, b: &[u8], analyze: bool) -> Result<NiftiHeader, Err
         ),
     };
     let ras = DAffine3::from_mat3_translation(ras.matrix3 * mm, ras.translation * mm);
-    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
-    let lps = DAffine3::from_mat3_translation(flip * ras.matrix3, flip * ras.translation);
+    let lps = crate::ras_lps(ras);
     if let Some(problem) = firsthit_core::affine_problem(&ras) {
         let field = match source {
             "sform" => "srow_x/y/z",
@@ -633,10 +641,7 @@ pub fn load_nifti(path: &Path, frame: usize) -> Result<Loaded, Error> {
         if h.pair {
             return Some(if h.version == 2 { 540 } else { 348 });
         }
-        data_bytes(h.dims, h.scalar.size())
-            .and_then(|n| n.checked_mul(h.frames as u64))
-            .and_then(|n| n.checked_add(h.vox_offset))
-            .or(Some(head.len() as u64))
+        h.data_end().or(Some(head.len() as u64))
     };
     let raw = crate::read_needed(path, 540, &need)?;
     load_nifti_bytes(path, raw, frame)
@@ -676,9 +681,8 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
     let sizes = |h: &NiftiHeader| -> Result<(u64, u64, u64), Error> {
         let frame_bytes = data_bytes(h.dims, h.scalar.size())
             .ok_or_else(|| Error::invalid(path, "dim", format!("{:?} overflows", h.dims)))?;
-        let all = (h.frames as u64)
-            .checked_mul(frame_bytes)
-            .and_then(|s| s.checked_add(h.vox_offset))
+        let all = h
+            .data_end()
             .ok_or_else(|| Error::invalid(path, "dim", "overflows"))?;
         // The frame is one of them: no overflow.
         Ok((h.vox_offset + frame as u64 * frame_bytes, frame_bytes, all))

@@ -99,8 +99,7 @@ fn header(
     lps: DAffine3,
     space: Space,
 ) -> (Vec<u8>, Option<String>) {
-    let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
-    let ras = DAffine3::from_mat3_translation(flip * lps.matrix3, flip * lps.translation);
+    let ras = crate::ras_lps(lps);
     let mut h = vec![0u8; 352];
     let put =
         |h: &mut [u8], at: usize, bytes: &[u8]| h[at..at + bytes.len()].copy_from_slice(bytes);
@@ -168,24 +167,25 @@ fn write_body<T: Sample + ToLe + bytemuck::NoUninit>(
     if cfg!(target_endian = "little") {
         return w.write_all(bytemuck::cast_slice(v.samples()));
     }
-    let mut buf = Vec::with_capacity(1 << 20);
-    for block in v.samples().chunks((1 << 20) / size_of::<T>()) {
-        buf.clear();
-        for s in block {
-            s.put_le(&mut buf);
-        }
-        w.write_all(&buf)?;
-    }
-    Ok(())
+    write_blocks(v, w, ToLe::put_le)
 }
 
-/// Writes the samples big-endian (MGH's order), a block at a time.
+/// Writes the samples big-endian (MGH's order).
 fn write_body_be<T: Sample + ToLe>(v: &Volume<T>, w: &mut dyn Write) -> std::io::Result<()> {
+    write_blocks(v, w, ToLe::put_be)
+}
+
+/// Writes the samples a block at a time, each as `put` gives its bytes.
+fn write_blocks<T: Sample + ToLe>(
+    v: &Volume<T>,
+    w: &mut dyn Write,
+    put: fn(&T, &mut Vec<u8>),
+) -> std::io::Result<()> {
     let mut buf = Vec::with_capacity(1 << 20);
     for block in v.samples().chunks((1 << 20) / size_of::<T>()) {
         buf.clear();
         for s in block {
-            s.put_be(&mut buf);
+            put(s, &mut buf);
         }
         w.write_all(&buf)?;
     }
@@ -519,8 +519,7 @@ fn mgh_type(t: SampleType) -> i32 {
 /// Pxyz_c the RAS point at voxel dims / 2, all in f32; goodRASFlag 1. An error names the
 /// field and the value that f32 cannot hold.
 pub fn mgh_header(dims: [usize; 3], t: SampleType, lps: DAffine3) -> Result<Vec<u8>, String> {
-    let flip = DAffine3::from_mat3(DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0)));
-    let ras = flip * lps;
+    let ras = crate::ras_lps(lps);
     let m = ras.matrix3;
     let axes = [m.x_axis, m.y_axis, m.z_axis];
     let delta = axes.map(|a| a.length());
