@@ -506,8 +506,10 @@ its stented aorta runs along z through x = 30, y = 38 (stent from z = -40 to 40)
 
 With --fly-through (virtual angioscopy) the eye flies from --eye through the given points,
 and --frames frames are written as OUT-000.png, OUT-001.png, ...; with --follow-lumen it
-keeps to the middle of the vessel between them. With --iso-sweep one
-frame per threshold goes into a contact sheet, to choose a threshold by eye.
+keeps to the middle of the vessel between them. With --turntable N the eye circles the
+volume (or the point looked at) in N frames, to show it from all round. With --iso-sweep one
+frame per threshold goes into a contact sheet, to choose a threshold by eye. Any of these
+writes one animation instead with -o OUT.gif or -o OUT.apng (--fps, default 10).
 
 Examples:
   firsthit render --demo chest -o chest.png
@@ -519,7 +521,10 @@ Examples:
   firsthit render ct.nrrd --iso 150 --eye 30,38,36 --fly-through 30,38,0 \\
       --fly-through 36,30,-40 --frames 80 -o fly.png
   firsthit render --demo angioscopy --eye 6,-26,40 --fly-through 30,38,-30 \\
-      --follow-lumen --frames 100 -o arch.png   (up the aorta, over its arch, down)";
+      --follow-lumen --frames 100 -o arch.png   (up the aorta, over its arch, down)
+  firsthit render --demo chest --turntable 36 --size 256x256 -o spin.gif
+  firsthit render --demo angioscopy --frames 50 -o fly.apng --fps 20
+  firsthit render --demo chest --iso-sweep 0:1100:100 -o sweep.gif --fps 2";
 
 /// Built-in volumes and views.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -600,9 +605,23 @@ pub struct RenderArgs {
     /// the path, never rolling about it.
     #[arg(long)]
     pub follow_lumen: bool,
-    /// Output PNG.
-    #[arg(short, long, value_name = "OUT.png")]
+    /// Turntable: N frames of the eye circling the point it looks at about the image up
+    /// (--up), one full turn, the eye moving to the right; from --eye and --look-at, or from
+    /// the default view drawn back so that the volume fits the picture at every angle. The
+    /// frames are written as --fly-through's are (OUT-000.png, ...), or as one animation
+    /// (-o OUT.gif or OUT.apng). To show a bone or a vessel tree from all round.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=100_000), conflicts_with_all = ["fly_through", "frames", "iso_sweep", "follow_lumen", "look_ahead"])]
+    pub turntable: Option<u32>,
+    /// Output PNG; with several frames (--fly-through, --turntable, --iso-sweep) OUT.gif or
+    /// OUT.apng writes them as one animation, played in a loop, instead of numbered PNGs or a
+    /// contact sheet. GIF plays everywhere, with 256 colours a frame (smooth shading bands a
+    /// little); APNG, an animated PNG, is lossless and plays in web browsers.
+    #[arg(short, long, value_name = "OUT.png|OUT.gif|OUT.apng")]
     pub output: PathBuf,
+    /// Frames per second of an animation (-o OUT.gif or OUT.apng), 1..=50 [default: 10]. A
+    /// GIF holds a frame's time in hundredths of a second: 30 is played as 0.03 s a frame.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=50))]
+    pub fps: Option<u32>,
     /// Also write the distance from the eye in mm per pixel as an f32 H x W NumPy array
     /// (+inf where nothing is hit).
     #[arg(long, value_name = "OUT.npy")]

@@ -205,6 +205,91 @@ pub fn default_up(legs: &[DVec3], views: &[DVec3]) -> Option<DVec3> {
         .find(|up| legs.iter().chain(&views).all(|d| d.dot(*up).abs() < limit))
 }
 
+/// `v` rotated by `degrees` about `axis` (right-handed; any length but zero: scaled by its
+/// largest component first, so that a huge or tiny `up` neither overflows nor underflows).
+pub fn rotate(v: DVec3, axis: DVec3, degrees: f64) -> DVec3 {
+    let axis = (axis / axis.abs().max_element()).normalize();
+    DQuat::from_axis_angle(axis, degrees.to_radians()) * v
+}
+
+/// The `frames` cameras of a turntable (`render --turntable N`): the first at `eye`, each
+/// next one's eye turned 360 / `frames` degrees further about `up` through `look_at` (to the
+/// right, as `view`'s `orbit` turns it), so that the last frame leads back to the first;
+/// `up`, the field of view and the size kept. Refused, naming the frame, where a camera
+/// cannot be made (`up` along the view: then along every frame's).
+pub fn turntable(
+    eye: DVec3,
+    look_at: DVec3,
+    up: DVec3,
+    fov: f64,
+    (w, h): (u32, u32),
+    frames: u32,
+) -> Result<Vec<Camera>, firsthit_core::Error> {
+    (0..frames)
+        .map(|k| {
+            let eye = if k == 0 {
+                eye
+            } else {
+                let degrees = 360.0 * f64::from(k) / f64::from(frames);
+                look_at + rotate(eye - look_at, up, degrees)
+            };
+            Camera::new(eye, look_at, up, fov, w, h)
+        })
+        .collect()
+}
+
+/// The eye and the point looked at of a turntable's default view: the centre of the
+/// volume's world bounding box (of its voxel centres) looked at from in front (anterior, -y,
+/// made square to `up`), as the default view looks at it, but from far enough that the box
+/// fits the picture at every angle of the turn about `up`: its distance from the axis and its
+/// reach along it are what the picture must hold, however the box has turned. `None` where
+/// `up` is zero or along the front view's axis (y), which a turn about it never leaves.
+pub fn turntable_eye(
+    volume: &firsthit_core::AnyVolume,
+    fov: f64,
+    up: DVec3,
+    (w, h): (u32, u32),
+) -> Option<(DVec3, DVec3)> {
+    let m = volume.voxel_to_world();
+    let d = volume.dims().map(|n| (n.max(1) - 1) as f64);
+    let corners: Vec<DVec3> = (0..8)
+        .map(|c| {
+            m.transform_point3(DVec3::new(
+                if c & 1 == 0 { 0.0 } else { d[0] },
+                if c & 2 == 0 { 0.0 } else { d[1] },
+                if c & 4 == 0 { 0.0 } else { d[2] },
+            ))
+        })
+        .collect();
+    let (lo, hi) = corners
+        .iter()
+        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &p| {
+            (lo.min(p), hi.max(p))
+        });
+    let centre = (lo + hi) * 0.5;
+    if up.abs().max_element() == 0.0 || !up.is_finite() {
+        return None;
+    }
+    let axis = (up / up.abs().max_element()).normalize();
+    let front = DVec3::NEG_Y - axis * axis.dot(DVec3::NEG_Y);
+    // A camera's own limit on an up along the view.
+    if front.length() <= 1e-9 {
+        return None;
+    }
+    let front = front.normalize();
+    let (mut radius, mut reach) = (0.0_f64, 0.0_f64);
+    for p in &corners {
+        let along = (*p - centre).dot(axis);
+        reach = reach.max(along.abs());
+        radius = radius.max((*p - centre - axis * along).length());
+    }
+    let tan_y = (fov.to_radians() * 0.5).tan();
+    let tan_x = tan_y * f64::from(w) / f64::from(h);
+    // As the front view's margin: 4 % around the box's near face.
+    let distance = (reach / tan_y).max(radius / tan_x) * 1.04 + radius;
+    Some((centre + front * distance, centre))
+}
+
 /// The digits of the frame numbers of a fly-through of `frames` frames: 3, more from 1001.
 pub fn digits(frames: usize) -> usize {
     frames.saturating_sub(1).to_string().len().max(3)
@@ -436,6 +521,97 @@ mod tests {
         assert!(e.to_string().contains("farther than"), "{e}");
         let e = cameras(&[DVec3::ZERO, DVec3::X], 4, 10.0, Some(DVec3::ZERO)).expect_err("up zero");
         assert!(e.to_string().contains("--up 0,0,0"), "{e}");
+    }
+
+    #[test]
+    fn a_turntable_circles_the_look_at_point_once_about_up() {
+        let (eye, look_at, up) = (
+            DVec3::new(3.0, -40.0, 7.0),
+            DVec3::new(1.0, 2.0, 5.0),
+            DVec3::new(0.2, 0.1, 1.0),
+        );
+        let n = 12;
+        let cams = turntable(eye, look_at, up, 40.0, (32, 24), n).unwrap();
+        assert_eq!(cams.len(), n as usize);
+        assert_eq!(cams[0].eye(), eye);
+        let axis = up.normalize();
+        let offset = |c: &Camera| c.eye() - look_at;
+        let radial = |v: DVec3| v - axis * axis.dot(v);
+        for (k, c) in cams.iter().enumerate() {
+            // Every eye as far from the point looked at, as high along up, looking at it.
+            assert!((offset(c).length() - offset(&cams[0]).length()).abs() < 1e-9);
+            assert!((axis.dot(offset(c)) - axis.dot(offset(&cams[0]))).abs() < 1e-9);
+            assert!(
+                c.forward().dot(-offset(c).normalize()) > 1.0 - 1e-12,
+                "frame {k}"
+            );
+            // Each a twelfth of a turn on from the last, and the last one on to the first.
+            let next = &cams[(k + 1) % n as usize];
+            let (a, b) = (radial(offset(c)), radial(offset(next)));
+            let angle = a.angle_between(b).to_degrees();
+            assert!((angle - 30.0).abs() < 1e-9, "frame {k}: {angle} degrees");
+            // About up in the right-handed sense: the eye moves to the image's right.
+            assert!(a.cross(b).dot(axis) > 0.0, "frame {k}");
+            assert!((next.eye() - c.eye()).dot(c.right()) > 0.0, "frame {k}");
+        }
+        // Up along the view is refused, as for one camera.
+        assert!(turntable(eye, look_at, look_at - eye, 40.0, (8, 8), 3).is_err());
+    }
+
+    #[test]
+    fn the_default_turntable_view_holds_the_volume_at_every_angle() {
+        use firsthit_core::{AnyVolume, Volume, glam::DAffine3, glam::DMat3};
+        // An oblique, anisotropic, off-centre volume, and a wide picture and a tall one.
+        let affine = DAffine3::from_mat3_translation(
+            DMat3::from_rotation_z(0.4) * DMat3::from_diagonal(DVec3::new(0.7, 1.3, 2.5)),
+            DVec3::new(-20.0, 35.0, 60.0),
+        );
+        let dims = [30, 12, 9];
+        let volume: AnyVolume = Volume::new(dims, vec![0u8; 30 * 12 * 9], affine)
+            .unwrap()
+            .into();
+        let corners: Vec<DVec3> = (0..8)
+            .map(|c| {
+                affine.transform_point3(DVec3::new(
+                    if c & 1 == 0 { 0.0 } else { 29.0 },
+                    if c & 2 == 0 { 0.0 } else { 11.0 },
+                    if c & 4 == 0 { 0.0 } else { 8.0 },
+                ))
+            })
+            .collect();
+        for (up, size, fov) in [
+            (DVec3::Z, (64, 32), 30.0),
+            (DVec3::Z, (20, 60), 60.0),
+            (DVec3::new(1.0, 0.0, 1.0), (40, 40), 25.0),
+            (DVec3::NEG_X, (50, 30), 90.0),
+        ] {
+            let (eye, look_at) = turntable_eye(&volume, fov, up, size).unwrap();
+            let cams = turntable(eye, look_at, up, fov, size, 72).unwrap();
+            let tan_y = (fov.to_radians() / 2.0).tan();
+            let tan_x = tan_y * f64::from(size.0) / f64::from(size.1);
+            let mut widest: f64 = 0.0;
+            for (k, c) in cams.iter().enumerate() {
+                for p in &corners {
+                    let d = *p - c.eye();
+                    let z = d.dot(c.forward());
+                    assert!(z > 0.0, "{up} frame {k}: a corner behind the eye");
+                    let (x, y) = (d.dot(c.right()) / z / tan_x, d.dot(c.up()) / z / tan_y);
+                    assert!(
+                        x.abs() < 1.0 && y.abs() < 1.0,
+                        "{up} {size:?} frame {k}: {x} {y}"
+                    );
+                    widest = widest.max(x.abs()).max(y.abs());
+                }
+            }
+            // Not drawn back further than it needs: the box fills the picture's width or
+            // height at some angle, but for the margin and the near face's reach.
+            assert!(
+                widest > 0.6,
+                "{up} {size:?}: at most {widest} of the picture"
+            );
+        }
+        assert!(turntable_eye(&volume, 30.0, DVec3::Y, (8, 8)).is_none());
+        assert!(turntable_eye(&volume, 30.0, DVec3::ZERO, (8, 8)).is_none());
     }
 
     #[test]

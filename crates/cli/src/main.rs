@@ -14,6 +14,7 @@ macro_rules! note {
     }};
 }
 
+mod anim;
 mod args;
 mod bench;
 mod diff;

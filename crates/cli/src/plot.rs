@@ -68,6 +68,19 @@ impl Canvas {
         }
     }
 
+    /// `label` in the top left corner, at `(x, y)`, of a tile of `w` x `h` pixels, white on a
+    /// dark box; left out where it is wider or taller than the tile, rather than drawn over
+    /// the next.
+    fn label(&mut self, x: i64, y: i64, (w, h): (u32, u32), label: &str) {
+        let scale = if w.min(h) >= 160 { 2 } else { 1 };
+        // The text's width ends in a glyph gap, the box's right margin; `scale` on the left.
+        let bw = scale + Canvas::text_width(label, scale);
+        if bw <= i64::from(w) && 9 * scale <= i64::from(h) {
+            self.rect(x, y, x + bw - 1, y + 9 * scale - 1, [20, 20, 20]);
+            self.text(x + scale, y + scale, label, scale, [255, 255, 255]);
+        }
+    }
+
     fn text_width(s: &str, scale: i64) -> i64 {
         s.chars().count() as i64 * 6 * scale
     }
@@ -100,7 +113,6 @@ pub fn contact_sheet(path: &Path, tiles: &[(String, Vec<u8>)], w: u32, h: u32) -
     let (sw, sh) = (sw as u32, sh as u32);
     let mut c = Canvas::new(sw, sh);
     c.rect(0, 0, i64::from(sw) - 1, i64::from(sh) - 1, [40, 40, 40]);
-    let scale = if w.min(h) >= 160 { 2 } else { 1 };
     for (k, (label, px)) in tiles.iter().enumerate() {
         let k = k as u32;
         let (x0, y0) = (GAP + (k % cols) * (w + GAP), GAP + (k / cols) * (h + GAP));
@@ -110,16 +122,17 @@ pub fn contact_sheet(path: &Path, tiles: &[(String, Vec<u8>)], w: u32, h: u32) -
             let len = (w * 3) as usize;
             c.px[dst..dst + len].copy_from_slice(&px[src..src + len]);
         }
-        let (lx, ly) = (i64::from(x0), i64::from(y0));
-        // The text's width ends in a glyph gap, the box's right margin; `scale` on the left.
-        let bw = scale + Canvas::text_width(label, scale);
-        // A label wider or taller than its tile is left out rather than drawn over the next.
-        if bw <= i64::from(w) && 9 * scale <= i64::from(h) {
-            c.rect(lx, ly, lx + bw - 1, ly + 9 * scale - 1, [20, 20, 20]);
-            c.text(lx + scale, ly + scale, label, scale, [255, 255, 255]);
-        }
+        c.label(i64::from(x0), i64::from(y0), (w, h), label);
     }
     c.save(path)
+}
+
+/// `px`, an RGB image of `w` x `h`, with `label` in its top left corner on a dark box, as a
+/// contact sheet's tile has it (a frame of a threshold sweep's animation).
+pub fn labelled(px: Vec<u8>, w: u32, h: u32, label: &str) -> Vec<u8> {
+    let mut c = Canvas { w, h, px };
+    c.label(0, 0, (w, h), label);
+    c.px
 }
 
 /// The gap around and between the tiles of a contact sheet, in pixels.

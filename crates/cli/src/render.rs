@@ -176,6 +176,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.colors.len()
         )));
     }
+    let movie = crate::anim::Format::of(&args.output);
     let sweep: Option<Vec<IsoSet>> = match &args.iso_sweep {
         Some(s) => {
             for (flag, given) in [
@@ -190,7 +191,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             }
             let (w, h) = args.size;
             let (sw, sh) = crate::plot::sheet_size(s.0.len(), w, h);
-            if sw * sh > firsthit_core::MAX_PIXELS {
+            if movie.is_none() && sw * sh > firsthit_core::MAX_PIXELS {
                 return Err(usage(format!(
                     "--iso-sweep: {} tiles of {w}x{h} make a sheet of {sw}x{sh} pixels, over the limit of {}; give a smaller --size or fewer thresholds",
                     s.0.len(),
@@ -215,6 +216,20 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     let (w, h) = args.size;
     let fly = fly_path(args, demo, &layout)?;
+    if movie.is_some() && fly.is_none() && args.turntable.is_none() && sweep.is_none() {
+        return Err(usage(format!(
+            "-o {}: an animation needs several frames (--fly-through, --turntable or --iso-sweep); name a single picture .png",
+            args.output.display()
+        )));
+    }
+    if args.fps.is_some() && movie.is_none() {
+        return Err(usage(
+            "--fps sets the speed of an animation: it needs -o OUT.gif or OUT.apng (with --fly-through, --turntable or --iso-sweep)",
+        ));
+    }
+    if let Some(n) = args.turntable {
+        check_numbered_outputs(args, n as usize)?;
+    }
     let mut steep_up = None;
     let explicit = match (args.eye, args.look_at) {
         _ if fly.is_some() => None,
@@ -300,6 +315,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     let cameras = match (fly_cameras, explicit) {
         (Some(path), _) => path,
+        (None, _) if args.turntable.is_some() => {
+            let frames = args.turntable.unwrap_or(2);
+            turntable_cameras(args, demo, &layout, &volume, frames)?
+        }
         (None, Some(camera)) => vec![camera],
         (None, None) if demo == Some(Demo::Angioscopy) => vec![
             Camera::new(
@@ -323,6 +342,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
+        _ if args.turntable.is_some() => format!("--turntable: frame {i} (eye {e:?} mm)"),
         (Some(_), _) if args.fly_through.is_empty() => {
             format!("the demo's fly-through: frame {i} (eye {e:?} mm)")
         }
@@ -379,10 +399,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     let octree_build_seconds = build_start.elapsed().as_secs_f64();
     let flying = fly.is_some();
-    let many = flying || sweep.is_some();
+    // Frames written under numbered names: a fly-through's and a turntable's (but for an
+    // animation's -o).
+    let numbered = flying || args.turntable.is_some();
+    let many = numbered || sweep.is_some();
     let digits = crate::fly::digits(cameras.len());
     let name = |path: &Path, i: usize| {
-        if flying {
+        if numbered {
             crate::fly::numbered(path, i, digits)
         } else {
             path.to_path_buf()
@@ -401,6 +424,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         )
     };
+    let fps = args.fps.unwrap_or(crate::anim::DEFAULT_FPS);
+    let mut animation = match movie {
+        Some(format) => Some(crate::anim::Writer::create(
+            &args.output,
+            format,
+            shots.len(),
+            (w, h),
+            fps,
+        )?),
+        None => None,
+    };
     let mut frames_json = Vec::with_capacity(shots.len());
     let mut tiles = Vec::new();
     let mut total = FrameTotals::default();
@@ -417,7 +451,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 &Bar(bar.clone()),
             )?
         };
-        let png = name(&args.output, i);
+        let png = match movie {
+            Some(_) => args.output.clone(),
+            None => name(&args.output, i),
+        };
         let image = shade(&frame.hits, camera, &palette);
         let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
         if let Some(path) = &args.depth {
@@ -434,11 +471,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 .with_context(|| format!("writing {}", path.display()))?;
         }
         // The picture last: a frame whose depth map could not be written leaves no PNG.
-        if sweep.is_some() {
-            tiles.push((crate::plot::number_label(iso.values()[0]), bytes));
-        } else {
-            image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
-                .with_context(|| format!("writing {}", png.display()))?;
+        let label = || crate::plot::number_label(iso.values()[0]);
+        match (animation.as_mut(), sweep.is_some()) {
+            (Some(a), true) => a.push(&crate::plot::labelled(bytes, w, h, &label()))?,
+            (Some(a), false) => a.push(&bytes)?,
+            (None, true) => tiles.push((label(), bytes)),
+            (None, false) => {
+                image::save_buffer(&png, &bytes, w, h, image::ExtendedColorType::Rgb8)
+                    .with_context(|| format!("writing {}", png.display()))?;
+            }
         }
         total.add(&frame);
         if args.stats.is_some() {
@@ -446,8 +487,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             if sweep.is_some() {
                 json["iso"] = serde_json::json!(iso.values());
             }
-            if flying {
-                json["png"] = serde_json::json!(png.display().to_string());
+            if numbered {
+                if movie.is_none() {
+                    json["png"] = serde_json::json!(png.display().to_string());
+                }
                 for (key, path) in [("depth", &args.depth), ("heatmap", &args.heatmap)] {
                     if let Some(path) = path {
                         json[key] = serde_json::json!(name(path, i).display().to_string());
@@ -461,13 +504,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     }
     bar.finish_and_clear();
-    if sweep.is_some() {
+    if let Some(a) = animation {
+        a.finish()?;
+    } else if sweep.is_some() {
         crate::plot::contact_sheet(&args.output, &tiles, w, h)?;
     }
-    if flying {
+    if numbered {
         // Frames of an earlier, longer run would pass for this run's in a glob.
         for path in [
-            Some(&args.output),
+            movie.is_none().then_some(&args.output),
             args.depth.as_ref(),
             args.heatmap.as_ref(),
         ]
@@ -525,6 +570,16 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 json[k] = v;
             }
         }
+        if let Some(n) = args.turntable {
+            json["turntable_frames"] = serde_json::json!(n);
+        }
+        if let Some(format) = movie {
+            json["animation"] = serde_json::json!({
+                "format": format.name(),
+                "fps": fps,
+                "frame_seconds": format.frame_seconds(fps),
+            });
+        }
         if flying {
             json["look_ahead_mm"] =
                 serde_json::json!(args.look_ahead.unwrap_or(DEFAULT_LOOK_AHEAD));
@@ -535,15 +590,27 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         if let Some(sets) = &sweep {
             // Each frame has its own threshold.
             json["iso"] = serde_json::Value::Null;
-            let (sw, sh) = crate::plot::sheet_size(sets.len(), w, h);
-            json["sheet_width"] = serde_json::json!(sw);
-            json["sheet_height"] = serde_json::json!(sh);
+            if movie.is_none() {
+                let (sw, sh) = crate::plot::sheet_size(sets.len(), w, h);
+                json["sheet_width"] = serde_json::json!(sw);
+                json["sheet_height"] = serde_json::json!(sh);
+            }
         }
         let text = serde_json::to_string_pretty(&json)?;
         fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
     let threads = rayon::current_num_threads();
     let plural = if threads == 1 { "" } else { "s" };
+    let destination = |first: &Path, last: &Path| match movie {
+        Some(format) => format!(
+            "{} ({}, {} frames at {fps} fps)",
+            args.output.display(),
+            format.name(),
+            shots.len()
+        ),
+        None if many && sweep.is_none() => format!("{} .. {}", first.display(), last.display()),
+        None => args.output.display().to_string(),
+    };
     if let Some(sets) = &sweep {
         note!(
             "{} threshold{} from {} to {}, {}x{} each, in {:.3} s ({} thread{}) -> {}",
@@ -556,11 +623,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             total.seconds,
             threads,
             plural,
-            args.output.display()
+            destination(&args.output, &args.output)
         );
-    } else if flying {
+    } else if numbered {
         note!(
-            "{} frames {}x{} in {:.3} s ({} thread{}; frame times {:.3} to {:.3} s, mean {:.3} s), {:.2} ray steps per pixel -> {} .. {}",
+            "{} frames {}x{} in {:.3} s ({} thread{}; frame times {:.3} to {:.3} s, mean {:.3} s), {:.2} ray steps per pixel -> {}",
             cameras.len(),
             w,
             h,
@@ -571,8 +638,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             total.max_seconds,
             total.seconds / cameras.len() as f64,
             total.ray_steps as f64 / total.pixels as f64,
-            name(&args.output, 0).display(),
-            name(&args.output, cameras.len() - 1).display(),
+            destination(
+                &name(&args.output, 0),
+                &name(&args.output, cameras.len() - 1)
+            ),
         );
     } else {
         note!(
@@ -622,6 +691,45 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The cameras of `--turntable frames`: about the image up, from `--eye` and `--look-at`,
+/// the built-in angioscopy view, or the default view drawn back to hold the volume at every
+/// angle ([`crate::fly::turntable_eye`]).
+fn turntable_cameras(
+    args: &RenderArgs,
+    demo: Option<Demo>,
+    layout: &firsthit_phantom::ChestLayout,
+    volume: &AnyVolume,
+    frames: u32,
+) -> Result<Vec<Camera>> {
+    let (eye, look_at, up, fov) = match (args.eye, args.look_at) {
+        (Some(eye), Some(look_at)) => (
+            eye,
+            look_at,
+            args.up.unwrap_or(DVec3::Z),
+            args.fov.unwrap_or(FOV_OUTSIDE),
+        ),
+        _ if demo == Some(Demo::Angioscopy) => (
+            layout.angioscopy_eye,
+            layout.angioscopy_look_at,
+            args.up.unwrap_or(layout.angioscopy_up),
+            args.fov.unwrap_or(FOV_ANGIOSCOPY),
+        ),
+        _ => {
+            let up = args.up.unwrap_or(DVec3::Z);
+            let fov = args.fov.unwrap_or(FOV_OUTSIDE);
+            let Some((eye, look_at)) = crate::fly::turntable_eye(volume, fov, up, args.size) else {
+                return Err(usage(format!(
+                    "--turntable turns about --up {}, which is zero or along the default view's axis (y, front to back): give another --up, or --eye and --look-at",
+                    firsthit_core::xyz(up)
+                )));
+            };
+            (eye, look_at, up, fov)
+        }
+    };
+    crate::fly::turntable(eye, look_at, up, fov, args.size, frames)
+        .map_err(|e| usage(format!("--turntable: {e}")))
 }
 
 /// The interpolated value at `point` (world mm), `None` outside the volume's cells.
@@ -968,6 +1076,8 @@ fn folder_key(path: &Path) -> Option<std::path::PathBuf> {
 pub(crate) enum Written {
     /// A PNG image: `.png`.
     Png,
+    /// `render`'s picture: a PNG, or an animation of its frames (`.gif`, `.apng`).
+    Picture,
     /// A NumPy array: `.npy` (found by a review: `--depth d.txt` was taken).
     Npy,
     /// A volume: NIfTI-1 (`.nii`, `.nii.gz`), MetaImage (`.mha`, `.mhd`) or MGH (`.mgz`,
@@ -994,6 +1104,11 @@ pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()>
         Written::Png => {
             (!name.ends_with(".png")).then_some("the image is written as PNG: name it .png")
         }
+        Written::Picture => (![".png", ".gif", ".apng"].iter().any(|e| name.ends_with(e)))
+            .then_some(
+                "the image is written as PNG, or with several frames as an animation, GIF or \
+                 APNG: name it .png, .gif or .apng",
+            ),
         Written::Npy => (!name.ends_with(".npy"))
             .then_some("the depth map is written as a NumPy array: name it .npy"),
         Written::Volume => (![".nii", ".nii.gz", ".mha", ".mhd", ".mgz", ".mgh", ".mgh.gz"]
@@ -1023,7 +1138,7 @@ pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()>
 /// not named `.png`, folders that do not exist, two outputs on one file.
 fn check_outputs(args: &RenderArgs) -> Result<()> {
     let outputs = [
-        ("-o", Some(&args.output), Written::Png),
+        ("-o", Some(&args.output), Written::Picture),
         ("--depth", args.depth.as_ref(), Written::Npy),
         ("--stats", args.stats.as_ref(), Written::Any),
         ("--heatmap", args.heatmap.as_ref(), Written::Png),
@@ -1074,8 +1189,9 @@ pub(crate) fn check_eyes(
 fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
     let digits = crate::fly::digits(frames);
     let stats = args.stats.as_ref().map(|p| file_key(p));
+    let movie = crate::anim::Format::of(&args.output);
     for (flag, path) in [
-        ("-o", Some(&args.output)),
+        ("-o", movie.is_none().then_some(&args.output)),
         ("--depth", args.depth.as_ref()),
         ("--heatmap", args.heatmap.as_ref()),
     ] {

@@ -9,14 +9,12 @@ use crate::args::{
     Demo, ViewArgs, parse_fov, parse_hex_color, parse_intersection, parse_iso, parse_renderer,
     parse_size, parse_vec3, usage,
 };
+use crate::fly::rotate;
 use crate::render::{
     FOV_ANGIOSCOPY, FOV_OUTSIDE, Source, Written, check_eyes, check_output, palette,
 };
 use anyhow::{Context, Result};
-use firsthit_core::{
-    AnyVolume, Camera, IsoSet,
-    glam::{DQuat, DVec3},
-};
+use firsthit_core::{AnyVolume, Camera, IsoSet, glam::DVec3};
 use firsthit_pipeline::{Choice, IntersectionKind, RendererKind, render_prepared, shade};
 use firsthit_pipeline::{MinMaxOctree, prepare};
 use std::io::{BufRead, IsTerminal, Read, Write};
@@ -235,13 +233,6 @@ fn parse_command(text: &str) -> Result<Command, String> {
         }
     };
     Ok(cmd)
-}
-
-/// `v` rotated by `degrees` about `axis` (right-handed; any length but zero: scaled by its
-/// largest component first, so that a huge or tiny `up` neither overflows nor underflows).
-fn rotate(v: DVec3, axis: DVec3, degrees: f64) -> DVec3 {
-    let axis = (axis / axis.abs().max_element()).normalize();
-    DQuat::from_axis_angle(axis, degrees.to_radians()) * v
 }
 
 impl State {

@@ -4299,3 +4299,478 @@ fn view_switches_to_another_series_of_the_folder() {
         "{refused}"
     );
 }
+
+/// A 12^3 NRRD that looks different from every side: a bar along x and a block off to one
+/// side (1000 in 0), at 0.5 x 0.5 x 1 mm, centred on (-0.25, -0.25, -0.5).
+fn lopsided_nrrd(test: &str) -> PathBuf {
+    let mut bytes = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 12 12 12\nendian: little\nencoding: raw\nspace: LPS\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,1)\nspace origin: (-3,-3,-6)\n\n".to_vec();
+    for k in 0..12 {
+        for j in 0..12 {
+            for i in 0..12 {
+                let bar = (2..10).contains(&i) && (3..6).contains(&j) && (3..9).contains(&k);
+                let block = (7..10).contains(&i) && (6..10).contains(&j) && (3..6).contains(&k);
+                let v: i16 = if bar || block { 1000 } else { 0 };
+                bytes.extend(v.to_le_bytes());
+            }
+        }
+    }
+    let p = scratch(&format!("lopsided-{test}.nrrd"));
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// Every frame of an APNG, as RGB, decoded by the png crate; with each frame's delay
+/// (numerator, denominator) and the plays (0: for ever).
+fn apng_frames(path: &Path) -> (Vec<Vec<u8>>, Vec<(u16, u16)>, u32) {
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut reader = png::Decoder::new(file).read_info().unwrap();
+    let control = reader.info().animation_control.unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let (mut frames, mut delays) = (Vec::new(), Vec::new());
+    for _ in 0..control.num_frames {
+        let out = reader.next_frame(&mut buf).unwrap();
+        let fc = reader.info().frame_control.unwrap();
+        delays.push((fc.delay_num, fc.delay_den));
+        frames.push(buf[..out.buffer_size()].to_vec());
+    }
+    (frames, delays, control.num_plays)
+}
+
+/// Every frame of a GIF, as RGB, decoded by the gif crate, with its delay (hundredths).
+fn gif_frames(path: &Path) -> Vec<(Vec<u8>, u16)> {
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options
+        .read_info(std::fs::File::open(path).unwrap())
+        .unwrap();
+    assert_eq!(decoder.repeat(), gif::Repeat::Infinite);
+    let mut frames = Vec::new();
+    while let Some(f) = decoder.read_next_frame().unwrap() {
+        let rgb = f.buffer.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]);
+        frames.push((rgb.collect(), f.delay));
+    }
+    frames
+}
+
+/// The peak signal-to-noise ratio of `a` against `b`, in dB (infinite where equal).
+fn psnr(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let se: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
+        .sum();
+    10.0 * (255.0_f64.powi(2) / (se / a.len() as f64)).log10()
+}
+
+/// `render --turntable N`: N frames, numbered as a fly-through's, the eye circling the point
+/// looked at about up, each frame the very render of its camera; from the default view too,
+/// which holds the volume at every angle; bad combinations refused before any work.
+#[test]
+fn a_turntable_writes_frames_each_the_render_of_its_camera() {
+    let path = lopsided_nrrd("turntable");
+    let p = path.to_str().unwrap();
+    let png = scratch("spin.png");
+    let json = scratch("spin.json");
+    let (o, j) = (png.to_str().unwrap(), json.to_str().unwrap());
+    let look_at = [-0.25, -0.25, -0.5];
+    let common = [
+        "render", p, "--iso", "500", "--size", "24x20", "--fov", "40", "--up", "0,0,1",
+    ];
+    let mut args = common.to_vec();
+    args.extend([
+        "--eye",
+        "-0.25,-20,3",
+        "--look-at",
+        "-0.25,-0.25,-0.5",
+        "--turntable",
+        "4",
+        "-o",
+        o,
+        "--stats",
+        j,
+    ]);
+    let out = firsthit_ok(&args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("4 frames 24x20"), "{stderr}");
+    assert!(!png.exists(), "the unnumbered name was written too");
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(stats["turntable_frames"], 4);
+    let frames = stats["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 4);
+    let eye = |f: &serde_json::Value| -> [f64; 3] {
+        let e = f["camera"]["eye"].as_array().unwrap();
+        std::array::from_fn(|i| e[i].as_f64().unwrap())
+    };
+    let offset = |e: [f64; 3]| [e[0] - look_at[0], e[1] - look_at[1], e[2] - look_at[2]];
+    assert_eq!(eye(&frames[0]), [-0.25, -20.0, 3.0]);
+    let mut images = Vec::new();
+    for (i, f) in frames.iter().enumerate() {
+        // A quarter turn about z each: the eye's height kept, its place round the axis
+        // turned 90 degrees to the right (from in front, -y, to the right, +x, to behind).
+        let o = offset(eye(f));
+        let turn = std::f64::consts::FRAC_PI_2 * i as f64;
+        let want = [19.75 * turn.sin(), -19.75 * turn.cos(), 3.5];
+        for a in 0..3 {
+            assert!(
+                (o[a] - want[a]).abs() < 1e-9,
+                "frame {i}: offset {o:?}, not {want:?}"
+            );
+        }
+        let numbered = scratch(&format!("spin-{i:03}.png"));
+        assert_eq!(f["png"], numbered.to_str().unwrap());
+        let e = eye(f);
+        let single = scratch(&format!("single-{i}.png"));
+        let mut args = common.to_vec();
+        let eye_arg = format!("{},{},{}", e[0], e[1], e[2]);
+        args.extend([
+            "--eye",
+            &eye_arg,
+            "--look-at",
+            "-0.25,-0.25,-0.5",
+            "-o",
+            single.to_str().unwrap(),
+        ]);
+        firsthit_ok(&args);
+        let frame = pixels(&std::fs::read(&numbered).unwrap());
+        assert_eq!(frame, pixels(&std::fs::read(&single).unwrap()), "frame {i}");
+        images.push(frame);
+    }
+    // The volume looks different from each side.
+    for i in 0..4 {
+        for k in i + 1..4 {
+            assert_ne!(images[i], images[k], "frames {i} and {k}");
+        }
+    }
+    // The default view: the eye in front, drawn back to hold the volume at every angle,
+    // each frame's eye as far from the box's centre.
+    let mut args = common.to_vec();
+    args.extend(["--turntable", "6", "-o", o, "--stats", j]);
+    firsthit_ok(&args);
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let eyes: Vec<[f64; 3]> = stats["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(eye)
+        .collect();
+    assert_eq!(eyes.len(), 6);
+    let first = offset(eyes[0]);
+    assert!(
+        first[0].abs() < 1e-9 && first[2].abs() < 1e-9 && first[1] < 0.0,
+        "{first:?}"
+    );
+    for (i, e) in eyes.iter().enumerate() {
+        let o = offset(*e);
+        let r = (o[0] * o[0] + o[1] * o[1]).sqrt();
+        assert!(
+            (r + first[1]).abs() < 1e-9 && o[2].abs() < 1e-9,
+            "frame {i}: {o:?}"
+        );
+        // Every frame shows the volume whole: nothing lit on the picture's edge.
+        let frame = pixels(&std::fs::read(scratch(&format!("spin-{i:03}.png"))).unwrap());
+        let background = frame[..3].to_vec();
+        let (w, h) = (24, 20);
+        for y in 0..h {
+            for x in [0, w - 1] {
+                let px = &frame[(y * w + x) * 3..][..3];
+                assert_eq!(px, &background[..], "frame {i} ({x}, {y})");
+            }
+        }
+        assert!(
+            frame.chunks(3).any(|px| px != &background[..]),
+            "frame {i} is empty"
+        );
+    }
+
+    let refuse = |extra: &[&str], needles: &[&str]| {
+        let mut args = vec!["render", p, "--iso", "500"];
+        args.extend(extra);
+        check_error(&args, needles);
+    };
+    refuse(
+        &[
+            "--turntable",
+            "4",
+            "--fly-through",
+            "1,1,1",
+            "--eye",
+            "0,-9,0",
+            "-o",
+            o,
+        ],
+        &["--turntable", "--fly-through"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--turntable",
+            "4",
+            "--iso-sweep",
+            "1:3:1",
+            "-o",
+            o,
+        ],
+        &["--turntable", "--iso-sweep"],
+    );
+    refuse(&["--turntable", "1", "-o", o], &["--turntable", "1"]);
+    refuse(
+        &["--turntable", "4", "--up", "0,1,0", "-o", o],
+        &["--turntable turns about --up", "0,1,0"],
+    );
+    refuse(
+        &["--turntable", "4", "--eye", "1,2,3", "-o", o],
+        &["--eye needs --look-at"],
+    );
+    refuse(
+        &[
+            "--turntable",
+            "4",
+            "--eye",
+            "0,0,9",
+            "--look-at",
+            "0,0,0",
+            "--up",
+            "0,0,1",
+            "-o",
+            o,
+        ],
+        &["up", "parallel to the view"],
+    );
+}
+
+/// `-o OUT.apng` and `-o OUT.gif`: a fly-through's, a turntable's or a sweep's frames in one
+/// file, played in a loop at --fps: an APNG's frames are the PNGs render writes without it,
+/// exactly; a GIF's the same in 256 colours a frame; both as Pillow reads them too.
+#[test]
+fn an_animation_holds_the_frames_render_writes_one_by_one() {
+    let path = lopsided_nrrd("animation");
+    let p = path.to_str().unwrap();
+    let (w, h) = (40usize, 32usize);
+    let base = [
+        "render", p, "--iso", "500", "--size", "40x32", "--up", "0,0,1",
+    ];
+    let shows: [(&str, Vec<&str>, usize); 3] = [
+        ("turntable", vec!["--turntable", "5"], 5),
+        (
+            "fly",
+            vec![
+                "--eye",
+                "-0.25,-14,-0.5",
+                "--fly-through",
+                "-0.25,-6,-0.5",
+                "--look-ahead",
+                "3",
+                "--frames",
+                "4",
+            ],
+            4,
+        ),
+        ("sweep", vec!["--iso-sweep", "200:800:300"], 3),
+    ];
+    for (name, extra, n) in &shows {
+        let mut plain = base.to_vec();
+        if *name == "sweep" {
+            plain.drain(2..4);
+        }
+        plain.extend(extra.iter().copied());
+        // Without an animation: numbered PNGs, or the contact sheet.
+        let png = scratch(&format!("{name}.png"));
+        let mut args = plain.clone();
+        args.extend(["-o", png.to_str().unwrap()]);
+        firsthit_ok(&args);
+        let want: Vec<Vec<u8>> = (0..*n)
+            .map(|i| {
+                if *name == "sweep" {
+                    // The tile: its label drawn on it alike, where the frame is big enough.
+                    let sheet = image::open(&png).unwrap().to_rgb8();
+                    let (x0, y0) = (
+                        4 + (i as u32 % 2) * (w as u32 + 4),
+                        4 + (i as u32 / 2) * (h as u32 + 4),
+                    );
+                    image::imageops::crop_imm(&sheet, x0, y0, w as u32, h as u32)
+                        .to_image()
+                        .into_raw()
+                } else {
+                    pixels(&std::fs::read(scratch(&format!("{name}-{i:03}.png"))).unwrap())
+                }
+            })
+            .collect();
+        for i in 1..*n {
+            assert_ne!(
+                want[i - 1],
+                want[i],
+                "{name}: frames {} and {i} alike",
+                i - 1
+            );
+        }
+        for (ext, fps) in [("apng", "25"), ("gif", "30")] {
+            let anim = scratch(&format!("{name}-anim.{ext}"));
+            let json = scratch(&format!("{name}-{ext}.json"));
+            let mut args = plain.clone();
+            args.extend([
+                "-o",
+                anim.to_str().unwrap(),
+                "--fps",
+                fps,
+                "--stats",
+                json.to_str().unwrap(),
+            ]);
+            let out = firsthit_ok(&args);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            let format = ext.to_uppercase();
+            assert!(
+                stderr.contains(&format!("({format}, {n} frames at {fps} fps)")),
+                "{stderr}"
+            );
+            // No numbered frame beside it.
+            assert!(!scratch(&format!("{name}-anim-000.{ext}")).exists());
+            let stats: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+            assert_eq!(stats["animation"]["format"], format.as_str());
+            assert_eq!(stats["frames"].as_array().unwrap().len(), *n);
+            let got: Vec<Vec<u8>> = if ext == "apng" {
+                let (frames, delays, plays) = apng_frames(&anim);
+                assert_eq!(plays, 0);
+                assert!(delays.iter().all(|&d| d == (1, 25)), "{delays:?}");
+                assert_eq!(stats["animation"]["frame_seconds"], 0.04);
+                assert_eq!(frames, want, "{name}: the APNG's frames are the PNGs");
+                frames
+            } else {
+                let frames = gif_frames(&anim);
+                assert!(frames.iter().all(|f| f.1 == 3), "a GIF's 30 fps: 0.03 s");
+                assert_eq!(stats["animation"]["frame_seconds"], 0.03);
+                let frames: Vec<Vec<u8>> = frames.into_iter().map(|f| f.0).collect();
+                assert_eq!(frames.len(), *n);
+                for (i, (g, p)) in frames.iter().zip(&want).enumerate() {
+                    // 256 colours: near the PNG (a frame or palette mixed up is far below).
+                    let db = psnr(g, p);
+                    assert!(db > 40.0, "{name} frame {i}: {db} dB");
+                }
+                frames
+            };
+            // Pillow reads it alike.
+            let (desc, rgb) = pil_frames(&anim);
+            assert_eq!(desc["frames"], *n as u64, "{desc}");
+            assert_eq!(desc["size"], serde_json::json!([w, h]));
+            assert_eq!(desc["loop"], 0, "{desc}");
+            let ms = if ext == "apng" { 40.0 } else { 30.0 };
+            for d in desc["durations"].as_array().unwrap() {
+                assert_eq!(d.as_f64(), Some(ms), "{desc}");
+            }
+            let pil: Vec<&[u8]> = rgb.chunks(w * h * 3).collect();
+            assert_eq!(pil.len(), *n);
+            for (i, (a, b)) in pil.iter().zip(&got).enumerate() {
+                assert_eq!(
+                    a, b,
+                    "{name}.{ext} frame {i}: Pillow's and the Rust decoder's"
+                );
+            }
+        }
+    }
+
+    // An animation needs frames; --fps an animation; -o a picture's name.
+    let o = scratch("one.gif");
+    let o = o.to_str().unwrap();
+    check_error(
+        &["render", p, "--iso", "500", "-o", o],
+        &["-o", "one.gif", "an animation needs several frames"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--turntable",
+            "3",
+            "--fps",
+            "12",
+            "-o",
+            "x.png",
+        ],
+        &["--fps", "OUT.gif or OUT.apng"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--turntable",
+            "3",
+            "--fps",
+            "51",
+            "-o",
+            o,
+        ],
+        &["--fps", "51"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--turntable",
+            "3",
+            "-o",
+            "x.jpg",
+        ],
+        &["x.jpg", ".png, .gif or .apng"],
+    );
+    // A sweep as an animation is not a sheet: not held to the sheet's size.
+    let big = scratch("big-sweep.gif");
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso-sweep",
+            "0:999:1",
+            "--size",
+            "16384x4",
+            "-o",
+            "sheet.png",
+        ],
+        &["over the limit"],
+    );
+    firsthit_ok(&[
+        "render",
+        p,
+        "--iso-sweep",
+        "0:999:100",
+        "--size",
+        "16384x4",
+        "-o",
+        big.to_str().unwrap(),
+    ]);
+    assert_eq!(gif_frames(&big).len(), 10);
+}
+
+/// An animation as Pillow reads it (`tests/oracle/pil_frames.py`): its description and its
+/// frames' RGB bytes one after the other.
+fn pil_frames(path: &Path) -> (serde_json::Value, Vec<u8>) {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/oracle/pil_frames.py");
+    let out = scratch(&format!(
+        "pil-{}",
+        path.file_name().unwrap().to_string_lossy()
+    ));
+    let status = Command::new("python3")
+        .arg(&script)
+        .arg(path)
+        .arg(&out)
+        .status()
+        .unwrap_or_else(|e| panic!("python3: {e}"));
+    assert!(
+        status.success(),
+        "pil_frames.py {} failed (scripts/fetch-data.py installs Pillow)",
+        path.display()
+    );
+    let json = PathBuf::from(format!("{}.json", out.display()));
+    let rgb = PathBuf::from(format!("{}.rgb", out.display()));
+    (
+        serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap(),
+        std::fs::read(rgb).unwrap(),
+    )
+}
