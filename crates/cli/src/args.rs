@@ -243,6 +243,10 @@ pub struct ViewArgs {
     /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several.
     #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_hex_color)]
     pub colors: Vec<String>,
+    /// Label the picture's edges with the patient directions they face, as `render
+    /// --orientation` does (the `orientation on|off` command switches it).
+    #[arg(long)]
+    pub orientation: bool,
     /// The PNG, rewritten after every command that changes the picture (optional with
     /// --serve).
     #[arg(short, long, value_name = "OUT.png", required_unless_present = "serve")]
@@ -618,6 +622,14 @@ pub struct RenderArgs {
     /// little); APNG, an animated PNG, is lossless and plays in web browsers.
     #[arg(short, long, value_name = "OUT.png|OUT.gif|OUT.apng")]
     pub output: PathBuf,
+    /// Label the picture's edges with the patient directions they face, as a radiology
+    /// viewer does: L or R, A or P, S or I, two or three letters (the largest component
+    /// first) where the view is oblique, each for a component of at least a quarter of the
+    /// direction. The coordinates are taken as patient LPS (as the file gives them, or as a
+    /// loader's warning says it assumed). Drawn on every frame of a fly-through, turntable or
+    /// sweep; a label too big for a small picture is left out.
+    #[arg(long)]
+    pub orientation: bool,
     /// Frames per second of an animation (-o OUT.gif or OUT.apng), 1..=50 [default: 10]. A
     /// GIF holds a frame's time in hundredths of a second: 30 is played as 0.03 s a frame.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=50))]

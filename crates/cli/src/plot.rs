@@ -51,10 +51,22 @@ impl Canvas {
 
     /// Text at `(x, y)` (top left), `scale` pixels per font pixel.
     fn text(&mut self, x: i64, y: i64, s: &str, scale: i64, c: Rgb) {
+        self.text_in(x, y, s, scale, c, glyph);
+    }
+
+    /// Text in `font`: capitals but H and U in their lower-case form, where [`glyph`].
+    fn text_in(
+        &mut self,
+        x: i64,
+        y: i64,
+        s: &str,
+        scale: i64,
+        c: Rgb,
+        font: fn(char) -> Option<[&'static str; 7]>,
+    ) {
         let mut cx = x;
         for ch in s.chars() {
-            // Capitals but H and U in their lower-case form.
-            if let Some(rows) = glyph(ch).or_else(|| glyph(ch.to_ascii_lowercase())) {
+            if let Some(rows) = font(ch).or_else(|| font(ch.to_ascii_lowercase())) {
                 for (r, row) in rows.iter().enumerate() {
                     for (k, b) in row.bytes().enumerate() {
                         if b == b'#' {
@@ -164,6 +176,96 @@ pub fn number_label(v: f32) -> String {
     } else {
         format!("{v:e}")
     }
+}
+
+/// The patient directions a direction `d` (LPS: +x left, +y posterior, +z superior) points
+/// to, as the letters radiology gives them (L or R, P or A, S or I), the largest component
+/// first: every component of at least a quarter of its length (a direction more than about
+/// 14 degrees out of the plane of the other two), at most three letters.
+pub fn direction_letters(d: [f64; 3]) -> String {
+    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if !(len > 0.0 && len.is_finite()) {
+        return String::new();
+    }
+    let mut parts: Vec<(f64, char)> = [('L', 'R'), ('P', 'A'), ('S', 'I')]
+        .iter()
+        .zip(d)
+        .map(|(&(plus, minus), c)| (c.abs() / len, if c >= 0.0 { plus } else { minus }))
+        .filter(|&(m, _)| m >= 0.25)
+        .collect();
+    parts.sort_by(|a, b| b.0.total_cmp(&a.0));
+    parts.into_iter().map(|(_, c)| c).collect()
+}
+
+/// `px`, a picture of `w` x `h`, with each edge's middle labelled with the patient directions
+/// it faces ([`direction_letters`] of the camera's `right` and `up` and their opposites), in
+/// capitals on a dark box, as a radiology viewer labels a picture; a label that does not fit
+/// beside the others is left out.
+pub fn orientation_labels(px: Vec<u8>, w: u32, h: u32, right: [f64; 3], up: [f64; 3]) -> Vec<u8> {
+    let mut c = Canvas { w, h, px };
+    let scale = if w.min(h) >= 160 { 2 } else { 1 };
+    let neg = |v: [f64; 3]| v.map(|x| -x);
+    let (wi, hi) = (i64::from(w), i64::from(h));
+    // Box size: a 1-font-pixel margin round the text (whose width ends in a glyph gap).
+    let size = |s: &str| (scale + Canvas::text_width(s, scale), 9 * scale);
+    let labels = [
+        (direction_letters(right), 'r'),
+        (direction_letters(neg(right)), 'l'),
+        (direction_letters(up), 't'),
+        (direction_letters(neg(up)), 'b'),
+    ];
+    // The widest side label and the top and bottom ones must not meet.
+    let side = labels[..2]
+        .iter()
+        .map(|(s, _)| size(s).0)
+        .max()
+        .unwrap_or(0);
+    for (text, edge) in &labels {
+        if text.is_empty() {
+            continue;
+        }
+        let (bw, bh) = size(text);
+        let (x, y) = match edge {
+            'r' => (wi - bw, (hi - bh) / 2),
+            'l' => (0, (hi - bh) / 2),
+            't' => ((wi - bw) / 2, 0),
+            _ => ((wi - bw) / 2, hi - bh),
+        };
+        let fits = match edge {
+            'r' | 'l' => 2 * side <= wi && 3 * bh <= hi,
+            _ => bw + 2 * side <= wi && 2 * bh <= hi,
+        };
+        if fits {
+            c.rect(x, y, x + bw - 1, y + bh - 1, [20, 20, 20]);
+            c.text_in(x + scale, y + scale, text, scale, [255, 255, 255], capital);
+        }
+    }
+    c.px
+}
+
+/// 5x7 capitals of the patient directions' letters.
+fn capital(c: char) -> Option<[&'static str; 7]> {
+    Some(match c {
+        'L' => [
+            "#....", "#....", "#....", "#....", "#....", "#....", "#####",
+        ],
+        'R' => [
+            "####.", "#...#", "#...#", "####.", "#.#..", "#..#.", "#...#",
+        ],
+        'A' => [
+            ".###.", "#...#", "#...#", "#####", "#...#", "#...#", "#...#",
+        ],
+        'P' => [
+            "####.", "#...#", "#...#", "####.", "#....", "#....", "#....",
+        ],
+        'S' => [
+            ".####", "#....", "#....", ".###.", "....#", "....#", "####.",
+        ],
+        'I' => [
+            ".###.", "..#..", "..#..", "..#..", "..#..", "..#..", ".###.",
+        ],
+        _ => return None,
+    })
 }
 
 /// 5x7 glyphs of the characters the plot writes.
@@ -433,4 +535,97 @@ pub fn log_plot(
         lx += entry(k);
     }
     c.save(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn directions_are_named_as_radiology_names_them() {
+        for (d, want) in [
+            ([1.0, 0.0, 0.0], "L"),
+            ([-1.0, 0.0, 0.0], "R"),
+            ([0.0, 1.0, 0.0], "P"),
+            ([0.0, -3.0, 0.0], "A"),
+            ([0.0, 0.0, 1e-30], "S"),
+            ([0.0, 0.0, -1.0], "I"),
+            // Oblique: the largest first; a component under a quarter left out.
+            ([-0.3, -0.9, 0.0], "AR"),
+            ([0.6, 0.0, -0.8], "IL"),
+            ([0.2, 0.96, 0.2], "P"),
+            ([1.0, 1.0, 1.0], "LPS"),
+            ([0.0, 0.0, 0.0], ""),
+            ([f64::NAN, 0.0, 1.0], ""),
+        ] {
+            assert_eq!(direction_letters(d), want, "{d:?}");
+        }
+    }
+
+    /// The pixels of `px` (`w` wide) in the box from `(x0, y0)` to `(x1, y1)`, excluded.
+    fn white_in(px: &[u8], w: u32, (x0, y0): (u32, u32), (x1, y1): (u32, u32)) -> usize {
+        (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| ((y * w + x) * 3) as usize))
+            .filter(|&i| px[i..i + 3] == [255; 3])
+            .count()
+    }
+
+    #[test]
+    fn each_edge_gets_its_letters_and_a_small_picture_none() {
+        let (w, h) = (120, 90);
+        // The front view: right is the patient's right-to-left (+x), up superior.
+        let px = orientation_labels(
+            vec![0; 120 * 90 * 3],
+            w,
+            h,
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        );
+        // Each label in its own edge's middle, and nothing white elsewhere.
+        let boxes = [
+            ((113, 40), (120, 49)), // right: L
+            ((0, 40), (7, 49)),     // left: R
+            ((56, 0), (63, 9)),     // top: S
+            ((56, 81), (63, 90)),   // bottom: I
+        ];
+        let mut total = 0;
+        for (a, b) in boxes {
+            let n = white_in(&px, w, a, b);
+            assert!(n >= 5, "{a:?}: {n} white pixels");
+            total += n;
+        }
+        assert_eq!(white_in(&px, w, (0, 0), (w, h)), total);
+        // The letters are the capitals: L is a column and a foot.
+        let l: Vec<bool> = (41..48)
+            .map(|y| px[((y * w + 114) * 3) as usize] == 255)
+            .collect();
+        assert!(l.iter().all(|&b| b), "{l:?}");
+        // Too small for any label: unchanged.
+        let tiny = orientation_labels(
+            vec![7; 10 * 10 * 3],
+            10,
+            10,
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        );
+        assert!(tiny.iter().all(|&b| b == 7));
+        // Oblique: three letters on each side (19 pixels wide); in a picture 40 wide the top
+        // one (7) does not fit between them, and is left out.
+        let px = orientation_labels(
+            vec![0; 40 * 40 * 3],
+            40,
+            40,
+            [1.0, 1.0, 1.0],
+            [0.0, 0.0, 1.0],
+        );
+        assert_eq!(
+            white_in(&px, 40, (0, 0), (40, 9)),
+            0,
+            "top label drawn over the sides'"
+        );
+        assert!(
+            white_in(&px, 40, (0, 15), (19, 24)) > 0,
+            "left label missing"
+        );
+    }
 }

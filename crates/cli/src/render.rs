@@ -456,7 +456,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             None => name(&args.output, i),
         };
         let image = shade(&frame.hits, camera, &palette);
-        let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
+        let mut bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
+        if args.orientation {
+            let (right, up) = (camera.right().to_array(), camera.up().to_array());
+            bytes = crate::plot::orientation_labels(bytes, w, h, right, up);
+        }
         if let Some(path) = &args.depth {
             let path = name(path, i);
             let d = depth(&frame.hits);

@@ -42,6 +42,8 @@ struct State {
     size: (u32, u32),
     renderer: RendererKind,
     intersection: IntersectionKind,
+    /// The edges labelled with the patient directions they face (`--orientation`).
+    orientation: bool,
 }
 
 /// One command of a line.
@@ -64,6 +66,7 @@ enum Command {
     Front,
     Renderer(RendererKind),
     Intersection(IntersectionKind),
+    Orientation(bool),
     Pick((u32, u32)),
     /// The distance between the surface points under two pixels.
     Measure((u32, u32), (u32, u32)),
@@ -91,6 +94,7 @@ zoom F               F times closer to the look-at point (F < 1: away)
 forward MM           eye and look-at along the view direction (negative: back)
 eye X,Y,Z   look-at X,Y,Z   up X,Y,Z   fov DEG   size WxH   front (the first view)
 renderer cell|reference   intersection fast[:K]|exact|trivial
+orientation on|off   the edges labelled with the patient directions they face (L, A, S ...)
 pick X Y             the surface point under pixel X Y (0 0: top left), and its distance
 measure X1 Y1 X2 Y2  the distance between the surface points under two pixels
 center X Y           look at the surface point under pixel X Y (then orbit about it)
@@ -187,6 +191,13 @@ fn parse_command(text: &str) -> Result<Command, String> {
         "intersection" => {
             Command::Intersection(one(rest, "fast[:K], exact or trivial", parse_intersection)?)
         }
+        "orientation" => Command::Orientation(one(rest, "on or off", |w| {
+            match w.to_ascii_lowercase().as_str() {
+                "on" => Ok(true),
+                "off" => Ok(false),
+                _ => Err(format!("{w:?} is not on or off")),
+            }
+        })?),
         "crop" => Command::Crop(one(rest, "I0:I1,J0:J1,K0:K1 or off", |w| {
             if w.eq_ignore_ascii_case("off") {
                 Ok(None)
@@ -294,6 +305,7 @@ impl State {
             Command::Front => (s.eye, s.look_at, s.up) = front(&s),
             Command::Renderer(r) => s.renderer = *r,
             Command::Intersection(i) => s.intersection = *i,
+            Command::Orientation(on) => s.orientation = *on,
             Command::Pick(_)
             | Command::Measure(..)
             | Command::Center(_)
@@ -360,6 +372,9 @@ impl State {
         }
         for c in &self.colors {
             flags.push(format!("--color={c}"));
+        }
+        if self.orientation {
+            flags.push("--orientation".to_string());
         }
         flags
     }
@@ -761,8 +776,12 @@ impl Viewer<'_> {
         bar.finish_and_clear();
         let frame = frame?;
         let image = shade(&frame.hits, &camera, &state.palette(self.demo)?);
-        let bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
+        let mut bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
         let (w, h) = state.size;
+        if state.orientation {
+            let (right, up) = (camera.right().to_array(), camera.up().to_array());
+            bytes = crate::plot::orientation_labels(bytes, w, h, right, up);
+        }
         if let Some(output) = &self.args.output {
             write_png(output, &bytes, w, h)?;
         }
@@ -853,6 +872,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         size: args.size,
         renderer: args.renderer,
         intersection: args.intersection,
+        orientation: args.orientation,
     };
     // The thresholds and colours checked as a command would be, before the volume is read.
     if state.colors.len() > state.iso.len() {
@@ -1199,6 +1219,7 @@ mod tests {
             size: (64, 48),
             renderer: RendererKind::Cell,
             intersection: IntersectionKind::default(),
+            orientation: false,
         }
     }
 
@@ -1234,6 +1255,14 @@ mod tests {
         assert_eq!(
             parse_command("intersection exact"),
             Ok(Command::Intersection(IntersectionKind::Exact))
+        );
+        assert_eq!(
+            parse_command("orientation ON"),
+            Ok(Command::Orientation(true))
+        );
+        assert_eq!(
+            parse_command("orientation off"),
+            Ok(Command::Orientation(false))
         );
         // A name may hold spaces: the rest of the command is the name.
         assert_eq!(
@@ -1272,6 +1301,8 @@ mod tests {
             ("pick 1.5 2", "\"1.5\" is not a pixel column"),
             ("center 1 2 3", "takes X Y; \"3\" is one too many"),
             ("center", "needs a pixel's column and row"),
+            ("orientation", "needs on or off"),
+            ("orientation yes", "\"yes\" is not on or off"),
             ("zoom 0", "not a positive factor"),
             ("zoom -2", "not a positive factor"),
             ("fov 180", "not in (0, 170]"),

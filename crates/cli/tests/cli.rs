@@ -2779,7 +2779,7 @@ fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() 
          save {s}\n\
          show\n\
          \n\
-         zoom 2; roll 10; intersection exact; color 00FF80\n\
+         zoom 2; roll 10; intersection exact; color 00FF80; orientation on\n\
          show\n"
     );
     let out = firsthit_with_input(
@@ -2808,6 +2808,7 @@ fn view_renders_after_each_command_what_render_gives_for_the_command_it_shows() 
         );
     }
     assert!(shown[1].contains("--intersection=exact") && shown[1].contains("--color=00FF80"));
+    assert!(shown[1].contains("--orientation") && !shown[0].contains("--orientation"));
     // Begun with the reference renderer, the cell-based one (its octree built only now)
     // draws the same picture render does.
     let out = firsthit_with_input(
@@ -4773,4 +4774,95 @@ fn pil_frames(path: &Path) -> (serde_json::Value, Vec<u8>) {
         serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap(),
         std::fs::read(rgb).unwrap(),
     )
+}
+
+/// `--orientation`: the picture `render` draws without it, but for the patient directions'
+/// letters on a dark box in each edge's middle (from the front: R on the left, L on the
+/// right, S on top, I below), on every frame of a turntable too.
+#[test]
+fn orientation_labels_the_edges_with_the_directions_they_face() {
+    let path = lopsided_nrrd("orientation");
+    let p = path.to_str().unwrap();
+    let (plain, labelled) = (scratch("plain.png"), scratch("labelled.png"));
+    let base = ["render", p, "--iso", "500", "--size", "64x48"];
+    let mut args = base.to_vec();
+    args.extend(["-o", plain.to_str().unwrap()]);
+    firsthit_ok(&args);
+    let mut args = base.to_vec();
+    args.extend(["--orientation", "-o", labelled.to_str().unwrap()]);
+    firsthit_ok(&args);
+    let (a, b) = (
+        pixels(&std::fs::read(&plain).unwrap()),
+        pixels(&std::fs::read(&labelled).unwrap()),
+    );
+    // Boxes of 7 x 9 pixels (one letter, scale 1) in each edge's middle.
+    let boxes = [(0, 19), (57, 19), (28, 0), (28, 39)];
+    let inside = |x: usize, y: usize| {
+        boxes
+            .iter()
+            .any(|&(bx, by)| (bx..bx + 7).contains(&x) && (by..by + 9).contains(&y))
+    };
+    for y in 0..48 {
+        for x in 0..64 {
+            let i = (y * 64 + x) * 3;
+            if !inside(x, y) {
+                assert_eq!(a[i..i + 3], b[i..i + 3], "({x}, {y}) changed");
+            } else {
+                let c = &b[i..i + 3];
+                assert!(c == [255; 3] || c == [20; 3], "({x}, {y}): {c:?}");
+            }
+        }
+    }
+    // The letters: R's leg and L's foot differ; each box holds its own.
+    let white = |bx: usize, by: usize| -> Vec<bool> {
+        (by + 1..by + 8)
+            .flat_map(|y| (bx + 1..bx + 6).map(move |x| (x, y)))
+            .map(|(x, y)| b[(y * 64 + x) * 3] == 255)
+            .collect()
+    };
+    let glyph = |rows: [&str; 7]| -> Vec<bool> {
+        rows.iter()
+            .flat_map(|r| r.bytes().map(|c| c == b'#'))
+            .collect()
+    };
+    let r = [
+        "####.", "#...#", "#...#", "####.", "#.#..", "#..#.", "#...#",
+    ];
+    let l = [
+        "#....", "#....", "#....", "#....", "#....", "#....", "#####",
+    ];
+    let s = [
+        ".####", "#....", "#....", ".###.", "....#", "....#", "####.",
+    ];
+    let i = [
+        ".###.", "..#..", "..#..", "..#..", "..#..", "..#..", ".###.",
+    ];
+    for ((bx, by), want, name) in [
+        ((0, 19), r, "R on the left"),
+        ((57, 19), l, "L on the right"),
+        ((28, 0), s, "S on top"),
+        ((28, 39), i, "I below"),
+    ] {
+        assert_eq!(white(bx, by), glyph(want), "{name}");
+    }
+    // A turntable's quarter turn: the eye on the patient's left, its right posterior.
+    let spin = scratch("spin.png");
+    let mut args = base.to_vec();
+    args.extend([
+        "--orientation",
+        "--turntable",
+        "4",
+        "-o",
+        spin.to_str().unwrap(),
+    ]);
+    firsthit_ok(&args);
+    let quarter = pixels(&std::fs::read(scratch("spin-001.png")).unwrap());
+    let p_glyph = glyph([
+        "####.", "#...#", "#...#", "####.", "#....", "#....", "#....",
+    ]);
+    let right: Vec<bool> = (20..27)
+        .flat_map(|y| (58..63).map(move |x| (x, y)))
+        .map(|(x, y)| quarter[(y * 64 + x) * 3] == 255)
+        .collect();
+    assert_eq!(right, p_glyph, "P on the right a quarter turn on");
 }
