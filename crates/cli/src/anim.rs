@@ -8,8 +8,10 @@
 //! * APNG (an animated PNG) is lossless, every frame the PNG `render` would write, and plays
 //!   in web browsers; a viewer without APNG shows its first frame.
 //!
-//! The file is written under a temporary name beside the output and put in place when its
-//! last frame is in, so an interrupted run leaves no half animation under the name.
+//! The file is written where it is named, as a PNG is (through a link, its permissions
+//! kept), a frame at a time: a run that fails leaves no file (it is removed), one that is
+//! interrupted (Ctrl-C) the frames written so far, which viewers play (a GIF without its
+//! trailer) or show the first of (an APNG short of frames).
 
 use anyhow::{Context, Result, bail};
 use std::fs::File;
@@ -73,16 +75,15 @@ enum Encoder {
 }
 
 /// An animation being written: [`Writer::push`] each frame, then [`Writer::finish`].
-/// Dropped unfinished, it removes its temporary file.
+/// Dropped unfinished, it removes the file (a regular file; a link is left).
 pub struct Writer {
     out: PathBuf,
-    tmp: PathBuf,
     encoder: Option<Encoder>,
     frames: usize,
     pushed: usize,
     size: (u32, u32),
     delay: u16,
-    /// Put in place: nothing to remove.
+    /// Finished: nothing to remove.
     done: bool,
 }
 
@@ -98,7 +99,7 @@ impl std::fmt::Debug for Writer {
 
 impl Writer {
     /// Starts an animation of `frames` frames of `w` x `h` RGB pixels at `fps` frames per
-    /// second, played in a loop, to be put at `out` when it is done.
+    /// second, played in a loop, at `out`.
     pub fn create(
         out: &Path,
         format: Format,
@@ -116,12 +117,10 @@ impl Writer {
                 shown()
             );
         }
-        let tmp = temporary(out);
-        let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let file = File::create(out).with_context(|| format!("creating {}", shown()))?;
         let file = BufWriter::new(file);
         let mut writer = Writer {
             out: out.to_path_buf(),
-            tmp,
             encoder: None,
             frames,
             pushed: 0,
@@ -192,8 +191,7 @@ impl Writer {
         Ok(())
     }
 
-    /// Ends the file, which must have all its frames, and puts it at its name (replacing a
-    /// file there, as a PNG output is replaced).
+    /// Ends the file, which must have all its frames.
     pub fn finish(mut self) -> Result<()> {
         let shown = self.out.display().to_string();
         anyhow::ensure!(
@@ -210,7 +208,6 @@ impl Writer {
             Some(Encoder::Apng(e)) => e.finish().with_context(|| format!("writing {shown}"))?,
             None => bail!("{shown}: finished twice"),
         }
-        std::fs::rename(&self.tmp, &self.out).with_context(|| format!("writing {shown}"))?;
         self.done = true;
         Ok(())
     }
@@ -218,8 +215,11 @@ impl Writer {
 
 impl Drop for Writer {
     fn drop(&mut self) {
-        if !self.done {
-            let _ = std::fs::remove_file(&self.tmp);
+        // Closed first: an open file cannot be removed everywhere.
+        drop(self.encoder.take());
+        let regular = std::fs::symlink_metadata(&self.out).is_ok_and(|m| m.is_file());
+        if !self.done && regular {
+            let _ = std::fs::remove_file(&self.out);
         }
     }
 }
@@ -227,20 +227,6 @@ impl Drop for Writer {
 /// NeuQuant's sampling factor: 1 looks at every pixel (slow), 30 at one in 30; 10 is the
 /// `gif` crate's suggestion, about 40 ms a 512 x 512 frame here.
 const GIF_SPEED: i32 = 10;
-
-/// The temporary name of `out` while it is written: beside it, hidden, with the process id
-/// (its name cut to 200 bytes, so that one near the file system's 255 still fits).
-fn temporary(out: &Path) -> PathBuf {
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let mut cut = name.len().min(200);
-    while !name.is_char_boundary(cut) {
-        cut -= 1;
-    }
-    out.with_file_name(format!(".{}.{}.tmp", &name[..cut], std::process::id()))
-}
 
 #[cfg(test)]
 mod tests {
@@ -351,7 +337,7 @@ mod tests {
     }
 
     #[test]
-    fn an_unfinished_animation_leaves_nothing_and_a_finished_one_replaces_the_old() {
+    fn a_failed_animation_leaves_nothing_and_a_finished_one_replaces_the_old() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("a.gif");
         std::fs::write(&path, b"old").unwrap();
@@ -366,8 +352,8 @@ mod tests {
             let e = a.finish().unwrap_err().to_string();
             assert!(e.contains("1 of its 2 frames"), "{e}");
         }
-        assert_eq!(std::fs::read(&path).unwrap(), b"old");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        std::fs::write(&path, b"old").unwrap();
         write(&path, Format::Gif, &f, (3, 3), 10);
         assert_eq!(&std::fs::read(&path).unwrap()[..6], b"GIF89a");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
@@ -375,6 +361,44 @@ mod tests {
         let mut a = Writer::create(&path, Format::Apng, 1, (3, 3), 10).unwrap();
         a.push(&f[0]).unwrap();
         assert!(a.push(&f[1]).is_err());
+    }
+
+    /// Found by a review: written under a temporary name and renamed, an animation replaced
+    /// a link named as the output by a file, and an existing file's permissions by the
+    /// default ones; a PNG output writes through the link, into the file.
+    #[cfg(unix)]
+    #[test]
+    fn an_animation_is_written_through_a_link_into_the_file_its_permissions_kept() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let (target, link) = (dir.path().join("a.apng"), dir.path().join("link.apng"));
+        std::fs::write(&target, b"old").unwrap();
+        std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o600)).unwrap();
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let f = frames(2, 4, 4);
+        write(&link, Format::Apng, &f, (4, 4), 10);
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        let written = std::fs::read(&target).unwrap();
+        assert_eq!(&written[1..4], b"PNG");
+        let mode = std::fs::metadata(&target).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
+        // Failed through the link: the link is left (its target's frames are gone).
+        {
+            let mut a = Writer::create(&link, Format::Gif, 2, (4, 4), 10).unwrap();
+            a.push(&f[0]).unwrap();
+        }
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 
     #[test]

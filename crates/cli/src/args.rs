@@ -112,7 +112,8 @@ impl InputArgs {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Render iso-surfaces of a volume to a PNG (and optionally depth and statistics).
+    /// Render iso-surfaces of a volume to a PNG, or frames of a fly-through, turntable or
+    /// threshold sweep to PNGs or one animation (and optionally depth and statistics).
     #[command(long_about = RENDER_ABOUT)]
     Render(Box<RenderArgs>),
     /// Describe a volume file: format, dimensions, spacing, affine, sample type, values.
@@ -496,7 +497,7 @@ pub struct InfoArgs {
 }
 
 const RENDER_ABOUT: &str = "\
-Render iso-surfaces of a volume to a PNG.
+Render iso-surfaces of a volume to a PNG (or, with several frames, an animation).
 
 A ray from the eye through each pixel stops where the interpolated value first leaves the
 class it started in (the thresholds split the value range into classes). From outside the
@@ -584,7 +585,7 @@ pub struct RenderArgs {
     /// Fly-through: from --eye, the eye moves at constant speed through these points in
     /// turn (repeat the flag for a path along a vessel), looking --look-ahead mm ahead along
     /// the path (instead of at --look-at). The frames are written as OUT-000.png,
-    /// OUT-001.png, ... (four digits from 1001 frames on; --depth and --heatmap alike;
+    /// OUT-001.png, ... (more digits from 1001 frames on; --depth and --heatmap alike;
     /// --stats holds every frame).
     #[arg(long = "fly-through", value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub fly_through: Vec<DVec3>,
@@ -609,11 +610,12 @@ pub struct RenderArgs {
     /// the path, never rolling about it.
     #[arg(long)]
     pub follow_lumen: bool,
-    /// Turntable: N frames of the eye circling the point it looks at about the image up
-    /// (--up), one full turn, the eye moving to the right; from --eye and --look-at, or from
-    /// the default view drawn back so that the volume fits the picture at every angle. The
-    /// frames are written as --fly-through's are (OUT-000.png, ...), or as one animation
-    /// (-o OUT.gif or OUT.apng). To show a bone or a vessel tree from all round.
+    /// Turntable: N frames (2..=100000) of the eye circling the point it looks at about the
+    /// image up (--up), one full turn, the eye moving to the right; from --eye and
+    /// --look-at, from the default view drawn back so that the volume fits the picture at
+    /// every angle, or with --demo angioscopy from its inside view (whose eye soon leaves the
+    /// vessel). The frames are written as --fly-through's are (OUT-000.png, ...), or as one
+    /// animation (-o OUT.gif or OUT.apng). To show a bone or a vessel tree from all round.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..=100_000), conflicts_with_all = ["fly_through", "frames", "iso_sweep", "follow_lumen", "look_ahead"])]
     pub turntable: Option<u32>,
     /// Output PNG; with several frames (--fly-through, --turntable, --iso-sweep) OUT.gif or

@@ -267,16 +267,7 @@ pub fn turntable_eye(
             (lo.min(p), hi.max(p))
         });
     let centre = (lo + hi) * 0.5;
-    if up.abs().max_element() == 0.0 || !up.is_finite() {
-        return None;
-    }
-    let axis = (up / up.abs().max_element()).normalize();
-    let front = DVec3::NEG_Y - axis * axis.dot(DVec3::NEG_Y);
-    // A camera's own limit on an up along the view.
-    if front.length() <= 1e-9 {
-        return None;
-    }
-    let front = front.normalize();
+    let (axis, front) = turntable_axes(up)?;
     let (mut radius, mut reach) = (0.0_f64, 0.0_f64);
     for p in &corners {
         let along = (*p - centre).dot(axis);
@@ -288,6 +279,19 @@ pub fn turntable_eye(
     // As the front view's margin: 4 % around the box's near face.
     let distance = (reach / tan_y).max(radius / tan_x) * 1.04 + radius;
     Some((centre + front * distance, centre))
+}
+
+/// The axis of a turntable about `up` (unit) and the direction from the point looked at to
+/// the default view's eye (anterior, -y, made square to it); `None` where `up` is zero, not
+/// finite or along y, which the turn would look along.
+pub fn turntable_axes(up: DVec3) -> Option<(DVec3, DVec3)> {
+    if up.abs().max_element() == 0.0 || !up.is_finite() {
+        return None;
+    }
+    let axis = (up / up.abs().max_element()).normalize();
+    let front = DVec3::NEG_Y - axis * axis.dot(DVec3::NEG_Y);
+    // A camera's own limit on an up along the view.
+    (front.length() > 1e-9).then(|| (axis, front.normalize()))
 }
 
 /// The digits of the frame numbers of a fly-through of `frames` frames: 3, more from 1001.

@@ -227,6 +227,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "--fps sets the speed of an animation: it needs -o OUT.gif or OUT.apng (with --fly-through, --turntable or --iso-sweep)",
         ));
     }
+    if let (Some(_), Some(sets)) = (movie, &sweep)
+        && sets.len() < 2
+    {
+        return Err(usage(format!(
+            "-o {}: an animation needs several frames, and --iso-sweep gives one threshold; name a single picture .png",
+            args.output.display()
+        )));
+    }
     if let Some(n) = args.turntable {
         check_numbered_outputs(args, n as usize)?;
     }
@@ -249,6 +257,19 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (None, Some(_)) => return Err(usage("--look-at needs --eye")),
         (None, None) => None,
     };
+    // What the turntable's default views need of the image up, known before the volume is.
+    if args.turntable.is_some() && explicit.is_none() {
+        let up = args.up.unwrap_or(DVec3::Z);
+        if !up.is_finite() || up.abs().max_element() == 0.0 {
+            return Err(usage(format!(
+                "--up {}: an image up needs a finite direction",
+                firsthit_core::xyz(up)
+            )));
+        }
+        if demo != Some(Demo::Angioscopy) && crate::fly::turntable_axes(up).is_none() {
+            return Err(usage(turntable_along_y(up)));
+        }
+    }
     if fly.is_none() && args.follow_lumen {
         return Err(usage(
             "--follow-lumen follows a vessel in a fly-through: it needs --eye and --fly-through (or --frames with --demo angioscopy)",
@@ -342,7 +363,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
-        _ if args.turntable.is_some() => format!("--turntable: frame {i} (eye {e:?} mm)"),
+        (_, Some(_)) if args.turntable.is_some() => {
+            format!("--turntable: frame {i} (eye {e:?} mm)")
+        }
+        _ if args.turntable.is_some() => format!(
+            "--turntable: frame {i}'s eye {e:?} mm (a very narrow --size or --fov puts the default view's eye far away; give --eye and --look-at)"
+        ),
         (Some(_), _) if args.fly_through.is_empty() => {
             format!("the demo's fly-through: frame {i} (eye {e:?} mm)")
         }
@@ -425,6 +451,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         )
     };
     let fps = args.fps.unwrap_or(crate::anim::DEFAULT_FPS);
+    let frames_start = Instant::now();
     let mut animation = match movie {
         Some(format) => Some(crate::anim::Writer::create(
             &args.output,
@@ -508,6 +535,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     }
     bar.finish_and_clear();
+    // Rendering, shading and writing all the frames (the frames' own times are the renders').
+    let frames_wall = frames_start.elapsed().as_secs_f64();
     if let Some(a) = animation {
         a.finish()?;
     } else if sweep.is_some() {
@@ -606,12 +635,20 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
     let plural = if threads == 1 { "" } else { "s" };
     let destination = |first: &Path, last: &Path| match movie {
-        Some(format) => format!(
-            "{} ({}, {} frames at {fps} fps)",
-            args.output.display(),
-            format.name(),
-            shots.len()
-        ),
+        Some(format) => {
+            let played = 1.0 / format.frame_seconds(fps);
+            let speed = if (played - f64::from(fps)).abs() < 1e-9 {
+                format!("at {fps} fps")
+            } else {
+                format!("at {played:.1} fps: a GIF holds whole hundredths of a second")
+            };
+            format!(
+                "{} ({}, {} frames {speed}; {frames_wall:.1} s with writing)",
+                args.output.display(),
+                format.name(),
+                shots.len()
+            )
+        }
         None if many && sweep.is_none() => format!("{} .. {}", first.display(), last.display()),
         None => args.output.display().to_string(),
     };
@@ -707,6 +744,7 @@ fn turntable_cameras(
     volume: &AnyVolume,
     frames: u32,
 ) -> Result<Vec<Camera>> {
+    let default_view = args.eye.is_none() && demo != Some(Demo::Angioscopy);
     let (eye, look_at, up, fov) = match (args.eye, args.look_at) {
         (Some(eye), Some(look_at)) => (
             eye,
@@ -724,16 +762,27 @@ fn turntable_cameras(
             let up = args.up.unwrap_or(DVec3::Z);
             let fov = args.fov.unwrap_or(FOV_OUTSIDE);
             let Some((eye, look_at)) = crate::fly::turntable_eye(volume, fov, up, args.size) else {
-                return Err(usage(format!(
-                    "--turntable turns about --up {}, which is zero or along the default view's axis (y, front to back): give another --up, or --eye and --look-at",
-                    firsthit_core::xyz(up)
-                )));
+                return Err(usage(turntable_along_y(up)));
             };
             (eye, look_at, up, fov)
         }
     };
-    crate::fly::turntable(eye, look_at, up, fov, args.size, frames)
-        .map_err(|e| usage(format!("--turntable: {e}")))
+    crate::fly::turntable(eye, look_at, up, fov, args.size, frames).map_err(|e| {
+        let hint = if default_view {
+            " (a very narrow --size or --fov puts the default view's eye far away; give --eye and --look-at)"
+        } else {
+            ""
+        };
+        usage(format!("--turntable: {e}{hint}"))
+    })
+}
+
+/// Why a turntable's default view cannot turn about `up`.
+fn turntable_along_y(up: DVec3) -> String {
+    format!(
+        "--turntable turns about --up {}, which is zero or along the default view's axis (y, front to back): give another --up, or --eye and --look-at",
+        firsthit_core::xyz(up)
+    )
 }
 
 /// The interpolated value at `point` (world mm), `None` outside the volume's cells.
@@ -1094,7 +1143,13 @@ pub(crate) enum Written {
 /// Refuses an output path that would fail only after the work is done: a folder, a file
 /// not named for what is written in it (`what`), a folder that does not exist.
 pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()> {
-    if path.file_name().is_none() || path.is_dir() {
+    // Found by a review: `x.gif/` was taken for `x.gif` (a path's name drops the slash) and
+    // failed once every frame was rendered.
+    let slash = path
+        .as_os_str()
+        .to_string_lossy()
+        .ends_with(std::path::is_separator);
+    if path.file_name().is_none() || path.is_dir() || slash {
         return Err(usage(format!(
             "{flag} {}: that is a folder; name a file",
             path.display()
@@ -1104,6 +1159,16 @@ pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()>
         .file_name()
         .map(|n| n.to_string_lossy().to_lowercase())
         .unwrap_or_default();
+    // Found by a review: `.png` numbered its frames `.png-000`, a name without an extension.
+    if what != Written::Volume
+        && what != Written::Any
+        && [".png", ".gif", ".apng", ".npy"].contains(&name.as_str())
+    {
+        return Err(usage(format!(
+            "{flag} {}: name the file before its extension",
+            path.display()
+        )));
+    }
     let wrong = match what {
         Written::Png => {
             (!name.ends_with(".png")).then_some("the image is written as PNG: name it .png")
@@ -1135,7 +1200,23 @@ pub(crate) fn check_output(flag: &str, path: &Path, what: Written) -> Result<()>
             dir.display()
         )));
     }
-    Ok(())
+    writable(path).map_err(|e| usage(format!("{flag} {}: cannot be written: {e}", path.display())))
+}
+
+/// Whether `path` can be written, tried without changing it: a file there opened to append
+/// to, else one created and removed again (found by a review: a folder without write
+/// permission failed only once the volume was read and rendered).
+fn writable(path: &Path) -> std::io::Result<()> {
+    let mut open = fs::OpenOptions::new();
+    if path.exists() {
+        open.append(true).open(path).map(drop)
+    } else if fs::symlink_metadata(path).is_ok() {
+        // A link to nothing yet: writing creates its target; not tried here.
+        Ok(())
+    } else {
+        open.write(true).create_new(true).open(path)?;
+        fs::remove_file(path)
+    }
 }
 
 /// Refuses output paths that would fail or clash only after the frame is rendered: images

@@ -3094,7 +3094,7 @@ fn view_ends_a_script_at_its_first_bad_command_unless_told_to_keep_going() {
     assert_eq!(errors.len(), 3, "{stderr}");
     assert!(errors[0].contains("g\\u{1b}[31mpu"), "{}", errors[0]);
     assert!(
-        errors[2].contains("line 3: save: writing y.png/"),
+        errors[2].contains("line 3: save y.png/: that is a folder; name a file"),
         "{}",
         errors[2]
     );
@@ -4621,8 +4621,13 @@ fn an_animation_holds_the_frames_render_writes_one_by_one() {
             let out = firsthit_ok(&args);
             let stderr = String::from_utf8_lossy(&out.stderr);
             let format = ext.to_uppercase();
+            let speed = if ext == "gif" {
+                "at 33.3 fps: a GIF holds whole hundredths of a second"
+            } else {
+                "at 25 fps"
+            };
             assert!(
-                stderr.contains(&format!("({format}, {n} frames at {fps} fps)")),
+                stderr.contains(&format!("({format}, {n} frames {speed}; ")),
                 "{stderr}"
             );
             // No numbered frame beside it.
@@ -4720,6 +4725,91 @@ fn an_animation_holds_the_frames_render_writes_one_by_one() {
             "x.jpg",
         ],
         &["x.jpg", ".png, .gif or .apng"],
+    );
+    // Found by a review: each refused before any work (they failed after the frames were
+    // rendered, or numbered `.png-000`, or made a one-frame animation).
+    let slash = format!("{o}/");
+    for (name, needles) in [
+        (
+            ".png",
+            vec!["-o .png", "name the file before its extension"],
+        ),
+        (
+            ".GIF",
+            vec!["-o .GIF", "name the file before its extension"],
+        ),
+        (slash.as_str(), vec!["one.gif/", "that is a folder"]),
+    ] {
+        check_error(
+            &["render", p, "--iso", "500", "--turntable", "3", "-o", name],
+            &needles,
+        );
+    }
+    check_error(
+        &["render", p, "--iso-sweep", "100:100:100", "-o", o],
+        &["-o", "one.gif", "--iso-sweep gives one threshold"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--turntable",
+            "3",
+            "--depth",
+            ".npy",
+            "-o",
+            "x.png",
+        ],
+        &["--depth .npy", "name the file before its extension"],
+    );
+    // A folder not even root may write in.
+    #[cfg(target_os = "linux")]
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--turntable",
+            "3",
+            "-o",
+            "/proc/firsthit.gif",
+        ],
+        &["-o /proc/firsthit.gif", "cannot be written"],
+    );
+    check_error(
+        &[
+            "render",
+            "--demo",
+            "angioscopy",
+            "--turntable",
+            "3",
+            "--up",
+            "0,0,0",
+            "-o",
+            o,
+        ],
+        &["--up 0,0,0", "an image up needs a finite direction"],
+    );
+    check_error(
+        &[
+            "render",
+            p,
+            "--iso",
+            "500",
+            "--turntable",
+            "3",
+            "--up",
+            "0,-2,0",
+            "-o",
+            o,
+        ],
+        &[
+            "--turntable turns about --up 0,-2,0",
+            "along the default view's axis",
+        ],
     );
     // A sweep as an animation is not a sheet: not held to the sheet's size.
     let big = scratch("big-sweep.gif");
