@@ -46,7 +46,9 @@ SOURCES = {
     "colin27": ("apt", "mricron-data=1.2.20211006+dfsg-4", "mricron-data_1.2.20211006+dfsg-4_all.deb",
                 "d40aa0ed66cf89bf6cafa049ad3884703c9d975c2ee2737525b7196528df9d6f",
                 [("usr/share/mricron/templates/ch2.nii.gz", ""), ("usr/share/mricron/templates/ch2better.nii.gz", ""),
-                 ("usr/share/mricron/templates/inia19-t1-brain.nii.gz", "")]),
+                 ("usr/share/mricron/templates/inia19-t1-brain.nii.gz", ""),
+                 # The AAL atlas: a label map of 116 regions, and their names.
+                 ("usr/share/mricron/templates/aal.nii.gz", ""), ("usr/share/mricron/templates/aal.nii.txt", "")]),
     "itk-examples": ("apt", "insighttoolkit5-examples=5.2.1-5+deb12u1", "insighttoolkit5-examples_5.2.1-5+deb12u1_all.deb",
                      "6ca1f323eac0b3cba50e786bbf0f2c76ed44b52ecb9e7aeea808ccc42bf09f69",
                      [("usr/share/doc/insighttoolkit5-examples/examples/Data/", "")]),

@@ -494,6 +494,11 @@ pub struct InfoArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// List the values as a label map's labels, each with how many voxels hold it, to choose
+    /// `render --label` from (a value that is not a whole number, or more than 65536 of them,
+    /// says it is no label map).
+    #[arg(long)]
+    pub labels: bool,
 }
 
 const RENDER_ABOUT: &str = "\
@@ -558,6 +563,19 @@ pub struct RenderArgs {
     /// (vessel wall and stent).
     #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
     pub iso: Vec<f32>,
+    /// A segmentation's labels to draw (a label map: FreeSurfer's aseg.mgz, an atlas,
+    /// TotalSegmentator's output): the voxels holding one of these values (whole numbers and
+    /// ranges, e.g. 17, 17,53 or 1-34; a float map's values rounded) as one surface, at the
+    /// boundary halfway between their centres and their neighbours'. Repeat for several
+    /// surfaces, each in its own colour (--color), at most 16; instead of --iso.
+    #[arg(long = "label", value_name = "L[,L|A-B...]", value_parser = crate::labels::parse_group, allow_hyphen_values = true, conflicts_with_all = ["iso", "iso_sweep", "follow_lumen"])]
+    pub labels: Vec<crate::labels::Group>,
+    /// With --label: smooth each group's mask N times (a 1-2-1 filter along each axis, in
+    /// voxels) before its surface is drawn, halfway up the smoothed mask: rounder surfaces
+    /// than the voxels' steps, about where they were, but a part a voxel thin is lost
+    /// [default: 0, the mask's own surface].
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
+    pub smooth: u32,
     /// Eye position in world mm, X,Y,Z. Needs --look-at (or --fly-through).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub eye: Option<DVec3>,

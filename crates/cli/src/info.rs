@@ -184,6 +184,11 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     let v = &loaded.volume;
     let info = &loaded.info;
     let stats = with_volume!(v, vol => values(vol));
+    let labels = if args.labels {
+        Some(with_volume!(v, vol => labels(vol)))
+    } else {
+        None
+    };
     let spacing = with_volume!(v, vol => vol.spacing());
     let a = info.voxel_to_world;
     let rows: Vec<[f64; 4]> = (0..3)
@@ -219,6 +224,17 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             "infinite_samples": stats.infinite,
             "warnings": info.warnings,
         });
+        let mut json = json;
+        match &labels {
+            Some(Ok(list)) => {
+                json["labels"] = list
+                    .iter()
+                    .map(|(l, n)| serde_json::json!({"label": l, "voxels": n}))
+                    .collect();
+            }
+            Some(Err(why)) => json["labels_refused"] = serde_json::json!(why),
+            None => {}
+        }
         say!("{}", serde_json::to_string_pretty(&json)?);
         return crate::print_out(&text);
     }
@@ -287,10 +303,56 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             d.iter().product::<usize>()
         );
     }
+    match &labels {
+        Some(Ok(list)) => {
+            say!(
+                "labels        {} (label: voxels; `render --label N` draws label N)",
+                list.len()
+            );
+            let items: Vec<String> = list.iter().map(|(l, n)| format!("{l}: {n}")).collect();
+            let mut line = String::new();
+            for item in items {
+                if !line.is_empty() && line.len() + item.len() + 2 > 76 {
+                    say!("              {line}");
+                    line.clear();
+                }
+                if !line.is_empty() {
+                    line.push_str(", ");
+                }
+                line.push_str(&item);
+            }
+            if !line.is_empty() {
+                say!("              {line}");
+            }
+        }
+        Some(Err(why)) => say!("labels        none: {why}"),
+        None => {}
+    }
     for w in &info.warnings {
         say!("warning       {w}");
     }
     crate::print_out(&text)
+}
+
+/// The most distinct values [`labels`] lists.
+const MAX_LABELS: usize = 65536;
+
+/// The volume's values as labels, ascending, each with the voxels that hold it; or why it is
+/// no label map: a value that is not a whole number (or not finite), or more than
+/// [`MAX_LABELS`] of them.
+fn labels<T: Sample>(v: &Volume<T>) -> Result<Vec<(i64, u64)>, String> {
+    let mut counts = std::collections::BTreeMap::<i64, u64>::new();
+    for s in v.samples() {
+        let x = f64::from(s.to_f32());
+        if !x.is_finite() || x.fract() != 0.0 {
+            return Err(format!("it holds {x}, which is not a whole number"));
+        }
+        *counts.entry(x as i64).or_default() += 1;
+        if counts.len() > MAX_LABELS {
+            return Err(format!("it holds more than {MAX_LABELS} values"));
+        }
+    }
+    Ok(counts.into_iter().collect())
 }
 
 /// `x` with `decimals` decimals, or in exponent form beyond 1e15 (where the digits would run

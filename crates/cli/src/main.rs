@@ -20,6 +20,7 @@ mod bench;
 mod diff;
 mod fly;
 mod info;
+mod labels;
 mod load;
 mod npy;
 mod plot;

@@ -152,22 +152,43 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     // Validate everything the user typed before spending time on the volume.
     let layout = firsthit_phantom::chest_layout();
+    let labelled = !args.labels.is_empty();
+    if args.smooth > 0 && !labelled {
+        return Err(usage(
+            "--smooth smooths the masks of --label groups: it needs --label",
+        ));
+    }
+    if args.labels.len() > crate::labels::MAX_GROUPS {
+        return Err(usage(format!(
+            "--label given {} times: at most {} groups (each costs a byte per voxel); put labels in one group as --label 3,7,10-12",
+            args.labels.len(),
+            crate::labels::MAX_GROUPS
+        )));
+    }
     let iso_values = match (args.iso.is_empty(), demo) {
         _ if args.iso_sweep.is_some() => vec![0.0],
+        // Each group's mask is drawn at 0.5.
+        _ if labelled => vec![0.5],
         (false, _) => args.iso.clone(),
         (true, Some(Demo::Chest)) => vec![200.0],
         (true, Some(Demo::Angioscopy)) => layout.angioscopy_iso.to_vec(),
         (true, None) => {
             return Err(usage(
-                "--iso is needed to render a volume file (e.g. --iso 300 for bone in CT)",
+                "--iso is needed to render a volume file (e.g. --iso 300 for bone in CT; --label 17 for a label map's label 17)",
             ));
         }
     };
     let iso = IsoSet::new(&iso_values).map_err(|e| usage(format!("--iso: {e}")))?;
-    let surfaces = iso.values().len();
+    let surfaces = if labelled {
+        args.labels.len()
+    } else {
+        iso.values().len()
+    };
     if args.colors.len() > surfaces {
         let per = if args.iso_sweep.is_some() {
             "but each frame of --iso-sweep has one threshold".to_string()
+        } else if labelled {
+            format!("for {surfaces} --label group(s)")
         } else {
             format!("for {surfaces} threshold(s) {:?}", iso.values())
         };
@@ -386,7 +407,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         None => cameras.iter().map(|c| (c, &iso)).collect(),
     };
 
-    let palette = palette(demo, !args.iso.is_empty(), &args.colors);
+    let palette = palette(demo, !args.iso.is_empty() || labelled, &args.colors);
 
     let choice = Choice {
         renderer: args.renderer,
@@ -398,7 +419,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         opt: args.optimisations(),
     };
     let build_start = Instant::now();
-    let octree = prepare(choice, &volume)?;
+    let (octree, layers) = if labelled {
+        let layers = label_layers(choice, &volume, &source_name, &args.labels, args.smooth)?;
+        (None, Some(layers))
+    } else {
+        (prepare(choice, &volume)?, None)
+    };
     // Said once nothing can fail any more but the frames.
     if let Some(n) = steep_up {
         note!("{n}");
@@ -445,7 +471,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         )
     } else {
-        ProgressBar::new(u64::from(h)).with_style(
+        // Each label group's frame is rendered in turn.
+        let passes = layers.as_ref().map_or(1, |(l, _)| l.len() as u64);
+        ProgressBar::new(u64::from(h) * passes).with_style(
             ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         )
@@ -466,17 +494,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let mut tiles = Vec::new();
     let mut total = FrameTotals::default();
     for (i, &(camera, iso)) in shots.iter().enumerate() {
-        let frame = if many {
-            render_prepared(choice, &volume, octree.as_ref(), iso, camera, &NoProgress)?
-        } else {
-            render_prepared(
-                choice,
-                &volume,
-                octree.as_ref(),
-                iso,
-                camera,
-                &Bar(bar.clone()),
-            )?
+        let row_bar = Bar(bar.clone());
+        let progress: &dyn Progress = if many { &NoProgress } else { &row_bar };
+        let frame = match &layers {
+            Some((layers, _)) => crate::labels::render_layers(choice, layers, camera, progress)?,
+            None => render_prepared(choice, &volume, octree.as_ref(), iso, camera, progress)?,
         };
         let png = match movie {
             Some(_) => args.output.clone(),
@@ -575,8 +597,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             "renderer": choice.renderer.to_string(),
             "macro_cell": choice.macro_cell,
             "trim": choice.trim,
-            "octree_build_seconds": octree.as_ref().map(|_| octree_build_seconds),
-            "octree_bytes": octree.as_ref().map(|t| t.memory_bytes()),
+            "octree_build_seconds": (choice.renderer == RendererKind::Cell)
+                .then_some(octree_build_seconds),
+            "octree_bytes": octree.as_ref().map(|t| t.memory_bytes()).or_else(|| {
+                let (layers, _) = layers.as_ref()?;
+                layers.iter().map(|l| l.octree.as_ref().map(|t| t.memory_bytes())).sum()
+            }),
             "macro_cell_edges": octree.as_ref().map(|t| t.edges()),
             "est": choice.opt.est.to_string(),
             "holes": choice.opt.holes,
@@ -605,6 +631,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
         if let Some(n) = args.turntable {
             json["turntable_frames"] = serde_json::json!(n);
+        }
+        if let Some((_, voxels)) = &layers {
+            json["iso"] = serde_json::Value::Null;
+            let texts: Vec<&str> = args.labels.iter().map(|g| g.text.as_str()).collect();
+            json["labels"] = serde_json::json!(texts);
+            json["label_voxels"] = serde_json::json!(voxels);
+            json["smooth"] = serde_json::json!(args.smooth);
         }
         if let Some(format) = movie {
             json["animation"] = serde_json::json!({
@@ -696,6 +729,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             total.ray_steps as f64 / total.pixels as f64,
             args.output.display()
         );
+        if let Some((layers, _)) = &layers
+            && total.pixels_hit == 0
+        {
+            note!(
+                "note: no ray met the {} label group(s): does the camera look at them? (`firsthit info` gives the volume's affine and size)",
+                layers.len()
+            );
+        }
+        if layers.is_some() {
+            return Ok(());
+        }
         // Say why a picture shows nothing, or only the volume's box.
         let (lo, hi) = firsthit_core::with_volume!(&volume, v => v.value_range());
         let range = || {
@@ -732,6 +776,39 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `--label`'s groups as masks of `volume` (named `name`), each with its octree, and the
+/// voxels each holds; a group that holds none is refused, naming the values there are.
+fn label_layers(
+    choice: Choice,
+    volume: &AnyVolume,
+    name: &str,
+    groups: &[crate::labels::Group],
+    smooth: u32,
+) -> Result<(Vec<crate::labels::Layer>, Vec<u64>)> {
+    let mut layers = Vec::with_capacity(groups.len());
+    let mut counts = Vec::with_capacity(groups.len());
+    for group in groups {
+        let (mask, voxels) = crate::labels::mask(volume, group)?;
+        if voxels == 0 {
+            let (lo, hi) = firsthit_core::with_volume!(volume, v => v.value_range());
+            return Err(usage(format!(
+                "--label {}: no voxel of {name} holds that label (its values run {} .. {}; `firsthit info --labels` lists a label map's labels)",
+                group.text,
+                crate::plot::number_label(lo),
+                crate::plot::number_label(hi)
+            )));
+        }
+        let (mask, iso) = match crate::labels::smooth(&mask, smooth)? {
+            Some(smoothed) => (smoothed, 127.5),
+            None => (mask, 0.5),
+        };
+        let octree = prepare(choice, &mask)?;
+        layers.push(crate::labels::Layer { mask, iso, octree });
+        counts.push(voxels);
+    }
+    Ok((layers, counts))
 }
 
 /// The cameras of `--turntable frames`: about the image up, from `--eye` and `--look-at`,

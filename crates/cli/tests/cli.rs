@@ -4956,3 +4956,228 @@ fn orientation_labels_the_edges_with_the_directions_they_face() {
         .collect();
     assert_eq!(right, p_glyph, "P on the right a quarter turn on");
 }
+
+/// A mask of a label map written by nibabel (`tests/oracle/label_mask.py`): its path and the
+/// voxels it holds.
+fn nibabel_mask(src: &Path, group: &str, name: &str) -> (PathBuf, u64) {
+    nibabel_smoothed_mask(src, group, name, 0)
+}
+
+/// [`nibabel_mask`] smoothed `passes` times (0..=255, to be drawn at 127.5), as `--smooth`.
+fn nibabel_smoothed_mask(src: &Path, group: &str, name: &str, passes: u32) -> (PathBuf, u64) {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/oracle/label_mask.py");
+    let out = scratch(name);
+    let run = Command::new("python3")
+        .arg(&script)
+        .arg(src)
+        .arg(&out)
+        .arg(group)
+        .arg(passes.to_string())
+        .output()
+        .unwrap_or_else(|e| panic!("python3: {e}"));
+    assert!(
+        run.status.success(),
+        "label_mask.py failed (scripts/fetch-data.py installs nibabel): {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let voxels = String::from_utf8_lossy(&run.stdout).trim().parse().unwrap();
+    (out, voxels)
+}
+
+/// `--label`: the AAL atlas's left hippocampus (37) and right hippocampus and caudate (38, 72),
+/// seen from the patient's right so that the nearer hides the farther: each group drawn as
+/// nibabel's mask of it renders at 0.5 (to the byte, alone), together the nearer of the two
+/// per pixel (depth and colour), the voxels counted as nibabel counts them; a label no voxel
+/// holds, too many groups, and --label with --iso refused.
+#[test]
+fn label_groups_draw_a_segmentation_as_its_masks_render() {
+    let aal = data("colin27/aal.nii.gz");
+    let a = aal.to_str().unwrap();
+    let camera = [
+        "--eye",
+        "-250,20,-10",
+        "--look-at",
+        "0,20,-10",
+        "--size",
+        "96x80",
+        "--fov",
+        "35",
+    ];
+    let groups = [("37", "E0D0B0"), ("38,72", "4080C0")];
+    let mut singles = Vec::new();
+    for (k, (group, color)) in groups.iter().enumerate() {
+        let (mask, voxels) = nibabel_mask(&aal, group, &format!("mask-{k}.nii"));
+        assert!(voxels > 1000, "{group}: {voxels} voxels");
+        let (png, npy) = (
+            scratch(&format!("mask-{k}.png")),
+            scratch(&format!("mask-{k}.npy")),
+        );
+        let mut args = vec![
+            "render",
+            mask.to_str().unwrap(),
+            "--iso",
+            "0.5",
+            "--color",
+            color,
+        ];
+        args.extend(camera);
+        args.extend([
+            "-o",
+            png.to_str().unwrap(),
+            "--depth",
+            npy.to_str().unwrap(),
+        ]);
+        firsthit_ok(&args);
+        // One group alone: the very picture of its mask.
+        let alone = scratch(&format!("label-{k}.png"));
+        let mut args = vec!["render", a, "--label", group, "--color", color];
+        args.extend(camera);
+        args.extend(["-o", alone.to_str().unwrap()]);
+        firsthit_ok(&args);
+        assert_eq!(
+            std::fs::read(&alone).unwrap(),
+            std::fs::read(&png).unwrap(),
+            "--label {group}"
+        );
+        singles.push((
+            pixels(&std::fs::read(&png).unwrap()),
+            npy_values(&npy),
+            voxels,
+        ));
+    }
+    let (png, npy, json) = (
+        scratch("both.png"),
+        scratch("both.npy"),
+        scratch("both.json"),
+    );
+    let mut args = vec![
+        "render", a, "--label", "37", "--label", "38,72", "--color", "E0D0B0", "--color", "4080C0",
+    ];
+    args.extend(camera);
+    args.extend([
+        "-o",
+        png.to_str().unwrap(),
+        "--depth",
+        npy.to_str().unwrap(),
+        "--stats",
+        json.to_str().unwrap(),
+    ]);
+    firsthit_ok(&args);
+    let (both, depth) = (pixels(&std::fs::read(&png).unwrap()), npy_values(&npy));
+    let (mut hidden, mut hits) = (0, 0);
+    for i in 0..96 * 80 {
+        let (d0, d1) = (singles[0].1[i], singles[1].1[i]);
+        let k = usize::from(d1 < d0);
+        assert_eq!(depth[i], d0.min(d1), "pixel {i}: depth");
+        assert_eq!(
+            both[i * 3..i * 3 + 3],
+            singles[k].0[i * 3..i * 3 + 3],
+            "pixel {i}: colour"
+        );
+        hits += usize::from(depth[i].is_finite());
+        hidden += usize::from(d0.is_finite() && d1.is_finite());
+    }
+    assert!(
+        hidden > 50 && hits > 300,
+        "{hidden} pixels where one group hides the other, {hits} hit"
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(stats["labels"], serde_json::json!(["37", "38,72"]));
+    assert_eq!(
+        stats["label_voxels"],
+        serde_json::json!([singles[0].2, singles[1].2])
+    );
+    assert_eq!(stats["pixels_hit"], hits as u64);
+
+    // Smoothed twice: the surface at 127.5 of nibabel's mask smoothed alike.
+    let (smoothed, _) = nibabel_smoothed_mask(&aal, "38,72", "smooth.nii", 2);
+    let (want, got) = (scratch("smooth-mask.png"), scratch("smooth-label.png"));
+    let mut args = vec!["render", smoothed.to_str().unwrap(), "--iso", "127.5"];
+    args.extend(camera);
+    args.extend(["-o", want.to_str().unwrap()]);
+    firsthit_ok(&args);
+    let mut args = vec!["render", a, "--label", "38,72", "--smooth", "2"];
+    args.extend(camera);
+    args.extend(["-o", got.to_str().unwrap()]);
+    firsthit_ok(&args);
+    assert_eq!(
+        std::fs::read(&got).unwrap(),
+        std::fs::read(&want).unwrap(),
+        "--smooth 2"
+    );
+    assert_ne!(
+        pixels(&std::fs::read(&got).unwrap()),
+        singles[1].0,
+        "smoothing changed nothing"
+    );
+    check_error(
+        &["render", a, "--iso", "5", "--smooth", "1", "-o", "x.png"],
+        &["--smooth", "needs --label"],
+    );
+    // `info --labels` counts them alike, and every voxel once.
+    let out = firsthit_ok(&["info", a, "--labels", "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let listed = info["labels"].as_array().unwrap();
+    assert_eq!(listed.len(), 117, "0 and the 116 regions");
+    let count = |l: u64| {
+        listed
+            .iter()
+            .find(|e| e["label"] == l)
+            .and_then(|e| e["voxels"].as_u64())
+            .unwrap()
+    };
+    assert_eq!(count(37), singles[0].2);
+    assert_eq!(count(38) + count(72), singles[1].2);
+    let all: u64 = listed.iter().map(|e| e["voxels"].as_u64().unwrap()).sum();
+    assert_eq!(all, 181 * 217 * 181);
+    let text = String::from_utf8_lossy(&firsthit_ok(&["info", a, "--labels"]).stdout).into_owned();
+    assert!(text.contains("labels        117 (label: voxels;"), "{text}");
+    assert!(text.contains(&format!("37: {}", singles[0].2)), "{text}");
+    // A map of values that are not whole is no label map.
+    let raw = scratch("halves.raw");
+    let halves: Vec<u8> = [1.0f32, 2.0, 2.5, 0.0, 1.0, 1.0, 7.0, 2.0]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    std::fs::write(&raw, halves).unwrap();
+    let r = raw.to_str().unwrap();
+    let out = firsthit_ok(&[
+        "info",
+        r,
+        "--raw-dims",
+        "2,2,2",
+        "--raw-type",
+        "f32",
+        "--labels",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("labels        none: it holds 2.5, which is not a whole number"),
+        "{text}"
+    );
+    check_error(
+        &["render", a, "--label", "200", "-o", "x.png"],
+        &["--label 200", "no voxel of", "0 .. 116"],
+    );
+    check_error(
+        &["render", a, "--label", "3", "--iso", "5", "-o", "x.png"],
+        &["--label", "--iso"],
+    );
+    check_error(
+        &["render", a, "--label", "3.5", "-o", "x.png"],
+        &["--label", "\"3.5\" is not a whole number"],
+    );
+    let many: Vec<String> = (1..=17)
+        .flat_map(|l| ["--label".to_string(), l.to_string()])
+        .collect();
+    let mut args = vec!["render", a];
+    args.extend(refs(&many));
+    args.extend(["-o", "x.png"]);
+    check_error(&args, &["--label given 17 times", "at most 16"]);
+    check_error(
+        &[
+            "render", a, "--label", "3", "--color", "FF0000", "--color", "00FF00", "-o", "x.png",
+        ],
+        &["--color given 2 times", "for 1 --label group(s)"],
+    );
+}

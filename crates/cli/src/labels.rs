@@ -1,0 +1,316 @@
+//! `render --label`: a segmentation (a label map: FreeSurfer's `aseg.mgz`, an atlas such as
+//! AAL, TotalSegmentator's NIfTI) drawn as surfaces, each group of labels in its own colour.
+//!
+//! Thresholds cannot do this: a ray from outside crosses the lowest threshold first whatever
+//! label it meets, so every label would take the first threshold's colour, and a label
+//! between two others cannot be singled out by a range. Each group instead becomes a mask of
+//! its own (1 where a voxel holds one of its labels, else 0), rendered at 0.5, the surface
+//! halfway between the label's voxel centres and its neighbours', as a binary segmentation
+//! is usually drawn; the nearest hit of the groups' frames is kept per pixel.
+
+use anyhow::Result;
+use firsthit_core::{AnyVolume, Volume};
+use firsthit_pipeline::{Choice, Frame, MinMaxOctree, Progress, render_prepared};
+use rayon::prelude::*;
+
+/// The most `--label` groups: each costs a byte per voxel and an octree.
+pub const MAX_GROUPS: usize = 16;
+
+/// The labels of one `--label`: integers and inclusive ranges of them, as given.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Group {
+    /// Inclusive ranges, each `lo <= hi`.
+    ranges: Vec<(i64, i64)>,
+    /// As typed, for messages.
+    pub text: String,
+}
+
+/// The largest label magnitude taken: beyond it f32 samples no longer hold every integer.
+const MAX_LABEL: i64 = 1 << 24;
+
+/// Parses `--label`'s value: labels and ranges, comma-separated (`37`, `37,38`, `1-34`,
+/// `-2`, `-5--3`).
+pub fn parse_group(s: &str) -> Result<Group, String> {
+    let number = |w: &str| -> Result<i64, String> {
+        let v: i64 = w
+            .trim()
+            .parse()
+            .map_err(|_| format!("{w:?} is not a whole number (a label)"))?;
+        if v.abs() > MAX_LABEL {
+            return Err(format!(
+                "{v} is beyond the labels taken, -{MAX_LABEL}..={MAX_LABEL}"
+            ));
+        }
+        Ok(v)
+    };
+    let mut ranges = Vec::new();
+    for item in s.split(',') {
+        let item = item.trim();
+        if item.is_empty() {
+            return Err(format!(
+                "{s:?}: an empty label; give labels as 3 or 3,7 or 1-34"
+            ));
+        }
+        // A range's dash: one after the first character (which may be a minus sign).
+        let dash = item
+            .char_indices()
+            .skip(1)
+            .find(|&(i, c)| c == '-' && !item[..i].ends_with('-'))
+            .map(|(i, _)| i);
+        let (lo, hi) = match dash {
+            Some(i) => (number(&item[..i])?, number(&item[i + 1..])?),
+            None => {
+                let v = number(item)?;
+                (v, v)
+            }
+        };
+        if lo > hi {
+            return Err(format!("{item:?}: the range runs down ({lo} > {hi})"));
+        }
+        ranges.push((lo, hi));
+    }
+    Ok(Group {
+        ranges,
+        text: s.to_string(),
+    })
+}
+
+impl Group {
+    /// Whether a voxel of physical value `v` holds one of the labels: `v` rounded to the
+    /// nearest whole number, halves to even as NumPy rounds them (a float label map, or one
+    /// scaled, holds them within rounding).
+    pub fn holds(&self, v: f32) -> bool {
+        if !v.is_finite() {
+            return false;
+        }
+        let r = f64::from(v).round_ties_even();
+        self.ranges
+            .iter()
+            .any(|&(lo, hi)| lo as f64 <= r && r <= hi as f64)
+    }
+}
+
+/// The mask of `group` in `volume`: a u8 volume on the same grid, 1 where a voxel holds one
+/// of its labels, else 0; and how many voxels do.
+pub fn mask(volume: &AnyVolume, group: &Group) -> Result<(AnyVolume, u64)> {
+    firsthit_core::with_volume!(volume, v => {
+        let data: Vec<u8> = v
+            .samples()
+            .par_iter()
+            .map(|s| u8::from(group.holds(firsthit_core::Sample::to_f32(*s))))
+            .collect();
+        let count = data.par_iter().map(|&b| u64::from(b)).sum();
+        let mask = Volume::new(v.dims(), data, v.voxel_to_world())?;
+        Ok((mask.into(), count))
+    })
+}
+
+/// A group's mask, the threshold its surface is drawn at, and its octree (for the
+/// cell-based renderer).
+#[derive(Debug)]
+pub struct Layer {
+    pub mask: AnyVolume,
+    pub iso: f32,
+    pub octree: Option<MinMaxOctree>,
+}
+
+/// `mask` (0 and 1) smoothed `passes` times by a 1-2-1 filter along each axis in turn (the
+/// edges repeated beyond the volume), as 0..=255, to be drawn at 127.5: a rounder surface
+/// about where the mask's is, but a part one voxel thin fades below the threshold and is
+/// lost. `None` for no passes.
+pub fn smooth(mask: &AnyVolume, passes: u32) -> Result<Option<AnyVolume>> {
+    if passes == 0 {
+        return Ok(None);
+    }
+    let AnyVolume::U8(m) = mask else {
+        anyhow::bail!("a label mask is u8");
+    };
+    let dims = m.dims();
+    let mut field: Vec<f32> = m.samples().iter().map(|&b| f32::from(b) * 255.0).collect();
+    let strides = [1, dims[0], dims[0] * dims[1]];
+    let mut out = vec![0.0f32; field.len()];
+    for _ in 0..passes {
+        for axis in 0..3 {
+            let (n, stride) = (dims[axis], strides[axis]);
+            out.par_iter_mut().enumerate().for_each(|(i, o)| {
+                let k = (i / stride) % n;
+                let before = if k > 0 { i - stride } else { i };
+                let after = if k + 1 < n { i + stride } else { i };
+                *o = 0.25 * field[before] + 0.5 * field[i] + 0.25 * field[after];
+            });
+            std::mem::swap(&mut field, &mut out);
+        }
+    }
+    let data: Vec<u8> = field
+        .iter()
+        .map(|&v| v.round().clamp(0.0, 255.0) as u8)
+        .collect();
+    Ok(Some(Volume::new(dims, data, m.voxel_to_world())?.into()))
+}
+
+/// One frame of `layers` from `camera`: each mask rendered at 0.5, the nearest hit kept per
+/// pixel, its `iso` the index of its group (so that the palette colours groups); the counts
+/// and times summed, the rays per pixel too, the pixels hit those of the whole.
+pub fn render_layers(
+    choice: Choice,
+    layers: &[Layer],
+    camera: &firsthit_core::Camera,
+    progress: &dyn Progress,
+) -> Result<Frame> {
+    let mut whole: Option<Frame> = None;
+    for (g, layer) in layers.iter().enumerate() {
+        let iso = firsthit_core::IsoSet::new(&[layer.iso])?;
+        let mut frame = render_prepared(
+            choice,
+            &layer.mask,
+            layer.octree.as_ref(),
+            &iso,
+            camera,
+            progress,
+        )?;
+        // At most MAX_GROUPS groups: the index fits.
+        let index = g as u8;
+        for hit in frame.hits.pixels_mut().iter_mut().flatten() {
+            hit.iso = index;
+        }
+        match whole.as_mut() {
+            None => whole = Some(frame),
+            Some(w) => merge(w, &frame),
+        }
+    }
+    let mut whole = whole.ok_or_else(|| anyhow::anyhow!("--label: no group to render"))?;
+    whole.stats.pixels_hit = whole.hits.pixels().iter().filter(|h| h.is_some()).count() as u64;
+    Ok(whole)
+}
+
+/// `frame` into `whole`: the nearer hit per pixel, counts and times added.
+fn merge(whole: &mut Frame, frame: &Frame) {
+    for (w, f) in whole.hits.pixels_mut().iter_mut().zip(frame.hits.pixels()) {
+        if let Some(f) = f
+            && w.is_none_or(|w| f.t < w.t)
+        {
+            *w = Some(*f);
+        }
+    }
+    if let (Some(w), Some(f)) = (whole.rays_per_pixel.as_mut(), &frame.rays_per_pixel) {
+        for (a, b) in w.pixels_mut().iter_mut().zip(f.pixels()) {
+            *a = a.saturating_add(*b);
+        }
+    }
+    let (s, o) = (&mut whole.stats, &frame.stats);
+    s.add_counts(o);
+    s.seconds += o.seconds;
+    s.octree_seconds += o.octree_seconds;
+    s.raster_seconds += o.raster_seconds;
+    s.rays_seconds += o.rays_seconds;
+    s.est_seconds += o.est_seconds;
+    s.holes_seconds += o.holes_seconds;
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn labels_and_ranges_are_read_and_bad_ones_refused() {
+        let g = parse_group("37, 38,40-42").unwrap();
+        for (v, holds) in [
+            (37.0, true),
+            (38.0, true),
+            (39.0, false),
+            (40.0, true),
+            (41.6, true),
+            (42.4, true),
+            (42.5, true),
+            (43.5, false),
+            (36.5, false),
+            (37.5, true),
+            (f32::NAN, false),
+            (f32::INFINITY, false),
+        ] {
+            assert_eq!(g.holds(v), holds, "{v}");
+        }
+        let neg = parse_group("-5--3,-1").unwrap();
+        assert!(neg.holds(-4.0) && neg.holds(-1.0) && !neg.holds(-2.0) && !neg.holds(3.0));
+        // A range as wide as the labels taken costs nothing (it is not listed out).
+        assert!(parse_group("0-16777216").unwrap().holds(123_456.0));
+        for (bad, needle) in [
+            ("", "an empty label"),
+            ("3,,4", "an empty label"),
+            ("x", "\"x\" is not a whole number"),
+            ("2.5", "\"2.5\" is not a whole number"),
+            ("9-3", "the range runs down (9 > 3)"),
+            ("1-", "\"\" is not a whole number"),
+            ("99999999999", "beyond the labels taken"),
+        ] {
+            let e = parse_group(bad).unwrap_err();
+            assert!(e.contains(needle), "{bad:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn smoothing_spreads_a_mask_as_its_filter_does_and_keeps_a_thick_part() {
+        // A 7^3 mask of a 3^3 cube at the centre, smoothed once: each axis 1-2-1 in turn.
+        let n = 7;
+        let data: Vec<u8> = (0..n * n * n)
+            .map(|i| {
+                let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+                u8::from([x, y, z].iter().all(|c| (2..5).contains(c)))
+            })
+            .collect();
+        let volume: AnyVolume = Volume::new([n; 3], data, firsthit_core::glam::DAffine3::IDENTITY)
+            .unwrap()
+            .into();
+        assert!(smooth(&volume, 0).unwrap().is_none());
+        let AnyVolume::U8(s) = smooth(&volume, 1).unwrap().unwrap() else {
+            panic!("u8")
+        };
+        // Along one axis the cube's profile 0 0 1 1 1 0 0 becomes 0 .25 .75 1 .75 .25 0.
+        let profile = [0.0, 0.25, 0.75, 1.0, 0.75, 0.25, 0.0];
+        for z in 0..n {
+            for y in 0..n {
+                for x in 0..n {
+                    let want = 255.0 * profile[x] * profile[y] * profile[z];
+                    let got = f64::from(s.samples()[x + n * (y + n * z)]);
+                    assert!(
+                        (got - want).abs() <= 0.5,
+                        "({x}, {y}, {z}): {got} for {want}"
+                    );
+                }
+            }
+        }
+        // The centre stays above 127.5; a lone voxel fades below it.
+        assert_eq!(s.samples()[3 + n * (3 + n * 3)], 255);
+        let mut lone = vec![0u8; n * n * n];
+        lone[3 + n * (3 + n * 3)] = 1;
+        let lone: AnyVolume = Volume::new([n; 3], lone, firsthit_core::glam::DAffine3::IDENTITY)
+            .unwrap()
+            .into();
+        let AnyVolume::U8(l) = smooth(&lone, 1).unwrap().unwrap() else {
+            panic!("u8")
+        };
+        assert_eq!(l.samples()[3 + n * (3 + n * 3)], 32, "255 / 8");
+    }
+
+    #[test]
+    fn a_mask_holds_the_groups_voxels_on_the_same_grid() {
+        let affine = firsthit_core::glam::DAffine3::from_scale(firsthit_core::glam::DVec3::new(
+            0.5, 1.0, 2.0,
+        ));
+        let data: Vec<i16> = (0..4 * 3 * 2).map(|i| (i % 5) as i16).collect();
+        let volume: AnyVolume = Volume::new([4, 3, 2], data.clone(), affine).unwrap().into();
+        let (mask, count) = mask(&volume, &parse_group("1,3-4").unwrap()).unwrap();
+        assert_eq!(mask.dims(), [4, 3, 2]);
+        assert_eq!(mask.voxel_to_world(), affine);
+        let AnyVolume::U8(m) = &mask else {
+            panic!("a mask of u8")
+        };
+        let want: Vec<u8> = data
+            .iter()
+            .map(|&v| u8::from([1, 3, 4].contains(&v)))
+            .collect();
+        assert_eq!(m.samples(), &want[..]);
+        assert_eq!(count, want.iter().map(|&b| u64::from(b)).sum::<u64>());
+    }
+}
