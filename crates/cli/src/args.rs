@@ -499,6 +499,10 @@ pub struct InfoArgs {
     /// says it is no label map).
     #[arg(long)]
     pub labels: bool,
+    /// With --labels: a label table (as `render --label-names` takes it) whose names are
+    /// listed beside the labels.
+    #[arg(long, value_name = "FILE", requires = "labels")]
+    pub label_names: Option<PathBuf>,
 }
 
 const RENDER_ABOUT: &str = "\
@@ -570,6 +574,13 @@ pub struct RenderArgs {
     /// surfaces, each in its own colour (--color), at most 16; instead of --iso.
     #[arg(long = "label", value_name = "L[,L|A-B...]", value_parser = crate::labels::parse_group, allow_hyphen_values = true, conflicts_with_all = ["iso", "iso_sweep", "follow_lumen"])]
     pub labels: Vec<crate::labels::Group>,
+    /// With --label: a label table naming the labels (`17 Left-Hippocampus 220 216 20 0` a
+    /// line, as FreeSurfer's FreeSurferColorLUT.txt and 3D Slicer's colour tables write it;
+    /// MRIcron's atlas .txt; ITK-SNAP's label descriptions), so that --label takes names
+    /// (--label Left-Hippocampus, in any case) and each group without a --color takes its
+    /// first label's colour from the table where it gives one.
+    #[arg(long, value_name = "FILE")]
+    pub label_names: Option<PathBuf>,
     /// With --label: smooth each group's mask N times (a 1-2-1 filter along each axis, in
     /// voxels) before its surface is drawn, halfway up the smoothed mask: rounder surfaces
     /// than the voxels' steps, about where they were, but a part a voxel thin is lost

@@ -184,6 +184,11 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     let v = &loaded.volume;
     let info = &loaded.info;
     let stats = with_volume!(v, vol => values(vol));
+    let table = match &args.label_names {
+        Some(path) => Some(crate::labels::Table::read(path)?),
+        None => None,
+    };
+    let name = |l: i64| table.as_ref().and_then(|t| t.of(l)).map(|e| e.1.as_str());
     let labels = if args.labels {
         Some(with_volume!(v, vol => labels(vol)))
     } else {
@@ -229,7 +234,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
             Some(Ok(list)) => {
                 json["labels"] = list
                     .iter()
-                    .map(|(l, n)| serde_json::json!({"label": l, "voxels": n}))
+                    .map(|(l, n)| serde_json::json!({"label": l, "name": name(*l), "voxels": n}))
                     .collect();
             }
             Some(Err(why)) => json["labels_refused"] = serde_json::json!(why),
@@ -309,7 +314,13 @@ pub fn run(args: &InfoArgs) -> Result<()> {
                 "labels        {} (label: voxels; `render --label N` draws label N)",
                 list.len()
             );
-            let items: Vec<String> = list.iter().map(|(l, n)| format!("{l}: {n}")).collect();
+            let items: Vec<String> = list
+                .iter()
+                .map(|(l, n)| match name(*l) {
+                    Some(name) => format!("{l} {name}: {n}"),
+                    None => format!("{l}: {n}"),
+                })
+                .collect();
             let mut line = String::new();
             for item in items {
                 if !line.is_empty() && line.len() + item.len() + 2 > 76 {

@@ -16,13 +16,110 @@ use rayon::prelude::*;
 /// The most `--label` groups: each costs a byte per voxel and an octree.
 pub const MAX_GROUPS: usize = 16;
 
-/// The labels of one `--label`: integers and inclusive ranges of them, as given.
+/// The labels of one `--label`: integers and inclusive ranges of them, and names to be
+/// looked up in a label table (`--label-names`), as given.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Group {
     /// Inclusive ranges, each `lo <= hi`.
     ranges: Vec<(i64, i64)>,
+    /// Names not yet looked up.
+    names: Vec<String>,
     /// As typed, for messages.
     pub text: String,
+}
+
+/// The longest label table read (FreeSurfer's own LUT is under 1 MB).
+const MAX_TABLE_BYTES: u64 = 16 << 20;
+
+/// A label's number, name and colour (sRGB bytes, where its line gives one).
+pub type Entry = (i64, String, Option<[u8; 3]>);
+
+/// A label table (`--label-names FILE`): a label's number, its name and perhaps its colour
+/// per line, as FreeSurfer's `FreeSurferColorLUT.txt` and 3D Slicer's colour tables
+/// (`17 Left-Hippocampus 220 216 20 0`), MRIcron's atlas tables (`37 Hippocampus_L 4101`)
+/// and ITK-SNAP's label descriptions (`17 220 216 20 1 1 1 "Left-Hippocampus"`) write them;
+/// `#` starts a comment.
+#[derive(Debug, Clone, Default)]
+pub struct Table {
+    pub entries: Vec<Entry>,
+}
+
+impl Table {
+    /// Reads `path`, refusing, with its line, a line whose first word is not a label's
+    /// number or that names none.
+    pub fn read(path: &std::path::Path) -> Result<Table> {
+        use std::io::Read;
+        let shown = path.display();
+        let file =
+            std::fs::File::open(path).map_err(|e| anyhow::anyhow!("--label-names {shown}: {e}"))?;
+        let mut bytes = Vec::new();
+        file.take(MAX_TABLE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| anyhow::anyhow!("--label-names {shown}: {e}"))?;
+        if bytes.len() as u64 > MAX_TABLE_BYTES {
+            anyhow::bail!(
+                "--label-names {shown}: longer than {MAX_TABLE_BYTES} bytes: no label table"
+            );
+        }
+        let text = String::from_utf8_lossy(&bytes);
+        let mut entries = Vec::new();
+        for (n, line) in text.lines().enumerate() {
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let bad = |why: &str| {
+                anyhow::anyhow!("--label-names {shown}: line {}: {why}: {line:?}", n + 1)
+            };
+            let mut words = line.split_whitespace();
+            let number: i64 = words
+                .next()
+                .and_then(|w| w.parse().ok())
+                .ok_or_else(|| bad("its first word is not a label's number"))?;
+            let byte = |w: &str| w.parse::<u8>().ok();
+            let (name, color) = if let (Some(a), Some(b)) = (line.find('"'), line.rfind('"')) {
+                // ITK-SNAP: the name quoted last, the colour the three words after the number.
+                let rgb: Vec<u8> = line[..a]
+                    .split_whitespace()
+                    .skip(1)
+                    .take(3)
+                    .filter_map(byte)
+                    .collect();
+                let name = line.get(a + 1..b).unwrap_or("").trim().to_string();
+                (name, <[u8; 3]>::try_from(rgb).ok())
+            } else {
+                let name = words.next().unwrap_or("").to_string();
+                let rest: Vec<&str> = words.collect();
+                // Three bytes after the name (and perhaps an alpha): a colour; MRIcron's
+                // single code after it is none.
+                let rgb: Option<Vec<u8>> =
+                    (rest.len() >= 3).then(|| rest[..3].iter().filter_map(|w| byte(w)).collect());
+                (name, rgb.and_then(|v| <[u8; 3]>::try_from(v).ok()))
+            };
+            if name.is_empty() {
+                return Err(bad("it names no label"));
+            }
+            entries.push((number, name, color));
+        }
+        if entries.is_empty() {
+            anyhow::bail!("--label-names {shown}: no label in it");
+        }
+        Ok(Table { entries })
+    }
+
+    /// The entry of label `number`, if the table has one.
+    pub fn of(&self, number: i64) -> Option<&Entry> {
+        self.entries.iter().find(|e| e.0 == number)
+    }
+
+    /// The numbers of the labels named `name`, in any case.
+    fn numbers(&self, name: &str) -> Vec<i64> {
+        self.entries
+            .iter()
+            .filter(|e| e.1.eq_ignore_ascii_case(name))
+            .map(|e| e.0)
+            .collect()
+    }
 }
 
 /// The largest label magnitude taken: beyond it f32 samples no longer hold every integer.
@@ -44,12 +141,23 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
         Ok(v)
     };
     let mut ranges = Vec::new();
+    let mut names = Vec::new();
     for item in s.split(',') {
         let item = item.trim();
         if item.is_empty() {
             return Err(format!(
                 "{s:?}: an empty label; give labels as 3 or 3,7 or 1-34"
             ));
+        }
+        // A word that does not start as a number does is a name (Left-Hippocampus).
+        let numeric = item.starts_with(|c: char| c.is_ascii_digit())
+            || (item.starts_with('-') && item[1..].starts_with(|c: char| c.is_ascii_digit()));
+        if !numeric {
+            if item.contains(char::is_whitespace) {
+                return Err(format!("{item:?} is not a label's number or name"));
+            }
+            names.push(item.to_string());
+            continue;
         }
         // A range's dash: one after the first character (which may be a minus sign).
         let dash = item
@@ -71,11 +179,61 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
     }
     Ok(Group {
         ranges,
+        names,
         text: s.to_string(),
     })
 }
 
 impl Group {
+    /// The group with its names looked up in `table` (read from `path`), each a label of its
+    /// own; refused where a name is given without a table, or is not in it.
+    pub fn resolved(&self, table: Option<(&Table, &std::path::Path)>) -> Result<Group, String> {
+        if self.names.is_empty() {
+            return Ok(self.clone());
+        }
+        let Some((table, path)) = table else {
+            return Err(format!(
+                "--label {}: {:?} is a name: give --label-names FILE, a label table that names it",
+                self.text, self.names[0]
+            ));
+        };
+        let mut ranges = self.ranges.clone();
+        for name in &self.names {
+            let numbers = table.numbers(name);
+            if numbers.is_empty() {
+                let lower = name.to_ascii_lowercase();
+                let like: Vec<&str> = table
+                    .entries
+                    .iter()
+                    .map(|e| e.1.as_str())
+                    .filter(|n| n.to_ascii_lowercase().contains(&lower))
+                    .take(5)
+                    .collect();
+                let hint = if like.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (it names {})", like.join(", "))
+                };
+                return Err(format!(
+                    "--label {}: no label of {} is named {name:?}{hint}",
+                    self.text,
+                    path.display()
+                ));
+            }
+            ranges.extend(numbers.into_iter().map(|n| (n, n)));
+        }
+        Ok(Group {
+            ranges,
+            names: Vec::new(),
+            text: self.text.clone(),
+        })
+    }
+
+    /// The group's first label (whose colour a table gives it).
+    pub fn first(&self) -> Option<i64> {
+        self.ranges.first().map(|r| r.0)
+    }
+
     /// Whether a voxel of physical value `v` holds one of the labels: `v` rounded to the
     /// nearest whole number, halves to even as NumPy rounds them (a float label map, or one
     /// scaled, holds them within rounding).
@@ -238,7 +396,8 @@ mod tests {
         for (bad, needle) in [
             ("", "an empty label"),
             ("3,,4", "an empty label"),
-            ("x", "\"x\" is not a whole number"),
+            ("x y", "\"x y\" is not a label's number or name"),
+            ("3-x", "\"x\" is not a whole number"),
             ("2.5", "\"2.5\" is not a whole number"),
             ("9-3", "the range runs down (9 > 3)"),
             ("1-", "\"\" is not a whole number"),
@@ -291,6 +450,64 @@ mod tests {
             panic!("u8")
         };
         assert_eq!(l.samples()[3 + n * (3 + n * 3)], 32, "255 / 8");
+    }
+
+    fn table(text: &str) -> Result<Table> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("lut.txt");
+        std::fs::write(&path, text).unwrap();
+        Table::read(&path)
+    }
+
+    #[test]
+    fn label_tables_of_each_kind_are_read_and_names_looked_up() {
+        // FreeSurfer's LUT (colour and alpha), MRIcron's atlas table (a code, no colour),
+        // ITK-SNAP's descriptions (the name quoted last), comments, blank lines and CRLF.
+        let t = table(
+            "#No. Label Name:   R   G   B   A\r\n\r\n\
+             0   Unknown        0   0   0   0\r\n\
+             17  Left-Hippocampus   220 216  20   0 # a comment\n\
+             37 Hippocampus_L 4101\n\
+             53    255   0   0        1  1  1    \"Right Hippo campus\"\n",
+        )
+        .unwrap();
+        assert_eq!(
+            t.entries,
+            vec![
+                (0, "Unknown".to_string(), Some([0, 0, 0])),
+                (17, "Left-Hippocampus".to_string(), Some([220, 216, 20])),
+                (37, "Hippocampus_L".to_string(), None),
+                (53, "Right Hippo campus".to_string(), Some([255, 0, 0])),
+            ]
+        );
+        let path = std::path::Path::new("lut.txt");
+        let g = parse_group("left-hippocampus,HIPPOCAMPUS_L,5").unwrap();
+        let r = g.resolved(Some((&t, path))).unwrap();
+        assert!(r.holds(17.0) && r.holds(37.0) && r.holds(5.0) && !r.holds(53.0));
+        assert_eq!(r.first(), Some(5));
+        let e = g.resolved(None).unwrap_err();
+        assert!(e.contains("is a name: give --label-names FILE"), "{e}");
+        let e = parse_group("Hippo")
+            .unwrap()
+            .resolved(Some((&t, path)))
+            .unwrap_err();
+        assert!(
+            e.contains("no label of lut.txt is named \"Hippo\" (it names Left-Hippocampus, Hippocampus_L, Right Hippo campus)"),
+            "{e}"
+        );
+        assert!(parse_group("Left Hippocampus").is_err());
+        for (bad, needle) in [
+            (
+                "x 1 2 3\n",
+                "line 1: its first word is not a label's number: \"x 1 2 3\"",
+            ),
+            ("# only\n\n", "no label in it"),
+            ("3\n", "line 1: it names no label"),
+            ("4 \"\" 1 2 3\n", "it names no label"),
+        ] {
+            let e = table(bad).unwrap_err().to_string();
+            assert!(e.contains(needle), "{bad:?}: {e}");
+        }
     }
 
     #[test]

@@ -165,6 +165,22 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             crate::labels::MAX_GROUPS
         )));
     }
+    let table = match &args.label_names {
+        Some(path) if args.labels.is_empty() => {
+            return Err(usage(format!(
+                "--label-names {} names the labels of --label: it needs --label",
+                path.display()
+            )));
+        }
+        Some(path) => Some(crate::labels::Table::read(path)?),
+        None => None,
+    };
+    let groups: Vec<crate::labels::Group> = args
+        .labels
+        .iter()
+        .map(|g| g.resolved(table.as_ref().zip(args.label_names.as_deref())))
+        .collect::<Result<_, String>>()
+        .map_err(usage)?;
     let iso_values = match (args.iso.is_empty(), demo) {
         _ if args.iso_sweep.is_some() => vec![0.0],
         // Each group's mask is drawn at 0.5.
@@ -407,7 +423,24 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         None => cameras.iter().map(|c| (c, &iso)).collect(),
     };
 
-    let palette = palette(demo, !args.iso.is_empty() || labelled, &args.colors);
+    let mut palette = palette(demo, !args.iso.is_empty() || labelled, &args.colors);
+    if let Some(table) = &table
+        && args.colors.is_empty()
+    {
+        // Each group its first label's colour in the table, else the default one.
+        let defaults = palette.clone();
+        palette.surfaces = groups
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                let rgb = g.first().and_then(|l| table.of(l)).and_then(|e| e.2);
+                match rgb {
+                    Some(c) => c.map(|b| (f32::from(b) / 255.0).powf(2.2)),
+                    None => defaults.surface(i as u8),
+                }
+            })
+            .collect();
+    }
 
     let choice = Choice {
         renderer: args.renderer,
@@ -420,7 +453,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
     let build_start = Instant::now();
     let (octree, layers) = if labelled {
-        let layers = label_layers(choice, &volume, &source_name, &args.labels, args.smooth)?;
+        let layers = label_layers(choice, &volume, &source_name, &groups, args.smooth)?;
         (None, Some(layers))
     } else {
         (prepare(choice, &volume)?, None)
@@ -638,6 +671,21 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             json["labels"] = serde_json::json!(texts);
             json["label_voxels"] = serde_json::json!(voxels);
             json["smooth"] = serde_json::json!(args.smooth);
+            if let Some(table) = &table {
+                // Each group's labels' names, where the table names them.
+                let names: Vec<Vec<&str>> = groups
+                    .iter()
+                    .map(|g| {
+                        table
+                            .entries
+                            .iter()
+                            .filter(|e| g.holds(e.0 as f32))
+                            .map(|e| e.1.as_str())
+                            .collect()
+                    })
+                    .collect();
+                json["label_names"] = serde_json::json!(names);
+            }
         }
         if let Some(format) = movie {
             json["animation"] = serde_json::json!({

@@ -5114,6 +5114,103 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
         &["render", a, "--iso", "5", "--smooth", "1", "-o", "x.png"],
         &["--smooth", "needs --label"],
     );
+    // By name, from the atlas's own table (MRIcron's: no colours), and from a FreeSurfer
+    // LUT, whose colour the group takes: the pictures of the numbers.
+    let names = data("colin27/aal.nii.txt");
+    let lut = scratch("lut.txt");
+    std::fs::write(
+        &lut,
+        "#No. Label Name:   R   G   B   A\n37  Left-Hippo   220 216  20   0\n",
+    )
+    .unwrap();
+    for (table, group, color) in [
+        (names.to_str().unwrap(), "hippocampus_l", "E0D0B0"),
+        (lut.to_str().unwrap(), "Left-Hippo", "DCD814"),
+    ] {
+        let (named, numbered) = (scratch("named.png"), scratch("numbered.png"));
+        let mut args = vec!["render", a, "--label-names", table, "--label", group];
+        if table.ends_with("aal.nii.txt") {
+            args.extend(["--color", color]);
+        }
+        args.extend(camera);
+        args.extend([
+            "-o",
+            named.to_str().unwrap(),
+            "--stats",
+            json.to_str().unwrap(),
+        ]);
+        firsthit_ok(&args);
+        let mut args = vec!["render", a, "--label", "37", "--color", color];
+        args.extend(camera);
+        args.extend(["-o", numbered.to_str().unwrap()]);
+        firsthit_ok(&args);
+        assert_eq!(
+            std::fs::read(&named).unwrap(),
+            std::fs::read(&numbered).unwrap(),
+            "{group}"
+        );
+        let stats: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        assert_eq!(stats["label_voxels"][0], singles[0].2, "{group}");
+    }
+    let stats: serde_json::Value = {
+        firsthit_ok(&[
+            "render",
+            a,
+            "--label-names",
+            names.to_str().unwrap(),
+            "--label",
+            "37",
+            "--label",
+            "Hippocampus_R,72",
+            "-o",
+            png.to_str().unwrap(),
+            "--stats",
+            json.to_str().unwrap(),
+        ]);
+        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+    };
+    assert_eq!(
+        stats["label_names"],
+        serde_json::json!([["Hippocampus_L"], ["Hippocampus_R", "Caudate_R"]])
+    );
+    check_error(
+        &["render", a, "--label", "Hippocampus_L", "-o", "x.png"],
+        &[
+            "--label Hippocampus_L",
+            "is a name: give --label-names FILE",
+        ],
+    );
+    check_error(
+        &[
+            "render",
+            a,
+            "--label-names",
+            names.to_str().unwrap(),
+            "--label",
+            "Hippocampus",
+            "-o",
+            "x.png",
+        ],
+        &[
+            "no label of",
+            "aal.nii.txt is named \"Hippocampus\"",
+            "Hippocampus_L, Hippocampus_R",
+        ],
+    );
+    check_error(
+        &[
+            "render",
+            a,
+            "--iso",
+            "3",
+            "--label-names",
+            names.to_str().unwrap(),
+            "-o",
+            "x.png",
+        ],
+        &["--label-names", "it needs --label"],
+    );
     // `info --labels` counts them alike, and every voxel once.
     let out = firsthit_ok(&["info", a, "--labels", "--json"]);
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -5133,6 +5230,19 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
     let text = String::from_utf8_lossy(&firsthit_ok(&["info", a, "--labels"]).stdout).into_owned();
     assert!(text.contains("labels        117 (label: voxels;"), "{text}");
     assert!(text.contains(&format!("37: {}", singles[0].2)), "{text}");
+    let out = firsthit_ok(&[
+        "info",
+        a,
+        "--labels",
+        "--label-names",
+        names.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains(&format!("37 Hippocampus_L: {}", singles[0].2)),
+        "{text}"
+    );
+    assert!(text.contains("0: 5629168, 1 Precentral_L: "), "{text}");
     // A map of values that are not whole is no label map.
     let raw = scratch("halves.raw");
     let halves: Vec<u8> = [1.0f32, 2.0, 2.5, 0.0, 1.0, 1.0, 7.0, 2.0]
