@@ -164,6 +164,8 @@ Commands:
                      else the volume framed from the front (at the current fov and size) or
                      the angioscopy demo's own
   renderer cell|reference | intersection fast[:K]|exact|trivial
+  orientation on|off the picture's edges labelled with the patient directions they face
+                     (R, L, A, P, S, I), as --orientation
   pick X Y           the surface point under pixel X Y (column, row; 0 0 is the top left):
                      where it is (LPS mm), its threshold and its distance from the eye
   measure X1 Y1 X2 Y2
@@ -523,7 +525,9 @@ and --frames frames are written as OUT-000.png, OUT-001.png, ...; with --follow-
 keeps to the middle of the vessel between them. With --turntable N the eye circles the
 volume (or the point looked at) in N frames, to show it from all round. With --iso-sweep one
 frame per threshold goes into a contact sheet, to choose a threshold by eye. Any of these
-writes one animation instead with -o OUT.gif or -o OUT.apng (--fps, default 10).
+writes one animation instead with -o OUT.gif or -o OUT.apng (--fps, default 10). With
+--label (instead of --iso) a segmentation's structures are drawn, each group of labels a
+surface of its own colour.
 
 Examples:
   firsthit render --demo chest -o chest.png
@@ -538,7 +542,10 @@ Examples:
       --follow-lumen --frames 100 -o arch.png   (up the aorta, over its arch, down)
   firsthit render --demo chest --turntable 36 --size 256x256 -o spin.gif
   firsthit render --demo angioscopy --frames 50 -o fly.apng --fps 20
-  firsthit render --demo chest --iso-sweep 0:1100:100 -o sweep.gif --fps 2";
+  firsthit render --demo chest --iso-sweep 0:1100:100 -o sweep.gif --fps 2
+  firsthit render aseg.mgz --label 17 --label 53 --smooth 1 -o hippocampi.png
+  firsthit render aseg.mgz --label-names FreeSurferColorLUT.txt \\
+      --label Left-Hippocampus --label Right-Hippocampus --turntable 36 -o spin.gif";
 
 /// Built-in volumes and views.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -570,8 +577,10 @@ pub struct RenderArgs {
     /// A segmentation's labels to draw (a label map: FreeSurfer's aseg.mgz, an atlas,
     /// TotalSegmentator's output): the voxels holding one of these values (whole numbers and
     /// ranges, e.g. 17, 17,53 or 1-34; a float map's values rounded) as one surface, at the
-    /// boundary halfway between their centres and their neighbours'. Repeat for several
-    /// surfaces, each in its own colour (--color), at most 16; instead of --iso.
+    /// boundary halfway between their centres and their neighbours'; names too, with
+    /// --label-names. Repeat for several surfaces, at most 16, each in its own colour
+    /// (--color, the table's, or 16 defaults), framed together by the default views; instead
+    /// of --iso.
     #[arg(long = "label", value_name = "L[,L|A-B...]", value_parser = crate::labels::parse_group, allow_hyphen_values = true, conflicts_with_all = ["iso", "iso_sweep", "follow_lumen"])]
     pub labels: Vec<crate::labels::Group>,
     /// With --label: a label table naming the labels (`17 Left-Hippocampus 220 216 20 0` a
@@ -583,8 +592,8 @@ pub struct RenderArgs {
     pub label_names: Option<PathBuf>,
     /// With --label: smooth each group's mask N times (a 1-2-1 filter along each axis, in
     /// voxels) before its surface is drawn, halfway up the smoothed mask: rounder surfaces
-    /// than the voxels' steps, about where they were, but a part a voxel thin is lost
-    /// [default: 0, the mask's own surface].
+    /// than the voxels' steps, about where they were, but a part a voxel thin is lost (0:
+    /// the mask's own surface).
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
     pub smooth: u32,
     /// Eye position in world mm, X,Y,Z. Needs --look-at (or --fly-through).
@@ -717,8 +726,9 @@ pub struct RenderArgs {
     /// wrong, for comparison).
     #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
     pub intersection: IntersectionKind,
-    /// Surface colour per threshold (ascending order), as hex RRGGBB; repeat for several
-    /// (at most one per threshold; cycled when fewer).
+    /// Surface colour per threshold (ascending order), or per --label group (in the order
+    /// given), as hex RRGGBB; repeat for several (at most one per threshold or group; cycled
+    /// when fewer).
     #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_color)]
     pub colors: Vec<[f32; 3]>,
 }

@@ -248,19 +248,23 @@ pub fn turntable_eye(
     volume: &firsthit_core::AnyVolume,
     fov: f64,
     up: DVec3,
+    size: (u32, u32),
+) -> Option<(DVec3, DVec3)> {
+    turntable_eye_of(
+        &firsthit_pipeline::experiments::corners(volume),
+        fov,
+        up,
+        size,
+    )
+}
+
+/// [`turntable_eye`] for the box `corners` span (a label map's groups').
+pub fn turntable_eye_of(
+    corners: &[DVec3],
+    fov: f64,
+    up: DVec3,
     (w, h): (u32, u32),
 ) -> Option<(DVec3, DVec3)> {
-    let m = volume.voxel_to_world();
-    let d = volume.dims().map(|n| (n.max(1) - 1) as f64);
-    let corners: Vec<DVec3> = (0..8)
-        .map(|c| {
-            m.transform_point3(DVec3::new(
-                if c & 1 == 0 { 0.0 } else { d[0] },
-                if c & 2 == 0 { 0.0 } else { d[1] },
-                if c & 4 == 0 { 0.0 } else { d[2] },
-            ))
-        })
-        .collect();
     let (lo, hi) = corners
         .iter()
         .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &p| {
@@ -269,7 +273,7 @@ pub fn turntable_eye(
     let centre = (lo + hi) * 0.5;
     let (axis, front) = turntable_axes(up)?;
     let (mut radius, mut reach) = (0.0_f64, 0.0_f64);
-    for p in &corners {
+    for p in corners {
         let along = (*p - centre).dot(axis);
         reach = reach.max(along.abs());
         radius = radius.max((*p - centre - axis * along).length());

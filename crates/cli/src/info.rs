@@ -189,11 +189,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         None => None,
     };
     let name = |l: i64| table.as_ref().and_then(|t| t.of(l)).map(|e| e.1.as_str());
-    let labels = if args.labels {
-        Some(with_volume!(v, vol => labels(vol)))
-    } else {
-        None
-    };
+    let labels = if args.labels { Some(labels(v)) } else { None };
     let spacing = with_volume!(v, vol => vol.spacing());
     let a = info.voxel_to_world;
     let rows: Vec<[f64; 4]> = (0..3)
@@ -349,21 +345,76 @@ pub fn run(args: &InfoArgs) -> Result<()> {
 const MAX_LABELS: usize = 65536;
 
 /// The volume's values as labels, ascending, each with the voxels that hold it; or why it is
-/// no label map: a value that is not a whole number (or not finite), or more than
-/// [`MAX_LABELS`] of them.
-fn labels<T: Sample>(v: &Volume<T>) -> Result<Vec<(i64, u64)>, String> {
-    let mut counts = std::collections::BTreeMap::<i64, u64>::new();
-    for s in v.samples() {
-        let x = f64::from(s.to_f32());
-        if !x.is_finite() || x.fract() != 0.0 {
-            return Err(format!("it holds {x}, which is not a whole number"));
-        }
-        *counts.entry(x as i64).or_default() += 1;
-        if counts.len() > MAX_LABELS {
-            return Err(format!("it holds more than {MAX_LABELS} values"));
-        }
+/// no label map: a value that is not a whole number (or not finite), beyond the labels
+/// `render --label` takes, or more than [`MAX_LABELS`] of them.
+fn labels(v: &firsthit_core::AnyVolume) -> Result<Vec<(i64, u64)>, String> {
+    use firsthit_core::AnyVolume;
+    use rayon::prelude::*;
+    // Integer samples counted in an array of every value their type holds (found by a
+    // review: a map per voxel took 7 s for a 512 x 512 x 300 CT), in parallel.
+    fn dense<T: Copy + Send + Sync>(
+        samples: &[T],
+        slots: usize,
+        index: impl Fn(T) -> usize + Sync,
+        offset: i64,
+    ) -> Vec<(i64, u64)> {
+        let counts = samples
+            .par_chunks(1 << 16)
+            .fold(
+                || vec![0u64; slots],
+                |mut c, chunk| {
+                    for &s in chunk {
+                        c[index(s)] += 1;
+                    }
+                    c
+                },
+            )
+            .reduce(
+                || vec![0u64; slots],
+                |mut a, b| {
+                    a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                    a
+                },
+            );
+        counts
+            .into_iter()
+            .enumerate()
+            .filter(|&(_, n)| n > 0)
+            .map(|(i, n)| (i as i64 - offset, n))
+            .collect()
     }
-    Ok(counts.into_iter().collect())
+    let counted = match v {
+        AnyVolume::U8(v) => dense(v.samples(), 256, usize::from, 0),
+        AnyVolume::U16(v) => dense(v.samples(), 65536, usize::from, 0),
+        AnyVolume::I16(v) => dense(
+            v.samples(),
+            65536,
+            |s| (i32::from(s) + 32768) as usize,
+            32768,
+        ),
+        AnyVolume::F32(v) => {
+            let limit = crate::labels::MAX_LABEL as f32;
+            let mut counts = std::collections::BTreeMap::<i64, u64>::new();
+            for &x in v.samples() {
+                if !x.is_finite() || x.fract() != 0.0 {
+                    return Err(format!("it holds {x}, which is not a whole number"));
+                }
+                // Found by a review: 1e19 was counted as i64::MAX, and above 2^24 an f32
+                // no longer holds every whole number (an i32 map's 20000001 read as 2e7).
+                if x.abs() > limit {
+                    return Err(format!(
+                        "it holds {x}, beyond the labels taken, -{limit}..={limit} (which single precision holds exactly)"
+                    ));
+                }
+                *counts.entry(x as i64).or_default() += 1;
+                if counts.len() > MAX_LABELS {
+                    return Err(format!("it holds more than {MAX_LABELS} values"));
+                }
+            }
+            counts.into_iter().collect()
+        }
+    };
+    Ok(counted)
 }
 
 /// `x` with `decimals` decimals, or in exponent form beyond 1e15 (where the digits would run
@@ -475,6 +526,51 @@ mod tests {
             values.extend(cluster);
             values.extend(whole.iter().map(|&w| f64::from(w)));
             check(&values);
+        }
+    }
+}
+
+#[cfg(test)]
+mod label_tests {
+    #![allow(clippy::unwrap_used)]
+    use super::labels;
+    use firsthit_core::{AnyVolume, Volume, glam::DAffine3};
+
+    fn f32s(values: &[f32]) -> AnyVolume {
+        Volume::new([values.len(), 1, 1], values.to_vec(), DAffine3::IDENTITY)
+            .unwrap()
+            .into()
+    }
+
+    #[test]
+    fn labels_are_counted_per_value_and_maps_they_cannot_be_refused() {
+        let i16s: AnyVolume = Volume::new(
+            [5, 1, 1],
+            vec![-3i16, 7, 7, -32768, 32767],
+            DAffine3::IDENTITY,
+        )
+        .unwrap()
+        .into();
+        assert_eq!(
+            labels(&i16s).unwrap(),
+            vec![(-32768, 1), (-3, 1), (7, 2), (32767, 1)]
+        );
+        assert_eq!(
+            labels(&f32s(&[2.0, 0.0, 2.0])).unwrap(),
+            vec![(0, 1), (2, 2)]
+        );
+        // Found by a review: 1e19 was counted as i64::MAX; 20000001 is no f32.
+        for (values, needle) in [
+            (
+                vec![1e19, 0.0],
+                "it holds 10000000000000000000, beyond the labels taken",
+            ),
+            (vec![16777218.0], "beyond the labels taken"),
+            (vec![2.5], "it holds 2.5, which is not a whole number"),
+            (vec![f32::NAN], "it holds NaN"),
+        ] {
+            let e = labels(&f32s(&values)).unwrap_err();
+            assert!(e.contains(needle), "{values:?}: {e}");
         }
     }
 }

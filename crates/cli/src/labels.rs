@@ -16,6 +16,36 @@ use rayon::prelude::*;
 /// The most `--label` groups: each costs a byte per voxel and an octree.
 pub const MAX_GROUPS: usize = 16;
 
+/// The groups' default colours (sRGB), one for each of [`MAX_GROUPS`], told apart on the
+/// dark background (found by a review: the thresholds' five colours cycled, so that groups
+/// 1, 6, 11 and 16 looked alike).
+const PALETTE: [[u8; 3]; MAX_GROUPS] = [
+    [0xE8, 0xD5, 0xB0], // ivory
+    [0xD9, 0x53, 0x4F], // red
+    [0x5B, 0x9B, 0xD5], // blue
+    [0x70, 0xAD, 0x47], // green
+    [0xF0, 0xA0, 0x30], // orange
+    [0xA7, 0x7B, 0xCA], // purple
+    [0x4D, 0xC3, 0xC8], // cyan
+    [0xE3, 0x77, 0xC2], // pink
+    [0xC9, 0xC9, 0x3A], // olive
+    [0x9C, 0x6B, 0x4E], // brown
+    [0x7F, 0x9F, 0xBF], // steel
+    [0xB0, 0xE0, 0x70], // lime
+    [0xF0, 0x80, 0x80], // salmon
+    [0xC0, 0x40, 0xF0], // violet
+    [0xE0, 0xE0, 0x50], // yellow
+    [0xA0, 0xA0, 0xA0], // grey
+];
+
+/// [`PALETTE`] in linear light, as shading takes colours.
+pub fn palette() -> Vec<[f32; 3]> {
+    PALETTE
+        .iter()
+        .map(|c| c.map(|b| (f32::from(b) / 255.0).powf(2.2)))
+        .collect()
+}
+
 /// The labels of one `--label`: integers and inclusive ranges of them, and names to be
 /// looked up in a label table (`--label-names`), as given.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -24,6 +54,8 @@ pub struct Group {
     ranges: Vec<(i64, i64)>,
     /// Names not yet looked up.
     names: Vec<String>,
+    /// The first label given: its number, or its name's first number once looked up.
+    first: Option<i64>,
     /// As typed, for messages.
     pub text: String,
 }
@@ -123,17 +155,25 @@ impl Table {
 }
 
 /// The largest label magnitude taken: beyond it f32 samples no longer hold every integer.
-const MAX_LABEL: i64 = 1 << 24;
+pub const MAX_LABEL: i64 = 1 << 24;
 
 /// Parses `--label`'s value: labels and ranges, comma-separated (`37`, `37,38`, `1-34`,
 /// `-2`, `-5--3`).
 pub fn parse_group(s: &str) -> Result<Group, String> {
     let number = |w: &str| -> Result<i64, String> {
-        let v: i64 = w
-            .trim()
-            .parse()
-            .map_err(|_| format!("{w:?} is not a whole number (a label)"))?;
-        if v.abs() > MAX_LABEL {
+        let w = w.trim();
+        let digits = w.strip_prefix('-').unwrap_or(w);
+        let beyond = || format!("{w} is beyond the labels taken, -{MAX_LABEL}..={MAX_LABEL}");
+        let v: i64 = w.parse().map_err(|_| {
+            // Found by a review: 20 digits were called no whole number.
+            if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) {
+                beyond()
+            } else {
+                format!("{w:?} is not a whole number (a label)")
+            }
+        })?;
+        // Found by a review: `abs` wrapped i64::MIN round to itself.
+        if v.unsigned_abs() > MAX_LABEL as u64 {
             return Err(format!(
                 "{v} is beyond the labels taken, -{MAX_LABEL}..={MAX_LABEL}"
             ));
@@ -142,6 +182,7 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
     };
     let mut ranges = Vec::new();
     let mut names = Vec::new();
+    let (mut first, mut first_name): (Option<i64>, Option<String>) = (None, None);
     for item in s.split(',') {
         let item = item.trim();
         if item.is_empty() {
@@ -155,6 +196,9 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
         if !numeric {
             if item.contains(char::is_whitespace) {
                 return Err(format!("{item:?} is not a label's number or name"));
+            }
+            if first.is_none() && names.is_empty() && ranges.is_empty() {
+                first_name = Some(item.to_string());
             }
             names.push(item.to_string());
             continue;
@@ -175,13 +219,32 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
         if lo > hi {
             return Err(format!("{item:?}: the range runs down ({lo} > {hi})"));
         }
+        if first.is_none() && first_name.is_none() {
+            first = Some(lo);
+        }
         ranges.push((lo, hi));
     }
     Ok(Group {
-        ranges,
+        ranges: merged(ranges),
+        // A name first: its number once looked up.
+        first: first.filter(|_| first_name.is_none()),
         names,
-        text: s.to_string(),
+        text: s.trim().to_string(),
     })
+}
+
+/// `ranges` sorted and those that overlap or touch joined, so that a value is looked up by
+/// bisection (found by a review: thousands of labels were scanned one by one per voxel).
+fn merged(mut ranges: Vec<(i64, i64)>) -> Vec<(i64, i64)> {
+    ranges.sort_unstable();
+    let mut out: Vec<(i64, i64)> = Vec::with_capacity(ranges.len());
+    for (lo, hi) in ranges {
+        match out.last_mut() {
+            Some(last) if lo <= last.1.saturating_add(1) => last.1 = last.1.max(hi),
+            _ => out.push((lo, hi)),
+        }
+    }
+    out
 }
 
 impl Group {
@@ -198,8 +261,12 @@ impl Group {
             ));
         };
         let mut ranges = self.ranges.clone();
+        let mut first = self.first;
         for name in &self.names {
             let numbers = table.numbers(name);
+            if first.is_none() {
+                first = numbers.first().copied();
+            }
             if numbers.is_empty() {
                 let lower = name.to_ascii_lowercase();
                 let like: Vec<&str> = table
@@ -223,15 +290,11 @@ impl Group {
             ranges.extend(numbers.into_iter().map(|n| (n, n)));
         }
         Ok(Group {
-            ranges,
+            ranges: merged(ranges),
             names: Vec::new(),
+            first,
             text: self.text.clone(),
         })
-    }
-
-    /// The group's first label (whose colour a table gives it).
-    pub fn first(&self) -> Option<i64> {
-        self.ranges.first().map(|r| r.0)
     }
 
     /// Whether a voxel of physical value `v` holds one of the labels: `v` rounded to the
@@ -242,25 +305,91 @@ impl Group {
             return false;
         }
         let r = f64::from(v).round_ties_even();
-        self.ranges
-            .iter()
-            .any(|&(lo, hi)| lo as f64 <= r && r <= hi as f64)
+        if r.abs() > MAX_LABEL as f64 {
+            return false;
+        }
+        let r = r as i64;
+        // The last range starting at or below r.
+        let i = self.ranges.partition_point(|&(lo, _)| lo <= r);
+        i > 0 && r <= self.ranges[i - 1].1
+    }
+
+    /// The group's first label as given (whose colour a table gives it).
+    pub fn first(&self) -> Option<i64> {
+        self.first
     }
 }
 
 /// The mask of `group` in `volume`: a u8 volume on the same grid, 1 where a voxel holds one
 /// of its labels, else 0; and how many voxels do.
 pub fn mask(volume: &AnyVolume, group: &Group) -> Result<(AnyVolume, u64)> {
-    firsthit_core::with_volume!(volume, v => {
-        let data: Vec<u8> = v
+    // Integer samples looked up in a table of every value their type holds.
+    let table = |values: std::ops::RangeInclusive<i64>| -> Vec<bool> {
+        values.map(|v| group.holds(v as f32)).collect()
+    };
+    let data: Vec<u8> = match volume {
+        AnyVolume::U8(v) => {
+            let t = table(0..=255);
+            v.samples()
+                .par_iter()
+                .map(|&s| u8::from(t[usize::from(s)]))
+                .collect()
+        }
+        AnyVolume::U16(v) => {
+            let t = table(0..=65535);
+            v.samples()
+                .par_iter()
+                .map(|&s| u8::from(t[usize::from(s)]))
+                .collect()
+        }
+        AnyVolume::I16(v) => {
+            let t = table(-32768..=32767);
+            v.samples()
+                .par_iter()
+                .map(|&s| u8::from(t[(i32::from(s) + 32768) as usize]))
+                .collect()
+        }
+        AnyVolume::F32(v) => v
             .samples()
             .par_iter()
-            .map(|s| u8::from(group.holds(firsthit_core::Sample::to_f32(*s))))
-            .collect();
+            .map(|&s| u8::from(group.holds(s)))
+            .collect(),
+    };
+    firsthit_core::with_volume!(volume, v => {
         let count = data.par_iter().map(|&b| u64::from(b)).sum();
         let mask = Volume::new(v.dims(), data, v.voxel_to_world())?;
         Ok((mask.into(), count))
     })
+}
+
+/// The box of voxel indices (first, last) where `mask` is set, `None` where it nowhere is.
+pub fn bounds(mask: &AnyVolume) -> Option<([usize; 3], [usize; 3])> {
+    let AnyVolume::U8(m) = mask else {
+        return None;
+    };
+    let [nx, ny, _] = m.dims();
+    let slice = nx * ny;
+    if slice == 0 {
+        return None;
+    }
+    m.samples()
+        .par_chunks(slice)
+        .enumerate()
+        .filter_map(|(z, s)| {
+            let (mut lo, mut hi) = ([usize::MAX; 2], [0usize; 2]);
+            for (i, _) in s.iter().enumerate().filter(|(_, b)| **b != 0) {
+                let (x, y) = (i % nx, i / nx);
+                lo = [lo[0].min(x), lo[1].min(y)];
+                hi = [hi[0].max(x), hi[1].max(y)];
+            }
+            (lo[0] != usize::MAX).then_some(([lo[0], lo[1], z], [hi[0], hi[1], z]))
+        })
+        .reduce_with(|(a, b), (c, d)| {
+            (
+                std::array::from_fn(|k| a[k].min(c[k])),
+                std::array::from_fn(|k| b[k].max(d[k])),
+            )
+        })
 }
 
 /// A group's mask, the threshold its surface is drawn at, and its octree (for the
@@ -393,6 +522,21 @@ mod tests {
         assert!(neg.holds(-4.0) && neg.holds(-1.0) && !neg.holds(-2.0) && !neg.holds(3.0));
         // A range as wide as the labels taken costs nothing (it is not listed out).
         assert!(parse_group("0-16777216").unwrap().holds(123_456.0));
+        // Ranges that overlap or touch are joined, the rest kept apart, whatever the order.
+        let g = parse_group("9-12,1,3,2,5-7,6-8,20").unwrap();
+        assert_eq!(g.ranges, vec![(1, 3), (5, 12), (20, 20)]);
+        for v in 0..=21 {
+            let want = (1..=3).contains(&v) || (5..=12).contains(&v) || v == 20;
+            assert_eq!(g.holds(v as f32), want, "{v}");
+        }
+        assert_eq!(g.first(), Some(9), "the first given, not the least");
+        // Thousands of labels: one range.
+        let many: Vec<String> = (1000..=6000).map(|l| l.to_string()).collect();
+        assert_eq!(
+            parse_group(&many.join(",")).unwrap().ranges,
+            vec![(1000, 6000)]
+        );
+        assert_eq!(parse_group(" 37 , 38 ").unwrap().text, "37 , 38");
         for (bad, needle) in [
             ("", "an empty label"),
             ("3,,4", "an empty label"),
@@ -402,6 +546,10 @@ mod tests {
             ("9-3", "the range runs down (9 > 3)"),
             ("1-", "\"\" is not a whole number"),
             ("99999999999", "beyond the labels taken"),
+            ("99999999999999999999", "beyond the labels taken"),
+            // Found by a review: i64::MIN's abs wrapped round to itself.
+            ("-9223372036854775808--1", "beyond the labels taken"),
+            ("-16777217", "beyond the labels taken"),
         ] {
             let e = parse_group(bad).unwrap_err();
             assert!(e.contains(needle), "{bad:?}: {e}");
@@ -484,7 +632,7 @@ mod tests {
         let g = parse_group("left-hippocampus,HIPPOCAMPUS_L,5").unwrap();
         let r = g.resolved(Some((&t, path))).unwrap();
         assert!(r.holds(17.0) && r.holds(37.0) && r.holds(5.0) && !r.holds(53.0));
-        assert_eq!(r.first(), Some(5));
+        assert_eq!(r.first(), Some(17), "the first given");
         let e = g.resolved(None).unwrap_err();
         assert!(e.contains("is a name: give --label-names FILE"), "{e}");
         let e = parse_group("Hippo")
@@ -511,6 +659,20 @@ mod tests {
     }
 
     #[test]
+    fn the_default_colours_are_sixteen_apart() {
+        for (i, a) in PALETTE.iter().enumerate() {
+            for b in &PALETTE[i + 1..] {
+                let d: i32 = a
+                    .iter()
+                    .zip(b)
+                    .map(|(&x, &y)| (i32::from(x) - i32::from(y)).abs())
+                    .sum();
+                assert!(d >= 60, "{a:?} and {b:?} too alike");
+            }
+        }
+    }
+
+    #[test]
     fn a_mask_holds_the_groups_voxels_on_the_same_grid() {
         let affine = firsthit_core::glam::DAffine3::from_scale(firsthit_core::glam::DVec3::new(
             0.5, 1.0, 2.0,
@@ -529,5 +691,38 @@ mod tests {
             .collect();
         assert_eq!(m.samples(), &want[..]);
         assert_eq!(count, want.iter().map(|&b| u64::from(b)).sum::<u64>());
+        // The box of its voxels; none for a group no voxel holds.
+        let (lo, hi) = bounds(&mask).unwrap();
+        let set: Vec<[usize; 3]> = (0..24)
+            .filter(|&i| want[i] == 1)
+            .map(|i| [i % 4, (i / 4) % 3, i / 12])
+            .collect();
+        for k in 0..3 {
+            assert_eq!(lo[k], set.iter().map(|p| p[k]).min().unwrap());
+            assert_eq!(hi[k], set.iter().map(|p| p[k]).max().unwrap());
+        }
+        let (none, n) = super::mask(&volume, &parse_group("9").unwrap()).unwrap();
+        assert_eq!((bounds(&none), n), (None, 0));
+        // Each sample type alike (u8 and u16 by table, f32 rounded).
+        for v in [
+            AnyVolume::from(
+                Volume::new([4, 3, 2], data.iter().map(|&x| x as u8).collect(), affine).unwrap(),
+            ),
+            AnyVolume::from(
+                Volume::new([4, 3, 2], data.iter().map(|&x| x as u16).collect(), affine).unwrap(),
+            ),
+            AnyVolume::from(
+                Volume::new(
+                    [4, 3, 2],
+                    data.iter().map(|&x| f32::from(x) + 0.3).collect(),
+                    affine,
+                )
+                .unwrap(),
+            ),
+        ] {
+            let (m, c) = super::mask(&v, &parse_group("1,3-4").unwrap()).unwrap();
+            let AnyVolume::U8(m) = &m else { panic!("u8") };
+            assert_eq!((m.samples(), c), (&want[..], count));
+        }
     }
 }

@@ -346,6 +346,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     let load_start = Instant::now();
     let (volume, source_name) = source.load(&options)?;
+    // A label map's groups, found (and a group no voxel holds refused) before anything is
+    // framed or built: the default views frame the groups, not the whole volume.
+    let label_masks = if labelled {
+        Some(label_masks(&volume, &source_name, &groups)?)
+    } else {
+        None
+    };
     let load_seconds = load_start.elapsed().as_secs_f64();
 
     let mut lumen_json = None;
@@ -375,7 +382,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (Some(path), _) => path,
         (None, _) if args.turntable.is_some() => {
             let frames = args.turntable.unwrap_or(2);
-            turntable_cameras(args, demo, &layout, &volume, frames)?
+            let framed = label_masks.as_ref().map(|m| m.corners);
+            turntable_cameras(args, demo, &layout, &volume, framed.as_ref(), frames)?
         }
         (None, Some(camera)) => vec![camera],
         (None, None) if demo == Some(Demo::Angioscopy) => vec![
@@ -389,14 +397,24 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             )
             .map_err(usage)?,
         ],
-        (None, None) => vec![front_view(
-            &volume,
-            &source_name,
-            args.fov.unwrap_or(FOV_OUTSIDE),
-            args.up,
-            w,
-            h,
-        )?],
+        (None, None) => match &label_masks {
+            Some(m) => vec![front_view_of(
+                &m.corners,
+                &format!("{source_name}'s --label groups"),
+                args.fov.unwrap_or(FOV_OUTSIDE),
+                args.up,
+                w,
+                h,
+            )?],
+            None => vec![front_view(
+                &volume,
+                &source_name,
+                args.fov.unwrap_or(FOV_OUTSIDE),
+                args.up,
+                w,
+                h,
+            )?],
+        },
     };
 
     let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
@@ -424,6 +442,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let mut palette = palette(demo, !args.iso.is_empty() || labelled, &args.colors);
+    if labelled && args.colors.is_empty() {
+        palette.surfaces = crate::labels::palette();
+    }
     if let Some(table) = &table
         && args.colors.is_empty()
     {
@@ -452,8 +473,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         opt: args.optimisations(),
     };
     let build_start = Instant::now();
-    let (octree, layers) = if labelled {
-        let layers = label_layers(choice, &volume, &source_name, &groups, args.smooth)?;
+    let (octree, layers) = if let Some(masks) = label_masks {
+        let layers = label_layers(choice, masks, &groups, args.smooth)?;
         (None, Some(layers))
     } else {
         (prepare(choice, &volume)?, None)
@@ -636,7 +657,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 let (layers, _) = layers.as_ref()?;
                 layers.iter().map(|l| l.octree.as_ref().map(|t| t.memory_bytes())).sum()
             }),
-            "macro_cell_edges": octree.as_ref().map(|t| t.edges()),
+            "macro_cell_edges": octree.as_ref().or_else(|| {
+                layers.as_ref()?.0.first()?.octree.as_ref()
+            }).map(|t| t.edges()),
             "est": choice.opt.est.to_string(),
             "holes": choice.opt.holes,
             "screen_regions": choice.opt.screen_regions,
@@ -777,15 +800,33 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             total.ray_steps as f64 / total.pixels as f64,
             args.output.display()
         );
-        if let Some((layers, _)) = &layers
-            && total.pixels_hit == 0
-        {
-            note!(
-                "note: no ray met the {} label group(s): does the camera look at them? (`firsthit info` gives the volume's affine and size)",
-                layers.len()
-            );
-        }
-        if layers.is_some() {
+        if let Some((layers, _)) = &layers {
+            if total.pixels_hit == 0 {
+                note!(
+                    "note: no ray met the {} label group(s): does the camera look at them? (`firsthit info` gives the volume's affine and size)",
+                    layers.len()
+                );
+            }
+            for (layer, group) in layers.iter().zip(&groups) {
+                // Found by a review: label 0, the background, drew the volume's box unsaid;
+                // the eye inside a structure, a wall.
+                let corners = firsthit_pipeline::experiments::corners(&layer.mask);
+                if corners
+                    .iter()
+                    .all(|&c| value_at(&layer.mask, c).is_some_and(|v| v > layer.iso))
+                {
+                    note!(
+                        "note: --label {} holds the volume's corners (the background?): what is drawn is much of the volume's own box",
+                        group.text
+                    );
+                }
+                if value_at(&layer.mask, cameras[0].eye()).is_some_and(|v| v > layer.iso) {
+                    note!(
+                        "note: the eye is inside --label {}: its rays start within it, and what is drawn of it is its inside",
+                        group.text
+                    );
+                }
+            }
             return Ok(());
         }
         // Say why a picture shows nothing, or only the volume's box.
@@ -828,35 +869,96 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
 /// `--label`'s groups as masks of `volume` (named `name`), each with its octree, and the
 /// voxels each holds; a group that holds none is refused, naming the values there are.
-fn label_layers(
-    choice: Choice,
+fn label_masks(
     volume: &AnyVolume,
     name: &str,
     groups: &[crate::labels::Group],
-    smooth: u32,
-) -> Result<(Vec<crate::labels::Layer>, Vec<u64>)> {
-    let mut layers = Vec::with_capacity(groups.len());
-    let mut counts = Vec::with_capacity(groups.len());
+) -> Result<LabelMasks> {
+    let spinner = spinner("finding the --label groups' voxels");
+    let (mut masks, mut voxels) = (Vec::new(), Vec::new());
+    let (mut lo, mut hi) = ([usize::MAX; 3], [0usize; 3]);
     for group in groups {
-        let (mask, voxels) = crate::labels::mask(volume, group)?;
-        if voxels == 0 {
-            let (lo, hi) = firsthit_core::with_volume!(volume, v => v.value_range());
+        let (mask, count) = crate::labels::mask(volume, group)?;
+        let Some((a, b)) = crate::labels::bounds(&mask) else {
+            spinner.finish_and_clear();
+            let (vlo, vhi) = firsthit_core::with_volume!(volume, v => v.value_range());
             return Err(usage(format!(
                 "--label {}: no voxel of {name} holds that label (its values run {} .. {}; `firsthit info --labels` lists a label map's labels)",
                 group.text,
-                crate::plot::number_label(lo),
-                crate::plot::number_label(hi)
+                crate::plot::number_label(vlo),
+                crate::plot::number_label(vhi)
             )));
+        };
+        for k in 0..3 {
+            lo[k] = lo[k].min(a[k]);
+            hi[k] = hi[k].max(b[k]);
         }
+        masks.push(mask);
+        voxels.push(count);
+    }
+    spinner.finish_and_clear();
+    // The voxels' own extents, half a voxel round their centres: a lone voxel has a box.
+    let corners = firsthit_pipeline::experiments::box_corners(
+        volume,
+        lo.map(|i| i as f64 - 0.5),
+        hi.map(|i| i as f64 + 0.5),
+    );
+    Ok(LabelMasks {
+        masks,
+        voxels,
+        corners,
+    })
+}
+
+/// `--label`'s groups as masks of a volume: each group's, the voxels it holds, and the
+/// world corners of the box of all their voxels (which the default views frame).
+#[derive(Debug)]
+struct LabelMasks {
+    masks: Vec<AnyVolume>,
+    voxels: Vec<u64>,
+    corners: [DVec3; 8],
+}
+
+/// A spinner with `message` while work without rows or frames to count is done.
+fn spinner(message: &str) -> ProgressBar {
+    let spinner = ProgressBar::new_spinner().with_message(message.to_string());
+    spinner.enable_steady_tick(std::time::Duration::from_millis(100));
+    spinner
+}
+
+/// The masks of `--label`'s groups, smoothed `smooth` times, each with its threshold and
+/// octree, and the voxels each holds; a group that smoothing leaves below its threshold
+/// everywhere refused.
+fn label_layers(
+    choice: Choice,
+    masks: LabelMasks,
+    groups: &[crate::labels::Group],
+    smooth: u32,
+) -> Result<(Vec<crate::labels::Layer>, Vec<u64>)> {
+    let spinner = spinner(if smooth > 0 {
+        "smoothing the --label groups' masks and building their octrees"
+    } else {
+        "building the --label groups' octrees"
+    });
+    let mut layers = Vec::with_capacity(masks.masks.len());
+    for (mask, group) in masks.masks.into_iter().zip(groups) {
         let (mask, iso) = match crate::labels::smooth(&mask, smooth)? {
             Some(smoothed) => (smoothed, 127.5),
             None => (mask, 0.5),
         };
+        let (_, top) = firsthit_core::with_volume!(&mask, v => v.value_range());
+        if top < iso {
+            spinner.finish_and_clear();
+            return Err(usage(format!(
+                "--label {} --smooth {smooth}: the smoothed mask nowhere reaches half way ({} of 255 at most): the group's parts are too thin for it; give a smaller --smooth",
+                group.text, top
+            )));
+        }
         let octree = prepare(choice, &mask)?;
         layers.push(crate::labels::Layer { mask, iso, octree });
-        counts.push(voxels);
     }
-    Ok((layers, counts))
+    spinner.finish_and_clear();
+    Ok((layers, masks.voxels))
 }
 
 /// The cameras of `--turntable frames`: about the image up, from `--eye` and `--look-at`,
@@ -867,6 +969,7 @@ fn turntable_cameras(
     demo: Option<Demo>,
     layout: &firsthit_phantom::ChestLayout,
     volume: &AnyVolume,
+    framed: Option<&[DVec3; 8]>,
     frames: u32,
 ) -> Result<Vec<Camera>> {
     let default_view = args.eye.is_none() && demo != Some(Demo::Angioscopy);
@@ -886,7 +989,11 @@ fn turntable_cameras(
         _ => {
             let up = args.up.unwrap_or(DVec3::Z);
             let fov = args.fov.unwrap_or(FOV_OUTSIDE);
-            let Some((eye, look_at)) = crate::fly::turntable_eye(volume, fov, up, args.size) else {
+            let found = match framed {
+                Some(corners) => crate::fly::turntable_eye_of(corners, fov, up, args.size),
+                None => crate::fly::turntable_eye(volume, fov, up, args.size),
+            };
+            let Some((eye, look_at)) = found else {
                 return Err(usage(turntable_along_y(up)));
             };
             (eye, look_at, up, fov)
@@ -1209,6 +1316,24 @@ fn write_file(
     let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut w = BufWriter::new(file);
     f(&mut w).with_context(|| format!("writing {}", path.display()))
+}
+
+/// [`front_view`] of whatever `points` span (a label map's groups' box), `what` named in
+/// errors.
+pub(crate) fn front_view_of(
+    points: &[DVec3],
+    what: &str,
+    fov: f64,
+    up: Option<DVec3>,
+    w: u32,
+    h: u32,
+) -> Result<Camera> {
+    let (eye, centre) = firsthit_pipeline::experiments::front_eye_of(points, fov, w, h);
+    Camera::new(eye, centre, up.unwrap_or(DVec3::Z), fov, w, h).map_err(|e| {
+        usage(format!(
+            "{what}: no view of them from the front at --fov {fov:?} and {w}x{h} pixels (widen --fov or give --eye and --look-at): {e}"
+        ))
+    })
 }
 
 /// Frames the whole volume from the front: the eye on the anterior side (-y in LPS), looking

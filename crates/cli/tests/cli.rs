@@ -5092,11 +5092,20 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
     // Smoothed twice: the surface at 127.5 of nibabel's mask smoothed alike.
     let (smoothed, _) = nibabel_smoothed_mask(&aal, "38,72", "smooth.nii", 2);
     let (want, got) = (scratch("smooth-mask.png"), scratch("smooth-label.png"));
-    let mut args = vec!["render", smoothed.to_str().unwrap(), "--iso", "127.5"];
+    let mut args = vec![
+        "render",
+        smoothed.to_str().unwrap(),
+        "--iso",
+        "127.5",
+        "--color",
+        "4080C0",
+    ];
     args.extend(camera);
     args.extend(["-o", want.to_str().unwrap()]);
     firsthit_ok(&args);
-    let mut args = vec!["render", a, "--label", "38,72", "--smooth", "2"];
+    let mut args = vec![
+        "render", a, "--label", "38,72", "--smooth", "2", "--color", "4080C0",
+    ];
     args.extend(camera);
     args.extend(["-o", got.to_str().unwrap()]);
     firsthit_ok(&args);
@@ -5290,4 +5299,105 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
         ],
         &["--color given 2 times", "for 1 --label group(s)"],
     );
+}
+
+/// From a review of `--label`: on a 20^3 map holding a lone voxel of 5 and a 4^3 block of 7,
+/// the default view frames the groups, not the volume; a group smoothing wipes out, or a
+/// later group no voxel holds, refused (before any is built); the background and an eye
+/// inside a group said.
+#[test]
+fn label_groups_are_framed_and_their_odd_cases_told() {
+    let raw = scratch("blocks.raw");
+    let mut voxels = vec![0u8; 20 * 20 * 20];
+    voxels[3 + 20 * (3 + 20 * 3)] = 5;
+    for z in 12..16 {
+        for y in 12..16 {
+            for x in 12..16 {
+                voxels[x + 20 * (y + 20 * z)] = 7;
+            }
+        }
+    }
+    std::fs::write(&raw, voxels).unwrap();
+    let r = raw.to_str().unwrap();
+    let map = ["render", r, "--raw-dims", "20,20,20", "--raw-type", "u8"];
+    fn with<'a>(map: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+        let mut args = map.to_vec();
+        args.extend(extra);
+        args
+    }
+    // Framed: the block (4 of the volume's 20 voxels wide) fills most of the picture.
+    let png = scratch("block.png");
+    firsthit_ok(&with(
+        &map,
+        &[
+            "--label",
+            "7",
+            "--size",
+            "64x64",
+            "-o",
+            png.to_str().unwrap(),
+        ],
+    ));
+    let px = pixels(&std::fs::read(&png).unwrap());
+    let lit: Vec<usize> = (0..64 * 64)
+        .filter(|&i| px[i * 3] > 40)
+        .map(|i| i % 64)
+        .collect();
+    let (lo, hi) = (lit.iter().min().unwrap(), lit.iter().max().unwrap());
+    assert!(hi - lo > 40, "the block spans columns {lo}..{hi} of 64");
+    check_error(
+        &with(&map, &["--label", "5", "--smooth", "1", "-o", "x.png"]),
+        &[
+            "--label 5 --smooth 1",
+            "nowhere reaches half way (32 of 255",
+            "smaller --smooth",
+        ],
+    );
+    check_error(
+        &with(
+            &map,
+            &[
+                "--label", "7", "--label", "99", "--smooth", "8", "-o", "x.png",
+            ],
+        ),
+        &["--label 99: no voxel of", "0 .. 7"],
+    );
+    let out = firsthit_ok(&with(
+        &map,
+        &[
+            "--label",
+            "0",
+            "--size",
+            "16x16",
+            "-o",
+            png.to_str().unwrap(),
+        ],
+    ));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("note: --label 0 holds the volume's corners (the background?)"),
+        "{stderr}"
+    );
+    // The eye in the block's middle (voxel 13.5 at 1 mm, from the origin at voxel 0).
+    let out = firsthit_ok(&with(
+        &map,
+        &[
+            "--label",
+            "7",
+            "--eye",
+            "13.5,13.5,13.5",
+            "--look-at",
+            "13.5,20,13.5",
+            "--size",
+            "16x16",
+            "-o",
+            png.to_str().unwrap(),
+        ],
+    ));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("note: the eye is inside --label 7"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("holds the volume's corners"), "{stderr}");
 }

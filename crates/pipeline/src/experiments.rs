@@ -498,16 +498,32 @@ pub fn front_view(
 /// The eye of [`front_view`] and the point it looks at: the centre of the volume's world
 /// bounding box.
 pub fn front_eye(volume: &AnyVolume, fov: f64, w: u32, h: u32) -> (DVec3, DVec3) {
-    let m = volume.voxel_to_world();
+    front_eye_of(&corners(volume), fov, w, h)
+}
+
+/// The world positions of the corner voxels' centres of `volume`.
+pub fn corners(volume: &AnyVolume) -> [DVec3; 8] {
     let d = volume.dims().map(|n| (n.max(1) - 1) as f64);
+    box_corners(volume, [0.0; 3], d)
+}
+
+/// The world positions of the corners of the box of voxel indices `lo..=hi` of `volume`.
+pub fn box_corners(volume: &AnyVolume, lo: [f64; 3], hi: [f64; 3]) -> [DVec3; 8] {
+    let m = volume.voxel_to_world();
+    std::array::from_fn(|c| {
+        m.transform_point3(DVec3::new(
+            if c & 1 == 0 { lo[0] } else { hi[0] },
+            if c & 2 == 0 { lo[1] } else { hi[1] },
+            if c & 4 == 0 { lo[2] } else { hi[2] },
+        ))
+    })
+}
+
+/// [`front_eye`] for whatever `points` span (their world bounding box): the eye and the
+/// point looked at, its centre.
+pub fn front_eye_of(points: &[DVec3], fov: f64, w: u32, h: u32) -> (DVec3, DVec3) {
     let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-    for c in 0..8 {
-        let p = DVec3::new(
-            if c & 1 == 0 { 0.0 } else { d[0] },
-            if c & 2 == 0 { 0.0 } else { d[1] },
-            if c & 4 == 0 { 0.0 } else { d[2] },
-        );
-        let q = m.transform_point3(p);
+    for &q in points {
         lo = lo.min(q);
         hi = hi.max(q);
     }
