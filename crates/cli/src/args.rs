@@ -250,6 +250,15 @@ pub struct ViewArgs {
     /// --orientation` does (the `orientation on|off` command switches it).
     #[arg(long)]
     pub orientation: bool,
+    /// Not taken by view: refused with a pointer to `render --label` (found by a review:
+    /// clap took `--label` for a value and suggested `-- --label`).
+    #[arg(
+        long = "label",
+        hide = true,
+        value_name = "L",
+        allow_hyphen_values = true
+    )]
+    pub label: Vec<String>,
     /// The PNG, rewritten after every command that changes the picture (optional with
     /// --serve).
     #[arg(short, long, value_name = "OUT.png", required_unless_present = "serve")]

@@ -845,6 +845,11 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         check_output("-o", output, Written::Png)?;
     }
     // The address read before the volume is (a mistake in it costs no loading).
+    if let Some(l) = args.label.first() {
+        return Err(usage(format!(
+            "--label {l}: view draws iso-surfaces only; render --label draws a label map's groups (with --turntable N, from all round)"
+        )));
+    }
     let serving = args.serve.as_deref().map(serve::address).transpose()?;
     let layout = firsthit_phantom::chest_layout();
     let (iso, iso_given) = match (args.iso.is_empty(), demo) {

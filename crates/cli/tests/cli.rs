@@ -5220,6 +5220,10 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
         ],
         &["--label-names", "it needs --label"],
     );
+    check_error(
+        &["view", a, "--label", "3", "-o", "x.png"],
+        &["--label 3: view draws iso-surfaces only", "render --label"],
+    );
     // `info --labels` counts them alike, and every voxel once.
     let out = firsthit_ok(&["info", a, "--labels", "--json"]);
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
