@@ -414,16 +414,50 @@ pub fn smooth(mask: &AnyVolume, passes: u32) -> Result<Option<AnyVolume>> {
     };
     let dims = m.dims();
     let mut field: Vec<f32> = m.samples().iter().map(|&b| f32::from(b) * 255.0).collect();
-    let strides = [1, dims[0], dims[0] * dims[1]];
+    let [nx, ny, nz] = dims;
+    let slice = nx * ny;
     let mut out = vec![0.0f32; field.len()];
+    // One filter: the value before, at and after each sample along the axis, the edge's own
+    // where there is none.
+    let filter = |b: f32, c: f32, a: f32| 0.25 * b + 0.5 * c + 0.25 * a;
     for _ in 0..passes {
         for axis in 0..3 {
-            let (n, stride) = (dims[axis], strides[axis]);
-            out.par_iter_mut().enumerate().for_each(|(i, o)| {
-                let k = (i / stride) % n;
-                let before = if k > 0 { i - stride } else { i };
-                let after = if k + 1 < n { i + stride } else { i };
-                *o = 0.25 * field[before] + 0.5 * field[i] + 0.25 * field[after];
+            if slice == 0 {
+                break;
+            }
+            let f = &field;
+            // A slice of z at a time, in parallel, its rows walked without a division.
+            out.par_chunks_mut(slice).enumerate().for_each(|(z, o)| {
+                let base = z * slice;
+                match axis {
+                    0 => {
+                        for y in 0..ny {
+                            let row = base + y * nx;
+                            for x in 0..nx {
+                                let before = row + x.saturating_sub(1);
+                                let after = row + (x + 1).min(nx - 1);
+                                o[y * nx + x] = filter(f[before], f[row + x], f[after]);
+                            }
+                        }
+                    }
+                    1 => {
+                        for y in 0..ny {
+                            let row = base + y * nx;
+                            let before = base + y.saturating_sub(1) * nx;
+                            let after = base + (y + 1).min(ny - 1) * nx;
+                            for x in 0..nx {
+                                o[y * nx + x] = filter(f[before + x], f[row + x], f[after + x]);
+                            }
+                        }
+                    }
+                    _ => {
+                        let before = z.saturating_sub(1) * slice;
+                        let after = (z + 1).min(nz - 1) * slice;
+                        for (i, o) in o.iter_mut().enumerate() {
+                            *o = filter(f[before + i], f[base + i], f[after + i]);
+                        }
+                    }
+                }
             });
             std::mem::swap(&mut field, &mut out);
         }
