@@ -9,9 +9,11 @@
 //!   in web browsers; a viewer without APNG shows its first frame.
 //!
 //! The file is written where it is named, as a PNG is (through a link, its permissions
-//! kept), a frame at a time: a run that fails leaves no file (it is removed), one that is
-//! interrupted (Ctrl-C) the frames written so far, which viewers play (a GIF without its
-//! trailer) or show the first of (an APNG short of frames).
+//! kept), a frame at a time, from when the first frame is rendered: a file there before is
+//! replaced from then on. A run that fails after that leaves no file (it is removed; through
+//! a link, the file it names is left as far as it was written); one that is interrupted
+//! (Ctrl-C) the frames written so far, which viewers play (a GIF without its trailer) or
+//! show the first of (an APNG short of frames).
 
 use anyhow::{Context, Result, bail};
 use std::fs::File;
@@ -117,6 +119,13 @@ impl Writer {
                 shown()
             );
         }
+        // Refused before the file is touched.
+        if format == Format::Gif && (u16::try_from(w).is_err() || u16::try_from(h).is_err()) {
+            bail!(
+                "{}: {w}x{h}: a GIF holds at most 65535 pixels a side",
+                shown()
+            );
+        }
         let file = File::create(out).with_context(|| format!("creating {}", shown()))?;
         let file = BufWriter::new(file);
         let mut writer = Writer {
@@ -166,7 +175,13 @@ impl Writer {
     pub fn push(&mut self, rgb: &[u8]) -> Result<()> {
         let (w, h) = self.size;
         anyhow::ensure!(
-            rgb.len() == w as usize * h as usize * 3 && self.pushed < self.frames,
+            self.pushed < self.frames,
+            "{}: all its {} frames are written already",
+            self.out.display(),
+            self.frames
+        );
+        anyhow::ensure!(
+            rgb.len() == w as usize * h as usize * 3,
             "{}: frame {} of {} with {} bytes for {w}x{h} pixels",
             self.out.display(),
             self.pushed,
@@ -360,7 +375,8 @@ mod tests {
         // Too many frames.
         let mut a = Writer::create(&path, Format::Apng, 1, (3, 3), 10).unwrap();
         a.push(&f[0]).unwrap();
-        assert!(a.push(&f[1]).is_err());
+        let e = a.push(&f[1]).unwrap_err().to_string();
+        assert!(e.contains("all its 1 frames are written already"), "{e}");
     }
 
     /// Found by a review: written under a temporary name and renamed, an animation replaced
@@ -387,7 +403,8 @@ mod tests {
         assert_eq!(&written[1..4], b"PNG");
         let mode = std::fs::metadata(&target).unwrap().permissions().mode();
         assert_eq!(mode & 0o777, 0o600);
-        // Failed through the link: the link is left (its target's frames are gone).
+        // Failed through the link: the link is left, and the file it names as far as it was
+        // written (the old animation replaced from the first frame on).
         {
             let mut a = Writer::create(&link, Format::Gif, 2, (4, 4), 10).unwrap();
             a.push(&f[0]).unwrap();

@@ -506,8 +506,9 @@ pub struct InfoArgs {
     #[arg(long)]
     pub json: bool,
     /// List the values as a label map's labels, each with how many voxels hold it, to choose
-    /// `render --label` from (a value that is not a whole number, or more than 65536 of them,
-    /// says it is no label map).
+    /// `render --label` from (a float map's values rounded as render rounds them, said; a
+    /// value not finite or beyond -16777216..=16777216, or more than 65536 of them, says it
+    /// is no label map).
     #[arg(long)]
     pub labels: bool,
     /// With --labels: a label table (as `render --label-names` takes it) whose names are
@@ -625,8 +626,9 @@ pub struct RenderArgs {
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Threshold sweep, FROM:TO:STEP (e.g. 100:1100:100): one frame per threshold, from the
-    /// same camera, written as one contact sheet (-o), each tile labelled with its threshold;
-    /// for choosing a threshold. The octree is built once for all of them.
+    /// same camera, written as one contact sheet (-o), each tile labelled with its threshold,
+    /// or as an animation of them (-o OUT.gif or OUT.apng); for choosing a threshold. The
+    /// octree is built once for all of them.
     #[arg(long, value_name = "FROM:TO:STEP", value_parser = parse_sweep, allow_hyphen_values = true, conflicts_with_all = ["iso", "fly_through", "frames"])]
     pub iso_sweep: Option<Sweep>,
     /// Fly-through: from --eye, the eye moves at constant speed through these points in

@@ -215,8 +215,8 @@ pub fn rotate(v: DVec3, axis: DVec3, degrees: f64) -> DVec3 {
 /// The `frames` cameras of a turntable (`render --turntable N`): the first at `eye`, each
 /// next one's eye turned 360 / `frames` degrees further about `up` through `look_at` (to the
 /// right, as `view`'s `orbit` turns it), so that the last frame leads back to the first;
-/// `up`, the field of view and the size kept. Refused, naming the frame, where a camera
-/// cannot be made (`up` along the view: then along every frame's).
+/// `up`, the field of view and the size kept. Refused where a camera cannot be made (`up`
+/// along the view: then along every frame's; an eye beyond the cameras' reach).
 pub fn turntable(
     eye: DVec3,
     look_at: DVec3,

@@ -180,14 +180,15 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         }};
     }
     let options = args.raw.options()?;
-    let loaded = crate::load::load(&args.input, &options)?;
-    let v = &loaded.volume;
-    let info = &loaded.info;
-    let stats = with_volume!(v, vol => values(vol));
+    // Read first: a bad table is said before a long load (found by a review).
     let table = match &args.label_names {
         Some(path) => Some(crate::labels::Table::read(path)?),
         None => None,
     };
+    let loaded = crate::load::load(&args.input, &options)?;
+    let v = &loaded.volume;
+    let info = &loaded.info;
+    let stats = with_volume!(v, vol => values(vol));
     let name = |l: i64| table.as_ref().and_then(|t| t.of(l)).map(|e| e.1.as_str());
     let labels = if args.labels { Some(labels(v)) } else { None };
     let spacing = with_volume!(v, vol => vol.spacing());
@@ -227,7 +228,8 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         });
         let mut json = json;
         match &labels {
-            Some(Ok(list)) => {
+            Some(Ok((list, rounded))) => {
+                json["labels_rounded_by"] = serde_json::json!(rounded);
                 json["labels"] = list
                     .iter()
                     .map(|(l, n)| serde_json::json!({"label": l, "name": name(*l), "voxels": n}))
@@ -305,11 +307,16 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         );
     }
     match &labels {
-        Some(Ok(list)) => {
+        Some(Ok((list, rounded))) => {
             say!(
                 "labels        {} (label: voxels; `render --label N` draws label N)",
                 list.len()
             );
+            if *rounded > 0.0 {
+                say!(
+                    "              the values rounded to whole numbers, by up to {rounded}, as render --label rounds them"
+                );
+            }
             let items: Vec<String> = list
                 .iter()
                 .map(|(l, n)| match name(*l) {
@@ -344,10 +351,11 @@ pub fn run(args: &InfoArgs) -> Result<()> {
 /// The most distinct values [`labels`] lists.
 const MAX_LABELS: usize = 65536;
 
-/// The volume's values as labels, ascending, each with the voxels that hold it; or why it is
-/// no label map: a value that is not a whole number (or not finite), beyond the labels
+/// The volume's values as labels, ascending, each with the voxels that hold it, a float
+/// map's values rounded as `render --label` rounds them (halves to even), and by how much
+/// at most; or why it is no label map: a value that is not finite, beyond the labels
 /// `render --label` takes, or more than [`MAX_LABELS`] of them.
-fn labels(v: &firsthit_core::AnyVolume) -> Result<Vec<(i64, u64)>, String> {
+fn labels(v: &firsthit_core::AnyVolume) -> Result<(Vec<(i64, u64)>, f32), String> {
     use firsthit_core::AnyVolume;
     use rayon::prelude::*;
     // Integer samples counted in an array of every value their type holds (found by a
@@ -395,10 +403,15 @@ fn labels(v: &firsthit_core::AnyVolume) -> Result<Vec<(i64, u64)>, String> {
         AnyVolume::F32(v) => {
             let limit = crate::labels::MAX_LABEL as f32;
             let mut counts = std::collections::BTreeMap::<i64, u64>::new();
+            let mut rounded = 0.0f32;
             for &x in v.samples() {
-                if !x.is_finite() || x.fract() != 0.0 {
-                    return Err(format!("it holds {x}, which is not a whole number"));
+                if !x.is_finite() {
+                    return Err(format!("it holds {x}, which is no label"));
                 }
+                // Found by a review: a map render --label takes, rounding it, was refused.
+                let r = x.round_ties_even();
+                rounded = rounded.max((x - r).abs());
+                let x = r;
                 // Found by a review: 1e19 was counted as i64::MAX, and above 2^24 an f32
                 // no longer holds every whole number (an i32 map's 20000001 read as 2e7).
                 if x.abs() > limit {
@@ -411,10 +424,10 @@ fn labels(v: &firsthit_core::AnyVolume) -> Result<Vec<(i64, u64)>, String> {
                     return Err(format!("it holds more than {MAX_LABELS} values"));
                 }
             }
-            counts.into_iter().collect()
+            return Ok((counts.into_iter().collect(), rounded));
         }
     };
-    Ok(counted)
+    Ok((counted, 0.0))
 }
 
 /// `x` with `decimals` decimals, or in exponent form beyond 1e15 (where the digits would run
@@ -553,11 +566,16 @@ mod label_tests {
         .into();
         assert_eq!(
             labels(&i16s).unwrap(),
-            vec![(-32768, 1), (-3, 1), (7, 2), (32767, 1)]
+            (vec![(-32768, 1), (-3, 1), (7, 2), (32767, 1)], 0.0)
         );
         assert_eq!(
             labels(&f32s(&[2.0, 0.0, 2.0])).unwrap(),
-            vec![(0, 1), (2, 2)]
+            (vec![(0, 1), (2, 2)], 0.0)
+        );
+        // Rounded as render --label rounds them, halves to even, and by how much said.
+        assert_eq!(
+            labels(&f32s(&[2.5, 3.5, 17.25, -0.5])).unwrap(),
+            (vec![(0, 1), (2, 1), (4, 1), (17, 1)], 0.5)
         );
         // Found by a review: 1e19 was counted as i64::MAX; 20000001 is no f32.
         for (values, needle) in [
@@ -566,8 +584,8 @@ mod label_tests {
                 "it holds 10000000000000000000, beyond the labels taken",
             ),
             (vec![16777218.0], "beyond the labels taken"),
-            (vec![2.5], "it holds 2.5, which is not a whole number"),
-            (vec![f32::NAN], "it holds NaN"),
+            (vec![f32::NAN], "it holds NaN, which is no label"),
+            (vec![f32::INFINITY], "it holds inf"),
         ] {
             let e = labels(&f32s(&values)).unwrap_err();
             assert!(e.contains(needle), "{values:?}: {e}");

@@ -30,11 +30,11 @@ const PALETTE: [[u8; 3]; MAX_GROUPS] = [
     [0xE3, 0x77, 0xC2], // pink
     [0xC9, 0xC9, 0x3A], // olive
     [0x9C, 0x6B, 0x4E], // brown
-    [0x7F, 0x9F, 0xBF], // steel
+    [0x30, 0x70, 0xD0], // deep blue
     [0xB0, 0xE0, 0x70], // lime
     [0xF0, 0x80, 0x80], // salmon
     [0xC0, 0x40, 0xF0], // violet
-    [0xE0, 0xE0, 0x50], // yellow
+    [0x30, 0x90, 0x50], // dark green
     [0xA0, 0xA0, 0xA0], // grey
 ];
 
@@ -74,6 +74,8 @@ pub type Entry = (i64, String, Option<[u8; 3]>);
 #[derive(Debug, Clone, Default)]
 pub struct Table {
     pub entries: Vec<Entry>,
+    /// Each number's first entry (found by a review: a scan per label was quadratic).
+    index: std::collections::HashMap<i64, usize>,
 }
 
 impl Table {
@@ -94,6 +96,8 @@ impl Table {
             );
         }
         let text = String::from_utf8_lossy(&bytes);
+        // A byte-order mark, as some editors save one (found by a review).
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
         let mut entries = Vec::new();
         for (n, line) in text.lines().enumerate() {
             let line = line.split('#').next().unwrap_or("").trim();
@@ -136,12 +140,16 @@ impl Table {
         if entries.is_empty() {
             anyhow::bail!("--label-names {shown}: no label in it");
         }
-        Ok(Table { entries })
+        let mut index = std::collections::HashMap::new();
+        for (i, e) in entries.iter().enumerate() {
+            index.entry(e.0).or_insert(i);
+        }
+        Ok(Table { entries, index })
     }
 
     /// The entry of label `number`, if the table has one.
     pub fn of(&self, number: i64) -> Option<&Entry> {
-        self.entries.iter().find(|e| e.0 == number)
+        self.index.get(&number).map(|&i| &self.entries[i])
     }
 
     /// The numbers of the labels named `name`, in any case.
@@ -190,13 +198,10 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
                 "{s:?}: an empty label; give labels as 3 or 3,7 or 1-34"
             ));
         }
-        // A word that does not start as a number does is a name (Left-Hippocampus).
-        let numeric = item.starts_with(|c: char| c.is_ascii_digit())
-            || (item.starts_with('-') && item[1..].starts_with(|c: char| c.is_ascii_digit()));
-        if !numeric {
-            if item.contains(char::is_whitespace) {
-                return Err(format!("{item:?} is not a label's number or name"));
-            }
+        // Anything but a number or a range of them is a name: Left-Hippocampus, and also
+        // FreeSurfer's 3rd-Ventricle (found by a review: read as the number 3rd), or ITK-SNAP's
+        // names with spaces.
+        if !number_or_range(item) {
             if first.is_none() && names.is_empty() && ranges.is_empty() {
                 first_name = Some(item.to_string());
             }
@@ -233,6 +238,27 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
     })
 }
 
+/// Whether `item` is a whole number (`37`, `-3`) or a range of them (`1-34`, `-5--3`), spaces
+/// about the dash allowed.
+fn number_or_range(item: &str) -> bool {
+    let t: String = item.chars().filter(|c| !c.is_whitespace()).collect();
+    let int = |s: &str| {
+        let d = s.strip_prefix('-').unwrap_or(s);
+        !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit())
+    };
+    int(&t)
+        || t.char_indices()
+            .skip(1)
+            .any(|(i, c)| c == '-' && int(&t[..i]) && int(&t[i + 1..]))
+}
+
+/// Whether a name looks like a number gone wrong (`2.5`, `3-x`, `1-`): said so where no
+/// table could name it.
+fn numberish(name: &str) -> bool {
+    let d = name.strip_prefix('-').unwrap_or(name);
+    d.starts_with(|c: char| c.is_ascii_digit())
+}
+
 /// `ranges` sorted and those that overlap or touch joined, so that a value is looked up by
 /// bisection (found by a review: thousands of labels were scanned one by one per voxel).
 fn merged(mut ranges: Vec<(i64, i64)>) -> Vec<(i64, i64)> {
@@ -255,10 +281,18 @@ impl Group {
             return Ok(self.clone());
         }
         let Some((table, path)) = table else {
-            return Err(format!(
-                "--label {}: {:?} is a name: give --label-names FILE, a label table that names it",
-                self.text, self.names[0]
-            ));
+            let name = &self.names[0];
+            return Err(if numberish(name) {
+                format!(
+                    "--label {}: {name:?} is not a whole number (a label) or a range of them (nor, without --label-names FILE, a name)",
+                    self.text
+                )
+            } else {
+                format!(
+                    "--label {}: {name:?} is a name: give --label-names FILE, a label table that names it",
+                    self.text
+                )
+            });
         };
         let mut ranges = self.ranges.clone();
         let mut first = self.first;
@@ -574,18 +608,19 @@ mod tests {
         for (bad, needle) in [
             ("", "an empty label"),
             ("3,,4", "an empty label"),
-            ("x y", "\"x y\" is not a label's number or name"),
-            ("3-x", "\"x\" is not a whole number"),
+            ("x y", "\"x y\" is a name: give --label-names FILE"),
+            ("3-x", "\"3-x\" is not a whole number"),
             ("2.5", "\"2.5\" is not a whole number"),
             ("9-3", "the range runs down (9 > 3)"),
-            ("1-", "\"\" is not a whole number"),
+            ("1-", "\"1-\" is not a whole number"),
             ("99999999999", "beyond the labels taken"),
             ("99999999999999999999", "beyond the labels taken"),
             // Found by a review: i64::MIN's abs wrapped round to itself.
             ("-9223372036854775808--1", "beyond the labels taken"),
             ("-16777217", "beyond the labels taken"),
         ] {
-            let e = parse_group(bad).unwrap_err();
+            // Refused as it is read, or (a name, with no table to look it up in) after.
+            let e = parse_group(bad).and_then(|g| g.resolved(None)).unwrap_err();
             assert!(e.contains(needle), "{bad:?}: {e}");
         }
     }
@@ -677,7 +712,24 @@ mod tests {
             e.contains("no label of lut.txt is named \"Hippo\" (it names Left-Hippocampus, Hippocampus_L, Right Hippo campus)"),
             "{e}"
         );
-        assert!(parse_group("Left Hippocampus").is_err());
+        // A name with spaces (ITK-SNAP's), and one that starts with a digit (FreeSurfer's
+        // 3rd-Ventricle: found by a review, read as the number 3rd).
+        let r = parse_group("right hippo campus")
+            .unwrap()
+            .resolved(Some((&t, path)))
+            .unwrap();
+        assert!(r.holds(53.0) && !r.holds(17.0));
+        let t3 = table("14 3rd-Ventricle 204 182 142 0\n").unwrap();
+        let r = parse_group("3rd-ventricle")
+            .unwrap()
+            .resolved(Some((&t3, path)))
+            .unwrap();
+        assert!(r.holds(14.0) && !r.holds(3.0));
+        // A byte-order mark before the first line.
+        assert_eq!(
+            table("\u{feff}5 Five\n").unwrap().entries,
+            vec![(5, "Five".to_string(), None)]
+        );
         for (bad, needle) in [
             (
                 "x 1 2 3\n",
@@ -692,8 +744,49 @@ mod tests {
         }
     }
 
+    /// `c` (sRGB bytes) in CIELAB (D65).
+    fn lab(c: [u8; 3]) -> [f64; 3] {
+        let lin = c.map(|v| {
+            let v = f64::from(v) / 255.0;
+            if v <= 0.04045 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        });
+        let xyz = [
+            (0.4124 * lin[0] + 0.3576 * lin[1] + 0.1805 * lin[2]) / 0.95047,
+            0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2],
+            (0.0193 * lin[0] + 0.1192 * lin[1] + 0.9505 * lin[2]) / 1.08883,
+        ];
+        let f = xyz.map(|t| {
+            if t > 0.008856 {
+                t.cbrt()
+            } else {
+                7.787 * t + 16.0 / 116.0
+            }
+        });
+        [
+            116.0 * f[1] - 16.0,
+            500.0 * (f[0] - f[1]),
+            200.0 * (f[1] - f[2]),
+        ]
+    }
+
     #[test]
     fn the_default_colours_are_sixteen_apart() {
+        // Found by a review: a sum of byte differences let olive and yellow pass (CIELAB
+        // 8 apart). Every two at least 18 apart (a just noticeable difference is about 2.3),
+        // none darker than L* 45 on the dark background.
+        for (i, a) in PALETTE.iter().enumerate() {
+            assert!(lab(*a)[0] >= 45.0, "{a:?} too dark");
+            for b in &PALETTE[i + 1..] {
+                let (p, q) = (lab(*a), lab(*b));
+                let d =
+                    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+                assert!(d >= 18.0, "{a:?} and {b:?}: {d:.1} apart");
+            }
+        }
         for (i, a) in PALETTE.iter().enumerate() {
             for b in &PALETTE[i + 1..] {
                 let d: i32 = a

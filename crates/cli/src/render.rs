@@ -346,14 +346,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     let load_start = Instant::now();
     let (volume, source_name) = source.load(&options)?;
+    let load_seconds = load_start.elapsed().as_secs_f64();
     // A label map's groups, found (and a group no voxel holds refused) before anything is
     // framed or built: the default views frame the groups, not the whole volume.
+    let labels_start = Instant::now();
     let label_masks = if labelled {
         Some(label_masks(&volume, &source_name, &groups)?)
     } else {
         None
     };
-    let load_seconds = load_start.elapsed().as_secs_f64();
+    // Finding the groups' voxels, apart from the load (smoothing them is in the octrees').
+    let labels_seconds = labels_start.elapsed().as_secs_f64();
 
     let mut lumen_json = None;
     let fly_cameras = match (&fly, fly_cameras) {
@@ -380,8 +383,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     let cameras = match (fly_cameras, explicit) {
         (Some(path), _) => path,
-        (None, _) if args.turntable.is_some() => {
-            let frames = args.turntable.unwrap_or(2);
+        (None, _) if let Some(frames) = args.turntable => {
             let framed = label_masks.as_ref().map(|m| m.corners);
             turntable_cameras(args, demo, &layout, &volume, framed.as_ref(), frames)?
         }
@@ -418,10 +420,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
+        // From --eye, or from the angioscopy demo's inside view: no default framing.
         (_, Some(_)) if args.turntable.is_some() => {
             format!("--turntable: frame {i} (eye {e:?} mm)")
         }
-        _ if args.turntable.is_some() => format!(
+        _ if args.turntable.is_some() && demo == Some(Demo::Angioscopy) => {
+            format!("--turntable: frame {i} (eye {e:?} mm)")
+        }
+        _ if args.turntable.is_some() && demo != Some(Demo::Angioscopy) => format!(
             "--turntable: frame {i}'s eye {e:?} mm (a very narrow --size or --fov puts the default view's eye far away; give --eye and --look-at)"
         ),
         (Some(_), _) if args.fly_through.is_empty() => {
@@ -445,19 +451,19 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if labelled && args.colors.is_empty() {
         palette.surfaces = crate::labels::palette();
     }
-    if let Some(table) = &table
-        && args.colors.is_empty()
-    {
-        // Each group its first label's colour in the table, else the default one.
-        let defaults = palette.clone();
+    if let Some(table) = &table {
+        // Each group its --color, else its first label's colour in the table, else its
+        // default one (found by a review: one --color for three groups overrode the table).
+        let defaults = crate::labels::palette();
         palette.surfaces = groups
             .iter()
             .enumerate()
             .map(|(i, g)| {
                 let rgb = g.first().and_then(|l| table.of(l)).and_then(|e| e.2);
-                match rgb {
-                    Some(c) => c.map(|b| (f32::from(b) / 255.0).powf(2.2)),
-                    None => defaults.surface(i as u8),
+                match (args.colors.get(i), rgb) {
+                    (Some(c), _) => *c,
+                    (None, Some(c)) => c.map(|b| (f32::from(b) / 255.0).powf(2.2)),
+                    (None, None) => defaults[i % defaults.len()],
                 }
             })
             .collect();
@@ -694,6 +700,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             json["labels"] = serde_json::json!(texts);
             json["label_voxels"] = serde_json::json!(voxels);
             json["smooth"] = serde_json::json!(args.smooth);
+            json["label_masks_seconds"] = serde_json::json!(labels_seconds);
             if let Some(table) = &table {
                 // Each group's labels' names, where the table names them.
                 let names: Vec<Vec<&str>> = groups
@@ -1469,8 +1476,9 @@ fn writable(path: &Path) -> std::io::Result<()> {
     }
 }
 
-/// Refuses output paths that would fail or clash only after the frame is rendered: images
-/// not named `.png`, folders that do not exist, two outputs on one file.
+/// Refuses output paths that would fail or clash only after the frame is rendered: pictures
+/// not named `.png` (or, for several frames, `.gif` or `.apng`), depth maps not `.npy`,
+/// names that cannot be written, folders that do not exist, two outputs on one file.
 fn check_outputs(args: &RenderArgs) -> Result<()> {
     let outputs = [
         ("-o", Some(&args.output), Written::Picture),
@@ -1519,7 +1527,7 @@ pub(crate) fn check_eyes(
     Ok(())
 }
 
-/// With a fly-through: no numbered frame name is a folder, and `--stats` (the one output not
+/// With a fly-through or a turntable: no numbered frame name is a folder, and `--stats` (the one output not
 /// numbered) is none of them.
 fn check_numbered_outputs(args: &RenderArgs, frames: usize) -> Result<()> {
     let digits = crate::fly::digits(frames);

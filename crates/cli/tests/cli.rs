@@ -4472,11 +4472,12 @@ fn a_turntable_writes_frames_each_the_render_of_its_camera() {
         let frame = pixels(&std::fs::read(scratch(&format!("spin-{i:03}.png"))).unwrap());
         let background = frame[..3].to_vec();
         let (w, h) = (24, 20);
-        for y in 0..h {
-            for x in [0, w - 1] {
-                let px = &frame[(y * w + x) * 3..][..3];
-                assert_eq!(px, &background[..], "frame {i} ({x}, {y})");
-            }
+        let edges = (0..h)
+            .flat_map(|y| [(0, y), (w - 1, y)])
+            .chain((0..w).flat_map(|x| [(x, 0), (x, h - 1)]));
+        for (x, y) in edges {
+            let px = &frame[(y * w + x) * 3..][..3];
+            assert_eq!(px, &background[..], "frame {i} ({x}, {y})");
         }
         assert!(
             frame.chunks(3).any(|px| px != &background[..]),
@@ -5256,7 +5257,7 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
         "{text}"
     );
     assert!(text.contains("0: 5629168, 1 Precentral_L: "), "{text}");
-    // A map of values that are not whole is no label map.
+    // A float map: its values rounded; one not finite is no label map.
     let raw = scratch("halves.raw");
     let halves: Vec<u8> = [1.0f32, 2.0, 2.5, 0.0, 1.0, 1.0, 7.0, 2.0]
         .iter()
@@ -5274,8 +5275,33 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
         "--labels",
     ]);
     let text = String::from_utf8_lossy(&out.stdout);
+    // Rounded as render --label rounds them (2.5 to 2), and said.
+    assert!(text.contains("labels        4 (label: voxels;"), "{text}");
+    assert!(text.contains("0: 1, 1: 3, 2: 3, 7: 1"), "{text}");
     assert!(
-        text.contains("labels        none: it holds 2.5, which is not a whole number"),
+        text.contains("rounded to whole numbers, by up to 0.5"),
+        "{text}"
+    );
+    std::fs::write(
+        &raw,
+        [f32::NAN; 8]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>(),
+    )
+    .unwrap();
+    let out = firsthit_ok(&[
+        "info",
+        r,
+        "--raw-dims",
+        "2,2,2",
+        "--raw-type",
+        "f32",
+        "--labels",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("labels        none: it holds NaN, which is no label"),
         "{text}"
     );
     check_error(
