@@ -119,13 +119,15 @@ impl Writer {
                 shown()
             );
         }
-        // Refused before the file is touched.
-        if format == Format::Gif && (u16::try_from(w).is_err() || u16::try_from(h).is_err()) {
-            bail!(
+        // A GIF's sides in its u16 fields, refused before the file is touched.
+        let gif_sides = match (format, u16::try_from(w), u16::try_from(h)) {
+            (Format::Gif, Ok(gw), Ok(gh)) => Some((gw, gh)),
+            (Format::Gif, ..) => bail!(
                 "{}: {w}x{h}: a GIF holds at most 65535 pixels a side",
                 shown()
-            );
-        }
+            ),
+            (Format::Apng, ..) => None,
+        };
         let file = File::create(out).with_context(|| format!("creating {}", shown()))?;
         let file = BufWriter::new(file);
         let mut writer = Writer {
@@ -137,21 +139,15 @@ impl Writer {
             delay: gif_delay(fps),
             done: false,
         };
-        let encoder = match format {
-            Format::Gif => {
-                let (Ok(gw), Ok(gh)) = (u16::try_from(w), u16::try_from(h)) else {
-                    bail!(
-                        "{}: {w}x{h}: a GIF holds at most 65535 pixels a side",
-                        shown()
-                    );
-                };
+        let encoder = match gif_sides {
+            Some((gw, gh)) => {
                 let mut e = gif::Encoder::new(file, gw, gh, &[])
                     .with_context(|| format!("writing {}", shown()))?;
                 e.set_repeat(gif::Repeat::Infinite)
                     .with_context(|| format!("writing {}", shown()))?;
                 Encoder::Gif(e)
             }
-            Format::Apng => {
+            None => {
                 let mut e = png::Encoder::new(file, w, h);
                 e.set_color(png::ColorType::Rgb);
                 e.set_depth(png::BitDepth::Eight);

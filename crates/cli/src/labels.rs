@@ -190,8 +190,9 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
     };
     let mut ranges = Vec::new();
     let mut names = Vec::new();
-    let (mut first, mut first_name): (Option<i64>, Option<String>) = (None, None);
-    for item in s.split(',') {
+    // The first item's number; a name first is looked up in `resolved`.
+    let mut first = None;
+    for (k, item) in s.split(',').enumerate() {
         let item = item.trim();
         if item.is_empty() {
             return Err(format!(
@@ -202,9 +203,6 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
         // FreeSurfer's 3rd-Ventricle (found by a review: read as the number 3rd), or ITK-SNAP's
         // names with spaces.
         if !number_or_range(item) {
-            if first.is_none() && names.is_empty() && ranges.is_empty() {
-                first_name = Some(item.to_string());
-            }
             names.push(item.to_string());
             continue;
         }
@@ -224,15 +222,14 @@ pub fn parse_group(s: &str) -> Result<Group, String> {
         if lo > hi {
             return Err(format!("{item:?}: the range runs down ({lo} > {hi})"));
         }
-        if first.is_none() && first_name.is_none() {
+        if k == 0 {
             first = Some(lo);
         }
         ranges.push((lo, hi));
     }
     Ok(Group {
         ranges: merged(ranges),
-        // A name first: its number once looked up.
-        first: first.filter(|_| first_name.is_none()),
+        first,
         names,
         text: s.trim().to_string(),
     })
@@ -357,32 +354,29 @@ impl Group {
 /// The mask of `group` in `volume`: a u8 volume on the same grid, 1 where a voxel holds one
 /// of its labels, else 0; and how many voxels do.
 pub fn mask(volume: &AnyVolume, group: &Group) -> Result<(AnyVolume, u64)> {
-    // Integer samples looked up in a table of every value their type holds.
-    let table = |values: std::ops::RangeInclusive<i64>| -> Vec<bool> {
-        values.map(|v| group.holds(v as f32)).collect()
-    };
+    // Integer samples looked up in a table of every value their type holds, from `lo`, each
+    // sample's place in it `index`.
+    fn by_table<T: Copy + Sync>(
+        samples: &[T],
+        group: &Group,
+        lo: i64,
+        len: usize,
+        index: impl Fn(T) -> usize + Sync,
+    ) -> Vec<u8> {
+        let table: Vec<bool> = (0..len)
+            .map(|i| group.holds((lo + i as i64) as f32))
+            .collect();
+        samples
+            .par_iter()
+            .map(|&s| u8::from(table[index(s)]))
+            .collect()
+    }
     let data: Vec<u8> = match volume {
-        AnyVolume::U8(v) => {
-            let t = table(0..=255);
-            v.samples()
-                .par_iter()
-                .map(|&s| u8::from(t[usize::from(s)]))
-                .collect()
-        }
-        AnyVolume::U16(v) => {
-            let t = table(0..=65535);
-            v.samples()
-                .par_iter()
-                .map(|&s| u8::from(t[usize::from(s)]))
-                .collect()
-        }
-        AnyVolume::I16(v) => {
-            let t = table(-32768..=32767);
-            v.samples()
-                .par_iter()
-                .map(|&s| u8::from(t[(i32::from(s) + 32768) as usize]))
-                .collect()
-        }
+        AnyVolume::U8(v) => by_table(v.samples(), group, 0, 256, usize::from),
+        AnyVolume::U16(v) => by_table(v.samples(), group, 0, 65536, usize::from),
+        AnyVolume::I16(v) => by_table(v.samples(), group, -32768, 65536, |s| {
+            (i32::from(s) + 32768) as usize
+        }),
         AnyVolume::F32(v) => v
             .samples()
             .par_iter()

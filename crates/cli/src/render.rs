@@ -420,16 +420,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let what = |i: usize, e: [f64; 3]| match (&fly, explicit) {
-        // From --eye, or from the angioscopy demo's inside view: no default framing.
-        (_, Some(_)) if args.turntable.is_some() => {
-            format!("--turntable: frame {i} (eye {e:?} mm)")
-        }
-        _ if args.turntable.is_some() && demo == Some(Demo::Angioscopy) => {
-            format!("--turntable: frame {i} (eye {e:?} mm)")
-        }
-        _ if args.turntable.is_some() && demo != Some(Demo::Angioscopy) => format!(
+        // The default view's far eye hinted at; from --eye, or from the angioscopy demo's
+        // inside view, none.
+        (_, None) if args.turntable.is_some() && demo != Some(Demo::Angioscopy) => format!(
             "--turntable: frame {i}'s eye {e:?} mm (a very narrow --size or --fov puts the default view's eye far away; give --eye and --look-at)"
         ),
+        _ if args.turntable.is_some() => format!("--turntable: frame {i} (eye {e:?} mm)"),
         (Some(_), _) if args.fly_through.is_empty() => {
             format!("the demo's fly-through: frame {i} (eye {e:?} mm)")
         }

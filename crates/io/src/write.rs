@@ -263,6 +263,34 @@ fn place(tmp: &Path, out: &Path, force: bool) -> std::io::Result<()> {
     }
 }
 
+/// Writes `body` to `out`, gzipped or not, atomically: into a temporary file beside it, put
+/// in place by [`place`] (which refuses an existing file unless `force`), removed if anything
+/// fails. The NIfTI and MGH writers' one way of writing a file.
+fn write_placed(
+    out: &Path,
+    force: bool,
+    gz: bool,
+    body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), Error> {
+    let tmp = temporary(out);
+    let result = (|| -> std::io::Result<()> {
+        let mut file = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        if gz {
+            let mut z = flate2::write::GzEncoder::new(file, flate2::Compression::new(6));
+            body(&mut z)?;
+            z.finish()?.flush()?;
+        } else {
+            body(&mut file)?;
+            file.flush()?;
+        }
+        place(&tmp, out, force)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(out, e)
+    })
+}
+
 /// Writes `volume` as NIfTI-1 to `out` (gzipped when the name ends in `.gz`), atomically: a
 /// temporary file beside it is put in place (hard-linked, or with `force` renamed). Refuses
 /// to replace an existing file unless `force`, also one that appears while it is written.
@@ -316,28 +344,10 @@ pub fn write_nifti1(
             ),
         ));
     }
-    let tmp = temporary(out);
-    let result = (|| -> std::io::Result<()> {
-        let file = std::fs::File::create(&tmp)?;
-        if name_of(out).to_lowercase().ends_with(".gz") {
-            let mut gz = flate2::write::GzEncoder::new(
-                std::io::BufWriter::new(file),
-                flate2::Compression::new(6),
-            );
-            gz.write_all(&header)?;
-            with_volume!(volume, v => write_body(v, &mut gz))?;
-            gz.finish()?.flush()?;
-        } else {
-            let mut w = std::io::BufWriter::new(file);
-            w.write_all(&header)?;
-            with_volume!(volume, v => write_body(v, &mut w))?;
-            w.flush()?;
-        }
-        place(&tmp, out, force)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(out, e)
+    let gz = name_of(out).to_lowercase().ends_with(".gz");
+    write_placed(out, force, gz, |w| {
+        w.write_all(&header)?;
+        with_volume!(volume, v => write_body(v, w))
     })?;
     Ok(note)
 }
@@ -627,27 +637,10 @@ pub fn write_mgh(
     let drift = moved(dims, lps, back.voxel_to_world);
     let name = name_of(out).to_lowercase();
     let gz = name.ends_with(".mgz") || name.ends_with(".gz");
-    let tmp = temporary(out);
-    let result = (|| -> std::io::Result<()> {
-        let body = |w: &mut dyn Write| -> std::io::Result<()> {
-            w.write_all(&header)?;
-            with_volume!(volume, v => write_body_be(v, w))?;
-            w.write_all(&[0u8; 20])
-        };
-        let mut file = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
-        if gz {
-            let mut z = flate2::write::GzEncoder::new(file, flate2::Compression::new(6));
-            body(&mut z)?;
-            z.finish()?.flush()?;
-        } else {
-            body(&mut file)?;
-            file.flush()?;
-        }
-        place(&tmp, out, force)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(out, e)
+    write_placed(out, force, gz, |w| {
+        w.write_all(&header)?;
+        with_volume!(volume, v => write_body_be(v, w))?;
+        w.write_all(&[0u8; 20])
     })?;
     let mut notes = Vec::new();
     if space != Space::Scanner {
