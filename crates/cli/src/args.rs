@@ -140,13 +140,17 @@ Load a volume once (and build its octree once), render it, then read commands fr
 input (or, with --serve, from a web page), one per line (several joined by ';'), and render
 again after each one that changes the picture. The PNG (-o) is rewritten in place each
 time, whole (written beside it and renamed over it): keep it open in an image viewer that
-reloads a changed file. Every frame
-is the one `firsthit render` gives for the same thresholds and camera; `show` prints that
-command.
+reloads a changed file. Every frame is the one `firsthit render` gives for the same
+thresholds (or label groups) and camera; `show` prints that command.
 
 Commands:
-  iso V [V ...]      thresholds (replacing the current ones)
-  color RRGGBB ...   surface colours, one per threshold in ascending order; alone: defaults
+  iso V [V ...]      thresholds (replacing the current ones, or the label groups drawn)
+  label G [G ...]    a label map's groups drawn instead of thresholds, each as --label
+                     takes it (17, 17,53, 1-34, a name with --label-names), a surface and
+                     colour of its own (replacing the current ones)
+  smooth N           the groups' masks smoothed N times (0..=8) first, as --smooth
+  color RRGGBB ...   surface colours, one per threshold in ascending order (or per label
+                     group, in order); alone: defaults
   orbit DEG          the eye circles the look-at point about the up direction (--up, as
                      tilt, pitch and roll turn it), to the right (negative: to the left)
   tilt DEG           the eye circles the look-at point over the top (the image's up turns
@@ -167,7 +171,8 @@ Commands:
   orientation on|off the picture's edges labelled with the patient directions they face
                      (R, L, A, P, S, I), as --orientation
   pick X Y           the surface point under pixel X Y (column, row; 0 0 is the top left):
-                     where it is (LPS mm), its threshold and its distance from the eye
+                     where it is (LPS mm), its threshold (or label group) and its
+                     distance from the eye
   measure X1 Y1 X2 Y2
                      the straight distance (mm) between the surface points under two
                      pixels, e.g. a vessel's width from wall to wall
@@ -197,13 +202,19 @@ exit code is 0 at the end of the input whatever was refused; a failure while wor
 PNG cannot be written) ends the session with exit code 1.
 
 With --serve the commands come from a web page instead (open the address the note gives):
-the picture, a slider per threshold, drag to orbit (or, from inside, to look about), the
-wheel to zoom (or fly), a click to pick, keys W/S to fly, and a command line for the rest.
+the picture, a slider per threshold (or the label groups, each to leave out, a box to add
+one and the smoothing), drag to orbit (or, from inside, to look about), the wheel to zoom
+(or fly), a click to pick, keys W/S to fly, and a command line for the rest.
+
+With --label (instead of --iso) a label map's groups are drawn, as render --label draws
+them, each a surface of its own colour; `label` changes them, `iso` goes to thresholds.
 
 Examples:
   firsthit view lung1_image.nrrd --iso 250 -o view.png
   firsthit view lung1_image.nrrd --iso 250 --serve
   firsthit view --demo angioscopy -o inside.png
+  firsthit view aseg.mgz --label-names FreeSurferColorLUT.txt --label Left-Hippocampus \\
+      --label 53 --smooth 1 --serve
   printf 'iso 450\\norbit 30; zoom 1.5\\nsave turned.png\\n' | firsthit view --demo chest -o view.png";
 
 /// `firsthit view`: the volume and the first frame's camera and thresholds.
@@ -250,22 +261,26 @@ pub struct ViewArgs {
     /// --orientation` does (the `orientation on|off` command switches it).
     #[arg(long)]
     pub orientation: bool,
-    /// Not taken by view: refused with a pointer to `render --label` (found by a review:
-    /// clap took `--label` for a value and suggested `-- --label`).
-    #[arg(
-        long = "label",
-        hide = true,
-        value_name = "L",
-        allow_hyphen_values = true
-    )]
-    pub label: Vec<String>,
+    /// A segmentation's labels to draw instead of --iso, as `render --label` takes them
+    /// (17, 17,53, 1-34, or names with --label-names): each group its own surface and
+    /// colour, at most 16; the `label` command changes them.
+    #[arg(long = "label", value_name = "L[,L|A-B...]", value_parser = crate::labels::parse_group, allow_hyphen_values = true, conflicts_with = "iso")]
+    pub labels: Vec<crate::labels::Group>,
+    /// With --label: a label table naming the labels, as `render --label-names` takes it.
+    #[arg(long, value_name = "FILE")]
+    pub label_names: Option<PathBuf>,
+    /// With --label: smooth each group's mask N times first, as `render --smooth` does (the
+    /// `smooth` command changes it).
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
+    pub smooth: u32,
     /// The PNG, rewritten after every command that changes the picture (optional with
     /// --serve).
     #[arg(short, long, value_name = "OUT.png", required_unless_present = "serve")]
     pub output: Option<PathBuf>,
     /// Serve the view to a web browser instead of reading commands from standard input: a
     /// page at the address printed, http://ADDR/?token=... (the token new each session),
-    /// with the picture, a slider per threshold, the mouse to turn and zoom, keys to fly,
+    /// with the picture, a slider per threshold (or the label groups), the mouse to turn and
+    /// zoom, keys to fly,
     /// and a command line [default address: 127.0.0.1:8080; port 0: any free port].
     #[arg(long, value_name = "ADDR", num_args = 0..=1, require_equals = true,
           default_missing_value = "127.0.0.1:8080")]

@@ -8,10 +8,12 @@
 //! halfway between the label's voxel centres and its neighbours', as a binary segmentation
 //! is usually drawn; the nearest hit of the groups' frames is kept per pixel.
 
+use crate::args::usage;
 use anyhow::Result;
-use firsthit_core::{AnyVolume, Volume};
-use firsthit_pipeline::{Choice, Frame, MinMaxOctree, Progress, render_prepared};
+use firsthit_core::{AnyVolume, Volume, glam::DVec3};
+use firsthit_pipeline::{Choice, Frame, MinMaxOctree, Progress, prepare, render_prepared};
 use rayon::prelude::*;
+use std::path::Path;
 
 /// The most `--label` groups: each costs a byte per voxel and an octree.
 pub const MAX_GROUPS: usize = 16;
@@ -81,7 +83,7 @@ pub struct Table {
 impl Table {
     /// Reads `path`, refusing, with its line, a line whose first word is not a label's
     /// number or that names none.
-    pub fn read(path: &std::path::Path) -> Result<Table> {
+    pub fn read(path: &Path) -> Result<Table> {
         use std::io::Read;
         let shown = path.display();
         let file =
@@ -273,7 +275,7 @@ fn merged(mut ranges: Vec<(i64, i64)>) -> Vec<(i64, i64)> {
 impl Group {
     /// The group with its names looked up in `table` (read from `path`), each a label of its
     /// own; refused where a name is given without a table, or is not in it.
-    pub fn resolved(&self, table: Option<(&Table, &std::path::Path)>) -> Result<Group, String> {
+    pub fn resolved(&self, table: Option<(&Table, &Path)>) -> Result<Group, String> {
         if self.names.is_empty() {
             return Ok(self.clone());
         }
@@ -500,14 +502,14 @@ pub fn smooth(mask: &AnyVolume, passes: u32) -> Result<Option<AnyVolume>> {
 /// One frame of `layers` from `camera`: each mask rendered at 0.5, the nearest hit kept per
 /// pixel, its `iso` the index of its group (so that the palette colours groups); the counts
 /// and times summed, the rays per pixel too, the pixels hit those of the whole.
-pub fn render_layers(
+pub fn render_layers<'a>(
     choice: Choice,
-    layers: &[Layer],
+    layers: impl IntoIterator<Item = &'a Layer>,
     camera: &firsthit_core::Camera,
     progress: &dyn Progress,
 ) -> Result<Frame> {
     let mut whole: Option<Frame> = None;
-    for (g, layer) in layers.iter().enumerate() {
+    for (g, layer) in layers.into_iter().enumerate() {
         let iso = firsthit_core::IsoSet::new(&[layer.iso])?;
         let mut frame = render_prepared(
             choice,
@@ -554,6 +556,159 @@ fn merge(whole: &mut Frame, frame: &Frame) {
     s.rays_seconds += o.rays_seconds;
     s.est_seconds += o.est_seconds;
     s.holes_seconds += o.holes_seconds;
+}
+
+/// `--label`'s flags checked as `render` and `view` take them, before any volume is read: at
+/// most [`MAX_GROUPS`] groups, `--smooth` and `--label-names` only with groups, the table
+/// read and the groups' names looked up in it.
+pub fn checked(
+    groups: &[Group],
+    smooth: u32,
+    names: Option<&Path>,
+) -> Result<(Vec<Group>, Option<Table>)> {
+    if smooth > 0 && groups.is_empty() {
+        return Err(usage(
+            "--smooth smooths the masks of --label groups: it needs --label",
+        ));
+    }
+    if groups.len() > MAX_GROUPS {
+        return Err(usage(format!(
+            "--label given {} times: at most {MAX_GROUPS} groups (each costs a byte per voxel); put labels in one group as --label 3,7,10-12",
+            groups.len(),
+        )));
+    }
+    let table = match names {
+        Some(path) if groups.is_empty() => {
+            return Err(usage(format!(
+                "--label-names {} names the labels of --label: it needs --label",
+                path.display()
+            )));
+        }
+        Some(path) => Some(Table::read(path)?),
+        None => None,
+    };
+    let resolved = groups
+        .iter()
+        .map(|g| g.resolved(table.as_ref().zip(names)))
+        .collect::<Result<_, String>>()
+        .map_err(usage)?;
+    Ok((resolved, table))
+}
+
+/// A group found in a volume: its mask, how many voxels hold it, and the box of their
+/// indices (first, last).
+#[derive(Debug)]
+pub struct Found {
+    pub mask: AnyVolume,
+    pub voxels: u64,
+    pub bounds: ([usize; 3], [usize; 3]),
+}
+
+/// `group` in `volume` (named `name`); refused where no voxel holds it, naming the values
+/// there are.
+pub fn find(volume: &AnyVolume, name: &str, group: &Group) -> Result<Found> {
+    let (mask, voxels) = mask(volume, group)?;
+    let Some(bounds) = bounds(&mask) else {
+        let (lo, hi) = firsthit_core::with_volume!(volume, v => v.value_range());
+        return Err(usage(format!(
+            "--label {}: no voxel of {name} holds that label (its values run {} .. {}; `firsthit info --labels` lists a label map's labels)",
+            group.text,
+            crate::plot::number_label(lo),
+            crate::plot::number_label(hi)
+        )));
+    };
+    Ok(Found {
+        mask,
+        voxels,
+        bounds,
+    })
+}
+
+/// The world corners of the box of all the voxels of groups found in `volume` with these
+/// `bounds`, half a voxel round their centres (a lone voxel has a box): what the default
+/// views frame.
+pub fn framed<'a>(
+    volume: &AnyVolume,
+    bounds: impl IntoIterator<Item = &'a ([usize; 3], [usize; 3])>,
+) -> [DVec3; 8] {
+    let (mut lo, mut hi) = ([usize::MAX; 3], [0usize; 3]);
+    for (a, b) in bounds {
+        for k in 0..3 {
+            lo[k] = lo[k].min(a[k]);
+            hi[k] = hi[k].max(b[k]);
+        }
+    }
+    firsthit_pipeline::experiments::box_corners(
+        volume,
+        lo.map(|i| i as f64 - 0.5),
+        hi.map(|i| i as f64 + 0.5),
+    )
+}
+
+/// The layer `group`'s `mask` is drawn from: smoothed `smooth` times (drawn at 127.5) or not
+/// (at 0.5), with its octree; refused where smoothing leaves it below its threshold
+/// everywhere.
+pub fn layer(choice: Choice, mask: AnyVolume, group: &Group, smooth: u32) -> Result<Layer> {
+    let (mask, iso) = match self::smooth(&mask, smooth)? {
+        Some(smoothed) => (smoothed, 127.5),
+        None => (mask, 0.5),
+    };
+    let (_, top) = firsthit_core::with_volume!(&mask, v => v.value_range());
+    if top < iso {
+        return Err(usage(format!(
+            "--label {} --smooth {smooth}: the smoothed mask nowhere reaches half way ({top} of 255 at most): the group's parts are too thin for it; give a smaller --smooth",
+            group.text
+        )));
+    }
+    let octree = prepare(choice, &mask)?;
+    Ok(Layer { mask, iso, octree })
+}
+
+/// The colours (linear) the `groups` are drawn in: each group its own of `given` (`--color`),
+/// else its first label's colour in `table`, else its default one (found by a review: one
+/// `--color` for three groups overrode the table; and without a table it coloured them all).
+pub fn colors(groups: &[Group], table: Option<&Table>, given: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let defaults = palette();
+    groups
+        .iter()
+        .enumerate()
+        .map(|(i, g)| {
+            let rgb = g
+                .first()
+                .and_then(|l| table.and_then(|t| t.of(l)))
+                .and_then(|e| e.2);
+            match (given.get(i), rgb) {
+                (Some(c), _) => *c,
+                (None, Some(c)) => c.map(|b| (f32::from(b) / 255.0).powf(2.2)),
+                (None, None) => defaults[i % defaults.len()],
+            }
+        })
+        .collect()
+}
+
+/// The names `table` gives the labels of `group`.
+pub fn names<'a>(table: &'a Table, group: &Group) -> Vec<&'a str> {
+    table
+        .entries
+        .iter()
+        .filter(|e| group.holds(e.0 as f32))
+        .map(|e| e.1.as_str())
+        .collect()
+}
+
+impl Layer {
+    /// Whether the layer's surface encloses the point `p` (world mm).
+    pub fn holds(&self, p: DVec3) -> bool {
+        crate::render::value_at(&self.mask, p).is_some_and(|v| v > self.iso)
+    }
+
+    /// Whether the layer holds every corner of its volume: the background, or a label
+    /// filling the volume, whose surface is much of the volume's own box.
+    pub fn holds_corners(&self) -> bool {
+        firsthit_pipeline::experiments::corners(&self.mask)
+            .iter()
+            .all(|&c| self.holds(c))
+    }
 }
 
 #[cfg(test)]
@@ -691,7 +846,7 @@ mod tests {
                 (53, "Right Hippo campus".to_string(), Some([255, 0, 0])),
             ]
         );
-        let path = std::path::Path::new("lut.txt");
+        let path = Path::new("lut.txt");
         let g = parse_group("left-hippocampus,HIPPOCAMPUS_L,5").unwrap();
         let r = g.resolved(Some((&t, path))).unwrap();
         assert!(r.holds(17.0) && r.holds(37.0) && r.holds(5.0) && !r.holds(53.0));
@@ -795,9 +950,7 @@ mod tests {
 
     #[test]
     fn a_mask_holds_the_groups_voxels_on_the_same_grid() {
-        let affine = firsthit_core::glam::DAffine3::from_scale(firsthit_core::glam::DVec3::new(
-            0.5, 1.0, 2.0,
-        ));
+        let affine = firsthit_core::glam::DAffine3::from_scale(DVec3::new(0.5, 1.0, 2.0));
         let data: Vec<i16> = (0..4 * 3 * 2).map(|i| (i % 5) as i16).collect();
         let volume: AnyVolume = Volume::new([4, 3, 2], data.clone(), affine).unwrap().into();
         let (mask, count) = mask(&volume, &parse_group("1,3-4").unwrap()).unwrap();

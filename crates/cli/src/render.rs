@@ -153,34 +153,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     // Validate everything the user typed before spending time on the volume.
     let layout = firsthit_phantom::chest_layout();
     let labelled = !args.labels.is_empty();
-    if args.smooth > 0 && !labelled {
-        return Err(usage(
-            "--smooth smooths the masks of --label groups: it needs --label",
-        ));
-    }
-    if args.labels.len() > crate::labels::MAX_GROUPS {
-        return Err(usage(format!(
-            "--label given {} times: at most {} groups (each costs a byte per voxel); put labels in one group as --label 3,7,10-12",
-            args.labels.len(),
-            crate::labels::MAX_GROUPS
-        )));
-    }
-    let table = match &args.label_names {
-        Some(path) if args.labels.is_empty() => {
-            return Err(usage(format!(
-                "--label-names {} names the labels of --label: it needs --label",
-                path.display()
-            )));
-        }
-        Some(path) => Some(crate::labels::Table::read(path)?),
-        None => None,
-    };
-    let groups: Vec<crate::labels::Group> = args
-        .labels
-        .iter()
-        .map(|g| g.resolved(table.as_ref().zip(args.label_names.as_deref())))
-        .collect::<Result<_, String>>()
-        .map_err(usage)?;
+    let (groups, table) =
+        crate::labels::checked(&args.labels, args.smooth, args.label_names.as_deref())?;
     let iso_values = match (args.iso.is_empty(), demo) {
         _ if args.iso_sweep.is_some() => vec![0.0],
         // Each group's mask is drawn at 0.5.
@@ -384,7 +358,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let cameras = match (fly_cameras, explicit) {
         (Some(path), _) => path,
         (None, _) if let Some(frames) = args.turntable => {
-            let framed = label_masks.as_ref().map(|m| m.corners);
+            let framed = label_masks.as_ref().map(|m| m.1);
             turntable_cameras(args, demo, &layout, &volume, framed.as_ref(), frames)?
         }
         (None, Some(camera)) => vec![camera],
@@ -400,8 +374,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             .map_err(usage)?,
         ],
         (None, None) => match &label_masks {
-            Some(m) => vec![front_view_of(
-                &m.corners,
+            Some((_, corners)) => vec![front_view_of(
+                corners,
                 &format!("{source_name}'s --label groups"),
                 args.fov.unwrap_or(FOV_OUTSIDE),
                 args.up,
@@ -444,25 +418,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
 
     let mut palette = palette(demo, !args.iso.is_empty() || labelled, &args.colors);
-    if labelled && args.colors.is_empty() {
-        palette.surfaces = crate::labels::palette();
-    }
-    if let Some(table) = &table {
-        // Each group its --color, else its first label's colour in the table, else its
-        // default one (found by a review: one --color for three groups overrode the table).
-        let defaults = crate::labels::palette();
-        palette.surfaces = groups
-            .iter()
-            .enumerate()
-            .map(|(i, g)| {
-                let rgb = g.first().and_then(|l| table.of(l)).and_then(|e| e.2);
-                match (args.colors.get(i), rgb) {
-                    (Some(c), _) => *c,
-                    (None, Some(c)) => c.map(|b| (f32::from(b) / 255.0).powf(2.2)),
-                    (None, None) => defaults[i % defaults.len()],
-                }
-            })
-            .collect();
+    if labelled {
+        palette.surfaces = crate::labels::colors(&groups, table.as_ref(), &args.colors);
     }
 
     let choice = Choice {
@@ -475,8 +432,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         opt: args.optimisations(),
     };
     let build_start = Instant::now();
-    let (octree, layers) = if let Some(masks) = label_masks {
-        let layers = label_layers(choice, masks, &groups, args.smooth)?;
+    let (octree, layers) = if let Some((found, _)) = label_masks {
+        let layers = label_layers(choice, found, &groups, args.smooth)?;
         (None, Some(layers))
     } else {
         (prepare(choice, &volume)?, None)
@@ -701,14 +658,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 // Each group's labels' names, where the table names them.
                 let names: Vec<Vec<&str>> = groups
                     .iter()
-                    .map(|g| {
-                        table
-                            .entries
-                            .iter()
-                            .filter(|e| g.holds(e.0 as f32))
-                            .map(|e| e.1.as_str())
-                            .collect()
-                    })
+                    .map(|g| crate::labels::names(table, g))
                     .collect();
                 json["label_names"] = serde_json::json!(names);
             }
@@ -813,17 +763,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             for (layer, group) in layers.iter().zip(&groups) {
                 // Found by a review: label 0, the background, drew the volume's box unsaid;
                 // the eye inside a structure, a wall.
-                let corners = firsthit_pipeline::experiments::corners(&layer.mask);
-                if corners
-                    .iter()
-                    .all(|&c| value_at(&layer.mask, c).is_some_and(|v| v > layer.iso))
-                {
+                if layer.holds_corners() {
                     note!(
                         "note: --label {} holds the volume's corners (the background?): what is drawn is much of the volume's own box",
                         group.text
                     );
                 }
-                if value_at(&layer.mask, cameras[0].eye()).is_some_and(|v| v > layer.iso) {
+                if layer.holds(cameras[0].eye()) {
                     note!(
                         "note: the eye is inside --label {}: its rays start within it, and what is drawn of it is its inside",
                         group.text
@@ -870,71 +816,36 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--label`'s groups as masks of `volume` (named `name`), each with its octree, and the
-/// voxels each holds; a group that holds none is refused, naming the values there are.
+/// `--label`'s groups found in `volume` (named `name`), and the world corners of the box of
+/// all their voxels (which the default views frame); a group that holds none is refused.
 fn label_masks(
     volume: &AnyVolume,
     name: &str,
     groups: &[crate::labels::Group],
-) -> Result<LabelMasks> {
+) -> Result<(Vec<crate::labels::Found>, [DVec3; 8])> {
     let spinner = spinner("finding the --label groups' voxels");
-    let (mut masks, mut voxels) = (Vec::new(), Vec::new());
-    let (mut lo, mut hi) = ([usize::MAX; 3], [0usize; 3]);
-    for group in groups {
-        let (mask, count) = crate::labels::mask(volume, group)?;
-        let Some((a, b)) = crate::labels::bounds(&mask) else {
-            spinner.finish_and_clear();
-            let (vlo, vhi) = firsthit_core::with_volume!(volume, v => v.value_range());
-            return Err(usage(format!(
-                "--label {}: no voxel of {name} holds that label (its values run {} .. {}; `firsthit info --labels` lists a label map's labels)",
-                group.text,
-                crate::plot::number_label(vlo),
-                crate::plot::number_label(vhi)
-            )));
-        };
-        for k in 0..3 {
-            lo[k] = lo[k].min(a[k]);
-            hi[k] = hi[k].max(b[k]);
-        }
-        masks.push(mask);
-        voxels.push(count);
-    }
+    let found = groups
+        .iter()
+        .map(|g| crate::labels::find(volume, name, g))
+        .collect::<Result<Vec<_>>>();
     spinner.finish_and_clear();
-    // The voxels' own extents, half a voxel round their centres: a lone voxel has a box.
-    let corners = firsthit_pipeline::experiments::box_corners(
-        volume,
-        lo.map(|i| i as f64 - 0.5),
-        hi.map(|i| i as f64 + 0.5),
-    );
-    Ok(LabelMasks {
-        masks,
-        voxels,
-        corners,
-    })
-}
-
-/// `--label`'s groups as masks of a volume: each group's, the voxels it holds, and the
-/// world corners of the box of all their voxels (which the default views frame).
-#[derive(Debug)]
-struct LabelMasks {
-    masks: Vec<AnyVolume>,
-    voxels: Vec<u64>,
-    corners: [DVec3; 8],
+    let found = found?;
+    let corners = crate::labels::framed(volume, found.iter().map(|f| &f.bounds));
+    Ok((found, corners))
 }
 
 /// A spinner with `message` while work without rows or frames to count is done.
-fn spinner(message: &str) -> ProgressBar {
+pub(crate) fn spinner(message: &str) -> ProgressBar {
     let spinner = ProgressBar::new_spinner().with_message(message.to_string());
     spinner.enable_steady_tick(std::time::Duration::from_millis(100));
     spinner
 }
 
-/// The masks of `--label`'s groups, smoothed `smooth` times, each with its threshold and
-/// octree, and the voxels each holds; a group that smoothing leaves below its threshold
-/// everywhere refused.
+/// The layers of `--label`'s groups `found`, smoothed `smooth` times, and the voxels each
+/// holds.
 fn label_layers(
     choice: Choice,
-    masks: LabelMasks,
+    found: Vec<crate::labels::Found>,
     groups: &[crate::labels::Group],
     smooth: u32,
 ) -> Result<(Vec<crate::labels::Layer>, Vec<u64>)> {
@@ -943,25 +854,14 @@ fn label_layers(
     } else {
         "building the --label groups' octrees"
     });
-    let mut layers = Vec::with_capacity(masks.masks.len());
-    for (mask, group) in masks.masks.into_iter().zip(groups) {
-        let (mask, iso) = match crate::labels::smooth(&mask, smooth)? {
-            Some(smoothed) => (smoothed, 127.5),
-            None => (mask, 0.5),
-        };
-        let (_, top) = firsthit_core::with_volume!(&mask, v => v.value_range());
-        if top < iso {
-            spinner.finish_and_clear();
-            return Err(usage(format!(
-                "--label {} --smooth {smooth}: the smoothed mask nowhere reaches half way ({} of 255 at most): the group's parts are too thin for it; give a smaller --smooth",
-                group.text, top
-            )));
-        }
-        let octree = prepare(choice, &mask)?;
-        layers.push(crate::labels::Layer { mask, iso, octree });
-    }
+    let voxels = found.iter().map(|f| f.voxels).collect();
+    let layers = found
+        .into_iter()
+        .zip(groups)
+        .map(|(f, group)| crate::labels::layer(choice, f.mask, group, smooth))
+        .collect::<Result<Vec<_>>>();
     spinner.finish_and_clear();
-    Ok((layers, masks.voxels))
+    Ok((layers?, voxels))
 }
 
 /// The cameras of `--turntable frames`: about the image up, from `--eye` and `--look-at`,

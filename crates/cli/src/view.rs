@@ -10,6 +10,7 @@ use crate::args::{
     parse_size, parse_vec3, usage,
 };
 use crate::fly::rotate;
+use crate::labels::{Group, Layer, Table};
 use crate::render::{
     FOV_ANGIOSCOPY, FOV_OUTSIDE, Source, Written, check_eyes, check_output, palette,
 };
@@ -44,12 +45,20 @@ struct State {
     intersection: IntersectionKind,
     /// The edges labelled with the patient directions they face (`--orientation`).
     orientation: bool,
+    /// A label map's groups, drawn instead of the thresholds where there are any
+    /// (`--label`, `label`), their names looked up.
+    groups: Vec<Group>,
+    /// How many times the groups' masks are smoothed (`--smooth`, `smooth`).
+    smooth: u32,
 }
 
 /// One command of a line.
 #[derive(Debug, Clone, PartialEq)]
 enum Command {
     Iso(Vec<f32>),
+    /// Label groups as typed (names looked up before the state takes them).
+    Label(Vec<Group>),
+    Smooth(u32),
     Color(Vec<String>),
     Orbit(f64),
     Tilt(f64),
@@ -85,6 +94,7 @@ enum Command {
 
 const HELP: &str = "\
 iso V [V ...]        thresholds          color RRGGBB ...   surface colours (alone: defaults)
+label G [G ...]      a label map's groups instead (17, 17,53, 1-34, a name)   smooth N (0..=8)
 orbit DEG            eye around the look-at point and up, to the right (negative: left)
 tilt DEG             eye around the look-at point, over the top
 roll DEG             camera about its view direction, clockwise (the picture anticlockwise)
@@ -144,6 +154,27 @@ fn pixel(words: &[&str]) -> Result<(u32, u32), String> {
     }
 }
 
+/// `text` split at white space, a word in quotes (`'...'` or `"..."`, as `show` quotes a
+/// label's name with spaces) taken whole, without them.
+fn quoted_words(text: &str) -> Result<Vec<String>, String> {
+    let mut words = Vec::new();
+    let mut rest = text.trim_start();
+    while let Some(c) = rest.chars().next() {
+        let (word, after) = if c == '\'' || c == '"' {
+            let end = rest[1..]
+                .find(c)
+                .ok_or_else(|| format!("{rest:?}: the quote is not closed"))?;
+            (&rest[1..1 + end], &rest[end + 2..])
+        } else {
+            let end = rest.find(char::is_whitespace).unwrap_or(rest.len());
+            (&rest[..end], &rest[end..])
+        };
+        words.push(word.to_string());
+        rest = after.trim_start();
+    }
+    Ok(words)
+}
+
 /// Parses one command (`iso 450`, `orbit -30`, ...). The error names what is wrong.
 fn parse_command(text: &str) -> Result<Command, String> {
     let words: Vec<&str> = text.split_whitespace().collect();
@@ -164,6 +195,19 @@ fn parse_command(text: &str) -> Result<Command, String> {
                 .map(|w| parse_iso(w))
                 .collect::<Result<_, _>>()?,
         ),
+        "label" if rest.is_empty() => {
+            return Err("needs a group of labels or more (17, 17,53, 1-34, a name)".into());
+        }
+        "label" => Command::Label(
+            quoted_words(text.trim()[name.len()..].trim())?
+                .iter()
+                .map(|w| crate::labels::parse_group(w))
+                .collect::<Result<_, _>>()?,
+        ),
+        "smooth" => Command::Smooth(one(rest, "passes, 0..=8", |w| match w.parse::<u32>() {
+            Ok(n) if n <= 8 => Ok(n),
+            _ => Err(format!("{w:?} is not a number of passes, 0..=8")),
+        })?),
         "color" | "colour" => Command::Color(
             rest.iter()
                 .map(|w| parse_hex_color(w))
@@ -273,7 +317,13 @@ impl State {
             Command::Iso(values) => {
                 s.iso = values.clone();
                 s.iso_given = true;
+                s.groups.clear();
             }
+            Command::Label(groups) => s.groups = groups.clone(),
+            Command::Smooth(_) if s.groups.is_empty() => {
+                return Err("smooths the masks of label groups: draw some first (label 17)".into());
+            }
+            Command::Smooth(n) => s.smooth = *n,
             Command::Color(colors) => s.colors = colors.clone(),
             // About `up` (which the rotation keeps), the eye moving to the right.
             Command::Orbit(deg) => s.eye = s.look_at + rotate(offset, s.up, *deg),
@@ -317,12 +367,22 @@ impl State {
             | Command::Help
             | Command::Quit => {}
         }
-        if s.colors.len() > s.iso.len() {
+        if s.groups.len() > crate::labels::MAX_GROUPS {
             return Err(format!(
-                "{} colours for {} threshold(s) {:?}: the extra colours would never be used ('color' alone goes back to the default colours)",
+                "{} groups: at most {} (each costs a byte per voxel); put labels in one group as 3,7,10-12",
+                s.groups.len(),
+                crate::labels::MAX_GROUPS
+            ));
+        }
+        if s.colors.len() > s.surfaces() {
+            let of = if s.groups.is_empty() {
+                format!("{} threshold(s) {:?}", s.iso.len(), s.iso)
+            } else {
+                format!("{} label group(s)", s.groups.len())
+            };
+            return Err(format!(
+                "{} colours for {of}: the extra colours would never be used ('color' alone goes back to the default colours)",
                 s.colors.len(),
-                s.iso.len(),
-                s.iso
             ));
         }
         IsoSet::new(&s.iso).map_err(|e| e.to_string())?;
@@ -340,21 +400,45 @@ impl State {
         Ok(s)
     }
 
-    /// The colours the surfaces are drawn in: `colors`, else the demo's or the default ones.
-    fn palette(&self, demo: Option<Demo>) -> Result<firsthit_pipeline::Palette> {
+    /// How many surfaces there are to colour: a threshold's or a label group's each.
+    fn surfaces(&self) -> usize {
+        match self.groups.len() {
+            0 => self.iso.len(),
+            n => n,
+        }
+    }
+
+    /// The colours the surfaces are drawn in: `colors`, else the demo's or the default ones;
+    /// label groups' as `render --label` colours them (from `table` too).
+    fn palette(
+        &self,
+        demo: Option<Demo>,
+        table: Option<&Table>,
+    ) -> Result<firsthit_pipeline::Palette> {
         let colors: Vec<[f32; 3]> = self
             .colors
             .iter()
             .map(|c| crate::args::parse_color(c).map_err(usage))
             .collect::<Result<_>>()?;
-        Ok(palette(demo, self.iso_given, &colors))
+        let mut palette = palette(demo, self.iso_given || !self.groups.is_empty(), &colors);
+        if !self.groups.is_empty() {
+            palette.surfaces = crate::labels::colors(&self.groups, table, &colors);
+        }
+        Ok(palette)
     }
 
     /// The `firsthit render` arguments (after `render INPUT`) that give this picture.
     fn render_flags(&self) -> Vec<String> {
         let v = |p: DVec3| format!("{},{},{}", p.x, p.y, p.z);
         let mut flags = Vec::new();
-        if self.iso_given {
+        if !self.groups.is_empty() {
+            for g in &self.groups {
+                flags.push(format!("--label={}", g.text));
+            }
+            if self.smooth > 0 {
+                flags.push(format!("--smooth={}", self.smooth));
+            }
+        } else if self.iso_given {
             for t in &self.iso {
                 flags.push(format!("--iso={t}"));
             }
@@ -558,13 +642,13 @@ fn shown(text: &str) -> String {
         .collect()
 }
 
-/// A picture drawn: its RGB bytes, and the frame's hits with the camera and thresholds
-/// they were found with (for `pick`).
+/// A picture drawn: its RGB bytes, and the frame's hits with the camera they were found
+/// with and what each surface is (its threshold or label group, for `pick`).
 struct Drawn {
     rgb: Vec<u8>,
     hits: firsthit_pipeline::Image<Option<firsthit_pipeline::Hit>>,
     camera: Camera,
-    iso: IsoSet,
+    surfaces: Vec<String>,
     seconds: f64,
     pixels_hit: u64,
 }
@@ -606,6 +690,93 @@ struct Viewer<'a> {
     /// The least and greatest value of the volume rendered, once asked for (by the served
     /// page's sliders).
     range: Option<(f32, f32)>,
+    /// The label table (`--label-names`) the groups' names are looked up in.
+    table: Option<Table>,
+    /// The label groups' layers for the volume rendered, built when a command changes the
+    /// groups, their smoothing or the volume (and kept for a group drawn again).
+    built: Vec<Built>,
+    /// The groups the eye was last said to be inside.
+    inside: Vec<String>,
+}
+
+/// A label group's layer in the volume rendered.
+struct Built {
+    group: Group,
+    smooth: u32,
+    layer: Layer,
+    /// The box of its voxels' indices (first, last), for framing.
+    bounds: ([usize; 3], [usize; 3]),
+}
+
+/// `group` in `volume` (named `name`) smoothed `smooth` times, its layer's octree built for
+/// the cell-based renderer (the reference one leaves it be); `notes` gets a note where it
+/// holds the volume's corners.
+fn build(
+    volume: &AnyVolume,
+    name: &str,
+    group: &Group,
+    smooth: u32,
+    notes: &mut Vec<String>,
+) -> Result<Built> {
+    let found = crate::labels::find(volume, name, group)?;
+    let layer = crate::labels::layer(Choice::default(), found.mask, group, smooth)?;
+    if layer.holds_corners() {
+        notes.push(format!(
+            "note: label {} holds the volume's corners (the background?): what is drawn is much of the volume's own box",
+            group.text
+        ));
+    }
+    Ok(Built {
+        group: group.clone(),
+        smooth,
+        layer,
+        bounds: found.bounds,
+    })
+}
+
+/// The layers of `state`'s groups in `volume` (named `name`), each from `pool` where it
+/// holds the group at the same smoothing, else built; on failure the pool is kept whole.
+fn layers_of(
+    volume: &AnyVolume,
+    name: &str,
+    state: &State,
+    pool: &mut Vec<Built>,
+    notes: &mut Vec<String>,
+) -> Result<Vec<Built>> {
+    let spinner =
+        crate::render::spinner("finding the label groups' voxels, building their octrees");
+    let mut layers = Vec::with_capacity(state.groups.len());
+    for group in &state.groups {
+        let same = |b: &Built| b.group == *group && b.smooth == state.smooth;
+        match pool.iter().position(same) {
+            Some(i) => layers.push(pool.swap_remove(i)),
+            None => match build(volume, name, group, state.smooth, notes) {
+                Ok(b) => layers.push(b),
+                Err(e) => {
+                    spinner.finish_and_clear();
+                    pool.append(&mut layers);
+                    return Err(e);
+                }
+            },
+        }
+    }
+    spinner.finish_and_clear();
+    Ok(layers)
+}
+
+/// The layers of `state`'s groups (none, drawing thresholds) in `volume` (named `name`),
+/// which is to be drawn from now on, and their notes.
+fn fresh_layers(
+    volume: &AnyVolume,
+    name: &str,
+    state: &State,
+) -> Result<(Vec<Built>, Vec<String>)> {
+    let mut notes = Vec::new();
+    if state.groups.is_empty() {
+        return Ok((Vec::new(), notes));
+    }
+    let layers = layers_of(volume, name, state, &mut Vec::new(), &mut notes)?;
+    Ok((layers, notes))
 }
 
 impl Viewer<'_> {
@@ -686,21 +857,21 @@ impl Viewer<'_> {
             })
             .transpose()
             .map_err(refused)?;
-        eye_sees(
-            state,
-            cut.as_ref().map_or(&full, |c| &c.0),
-            &self.name,
-            text,
-        )?;
+        let volume = cut.as_ref().map_or(&full, |c| &c.0);
+        eye_sees(state, volume, &self.name, text)?;
+        // The label groups found in what will be drawn before it is taken.
+        let layers =
+            fresh_layers(volume, &self.name, state).map_err(|e| refused(format!("{e:#}")))?;
         self.full = full;
         self.options = options;
-        self.commit(self.crop, cut);
+        self.commit_with(self.crop, cut, layers);
         Ok(())
     }
 
     /// The surface point under pixel `(x, y)` of the last picture (world mm), its distance
-    /// from the eye and its threshold; `None` where the pixel sees no surface.
-    fn surface_at(&self, (x, y): (u32, u32)) -> Result<Option<(DVec3, f32, f32)>, String> {
+    /// from the eye and its surface (threshold or label group); `None` where the pixel sees
+    /// no surface.
+    fn surface_at(&self, (x, y): (u32, u32)) -> Result<Option<(DVec3, f32, &str)>, String> {
         let Some(drawn) = &self.drawn else {
             return Err("no picture yet".into());
         };
@@ -714,7 +885,8 @@ impl Viewer<'_> {
         }
         Ok(drawn.hits.get(x, y).map(|hit| {
             let point = drawn.camera.eye() + drawn.camera.pixel_dir(x, y) * f64::from(hit.t);
-            (point, hit.t, drawn.iso.values()[usize::from(hit.iso)])
+            let surface = drawn.surfaces.get(usize::from(hit.iso));
+            (point, hit.t, surface.map_or("?", String::as_str))
         }))
     }
 
@@ -724,13 +896,65 @@ impl Viewer<'_> {
         if !self.framed {
             return self.start;
         }
-        let (eye, centre) = firsthit_pipeline::experiments::front_eye(
-            self.volume(),
+        let (eye, centre) = self.framing(state);
+        (eye, centre, self.start.2)
+    }
+
+    /// The eye and look-at point from the front framing the volume (or, drawing label
+    /// groups, their voxels, as render frames them) at `state`'s field of view and size.
+    fn framing(&self, state: &State) -> (DVec3, DVec3) {
+        let corners = if state.groups.is_empty() || self.built.is_empty() {
+            firsthit_pipeline::experiments::corners(self.volume())
+        } else {
+            crate::labels::framed(self.volume(), self.built.iter().map(|b| &b.bounds))
+        };
+        firsthit_pipeline::experiments::front_eye_of(
+            &corners,
             state.fov,
             state.size.0,
             state.size.1,
-        );
-        (eye, centre, self.start.2)
+        )
+    }
+
+    /// Builds the layers of `state`'s label groups in the volume rendered (those it has
+    /// kept), telling the notes; refused, nothing changed, where a group is not there or
+    /// smoothing wipes it out. The layers are let go when no group is drawn.
+    fn label(&mut self, state: &State) -> Result<()> {
+        let matching = self.built.len() == state.groups.len()
+            && self
+                .built
+                .iter()
+                .zip(&state.groups)
+                .all(|(b, g)| b.group == *g && b.smooth == state.smooth);
+        if matching {
+            return Ok(());
+        }
+        if state.groups.is_empty() {
+            self.built.clear();
+            return Ok(());
+        }
+        let mut notes = Vec::new();
+        let volume = self.cropped.as_ref().unwrap_or(&self.full);
+        let layers = layers_of(volume, &self.name, state, &mut self.built, &mut notes);
+        for n in notes {
+            self.tell(n);
+        }
+        self.built = layers?;
+        Ok(())
+    }
+
+    /// Renders `cut` (of `crop`) with the label groups' `layers` built for it.
+    fn commit_with(
+        &mut self,
+        crop: Option<firsthit_io::Crop>,
+        cut: Option<(AnyVolume, String)>,
+        (layers, notes): (Vec<Built>, Vec<String>),
+    ) {
+        self.commit(crop, cut);
+        self.built = layers;
+        for n in notes {
+            self.tell(n);
+        }
     }
 
     /// Renders `state` (into `-o`, if given), and tells so.
@@ -748,7 +972,9 @@ impl Viewer<'_> {
             intersection: state.intersection,
             ..Choice::default()
         };
-        if choice.renderer == RendererKind::Cell && self.octree.is_none() {
+        self.label(state)?;
+        let labelled = !state.groups.is_empty();
+        if choice.renderer == RendererKind::Cell && self.octree.is_none() && !labelled {
             self.octree = prepare(choice, self.volume())?;
         }
         let octree = self
@@ -759,23 +985,25 @@ impl Viewer<'_> {
         // new frame's); a frame that fails ends the session.
         self.drawn = None;
         // A bar for a slow frame (a large size, the exact intersection); at a terminal only.
-        let bar = indicatif::ProgressBar::new(u64::from(state.size.1)).with_style(
+        let passes = state.groups.len().max(1) as u64;
+        let bar = indicatif::ProgressBar::new(u64::from(state.size.1) * passes).with_style(
             indicatif::ProgressStyle::with_template(
                 "rendering {bar:40} {pos}/{len} rows {elapsed}",
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        let frame = render_prepared(
-            choice,
-            self.volume(),
-            octree,
-            &iso,
-            &camera,
-            &crate::render::Bar(bar.clone()),
-        );
+        let progress = crate::render::Bar(bar.clone());
+        let frame = if labelled {
+            let layers = self.built.iter().map(|b| &b.layer);
+            crate::labels::render_layers(choice, layers, &camera, &progress)
+        } else {
+            render_prepared(choice, self.volume(), octree, &iso, &camera, &progress)
+                .map_err(anyhow::Error::from)
+        };
         bar.finish_and_clear();
         let frame = frame?;
-        let image = shade(&frame.hits, &camera, &state.palette(self.demo)?);
+        let palette = state.palette(self.demo, self.table.as_ref())?;
+        let image = shade(&frame.hits, &camera, &palette);
         let mut bytes: Vec<u8> = image.pixels().iter().flatten().copied().collect();
         let (w, h) = state.size;
         if state.orientation {
@@ -790,23 +1018,68 @@ impl Viewer<'_> {
             Some(output) => format!(" -> {}", output.display()),
             None => String::new(),
         };
+        let texts: Vec<&str> = state.groups.iter().map(|g| g.text.as_str()).collect();
+        let what = if labelled {
+            format!("label {}", texts.join(" "))
+        } else {
+            format!("iso {}", values.join(" "))
+        };
         self.tell(format!(
-            "iso {}: {w}x{h} in {:.3} s ({}), {} pixels hit{written}",
-            values.join(" "),
-            frame.stats.seconds,
-            state.renderer,
-            frame.stats.pixels_hit,
+            "{what}: {w}x{h} in {:.3} s ({}), {} pixels hit{written}",
+            frame.stats.seconds, state.renderer, frame.stats.pixels_hit,
         ));
+        // Said when the eye comes into a group (its rays start inside: a wall).
+        let inside: Vec<String> = self
+            .built
+            .iter()
+            .filter(|b| b.layer.holds(camera.eye()))
+            .map(|b| b.group.text.clone())
+            .collect();
+        if !inside.is_empty() && inside != self.inside {
+            self.tell(format!(
+                "note: the eye is inside label {}: its rays start within it, and what is drawn of it is its inside",
+                inside.join(", ")
+            ));
+        }
+        self.inside = inside;
+        let surfaces = if labelled {
+            state.groups.iter().map(|g| self.group_name(g)).collect()
+        } else {
+            values
+        };
         self.drawn = Some(Drawn {
             rgb: bytes,
             hits: frame.hits,
             camera,
-            iso,
+            surfaces,
             seconds: frame.stats.seconds,
             pixels_hit: frame.stats.pixels_hit,
         });
         self.frames += 1;
         Ok(())
+    }
+
+    /// `group` as pick names it: `label 17 (Left-Hippocampus)`, with at most three of the
+    /// names the table gives its labels.
+    fn group_name(&self, group: &Group) -> String {
+        // A name given is not said twice.
+        let names: Vec<&str> = self
+            .table
+            .as_ref()
+            .map(|t| crate::labels::names(t, group))
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|n| !n.eq_ignore_ascii_case(&group.text))
+            .collect();
+        let more = if names.len() > 3 { ", ..." } else { "" };
+        match names.len() {
+            0 => format!("label {}", group.text),
+            _ => format!(
+                "label {} ({}{more})",
+                group.text,
+                names[..names.len().min(3)].join(", ")
+            ),
+        }
     }
 
     /// Draws `state` if it has changed since the last picture (`dirty`), so that what a
@@ -844,21 +1117,20 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     if let Some(output) = &args.output {
         check_output("-o", output, Written::Png)?;
     }
+    let (groups, table) =
+        crate::labels::checked(&args.labels, args.smooth, args.label_names.as_deref())?;
     // The address read before the volume is (a mistake in it costs no loading).
-    if let Some(l) = args.label.first() {
-        return Err(usage(format!(
-            "--label {l}: view draws iso-surfaces only; render --label draws a label map's groups (with --turntable N, from all round)"
-        )));
-    }
     let serving = args.serve.as_deref().map(serve::address).transpose()?;
     let layout = firsthit_phantom::chest_layout();
     let (iso, iso_given) = match (args.iso.is_empty(), demo) {
+        // Each group's mask is drawn at its own threshold; these wait for an `iso`.
+        _ if !groups.is_empty() => (vec![0.5], false),
         (false, _) => (args.iso.clone(), true),
         (true, Some(Demo::Chest)) => (vec![200.0], false),
         (true, Some(Demo::Angioscopy)) => (layout.angioscopy_iso.to_vec(), false),
         (true, None) => {
             return Err(usage(
-                "--iso is needed to view a volume file (e.g. --iso 300 for bone in CT)",
+                "--iso is needed to view a volume file (e.g. --iso 300 for bone in CT; --label 17 for a label map's label 17)",
             ));
         }
     };
@@ -878,14 +1150,19 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         renderer: args.renderer,
         intersection: args.intersection,
         orientation: args.orientation,
+        groups,
+        smooth: args.smooth,
     };
     // The thresholds and colours checked as a command would be, before the volume is read.
-    if state.colors.len() > state.iso.len() {
+    if state.colors.len() > state.surfaces() {
+        let of = if state.groups.is_empty() {
+            format!("{} threshold(s) {:?}", state.iso.len(), state.iso)
+        } else {
+            format!("{} --label group(s)", state.groups.len())
+        };
         return Err(usage(format!(
-            "--color given {} times for {} threshold(s) {:?}: the extra colours would never be used",
+            "--color given {} times for {of}: the extra colours would never be used",
             state.colors.len(),
-            state.iso.len(),
-            state.iso
         )));
     }
     IsoSet::new(&state.iso).map_err(|e| usage(format!("--iso: {e}")))?;
@@ -930,18 +1207,22 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         told: None,
         frames: 0,
         range: None,
+        table,
+        built: Vec::new(),
+        inside: Vec::new(),
     };
     viewer
         .set_crop(crop)
         .map_err(|e| anyhow::anyhow!("{}: --crop {e}", viewer.name))?;
-    let (volume, name) = (viewer.volume(), viewer.name.clone());
+    // The label groups found (the default view frames them) before the camera is placed.
+    viewer.label(&state)?;
+    let name = viewer.name.clone();
     if explicit.is_none() {
         if inside {
             (state.eye, state.look_at) = (layout.angioscopy_eye, layout.angioscopy_look_at);
             state.up = args.up.unwrap_or(layout.angioscopy_up);
         } else {
-            (state.eye, state.look_at) =
-                firsthit_pipeline::experiments::front_eye(volume, fov, args.size.0, args.size.1);
+            (state.eye, state.look_at) = viewer.framing(&state);
         }
         state.camera().map_err(|e| {
             usage(format!(
@@ -959,7 +1240,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         ),
     };
     let first = state.camera().map_err(usage)?;
-    check_eyes(volume, &name, std::slice::from_ref(&first), &label)?;
+    check_eyes(viewer.volume(), &name, std::slice::from_ref(&first), &label)?;
     viewer.start = (state.eye, state.look_at, state.up);
     viewer.draw(&state)?;
     if let Some(address) = serving {
@@ -1068,6 +1349,10 @@ fn run_command(
                 input_words(viewer.args, &viewer.options, viewer.crop.as_ref()).map_err(refused)?,
             );
             words.extend(state.render_flags().iter().map(|f| shell_word(f)));
+            if let (Some(table), false) = (&viewer.args.label_names, state.groups.is_empty()) {
+                words.push("--label-names".into());
+                words.push(path_word(table).map_err(refused)?);
+            }
             words.push("-o".into());
             let output = viewer.args.output.as_deref();
             words.push(path_word(output.unwrap_or(Path::new("view.png"))).map_err(refused)?);
@@ -1083,7 +1368,7 @@ fn run_command(
                 Err(e) => Err(refused(e)),
             };
             let ((p, _, iso_p), (q, _, iso_q)) = (at(*a)?, at(*b)?);
-            viewer.say(format!(
+            let line = format!(
                 "measure {} {} {} {}: {:.3} mm from {:.3},{:.3},{:.3} (surface of {iso_p}) to {:.3},{:.3},{:.3} mm (surface of {iso_q})\n",
                 a.0,
                 a.1,
@@ -1096,17 +1381,21 @@ fn run_command(
                 q.x,
                 q.y,
                 q.z
-            ))?;
+            );
+            viewer.say(line)?;
         }
         Command::Pick(px) | Command::Center(px) => {
             // The picture asked about is the one drawn: what the line changed so far first.
             viewer.catch_up(state, dirty)?;
             let found = viewer.surface_at(*px).map_err(refused)?;
             match (&cmd, found) {
-                (Command::Pick(_), Some((p, t, iso))) => viewer.say(format!(
-                    "pick {} {}: surface of {iso} at {:.3},{:.3},{:.3} mm, {t:.3} mm from the eye\n",
-                    px.0, px.1, p.x, p.y, p.z
-                ))?,
+                (Command::Pick(_), Some((p, t, surface))) => {
+                    let line = format!(
+                        "pick {} {}: surface of {surface} at {:.3},{:.3},{:.3} mm, {t:.3} mm from the eye\n",
+                        px.0, px.1, p.x, p.y, p.z
+                    );
+                    viewer.say(line)?
+                }
                 (Command::Pick(_), None) => {
                     viewer.say(format!("pick {} {}: no surface\n", px.0, px.1))?
                 }
@@ -1122,13 +1411,11 @@ fn run_command(
                 // The eye checked against what will be drawn before the crop is taken (found
                 // by a review: a crop refused at drawing stayed in force, and `show` named
                 // it).
-                eye_sees(
-                    state,
-                    cut.as_ref().map_or(&viewer.full, |c| &c.0),
-                    &viewer.name,
-                    text,
-                )?;
-                viewer.commit(*crop, cut);
+                let volume = cut.as_ref().map_or(&viewer.full, |c| &c.0);
+                eye_sees(state, volume, &viewer.name, text)?;
+                let layers = fresh_layers(volume, &viewer.name, state)
+                    .map_err(|e| refused(format!("{e:#}")))?;
+                viewer.commit_with(*crop, cut, layers);
                 *dirty = true;
             }
         }
@@ -1158,6 +1445,23 @@ fn run_command(
             *dirty = true;
         }
         Command::Frame(_) | Command::Series(_) => {}
+        Command::Label(groups) => {
+            let names = viewer.args.label_names.as_deref();
+            let resolved = groups
+                .iter()
+                .map(|g| g.resolved(viewer.table.as_ref().zip(names)))
+                .collect::<Result<_, String>>()
+                .map_err(|e| {
+                    refused(match names {
+                        None => e.replace(
+                            "give --label-names FILE",
+                            "begin view with --label-names FILE",
+                        ),
+                        Some(_) => e,
+                    })
+                })?;
+            change(&Command::Label(resolved), text, state, viewer, dirty)?;
+        }
         Command::Quit => return Ok(Next::Quit),
         _ => change(&cmd, text, state, viewer, dirty)?,
     }
@@ -1202,6 +1506,11 @@ fn change(
             firsthit_core::xyz(changed.up)
         ));
     }
+    // The label groups found (and a group that is not there refused) before the state
+    // takes them.
+    viewer
+        .label(&changed)
+        .map_err(|e| usage(format!("{}: {e:#}", shown(text))))?;
     *dirty |= changed != *state;
     *state = changed;
     Ok(())
@@ -1225,6 +1534,8 @@ mod tests {
             renderer: RendererKind::Cell,
             intersection: IntersectionKind::default(),
             orientation: false,
+            groups: Vec::new(),
+            smooth: 0,
         }
     }
 
@@ -1425,6 +1736,64 @@ mod tests {
     }
 
     #[test]
+    fn label_groups_parse_apply_and_are_shown_as_render_takes_them() {
+        let g = |t: &str| crate::labels::parse_group(t).unwrap();
+        assert_eq!(
+            parse_command("label 17  38,72 1-34"),
+            Ok(Command::Label(vec![g("17"), g("38,72"), g("1-34")]))
+        );
+        // A name with spaces in quotes, as `show` quotes it.
+        assert_eq!(
+            parse_command("label \"Left Hippocampus\" 'a b' 3"),
+            Ok(Command::Label(vec![
+                g("Left Hippocampus"),
+                g("a b"),
+                g("3")
+            ]))
+        );
+        assert_eq!(parse_command("smooth 8"), Ok(Command::Smooth(8)));
+        for (text, needle) in [
+            ("label", "needs a group of labels"),
+            ("label \"open", "the quote is not closed"),
+            ("smooth 9", "\"9\" is not a number of passes, 0..=8"),
+            ("smooth -1", "is not a number of passes"),
+            ("smooth", "needs passes"),
+        ] {
+            let e = parse_command(text).unwrap_err();
+            assert!(e.contains(needle), "{text:?}: {e:?} lacks {needle:?}");
+        }
+        let s = state();
+        let front = front_of(&s);
+        let e = s.apply(&Command::Smooth(1), &front).unwrap_err();
+        assert!(e.contains("draw some first"), "{e}");
+        let labelled = s
+            .apply(&Command::Label(vec![g("17"), g("3,5")]), &front)
+            .unwrap();
+        let smoothed = labelled.apply(&Command::Smooth(2), &front).unwrap();
+        let flags = smoothed.render_flags();
+        assert_eq!(flags[..3], ["--label=17", "--label=3,5", "--smooth=2"]);
+        assert!(!flags.iter().any(|f| f.starts_with("--iso")));
+        // A colour per group, and no more.
+        let colored = smoothed
+            .apply(
+                &Command::Color(vec!["FF0000".into(), "00FF00".into()]),
+                &front,
+            )
+            .unwrap();
+        let e = colored
+            .apply(&Command::Label(vec![g("17")]), &front)
+            .unwrap_err();
+        assert!(e.contains("2 colours for 1 label group(s)"), "{e}");
+        let many: Vec<_> = (0..17).map(|i| g(&i.to_string())).collect();
+        let e = s.apply(&Command::Label(many), &front).unwrap_err();
+        assert!(e.contains("17 groups: at most 16"), "{e}");
+        // Thresholds again: the groups are let go, the smoothing kept for the next ones.
+        let iso = smoothed.apply(&Command::Iso(vec![300.0]), &front).unwrap();
+        assert!(iso.groups.is_empty() && iso.render_flags().contains(&"--iso=300".into()));
+        assert!(!iso.render_flags().iter().any(|f| f.starts_with("--smooth")));
+    }
+
+    #[test]
     fn render_flags_name_every_value_exactly() {
         let mut s = state();
         s.eye = DVec3::new(0.1 + 0.2, -1e-7, 123456.789);
@@ -1549,6 +1918,8 @@ mod tests {
                 Just("front"),
                 Just("renderer"),
                 Just("intersection"),
+                Just("label"),
+                Just("smooth"),
                 Just("spin"),
             ];
             let word = prop_oneof![
@@ -1569,7 +1940,8 @@ mod tests {
             #![proptest_config(firsthit_verify::config(3000))]
 
             /// Whatever is typed is a command or refused, never a panic, and a command
-            /// accepted leaves a view `render` takes: a camera, thresholds, colours for them.
+            /// accepted leaves a view `render` takes: a camera, thresholds, colours for them
+            /// (or for its label groups, at most 16).
             #[test]
             fn typed_commands_are_refused_or_keep_a_valid_view(
                 lines in prop::collection::vec(prop_oneof![typed(), "\\PC{0,30}"], 1..8),
@@ -1584,7 +1956,9 @@ mod tests {
                     if let Ok(next) = s.apply(&cmd, &front) {
                         prop_assert!(next.camera().is_ok(), "{text:?}: {next:?}");
                         prop_assert!(IsoSet::new(&next.iso).is_ok(), "{text:?}");
-                        prop_assert!(next.colors.len() <= next.iso.len(), "{text:?}");
+                        prop_assert!(next.colors.len() <= next.surfaces(), "{text:?}");
+                        prop_assert!(next.groups.len() <= crate::labels::MAX_GROUPS, "{text:?}");
+                        prop_assert!(next.smooth <= 8, "{text:?}");
                         s = next;
                     }
                 }

@@ -4054,6 +4054,34 @@ fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
     let reply = post(&served, "help");
     assert!(reply["out"][0].as_str().unwrap().contains("orbit DEG"));
     assert_eq!(reply["state"]["iso"], serde_json::json!(["500"]));
+    // Each swatch the colour given, as `color` takes it back (found by a review: the linear
+    // values were sent, darker, when the page removed a threshold).
+    let reply = post(&served, "iso 300 600; color FF8000 336699");
+    assert_eq!(
+        reply["state"]["swatches"],
+        serde_json::json!(["#ff8000", "#336699"]),
+        "{reply}"
+    );
+    // Label groups: the voxels holding the sphere's greatest value, in the default colour,
+    // the thresholds' panel set aside; a threshold again lets them go.
+    let reply = post(&served, "color; label 1000; smooth 0; pick 20 15");
+    assert_eq!(reply["ok"], true, "{reply}");
+    let labels = &reply["state"]["labels"];
+    assert_eq!(
+        labels,
+        &serde_json::json!([{"text": "1000", "name": "label 1000", "swatch": "#e8d5b0"}]),
+        "{reply}"
+    );
+    assert!(
+        reply["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|n| n.as_str().unwrap().starts_with("label 1000: 40x30")),
+        "{reply}"
+    );
+    let reply = post(&served, "iso 500");
+    assert_eq!(reply["state"]["labels"], serde_json::json!([]), "{reply}");
 
     let reply = post(&served, "quit");
     assert_eq!(reply["quit"], true);
@@ -5221,10 +5249,6 @@ fn label_groups_draw_a_segmentation_as_its_masks_render() {
         ],
         &["--label-names", "it needs --label"],
     );
-    check_error(
-        &["view", a, "--label", "3", "-o", "x.png"],
-        &["--label 3: view draws iso-surfaces only", "render --label"],
-    );
     // `info --labels` counts them alike, and every voxel once.
     let out = firsthit_ok(&["info", a, "--labels", "--json"]);
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -5430,4 +5454,163 @@ fn label_groups_are_framed_and_their_odd_cases_told() {
         "{stderr}"
     );
     assert!(!stderr.contains("holds the volume's corners"), "{stderr}");
+}
+
+/// `view --label`: the AAL atlas's groups drawn as `render --label` draws them: the first
+/// picture framed as render frames the groups, each `show` a render command giving the very
+/// picture the view held (groups changed by `label`, smoothed by `smooth`, names looked up
+/// in the table), `pick` naming the group and finding render's depth; a group no voxel
+/// holds, or a crop that leaves one out, refused with the view kept; `iso` back to
+/// thresholds; bad flags refused before the volume is read.
+#[test]
+fn view_draws_label_groups_as_render_draws_them() {
+    let (aal, table) = (data("colin27/aal.nii.gz"), data("colin27/aal.nii.txt"));
+    let (a, t) = (aal.to_str().unwrap(), table.to_str().unwrap());
+    let png = scratch("view-labels.png");
+    let o = png.to_str().unwrap();
+    let saved: Vec<PathBuf> = (0..3)
+        .map(|i| scratch(&format!("view-labels-{i}.png")))
+        .collect();
+    let s: Vec<&str> = saved.iter().map(|p| p.to_str().unwrap()).collect();
+    let start = [
+        "view",
+        a,
+        "--label-names",
+        t,
+        "--label",
+        "Hippocampus_L",
+        "--label",
+        "38",
+        "--size",
+        "96x80",
+        "-o",
+        o,
+        "--keep-going",
+    ];
+    let script = format!(
+        "save {}\nshow\n\
+         orbit 40; label 37 38,72 Caudate_L; smooth 1\nsave {}\nshow\n\
+         label 999\nlabel 37; crop 0:40,0:,0:\nsave {}\nshow\n\
+         iso 10\nshow\n",
+        s[0], s[1], s[2]
+    );
+    let out = firsthit_with_input(&start, &script);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let shown: Vec<&str> = stdout.lines().collect();
+    assert_eq!(shown.len(), 4, "{stdout}");
+    for (command, picture) in shown[..3].iter().zip(&saved) {
+        assert!(command.contains(&format!("--label-names {t}")), "{command}");
+        assert_eq!(
+            render_shown(command, "view-labels-again.png"),
+            std::fs::read(picture).unwrap(),
+            "{command}"
+        );
+    }
+    assert!(shown[1].contains("--label=37 --label=38,72 --label=Caudate_L --smooth=1"));
+    // Refused, the view kept: no group 999, and no crop that would leave group 37 out (the
+    // smoothing stays with the groups).
+    assert!(
+        stderr.contains("label 999: --label 999: no voxel of"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("crop 0:40,0:,0:: --label 37: no voxel of"),
+        "{stderr}"
+    );
+    assert!(shown[2].contains("--label=37 --smooth=1") && !shown[2].contains("--crop"));
+    assert!(shown[3].contains("--iso=10") && !shown[3].contains("--label"));
+    assert!(!shown[3].contains("--label-names"), "{}", shown[3]);
+    // The first picture is render's without a camera: framed about the groups.
+    let framed = scratch("view-labels-framed.png");
+    firsthit_ok(&[
+        "render",
+        a,
+        "--label-names",
+        t,
+        "--label",
+        "Hippocampus_L",
+        "--label",
+        "38",
+        "--size",
+        "96x80",
+        "-o",
+        framed.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        std::fs::read(&framed).unwrap(),
+        std::fs::read(&saved[0]).unwrap()
+    );
+    // `pick` names the group under the pixel and finds the depth render finds there.
+    let depth = scratch("view-labels-depth.npy");
+    let mut args: Vec<&str> = shown[1].split_whitespace().skip(1).collect();
+    let n = args.len();
+    args[n - 1] = framed.to_str().unwrap();
+    args.extend(["--depth", depth.to_str().unwrap()]);
+    firsthit_ok(&args);
+    let depths = npy_values(&depth);
+    let hit = depths.iter().position(|d| d.is_finite()).unwrap();
+    let (x, y) = (hit % 96, hit / 96);
+    let out = firsthit_with_input(
+        &start,
+        &format!("orbit 40; label 37 38,72 Caudate_L; smooth 1\npick {x} {y}\n"),
+    );
+    let said = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{said}");
+    let names = [
+        "label 37 (Hippocampus_L) at",
+        "label 38,72 (Hippocampus_R, Caudate_R) at",
+        // A name given is not said again.
+        "label Caudate_L at",
+    ];
+    assert!(
+        names
+            .iter()
+            .any(|n| said.contains(&format!("surface of {n}"))),
+        "{said}"
+    );
+    let distance: f32 = said
+        .split(" mm, ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        (distance - depths[hit]).abs() < 1e-3,
+        "{said}: {}",
+        depths[hit]
+    );
+    // Names need the table; flags are checked before the volume is read.
+    let out = firsthit_with_input(
+        &["view", a, "--label", "37", "--size", "32x32", "-o", o],
+        "label Hippocampus_L\n",
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("begin view with --label-names FILE"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (args, needles) in [
+        (vec!["--smooth", "1"], vec!["--smooth", "needs --label"]),
+        (vec!["--label", "3", "--iso", "5"], vec!["--label", "--iso"]),
+        (
+            vec!["--label", "Hippocampus_L"],
+            vec!["is a name: give --label-names FILE"],
+        ),
+        (vec!["--label-names", t], vec!["it needs --label"]),
+        (
+            vec!["--label", "3", "--color", "FF0000", "--color", "00FF00"],
+            vec!["--color given 2 times for 1 --label group(s)"],
+        ),
+    ] {
+        let mut full = vec!["view", a];
+        full.extend(args);
+        full.extend(["-o", o]);
+        check_error(&full, &needles);
+    }
 }

@@ -633,20 +633,37 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
     viewer.range = Some((lo, hi));
     // The colour each threshold is drawn in: the palette's, by the threshold's rank (the
     // colours were checked when given).
-    let palette = state.palette(viewer.demo).unwrap_or_default();
+    let palette = state
+        .palette(viewer.demo, viewer.table.as_ref())
+        .unwrap_or_default();
+    // As sRGB, as `color` takes it (found by a review: the linear values were shown, too
+    // dark, and a threshold's removal sent them back as the others' colours, darker each time).
+    let swatch = |i: usize| {
+        let rgb = palette.surface(u8::try_from(i).unwrap_or(u8::MAX));
+        let byte = |c: f32| (c.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8;
+        format!(
+            "#{:02x}{:02x}{:02x}",
+            byte(rgb[0]),
+            byte(rgb[1]),
+            byte(rgb[2])
+        )
+    };
     let swatches: Vec<String> = state
         .iso
         .iter()
-        .map(|t| {
-            let rank = state.iso.iter().filter(|u| *u < t).count();
-            let rgb = palette.surface(u8::try_from(rank).unwrap_or(u8::MAX));
-            let byte = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
-            format!(
-                "#{:02x}{:02x}{:02x}",
-                byte(rgb[0]),
-                byte(rgb[1]),
-                byte(rgb[2])
-            )
+        .map(|t| swatch(state.iso.iter().filter(|u| *u < t).count()))
+        .collect();
+    // The label groups drawn, each as typed, as pick names it, and in its colour.
+    let labels: Vec<serde_json::Value> = state
+        .groups
+        .iter()
+        .enumerate()
+        .map(|(i, g)| {
+            serde_json::json!({
+                "text": g.text,
+                "name": viewer.group_name(g),
+                "swatch": swatch(i),
+            })
         })
         .collect();
     // Thresholds as typed (an f32's shortest text), not as the f64 the f32 widens to.
@@ -659,6 +676,8 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
         "iso": iso,
         "colors": state.colors,
         "swatches": swatches,
+        "labels": labels,
+        "smooth": state.smooth,
         "eye": v(state.eye),
         "look_at": v(state.look_at),
         "up": v(state.up),
