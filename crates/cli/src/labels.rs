@@ -949,6 +949,31 @@ mod tests {
     }
 
     #[test]
+    fn each_group_takes_its_colour_the_tables_or_its_default() {
+        let groups: Vec<Group> = ["17", "53", "4", "99"]
+            .iter()
+            .map(|t| parse_group(t).unwrap())
+            .collect();
+        let defaults = palette();
+        let given = [[0.5, 0.25, 0.0]];
+        // Found by a review: one --color, without a table, coloured every group.
+        assert_eq!(
+            colors(&groups, None, &given),
+            vec![given[0], defaults[1], defaults[2], defaults[3]]
+        );
+        let mut table = Table::default();
+        for (n, rgb) in [(53, [255u8, 0, 0]), (4, [0, 0, 255])] {
+            table.index.insert(n, table.entries.len());
+            table.entries.push((n, format!("l{n}"), Some(rgb)));
+        }
+        let c = colors(&groups, Some(&table), &given);
+        assert_eq!(c[0], given[0]);
+        assert_eq!(c[1], [1.0, 0.0, 0.0]);
+        assert_eq!(c[2], [0.0, 0.0, 1.0]);
+        assert_eq!(c[3], defaults[3]);
+    }
+
+    #[test]
     fn a_mask_holds_the_groups_voxels_on_the_same_grid() {
         let affine = firsthit_core::glam::DAffine3::from_scale(DVec3::new(0.5, 1.0, 2.0));
         let data: Vec<i16> = (0..4 * 3 * 2).map(|i| (i % 5) as i16).collect();
