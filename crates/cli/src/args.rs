@@ -118,6 +118,10 @@ pub enum Command {
     Render(Box<RenderArgs>),
     /// Describe a volume file: format, dimensions, spacing, affine, sample type, values.
     Info(InfoArgs),
+    /// Draw an axial, coronal or sagittal slice of a volume as a grey PNG, with the lines
+    /// where thresholds cross it (to choose a threshold).
+    #[command(long_about = SLICE_ABOUT)]
+    Slice(Box<SliceArgs>),
     /// Convert a volume file to NIfTI-1 (sform and qform set), MetaImage or MGH, values as
     /// stored.
     #[command(long_about = CONVERT_ABOUT)]
@@ -571,6 +575,112 @@ Examples:
   firsthit render aseg.mgz --label 17 --label 53 --smooth 1 -o hippocampi.png
   firsthit render aseg.mgz --label-names FreeSurferColorLUT.txt \\
       --label Left-Hippocampus --label Right-Hippocampus --turntable 36 -o spin.gif";
+
+const SLICE_ABOUT: &str = "\
+Draw a slice of a volume as a grey PNG, as a radiology viewer shows one: axial from the
+feet (the patient's right on the left of the picture, anterior up), coronal from the front
+(superior up) or sagittal from the patient's left (anterior on the left). The plane is the
+patient's (world LPS axes), whatever way the voxels lie, through the volume's centre,
+--at X,Y,Z or voxel slice --index N, sampled by the trilinear interpolant the renderers cast
+through, a pixel of the finest voxel spacing (--pixel) at each voxel centre of an axis-aligned
+volume.
+
+With --iso, the pixels at or above a threshold next to one below it (left, right, above or
+below) are drawn in a colour of the threshold's own (red, blue, green, ... in ascending
+order, or --color): where its surface cuts the slice, to see what a threshold takes (the
+vessel wall at 150 HU? every strut of the stent at 1100?) before rendering it.
+
+Examples:
+  firsthit slice lung1_image.nrrd --window -600,1500 -o lung.png
+  firsthit slice --demo chest --plane sagittal --at 30,38,0 --iso 150 --iso 1100 -o aorta.png
+  firsthit slice --demo chest --at 30,38,0 --extent 40 --iso 150 --iso 1100 -o stent.png
+  firsthit slice ct.nii.gz --plane coronal --index 200 --window 40,400 --orientation -o c.png";
+
+/// Which patient plane `slice` draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Plane {
+    /// Across the body's axis, from the feet: the patient's right on the left, anterior up.
+    Axial,
+    /// From the front: the patient's right on the left, superior up.
+    Coronal,
+    /// From the patient's left: anterior on the left, superior up.
+    Sagittal,
+}
+
+/// `firsthit slice`: the volume, the plane and how it is drawn.
+#[derive(Debug, Args)]
+pub struct SliceArgs {
+    /// Volume: a DICOM file, folder or DICOMDIR, NRRD, MetaImage, MGH, NIfTI-1/2, Analyze
+    /// or raw voxels, as for `render`.
+    pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub raw: InputArgs,
+    /// Slice the built-in chest CT instead of a file.
+    #[arg(long, value_enum)]
+    pub demo: Option<Demo>,
+    /// The plane: axial, coronal or sagittal.
+    #[arg(long, value_enum, default_value = "axial")]
+    pub plane: Plane,
+    /// A point the plane goes through, world mm X,Y,Z [default: the volume's centre].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, conflicts_with = "index")]
+    pub at: Option<DVec3>,
+    /// The plane through the centre of voxel slice N (0 first) of the voxel axis nearest
+    /// the plane's normal, at the middle of the other two (`firsthit info` gives the
+    /// dimensions).
+    #[arg(long, value_name = "N")]
+    pub index: Option<usize>,
+    /// Grey levels: C,W, the window's centre and width in the volume's units, black at
+    /// C - W/2 rising to white at C + W/2 (CT: 40,400 soft tissue, -600,1500 lung, 300,1500
+    /// bone) [default: the slice's 1st to 99th percentile].
+    #[arg(long, value_name = "C,W", value_parser = parse_window, allow_hyphen_values = true)]
+    pub window: Option<(f64, f64)>,
+    /// A threshold whose line across the slice is drawn, in the volume's units; repeat for
+    /// several.
+    #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
+    pub iso: Vec<f32>,
+    /// Line colour per threshold (ascending order), as hex RRGGBB [default: red, blue,
+    /// green, orange, purple, ...].
+    #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_color)]
+    pub colors: Vec<[f32; 3]>,
+    /// Only a square MM mm wide about the plane's point (--at, or the volume's centre), to
+    /// look closely (a stent: --extent 40) [default: the whole volume].
+    #[arg(long, value_name = "MM", value_parser = parse_pixel)]
+    pub extent: Option<f64>,
+    /// Pixel size in mm [default: the finest voxel spacing; with --extent, 512 pixels
+    /// across].
+    #[arg(long, value_name = "MM", value_parser = parse_pixel)]
+    pub pixel: Option<f64>,
+    /// Label the picture's edges with the patient directions they face (as render does).
+    #[arg(long)]
+    pub orientation: bool,
+    /// Output PNG.
+    #[arg(short, long, value_name = "OUT.png")]
+    pub output: PathBuf,
+}
+
+/// `--window C,W`: a finite centre and a positive, finite width.
+pub fn parse_window(s: &str) -> Result<(f64, f64), String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [c, w] = parts[..] else {
+        return Err(format!("{s:?} is not C,W (a window's centre and width)"));
+    };
+    let number = |t: &str| t.parse::<f64>().ok().filter(|v| v.is_finite());
+    match (number(c), number(w)) {
+        (Some(c), Some(w)) if w > 0.0 => Ok((c, w)),
+        (Some(_), Some(_)) => Err(format!("{s:?}: the width {w} is not positive")),
+        _ => Err(format!("{s:?} is not C,W of two finite numbers")),
+    }
+}
+
+/// `--pixel MM`: a pixel size from a micrometre to a metre.
+pub fn parse_pixel(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if (1e-3..=1e3).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not a pixel size in mm from 0.001 to 1000"
+        )),
+    }
+}
 
 /// Built-in volumes and views.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

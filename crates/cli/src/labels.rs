@@ -558,13 +558,29 @@ fn merge(whole: &mut Frame, frame: &Frame) {
     s.holes_seconds += o.holes_seconds;
 }
 
+/// How messages name a group and its smoothing: as `render`'s flags (`--label 17`,
+/// `--smooth 2`) or as `view`'s groups and command (`group 17`, `smooth 2`).
+#[derive(Debug, Clone, Copy)]
+pub struct Named {
+    pub group: &'static str,
+    pub smooth: &'static str,
+}
+
+/// `render`'s flags.
+pub const FLAGS: Named = Named {
+    group: "--label",
+    smooth: "--smooth",
+};
+
 /// `--label`'s flags checked as `render` and `view` take them, before any volume is read: at
-/// most [`MAX_GROUPS`] groups, `--smooth` and `--label-names` only with groups, the table
-/// read and the groups' names looked up in it.
+/// most [`MAX_GROUPS`] groups, the table read and the groups' names looked up in it;
+/// `--smooth` only with groups, and `--label-names` too unless `later` (view's `label`
+/// command names groups later).
 pub fn checked(
     groups: &[Group],
     smooth: u32,
     names: Option<&Path>,
+    later: bool,
 ) -> Result<(Vec<Group>, Option<Table>)> {
     if smooth > 0 && groups.is_empty() {
         return Err(usage(
@@ -578,7 +594,7 @@ pub fn checked(
         )));
     }
     let table = match names {
-        Some(path) if groups.is_empty() => {
+        Some(path) if groups.is_empty() && !later => {
             return Err(usage(format!(
                 "--label-names {} names the labels of --label: it needs --label",
                 path.display()
@@ -605,13 +621,14 @@ pub struct Found {
 }
 
 /// `group` in `volume` (named `name`); refused where no voxel holds it, naming the values
-/// there are.
-pub fn find(volume: &AnyVolume, name: &str, group: &Group) -> Result<Found> {
+/// there are and the group as `named` says.
+pub fn find(volume: &AnyVolume, name: &str, group: &Group, named: Named) -> Result<Found> {
     let (mask, voxels) = mask(volume, group)?;
     let Some(bounds) = bounds(&mask) else {
         let (lo, hi) = firsthit_core::with_volume!(volume, v => v.value_range());
         return Err(usage(format!(
-            "--label {}: no voxel of {name} holds that label (its values run {} .. {}; `firsthit info --labels` lists a label map's labels)",
+            "{} {}: no voxel of {name} holds that label (its values run {} .. {}; `firsthit info --labels` lists a label map's labels)",
+            named.group,
             group.text,
             crate::plot::number_label(lo),
             crate::plot::number_label(hi)
@@ -647,8 +664,14 @@ pub fn framed<'a>(
 
 /// The layer `group`'s `mask` is drawn from: smoothed `smooth` times (drawn at 127.5) or not
 /// (at 0.5), with its octree; refused where smoothing leaves it below its threshold
-/// everywhere.
-pub fn layer(choice: Choice, mask: AnyVolume, group: &Group, smooth: u32) -> Result<Layer> {
+/// everywhere (the group and smoothing named as `named` says).
+pub fn layer(
+    choice: Choice,
+    mask: AnyVolume,
+    group: &Group,
+    smooth: u32,
+    named: Named,
+) -> Result<Layer> {
     let (mask, iso) = match self::smooth(&mask, smooth)? {
         Some(smoothed) => (smoothed, 127.5),
         None => (mask, 0.5),
@@ -656,8 +679,8 @@ pub fn layer(choice: Choice, mask: AnyVolume, group: &Group, smooth: u32) -> Res
     let (_, top) = firsthit_core::with_volume!(&mask, v => v.value_range());
     if top < iso {
         return Err(usage(format!(
-            "--label {} --smooth {smooth}: the smoothed mask nowhere reaches half way ({top} of 255 at most): the group's parts are too thin for it; give a smaller --smooth",
-            group.text
+            "{} {} {} {smooth}: the smoothed mask nowhere reaches half way ({top} of 255 at most): the group's parts are too thin for it; give a smaller {}",
+            named.group, group.text, named.smooth, named.smooth
         )));
     }
     let octree = prepare(choice, &mask)?;
@@ -665,11 +688,12 @@ pub fn layer(choice: Choice, mask: AnyVolume, group: &Group, smooth: u32) -> Res
 }
 
 /// The colours (linear) the `groups` are drawn in: each group its own of `given` (`--color`),
-/// else its first label's colour in `table`, else its default one (found by a review: one
-/// `--color` for three groups overrode the table; and without a table it coloured them all).
+/// else its first label's colour in `table`, else the first default colour no group has yet
+/// (found by a review: one `--color` for three groups overrode the table, and without a
+/// table it coloured them all; a group added on view's page after one was left out took a
+/// colour another had).
 pub fn colors(groups: &[Group], table: Option<&Table>, given: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    let defaults = palette();
-    groups
+    let own: Vec<Option<[f32; 3]>> = groups
         .iter()
         .enumerate()
         .map(|(i, g)| {
@@ -678,11 +702,21 @@ pub fn colors(groups: &[Group], table: Option<&Table>, given: &[[f32; 3]]) -> Ve
                 .and_then(|l| table.and_then(|t| t.of(l)))
                 .and_then(|e| e.2);
             match (given.get(i), rgb) {
-                (Some(c), _) => *c,
-                (None, Some(c)) => c.map(|b| (f32::from(b) / 255.0).powf(2.2)),
-                (None, None) => defaults[i % defaults.len()],
+                (Some(c), _) => Some(*c),
+                (None, Some(c)) => Some(c.map(|b| (f32::from(b) / 255.0).powf(2.2))),
+                (None, None) => None,
             }
         })
+        .collect();
+    let mut free = palette()
+        .into_iter()
+        .filter(|c| !own.contains(&Some(*c)))
+        .collect::<Vec<_>>()
+        .into_iter();
+    let defaults = palette();
+    own.iter()
+        .enumerate()
+        .map(|(i, c)| c.unwrap_or_else(|| free.next().unwrap_or(defaults[i % defaults.len()])))
         .collect()
 }
 
@@ -959,7 +993,7 @@ mod tests {
         // Found by a review: one --color, without a table, coloured every group.
         assert_eq!(
             colors(&groups, None, &given),
-            vec![given[0], defaults[1], defaults[2], defaults[3]]
+            vec![given[0], defaults[0], defaults[1], defaults[2]]
         );
         let mut table = Table::default();
         for (n, rgb) in [(53, [255u8, 0, 0]), (4, [0, 0, 255])] {
@@ -970,7 +1004,14 @@ mod tests {
         assert_eq!(c[0], given[0]);
         assert_eq!(c[1], [1.0, 0.0, 0.0]);
         assert_eq!(c[2], [0.0, 0.0, 1.0]);
-        assert_eq!(c[3], defaults[3]);
+        assert_eq!(c[3], defaults[0]);
+        // Defaults another group has are passed over (view's page gives the groups kept
+        // their colours when one is left out, then adds one).
+        let kept = [defaults[0], defaults[2]];
+        assert_eq!(
+            colors(&groups[..3], None, &kept),
+            vec![defaults[0], defaults[2], defaults[1]]
+        );
     }
 
     #[test]

@@ -25,6 +25,7 @@ mod load;
 mod npy;
 mod plot;
 mod render;
+mod slice;
 mod view;
 
 use clap::Parser;
@@ -179,6 +180,7 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
     match cli.command {
         args::Command::Render(r) => render::run(&r),
         args::Command::Info(i) => info::run(&i),
+        args::Command::Slice(s) => slice::run(&s),
         args::Command::Convert(c) => convert(&c),
         args::Command::Diff(d) => diff::run(&d),
         args::Command::Bench(b) => bench::run(&b),

@@ -153,8 +153,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     // Validate everything the user typed before spending time on the volume.
     let layout = firsthit_phantom::chest_layout();
     let labelled = !args.labels.is_empty();
-    let (groups, table) =
-        crate::labels::checked(&args.labels, args.smooth, args.label_names.as_deref())?;
+    let (groups, table) = crate::labels::checked(
+        &args.labels,
+        args.smooth,
+        args.label_names.as_deref(),
+        false,
+    )?;
     let iso_values = match (args.iso.is_empty(), demo) {
         _ if args.iso_sweep.is_some() => vec![0.0],
         // Each group's mask is drawn at 0.5.
@@ -826,7 +830,7 @@ fn label_masks(
     let spinner = spinner("finding the --label groups' voxels");
     let found = groups
         .iter()
-        .map(|g| crate::labels::find(volume, name, g))
+        .map(|g| crate::labels::find(volume, name, g, crate::labels::FLAGS))
         .collect::<Result<Vec<_>>>();
     spinner.finish_and_clear();
     let found = found?;
@@ -858,7 +862,7 @@ fn label_layers(
     let layers = found
         .into_iter()
         .zip(groups)
-        .map(|(f, group)| crate::labels::layer(choice, f.mask, group, smooth))
+        .map(|(f, group)| crate::labels::layer(choice, f.mask, group, smooth, crate::labels::FLAGS))
         .collect::<Result<Vec<_>>>();
     spinner.finish_and_clear();
     Ok((layers?, voxels))

@@ -94,7 +94,8 @@ enum Command {
 
 const HELP: &str = "\
 iso V [V ...]        thresholds          color RRGGBB ...   surface colours (alone: defaults)
-label G [G ...]      a label map's groups instead (17, 17,53, 1-34, a name)   smooth N (0..=8)
+label G [G ...]      a label map's groups instead (17, 17,53, 1-34, a name)
+smooth N             the groups' masks smoothed N times (0..=8) first
 orbit DEG            eye around the look-at point and up, to the right (negative: left)
 tilt DEG             eye around the look-at point, over the top
 roll DEG             camera about its view direction, clockwise (the picture anticlockwise)
@@ -164,7 +165,16 @@ fn quoted_words(text: &str) -> Result<Vec<String>, String> {
             let end = rest[1..]
                 .find(c)
                 .ok_or_else(|| format!("{rest:?}: the quote is not closed"))?;
-            (&rest[1..1 + end], &rest[end + 2..])
+            let after = &rest[end + 2..];
+            // Found by a review: '38'x was taken as two groups.
+            if after.starts_with(|a: char| !a.is_whitespace()) {
+                let next = after.chars().next().map_or(0, char::len_utf8);
+                return Err(format!(
+                    "{:?}: a space is needed after the closing quote",
+                    &rest[..end + 2 + next]
+                ));
+            }
+            (&rest[1..1 + end], after)
         } else {
             let end = rest.find(char::is_whitespace).unwrap_or(rest.len());
             (&rest[..end], &rest[end..])
@@ -317,9 +327,21 @@ impl State {
             Command::Iso(values) => {
                 s.iso = values.clone();
                 s.iso_given = true;
+                // From label groups to thresholds: the groups' colours and smoothing let
+                // go (found by a review: the colours the page had given the groups were
+                // kept, and refused a single threshold).
+                if !s.groups.is_empty() {
+                    s.colors.clear();
+                    s.smooth = 0;
+                }
                 s.groups.clear();
             }
-            Command::Label(groups) => s.groups = groups.clone(),
+            Command::Label(groups) => {
+                if s.groups.is_empty() {
+                    s.colors.clear();
+                }
+                s.groups = groups.clone();
+            }
             Command::Smooth(_) if s.groups.is_empty() => {
                 return Err("smooths the masks of label groups: draw some first (label 17)".into());
             }
@@ -699,6 +721,12 @@ struct Viewer<'a> {
     inside: Vec<String>,
 }
 
+/// How messages name a group and its smoothing: as typed.
+const NAMED: crate::labels::Named = crate::labels::Named {
+    group: "group",
+    smooth: "smooth",
+};
+
 /// A label group's layer in the volume rendered.
 struct Built {
     group: Group,
@@ -718,8 +746,8 @@ fn build(
     smooth: u32,
     notes: &mut Vec<String>,
 ) -> Result<Built> {
-    let found = crate::labels::find(volume, name, group)?;
-    let layer = crate::labels::layer(Choice::default(), found.mask, group, smooth)?;
+    let found = crate::labels::find(volume, name, group, NAMED)?;
+    let layer = crate::labels::layer(Choice::default(), found.mask, group, smooth, NAMED)?;
     if layer.holds_corners() {
         notes.push(format!(
             "note: label {} holds the volume's corners (the background?): what is drawn is much of the volume's own box",
@@ -735,7 +763,9 @@ fn build(
 }
 
 /// The layers of `state`'s groups in `volume` (named `name`), each from `pool` where it
-/// holds the group at the same smoothing, else built; on failure the pool is kept whole.
+/// holds the group at the same smoothing, else built; the pool is emptied, but on failure
+/// it is left as it was (and what was built let go: found by a review, the layers built
+/// before a refused group stayed, and `front` framed them).
 fn layers_of(
     volume: &AnyVolume,
     name: &str,
@@ -743,25 +773,43 @@ fn layers_of(
     pool: &mut Vec<Built>,
     notes: &mut Vec<String>,
 ) -> Result<Vec<Built>> {
+    enum From {
+        Pool(usize),
+        New(Built),
+    }
     let spinner =
         crate::render::spinner("finding the label groups' voxels, building their octrees");
-    let mut layers = Vec::with_capacity(state.groups.len());
-    for group in &state.groups {
-        let same = |b: &Built| b.group == *group && b.smooth == state.smooth;
-        match pool.iter().position(same) {
-            Some(i) => layers.push(pool.swap_remove(i)),
-            None => match build(volume, name, group, state.smooth, notes) {
-                Ok(b) => layers.push(b),
-                Err(e) => {
-                    spinner.finish_and_clear();
-                    pool.append(&mut layers);
-                    return Err(e);
+    let mut taken = vec![false; pool.len()];
+    let plan = state
+        .groups
+        .iter()
+        .map(|group| {
+            let same = |b: &Built| b.group == *group && b.smooth == state.smooth;
+            match (0..pool.len()).find(|&i| !taken[i] && same(&pool[i])) {
+                Some(i) => {
+                    taken[i] = true;
+                    Ok(From::Pool(i))
                 }
-            },
-        }
-    }
+                None => build(volume, name, group, state.smooth, notes).map(From::New),
+            }
+        })
+        .collect::<Result<Vec<_>>>();
     spinner.finish_and_clear();
-    Ok(layers)
+    let mut old: Vec<Option<Built>> = std::mem::take(pool).into_iter().map(Some).collect();
+    let plan = match plan {
+        Ok(plan) => plan,
+        Err(e) => {
+            *pool = old.into_iter().flatten().collect();
+            return Err(e);
+        }
+    };
+    Ok(plan
+        .into_iter()
+        .filter_map(|f| match f {
+            From::Pool(i) => old[i].take(),
+            From::New(b) => Some(b),
+        })
+        .collect())
 }
 
 /// The layers of `state`'s groups (none, drawing thresholds) in `volume` (named `name`),
@@ -860,8 +908,8 @@ impl Viewer<'_> {
         let volume = cut.as_ref().map_or(&full, |c| &c.0);
         eye_sees(state, volume, &self.name, text)?;
         // The label groups found in what will be drawn before it is taken.
-        let layers =
-            fresh_layers(volume, &self.name, state).map_err(|e| refused(format!("{e:#}")))?;
+        let layers = fresh_layers(volume, &format!("{} ({})", self.name, shown(text)), state)
+            .map_err(|e| refused(format!("{e:#}")))?;
         self.full = full;
         self.options = options;
         self.commit_with(self.crop, cut, layers);
@@ -1118,7 +1166,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         check_output("-o", output, Written::Png)?;
     }
     let (groups, table) =
-        crate::labels::checked(&args.labels, args.smooth, args.label_names.as_deref())?;
+        crate::labels::checked(&args.labels, args.smooth, args.label_names.as_deref(), true)?;
     // The address read before the volume is (a mistake in it costs no loading).
     let serving = args.serve.as_deref().map(serve::address).transpose()?;
     let layout = firsthit_phantom::chest_layout();
@@ -1251,7 +1299,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     let interactive = stdin.is_terminal();
     let keep_going = interactive || args.keep_going;
     if interactive {
-        note!("commands: iso, orbit, tilt, turn, zoom, forward, show, save, help, quit ...");
+        note!("commands: iso, label, orbit, tilt, turn, zoom, forward, show, save, help, quit ...");
     }
     let mut input = stdin.lock();
     let mut line = String::new();
@@ -1413,7 +1461,11 @@ fn run_command(
                 // it).
                 let volume = cut.as_ref().map_or(&viewer.full, |c| &c.0);
                 eye_sees(state, volume, &viewer.name, text)?;
-                let layers = fresh_layers(volume, &viewer.name, state)
+                let cut_name = match crop {
+                    Some(c) => format!("{} cropped to {}", viewer.name, c.text()),
+                    None => viewer.name.clone(),
+                };
+                let layers = fresh_layers(volume, &cut_name, state)
                     .map_err(|e| refused(format!("{e:#}")))?;
                 viewer.commit_with(*crop, cut, layers);
                 *dirty = true;
@@ -1755,6 +1807,8 @@ mod tests {
         for (text, needle) in [
             ("label", "needs a group of labels"),
             ("label \"open", "the quote is not closed"),
+            ("label 37 '38'x", "\"'38'x\": a space is needed after the closing quote"),
+            ("label 'é'é", "a space is needed"),
             ("smooth 9", "\"9\" is not a number of passes, 0..=8"),
             ("smooth -1", "is not a number of passes"),
             ("smooth", "needs passes"),
@@ -1787,10 +1841,15 @@ mod tests {
         let many: Vec<_> = (0..17).map(|i| g(&i.to_string())).collect();
         let e = s.apply(&Command::Label(many), &front).unwrap_err();
         assert!(e.contains("17 groups: at most 16"), "{e}");
-        // Thresholds again: the groups are let go, the smoothing kept for the next ones.
-        let iso = smoothed.apply(&Command::Iso(vec![300.0]), &front).unwrap();
-        assert!(iso.groups.is_empty() && iso.render_flags().contains(&"--iso=300".into()));
-        assert!(!iso.render_flags().iter().any(|f| f.starts_with("--smooth")));
+        // Thresholds again: the groups are let go with their colours and smoothing (found by
+        // a review: the page's colours for two groups refused one threshold).
+        let iso = colored.apply(&Command::Iso(vec![300.0]), &front).unwrap();
+        assert!(iso.groups.is_empty() && iso.colors.is_empty() && iso.smooth == 0);
+        assert!(iso.render_flags().contains(&"--iso=300".into()));
+        // And back: the thresholds' colours are not the groups'.
+        let c = iso.apply(&Command::Color(vec!["FF0000".into()]), &front).unwrap();
+        let back = c.apply(&Command::Label(vec![g("17")]), &front).unwrap();
+        assert!(back.colors.is_empty() && back.groups.len() == 1);
     }
 
     #[test]

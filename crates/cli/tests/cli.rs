@@ -4064,8 +4064,13 @@ fn view_serves_the_view_to_a_browser_and_draws_what_render_draws() {
     );
     // Label groups: the voxels holding the sphere's greatest value, in the default colour,
     // the thresholds' panel set aside; a threshold again lets them go.
-    let reply = post(&served, "color; label 1000; smooth 0; pick 20 15");
+    let reply = post(&served, "color; label 1000; front; pick 20 15");
     assert_eq!(reply["ok"], true, "{reply}");
+    let picked = reply["out"][0].as_str().unwrap();
+    assert!(
+        picked.starts_with("pick 20 15: surface of label 1000 at "),
+        "{reply}"
+    );
     let labels = &reply["state"]["labels"];
     assert_eq!(
         labels,
@@ -5459,16 +5464,17 @@ fn label_groups_are_framed_and_their_odd_cases_told() {
 /// `view --label`: the AAL atlas's groups drawn as `render --label` draws them: the first
 /// picture framed as render frames the groups, each `show` a render command giving the very
 /// picture the view held (groups changed by `label`, smoothed by `smooth`, names looked up
-/// in the table), `pick` naming the group and finding render's depth; a group no voxel
-/// holds, or a crop that leaves one out, refused with the view kept; `iso` back to
-/// thresholds; bad flags refused before the volume is read.
+/// in the table, a crop taken), `pick` naming the group whose own render has the nearest
+/// hit there, at render's depth; a group no voxel holds, or a crop that leaves one out,
+/// refused with the view kept (and `front` framing the groups drawn, not those refused);
+/// `iso` back to thresholds; bad flags refused before the volume is read.
 #[test]
 fn view_draws_label_groups_as_render_draws_them() {
     let (aal, table) = (data("colin27/aal.nii.gz"), data("colin27/aal.nii.txt"));
     let (a, t) = (aal.to_str().unwrap(), table.to_str().unwrap());
     let png = scratch("view-labels.png");
     let o = png.to_str().unwrap();
-    let saved: Vec<PathBuf> = (0..3)
+    let saved: Vec<PathBuf> = (0..5)
         .map(|i| scratch(&format!("view-labels-{i}.png")))
         .collect();
     let s: Vec<&str> = saved.iter().map(|p| p.to_str().unwrap()).collect();
@@ -5491,16 +5497,18 @@ fn view_draws_label_groups_as_render_draws_them() {
         "save {}\nshow\n\
          orbit 40; label 37 38,72 Caudate_L; smooth 1\nsave {}\nshow\n\
          label 999\nlabel 37; crop 0:40,0:,0:\nsave {}\nshow\n\
+         crop 0:100,0:,0:; orbit 10\nsave {}\nshow\n\
+         crop off; orbit 20; label 37 71,72 999\nfront\nsave {}\nshow\n\
          iso 10\nshow\n",
-        s[0], s[1], s[2]
+        s[0], s[1], s[2], s[3], s[4]
     );
     let out = firsthit_with_input(&start, &script);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let shown: Vec<&str> = stdout.lines().collect();
-    assert_eq!(shown.len(), 4, "{stdout}");
-    for (command, picture) in shown[..3].iter().zip(&saved) {
+    assert_eq!(shown.len(), 6, "{stdout}");
+    for (command, picture) in shown[..5].iter().zip(&saved) {
         assert!(command.contains(&format!("--label-names {t}")), "{command}");
         assert_eq!(
             render_shown(command, "view-labels-again.png"),
@@ -5509,19 +5517,39 @@ fn view_draws_label_groups_as_render_draws_them() {
         );
     }
     assert!(shown[1].contains("--label=37 --label=38,72 --label=Caudate_L --smooth=1"));
-    // Refused, the view kept: no group 999, and no crop that would leave group 37 out (the
-    // smoothing stays with the groups).
+    // Refused, the view kept: no group 999, and no crop that would leave group 37 out, each
+    // named as typed (the smoothing stays with the groups).
     assert!(
-        stderr.contains("label 999: --label 999: no voxel of"),
+        stderr.contains("label 999: group 999: no voxel of"),
         "{stderr}"
     );
     assert!(
-        stderr.contains("crop 0:40,0:,0:: --label 37: no voxel of"),
+        stderr.contains("crop 0:40,0:,0:: group 37: no voxel of")
+            && stderr.contains(" cropped to "),
         "{stderr}"
     );
     assert!(shown[2].contains("--label=37 --smooth=1") && !shown[2].contains("--crop"));
-    assert!(shown[3].contains("--iso=10") && !shown[3].contains("--label"));
-    assert!(!shown[3].contains("--label-names"), "{}", shown[3]);
+    assert!(shown[3].contains("--crop=0:100,0:,0:"), "{}", shown[3]);
+    // `front` after the refused groups frames the one drawn: render's default view of it.
+    let alone = scratch("view-labels-alone.png");
+    firsthit_ok(&[
+        "render",
+        a,
+        "--label",
+        "37",
+        "--smooth",
+        "1",
+        "--size",
+        "96x80",
+        "-o",
+        alone.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        std::fs::read(&alone).unwrap(),
+        std::fs::read(&saved[4]).unwrap()
+    );
+    assert!(shown[5].contains("--iso=10") && !shown[5].contains("--label"));
+    assert!(!shown[5].contains("--label-names") && !shown[5].contains("--smooth"));
     // The first picture is render's without a camera: framed about the groups.
     let framed = scratch("view-labels-framed.png");
     firsthit_ok(&[
@@ -5542,49 +5570,80 @@ fn view_draws_label_groups_as_render_draws_them() {
         std::fs::read(&framed).unwrap(),
         std::fs::read(&saved[0]).unwrap()
     );
-    // `pick` names the group under the pixel and finds the depth render finds there.
-    let depth = scratch("view-labels-depth.npy");
-    let mut args: Vec<&str> = shown[1].split_whitespace().skip(1).collect();
-    let n = args.len();
-    args[n - 1] = framed.to_str().unwrap();
-    args.extend(["--depth", depth.to_str().unwrap()]);
-    firsthit_ok(&args);
-    let depths = npy_values(&depth);
-    let hit = depths.iter().position(|d| d.is_finite()).unwrap();
-    let (x, y) = (hit % 96, hit / 96);
+    // `pick` at a pixel of each group names the group whose render alone is nearest there,
+    // at the depth render finds.
+    let camera: Vec<&str> = shown[1]
+        .split_whitespace()
+        .filter(|w| {
+            ["--eye=", "--look-at=", "--up=", "--fov=", "--size="]
+                .iter()
+                .any(|f| w.starts_with(f))
+        })
+        .collect();
+    let groups = [
+        ("37", "label 37 (Hippocampus_L)"),
+        ("38,72", "label 38,72 (Hippocampus_R, Caudate_R)"),
+        ("Caudate_L", "label Caudate_L"),
+    ];
+    let depths: Vec<Vec<f32>> = groups
+        .iter()
+        .enumerate()
+        .map(|(k, (g, _))| {
+            let npy = scratch(&format!("view-labels-{k}.npy"));
+            let mut args = vec![
+                "render",
+                a,
+                "--label-names",
+                t,
+                "--label",
+                g,
+                "--smooth",
+                "1",
+            ];
+            args.extend(&camera);
+            args.extend([
+                "-o",
+                framed.to_str().unwrap(),
+                "--depth",
+                npy.to_str().unwrap(),
+            ]);
+            firsthit_ok(&args);
+            npy_values(&npy)
+        })
+        .collect();
+    let mut picks = String::new();
+    let mut wanted = Vec::new();
+    for (k, d) in depths.iter().enumerate() {
+        // A pixel where group k is the nearest.
+        let hit = (0..d.len())
+            .find(|&p| d[p].is_finite() && depths.iter().all(|e| !(e[p] < d[p])))
+            .unwrap();
+        picks += &format!("pick {} {}\n", hit % 96, hit / 96);
+        wanted.push((groups[k].1, d[hit]));
+    }
     let out = firsthit_with_input(
         &start,
-        &format!("orbit 40; label 37 38,72 Caudate_L; smooth 1\npick {x} {y}\n"),
+        &format!("orbit 40; label 37 38,72 Caudate_L; smooth 1\n{picks}"),
     );
     let said = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(out.status.success(), "{said}");
-    let names = [
-        "label 37 (Hippocampus_L) at",
-        "label 38,72 (Hippocampus_R, Caudate_R) at",
+    let lines: Vec<&str> = said.lines().collect();
+    assert_eq!(lines.len(), 3, "{said}");
+    for (line, (name, depth)) in lines.iter().zip(&wanted) {
         // A name given is not said again.
-        "label Caudate_L at",
-    ];
-    assert!(
-        names
-            .iter()
-            .any(|n| said.contains(&format!("surface of {n}"))),
-        "{said}"
-    );
-    let distance: f32 = said
-        .split(" mm, ")
-        .nth(1)
-        .unwrap()
-        .split(' ')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!(
-        (distance - depths[hit]).abs() < 1e-3,
-        "{said}: {}",
-        depths[hit]
-    );
-    // Names need the table; flags are checked before the volume is read.
+        assert!(line.contains(&format!("surface of {name} at ")), "{line}");
+        let distance: f32 = line
+            .split(" mm, ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((distance - depth).abs() < 1e-3, "{line}: {depth}");
+    }
+    // Names need the table, which view takes without --label, for the `label` command.
     let out = firsthit_with_input(
         &["view", a, "--label", "37", "--size", "32x32", "-o", o],
         "label Hippocampus_L\n",
@@ -5595,6 +5654,27 @@ fn view_draws_label_groups_as_render_draws_them() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let out = firsthit_with_input(
+        &[
+            "view",
+            a,
+            "--label-names",
+            t,
+            "--iso",
+            "10",
+            "--size",
+            "32x32",
+            "-o",
+            o,
+        ],
+        "label Hippocampus_L\nshow\n",
+    );
+    let said = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success() && said.contains("--label=Hippocampus_L"),
+        "{said}"
+    );
+    // Flags checked before the volume is read.
     for (args, needles) in [
         (vec!["--smooth", "1"], vec!["--smooth", "needs --label"]),
         (vec!["--label", "3", "--iso", "5"], vec!["--label", "--iso"]),
@@ -5602,7 +5682,6 @@ fn view_draws_label_groups_as_render_draws_them() {
             vec!["--label", "Hippocampus_L"],
             vec!["is a name: give --label-names FILE"],
         ),
-        (vec!["--label-names", t], vec!["it needs --label"]),
         (
             vec!["--label", "3", "--color", "FF0000", "--color", "00FF00"],
             vec!["--color given 2 times for 1 --label group(s)"],
