@@ -863,8 +863,9 @@ pub struct RenderArgs {
     #[arg(long, default_value = "fast:2", value_parser = parse_intersection)]
     pub intersection: IntersectionKind,
     /// Surface colour per threshold (ascending order), or per --label group (in the order
-    /// given), as hex RRGGBB; repeat for several (at most one per threshold or group; cycled
-    /// when fewer).
+    /// given), as hex RRGGBB; repeat for several (at most one per threshold or group; fewer
+    /// for thresholds are cycled, and a group without one takes its table's colour or a
+    /// default one no group has).
     #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_color)]
     pub colors: Vec<[f32; 3]>,
 }
