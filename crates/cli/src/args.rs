@@ -644,7 +644,7 @@ pub struct SliceArgs {
     pub colors: Vec<[f32; 3]>,
     /// Only a square MM mm wide about the plane's point (--at, or the volume's centre), to
     /// look closely (a stent: --extent 40) [default: the whole volume].
-    #[arg(long, value_name = "MM", value_parser = parse_pixel)]
+    #[arg(long, value_name = "MM", value_parser = parse_extent)]
     pub extent: Option<f64>,
     /// Pixel size in mm [default: the finest voxel spacing; with --extent, 512 pixels
     /// across].
@@ -669,6 +669,14 @@ pub fn parse_window(s: &str) -> Result<(f64, f64), String> {
         (Some(c), Some(w)) if w > 0.0 => Ok((c, w)),
         (Some(_), Some(_)) => Err(format!("{s:?}: the width {w} is not positive")),
         _ => Err(format!("{s:?} is not C,W of two finite numbers")),
+    }
+}
+
+/// `--extent MM`: a width from a micrometre to 10 m.
+pub fn parse_extent(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if (1e-3..=1e4).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?} is not a width in mm from 0.001 to 10000")),
     }
 }
 

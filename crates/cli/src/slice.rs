@@ -290,11 +290,12 @@ pub fn run(args: &SliceArgs) -> Result<()> {
         .with_context(|| format!("writing {}", args.output.display()))?;
     let centre = (range.0 + range.1) / 2.0;
     note!(
-        "{} slice of {name} through {:.1},{:.1},{:.1} mm: {w}x{h} pixels of {pixel} mm, window {},{} ({how}) -> {}",
+        "{} slice of {name} through {:.1},{:.1},{:.1} mm: {w}x{h} pixels of {} mm, window {},{} ({how}) -> {}",
         args.plane.name(),
         at.x,
         at.y,
         at.z,
+        crate::plot::number_label(pixel as f32),
         crate::plot::number_label(centre as f32),
         crate::plot::number_label((range.1 - range.0) as f32),
         args.output.display()

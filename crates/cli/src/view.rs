@@ -775,7 +775,7 @@ fn layers_of(
 ) -> Result<Vec<Built>> {
     enum From {
         Pool(usize),
-        New(Built),
+        New(Box<Built>),
     }
     let spinner =
         crate::render::spinner("finding the label groups' voxels, building their octrees");
@@ -790,7 +790,9 @@ fn layers_of(
                     taken[i] = true;
                     Ok(From::Pool(i))
                 }
-                None => build(volume, name, group, state.smooth, notes).map(From::New),
+                None => {
+                    build(volume, name, group, state.smooth, notes).map(|b| From::New(Box::new(b)))
+                }
             }
         })
         .collect::<Result<Vec<_>>>();
@@ -807,7 +809,7 @@ fn layers_of(
         .into_iter()
         .filter_map(|f| match f {
             From::Pool(i) => old[i].take(),
-            From::New(b) => Some(b),
+            From::New(b) => Some(*b),
         })
         .collect())
 }
@@ -1807,7 +1809,10 @@ mod tests {
         for (text, needle) in [
             ("label", "needs a group of labels"),
             ("label \"open", "the quote is not closed"),
-            ("label 37 '38'x", "\"'38'x\": a space is needed after the closing quote"),
+            (
+                "label 37 '38'x",
+                "\"'38'x\": a space is needed after the closing quote",
+            ),
             ("label 'é'é", "a space is needed"),
             ("smooth 9", "\"9\" is not a number of passes, 0..=8"),
             ("smooth -1", "is not a number of passes"),
@@ -1847,7 +1852,9 @@ mod tests {
         assert!(iso.groups.is_empty() && iso.colors.is_empty() && iso.smooth == 0);
         assert!(iso.render_flags().contains(&"--iso=300".into()));
         // And back: the thresholds' colours are not the groups'.
-        let c = iso.apply(&Command::Color(vec!["FF0000".into()]), &front).unwrap();
+        let c = iso
+            .apply(&Command::Color(vec!["FF0000".into()]), &front)
+            .unwrap();
         let back = c.apply(&Command::Label(vec![g("17")]), &front).unwrap();
         assert!(back.colors.is_empty() && back.groups.len() == 1);
     }

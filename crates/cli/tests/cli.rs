@@ -5616,7 +5616,7 @@ fn view_draws_label_groups_as_render_draws_them() {
     for (k, d) in depths.iter().enumerate() {
         // A pixel where group k is the nearest.
         let hit = (0..d.len())
-            .find(|&p| d[p].is_finite() && depths.iter().all(|e| !(e[p] < d[p])))
+            .find(|&p| d[p].is_finite() && depths.iter().all(|e| e[p] >= d[p] || e[p].is_nan()))
             .unwrap();
         picks += &format!("pick {} {}\n", hit % 96, hit / 96);
         wanted.push((groups[k].1, d[hit]));
@@ -5690,6 +5690,131 @@ fn view_draws_label_groups_as_render_draws_them() {
         let mut full = vec!["view", a];
         full.extend(args);
         full.extend(["-o", o]);
+        check_error(&full, &needles);
+    }
+}
+
+/// Runs `tests/oracle/slice.py` with `args`, its JSON output parsed.
+fn slice_oracle(args: &[&str]) -> serde_json::Value {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/oracle/slice.py");
+    let run = Command::new("python3")
+        .arg(&script)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("python3: {e}"));
+    assert!(
+        run.status.success(),
+        "slice.py failed (scripts/fetch-data.py installs nibabel): {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    if run.stdout.is_empty() {
+        serde_json::Value::Null
+    } else {
+        serde_json::from_slice(&run.stdout).unwrap()
+    }
+}
+
+/// `slice`: the colin27 T1 head's axial, coronal and sagittal planes through one voxel
+/// centre, as nibabel places its voxels (the patient's right on the left, anterior up in
+/// the axial plane; anterior on the left in the sagittal one): each pixel the voxel's grey
+/// in the window, the background beyond the volume, and the line of a threshold where
+/// nibabel's voxels cross it; the same volume with its voxels in another order (PSL, by
+/// nibabel) gives the very same pictures; `--index` is the plane through that voxel slice;
+/// a plane that misses the volume, an index past it and a bad window refused.
+#[test]
+fn slice_draws_the_patients_planes_as_nibabel_places_the_voxels() {
+    let ch2 = data("colin27/ch2.nii.gz");
+    let c = ch2.to_str().unwrap();
+    let psl = scratch("ch2-psl.nii.gz");
+    slice_oracle(&["reorient", c, psl.to_str().unwrap(), "PSL"]);
+    // Voxel 100, 140, 81 (RAS -> LPS: x = 90 - i, y = 125 - j, z = k - 71).
+    let at = "-10,-15,10";
+    let red = [0xD9, 0x53, 0x4F];
+    for plane in ["axial", "coronal", "sagittal"] {
+        let expected = slice_oracle(&["expect", c, plane, at, "240", "1", "60", "120", "80"]);
+        let mut pictures = Vec::new();
+        for (k, src) in [c, psl.to_str().unwrap()].iter().enumerate() {
+            let png = scratch(&format!("slice-{plane}-{k}.png"));
+            firsthit_ok(&[
+                "slice",
+                src,
+                "--plane",
+                plane,
+                "--at",
+                at,
+                "--extent",
+                "240",
+                "--pixel",
+                "1",
+                "--window",
+                "60,120",
+                "--iso",
+                "80",
+                "-o",
+                png.to_str().unwrap(),
+            ]);
+            pictures.push(std::fs::read(&png).unwrap());
+        }
+        assert_eq!(pictures[0], pictures[1], "{plane}: the PSL copy differs");
+        let img = image::load_from_memory(&pictures[0]).unwrap().to_rgb8();
+        assert_eq!((img.width(), img.height()), (241, 241), "{plane}");
+        assert_eq!(expected["w"], 241);
+        let background = img.get_pixel(0, 0).0;
+        assert_ne!(
+            background[0], background[2],
+            "{plane}: the corner is outside"
+        );
+        let (mut inside, mut lines) = (0, 0);
+        for (p, want) in expected["grey"].as_array().unwrap().iter().enumerate() {
+            let got = img.get_pixel(p as u32 % 241, p as u32 / 241).0;
+            let want = match want {
+                serde_json::Value::Null => background,
+                serde_json::Value::String(_) => {
+                    lines += 1;
+                    red
+                }
+                g => {
+                    inside += 1;
+                    [g.as_u64().unwrap() as u8; 3]
+                }
+            };
+            assert_eq!(got, want, "{plane}: pixel {} {}", p % 241, p / 241);
+        }
+        assert!(inside > 20000 && lines > 500, "{plane}: {inside} {lines}");
+    }
+    // --index k: the plane through voxel slice k (here 81) at the middle of the others.
+    let (a, b) = (scratch("slice-index.png"), scratch("slice-at.png"));
+    firsthit_ok(&["slice", c, "--index", "81", "-o", a.to_str().unwrap()]);
+    firsthit_ok(&["slice", c, "--at", "0,0,10", "-o", b.to_str().unwrap()]);
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    for (args, needles) in [
+        (
+            vec!["--at", "0,0,200"],
+            vec!["--at 0,0,200", "misses", "z = -71 .. 109 mm"],
+        ),
+        (
+            vec!["--index", "181"],
+            vec!["--index 181", "181 slices along voxel axis k"],
+        ),
+        (vec!["--window", "40"], vec!["--window", "is not C,W"]),
+        (
+            vec!["--window", "40,-1"],
+            vec!["the width -1 is not positive"],
+        ),
+        (vec!["--pixel", "0"], vec!["--pixel", "0.001 to 1000"]),
+        (
+            vec!["--at", "1,2,3", "--index", "4"],
+            vec!["--at", "--index"],
+        ),
+        (
+            vec!["--color", "FF0000"],
+            vec!["--color given 1 times for 0 threshold(s)"],
+        ),
+        (vec!["--plane", "oblique"], vec!["oblique"]),
+    ] {
+        let mut full = vec!["slice", c];
+        full.extend(args);
+        full.extend(["-o", "x.png"]);
         check_error(&full, &needles);
     }
 }
