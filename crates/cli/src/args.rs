@@ -580,10 +580,12 @@ const SLICE_ABOUT: &str = "\
 Draw a slice of a volume as a grey PNG, as a radiology viewer shows one: axial from the
 feet (the patient's right on the left of the picture, anterior up), coronal from the front
 (superior up) or sagittal from the patient's left (anterior on the left). The plane is the
-patient's (world LPS axes), whatever way the voxels lie, through the volume's centre,
---at X,Y,Z or voxel slice --index N, sampled by the trilinear interpolant the renderers cast
-through, a pixel of the finest voxel spacing (--pixel) at each voxel centre of an axis-aligned
-volume.
+patient's (world LPS axes), whatever way the voxels lie, through the middle voxel slice,
+--at X,Y,Z or voxel slice --index N. Each pixel's centre is sampled by the trilinear
+interpolant the renderers cast through (--nearest: its nearest voxel, for a label map),
+in pixels of the finest voxel spacing (--pixel); in a voxel slice's own plane each pixel is
+a voxel centre. A lone DICOM image is drawn too. The grey is --window C,W, else a DICOM
+series' own window, else the slice's 1st to 99th percentile.
 
 With --iso, the pixels at or above a threshold next to one below it (left, right, above or
 below) are drawn in a colour of the threshold's own (red, blue, green, ... in ascending
@@ -615,13 +617,15 @@ pub struct SliceArgs {
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub raw: InputArgs,
-    /// Slice the built-in chest CT instead of a file.
+    /// Slice the built-in chest CT instead of a file (chest and angioscopy are the same
+    /// volume).
     #[arg(long, value_enum)]
     pub demo: Option<Demo>,
     /// The plane: axial, coronal or sagittal.
     #[arg(long, value_enum, default_value = "axial")]
     pub plane: Plane,
-    /// A point the plane goes through, world mm X,Y,Z [default: the volume's centre].
+    /// A point the plane goes through, world mm X,Y,Z (a point `view`'s pick gives)
+    /// [default: the middle voxel slice's centre].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, conflicts_with = "index")]
     pub at: Option<DVec3>,
     /// The plane through the centre of voxel slice N (0 first) of the voxel axis nearest
@@ -631,7 +635,8 @@ pub struct SliceArgs {
     pub index: Option<usize>,
     /// Grey levels: C,W, the window's centre and width in the volume's units, black at
     /// C - W/2 rising to white at C + W/2 (CT: 40,400 soft tissue, -600,1500 lung, 300,1500
-    /// bone) [default: the slice's 1st to 99th percentile].
+    /// bone) [default: a DICOM series' own WindowCenter and WindowWidth, else the slice's
+    /// 1st to 99th percentile].
     #[arg(long, value_name = "C,W", value_parser = parse_window, allow_hyphen_values = true)]
     pub window: Option<(f64, f64)>,
     /// A threshold whose line across the slice is drawn, in the volume's units; repeat for
@@ -650,6 +655,10 @@ pub struct SliceArgs {
     /// across].
     #[arg(long, value_name = "MM", value_parser = parse_pixel)]
     pub pixel: Option<f64>,
+    /// Each pixel the value of its nearest voxel, not interpolated: for a label map, whose
+    /// labels must not blend.
+    #[arg(long)]
+    pub nearest: bool,
     /// Label the picture's edges with the patient directions they face (as render does).
     #[arg(long)]
     pub orientation: bool,

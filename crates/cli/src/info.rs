@@ -222,6 +222,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
                 "mean": f.mean,
                 "percentiles": f.percentiles.iter().map(|(p, x)| serde_json::json!({"percent": p, "value": x})).collect::<Vec<_>>(),
             })),
+            "window": info.window.map(|(c, w)| serde_json::json!({"center": c, "width": w})),
             "nan_samples": stats.nan,
             "infinite_samples": stats.infinite,
             "warnings": info.warnings,
@@ -258,6 +259,9 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         short(spacing.y),
         short(spacing.z)
     );
+    if let Some((c, w)) = info.window {
+        say!("window        {c},{w} (the file's WindowCenter,WindowWidth; slice's default)");
+    }
     say!(
         "sample type   {} in the file, {} in memory",
         info.file_type.name(),

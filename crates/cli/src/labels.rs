@@ -708,12 +708,18 @@ pub fn colors(groups: &[Group], table: Option<&Table>, given: &[[f32; 3]]) -> Ve
             }
         })
         .collect();
-    let mut free = palette()
-        .into_iter()
-        .filter(|c| !own.contains(&Some(*c)))
+    fill(&own, &palette())
+}
+
+/// Each surface's colour: its `own` where it has one, else the first of `defaults` that no
+/// surface has yet (the defaults cycled once all are taken).
+pub fn fill(own: &[Option<[f32; 3]>], defaults: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let mut free = defaults
+        .iter()
+        .filter(|c| !own.contains(&Some(**c)))
+        .copied()
         .collect::<Vec<_>>()
         .into_iter();
-    let defaults = palette();
     own.iter()
         .enumerate()
         .map(|(i, c)| c.unwrap_or_else(|| free.next().unwrap_or(defaults[i % defaults.len()])))

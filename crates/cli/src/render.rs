@@ -24,6 +24,9 @@ impl Progress for Bar {
     }
 }
 
+/// A display window a file suggests: centre and width.
+pub(crate) type Window = Option<(f64, f64)>;
+
 /// Where the volume comes from.
 #[derive(Clone, Copy)]
 pub(crate) enum Source<'a> {
@@ -94,14 +97,40 @@ impl<'a> Source<'a> {
         options: &firsthit_io::Options,
         tell: &mut dyn FnMut(String),
     ) -> Result<(AnyVolume, String)> {
-        let (volume, name, hint): (AnyVolume, String, String) = match self {
+        let (volume, name, hint, _) = self.read(options, tell)?;
+        castable(&volume, &name, &hint)?;
+        Ok((volume, name))
+    }
+
+    /// The volume as [`Source::load`] reads it, its name and the display window the file
+    /// suggests, however thin (`slice` draws a lone image).
+    pub(crate) fn load_thin(
+        self,
+        options: &firsthit_io::Options,
+    ) -> Result<(AnyVolume, String, Window)> {
+        let (volume, name, _, window) = self.read(options, &mut |text| note!("{text}"))?;
+        Ok((volume, name, window))
+    }
+
+    /// The volume, its name, a hint for a volume too thin to render, and the file's window.
+    fn read(
+        self,
+        options: &firsthit_io::Options,
+        tell: &mut dyn FnMut(String),
+    ) -> Result<(AnyVolume, String, String, Window)> {
+        Ok(match self {
             Source::Demo(d) => {
                 let spinner = ProgressBar::new_spinner().with_message("building the chest phantom");
                 spinner.enable_steady_tick(std::time::Duration::from_millis(100));
                 let volume = firsthit_phantom::chest().into();
                 spinner.finish_and_clear();
                 let name = format!("demo:{}", demo_name(d));
-                (crop_demo(volume, options, &name)?, name, String::new())
+                (
+                    crop_demo(volume, options, &name)?,
+                    name,
+                    String::new(),
+                    None,
+                )
             }
             Source::File(path) => {
                 let loaded = crate::load::load(path, options)?;
@@ -109,11 +138,10 @@ impl<'a> Source<'a> {
                     tell(format!("warning: {}: {w}", path.display()));
                 }
                 let hint = thin_hint(path, &loaded.info);
-                (loaded.volume, path.display().to_string(), hint)
+                let name = path.display().to_string();
+                (loaded.volume, name, hint, loaded.info.window)
             }
-        };
-        castable(&volume, &name, &hint)?;
-        Ok((volume, name))
+        })
     }
 }
 

@@ -10,7 +10,7 @@
 use crate::args::{Plane, SliceArgs, usage};
 use crate::render::{Source, Written, check_output, palette};
 use anyhow::{Context, Result};
-use firsthit_core::{AnyVolume, IsoSet, glam::DVec3, glam::Vec3};
+use firsthit_core::{AnyVolume, IsoSet, Volume, glam::DVec3, glam::Vec3};
 use rayon::prelude::*;
 
 /// The most pixels a side, and in all, as `render --size` takes.
@@ -40,25 +40,35 @@ impl Plane {
     }
 }
 
-/// A slice sampled: `w` x `h` values, row 0 at the top, `None` outside the volume.
+/// A slice sampled: `w` x `h` values, row 0 at the top, `None` outside the volume (or where
+/// it holds no number).
 struct Sampled {
     w: usize,
     h: usize,
     values: Vec<Option<f32>>,
 }
 
-/// The point `--index N` names: voxel slice `n` of the voxel axis nearest the plane's
-/// `normal`, at the middle of the other two; refused past the last slice.
+/// `x` mm as messages say it: to a hundredth, without a `-0`.
+fn mm(x: f64) -> String {
+    let r = (x * 100.0).round() / 100.0;
+    format!("{}", if r == 0.0 { 0.0 } else { r })
+}
+
+/// The voxel axis of `volume` nearest the plane's `normal`.
+fn normal_axis(volume: &AnyVolume, normal: DVec3) -> usize {
+    let m = volume.voxel_to_world().matrix3;
+    let axes = [m.x_axis, m.y_axis, m.z_axis];
+    let along = |k: usize| axes[k].normalize_or_zero().dot(normal).abs();
+    (0..3)
+        .max_by(|&a, &b| along(a).total_cmp(&along(b)))
+        .unwrap_or(2)
+}
+
+/// The point `--index N` names: the centre of voxel slice `n` of the voxel axis nearest the
+/// plane's `normal`, at the middle of the other two; refused past the last slice.
 fn index_point(volume: &AnyVolume, normal: DVec3, n: usize) -> Result<DVec3> {
-    let m = volume.voxel_to_world();
     let dims = volume.dims();
-    let axes = [m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis];
-    let axis = (0..3)
-        .max_by(|&a, &b| {
-            let along = |k: usize| axes[k].normalize_or_zero().dot(normal).abs();
-            along(a).total_cmp(&along(b))
-        })
-        .unwrap_or(2);
+    let axis = normal_axis(volume, normal);
     if n >= dims[axis] {
         return Err(usage(format!(
             "--index {n}: the volume has {} slices along voxel axis {} (the one nearest the plane's normal), 0 to {}",
@@ -69,18 +79,41 @@ fn index_point(volume: &AnyVolume, normal: DVec3, n: usize) -> Result<DVec3> {
     }
     let mut c = dims.map(|d| (d.max(1) - 1) as f64 / 2.0);
     c[axis] = n as f64;
-    Ok(m.transform_point3(DVec3::from_array(c)))
+    Ok(volume
+        .voxel_to_world()
+        .transform_point3(DVec3::from_array(c)))
+}
+
+/// `v` with every axis of one voxel doubled (the copy a voxel further on), so that the
+/// trilinear interpolant, which needs two along each axis, reads a lone image: sampled at
+/// the first, it gives the image's own values.
+fn padded<T: firsthit_core::Sample>(v: &Volume<T>) -> Result<Volume<T>> {
+    let d = v.dims();
+    let p = d.map(|n| n.max(2));
+    let mut data = Vec::with_capacity(p[0] * p[1] * p[2]);
+    for k in 0..p[2] {
+        for j in 0..p[1] {
+            for i in 0..p[0] {
+                let at = |x: usize, n: usize| x.min(n - 1);
+                data.push(v.samples()[v.index(at(i, d[0]), at(j, d[1]), at(k, d[2]))]);
+            }
+        }
+    }
+    Ok(Volume::new(p, data, v.voxel_to_world())?)
 }
 
 /// The volume's values on the plane through `at` with axes `right` and `up`, at pixels of
-/// `pixel` mm covering the volume's box as seen along the plane, or a square `extent` mm
-/// wide about `at`.
+/// `pixel` mm covering the volume's box of voxel centres as seen along the plane, or a
+/// square `extent` mm wide about `at`: each pixel's centre within half a voxel of a voxel
+/// centre's box (the voxels' own extent: a tilted series' outer slices are whole) sampled
+/// there, trilinearly or, `nearest`, by its nearest voxel.
 fn sample(
     volume: &AnyVolume,
     at: DVec3,
     (right, up): (DVec3, DVec3),
     pixel: f64,
     extent: Option<f64>,
+    nearest: bool,
 ) -> Result<Sampled> {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     match extent {
@@ -101,50 +134,68 @@ fn sample(
     let (w, h) = (count(0), count(1));
     if w > MAX_SIDE as f64 || h > MAX_SIDE as f64 || w * h > MAX_PIXELS as f64 {
         return Err(usage(format!(
-            "--pixel {pixel} mm gives {w}x{h} pixels for {:.1} x {:.1} mm: more than {MAX_SIDE} a side or {MAX_PIXELS} in all; give a larger --pixel",
-            hi[0] - lo[0],
-            hi[1] - lo[1]
+            "pixels of {} mm give {w}x{h} pixels for {} x {} mm: more than {MAX_SIDE} a side or {MAX_PIXELS} in all; give a larger --pixel (or a smaller --extent)",
+            mm(pixel),
+            mm(hi[0] - lo[0]),
+            mm(hi[1] - lo[1])
         )));
     }
     let (w, h) = (w as usize, h as usize);
     let mut values = vec![None; w * h];
     firsthit_core::with_volume!(volume, v => {
+        let thin;
+        let src = if v.has_cells() {
+            v
+        } else {
+            thin = padded(v)?;
+            &thin
+        };
         let to_voxel = v.world_to_voxel();
-        let top = v.cell_box().max;
-        // Within a thousandth of a voxel of the box: a border voxel's centre, as rounding
-        // puts it either side.
-        const SLACK: f32 = 1e-3;
+        let top = Vec3::from_array(v.dims().map(|n| (n - 1) as f32));
         values.par_chunks_mut(w).enumerate().for_each(|(row, out)| {
             let y = hi[1] - row as f64 * pixel;
             for (col, o) in out.iter_mut().enumerate() {
                 let x = lo[0] + col as f64 * pixel;
                 let q = to_voxel.transform_point3(at + right * x + up * y).as_vec3();
-                let inside = q.cmpge(Vec3::splat(-SLACK)).all() && q.cmple(top + SLACK).all();
-                *o = inside.then(|| v.sample(q.clamp(Vec3::ZERO, top)));
+                let inside = q.cmpge(Vec3::splat(-0.5)).all() && q.cmple(top + 0.5).all();
+                let q = q.clamp(Vec3::ZERO, top);
+                let value = if nearest {
+                    let r = q.round();
+                    src.value(r.x as usize, r.y as usize, r.z as usize)
+                } else {
+                    src.sample(q)
+                };
+                *o = (inside && !value.is_nan()).then_some(value);
             }
         });
     });
     Ok(Sampled { w, h, values })
 }
 
-/// The window's lowest and highest value (black and white): `--window C,W`, else the
-/// slice's 1st and 99th percentiles (nearest rank), and how it was chosen.
-fn window(given: Option<(f64, f64)>, values: &[Option<f32>]) -> ((f64, f64), String) {
-    if let Some((c, w)) = given {
-        return ((c - w / 2.0, c + w / 2.0), "--window".into());
+/// The window's lowest and highest value (black and white): `--window C,W`, else the file's
+/// own, else the slice's 1st and 99th percentiles (nearest rank); and how it was chosen.
+fn window(
+    given: Option<(f64, f64)>,
+    file: Option<(f64, f64)>,
+    values: &[Option<f32>],
+) -> ((f64, f64), &'static str) {
+    match (given, file) {
+        (Some((c, w)), _) => return ((c - w / 2.0, c + w / 2.0), "--window"),
+        (None, Some((c, w))) => return ((c - w / 2.0, c + w / 2.0), "the file's"),
+        (None, None) => {}
     }
     let mut v: Vec<f32> = values.iter().flatten().copied().collect();
     v.sort_by(f32::total_cmp);
     let rank = |p: f64| {
         let n = v.len();
-        let r = ((p * n as f64).ceil() as usize).clamp(1, n);
-        f64::from(v[r - 1])
+        let r = ((p * n as f64).ceil() as usize).clamp(1, n.max(1));
+        v.get(r - 1).map_or(0.0, |&x| f64::from(x))
     };
     let (lo, hi) = (rank(0.01), rank(0.99));
     if hi > lo {
-        ((lo, hi), "the slice's 1st to 99th percentile".into())
+        ((lo, hi), "the slice's 1st to 99th percentile")
     } else {
-        ((lo - 0.5, lo + 0.5), "the slice's one value".into())
+        ((lo - 0.5, lo + 0.5), "the slice's one value")
     }
 }
 
@@ -213,50 +264,70 @@ pub fn run(args: &SliceArgs) -> Result<()> {
             .to_vec()
     };
     if args.colors.len() > iso.len() {
-        return Err(usage(format!(
-            "--color given {} times for {} threshold(s) {iso:?}: the extra colours would never be used",
-            args.colors.len(),
-            iso.len()
-        )));
+        return Err(usage(match iso.len() {
+            0 => "--color colours the lines of --iso thresholds: give --iso".to_string(),
+            n => format!(
+                "--color given {} times for {n} threshold(s): the extra colours would never be used",
+                args.colors.len()
+            ),
+        }));
     }
-    let (volume, name) = source.load(&options)?;
+    let (volume, name, file_window) = source.load_thin(&options)?;
     let (right, up, normal) = args.plane.axes();
+    let middle = {
+        let axis = normal_axis(&volume, normal);
+        index_point(&volume, normal, (volume.dims()[axis] - 1) / 2)?
+    };
+    let typed = args.at;
     let at = match (args.at, args.index) {
         (Some(at), _) => at,
         (None, Some(n)) => index_point(&volume, normal, n)?,
-        (None, None) => {
-            let corners = firsthit_pipeline::experiments::corners(&volume);
-            corners.iter().fold(DVec3::ZERO, |s, &c| s + c) / 8.0
-        }
+        // The middle voxel slice (found by a review: the box's centre fell between two
+        // slices of an even count, a blend of both).
+        (None, None) => middle,
     };
-    // The plane must cut the volume's box.
-    let along: Vec<f64> = firsthit_pipeline::experiments::corners(&volume)
+    // Without --extent only the plane's depth counts: the point moved along the plane to
+    // the volume's middle (found by a review: --at 1e308,0,0 drew a 1x4 picture).
+    let at = match args.extent {
+        Some(_) => at,
+        None => middle + normal * (at - middle).dot(normal),
+    };
+    // The plane must cut the voxels' box (half a voxel round their centres).
+    let dims = volume.dims();
+    let voxels = firsthit_pipeline::experiments::box_corners(
+        &volume,
+        [-0.5; 3],
+        dims.map(|n| n as f64 - 0.5),
+    );
+    let (near, far) = voxels
         .iter()
-        .map(|&c| c.dot(normal))
-        .collect();
-    let (near, far) = along
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &d| {
-            (a.min(d), b.max(d))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &c| {
+            (a.min(c.dot(normal)), b.max(c.dot(normal)))
         });
     let depth = at.dot(normal);
-    let slack = 1e-6 * (1.0 + near.abs().max(far.abs()));
-    if depth < near - slack || depth > far + slack {
+    if !(near..=far).contains(&depth) {
         let axis = match args.plane {
             Plane::Axial => "z",
             Plane::Coronal => "y",
             Plane::Sagittal => "x",
         };
-        let (a, b) = if normal.dot(DVec3::ONE) < 0.0 {
+        // In the axis' own sign (the sagittal plane is seen along -x).
+        let sign = normal.dot(DVec3::ONE);
+        let (a, b) = if sign < 0.0 {
             (-far, -near)
         } else {
             (near, far)
         };
+        let point = match typed {
+            Some(p) => format!("--at {}", firsthit_core::xyz(p)),
+            None => format!("--index {}", args.index.unwrap_or(0)),
+        };
         return Err(usage(format!(
-            "--at {}: the {} plane at {axis} = {} mm misses {name}, whose voxel centres run {axis} = {a} .. {b} mm",
-            firsthit_core::xyz(at),
+            "{point}: the {} plane at {axis} = {} mm misses {name}, whose voxels span {axis} = {} .. {} mm",
             args.plane.name(),
-            at.dot(normal.abs()),
+            mm(depth * sign),
+            mm(a),
+            mm(b)
         )));
     }
     let finest = firsthit_core::with_volume!(&volume, v => v.spacing().min_element());
@@ -266,21 +337,32 @@ pub fn run(args: &SliceArgs) -> Result<()> {
         (None, Some(e)) => e / 511.0,
         (None, None) => finest,
     };
-    let sampled = sample(&volume, at, (right, up), pixel, args.extent)?;
+    let sampled = sample(&volume, at, (right, up), pixel, args.extent, args.nearest)?;
     if sampled.values.iter().all(Option::is_none) {
+        let why = if sampled.w * sampled.h > 64 || args.extent.is_none() {
+            "every value there is NaN"
+        } else {
+            "its pixels miss the volume's voxels (a smaller --pixel?)"
+        };
         return Err(anyhow::anyhow!(
-            "{name}: the {} plane through {} mm holds none of its voxels' cells",
+            "{name}: nothing to draw of the {} plane through {},{},{} mm ({}x{} pixels of {} mm): {why}",
             args.plane.name(),
-            firsthit_core::xyz(at)
+            mm(at.x),
+            mm(at.y),
+            mm(at.z),
+            sampled.w,
+            sampled.h,
+            mm(pixel)
         ));
     }
-    let (range, how) = window(args.window, &sampled.values);
+    let (range, how) = window(args.window, file_window, &sampled.values);
     // Lines in strong colours on the grey (the surfaces' own, ivory first, would vanish in
-    // bone), or those given.
-    let mut palette = palette(args.demo, true, &args.colors);
-    if args.colors.is_empty() {
-        palette.surfaces = crate::labels::palette()[1..].to_vec();
-    }
+    // bone): those given, then the defaults no line has.
+    let mut palette = palette(args.demo, true, &[]);
+    let own: Vec<Option<[f32; 3]>> = (0..iso.len())
+        .map(|i| args.colors.get(i).copied())
+        .collect();
+    palette.surfaces = crate::labels::fill(&own, &crate::labels::palette()[1..]);
     let mut bytes = draw(&sampled, range, &iso, &palette);
     let (w, h) = (sampled.w as u32, sampled.h as u32);
     if args.orientation {
@@ -288,16 +370,15 @@ pub fn run(args: &SliceArgs) -> Result<()> {
     }
     image::save_buffer(&args.output, &bytes, w, h, image::ExtendedColorType::Rgb8)
         .with_context(|| format!("writing {}", args.output.display()))?;
-    let centre = (range.0 + range.1) / 2.0;
     note!(
-        "{} slice of {name} through {:.1},{:.1},{:.1} mm: {w}x{h} pixels of {} mm, window {},{} ({how}) -> {}",
+        "{} slice of {name} through {},{},{} mm: {w}x{h} pixels of {} mm, window {},{} ({how}) -> {}",
         args.plane.name(),
-        at.x,
-        at.y,
-        at.z,
-        crate::plot::number_label(pixel as f32),
-        crate::plot::number_label(centre as f32),
-        crate::plot::number_label((range.1 - range.0) as f32),
+        mm(at.x),
+        mm(at.y),
+        mm(at.z),
+        mm(pixel),
+        mm((range.0 + range.1) / 2.0),
+        mm(range.1 - range.0),
         args.output.display()
     );
     Ok(())
@@ -307,7 +388,6 @@ pub fn run(args: &SliceArgs) -> Result<()> {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use firsthit_core::Volume;
     use firsthit_core::glam::DAffine3;
 
     /// A 4 x 3 x 2 volume of value 100 i + 10 j + k, 1 mm apart, origin 0.
@@ -328,25 +408,33 @@ mod tests {
         let v = ramp(DAffine3::IDENTITY);
         // Axial at k = 1: x (i) to the right, anterior (j = 0) at the top.
         let (r, u, _) = Plane::Axial.axes();
-        let s = sample(&v, DVec3::new(1.5, 1.0, 1.0), (r, u), 1.0, None).unwrap();
+        let s = sample(&v, DVec3::new(1.5, 1.0, 1.0), (r, u), 1.0, None, false).unwrap();
         assert_eq!((s.w, s.h), (4, 3));
         assert_eq!(s.values[0], Some(1.0));
         assert_eq!(s.values[3], Some(301.0));
         assert_eq!(s.values[2 * 4], Some(21.0));
         // Coronal at j = 2: superior (k = 1) at the top.
         let (r, u, _) = Plane::Coronal.axes();
-        let s = sample(&v, DVec3::new(1.5, 2.0, 0.5), (r, u), 1.0, None).unwrap();
+        let s = sample(&v, DVec3::new(1.5, 2.0, 0.5), (r, u), 1.0, None, false).unwrap();
         assert_eq!((s.w, s.h), (4, 2));
         assert_eq!(s.values[..4], [21.0, 121.0, 221.0, 321.0].map(Some));
         // Sagittal at i = 3: anterior (j = 0) on the left, superior on top.
         let (r, u, _) = Plane::Sagittal.axes();
-        let s = sample(&v, DVec3::new(3.0, 1.0, 0.5), (r, u), 1.0, None).unwrap();
+        let s = sample(&v, DVec3::new(3.0, 1.0, 0.5), (r, u), 1.0, None, false).unwrap();
         assert_eq!((s.w, s.h), (3, 2));
         assert_eq!(s.values[..3], [301.0, 311.0, 321.0].map(Some));
         // A flipped volume (x running to the patient's right) shows the patient alike.
         let flipped = ramp(DAffine3::from_scale(DVec3::new(-1.0, 1.0, 1.0)));
         let (r, u, _) = Plane::Axial.axes();
-        let s = sample(&flipped, DVec3::new(-1.5, 1.0, 1.0), (r, u), 1.0, None).unwrap();
+        let s = sample(
+            &flipped,
+            DVec3::new(-1.5, 1.0, 1.0),
+            (r, u),
+            1.0,
+            None,
+            false,
+        )
+        .unwrap();
         assert_eq!(s.values[0], Some(301.0));
         assert_eq!(s.values[3], Some(1.0));
     }
@@ -355,14 +443,62 @@ mod tests {
     fn an_extent_is_a_square_about_the_point() {
         let v = ramp(DAffine3::IDENTITY);
         let (r, u, _) = Plane::Axial.axes();
-        let s = sample(&v, DVec3::new(2.0, 1.0, 0.0), (r, u), 1.0, Some(2.0)).unwrap();
+        let s = sample(&v, DVec3::new(2.0, 1.0, 0.0), (r, u), 1.0, Some(2.0), false).unwrap();
         assert_eq!((s.w, s.h), (3, 3));
         // x 1..=3 from the left, y 0..=2 from the top (anterior), z 0.
         assert_eq!(s.values[..3], [100.0, 200.0, 300.0].map(Some));
         assert_eq!(s.values[6..], [120.0, 220.0, 320.0].map(Some));
         // Beyond the volume: nothing.
-        let s = sample(&v, DVec3::new(3.0, 1.0, 0.0), (r, u), 1.0, Some(2.0)).unwrap();
+        let s = sample(&v, DVec3::new(3.0, 1.0, 0.0), (r, u), 1.0, Some(2.0), false).unwrap();
         assert_eq!(s.values[2], None);
+    }
+
+    #[test]
+    fn between_voxels_the_interpolant_or_the_nearest_voxel_is_drawn() {
+        let v = ramp(DAffine3::IDENTITY);
+        let (r, u, _) = Plane::Axial.axes();
+        // Pixels at x 1 and 2, y 0.5 (the top row, anterior) and 1.5, z 0.5: half a voxel
+        // off in y and z, the mean of the neighbours (trilinear), or the nearest voxel,
+        // ties rounded away from zero.
+        let at = DVec3::new(1.5, 1.0, 0.5);
+        let s = sample(&v, at, (r, u), 1.0, Some(1.0), false).unwrap();
+        assert_eq!((s.w, s.h), (2, 2));
+        assert_eq!(s.values, [105.5, 205.5, 115.5, 215.5].map(Some));
+        let s = sample(&v, at, (r, u), 1.0, Some(1.0), true).unwrap();
+        assert_eq!(s.values, [111.0, 211.0, 121.0, 221.0].map(Some));
+    }
+
+    #[test]
+    fn a_lone_image_is_drawn_and_nan_is_no_value() {
+        // One image of 4 x 2, its last voxel NaN (which, as in the renderers, makes its
+        // cells' interpolant NaN: no value there).
+        let mut data: Vec<f32> = (0..8).map(|i| i as f32).collect();
+        data[3] = f32::NAN;
+        let v: AnyVolume = Volume::new([4, 2, 1], data, DAffine3::IDENTITY)
+            .unwrap()
+            .into();
+        let (r, u, _) = Plane::Axial.axes();
+        let s = sample(&v, DVec3::new(1.5, 0.5, 0.0), (r, u), 1.0, None, false).unwrap();
+        assert_eq!((s.w, s.h), (4, 2));
+        let values = [
+            Some(0.0),
+            Some(1.0),
+            None,
+            None,
+            Some(4.0),
+            Some(5.0),
+            None,
+            None,
+        ];
+        assert_eq!(s.values, values);
+        // The nearest voxel: only the NaN one itself is none.
+        let s = sample(&v, DVec3::new(1.5, 0.5, 0.0), (r, u), 1.0, None, true).unwrap();
+        assert_eq!(s.values[2..4], [Some(2.0), None]);
+        // The voxels' half-voxel extent counts, beyond it nothing.
+        let s = sample(&v, DVec3::new(1.5, 0.5, 0.4), (r, u), 1.0, None, false).unwrap();
+        assert_eq!(s.values[0], Some(0.0));
+        let s = sample(&v, DVec3::new(1.5, 0.5, 0.6), (r, u), 1.0, None, false).unwrap();
+        assert!(s.values.iter().all(Option::is_none));
     }
 
     #[test]
@@ -402,8 +538,18 @@ mod tests {
     #[test]
     fn the_default_window_spans_the_slices_percentiles() {
         let values: Vec<Option<f32>> = (1..=100).map(|v| Some(v as f32)).chain([None]).collect();
-        assert_eq!(window(None, &values).0, (1.0, 99.0));
-        assert_eq!(window(Some((40.0, 400.0)), &values).0, (-160.0, 240.0));
-        assert_eq!(window(None, &[Some(7.0)]).0, (6.5, 7.5));
+        assert_eq!(window(None, None, &values).0, (1.0, 99.0));
+        assert_eq!(
+            window(Some((40.0, 400.0)), None, &values).0,
+            (-160.0, 240.0)
+        );
+        // A file's window unless one is given.
+        assert_eq!(window(None, Some((0.0, 10.0)), &values).0, (-5.0, 5.0));
+        assert_eq!(
+            window(Some((40.0, 400.0)), Some((0.0, 10.0)), &values).0,
+            (-160.0, 240.0)
+        );
+        assert_eq!(window(None, None, &[Some(7.0)]).0, (6.5, 7.5));
+        assert_eq!(window(None, None, &[None]).0, (-0.5, 0.5));
     }
 }

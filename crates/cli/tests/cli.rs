@@ -5790,7 +5790,7 @@ fn slice_draws_the_patients_planes_as_nibabel_places_the_voxels() {
     for (args, needles) in [
         (
             vec!["--at", "0,0,200"],
-            vec!["--at 0,0,200", "misses", "z = -71 .. 109 mm"],
+            vec!["--at 0,0,200", "misses", "z = -71.5 .. 109.5 mm"],
         ),
         (
             vec!["--index", "181"],
@@ -5808,7 +5808,7 @@ fn slice_draws_the_patients_planes_as_nibabel_places_the_voxels() {
         ),
         (
             vec!["--color", "FF0000"],
-            vec!["--color given 1 times for 0 threshold(s)"],
+            vec!["--color colours the lines of --iso thresholds: give --iso"],
         ),
         (vec!["--plane", "oblique"], vec!["oblique"]),
     ] {
@@ -5816,5 +5816,96 @@ fn slice_draws_the_patients_planes_as_nibabel_places_the_voxels() {
         full.extend(args);
         full.extend(["-o", "x.png"]);
         check_error(&full, &needles);
+    }
+}
+
+/// `slice` of DICOM: the CatPhan series drawn in its own WindowCenter and WindowWidth (as
+/// pydicom reads them), its first slice whole though the series is tilted (the voxels' own
+/// extent, not their centres'); a lone image drawn, each pixel its value as pydicom gives it.
+#[test]
+fn slice_draws_a_dicom_series_in_its_window_and_a_lone_image() {
+    let catphan = data("catphan");
+    let png = scratch("slice-catphan.png");
+    let out = firsthit_ok(&[
+        "slice",
+        catphan.to_str().unwrap(),
+        "--index",
+        "0",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&out.stderr).into_owned();
+    let windows = Command::new("python3")
+        .arg("-c")
+        .arg(
+            "import sys, pathlib, pydicom\n\
+             seen = set()\n\
+             for p in pathlib.Path(sys.argv[1]).rglob('*'):\n\
+             \x20   if p.is_file():\n\
+             \x20       d = pydicom.dcmread(p, stop_before_pixels=True, force=True)\n\
+             \x20       if 'WindowCenter' in d and d.get('Modality') == 'CT':\n\
+             \x20           c, w = d.WindowCenter, d.WindowWidth\n\
+             \x20           c = c[0] if isinstance(c, pydicom.multival.MultiValue) else c\n\
+             \x20           w = w[0] if isinstance(w, pydicom.multival.MultiValue) else w\n\
+             \x20           seen.add('%g,%g' % (float(c), float(w)))\n\
+             print(' '.join(sorted(seen)))",
+        )
+        .arg(&catphan)
+        .output()
+        .unwrap();
+    let windows = String::from_utf8_lossy(&windows.stdout).trim().to_string();
+    assert!(!windows.is_empty() && !windows.contains(' '), "{windows:?}");
+    assert!(
+        said.contains(&format!("window {windows} (the file's)")),
+        "{said} {windows}"
+    );
+    let info = firsthit_ok(&["info", catphan.to_str().unwrap()]);
+    let info = String::from_utf8_lossy(&info.stdout).into_owned();
+    assert!(info.contains(&format!("window        {windows} (the file's")), "{info}");
+    let img = image::open(&png).unwrap().to_rgb8();
+    let background = img.get_pixel(0, 0).0;
+    let outside = img.pixels().filter(|p| p.0 == background).count();
+    let all = img.pixels().len();
+    assert!(outside * 100 < all, "{outside} of {all} pixels outside");
+    // One image: each pixel its value, in a window a grey level per unit from the least.
+    let small = data("pydicom/CT_small.dcm");
+    let png = scratch("slice-small.png");
+    let values = Command::new("python3")
+        .arg("-c")
+        .arg(
+            "import sys, pydicom\n\
+             d = pydicom.dcmread(sys.argv[1])\n\
+             a = d.pixel_array * float(d.RescaleSlope) + float(d.RescaleIntercept)\n\
+             print(int(a.min()), a.shape[0], a.shape[1], int(a[0, 0]), int(a[-1, -1]), int(a[40, 70]))",
+        )
+        .arg(&small)
+        .output()
+        .unwrap();
+    let v: Vec<i64> = String::from_utf8_lossy(&values.stdout)
+        .split_whitespace()
+        .map(|w| w.parse().unwrap())
+        .collect();
+    assert_eq!(v.len(), 6, "{}", String::from_utf8_lossy(&values.stderr));
+    let (lo, rows, cols) = (v[0], v[1], v[2]);
+    // Black at lo - 0.5, a grey level per unit from there.
+    let window = format!("{},255", lo as f64 - 0.5 + 127.5);
+    firsthit_ok(&[
+        "slice",
+        small.to_str().unwrap(),
+        "--window",
+        &window,
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    let img = image::open(&png).unwrap().to_rgb8();
+    assert_eq!((img.height() as i64, img.width() as i64), (rows, cols));
+    for ((x, y), value) in [
+        ((0, 0), v[3]),
+        ((cols - 1, rows - 1), v[4]),
+        ((70, 40), v[5]),
+    ] {
+        // (value - (lo - 0.5)) / 255 * 255, rounded half away from zero.
+        let grey = ((value - lo) as f64 + 0.5).round().clamp(0.0, 255.0) as u8;
+        assert_eq!(img.get_pixel(x as u32, y as u32).0, [grey; 3], "{value}");
     }
 }

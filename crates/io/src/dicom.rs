@@ -45,6 +45,9 @@ struct Slice {
     spacing: [f64; 2],
     slope: f64,
     intercept: f64,
+    /// WindowCenter and WindowWidth (their first values; an enhanced file's per frame), in
+    /// the rescaled values' units, where the width is positive.
+    window: Option<(f64, f64)>,
     /// Which frame of the file this slice is.
     frame: u32,
     /// Where this frame's samples lie in the file, when they are stored uncompressed.
@@ -1936,6 +1939,18 @@ fn image_slices(
             .map_err(|t| unreadable("RescaleIntercept", t))?,
         )
         .unwrap_or(0.0);
+        // The display window the file suggests: read where it can be, ignored where not (it
+        // changes no value).
+        let voi = |tag| {
+            lookup(obj, own, shared, tags::FRAME_VOILUT_SEQUENCE, tag)
+                .ok()
+                .flatten()
+                .and_then(|v| v.first().copied())
+        };
+        let window = match (voi(tags::WINDOW_CENTER), voi(tags::WINDOW_WIDTH)) {
+            (Some(c), Some(w)) if c.is_finite() && w.is_finite() && w > 0.0 => Some((c, w)),
+            _ => None,
+        };
         if !slope.is_finite() || slope == 0.0 || !intercept.is_finite() {
             return Err(bad(
                 "RescaleSlope/Intercept",
@@ -2003,6 +2018,7 @@ fn image_slices(
             spacing: [spacing[0], spacing[1]],
             slope,
             intercept,
+            window,
             frame: f as u32,
             colour: samples == 3,
             notes,
@@ -3718,6 +3734,7 @@ fn assemble(
             warnings,
             space: crate::Space::Scanner,
             frames: 1,
+            window: slices[slices.len() / 2].window,
         },
     })
 }

@@ -79,6 +79,9 @@ pub struct Info {
     /// How many frames the file holds (4-D NIfTI and NRRD; 1 for a volume), of which one
     /// was read.
     pub frames: usize,
+    /// The display window the file suggests, centre and width in the volume's units
+    /// (DICOM's WindowCenter and WindowWidth, of the middle slice), if any.
+    pub window: Option<(f64, f64)>,
 }
 
 /// What a NIfTI affine's world coordinates are (its sform or qform code, 1 to 5): `convert`

@@ -353,6 +353,7 @@ fn load(path: &Path, raw: Vec<u8>, frame: usize) -> Result<Loaded, Error> {
             warnings,
             space: crate::Space::Scanner,
             frames: h.frames,
+            window: None,
         },
     })
 }

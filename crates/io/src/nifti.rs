@@ -874,6 +874,7 @@ fn load_nifti_named(path: &Path, name: &str, raw: Vec<u8>, frame: usize) -> Resu
             warnings,
             space: h.space,
             frames: h.frames,
+            window: None,
         },
     })
 }

@@ -1606,6 +1606,7 @@ pub(crate) fn decode(
                 crate::Space::Unknown
             },
             frames,
+            window: None,
         },
     })
 }

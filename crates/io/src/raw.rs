@@ -213,6 +213,7 @@ pub fn load_raw(path: &Path, spec: &RawSpec) -> Result<Loaded, Error> {
         warnings,
         space: crate::Space::Scanner,
         frames: 1,
+        window: None,
     };
     Ok(Loaded { volume, info })
 }
