@@ -194,6 +194,9 @@ Commands:
                      camera and crop kept
   save OUT.png       a copy of the current picture (the rest of the line, up to a ';', is
                      the name)
+  slice axial|coronal|sagittal OUT.png
+                     the plane through the look-at point as `firsthit slice` draws it (the
+                     thresholds' lines, the point marked), and the command that draws it
   show               the `firsthit render` command for the current picture
   help, quit         (end of input quits too)
 
@@ -207,7 +210,7 @@ PNG cannot be written) ends the session with exit code 1.
 
 With --serve the commands come from a web page instead (open the address the note gives):
 the picture, a slider per threshold (or the label groups, each to leave out, a box to add
-one and the smoothing), drag to orbit (or, from inside, to look about), the wheel to zoom
+one and the smoothing), a slice through the point looked at (its Slice menu), drag to orbit (or, from inside, to look about), the wheel to zoom
 (or fly), a click to pick, keys W/S to fly, and a command line for the rest.
 
 With --label (instead of --iso) a label map's groups are drawn, as render --label draws
@@ -655,6 +658,10 @@ pub struct SliceArgs {
     /// across].
     #[arg(long, value_name = "MM", value_parser = parse_pixel)]
     pub pixel: Option<f64>,
+    /// Mark this point (world mm X,Y,Z) with a small yellow cross where it falls in the
+    /// picture (as `view` marks its look-at point).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub mark: Option<DVec3>,
     /// Each pixel the value of its nearest voxel, not interpolated: for a label map, whose
     /// labels must not blend.
     #[arg(long)]

@@ -97,9 +97,19 @@ impl<'a> Source<'a> {
         options: &firsthit_io::Options,
         tell: &mut dyn FnMut(String),
     ) -> Result<(AnyVolume, String)> {
-        let (volume, name, hint, _) = self.read(options, tell)?;
-        castable(&volume, &name, &hint)?;
+        let (volume, name, _) = self.load_window(options, tell)?;
         Ok((volume, name))
+    }
+
+    /// [`Source::load_telling`], with the display window the file suggests.
+    pub(crate) fn load_window(
+        self,
+        options: &firsthit_io::Options,
+        tell: &mut dyn FnMut(String),
+    ) -> Result<(AnyVolume, String, Window)> {
+        let (volume, name, hint, window) = self.read(options, tell)?;
+        castable(&volume, &name, &hint)?;
+        Ok((volume, name, window))
     }
 
     /// The volume as [`Source::load`] reads it, its name and the display window the file

@@ -8,7 +8,7 @@
 //! sampled by the same trilinear interpolant the renderers cast through.
 
 use crate::args::{Plane, SliceArgs, usage};
-use crate::render::{Source, Written, check_output, palette};
+use crate::render::{Source, Written, check_output};
 use anyhow::{Context, Result};
 use firsthit_core::{AnyVolume, IsoSet, Volume, glam::DVec3, glam::Vec3};
 use rayon::prelude::*;
@@ -48,9 +48,9 @@ struct Sampled {
     values: Vec<Option<f32>>,
 }
 
-/// `x` mm as messages say it: to a hundredth, without a `-0`.
+/// `x` mm as messages say it: to a thousandth, without a `-0`.
 fn mm(x: f64) -> String {
-    let r = (x * 100.0).round() / 100.0;
+    let r = (x * 1000.0).round() / 1000.0;
     format!("{}", if r == 0.0 { 0.0 } else { r })
 }
 
@@ -252,6 +252,33 @@ fn draw(
     px
 }
 
+/// What a slice is drawn from: `slice`'s flags, or `view`'s state.
+pub(crate) struct Request<'a> {
+    pub plane: Plane,
+    pub at: Option<DVec3>,
+    pub index: Option<usize>,
+    pub extent: Option<f64>,
+    pub pixel: Option<f64>,
+    pub window: Option<(f64, f64)>,
+    /// The window the file suggests, used where none is given.
+    pub file_window: Option<(f64, f64)>,
+    /// Ascending.
+    pub iso: &'a [f32],
+    pub colors: &'a [[f32; 3]],
+    pub nearest: bool,
+    pub orientation: bool,
+    /// A point marked with a small cross (`view`'s look-at point).
+    pub mark: Option<DVec3>,
+}
+
+/// A slice drawn: its RGB bytes and size, and a line that says what it shows.
+pub(crate) struct Picture {
+    pub rgb: Vec<u8>,
+    pub w: u32,
+    pub h: u32,
+    pub summary: String,
+}
+
 pub fn run(args: &SliceArgs) -> Result<()> {
     let (source, options) = Source::of(&args.input, args.demo, &args.raw, "slice")?;
     check_output("-o", &args.output, Written::Png)?;
@@ -273,29 +300,61 @@ pub fn run(args: &SliceArgs) -> Result<()> {
         }));
     }
     let (volume, name, file_window) = source.load_thin(&options)?;
-    let (right, up, normal) = args.plane.axes();
+    let picture = picture(
+        &volume,
+        &name,
+        &Request {
+            plane: args.plane,
+            at: args.at,
+            index: args.index,
+            extent: args.extent,
+            pixel: args.pixel,
+            window: args.window,
+            file_window,
+            iso: &iso,
+            colors: &args.colors,
+            nearest: args.nearest,
+            orientation: args.orientation,
+            mark: args.mark,
+        },
+    )?;
+    let (w, h) = (picture.w, picture.h);
+    image::save_buffer(
+        &args.output,
+        &picture.rgb,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+    )
+    .with_context(|| format!("writing {}", args.output.display()))?;
+    note!("{} -> {}", picture.summary, args.output.display());
+    Ok(())
+}
+
+/// The slice `r` asks for of `volume` (named `name`).
+pub(crate) fn picture(volume: &AnyVolume, name: &str, r: &Request) -> Result<Picture> {
+    let (right, up, normal) = r.plane.axes();
     let middle = {
-        let axis = normal_axis(&volume, normal);
-        index_point(&volume, normal, (volume.dims()[axis] - 1) / 2)?
+        let axis = normal_axis(volume, normal);
+        index_point(volume, normal, (volume.dims()[axis] - 1) / 2)?
     };
-    let typed = args.at;
-    let at = match (args.at, args.index) {
+    let at = match (r.at, r.index) {
         (Some(at), _) => at,
-        (None, Some(n)) => index_point(&volume, normal, n)?,
+        (None, Some(n)) => index_point(volume, normal, n)?,
         // The middle voxel slice (found by a review: the box's centre fell between two
         // slices of an even count, a blend of both).
         (None, None) => middle,
     };
     // Without --extent only the plane's depth counts: the point moved along the plane to
     // the volume's middle (found by a review: --at 1e308,0,0 drew a 1x4 picture).
-    let at = match args.extent {
+    let at = match r.extent {
         Some(_) => at,
         None => middle + normal * (at - middle).dot(normal),
     };
     // The plane must cut the voxels' box (half a voxel round their centres).
     let dims = volume.dims();
     let voxels = firsthit_pipeline::experiments::box_corners(
-        &volume,
+        volume,
         [-0.5; 3],
         dims.map(|n| n as f64 - 0.5),
     );
@@ -306,7 +365,7 @@ pub fn run(args: &SliceArgs) -> Result<()> {
         });
     let depth = at.dot(normal);
     if !(near..=far).contains(&depth) {
-        let axis = match args.plane {
+        let axis = match r.plane {
             Plane::Axial => "z",
             Plane::Coronal => "y",
             Plane::Sagittal => "x",
@@ -318,35 +377,35 @@ pub fn run(args: &SliceArgs) -> Result<()> {
         } else {
             (near, far)
         };
-        let point = match typed {
+        let point = match r.at {
             Some(p) => format!("--at {}", firsthit_core::xyz(p)),
-            None => format!("--index {}", args.index.unwrap_or(0)),
+            None => format!("--index {}", r.index.unwrap_or(0)),
         };
         return Err(usage(format!(
             "{point}: the {} plane at {axis} = {} mm misses {name}, whose voxels span {axis} = {} .. {} mm",
-            args.plane.name(),
+            r.plane.name(),
             mm(depth * sign),
             mm(a),
             mm(b)
         )));
     }
-    let finest = firsthit_core::with_volume!(&volume, v => v.spacing().min_element());
+    let finest = firsthit_core::with_volume!(volume, v => v.spacing().min_element());
     // A region's own 512 pixels across, else the volume's finest spacing.
-    let pixel = match (args.pixel, args.extent) {
+    let pixel = match (r.pixel, r.extent) {
         (Some(p), _) => p,
         (None, Some(e)) => e / 511.0,
         (None, None) => finest,
     };
-    let sampled = sample(&volume, at, (right, up), pixel, args.extent, args.nearest)?;
+    let sampled = sample(volume, at, (right, up), pixel, r.extent, r.nearest)?;
     if sampled.values.iter().all(Option::is_none) {
-        let why = if sampled.w * sampled.h > 64 || args.extent.is_none() {
+        let why = if sampled.w * sampled.h > 64 || r.extent.is_none() {
             "every value there is NaN"
         } else {
             "its pixels miss the volume's voxels (a smaller --pixel?)"
         };
         return Err(anyhow::anyhow!(
             "{name}: nothing to draw of the {} plane through {},{},{} mm ({}x{} pixels of {} mm): {why}",
-            args.plane.name(),
+            r.plane.name(),
             mm(at.x),
             mm(at.y),
             mm(at.z),
@@ -355,33 +414,82 @@ pub fn run(args: &SliceArgs) -> Result<()> {
             mm(pixel)
         ));
     }
-    let (range, how) = window(args.window, file_window, &sampled.values);
+    let (range, how) = window(r.window, r.file_window, &sampled.values);
     // Lines in strong colours on the grey (the surfaces' own, ivory first, would vanish in
     // bone): those given, then the defaults no line has.
-    let mut palette = palette(args.demo, true, &[]);
-    let own: Vec<Option<[f32; 3]>> = (0..iso.len())
-        .map(|i| args.colors.get(i).copied())
-        .collect();
+    let mut palette = firsthit_pipeline::Palette::default();
+    let own: Vec<Option<[f32; 3]>> = (0..r.iso.len()).map(|i| r.colors.get(i).copied()).collect();
     palette.surfaces = crate::labels::fill(&own, &crate::labels::palette()[1..]);
-    let mut bytes = draw(&sampled, range, &iso, &palette);
+    let mut rgb = draw(&sampled, range, r.iso, &palette);
     let (w, h) = (sampled.w as u32, sampled.h as u32);
-    if args.orientation {
-        bytes = crate::plot::orientation_labels(bytes, w, h, right.to_array(), up.to_array());
+    if let Some(p) = r.mark {
+        // The point's pixel: its offset from the picture's top left corner along the axes.
+        let top_left = sample_origin(volume, at, (right, up), r.extent);
+        let x = ((p - top_left).dot(right) / pixel).round();
+        let y = ((top_left - p).dot(up) / pixel).round();
+        mark(&mut rgb, (w, h), (x, y));
     }
-    image::save_buffer(&args.output, &bytes, w, h, image::ExtendedColorType::Rgb8)
-        .with_context(|| format!("writing {}", args.output.display()))?;
-    note!(
-        "{} slice of {name} through {},{},{} mm: {w}x{h} pixels of {} mm, window {},{} ({how}) -> {}",
-        args.plane.name(),
+    if r.orientation {
+        rgb = crate::plot::orientation_labels(rgb, w, h, right.to_array(), up.to_array());
+    }
+    let summary = format!(
+        "{} slice of {name} through {},{},{} mm: {w}x{h} pixels of {} mm, window {},{} ({how})",
+        r.plane.name(),
         mm(at.x),
         mm(at.y),
         mm(at.z),
         mm(pixel),
         mm((range.0 + range.1) / 2.0),
         mm(range.1 - range.0),
-        args.output.display()
     );
-    Ok(())
+    Ok(Picture { rgb, w, h, summary })
+}
+
+/// The world point of the top left pixel's centre of the slice [`sample`] draws.
+fn sample_origin(
+    volume: &AnyVolume,
+    at: DVec3,
+    (right, up): (DVec3, DVec3),
+    extent: Option<f64>,
+) -> DVec3 {
+    let (lo, hi) = match extent {
+        Some(e) => (-e / 2.0, e / 2.0),
+        None => {
+            let corners = firsthit_pipeline::experiments::corners(volume);
+            let x = corners
+                .iter()
+                .map(|&c| (c - at).dot(right))
+                .fold(f64::INFINITY, f64::min);
+            let y = corners
+                .iter()
+                .map(|&c| (c - at).dot(up))
+                .fold(f64::NEG_INFINITY, f64::max);
+            (x, y)
+        }
+    };
+    at + right * lo + up * hi
+}
+
+/// A yellow cross, 13 pixels wide, at pixel `(x, y)` of the `w` x `h` picture `rgb` (what
+/// of it falls within).
+fn mark(rgb: &mut [u8], (w, h): (u32, u32), (x, y): (f64, f64)) {
+    const ARM: i64 = 6;
+    if !(x.is_finite() && y.is_finite()) {
+        return;
+    }
+    let (cx, cy) = (x as i64, y as i64);
+    let mut put = |px: i64, py: i64| {
+        if (0..i64::from(w)).contains(&px) && (0..i64::from(h)).contains(&py) {
+            let i = (py as usize * w as usize + px as usize) * 3;
+            rgb[i..i + 3].copy_from_slice(&[0xFF, 0xD7, 0x00]);
+        }
+    };
+    for d in -ARM..=ARM {
+        if d.abs() > 1 {
+            put(cx + d, cy);
+            put(cx, cy + d);
+        }
+    }
 }
 
 #[cfg(test)]

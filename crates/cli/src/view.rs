@@ -81,6 +81,8 @@ enum Command {
     Measure((u32, u32), (u32, u32)),
     Center((u32, u32)),
     Save(PathBuf),
+    /// A slice through the look-at point, written to a PNG.
+    Slice(crate::args::Plane, PathBuf),
     /// A crop of the volume as loaded, or none.
     Crop(Option<firsthit_io::Crop>),
     /// A frame of a 4-D file.
@@ -112,6 +114,7 @@ center X Y           look at the surface point under pixel X Y (then orbit about
 crop I0:I1,J0:J1,K0:K1   crop off   a cut-away: only those voxels (as render --crop)
 frame N              frame N (0 first) of a 4-D file, the camera and crop kept
 series UID           another DICOM series of the folder or DICOMDIR (its first frame)
+slice axial|coronal|sagittal OUT.png   the plane through the look-at point (firsthit slice)
 save OUT.png (not from a browser)   show (the render command)   help   quit
 several commands per line: a; b
 (angles within -360..=360 degrees)";
@@ -153,6 +156,32 @@ fn pixel(words: &[&str]) -> Result<(u32, u32), String> {
         [_] | [] => Err("needs a pixel's column and row, X Y".into()),
         [_, _, extra, ..] => Err(format!("takes X Y; {extra:?} is one too many")),
     }
+}
+
+/// A name in quotes, as `show` prints one with spaces, is the name within them.
+fn unquoted(given: &str) -> &str {
+    ['\'', '"']
+        .iter()
+        .find_map(|&q| {
+            given
+                .strip_prefix(q)
+                .and_then(|g| g.strip_suffix(q))
+                .filter(|g| !g.contains(q))
+        })
+        .unwrap_or(given)
+}
+
+/// Where the `n`th word of `text` (trimmed) ends, the rest following it.
+fn name_start(text: &str, n: usize) -> usize {
+    let t = text.trim();
+    let mut end = 0;
+    for _ in 0..n {
+        let rest = &t[end..];
+        let skip = rest.len() - rest.trim_start().len();
+        let word = rest.trim_start();
+        end += skip + word.find(char::is_whitespace).unwrap_or(word.len());
+    }
+    end
 }
 
 /// `text` split at white space, a word in quotes (`'...'` or `"..."`, as `show` quotes a
@@ -277,14 +306,24 @@ fn parse_command(text: &str) -> Result<Command, String> {
         "save" if rest.is_empty() => return Err("needs a file name".into()),
         "save" => {
             let given = text.trim()[name.len()..].trim();
-            // A name in quotes, as `show` prints one with spaces, is the name within them.
-            let unquoted = ['\'', '"'].iter().find_map(|&q| {
-                given
-                    .strip_prefix(q)
-                    .and_then(|g| g.strip_suffix(q))
-                    .filter(|g| !g.contains(q))
-            });
-            Command::Save(PathBuf::from(unquoted.unwrap_or(given)))
+            Command::Save(PathBuf::from(unquoted(given)))
+        }
+        "slice" => {
+            let Some((&plane, name)) = rest.split_first() else {
+                return Err("needs a plane and a file name: slice axial OUT.png".into());
+            };
+            let plane = match plane.to_ascii_lowercase().as_str() {
+                "axial" => crate::args::Plane::Axial,
+                "coronal" => crate::args::Plane::Coronal,
+                "sagittal" => crate::args::Plane::Sagittal,
+                _ => return Err(format!("{plane:?} is not axial, coronal or sagittal")),
+            };
+            if name.is_empty() {
+                return Err("needs a file name after the plane: slice axial OUT.png".into());
+            }
+            // The rest of the command is the name, spaces and all.
+            let given = text.trim()[name_start(text, 2)..].trim();
+            Command::Slice(plane, PathBuf::from(unquoted(given)))
         }
         "front" | "show" | "help" | "quit" | "exit" if !rest.is_empty() => {
             return Err(format!("takes no value; {:?} is one too many", rest[0]));
@@ -382,6 +421,7 @@ impl State {
             | Command::Measure(..)
             | Command::Center(_)
             | Command::Save(_)
+            | Command::Slice(..)
             | Command::Crop(_)
             | Command::Frame(_)
             | Command::Series(_)
@@ -719,6 +759,8 @@ struct Viewer<'a> {
     built: Vec<Built>,
     /// The groups the eye was last said to be inside.
     inside: Vec<String>,
+    /// The display window the file suggests (for `slice`).
+    window: crate::render::Window,
 }
 
 /// How messages name a group and its smoothing: as typed.
@@ -892,13 +934,11 @@ impl Viewer<'_> {
     fn reload(&mut self, state: &State, options: firsthit_io::Options, text: &str) -> Result<()> {
         let refused = |e: String| usage(format!("{}: {e}", shown(text)));
         let mut warnings = Vec::new();
-        let loaded = self
-            .source
-            .load_telling(&options, &mut |w| warnings.push(w));
+        let loaded = self.source.load_window(&options, &mut |w| warnings.push(w));
         for w in warnings {
             self.tell(w);
         }
-        let (full, _) = loaded.map_err(|e| refused(format!("{e:#}")))?;
+        let (full, _, window) = loaded.map_err(|e| refused(format!("{e:#}")))?;
         let cut = self
             .crop
             .map(|c| {
@@ -913,6 +953,7 @@ impl Viewer<'_> {
         let layers = fresh_layers(volume, &format!("{} ({})", self.name, shown(text)), state)
             .map_err(|e| refused(format!("{e:#}")))?;
         self.full = full;
+        self.window = window;
         self.options = options;
         self.commit_with(self.crop, cut, layers);
         Ok(())
@@ -1109,6 +1150,36 @@ impl Viewer<'_> {
         Ok(())
     }
 
+    /// The slice in `plane` through `state`'s look-at point, marked there, with the
+    /// thresholds' lines (a label map's groups: its nearest voxels, no lines), as `firsthit
+    /// slice` draws it.
+    fn slice(&self, state: &State, plane: crate::args::Plane) -> Result<crate::slice::Picture> {
+        let labelled = !state.groups.is_empty();
+        let iso = if labelled {
+            Vec::new()
+        } else {
+            IsoSet::new(&state.iso).map_err(usage)?.values().to_vec()
+        };
+        crate::slice::picture(
+            self.volume(),
+            &self.name,
+            &crate::slice::Request {
+                plane,
+                at: Some(state.look_at),
+                index: None,
+                extent: None,
+                pixel: None,
+                window: None,
+                file_window: self.window,
+                iso: &iso,
+                colors: &[],
+                nearest: labelled,
+                orientation: false,
+                mark: Some(state.look_at),
+            },
+        )
+    }
+
     /// `group` as pick names it: `label 17 (Left-Hippocampus)`, with at most three of the
     /// names the table gives its labels.
     fn group_name(&self, group: &Group) -> String {
@@ -1240,7 +1311,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         crop: None,
         ..options
     };
-    let (full, name) = source.load(&whole)?;
+    let (full, name, window) = source.load_window(&whole, &mut |text| note!("{text}"))?;
     let mut viewer = Viewer {
         args,
         source,
@@ -1260,6 +1331,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         table,
         built: Vec::new(),
         inside: Vec::new(),
+        window,
     };
     viewer
         .set_crop(crop)
@@ -1379,6 +1451,43 @@ fn run_command(
             return Err(refused(
                 "not taken from the browser: save the picture from the page".into(),
             ));
+        }
+        Command::Slice(..) if viewer.told.is_some() => {
+            return Err(refused(
+                "not taken from the browser: the page shows the slice (its Slice menu)".into(),
+            ));
+        }
+        Command::Slice(plane, path) => {
+            viewer.catch_up(state, dirty)?;
+            check_output("slice", path, Written::Png)?;
+            let picture = viewer
+                .slice(state, *plane)
+                .map_err(|e| refused(format!("{e:#}")))?;
+            write_png(path, &picture.rgb, picture.w, picture.h)
+                .map_err(|e| usage(format!("slice: {e:#}")))?;
+            // The `firsthit slice` command that draws the same picture.
+            let v = |p: DVec3| firsthit_core::xyz(p);
+            let mut words = vec!["firsthit".to_string(), "slice".to_string()];
+            words.extend(
+                input_words(viewer.args, &viewer.options, viewer.crop.as_ref()).map_err(refused)?,
+            );
+            words.push(format!("--plane={}", plane.name()));
+            words.push(format!("--at={}", v(state.look_at)));
+            words.push(format!("--mark={}", v(state.look_at)));
+            if state.groups.is_empty() {
+                let iso = IsoSet::new(&state.iso).map_err(usage)?;
+                words.extend(iso.values().iter().map(|t| format!("--iso={t}")));
+            } else {
+                words.push("--nearest".into());
+            }
+            words.push("-o".into());
+            words.push(path_word(path).map_err(refused)?);
+            viewer.tell(format!(
+                "{} -> {}",
+                picture.summary,
+                shown(&path.display().to_string())
+            ));
+            viewer.say(words.join(" ") + "\n")?;
         }
         Command::Save(path) => {
             viewer.catch_up(state, dirty)?;

@@ -5861,7 +5861,10 @@ fn slice_draws_a_dicom_series_in_its_window_and_a_lone_image() {
     );
     let info = firsthit_ok(&["info", catphan.to_str().unwrap()]);
     let info = String::from_utf8_lossy(&info.stdout).into_owned();
-    assert!(info.contains(&format!("window        {windows} (the file's")), "{info}");
+    assert!(
+        info.contains(&format!("window        {windows} (the file's")),
+        "{info}"
+    );
     let img = image::open(&png).unwrap().to_rgb8();
     let background = img.get_pixel(0, 0).0;
     let outside = img.pixels().filter(|p| p.0 == background).count();
@@ -5908,4 +5911,128 @@ fn slice_draws_a_dicom_series_in_its_window_and_a_lone_image() {
         let grey = ((value - lo) as f64 + 0.5).round().clamp(0.0, 255.0) as u8;
         assert_eq!(img.get_pixel(x as u32, y as u32).0, [grey; 3], "{value}");
     }
+}
+
+/// `view`'s `slice PLANE OUT.png`: the plane through the look-at point, marked there, with
+/// the thresholds' lines, the very PNG of the `firsthit slice` command it prints (a label
+/// session's with --nearest, no lines); served, `/slice.png` is the same picture, a bad
+/// plane or a look-at point beyond the volume refused, and the command refused from the
+/// browser (the page shows the slice).
+#[test]
+fn view_slices_through_the_look_at_point_as_slice_draws_it() {
+    let path = sphere_nrrd("view-slice");
+    let p = path.to_str().unwrap();
+    let (a, b) = (scratch("view-slice-a.png"), scratch("view-slice-b.png"));
+    let script = format!(
+        "look-at 0.5,-0.5,-1; slice coronal {}\nslice sagittal {}\n",
+        a.display(),
+        b.display()
+    );
+    let view = scratch("view-slice-view.png");
+    let v = view.to_str().unwrap();
+    let out = firsthit_with_input(
+        &[
+            "view", p, "--iso", "500", "--iso", "800", "--size", "40x30", "-o", v,
+        ],
+        &script,
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let commands: Vec<&str> = stdout.lines().collect();
+    assert_eq!(commands.len(), 2, "{stdout}");
+    for (command, picture) in commands.iter().zip([&a, &b]) {
+        assert!(
+            command.contains("--at=0.5,-0.5,-1 --mark=0.5,-0.5,-1 --iso=500 --iso=800"),
+            "{command}"
+        );
+        assert_eq!(
+            render_shown(command, "view-slice-again.png"),
+            std::fs::read(picture).unwrap(),
+            "{command}"
+        );
+    }
+    // The mark is drawn: the same slice without it differs.
+    let plain = scratch("view-slice-plain.png");
+    let unmarked: Vec<&str> = commands[0]
+        .split_whitespace()
+        .skip(1)
+        .filter(|w| !w.starts_with("--mark="))
+        .collect();
+    let mut args = unmarked[..unmarked.len() - 1].to_vec();
+    args.push(plain.to_str().unwrap());
+    firsthit_ok(&args);
+    assert_ne!(std::fs::read(&plain).unwrap(), std::fs::read(&a).unwrap());
+    // A label session: nearest voxels, no lines.
+    let aal = data("colin27/aal.nii.gz");
+    let labelled = scratch("view-slice-labels.png");
+    let out = firsthit_with_input(
+        &[
+            "view",
+            aal.to_str().unwrap(),
+            "--label",
+            "37",
+            "--size",
+            "32x32",
+            "-o",
+            v,
+        ],
+        &format!("slice axial {}\n", labelled.display()),
+    );
+    let command = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        command.contains(" --nearest -o ") && !command.contains("--iso"),
+        "{command}"
+    );
+    assert_eq!(
+        render_shown(command.trim(), "view-slice-again.png"),
+        std::fs::read(&labelled).unwrap()
+    );
+    // Served: the same picture; a bad plane, a point beyond the volume, the command refused.
+    let served = serve(&["view", p, "--iso", "500", "--iso", "800", "--size", "40x30"]);
+    let reply = post(&served, "look-at 0.5,-0.5,-1");
+    assert_eq!(reply["ok"], true, "{reply}");
+    let (status, headers, png) = http(
+        &served.address,
+        ("GET", &served.at("/slice.png?plane=coronal")),
+        None,
+        &[],
+        b"",
+    );
+    assert_eq!(status, 200);
+    assert!(headers.contains(&("content-type".into(), "image/png".into())));
+    assert!(pixels(&png) == pixels(&std::fs::read(&a).unwrap()));
+    let (status, _, text) = http(
+        &served.address,
+        ("GET", &served.at("/slice.png?plane=oblique")),
+        None,
+        &[],
+        b"",
+    );
+    assert_eq!(status, 400, "{}", String::from_utf8_lossy(&text));
+    let reply = post(&served, "look-at 0,0,100");
+    assert_eq!(reply["ok"], true, "{reply}");
+    let (status, _, text) = http(
+        &served.address,
+        ("GET", &served.at("/slice.png?plane=axial")),
+        None,
+        &[],
+        b"",
+    );
+    let text = String::from_utf8_lossy(&text).into_owned();
+    assert_eq!(status, 409, "{text}");
+    assert!(text.contains("misses"), "{text}");
+    let reply = post(&served, "slice axial x.png");
+    assert_eq!(reply["ok"], false);
+    assert!(
+        reply["error"]
+            .as_str()
+            .unwrap()
+            .contains("not taken from the browser"),
+        "{reply}"
+    );
+    assert!(!Path::new("x.png").exists());
 }

@@ -507,15 +507,56 @@ fn answer(
     let reply = match (method, path) {
         ("GET", "/" | "/index.html") => Reply::new(200, "text/html; charset=utf-8", PAGE),
         ("GET", "/frame.png") => frame_png(viewer, png),
+        ("GET", "/slice.png") => slice_png(state, viewer, request.param("plane")),
         ("GET", "/state") => Reply::json(&state_json(state, viewer)),
         ("POST", "/command") => return command(request, host, token, state, viewer),
-        (_, "/" | "/index.html" | "/frame.png" | "/state" | "/command") => Reply::refused(
-            405,
-            format!("{} is not taken at {}", shown(method), shown(path)),
-        ),
+        (_, "/" | "/index.html" | "/frame.png" | "/slice.png" | "/state" | "/command") => {
+            Reply::refused(
+                405,
+                format!("{} is not taken at {}", shown(method), shown(path)),
+            )
+        }
         _ => Reply::refused(404, format!("no {}", shown(path))),
     };
     go(reply)
+}
+
+/// `rgb` (`w` x `h`) as a PNG, quickly compressed.
+fn encoded(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, String> {
+    use image::ImageEncoder;
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    )
+    .write_image(rgb, w, h, image::ExtendedColorType::Rgb8)
+    .map_err(|e| e.to_string())?;
+    Ok(bytes)
+}
+
+/// The slice in `plane` (axial, coronal or sagittal) through the look-at point, as the
+/// `slice` command draws it.
+fn slice_png(state: &State, viewer: &Viewer, plane: Option<&str>) -> Reply {
+    let plane = match plane {
+        Some("axial") => crate::args::Plane::Axial,
+        Some("coronal") => crate::args::Plane::Coronal,
+        Some("sagittal") => crate::args::Plane::Sagittal,
+        other => {
+            return Reply::refused(
+                400,
+                format!("plane={:?}: axial, coronal or sagittal", other.map(shown)),
+            );
+        }
+    };
+    match viewer.slice(state, plane) {
+        Ok(p) => match encoded(&p.rgb, p.w, p.h) {
+            Ok(bytes) => Reply::new(200, "image/png", bytes),
+            Err(e) => Reply::refused(500, format!("encoding the slice: {e}")),
+        },
+        // The look-at point beyond the volume: no slice there (said, not fatal).
+        Err(e) => Reply::refused(409, shown(&format!("{e:#}"))),
+    }
 }
 
 /// The last picture as a PNG, encoded once per picture.
@@ -524,18 +565,11 @@ fn frame_png(viewer: &Viewer, png: &mut Option<(u64, Arc<Vec<u8>>)>) -> Reply {
         return Reply::refused(503, "no picture yet");
     };
     if png.as_ref().map(|(n, _)| *n) != Some(viewer.frames) {
-        let mut bytes = Vec::new();
-        let encoder = image::codecs::png::PngEncoder::new_with_quality(
-            &mut bytes,
-            image::codecs::png::CompressionType::Fast,
-            image::codecs::png::FilterType::Adaptive,
-        );
         let (w, h) = (drawn.hits.width(), drawn.hits.height());
-        use image::ImageEncoder;
-        if let Err(e) = encoder.write_image(&drawn.rgb, w, h, image::ExtendedColorType::Rgb8) {
-            return Reply::refused(500, format!("encoding the picture: {e}"));
+        match encoded(&drawn.rgb, w, h) {
+            Ok(bytes) => *png = Some((viewer.frames, Arc::new(bytes))),
+            Err(e) => return Reply::refused(500, format!("encoding the picture: {e}")),
         }
-        *png = Some((viewer.frames, Arc::new(bytes)));
     }
     Reply {
         status: 200,
