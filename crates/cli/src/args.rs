@@ -196,7 +196,9 @@ Commands:
                      the name)
   slice axial|coronal|sagittal OUT.png
                      the plane through the look-at point as `firsthit slice` draws it (the
-                     thresholds' lines, the point marked), and the command that draws it
+                     thresholds' lines in their surfaces' colours, the point marked), and
+                     the command that draws it (the rest of the line, up to a ';', is the
+                     name)
   show               the `firsthit render` command for the current picture
   help, quit         (end of input quits too)
 
@@ -210,8 +212,9 @@ PNG cannot be written) ends the session with exit code 1.
 
 With --serve the commands come from a web page instead (open the address the note gives):
 the picture, a slider per threshold (or the label groups, each to leave out, a box to add
-one and the smoothing), a slice through the point looked at (its Slice menu), drag to orbit (or, from inside, to look about), the wheel to zoom
-(or fly), a click to pick, keys W/S to fly, and a command line for the rest.
+one and the smoothing), a slice through the point looked at (its Slice menu), drag to
+orbit (or, from inside, to look about), the wheel to zoom (or fly), a click to pick, keys
+W/S to fly, and a command line for the rest.
 
 With --label (instead of --iso) a label map's groups are drawn, as render --label draws
 them, each a surface of its own colour; `label` changes them, `iso` goes to thresholds.
@@ -286,9 +289,9 @@ pub struct ViewArgs {
     pub output: Option<PathBuf>,
     /// Serve the view to a web browser instead of reading commands from standard input: a
     /// page at the address printed, http://ADDR/?token=... (the token new each session),
-    /// with the picture, a slider per threshold (or the label groups), the mouse to turn and
-    /// zoom, keys to fly,
-    /// and a command line [default address: 127.0.0.1:8080; port 0: any free port].
+    /// with the picture, a slider per threshold (or the label groups), a slice through the
+    /// point looked at, the mouse to turn and zoom, keys to fly, and a command line
+    /// [default address: 127.0.0.1:8080; port 0: any free port].
     #[arg(long, value_name = "ADDR", num_args = 0..=1, require_equals = true,
           default_missing_value = "127.0.0.1:8080")]
     pub serve: Option<String>,

@@ -269,6 +269,8 @@ pub(crate) struct Request<'a> {
     pub orientation: bool,
     /// A point marked with a small cross (`view`'s look-at point).
     pub mark: Option<DVec3>,
+    /// How messages name the point `at` (`--at`, or `view`'s look-at point).
+    pub point: &'a str,
 }
 
 /// A slice drawn: its RGB bytes and size, and a line that says what it shows.
@@ -277,6 +279,8 @@ pub(crate) struct Picture {
     pub w: u32,
     pub h: u32,
     pub summary: String,
+    /// Whether the mark (if one was asked for) fell within the picture.
+    pub marked: bool,
 }
 
 pub fn run(args: &SliceArgs) -> Result<()> {
@@ -316,6 +320,7 @@ pub fn run(args: &SliceArgs) -> Result<()> {
             nearest: args.nearest,
             orientation: args.orientation,
             mark: args.mark,
+            point: "--at",
         },
     )?;
     let (w, h) = (picture.w, picture.h);
@@ -378,7 +383,7 @@ pub(crate) fn picture(volume: &AnyVolume, name: &str, r: &Request) -> Result<Pic
             (near, far)
         };
         let point = match r.at {
-            Some(p) => format!("--at {}", firsthit_core::xyz(p)),
+            Some(p) => format!("{} {}", r.point, firsthit_core::xyz(p)),
             None => format!("--index {}", r.index.unwrap_or(0)),
         };
         return Err(usage(format!(
@@ -422,11 +427,13 @@ pub(crate) fn picture(volume: &AnyVolume, name: &str, r: &Request) -> Result<Pic
     palette.surfaces = crate::labels::fill(&own, &crate::labels::palette()[1..]);
     let mut rgb = draw(&sampled, range, r.iso, &palette);
     let (w, h) = (sampled.w as u32, sampled.h as u32);
+    let mut marked = true;
     if let Some(p) = r.mark {
         // The point's pixel: its offset from the picture's top left corner along the axes.
         let top_left = sample_origin(volume, at, (right, up), r.extent);
         let x = ((p - top_left).dot(right) / pixel).round();
         let y = ((top_left - p).dot(up) / pixel).round();
+        marked = (0.0..f64::from(w)).contains(&x) && (0.0..f64::from(h)).contains(&y);
         mark(&mut rgb, (w, h), (x, y));
     }
     if r.orientation {
@@ -442,7 +449,13 @@ pub(crate) fn picture(volume: &AnyVolume, name: &str, r: &Request) -> Result<Pic
         mm((range.0 + range.1) / 2.0),
         mm(range.1 - range.0),
     );
-    Ok(Picture { rgb, w, h, summary })
+    Ok(Picture {
+        rgb,
+        w,
+        h,
+        summary,
+        marked,
+    })
 }
 
 /// The world point of the top left pixel's centre of the slice [`sample`] draws.
@@ -474,7 +487,9 @@ fn sample_origin(
 /// of it falls within).
 fn mark(rgb: &mut [u8], (w, h): (u32, u32), (x, y): (f64, f64)) {
     const ARM: i64 = 6;
-    if !(x.is_finite() && y.is_finite()) {
+    // Far beyond the picture: nothing to draw (and no sum to overflow).
+    let far = f64::from(w.max(h)) + 2.0 * ARM as f64;
+    if !(x.abs() <= far && y.abs() <= far) {
         return;
     }
     let (cx, cy) = (x as i64, y as i64);

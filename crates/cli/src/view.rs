@@ -322,8 +322,11 @@ fn parse_command(text: &str) -> Result<Command, String> {
                 return Err("needs a file name after the plane: slice axial OUT.png".into());
             }
             // The rest of the command is the name, spaces and all.
-            let given = text.trim()[name_start(text, 2)..].trim();
-            Command::Slice(plane, PathBuf::from(unquoted(given)))
+            let given = unquoted(text.trim()[name_start(text, 2)..].trim());
+            if given.is_empty() {
+                return Err("needs a file name after the plane: slice axial OUT.png".into());
+            }
+            Command::Slice(plane, PathBuf::from(given))
         }
         "front" | "show" | "help" | "quit" | "exit" if !rest.is_empty() => {
             return Err(format!("takes no value; {:?} is one too many", rest[0]));
@@ -761,6 +764,9 @@ struct Viewer<'a> {
     inside: Vec<String>,
     /// The display window the file suggests (for `slice`).
     window: crate::render::Window,
+    /// Counts the volumes rendered (a crop, frame or series each a new one), so that what
+    /// is drawn from the volume can be kept while it stays.
+    generation: u64,
 }
 
 /// How messages name a group and its smoothing: as typed.
@@ -926,6 +932,7 @@ impl Viewer<'_> {
         self.range = None;
         self.crop = crop;
         self.octree = None;
+        self.generation += 1;
     }
 
     /// Reads the volume again with `options` (another frame or series; the command typed as
@@ -1160,6 +1167,11 @@ impl Viewer<'_> {
         } else {
             IsoSet::new(&state.iso).map_err(usage)?.values().to_vec()
         };
+        let colors = self.slice_colors(state)?;
+        let colors: Vec<[f32; 3]> = colors
+            .iter()
+            .map(|c| crate::args::parse_color(c).map_err(usage))
+            .collect::<Result<_>>()?;
         crate::slice::picture(
             self.volume(),
             &self.name,
@@ -1172,12 +1184,30 @@ impl Viewer<'_> {
                 window: None,
                 file_window: self.window,
                 iso: &iso,
-                colors: &[],
+                colors: &colors,
                 nearest: labelled,
                 orientation: false,
                 mark: Some(state.look_at),
+                point: "the look-at point",
             },
         )
+    }
+
+    /// The thresholds' line colours of a slice, as hex RRGGBB: their surfaces' in the
+    /// picture (found by a review: the slice's own red and blue read as other thresholds
+    /// beside the picture's ivory and red); none for label groups.
+    fn slice_colors(&self, state: &State) -> Result<Vec<String>> {
+        if !state.groups.is_empty() {
+            return Ok(Vec::new());
+        }
+        let palette = state.palette(self.demo, None)?;
+        let byte = |c: f32| (c.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8;
+        Ok((0..state.iso.len())
+            .map(|i| {
+                let c = palette.surface(i as u8).map(byte);
+                format!("{:02X}{:02X}{:02X}", c[0], c[1], c[2])
+            })
+            .collect())
     }
 
     /// `group` as pick names it: `label 17 (Left-Hippocampus)`, with at most three of the
@@ -1332,6 +1362,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         built: Vec::new(),
         inside: Vec::new(),
         window,
+        generation: 0,
     };
     viewer
         .set_crop(crop)
@@ -1477,6 +1508,10 @@ fn run_command(
             if state.groups.is_empty() {
                 let iso = IsoSet::new(&state.iso).map_err(usage)?;
                 words.extend(iso.values().iter().map(|t| format!("--iso={t}")));
+                let colors = viewer
+                    .slice_colors(state)
+                    .map_err(|e| refused(format!("{e:#}")))?;
+                words.extend(colors.iter().map(|c| format!("--color={c}")));
             } else {
                 words.push("--nearest".into());
             }
@@ -1487,6 +1522,13 @@ fn run_command(
                 picture.summary,
                 shown(&path.display().to_string())
             ));
+            if !picture.marked {
+                viewer.tell(format!(
+                    "note: {}: the look-at point {} lies beside the slice's picture: not marked",
+                    shown(text),
+                    firsthit_core::xyz(state.look_at)
+                ));
+            }
             viewer.say(words.join(" ") + "\n")?;
         }
         Command::Save(path) => {

@@ -5923,10 +5923,13 @@ fn view_slices_through_the_look_at_point_as_slice_draws_it() {
     let path = sphere_nrrd("view-slice");
     let p = path.to_str().unwrap();
     let (a, b) = (scratch("view-slice-a.png"), scratch("view-slice-b.png"));
+    let beside = scratch("view-slice-beside.png");
     let script = format!(
-        "look-at 0.5,-0.5,-1; slice coronal {}\nslice sagittal {}\n",
+        "look-at 0.5,-0.5,-1; slice coronal {}\nslice sagittal {}\n\
+         look-at 100,-0.5,-1; slice axial {}\nlook-at 0.5,-0.5,-1\n",
         a.display(),
-        b.display()
+        b.display(),
+        beside.display()
     );
     let view = scratch("view-slice-view.png");
     let v = view.to_str().unwrap();
@@ -5943,12 +5946,21 @@ fn view_slices_through_the_look_at_point_as_slice_draws_it() {
         String::from_utf8_lossy(&out.stderr)
     );
     let commands: Vec<&str> = stdout.lines().collect();
-    assert_eq!(commands.len(), 2, "{stdout}");
-    for (command, picture) in commands.iter().zip([&a, &b]) {
+    assert_eq!(commands.len(), 3, "{stdout}");
+    // A point beside the picture is said not to be marked.
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        stderr.contains("lies beside the slice's picture: not marked"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.matches("not marked").count(), 1, "{stderr}");
+    for (command, picture) in commands[..2].iter().zip([&a, &b]) {
+        // The lines in the surfaces' colours: the default palette's first two.
         assert!(
-            command.contains("--at=0.5,-0.5,-1 --mark=0.5,-0.5,-1 --iso=500 --iso=800"),
+            command.contains("--at=0.5,-0.5,-1 --mark=0.5,-0.5,-1 --iso=500 --iso=800 --color="),
             "{command}"
         );
+        assert_eq!(command.matches("--color=").count(), 2, "{command}");
         assert_eq!(
             render_shown(command, "view-slice-again.png"),
             std::fs::read(picture).unwrap(),
@@ -6005,6 +6017,16 @@ fn view_slices_through_the_look_at_point_as_slice_draws_it() {
     assert_eq!(status, 200);
     assert!(headers.contains(&("content-type".into(), "image/png".into())));
     assert!(pixels(&png) == pixels(&std::fs::read(&a).unwrap()));
+    // Kept while nothing it is drawn from changes (the plane's name in any case), drawn
+    // again when a threshold does.
+    let get = |path: &str| http(&served.address, ("GET", &served.at(path)), None, &[], b"");
+    assert_eq!(get("/slice.png?plane=Coronal").2, png);
+    let reply = post(&served, "orbit 30");
+    assert_eq!(reply["ok"], true, "{reply}");
+    assert_eq!(get("/slice.png?plane=coronal").2, png);
+    let reply = post(&served, "iso 300");
+    assert_eq!(reply["ok"], true, "{reply}");
+    assert!(get("/slice.png?plane=coronal").2 != png);
     let (status, _, text) = http(
         &served.address,
         ("GET", &served.at("/slice.png?plane=oblique")),

@@ -221,12 +221,13 @@ pub(super) fn run(address: SocketAddr, state: &mut State, viewer: &mut Viewer) -
         .map_err(|e| anyhow!("--serve: cannot start the server's thread: {e}"))?;
     viewer.told = Some(Vec::new());
     let mut png: Option<(u64, Arc<Vec<u8>>)> = None;
+    let mut slices: Option<(String, Arc<Vec<u8>>)> = None;
     for Incoming {
         request,
         answer: to,
     } in incoming
     {
-        let (reply, flow) = answer(&request, &token, state, viewer, &mut png);
+        let (reply, flow) = answer(&request, &token, state, viewer, &mut png, &mut slices);
         let (written, done) = mpsc::channel();
         // A connection gone before its answer is no failure of the session.
         let sent = to.send((reply, written)).is_ok();
@@ -481,6 +482,7 @@ fn answer(
     state: &mut State,
     viewer: &mut Viewer,
     png: &mut Option<(u64, Arc<Vec<u8>>)>,
+    slices: &mut Option<(String, Arc<Vec<u8>>)>,
 ) -> (Reply, Flow) {
     let go = |reply| (reply, Flow::Go);
     let Some(host) = request.header("host") else {
@@ -507,7 +509,7 @@ fn answer(
     let reply = match (method, path) {
         ("GET", "/" | "/index.html") => Reply::new(200, "text/html; charset=utf-8", PAGE),
         ("GET", "/frame.png") => frame_png(viewer, png),
-        ("GET", "/slice.png") => slice_png(state, viewer, request.param("plane")),
+        ("GET", "/slice.png") => slice_png(state, viewer, request.param("plane"), slices),
         ("GET", "/state") => Reply::json(&state_json(state, viewer)),
         ("POST", "/command") => return command(request, host, token, state, viewer),
         (_, "/" | "/index.html" | "/frame.png" | "/slice.png" | "/state" | "/command") => {
@@ -536,22 +538,55 @@ fn encoded(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, String> {
 }
 
 /// The slice in `plane` (axial, coronal or sagittal) through the look-at point, as the
-/// `slice` command draws it.
-fn slice_png(state: &State, viewer: &Viewer, plane: Option<&str>) -> Reply {
-    let plane = match plane {
+/// `slice` command draws it; the last one kept while what it is drawn from stays (found by
+/// a review: each orbit drew it again).
+fn slice_png(
+    state: &State,
+    viewer: &Viewer,
+    plane: Option<&str>,
+    kept: &mut Option<(String, Arc<Vec<u8>>)>,
+) -> Reply {
+    let plane = match plane.map(str::to_ascii_lowercase).as_deref() {
         Some("axial") => crate::args::Plane::Axial,
         Some("coronal") => crate::args::Plane::Coronal,
         Some("sagittal") => crate::args::Plane::Sagittal,
-        other => {
+        Some(other) => {
             return Reply::refused(
                 400,
-                format!("plane={:?}: axial, coronal or sagittal", other.map(shown)),
+                format!("plane={}: not axial, coronal or sagittal", shown(other)),
             );
         }
+        None => return Reply::refused(400, "plane=axial, coronal or sagittal is needed"),
     };
+    let key = format!(
+        "{} {} {:?} {:?} {:?} {:?}",
+        plane.name(),
+        viewer.generation,
+        state.look_at.to_array().map(f64::to_bits),
+        state.iso.iter().map(|t| t.to_bits()).collect::<Vec<_>>(),
+        state.groups.iter().map(|g| &g.text).collect::<Vec<_>>(),
+        state.colors,
+    );
+    if let Some((k, bytes)) = kept.as_ref()
+        && *k == key
+    {
+        return Reply {
+            status: 200,
+            kind: "image/png",
+            body: Arc::clone(bytes),
+        };
+    }
     match viewer.slice(state, plane) {
         Ok(p) => match encoded(&p.rgb, p.w, p.h) {
-            Ok(bytes) => Reply::new(200, "image/png", bytes),
+            Ok(bytes) => {
+                let bytes = Arc::new(bytes);
+                *kept = Some((key, Arc::clone(&bytes)));
+                Reply {
+                    status: 200,
+                    kind: "image/png",
+                    body: bytes,
+                }
+            }
             Err(e) => Reply::refused(500, format!("encoding the slice: {e}")),
         },
         // The look-at point beyond the volume: no slice there (said, not fatal).
