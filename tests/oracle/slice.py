@@ -5,7 +5,7 @@ firsthit's.
 `as_reoriented`, e.g. CODES `PSL`: the first axis towards posterior, the second superior,
 the third left), the same patient in the world.
 
-`slice.py expect SRC PLANE X,Y,Z EXTENT PIXEL C W [ISO]` prints, as JSON, the picture's
+`slice.py expect SRC PLANE X,Y,Z EXTENT PIXEL C W [ISO|- [LABELS GROUP...]]` prints, as JSON, the picture's
 width, height and each pixel's grey (null outside the volume; "iso" on ISO's line: at or
 above it, next to a pixel below it, left, right, above or below) for the PLANE (axial,
 coronal or sagittal) through the LPS point X,Y,Z, a square EXTENT mm wide of PIXEL mm
@@ -32,7 +32,20 @@ if sys.argv[1] == "reorient":
     sys.exit(0)
 
 src, plane, at, extent, pixel, c, w = sys.argv[2:9]
-iso = float(sys.argv[9]) if len(sys.argv) > 9 else None
+iso = float(sys.argv[9]) if len(sys.argv) > 9 and sys.argv[9] != "-" else None
+# LABELS GROUP...: a label map and groups (17, 17,53, 1-34) whose outlines are marked "g0",
+# "g1", ...: a pixel whose nearest label voxel the group holds, next to one it does not (or
+# the picture's edge); over the threshold's line.
+labels = nib.load(sys.argv[10]) if len(sys.argv) > 10 else None
+label_data = np.asarray(labels.dataobj) if labels is not None else None
+label_inverse = np.linalg.inv(labels.affine) if labels is not None else None
+groups = []
+for text in sys.argv[11:]:
+    ranges = []
+    for item in text.split(","):
+        lo_, _, hi_ = item.partition("-")
+        ranges.append((int(lo_), int(hi_) if hi_ else int(lo_)))
+    groups.append(ranges)
 img = nib.load(src)
 data = np.asarray(img.dataobj, dtype=np.float64)
 ras_to_voxel = np.linalg.inv(img.affine)
@@ -47,6 +60,7 @@ right, up = np.array(right, float), np.array(up, float)
 n = math.floor(extent / pixel + 1e-6) + 1
 lo, hi = c - w / 2, c + w / 2
 values = []
+member = []
 for row in range(n):
     for col in range(n):
         lps = at + right * (-extent / 2 + col * pixel) + up * (extent / 2 - row * pixel)
@@ -55,9 +69,17 @@ for row in range(n):
         index = np.rint(voxel)
         if np.any(index < 0) or np.any(index > np.array(data.shape) - 1):
             values.append(None)
+            member.append(None)
             continue
         assert np.all(np.abs(voxel - index) < 1e-6), (row, col, voxel)
         values.append(float(data[tuple(index.astype(int))]))
+        m = None
+        if labels is not None:
+            lv = np.rint((label_inverse @ ras)[:3])
+            if np.all(lv >= 0) and np.all(lv <= np.array(labels.shape[:3]) - 1):
+                value = round(float(label_data[tuple(lv.astype(int))]))
+                m = next((k for k, r in enumerate(groups) if any(a <= value <= b for a, b in r)), None)
+        member.append(m)
 grey = []
 for p, v in enumerate(values):
     if v is None:
@@ -65,6 +87,12 @@ for p, v in enumerate(values):
         continue
     row, col = divmod(p, n)
     near = [(row, col - 1), (row, col + 1), (row - 1, col), (row + 1, col)]
+    m = member[p]
+    if m is not None and any(
+        not (0 <= r < n and 0 <= q < n) or member[r * n + q] != m for r, q in near
+    ):
+        grey.append("g%d" % m)
+        continue
     below = [values[r * n + q] for r, q in near if 0 <= r < n and 0 <= q < n]
     if iso is not None and v >= iso and any(u is not None and u < iso for u in below):
         grey.append("iso")

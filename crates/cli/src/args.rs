@@ -649,8 +649,24 @@ pub struct SliceArgs {
     /// several.
     #[arg(long = "iso", value_name = "VALUE", value_parser = parse_iso, allow_hyphen_values = true)]
     pub iso: Vec<f32>,
-    /// Line colour per threshold (ascending order), as hex RRGGBB [default: red, blue,
-    /// green, orange, purple, ...].
+    /// Outline a label map's group (as render --label takes one: 17, 17,53, 1-34, a name
+    /// with --label-names): the pixels whose nearest voxel of the label map (--labels, else
+    /// the volume itself) holds one of its labels, next to one that does not, in the
+    /// group's colour; repeat for several (at most 16), to check a segmentation on its
+    /// image.
+    #[arg(long = "label", value_name = "L[,L|A-B...]", value_parser = crate::labels::parse_group, allow_hyphen_values = true)]
+    pub labels: Vec<crate::labels::Group>,
+    /// The label map (FreeSurfer's aseg.mgz, an atlas, TotalSegmentator's output) whose
+    /// --label groups are outlined, on any grid (looked up at each pixel's world point)
+    /// [default: the volume sliced].
+    #[arg(long = "labels", value_name = "FILE", requires = "labels")]
+    pub label_map: Option<PathBuf>,
+    /// With --label: a label table naming the labels, as render --label-names takes it (its
+    /// colours too).
+    #[arg(long, value_name = "FILE")]
+    pub label_names: Option<PathBuf>,
+    /// Line colour per threshold (ascending order), then per --label group, as hex RRGGBB
+    /// [default: a label table's, else red, blue, green, orange, purple, ...].
     #[arg(long = "color", value_name = "RRGGBB", value_parser = parse_color)]
     pub colors: Vec<[f32; 3]>,
     /// Only a square MM mm wide about the plane's point (--at, or the volume's centre), to

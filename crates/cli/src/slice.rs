@@ -271,6 +271,10 @@ pub(crate) struct Request<'a> {
     pub mark: Option<DVec3>,
     /// How messages name the point `at` (`--at`, or `view`'s look-at point).
     pub point: &'a str,
+    /// Label groups whose outlines are drawn, each in its colour, and the label map they
+    /// are looked up in (the volume itself where none).
+    pub groups: &'a [(crate::labels::Group, [f32; 3])],
+    pub labels: Option<&'a AnyVolume>,
 }
 
 /// A slice drawn: its RGB bytes and size, and a line that says what it shows.
@@ -294,15 +298,44 @@ pub fn run(args: &SliceArgs) -> Result<()> {
             .values()
             .to_vec()
     };
-    if args.colors.len() > iso.len() {
-        return Err(usage(match iso.len() {
-            0 => "--color colours the lines of --iso thresholds: give --iso".to_string(),
+    if args.colors.len() > iso.len() + args.labels.len() {
+        return Err(usage(match iso.len() + args.labels.len() {
+            0 => "--color colours the lines of --iso thresholds and --label groups: give --iso or --label".to_string(),
             n => format!(
-                "--color given {} times for {n} threshold(s): the extra colours would never be used",
+                "--color given {} times for {n} line(s) (thresholds, then --label groups): the extra colours would never be used",
                 args.colors.len()
             ),
         }));
     }
+    let (groups, table) =
+        crate::labels::checked(&args.labels, 0, args.label_names.as_deref(), false)?;
+    // Strong colours on the grey, every line its own: those given (thresholds first), a
+    // group's table colour, else the defaults no other line has.
+    let own: Vec<Option<[f32; 3]>> = (0..iso.len())
+        .map(|i| args.colors.get(i).copied())
+        .chain(groups.iter().enumerate().map(|(i, g)| {
+            let table_rgb = g
+                .first()
+                .and_then(|l| table.as_ref().and_then(|t| t.of(l)))
+                .and_then(|e| e.2)
+                .map(|c| c.map(|b| (f32::from(b) / 255.0).powf(2.2)));
+            args.colors.get(iso.len() + i).copied().or(table_rgb)
+        }))
+        .collect();
+    let lines = crate::labels::fill(&own, &crate::labels::palette()[1..]);
+    let (iso_colors, group_colors) = lines.split_at(iso.len());
+    let groups: Vec<(crate::labels::Group, [f32; 3])> = groups
+        .into_iter()
+        .zip(group_colors.iter().copied())
+        .collect();
+    let map = match &args.label_map {
+        Some(path) => Some(
+            Source::File(path)
+                .load_thin(&firsthit_io::Options::default())?
+                .0,
+        ),
+        None => None,
+    };
     let (volume, name, file_window) = source.load_thin(&options)?;
     let picture = picture(
         &volume,
@@ -316,11 +349,13 @@ pub fn run(args: &SliceArgs) -> Result<()> {
             window: args.window,
             file_window,
             iso: &iso,
-            colors: &args.colors,
+            colors: iso_colors,
             nearest: args.nearest,
             orientation: args.orientation,
             mark: args.mark,
             point: "--at",
+            groups: &groups,
+            labels: map.as_ref(),
         },
     )?;
     let (w, h) = (picture.w, picture.h);
@@ -428,9 +463,19 @@ pub(crate) fn picture(volume: &AnyVolume, name: &str, r: &Request) -> Result<Pic
     let mut rgb = draw(&sampled, range, r.iso, &palette);
     let (w, h) = (sampled.w as u32, sampled.h as u32);
     let mut marked = true;
+    let top_left = sample_origin(volume, at, (right, up), r.extent);
+    if !r.groups.is_empty() {
+        let map = r.labels.unwrap_or(volume);
+        let grid = (top_left, right * pixel, -up * pixel);
+        outline(
+            &mut rgb,
+            &sampled,
+            &member(map, grid, &sampled, r.groups),
+            r.groups,
+        );
+    }
     if let Some(p) = r.mark {
         // The point's pixel: its offset from the picture's top left corner along the axes.
-        let top_left = sample_origin(volume, at, (right, up), r.extent);
         let x = ((p - top_left).dot(right) / pixel).round();
         let y = ((top_left - p).dot(up) / pixel).round();
         marked = (0.0..f64::from(w)).contains(&x) && (0.0..f64::from(h)).contains(&y);
@@ -456,6 +501,70 @@ pub(crate) fn picture(volume: &AnyVolume, name: &str, r: &Request) -> Result<Pic
         summary,
         marked,
     })
+}
+
+/// For each pixel of `s` (its centre at `origin + col * step_x + row * step_y`, world mm),
+/// the first of `groups` that holds the value of the nearest voxel of the label map `map`
+/// there (none outside it, or outside the slice's volume).
+fn member(
+    map: &AnyVolume,
+    (origin, step_x, step_y): (DVec3, DVec3, DVec3),
+    s: &Sampled,
+    groups: &[(crate::labels::Group, [f32; 3])],
+) -> Vec<Option<u8>> {
+    let mut out = vec![None; s.w * s.h];
+    firsthit_core::with_volume!(map, v => {
+        let to_voxel = v.world_to_voxel();
+        let dims = v.dims();
+        out.par_chunks_mut(s.w).enumerate().for_each(|(row, o)| {
+            for (col, m) in o.iter_mut().enumerate() {
+                if s.values[row * s.w + col].is_none() {
+                    continue;
+                }
+                let p = origin + step_x * col as f64 + step_y * row as f64;
+                let q = to_voxel.transform_point3(p).round();
+                let inside = (0..3).all(|k| q[k] >= 0.0 && q[k] <= (dims[k] - 1) as f64);
+                if inside {
+                    let value = v.value(q.x as usize, q.y as usize, q.z as usize);
+                    *m = groups
+                        .iter()
+                        .position(|(g, _)| g.holds(value))
+                        .map(|g| g as u8);
+                }
+            }
+        });
+    });
+    out
+}
+
+/// Each pixel of a group with a neighbour (left, right, above or below) outside it drawn in
+/// the group's colour: the groups' outlines, just inside them.
+fn outline(
+    rgb: &mut [u8],
+    s: &Sampled,
+    member: &[Option<u8>],
+    groups: &[(crate::labels::Group, [f32; 3])],
+) {
+    let (w, h) = (s.w, s.h);
+    for y in 0..h {
+        for x in 0..w {
+            let Some(g) = member[y * w + x] else {
+                continue;
+            };
+            let edge = [
+                (x > 0).then(|| y * w + x - 1),
+                (x + 1 < w).then(|| y * w + x + 1),
+                (y > 0).then(|| (y - 1) * w + x),
+                (y + 1 < h).then(|| (y + 1) * w + x),
+            ]
+            .iter()
+            .any(|n| n.is_none_or(|n| member[n] != Some(g)));
+            if edge {
+                let c = groups[usize::from(g)].1.map(srgb);
+                rgb[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&c);
+            }
+        }
+    }
 }
 
 /// The world point of the top left pixel's centre of the slice [`sample`] draws.

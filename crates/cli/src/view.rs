@@ -1189,6 +1189,8 @@ impl Viewer<'_> {
                 orientation: false,
                 mark: Some(state.look_at),
                 point: "the look-at point",
+                groups: &[],
+                labels: None,
             },
         )
     }

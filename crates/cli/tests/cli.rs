@@ -5808,7 +5808,7 @@ fn slice_draws_the_patients_planes_as_nibabel_places_the_voxels() {
         ),
         (
             vec!["--color", "FF0000"],
-            vec!["--color colours the lines of --iso thresholds: give --iso"],
+            vec!["--color colours the lines of --iso thresholds and --label groups"],
         ),
         (vec!["--plane", "oblique"], vec!["oblique"]),
     ] {
@@ -6057,4 +6057,85 @@ fn view_slices_through_the_look_at_point_as_slice_draws_it() {
         "{reply}"
     );
     assert!(!Path::new("x.png").exists());
+}
+
+/// `slice --labels MAP --label G`: the AAL atlas's hippocampi outlined on the colin27 head's
+/// coronal plane, each pixel as `tests/oracle/slice.py` marks it from nibabel's reading of
+/// both files (the outline over the threshold's line), in the groups' colours (those after
+/// the threshold's own); a label table's names taken; --labels without --label refused.
+#[test]
+fn slice_outlines_label_groups_of_a_label_map_on_the_image() {
+    let (ch2, aal) = (data("colin27/ch2.nii.gz"), data("colin27/aal.nii.gz"));
+    let table = data("colin27/aal.nii.txt");
+    let (c, l, t) = (
+        ch2.to_str().unwrap(),
+        aal.to_str().unwrap(),
+        table.to_str().unwrap(),
+    );
+    // Through voxel 90, 105, 59 (RAS 0,-20,-12): both hippocampi.
+    let at = "0,20,-12";
+    let expected = slice_oracle(&[
+        "expect", c, "coronal", at, "240", "1", "60", "120", "80", l, "37", "38,41",
+    ]);
+    let png = scratch("slice-outlines.png");
+    firsthit_ok(&[
+        "slice",
+        c,
+        "--plane",
+        "coronal",
+        "--at",
+        at,
+        "--extent",
+        "240",
+        "--pixel",
+        "1",
+        "--window",
+        "60,120",
+        "--iso",
+        "80",
+        "--labels",
+        l,
+        "--label-names",
+        t,
+        "--label",
+        "Hippocampus_L",
+        "--label",
+        "38,41",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    let img = image::open(&png).unwrap().to_rgb8();
+    // Red for the threshold, then blue and green for the groups.
+    let colours = |k: &str| match k {
+        "iso" => [0xD9, 0x53, 0x4F],
+        "g0" => [0x5B, 0x9B, 0xD5],
+        "g1" => [0x70, 0xAD, 0x47],
+        _ => unreachable!("{k}"),
+    };
+    let background = img.get_pixel(0, 0).0;
+    let mut outlined = [0; 2];
+    for (p, want) in expected["grey"].as_array().unwrap().iter().enumerate() {
+        let got = img.get_pixel(p as u32 % 241, p as u32 / 241).0;
+        let want = match want {
+            serde_json::Value::Null => background,
+            serde_json::Value::String(k) => {
+                if let Some(g) = k.strip_prefix('g') {
+                    outlined[g.parse::<usize>().unwrap()] += 1;
+                }
+                colours(k)
+            }
+            g => [g.as_u64().unwrap() as u8; 3],
+        };
+        assert!(
+            got == want,
+            "pixel {} {}: {got:?} for {want:?}",
+            p % 241,
+            p / 241
+        );
+    }
+    assert!(outlined[0] > 20 && outlined[1] > 20, "{outlined:?}");
+    check_error(
+        &["slice", c, "--labels", l, "-o", "x.png"],
+        &["required", "--label <L"],
+    );
 }
