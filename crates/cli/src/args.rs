@@ -196,7 +196,8 @@ Commands:
                      the name)
   slice axial|coronal|sagittal OUT.png
                      the plane through the look-at point as `firsthit slice` draws it (the
-                     thresholds' lines in their surfaces' colours, the point marked), and
+                     thresholds' lines or the label groups' outlines in their surfaces'
+                     colours, the point marked), and
                      the command that draws it (the rest of the line, up to a ';', is the
                      name)
   show               the `firsthit render` command for the current picture

@@ -1158,8 +1158,8 @@ impl Viewer<'_> {
     }
 
     /// The slice in `plane` through `state`'s look-at point, marked there, with the
-    /// thresholds' lines (a label map's groups: its nearest voxels, no lines), as `firsthit
-    /// slice` draws it.
+    /// thresholds' lines (a label map's groups: its nearest voxels, each group outlined), as
+    /// `firsthit slice` draws it.
     fn slice(&self, state: &State, plane: crate::args::Plane) -> Result<crate::slice::Picture> {
         let labelled = !state.groups.is_empty();
         let iso = if labelled {
@@ -1172,6 +1172,14 @@ impl Viewer<'_> {
             .iter()
             .map(|c| crate::args::parse_color(c).map_err(usage))
             .collect::<Result<_>>()?;
+        // Each group in its colour in the picture (the colours after no threshold's).
+        let groups: Vec<(Group, [f32; 3])> = state
+            .groups
+            .iter()
+            .cloned()
+            .zip(colors.iter().copied())
+            .collect();
+        let colors = if labelled { &[][..] } else { &colors[..] };
         crate::slice::picture(
             self.volume(),
             &self.name,
@@ -1184,27 +1192,24 @@ impl Viewer<'_> {
                 window: None,
                 file_window: self.window,
                 iso: &iso,
-                colors: &colors,
+                colors,
                 nearest: labelled,
                 orientation: false,
                 mark: Some(state.look_at),
                 point: "the look-at point",
-                groups: &[],
+                groups: &groups,
                 labels: None,
             },
         )
     }
 
-    /// The thresholds' line colours of a slice, as hex RRGGBB: their surfaces' in the
-    /// picture (found by a review: the slice's own red and blue read as other thresholds
-    /// beside the picture's ivory and red); none for label groups.
+    /// The line colours of a slice, as hex RRGGBB: the thresholds' (or the label groups')
+    /// surfaces' in the picture (found by a review: the slice's own red and blue read as
+    /// other thresholds beside the picture's ivory and red).
     fn slice_colors(&self, state: &State) -> Result<Vec<String>> {
-        if !state.groups.is_empty() {
-            return Ok(Vec::new());
-        }
-        let palette = state.palette(self.demo, None)?;
+        let palette = state.palette(self.demo, self.table.as_ref())?;
         let byte = |c: f32| (c.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8;
-        Ok((0..state.iso.len())
+        Ok((0..state.surfaces())
             .map(|i| {
                 let c = palette.surface(i as u8).map(byte);
                 format!("{:02X}{:02X}{:02X}", c[0], c[1], c[2])
@@ -1510,13 +1515,23 @@ fn run_command(
             if state.groups.is_empty() {
                 let iso = IsoSet::new(&state.iso).map_err(usage)?;
                 words.extend(iso.values().iter().map(|t| format!("--iso={t}")));
-                let colors = viewer
-                    .slice_colors(state)
-                    .map_err(|e| refused(format!("{e:#}")))?;
-                words.extend(colors.iter().map(|c| format!("--color={c}")));
             } else {
                 words.push("--nearest".into());
+                words.extend(
+                    state
+                        .groups
+                        .iter()
+                        .map(|g| shell_word(&format!("--label={}", g.text))),
+                );
+                if let Some(table) = &viewer.args.label_names {
+                    words.push("--label-names".into());
+                    words.push(path_word(table).map_err(refused)?);
+                }
             }
+            let colors = viewer
+                .slice_colors(state)
+                .map_err(|e| refused(format!("{e:#}")))?;
+            words.extend(colors.iter().map(|c| format!("--color={c}")));
             words.push("-o".into());
             words.push(path_word(path).map_err(refused)?);
             viewer.tell(format!(

@@ -5915,7 +5915,7 @@ fn slice_draws_a_dicom_series_in_its_window_and_a_lone_image() {
 
 /// `view`'s `slice PLANE OUT.png`: the plane through the look-at point, marked there, with
 /// the thresholds' lines, the very PNG of the `firsthit slice` command it prints (a label
-/// session's with --nearest, no lines); served, `/slice.png` is the same picture, a bad
+/// session's with --nearest, its groups outlined in their colours); served, `/slice.png` is the same picture, a bad
 /// plane or a look-at point beyond the volume refused, and the command refused from the
 /// browser (the page shows the slice).
 #[test]
@@ -5978,7 +5978,7 @@ fn view_slices_through_the_look_at_point_as_slice_draws_it() {
     args.push(plain.to_str().unwrap());
     firsthit_ok(&args);
     assert_ne!(std::fs::read(&plain).unwrap(), std::fs::read(&a).unwrap());
-    // A label session: nearest voxels, no lines.
+    // A label session: nearest voxels, each group outlined in its colour.
     let aal = data("colin27/aal.nii.gz");
     let labelled = scratch("view-slice-labels.png");
     let out = firsthit_with_input(
@@ -5996,7 +5996,7 @@ fn view_slices_through_the_look_at_point_as_slice_draws_it() {
     );
     let command = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(
-        command.contains(" --nearest -o ") && !command.contains("--iso"),
+        command.contains(" --nearest --label=37 --color=") && !command.contains("--iso"),
         "{command}"
     );
     assert_eq!(
