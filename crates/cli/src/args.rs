@@ -1125,9 +1125,24 @@ pub fn parse_color(s: &str) -> Result<[f32; 3], String> {
     let digits = hex.len() == 6 && hex.bytes().all(|b| b.is_ascii_hexdigit());
     let n = u32::from_str_radix(hex, 16).ok().filter(|_| digits);
     let n = n.ok_or_else(|| format!("{s:?} is not RRGGBB"))?;
-    let c = |shift: u32| ((n >> shift) & 0xFF) as f32 / 255.0;
     // Given as sRGB; shading works in linear light.
-    Ok([c(16), c(8), c(0)].map(|v| v.powf(2.2)))
+    Ok([16, 8, 0].map(|shift| linear(((n >> shift) & 0xFF) as u8)))
+}
+
+/// An sRGB byte in linear light, as shading takes colours.
+pub fn linear(b: u8) -> f32 {
+    (f32::from(b) / 255.0).powf(2.2)
+}
+
+/// A linear-light colour component as an sRGB byte ([`linear`] undone).
+pub fn srgb(c: f32) -> u8 {
+    (c.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8
+}
+
+/// A linear-light colour as `--color` takes it: RRGGBB, in sRGB.
+pub fn hex(c: [f32; 3]) -> String {
+    let [r, g, b] = c.map(srgb);
+    format!("{r:02X}{g:02X}{b:02X}")
 }
 
 impl RenderArgs {

@@ -42,10 +42,7 @@ const PALETTE: [[u8; 3]; MAX_GROUPS] = [
 
 /// [`PALETTE`] in linear light, as shading takes colours.
 pub fn palette() -> Vec<[f32; 3]> {
-    PALETTE
-        .iter()
-        .map(|c| c.map(|b| (f32::from(b) / 255.0).powf(2.2)))
-        .collect()
+    PALETTE.iter().map(|c| c.map(crate::args::linear)).collect()
 }
 
 /// The labels of one `--label`: integers and inclusive ranges of them, and names to be
@@ -155,6 +152,12 @@ impl Table {
     }
 
     /// The numbers of the labels named `name`, in any case.
+    /// The colour (linear) the table gives `group`'s first label, if any.
+    pub fn color(&self, group: &Group) -> Option<[f32; 3]> {
+        let rgb = self.of(group.first()?)?.2?;
+        Some(rgb.map(crate::args::linear))
+    }
+
     fn numbers(&self, name: &str) -> Vec<i64> {
         self.entries
             .iter()
@@ -696,17 +699,7 @@ pub fn colors(groups: &[Group], table: Option<&Table>, given: &[[f32; 3]]) -> Ve
     let own: Vec<Option<[f32; 3]>> = groups
         .iter()
         .enumerate()
-        .map(|(i, g)| {
-            let rgb = g
-                .first()
-                .and_then(|l| table.and_then(|t| t.of(l)))
-                .and_then(|e| e.2);
-            match (given.get(i), rgb) {
-                (Some(c), _) => Some(*c),
-                (None, Some(c)) => Some(c.map(|b| (f32::from(b) / 255.0).powf(2.2))),
-                (None, None) => None,
-            }
-        })
+        .map(|(i, g)| given.get(i).copied().or_else(|| table?.color(g)))
         .collect();
     fill(&own, &palette())
 }

@@ -7,7 +7,7 @@
 //! or flipped volume shows the way the patient lay: each pixel's centre is a world point,
 //! sampled by the same trilinear interpolant the renderers cast through.
 
-use crate::args::{Plane, SliceArgs, usage};
+use crate::args::{Plane, SliceArgs, srgb, usage};
 use crate::render::{Source, Written, check_output};
 use anyhow::{Context, Result};
 use firsthit_core::{AnyVolume, IsoSet, Volume, glam::DVec3, glam::Vec3};
@@ -30,6 +30,11 @@ impl Plane {
         }
     }
 
+    /// The plane `s` names, as `--plane` takes it, in any case.
+    pub fn parse(s: &str) -> Option<Plane> {
+        clap::ValueEnum::from_str(s, true).ok()
+    }
+
     /// The plane's name, as `--plane` takes it.
     pub fn name(self) -> &'static str {
         match self {
@@ -46,6 +51,21 @@ struct Sampled {
     w: usize,
     h: usize,
     values: Vec<Option<f32>>,
+    /// The top left pixel's centre (world mm).
+    origin: DVec3,
+}
+
+impl Sampled {
+    /// The pixels left of, right of, above and below pixel `(x, y)`, those there are.
+    fn neighbours(&self, x: usize, y: usize) -> [Option<usize>; 4] {
+        let (w, h) = (self.w, self.h);
+        [
+            (x > 0).then(|| y * w + x - 1),
+            (x + 1 < w).then(|| y * w + x + 1),
+            (y > 0).then(|| (y - 1) * w + x),
+            (y + 1 < h).then(|| (y + 1) * w + x),
+        ]
+    }
 }
 
 /// `x` mm as messages say it: to a thousandth, without a `-0`.
@@ -169,7 +189,13 @@ fn sample(
             }
         });
     });
-    Ok(Sampled { w, h, values })
+    let origin = at + right * lo[0] + up * hi[1];
+    Ok(Sampled {
+        w,
+        h,
+        values,
+        origin,
+    })
 }
 
 /// The window's lowest and highest value (black and white): `--window C,W`, else the file's
@@ -199,11 +225,6 @@ fn window(
     }
 }
 
-/// `v` as an sRGB byte of linear light.
-fn srgb(c: f32) -> u8 {
-    (c.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8
-}
-
 /// The slice's RGB bytes: the window's grey, the background outside the volume, and each
 /// pixel at or above a threshold next to one below it (left, right, above or below) in that
 /// threshold's colour (the highest such threshold's).
@@ -224,12 +245,7 @@ fn draw(
             let rgb = match s.values[y * w + x] {
                 None => background,
                 Some(v) => {
-                    let neighbours = [
-                        (x > 0).then(|| y * w + x - 1),
-                        (x + 1 < w).then(|| y * w + x + 1),
-                        (y > 0).then(|| (y - 1) * w + x),
-                        (y + 1 < h).then(|| (y + 1) * w + x),
-                    ];
+                    let neighbours = s.neighbours(x, y);
                     let edge = iso.iter().rposition(|&t| {
                         v >= t
                             && neighbours
@@ -314,12 +330,8 @@ pub fn run(args: &SliceArgs) -> Result<()> {
     let own: Vec<Option<[f32; 3]>> = (0..iso.len())
         .map(|i| args.colors.get(i).copied())
         .chain(groups.iter().enumerate().map(|(i, g)| {
-            let table_rgb = g
-                .first()
-                .and_then(|l| table.as_ref().and_then(|t| t.of(l)))
-                .and_then(|e| e.2)
-                .map(|c| c.map(|b| (f32::from(b) / 255.0).powf(2.2)));
-            args.colors.get(iso.len() + i).copied().or(table_rgb)
+            let given = args.colors.get(iso.len() + i).copied();
+            given.or_else(|| table.as_ref()?.color(g))
         }))
         .collect();
     let lines = crate::labels::fill(&own, &crate::labels::palette()[1..]);
@@ -463,7 +475,7 @@ pub(crate) fn picture(volume: &AnyVolume, name: &str, r: &Request) -> Result<Pic
     let mut rgb = draw(&sampled, range, r.iso, &palette);
     let (w, h) = (sampled.w as u32, sampled.h as u32);
     let mut marked = true;
-    let top_left = sample_origin(volume, at, (right, up), r.extent);
+    let top_left = sampled.origin;
     if !r.groups.is_empty() {
         let map = r.labels.unwrap_or(volume);
         let grid = (top_left, right * pixel, -up * pixel);
@@ -551,45 +563,16 @@ fn outline(
             let Some(g) = member[y * w + x] else {
                 continue;
             };
-            let edge = [
-                (x > 0).then(|| y * w + x - 1),
-                (x + 1 < w).then(|| y * w + x + 1),
-                (y > 0).then(|| (y - 1) * w + x),
-                (y + 1 < h).then(|| (y + 1) * w + x),
-            ]
-            .iter()
-            .any(|n| n.is_none_or(|n| member[n] != Some(g)));
+            let edge = s
+                .neighbours(x, y)
+                .iter()
+                .any(|n| n.is_none_or(|n| member[n] != Some(g)));
             if edge {
                 let c = groups[usize::from(g)].1.map(srgb);
                 rgb[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&c);
             }
         }
     }
-}
-
-/// The world point of the top left pixel's centre of the slice [`sample`] draws.
-fn sample_origin(
-    volume: &AnyVolume,
-    at: DVec3,
-    (right, up): (DVec3, DVec3),
-    extent: Option<f64>,
-) -> DVec3 {
-    let (lo, hi) = match extent {
-        Some(e) => (-e / 2.0, e / 2.0),
-        None => {
-            let corners = firsthit_pipeline::experiments::corners(volume);
-            let x = corners
-                .iter()
-                .map(|&c| (c - at).dot(right))
-                .fold(f64::INFINITY, f64::min);
-            let y = corners
-                .iter()
-                .map(|&c| (c - at).dot(up))
-                .fold(f64::NEG_INFINITY, f64::max);
-            (x, y)
-        }
-    };
-    at + right * lo + up * hi
 }
 
 /// A yellow cross, 13 pixels wide, at pixel `(x, y)` of the `w` x `h` picture `rgb` (what
@@ -754,6 +737,7 @@ mod tests {
             w: 4,
             h: 1,
             values: vec![Some(0.0), Some(10.0), Some(20.0), None],
+            origin: DVec3::ZERO,
         };
         let palette = firsthit_pipeline::Palette::default();
         let px = draw(&s, (0.0, 20.0), &[5.0, 15.0], &palette);

@@ -312,12 +312,8 @@ fn parse_command(text: &str) -> Result<Command, String> {
             let Some((&plane, name)) = rest.split_first() else {
                 return Err("needs a plane and a file name: slice axial OUT.png".into());
             };
-            let plane = match plane.to_ascii_lowercase().as_str() {
-                "axial" => crate::args::Plane::Axial,
-                "coronal" => crate::args::Plane::Coronal,
-                "sagittal" => crate::args::Plane::Sagittal,
-                _ => return Err(format!("{plane:?} is not axial, coronal or sagittal")),
-            };
+            let plane = crate::args::Plane::parse(plane)
+                .ok_or_else(|| format!("{plane:?} is not axial, coronal or sagittal"))?;
             if name.is_empty() {
                 return Err("needs a file name after the plane: slice axial OUT.png".into());
             }
@@ -1208,12 +1204,8 @@ impl Viewer<'_> {
     /// other thresholds beside the picture's ivory and red).
     fn slice_colors(&self, state: &State) -> Result<Vec<String>> {
         let palette = state.palette(self.demo, self.table.as_ref())?;
-        let byte = |c: f32| (c.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8;
         Ok((0..state.surfaces())
-            .map(|i| {
-                let c = palette.surface(i as u8).map(byte);
-                format!("{:02X}{:02X}{:02X}", c[0], c[1], c[2])
-            })
+            .map(|i| crate::args::hex(palette.surface(i as u8)))
             .collect())
     }
 

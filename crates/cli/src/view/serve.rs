@@ -546,11 +546,9 @@ fn slice_png(
     plane: Option<&str>,
     kept: &mut Option<(String, Arc<Vec<u8>>)>,
 ) -> Reply {
-    let plane = match plane.map(str::to_ascii_lowercase).as_deref() {
-        Some("axial") => crate::args::Plane::Axial,
-        Some("coronal") => crate::args::Plane::Coronal,
-        Some("sagittal") => crate::args::Plane::Sagittal,
-        Some(other) => {
+    let plane = match plane.map(|p| (p, crate::args::Plane::parse(p))) {
+        Some((_, Some(plane))) => plane,
+        Some((other, None)) => {
             return Reply::refused(
                 400,
                 format!("plane={}: not axial, coronal or sagittal", shown(other)),
@@ -709,13 +707,7 @@ fn state_json(state: &State, viewer: &mut Viewer) -> serde_json::Value {
     // dark, and a threshold's removal sent them back as the others' colours, darker each time).
     let swatch = |i: usize| {
         let rgb = palette.surface(u8::try_from(i).unwrap_or(u8::MAX));
-        let byte = |c: f32| (c.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8;
-        format!(
-            "#{:02x}{:02x}{:02x}",
-            byte(rgb[0]),
-            byte(rgb[1]),
-            byte(rgb[2])
-        )
+        format!("#{}", crate::args::hex(rgb).to_ascii_lowercase())
     };
     let swatches: Vec<String> = state
         .iso
